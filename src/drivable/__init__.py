@@ -1,0 +1,22 @@
+"""drivable: where can a mobile robot drive? Terrain classification from actuated 2-D laser
+sweeps and 3-D LiDAR scans, after Dillenberger (Koblenz 2009) and beyond.
+
+The Python API mirrors the command line::
+
+    sweep = drivable.read_sweep("sweep.npz")     # [S, B] depth image + joint angles
+    cloud = drivable.assemble(sweep)              # [N, 3] points + reading index
+    cloud = drivable.read_cloud("scan.bin")       # KITTI .bin, .npy, .pcd, .ply, .las
+"""
+
+from .errors import InputError
+from .geometry import Joint, Mount, pan_tilt_mount, roll_tilt_mount
+from .io import read_cloud, write_cloud
+from .labels import Label
+from .sweep import Cloud, Sweep, assemble, read_sweep, write_sweep
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Cloud", "InputError", "Joint", "Label", "Mount", "Sweep", "assemble", "pan_tilt_mount",
+    "read_cloud", "read_sweep", "roll_tilt_mount", "write_cloud", "write_sweep",
+]

@@ -1,0 +1,84 @@
+"""Point-cloud files: one reader (and writer) per format, picked by the file extension.
+
+Read: KITTI ``.bin`` (float32 x, y, z, intensity), ``.npy`` (N x 3 or N x 4), ``.pcd``
+(pypcd4), ``.ply`` (own reader; plyfile is GPL), ``.las``/``.laz`` (laspy, extra ``las``).
+Write: ``.npy``, ``.ply``, ``.pcd``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..sweep import Cloud
+from . import kitti, las, npy, pcd, ply
+
+READERS = {".bin": kitti.read, ".npy": npy.read, ".pcd": pcd.read, ".ply": ply.read,
+           ".las": las.read, ".laz": las.read}
+WRITERS = {".npy": npy.write, ".ply": ply.write, ".pcd": pcd.write}
+CLOUD_SUFFIXES = tuple(READERS)
+
+
+def read_cloud(path: str | os.PathLike) -> Cloud:
+    """Read a point cloud file into a :class:`~drivable.sweep.Cloud`.
+
+    Returns ``points [N, 3]`` float64 metres, ``index = arange(N)``, and ``ring`` /
+    ``intensity`` ``[N]`` where the file has them. Raises :class:`InputError` (one line,
+    naming the file) for an unknown extension, a size that does not fit the format, missing
+    x/y/z fields, or NaN / infinite coordinates.
+    """
+    path = Path(path)
+    reader = READERS.get(path.suffix.lower())
+    if reader is None:
+        raise InputError(path, f"unknown point-cloud extension '{path.suffix}' "
+                               f"(known: {', '.join(READERS)})")
+    if not path.is_file():
+        raise InputError(path, "no such file")
+    fields = reader(path)
+    return _cloud_from_fields(path, fields)
+
+
+def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
+    points = np.asarray(fields["points"], dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InputError(path, f"points must be N x 3, got shape {points.shape}")
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise InputError(path, f"{int(bad.sum())} points have NaN or infinite coordinates "
+                               f"(first at index {first})")
+    n = points.shape[0]
+    ring = fields.get("ring")
+    intensity = fields.get("intensity")
+    return Cloud(
+        points,
+        np.arange(n, dtype=np.int64),
+        n,
+        ring=None if ring is None else np.asarray(ring, dtype=np.int64),
+        intensity=None if intensity is None else np.asarray(intensity, dtype=np.float32),
+    )
+
+
+def write_cloud(path: str | os.PathLike, points: np.ndarray, *, labels: np.ndarray | None = None,
+                intensity: np.ndarray | None = None) -> Path:
+    """Write ``points [N, 3]`` (and optional per-point ``labels``, ``intensity``) in the format
+    the extension names, atomically (temporary file, then rename)."""
+    path = Path(path)
+    writer = WRITERS.get(path.suffix.lower())
+    if writer is None:
+        raise InputError(path, f"cannot write '{path.suffix}' (writable: {', '.join(WRITERS)})")
+    points = np.asarray(points, dtype=np.float64)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        writer(Path(tmp), points, labels=labels, intensity=intensity)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

@@ -1,0 +1,277 @@
+"""The sweep: a depth image of 2-D scans with the mount's joint angles per scan.
+
+File format (DESIGN.md, "Sweep file"): an ``.npz`` with ``ranges [S, B]`` float32 (metres),
+``angle_min``/``angle_increment`` (radians), optional ``range_min``/``range_max``, ``joints
+[S, J]`` float64 (radians, chain order) or ``pwm [S, J]`` int (raw servo commands, used with a
+calibration), ``mount`` (JSON) and optional ``stamps [S]`` (seconds).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .geometry import Mount, assemble_points, chain_transforms
+
+# Hokuyo error codes are 0-20 mm (thesis 3.4.3); no reading at or below this is real.
+ERROR_CODE_MAX = 0.02
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """One 3-D sweep of an actuated 2-D laser.
+
+    ``ranges`` is the ``[S, B]`` depth image in metres (rows = scans in acquisition order,
+    columns = beams); beam ``b`` looks along ``phi = angle_min + b * angle_increment``.
+    ``joints`` is ``[S, J]`` joint angles in radians (chain order of ``mount``), or None when
+    the sweep carries raw ``pwm`` commands that a calibration turns into angles.
+    """
+
+    ranges: np.ndarray
+    angle_min: float
+    angle_increment: float
+    mount: Mount
+    joints: np.ndarray | None = None
+    pwm: np.ndarray | None = None
+    range_min: float = ERROR_CODE_MAX
+    range_max: float = float("inf")
+    stamps: np.ndarray | None = None
+    source: str = field(default="sweep", compare=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.ranges.shape
+
+    @property
+    def n_readings(self) -> int:
+        return int(self.ranges.size)
+
+    @property
+    def beam_angles(self) -> np.ndarray:
+        """``[B]`` beam angles phi in radians."""
+        return self.angle_min + self.angle_increment * np.arange(self.ranges.shape[1])
+
+    def valid_mask(self, ranges: np.ndarray | None = None) -> np.ndarray:
+        """``[S, B]`` True where a reading is a real echo: finite, above the error codes
+        (<= 0.02 m) and inside ``[range_min, range_max]``."""
+        r = self.ranges if ranges is None else ranges
+        with np.errstate(invalid="ignore"):
+            return (
+                np.isfinite(r)
+                & (r > ERROR_CODE_MAX)
+                & (r >= self.range_min)
+                & (r <= self.range_max)
+            )
+
+    def with_joints(self, joints: np.ndarray) -> "Sweep":
+        """A copy with joint angles filled in (e.g. from a PWM calibration)."""
+        return Sweep(
+            self.ranges, self.angle_min, self.angle_increment, self.mount,
+            np.asarray(joints, dtype=np.float64), self.pwm, self.range_min, self.range_max,
+            self.stamps, self.source,
+        )
+
+    def __repr__(self) -> str:
+        s, b = self.shape
+        kind = "joints" if self.joints is not None else "pwm"
+        return f"Sweep({s} scans x {b} beams, {self.mount.name} mount, {kind})"
+
+
+@dataclass(frozen=True, eq=False)
+class Cloud:
+    """3-D points with, for a sweep, the reading each point came from.
+
+    ``points`` is ``[N, 3]`` float64 metres. ``index`` is ``[N]`` int64: the row-major
+    reading index ``s * B + b`` in the source sweep (for a plain cloud, ``arange(N)``).
+    ``n_readings`` is the number of readings of the source, so that per-point labels can be
+    scattered back to one label per reading. ``ring`` and ``intensity`` are optional ``[N]``.
+    """
+
+    points: np.ndarray
+    index: np.ndarray
+    n_readings: int
+    ring: np.ndarray | None = None
+    intensity: np.ndarray | None = None
+    image_shape: tuple[int, int] | None = None
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def per_reading(self, values: np.ndarray, fill=0) -> np.ndarray:
+        """Scatter one value per point back to one value per reading (``fill`` elsewhere)."""
+        out = np.full(self.n_readings, fill, dtype=np.asarray(values).dtype)
+        out[self.index] = values
+        return out
+
+    def __repr__(self) -> str:
+        return f"Cloud({len(self)} points of {self.n_readings} readings)"
+
+
+def assemble(sweep: Sweep, ranges: np.ndarray | None = None) -> Cloud:
+    """Turn a sweep into one 3-D cloud (thesis 3.2).
+
+    Every valid reading goes through eq. 3.1 and the mount's joint chain (eqs. 3.2-3.4).
+    ``ranges`` may replace the sweep's own (e.g. median-filtered) depth image. Returns a
+    :class:`Cloud` in the frame of the laser centre at rest (x forward, y left, z up), whose
+    ``index`` maps each point to its reading ``(s, b)`` as ``s * B + b``.
+    """
+    if sweep.joints is None:
+        raise InputError(sweep.source, "sweep has pwm but no joint angles: give a --calibration")
+    r = sweep.ranges if ranges is None else ranges
+    rot, trans = chain_transforms(sweep.mount, sweep.joints)
+    points, index = assemble_points(r, sweep.beam_angles, rot, trans, sweep.valid_mask(r))
+    return Cloud(points, index, sweep.n_readings, image_shape=sweep.shape)
+
+
+# ----------------------------------------------------------------------------- file I/O
+
+
+def _scalar(data, key: str, source) -> float:
+    arr = data[key]
+    if arr.shape != () and arr.size != 1:
+        raise InputError(source, f"'{key}' must be a scalar, got shape {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.number):
+        raise InputError(source, f"'{key}' must be a number, got dtype {arr.dtype}")
+    return float(arr.reshape(()))
+
+
+def read_sweep(path: str | os.PathLike) -> Sweep:
+    """Read and validate a sweep ``.npz`` (DESIGN.md "Sweep file").
+
+    Raises :class:`InputError` with a one-line message naming the file and the problem for a
+    missing key, a wrong dtype or shape, mismatched scan counts, an invalid mount, non-finite
+    joint angles or angle increment, an empty sweep, or a file that is not a (complete) zip.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "no such file")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            data = {k: npz[k] for k in npz.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+        reason = "not a zip/npz file or truncated"
+        raise InputError(path, f"{reason} ({type(exc).__name__}: {exc})") from None
+    return sweep_from_arrays(data, source=str(path))
+
+
+def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
+    """Validate a dict of arrays as a sweep (the body of :func:`read_sweep`)."""
+    for key in ("ranges", "angle_min", "angle_increment", "mount"):
+        if key not in data:
+            raise InputError(source, f"missing key '{key}'")
+    if "joints" not in data and "pwm" not in data:
+        raise InputError(source, "missing key 'joints' (or 'pwm')")
+    ranges = np.asarray(data["ranges"])
+    if ranges.ndim != 2:
+        raise InputError(source, f"'ranges' must be 2-D [scans, beams], got shape {ranges.shape}")
+    if not np.issubdtype(ranges.dtype, np.floating):
+        raise InputError(source, f"'ranges' must be float32, got dtype {ranges.dtype}")
+    if ranges.size == 0:
+        raise InputError(source, f"empty sweep (ranges shape {ranges.shape})")
+    ranges = ranges.astype(np.float32, copy=False)
+    n_scans = ranges.shape[0]
+
+    angle_min = _scalar(data, "angle_min", source)
+    angle_increment = _scalar(data, "angle_increment", source)
+    if not np.isfinite(angle_min):
+        raise InputError(source, "'angle_min' is not finite")
+    if not np.isfinite(angle_increment) or angle_increment == 0:
+        raise InputError(source, f"'angle_increment' must be finite and non-zero, got {angle_increment}")
+    range_min = _scalar(data, "range_min", source) if "range_min" in data else ERROR_CODE_MAX
+    range_max = _scalar(data, "range_max", source) if "range_max" in data else float("inf")
+    if np.isnan(range_min) or np.isnan(range_max) or range_min > range_max:
+        raise InputError(source, f"bad range limits [{range_min}, {range_max}]")
+
+    mount_raw = np.asarray(data["mount"])
+    if mount_raw.dtype.kind not in "US" or mount_raw.size != 1:
+        raise InputError(source, "'mount' must be a JSON string")
+    mount_text = mount_raw.reshape(()).item()
+    if isinstance(mount_text, bytes):
+        mount_text = mount_text.decode("utf-8", "replace")
+    mount = Mount.from_json(mount_text, source)
+
+    joints = pwm = None
+    for key in ("joints", "pwm"):
+        if key not in data:
+            continue
+        arr = np.asarray(data[key])
+        if arr.ndim == 1 and mount.n_joints == 1:
+            arr = arr[:, None]
+        if arr.ndim != 2:
+            raise InputError(source, f"'{key}' must be 2-D [scans, joints], got shape {arr.shape}")
+        if arr.shape[0] != n_scans:
+            raise InputError(
+                source, f"'ranges' has {n_scans} scans but '{key}' has {arr.shape[0]}"
+            )
+        if arr.shape[1] != mount.n_joints:
+            raise InputError(
+                source,
+                f"mount names {mount.n_joints} joints but '{key}' has {arr.shape[1]} columns",
+            )
+        if key == "joints":
+            if not np.issubdtype(arr.dtype, np.floating):
+                raise InputError(source, f"'joints' must be float64 radians, got dtype {arr.dtype}")
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                s, j = np.argwhere(bad)[0]
+                raise InputError(
+                    source, f"joint angle not finite (scan {s}, joint {j}: {arr[s, j]}); "
+                    f"{int(bad.sum())} such values"
+                )
+            joints = arr.astype(np.float64, copy=False)
+        else:
+            if not np.issubdtype(arr.dtype, np.integer):
+                raise InputError(source, f"'pwm' must be integer ticks, got dtype {arr.dtype}")
+            pwm = arr.astype(np.int64, copy=False)
+
+    stamps = None
+    if "stamps" in data:
+        stamps = np.asarray(data["stamps"], dtype=np.float64)
+        if stamps.shape != (n_scans,):
+            raise InputError(source, f"'stamps' must have shape ({n_scans},), got {stamps.shape}")
+    return Sweep(
+        ranges, angle_min, angle_increment, mount, joints, pwm, range_min, range_max, stamps,
+        source,
+    )
+
+
+def write_sweep(path: str | os.PathLike, sweep: Sweep) -> Path:
+    """Write a sweep ``.npz`` atomically (temporary file, then rename)."""
+    path = Path(path)
+    arrays = {
+        "ranges": np.asarray(sweep.ranges, dtype=np.float32),
+        "angle_min": np.float64(sweep.angle_min),
+        "angle_increment": np.float64(sweep.angle_increment),
+        "range_min": np.float64(sweep.range_min),
+        "range_max": np.float64(sweep.range_max),
+        "mount": np.array(sweep.mount.to_json()),
+    }
+    if sweep.joints is not None:
+        arrays["joints"] = np.asarray(sweep.joints, dtype=np.float64)
+    if sweep.pwm is not None:
+        arrays["pwm"] = np.asarray(sweep.pwm, dtype=np.int64)
+    if sweep.stamps is not None:
+        arrays["stamps"] = np.asarray(sweep.stamps, dtype=np.float64)
+    write_npz_atomic(path, arrays)
+    return path
+
+
+def write_npz_atomic(path: Path, arrays: dict) -> None:
+    """``numpy.savez_compressed`` to a temporary file beside ``path``, then rename, so a failed
+    write never leaves a half-written file or clobbers a good one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
+    os.close(fd)
+    try:
+        np.savez_compressed(tmp, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,108 @@
+import numpy as np
+import pytest
+
+from drivable.geometry import (
+    Joint, Mount, chain_transforms, laser_point, pan_tilt_mount, roll_tilt_mount, rot_x, rot_y,
+    rot_z, translation,
+)
+from drivable.sweep import Sweep, assemble
+
+
+def _sweep(ranges, joints, mount, angle_min=-1.0, inc=0.01):
+    return Sweep(np.asarray(ranges, np.float32), angle_min, inc, mount, np.asarray(joints, float))
+
+
+def test_all_joints_zero_gives_laser_point():
+    """Thesis, below eq. 3.4: with all angles zero, p_L3D = p_L."""
+    rng = np.random.default_rng(0)
+    ranges = rng.uniform(0.1, 5.0, size=(3, 50))
+    for mount in (roll_tilt_mount(0.07, 0.05), pan_tilt_mount(0.03, 0.05)):
+        sw = _sweep(ranges, np.zeros((3, 2)), mount)
+        cloud = assemble(sw)
+        phi = sw.beam_angles[cloud.index % 50]
+        d = sw.ranges.reshape(-1)[cloud.index].astype(float)
+        expected = np.stack([d * np.cos(phi), d * np.sin(phi), np.zeros_like(d)], axis=1)
+        np.testing.assert_allclose(cloud.points, expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("beta_deg", [5.0, 12.5, 30.0, 60.0])
+def test_tilted_beam_meets_floor(beta_deg):
+    """Tilt beta about an axis r below the laser centre, floor h below the axis: the beam at
+    phi = 0 meets the floor at d = (h + r cos beta) / sin beta, i.e. at z = -(h + r) and
+    x = r sin beta + d cos beta."""
+    r, h = 0.04, 0.35
+    beta = np.radians(beta_deg)
+    d = (h + r * np.cos(beta)) / np.sin(beta)
+    mount = Mount((Joint("tilt", "y", (0.0, 0.0, -r)),))
+    # float32 ranges would round d: use float64 through assemble_points via a float64 sweep
+    sw = Sweep(np.array([[d]], dtype=np.float64), 0.0, 0.01, mount, np.array([[beta]]))
+    p = assemble(sw).points[0]
+    assert abs(p[2] - (-(h + r))) < 1e-9
+    assert abs(p[0] - (r * np.sin(beta) + d * np.cos(beta))) < 1e-9
+    assert abs(p[1]) < 1e-12
+
+
+def test_roll_tilt_hand_computed_point():
+    # roll gamma = 20 deg about x through (0,0,-0.06); tilt beta = 15 deg about y through
+    # (0,0,-0.04); reading d = 2 m at phi = 30 deg.
+    g, b, phi, d = np.radians(20), np.radians(15), np.radians(30), 2.0
+    rx, ry = 0.06, 0.04
+    pl = np.array([d * np.cos(phi), d * np.sin(phi), 0.0])
+    # inner joint first: tilt
+    q = np.array([0, 0, -ry]) + rot_y(b)[:3, :3] @ (pl - np.array([0, 0, -ry]))
+    p = np.array([0, 0, -rx]) + rot_x(g)[:3, :3] @ (q - np.array([0, 0, -rx]))
+    # the same by hand, written out
+    x1 = np.cos(b) * pl[0] + np.sin(b) * (pl[2] + ry)
+    z1 = -np.sin(b) * pl[0] + np.cos(b) * (pl[2] + ry) - ry
+    y1 = pl[1]
+    y2 = np.cos(g) * y1 - np.sin(g) * (z1 + rx)
+    z2 = np.sin(g) * y1 + np.cos(g) * (z1 + rx) - rx
+    np.testing.assert_allclose(p, [x1, y2, z2], atol=1e-12)
+    sw = Sweep(np.array([[d]]), phi, 0.01, roll_tilt_mount(rx, ry), np.array([[g, b]]))
+    np.testing.assert_allclose(assemble(sw).points[0], [x1, y2, z2], atol=1e-12)
+
+
+def test_pan_tilt_hand_computed_point():
+    a, b, phi, d = np.radians(-25), np.radians(10), np.radians(-40), 3.0
+    rz, ry = 0.03, 0.05
+    pl = np.array([d * np.cos(phi), d * np.sin(phi), 0.0])
+    x1 = np.cos(b) * pl[0] + np.sin(b) * ry
+    z1 = -np.sin(b) * pl[0] + np.cos(b) * ry - ry
+    y1 = pl[1]
+    x2 = np.cos(a) * x1 - np.sin(a) * (y1 - rz)
+    y2 = np.sin(a) * x1 + np.cos(a) * (y1 - rz) + rz
+    sw = Sweep(np.array([[d]]), phi, 0.01, pan_tilt_mount(rz, ry), np.array([[a, b]]))
+    np.testing.assert_allclose(assemble(sw).points[0], [x2, y2, z1], atol=1e-12)
+
+
+def test_chain_matches_homogeneous_matrix_product():
+    """The vectorised chain equals the thesis' 4x4 product T(c) R T(-c) per joint."""
+    rng = np.random.default_rng(3)
+    mount = Mount((Joint("a", "z", (0.1, -0.2, 0.05)), Joint("b", "x", (0.0, 0.3, -0.1)),
+                   Joint("c", "y", (0.02, 0.0, -0.04))))
+    joints = rng.uniform(-1, 1, size=(5, 3))
+    rot, trans = chain_transforms(mount, joints)
+    rots = {"x": rot_x, "y": rot_y, "z": rot_z}
+    for s in range(5):
+        m = np.eye(4)
+        for j, joint in enumerate(mount.joints):
+            c = np.array(joint.offset)
+            m = m @ translation(c) @ rots[joint.axis](joints[s, j]) @ translation(-c)
+        np.testing.assert_allclose(rot[s], m[:3, :3], atol=1e-12)
+        np.testing.assert_allclose(trans[s], m[:3, 3], atol=1e-12)
+    p = laser_point(2.0, 0.3)
+    assert p.shape == (4,) and p[3] == 1.0
+
+
+def test_positive_tilt_looks_down():
+    sw = _sweep([[1.0]], [[0.0, 0.2]], roll_tilt_mount(), angle_min=0.0)
+    assert assemble(sw).points[0, 2] < 0
+
+
+def test_invalid_readings_never_become_points():
+    ranges = np.array([[1.0, np.nan, 0.01, np.inf, 0.0, 2.0]], np.float32)
+    sw = _sweep(ranges, [[0.0, 0.0]], roll_tilt_mount())
+    cloud = assemble(sw)
+    assert cloud.index.tolist() == [0, 5]
+    labels = cloud.per_reading(np.array([7, 9], np.uint8))
+    assert labels.tolist() == [7, 0, 0, 0, 0, 9]

@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+
+from drivable.errors import InputError
+from drivable.io import read_cloud, write_cloud
+
+
+@pytest.fixture
+def points():
+    rng = np.random.default_rng(5)
+    return rng.uniform(-50, 50, size=(1000, 3)).astype(np.float32).astype(np.float64)
+
+
+@pytest.mark.parametrize("suffix", [".npy", ".ply", ".pcd"])
+def test_round_trip(tmp_path, points, suffix):
+    p = write_cloud(tmp_path / f"c{suffix}", points, intensity=np.arange(1000, dtype=np.float32))
+    cloud = read_cloud(p)
+    np.testing.assert_array_equal(cloud.points, points)
+    np.testing.assert_array_equal(cloud.intensity, np.arange(1000))
+    assert cloud.index.tolist() == list(range(1000)) and cloud.n_readings == 1000
+
+
+def test_kitti_bin(tmp_path, points):
+    rec = np.hstack([points, np.full((1000, 1), 0.5)]).astype("<f4")
+    p = tmp_path / "000000.bin"
+    rec.tofile(p)
+    cloud = read_cloud(p)
+    np.testing.assert_array_equal(cloud.points, points)
+    assert np.all(cloud.intensity == 0.5)
+
+
+def test_ascii_ply(tmp_path):
+    p = tmp_path / "a.ply"
+    p.write_text("ply\nformat ascii 1.0\ncomment hi\nelement vertex 2\nproperty float x\n"
+                 "property float y\nproperty float z\nproperty uchar ring\nend_header\n"
+                 "1 2 3 4\n-1.5 0 2 7\n")
+    cloud = read_cloud(p)
+    np.testing.assert_array_equal(cloud.points, [[1, 2, 3], [-1.5, 0, 2]])
+    assert cloud.ring.tolist() == [4, 7]
+
+
+def test_bad_files(tmp_path, points):
+    p = tmp_path / "x.bin"
+    p.write_bytes(b"\0" * 17)
+    with pytest.raises(InputError, match="not a multiple of 16 B"):
+        read_cloud(p)
+    p = tmp_path / "nan.npy"
+    bad = points.copy(); bad[7, 1] = np.nan
+    np.save(p, bad)
+    with pytest.raises(InputError, match="1 points have NaN or infinite coordinates .first at index 7"):
+        read_cloud(p)
+    p = tmp_path / "five.npy"
+    np.save(p, np.zeros((3, 5)))
+    with pytest.raises(InputError, match="N x 3 or N x 4"):
+        read_cloud(p)
+    p = tmp_path / "nofields.ply"
+    p.write_text("ply\nformat ascii 1.0\nelement vertex 1\nproperty float a\nend_header\n1\n")
+    with pytest.raises(InputError, match="no x, y, z"):
+        read_cloud(p)
+    p = tmp_path / "short.ply"
+    write_cloud(p, points)
+    p.write_bytes(p.read_bytes()[:-10])
+    with pytest.raises(InputError, match="PLY body has"):
+        read_cloud(p)
+    p = tmp_path / "junk.pcd"
+    p.write_text("not a pcd")
+    with pytest.raises(InputError, match="not a readable PCD"):
+        read_cloud(p)
+    with pytest.raises(InputError, match="unknown point-cloud extension"):
+        read_cloud(tmp_path / "a.xyz")
