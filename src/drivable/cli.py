@@ -67,6 +67,58 @@ def assemble(
     console.print(table)
 
 
+@app.command()
+def simulate(
+    scene: str = typer.Argument(None, help="Scene name (see --list), or 'calibration'."),
+    out: Path = typer.Option(None, "--out", "-o", help="Sweep (or calibration log) .npz to write."),
+    seed: int = typer.Option(0, help="Seed of the scene and of the sensor noise."),
+    plan: str = typer.Option("nod", help="Scan plan: nod, roll, roll90 or pan."),
+    sensor_height: float = typer.Option(0.45, help="Laser centre above the floor, metres."),
+    axis: str = typer.Option("tilt", help="For 'calibration': tilt or roll."),
+    list_scenes: bool = typer.Option(False, "--list", help="List the scenes and exit."),
+):
+    """Simulate the thesis' scanner (Hokuyo URG-04LX on a roll-tilt servo unit) in a rescue
+    arena; write the sweep and its truth (SWEEP.truth.npz beside it).
+
+    Examples: drivable simulate --list; drivable simulate stepfield --seed 3 --out sf.npz;
+    drivable simulate calibration --out log.npz
+    """
+    from .sim import SCENES, build_scene, simulate_sweep, truth_path_for, write_truth
+    from .sim.scanner import PLANS, simulate_calibration
+    from .sweep import write_npz_atomic, write_sweep
+
+    if list_scenes or scene is None:
+        table = Table(title="scenes")
+        table.add_column("name"); table.add_column("what it holds")
+        for name in SCENES:
+            table.add_row(name, build_scene(name).description)
+        table.add_row("calibration", "a calibration log: the servo stepped over a flat floor")
+        console.print(table)
+        return
+    with _user_errors():
+        if out is None:
+            raise InputError(scene, "give --out FILE.npz")
+        if scene == "calibration":
+            if axis not in ("tilt", "roll"):
+                raise InputError(axis, "axis must be tilt or roll")
+            log = simulate_calibration(axis, seed=seed)
+            write_npz_atomic(out, log)
+            console.print(f"calibration log ({axis}): {log['pwm'].size} PWM values "
+                          f"{log['pwm'].min()}-{log['pwm'].max()} -> {out}")
+            return
+        if scene not in SCENES:
+            raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)}, calibration)")
+        if plan not in PLANS:
+            raise InputError(plan, f"unknown scan plan (known: {', '.join(PLANS)})")
+        sweep, truth = simulate_sweep(build_scene(scene, seed), plan=plan, seed=seed,
+                                      sensor_height=sensor_height)
+        write_sweep(out, sweep)
+        tpath = write_truth(truth_path_for(out), truth)
+    valid = int(sweep.valid_mask().sum())
+    console.print(f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
+                  f"readings -> {out} (truth: {tpath.name})")
+
+
 def main() -> None:
     app()
 

@@ -1,0 +1,247 @@
+"""A simulated Hokuyo URG-04LX on the thesis' servo mounts, taking a scan plan.
+
+A scan plan is a list of joint-angle tuples, one scan per tuple, like the thesis'
+``GetLaserscanDirectedM`` request (appendix A.1.3). The sweep file records what the robot
+knows (the commanded angles and PWM values); the truth records the real servo angles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..geometry import Joint, Mount, chain_transforms, pan_tilt_mount, roll_tilt_mount
+from ..sweep import Sweep
+from .raycast import cast
+from .scene import Scene
+from .servo import ROLL_SERVO, TILT_SERVO, ServoModel
+from .truth import Truth, label_hits, cell_truth
+
+
+class LaserModel(BaseModel):
+    """A 2-D laser scanner. Defaults: Hokuyo URG-04LX (SCIP 2.0 ``PP``: steps 44-725, front
+    step 384, 1024 steps per turn, 20-5600 mm)."""
+
+    model_config = ConfigDict(frozen=True)
+
+    n_beams: int = Field(682, description="beams per scan")
+    angle_min: float = Field(-340 * 2 * np.pi / 1024, description="first beam, rad")
+    angle_increment: float = Field(2 * np.pi / 1024, description="beam step, rad (0.352 deg)")
+    range_min: float = Field(0.02, description="m")
+    range_max: float = Field(5.6, description="m")
+    noise_near: float = Field(0.010, description="range noise std up to 1 m, m")
+    noise_rel: float = Field(0.01, description="range noise std beyond 1 m, share of range")
+    mixed_pixel_jump: float = Field(0.15, description="range jump between beams that mixes, m")
+    mixed_pixel_rate: float = Field(0.3, description="share of jump beams that read a mix")
+    outlier_rate: float = Field(0.0005, description="share of readings that are random")
+
+    @property
+    def beam_angles(self) -> np.ndarray:
+        return self.angle_min + self.angle_increment * np.arange(self.n_beams)
+
+
+HOKUYO_URG04LX = LaserModel()
+
+
+def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
+    """Joint angles ``[S, 2]`` in degrees, chain order (roll, tilt) or (pan, tilt).
+
+    ``nod``: tilt 0 -> 44 deg, roll 0 (the default, thesis Fig. 4.1); ``roll``: roll -25 ->
+    +25 deg at 30 deg tilt (Fig. 4.2 left); ``roll90``: roll at +90 deg, tilt swept -7 ->
+    +44 deg (Fig. 4.2 right); ``pan``: pan -60 -> +60 deg at 25 deg tilt (pan-tilt mount).
+    """
+    if kind == "nod":
+        n = n_scans or 86
+        return np.stack([np.zeros(n), np.linspace(0.0, 44.0, n)], axis=1)
+    if kind == "roll":
+        n = n_scans or 101
+        return np.stack([np.linspace(-25.0, 25.0, n), np.full(n, 30.0)], axis=1)
+    if kind == "roll90":
+        n = n_scans or 90
+        return np.stack([np.full(n, 90.0), np.linspace(-7.0, 44.0, n)], axis=1)
+    if kind == "pan":
+        n = n_scans or 121
+        return np.stack([np.linspace(-60.0, 60.0, n), np.full(n, 25.0)], axis=1)
+    raise ValueError(f"unknown scan plan {kind!r} (nod, roll, roll90, pan)")
+
+
+PLANS = ("nod", "roll", "roll90", "pan")
+
+
+def _scan_plane_candidates(origins_s, normals_s, n_beams):
+    """Broad phase: a box can only be hit by the scans whose plane passes within its radius."""
+    def candidates(k, box):
+        dist = np.abs(np.einsum("si,si->s", box.center - origins_s, normals_s))
+        scans = np.flatnonzero(dist <= box.radius)
+        if scans.size == origins_s.shape[0]:
+            return None
+        return (scans[:, None] * n_beams + np.arange(n_beams)).reshape(-1)
+    return candidates
+
+
+def simulate_sweep(
+    scene: Scene,
+    *,
+    plan: str | np.ndarray = "nod",
+    mount: Mount | None = None,
+    sensor_height: float = 0.45,
+    laser: LaserModel = HOKUYO_URG04LX,
+    servos: tuple[ServoModel, ServoModel] | None = None,
+    max_slope_deg: float = 20.0,
+    seed: int = 0,
+    robot_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> tuple[Sweep, Truth]:
+    """Scan ``scene`` once and return the sweep (what the robot records) and its truth.
+
+    ``plan`` is a preset name (see :func:`scan_plan`) or ``[S, J]`` joint angles in degrees.
+    ``robot_pose`` ``(x, y, yaw)`` places the robot in the scene (metres, radians).
+    """
+    rng = np.random.default_rng(seed)
+    if mount is None:
+        mount = pan_tilt_mount(sensor_height=sensor_height) if (isinstance(plan, str) and plan == "pan") \
+            else roll_tilt_mount(sensor_height=sensor_height)
+    plan_deg = scan_plan(plan) if isinstance(plan, str) else np.asarray(plan, float)
+    if servos is None:
+        servos = (ROLL_SERVO, TILT_SERVO)
+    # the robot commands PWM ticks; it believes the nominal angle of each command
+    pwm = np.stack([servos[j].ticks(plan_deg[:, j]) for j in range(plan_deg.shape[1])], axis=1)
+    commanded = np.stack([servos[j].angle_deg(pwm[:, j]) for j in range(pwm.shape[1])], axis=1)
+    real = np.stack([servos[j].run(pwm[:, j], rng) for j in range(pwm.shape[1])], axis=1)
+
+    # rays of the real mechanism, in the world frame of the scene
+    rot, trans = chain_transforms(mount, np.radians(real))
+    x, y, yaw = robot_pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    world_rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    sensor = np.array([x, y, sensor_height])
+    rot_w = world_rot @ rot
+    origins_s = trans @ world_rot.T + sensor
+    phi = laser.beam_angles
+    n_scans, n_beams = plan_deg.shape[0], laser.n_beams
+    dirs = (np.cos(phi)[None, :, None] * rot_w[:, None, :, 0]
+            + np.sin(phi)[None, :, None] * rot_w[:, None, :, 1]).reshape(-1, 3)
+    origins = np.repeat(origins_s, n_beams, axis=0)
+    t, box, normal = cast(origins, dirs, scene.boxes,
+                          _scan_plane_candidates(origins_s, rot_w[:, :, 2], n_beams))
+
+    ranges, wild = _hokuyo_readings(t.reshape(n_scans, n_beams), laser, rng)
+    hit_world = origins + dirs * np.where(np.isfinite(t), t, np.nan)[:, None]
+    labels, _ = label_hits(scene, hit_world, box, normal, max_slope_deg)
+    labels = labels.reshape(n_scans, n_beams)
+    mixed = _apply_mixed_pixels(ranges, t.reshape(n_scans, n_beams), laser, rng)
+    valid = (ranges > laser.range_min) & (ranges <= laser.range_max)
+    labels[mixed | wild | ~valid] = 0
+    # the cloud frame: the laser centre at rest, axes of the robot
+    to_cloud = lambda p: (p - sensor) @ world_rot  # noqa: E731
+    points = to_cloud(hit_world).reshape(n_scans, n_beams, 3).astype(np.float32)
+    points[~valid] = np.nan
+    edges = scene.cliff_edges.reshape(-1, 2)
+    edges_c = ((edges - sensor[:2]) @ world_rot[:2, :2]).reshape(-1, 2, 2)
+    normals_c = scene.cliff_normals @ world_rot[:2, :2]
+    cell_labels, cell_origin, cell_res = cell_truth(scene, sensor, world_rot, max_slope_deg)
+
+    sweep = Sweep(
+        ranges.astype(np.float32), laser.angle_min, laser.angle_increment, mount,
+        np.radians(commanded), pwm, laser.range_min, laser.range_max,
+        np.arange(n_scans) * 0.1, source=f"simulated {scene.name}",
+    )
+    truth = Truth(
+        labels=labels.astype(np.uint8), points=points, surface=box.reshape(n_scans, n_beams),
+        true_joints=np.radians(real), cell_labels=cell_labels, cell_origin=cell_origin,
+        cell_resolution=cell_res, cliff_edges=edges_c, cliff_normals=normals_c,
+        surface_names=[b.name for b in scene.boxes], surface_roles=[b.role for b in scene.boxes],
+        scene=scene.name, seed=seed, sensor_height=sensor_height, max_slope_deg=max_slope_deg,
+    )
+    return sweep, truth
+
+
+def _hokuyo_readings(t: np.ndarray, laser: LaserModel, rng) -> tuple[np.ndarray, np.ndarray]:
+    """True distances -> what the URG-04LX reports: noise that grows with range, millimetre
+    steps, error codes (0-19 mm) where no echo returns or out of range, rare outliers.
+    Returns the readings and the mask of outliers."""
+    d = t.copy()
+    sigma = np.where(d <= 1.0, laser.noise_near, laser.noise_rel * np.where(np.isfinite(d), d, 0))
+    noisy = d + rng.normal(size=d.shape) * sigma
+    no_echo = ~np.isfinite(d) | (noisy > laser.range_max) | (noisy < laser.range_min)
+    out = np.round(np.where(no_echo, 0.0, noisy) * 1000.0) / 1000.0
+    codes = rng.integers(0, 20, size=d.shape) / 1000.0
+    out = np.where(no_echo, codes, out)
+    wild = (rng.random(d.shape) < laser.outlier_rate) & ~no_echo
+    out[wild] = np.round(rng.uniform(laser.range_min + 0.01, out[wild]) * 1000) / 1000
+    return out, wild
+
+
+def _apply_mixed_pixels(ranges, t, laser: LaserModel, rng) -> np.ndarray:
+    """At a range jump between neighbouring beams, some readings fall between the two
+    surfaces (mixed pixels). Returns the mask of readings so changed (and the outliers)."""
+    finite = np.isfinite(t)
+    jump = np.zeros_like(finite)
+    tf = np.where(finite, t, 0.0)
+    big = finite[:, :-1] & finite[:, 1:] & (np.abs(tf[:, :-1] - tf[:, 1:]) > laser.mixed_pixel_jump)
+    jump[:, 1:] |= big
+    mix = jump & (rng.random(t.shape) < laser.mixed_pixel_rate)
+    s_idx, b_idx = np.nonzero(mix)
+    w = rng.uniform(0.2, 0.8, size=s_idx.size)
+    ranges[s_idx, b_idx] = np.round((w * t[s_idx, b_idx] + (1 - w) * t[s_idx, b_idx - 1]) * 1000) / 1000
+    return mix
+
+
+def simulate_calibration(
+    axis: str = "tilt",
+    *,
+    n_pwm: int = 60,
+    repeats: int = 3,
+    axis_height: float = 0.41,
+    radius: float = 0.04,
+    laser: LaserModel = HOKUYO_URG04LX,
+    servo: ServoModel | None = None,
+    spoil_share: float = 0.0,
+    seed: int = 0,
+) -> dict:
+    """A calibration log (DESIGN.md "Calibration log"): the servo is stepped through PWM
+    values over a flat floor and ``repeats`` scans are taken at each. ``spoil_share`` of the
+    PWM values see an object (a foot, a cable) in front of the laser. The true ticks per
+    degree and offset go into the log as ``true_ticks_per_degree``, ``true_offset_ticks``.
+    """
+    rng = np.random.default_rng(seed)
+    servo = servo or (TILT_SERVO if axis == "tilt" else ROLL_SERVO)
+    if axis == "tilt":
+        lo_deg, hi_deg = 6.0, float(servo.angle_deg(servo.pwm_max))
+    elif axis == "roll":
+        lo_deg, hi_deg = 6.0, float(servo.angle_deg(servo.pwm_max))
+    else:
+        raise ValueError("axis must be 'tilt' or 'roll'")
+    pwm = np.unique(servo.ticks(np.linspace(lo_deg, hi_deg, n_pwm)))
+    real = servo.run(np.repeat(pwm, repeats), rng)  # per scan, jitter included
+    angles = np.radians(real)
+    phi = laser.beam_angles
+    # the floor at distance h below the axis; the laser r above the axis, turned by the angle
+    mount = Mount((Joint(axis, "y" if axis == "tilt" else "x", (0.0, 0.0, -radius)),))
+    rot, trans = chain_transforms(mount, angles[:, None])
+    dirs = np.cos(phi)[None, :, None] * rot[:, None, :, 0] + np.sin(phi)[None, :, None] * rot[:, None, :, 1]
+    floor_z = -(axis_height + radius)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (floor_z - trans[:, None, 2]) / dirs[..., 2]
+    t = np.where(t > 0, t, np.inf)
+    ranges, _ = _hokuyo_readings(t, laser, rng)
+    n_spoiled = int(round(spoil_share * pwm.size))
+    spoiled = rng.choice(pwm.size, size=n_spoiled, replace=False) if n_spoiled else np.array([], int)
+    centre = np.argmin(np.abs(phi - (0.0 if axis == "tilt" else -np.pi / 2)))
+    for k in spoiled:  # an object 40-80 % of the way to the floor over a dozen beams
+        rows = slice(k * repeats, (k + 1) * repeats)
+        cols = slice(centre - rng.integers(0, 6), centre + rng.integers(6, 12))
+        ranges[rows, cols] *= rng.uniform(0.4, 0.8)
+    return {
+        "pwm": pwm,
+        "ranges": ranges.reshape(pwm.size, repeats, -1).astype(np.float32),
+        "angle_min": np.float64(laser.angle_min),
+        "angle_increment": np.float64(laser.angle_increment),
+        "axis": np.array(axis),
+        "axis_height": np.float64(axis_height),
+        "radius": np.float64(radius),
+        "true_ticks_per_degree": np.float64(servo.ticks_per_degree),
+        "true_offset_ticks": np.float64(servo.offset_ticks),
+        "true_deadband_ticks": np.float64(servo.deadband_ticks),
+        "true_angles_deg": real.reshape(pwm.size, repeats),
+        "spoiled": np.isin(np.arange(pwm.size), spoiled),
+    }

@@ -1,0 +1,80 @@
+"""Scene primitives: oriented boxes with a truth role, and cliff edges as segments.
+
+World frame of a scene: floor top at z = 0, the robot at the origin looking along +x.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# What the robot can do with a surface (the truth of thesis 3.4's scenarios):
+GROUND = "ground"        # top drivable (floor, reachable platform); sides obstacle
+RAMP = "ramp"            # top drivable when not steeper than max_slope; sides obstacle
+OBSTACLE = "obstacle"    # every face an obstacle (posts, bars, walls, boxes)
+LOWER = "lower"          # ground below a drop the robot cannot reach: truth left out
+GAP_FLOOR = "gap_floor"  # what the laser sees through the gaps of a slotted floor: left out
+PIT = "pit"              # bottom and walls of a hole: obstacle
+ROLES = (GROUND, RAMP, OBSTACLE, LOWER, GAP_FLOOR, PIT)
+
+
+def rotation_z(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def rotation_y(pitch: float) -> np.ndarray:
+    c, s = np.cos(pitch), np.sin(pitch)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+@dataclass(frozen=True, eq=False)
+class Box:
+    """An oriented box: ``center`` (m), ``half`` extents (m) along its own axes, and
+    ``rotation`` whose columns are those axes in the world."""
+
+    center: np.ndarray
+    half: np.ndarray
+    rotation: np.ndarray
+    role: str
+    name: str
+
+    @classmethod
+    def aligned(cls, lo, hi, role: str, name: str, yaw: float = 0.0) -> "Box":
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        return cls((lo + hi) / 2, (hi - lo) / 2, rotation_z(yaw), role, name)
+
+    @property
+    def radius(self) -> float:
+        return float(np.linalg.norm(self.half))
+
+    @property
+    def top_slope_deg(self) -> float:
+        """Slope of the face whose normal is most vertical."""
+        return float(np.degrees(np.arccos(np.abs(self.rotation[2]).max())))
+
+    def footprint_distance(self, xy: np.ndarray) -> np.ndarray:
+        """xy distance from points ``[N, 2]`` to the box's footprint (0 inside). Exact for
+        boxes turned about z only, which all obstacles are."""
+        local = (xy - self.center[:2]) @ self.rotation[:2, :2]
+        excess = np.maximum(np.abs(local) - self.half[:2], 0.0)
+        return np.hypot(excess[:, 0], excess[:, 1])
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A named, seeded arena: boxes and the cliff edges (segments ``[E, 2, 2]`` in world xy,
+    with ``cliff_normals [E, 2]`` pointing to the near, drivable side)."""
+
+    name: str
+    description: str
+    boxes: list[Box]
+    cliff_edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)))
+    cliff_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    seed: int = 0
+
+    def __post_init__(self):
+        for b in self.boxes:
+            if b.role not in ROLES:
+                raise ValueError(f"box {b.name}: unknown role {b.role!r}")

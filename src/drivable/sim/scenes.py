@@ -1,0 +1,185 @@
+"""Named, seeded RoboCup-Rescue-like scenes built from boxes (thesis 3.4, Figs. 3.4, 3.6, 4.7).
+
+Every scene has the robot at the origin looking along +x, the floor top at z = 0, and walls
+so that the laser sees a closed arena. Sizes in metres.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, Box, Scene, rotation_y
+
+FLOOR_THICKNESS = 0.05
+
+
+def _floor(x0=-1.0, x1=4.5, y0=-3.0, y1=3.0, z=0.0, role=GROUND, name="floor") -> Box:
+    return Box.aligned((x0, y0, z - FLOOR_THICKNESS), (x1, y1, z), role, name)
+
+
+def _walls(x0=-1.0, x1=4.5, y0=-3.0, y1=3.0, height=0.8, z0=-1.0) -> list[Box]:
+    t = 0.05
+    return [
+        Box.aligned((x1, y0, z0), (x1 + t, y1, height), OBSTACLE, "wall_front"),
+        Box.aligned((x0 - t, y0, z0), (x0, y1, height), OBSTACLE, "wall_back"),
+        Box.aligned((x0, y1, z0), (x1, y1 + t, height), OBSTACLE, "wall_left"),
+        Box.aligned((x0, y0 - t, z0), (x1, y0, height), OBSTACLE, "wall_right"),
+    ]
+
+
+def stepfield(rng: np.random.Generator, x0: float, y0: float, nx: int = 8, ny: int = 8,
+              post: float = 0.10, h_lo: float = 0.05, h_hi: float = 0.30) -> list[Box]:
+    """Square posts of random heights side by side, as in thesis Fig. 3.4."""
+    heights = rng.uniform(h_lo, h_hi, size=(nx, ny))
+    return [
+        Box.aligned((x0 + i * post, y0 + j * post, 0.0),
+                    (x0 + (i + 1) * post, y0 + (j + 1) * post, heights[i, j]),
+                    OBSTACLE, f"post_{i}_{j}")
+        for i in range(nx) for j in range(ny)
+    ]
+
+
+def ramp(x0: float, y0: float, y1: float, slope_deg: float, length: float,
+         platform: float = 0.6, name: str = "ramp") -> list[Box]:
+    """A pitched slab from the floor at x0 up along +x, and the platform it leads onto."""
+    a = np.radians(slope_deg)
+    rise = length * np.sin(a)
+    run = length * np.cos(a)
+    # thick enough that its underside stays below the floor: a solid ramp, not a plank
+    t = length * np.tan(a) + 0.02
+    # slab centre: top face passes through (x0, 0) and (x0 + run, rise)
+    rot = rotation_y(-a)  # pitch up toward +x
+    top_mid = np.array([x0 + run / 2, (y0 + y1) / 2, rise / 2])
+    centre = top_mid - rot[:, 2] * t / 2
+    slab = Box(centre, np.array([length / 2, (y1 - y0) / 2, t / 2]), rot, RAMP, name)
+    boxes = [slab]
+    if platform > 0:
+        boxes.append(Box.aligned((x0 + run, y0, 0.0), (x0 + run + platform, y1, rise),
+                                 GROUND if slope_deg <= 45 else OBSTACLE, f"{name}_platform"))
+    return boxes
+
+
+def _scene_floor(rng):
+    return Scene("floor", "an empty, flat floor inside four walls", [_floor(), *_walls()])
+
+
+def _scene_stepfield(rng):
+    return Scene("stepfield", "an 8 x 8 stepfield of 10 cm posts, 5-30 cm high, 1.2 m ahead",
+                 [_floor(), *_walls(), *stepfield(rng, 1.2, -0.4)])
+
+
+def _scene_ramp(slope):
+    def build(rng):
+        return Scene(f"ramp{slope}", f"a {slope} deg ramp 1.2 m ahead onto a platform",
+                     [_floor(), *_walls(), *ramp(1.2, -0.6, 0.6, slope, 1.0)])
+    return build
+
+
+def _scene_bar(rng):
+    bar = Box.aligned((1.5, -1.0, 0.0), (1.55, 1.0, 0.04), OBSTACLE, "bar")
+    return Scene("bar", "a 4 cm high, 5 cm wide bar screwed to the floor 1.5 m ahead "
+                 "(thesis Fig. 4.7)", [_floor(), *_walls(), bar])
+
+
+def _scene_box(rng):
+    box = Box.aligned((1.5, -0.3, 0.0), (1.9, 0.3, 0.30), OBSTACLE, "box", yaw=0.3)
+    return Scene("box", "a 40 x 60 x 30 cm box 1.5 m ahead, turned 17 deg",
+                 [_floor(), *_walls(), box])
+
+
+def _scene_wall(rng):
+    wall = Box.aligned((1.8, -1.5, 0.0), (1.85, 0.2, 0.8), OBSTACLE, "inner_wall")
+    return Scene("wall", "an inner wall 1.8 m ahead, open on the left", [_floor(), *_walls(), wall])
+
+
+def _scene_cliff(rng):
+    edge_x = 2.0
+    boxes = [_floor(x1=edge_x), _floor(x0=edge_x, z=-0.6, role=LOWER, name="lower_floor"),
+             *_walls(z0=-1.0)]
+    edges = np.array([[[edge_x, -3.0], [edge_x, 3.0]]])
+    return Scene("cliff", "the floor ends 2 m ahead and drops 60 cm (thesis Fig. 3.6)",
+                 boxes, edges, np.array([[-1.0, 0.0]]))
+
+
+def _scene_hole(rng):
+    hx0, hx1, hy0, hy1 = 1.5, 2.1, -0.4, 0.4
+    boxes = [
+        _floor(x1=hx0, name="floor_near"), _floor(x0=hx1, name="floor_far"),
+        _floor(x0=hx0, x1=hx1, y1=hy0, name="floor_right"),
+        _floor(x0=hx0, x1=hx1, y0=hy1, name="floor_left"),
+        Box.aligned((hx0, hy0, -0.55), (hx1, hy1, -0.5), PIT, "hole_bottom"),
+        *_walls(),
+    ]
+    edges = np.array([[[hx0, hy0], [hx0, hy1]], [[hx1, hy0], [hx1, hy1]],
+                      [[hx0, hy0], [hx1, hy0]], [[hx0, hy1], [hx1, hy1]]])
+    normals = np.array([[-1.0, 0], [1.0, 0], [0, -1.0], [0, 1.0]])
+    return Scene("hole", "a 60 x 80 cm hole, 50 cm deep, 1.5 m ahead", boxes, edges, normals)
+
+
+def _scene_stairs(rng):
+    edge_x, step_run, step_rise = 1.8, 0.28, 0.18
+    boxes = [_floor(x1=edge_x), *_walls(z0=-1.5)]
+    for k in range(1, 6):
+        x0 = edge_x + (k - 1) * step_run
+        x1 = 4.5 if k == 5 else x0 + step_run
+        boxes.append(Box.aligned((x0, -3.0, -k * step_rise - FLOOR_THICKNESS), (x1, 3.0, -k * step_rise),
+                                 LOWER, f"step_{k}"))
+    edges = np.array([[[edge_x, -3.0], [edge_x, 3.0]]])
+    return Scene("stairs", "descending stairs 1.8 m ahead: 18 cm steps, 28 cm deep",
+                 boxes, edges, np.array([[-1.0, 0.0]]))
+
+
+def _scene_slotted(rng):
+    boxes = [Box.aligned((-1.0, -3.0, -0.35), (4.5, 3.0, -0.30), GAP_FLOOR, "under_floor"),
+             _floor(x1=1.0, name="floor_near"), *_walls(z0=-1.0)]
+    x, k = 1.0, 0
+    while x < 4.5:
+        plank = 0.20
+        boxes.append(Box.aligned((x + 0.02, -3.0, -FLOOR_THICKNESS),
+                                 (min(x + 0.02 + plank, 4.5), 3.0, 0.0), GROUND, f"plank_{k}"))
+        x += 0.02 + plank
+        k += 1
+    return Scene("slotted", "a floor of 20 cm planks with 2 cm gaps from 1 m on, drivable",
+                 boxes)
+
+
+def _scene_arena(rng):
+    """The default arena: a stepfield, a 15 deg ramp, a bar and a cliff, as in the thesis."""
+    edge_x = 3.0
+    boxes = [
+        _floor(x1=edge_x, name="floor"),
+        _floor(x0=edge_x, z=-0.6, role=LOWER, name="lower_floor"),
+        *_walls(z0=-1.0),
+        *stepfield(rng, 1.3, 0.5, nx=6, ny=6),
+        *ramp(1.1, -1.6, -0.8, 15.0, 1.0, platform=0.5),
+        Box.aligned((1.4, -0.5, 0.0), (1.45, 0.3, 0.04), OBSTACLE, "bar"),
+    ]
+    edges = np.array([[[edge_x, -3.0], [edge_x, 3.0]]])
+    return Scene("arena", "the default: a stepfield, a 15 deg ramp, a bar and a cliff 3 m ahead",
+                 boxes, edges, np.array([[-1.0, 0.0]]))
+
+
+SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
+    "arena": _scene_arena,
+    "floor": _scene_floor,
+    "stepfield": _scene_stepfield,
+    "ramp15": _scene_ramp(15),
+    "ramp30": _scene_ramp(30),
+    "bar": _scene_bar,
+    "box": _scene_box,
+    "wall": _scene_wall,
+    "cliff": _scene_cliff,
+    "hole": _scene_hole,
+    "stairs": _scene_stairs,
+    "slotted": _scene_slotted,
+}
+
+
+def build_scene(name: str, seed: int = 0) -> Scene:
+    if name not in SCENES:
+        raise KeyError(name)
+    scene = SCENES[name](np.random.default_rng(seed))
+    return Scene(scene.name, scene.description, scene.boxes, scene.cliff_edges,
+                 scene.cliff_normals, seed)

@@ -1,0 +1,188 @@
+"""Ground truth of a simulated sweep: per reading, per grid cell, and the cliff edges.
+
+Truth labels use the label values of :class:`drivable.labels.Label`: 1 drivable, 2 obstacle,
+and 0 where truth is left out (invalid reading, mixed pixel or outlier, within 10 cm of an
+obstacle's footprint, inside a floor gap, ground below a drop the robot cannot reach).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..labels import Label
+from ..sweep import write_npz_atomic
+from .raycast import cast
+from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, Scene
+
+AMBIGUOUS_BAND = 0.10  # m around obstacle footprints where truth is left out
+EDGE_BAND = 0.10       # m of floor before a drop that count as its edge (obstacle)
+CELL = 0.10            # m, truth grid resolution (thesis 3.4.1)
+CELL_SAMPLES = 4       # per cell and axis
+TRUTH_EXTENT = 4.0     # m around the sensor
+
+
+@dataclass(frozen=True, eq=False)
+class Truth:
+    """``labels [S, B]`` uint8 and ``points [S, B, 3]`` float32 (cloud frame, NaN where no
+    valid reading), ``surface [S, B]`` (box index, -1 none), ``true_joints [S, J]`` (rad), the
+    cell grid ``cell_labels [H, W]`` with ``cell_origin`` (x, y of the lower-left corner of
+    cell [0, 0], cloud frame) and ``cell_resolution``, and ``cliff_edges [E, 2, 2]`` with
+    ``cliff_normals [E, 2]`` (pointing to the near side), in cloud-frame xy."""
+
+    labels: np.ndarray
+    points: np.ndarray
+    surface: np.ndarray
+    true_joints: np.ndarray
+    cell_labels: np.ndarray
+    cell_origin: np.ndarray
+    cell_resolution: float
+    cliff_edges: np.ndarray
+    cliff_normals: np.ndarray
+    surface_names: list
+    surface_roles: list
+    scene: str
+    seed: int
+    sensor_height: float
+    max_slope_deg: float
+
+
+def _surface_labels(scene: Scene, box: np.ndarray, normal: np.ndarray, max_slope_deg: float):
+    """Label of each hit from the role of its box and the face it hit."""
+    roles = np.array([b.role for b in scene.boxes] + ["none"])
+    role = roles[box]  # box == -1 picks "none"
+    is_top = normal[:, 2] > np.cos(np.radians(60.0))
+    flat_enough = normal[:, 2] >= np.cos(np.radians(max_slope_deg)) - 1e-9
+    out = np.zeros(box.shape[0], np.uint8)
+    ground_top = ((role == GROUND) | (role == RAMP)) & is_top
+    out[ground_top & flat_enough] = Label.DRIVABLE
+    out[ground_top & ~flat_enough] = Label.OBSTACLE
+    out[((role == GROUND) | (role == RAMP)) & ~is_top] = Label.OBSTACLE
+    out[(role == OBSTACLE) | (role == PIT)] = Label.OBSTACLE
+    out[(role == LOWER) & ~is_top] = Label.OBSTACLE
+    # LOWER tops and GAP_FLOOR stay 0: left out
+    return out, (role == GROUND) | (role == RAMP)
+
+
+def _near_obstacle(scene: Scene, xy: np.ndarray, band: float) -> np.ndarray:
+    """Points within ``band`` (xy) of an obstacle's footprint."""
+    near = np.zeros(xy.shape[0], bool)
+    for b in scene.boxes:
+        if b.role != OBSTACLE:
+            continue
+        reach = np.hypot(*b.half[:2]) + band  # cheap circle test before the exact distance
+        cand = np.flatnonzero((np.abs(xy[:, 0] - b.center[0]) <= reach)
+                              & (np.abs(xy[:, 1] - b.center[1]) <= reach))
+        if cand.size:
+            near[cand[b.footprint_distance(xy[cand]) <= band]] = True
+    return near
+
+
+def _near_edge(scene: Scene, xy: np.ndarray, band: float) -> np.ndarray:
+    """Points on the near side of a cliff edge, within ``band`` of it."""
+    near = np.zeros(xy.shape[0], bool)
+    for (a, b), n in zip(scene.cliff_edges, scene.cliff_normals):
+        seg = b - a
+        length = np.linalg.norm(seg)
+        along = (xy - a) @ (seg / length)
+        across = (xy - a) @ n
+        near |= (along >= -band) & (along <= length + band) & (across >= -1e-6) & (across <= band)
+    return near
+
+
+def label_hits(scene: Scene, hits: np.ndarray, box: np.ndarray, normal: np.ndarray,
+               max_slope_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Truth label per ray hit (world points ``[N, 3]``, NaN where none), and the mask of
+    drivable hits left out for lying within the band around an obstacle."""
+    labels, on_ground = _surface_labels(scene, box, normal, max_slope_deg)
+    ok = np.isfinite(hits[:, 0])
+    labels[~ok] = 0
+    drivable = np.flatnonzero(labels == Label.DRIVABLE)
+    xy = hits[drivable, :2]
+    near = np.zeros(labels.shape, bool)
+    near[drivable] = _near_obstacle(scene, xy, AMBIGUOUS_BAND)
+    edge = np.zeros(labels.shape, bool)
+    edge[drivable] = _near_edge(scene, xy, EDGE_BAND)
+    labels[near] = 0
+    labels[edge & on_ground & ~near] = Label.OBSTACLE
+    return labels, near
+
+
+def cell_truth(scene: Scene, sensor: np.ndarray, world_rot: np.ndarray, max_slope_deg: float,
+               extent: float = TRUTH_EXTENT, cell: float = CELL, samples: int = CELL_SAMPLES):
+    """Truth per grid cell in the cloud frame (cells aligned with the robot's axes): vertical
+    rays at ``samples x samples`` points per cell find the top surface. A cell is obstacle if
+    any sample is, drivable if at least half are and none is near an obstacle, else 0."""
+    n = int(round(2 * extent / cell))
+    origin = np.array([-extent, -extent])
+    offs = (np.arange(samples) + 0.5) / samples * cell
+    cx = origin[0] + np.arange(n)[:, None] * cell + offs[None, :]  # [n, samples]
+    gx = cx.reshape(-1)
+    xx, yy = np.meshgrid(gx, gx, indexing="xy")  # row = y, column = x
+    local = np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], axis=1)
+    world = local @ world_rot.T + np.array([sensor[0], sensor[1], 0.0])
+    origins = world + np.array([0, 0, 5.0])
+    dirs = np.broadcast_to(np.array([0, 0, -1.0]), origins.shape)
+
+    def candidates(k, box):
+        # a vertical ray can hit a box only inside its xy bounding circle
+        r = np.hypot(*box.half[:2]) if box.rotation[2, 2] > 0.999 else box.radius
+        inside = np.hypot(origins[:, 0] - box.center[0], origins[:, 1] - box.center[1]) <= r
+        return np.flatnonzero(inside)
+
+    t, box, normal = cast(origins, dirs, scene.boxes, candidates)
+    hits = origins + dirs * np.where(np.isfinite(t), t, np.nan)[:, None]
+    lab, near = label_hits(scene, hits, box, normal, max_slope_deg)
+    lab = lab.reshape(n, samples, n, samples)  # [row, sy, col, sx]
+    near = near.reshape(n, samples, n, samples)
+    obstacle = (lab == Label.OBSTACLE).any(axis=(1, 3))
+    drivable = (lab == Label.DRIVABLE).sum(axis=(1, 3)) * 2 >= samples * samples
+    cells = np.zeros((n, n), np.uint8)
+    cells[drivable & ~near.any(axis=(1, 3))] = Label.DRIVABLE
+    cells[obstacle] = Label.OBSTACLE
+    return cells, origin, cell
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def truth_path_for(sweep_path: str | os.PathLike) -> Path:
+    """``arena.npz`` -> ``arena.truth.npz``: the truth is written beside the sweep."""
+    p = Path(sweep_path)
+    return p.with_name(p.stem + ".truth.npz")
+
+
+def write_truth(path: str | os.PathLike, truth: Truth) -> Path:
+    meta = {"scene": truth.scene, "seed": truth.seed, "sensor_height": truth.sensor_height,
+            "max_slope_deg": truth.max_slope_deg, "surface_names": truth.surface_names,
+            "surface_roles": truth.surface_roles}
+    write_npz_atomic(Path(path), {
+        "labels": truth.labels, "points": truth.points, "surface": truth.surface.astype(np.int32),
+        "true_joints": truth.true_joints, "cell_labels": truth.cell_labels,
+        "cell_origin": truth.cell_origin, "cell_resolution": np.float64(truth.cell_resolution),
+        "cliff_edges": truth.cliff_edges, "cliff_normals": truth.cliff_normals,
+        "meta": np.array(json.dumps(meta)),
+    })
+    return Path(path)
+
+
+def read_truth(path: str | os.PathLike) -> Truth:
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+        meta = json.loads(str(d["meta"]))
+        return Truth(d["labels"], d["points"], d["surface"], d["true_joints"], d["cell_labels"],
+                     d["cell_origin"], float(d["cell_resolution"]), d["cliff_edges"],
+                     d["cliff_normals"], meta["surface_names"], meta["surface_roles"],
+                     meta["scene"], int(meta["seed"]), float(meta["sensor_height"]),
+                     float(meta["max_slope_deg"]))
+    except FileNotFoundError:
+        raise InputError(path, "no such file") from None
+    except (KeyError, ValueError, OSError, EOFError, json.JSONDecodeError) as exc:
+        raise InputError(path, f"not a drivable truth file ({type(exc).__name__}: {exc})") from None
