@@ -15,11 +15,11 @@ from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, Box, Scene, ro
 FLOOR_THICKNESS = 0.05
 
 
-def _floor(x0=-1.0, x1=4.5, y0=-3.0, y1=3.0, z=0.0, role=GROUND, name="floor") -> Box:
+def _floor(x0=-1.0, x1=5.0, y0=-4.0, y1=4.0, z=0.0, role=GROUND, name="floor") -> Box:
     return Box.aligned((x0, y0, z - FLOOR_THICKNESS), (x1, y1, z), role, name)
 
 
-def _walls(x0=-1.0, x1=4.5, y0=-3.0, y1=3.0, height=0.8, z0=-1.0) -> list[Box]:
+def _walls(x0=-1.0, x1=5.0, y0=-4.0, y1=4.0, height=0.8, z0=-1.0) -> list[Box]:
     t = 0.05
     return [
         Box.aligned((x1, y0, z0), (x1 + t, y1, height), OBSTACLE, "wall_front"),
@@ -43,7 +43,8 @@ def stepfield(rng: np.random.Generator, x0: float, y0: float, nx: int = 8, ny: i
 
 def ramp(x0: float, y0: float, y1: float, slope_deg: float, length: float,
          platform: float = 0.6, name: str = "ramp") -> list[Box]:
-    """A pitched slab from the floor at x0 up along +x, and the platform it leads onto."""
+    """A pitched slab from the floor at x0 up along +x, and the platform it leads onto.
+    Their open sides are drops: see :func:`ramp_edges`."""
     a = np.radians(slope_deg)
     rise = length * np.sin(a)
     run = length * np.cos(a)
@@ -61,6 +62,20 @@ def ramp(x0: float, y0: float, y1: float, slope_deg: float, length: float,
     return boxes
 
 
+def ramp_edges(x0: float, y0: float, y1: float, slope_deg: float, length: float,
+               platform: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
+    """Drop edges of a ramp and its platform (sides and far end), with near-side normals."""
+    a = np.radians(slope_deg)
+    x_top = x0 + length * np.cos(a)
+    x_end = x_top + platform
+    # only where the drop exceeds a step: from a tenth of the ramp on
+    x_from = x0 + 0.3 * length * np.cos(a)
+    edges = np.array([[[x_from, y0], [x_end, y0]], [[x_from, y1], [x_end, y1]],
+                      [[x_end, y0], [x_end, y1]]])
+    normals = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0]])
+    return edges, normals
+
+
 def _scene_floor(rng):
     return Scene("floor", "an empty, flat floor inside four walls", [_floor(), *_walls()])
 
@@ -73,13 +88,14 @@ def _scene_stepfield(rng):
 def _scene_ramp(slope):
     def build(rng):
         return Scene(f"ramp{slope}", f"a {slope} deg ramp 1.2 m ahead onto a platform",
-                     [_floor(), *_walls(), *ramp(1.2, -0.6, 0.6, slope, 1.0)])
+                     [_floor(), *_walls(), *ramp(1.2, -0.6, 0.6, slope, 1.0)],
+                     *ramp_edges(1.2, -0.6, 0.6, slope, 1.0))
     return build
 
 
 def _scene_bar(rng):
-    bar = Box.aligned((1.5, -1.0, 0.0), (1.55, 1.0, 0.04), OBSTACLE, "bar")
-    return Scene("bar", "a 4 cm high, 5 cm wide bar screwed to the floor 1.5 m ahead "
+    bar = Box.aligned((1.5, -1.0, 0.0), (1.55, 1.0, 0.08), OBSTACLE, "bar")
+    return Scene("bar", "an 8 cm high, 5 cm wide bar screwed to the floor 1.5 m ahead "
                  "(thesis Fig. 4.7)", [_floor(), *_walls(), bar])
 
 
@@ -98,7 +114,7 @@ def _scene_cliff(rng):
     edge_x = 2.0
     boxes = [_floor(x1=edge_x), _floor(x0=edge_x, z=-0.6, role=LOWER, name="lower_floor"),
              *_walls(z0=-1.0)]
-    edges = np.array([[[edge_x, -3.0], [edge_x, 3.0]]])
+    edges = np.array([[[edge_x, -4.0], [edge_x, 4.0]]])
     return Scene("cliff", "the floor ends 2 m ahead and drops 60 cm (thesis Fig. 3.6)",
                  boxes, edges, np.array([[-1.0, 0.0]]))
 
@@ -123,22 +139,22 @@ def _scene_stairs(rng):
     boxes = [_floor(x1=edge_x), *_walls(z0=-1.5)]
     for k in range(1, 6):
         x0 = edge_x + (k - 1) * step_run
-        x1 = 4.5 if k == 5 else x0 + step_run
-        boxes.append(Box.aligned((x0, -3.0, -k * step_rise - FLOOR_THICKNESS), (x1, 3.0, -k * step_rise),
+        x1 = 5.0 if k == 5 else x0 + step_run
+        boxes.append(Box.aligned((x0, -4.0, -k * step_rise - FLOOR_THICKNESS), (x1, 4.0, -k * step_rise),
                                  LOWER, f"step_{k}"))
-    edges = np.array([[[edge_x, -3.0], [edge_x, 3.0]]])
+    edges = np.array([[[edge_x, -4.0], [edge_x, 4.0]]])
     return Scene("stairs", "descending stairs 1.8 m ahead: 18 cm steps, 28 cm deep",
                  boxes, edges, np.array([[-1.0, 0.0]]))
 
 
 def _scene_slotted(rng):
-    boxes = [Box.aligned((-1.0, -3.0, -0.35), (4.5, 3.0, -0.30), GAP_FLOOR, "under_floor"),
+    boxes = [Box.aligned((-1.0, -4.0, -0.35), (5.0, 4.0, -0.30), GAP_FLOOR, "under_floor"),
              _floor(x1=1.0, name="floor_near"), *_walls(z0=-1.0)]
     x, k = 1.0, 0
-    while x < 4.5:
+    while x < 5.0:
         plank = 0.20
-        boxes.append(Box.aligned((x + 0.02, -3.0, -FLOOR_THICKNESS),
-                                 (min(x + 0.02 + plank, 4.5), 3.0, 0.0), GROUND, f"plank_{k}"))
+        boxes.append(Box.aligned((x + 0.02, -4.0, -FLOOR_THICKNESS),
+                                 (min(x + 0.02 + plank, 5.0), 4.0, 0.0), GROUND, f"plank_{k}"))
         x += 0.02 + plank
         k += 1
     return Scene("slotted", "a floor of 20 cm planks with 2 cm gaps from 1 m on, drivable",
@@ -154,11 +170,13 @@ def _scene_arena(rng):
         *_walls(z0=-1.0),
         *stepfield(rng, 1.3, 0.5, nx=6, ny=6),
         *ramp(1.1, -1.6, -0.8, 15.0, 1.0, platform=0.5),
-        Box.aligned((1.4, -0.5, 0.0), (1.45, 0.3, 0.04), OBSTACLE, "bar"),
+        Box.aligned((1.4, -0.5, 0.0), (1.45, 0.3, 0.08), OBSTACLE, "bar"),
     ]
-    edges = np.array([[[edge_x, -3.0], [edge_x, 3.0]]])
+    r_edges, r_normals = ramp_edges(1.1, -1.6, -0.8, 15.0, 1.0, platform=0.5)
+    edges = np.concatenate([[[[edge_x, -4.0], [edge_x, 4.0]]], r_edges])
+    normals = np.concatenate([[[-1.0, 0.0]], r_normals])
     return Scene("arena", "the default: a stepfield, a 15 deg ramp, a bar and a cliff 3 m ahead",
-                 boxes, edges, np.array([[-1.0, 0.0]]))
+                 boxes, edges, normals)
 
 
 SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {

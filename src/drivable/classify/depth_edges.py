@@ -1,0 +1,165 @@
+"""Edges in the depth image (thesis 3.4.3), for cliffs and negative obstacles.
+
+The chain of Fig. 4.8: 3x1 horizontal median, horizontal Sobel ``G_x``, suppression where
+the mask touches an invalid reading, symmetric difference ``[+1 0 -1]`` with the same
+suppression, threshold, thinning to one pixel per horizontal run, removal of isolated
+pixels; for each edge pair the higher 3-D point is the obstacle. Only beams that look
+forward and down count.
+
+Beyond the thesis, :func:`drops_across_rows` finds a drop that runs parallel to the scan
+lines (a cliff met head-on), which no row ever crosses: along each column, a ray that would
+have met the ground of the previous row's point but returned nothing, or met it far lower.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+SOBEL_X = np.array([[1.0, 0.0, -1.0], [2.0, 0.0, -2.0], [1.0, 0.0, -1.0]])
+SYMMETRIC_DIFFERENCE = np.array([1.0, 0.0, -1.0])
+
+
+def median_3x1(ranges: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Horizontal 3x1 median where the three readings are valid; others unchanged."""
+    med = ndimage.median_filter(ranges, size=(1, 3), mode="nearest")
+    all_valid = ndimage.minimum_filter(valid.astype(np.uint8), size=(1, 3), mode="nearest") > 0
+    return np.where(all_valid, med, ranges)
+
+
+def sobel_x(image: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal Sobel response, set to 0 where the 3x3 mask holds an invalid reading.
+    Returns the response and the mask of suppressed pixels.
+
+    Examples
+    --------
+    >>> img = np.array([[1., 1, 1, 2, 2, 2]] * 3)
+    >>> g, _ = sobel_x(img, np.ones_like(img, bool))
+    >>> g[1].tolist()
+    [0.0, 0.0, -4.0, -4.0, 0.0, 0.0]
+    """
+    g = ndimage.correlate(np.where(valid, image, 0.0), SOBEL_X, mode="nearest")
+    suppressed = ndimage.minimum_filter(valid.astype(np.uint8), size=3, mode="nearest") == 0
+    g[suppressed] = 0.0
+    return g, suppressed
+
+
+def symmetric_difference(g: np.ndarray, suppressed: np.ndarray) -> np.ndarray:
+    """``[+1 0 -1]`` along rows; 0 where the 1x3 mask holds a suppressed Sobel pixel."""
+    d = ndimage.correlate1d(g, SYMMETRIC_DIFFERENCE, axis=1, mode="nearest")
+    touch = ndimage.maximum_filter(suppressed.astype(np.uint8), size=(1, 3), mode="nearest") > 0
+    d[touch] = 0.0
+    return d
+
+
+def thin_runs(binary: np.ndarray, strength: np.ndarray) -> np.ndarray:
+    """Keep, of each horizontal run of True pixels, the one of largest ``strength``."""
+    s, b = binary.shape
+    flat = binary.reshape(-1)
+    prev = np.zeros_like(binary)
+    prev[:, 1:] = binary[:, :-1]
+    starts = (binary & ~prev).reshape(-1)
+    run = np.cumsum(starts) - 1
+    idx = np.flatnonzero(flat)
+    if idx.size == 0:
+        return np.zeros_like(binary)
+    order = np.lexsort((-strength.reshape(-1)[idx], run[idx]))
+    first = np.ones(order.size, bool)
+    first[1:] = run[idx][order][1:] != run[idx][order][:-1]
+    out = np.zeros(s * b, bool)
+    out[idx[order][first]] = True
+    return out.reshape(s, b)
+
+
+def remove_isolated(binary: np.ndarray) -> np.ndarray:
+    """Drop edge pixels with no other edge pixel in their 8-neighbourhood."""
+    n = ndimage.convolve(binary.astype(np.int32), np.ones((3, 3), np.int32), mode="constant")
+    return binary & (n > 1)
+
+
+@dataclass(frozen=True, eq=False)
+class DepthEdges:
+    """The processing chain (Fig. 4.8) and its result: ``sobel``, ``second`` (the second
+    difference), ``edges`` (thinned, isolated removed) and ``obstacle`` (readings marked),
+    all ``[S, B]``."""
+
+    filtered: np.ndarray
+    sobel: np.ndarray
+    second: np.ndarray
+    edges: np.ndarray
+    obstacle: np.ndarray
+
+
+def depth_image_edges(ranges: np.ndarray, valid: np.ndarray, points: np.ndarray,
+                      look_mask: np.ndarray, *, threshold: float, relative_threshold: float = 0.0,
+                      median: bool = True) -> DepthEdges:
+    """Thesis 3.4.3 on an ``[S, B]`` depth image. ``points [S, B, 3]`` are the readings' 3-D
+    points (NaN where invalid); ``look_mask [S, B]`` marks the beams that count. An edge
+    needs ``|second difference| > max(threshold, relative_threshold * range)``."""
+    img = median_3x1(ranges, valid) if median else ranges
+    g, suppressed = sobel_x(img, valid)
+    d2 = symmetric_difference(g, suppressed)
+    binary = (np.abs(d2) > np.maximum(threshold, relative_threshold * img)) & look_mask
+    edges = remove_isolated(thin_runs(binary, np.abs(d2)))
+    obstacle = mark_higher_points(img, points, edges)
+    return DepthEdges(img, g, d2, edges, obstacle & valid)
+
+
+def mark_higher_points(image: np.ndarray, points: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """For each edge pixel, the neighbouring pair of readings (within two columns) with the
+    largest range jump; the higher of the two 3-D points is marked (the last floor point
+    before a drop, the wall rather than the floor)."""
+    s_idx, b_idx = np.nonzero(edges)
+    out = np.zeros(edges.shape, bool)
+    if s_idx.size == 0:
+        return out
+    n_beams = image.shape[1]
+    cands = np.clip(b_idx[:, None] + np.arange(-2, 2)[None, :], 0, n_beams - 2)  # pair (c, c+1)
+    jump = np.abs(image[s_idx[:, None], cands + 1] - image[s_idx[:, None], cands])
+    jump = np.where(np.isfinite(jump), jump, -1.0)
+    c = cands[np.arange(s_idx.size), np.argmax(jump, axis=1)]
+    z_left = points[s_idx, c, 2]
+    z_right = points[s_idx, c + 1, 2]
+    left_higher = np.where(np.isnan(z_right), True, z_left >= np.nan_to_num(z_right, nan=-np.inf))
+    both_nan = np.isnan(z_left) & np.isnan(z_right)
+    col = np.where(left_higher, c, c + 1)
+    out[s_idx[~both_nan], col[~both_nan]] = True
+    return out
+
+
+def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
+                      origins: np.ndarray, look_mask: np.ndarray, *, max_step: float,
+                      range_max: float, max_range: float) -> np.ndarray:
+    """Readings at the near side of a drop that runs along the scan lines.
+
+    In each column the rays are ordered by how steeply they look down (so a dead-band pause
+    of the servo, which repeats a row, only adds a pair with no evidence). For each ray and
+    the next shallower one: if the shallower ray would have met the horizontal plane of the
+    steeper ray's point within the scanner's range but returned nothing, or returned a point
+    lower by more than ``max_step`` and farther away, the steeper ray's point is the edge.
+    """
+    s, b = valid.shape
+    order = np.argsort(-dirs[..., 2], axis=0, kind="stable")  # steepest (most negative) last
+    cols = np.arange(b)[None, :]
+    p = points[order, cols]
+    v = valid[order, cols] & look_mask[order, cols]
+    d = dirs[order, cols]
+    o = origins[order]  # [S, B, 3] after fancy indexing of [S, 3] by [S, B]
+    near_p, near_v = p[1:], v[1:]        # steeper ray
+    far_p, far_valid = p[:-1], valid[order, cols][:-1]
+    far_d, far_o = d[:-1], o[:-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_expected = (near_p[..., 2] - far_o[..., 2]) / far_d[..., 2]
+        expect_echo = (far_d[..., 2] < 0) & (t_expected > 0) & (t_expected < 0.9 * range_max)
+        missing = ~far_valid & expect_echo
+        r_near = np.hypot(near_p[..., 0], near_p[..., 1])
+        r_far = np.hypot(far_p[..., 0], far_p[..., 1])
+        lower = far_valid & (far_p[..., 2] < near_p[..., 2] - max_step) & (r_far > r_near)
+        in_range = r_near <= max_range
+    edge_sorted = near_v & in_range & (missing | lower)
+    out = np.zeros((s, b), bool)
+    rows = order[1:]
+    out[rows[edge_sorted], np.broadcast_to(cols, rows.shape)[edge_sorted]] = True
+    return out

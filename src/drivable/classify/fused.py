@@ -1,0 +1,98 @@
+"""The fused default (beyond the thesis): hierarchical PCA for the ground planes, the robot's
+own limits (``max_step``, ``max_slope_deg``) for what it can reach, height variance for
+steps inside a cell, depth-image edges and drops for cliffs, and a per-reading refinement
+against the cell's ground plane."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ..labels import Label
+
+
+def plane_height(normal: np.ndarray, centroid: np.ndarray, x: np.ndarray, y: np.ndarray):
+    """Height of the plane through ``centroid`` with ``normal`` at (x, y) (all broadcast)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return centroid[..., 2] - (normal[..., 0] * (x - centroid[..., 0])
+                                   + normal[..., 1] * (y - centroid[..., 1])) / normal[..., 2]
+
+
+def reachable_ground(ground: np.ndarray, drivable: np.ndarray, seed: np.ndarray, *,
+                     max_step: float) -> np.ndarray:
+    """Cells reachable from ``seed`` cells through 4-neighbours of ``drivable`` cells whose
+    ground heights differ by at most ``max_step``."""
+    h, w = ground.shape
+    ids = np.arange(h * w).reshape(h, w)
+    rows, cols = [], []
+    for a, b, ga, gb in (
+        (ids[:, :-1], ids[:, 1:], ground[:, :-1], ground[:, 1:]),
+        (ids[:-1, :], ids[1:, :], ground[:-1, :], ground[1:, :]),
+    ):
+        da, db = drivable.reshape(-1)[a], drivable.reshape(-1)[b]
+        with np.errstate(invalid="ignore"):
+            ok = da & db & (np.abs(ga - gb) <= max_step)
+        rows.append(a[ok]); cols.append(b[ok])
+    r = np.concatenate(rows); c = np.concatenate(cols)
+    graph = coo_matrix((np.ones(r.size, np.int8), (r, c)), shape=(h * w, h * w))
+    _, comp = connected_components(graph, directed=False)
+    seed_flat = (seed & drivable).reshape(-1)
+    if not seed_flat.any():
+        # no seed: the largest connected ground is the robot's
+        sizes = np.bincount(comp[drivable.reshape(-1)])
+        if sizes.size == 0:
+            return np.zeros_like(drivable)
+        keep = np.array([np.argmax(sizes)])
+    else:
+        keep = np.unique(comp[seed_flat])
+    return (np.isin(comp, keep) & drivable.reshape(-1)).reshape(h, w)
+
+
+def neighbour_ground(ground: np.ndarray, drivable: np.ndarray) -> np.ndarray:
+    """Mean ground height of each cell's drivable 8-neighbours (NaN where none)."""
+    g = np.where(drivable, ground, 0.0)
+    k = np.ones((3, 3))
+    k[1, 1] = 0
+    total = ndimage.convolve(g, k, mode="constant")
+    count = ndimage.convolve(drivable.astype(float), k, mode="constant")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / count, np.nan)
+
+
+def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, edge_cells,
+               seed, min_points, max_step, max_slope_deg, reachability=True) -> np.ndarray:
+    """Cell labels of the fused method (before range limits)."""
+    labels = np.full(pca_labels.shape, Label.UNKNOWN, np.uint8)
+    with np.errstate(invalid="ignore"):
+        is_steep = pca_slope > max_slope_deg
+        has_step = variance_obstacle & (d_h > max_step)
+    plane = (pca_labels == Label.DRIVABLE) & ~is_steep & np.isfinite(ground)
+    drivable = plane & ~has_step & ~edge_cells
+    if reachability:
+        reach = reachable_ground(ground, drivable, seed, max_step=max_step)
+        unreachable = drivable & ~reach
+    else:
+        reach, unreachable = drivable, np.zeros_like(drivable)
+    labels[reach] = Label.DRIVABLE
+    obstacle = ((pca_labels == Label.OBSTACLE) | (plane & is_steep) | has_step | edge_cells
+                | unreachable)
+    obstacle &= (count >= min_points) | (pca_labels != Label.UNKNOWN) | edge_cells
+    labels[obstacle] = Label.OBSTACLE
+    return labels
+
+
+def refine_points(point_labels: np.ndarray, z: np.ndarray, ground_at_point: np.ndarray,
+                  nb_ground_at_point: np.ndarray, *, point_obstacle_height: float,
+                  ground_tolerance: float) -> np.ndarray:
+    """Per-reading refinement: a reading in a drivable cell well above its plane is an
+    obstacle; a reading in an obstacle cell on the neighbours' plane is drivable."""
+    out = point_labels.copy()
+    with np.errstate(invalid="ignore"):
+        above = (point_labels == Label.DRIVABLE) & (z - ground_at_point > point_obstacle_height)
+        on_ground = ((point_labels == Label.OBSTACLE)
+                     & (np.abs(z - nb_ground_at_point) <= ground_tolerance))
+    out[above] = Label.OBSTACLE
+    out[on_ground] = Label.DRIVABLE
+    return out

@@ -1,0 +1,60 @@
+"""Height variance per grid cell (thesis 3.4.1): trimmed variance ``V_H`` (eq. 3.11), max height
+difference ``D_H`` (eq. 3.13), obstacle where both exceed their thresholds, erosion of
+isolated obstacle cells."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from ..labels import Label
+
+
+def trimmed_height_variance(z: np.ndarray, cell: np.ndarray, n_cells: int, *,
+                            trim_share: float) -> np.ndarray:
+    """``V_H`` per cell (eq. 3.11) after dropping ``trim_share`` of the highest and of the
+    lowest points of each cell. ``cell [N]`` is each point's flat cell index (-1: unused).
+    NaN where fewer than two points remain."""
+    use = cell >= 0
+    z, cell = z[use], cell[use]
+    order = np.lexsort((z, cell))
+    z_sorted, c_sorted = z[order], cell[order]
+    count = np.bincount(c_sorted, minlength=n_cells)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    rank = np.arange(z_sorted.size) - start[c_sorted]
+    n = count[c_sorted]
+    drop = np.floor(trim_share * n).astype(np.int64)
+    keep = (rank >= drop) & (rank < n - drop)
+    zk, ck = z_sorted[keep], c_sorted[keep]
+    # relative to each cell's mean: the shifting theorem then cancels nothing
+    n_k = np.bincount(ck, minlength=n_cells).astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.bincount(ck, weights=zk, minlength=n_cells) / n_k
+        dz = zk - mean[ck]
+        s1 = np.bincount(ck, weights=dz, minlength=n_cells)
+        s2 = np.bincount(ck, weights=dz * dz, minlength=n_cells)
+        v = (s2 - s1 * s1 / n_k) / (n_k - 1)  # eq. 3.11
+    v[n_k < 2] = np.nan
+    return v
+
+
+def erode_isolated(obstacle: np.ndarray) -> np.ndarray:
+    """An obstacle cell with no obstacle in its 8-neighbourhood becomes drivable."""
+    neighbours = ndimage.convolve(obstacle.astype(np.int32), np.ones((3, 3), np.int32),
+                                  mode="constant") - obstacle
+    return obstacle & (neighbours > 0)
+
+
+def classify_variance(v_h: np.ndarray, d_h: np.ndarray, count: np.ndarray, *,
+                      variance_threshold: float, height_diff_threshold: float, min_points: int,
+                      erode: bool = True) -> np.ndarray:
+    """Cell labels ``[H, W]`` from ``V_H``, ``D_H`` and point counts (steps 5 and 6 of 3.4.1)."""
+    known = count >= min_points
+    with np.errstate(invalid="ignore"):
+        obstacle = known & (v_h > variance_threshold) & (d_h > height_diff_threshold)
+    if erode:
+        obstacle = erode_isolated(obstacle)
+    labels = np.full(count.shape, Label.UNKNOWN, np.uint8)
+    labels[known] = Label.DRIVABLE
+    labels[obstacle] = Label.OBSTACLE
+    return labels

@@ -1,0 +1,155 @@
+"""Typed configuration: one model per stage, in physical units, with the thesis' defaults.
+
+Two profiles: ``tilting-laser`` (indoor sweeps of an actuated 2-D laser, thesis defaults) and
+``lidar`` (outdoor 3-D LiDAR at car height). Every value can be overridden from a TOML or
+YAML file whose tables mirror these models (``[grid]``, ``[variance]``, ...).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tomllib
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import InputError
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class GridConfig(_Model):
+    cell_size: float = Field(0.10, gt=0, description="cell edge, m (thesis 3.4.1: 10 x 10 cm)")
+    min_points: int = Field(3, ge=1, description="fewer points in a cell -> unknown")
+    max_range: float = Field(3.5, gt=0, description="cells farther from the sensor -> out of range, m")
+    min_range: float = Field(0.05, ge=0, description="points closer to the sensor are ignored, m")
+
+
+class PrefilterConfig(_Model):
+    median_3x3: bool = Field(True, description="3x3 median on the depth image (thesis 3.4.1 step 1)")
+
+
+class VarianceConfig(_Model):
+    trim_share: float = Field(0.1, ge=0, lt=0.5, description="share of highest and of lowest "
+                              "points left out of V_H (thesis 3.4.1)")
+    variance_threshold: float = Field(4e-4, gt=0, description="V_H above this (m^2) ...")
+    height_diff_threshold: float = Field(0.05, gt=0, description="... and D_H above this (m) -> obstacle")
+    erode_isolated: bool = Field(True, description="obstacle cells with no obstacle neighbour "
+                                 "(8-neighbourhood) become drivable")
+
+
+class PCAConfig(_Model):
+    unevenness_threshold: float = Field(1.5e-4, gt=0, description="u (eq. 3.17) under this, m^2, is flat")
+    max_slope_deg: float = Field(20.0, gt=0, le=90, description="delta (eq. 3.18) under this")
+    macro_cells: int = Field(16, ge=1, description="edge of the first macro-regions, cells")
+    min_points: int = Field(5, ge=3, description="fewer points in a region -> no plane")
+
+
+class DepthEdgeConfig(_Model):
+    median_3x1: bool = Field(True, description="horizontal 3x1 median first (thesis 3.4.3)")
+    threshold: float = Field(0.5, gt=0, description="|second difference of Sobel G_x| above "
+                             "this (m, Sobel-scaled) is an edge ...")
+    relative_threshold: float = Field(0.15, ge=0, description="... and above this share of the "
+                                      "range, so that range noise (1 % of it) makes no edges")
+    forward_only: bool = Field(True, description="only beams that look forward and down")
+
+
+class RobotConfig(_Model):
+    max_step: float = Field(0.06, gt=0, description="highest step the robot climbs, m")
+    max_slope_deg: float = Field(20.0, gt=0, le=90, description="steepest slope it drives, deg")
+    seed_radius: float = Field(1.0, gt=0, description="cells this close to the sensor seed "
+                               "the reachable ground, m")
+
+
+class FusedConfig(_Model):
+    point_obstacle_height: float = Field(0.05, gt=0, description="a point this far above its "
+                                         "drivable cell's plane is an obstacle, m")
+    ground_tolerance: float = Field(0.02, ge=0, description="a point of an obstacle cell this "
+                                    "close to the neighbours' plane is drivable, m")
+    drop_detection: bool = Field(True, description="find drops across depth-image rows too")
+    reachability: bool = Field(True, description="ground not reachable from the robot within "
+                               "max_step is an obstacle")
+
+
+class Config(_Model):
+    profile: str = "tilting-laser"
+    grid: GridConfig = GridConfig()
+    prefilter: PrefilterConfig = PrefilterConfig()
+    variance: VarianceConfig = VarianceConfig()
+    pca: PCAConfig = PCAConfig()
+    depth: DepthEdgeConfig = DepthEdgeConfig()
+    robot: RobotConfig = RobotConfig()
+    fused: FusedConfig = FusedConfig()
+
+
+PROFILES: dict[str, dict] = {
+    "tilting-laser": {},
+    "lidar": {
+        "grid": {"cell_size": 0.5, "max_range": 60.0, "min_range": 2.5, "min_points": 2},
+        "prefilter": {"median_3x3": False},
+        "variance": {"variance_threshold": 0.01, "height_diff_threshold": 0.3},
+        "pca": {"unevenness_threshold": 0.004, "max_slope_deg": 20.0, "macro_cells": 8,
+                "min_points": 4},
+        "depth": {"threshold": 1.0, "relative_threshold": 0.1},
+        "robot": {"max_step": 0.25, "max_slope_deg": 20.0, "seed_radius": 10.0},
+        "fused": {"point_obstacle_height": 0.25, "ground_tolerance": 0.12,
+                  "drop_detection": False, "reachability": True},
+    },
+}
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def make_config(profile: str = "tilting-laser", overrides: dict | None = None,
+                source: object = "config") -> Config:
+    """The profile's configuration with ``overrides`` (nested dict) applied."""
+    if profile not in PROFILES:
+        raise InputError(source, f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
+    data = _merge(Config().model_dump(), PROFILES[profile])
+    data["profile"] = profile
+    if overrides:
+        data = _merge(data, overrides)
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        raise InputError(source, f"invalid setting {where}: {first['msg']}") from None
+
+
+def load_config(path: str | os.PathLike | None, profile: str | None = None,
+                default_profile: str = "tilting-laser") -> Config:
+    """Read a TOML (or YAML, where PyYAML is installed) config file over a profile. A
+    ``profile`` key in the file picks the profile unless ``profile`` is given."""
+    overrides: dict = {}
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(path, "no such config file")
+        text = path.read_text()
+        try:
+            if path.suffix.lower() in (".yaml", ".yml"):
+                try:
+                    import yaml
+                except ImportError:
+                    raise InputError(path, "YAML config needs PyYAML (or use TOML)") from None
+                overrides = yaml.safe_load(text) or {}
+            elif path.suffix.lower() == ".json":
+                overrides = json.loads(text)
+            else:
+                overrides = tomllib.loads(text)
+        except (tomllib.TOMLDecodeError, json.JSONDecodeError, ValueError) as exc:
+            raise InputError(path, f"cannot parse config ({exc})") from None
+        if not isinstance(overrides, dict):
+            raise InputError(path, "config must be a table of settings")
+    chosen = profile or overrides.pop("profile", None) or default_profile
+    overrides.pop("profile", None)
+    return make_config(chosen, overrides, source=path or "config")

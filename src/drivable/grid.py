@@ -1,0 +1,154 @@
+"""Grid statistics: points binned into square cells with per-cell moments and summed-area
+tables of them, so any rectangle of cells has its mean and covariance in O(1) (thesis 3.4.1,
+3.4.2; eqs. 3.11 and 3.14).
+
+Numerics: the shifting theorem (eqs. 3.11, 3.14) cancels badly far from the origin, so all
+moments are taken in float64 relative to a local origin (the grid's centre and the sensor's
+height), never in the input frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# moment layers: count, first moments, second moments (upper triangle of x x^T)
+N, SX, SY, SZ, SXX, SXY, SXZ, SYY, SYZ, SZZ = range(10)
+N_MOMENTS = 10
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """``shape`` (rows, cols) cells of ``resolution`` metres; ``origin`` is the (x, y) of the
+    lower-left corner of cell [0, 0]. Row index grows with y, column with x."""
+
+    origin: tuple[float, float]
+    resolution: float
+    shape: tuple[int, int]
+
+    @property
+    def n_cells(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+    def cell_index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row, column and inside-mask of points ``[N, 2]``."""
+        col = np.floor((xy[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        row = np.floor((xy[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        inside = (row >= 0) & (row < self.shape[0]) & (col >= 0) & (col < self.shape[1])
+        return row, col, inside
+
+    def centers(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-centre coordinates ``(x [H, W], y [H, W])``."""
+        xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.resolution
+        ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.resolution
+        return np.meshgrid(xs, ys, indexing="xy")
+
+
+def grid_around(sensor_xy, max_range: float, resolution: float) -> GridSpec:
+    """A square grid covering ``max_range`` around the sensor, aligned to whole cells."""
+    n_half = int(np.ceil(max_range / resolution))
+    sx = np.floor(sensor_xy[0] / resolution) * resolution
+    sy = np.floor(sensor_xy[1] / resolution) * resolution
+    origin = (float(sx - n_half * resolution), float(sy - n_half * resolution))
+    return GridSpec(origin, float(resolution), (2 * n_half + 1, 2 * n_half + 1))
+
+
+@dataclass(frozen=True, eq=False)
+class CellStats:
+    """Per-cell moments ``[10, H, W]`` about ``local_origin`` (x, y, z), their summed-area
+    tables ``[10, H + 1, W + 1]``, per-cell ``z_min``/``z_max`` (NaN where empty), and each
+    binned point's flat cell index ``cell [N]`` (-1 for points outside the grid)."""
+
+    spec: GridSpec
+    local_origin: np.ndarray
+    moments: np.ndarray
+    sat: np.ndarray
+    z_min: np.ndarray
+    z_max: np.ndarray
+    cell: np.ndarray
+
+    @property
+    def count(self) -> np.ndarray:
+        return self.moments[N]
+
+
+def cell_stats(points: np.ndarray, spec: GridSpec, use: np.ndarray | None = None,
+               z_origin: float = 0.0) -> CellStats:
+    """Bin ``points [N, 3]`` (those where ``use``) into ``spec`` and accumulate moments."""
+    h, w = spec.shape
+    local_origin = np.array([spec.origin[0] + w * spec.resolution / 2,
+                             spec.origin[1] + h * spec.resolution / 2, z_origin])
+    row, col, inside = spec.cell_index(points[:, :2])
+    if use is not None:
+        inside &= use
+    cell = np.where(inside, row * w + col, -1)
+    idx = cell[inside]
+    p = points[inside] - local_origin
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    weights = (None, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z)
+    moments = np.empty((N_MOMENTS, h * w))
+    for k, wgt in enumerate(weights):
+        moments[k] = np.bincount(idx, weights=wgt, minlength=h * w)
+    moments = moments.reshape(N_MOMENTS, h, w)
+    z_min = np.full(h * w, np.inf)
+    z_max = np.full(h * w, -np.inf)
+    np.minimum.at(z_min, idx, z)
+    np.maximum.at(z_max, idx, z)
+    empty = moments[N].reshape(-1) == 0
+    z_min[empty] = np.nan
+    z_max[empty] = np.nan
+    return CellStats(spec, local_origin, moments, summed_area(moments),
+                     z_min.reshape(h, w) + z_origin, z_max.reshape(h, w) + z_origin, cell)
+
+
+def summed_area(layers: np.ndarray) -> np.ndarray:
+    """Summed-area tables ``[K, H + 1, W + 1]`` with a zero first row and column."""
+    k, h, w = layers.shape
+    sat = np.zeros((k, h + 1, w + 1))
+    np.cumsum(np.cumsum(layers, axis=1), axis=2, out=sat[:, 1:, 1:])
+    return sat
+
+
+def region_moments(sat: np.ndarray, r0, c0, r1, c1) -> np.ndarray:
+    """Moments ``[10, R]`` of the cell rectangles ``[r0, r1) x [c0, c1)`` (arrays of R)."""
+    return sat[:, r1, c1] - sat[:, r0, c1] - sat[:, r1, c0] + sat[:, r0, c0]
+
+
+def mean_and_covariance(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean ``[R, 3]`` and covariance ``[R, 3, 3]`` from moments ``[10, R]`` by the shifting
+    theorem, ``C = 1/n sum x x^T - 1/n^2 sum x sum x^T`` (eq. 3.14). NaN where n = 0."""
+    n = m[N]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = 1.0 / n
+        mean = np.stack([m[SX], m[SY], m[SZ]], axis=1) * inv[:, None]
+        cxx = m[SXX] * inv - mean[:, 0] ** 2
+        cxy = m[SXY] * inv - mean[:, 0] * mean[:, 1]
+        cxz = m[SXZ] * inv - mean[:, 0] * mean[:, 2]
+        cyy = m[SYY] * inv - mean[:, 1] ** 2
+        cyz = m[SYZ] * inv - mean[:, 1] * mean[:, 2]
+        czz = m[SZZ] * inv - mean[:, 2] ** 2
+    cov = np.stack([np.stack([cxx, cxy, cxz], -1), np.stack([cxy, cyy, cyz], -1),
+                    np.stack([cxz, cyz, czz], -1)], -2)
+    return mean, cov
+
+
+def plane_fit(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eigen-decomposition of covariances ``[R, 3, 3]`` (eq. 3.16) -> unevenness ``u [R]``,
+    the eigenvalue whose eigenvector is most vertical (eq. 3.17), slope ``delta [R]`` in
+    degrees of that normal (eq. 3.18), and the unit normal ``[R, 3]`` with n_z >= 0."""
+    r = cov.shape[0]
+    u = np.full(r, np.nan)
+    slope = np.full(r, np.nan)
+    normal = np.full((r, 3), np.nan)
+    ok = np.isfinite(cov).all(axis=(1, 2))
+    if ok.any():
+        vals, vecs = np.linalg.eigh(cov[ok])
+        k = np.argmax(np.abs(vecs[:, 2, :]), axis=1)  # eigenvector most along z
+        rows = np.arange(k.size)
+        u[ok] = np.maximum(vals[rows, k], 0.0)
+        nrm = vecs[rows, :, k]
+        nrm *= np.where(nrm[:, 2] < 0, -1.0, 1.0)[:, None]
+        normal[ok] = nrm
+        slope[ok] = np.degrees(np.arccos(np.clip(np.abs(nrm[:, 2]), 0.0, 1.0)))
+    return u, slope, normal

@@ -1,0 +1,275 @@
+"""The pipeline of DESIGN.md: prefilter -> assembly -> grid statistics -> classifiers ->
+fusion -> labels per cell and per reading. It reads like the figure; each step is a pure
+function of :mod:`drivable.classify` or :mod:`drivable.grid`."""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from .classify import METHODS
+from .classify.depth_edges import DepthEdges, depth_image_edges, drops_across_rows
+from .classify.fused import fuse_cells, neighbour_ground, plane_height, refine_points
+from .classify.pca import hierarchical_pca
+from .classify.variance import classify_variance, trimmed_height_variance
+from .config import Config, make_config
+from .errors import InputError
+from .geometry import chain_transforms
+from .grid import CellStats, GridSpec, cell_stats, grid_around
+from .labels import Label
+from .range_image import build_range_image, estimate_rings
+from .sweep import Cloud, Sweep, assemble
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """Cell ``labels [H, W]`` (uint8), the grid geometry, and named feature layers
+    (``count``, ``height_variance``, ``height_range``, ``unevenness``, ``slope_deg``,
+    ``ground_height``; NaN where unknown)."""
+
+    labels: np.ndarray
+    spec: GridSpec
+    layers: dict
+
+    @property
+    def origin(self):
+        return self.spec.origin
+
+    @property
+    def resolution(self):
+        return self.spec.resolution
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """What :func:`classify` returns: ``point_labels [n_readings]`` (uint8, one per input
+    reading in input order), the ``grid``, the ``cloud`` that was classified, the depth-image
+    chain where there was one, the configuration used and seconds per stage."""
+
+    point_labels: np.ndarray
+    grid: Grid
+    cloud: Cloud
+    method: str
+    config: Config
+    seconds: dict
+    sensor: np.ndarray
+    depth: DepthEdges | None = None
+    depth_image_shape: tuple | None = None
+    extra: dict = field(default_factory=dict)
+
+    def counts(self) -> dict:
+        c = np.bincount(self.point_labels, minlength=4)
+        return {Label(i).name.lower(): int(c[i]) for i in range(4)}
+
+
+class _Timer:
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+
+    @contextmanager
+    def __call__(self, stage: str):
+        t0 = time.perf_counter()
+        yield
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - t0
+
+
+def classify(data, method: str = "fused", profile: str | None = None,
+             config: Config | None = None, *, sensor=None) -> Result:
+    """Classify a sweep or a point cloud.
+
+    ``data``: a :class:`~drivable.sweep.Sweep`, a :class:`~drivable.sweep.Cloud`, or an
+    ``(N, 3)`` / ``(N, 4)`` array of x, y, z (metres) and optional intensity. ``method``:
+    ``fused`` (default), ``variance``, ``pca`` or ``depth``. ``profile`` defaults to
+    ``tilting-laser`` for a sweep and ``lidar`` for a cloud; ``config`` overrides it whole.
+    ``sensor``: the sensor's (x, y, z) in the data's frame (default the origin).
+    Returns a :class:`Result` with one label per reading (0 unknown, 1 drivable, 2 obstacle,
+    3 out of range).
+    """
+    if method not in METHODS:
+        raise InputError(method, f"unknown method (known: {', '.join(METHODS)})")
+    timer = _Timer()
+    is_sweep = isinstance(data, Sweep)
+    if config is None:
+        config = make_config(profile or ("tilting-laser" if is_sweep else "lidar"))
+    sensor = np.zeros(3) if sensor is None else np.asarray(sensor, dtype=np.float64)
+
+    depth_chain = None
+    image_shape = None
+    if is_sweep:
+        sweep = data
+        with timer("prefilter"):
+            ranges = sweep.ranges
+            if config.prefilter.median_3x3:
+                # thesis 3.4.1 step 1: error codes take part as the small values they are
+                raw = np.where(sweep.valid_mask(), ranges, 0.0).astype(np.float32)
+                ranges = ndimage.median_filter(raw, size=3, mode="nearest")
+        with timer("assembly"):
+            cloud = assemble(sweep, ranges)
+        image_shape = sweep.shape
+    else:
+        cloud = _as_cloud(data)
+        ranges = None
+    points = cloud.points
+    if points.shape[0] == 0:
+        raise InputError(getattr(data, "source", "input"), "no valid readings to classify")
+
+    g = config.grid
+    with timer("grid"):
+        spec = grid_around(sensor[:2], g.max_range, g.cell_size)
+        dist = np.hypot(points[:, 0] - sensor[0], points[:, 1] - sensor[1])
+        in_range = dist <= g.max_range
+        use = in_range & (np.linalg.norm(points - sensor, axis=1) >= g.min_range)
+        stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
+        count = stats.count
+        cx, cy = spec.centers()
+        cell_out_of_range = np.hypot(cx - sensor[0], cy - sensor[1]) > g.max_range
+
+    layers: dict[str, np.ndarray] = {"count": count}
+    need = {"variance": ("variance",), "pca": ("pca",), "depth": ("depth",),
+            "fused": ("variance", "pca", "depth")}[method]
+
+    if "variance" in need:
+        with timer("variance"):
+            v_h = trimmed_height_variance(points[:, 2], stats.cell, spec.n_cells,
+                                          trim_share=config.variance.trim_share).reshape(spec.shape)
+            d_h = stats.z_max - stats.z_min  # eq. 3.13
+            var_labels = classify_variance(
+                v_h, d_h, count, variance_threshold=config.variance.variance_threshold,
+                height_diff_threshold=config.variance.height_diff_threshold,
+                min_points=g.min_points, erode=config.variance.erode_isolated)
+            layers["height_variance"] = v_h
+            layers["height_range"] = d_h
+    if "pca" in need:
+        with timer("pca"):
+            p = config.pca
+            pca = hierarchical_pca(stats.sat, spec.shape, unevenness_threshold=p.unevenness_threshold,
+                                   max_slope_deg=p.max_slope_deg, macro_cells=p.macro_cells,
+                                   min_points=p.min_points, cell_min_points=g.min_points)
+            # plane height at each cell centre, back in the data's frame
+            lo = stats.local_origin
+            ground = plane_height(pca.normal, pca.centroid, cx - lo[0], cy - lo[1]) + lo[2]
+            ground[pca.labels != Label.DRIVABLE] = np.nan
+            layers["unevenness"] = pca.unevenness
+            layers["slope_deg"] = pca.slope_deg
+            layers["ground_height"] = ground
+            layers["pca_region"] = pca.region.astype(np.float64)
+    if "depth" in need:
+        with timer("depth_edges"):
+            depth_obstacle, depth_chain, edge_extra = _depth_obstacles(
+                data if is_sweep else None, ranges, cloud, config, sensor, method)
+
+    with timer("fusion"):
+        row, col, inside = spec.cell_index(points[:, :2])
+        cell_of_point = np.where(inside & use, row * spec.shape[1] + col, -1)
+        if method == "variance":
+            cell_labels = var_labels
+        elif method == "pca":
+            cell_labels = pca.labels
+        elif method == "depth":
+            cell_labels = np.where(count >= g.min_points, Label.DRIVABLE, Label.UNKNOWN).astype(np.uint8)
+            edge_count = np.bincount(cell_of_point[depth_obstacle & (cell_of_point >= 0)],
+                                     minlength=spec.n_cells).reshape(spec.shape)
+            cell_labels[edge_count > 0] = Label.OBSTACLE
+        else:
+            r = config.robot
+            edge_count = np.bincount(cell_of_point[depth_obstacle & (cell_of_point >= 0)],
+                                     minlength=spec.n_cells).reshape(spec.shape)
+            expected_floor = None
+            if is_sweep and data.mount.sensor_height is not None:
+                expected_floor = sensor[2] - data.mount.sensor_height
+            seed = np.hypot(cx - sensor[0], cy - sensor[1]) <= r.seed_radius
+            if expected_floor is not None:
+                with np.errstate(invalid="ignore"):
+                    seed &= np.abs(ground - expected_floor) <= r.max_step
+            cell_labels = fuse_cells(
+                pca_labels=pca.labels, pca_slope=pca.slope_deg, ground=ground,
+                variance_obstacle=var_labels == Label.OBSTACLE, d_h=d_h, count=count,
+                edge_cells=edge_count > 0, seed=seed, min_points=g.min_points,
+                max_step=r.max_step, max_slope_deg=r.max_slope_deg,
+                reachability=config.fused.reachability)
+        cell_labels = cell_labels.copy()
+        cell_labels[cell_out_of_range] = Label.OUT_OF_RANGE
+
+        labels_pts = np.zeros(points.shape[0], np.uint8)
+        ok = cell_of_point >= 0
+        labels_pts[ok] = cell_labels.reshape(-1)[cell_of_point[ok]]
+        if method == "depth":
+            labels_pts[ok & depth_obstacle] = Label.OBSTACLE
+        if method == "fused":
+            lo = stats.local_origin
+            cidx = np.maximum(cell_of_point, 0)
+            nrm = pca.normal.reshape(-1, 3)[cidx]
+            cen = pca.centroid.reshape(-1, 3)[cidx]
+            g_pt = plane_height(nrm, cen, points[:, 0] - lo[0], points[:, 1] - lo[1]) + lo[2]
+            reach = cell_labels == Label.DRIVABLE
+            nb = neighbour_ground(np.where(reach, ground, np.nan), reach).reshape(-1)[cidx]
+            refined = refine_points(labels_pts, points[:, 2], g_pt, nb,
+                                    point_obstacle_height=config.fused.point_obstacle_height,
+                                    ground_tolerance=config.fused.ground_tolerance)
+            labels_pts = np.where(ok, refined, labels_pts)
+            labels_pts[ok & depth_obstacle] = Label.OBSTACLE
+        labels_pts[~in_range] = Label.OUT_OF_RANGE
+
+    point_labels = cloud.per_reading(labels_pts, fill=Label.UNKNOWN)
+    grid = Grid(cell_labels, spec, layers)
+    return Result(point_labels, grid, cloud, method, config, timer.seconds, sensor,
+                  depth=depth_chain, depth_image_shape=image_shape)
+
+
+def _as_cloud(data) -> Cloud:
+    if isinstance(data, Cloud):
+        return data
+    arr = np.asarray(data)
+    if arr.ndim != 2 or arr.shape[1] not in (3, 4) or not np.issubdtype(arr.dtype, np.number):
+        raise InputError("input", f"expected an (N, 3) or (N, 4) array, got {arr.dtype} {arr.shape}")
+    pts = arr[:, :3].astype(np.float64)
+    if not np.isfinite(pts).all():
+        bad = int((~np.isfinite(pts).all(axis=1)).sum())
+        raise InputError("input", f"{bad} points have NaN or infinite coordinates")
+    n = pts.shape[0]
+    intensity = arr[:, 3].astype(np.float32) if arr.shape[1] == 4 else None
+    return Cloud(pts, np.arange(n, dtype=np.int64), n, intensity=intensity)
+
+
+def _depth_obstacles(sweep: Sweep | None, ranges, cloud: Cloud, config: Config, sensor,
+                     method: str):
+    """Per-point obstacle marks from the depth image: thesis 3.4.3, plus (fused) drops found
+    across rows."""
+    d = config.depth
+    n_points = len(cloud)
+    if sweep is not None:
+        s, b = sweep.shape
+        valid = sweep.valid_mask(ranges)
+        img_pts = np.full((s * b, 3), np.nan)
+        img_pts[cloud.index] = cloud.points
+        img_pts = img_pts.reshape(s, b, 3)
+        rot, trans = chain_transforms(sweep.mount, sweep.joints)
+        phi = sweep.beam_angles
+        dirs = np.cos(phi)[None, :, None] * rot[:, None, :, 0] + np.sin(phi)[None, :, None] * rot[:, None, :, 1]
+        look = (dirs[..., 0] > 0) & (dirs[..., 2] < 0) if d.forward_only else np.ones((s, b), bool)
+        chain = depth_image_edges(np.where(valid, ranges, 0.0), valid, img_pts, look,
+                                  threshold=d.threshold,
+                                  relative_threshold=d.relative_threshold, median=d.median_3x1)
+        marks = chain.obstacle.copy()
+        if method == "fused" and config.fused.drop_detection:
+            marks |= drops_across_rows(img_pts, valid, dirs, trans, look,
+                                       max_step=config.robot.max_step,
+                                       range_max=min(sweep.range_max, 1e3),
+                                       max_range=config.grid.max_range)
+        flat = marks.reshape(-1)
+        return flat[cloud.index], chain, None
+    ring = cloud.ring if cloud.ring is not None else estimate_rings(cloud.points - sensor)
+    img = build_range_image(cloud.points - sensor, ring)
+    valid = np.isfinite(img.ranges)
+    look = img.points[..., 2] < 0 if d.forward_only else np.ones(valid.shape, bool)
+    chain = depth_image_edges(np.where(valid, img.ranges, 0.0), valid, img.points, look,
+                              threshold=d.threshold,
+                                  relative_threshold=d.relative_threshold, median=d.median_3x1)
+    marked = img.point_index[chain.obstacle]
+    out = np.zeros(n_points, bool)
+    out[marked[marked >= 0]] = True
+    return out, chain, None
