@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -117,6 +118,129 @@ def simulate(
     valid = int(sweep.valid_mask().sum())
     console.print(f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
                   f"readings -> {out} (truth: {tpath.name})")
+
+
+def _load_input(path: Path, calibration: list[Path] | None):
+    from .io import CLOUD_SUFFIXES, read_cloud
+    from .sweep import read_sweep
+
+    if path.suffix.lower() == ".npz":
+        sweep = read_sweep(path)
+        if sweep.joints is None:
+            if not calibration:
+                raise InputError(path, "sweep has 'pwm' but no 'joints': give --calibration "
+                                       "FILE (one per joint)")
+            from .calibration import apply_calibrations
+
+            sweep = apply_calibrations(sweep, calibration)
+        return sweep
+    if path.suffix.lower() in CLOUD_SUFFIXES:
+        return read_cloud(path)
+    raise InputError(path, f"unknown input type '{path.suffix}' (a sweep .npz or a cloud: "
+                           f"{', '.join(CLOUD_SUFFIXES)})")
+
+
+def _print_summary(summary: dict, out: Path, scores: dict | None = None) -> None:
+    table = Table(title=f"{Path(summary['input']).name}: {summary['method']} "
+                        f"({summary['profile']} profile)")
+    table.add_column("metric"); table.add_column("value", justify="right"); table.add_column("unit")
+    table.add_row("readings", str(summary["readings"]), "")
+    for name, n in summary["reading_labels"].items():
+        table.add_row(f"  {name.replace('_', ' ')}", str(n), "readings")
+    for name, n in summary["cell_labels"].items():
+        table.add_row(f"  {name.replace('_', ' ')}", str(n), "cells")
+    if scores:
+        for name, (value, unit) in scores.items():
+            table.add_row(name, value, unit)
+    for stage, sec in summary["seconds"].items():
+        table.add_row(f"time: {stage}", f"{1000 * sec:.1f}", "ms")
+    console.print(table)
+    pics = sorted(p.name for p in out.glob("*.png"))
+    console.print(f"outputs in [bold]{out}[/]: point_labels.npy, grid.npz, map.yaml + map.pgm, "
+                  f"summary.json, {', '.join(pics)}")
+
+
+@app.command()
+def classify(
+    input: Path = typer.Argument(..., help="Sweep .npz or point cloud (.bin .npy .pcd .ply .las)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder (replaced only when complete)."),
+    method: str = typer.Option("fused", help="fused, variance, pca or depth."),
+    profile: str = typer.Option(None, help="tilting-laser or lidar (default: by input type)."),
+    config: Path = typer.Option(None, help="TOML/YAML/JSON file overriding the profile."),
+    calibration: list[Path] = typer.Option(None, help="Servo calibration JSON, one per joint, "
+                                           "for sweeps that carry pwm."),
+    pictures: bool = typer.Option(True, help="Write classes.png, features.png, side.png, depth.png."),
+):
+    """Classify a sweep or a LiDAR scan: labels per reading and per cell, a nav2 map and
+    pictures.
+
+    Examples: drivable classify sweep.npz --out result; drivable classify 000000.bin --out
+    kitti --method pca
+    """
+    from .classify import METHODS
+    from .config import load_config
+    from .outputs import atomic_output_dir, write_result
+    from .pipeline import classify as run
+    from .sweep import Sweep
+
+    with _user_errors():
+        if method not in METHODS:
+            raise InputError(method, f"unknown method (known: {', '.join(METHODS)})")
+        data = _load_input(input, calibration)
+        default = "tilting-laser" if isinstance(data, Sweep) else "lidar"
+        cfg = load_config(config, profile, default_profile=default)
+        result = run(data, method, config=cfg)
+        with atomic_output_dir(out) as tmp:
+            summary = write_result(result, tmp, source=str(input), pictures=pictures)
+    _print_summary(summary, out)
+
+
+@app.command()
+def demo(
+    out: Path = typer.Option(Path("drivable-demo"), "--out", "-o", help="Output folder."),
+    seed: int = typer.Option(0, help="Seed of the arena and the sensor noise."),
+):
+    """The main job on the built-in default: simulate a rescue arena (a stepfield, a 15 deg
+    ramp, a bar and a cliff), classify it with the fused method, write every output and
+    score it against the simulator's truth."""
+    import time as _time
+
+    from .evaluate import cliff_edge_recall, reading_scores
+    from .outputs import atomic_output_dir, write_result
+    from .pipeline import classify as run
+    from .sim import build_scene, simulate_sweep, write_truth
+    from .sweep import write_sweep
+
+    with _user_errors():
+        t0 = _time.perf_counter()
+        sweep, truth = simulate_sweep(build_scene("arena", seed), seed=seed)
+        t_sim = _time.perf_counter() - t0
+        result = run(sweep, "fused")
+        near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= result.config.grid.max_range
+        sc = reading_scores(result.point_labels, truth.labels, near)
+        recall, pieces = cliff_edge_recall(result.grid.labels, result.grid.origin,
+                                           result.grid.resolution, truth.cliff_edges,
+                                           truth.cliff_normals,
+                                           max_range=result.config.grid.max_range)
+        result.seconds["simulation"] = t_sim
+        accuracy = {
+            "obstacle_f1": sc["obstacle"]["f1"], "obstacle_precision": sc["obstacle"]["precision"],
+            "obstacle_recall": sc["obstacle"]["recall"], "drivable_f1": sc["drivable"]["f1"],
+            "false_obstacle_rate": sc["false_obstacle_rate"], "cliff_edge_recall": recall,
+            "cliff_edge_pieces": pieces, "evaluated_readings": sc["readings"],
+        }
+        with atomic_output_dir(out) as tmp:
+            write_sweep(tmp / "arena.npz", sweep)
+            write_truth(tmp / "arena.truth.npz", truth)
+            summary = write_result(result, tmp, source="arena.npz",
+                                   extra={"accuracy_vs_truth": accuracy, "seed": seed})
+    scores = {
+        "obstacle F1 vs truth": (f"{accuracy['obstacle_f1']:.3f}", f"{sc['readings']} readings <= 3.5 m"),
+        "drivable F1 vs truth": (f"{accuracy['drivable_f1']:.3f}", ""),
+        "false obstacles": (f"{100 * accuracy['false_obstacle_rate']:.2f}", "% of drivable"),
+        "cliff edge found": (f"{100 * recall:.0f}", f"% of {pieces} pieces of 10 cm"),
+    }
+    _print_summary(summary, out, scores)
 
 
 def main() -> None:

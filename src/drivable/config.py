@@ -67,8 +67,10 @@ class RobotConfig(_Model):
 class FusedConfig(_Model):
     point_obstacle_height: float = Field(0.05, gt=0, description="a point this far above its "
                                          "drivable cell's plane is an obstacle, m")
-    ground_tolerance: float = Field(0.02, ge=0, description="a point of an obstacle cell this "
+    ground_tolerance: float = Field(0.0, ge=0, description="a point of an obstacle cell this "
                                     "close to the neighbours' plane is drivable, m")
+    ground_reference_cells: float = Field(5.0, gt=0, description="how far the reachable "
+                                          "ground reaches to judge a point's height, cells")
     drop_detection: bool = Field(True, description="find drops across depth-image rows too")
     reachability: bool = Field(True, description="ground not reachable from the robot within "
                                "max_step is an obstacle")

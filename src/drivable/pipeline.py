@@ -13,7 +13,8 @@ from scipy import ndimage
 
 from .classify import METHODS
 from .classify.depth_edges import DepthEdges, depth_image_edges, drops_across_rows
-from .classify.fused import fuse_cells, neighbour_ground, plane_height, refine_points
+from .classify.fused import (fill_from_nearest, fuse_cells, neighbour_ground, plane_height,
+                             refine_points)
 from .classify.pca import hierarchical_pca
 from .classify.variance import classify_variance, trimmed_height_variance
 from .config import Config, make_config
@@ -126,7 +127,11 @@ def classify(data, method: str = "fused", profile: str | None = None,
         stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
         count = stats.count
         cx, cy = spec.centers()
-        cell_out_of_range = np.hypot(cx - sensor[0], cy - sensor[1]) > g.max_range
+        # out of range only where the whole cell is: points in range always get a verdict
+        half = spec.resolution / 2
+        gap_x = np.maximum(np.abs(cx - sensor[0]) - half, 0.0)
+        gap_y = np.maximum(np.abs(cy - sensor[1]) - half, 0.0)
+        cell_out_of_range = np.hypot(gap_x, gap_y) > g.max_range
 
     layers: dict[str, np.ndarray] = {"count": count}
     need = {"variance": ("variance",), "pca": ("pca",), "depth": ("depth",),
@@ -185,12 +190,22 @@ def classify(data, method: str = "fused", profile: str | None = None,
             if expected_floor is not None:
                 with np.errstate(invalid="ignore"):
                     seed &= np.abs(ground - expected_floor) <= r.max_step
-            cell_labels = fuse_cells(
-                pca_labels=pca.labels, pca_slope=pca.slope_deg, ground=ground,
-                variance_obstacle=var_labels == Label.OBSTACLE, d_h=d_h, count=count,
-                edge_cells=edge_count > 0, seed=seed, min_points=g.min_points,
-                max_step=r.max_step, max_slope_deg=r.max_slope_deg,
-                reachability=config.fused.reachability)
+            kw = dict(pca_labels=pca.labels, pca_slope=pca.slope_deg, ground=ground,
+                      variance_obstacle=var_labels == Label.OBSTACLE, d_h=d_h, count=count,
+                      edge_cells=edge_count > 0, seed=seed, min_points=g.min_points,
+                      max_step=r.max_step, max_slope_deg=r.max_slope_deg,
+                      reachability=config.fused.reachability)
+            first = fuse_cells(**kw)
+            # second pass: points standing more than a step above the reachable ground nearby
+            # (a post top too small for a plane, a box) make their cell an obstacle
+            reach = first == Label.DRIVABLE
+            ground_ref = fill_from_nearest(np.where(reach, ground, np.nan), reach,
+                                           max_cells=config.fused.ground_reference_cells)
+            ref_pt = ground_ref.reshape(-1)[np.maximum(cell_of_point, 0)]
+            with np.errstate(invalid="ignore"):
+                high = (cell_of_point >= 0) & (points[:, 2] - ref_pt > r.max_step)
+            high_count = np.bincount(cell_of_point[high], minlength=spec.n_cells).reshape(spec.shape)
+            cell_labels = fuse_cells(**kw, high_cells=high_count > 0)
         cell_labels = cell_labels.copy()
         cell_labels[cell_out_of_range] = Label.OUT_OF_RANGE
 
@@ -212,6 +227,7 @@ def classify(data, method: str = "fused", profile: str | None = None,
                                     ground_tolerance=config.fused.ground_tolerance)
             labels_pts = np.where(ok, refined, labels_pts)
             labels_pts[ok & depth_obstacle] = Label.OBSTACLE
+            labels_pts[high] = Label.OBSTACLE
         labels_pts[~in_range] = Label.OUT_OF_RANGE
 
     point_labels = cloud.per_reading(labels_pts, fill=Label.UNKNOWN)

@@ -61,14 +61,50 @@ def neighbour_ground(ground: np.ndarray, drivable: np.ndarray) -> np.ndarray:
         return np.where(count > 0, total / count, np.nan)
 
 
+def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
+    """Cells with points, or with points on both sides (left and right, or below and above)
+    within ``gap`` cells: the gaps between scan lines, not the unseen land beyond the last one
+    (where a cliff may be)."""
+    seen = count > 0
+    h, w = seen.shape
+
+    def any_shift(axis: int, direction: int) -> np.ndarray:
+        out = np.zeros_like(seen)
+        for k in range(1, gap + 1):
+            shifted = np.zeros_like(seen)
+            if axis == 1 and direction > 0:
+                shifted[:, :-k] = seen[:, k:]
+            elif axis == 1:
+                shifted[:, k:] = seen[:, :-k]
+            elif direction > 0:
+                shifted[:-k, :] = seen[k:, :]
+            else:
+                shifted[k:, :] = seen[:-k, :]
+            out |= shifted
+        return out
+
+    return seen | (any_shift(1, 1) & any_shift(1, -1)) | (any_shift(0, 1) & any_shift(0, -1))
+
+
+def fill_from_nearest(values: np.ndarray, known: np.ndarray, max_cells: float) -> np.ndarray:
+    """Each cell takes the value of the nearest ``known`` cell within ``max_cells`` (else NaN)."""
+    if not known.any():
+        return np.full(values.shape, np.nan)
+    dist, (ri, ci) = ndimage.distance_transform_edt(~known, return_indices=True)
+    out = values[ri, ci]
+    return np.where(dist <= max_cells, out, np.nan)
+
+
 def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, edge_cells,
-               seed, min_points, max_step, max_slope_deg, reachability=True) -> np.ndarray:
+               seed, min_points, max_step, max_slope_deg, reachability=True,
+               high_cells=None) -> np.ndarray:
     """Cell labels of the fused method (before range limits)."""
     labels = np.full(pca_labels.shape, Label.UNKNOWN, np.uint8)
     with np.errstate(invalid="ignore"):
         is_steep = pca_slope > max_slope_deg
         has_step = variance_obstacle & (d_h > max_step)
-    plane = (pca_labels == Label.DRIVABLE) & ~is_steep & np.isfinite(ground)
+    plane = ((pca_labels == Label.DRIVABLE) & ~is_steep & np.isfinite(ground)
+             & between_observed(count))
     drivable = plane & ~has_step & ~edge_cells
     if reachability:
         reach = reachable_ground(ground, drivable, seed, max_step=max_step)
@@ -78,6 +114,8 @@ def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, 
     labels[reach] = Label.DRIVABLE
     obstacle = ((pca_labels == Label.OBSTACLE) | (plane & is_steep) | has_step | edge_cells
                 | unreachable)
+    if high_cells is not None:
+        obstacle |= high_cells
     obstacle &= (count >= min_points) | (pca_labels != Label.UNKNOWN) | edge_cells
     labels[obstacle] = Label.OBSTACLE
     return labels

@@ -16,7 +16,8 @@ OBSTACLE = "obstacle"    # every face an obstacle (posts, bars, walls, boxes)
 LOWER = "lower"          # ground below a drop the robot cannot reach: truth left out
 GAP_FLOOR = "gap_floor"  # what the laser sees through the gaps of a slotted floor: left out
 PIT = "pit"              # bottom and walls of a hole: obstacle
-ROLES = (GROUND, RAMP, OBSTACLE, LOWER, GAP_FLOOR, PIT)
+SLAT = "slat"            # a plank of a slotted floor: top drivable, sides inside the gaps left out
+ROLES = (GROUND, RAMP, OBSTACLE, LOWER, GAP_FLOOR, PIT, SLAT)
 
 
 def rotation_z(yaw: float) -> np.ndarray:
@@ -56,9 +57,17 @@ class Box:
 
     def footprint_distance(self, xy: np.ndarray) -> np.ndarray:
         """xy distance from points ``[N, 2]`` to the box's footprint (0 inside). Exact for
-        boxes turned about z only, which all obstacles are."""
-        local = (xy - self.center[:2]) @ self.rotation[:2, :2]
-        excess = np.maximum(np.abs(local) - self.half[:2], 0.0)
+        boxes turned about z only (all obstacles); for a pitched box (a ramp) the footprint is
+        the xy bounding rectangle of its corners above the floor."""
+        if abs(self.rotation[2, 2]) > 1 - 1e-12:
+            local = (xy - self.center[:2]) @ self.rotation[:2, :2]
+            excess = np.maximum(np.abs(local) - self.half[:2], 0.0)
+            return np.hypot(excess[:, 0], excess[:, 1])
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        corners = self.center + (signs * self.half) @ self.rotation.T
+        above = corners[corners[:, 2] >= -1e-9]
+        lo, hi = above[:, :2].min(axis=0), above[:, :2].max(axis=0)
+        excess = np.maximum(np.maximum(lo - xy, xy - hi), 0.0)
         return np.hypot(excess[:, 0], excess[:, 1])
 
 

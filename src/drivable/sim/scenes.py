@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, Box, Scene, rotation_y
+from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Box, Scene, rotation_y
 
 FLOOR_THICKNESS = 0.05
 
@@ -154,7 +154,7 @@ def _scene_slotted(rng):
     while x < 5.0:
         plank = 0.20
         boxes.append(Box.aligned((x + 0.02, -4.0, -FLOOR_THICKNESS),
-                                 (min(x + 0.02 + plank, 5.0), 4.0, 0.0), GROUND, f"plank_{k}"))
+                                 (min(x + 0.02 + plank, 5.0), 4.0, 0.0), SLAT, f"plank_{k}"))
         x += 0.02 + plank
         k += 1
     return Scene("slotted", "a floor of 20 cm planks with 2 cm gaps from 1 m on, drivable",

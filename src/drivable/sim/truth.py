@@ -18,7 +18,7 @@ from ..errors import InputError
 from ..labels import Label
 from ..sweep import write_npz_atomic
 from .raycast import cast
-from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, Scene
+from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Scene
 
 AMBIGUOUS_BAND = 0.10  # m around obstacle footprints where truth is left out
 EDGE_BAND = 0.10       # m of floor before a drop that count as its edge (obstacle)
@@ -59,28 +59,42 @@ def _surface_labels(scene: Scene, box: np.ndarray, normal: np.ndarray, max_slope
     is_top = normal[:, 2] > np.cos(np.radians(60.0))
     flat_enough = normal[:, 2] >= np.cos(np.radians(max_slope_deg)) - 1e-9
     out = np.zeros(box.shape[0], np.uint8)
-    ground_top = ((role == GROUND) | (role == RAMP)) & is_top
+    ground_top = ((role == GROUND) | (role == RAMP) | (role == SLAT)) & is_top
     out[ground_top & flat_enough] = Label.DRIVABLE
     out[ground_top & ~flat_enough] = Label.OBSTACLE
     out[((role == GROUND) | (role == RAMP)) & ~is_top] = Label.OBSTACLE
     out[(role == OBSTACLE) | (role == PIT)] = Label.OBSTACLE
     out[(role == LOWER) & ~is_top] = Label.OBSTACLE
     # LOWER tops and GAP_FLOOR stay 0: left out
-    return out, (role == GROUND) | (role == RAMP)
+    return out, (role == GROUND) | (role == RAMP) | (role == SLAT)
 
 
-def _near_obstacle(scene: Scene, xy: np.ndarray, band: float) -> np.ndarray:
-    """Points within ``band`` (xy) of an obstacle's footprint."""
+def _near_obstacle(scene: Scene, xy: np.ndarray, band: float,
+                   exclude: np.ndarray | None = None) -> np.ndarray:
+    """Points within ``band`` (xy) of the footprint of an obstacle or of a ramp (whose sides
+    are obstacles); ``exclude [N]`` names each point's own box, which does not count."""
     near = np.zeros(xy.shape[0], bool)
-    for b in scene.boxes:
-        if b.role != OBSTACLE:
+    for k, b in enumerate(scene.boxes):
+        if b.role not in (OBSTACLE, RAMP):
             continue
         reach = np.hypot(*b.half[:2]) + band  # cheap circle test before the exact distance
         cand = np.flatnonzero((np.abs(xy[:, 0] - b.center[0]) <= reach)
                               & (np.abs(xy[:, 1] - b.center[1]) <= reach))
+        if exclude is not None:
+            cand = cand[exclude[cand] != k]
         if cand.size:
             near[cand[b.footprint_distance(xy[cand]) <= band]] = True
     return near
+
+
+def _ramp_of(scene: Scene, own: np.ndarray) -> np.ndarray:
+    """For hits on a ramp or its platform, the ramp box's index (so neither counts as near)."""
+    names = [b.name for b in scene.boxes]
+    out = own.copy()
+    for k, b in enumerate(scene.boxes):
+        if b.name.endswith("_platform") and b.name[: -len("_platform")] in names:
+            out[own == k] = names.index(b.name[: -len("_platform")])
+    return out
 
 
 def _near_edge(scene: Scene, xy: np.ndarray, band: float) -> np.ndarray:
@@ -105,7 +119,12 @@ def label_hits(scene: Scene, hits: np.ndarray, box: np.ndarray, normal: np.ndarr
     drivable = np.flatnonzero(labels == Label.DRIVABLE)
     xy = hits[drivable, :2]
     near = np.zeros(labels.shape, bool)
-    near[drivable] = _near_obstacle(scene, xy, AMBIGUOUS_BAND)
+    own = box[drivable]
+    # a ramp's own top is no ambiguity, nor the platform it leads onto
+    ramp_parts = np.array([b.role == RAMP or b.name.endswith("_platform") for b in scene.boxes]
+                          + [False])
+    near[drivable] = _near_obstacle(scene, xy, AMBIGUOUS_BAND,
+                                    exclude=np.where(ramp_parts[own], _ramp_of(scene, own), own))
     edge = np.zeros(labels.shape, bool)
     edge[drivable] = _near_edge(scene, xy, EDGE_BAND)
     labels[near] = 0
