@@ -106,8 +106,11 @@ def classify(data, method: str = "fused", profile: str | None = None,
             ranges = sweep.ranges
             if config.prefilter.median_3x3:
                 # thesis 3.4.1 step 1: error codes take part as the small values they are
-                raw = np.where(sweep.valid_mask(), ranges, 0.0).astype(np.float32)
-                ranges = ndimage.median_filter(raw, size=3, mode="nearest")
+                valid = sweep.valid_mask()
+                raw = np.where(valid, ranges, 0.0).astype(np.float32)
+                # an invalid reading stays invalid: it never becomes a point (DESIGN.md)
+                ranges = np.where(valid, ndimage.median_filter(raw, size=3, mode="nearest"),
+                                  np.nan).astype(np.float32)
         with timer("assembly"):
             cloud = assemble(sweep, ranges)
         image_shape = sweep.shape

@@ -1,0 +1,129 @@
+import numpy as np
+import pytest
+
+from drivable.classify.depth_edges import (mark_higher_points, remove_isolated, sobel_x,
+                                           symmetric_difference, thin_runs)
+from drivable.classify.fused import between_observed, reachable_ground
+from drivable.classify.pca import hierarchical_pca, paint_rectangles
+from drivable.classify.variance import classify_variance, erode_isolated, trimmed_height_variance
+from drivable.grid import GridSpec, cell_stats
+from drivable.labels import Label
+
+
+def test_trimmed_variance_by_hand():
+    # one cell, z = 0..9 and an outlier 100; 10 % trimmed drops one lowest and one highest
+    z = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 100.0])
+    v = trimmed_height_variance(z, np.zeros(11, np.int64), 1, trim_share=0.1)
+    assert v[0] == pytest.approx(np.var(np.arange(1, 10), ddof=1))  # eq. 3.11 with n - 1
+    v0 = trimmed_height_variance(z, np.zeros(11, np.int64), 1, trim_share=0.0)
+    assert v0[0] == pytest.approx(np.var(z, ddof=1))
+
+
+def test_erosion_removes_isolated_cells_only():
+    g = np.zeros((5, 6), bool)
+    g[0, 0] = True           # isolated
+    g[2, 2] = g[3, 3] = True  # diagonal pair: kept
+    out = erode_isolated(g)
+    expected = np.zeros_like(g)
+    expected[2, 2] = expected[3, 3] = True
+    assert out.tolist() == expected.tolist()
+
+
+def test_variance_needs_both_thresholds():
+    v = np.array([[1e-3, 1e-3, 1e-5], [1e-3, 1e-3, 1e-3]])
+    d = np.array([[0.1, 0.01, 0.1], [0.1, 0.1, 0.1]])
+    count = np.array([[10, 10, 10], [10, 10, 1]])
+    lab = classify_variance(v, d, count, variance_threshold=4e-4, height_diff_threshold=0.05,
+                            min_points=3, erode=False)
+    assert lab.tolist() == [[2, 1, 1], [2, 2, 0]]
+
+
+def _cloud_grid(pts, shape=(16, 16), res=0.1):
+    spec = GridSpec((0.0, 0.0), res, shape)
+    return spec, cell_stats(pts, spec)
+
+
+def test_pca_flat_plane_is_one_region():
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(0, 1.6, 4000), rng.uniform(0, 1.6, 4000),
+                           rng.normal(0, 0.002, 4000)])
+    spec, st = _cloud_grid(pts)
+    res = hierarchical_pca(st.sat, spec.shape, unevenness_threshold=1e-4, max_slope_deg=20,
+                           macro_cells=16, min_points=5)
+    assert np.all(res.labels == Label.DRIVABLE)
+    assert np.unique(res.region).size == 1
+
+
+def test_pca_splits_around_a_post_down_to_its_cell():
+    rng = np.random.default_rng(1)
+    floor = np.column_stack([rng.uniform(0, 1.6, 6000), rng.uniform(0, 1.6, 6000),
+                             rng.normal(0, 0.002, 6000)])
+    post = np.column_stack([rng.uniform(0.81, 0.89, 300), rng.uniform(0.41, 0.49, 300),
+                            rng.uniform(0, 0.3, 300)])
+    spec, st = _cloud_grid(np.vstack([floor, post]))
+    res = hierarchical_pca(st.sat, spec.shape, unevenness_threshold=1e-4, max_slope_deg=20,
+                           macro_cells=16, min_points=5)
+    assert res.labels[4, 8] == Label.OBSTACLE
+    assert (res.labels == Label.OBSTACLE).sum() == 1
+    assert np.unique(res.region).size > 4  # split into smaller regions near the post
+
+
+def test_pca_steep_plane_is_not_drivable():
+    x, y = np.meshgrid(np.linspace(0, 0.79, 40), np.linspace(0, 0.79, 40))
+    pts = np.column_stack([x.ravel(), y.ravel(), np.tan(np.radians(30)) * x.ravel()])
+    spec, st = _cloud_grid(pts, shape=(8, 8))
+    res = hierarchical_pca(st.sat, spec.shape, unevenness_threshold=1e-4, max_slope_deg=20,
+                           macro_cells=8, min_points=5)
+    assert not np.any(res.labels == Label.DRIVABLE)
+    np.testing.assert_allclose(res.slope_deg[res.labels == Label.OBSTACLE], 30.0, atol=1e-6)
+
+
+def test_paint_rectangles():
+    rects = np.array([[0, 0, 2, 3], [2, 0, 3, 1]])
+    out = paint_rectangles(rects, (3, 4))
+    assert out.tolist() == [[0, 0, 0, -1], [0, 0, 0, -1], [1, -1, -1, -1]]
+
+
+def test_sobel_second_difference_and_thinning_on_a_step():
+    img = np.tile(np.r_[np.ones(6), 3 * np.ones(6)], (5, 1))
+    valid = np.ones_like(img, bool)
+    g, sup = sobel_x(img, valid)
+    assert np.all(g[:, 5:7] == -8.0) and np.all(g[:, :4] == 0) and np.all(g[:, 8:] == 0)
+    d2 = symmetric_difference(g, sup)
+    assert np.abs(d2[2]).tolist() == [0, 0, 0, 0, 8, 8, 8, 8, 0, 0, 0, 0]
+    thin = thin_runs(np.abs(d2) > 1, np.abs(d2))
+    assert thin[2].sum() == 1  # one run of four -> one pixel
+    # an invalid reading inside the mask suppresses the response
+    valid[2, 6] = False
+    g2, sup2 = sobel_x(img, valid)
+    assert np.all(g2[1:4, 5:8] == 0) and sup2[2, 6]
+
+
+def test_isolated_edge_pixels_removed_and_higher_point_marked():
+    e = np.zeros((4, 6), bool)
+    e[0, 0] = True
+    e[2, 3] = e[3, 3] = True
+    kept = remove_isolated(e)
+    assert not kept[0, 0] and kept[2, 3] and kept[3, 3]
+    img = np.tile([1.0, 1.0, 1.0, 1.0, 3.0, 3.0], (4, 1))
+    pts = np.zeros((4, 6, 3))
+    pts[..., 2] = np.where(img > 2, -0.8, -0.4)  # the far readings are lower: a drop
+    marks = mark_higher_points(img, pts, kept)
+    assert marks[2].tolist() == [False, False, False, True, False, False]
+
+
+def test_reachability_through_steps():
+    ground = np.array([[0.0, 0.02, 0.04, 0.30, 0.30],
+                       [0.0, 0.02, 0.04, 0.30, 0.30]])
+    drivable = np.ones_like(ground, bool)
+    seed = np.zeros_like(drivable)
+    seed[0, 0] = True
+    reach = reachable_ground(ground, drivable, seed, max_step=0.06)
+    assert reach.tolist() == [[True, True, True, False, False]] * 2
+
+
+def test_between_observed_fills_gaps_not_the_land_beyond():
+    count = np.zeros((1, 8))
+    count[0, [0, 2, 3]] = 5
+    out = between_observed(count, gap=2)
+    assert out[0].tolist() == [True, True, True, True, False, False, False, False]

@@ -1,0 +1,143 @@
+"""The classifiers on simulated scenes with known answers (thesis 4.3), and bad input."""
+
+import numpy as np
+import pytest
+
+from drivable.errors import InputError
+from drivable.evaluate import cliff_edge_recall, reading_scores
+from drivable.labels import Label
+from drivable.pipeline import classify
+from drivable.sim import build_scene, simulate_sweep
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    out = {}
+    for name in ("stepfield", "bar", "ramp15", "cliff", "floor", "slotted"):
+        out[name] = simulate_sweep(build_scene(name, 1), seed=1)
+    return out
+
+
+def _scores(scenes, name, method):
+    sweep, truth = scenes[name]
+    res = classify(sweep, method)
+    near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
+    return res, truth, reading_scores(res.point_labels, truth.labels, near)
+
+
+def test_stepfield_is_found(scenes):
+    for method in ("variance", "pca", "fused"):
+        res, truth, sc = _scores(scenes, "stepfield", method)
+        posts = np.array([n.startswith("post") for n in truth.surface_names + ["-"]])[truth.surface]
+        found = np.mean(res.point_labels.reshape(truth.labels.shape)[posts & (truth.labels == 2)] == 2)
+        assert found > 0.8, method
+    assert sc["obstacle"]["f1"] >= 0.95
+
+
+def test_ramp_is_not_blocked(scenes):
+    for method in ("pca", "fused"):
+        res, truth, sc = _scores(scenes, "ramp15", method)
+        ramp = truth.surface_names.index("ramp")
+        top = (truth.surface == ramp) & (truth.labels == Label.DRIVABLE)
+        blocked = np.mean(res.point_labels.reshape(truth.labels.shape)[top] == Label.OBSTACLE)
+        # what is blocked lies in the cells along the ramp's open sides
+        assert blocked < 0.05, method
+        assert sc["false_obstacle_rate"] < 0.01
+
+
+def test_cliff_edge_is_marked_by_fused_only(scenes):
+    sweep, truth = scenes["cliff"]
+    recalls = {}
+    for method in ("variance", "pca", "fused"):
+        res = classify(sweep, method)
+        recalls[method], pieces = cliff_edge_recall(res.grid.labels, res.grid.origin,
+                                                    res.grid.resolution, truth.cliff_edges,
+                                                    truth.cliff_normals)
+    assert pieces > 30
+    assert recalls["fused"] >= 0.9
+    assert recalls["variance"] < 0.2 and recalls["pca"] < 0.2  # thesis 4.3.4: they cannot
+
+
+def test_bar_found_by_pca_better_than_by_variance(scenes):
+    """Thesis Fig. 4.7: the bar screwed to the floor stands out more clearly in the PCA."""
+    _, truth, var = _scores(scenes, "bar", "variance")
+    _, _, pca = _scores(scenes, "bar", "pca")
+    _, _, fused = _scores(scenes, "bar", "fused")
+    assert pca["obstacle"]["recall"] > var["obstacle"]["recall"]
+    assert fused["obstacle"]["f1"] >= 0.95
+
+
+def test_floors_are_free(scenes):
+    for name in ("floor", "slotted"):
+        _, _, sc = _scores(scenes, name, "fused")
+        assert sc["false_obstacle_rate"] < 0.01, name
+
+
+def test_depth_method_marks_edges_only(scenes):
+    res, truth, sc = _scores(scenes, "stepfield", "depth")
+    assert res.depth is not None and res.depth.edges.any()
+    assert sc["false_obstacle_rate"] < 0.01
+
+
+def test_point_labels_one_per_reading(scenes):
+    sweep, _ = scenes["floor"]
+    res = classify(sweep)
+    assert res.point_labels.dtype == np.uint8 and res.point_labels.size == sweep.n_readings
+    assert np.all(res.point_labels[~sweep.valid_mask().ravel()] == Label.UNKNOWN)
+
+
+def _plane_cloud(n=20000, seed=0, z=-1.73):
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([rng.uniform(-30, 30, n), rng.uniform(-30, 30, n),
+                           np.full(n, z) + rng.normal(0, 0.02, n)])
+    box = np.column_stack([rng.uniform(8, 10, 2000), rng.uniform(-1, 1, 2000),
+                           rng.uniform(-1.7, 0.0, 2000)])
+    return np.vstack([pts, box])
+
+
+def test_lidar_cloud_ground_and_box():
+    pts = _plane_cloud()
+    res = classify(pts)  # an array gets the lidar profile
+    lab = res.point_labels
+    near = np.hypot(pts[:, 0], pts[:, 1]) > 3.0
+    ground = np.arange(len(pts)) < 20000
+    assert np.mean(lab[ground & near] == Label.DRIVABLE) > 0.97
+    assert np.mean(lab[~ground] == Label.OBSTACLE) > 0.95
+
+
+def test_cloud_far_from_origin_classified_as_at_origin():
+    pts = _plane_cloud()
+    shift = np.array([1e4, -1e4, 0.0])
+    a = classify(pts).point_labels
+    b = classify(pts + shift, sensor=shift).point_labels
+    assert np.mean(a == b) > 0.999
+
+
+@pytest.mark.parametrize("bad", ["empty", "nan", "shape"])
+def test_bad_arrays_raise_input_error(bad):
+    arr = {"empty": np.zeros((0, 3)), "nan": np.array([[0, 0, np.nan]]),
+           "shape": np.zeros((5, 2))}[bad]
+    with pytest.raises(InputError):
+        classify(arr)
+
+
+def test_degenerate_clouds_give_correct_results():
+    one = classify(np.array([[5.0, 0.0, -1.7]]))
+    assert one.point_labels.tolist() == [Label.UNKNOWN]
+    rng = np.random.default_rng(0)
+    same_cell = np.column_stack([rng.uniform(5.0, 5.4, 50), rng.uniform(0.0, 0.4, 50),
+                                 rng.normal(-1.7, 1e-3, 50)])
+    res = classify(same_cell)
+    assert np.all(res.point_labels == Label.DRIVABLE)
+    far = classify(np.array([[1e9, 1e9, 0.0], [1e9, -1e9, 1.0]]))
+    assert far.point_labels.tolist() == [Label.OUT_OF_RANGE] * 2
+
+
+def test_all_invalid_sweep_raises(scenes):
+    sweep, _ = scenes["floor"]
+    from drivable.sweep import Sweep
+
+    dead = Sweep(np.zeros_like(sweep.ranges), sweep.angle_min, sweep.angle_increment,
+                 sweep.mount, sweep.joints)
+    with pytest.raises(InputError, match="no valid readings"):
+        classify(dead)
