@@ -71,6 +71,8 @@ class FusedConfig(_Model):
                                     "close to the neighbours' plane is drivable, m")
     ground_reference_cells: float = Field(5.0, gt=0, description="how far the reachable "
                                           "ground reaches to judge a point's height, cells")
+    bridge_gap_cells: float = Field(0.0, ge=0, description="reachable ground reaches across "
+                                    "unseen gaps this wide, cells (0: only through neighbours)")
     drop_detection: bool = Field(True, description="find drops across depth-image rows too")
     reachability: bool = Field(True, description="ground not reachable from the robot within "
                                "max_step is an obstacle")
@@ -90,14 +92,14 @@ class Config(_Model):
 PROFILES: dict[str, dict] = {
     "tilting-laser": {},
     "lidar": {
-        "grid": {"cell_size": 0.5, "max_range": 60.0, "min_range": 2.5, "min_points": 2},
+        "grid": {"cell_size": 0.4, "max_range": 80.0, "min_range": 2.5, "min_points": 2},
         "prefilter": {"median_3x3": False},
         "variance": {"variance_threshold": 0.01, "height_diff_threshold": 0.3},
         "pca": {"unevenness_threshold": 0.004, "max_slope_deg": 20.0, "macro_cells": 8,
                 "min_points": 4},
         "depth": {"threshold": 1.0, "relative_threshold": 0.1},
         "robot": {"max_step": 0.25, "max_slope_deg": 20.0, "seed_radius": 10.0},
-        "fused": {"point_obstacle_height": 0.25, "ground_tolerance": 0.12,
+        "fused": {"point_obstacle_height": 0.25, "ground_tolerance": 0.10, "bridge_gap_cells": 6.0,
                   "drop_detection": False, "reachability": True},
     },
 }

@@ -69,3 +69,53 @@ def cliff_edge_recall(cell_labels: np.ndarray, origin, resolution: float, edges:
             if np.any(cell_labels[row[ok], col[ok]] == Label.OBSTACLE):
                 found += 1
     return (found / total if total else float("nan")), total
+
+
+# SemanticKITTI (ECOSYSTEM.md section 5): ground classes of the Patchwork evaluations
+KITTI_GROUND = (40, 44, 48, 49, 60, 72)  # road, parking, sidewalk, other-ground, lane-marking, terrain
+KITTI_VEGETATION = 70
+KITTI_UNLABELED, KITTI_OUTLIER = 0, 1
+PATCHWORK_VEGETATION_Z = -1.73 * 3 / 4  # -1.2975 m
+
+
+def read_kitti_labels(path) -> np.ndarray:
+    """Semantic ids (low 16 bits) of a SemanticKITTI ``.label`` file."""
+    from pathlib import Path
+
+    from .errors import InputError
+
+    path = Path(path)
+    size = path.stat().st_size if path.exists() else -1
+    if size < 0:
+        raise InputError(path, "no such file")
+    if size % 4:
+        raise InputError(path, f"size {size} B is not a multiple of 4 B (uint32 labels)")
+    return (np.fromfile(path, dtype="<u4") & 0xFFFF).astype(np.int64)
+
+
+def kitti_ground_scores(pred_ground: np.ndarray, semantic: np.ndarray, z: np.ndarray | None = None,
+                        protocol: str = "patchwork++") -> dict:
+    """Ground precision, recall and F1 (in %) of one frame as the peers compute them.
+
+    ``patchwork++`` (url-kaist/patchwork-plusplus): ground = road, parking, sidewalk,
+    other-ground, lane-marking, terrain; vegetation, unlabeled and outlier points are dropped
+    from the estimate. ``patchwork`` (LimHyungTae/patchwork): the same plus vegetation below
+    z = -1.2975 m as ground; unlabeled and outlier points dropped from the estimate."""
+    pred_ground = np.asarray(pred_ground, bool)
+    gt = np.isin(semantic, KITTI_GROUND)
+    ignore = np.isin(semantic, (KITTI_UNLABELED, KITTI_OUTLIER))
+    if protocol == "patchwork++":
+        ignore = ignore | (semantic == KITTI_VEGETATION)
+    elif protocol == "patchwork":
+        if z is None:
+            raise ValueError("the patchwork protocol needs z")
+        gt = gt | ((semantic == KITTI_VEGETATION) & (z < PATCHWORK_VEGETATION_Z))
+    else:
+        raise ValueError(f"unknown protocol {protocol!r} (patchwork, patchwork++)")
+    tp = int(np.sum(pred_ground & gt))
+    est = int(np.sum(pred_ground & ~ignore))
+    n_gt = int(gt.sum())
+    p = 100.0 * tp / est if est else float("nan")
+    r = 100.0 * tp / n_gt if n_gt else float("nan")
+    f1 = 2 * p * r / (p + r) if p + r > 0 else float("nan")
+    return {"precision": p, "recall": r, "f1": f1, "tp": tp, "estimated": est, "ground": n_gt}

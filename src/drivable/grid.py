@@ -133,7 +133,7 @@ def mean_and_covariance(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, cov
 
 
-def plane_fit(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigen-decomposition of covariances ``[R, 3, 3]`` (eq. 3.16) -> unevenness ``u [R]``,
     the eigenvalue whose eigenvector is most vertical (eq. 3.17), slope ``delta [R]`` in
     degrees of that normal (eq. 3.18), and the unit normal ``[R, 3]`` with n_z >= 0."""
@@ -148,6 +148,20 @@ def plane_fit(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         rows = np.arange(k.size)
         u[ok] = np.maximum(vals[rows, k], 0.0)
         nrm = vecs[rows, :, k]
+        # points on a line (one ring or scan line crossing a region): the two small
+        # eigenvalues are equal and their eigenvectors arbitrary; the normal is then the
+        # direction perpendicular to the line that is most vertical
+        line = vals[:, 1] <= line_ratio * vals[:, 2]
+        if line.any():
+            e = vecs[line, :, 2]
+            n_line = np.array([0.0, 0.0, 1.0]) - e[:, 2:3] * e
+            length = np.linalg.norm(n_line, axis=1, keepdims=True)
+            good = length[:, 0] > 1e-9
+            idx = np.flatnonzero(line)[good]
+            nrm[idx] = n_line[good] / length[good]
+            u_ok = u[ok]
+            u_ok[idx] = np.maximum(vals[idx, 1], 0.0)
+            u[ok] = u_ok
         nrm *= np.where(nrm[:, 2] < 0, -1.0, 1.0)[:, None]
         normal[ok] = nrm
         slope[ok] = np.degrees(np.arccos(np.clip(np.abs(nrm[:, 2]), 0.0, 1.0)))

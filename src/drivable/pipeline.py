@@ -13,8 +13,7 @@ from scipy import ndimage
 
 from .classify import METHODS
 from .classify.depth_edges import DepthEdges, depth_image_edges, drops_across_rows
-from .classify.fused import (fill_from_nearest, fuse_cells, neighbour_ground, plane_height,
-                             refine_points)
+from .classify.fused import fuse_cells, nearest_ground_at_points, plane_height, refine_points
 from .classify.pca import hierarchical_pca
 from .classify.variance import classify_variance, trimmed_height_variance
 from .config import Config, make_config
@@ -197,14 +196,16 @@ def classify(data, method: str = "fused", profile: str | None = None,
                       variance_obstacle=var_labels == Label.OBSTACLE, d_h=d_h, count=count,
                       edge_cells=edge_count > 0, seed=seed, min_points=g.min_points,
                       max_step=r.max_step, max_slope_deg=r.max_slope_deg,
-                      reachability=config.fused.reachability)
+                      reachability=config.fused.reachability,
+                      bridge_cells=config.fused.bridge_gap_cells)
             first = fuse_cells(**kw)
             # second pass: points standing more than a step above the reachable ground nearby
             # (a post top too small for a plane, a box) make their cell an obstacle
-            reach = first == Label.DRIVABLE
-            ground_ref = fill_from_nearest(np.where(reach, ground, np.nan), reach,
-                                           max_cells=config.fused.ground_reference_cells)
-            ref_pt = ground_ref.reshape(-1)[np.maximum(cell_of_point, 0)]
+            lo = stats.local_origin
+            px, py = points[:, 0] - lo[0], points[:, 1] - lo[1]
+            ref_pt = nearest_ground_at_points(first == Label.DRIVABLE, pca.normal, pca.centroid,
+                                              cell_of_point, px, py,
+                                              config.fused.ground_reference_cells) + lo[2]
             with np.errstate(invalid="ignore"):
                 high = (cell_of_point >= 0) & (points[:, 2] - ref_pt > r.max_step)
             high_count = np.bincount(cell_of_point[high], minlength=spec.n_cells).reshape(spec.shape)
@@ -218,14 +219,13 @@ def classify(data, method: str = "fused", profile: str | None = None,
         if method == "depth":
             labels_pts[ok & depth_obstacle] = Label.OBSTACLE
         if method == "fused":
-            lo = stats.local_origin
             cidx = np.maximum(cell_of_point, 0)
-            nrm = pca.normal.reshape(-1, 3)[cidx]
-            cen = pca.centroid.reshape(-1, 3)[cidx]
-            g_pt = plane_height(nrm, cen, points[:, 0] - lo[0], points[:, 1] - lo[1]) + lo[2]
-            reach = cell_labels == Label.DRIVABLE
-            nb = neighbour_ground(np.where(reach, ground, np.nan), reach).reshape(-1)[cidx]
-            refined = refine_points(labels_pts, points[:, 2], g_pt, nb,
+            own = plane_height(pca.normal.reshape(-1, 3)[cidx], pca.centroid.reshape(-1, 3)[cidx],
+                               px, py) + lo[2]
+            nearest = nearest_ground_at_points(cell_labels == Label.DRIVABLE, pca.normal,
+                                               pca.centroid, cell_of_point, px, py,
+                                               config.fused.ground_reference_cells) + lo[2]
+            refined = refine_points(labels_pts, points[:, 2], own, nearest,
                                     point_obstacle_height=config.fused.point_obstacle_height,
                                     ground_tolerance=config.fused.ground_tolerance)
             labels_pts = np.where(ok, refined, labels_pts)

@@ -50,15 +50,40 @@ def reachable_ground(ground: np.ndarray, drivable: np.ndarray, seed: np.ndarray,
     return (np.isin(comp, keep) & drivable.reshape(-1)).reshape(h, w)
 
 
-def neighbour_ground(ground: np.ndarray, drivable: np.ndarray) -> np.ndarray:
-    """Mean ground height of each cell's drivable 8-neighbours (NaN where none)."""
-    g = np.where(drivable, ground, 0.0)
-    k = np.ones((3, 3))
-    k[1, 1] = 0
-    total = ndimage.convolve(g, k, mode="constant")
-    count = ndimage.convolve(drivable.astype(float), k, mode="constant")
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(count > 0, total / count, np.nan)
+def bridge_gaps(ground: np.ndarray, drivable: np.ndarray, reach: np.ndarray, *, max_step: float,
+                max_cells: float, max_rounds: int = 20) -> np.ndarray:
+    """Grow the reachable ground across gaps of unseen cells (sparse rings far away): a
+    drivable cell within ``max_cells`` of reachable ground, and within ``max_step`` of the
+    height there, is reachable too; repeated until nothing changes."""
+    if max_cells <= 0:
+        return reach
+    reach = reach.copy()
+    for _ in range(max_rounds):
+        ref = fill_from_nearest(np.where(reach, ground, np.nan), reach, max_cells)
+        with np.errstate(invalid="ignore"):
+            grow = drivable & ~reach & (np.abs(ground - ref) <= max_step)
+        if not grow.any():
+            break
+        reach |= grow
+    return reach
+
+
+def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np.ndarray,
+                             cell_of_point: np.ndarray, x: np.ndarray, y: np.ndarray,
+                             max_cells: float) -> np.ndarray:
+    """For each point, the height at its (x, y) of the plane of the nearest reachable cell
+    (its own, where its cell is reachable), or NaN beyond ``max_cells`` or outside the grid."""
+    out = np.full(x.shape, np.nan)
+    if not reach.any():
+        return out
+    dist, (ri, ci) = ndimage.distance_transform_edt(~reach, return_indices=True)
+    w = reach.shape[1]
+    near = (ri * w + ci).reshape(-1)
+    ok = cell_of_point >= 0
+    ok[ok] = dist.reshape(-1)[cell_of_point[ok]] <= max_cells
+    ref = near[cell_of_point[ok]]
+    out[ok] = plane_height(normal.reshape(-1, 3)[ref], centroid.reshape(-1, 3)[ref], x[ok], y[ok])
+    return out
 
 
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
@@ -66,7 +91,6 @@ def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
     within ``gap`` cells: the gaps between scan lines, not the unseen land beyond the last one
     (where a cliff may be)."""
     seen = count > 0
-    h, w = seen.shape
 
     def any_shift(axis: int, direction: int) -> np.ndarray:
         out = np.zeros_like(seen)
@@ -91,13 +115,12 @@ def fill_from_nearest(values: np.ndarray, known: np.ndarray, max_cells: float) -
     if not known.any():
         return np.full(values.shape, np.nan)
     dist, (ri, ci) = ndimage.distance_transform_edt(~known, return_indices=True)
-    out = values[ri, ci]
-    return np.where(dist <= max_cells, out, np.nan)
+    return np.where(dist <= max_cells, values[ri, ci], np.nan)
 
 
 def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, edge_cells,
                seed, min_points, max_step, max_slope_deg, reachability=True,
-               high_cells=None) -> np.ndarray:
+               high_cells=None, bridge_cells: float = 0.0) -> np.ndarray:
     """Cell labels of the fused method (before range limits)."""
     labels = np.full(pca_labels.shape, Label.UNKNOWN, np.uint8)
     with np.errstate(invalid="ignore"):
@@ -108,6 +131,7 @@ def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, 
     drivable = plane & ~has_step & ~edge_cells
     if reachability:
         reach = reachable_ground(ground, drivable, seed, max_step=max_step)
+        reach = bridge_gaps(ground, drivable, reach, max_step=max_step, max_cells=bridge_cells)
         unreachable = drivable & ~reach
     else:
         reach, unreachable = drivable, np.zeros_like(drivable)
