@@ -46,6 +46,8 @@ class PCAConfig(_Model):
     max_slope_deg: float = Field(20.0, gt=0, le=90, description="delta (eq. 3.18) under this")
     macro_cells: int = Field(16, ge=1, description="edge of the first macro-regions, cells")
     min_points: int = Field(5, ge=3, description="fewer points in a region -> no plane")
+    max_cell_height_range: float = Field(0.06, gt=0, description="a region holding a cell whose "
+                                         "height range exceeds this (m) is split further")
 
 
 class DepthEdgeConfig(_Model):
@@ -73,6 +75,7 @@ class FusedConfig(_Model):
                                           "ground reaches to judge a point's height, cells")
     bridge_gap_cells: float = Field(0.0, ge=0, description="reachable ground reaches across "
                                     "unseen gaps this wide, cells (0: only through neighbours)")
+    depth_edges: bool = Field(True, description="use the depth-image edges (thesis 3.4.3)")
     drop_detection: bool = Field(True, description="find drops across depth-image rows too")
     reachability: bool = Field(True, description="ground not reachable from the robot within "
                                "max_step is an obstacle")
@@ -96,10 +99,11 @@ PROFILES: dict[str, dict] = {
         "prefilter": {"median_3x3": False},
         "variance": {"variance_threshold": 0.01, "height_diff_threshold": 0.3},
         "pca": {"unevenness_threshold": 0.004, "max_slope_deg": 20.0, "macro_cells": 8,
-                "min_points": 4},
+                "min_points": 4, "max_cell_height_range": 0.3},
         "depth": {"threshold": 1.0, "relative_threshold": 0.1},
         "robot": {"max_step": 0.25, "max_slope_deg": 20.0, "seed_radius": 10.0},
         "fused": {"point_obstacle_height": 0.25, "ground_tolerance": 0.10, "bridge_gap_cells": 6.0,
+                  "depth_edges": False,
                   "drop_detection": False, "reachability": True},
     },
 }

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels import cell_moments, summed_area
+
 # moment layers: count, first moments, second moments (upper triangle of x x^T)
 N, SX, SY, SZ, SXX, SXY, SXZ, SYY, SYZ, SZZ = range(10)
 N_MOMENTS = 10
@@ -45,19 +47,29 @@ class GridSpec:
         return np.meshgrid(xs, ys, indexing="xy")
 
 
-def grid_around(sensor_xy, max_range: float, resolution: float) -> GridSpec:
-    """A square grid covering ``max_range`` around the sensor, aligned to whole cells."""
+def grid_around(sensor_xy, max_range: float, resolution: float, extent=None) -> GridSpec:
+    """A grid covering ``max_range`` around the sensor, aligned to whole cells. ``extent``
+    ``(x_min, y_min, x_max, y_max)`` (where the points are) crops it, so that empty land
+    costs no cells; the sensor's cell always stays in."""
     n_half = int(np.ceil(max_range / resolution))
-    sx = np.floor(sensor_xy[0] / resolution) * resolution
-    sy = np.floor(sensor_xy[1] / resolution) * resolution
-    origin = (float(sx - n_half * resolution), float(sy - n_half * resolution))
-    return GridSpec(origin, float(resolution), (2 * n_half + 1, 2 * n_half + 1))
+    sx = np.floor(sensor_xy[0] / resolution)
+    sy = np.floor(sensor_xy[1] / resolution)
+    c0, c1 = sx - n_half, sx + n_half + 1  # cell columns [c0, c1)
+    r0, r1 = sy - n_half, sy + n_half + 1
+    if extent is not None:
+        x_min, y_min, x_max, y_max = extent
+        c0 = max(c0, min(sx, np.floor(x_min / resolution)))
+        c1 = min(c1, max(sx + 1, np.floor(x_max / resolution) + 1))
+        r0 = max(r0, min(sy, np.floor(y_min / resolution)))
+        r1 = min(r1, max(sy + 1, np.floor(y_max / resolution) + 1))
+    origin = (float(c0 * resolution), float(r0 * resolution))
+    return GridSpec(origin, float(resolution), (int(r1 - r0), int(c1 - c0)))
 
 
 @dataclass(frozen=True, eq=False)
 class CellStats:
     """Per-cell moments ``[10, H, W]`` about ``local_origin`` (x, y, z), their summed-area
-    tables ``[10, H + 1, W + 1]``, per-cell ``z_min``/``z_max`` (NaN where empty), and each
+    tables ``[10, H + 1, W + 1]`` (so a rectangle's moments are four look-ups), per-cell ``z_min``/``z_max`` (NaN where empty), and each
     binned point's flat cell index ``cell [N]`` (-1 for points outside the grid)."""
 
     spec: GridSpec
@@ -83,31 +95,17 @@ def cell_stats(points: np.ndarray, spec: GridSpec, use: np.ndarray | None = None
     if use is not None:
         inside &= use
     cell = np.where(inside, row * w + col, -1)
-    idx = cell[inside]
-    p = points[inside] - local_origin
-    x, y, z = p[:, 0], p[:, 1], p[:, 2]
-    weights = (None, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z)
-    moments = np.empty((N_MOMENTS, h * w))
-    for k, wgt in enumerate(weights):
-        moments[k] = np.bincount(idx, weights=wgt, minlength=h * w)
-    moments = moments.reshape(N_MOMENTS, h, w)
-    z_min = np.full(h * w, np.inf)
-    z_max = np.full(h * w, -np.inf)
-    np.minimum.at(z_min, idx, z)
-    np.maximum.at(z_max, idx, z)
-    empty = moments[N].reshape(-1) == 0
+    p = points - local_origin
+    per_cell, z_min, z_max = cell_moments(p[:, 0], p[:, 1], p[:, 2], cell, h * w)
+    per_cell = per_cell.reshape(h, w, N_MOMENTS)
+    empty = per_cell[:, :, N].reshape(-1) == 0
     z_min[empty] = np.nan
     z_max[empty] = np.nan
-    return CellStats(spec, local_origin, moments, summed_area(moments),
+    # [10, H, W] views of layer-innermost arrays: the layout the kernels fill fastest
+    moments = np.moveaxis(per_cell, -1, 0)
+    sat = np.moveaxis(summed_area(per_cell), -1, 0)
+    return CellStats(spec, local_origin, moments, sat,
                      z_min.reshape(h, w) + z_origin, z_max.reshape(h, w) + z_origin, cell)
-
-
-def summed_area(layers: np.ndarray) -> np.ndarray:
-    """Summed-area tables ``[K, H + 1, W + 1]`` with a zero first row and column."""
-    k, h, w = layers.shape
-    sat = np.zeros((k, h + 1, w + 1))
-    np.cumsum(np.cumsum(layers, axis=1), axis=2, out=sat[:, 1:, 1:])
-    return sat
 
 
 def region_moments(sat: np.ndarray, r0, c0, r1, c1) -> np.ndarray:

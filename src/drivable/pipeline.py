@@ -15,7 +15,8 @@ from .classify import METHODS
 from .classify.depth_edges import DepthEdges, depth_image_edges, drops_across_rows
 from .classify.fused import fuse_cells, nearest_ground_at_points, plane_height, refine_points
 from .classify.pca import hierarchical_pca
-from .classify.variance import classify_variance, trimmed_height_variance
+from .classify.variance import (classify_variance, moment_height_variance,
+                                trimmed_height_variance)
 from .config import Config, make_config
 from .errors import InputError
 from .geometry import chain_transforms
@@ -122,10 +123,14 @@ def classify(data, method: str = "fused", profile: str | None = None,
 
     g = config.grid
     with timer("grid"):
-        spec = grid_around(sensor[:2], g.max_range, g.cell_size)
         dist = np.hypot(points[:, 0] - sensor[0], points[:, 1] - sensor[1])
         in_range = dist <= g.max_range
         use = in_range & (np.linalg.norm(points - sensor, axis=1) >= g.min_range)
+        extent = None
+        if use.any():
+            xy = points[use, :2]
+            extent = (*xy.min(axis=0), *xy.max(axis=0))
+        spec = grid_around(sensor[:2], g.max_range, g.cell_size, extent)
         stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
         count = stats.count
         cx, cy = spec.centers()
@@ -137,12 +142,17 @@ def classify(data, method: str = "fused", profile: str | None = None,
 
     layers: dict[str, np.ndarray] = {"count": count}
     need = {"variance": ("variance",), "pca": ("pca",), "depth": ("depth",),
-            "fused": ("variance", "pca", "depth")}[method]
+            "fused": ("variance", "pca") + (("depth",) if config.fused.depth_edges else ())}[method]
 
     if "variance" in need:
         with timer("variance"):
-            v_h = trimmed_height_variance(points[:, 2], stats.cell, spec.n_cells,
-                                          trim_share=config.variance.trim_share).reshape(spec.shape)
+            if method == "variance":
+                v_h = trimmed_height_variance(points[:, 2], stats.cell, spec.n_cells,
+                                              trim_share=config.variance.trim_share).reshape(spec.shape)
+            else:
+                # the fused method only asks whether a cell holds a step: the untrimmed V_H
+                # of eq. 3.11 straight from the moments, no sort
+                v_h = moment_height_variance(stats.moments)
             d_h = stats.z_max - stats.z_min  # eq. 3.13
             var_labels = classify_variance(
                 v_h, d_h, count, variance_threshold=config.variance.variance_threshold,
@@ -153,9 +163,12 @@ def classify(data, method: str = "fused", profile: str | None = None,
     if "pca" in need:
         with timer("pca"):
             p = config.pca
+            with np.errstate(invalid="ignore"):
+                rough = (stats.z_max - stats.z_min) > p.max_cell_height_range
             pca = hierarchical_pca(stats.sat, spec.shape, unevenness_threshold=p.unevenness_threshold,
                                    max_slope_deg=p.max_slope_deg, macro_cells=p.macro_cells,
-                                   min_points=p.min_points, cell_min_points=g.min_points)
+                                   min_points=p.min_points, cell_min_points=g.min_points,
+                                   rough_cells=rough)
             # plane height at each cell centre, back in the data's frame
             lo = stats.local_origin
             ground = plane_height(pca.normal, pca.centroid, cx - lo[0], cy - lo[1]) + lo[2]
@@ -164,9 +177,10 @@ def classify(data, method: str = "fused", profile: str | None = None,
             layers["slope_deg"] = pca.slope_deg
             layers["ground_height"] = ground
             layers["pca_region"] = pca.region.astype(np.float64)
+    depth_obstacle = np.zeros(points.shape[0], bool)
     if "depth" in need:
         with timer("depth_edges"):
-            depth_obstacle, depth_chain, edge_extra = _depth_obstacles(
+            depth_obstacle, depth_chain, _ = _depth_obstacles(
                 data if is_sweep else None, ranges, cloud, config, sensor, method)
 
     with timer("fusion"):
@@ -198,18 +212,19 @@ def classify(data, method: str = "fused", profile: str | None = None,
                       max_step=r.max_step, max_slope_deg=r.max_slope_deg,
                       reachability=config.fused.reachability,
                       bridge_cells=config.fused.bridge_gap_cells)
-            first = fuse_cells(**kw)
-            # second pass: points standing more than a step above the reachable ground nearby
-            # (a post top too small for a plane, a box) make their cell an obstacle
+            cell_labels = fuse_cells(**kw)
+            # points standing more than a step above the reachable ground nearby (a post top
+            # too small for a plane, a box) make their cell an obstacle
             lo = stats.local_origin
             px, py = points[:, 0] - lo[0], points[:, 1] - lo[1]
-            ref_pt = nearest_ground_at_points(first == Label.DRIVABLE, pca.normal, pca.centroid,
-                                              cell_of_point, px, py,
-                                              config.fused.ground_reference_cells) + lo[2]
+            cidx = np.maximum(cell_of_point, 0)
+            nearest = nearest_ground_at_points(cell_labels == Label.DRIVABLE, pca.normal,
+                                               pca.centroid, cell_of_point, px, py,
+                                               config.fused.ground_reference_cells) + lo[2]
             with np.errstate(invalid="ignore"):
-                high = (cell_of_point >= 0) & (points[:, 2] - ref_pt > r.max_step)
-            high_count = np.bincount(cell_of_point[high], minlength=spec.n_cells).reshape(spec.shape)
-            cell_labels = fuse_cells(**kw, high_cells=high_count > 0)
+                high = (cell_of_point >= 0) & (points[:, 2] - nearest > r.max_step)
+            high_cells = np.bincount(cell_of_point[high], minlength=spec.n_cells) > 0
+            cell_labels.reshape(-1)[high_cells] = Label.OBSTACLE
         cell_labels = cell_labels.copy()
         cell_labels[cell_out_of_range] = Label.OUT_OF_RANGE
 
@@ -219,12 +234,8 @@ def classify(data, method: str = "fused", profile: str | None = None,
         if method == "depth":
             labels_pts[ok & depth_obstacle] = Label.OBSTACLE
         if method == "fused":
-            cidx = np.maximum(cell_of_point, 0)
             own = plane_height(pca.normal.reshape(-1, 3)[cidx], pca.centroid.reshape(-1, 3)[cidx],
                                px, py) + lo[2]
-            nearest = nearest_ground_at_points(cell_labels == Label.DRIVABLE, pca.normal,
-                                               pca.centroid, cell_of_point, px, py,
-                                               config.fused.ground_reference_cells) + lo[2]
             refined = refine_points(labels_pts, points[:, 2], own, nearest,
                                     point_obstacle_height=config.fused.point_obstacle_height,
                                     ground_tolerance=config.fused.ground_tolerance)

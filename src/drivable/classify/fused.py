@@ -50,22 +50,19 @@ def reachable_ground(ground: np.ndarray, drivable: np.ndarray, seed: np.ndarray,
     return (np.isin(comp, keep) & drivable.reshape(-1)).reshape(h, w)
 
 
-def bridge_gaps(ground: np.ndarray, drivable: np.ndarray, reach: np.ndarray, *, max_step: float,
-                max_cells: float, max_rounds: int = 20) -> np.ndarray:
-    """Grow the reachable ground across gaps of unseen cells (sparse rings far away): a
-    drivable cell within ``max_cells`` of reachable ground, and within ``max_step`` of the
-    height there, is reachable too; repeated until nothing changes."""
+def bridge_gaps(ground: np.ndarray, drivable: np.ndarray, unseen: np.ndarray, seed: np.ndarray,
+                *, max_step: float, max_cells: float) -> np.ndarray:
+    """Reachable ground when the robot may also cross gaps of unseen cells (the sparse rings
+    of a LiDAR far away), up to ``max_cells`` wide: each unseen cell takes the ground height
+    of the nearest drivable cell, so two regions joined across a gap stay apart exactly when
+    their heights differ by more than ``max_step``. One distance transform, one labelling."""
     if max_cells <= 0:
-        return reach
-    reach = reach.copy()
-    for _ in range(max_rounds):
-        ref = fill_from_nearest(np.where(reach, ground, np.nan), reach, max_cells)
-        with np.errstate(invalid="ignore"):
-            grow = drivable & ~reach & (np.abs(ground - ref) <= max_step)
-        if not grow.any():
-            break
-        reach |= grow
-    return reach
+        return reachable_ground(ground, drivable, seed, max_step=max_step)
+    dist, (ri, ci) = ndimage.distance_transform_edt(~drivable, return_indices=True)
+    bridge = unseen & ~drivable & (dist <= max_cells / 2 + 0.5)
+    filled = np.where(drivable, ground, np.where(bridge, ground[ri, ci], np.nan))
+    reach = reachable_ground(filled, drivable | bridge, seed, max_step=max_step)
+    return reach & drivable
 
 
 def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np.ndarray,
@@ -120,7 +117,7 @@ def fill_from_nearest(values: np.ndarray, known: np.ndarray, max_cells: float) -
 
 def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, edge_cells,
                seed, min_points, max_step, max_slope_deg, reachability=True,
-               high_cells=None, bridge_cells: float = 0.0) -> np.ndarray:
+               bridge_cells: float = 0.0) -> np.ndarray:
     """Cell labels of the fused method (before range limits)."""
     labels = np.full(pca_labels.shape, Label.UNKNOWN, np.uint8)
     with np.errstate(invalid="ignore"):
@@ -130,16 +127,15 @@ def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, 
              & between_observed(count))
     drivable = plane & ~has_step & ~edge_cells
     if reachability:
-        reach = reachable_ground(ground, drivable, seed, max_step=max_step)
-        reach = bridge_gaps(ground, drivable, reach, max_step=max_step, max_cells=bridge_cells)
+        unseen = (count == 0) & (pca_labels == Label.UNKNOWN)
+        reach = bridge_gaps(ground, drivable, unseen | (count < min_points) & ~edge_cells,
+                            seed, max_step=max_step, max_cells=bridge_cells)
         unreachable = drivable & ~reach
     else:
         reach, unreachable = drivable, np.zeros_like(drivable)
     labels[reach] = Label.DRIVABLE
     obstacle = ((pca_labels == Label.OBSTACLE) | (plane & is_steep) | has_step | edge_cells
                 | unreachable)
-    if high_cells is not None:
-        obstacle |= high_cells
     obstacle &= (count >= min_points) | (pca_labels != Label.UNKNOWN) | edge_cells
     labels[obstacle] = Label.OBSTACLE
     return labels

@@ -33,9 +33,17 @@ class PCAResult:
 
 def hierarchical_pca(sat: np.ndarray, shape: tuple[int, int], *, unevenness_threshold: float,
                      max_slope_deg: float, macro_cells: int, min_points: int,
-                     cell_min_points: int = 3) -> PCAResult:
-    """Run the adaptive-cell PCA over a grid given its moment summed-area tables."""
+                     cell_min_points: int = 3, rough_cells: np.ndarray | None = None) -> PCAResult:
+    """Run the adaptive-cell PCA over a grid given its moment summed-area tables.
+
+    ``rough_cells [H, W]`` (optional) marks cells whose own height range is more than a step:
+    a small obstacle (a bar) in a large flat region barely moves the region's covariance, so
+    a region holding such a cell is split as if it were uneven (``has_step``)."""
     h, w = shape
+    rough_sat = None
+    if rough_cells is not None:
+        rough_sat = np.zeros((h + 1, w + 1))
+        rough_sat[1:, 1:] = np.cumsum(np.cumsum(rough_cells.astype(np.float64), 0), 1)
     # the first macro-regions tile the grid
     r0 = np.arange(0, h, macro_cells)
     c0 = np.arange(0, w, macro_cells)
@@ -51,6 +59,11 @@ def hierarchical_pca(sat: np.ndarray, shape: tuple[int, int], *, unevenness_thre
         single = (regions[:, 2] - regions[:, 0] == 1) & (regions[:, 3] - regions[:, 1] == 1)
         has_points = n >= min_points
         is_flat = has_points & (u < unevenness_threshold)
+        if rough_sat is not None:
+            r0, c0, r1, c1 = regions.T
+            has_step = (rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0]
+                        + rough_sat[r0, c0]) > 0
+            is_flat &= ~(has_step & ~single)
         is_steep = slope >= max_slope_deg
         plane = is_flat & ~is_steep
         obstacle = single & ~plane & (n >= cell_min_points)

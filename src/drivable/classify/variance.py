@@ -38,6 +38,15 @@ def trimmed_height_variance(z: np.ndarray, cell: np.ndarray, n_cells: int, *,
     return v
 
 
+def moment_height_variance(moments: np.ndarray) -> np.ndarray:
+    """Untrimmed ``V_H`` per cell (eq. 3.11) from the cell moments ``[10, H, W]`` (count at 0,
+    sum of z at 3, sum of z^2 at 9, taken about a local origin). NaN under two points."""
+    n, sz, szz = moments[0], moments[3], moments[9]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = (szz - sz * sz / n) / (n - 1)
+    return np.where(n >= 2, np.maximum(v, 0.0), np.nan)
+
+
 def erode_isolated(obstacle: np.ndarray) -> np.ndarray:
     """An obstacle cell with no obstacle in its 8-neighbourhood becomes drivable."""
     neighbours = ndimage.convolve(obstacle.astype(np.int32), np.ones((3, 3), np.int32),
