@@ -93,3 +93,95 @@ def summed_area(layers: np.ndarray) -> np.ndarray:
     sat = np.zeros((h + 1, w + 1, k))
     sat[1:, 1:] = np.cumsum(np.cumsum(layers, axis=0), axis=1)
     return sat
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _sym3_eigen(a, vals, vecs):  # pragma: no cover - compiled
+        """Cyclic Jacobi on one symmetric 3x3 matrix (copied into ``a``): eigenvalues in
+        ``vals`` (ascending) and eigenvectors in the columns of ``vecs``."""
+        for i in range(3):
+            for j in range(3):
+                vecs[i, j] = 1.0 if i == j else 0.0
+        for _sweep in range(12):
+            off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+            scale = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+            if off <= 1e-30 * scale or off == 0.0:
+                break
+            for p, q in ((0, 1), (0, 2), (1, 2)):
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(3):  # A <- J^T A J
+                    akp, akq = a[k, p], a[k, q]
+                    a[k, p] = c * akp - s * akq
+                    a[k, q] = s * akp + c * akq
+                for k in range(3):
+                    apk, aqk = a[p, k], a[q, k]
+                    a[p, k] = c * apk - s * aqk
+                    a[q, k] = s * apk + c * aqk
+                for k in range(3):
+                    vkp, vkq = vecs[k, p], vecs[k, q]
+                    vecs[k, p] = c * vkp - s * vkq
+                    vecs[k, q] = s * vkp + c * vkq
+        for i in range(3):
+            vals[i] = a[i, i]
+        # sort ascending
+        for i in range(2):
+            for j in range(2 - i):
+                if vals[j] > vals[j + 1]:
+                    tmp = vals[j]
+                    vals[j] = vals[j + 1]
+                    vals[j + 1] = tmp
+                    for k in range(3):
+                        tv = vecs[k, j]
+                        vecs[k, j] = vecs[k, j + 1]
+                        vecs[k, j + 1] = tv
+
+    @njit(cache=True, nogil=True)
+    def _plane_fit_numba(cov, line_ratio):  # pragma: no cover - compiled
+        r = cov.shape[0]
+        u = np.full(r, np.nan)
+        slope = np.full(r, np.nan)
+        normal = np.full((r, 3), np.nan)
+        a = np.empty((3, 3))
+        vals = np.empty(3)
+        vecs = np.empty((3, 3))
+        for i in range(r):
+            finite = True
+            for p in range(3):
+                for q in range(3):
+                    v = cov[i, p, q]
+                    if not np.isfinite(v):
+                        finite = False
+                    a[p, q] = v
+            if not finite:
+                continue
+            _sym3_eigen(a, vals, vecs)
+            k = 0
+            best = -1.0
+            for j in range(3):
+                if abs(vecs[2, j]) > best:
+                    best = abs(vecs[2, j])
+                    k = j
+            nx, ny, nz = vecs[0, k], vecs[1, k], vecs[2, k]
+            uu = max(vals[k], 0.0)
+            if vals[1] <= line_ratio * vals[2]:
+                # points on a line: the normal is the most vertical direction across it
+                ex, ey, ez = vecs[0, 2], vecs[1, 2], vecs[2, 2]
+                mx, my, mz = -ez * ex, -ez * ey, 1.0 - ez * ez
+                length = np.sqrt(mx * mx + my * my + mz * mz)
+                if length > 1e-9:
+                    nx, ny, nz = mx / length, my / length, mz / length
+                    uu = max(vals[1], 0.0)
+            if nz < 0:
+                nx, ny, nz = -nx, -ny, -nz
+            u[i] = uu
+            normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+            slope[i] = np.degrees(np.arccos(min(abs(nz), 1.0)))
+        return u, slope, normal

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _kernels
 from ._kernels import cell_moments, summed_area
 
 # moment layers: count, first moments, second moments (upper triangle of x x^T)
@@ -135,6 +136,8 @@ def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3) -> tuple[np.ndarray, np
     """Eigen-decomposition of covariances ``[R, 3, 3]`` (eq. 3.16) -> unevenness ``u [R]``,
     the eigenvalue whose eigenvector is most vertical (eq. 3.17), slope ``delta [R]`` in
     degrees of that normal (eq. 3.18), and the unit normal ``[R, 3]`` with n_z >= 0."""
+    if _kernels.HAVE_NUMBA:
+        return _kernels._plane_fit_numba(np.ascontiguousarray(cov, np.float64), line_ratio)
     r = cov.shape[0]
     u = np.full(r, np.nan)
     slope = np.full(r, np.nan)
