@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._kernels import assemble_kernel
 from .errors import InputError
 
 AXES = ("x", "y", "z")
@@ -191,8 +192,10 @@ def assemble_points(
     rot: np.ndarray,
     trans: np.ndarray,
     valid: np.ndarray | None = None,
+    limits: tuple[float, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """3-D points of the valid readings of an ``[S, B]`` depth image.
+    """3-D points of the valid readings of an ``[S, B]`` depth image: those where ``valid``,
+    or (compiled, one pass) those with ``limits[0] < d <= limits[1]``.
 
     Since ``p_L`` has z = 0 (eq. 3.1), ``p = d (cos phi R[:,0] + sin phi R[:,1]) + t``:
     a per-scan pair of columns, no 4x4 product per reading. Returns ``points [N, 3]``
@@ -201,6 +204,12 @@ def assemble_points(
     """
     ranges = np.asarray(ranges)
     n_scans, n_beams = ranges.shape
+    if limits is not None and valid is None:
+        compiled = assemble_kernel(ranges, *limits, np.asarray(beam_angles, np.float64), rot, trans)
+        if compiled is not None:
+            return compiled
+        with np.errstate(invalid="ignore"):
+            valid = (ranges > limits[0]) & (ranges <= limits[1]) & np.isfinite(ranges)
     if valid is None:
         valid = np.isfinite(ranges)
     index = np.flatnonzero(valid)

@@ -125,7 +125,10 @@ def assemble(sweep: Sweep, ranges: np.ndarray | None = None) -> Cloud:
         raise InputError(sweep.source, "sweep has pwm but no joint angles: give a --calibration")
     r = sweep.ranges if ranges is None else ranges
     rot, trans = chain_transforms(sweep.mount, sweep.joints)
-    points, index = assemble_points(r, sweep.beam_angles, rot, trans, sweep.valid_mask(r))
+    # valid (as valid_mask): d > 0.02 m (error codes), d >= range_min, d <= range_max
+    lo = max(ERROR_CODE_MAX, float(np.nextafter(sweep.range_min, -np.inf)))
+    points, index = assemble_points(r, sweep.beam_angles, rot, trans,
+                                    limits=(lo, sweep.range_max))
     return Cloud(points, index, sweep.n_readings, image_shape=sweep.shape)
 
 

@@ -1,0 +1,50 @@
+"""The compiled kernels and their numpy equivalents give the same answers."""
+
+import numpy as np
+
+from drivable import _kernels
+from drivable.geometry import roll_tilt_mount
+from drivable.grid import GridSpec, cell_stats, plane_fit
+from drivable.sweep import Sweep, assemble
+
+
+def _both(monkeypatch, fn):
+    compiled = fn()
+    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
+    plain = fn()
+    monkeypatch.setattr(_kernels, "HAVE_NUMBA", True)
+    return compiled, plain
+
+
+def test_assemble_paths_agree(monkeypatch):
+    rng = np.random.default_rng(0)
+    ranges = rng.uniform(-0.5, 6.0, size=(30, 100)).astype(np.float32)
+    ranges[3, 4], ranges[5, 6] = np.nan, np.inf
+    sw = Sweep(ranges, -1.0, 0.02, roll_tilt_mount(), rng.uniform(-0.3, 0.6, (30, 2)),
+               range_max=5.6)
+    a, b = _both(monkeypatch, lambda: assemble(sw))
+    np.testing.assert_array_equal(a.index, b.index)
+    np.testing.assert_allclose(a.points, b.points, atol=1e-12)
+    assert np.array_equal(np.sort(a.index), np.flatnonzero(sw.valid_mask()))
+
+
+def test_cell_stats_paths_agree(monkeypatch):
+    rng = np.random.default_rng(1)
+    pts = rng.uniform([-1, -1, -0.5], [1, 1, 0.5], size=(3000, 3))
+    spec = GridSpec((-1.0, -1.0), 0.25, (8, 8))
+    a, b = _both(monkeypatch, lambda: cell_stats(pts, spec))
+    np.testing.assert_allclose(a.moments, b.moments, atol=1e-9)
+    np.testing.assert_allclose(a.sat, b.sat, atol=1e-9)
+    np.testing.assert_array_equal(a.z_min, b.z_min)
+
+
+def test_plane_fit_paths_agree(monkeypatch):
+    rng = np.random.default_rng(2)
+    m = rng.normal(size=(500, 3, 3))
+    cov = m @ m.transpose(0, 2, 1)
+    cov[:10] = np.diag([1.0, 0.0, 0.0])  # points on a line along x
+    (ua, sa, na), (ub, sb, nb) = _both(monkeypatch, lambda: plane_fit(cov))
+    np.testing.assert_allclose(ua, ub, atol=1e-10)
+    np.testing.assert_allclose(sa, sb, atol=1e-8)
+    np.testing.assert_allclose(na, nb, atol=1e-8)
+    np.testing.assert_allclose(na[:10], [[0, 0, 1]] * 10, atol=1e-12)  # horizontal line: flat
