@@ -41,6 +41,8 @@ def _user_errors():
 def assemble(
     sweep: Path = typer.Argument(..., help="Sweep .npz (DESIGN.md format)."),
     out: Path = typer.Option(..., "--out", "-o", help="Cloud to write: .npy, .ply or .pcd."),
+    calibration: list[Path] = typer.Option(None, help="Servo calibration JSON, one per joint "
+                                           "in chain order, for sweeps that carry pwm."),
 ):
     """Assemble a sweep into one 3-D point cloud (thesis 3.2).
 
@@ -48,12 +50,11 @@ def assemble(
     """
     from .io import WRITERS, write_cloud
     from .sweep import assemble as assemble_sweep
-    from .sweep import read_sweep
 
     with _user_errors():
         if out.suffix.lower() not in WRITERS:
             raise InputError(out, f"cannot write '{out.suffix}' (writable: {', '.join(WRITERS)})")
-        sw = read_sweep(sweep)
+        sw = _load_sweep(sweep, calibration)
         cloud = assemble_sweep(sw)
         write_cloud(out, cloud.points)
     table = Table(title=f"{sweep.name} -> {out.name}", show_header=True)
@@ -76,6 +77,10 @@ def simulate(
     plan: str = typer.Option("nod", help="Scan plan: nod, roll, roll90 or pan."),
     sensor_height: float = typer.Option(0.45, help="Laser centre above the floor, metres."),
     axis: str = typer.Option("tilt", help="For 'calibration': tilt or roll."),
+    kind: str = typer.Option("fit", help="For 'calibration': fit (a PWM sweep, then a slow "
+                             "one) or repeatability (thesis 4.2.3)."),
+    spoil: float = typer.Option(0.0, help="For 'calibration': share of PWM values with an "
+                                "object in front of the laser."),
     list_scenes: bool = typer.Option(False, "--list", help="List the scenes and exit."),
 ):
     """Simulate the thesis' scanner (Hokuyo URG-04LX on a roll-tilt servo unit) in a rescue
@@ -85,7 +90,7 @@ def simulate(
     drivable simulate calibration --out log.npz
     """
     from .sim import SCENES, build_scene, simulate_sweep, truth_path_for, write_truth
-    from .sim.scanner import PLANS, simulate_calibration
+    from .sim.scanner import PLANS, simulate_calibration, simulate_repeatability
     from .sweep import write_npz_atomic, write_sweep
 
     if list_scenes or scene is None:
@@ -102,10 +107,15 @@ def simulate(
         if scene == "calibration":
             if axis not in ("tilt", "roll"):
                 raise InputError(axis, "axis must be tilt or roll")
-            log = simulate_calibration(axis, seed=seed)
+            if kind == "repeatability":
+                log = simulate_repeatability(seed=seed)
+            elif kind == "fit":
+                log = simulate_calibration(axis, seed=seed, spoil_share=spoil)
+            else:
+                raise InputError(kind, "kind must be fit or repeatability")
             write_npz_atomic(out, log)
-            console.print(f"calibration log ({axis}): {log['pwm'].size} PWM values "
-                          f"{log['pwm'].min()}-{log['pwm'].max()} -> {out}")
+            console.print(f"calibration log ({log['axis']}, {kind}): {log['pwm'].size} commands, "
+                          f"PWM {log['pwm'].min()}-{log['pwm'].max()} -> {out}")
             return
         if scene not in SCENES:
             raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)}, calibration)")
@@ -120,20 +130,90 @@ def simulate(
                   f"readings -> {out} (truth: {tpath.name})")
 
 
-def _load_input(path: Path, calibration: list[Path] | None):
-    from .io import CLOUD_SUFFIXES, read_cloud
+@app.command()
+def calibrate(
+    args: list[str] = typer.Argument(..., help="LOG.npz, or: repeatability LOG.npz"),
+    out: Path = typer.Option(None, "--out", "-o", help="Calibration JSON to write (pictures "
+                             "go beside it)."),
+    k: int = typer.Option(40, help="Beams on each side of the centre beam (eq. 3.6)."),
+):
+    """Calibrate a servo with the laser against a flat floor (thesis 3.3), or measure its
+    repeatability (thesis 4.2.3).
+
+    Examples: drivable calibrate log.npz --out tilt.json; drivable calibrate repeatability
+    rep.npz
+    """
+    import json
+
+    from .calibration import (calibrate as run_calibration, read_calibration_log,
+                              repeatability, write_calibration_pictures)
+
+    with _user_errors():
+        if args[0] == "repeatability":
+            if len(args) != 2:
+                raise InputError("calibrate", "usage: drivable calibrate repeatability LOG.npz")
+            log = read_calibration_log(args[1])
+            rows = repeatability(log, k=k)
+            table = Table(title=f"repeatability of {Path(args[1]).name} (thesis 4.2.3)")
+            table.add_column("series"); table.add_column("scans", justify="right")
+            table.add_column("mean (deg)", justify="right"); table.add_column("std (deg)", justify="right")
+            for r in rows:
+                table.add_row(r["series"], str(r["scans"]), f"{r['mean_deg']:.3f}", f"{r['std_deg']:.4f}")
+            console.print(table)
+            if out is not None:
+                out.write_text(json.dumps(rows, indent=2))
+            return
+        if len(args) != 1:
+            raise InputError("calibrate", "usage: drivable calibrate LOG.npz --out calib.json")
+        if out is None:
+            raise InputError(args[0], "give --out calib.json")
+        log = read_calibration_log(args[0])
+        result = run_calibration(log, k=k)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        pictures = write_calibration_pictures(result, out.parent, out.stem)
+        report = {k_: v for k_, v in result.items() if not k_.startswith("_")}
+        tmp = out.with_name(f".{out.name}.tmp")
+        tmp.write_text(json.dumps(report, indent=2))
+        tmp.replace(out)
+    table = Table(title=f"{result['axis']} servo calibration from {Path(args[0]).name}")
+    table.add_column("metric"); table.add_column("value", justify="right"); table.add_column("unit")
+    table.add_row("ticks per degree (m, eq. 3.5)", f"{result['ticks_per_degree']:.4f}", "ticks/deg")
+    table.add_row("  as time", f"{1000 * result['ms_per_degree']:.3f}", "us/deg")
+    table.add_row("offset (b, eq. 3.5)", f"{result['offset_ticks']:.1f}", "ticks")
+    table.add_row("residual std", f"{result['residual_deg']:.3f}", "deg")
+    if result["deadband_ticks"] is not None:
+        table.add_row("dead band", f"{result['deadband_ticks']:.0f} ({result['deadband_deg']:.2f} deg)", "ticks")
+    else:
+        table.add_row("dead band", "no slow sweep in the log", "")
+    lo, hi = result["pwm_range"]
+    table.add_row("PWM range", f"{lo}-{hi} ({result['pwm_range_ms'][0]:.3f}-{result['pwm_range_ms'][1]:.3f} ms)", "ticks")
+    table.add_row("PWM values used / rejected", f"{result['samples_used']} / {result['samples_rejected']}", "")
+    table.add_row("readings used / rejected", f"{result['readings_used']} / {result['readings_rejected']}", "")
+    console.print(table)
+    console.print(f"wrote {out} and {', '.join(p.name for p in pictures)}")
+
+
+def _load_sweep(path: Path, calibration: list[Path] | None):
+    """A sweep with joint angles: its own, or its pwm through the given calibrations (which
+    win over recorded joints: the user asked for them)."""
     from .sweep import read_sweep
 
-    if path.suffix.lower() == ".npz":
-        sweep = read_sweep(path)
-        if sweep.joints is None:
-            if not calibration:
-                raise InputError(path, "sweep has 'pwm' but no 'joints': give --calibration "
-                                       "FILE (one per joint)")
-            from .calibration import apply_calibrations
+    sweep = read_sweep(path)
+    if calibration:
+        from .calibration import apply_calibrations
 
-            sweep = apply_calibrations(sweep, calibration)
-        return sweep
+        return apply_calibrations(sweep, calibration)
+    if sweep.joints is None:
+        raise InputError(path, "sweep has 'pwm' but no 'joints': give --calibration FILE "
+                               "(one per joint)")
+    return sweep
+
+
+def _load_input(path: Path, calibration: list[Path] | None):
+    from .io import CLOUD_SUFFIXES, read_cloud
+
+    if path.suffix.lower() == ".npz":
+        return _load_sweep(path, calibration)
     if path.suffix.lower() in CLOUD_SUFFIXES:
         return read_cloud(path)
     raise InputError(path, f"unknown input type '{path.suffix}' (a sweep .npz or a cloud: "

@@ -186,11 +186,28 @@ def _apply_mixed_pixels(ranges, t, laser: LaserModel, rng) -> np.ndarray:
     return mix
 
 
+def _floor_scans(angles_deg: np.ndarray, axis: str, axis_height: float, radius: float,
+                 laser: LaserModel, rng) -> np.ndarray:
+    """URG-04LX scans of a flat floor ``axis_height`` below the servo axis, the laser
+    ``radius`` above it, the servo at each of ``angles_deg``."""
+    phi = laser.beam_angles
+    mount = Mount((Joint(axis, "y" if axis == "tilt" else "x", (0.0, 0.0, -radius)),))
+    rot, trans = chain_transforms(mount, np.radians(angles_deg)[:, None])
+    dirs = np.cos(phi)[None, :, None] * rot[:, None, :, 0] + np.sin(phi)[None, :, None] * rot[:, None, :, 1]
+    floor_z = -(axis_height + radius)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (floor_z - trans[:, None, 2]) / dirs[..., 2]
+    t = np.where(t > 0, t, np.inf)
+    ranges, _ = _hokuyo_readings(t, laser, rng)
+    return ranges
+
+
 def simulate_calibration(
     axis: str = "tilt",
     *,
     n_pwm: int = 60,
     repeats: int = 3,
+    slow_ticks: int = 120,
     axis_height: float = 0.41,
     radius: float = 0.04,
     laser: LaserModel = HOKUYO_URG04LX,
@@ -199,40 +216,35 @@ def simulate_calibration(
     seed: int = 0,
 ) -> dict:
     """A calibration log (DESIGN.md "Calibration log"): the servo is stepped through PWM
-    values over a flat floor and ``repeats`` scans are taken at each. ``spoil_share`` of the
-    PWM values see an object (a foot, a cable) in front of the laser. The true ticks per
-    degree and offset go into the log as ``true_ticks_per_degree``, ``true_offset_ticks``.
-    """
+    values over a flat floor with ``repeats`` scans at each, then swept slowly, one tick per
+    command, over ``slow_ticks`` ticks (the stairs of Fig. 4.4). ``spoil_share`` of the PWM
+    values see an object (a foot, a cable) in front of the laser. The truth goes into the log
+    as ``true_ticks_per_degree``, ``true_offset_ticks``, ``true_deadband_ticks`` and
+    ``true_angles_deg``."""
+    if axis not in ("tilt", "roll"):
+        raise ValueError("axis must be 'tilt' or 'roll'")
     rng = np.random.default_rng(seed)
     servo = servo or (TILT_SERVO if axis == "tilt" else ROLL_SERVO)
-    if axis == "tilt":
-        lo_deg, hi_deg = 6.0, float(servo.angle_deg(servo.pwm_max))
-    elif axis == "roll":
-        lo_deg, hi_deg = 6.0, float(servo.angle_deg(servo.pwm_max))
-    else:
-        raise ValueError("axis must be 'tilt' or 'roll'")
-    pwm = np.unique(servo.ticks(np.linspace(lo_deg, hi_deg, n_pwm)))
+    lo_deg, hi_deg = 6.0, float(servo.angle_deg(servo.pwm_max))
+    up = np.unique(servo.ticks(np.linspace(lo_deg, hi_deg, n_pwm)))
+    # up and back down: the servo stops short in the direction it came from (thesis 4.2.3),
+    # and approaching from both sides averages that out of the fitted offset
+    coarse = np.concatenate([up, up[::-1][1::2]])
+    start = int(servo.ticks(lo_deg + 5.0))
+    slow = np.arange(start, min(start + slow_ticks, servo.pwm_max))
+    pwm = np.concatenate([coarse, slow])
     real = servo.run(np.repeat(pwm, repeats), rng)  # per scan, jitter included
-    angles = np.radians(real)
+    ranges = _floor_scans(real, axis, axis_height, radius, laser, rng)
     phi = laser.beam_angles
-    # the floor at distance h below the axis; the laser r above the axis, turned by the angle
-    mount = Mount((Joint(axis, "y" if axis == "tilt" else "x", (0.0, 0.0, -radius)),))
-    rot, trans = chain_transforms(mount, angles[:, None])
-    dirs = np.cos(phi)[None, :, None] * rot[:, None, :, 0] + np.sin(phi)[None, :, None] * rot[:, None, :, 1]
-    floor_z = -(axis_height + radius)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (floor_z - trans[:, None, 2]) / dirs[..., 2]
-    t = np.where(t > 0, t, np.inf)
-    ranges, _ = _hokuyo_readings(t, laser, rng)
     n_spoiled = int(round(spoil_share * pwm.size))
     spoiled = rng.choice(pwm.size, size=n_spoiled, replace=False) if n_spoiled else np.array([], int)
-    centre = np.argmin(np.abs(phi - (0.0 if axis == "tilt" else -np.pi / 2)))
+    centre = int(np.argmin(np.abs(phi - (0.0 if axis == "tilt" else -np.pi / 2))))
     for k in spoiled:  # an object 40-80 % of the way to the floor over a dozen beams
         rows = slice(k * repeats, (k + 1) * repeats)
-        cols = slice(centre - rng.integers(0, 6), centre + rng.integers(6, 12))
+        cols = slice(centre - int(rng.integers(3, 8)), centre + int(rng.integers(3, 8)))
         ranges[rows, cols] *= rng.uniform(0.4, 0.8)
     return {
-        "pwm": pwm,
+        "pwm": pwm.astype(np.int64),
         "ranges": ranges.reshape(pwm.size, repeats, -1).astype(np.float32),
         "angle_min": np.float64(laser.angle_min),
         "angle_increment": np.float64(laser.angle_increment),
@@ -244,4 +256,42 @@ def simulate_calibration(
         "true_deadband_ticks": np.float64(servo.deadband_ticks),
         "true_angles_deg": real.reshape(pwm.size, repeats),
         "spoiled": np.isin(np.arange(pwm.size), spoiled),
+    }
+
+
+def simulate_repeatability(
+    *,
+    target_deg: float = 45.0,
+    scans: int = 200,
+    axis_height: float = 0.41,
+    radius: float = 0.04,
+    laser: LaserModel = HOKUYO_URG04LX,
+    servo: ServoModel | None = None,
+    seed: int = 0,
+) -> dict:
+    """A repeatability log as in thesis 4.2.3: ``scans`` scans of the tilt servo at
+    ``target_deg`` for each of three series: standing still, approached from 35 deg, and
+    approached from a random angle in 40-50 deg. ``series [K]`` names each scan's series."""
+    rng = np.random.default_rng(seed)
+    servo = servo or TILT_SERVO
+    target = int(servo.ticks(target_deg))
+    still = servo.run(np.full(scans, target), rng, start_ticks=target)
+    fixed_cmds = np.tile([int(servo.ticks(target_deg - 10.0)), target], scans)
+    fixed = servo.run(fixed_cmds, rng)[1::2]
+    rand_from = servo.ticks(rng.uniform(target_deg - 5.0, target_deg + 5.0, scans))
+    rand_cmds = np.column_stack([rand_from, np.full(scans, target)]).reshape(-1)
+    random_ = servo.run(rand_cmds, rng)[1::2]
+    real = np.concatenate([still, fixed, random_])
+    ranges = _floor_scans(real, "tilt", axis_height, radius, laser, rng)
+    names = ["still", f"from {target_deg - 10:g} deg", f"from random {target_deg:g} +- 5 deg"]
+    return {
+        "pwm": np.full(real.size, target, np.int64),
+        "ranges": ranges.astype(np.float32),
+        "angle_min": np.float64(laser.angle_min),
+        "angle_increment": np.float64(laser.angle_increment),
+        "axis": np.array("tilt"),
+        "axis_height": np.float64(axis_height),
+        "radius": np.float64(radius),
+        "series": np.repeat(np.array(names), scans),
+        "true_angles_deg": real,
     }

@@ -29,9 +29,11 @@ class ServoModel(BaseModel):
     pwm_min: int = Field(3475, description="lowest command, ticks (thesis 4.2)")
     pwm_max: int = Field(4375, description="highest command, ticks (thesis 4.2)")
     deadband_ticks: float = Field(7.5, description="smallest command change that moves it, ticks")
+    # chosen so that the simulated laser measures the thesis' table of 4.2.3 (its numbers
+    # include the laser's own noise, so the servo's share is smaller)
     settle_bias_deg: float = Field(0.20, description="stops short of the target by this, deg")
-    settle_std_deg: float = Field(0.115, description="spread of where a move stops, deg")
-    jitter_std_deg: float = Field(0.09, description="spread while standing, deg")
+    settle_std_deg: float = Field(0.10, description="spread of where a move stops, deg")
+    jitter_std_deg: float = Field(0.06, description="spread while standing, deg")
 
     def ticks(self, angle_deg) -> np.ndarray:
         """Command for an angle, ``p = m alpha + b`` (eq. 3.5), rounded and clipped to range."""

@@ -1,0 +1,116 @@
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from drivable.calibration import (apply_calibrations, calibrate, ground_distance,
+                                  read_calibration_log, repeatability, servo_angle_deg)
+from drivable.cli import app
+from drivable.errors import InputError
+from drivable.sim import build_scene, simulate_sweep
+from drivable.sim.scanner import simulate_calibration, simulate_repeatability
+from drivable.sweep import Sweep, assemble, write_npz_atomic, write_sweep
+
+runner = CliRunner()
+
+
+def _log(tmp_path, name="log.npz", **kw):
+    data = simulate_calibration(**kw)
+    write_npz_atomic(tmp_path / name, data)
+    return read_calibration_log(tmp_path / name), data
+
+
+def test_hand_computed_ground_distance_and_angle():
+    # one scan, floor h below the axis, laser r above it, tilt beta: the beam at phi meets the
+    # floor where cos(phi) d = (h + r cos beta) / sin beta (eq. 3.6 is exact on a floor)
+    h, r, beta = 0.41, 0.04, np.radians(30.0)
+    phi = np.radians(np.arange(-5, 6) * 0.5)
+    x_floor = (h + r * np.cos(beta)) / np.sin(beta)
+    ranges = (x_floor / np.cos(phi))[None, None, :]
+    d, used, rejected = ground_distance(ranges, phi, centre=0.0, k=5)
+    assert abs(d[0] - x_floor) < 1e-9 and used[0] == 11 and rejected[0] == 0
+    assert abs(servo_angle_deg(d, h=h, r=r)[0] - 30.0) < 1e-9
+    # eqs. 3.7-3.9 by hand
+    c = np.hypot(x_floor, r)
+    assert abs(180 - np.degrees(np.arccos(r / c)) - np.degrees(np.arccos(h / c)) - 30.0) < 1e-9
+
+
+@pytest.mark.parametrize("axis", ["tilt", "roll"])
+@pytest.mark.parametrize("spoil", [0.0, 0.1])
+def test_calibration_recovers_the_servo(tmp_path, axis, spoil):
+    log, truth = _log(tmp_path, axis=axis, spoil_share=spoil, seed=1)
+    res = calibrate(log)
+    m, b = float(truth["true_ticks_per_degree"]), float(truth["true_offset_ticks"])
+    assert abs(res["ticks_per_degree"] / m - 1) < 0.01
+    assert abs(res["offset_ticks"] - b) / m < 0.3  # degrees
+    assert abs(res["deadband_ticks"] - truth["true_deadband_ticks"]) <= 2
+
+
+def test_spoiled_log_gives_the_same_result(tmp_path):
+    clean = calibrate(_log(tmp_path, "a.npz", seed=4)[0])
+    spoiled = calibrate(_log(tmp_path, "b.npz", seed=4, spoil_share=0.1)[0])
+    assert abs(clean["ticks_per_degree"] - spoiled["ticks_per_degree"]) < 0.02
+    assert abs(clean["offset_ticks"] - spoiled["offset_ticks"]) < 0.5
+    assert spoiled["readings_rejected"] > clean["readings_rejected"]
+
+
+def test_repeatability_series(tmp_path):
+    write_npz_atomic(tmp_path / "r.npz", simulate_repeatability(seed=2))
+    rows = {r["series"]: r["std_deg"] for r in repeatability(read_calibration_log(tmp_path / "r.npz"))}
+    still, fixed, rand = rows.values()
+    assert still < fixed < rand  # thesis 4.2.3: 0.0918 < 0.1470 < 0.2497
+    assert 0.05 < still < 0.2 and 0.15 < rand < 0.35
+
+
+def test_bad_logs(tmp_path):
+    _, data = _log(tmp_path, seed=0)
+    cases = {
+        "no floor": (dict(ranges=np.zeros_like(data["ranges"])), "no floor in view"),
+        "too few": (dict(pwm=data["pwm"][:2], ranges=data["ranges"][:2]), "at least 3"),
+        "geometry": (dict(axis_height=np.float64(50.0)), "c < h"),
+        "mismatch": (dict(ranges=data["ranges"][:-1]), "'ranges' has"),
+    }
+    for name, (over, message) in cases.items():
+        bad = {**data, **over}
+        write_npz_atomic(tmp_path / f"{name}.npz", bad)
+        with pytest.raises(InputError, match=message) as err:
+            calibrate(read_calibration_log(tmp_path / f"{name}.npz"))
+        assert "\n" not in str(err.value)
+
+
+def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
+    sweep, _ = simulate_sweep(build_scene("floor"), seed=0)
+    # exact calibrations give exactly the recorded (commanded) angles
+    from drivable.sim.servo import ROLL_SERVO, TILT_SERVO
+
+    paths = []
+    for name, servo in (("roll", ROLL_SERVO), ("tilt", TILT_SERVO)):
+        p = tmp_path / f"{name}.json"
+        p.write_text(json.dumps({"ticks_per_degree": servo.ticks_per_degree,
+                                 "offset_ticks": servo.offset_ticks}))
+        paths.append(p)
+    pwm_only = Sweep(sweep.ranges, sweep.angle_min, sweep.angle_increment, sweep.mount, None,
+                     sweep.pwm)
+    exact = assemble(apply_calibrations(pwm_only, paths))
+    np.testing.assert_allclose(exact.points, assemble(sweep).points, atol=1e-9)
+    # fitted from a simulated log: the floor comes out where the angle sweep puts it
+    write_npz_atomic(tmp_path / "tilt.npz", simulate_calibration("tilt", seed=3))
+    res = runner.invoke(app, ["calibrate", str(tmp_path / "tilt.npz"), "--out",
+                              str(tmp_path / "tilt_fit.json")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "tilt_fit_fit.png").exists() and (tmp_path / "tilt_fit_stairs.png").exists()
+    fitted = assemble(apply_calibrations(pwm_only, [paths[0], tmp_path / "tilt_fit.json"]))
+    ref = assemble(sweep)
+    assert np.array_equal(fitted.index, ref.index)
+    near = np.hypot(ref.points[:, 0], ref.points[:, 1]) < 3.0
+    assert np.median(np.abs(fitted.points[near, 2] - ref.points[near, 2])) < 0.01
+    # and through the command line
+    write_sweep(tmp_path / "pwm.npz", pwm_only)
+    res = runner.invoke(app, ["assemble", str(tmp_path / "pwm.npz"), "--out",
+                              str(tmp_path / "c.npy"), "--calibration", str(paths[0]),
+                              "--calibration", str(paths[1])])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["assemble", str(tmp_path / "pwm.npz"), "--out",
+                              str(tmp_path / "d.npy")])
+    assert res.exit_code == 2 and "--calibration" in res.output
