@@ -106,4 +106,4 @@ def write_pictures(result, directory: Path, title: str = "") -> None:
         marks = (result.point_labels.reshape(result.depth_image_shape) == Label.OBSTACLE) \
             & result.depth.obstacle
         viz.write_depth_png(directory / "depth.png", result.depth, marks | result.depth.obstacle,
-                            title=title)
+                            look=result.depth.look, title=title)

@@ -158,11 +158,13 @@ def write_depth_png(path, chain, marks: np.ndarray, look: np.ndarray | None = No
     s, b = np.nonzero(marks)
     axes[3].scatter(b, s, s=3, c="red", linewidths=0)
     if look is not None:
-        cols = np.flatnonzero(look.any(axis=0))
-        if cols.size:
-            for c in (cols.min(), cols.max()):
-                for ax in axes:
-                    ax.axvline(c, color="deepskyblue", lw=1)
+        # the beams that count differ per scan; mark each row's first and last one
+        rows = np.flatnonzero(look.any(axis=1))
+        first = np.array([np.flatnonzero(look[r])[0] for r in rows])
+        last = np.array([np.flatnonzero(look[r])[-1] for r in rows])
+        for ax in axes:
+            ax.plot(first, rows, color="deepskyblue", lw=1)
+            ax.plot(last, rows, color="deepskyblue", lw=1)
     axes[3].set_title("result: readings marked obstacle (red); blue lines bound the beams "
                       "that look forward and down", fontsize=9)
     axes[3].set_xlabel("beam"); axes[3].set_ylabel("scan")

@@ -82,14 +82,15 @@ def remove_isolated(binary: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True, eq=False)
 class DepthEdges:
     """The processing chain (Fig. 4.8) and its result: ``sobel``, ``second`` (the second
-    difference), ``edges`` (thinned, isolated removed) and ``obstacle`` (readings marked),
-    all ``[S, B]``."""
+    difference), ``edges`` (thinned, isolated removed), ``obstacle`` (readings marked) and
+    ``look`` (the beams that count), all ``[S, B]``."""
 
     filtered: np.ndarray
     sobel: np.ndarray
     second: np.ndarray
     edges: np.ndarray
     obstacle: np.ndarray
+    look: np.ndarray
 
 
 def depth_image_edges(ranges: np.ndarray, valid: np.ndarray, points: np.ndarray,
@@ -104,7 +105,7 @@ def depth_image_edges(ranges: np.ndarray, valid: np.ndarray, points: np.ndarray,
     binary = (np.abs(d2) > np.maximum(threshold, relative_threshold * img)) & look_mask
     edges = remove_isolated(thin_runs(binary, np.abs(d2)))
     obstacle = mark_higher_points(img, points, edges)
-    return DepthEdges(img, g, d2, edges, obstacle & valid)
+    return DepthEdges(img, g, d2, edges, obstacle & valid, look_mask)
 
 
 def mark_higher_points(image: np.ndarray, points: np.ndarray, edges: np.ndarray) -> np.ndarray:
