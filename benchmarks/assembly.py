@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from _common import machine, markdown_table, today
+from drivable.bench import machine, markdown_table, today
 from drivable.geometry import roll_tilt_mount
 from drivable.sweep import Sweep, assemble
 

@@ -11,7 +11,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from _common import machine, markdown_table, today
+from drivable.bench import machine, markdown_table, today
 from drivable.calibration import calibrate, read_calibration_log, repeatability
 from drivable.sim.scanner import simulate_calibration, simulate_repeatability
 from drivable.sweep import write_npz_atomic

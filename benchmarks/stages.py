@@ -12,7 +12,7 @@ import tracemalloc
 
 import numpy as np
 
-from _common import machine, markdown_table, today
+from drivable.bench import machine, markdown_table, today
 from drivable.pipeline import classify
 from drivable.sim import build_scene, simulate_sweep
 

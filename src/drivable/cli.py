@@ -193,6 +193,222 @@ def calibrate(
     console.print(f"wrote {out} and {', '.join(p.name for p in pictures)}")
 
 
+def _prediction_for(pred: Path, stem: str | None = None):
+    """Per-reading labels from a ``point_labels.npy`` or a ``classify`` folder (or, for many
+    frames, ``PRED/STEM/point_labels.npy`` or ``PRED/STEM.npy``), and the folder's grid."""
+    if stem is not None:
+        for cand in (pred / stem / "point_labels.npy", pred / f"{stem}.npy",
+                     pred / stem / f"{stem}.npy"):
+            if cand.is_file():
+                pred = cand if cand.name != "point_labels.npy" else cand.parent
+                break
+        else:
+            raise InputError(pred, f"no prediction for frame {stem} (looked for {stem}/"
+                                   f"point_labels.npy and {stem}.npy)")
+    folder = pred if pred.is_dir() else None
+    path = pred / "point_labels.npy" if folder else pred
+    if not path.is_file():
+        raise InputError(path, "no such prediction file")
+    try:
+        labels = np.load(path, allow_pickle=False)
+    except (ValueError, OSError) as exc:
+        raise InputError(path, f"not a readable .npy ({exc})") from None
+    if labels.ndim != 1 or not np.issubdtype(labels.dtype, np.integer):
+        raise InputError(path, f"labels must be a 1-D integer array, got {labels.dtype} {labels.shape}")
+    grid = None
+    if folder is not None and (folder / "grid.npz").is_file():
+        with np.load(folder / "grid.npz") as z:
+            grid = {k: z[k] for k in ("labels", "origin", "resolution")}
+    return labels, grid, folder
+
+
+def _cloud_points_for(label_path: Path, folder: Path | None, cloud: Path | None):
+    """The scan's points, for distance bands: --cloud (a file, or a folder with STEM.bin),
+    the input named in the prediction's summary.json, or the .bin beside the label (or in the
+    SemanticKITTI layout, ../velodyne/STEM.bin). None if none is there."""
+    import json
+
+    from .io import read_cloud
+
+    stem = label_path.stem
+    cands = []
+    if cloud is not None:
+        cands += [cloud] if cloud.is_file() else [cloud / f"{stem}.bin"]
+    if folder is not None and (folder / "summary.json").is_file():
+        cands.append(Path(json.loads((folder / "summary.json").read_text()).get("input", "")))
+    cands += [label_path.with_suffix(".bin"), label_path.parent.parent / "velodyne" / f"{stem}.bin"]
+    for c in cands:
+        if c.is_file() and c.suffix.lower() == ".bin":
+            return read_cloud(c).points
+    return None
+
+
+@app.command()
+def evaluate(
+    pred: Path = typer.Argument(..., help="point_labels.npy, a classify output folder, or a "
+                                "folder of per-frame predictions."),
+    truth: Path = typer.Argument(..., help="Simulator truth (.truth.npz), a SemanticKITTI "
+                                 ".label, or a folder of .label files."),
+    protocol: str = typer.Option("patchwork++", help="SemanticKITTI ground protocol: "
+                                 "patchwork++ (vegetation left out) or patchwork "
+                                 "(vegetation below -1.2975 m is ground)."),
+    cloud: Path = typer.Option(None, help="The scan (or a folder of STEM.bin) for distance bands."),
+    json_out: Path = typer.Option(None, "--json", help="Write the scores as JSON too."),
+):
+    """Score predictions against truth: precision, recall, F1, IoU for drivable/ground and
+    obstacles, coverage, per distance band, and (simulator) the cliff-edge recall.
+
+    Examples: drivable evaluate out/ arena.truth.npz; drivable evaluate kitti/ 000000.label
+    """
+    import json
+
+    from .evaluate import (evaluate_kitti, evaluate_sim, mean_over_frames, read_kitti_labels)
+    from .sim import read_truth
+
+    with _user_errors():
+        if protocol not in ("patchwork++", "patchwork"):
+            raise InputError(protocol, "protocol must be patchwork++ or patchwork")
+        if truth.is_dir():
+            labels = sorted(truth.rglob("*.label"))
+            if not labels:
+                raise InputError(truth, "folder holds no .label files")
+        elif truth.name.endswith(".truth.npz") or truth.suffix == ".npz":
+            tr = read_truth(truth)
+            labels_pred, grid, _ = _prediction_for(pred)
+            if labels_pred.size != tr.labels.size:
+                raise InputError(pred, f"{labels_pred.size} predictions for {tr.labels.size} "
+                                       "readings of the truth")
+            res = evaluate_sim(labels_pred, tr, grid)
+            _print_sim_scores(res, truth)
+            if json_out:
+                json_out.write_text(json.dumps(res, indent=2, default=float))
+            return
+        elif truth.suffix == ".label":
+            labels = [truth]
+        else:
+            raise InputError(truth, "truth must be a .truth.npz, a .label or a folder of them")
+        frames = {}
+        for lab in labels:
+            semantic = read_kitti_labels(lab)
+            lp, _, folder = _prediction_for(pred, None if len(labels) == 1 else lab.stem)
+            if lp.size != semantic.size:
+                raise InputError(lab, f"{semantic.size} labels but {lp.size} predictions")
+            pts = _cloud_points_for(lab, folder, cloud)
+            if protocol == "patchwork" and pts is None:
+                raise InputError(lab, "the patchwork protocol needs the scan: give --cloud")
+            seq = lab.parent.parent.name if lab.parent.name == "labels" else "all"
+            frames[(seq, lab.stem)] = evaluate_kitti(lp, semantic, pts, protocol)
+    means = mean_over_frames(frames)
+    _print_kitti_scores(frames, means, protocol)
+    if json_out:
+        json_out.write_text(json.dumps({"frames": {f"{s}/{f}": r for (s, f), r in frames.items()},
+                                        **means}, indent=2, default=float))
+
+
+def _print_sim_scores(res: dict, truth: Path) -> None:
+    table = Table(title=f"against {truth.name} ({res['scene']}), readings within 3.5 m")
+    table.add_column("metric")
+    for c in ("precision", "recall", "F1", "IoU"):
+        table.add_column(c, justify="right")
+    for cls in ("drivable", "obstacle"):
+        s = res["overall"][cls]
+        table.add_row(cls, *(f"{s[k]:.3f}" for k in ("precision", "recall", "f1", "iou")))
+    for cls in ("drivable", "obstacle"):
+        for band, sc in res["bands"].items():
+            s = sc[cls]
+            table.add_row(f"{cls} {band}", *(f"{s[k]:.3f}" for k in ("precision", "recall", "f1", "iou")))
+    console.print(table)
+    console.print(f"coverage {100 * res['overall']['coverage']:.1f} % of labelled readings; "
+                  f"false obstacles {100 * res['overall']['false_obstacle_rate']:.2f} % of drivable"
+                  + (f"; cliff edge {100 * res['cliff_edge_recall']:.0f} % of "
+                     f"{res['cliff_edge_pieces']} pieces" if "cliff_edge_recall" in res
+                     and res.get("cliff_edge_pieces") else ""))
+
+
+def _print_kitti_scores(frames: dict, means: dict, protocol: str) -> None:
+    table = Table(title=f"SemanticKITTI ground ({protocol} protocol), %")
+    table.add_column("frame")
+    for c in ("P", "R", "F1", "IoU", "obstacle F1", "coverage"):
+        table.add_column(c, justify="right")
+    for (seq, frame), r in frames.items():
+        g = r["ground"]
+        table.add_row(f"{seq}/{frame}", *(f"{g[k]:.2f}" for k in ("precision", "recall", "f1", "iou")),
+                      f"{r['obstacle']['f1']:.2f}", f"{r['coverage']:.1f}")
+    m = means["mean"]
+    table.add_row("mean (frames, then sequences)", *(f"{m[k]:.2f}" for k in ("precision", "recall", "f1", "iou")), "", "")
+    console.print(table)
+    first = next(iter(frames.values()))
+    if "bands" in first:
+        bands = Table(title="ground F1 per distance band, %")
+        bands.add_column("frame")
+        for b in first["bands"]:
+            bands.add_column(b, justify="right")
+        for (seq, frame), r in frames.items():
+            bands.add_row(f"{seq}/{frame}", *(f"{v['f1']:.2f}" for v in r["bands"].values()))
+        console.print(bands)
+
+
+@app.command()
+def bench(
+    data: list[Path] = typer.Argument(None, help="Clouds or folders of them (KITTI .bin with "
+                                      ".label beside are scored), or sweep .npz files."),
+    runs: int = typer.Option(10, help="Timed runs after one warm-up."),
+    methods: str = typer.Option("fused", help="Comma-separated methods to time."),
+    out: Path = typer.Option(None, "--out", "-o", help="Folder for bench.md and bench.json."),
+    scenes: bool = typer.Option(False, "--scenes", help="The thesis' comparison (4.3.4) on the "
+                                "simulator's scenes instead."),
+    seeds: int = typer.Option(5, help="Seeds per scene for --scenes."),
+):
+    """Time our methods and, when installed (pip install 'drivable[bench]'), Patchwork++ on
+    the same scans in one process; per-stage times on sweeps; or --scenes for the thesis'
+    comparison table.
+
+    Examples: drivable bench data/kitti --runs 10 --out bench; drivable bench --scenes
+    """
+    import json
+
+    from . import bench as b
+    from .classify import METHODS
+
+    with _user_errors():
+        header = f"{b.today()}, {b.machine()}"
+        if scenes:
+            res = b.thesis_comparison(seeds)
+            text = (f"Simulated scenes, {seeds} seeds, {header}\n\n" + b.thesis_markdown(res))
+        else:
+            if not data:
+                raise InputError("bench", "give clouds, sweeps or folders, or --scenes")
+            names = [m.strip() for m in methods.split(",") if m.strip()]
+            for m in names:
+                if m not in METHODS:
+                    raise InputError(m, f"unknown method (known: {', '.join(METHODS)})")
+            for p in data:
+                if not p.exists():
+                    raise InputError(p, "no such file or folder")
+            sweeps = [p for p in data if p.suffix == ".npz"]
+            res = {}
+            parts = []
+            clouds = [p for p in data if p.suffix != ".npz"]
+            if clouds:
+                res["clouds"] = b.bench_clouds(clouds, runs=runs, methods=tuple(names))
+                if not res["clouds"]["scans"]:
+                    raise InputError(clouds[0], "no point clouds found")
+                parts.append(b.clouds_markdown(res["clouds"]))
+            for sp in sweeps:
+                stages = {m: b.bench_sweep_stages(_load_sweep(sp, None), runs, m) for m in names}
+                res.setdefault("sweeps", {})[sp.name] = stages
+                all_stages = list(dict.fromkeys(k for st in stages.values() for k in st))
+                parts.append(f"{sp.name}: ms per stage\n\n" + b.markdown_table(
+                    ["stage"] + names, [[k] + [f"{stages[m].get(k, float('nan')):.2f}" for m in names]
+                                        for k in all_stages]))
+            text = f"Benchmark, {runs} runs after a warm-up, {header}\n\n" + "\n\n".join(parts)
+    console.print(text, highlight=False, soft_wrap=True)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "bench.md").write_text(text + "\n")
+        (out / "bench.json").write_text(json.dumps(res, indent=2, default=float))
+
+
 def _load_sweep(path: Path, calibration: list[Path] | None):
     """A sweep with joint angles: its own, or its pwm through the given calibrations (which
     win over recorded joints: the user asked for them)."""

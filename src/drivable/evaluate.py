@@ -118,4 +118,85 @@ def kitti_ground_scores(pred_ground: np.ndarray, semantic: np.ndarray, z: np.nda
     p = 100.0 * tp / est if est else float("nan")
     r = 100.0 * tp / n_gt if n_gt else float("nan")
     f1 = 2 * p * r / (p + r) if p + r > 0 else float("nan")
-    return {"precision": p, "recall": r, "f1": f1, "tp": tp, "estimated": est, "ground": n_gt}
+    union = est + n_gt - tp
+    iou = 100.0 * tp / union if union else float("nan")
+    return {"precision": p, "recall": r, "f1": f1, "iou": iou, "tp": tp, "estimated": est,
+            "ground": n_gt}
+
+
+SWEEP_BANDS = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.5))
+LIDAR_BANDS = ((0.0, 10.0), (10.0, 20.0), (20.0, 40.0), (40.0, np.inf))
+
+
+def _band_name(lo: float, hi: float) -> str:
+    return f"{lo:g}-{hi:g} m" if np.isfinite(hi) else f"{lo:g}+ m"
+
+
+def evaluate_sim(pred: np.ndarray, truth, grid: dict | None = None, max_range: float = 3.5) -> dict:
+    """Scores of per-reading ``pred`` against a simulator :class:`~drivable.sim.Truth`, overall
+    (within ``max_range``), per distance band, and the cliff-edge recall where ``grid``
+    (``labels``, ``origin``, ``resolution``) is given."""
+    pts = truth.points.reshape(-1, 3)
+    dist = np.hypot(pts[:, 0], pts[:, 1])
+    out = {"kind": "simulator", "scene": truth.scene,
+           "overall": reading_scores(pred, truth.labels, dist <= max_range), "bands": {}}
+    for lo, hi in SWEEP_BANDS:
+        out["bands"][_band_name(lo, hi)] = reading_scores(pred, truth.labels, (dist >= lo) & (dist < hi))
+    if grid is not None:
+        rec, pieces = cliff_edge_recall(grid["labels"], grid["origin"], float(grid["resolution"]),
+                                        truth.cliff_edges, truth.cliff_normals, max_range=max_range)
+        out["cliff_edge_recall"] = rec
+        out["cliff_edge_pieces"] = pieces
+    return out
+
+
+def evaluate_kitti(pred: np.ndarray, semantic: np.ndarray, points: np.ndarray | None = None,
+                   protocol: str = "patchwork++") -> dict:
+    """One SemanticKITTI frame: ground (= our drivable) scores in % by ``protocol``, obstacle
+    scores (labelled non-ground points, ignored classes left out), coverage, and per distance
+    band where ``points`` are given."""
+    pred = np.asarray(pred).reshape(-1)
+    if pred.size != semantic.size:
+        raise ValueError(f"{pred.size} predictions for {semantic.size} labels")
+    z = None if points is None else points[:, 2]
+    if protocol == "patchwork" and z is None:
+        raise ValueError("the patchwork protocol needs the points (for the vegetation height)")
+    ground = pred == Label.DRIVABLE
+    out = {"kind": "semantickitti", "protocol": protocol,
+           "ground": kitti_ground_scores(ground, semantic, z, protocol)}
+    ignore = np.isin(semantic, (KITTI_UNLABELED, KITTI_OUTLIER))
+    if protocol == "patchwork++":
+        ignore |= semantic == KITTI_VEGETATION
+        gt_ground = np.isin(semantic, KITTI_GROUND)
+    else:
+        gt_ground = np.isin(semantic, KITTI_GROUND) | ((semantic == KITTI_VEGETATION)
+                                                      & (z < PATCHWORK_VEGETATION_Z))
+    keep = ~ignore
+    ob = binary_scores((pred == Label.OBSTACLE)[keep], (~gt_ground)[keep])
+    out["obstacle"] = {k: (100.0 * v if k in ("precision", "recall", "f1", "iou") else v)
+                       for k, v in ob.items()}
+    out["coverage"] = 100.0 * float(np.mean(np.isin(pred[keep], (Label.DRIVABLE, Label.OBSTACLE))))
+    if points is not None:
+        dist = np.hypot(points[:, 0], points[:, 1])
+        out["bands"] = {}
+        for lo, hi in LIDAR_BANDS:
+            sel = (dist >= lo) & (dist < hi)
+            out["bands"][_band_name(lo, hi)] = kitti_ground_scores(ground[sel], semantic[sel],
+                                                                   None if z is None else z[sel],
+                                                                   protocol)
+    return out
+
+
+def mean_over_frames(frames: dict) -> dict:
+    """Per-frame scores -> means per sequence, then over sequences (as the Patchwork
+    evaluation scripts compute them). ``frames`` maps (sequence, frame) to
+    :func:`evaluate_kitti` results."""
+    keys = ("precision", "recall", "f1", "iou")
+    seqs: dict = {}
+    for (seq, _), res in frames.items():
+        seqs.setdefault(seq, []).append(res)
+    per_seq = {seq: {k: float(np.nanmean([r["ground"][k] for r in rs])) for k in keys}
+               for seq, rs in seqs.items()}
+    return {"sequences": per_seq,
+            "mean": {k: float(np.nanmean([v[k] for v in per_seq.values()])) for k in keys},
+            "n_frames": len(frames)}

@@ -1,0 +1,245 @@
+"""Benchmarks: our methods and, where installed, Patchwork++ on the same scans in the same
+process, alternating, after a warm-up; per-stage times on sweeps; and the thesis' comparison
+(4.3.4) of which method finds which obstacle type, measured on the simulator's scenes."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+from .evaluate import cliff_edge_recall, kitti_ground_scores, read_kitti_labels, reading_scores
+from .io import CLOUD_SUFFIXES, read_cloud
+from .labels import Label
+from .pipeline import classify
+
+PEER = "Patchwork++"
+
+
+def machine() -> str:
+    """Cores, CPU model and Python version of this machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} cores, {cpu}, Python {platform.python_version()}"
+
+
+def today() -> str:
+    return datetime.date.today().isoformat()
+
+
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def load_peer():
+    """Patchwork++ (``pip install 'drivable[bench]'``) as a function points -> ground mask,
+    or None where it is not installed."""
+    try:
+        import pypatchworkpp
+    except ImportError:
+        return None
+    params = pypatchworkpp.Parameters()
+    params.verbose = False
+    peer = pypatchworkpp.patchworkpp(params)
+
+    def ground(points4: np.ndarray) -> np.ndarray:
+        peer.estimateGround(np.ascontiguousarray(points4, np.float32))
+        mask = np.zeros(points4.shape[0], bool)
+        mask[np.asarray(peer.getGroundIndices(), dtype=np.int64)] = True
+        return mask
+
+    return ground
+
+
+def time_alternating(methods: dict, runs: int) -> dict:
+    """Each function once as a warm-up, then ``runs`` rounds calling them in turn, so all see
+    the same state of a shared, noisy machine. Returns seconds per call per method."""
+    for fn in methods.values():
+        fn()
+    times = {k: [] for k in methods}
+    for _ in range(runs):
+        for k, fn in methods.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    return times
+
+
+def peak_mib(fn) -> float:
+    """Peak memory that Python's allocator traced while ``fn`` ran, MiB."""
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1] / 2**20
+    finally:
+        tracemalloc.stop()
+
+
+def _cloud_files(data: list[Path]) -> list[Path]:
+    files = []
+    for p in data:
+        if p.is_dir():
+            files += sorted(q for q in p.iterdir() if q.suffix.lower() in CLOUD_SUFFIXES)
+        elif p.suffix.lower() in CLOUD_SUFFIXES:
+            files.append(p)
+    return files
+
+
+def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: bool = True) -> dict:
+    """Time (and, where a ``.label`` lies beside a scan, score) our methods and Patchwork++ on
+    each cloud. Returns a JSON-able dict with per-scan rows and a summary."""
+    peer_fn = load_peer() if peer else None
+    out = {"date": today(), "machine": machine(), "runs": runs, "peer_installed": peer_fn is not None,
+           "scans": {}}
+    for path in _cloud_files(data):
+        cloud = read_cloud(path)
+        pts = cloud.points
+        intensity = cloud.intensity if cloud.intensity is not None else np.zeros(len(cloud))
+        pts4 = np.column_stack([pts, intensity]).astype(np.float32)
+        label_path = path.with_suffix(".label")
+        semantic = read_kitti_labels(label_path) if label_path.exists() else None
+        fns, masks = {}, {}
+        for m in methods:
+            fns[f"drivable {m}"] = (lambda m=m: classify(pts, m).point_labels)
+        if peer_fn is not None:
+            fns[PEER] = lambda: peer_fn(pts4)
+        times = time_alternating(fns, runs)
+        entry = {"points": len(cloud), "methods": {}}
+        for name, fn in fns.items():
+            result = fn()
+            ground = result if name == PEER else result == Label.DRIVABLE
+            t = np.array(times[name]) * 1000
+            row = {"ms_median": float(np.median(t)),
+                   "ms_iqr": float(np.subtract(*np.percentile(t, [75, 25]))),
+                   "points_per_s": float(len(cloud) / np.median(t) * 1000)}
+            if semantic is not None:
+                row["f1_patchwork++"] = kitti_ground_scores(ground, semantic, pts[:, 2], "patchwork++")
+                row["f1_patchwork"] = kitti_ground_scores(ground, semantic, pts[:, 2], "patchwork")
+            entry["methods"][name] = row
+        entry["methods"][f"drivable {methods[0]}"]["peak_mib"] = peak_mib(
+            lambda: classify(pts, methods[0]))
+        if peer_fn is not None:
+            entry["ratio_ours_over_peer"] = (entry["methods"][f"drivable {methods[0]}"]["ms_median"]
+                                             / entry["methods"][PEER]["ms_median"])
+        out["scans"][path.name] = entry
+    return out
+
+
+def clouds_markdown(res: dict) -> str:
+    rows = []
+    for scan, entry in res["scans"].items():
+        for name, r in entry["methods"].items():
+            f1 = r.get("f1_patchwork++")
+            f1pw = r.get("f1_patchwork")
+            rows.append([scan, name,
+                         "-" if f1 is None else f"{f1['precision']:.2f}",
+                         "-" if f1 is None else f"{f1['recall']:.2f}",
+                         "-" if f1 is None else f"{f1['f1']:.2f}",
+                         "-" if f1pw is None else f"{f1pw['f1']:.2f}",
+                         f"{r['ms_median']:.1f} ± {r['ms_iqr']:.1f}",
+                         f"{r['points_per_s'] / 1e6:.2f}",
+                         f"{r['peak_mib']:.0f}" if "peak_mib" in r else "-"])
+    text = markdown_table(["scan", "method", "P %", "R %", "F1 % (PW++)", "F1 % (PW)",
+                           "ms (median ± IQR)", "Mpts/s", "peak MiB"], rows)
+    ours = [e["methods"] for e in res["scans"].values()]
+    lines = [text, ""]
+    for name in (ours[0] if ours else {}):
+        f1 = [m[name]["f1_patchwork++"]["f1"] for m in ours if "f1_patchwork++" in m[name]]
+        if f1:
+            lines.append(f"mean ground F1 (Patchwork++ protocol), {name}: {np.mean(f1):.2f}")
+    ratios = [e["ratio_ours_over_peer"] for e in res["scans"].values() if "ratio_ours_over_peer" in e]
+    if ratios:
+        lines.append(f"time ours / {PEER}: median {np.median(ratios):.2f}")
+    if not res["peer_installed"]:
+        lines.append(f"{PEER} is not installed (pip install 'drivable[bench]'): ours timed alone")
+    return "\n".join(lines)
+
+
+def bench_sweep_stages(sweep, runs: int = 10, method: str = "fused") -> dict:
+    """Median milliseconds per pipeline stage of ``method`` on one sweep."""
+    classify(sweep, method)
+    per: dict[str, list] = {}
+    total = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        r = classify(sweep, method)
+        total.append(time.perf_counter() - t0)
+        for k, v in r.seconds.items():
+            per.setdefault(k, []).append(v)
+    out = {k: 1000 * float(np.median(v)) for k, v in per.items()}
+    out["total"] = 1000 * float(np.median(total))
+    # the outputs of `classify`: files, then pictures
+    import tempfile
+
+    from .outputs import write_pictures, write_result
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        write_result(r, Path(tmp), source="bench", pictures=False)
+        out["outputs (files)"] = 1000 * (time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        write_pictures(r, Path(tmp))
+        out["outputs (pictures)"] = 1000 * (time.perf_counter() - t0)
+    return out
+
+
+THESIS_SCENES = ["stepfield", "bar", "box", "wall", "floor", "ramp15", "ramp30", "slotted",
+                 "cliff", "hole", "stairs", "arena"]
+METHODS = ["variance", "pca", "depth", "fused"]
+
+
+def thesis_comparison(seeds: int = 5, scenes=THESIS_SCENES, max_range: float = 3.5) -> dict:
+    """Per scene and method, means over ``seeds``: obstacle F1 per reading (ambiguous truth
+    left out), false obstacles as a share of drivable readings, cliff-edge recall."""
+    from .sim import build_scene, simulate_sweep
+
+    results: dict = {}
+    for scene in scenes:
+        per = {m: [] for m in METHODS}
+        for seed in range(1, seeds + 1):
+            sweep, truth = simulate_sweep(build_scene(scene, seed), seed=seed)
+            near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= max_range
+            for m in METHODS:
+                r = classify(sweep, m)
+                sc = reading_scores(r.point_labels, truth.labels, near)
+                rec, pieces = cliff_edge_recall(r.grid.labels, r.grid.origin, r.grid.resolution,
+                                                truth.cliff_edges, truth.cliff_normals,
+                                                max_range=max_range)
+                per[m].append((sc["obstacle"]["f1"], sc["false_obstacle_rate"],
+                               rec if pieces else np.nan))
+        with np.errstate(invalid="ignore"):
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                results[scene] = {
+                    m: dict(zip(("obstacle_f1", "false_obstacle_rate", "cliff_edge_recall"),
+                                np.nanmean(np.array(v, float), axis=0).tolist()))
+                    for m, v in per.items()}
+    return results
+
+
+def thesis_markdown(res: dict) -> str:
+    rows = []
+    for scene, per in res.items():
+        row = [scene]
+        for m in METHODS:
+            v = per[m]
+            cliff = "-" if np.isnan(v["cliff_edge_recall"]) else f"{v['cliff_edge_recall']:.2f}"
+            row.append(f"{v['obstacle_f1']:.3f} / {100 * v['false_obstacle_rate']:.2f} / {cliff}")
+        rows.append(row)
+    return markdown_table(["scene"] + [f"{m} F1 / FP % / cliff" for m in METHODS], rows)
