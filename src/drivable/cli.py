@@ -99,6 +99,8 @@ def simulate(
         for name in SCENES:
             table.add_row(name, build_scene(name).description)
         table.add_row("calibration", "a calibration log: the servo stepped over a flat floor")
+        table.add_row("drive", "sweeps at six poses along the course, poses.txt, world truth "
+                      "(--out is a folder), for `drivable map`")
         console.print(table)
         return
     with _user_errors():
@@ -117,8 +119,12 @@ def simulate(
             console.print(f"calibration log ({log['axis']}, {kind}): {log['pwm'].size} commands, "
                           f"PWM {log['pwm'].min()}-{log['pwm'].max()} -> {out}")
             return
+        if scene == "drive":
+            _simulate_drive(out, seed, sensor_height)
+            return
         if scene not in SCENES:
-            raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)}, calibration)")
+            raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)}, calibration, "
+                                    "drive)")
         if plan not in PLANS:
             raise InputError(plan, f"unknown scan plan (known: {', '.join(PLANS)})")
         sweep, truth = simulate_sweep(build_scene(scene, seed), plan=plan, seed=seed,
@@ -423,6 +429,81 @@ def _load_sweep(path: Path, calibration: list[Path] | None):
         raise InputError(path, "sweep has 'pwm' but no 'joints': give --calibration FILE "
                                "(one per joint)")
     return sweep
+
+
+def _simulate_drive(out: Path, seed: int, sensor_height: float) -> None:
+    from .outputs import atomic_output_dir
+    from .sim import build_scene, write_truth
+    from .sim.scanner import drive_poses, simulate_drive
+    from .sim.truth import world_cell_truth
+    from .sweep import write_npz_atomic, write_sweep
+
+    scene = build_scene("course", seed)
+    poses = drive_poses()
+    runs = simulate_drive(scene, poses, seed=seed, sensor_height=sensor_height)
+    origin = np.array([-1.0, -3.0])
+    n = 110
+    with atomic_output_dir(out) as tmp:
+        for i, (sweep, truth) in enumerate(runs):
+            write_sweep(tmp / f"sweep_{i:03d}.npz", sweep)
+            write_truth(tmp / f"sweep_{i:03d}.truth.npz", truth)
+        np.savetxt(tmp / "poses.txt", poses, fmt="%.6f", header="x y yaw (m, m, rad)")
+        write_npz_atomic(tmp / "world_truth.npz", {
+            "cell_labels": world_cell_truth(scene, origin, n), "origin": origin,
+            "resolution": np.float64(0.1)})
+        (tmp / "summary.json").write_text('{"kind": "simulated drive"}')
+    console.print(f"drive through the course: {len(runs)} sweeps, poses.txt and world_truth.npz "
+                  f"-> {out}")
+
+
+@app.command(name="map")
+def map_command(
+    sweeps: list[Path] = typer.Argument(..., help="Sweeps (.npz) or clouds, one per pose."),
+    poses: Path = typer.Option(..., help="Text file: x y yaw per sweep, or KITTI 3x4 rows."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+    resolution: float = typer.Option(0.1, help="World cell size, metres."),
+    method: str = typer.Option("fused", help="Classifier for each sweep."),
+    calibration: list[Path] = typer.Option(None, help="Servo calibrations for pwm sweeps."),
+):
+    """Fuse sweeps taken at known robot poses into one map, with log-odds per cell (the
+    probabilistic step after Stanley's height test, thesis 2.4.1): one noisy sweep does not
+    block a cell for good.
+
+    Example: drivable map drive/sweep_*.npz --poses drive/poses.txt --out drive_map
+    """
+    import json
+
+    from .maps import LogOddsMap, read_poses, write_grid_npz, write_nav2_map
+    from .outputs import atomic_output_dir
+    from .pipeline import classify as run
+    from .viz import write_classes_png
+
+    with _user_errors():
+        pose_arr = read_poses(poses)
+        if len(pose_arr) != len(sweeps):
+            raise InputError(poses, f"{len(pose_arr)} poses for {len(sweeps)} sweeps")
+        results = [run(_load_input(p, calibration), method) for p in sweeps]
+        reach = max(r.config.grid.max_range for r in results) + 0.5
+        world = LogOddsMap.covering(pose_arr, reach, resolution)
+        for r, pose in zip(results, pose_arr):
+            world.update(r.grid.labels, r.grid.origin, r.grid.resolution, pose)
+        labels = world.labels()
+        with atomic_output_dir(out) as tmp:
+            write_nav2_map(tmp, labels, world.origin, world.resolution)
+            write_grid_npz(tmp / "grid.npz", labels, world.origin, world.resolution,
+                           {"logodds": world.logodds, "probability": world.probability,
+                            "observations": world.observed})
+            write_classes_png(tmp / "classes.png", labels, world.origin, world.resolution,
+                              sensor_xy=pose_arr[-1, :2], heading=pose_arr[-1, 2],
+                              title=f"{len(sweeps)} sweeps fused")
+            counts = np.bincount(labels.reshape(-1), minlength=4)
+            summary = {"sweeps": [str(p) for p in sweeps], "poses": pose_arr.tolist(),
+                       "method": method, "resolution": resolution,
+                       "cell_labels": {"unknown": int(counts[0]), "drivable": int(counts[1]),
+                                       "obstacle": int(counts[2])}}
+            (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
+    console.print(f"{len(sweeps)} sweeps fused into {labels.shape[0]} x {labels.shape[1]} cells: "
+                  f"{counts[1]} drivable, {counts[2]} obstacle, {counts[0]} unknown -> {out}")
 
 
 def _load_input(path: Path, calibration: list[Path] | None):

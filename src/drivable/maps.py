@@ -107,3 +107,101 @@ def write_grid_npz(path: str | os.PathLike, labels: np.ndarray, origin, resoluti
         arrays[k] = np.asarray(v, np.float32)
     np.savez_compressed(path, **arrays)
     return Path(path)
+
+
+# ----------------------------------------------------------------------------- many sweeps
+
+
+def read_poses(path: str | os.PathLike) -> np.ndarray:
+    """Robot poses, one line per sweep: ``x y yaw`` (metres, radians) or KITTI-style 12
+    numbers (a 3 x 4 ``[R | t]`` row-major; x, y from t, yaw from R). Returns ``[K, 3]``."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "no such poses file")
+    poses = []
+    for n, line in enumerate(path.read_text().splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        try:
+            v = [float(x) for x in line.replace(",", " ").split()]
+        except ValueError:
+            raise InputError(path, f"line {n} is not numbers") from None
+        if len(v) == 3:
+            poses.append(v)
+        elif len(v) == 12:
+            poses.append([v[3], v[7], float(np.arctan2(v[4], v[0]))])
+        else:
+            raise InputError(path, f"line {n} has {len(v)} numbers; want 3 (x y yaw) or 12 (3x4)")
+        if not np.all(np.isfinite(poses[-1])):
+            raise InputError(path, f"line {n} is not finite")
+    if not poses:
+        raise InputError(path, "no poses")
+    return np.array(poses)
+
+
+# log-odds of one observation (the probabilistic step after Stanley's height test, thesis 2.4.1)
+L_OCCUPIED = float(np.log(0.7 / 0.3))
+L_FREE = float(np.log(0.3 / 0.7))
+L_CLAMP = 4.0
+
+
+class LogOddsMap:
+    """A world grid of log-odds of "obstacle", fused from labelled grids at robot poses, so
+    that one noisy sweep does not block a cell for good."""
+
+    def __init__(self, origin, resolution: float, shape, *, l_occupied=L_OCCUPIED,
+                 l_free=L_FREE, clamp=L_CLAMP):
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.resolution = float(resolution)
+        self.shape = tuple(int(v) for v in shape)
+        self.logodds = np.zeros(self.shape)
+        self.observed = np.zeros(self.shape, np.int32)
+        self.l_occupied, self.l_free, self.clamp = l_occupied, l_free, clamp
+
+    @classmethod
+    def covering(cls, poses: np.ndarray, reach: float, resolution: float, **kw) -> "LogOddsMap":
+        lo = np.floor((poses[:, :2].min(axis=0) - reach) / resolution) * resolution
+        hi = np.ceil((poses[:, :2].max(axis=0) + reach) / resolution) * resolution
+        shape = np.round((hi - lo) / resolution).astype(int)[::-1]
+        return cls(lo, resolution, shape, **kw)
+
+    def centres(self):
+        xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.resolution
+        ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.resolution
+        return np.meshgrid(xs, ys, indexing="xy")
+
+    def update(self, labels: np.ndarray, origin, resolution: float, pose) -> None:
+        """Add one grid of labels (in the robot's frame at ``pose`` = x, y, yaw): each world
+        cell looks up the label under its centre; obstacle adds ``l_occupied``, drivable
+        ``l_free``, unknown and out of range nothing."""
+        x, y, yaw = pose
+        wx, wy = self.centres()
+        c, s = np.cos(yaw), np.sin(yaw)
+        lx = c * (wx - x) + s * (wy - y)  # world -> robot frame
+        ly = -s * (wx - x) + c * (wy - y)
+        col = np.floor((lx - origin[0]) / resolution).astype(np.int64)
+        row = np.floor((ly - origin[1]) / resolution).astype(np.int64)
+        h, w = labels.shape
+        inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+        lab = np.zeros(self.shape, np.uint8)
+        lab[inside] = labels[row[inside], col[inside]]
+        occ = lab == Label.OBSTACLE
+        free = lab == Label.DRIVABLE
+        self.logodds[occ] += self.l_occupied
+        self.logodds[free] += self.l_free
+        np.clip(self.logodds, -self.clamp, self.clamp, out=self.logodds)
+        self.observed += occ | free
+
+    @property
+    def probability(self) -> np.ndarray:
+        """P(obstacle) per cell, ``1 / (1 + exp(-L))``."""
+        return 1.0 / (1.0 + np.exp(-self.logodds))
+
+    def labels(self, occupied: float = 0.65, free: float = 0.35) -> np.ndarray:
+        p = self.probability
+        out = np.full(self.shape, Label.UNKNOWN, np.uint8)
+        seen = self.observed > 0
+        out[seen & (p > occupied)] = Label.OBSTACLE
+        out[seen & (p < free)] = Label.DRIVABLE
+        return out

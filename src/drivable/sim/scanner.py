@@ -295,3 +295,15 @@ def simulate_repeatability(
         "series": np.repeat(np.array(names), scans),
         "true_angles_deg": real,
     }
+
+
+def drive_poses(n: int = 6, step: float = 1.0) -> np.ndarray:
+    """Robot poses ``[n, 3]`` (x, y, yaw) along the course's lane, turning a little."""
+    k = np.arange(n)
+    return np.column_stack([k * step, 0.1 * np.sin(k), 0.08 * np.cos(1.3 * k)])
+
+
+def simulate_drive(scene: Scene, poses: np.ndarray, *, seed: int = 0, **kw) -> list:
+    """One sweep (and its truth) at each pose: a drive through ``scene``."""
+    return [simulate_sweep(scene, robot_pose=tuple(p), seed=seed + i, **kw)
+            for i, p in enumerate(poses)]

@@ -179,6 +179,20 @@ def _scene_arena(rng):
                  boxes, edges, normals)
 
 
+def _scene_course(rng):
+    """A 10 m course for a drive: a clear lane along y = 0 between obstacles."""
+    x0, x1, y0, y1 = -1.0, 10.0, -3.0, 3.0
+    boxes = [_floor(x0, x1, y0, y1), *_walls(x0, x1, y0, y1),
+             *stepfield(rng, 2.0, 0.8, nx=5, ny=5),
+             Box.aligned((3.5, -1.6, 0.0), (3.55, -0.6, 0.08), OBSTACLE, "bar"),
+             Box.aligned((5.0, 0.7, 0.0), (5.5, 1.3, 0.30), OBSTACLE, "box", yaw=0.2),
+             *ramp(6.0, -1.8, -1.0, 15.0, 1.0, platform=0.5),
+             Box.aligned((7.8, 0.8, 0.0), (8.4, 0.85, 0.6), OBSTACLE, "inner_wall")]
+    edges, normals = ramp_edges(6.0, -1.8, -1.0, 15.0, 1.0, platform=0.5)
+    return Scene("course", "a 10 m course with a stepfield, a bar, a box, a ramp and a wall "
+                 "beside a clear lane, for `simulate drive`", boxes, edges, normals)
+
+
 SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
     "arena": _scene_arena,
     "floor": _scene_floor,
@@ -192,6 +206,7 @@ SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
     "hole": _scene_hole,
     "stairs": _scene_stairs,
     "slotted": _scene_slotted,
+    "course": _scene_course,
 }
 
 

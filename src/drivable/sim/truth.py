@@ -133,12 +133,15 @@ def label_hits(scene: Scene, hits: np.ndarray, box: np.ndarray, normal: np.ndarr
 
 
 def cell_truth(scene: Scene, sensor: np.ndarray, world_rot: np.ndarray, max_slope_deg: float,
-               extent: float = TRUTH_EXTENT, cell: float = CELL, samples: int = CELL_SAMPLES):
+               extent: float = TRUTH_EXTENT, cell: float = CELL, samples: int = CELL_SAMPLES,
+               origin=None, n: int | None = None):
     """Truth per grid cell in the cloud frame (cells aligned with the robot's axes): vertical
     rays at ``samples x samples`` points per cell find the top surface. A cell is obstacle if
-    any sample is, drivable if at least half are and none is near an obstacle, else 0."""
-    n = int(round(2 * extent / cell))
-    origin = np.array([-extent, -extent])
+    any sample is, drivable if at least half are and none is near an obstacle, else 0.
+    ``origin`` and ``n`` (square grid of n x n cells) override the grid around the sensor."""
+    if n is None:
+        n = int(round(2 * extent / cell))
+    origin = np.array([-extent, -extent]) if origin is None else np.asarray(origin, float)
     offs = (np.arange(samples) + 0.5) / samples * cell
     cx = origin[0] + np.arange(n)[:, None] * cell + offs[None, :]  # [n, samples]
     gx = cx.reshape(-1)
@@ -165,6 +168,14 @@ def cell_truth(scene: Scene, sensor: np.ndarray, world_rot: np.ndarray, max_slop
     cells[drivable & ~near.any(axis=(1, 3))] = Label.DRIVABLE
     cells[obstacle] = Label.OBSTACLE
     return cells, origin, cell
+
+
+def world_cell_truth(scene: Scene, origin, n: int, max_slope_deg: float = 20.0,
+                     cell: float = CELL) -> np.ndarray:
+    """Truth cells ``[n, n]`` of the scene's own frame, lower-left corner at ``origin``."""
+    cells, _, _ = cell_truth(scene, np.zeros(3), np.eye(3), max_slope_deg, cell=cell,
+                             origin=origin, n=n)
+    return cells
 
 
 # ----------------------------------------------------------------------------- files

@@ -1,0 +1,142 @@
+import numpy as np
+import pytest
+from PIL import Image
+from typer.testing import CliRunner
+
+from drivable.cli import app
+from drivable.labels import LABEL_COLOURS, Label
+from drivable.maps import (FREE, L_FREE, L_OCCUPIED, OCCUPIED, UNKNOWN, LogOddsMap,
+                           read_nav2_map, read_poses, write_nav2_map)
+from drivable.viz import cell_pixel, write_classes_png
+
+runner = CliRunner()
+
+
+def test_nav2_round_trip_of_a_hand_built_grid(tmp_path):
+    labels = np.array([[1, 1, 2, 0, 3],
+                       [1, 2, 2, 1, 1],
+                       [0, 0, 1, 1, 2],
+                       [3, 1, 1, 1, 1]], np.uint8)  # 4 rows (y) x 5 columns (x)
+    yaml, pgm = write_nav2_map(tmp_path, labels, (-1.0, 2.0), 0.25)
+    text = yaml.read_text()
+    assert "free_thresh: 0.196" in text and "origin: [-1.000000, 2.000000, 0.0]" in text
+    grid, meta = read_nav2_map(yaml)
+    expected = np.select([labels == 1, labels == 2], [0, 100], -1).astype(np.int8)
+    np.testing.assert_array_equal(grid, expected)  # cell for cell, unknown not free
+    assert meta["resolution"] == 0.25 and meta["origin"] == [-1.0, 2.0, 0.0]
+
+
+def test_single_obstacle_at_plus_x_plus_y_in_pgm_and_png(tmp_path):
+    labels = np.full((20, 30), Label.DRIVABLE, np.uint8)
+    origin, res = (-1.5, -1.0), 0.1
+    # obstacle at x = +1.05, y = +0.55 -> column 25, row 15
+    row, col = int((0.55 - origin[1]) / res), int((1.05 - origin[0]) / res)
+    labels[row, col] = Label.OBSTACLE
+    write_nav2_map(tmp_path, labels, origin, res)
+    img = np.array(Image.open(tmp_path / "map.pgm"))
+    # image rows are flipped: the top row is the highest y
+    assert img[20 - 1 - row, col] == OCCUPIED
+    assert np.sum(img == OCCUPIED) == 1 and np.sum(img == FREE) == 20 * 30 - 1
+    png = write_classes_png(tmp_path / "classes.png", labels, origin, res, sensor_xy=(-1.2, -0.8))
+    rgb = np.array(Image.open(png).convert("RGB"))
+    x, y = cell_pixel(labels.shape, row, col)
+    assert tuple(rgb[y, x]) == LABEL_COLOURS[Label.OBSTACLE]
+    # up and right of the image is +y and +x
+    x0, y0 = cell_pixel(labels.shape, 0, 0)
+    assert x > x0 and y < y0
+
+
+def test_classes_png_colours_at_known_cells(tmp_path):
+    labels = np.zeros((12, 16), np.uint8)
+    labels[:, 4:8] = Label.DRIVABLE
+    labels[:, 8:12] = Label.OBSTACLE
+    labels[:, 12:] = Label.OUT_OF_RANGE
+    png = write_classes_png(tmp_path / "c.png", labels, (0.0, 0.0), 0.1, sensor_xy=(5.0, 5.0))
+    rgb = np.array(Image.open(png).convert("RGB"))
+    for r, c in ((2, 1), (5, 5), (9, 9), (6, 14)):
+        x, y = cell_pixel(labels.shape, r, c)
+        assert tuple(rgb[y, x]) == LABEL_COLOURS[Label(labels[r, c])], (r, c)
+
+
+def test_log_odds_of_two_disagreeing_sweeps():
+    m = LogOddsMap((0.0, 0.0), 1.0, (1, 2))
+    obstacle = np.array([[Label.OBSTACLE, Label.OBSTACLE]], np.uint8)
+    free = np.array([[Label.DRIVABLE, Label.UNKNOWN]], np.uint8)
+    m.update(obstacle, (0.0, 0.0), 1.0, (0.0, 0.0, 0.0))
+    m.update(free, (0.0, 0.0), 1.0, (0.0, 0.0, 0.0))
+    p = m.probability
+    assert p[0, 0] == pytest.approx(1 / (1 + np.exp(-(L_OCCUPIED + L_FREE))))  # 0.5
+    assert p[0, 1] == pytest.approx(0.7)  # one obstacle vote: log(0.7 / 0.3)
+    assert m.labels().tolist() == [[Label.UNKNOWN, Label.OBSTACLE]]
+
+
+def test_update_places_cells_by_pose():
+    m = LogOddsMap((0.0, 0.0), 1.0, (3, 3))
+    local = np.zeros((1, 1), np.uint8)
+    local[0, 0] = Label.OBSTACLE
+    # the robot at (2, 1) facing +y: its cell [0, 0] (x in [0, 1), y in [0, 1) ahead-left)
+    m.update(local, (0.0, -1.0), 1.0, (2.0, 1.0, np.pi / 2))
+    # robot frame x in [0, 1), y in [-1, 0) -> world x in [2, 3), y in [1, 2)
+    assert np.argwhere(m.labels() == Label.OBSTACLE).tolist() == [[1, 2]]
+
+
+def test_poses_file_formats(tmp_path):
+    p = tmp_path / "poses.txt"
+    p.write_text("# x y yaw\n0 0 0\n1.5 -2 0.3\n")
+    np.testing.assert_allclose(read_poses(p), [[0, 0, 0], [1.5, -2, 0.3]])
+    c, s = np.cos(0.4), np.sin(0.4)
+    p.write_text(f"{c} {-s} 0 3.0 {s} {c} 0 4.0 0 0 1 0\n")
+    np.testing.assert_allclose(read_poses(p), [[3.0, 4.0, 0.4]])
+
+
+def _cell_f1(labels, truth):
+    ev = truth > 0
+    scores = []
+    for cls in (Label.DRIVABLE, Label.OBSTACLE):
+        tp = np.sum(ev & (labels == cls) & (truth == cls))
+        fp = np.sum(ev & (labels == cls) & (truth != cls))
+        fn = np.sum(ev & (labels != cls) & (truth == cls))
+        scores.append(2 * tp / (2 * tp + fp + fn))
+    return np.mean(scores)
+
+
+def test_fused_drive_beats_every_single_sweep(tmp_path):
+    drive, mapped = tmp_path / "drive", tmp_path / "map"
+    assert runner.invoke(app, ["simulate", "drive", "--out", str(drive)]).exit_code == 0
+    sweeps = sorted(str(p) for p in drive.glob("sweep_???.npz"))
+    poses = str(drive / "poses.txt")
+    res = runner.invoke(app, ["map", *sweeps, "--poses", poses, "--out", str(mapped)])
+    assert res.exit_code == 0, res.output
+    with np.load(drive / "world_truth.npz") as z:
+        truth, t_origin = z["cell_labels"], z["origin"]
+    with np.load(mapped / "grid.npz") as z:
+        labels, origin = z["labels"], z["origin"]
+
+    def on_truth(lab, org):
+        # the map's cells in the truth grid (same resolution, aligned origins)
+        out = np.zeros(truth.shape, np.uint8)
+        dr, dc = np.round((np.asarray(org) - t_origin)[::-1] / 0.1).astype(int)
+        h, w = lab.shape
+        r0, c0 = max(dr, 0), max(dc, 0)
+        r1, c1 = min(dr + h, truth.shape[0]), min(dc + w, truth.shape[1])
+        out[r0:r1, c0:c1] = lab[r0 - dr:r1 - dr, c0 - dc:c1 - dc]
+        return out
+
+    fused = _cell_f1(on_truth(labels, origin), truth)
+    singles = []
+    pose_arr = read_poses(poses)
+    for i, s in enumerate(sweeps):
+        one = tmp_path / f"one{i}"
+        assert runner.invoke(app, ["map", s, "--poses", str(_one_pose(tmp_path, pose_arr[i])),
+                                   "--out", str(one)]).exit_code == 0
+        with np.load(one / "grid.npz") as z:
+            singles.append(_cell_f1(on_truth(z["labels"], z["origin"]), truth))
+    assert fused > max(singles) + 0.05
+    grid, _ = read_nav2_map(mapped / "map.yaml")
+    assert grid.shape == labels.shape
+
+
+def _one_pose(tmp_path, pose):
+    p = tmp_path / "pose.txt"
+    p.write_text(" ".join(str(v) for v in pose) + "\n")
+    return p
