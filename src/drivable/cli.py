@@ -415,6 +415,33 @@ def bench(
         (out / "bench.json").write_text(json.dumps(res, indent=2, default=float))
 
 
+@app.command()
+def view(
+    directory: Path = typer.Argument(..., help="A classify (or demo) output folder."),
+    port: int = typer.Option(8765, help="Port on localhost (0: any free one)."),
+):
+    """Show the labelled cloud and the grid in 3-D in a browser (three.js, served on
+    localhost from the package; no network). Stop with Ctrl-C.
+
+    Example: drivable demo && drivable view drivable-demo
+    """
+    from .view import serve
+
+    with _user_errors():
+        try:
+            server = serve(directory, port)
+        except OSError as exc:
+            raise InputError(f"port {port}", f"cannot listen on localhost ({exc.strerror})") from None
+    host, bound = server.server_address[:2]
+    console.print(f"drivable view of {directory}: open http://{host}:{bound}/ (Ctrl-C stops)")
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+
+
 def _load_sweep(path: Path, calibration: list[Path] | None):
     """A sweep with joint angles: its own, or its pwm through the given calibrations (which
     win over recorded joints: the user asked for them)."""

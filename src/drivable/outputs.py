@@ -76,6 +76,11 @@ def write_result(result, directory: Path, *, source: str, pictures: bool = True,
     t0 = time.perf_counter()
     grid = result.grid
     np.save(directory / "point_labels.npy", result.point_labels)
+    # the classified points with their labels, for `drivable view` and any PLY viewer
+    from .io import ply
+
+    ply.write(directory / "points.ply", result.cloud.points,
+              labels=result.point_labels[result.cloud.index])
     write_grid_npz(directory / "grid.npz", grid.labels, grid.origin, grid.resolution, grid.layers)
     write_nav2_map(directory, grid.labels, grid.origin, grid.resolution)
     (directory / "config.json").write_text(json.dumps(result.config.model_dump(), indent=2))
