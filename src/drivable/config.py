@@ -73,6 +73,8 @@ class FusedConfig(_Model):
                                     "close to the neighbours' plane is drivable, m")
     ground_reference_cells: float = Field(5.0, gt=0, description="how far the reachable "
                                           "ground reaches to judge a point's height, cells")
+    fill_gap_cells: int = Field(2, ge=0, description="an empty cell takes its region's plane "
+                                "only between observed cells at most this far apart, cells")
     bridge_gap_cells: float = Field(0.0, ge=0, description="reachable ground reaches across "
                                     "unseen gaps this wide, cells (0: only through neighbours)")
     depth_edges: bool = Field(True, description="use the depth-image edges (thesis 3.4.3)")
@@ -103,6 +105,7 @@ PROFILES: dict[str, dict] = {
         "depth": {"threshold": 1.0, "relative_threshold": 0.1},
         "robot": {"max_step": 0.25, "max_slope_deg": 20.0, "seed_radius": 10.0},
         "fused": {"point_obstacle_height": 0.25, "ground_tolerance": 0.10, "bridge_gap_cells": 6.0,
+                  "fill_gap_cells": 5,
                   "depth_edges": False,
                   "drop_detection": False, "reachability": True},
     },

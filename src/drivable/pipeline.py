@@ -211,7 +211,8 @@ def classify(data, method: str = "fused", profile: str | None = None,
                       edge_cells=edge_count > 0, seed=seed, min_points=g.min_points,
                       max_step=r.max_step, max_slope_deg=r.max_slope_deg,
                       reachability=config.fused.reachability,
-                      bridge_cells=config.fused.bridge_gap_cells)
+                      bridge_cells=config.fused.bridge_gap_cells,
+                      fill_gap_cells=config.fused.fill_gap_cells)
             cell_labels = fuse_cells(**kw)
             # points standing more than a step above the reachable ground nearby (a post top
             # too small for a plane, a box) make their cell an obstacle

@@ -14,7 +14,6 @@ import numpy as np
 
 from .labels import LABEL_COLOURS, Label
 
-_CELL_PX = 6  # pixels per cell edge in classes.png's map panel, at least
 _MARGIN = 60
 
 
@@ -38,7 +37,7 @@ def classes_layout(shape: tuple[int, int]) -> dict:
     """Pixel layout of ``classes.png``: the map panel is an exact raster, ``px`` pixels per
     cell, its lower-left corner at (``left``, ``bottom``) pixels from the image's bottom-left."""
     h, w = shape
-    px = max(_CELL_PX, int(np.ceil(600 / max(h, w))))
+    px = int(np.clip(np.ceil(800 / max(h, w)), 2, 12))  # about 800 pixels across
     return {"px": px, "left": _MARGIN, "bottom": _MARGIN, "width": w * px + 2 * _MARGIN + 160,
             "height": h * px + 2 * _MARGIN}
 

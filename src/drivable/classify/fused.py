@@ -117,14 +117,14 @@ def fill_from_nearest(values: np.ndarray, known: np.ndarray, max_cells: float) -
 
 def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, edge_cells,
                seed, min_points, max_step, max_slope_deg, reachability=True,
-               bridge_cells: float = 0.0) -> np.ndarray:
+               bridge_cells: float = 0.0, fill_gap_cells: int = 2) -> np.ndarray:
     """Cell labels of the fused method (before range limits)."""
     labels = np.full(pca_labels.shape, Label.UNKNOWN, np.uint8)
     with np.errstate(invalid="ignore"):
         is_steep = pca_slope > max_slope_deg
         has_step = variance_obstacle & (d_h > max_step)
     plane = ((pca_labels == Label.DRIVABLE) & ~is_steep & np.isfinite(ground)
-             & between_observed(count))
+             & between_observed(count, fill_gap_cells))
     drivable = plane & ~has_step & ~edge_cells
     if reachability:
         unseen = (count == 0) & (pca_labels == Label.UNKNOWN)
