@@ -47,3 +47,74 @@ def test_assemble_refuses_unknown_output_before_work(tmp_path):
     path, _, _ = _floor_sweep(tmp_path)
     res = runner.invoke(app, ["assemble", str(path), "--out", str(tmp_path / "c.xyz")])
     assert res.exit_code == 2
+
+
+import pytest  # noqa: E402
+
+from test_sweep_file import BAD_CASES, _write  # noqa: E402
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CASES))
+def test_every_malformed_sweep_exits_2_with_one_line(tmp_path, case):
+    over, message = BAD_CASES[case]
+    path = _write(tmp_path, **over)
+    for cmd in (["assemble", str(path), "--out", str(tmp_path / "c.npy")],
+                ["classify", str(path), "--out", str(tmp_path / "out")]):
+        res = runner.invoke(app, cmd)
+        assert res.exit_code == 2, (case, res.output)
+        lines = [ln for ln in res.output.splitlines() if ln.strip()]
+        assert len(lines) == 1 and message in lines[0] and str(path) in lines[0]
+    assert not (tmp_path / "c.npy").exists() and not (tmp_path / "out").exists()
+
+
+def test_failed_classify_keeps_the_good_folder(tmp_path):
+    from drivable.sim import build_scene, simulate_sweep
+
+    sweep, _ = simulate_sweep(build_scene("floor"), seed=0)
+    good = write_sweep(tmp_path / "good.npz", sweep)
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["classify", str(good), "--out", str(out), "--no-pictures"]).exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(good.read_bytes()[:100])
+    res = runner.invoke(app, ["classify", str(bad), "--out", str(out)])
+    assert res.exit_code == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".out")] == []
+    # a folder that is not ours is never replaced
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    res = runner.invoke(app, ["classify", str(good), "--out", str(mine)])
+    assert res.exit_code == 2 and (mine / "notes.txt").read_text() == "keep me"
+
+
+def test_classify_writes_every_output_and_config_file_applies(tmp_path):
+    import json
+
+    from drivable.maps import read_nav2_map
+    from drivable.sim import build_scene, simulate_sweep
+
+    sweep, _ = simulate_sweep(build_scene("bar"), seed=0)
+    path = write_sweep(tmp_path / "bar.npz", sweep)
+    cfg = tmp_path / "robot.toml"
+    cfg.write_text("[robot]\nmax_step = 0.1\n[grid]\ncell_size = 0.05\n")
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["classify", str(path), "--out", str(out), "--config", str(cfg)])
+    assert res.exit_code == 0, res.output
+    names = {p.name for p in out.iterdir()}
+    assert {"point_labels.npy", "grid.npz", "map.yaml", "map.pgm", "summary.json", "config.json",
+            "classes.png", "features.png", "side.png", "depth.png", "points.ply"} <= names
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["robot"]["max_step"] == 0.1
+    assert summary["grid"]["resolution"] == 0.05
+    labels = np.load(out / "point_labels.npy")
+    assert labels.dtype == np.uint8 and labels.size == sweep.n_readings
+    with np.load(out / "grid.npz") as g:
+        grid_labels = g["labels"]
+    nav, _ = read_nav2_map(out / "map.yaml")
+    np.testing.assert_array_equal(nav == 100, grid_labels == 2)
+    np.testing.assert_array_equal(nav == 0, grid_labels == 1)
+    cfg.write_text("[robot]\nmax_step = -1\n")
+    res = runner.invoke(app, ["classify", str(path), "--out", str(tmp_path / "o2"), "--config", str(cfg)])
+    assert res.exit_code == 2 and "robot.max_step" in res.output

@@ -128,3 +128,23 @@ def test_calibration_log_geometry():
     d = log["ranges"][:, :, i0] * np.cos(phi[i0])
     expect = (h + r * np.cos(b)) / np.sin(b)
     assert np.median(np.abs(d - expect) / expect) < 0.02
+
+
+def test_broad_phase_finds_every_hit():
+    """The scan-plane and beam-angle culling changes nothing against brute force."""
+    from drivable.geometry import chain_transforms, roll_tilt_mount
+    from drivable.sim.scanner import HOKUYO_URG04LX as laser
+    from drivable.sim.scanner import _scan_plane_candidates
+
+    scene = build_scene("arena", seed=2)
+    joints = np.radians(np.stack([np.linspace(-20, 20, 15), np.linspace(0, 44, 15)], axis=1))
+    rot, trans = chain_transforms(roll_tilt_mount(), joints)
+    origins_s = trans + [0, 0, H]
+    phi = laser.beam_angles
+    dirs = (np.cos(phi)[None, :, None] * rot[:, None, :, 0]
+            + np.sin(phi)[None, :, None] * rot[:, None, :, 1]).reshape(-1, 3)
+    origins = np.repeat(origins_s, phi.size, axis=0)
+    brute = cast(origins, dirs, scene.boxes)
+    culled = cast(origins, dirs, scene.boxes, _scan_plane_candidates(origins_s, rot, laser))
+    np.testing.assert_array_equal(brute[1], culled[1])
+    np.testing.assert_array_equal(brute[0], culled[0])

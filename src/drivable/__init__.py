@@ -6,6 +6,7 @@ The Python API mirrors the command line::
     sweep = drivable.read_sweep("sweep.npz")     # [S, B] depth image + joint angles
     cloud = drivable.assemble(sweep)              # [N, 3] points + reading index
     cloud = drivable.read_cloud("scan.bin")       # KITTI .bin, .npy, .pcd, .ply, .las
+    result = drivable.classify(sweep)             # labels per reading and per cell
 """
 
 from .errors import InputError
@@ -13,10 +14,12 @@ from .geometry import Joint, Mount, pan_tilt_mount, roll_tilt_mount
 from .io import read_cloud, write_cloud
 from .labels import Label
 from .sweep import Cloud, Sweep, assemble, read_sweep, write_sweep
+from .pipeline import Result, classify  # noqa: E402 - after the types it builds on
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Cloud", "InputError", "Joint", "Label", "Mount", "Sweep", "assemble", "pan_tilt_mount",
-    "read_cloud", "read_sweep", "roll_tilt_mount", "write_cloud", "write_sweep",
+    "Cloud", "InputError", "Joint", "Label", "Mount", "Result", "Sweep", "assemble", "classify",
+    "pan_tilt_mount", "read_cloud", "read_sweep", "roll_tilt_mount", "write_cloud",
+    "write_sweep",
 ]

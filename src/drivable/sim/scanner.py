@@ -68,14 +68,47 @@ def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
 PLANS = ("nod", "roll", "roll90", "pan")
 
 
-def _scan_plane_candidates(origins_s, normals_s, n_beams):
-    """Broad phase: a box can only be hit by the scans whose plane passes within its radius."""
+def _ranges_to_indices(start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """Concatenated ``arange(start[i], stop[i])`` for all i, without a Python loop."""
+    lengths = np.maximum(stop - start, 0)
+    total = int(lengths.sum())
+    if total == 0:
+        return np.zeros(0, np.int64)
+    offsets = np.repeat(start - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths)
+    return np.arange(total) + offsets
+
+
+def _scan_plane_candidates(origins_s, rot_s, laser: "LaserModel"):
+    """Broad phase: a box can only be hit by the scans whose plane passes within its bounding
+    sphere, and within such a scan only by the beams inside the sphere's angular width."""
+    n_beams = laser.n_beams
+    normals = rot_s[:, :, 2]
+
     def candidates(k, box):
-        dist = np.abs(np.einsum("si,si->s", box.center - origins_s, normals_s))
-        scans = np.flatnonzero(dist <= box.radius)
-        if scans.size == origins_s.shape[0]:
-            return None
-        return (scans[:, None] * n_beams + np.arange(n_beams)).reshape(-1)
+        rel = box.center - origins_s
+        dist_plane = np.einsum("si,si->s", rel, normals)
+        scans = np.flatnonzero(np.abs(dist_plane) <= box.radius)
+        if scans.size == 0:
+            return np.zeros(0, np.int64)
+        r = rel[scans]
+        u = np.einsum("si,si->s", r, rot_s[scans, :, 0])
+        v = np.einsum("si,si->s", r, rot_s[scans, :, 1])
+        in_plane = np.hypot(u, v)
+        # the sphere's circle in the scan plane, seen from the laser: its angular half-width
+        circle = np.sqrt(np.maximum(box.radius**2 - dist_plane[scans] ** 2, 0.0))
+        inside = in_plane <= circle + 1e-9
+        half = np.where(inside, np.pi, np.arcsin(np.clip(circle / np.maximum(in_plane, 1e-12), 0, 1)))
+        centre = np.arctan2(v, u)
+        lo = np.floor((centre - half - laser.angle_min) / laser.angle_increment).astype(np.int64) - 1
+        hi = np.ceil((centre + half - laser.angle_min) / laser.angle_increment).astype(np.int64) + 2
+        full = inside | (hi - lo >= n_beams)
+        lo = np.where(full, 0, np.clip(lo, 0, n_beams))
+        hi = np.where(full, n_beams, np.clip(hi, 0, n_beams))
+        # beam angles wrap at +-pi: where the interval crosses it, take the whole scan
+        wraps = ((centre - half) < -np.pi) | ((centre + half) > np.pi)
+        lo = np.where(wraps, 0, lo)
+        hi = np.where(wraps, n_beams, hi)
+        return _ranges_to_indices(scans * n_beams + lo, scans * n_beams + hi)
     return candidates
 
 
@@ -122,7 +155,7 @@ def simulate_sweep(
             + np.sin(phi)[None, :, None] * rot_w[:, None, :, 1]).reshape(-1, 3)
     origins = np.repeat(origins_s, n_beams, axis=0)
     t, box, normal = cast(origins, dirs, scene.boxes,
-                          _scan_plane_candidates(origins_s, rot_w[:, :, 2], n_beams))
+                          _scan_plane_candidates(origins_s, rot_w, laser))
 
     ranges, wild = _hokuyo_readings(t.reshape(n_scans, n_beams), laser, rng)
     hit_world = origins + dirs * np.where(np.isfinite(t), t, np.nan)[:, None]

@@ -151,11 +151,23 @@ def cell_truth(scene: Scene, sensor: np.ndarray, world_rot: np.ndarray, max_slop
     origins = world + np.array([0, 0, 5.0])
     dirs = np.broadcast_to(np.array([0, 0, -1.0]), origins.shape)
 
+    spacing = cell / samples
+    m = n * samples  # the sample lattice is m x m, row = y, column = x, in the cloud frame
+    base = np.array([sensor[0], sensor[1]])
+
     def candidates(k, box):
-        # a vertical ray can hit a box only inside its xy bounding circle
+        # a vertical ray can hit a box only inside its xy bounding circle: the lattice rows
+        # and columns of that circle's square, by index arithmetic
         r = np.hypot(*box.half[:2]) if box.rotation[2, 2] > 0.999 else box.radius
-        inside = np.hypot(origins[:, 0] - box.center[0], origins[:, 1] - box.center[1]) <= r
-        return np.flatnonzero(inside)
+        c_local = (box.center[:2] - base) @ world_rot[:2, :2]
+        lo = np.floor((c_local - r - origin - offs[0]) / spacing).astype(int)
+        hi = np.ceil((c_local + r - origin - offs[0]) / spacing).astype(int) + 1
+        lo, hi = np.clip(lo, 0, m), np.clip(hi, 0, m)
+        if np.any(hi <= lo):
+            return np.zeros(0, np.int64)
+        rows = np.arange(lo[1], hi[1])
+        cols = np.arange(lo[0], hi[0])
+        return (rows[:, None] * m + cols[None, :]).reshape(-1)
 
     t, box, normal = cast(origins, dirs, scene.boxes, candidates)
     hits = origins + dirs * np.where(np.isfinite(t), t, np.nan)[:, None]
