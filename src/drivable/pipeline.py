@@ -13,7 +13,8 @@ from scipy import ndimage
 
 from .classify import METHODS
 from .classify.depth_edges import DepthEdges, depth_image_edges, drops_across_rows
-from .classify.fused import fuse_cells, nearest_ground_at_points, plane_height, refine_points
+from .classify.fused import (closest_ground_at_points, fuse_cells, nearest_ground_at_points,
+                             plane_height, refine_points)
 from .classify.pca import hierarchical_pca
 from .classify.variance import (classify_variance, moment_height_variance,
                                 trimmed_height_variance)
@@ -237,7 +238,10 @@ def classify(data, method: str = "fused", profile: str | None = None,
         if method == "fused":
             own = plane_height(pca.normal.reshape(-1, 3)[cidx], pca.centroid.reshape(-1, 3)[cidx],
                                px, py) + lo[2]
-            refined = refine_points(labels_pts, points[:, 2], own, nearest,
+            closest = closest_ground_at_points(
+                cell_labels == Label.DRIVABLE, pca.normal, pca.centroid, cell_of_point, px, py,
+                points[:, 2] - lo[2], nearest - lo[2]) + lo[2]
+            refined = refine_points(labels_pts, points[:, 2], own, closest,
                                     point_obstacle_height=config.fused.point_obstacle_height,
                                     ground_tolerance=config.fused.ground_tolerance)
             labels_pts = np.where(ok, refined, labels_pts)

@@ -83,6 +83,33 @@ def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np
     return out
 
 
+def closest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np.ndarray,
+                             cell_of_point: np.ndarray, x: np.ndarray, y: np.ndarray,
+                             z: np.ndarray, nearest: np.ndarray) -> np.ndarray:
+    """For each point, of the planes of the reachable cells among its cell's 8 neighbours
+    (and of the nearest reachable cell, ``nearest``), the height closest to the point's z:
+    a sidewalk point beside the road is judged against the sidewalk, not the road."""
+    h, w = reach.shape
+    best = nearest.copy()
+    ok = cell_of_point >= 0
+    r0, c0 = np.divmod(np.where(ok, cell_of_point, 0), w)
+    flat_n, flat_c, flat_r = normal.reshape(-1, 3), centroid.reshape(-1, 3), reach.reshape(-1)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            rr, cc = r0 + dr, c0 + dc
+            inside = ok & (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+            nb = np.where(inside, rr * w + cc, 0)
+            use = inside & flat_r[nb]
+            if not use.any():
+                continue
+            idx = np.flatnonzero(use)
+            hgt = plane_height(flat_n[nb[idx]], flat_c[nb[idx]], x[idx], y[idx])
+            with np.errstate(invalid="ignore"):
+                closer = ~(np.abs(z[idx] - best[idx]) <= np.abs(z[idx] - hgt))
+            best[idx[closer]] = hgt[closer]
+    return best
+
+
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
     """Cells with points, or with points on both sides (left and right, or below and above)
     within ``gap`` cells: the gaps between scan lines, not the unseen land beyond the last one
@@ -149,7 +176,7 @@ def refine_points(point_labels: np.ndarray, z: np.ndarray, ground_at_point: np.n
     out = point_labels.copy()
     with np.errstate(invalid="ignore"):
         above = (point_labels == Label.DRIVABLE) & (z - ground_at_point > point_obstacle_height)
-        on_ground = ((point_labels == Label.OBSTACLE)
+        on_ground = (((point_labels == Label.OBSTACLE) | (point_labels == Label.UNKNOWN))
                      & (np.abs(z - nb_ground_at_point) <= ground_tolerance))
     out[above] = Label.OBSTACLE
     out[on_ground] = Label.DRIVABLE
