@@ -5,7 +5,7 @@ from typer.testing import CliRunner
 
 from drivable.cli import app
 from drivable.labels import LABEL_COLOURS, Label
-from drivable.maps import (FREE, L_FREE, L_OCCUPIED, OCCUPIED, UNKNOWN, LogOddsMap,
+from drivable.maps import (FREE, L_FREE, L_OCCUPIED, OCCUPIED, LogOddsMap,
                            read_nav2_map, read_poses, write_nav2_map)
 from drivable.viz import cell_pixel, write_classes_png
 

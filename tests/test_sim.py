@@ -1,14 +1,13 @@
 import numpy as np
 import pytest
 
-from drivable.geometry import Joint, Mount
 from drivable.labels import Label
 from drivable.sim import build_scene, read_truth, simulate_sweep, write_truth
 from drivable.sim.raycast import cast
 from drivable.sim.scanner import simulate_calibration
 from drivable.sim.scene import OBSTACLE, Box, Scene
 from drivable.sim.servo import ServoModel, pwm_to_seconds
-from drivable.sweep import assemble, read_sweep, write_sweep
+from drivable.sweep import assemble, write_sweep
 
 H = 0.45
 

@@ -112,7 +112,7 @@ def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: boo
         pts4 = np.column_stack([pts, intensity]).astype(np.float32)
         label_path = path.with_suffix(".label")
         semantic = read_kitti_labels(label_path) if label_path.exists() else None
-        fns, masks = {}, {}
+        fns = {}
         for m in methods:
             fns[f"drivable {m}"] = (lambda m=m: classify(pts, m).point_labels)
         if peer_fn is not None:

@@ -25,9 +25,14 @@ from .sweep import ERROR_CODE_MAX, Sweep
 PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
 
 
+def pwm_to_seconds(ticks) -> np.ndarray:
+    """Length of the PWM high phase, ``t = p / 1843200`` s (thesis eq. 4.1)."""
+    return np.asarray(ticks, dtype=np.float64) / PWM_CLOCK_HZ
+
+
 def pwm_to_ms(ticks) -> np.ndarray:
-    """Length of the PWM high phase in milliseconds, ``t = p / 1843200`` s (eq. 4.1)."""
-    return np.asarray(ticks, dtype=np.float64) / PWM_CLOCK_HZ * 1000.0
+    """The same in milliseconds."""
+    return pwm_to_seconds(ticks) * 1000.0
 
 
 @dataclass(frozen=True, eq=False)

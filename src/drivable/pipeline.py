@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
@@ -21,7 +21,7 @@ from .classify.variance import (classify_variance, moment_height_variance,
 from .config import Config, make_config
 from .errors import InputError
 from .geometry import chain_transforms
-from .grid import CellStats, GridSpec, cell_stats, grid_around
+from .grid import GridSpec, cell_stats, grid_around
 from .labels import Label
 from .range_image import build_range_image, estimate_rings
 from .sweep import Cloud, Sweep, assemble
@@ -61,7 +61,6 @@ class Result:
     sensor: np.ndarray
     depth: DepthEdges | None = None
     depth_image_shape: tuple | None = None
-    extra: dict = field(default_factory=dict)
 
     def counts(self) -> dict:
         c = np.bincount(self.point_labels, minlength=4)
@@ -181,7 +180,7 @@ def classify(data, method: str = "fused", profile: str | None = None,
     depth_obstacle = np.zeros(points.shape[0], bool)
     if "depth" in need:
         with timer("depth_edges"):
-            depth_obstacle, depth_chain, _ = _depth_obstacles(
+            depth_obstacle, depth_chain = _depth_obstacles(
                 data if is_sweep else None, ranges, cloud, config, sensor, method)
 
     with timer("fusion"):
@@ -296,7 +295,7 @@ def _depth_obstacles(sweep: Sweep | None, ranges, cloud: Cloud, config: Config, 
                                        range_max=min(sweep.range_max, 1e3),
                                        max_range=config.grid.max_range)
         flat = marks.reshape(-1)
-        return flat[cloud.index], chain, None
+        return flat[cloud.index], chain
     ring = cloud.ring if cloud.ring is not None else estimate_rings(cloud.points - sensor)
     img = build_range_image(cloud.points - sensor, ring)
     valid = np.isfinite(img.ranges)
@@ -307,4 +306,4 @@ def _depth_obstacles(sweep: Sweep | None, ranges, cloud: Cloud, config: Config, 
     marked = img.point_index[chain.obstacle]
     out = np.zeros(n_points, bool)
     out[marked[marked >= 0]] = True
-    return out, chain, None
+    return out, chain

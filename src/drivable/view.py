@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .io import read_cloud
 from .labels import Label
 
 STATIC = ("index.html", "viewer.js")

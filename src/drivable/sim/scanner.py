@@ -235,6 +235,14 @@ def _floor_scans(angles_deg: np.ndarray, axis: str, axis_height: float, radius: 
     return ranges
 
 
+def _log_arrays(pwm, ranges, laser: LaserModel, axis: str, axis_height: float, radius: float):
+    """The keys every calibration log has (DESIGN.md "Calibration log")."""
+    return {"pwm": np.asarray(pwm, np.int64), "ranges": np.asarray(ranges, np.float32),
+            "angle_min": np.float64(laser.angle_min),
+            "angle_increment": np.float64(laser.angle_increment), "axis": np.array(axis),
+            "axis_height": np.float64(axis_height), "radius": np.float64(radius)}
+
+
 def simulate_calibration(
     axis: str = "tilt",
     *,
@@ -277,13 +285,7 @@ def simulate_calibration(
         cols = slice(centre - int(rng.integers(3, 8)), centre + int(rng.integers(3, 8)))
         ranges[rows, cols] *= rng.uniform(0.4, 0.8)
     return {
-        "pwm": pwm.astype(np.int64),
-        "ranges": ranges.reshape(pwm.size, repeats, -1).astype(np.float32),
-        "angle_min": np.float64(laser.angle_min),
-        "angle_increment": np.float64(laser.angle_increment),
-        "axis": np.array(axis),
-        "axis_height": np.float64(axis_height),
-        "radius": np.float64(radius),
+        **_log_arrays(pwm, ranges.reshape(pwm.size, repeats, -1), laser, axis, axis_height, radius),
         "true_ticks_per_degree": np.float64(servo.ticks_per_degree),
         "true_offset_ticks": np.float64(servo.offset_ticks),
         "true_deadband_ticks": np.float64(servo.deadband_ticks),
@@ -318,13 +320,7 @@ def simulate_repeatability(
     ranges = _floor_scans(real, "tilt", axis_height, radius, laser, rng)
     names = ["still", f"from {target_deg - 10:g} deg", f"from random {target_deg:g} +- 5 deg"]
     return {
-        "pwm": np.full(real.size, target, np.int64),
-        "ranges": ranges.astype(np.float32),
-        "angle_min": np.float64(laser.angle_min),
-        "angle_increment": np.float64(laser.angle_increment),
-        "axis": np.array("tilt"),
-        "axis_height": np.float64(axis_height),
-        "radius": np.float64(radius),
+        **_log_arrays(np.full(real.size, target), ranges, laser, "tilt", axis_height, radius),
         "series": np.repeat(np.array(names), scans),
         "true_angles_deg": real,
     }

@@ -11,12 +11,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
-
-
-def pwm_to_seconds(ticks):
-    """Length of the PWM high phase, ``t = p / 1843200`` s (thesis eq. 4.1)."""
-    return np.asarray(ticks, dtype=np.float64) / PWM_CLOCK_HZ
+from ..calibration import PWM_CLOCK_HZ, pwm_to_seconds  # noqa: F401 - part of this module's API
 
 
 class ServoModel(BaseModel):

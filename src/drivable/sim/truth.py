@@ -18,7 +18,7 @@ from ..errors import InputError
 from ..labels import Label
 from ..sweep import write_npz_atomic
 from .raycast import cast
-from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Scene
+from .scene import GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Scene
 
 AMBIGUOUS_BAND = 0.10  # m around obstacle footprints where truth is left out
 EDGE_BAND = 0.10       # m of floor before a drop that count as its edge (obstacle)
