@@ -204,7 +204,8 @@ METHODS = ["variance", "pca", "depth", "fused"]
 
 def thesis_comparison(seeds: int = 5, scenes=THESIS_SCENES, max_range: float = 3.5) -> dict:
     """Per scene and method, means over ``seeds``: obstacle F1 per reading (ambiguous truth
-    left out), false obstacles as a share of drivable readings, cliff-edge recall."""
+    left out), false obstacles as a share of drivable readings, cliff-edge recall (of all
+    pieces, and of the pieces whose near side was seen at all)."""
     from .sim import build_scene, simulate_sweep
 
     results: dict = {}
@@ -216,18 +217,21 @@ def thesis_comparison(seeds: int = 5, scenes=THESIS_SCENES, max_range: float = 3
             for m in METHODS:
                 r = classify(sweep, m)
                 sc = reading_scores(r.point_labels, truth.labels, near)
-                rec, pieces = cliff_edge_recall(r.grid.labels, r.grid.origin, r.grid.resolution,
-                                                truth.cliff_edges, truth.cliff_normals,
-                                                max_range=max_range)
+                edge_args = (r.grid.labels, r.grid.origin, r.grid.resolution,
+                             truth.cliff_edges, truth.cliff_normals)
+                rec, pieces = cliff_edge_recall(*edge_args, max_range=max_range)
+                seen, n_seen = cliff_edge_recall(*edge_args, max_range=max_range,
+                                                 observed_only=True)
                 per[m].append((sc["obstacle"]["f1"], sc["false_obstacle_rate"],
-                               rec if pieces else np.nan))
+                               rec if pieces else np.nan, seen if n_seen else np.nan))
         with np.errstate(invalid="ignore"):
             import warnings
 
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 results[scene] = {
-                    m: dict(zip(("obstacle_f1", "false_obstacle_rate", "cliff_edge_recall"),
+                    m: dict(zip(("obstacle_f1", "false_obstacle_rate", "cliff_edge_recall",
+                                 "cliff_edge_recall_seen"),
                                 np.nanmean(np.array(v, float), axis=0).tolist()))
                     for m, v in per.items()}
     return results
@@ -239,7 +243,8 @@ def thesis_markdown(res: dict) -> str:
         row = [scene]
         for m in METHODS:
             v = per[m]
-            cliff = "-" if np.isnan(v["cliff_edge_recall"]) else f"{v['cliff_edge_recall']:.2f}"
+            cliff = "-" if np.isnan(v["cliff_edge_recall"]) else (
+                f"{v['cliff_edge_recall']:.2f} ({v['cliff_edge_recall_seen']:.2f})")
             row.append(f"{v['obstacle_f1']:.3f} / {100 * v['false_obstacle_rate']:.2f} / {cliff}")
         rows.append(row)
-    return markdown_table(["scene"] + [f"{m} F1 / FP % / cliff" for m in METHODS], rows)
+    return markdown_table(["scene"] + [f"{m} F1 / FP % / cliff (seen)" for m in METHODS], rows)

@@ -45,9 +45,12 @@ def reading_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray | None 
 
 def cliff_edge_recall(cell_labels: np.ndarray, origin, resolution: float, edges: np.ndarray,
                       normals: np.ndarray, *, sensor_xy=(0.0, 0.0), max_range: float = 3.5,
-                      piece: float = 0.10, reach: float = 0.15) -> tuple[float, int]:
+                      piece: float = 0.10, reach: float = 0.15,
+                      observed_only: bool = False) -> tuple[float, int]:
     """Share of the ``piece``-long parts of the cliff edges (within ``max_range``) that have an
-    obstacle cell within ``reach`` on their near side. Returns (recall, pieces)."""
+    obstacle cell within ``reach`` on their near side. Returns (recall, pieces).
+    ``observed_only``: count only pieces whose near-side strip holds a cell that is not
+    unknown (a piece in a shadow, never seen, cannot be found by any method)."""
     found = total = 0
     h, w = cell_labels.shape
     for (a, b), n in zip(np.asarray(edges, float), np.asarray(normals, float)):
@@ -65,8 +68,11 @@ def cliff_edge_recall(cell_labels: np.ndarray, origin, resolution: float, edges:
             col = np.floor((pts[:, 0] - origin[0]) / resolution).astype(int)
             row = np.floor((pts[:, 1] - origin[1]) / resolution).astype(int)
             ok = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+            strip = cell_labels[row[ok], col[ok]]
+            if observed_only and np.all(strip == Label.UNKNOWN):
+                continue
             total += 1
-            if np.any(cell_labels[row[ok], col[ok]] == Label.OBSTACLE):
+            if np.any(strip == Label.OBSTACLE):
                 found += 1
     return (found / total if total else float("nan")), total
 

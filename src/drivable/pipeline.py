@@ -178,9 +178,10 @@ def classify(data, method: str = "fused", profile: str | None = None,
             layers["ground_height"] = ground
             layers["pca_region"] = pca.region.astype(np.float64)
     depth_obstacle = np.zeros(points.shape[0], bool)
+    drop_segments = None
     if "depth" in need:
         with timer("depth_edges"):
-            depth_obstacle, depth_chain = _depth_obstacles(
+            depth_obstacle, depth_chain, drop_segments = _depth_obstacles(
                 data if is_sweep else None, ranges, cloud, config, sensor, method)
 
     with timer("fusion"):
@@ -199,6 +200,8 @@ def classify(data, method: str = "fused", profile: str | None = None,
             r = config.robot
             edge_count = np.bincount(cell_of_point[depth_obstacle & (cell_of_point >= 0)],
                                      minlength=spec.n_cells).reshape(spec.shape)
+            if drop_segments is not None and len(drop_segments):
+                edge_count += segment_cells(drop_segments, spec)
             expected_floor = None
             if is_sweep and data.mount.sensor_height is not None:
                 expected_floor = sensor[2] - data.mount.sensor_height
@@ -254,6 +257,21 @@ def classify(data, method: str = "fused", profile: str | None = None,
                   depth=depth_chain, depth_image_shape=image_shape)
 
 
+def segment_cells(segments: np.ndarray, spec: GridSpec) -> np.ndarray:
+    """Cells ``[H, W]`` (counts) that segments ``[K, 2, 2]`` pass through, sampled every
+    half cell."""
+    length = np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
+    n = np.maximum(np.ceil(length / (spec.resolution / 2)).astype(int), 1) + 1
+    k = np.repeat(np.arange(len(segments)), n)
+    t = np.concatenate([np.linspace(0.0, 1.0, m) for m in n]) if len(n) else np.zeros(0)
+    xy = segments[k, 0] + (segments[k, 1] - segments[k, 0]) * t[:, None]
+    row, col, inside = spec.cell_index(xy)
+    flat = np.unique(row[inside] * spec.shape[1] + col[inside])
+    out = np.zeros(spec.n_cells, np.int64)
+    out[flat] = 1
+    return out.reshape(spec.shape)
+
+
 def _as_cloud(data) -> Cloud:
     if isinstance(data, Cloud):
         return data
@@ -289,13 +307,15 @@ def _depth_obstacles(sweep: Sweep | None, ranges, cloud: Cloud, config: Config, 
                                   threshold=d.threshold,
                                   relative_threshold=d.relative_threshold, median=d.median_3x1)
         marks = chain.obstacle.copy()
+        segments = None
         if method == "fused" and config.fused.drop_detection:
-            marks |= drops_across_rows(img_pts, valid, dirs, trans, look,
-                                       max_step=config.robot.max_step,
-                                       range_max=min(sweep.range_max, 1e3),
-                                       max_range=config.grid.max_range)
+            drops, segments = drops_across_rows(img_pts, valid, dirs, trans, look,
+                                                max_step=config.robot.max_step,
+                                                range_max=min(sweep.range_max, 1e3),
+                                                max_range=config.grid.max_range)
+            marks |= drops
         flat = marks.reshape(-1)
-        return flat[cloud.index], chain
+        return flat[cloud.index], chain, segments
     ring = cloud.ring if cloud.ring is not None else estimate_rings(cloud.points - sensor)
     img = build_range_image(cloud.points - sensor, ring)
     valid = np.isfinite(img.ranges)
@@ -306,4 +326,4 @@ def _depth_obstacles(sweep: Sweep | None, ranges, cloud: Cloud, config: Config, 
     marked = img.point_index[chain.obstacle]
     out = np.zeros(n_points, bool)
     out[marked[marked >= 0]] = True
-    return out, chain
+    return out, chain, None

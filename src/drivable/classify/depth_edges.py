@@ -132,7 +132,8 @@ def mark_higher_points(image: np.ndarray, points: np.ndarray, edges: np.ndarray)
 
 def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
                       origins: np.ndarray, look_mask: np.ndarray, *, max_step: float,
-                      range_max: float, max_range: float) -> np.ndarray:
+                      range_max: float, max_range: float,
+                      max_gap: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """Readings at the near side of a drop that runs along the scan lines.
 
     In each column the rays are ordered by how steeply they look down (so a dead-band pause
@@ -140,6 +141,8 @@ def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
     the next shallower one: if the shallower ray would have met the horizontal plane of the
     steeper ray's point within the scanner's range but returned nothing, or returned a point
     lower by more than ``max_step`` and farther away, the steeper ray's point is the edge.
+    Returns that mask ``[S, B]`` and the segments ``[K, 2, 2]`` (xy) from each such point to
+    where the shallower ray crossed its height: the ground ends somewhere on them.
     """
     s, b = valid.shape
     order = np.argsort(-dirs[..., 2], axis=0, kind="stable")  # steepest (most negative) last
@@ -163,4 +166,12 @@ def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
     out = np.zeros((s, b), bool)
     rows = order[1:]
     out[rows[edge_sorted], np.broadcast_to(cols, rows.shape)[edge_sorted]] = True
-    return out
+    # the ground ends somewhere between the last point on it and where the shallower ray
+    # crossed its height: that stretch (at most max_gap long) is the edge's uncertainty
+    start = near_p[edge_sorted][:, :2]
+    end = (far_o + far_d * t_expected[..., None])[edge_sorted][:, :2]
+    step = end - start
+    length = np.linalg.norm(step, axis=1, keepdims=True)
+    step = np.where(length > max_gap, step * (max_gap / np.maximum(length, 1e-12)), step)
+    segments = np.stack([start, start + np.nan_to_num(step)], axis=1)
+    return out, segments
