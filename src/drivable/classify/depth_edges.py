@@ -169,7 +169,7 @@ def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
     # the ground ends somewhere between the last point on it and where the shallower ray
     # crossed its height: that stretch (at most max_gap long) is the edge's uncertainty
     start = near_p[edge_sorted][:, :2]
-    end = (far_o + far_d * t_expected[..., None])[edge_sorted][:, :2]
+    end = far_o[edge_sorted][:, :2] + far_d[edge_sorted][:, :2] * t_expected[edge_sorted][:, None]
     step = end - start
     length = np.linalg.norm(step, axis=1, keepdims=True)
     step = np.where(length > max_gap, step * (max_gap / np.maximum(length, 1e-12)), step)
