@@ -48,3 +48,22 @@ def test_plane_fit_paths_agree(monkeypatch):
     np.testing.assert_allclose(sa, sb, atol=1e-8)
     np.testing.assert_allclose(na, nb, atol=1e-8)
     np.testing.assert_allclose(na[:10], [[0, 0, 1]] * 10, atol=1e-12)  # horizontal line: flat
+
+
+def test_closest_ground_paths_agree(monkeypatch):
+    from drivable.classify.fused import closest_ground_at_points
+
+    rng = np.random.default_rng(3)
+    h, w = 6, 7
+    reach = rng.random((h, w)) < 0.6
+    normal = np.zeros((h, w, 3))
+    normal[..., 2] = 1.0
+    normal[..., 0] = rng.normal(0, 0.1, (h, w))
+    centroid = rng.normal(0, 0.2, (h, w, 3))
+    n = 400
+    cell = rng.integers(-1, h * w, n)
+    x, y, z = rng.normal(size=(3, n))
+    nearest = np.where(rng.random(n) < 0.3, np.nan, rng.normal(size=n))
+    a, b = _both(monkeypatch, lambda: closest_ground_at_points(reach, normal, centroid, cell,
+                                                               x, y, z, nearest))
+    np.testing.assert_allclose(a, b, atol=1e-12)

@@ -232,3 +232,43 @@ def assemble_kernel(ranges, r_lo, r_hi, beam_angles, rot, trans):
                            np.cos(beam_angles), np.sin(beam_angles),
                            np.ascontiguousarray(rot, np.float64),
                            np.ascontiguousarray(trans, np.float64))
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _closest_ground_numba(reach, normal, centroid, cell, x, y, z, best):  # pragma: no cover
+        h, w = reach.shape
+        for i in range(cell.shape[0]):
+            c = cell[i]
+            if c < 0:
+                continue
+            r0, c0 = c // w, c % w
+            for dr in range(-1, 2):
+                rr = r0 + dr
+                if rr < 0 or rr >= h:
+                    continue
+                for dc in range(-1, 2):
+                    cc = c0 + dc
+                    if cc < 0 or cc >= w or not reach[rr, cc]:
+                        continue
+                    nz = normal[rr, cc, 2]
+                    if nz == 0.0:
+                        continue
+                    hgt = centroid[rr, cc, 2] - (normal[rr, cc, 0] * (x[i] - centroid[rr, cc, 0])
+                                                 + normal[rr, cc, 1] * (y[i] - centroid[rr, cc, 1])) / nz
+                    b = best[i]
+                    if not (abs(z[i] - b) <= abs(z[i] - hgt)):  # NaN best: take hgt
+                        best[i] = hgt
+        return best
+
+
+def closest_ground_kernel(reach, normal, centroid, cell, x, y, z, nearest):
+    """Compiled :func:`drivable.classify.fused.closest_ground_at_points`; None without numba."""
+    if not HAVE_NUMBA:
+        return None
+    return _closest_ground_numba(np.ascontiguousarray(reach), np.ascontiguousarray(normal, np.float64),
+                                 np.ascontiguousarray(centroid, np.float64),
+                                 np.ascontiguousarray(cell, np.int64), np.ascontiguousarray(x, np.float64),
+                                 np.ascontiguousarray(y, np.float64), np.ascontiguousarray(z, np.float64),
+                                 np.array(nearest, np.float64))

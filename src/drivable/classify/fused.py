@@ -10,6 +10,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .._kernels import closest_ground_kernel
 from ..labels import Label
 
 
@@ -89,6 +90,9 @@ def closest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np
     """For each point, of the planes of the reachable cells among its cell's 8 neighbours
     (and of the nearest reachable cell, ``nearest``), the height closest to the point's z:
     a sidewalk point beside the road is judged against the sidewalk, not the road."""
+    compiled = closest_ground_kernel(reach, normal, centroid, cell_of_point, x, y, z, nearest)
+    if compiled is not None:
+        return compiled
     h, w = reach.shape
     best = nearest.copy()
     ok = cell_of_point >= 0
