@@ -8,11 +8,9 @@
 from __future__ import annotations
 
 import argparse
-import time
-
 import numpy as np
 
-from drivable.bench import machine, markdown_table, today
+from drivable.bench import machine, markdown_table, time_alternating, today
 from drivable.geometry import roll_tilt_mount
 from drivable.sweep import Sweep, assemble
 
@@ -22,16 +20,6 @@ def sweep_of(scans: int, beams: int) -> Sweep:
     ranges = rng.uniform(0.1, 5.0, size=(scans, beams)).astype(np.float32)
     joints = np.column_stack([np.zeros(scans), np.linspace(0.0, 0.8, scans)])
     return Sweep(ranges, -2.0862, 0.00614, roll_tilt_mount(), joints)
-
-
-def best_of(fn, runs: int) -> float:
-    fn()
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def main() -> None:
@@ -44,8 +32,9 @@ def main() -> None:
         n = scans * beams
         out = np.empty((n, 3))
         src = np.ones((n, 3))
-        t_asm = best_of(lambda: assemble(sw), args.runs)
-        t_copy = best_of(lambda: np.copyto(out, src), args.runs)
+        times = time_alternating({"assemble": lambda: assemble(sw),
+                                  "copyto": lambda: np.copyto(out, src)}, args.runs)
+        t_asm, t_copy = (float(np.median(times[k])) for k in ("assemble", "copyto"))
         rows.append([f"{scans} x {beams}", f"{n:,}", f"{1000 * t_asm:.2f}",
                      f"{n / t_asm / 1e6:.1f}", f"{1000 * t_copy:.3f}", f"{t_asm / t_copy:.1f}"])
     print(f"Assembly, median of {args.runs} runs, {today()}, {machine()}")

@@ -39,6 +39,22 @@ def main() -> None:
     print(f"command: python benchmarks/stages.py --runs {args.runs}\n")
     print(markdown_table(["stage", "ms"], rows))
 
+    # the simulator: a thesis-style nod of 111 scans through an arena of 201 boxes
+    from drivable.sim import scenes as S
+    from drivable.sim.scene import Scene
+
+    rng = np.random.default_rng(0)
+    big = Scene("201 boxes", "", [S._floor(), *S._walls(), *S.stepfield(rng, 1.0, -0.7, 14, 14)])
+    plan = np.stack([np.zeros(111), np.linspace(0, 44, 111)], axis=1)
+    simulate_sweep(big, plan=plan, seed=0)
+    times = []
+    for _ in range(max(args.runs // 2, 1)):
+        t0 = time.perf_counter()
+        sim_sweep, _ = simulate_sweep(big, plan=plan, seed=0)
+        times.append(time.perf_counter() - t0)
+    print(f"\nsimulator: {sim_sweep.n_readings:,} readings (111 x 682) through {len(big.boxes)} "
+          f"boxes, truth per reading and per cell included: {1000 * np.median(times):.0f} ms")
+
     if args.big:
         rng = np.random.default_rng(0)
         n = args.big

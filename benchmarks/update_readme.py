@@ -1,0 +1,87 @@
+"""Regenerate the README's results from the benchmark scripts: each block between
+``<!-- results:NAME -->`` and ``<!-- /results:NAME -->`` is replaced by what
+``benchmarks/NAME.py`` prints (its first line, the date and machine, kept as a caption).
+
+    python benchmarks/update_readme.py --data ../shared/data/real [--only kitti,assembly]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+README = HERE.parent / "README.md"
+
+
+def commands(data: Path) -> dict[str, list[str]]:
+    return {
+        "sim_scenes": ["sim_scenes.py", "--seeds", "5"],
+        "kitti": ["kitti.py", str(data / "semantickitti_squeezesegv3"), "--runs", "10"],
+        "assembly": ["assembly.py"],
+        "stages": ["stages.py", "--runs", "10"],
+        "calibration": ["calibration.py"],
+        "turboslam": ["turboslam.py", str(data / "turboslam_tilting_rplidar")],
+    }
+
+
+def demo_block() -> str:
+    """What `drivable demo` prints, in a code block, and its classes.png into docs/."""
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "drivable-demo"
+        res = subprocess.run([sys.executable, "-m", "drivable", "demo", "--out", str(out)],
+                             capture_output=True, text=True, check=True,
+                             env={"COLUMNS": "100", **__import__("os").environ})
+        shutil.copy(out / "classes.png", HERE.parent / "docs" / "demo_classes.png")
+        shutil.copy(out / "depth.png", HERE.parent / "docs" / "demo_depth.png")
+        text = res.stdout.replace(str(out), "drivable-demo")
+    return "```\n" + text.rstrip() + "\n```"
+
+
+def block(output: str) -> str:
+    """The script's output as README text: tables and notes, the heading line as a caption,
+    the command line dropped (the README names it above the block)."""
+    lines = [ln for ln in output.strip().splitlines() if not ln.startswith("command:")
+             and "INITIALIZATION" not in ln]
+    caption = lines[0]
+    return "\n".join(lines[1:]).strip() + f"\n\n({caption})"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, required=True)
+    ap.add_argument("--only", default=None)
+    args = ap.parse_args()
+    text = README.read_text()
+    wanted = commands(args.data)
+    if args.only:
+        wanted = {k: v for k, v in wanted.items() if k in args.only.split(",")}
+    if not args.only or "demo" in args.only.split(","):
+        text = re.sub(r"(<!-- results:demo -->\n)(.*?\n)?(<!-- /results:demo -->)",
+                      lambda m: m.group(1) + demo_block() + "\n" + m.group(3), text, flags=re.S)
+        print("demo: updated")
+    for name, cmd in wanted.items():
+        out = subprocess.run([sys.executable, str(HERE / cmd[0]), *cmd[1:]], capture_output=True,
+                             text=True, check=True).stdout
+        if out.startswith("skipped"):
+            print(f"{name}: {out.strip()}")
+            continue
+        pattern = re.compile(rf"(<!-- results:{name} -->\n)(.*?\n)?(<!-- /results:{name} -->)",
+                             re.S)
+        if not pattern.search(text):
+            print(f"{name}: no block in README.md")
+            continue
+        text = pattern.sub(lambda m: m.group(1) + block(out) + "\n" + m.group(3), text)
+        print(f"{name}: updated")
+    README.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
