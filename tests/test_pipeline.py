@@ -141,3 +141,24 @@ def test_all_invalid_sweep_raises(scenes):
                  sweep.mount, sweep.joints)
     with pytest.raises(InputError, match="no valid readings"):
         classify(dead)
+
+
+def test_sensor_height_keeps_a_raised_flat_top_out_of_the_seeds():
+    """A flat 4 x 4 m top 1.5 m above the ground beside the sensor (a truck bed) is reachable
+    ground only if it seeds the flood; knowing the sensor's height, it is not."""
+    rng = np.random.default_rng(4)
+    ground = np.column_stack([rng.uniform(-25, 25, 60000), rng.uniform(-25, 25, 60000),
+                              rng.normal(-1.73, 0.01, 60000)])
+    top = np.column_stack([rng.uniform(3, 7, 8000), rng.uniform(-2, 2, 8000),
+                           rng.normal(-0.23, 0.01, 8000)])
+    keep = ~((ground[:, 0] > 2.9) & (ground[:, 0] < 7.1) & (np.abs(ground[:, 1]) < 2.1))
+    pts = np.vstack([ground[keep], top])
+    on_top = np.arange(len(pts)) >= keep.sum()
+    from drivable.config import make_config
+
+    unknown_height = classify(pts)  # any flat ground near the sensor seeds
+    assert np.mean(unknown_height.point_labels[on_top] == Label.DRIVABLE) > 0.9
+    known = classify(pts, config=make_config("lidar", {"robot": {"sensor_height": 1.73}}))
+    assert np.mean(known.point_labels[on_top] == Label.OBSTACLE) > 0.95
+    assert np.mean(known.point_labels[~on_top & (np.hypot(pts[:, 0], pts[:, 1]) > 3)]
+                   == Label.DRIVABLE) > 0.97

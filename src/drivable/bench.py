@@ -99,12 +99,17 @@ def _cloud_files(data: list[Path]) -> list[Path]:
     return files
 
 
-def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: bool = True) -> dict:
+def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: bool = True,
+                 sensor_height: float | None = None) -> dict:
     """Time (and, where a ``.label`` lies beside a scan, score) our methods and Patchwork++ on
-    each cloud. Returns a JSON-able dict with per-scan rows and a summary."""
+    each cloud; ``sensor_height`` (m) goes to ours, as Patchwork++ gets its own. Returns a
+    JSON-able dict with per-scan rows and a summary."""
+    from .config import make_config
+
     peer_fn = load_peer() if peer else None
+    config = make_config("lidar", {"robot": {"sensor_height": sensor_height}})
     out = {"date": today(), "machine": machine(), "runs": runs, "peer_installed": peer_fn is not None,
-           "scans": {}}
+           "sensor_height": sensor_height, "scans": {}}
     for path in _cloud_files(data):
         cloud = read_cloud(path)
         pts = cloud.points
@@ -114,7 +119,7 @@ def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: boo
         semantic = read_kitti_labels(label_path) if label_path.exists() else None
         fns = {}
         for m in methods:
-            fns[f"drivable {m}"] = (lambda m=m: classify(pts, m).point_labels)
+            fns[f"drivable {m}"] = (lambda m=m: classify(pts, m, config=config).point_labels)
         if peer_fn is not None:
             fns[PEER] = lambda: peer_fn(pts4)
         times = time_alternating(fns, runs)
@@ -131,7 +136,7 @@ def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: boo
                 row["f1_patchwork"] = kitti_ground_scores(ground, semantic, pts[:, 2], "patchwork")
             entry["methods"][name] = row
         entry["methods"][f"drivable {methods[0]}"]["peak_mib"] = peak_mib(
-            lambda: classify(pts, methods[0]))
+            lambda: classify(pts, methods[0], config=config))
         if peer_fn is not None:
             entry["ratio_ours_over_peer"] = (entry["methods"][f"drivable {methods[0]}"]["ms_median"]
                                              / entry["methods"][PEER]["ms_median"])

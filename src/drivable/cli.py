@@ -364,6 +364,8 @@ def bench(
     scenes: bool = typer.Option(False, "--scenes", help="The thesis' comparison (4.3.4) on the "
                                 "simulator's scenes instead."),
     seeds: int = typer.Option(5, help="Seeds per scene for --scenes."),
+    sensor_height: float = typer.Option(None, help="Sensor height above the ground for our "
+                                        "methods, metres (Patchwork++ assumes 1.723)."),
 ):
     """Time our methods and, when installed (pip install 'drivable[bench]'), Patchwork++ on
     the same scans in one process; per-stage times on sweeps; or --scenes for the thesis'
@@ -396,7 +398,8 @@ def bench(
             parts = []
             clouds = [p for p in data if p.suffix != ".npz"]
             if clouds:
-                res["clouds"] = b.bench_clouds(clouds, runs=runs, methods=tuple(names))
+                res["clouds"] = b.bench_clouds(clouds, runs=runs, methods=tuple(names),
+                                               sensor_height=sensor_height)
                 if not res["clouds"]["scans"]:
                     raise InputError(clouds[0], "no point clouds found")
                 parts.append(b.clouds_markdown(res["clouds"]))
@@ -574,6 +577,9 @@ def classify(
     calibration: list[Path] = typer.Option(None, help="Servo calibration JSON, one per joint, "
                                            "for sweeps that carry pwm."),
     pictures: bool = typer.Option(True, help="Write classes.png, features.png, side.png, depth.png."),
+    sensor_height: float = typer.Option(None, help="Sensor above the ground under the robot, "
+                                        "metres (e.g. 1.73 for KITTI); a sweep's mount may "
+                                        "already say."),
 ):
     """Classify a sweep or a LiDAR scan: labels per reading and per cell, a nav2 map and
     pictures.
@@ -593,6 +599,9 @@ def classify(
         data = _load_input(input, calibration)
         default = "tilting-laser" if isinstance(data, Sweep) else "lidar"
         cfg = load_config(config, profile, default_profile=default)
+        if sensor_height is not None:
+            cfg = cfg.model_copy(update={"robot": cfg.robot.model_copy(
+                update={"sensor_height": sensor_height})})
         result = run(data, method, config=cfg)
         with atomic_output_dir(out) as tmp:
             summary = write_result(result, tmp, source=str(input), pictures=pictures)

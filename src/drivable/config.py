@@ -64,6 +64,9 @@ class RobotConfig(_Model):
     max_slope_deg: float = Field(20.0, gt=0, le=90, description="steepest slope it drives, deg")
     seed_radius: float = Field(1.0, gt=0, description="cells this close to the sensor seed "
                                "the reachable ground, m")
+    sensor_height: float | None = Field(None, description="sensor above the ground the robot "
+                                        "stands on, m; seeds only ground at that height "
+                                        "(None: a sweep's mount says, else any)")
 
 
 class FusedConfig(_Model):
@@ -97,7 +100,7 @@ class Config(_Model):
 PROFILES: dict[str, dict] = {
     "tilting-laser": {},
     "lidar": {
-        "grid": {"cell_size": 0.4, "max_range": 80.0, "min_range": 2.5, "min_points": 2},
+        "grid": {"cell_size": 0.4, "max_range": 60.0, "min_range": 2.5, "min_points": 2},
         "prefilter": {"median_3x3": False},
         "variance": {"variance_threshold": 0.01, "height_diff_threshold": 0.3},
         "pca": {"unevenness_threshold": 0.004, "max_slope_deg": 20.0, "macro_cells": 8,

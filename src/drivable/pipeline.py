@@ -203,8 +203,11 @@ def classify(data, method: str = "fused", profile: str | None = None,
             if drop_segments is not None and len(drop_segments):
                 edge_count += segment_cells(drop_segments, spec)
             expected_floor = None
-            if is_sweep and data.mount.sensor_height is not None:
-                expected_floor = sensor[2] - data.mount.sensor_height
+            height = r.sensor_height
+            if height is None and is_sweep:
+                height = data.mount.sensor_height
+            if height is not None:
+                expected_floor = sensor[2] - height
             seed = np.hypot(cx - sensor[0], cy - sensor[1]) <= r.seed_radius
             if expected_floor is not None:
                 with np.errstate(invalid="ignore"):
