@@ -68,3 +68,18 @@ def test_bad_files(tmp_path, points):
         read_cloud(p)
     with pytest.raises(InputError, match="unknown point-cloud extension"):
         read_cloud(tmp_path / "a.xyz")
+
+
+def test_las_file(tmp_path, points):
+    laspy = pytest.importorskip("laspy")  # the test extra installs it
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = np.array([0.001, 0.001, 0.001])
+    header.offsets = np.zeros(3)
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = points[:, 0], points[:, 1], points[:, 2]
+    las.intensity = np.arange(len(points), dtype=np.uint16)
+    p = tmp_path / "a.las"
+    las.write(p)
+    cloud = read_cloud(p)
+    np.testing.assert_allclose(cloud.points, points, atol=1e-3)
+    assert cloud.intensity[5] == 5

@@ -162,3 +162,32 @@ def test_sensor_height_keeps_a_raised_flat_top_out_of_the_seeds():
     assert np.mean(known.point_labels[on_top] == Label.OBSTACLE) > 0.95
     assert np.mean(known.point_labels[~on_top & (np.hypot(pts[:, 0], pts[:, 1]) > 3)]
                    == Label.DRIVABLE) > 0.97
+
+
+def test_rings_from_azimuth_wraps_and_from_elevation():
+    from drivable.range_image import build_range_image, estimate_rings
+
+    rings, per = 16, 400
+    elev = np.radians(np.linspace(-15, 2, rings))
+    az = np.pi - (np.arange(per) + 0.5) * 2 * np.pi / per  # one per azimuth bin, turning clockwise
+    r = 10.0
+    pts = np.array([[r * np.cos(e) * np.cos(a), r * np.cos(e) * np.sin(a), r * np.sin(e)]
+                    for e in elev for a in az])
+    truth = np.repeat(np.arange(rings), per)
+    np.testing.assert_array_equal(estimate_rings(pts), truth)  # stored ring by ring
+    shuffled = np.random.default_rng(0).permutation(len(pts))
+    est = estimate_rings(pts[shuffled], n_rings=rings)  # unordered: elevation bins
+    assert len(np.unique(est)) == rings
+    assert np.all(np.diff(est[np.argsort(truth[shuffled], kind="stable")].reshape(rings, per)[:, 0]) > 0)
+    img = build_range_image(pts, truth, n_cols=per)
+    assert img.ranges.shape == (rings, per) and np.isfinite(img.ranges).all()
+    assert img.point_index[0, 0] >= 0 and np.allclose(img.ranges, r)
+
+
+def test_depth_method_on_a_lidar_cloud_marks_a_box():
+    pts = _plane_cloud()
+    res = classify(pts, "depth")
+    assert res.depth is not None
+    box = np.arange(len(pts)) >= 20000
+    assert np.mean(res.point_labels[box] == Label.OBSTACLE) > 0.2
+    assert np.mean(res.point_labels[~box] == Label.OBSTACLE) < 0.02
