@@ -67,3 +67,20 @@ def test_closest_ground_paths_agree(monkeypatch):
     a, b = _both(monkeypatch, lambda: closest_ground_at_points(reach, normal, centroid, cell,
                                                                x, y, z, nearest))
     np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_pca_paths_agree(monkeypatch):
+    from drivable.classify.pca import hierarchical_pca
+
+    rng = np.random.default_rng(5)
+    floor = np.column_stack([rng.uniform(0, 3.2, 8000), rng.uniform(0, 3.2, 8000),
+                             rng.normal(0, 0.003, 8000)])
+    posts = np.column_stack([rng.uniform(1.0, 1.4, 800), rng.uniform(2.0, 2.4, 800),
+                             rng.uniform(0, 0.3, 800)])
+    spec = GridSpec((0.0, 0.0), 0.1, (32, 32))
+    st = cell_stats(np.vstack([floor, posts]), spec)
+    kw = dict(unevenness_threshold=1e-4, max_slope_deg=20, macro_cells=16, min_points=5)
+    a, b = _both(monkeypatch, lambda: hierarchical_pca(st.sat, spec.shape, **kw))
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_allclose(a.unevenness, b.unevenness, atol=1e-12)
+    np.testing.assert_allclose(a.normal, b.normal, atol=1e-9)

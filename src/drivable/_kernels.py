@@ -272,3 +272,117 @@ def closest_ground_kernel(reach, normal, centroid, cell, x, y, z, nearest):
                                  np.ascontiguousarray(cell, np.int64), np.ascontiguousarray(x, np.float64),
                                  np.ascontiguousarray(y, np.float64), np.ascontiguousarray(z, np.float64),
                                  np.array(nearest, np.float64))
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _bin_and_accumulate(points, use, x0, y0, res, h, w, origin):  # pragma: no cover
+        n = points.shape[0]
+        cell = np.empty(n, np.int64)
+        moments = np.zeros((h * w, 10))
+        z_min = np.full(h * w, np.inf)
+        z_max = np.full(h * w, -np.inf)
+        for i in range(n):
+            col = int(np.floor((points[i, 0] - x0) / res))
+            row = int(np.floor((points[i, 1] - y0) / res))
+            if not use[i] or row < 0 or row >= h or col < 0 or col >= w:
+                cell[i] = -1
+                continue
+            c = row * w + col
+            cell[i] = c
+            xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
+            moments[c, 0] += 1.0
+            moments[c, 1] += xi
+            moments[c, 2] += yi
+            moments[c, 3] += zi
+            moments[c, 4] += xi * xi
+            moments[c, 5] += xi * yi
+            moments[c, 6] += xi * zi
+            moments[c, 7] += yi * yi
+            moments[c, 8] += yi * zi
+            moments[c, 9] += zi * zi
+            if zi < z_min[c]:
+                z_min[c] = zi
+            if zi > z_max[c]:
+                z_max[c] = zi
+        return cell, moments, z_min, z_max
+
+
+def bin_and_accumulate(points, use, origin_xy, resolution, shape, local_origin):
+    """One pass: each point's flat cell (-1 outside or unused) and the cell moments
+    (``[n_cells, 10]``, about ``local_origin``) with z min and max; None without numba."""
+    if not HAVE_NUMBA:
+        return None
+    return _bin_and_accumulate(np.ascontiguousarray(points, np.float64),
+                               np.ascontiguousarray(use, np.bool_), float(origin_xy[0]),
+                               float(origin_xy[1]), float(resolution), int(shape[0]),
+                               int(shape[1]), np.asarray(local_origin, np.float64))
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _region_planes_numba(sat, regions, line_ratio):  # pragma: no cover - compiled
+        """Per rectangle: count, mean (eq. 3.14's first moments) and the plane fit of its
+        covariance (eqs. 3.14-3.18), from the summed-area tables ``[H + 1, W + 1, 10]``."""
+        r = regions.shape[0]
+        n_out = np.zeros(r)
+        mean = np.full((r, 3), np.nan)
+        cov = np.full((r, 3, 3), np.nan)
+        m = np.empty(10)
+        for i in range(r):
+            r0, c0, r1, c1 = regions[i, 0], regions[i, 1], regions[i, 2], regions[i, 3]
+            for k in range(10):
+                m[k] = sat[r1, c1, k] - sat[r0, c1, k] - sat[r1, c0, k] + sat[r0, c0, k]
+            n = m[0]
+            n_out[i] = n
+            if n <= 0:
+                continue
+            mx, my, mz = m[1] / n, m[2] / n, m[3] / n
+            mean[i, 0], mean[i, 1], mean[i, 2] = mx, my, mz
+            cov[i, 0, 0] = m[4] / n - mx * mx
+            cov[i, 0, 1] = cov[i, 1, 0] = m[5] / n - mx * my
+            cov[i, 0, 2] = cov[i, 2, 0] = m[6] / n - mx * mz
+            cov[i, 1, 1] = m[7] / n - my * my
+            cov[i, 1, 2] = cov[i, 2, 1] = m[8] / n - my * mz
+            cov[i, 2, 2] = m[9] / n - mz * mz
+        u, slope, normal = _plane_fit_numba(cov, line_ratio)
+        return n_out, mean, u, slope, normal
+
+
+def region_planes(sat_hwk, regions, line_ratio=1e-3):
+    """Count, mean, unevenness, slope and normal of each rectangle ``[r0, c0, r1, c1]``, from
+    layer-innermost summed-area tables; None without numba."""
+    if not HAVE_NUMBA:
+        return None
+    return _region_planes_numba(np.ascontiguousarray(sat_hwk, np.float64),
+                                np.ascontiguousarray(regions, np.int64), float(line_ratio))
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _planes_at_points_numba(a, b, c, cell, x, y):  # pragma: no cover - compiled
+        out = np.full(cell.shape[0], np.nan)
+        for i in range(cell.shape[0]):
+            k = cell[i]
+            if k >= 0:
+                out[i] = a[k] * x[i] + b[k] * y[i] + c[k]
+        return out
+
+
+def planes_at_points(a, b, c, cell, x, y):
+    """``a[cell] x + b[cell] y + c[cell]`` per point (NaN where ``cell`` is -1)."""
+    if HAVE_NUMBA:
+        return _planes_at_points_numba(np.ascontiguousarray(a, np.float64).reshape(-1),
+                                       np.ascontiguousarray(b, np.float64).reshape(-1),
+                                       np.ascontiguousarray(c, np.float64).reshape(-1),
+                                       np.ascontiguousarray(cell, np.int64),
+                                       np.ascontiguousarray(x, np.float64),
+                                       np.ascontiguousarray(y, np.float64))
+    out = np.full(cell.shape[0], np.nan)
+    ok = cell >= 0
+    k = cell[ok]
+    out[ok] = a.reshape(-1)[k] * x[ok] + b.reshape(-1)[k] * y[ok] + c.reshape(-1)[k]
+    return out

@@ -92,12 +92,17 @@ def cell_stats(points: np.ndarray, spec: GridSpec, use: np.ndarray | None = None
     h, w = spec.shape
     local_origin = np.array([spec.origin[0] + w * spec.resolution / 2,
                              spec.origin[1] + h * spec.resolution / 2, z_origin])
-    row, col, inside = spec.cell_index(points[:, :2])
-    if use is not None:
-        inside &= use
-    cell = np.where(inside, row * w + col, -1)
-    p = points - local_origin
-    per_cell, z_min, z_max = cell_moments(p[:, 0], p[:, 1], p[:, 2], cell, h * w)
+    use_mask = np.ones(points.shape[0], bool) if use is None else use
+    compiled = _kernels.bin_and_accumulate(points, use_mask, spec.origin, spec.resolution,
+                                           spec.shape, local_origin)
+    if compiled is not None:
+        cell, per_cell, z_min, z_max = compiled
+    else:
+        row, col, inside = spec.cell_index(points[:, :2])
+        inside &= use_mask
+        cell = np.where(inside, row * w + col, -1)
+        p = points - local_origin
+        per_cell, z_min, z_max = cell_moments(p[:, 0], p[:, 1], p[:, 2], cell, h * w)
     per_cell = per_cell.reshape(h, w, N_MOMENTS)
     empty = per_cell[:, :, N].reshape(-1) == 0
     z_min[empty] = np.nan

@@ -14,10 +14,11 @@ from scipy import ndimage
 from .classify import METHODS
 from .classify.depth_edges import DepthEdges, depth_image_edges, drops_across_rows
 from .classify.fused import (closest_ground_at_points, fuse_cells, nearest_ground_at_points,
-                             plane_height, refine_points)
+                             plane_coefficients, plane_height, refine_points)
 from .classify.pca import hierarchical_pca
 from .classify.variance import (classify_variance, moment_height_variance,
                                 trimmed_height_variance)
+from ._kernels import planes_at_points
 from .config import Config, make_config
 from .errors import InputError
 from .geometry import chain_transforms
@@ -123,13 +124,14 @@ def classify(data, method: str = "fused", profile: str | None = None,
 
     g = config.grid
     with timer("grid"):
-        dist = np.hypot(points[:, 0] - sensor[0], points[:, 1] - sensor[1])
+        dx, dy, dz = (points[:, k] - sensor[k] for k in range(3))
+        dist = np.hypot(dx, dy)
         in_range = dist <= g.max_range
-        use = in_range & (np.linalg.norm(points - sensor, axis=1) >= g.min_range)
+        use = in_range & (dist * dist + dz * dz >= g.min_range**2)
         extent = None
         if use.any():
-            xy = points[use, :2]
-            extent = (*xy.min(axis=0), *xy.max(axis=0))
+            xs, ys = points[use, 0], points[use, 1]
+            extent = (xs.min(), ys.min(), xs.max(), ys.max())
         spec = grid_around(sensor[:2], g.max_range, g.cell_size, extent)
         stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
         count = stats.count
@@ -185,8 +187,7 @@ def classify(data, method: str = "fused", profile: str | None = None,
                 data if is_sweep else None, ranges, cloud, config, sensor, method)
 
     with timer("fusion"):
-        row, col, inside = spec.cell_index(points[:, :2])
-        cell_of_point = np.where(inside & use, row * spec.shape[1] + col, -1)
+        cell_of_point = stats.cell  # -1: outside the grid or not used
         if method == "variance":
             cell_labels = var_labels
         elif method == "pca":
@@ -224,7 +225,6 @@ def classify(data, method: str = "fused", profile: str | None = None,
             # too small for a plane, a box) make their cell an obstacle
             lo = stats.local_origin
             px, py = points[:, 0] - lo[0], points[:, 1] - lo[1]
-            cidx = np.maximum(cell_of_point, 0)
             nearest = nearest_ground_at_points(cell_labels == Label.DRIVABLE, pca.normal,
                                                pca.centroid, cell_of_point, px, py,
                                                config.fused.ground_reference_cells) + lo[2]
@@ -241,8 +241,8 @@ def classify(data, method: str = "fused", profile: str | None = None,
         if method == "depth":
             labels_pts[ok & depth_obstacle] = Label.OBSTACLE
         if method == "fused":
-            own = plane_height(pca.normal.reshape(-1, 3)[cidx], pca.centroid.reshape(-1, 3)[cidx],
-                               px, py) + lo[2]
+            own = planes_at_points(*plane_coefficients(pca.normal, pca.centroid),
+                                   cell_of_point, px, py) + lo[2]
             closest = closest_ground_at_points(
                 cell_labels == Label.DRIVABLE, pca.normal, pca.centroid, cell_of_point, px, py,
                 points[:, 2] - lo[2], nearest - lo[2]) + lo[2]

@@ -10,7 +10,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .._kernels import closest_ground_kernel
+from .._kernels import closest_ground_kernel, planes_at_points
 from ..labels import Label
 
 
@@ -66,6 +66,16 @@ def bridge_gaps(ground: np.ndarray, drivable: np.ndarray, unseen: np.ndarray, se
     return reach & drivable
 
 
+def plane_coefficients(normal: np.ndarray, centroid: np.ndarray):
+    """Planes as ``z = a x + b y + c`` per cell (three ``[H, W]`` arrays; NaN where none):
+    three numbers to look up per point instead of two vectors."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = -normal[..., 0] / normal[..., 2]
+        b = -normal[..., 1] / normal[..., 2]
+        c = centroid[..., 2] - a * centroid[..., 0] - b * centroid[..., 1]
+    return a, b, c
+
+
 def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np.ndarray,
                              cell_of_point: np.ndarray, x: np.ndarray, y: np.ndarray,
                              max_cells: float) -> np.ndarray:
@@ -75,13 +85,9 @@ def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np
     if not reach.any():
         return out
     dist, (ri, ci) = ndimage.distance_transform_edt(~reach, return_indices=True)
-    w = reach.shape[1]
-    near = (ri * w + ci).reshape(-1)
-    ok = cell_of_point >= 0
-    ok[ok] = dist.reshape(-1)[cell_of_point[ok]] <= max_cells
-    ref = near[cell_of_point[ok]]
-    out[ok] = plane_height(normal.reshape(-1, 3)[ref], centroid.reshape(-1, 3)[ref], x[ok], y[ok])
-    return out
+    nearest = np.where(dist <= max_cells, ri * reach.shape[1] + ci, -1).reshape(-1)
+    a, b, c = plane_coefficients(normal, centroid)
+    return planes_at_points(a, b, c, np.where(cell_of_point >= 0, nearest[cell_of_point], -1), x, y)
 
 
 def closest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np.ndarray,
