@@ -84,3 +84,43 @@ def test_pca_paths_agree(monkeypatch):
     np.testing.assert_array_equal(a.labels, b.labels)
     np.testing.assert_allclose(a.unevenness, b.unevenness, atol=1e-12)
     np.testing.assert_allclose(a.normal, b.normal, atol=1e-9)
+
+
+def test_flood_and_nearest_paths_agree(monkeypatch):
+    from drivable.classify.fused import bridge_gaps, nearest_ground_at_points, reachable_ground
+
+    rng = np.random.default_rng(6)
+    h, w = 40, 50
+    ground = np.round(rng.normal(0, 0.04, (h, w)), 3) + np.where(np.arange(w) > 30, 0.3, 0.0)
+    drivable = rng.random((h, w)) < 0.7
+    seed = np.zeros((h, w), bool)
+    seed[20, 5] = True
+    unseen = ~drivable & (rng.random((h, w)) < 0.8)
+    for sd in (seed, np.zeros_like(seed)):  # with a seed, and the largest region without
+        a, b = _both(monkeypatch, lambda: reachable_ground(ground, drivable, sd, max_step=0.06))
+        np.testing.assert_array_equal(a, b)
+    a, b = _both(monkeypatch, lambda: bridge_gaps(ground, drivable, unseen, seed, max_step=0.06,
+                                                  max_cells=3.0))
+    assert np.mean(a == b) > 0.99  # ties between equally near cells may fall either way
+    # the nearest known cell: the same distance as scipy's exact transform (ties aside)
+    from scipy import ndimage
+
+    query = rng.random((h, w)) < 0.5
+    near = _kernels.nearest_within(drivable, query, 2.5)
+    dist = ndimage.distance_transform_edt(~drivable)
+    rows, cols = np.divmod(np.arange(h * w), w)
+    got = np.where(near >= 0, np.hypot(rows - near // w, cols - near % w), np.inf)
+    want = np.where(dist.reshape(-1) <= 2.5, dist.reshape(-1), np.inf)
+    q = query.reshape(-1)
+    np.testing.assert_allclose(got[q], want[q])
+    # and through nearest_ground_at_points, where every cell holds the same plane
+    normal = np.zeros((h, w, 3))
+    normal[..., 2] = 1.0
+    centroid = np.zeros((h, w, 3))
+    centroid[..., 2] = 0.25
+    cell = rng.integers(-1, h * w, 3000)
+    x, y = rng.normal(size=(2, 3000))
+    a, b = _both(monkeypatch, lambda: nearest_ground_at_points(drivable, normal, centroid, cell,
+                                                               x, y, 2.0))
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(a[~np.isnan(a)], 0.25)

@@ -386,3 +386,115 @@ def planes_at_points(a, b, c, cell, x, y):
     k = cell[ok]
     out[ok] = a.reshape(-1)[k] * x[ok] + b.reshape(-1)[k] * y[ok] + c.reshape(-1)[k]
     return out
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _flood_numba(ground, passable, seed, max_step):  # pragma: no cover - compiled
+        """Cells connected to a seed through 4-neighbours of passable cells whose heights
+        differ by at most max_step; with no seed, the largest such component."""
+        h, w = ground.shape
+        label = np.full(h * w, -1, np.int64)
+        stack = np.empty(h * w, np.int64)
+        sizes = np.zeros(h * w + 1, np.int64)
+        n_labels = 0
+        any_seed = False
+        for i in range(h * w):
+            if seed.flat[i] and passable.flat[i]:
+                any_seed = True
+                break
+        # with seeds: one flood from all of them (label 0); else label every component
+        if any_seed:
+            top = 0
+            for i in range(h * w):
+                if seed.flat[i] and passable.flat[i]:
+                    label[i] = 0
+                    stack[top] = i
+                    top += 1
+            n_labels = 1
+        for start in range(h * w if not any_seed else 1):
+            if not any_seed:
+                if not passable.flat[start] or label[start] >= 0:
+                    continue
+                label[start] = n_labels
+                stack[0] = start
+                top = 1
+                n_labels += 1
+            lab = label[stack[0]] if top > 0 else 0
+            while top > 0:
+                top -= 1
+                i = stack[top]
+                sizes[lab] += 1
+                r, c = i // w, i % w
+                gi = ground.flat[i]
+                for k in range(4):
+                    rr = r + (1 if k == 0 else -1 if k == 1 else 0)
+                    cc = c + (1 if k == 2 else -1 if k == 3 else 0)
+                    if rr < 0 or rr >= h or cc < 0 or cc >= w:
+                        continue
+                    j = rr * w + cc
+                    if label[j] >= 0 or not passable.flat[j]:
+                        continue
+                    if abs(ground.flat[j] - gi) <= max_step:  # NaN never passes
+                        label[j] = lab
+                        stack[top] = j
+                        top += 1
+        out = np.zeros(h * w, np.bool_)
+        if n_labels == 0:
+            return out.reshape(h, w)
+        keep = 0
+        if not any_seed:
+            for k in range(n_labels):
+                if sizes[k] > sizes[keep]:
+                    keep = k
+        for i in range(h * w):
+            out[i] = label[i] == keep
+        return out.reshape(h, w)
+
+    @njit(cache=True, nogil=True)
+    def _nearest_within_numba(known, query, max_r):  # pragma: no cover - compiled
+        """For each query cell, the flat index of the nearest known cell (Euclidean distance
+        between cell centres at most max_r), or -1."""
+        h, w = known.shape
+        out = np.full(h * w, -1, np.int64)
+        k = int(np.floor(max_r))
+        r2max = max_r * max_r
+        for r in range(h):
+            for c in range(w):
+                if not query[r, c]:
+                    continue
+                if known[r, c]:
+                    out[r * w + c] = r * w + c
+                    continue
+                best = r2max + 1.0
+                for dr in range(-k, k + 1):
+                    rr = r + dr
+                    if rr < 0 or rr >= h:
+                        continue
+                    for dc in range(-k, k + 1):
+                        cc = c + dc
+                        if cc < 0 or cc >= w or not known[rr, cc]:
+                            continue
+                        d2 = dr * dr + dc * dc
+                        if d2 <= r2max and d2 < best:
+                            best = d2
+                            out[r * w + c] = rr * w + cc
+        return out
+
+
+def flood(ground, passable, seed, max_step):
+    """Compiled flood of :func:`drivable.classify.fused.reachable_ground`; None without numba."""
+    if not HAVE_NUMBA:
+        return None
+    return _flood_numba(np.ascontiguousarray(ground, np.float64), np.ascontiguousarray(passable),
+                        np.ascontiguousarray(seed), float(max_step))
+
+
+def nearest_within(known, query, max_r):
+    """Flat index of the nearest ``known`` cell within ``max_r`` cells for each ``query``
+    cell (-1 elsewhere); None without numba."""
+    if not HAVE_NUMBA:
+        return None
+    return _nearest_within_numba(np.ascontiguousarray(known), np.ascontiguousarray(query),
+                                 float(max_r))

@@ -10,7 +10,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .._kernels import closest_ground_kernel, planes_at_points
+from .._kernels import closest_ground_kernel, flood, nearest_within, planes_at_points
 from ..labels import Label
 
 
@@ -24,7 +24,10 @@ def plane_height(normal: np.ndarray, centroid: np.ndarray, x: np.ndarray, y: np.
 def reachable_ground(ground: np.ndarray, drivable: np.ndarray, seed: np.ndarray, *,
                      max_step: float) -> np.ndarray:
     """Cells reachable from ``seed`` cells through 4-neighbours of ``drivable`` cells whose
-    ground heights differ by at most ``max_step``."""
+    ground heights differ by at most ``max_step`` (no seed: the largest such region)."""
+    compiled = flood(ground, drivable, seed, max_step)
+    if compiled is not None:
+        return compiled
     h, w = ground.shape
     ids = np.arange(h * w).reshape(h, w)
     rows, cols = [], []
@@ -59,9 +62,17 @@ def bridge_gaps(ground: np.ndarray, drivable: np.ndarray, unseen: np.ndarray, se
     their heights differ by more than ``max_step``. One distance transform, one labelling."""
     if max_cells <= 0:
         return reachable_ground(ground, drivable, seed, max_step=max_step)
-    dist, (ri, ci) = ndimage.distance_transform_edt(~drivable, return_indices=True)
-    bridge = unseen & ~drivable & (dist <= max_cells / 2 + 0.5)
-    filled = np.where(drivable, ground, np.where(bridge, ground[ri, ci], np.nan))
+    radius = max_cells / 2 + 0.5
+    near = nearest_within(drivable, unseen & ~drivable, radius)
+    if near is not None:
+        bridge = (near >= 0).reshape(ground.shape) & ~drivable
+        filled = np.where(drivable, ground,
+                          np.where(bridge, ground.reshape(-1)[np.maximum(near, 0)].reshape(ground.shape),
+                                   np.nan))
+    else:
+        dist, (ri, ci) = ndimage.distance_transform_edt(~drivable, return_indices=True)
+        bridge = unseen & ~drivable & (dist <= radius)
+        filled = np.where(drivable, ground, np.where(bridge, ground[ri, ci], np.nan))
     reach = reachable_ground(filled, drivable | bridge, seed, max_step=max_step)
     return reach & drivable
 
@@ -84,8 +95,12 @@ def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np
     out = np.full(x.shape, np.nan)
     if not reach.any():
         return out
-    dist, (ri, ci) = ndimage.distance_transform_edt(~reach, return_indices=True)
-    nearest = np.where(dist <= max_cells, ri * reach.shape[1] + ci, -1).reshape(-1)
+    query = np.zeros(reach.size, bool)
+    query[cell_of_point[cell_of_point >= 0]] = True
+    nearest = nearest_within(reach, query.reshape(reach.shape), max_cells)
+    if nearest is None:
+        dist, (ri, ci) = ndimage.distance_transform_edt(~reach, return_indices=True)
+        nearest = np.where(dist <= max_cells, ri * reach.shape[1] + ci, -1).reshape(-1)
     a, b, c = plane_coefficients(normal, centroid)
     return planes_at_points(a, b, c, np.where(cell_of_point >= 0, nearest[cell_of_point], -1), x, y)
 
