@@ -22,7 +22,7 @@ from ._kernels import planes_at_points
 from .config import Config, make_config
 from .errors import InputError
 from .geometry import chain_transforms
-from .grid import GridSpec, cell_stats, grid_around
+from .grid import CellStats, GridSpec, cell_stats, grid_around
 from .labels import Label
 from .range_image import build_range_image, estimate_rings
 from .sweep import Cloud, Sweep, assemble
@@ -99,165 +99,202 @@ def classify(data, method: str = "fused", profile: str | None = None,
         config = make_config(profile or ("tilting-laser" if is_sweep else "lidar"))
     sensor = np.zeros(3) if sensor is None else np.asarray(sensor, dtype=np.float64)
 
-    depth_chain = None
-    image_shape = None
+    # the pipeline of DESIGN.md, one verb a stage
     if is_sweep:
-        sweep = data
         with timer("prefilter"):
-            ranges = sweep.ranges
-            if config.prefilter.median_3x3:
-                # thesis 3.4.1 step 1: error codes take part as the small values they are
-                valid = sweep.valid_mask()
-                raw = np.where(valid, ranges, 0.0).astype(np.float32)
-                # an invalid reading stays invalid: it never becomes a point (DESIGN.md)
-                ranges = np.where(valid, ndimage.median_filter(raw, size=3, mode="nearest"),
-                                  np.nan).astype(np.float32)
+            ranges = _prefilter(data, config)
         with timer("assembly"):
-            cloud = assemble(sweep, ranges)
-        image_shape = sweep.shape
+            cloud = assemble(data, ranges)
     else:
-        cloud = _as_cloud(data)
-        ranges = None
-    points = cloud.points
-    if points.shape[0] == 0:
+        cloud, ranges = _as_cloud(data), None
+    if len(cloud) == 0:
         raise InputError(getattr(data, "source", "input"), "no valid readings to classify")
-
-    g = config.grid
     with timer("grid"):
-        dx, dy, dz = (points[:, k] - sensor[k] for k in range(3))
-        dist = np.hypot(dx, dy)
-        in_range = dist <= g.max_range
-        use = in_range & (dist * dist + dz * dz >= g.min_range**2)
-        extent = None
-        if use.any():
-            xs, ys = points[use, 0], points[use, 1]
-            extent = (xs.min(), ys.min(), xs.max(), ys.max())
-        spec = grid_around(sensor[:2], g.max_range, g.cell_size, extent)
-        stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
-        count = stats.count
-        cx, cy = spec.centers()
-        # out of range only where the whole cell is: points in range always get a verdict
-        half = spec.resolution / 2
-        gap_x = np.maximum(np.abs(cx - sensor[0]) - half, 0.0)
-        gap_y = np.maximum(np.abs(cy - sensor[1]) - half, 0.0)
-        cell_out_of_range = np.hypot(gap_x, gap_y) > g.max_range
-
-    layers: dict[str, np.ndarray] = {"count": count}
+        g = _grid_statistics(cloud.points, sensor, config.grid)
     need = {"variance": ("variance",), "pca": ("pca",), "depth": ("depth",),
             "fused": ("variance", "pca") + (("depth",) if config.fused.depth_edges else ())}[method]
-
+    var = pca = None
     if "variance" in need:
         with timer("variance"):
-            if method == "variance":
-                v_h = trimmed_height_variance(points[:, 2], stats.cell, spec.n_cells,
-                                              trim_share=config.variance.trim_share).reshape(spec.shape)
-            else:
-                # the fused method only asks whether a cell holds a step: the untrimmed V_H
-                # of eq. 3.11 straight from the moments, no sort
-                v_h = moment_height_variance(stats.moments)
-            d_h = stats.z_max - stats.z_min  # eq. 3.13
-            var_labels = classify_variance(
-                v_h, d_h, count, variance_threshold=config.variance.variance_threshold,
-                height_diff_threshold=config.variance.height_diff_threshold,
-                min_points=g.min_points, erode=config.variance.erode_isolated)
-            layers["height_variance"] = v_h
-            layers["height_range"] = d_h
+            var = _height_variance(cloud.points, g, config, trimmed=method == "variance")
     if "pca" in need:
         with timer("pca"):
-            p = config.pca
-            with np.errstate(invalid="ignore"):
-                rough = (stats.z_max - stats.z_min) > p.max_cell_height_range
-            pca = hierarchical_pca(stats.sat, spec.shape, unevenness_threshold=p.unevenness_threshold,
-                                   max_slope_deg=p.max_slope_deg, macro_cells=p.macro_cells,
-                                   min_points=p.min_points, cell_min_points=g.min_points,
-                                   rough_cells=rough)
-            # plane height at each cell centre, back in the data's frame
-            lo = stats.local_origin
-            ground = plane_height(pca.normal, pca.centroid, cx - lo[0], cy - lo[1]) + lo[2]
-            ground[pca.labels != Label.DRIVABLE] = np.nan
-            layers["unevenness"] = pca.unevenness
-            layers["slope_deg"] = pca.slope_deg
-            layers["ground_height"] = ground
-            layers["pca_region"] = pca.region.astype(np.float64)
-    depth_obstacle = np.zeros(points.shape[0], bool)
-    drop_segments = None
+            pca = _hierarchical_pca(g, config)
+    depth_obstacle, depth_chain, drops = np.zeros(len(cloud), bool), None, None
     if "depth" in need:
         with timer("depth_edges"):
-            depth_obstacle, depth_chain, drop_segments = _depth_obstacles(
+            depth_obstacle, depth_chain, drops = _depth_obstacles(
                 data if is_sweep else None, ranges, cloud, config, sensor, method)
-
     with timer("fusion"):
-        cell_of_point = stats.cell  # -1: outside the grid or not used
-        if method == "variance":
-            cell_labels = var_labels
-        elif method == "pca":
-            cell_labels = pca.labels
-        elif method == "depth":
-            cell_labels = np.where(count >= g.min_points, Label.DRIVABLE, Label.UNKNOWN).astype(np.uint8)
-            edge_count = np.bincount(cell_of_point[depth_obstacle & (cell_of_point >= 0)],
-                                     minlength=spec.n_cells).reshape(spec.shape)
-            cell_labels[edge_count > 0] = Label.OBSTACLE
-        else:
-            r = config.robot
-            edge_count = np.bincount(cell_of_point[depth_obstacle & (cell_of_point >= 0)],
-                                     minlength=spec.n_cells).reshape(spec.shape)
-            if drop_segments is not None and len(drop_segments):
-                edge_count += segment_cells(drop_segments, spec)
-            expected_floor = None
-            height = r.sensor_height
-            if height is None and is_sweep:
-                height = data.mount.sensor_height
-            if height is not None:
-                expected_floor = sensor[2] - height
-            seed = np.hypot(cx - sensor[0], cy - sensor[1]) <= r.seed_radius
-            if expected_floor is not None:
-                with np.errstate(invalid="ignore"):
-                    seed &= np.abs(ground - expected_floor) <= r.max_step
-            kw = dict(pca_labels=pca.labels, pca_slope=pca.slope_deg, ground=ground,
-                      variance_obstacle=var_labels == Label.OBSTACLE, d_h=d_h, count=count,
-                      edge_cells=edge_count > 0, seed=seed, min_points=g.min_points,
-                      max_step=r.max_step, max_slope_deg=r.max_slope_deg,
-                      reachability=config.fused.reachability,
-                      bridge_cells=config.fused.bridge_gap_cells,
-                      fill_gap_cells=config.fused.fill_gap_cells)
-            cell_labels = fuse_cells(**kw)
-            # points standing more than a step above the reachable ground nearby (a post top
-            # too small for a plane, a box) make their cell an obstacle
-            lo = stats.local_origin
-            px, py = points[:, 0] - lo[0], points[:, 1] - lo[1]
-            nearest = nearest_ground_at_points(cell_labels == Label.DRIVABLE, pca.normal,
-                                               pca.centroid, cell_of_point, px, py,
-                                               config.fused.ground_reference_cells) + lo[2]
-            with np.errstate(invalid="ignore"):
-                high = (cell_of_point >= 0) & (points[:, 2] - nearest > r.max_step)
-            high_cells = np.bincount(cell_of_point[high], minlength=spec.n_cells) > 0
-            cell_labels.reshape(-1)[high_cells] = Label.OBSTACLE
-        cell_labels = cell_labels.copy()
-        cell_labels[cell_out_of_range] = Label.OUT_OF_RANGE
+        cell_labels, labels_pts = _decide(method, cloud.points, g, var, pca, depth_obstacle,
+                                          drops, config, sensor,
+                                          data.mount.sensor_height if is_sweep else None)
 
-        labels_pts = np.zeros(points.shape[0], np.uint8)
-        ok = cell_of_point >= 0
-        labels_pts[ok] = cell_labels.reshape(-1)[cell_of_point[ok]]
-        if method == "depth":
-            labels_pts[ok & depth_obstacle] = Label.OBSTACLE
-        if method == "fused":
-            own = planes_at_points(*plane_coefficients(pca.normal, pca.centroid),
-                                   cell_of_point, px, py) + lo[2]
-            closest = closest_ground_at_points(
-                cell_labels == Label.DRIVABLE, pca.normal, pca.centroid, cell_of_point, px, py,
-                points[:, 2] - lo[2], nearest - lo[2]) + lo[2]
-            refined = refine_points(labels_pts, points[:, 2], own, closest,
-                                    point_obstacle_height=config.fused.point_obstacle_height,
-                                    ground_tolerance=config.fused.ground_tolerance)
-            labels_pts = np.where(ok, refined, labels_pts)
-            labels_pts[ok & depth_obstacle] = Label.OBSTACLE
-            labels_pts[high] = Label.OBSTACLE
-        labels_pts[~in_range] = Label.OUT_OF_RANGE
+    layers = {"count": g.stats.count, **(var.layers if var else {}), **(pca.layers if pca else {})}
+    grid = Grid(cell_labels, g.spec, layers)
+    return Result(cloud.per_reading(labels_pts, fill=Label.UNKNOWN), grid, cloud, method,
+                  config, timer.seconds, sensor, depth=depth_chain,
+                  depth_image_shape=data.shape if is_sweep else None)
 
-    point_labels = cloud.per_reading(labels_pts, fill=Label.UNKNOWN)
-    grid = Grid(cell_labels, spec, layers)
-    return Result(point_labels, grid, cloud, method, config, timer.seconds, sensor,
-                  depth=depth_chain, depth_image_shape=image_shape)
+
+def _prefilter(sweep: Sweep, config: Config) -> np.ndarray:
+    """Thesis 3.4.1 step 1: a 3x3 median on the depth image, where error codes take part as
+    the small values they are; an invalid reading stays invalid (it never becomes a point)."""
+    if not config.prefilter.median_3x3:
+        return sweep.ranges
+    valid = sweep.valid_mask()
+    raw = np.where(valid, sweep.ranges, 0.0).astype(np.float32)
+    return np.where(valid, ndimage.median_filter(raw, size=3, mode="nearest"),
+                    np.nan).astype(np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class _GridState:
+    spec: GridSpec
+    stats: CellStats
+    in_range: np.ndarray      # [N] points within max_range of the sensor
+    centres: tuple            # (x [H, W], y [H, W]) cell centres
+    out_of_range: np.ndarray  # [H, W] cells wholly beyond max_range
+
+
+def _grid_statistics(points: np.ndarray, sensor: np.ndarray, g) -> _GridState:
+    dx, dy, dz = (points[:, k] - sensor[k] for k in range(3))
+    dist = np.hypot(dx, dy)
+    in_range = dist <= g.max_range
+    use = in_range & (dist * dist + dz * dz >= g.min_range**2)
+    extent = None
+    if use.any():
+        xs, ys = points[use, 0], points[use, 1]
+        extent = (xs.min(), ys.min(), xs.max(), ys.max())
+    spec = grid_around(sensor[:2], g.max_range, g.cell_size, extent)
+    stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
+    cx, cy = spec.centers()
+    # out of range only where the whole cell is: points in range always get a verdict
+    half = spec.resolution / 2
+    gap_x = np.maximum(np.abs(cx - sensor[0]) - half, 0.0)
+    gap_y = np.maximum(np.abs(cy - sensor[1]) - half, 0.0)
+    return _GridState(spec, stats, in_range, (cx, cy), np.hypot(gap_x, gap_y) > g.max_range)
+
+
+@dataclass(frozen=True, eq=False)
+class _Variance:
+    labels: np.ndarray
+    height_range: np.ndarray
+    layers: dict
+
+
+def _height_variance(points, g: _GridState, config: Config, trimmed: bool) -> _Variance:
+    """Thesis 3.4.1: V_H (eq. 3.11) and D_H (eq. 3.13) per cell. The fused method only asks
+    whether a cell holds a step, so it takes the untrimmed V_H straight from the moments."""
+    st, spec = g.stats, g.spec
+    if trimmed:
+        v_h = trimmed_height_variance(points[:, 2], st.cell, spec.n_cells,
+                                      trim_share=config.variance.trim_share).reshape(spec.shape)
+    else:
+        v_h = moment_height_variance(st.moments)
+    d_h = st.z_max - st.z_min  # eq. 3.13
+    labels = classify_variance(v_h, d_h, st.count,
+                               variance_threshold=config.variance.variance_threshold,
+                               height_diff_threshold=config.variance.height_diff_threshold,
+                               min_points=config.grid.min_points,
+                               erode=config.variance.erode_isolated)
+    return _Variance(labels, d_h, {"height_variance": v_h, "height_range": d_h})
+
+
+@dataclass(frozen=True, eq=False)
+class _PCA:
+    result: object
+    ground: np.ndarray  # [H, W] plane height at the cell centre, data frame; NaN if none
+    layers: dict
+
+
+def _hierarchical_pca(g: _GridState, config: Config) -> _PCA:
+    p, st = config.pca, g.stats
+    with np.errstate(invalid="ignore"):
+        rough = (st.z_max - st.z_min) > p.max_cell_height_range
+    res = hierarchical_pca(st.sat, g.spec.shape, unevenness_threshold=p.unevenness_threshold,
+                           max_slope_deg=p.max_slope_deg, macro_cells=p.macro_cells,
+                           min_points=p.min_points, cell_min_points=config.grid.min_points,
+                           rough_cells=rough)
+    lo = st.local_origin
+    cx, cy = g.centres
+    ground = plane_height(res.normal, res.centroid, cx - lo[0], cy - lo[1]) + lo[2]
+    ground[res.labels != Label.DRIVABLE] = np.nan
+    return _PCA(res, ground, {"unevenness": res.unevenness, "slope_deg": res.slope_deg,
+                              "ground_height": ground,
+                              "pca_region": res.region.astype(np.float64)})
+
+
+def _decide(method, points, g: _GridState, var, pca, depth_obstacle, drops, config, sensor,
+            mount_height):
+    """Cell labels and per-point labels of ``method``."""
+    spec, st = g.spec, g.stats
+    cell_of_point = st.cell  # -1: outside the grid or not used
+    ok = cell_of_point >= 0
+    edge_count = np.bincount(cell_of_point[depth_obstacle & ok],
+                             minlength=spec.n_cells).reshape(spec.shape)
+    if method == "variance":
+        cell_labels = var.labels.copy()
+    elif method == "pca":
+        cell_labels = pca.result.labels.copy()
+    elif method == "depth":
+        cell_labels = np.where(st.count >= config.grid.min_points, Label.DRIVABLE,
+                               Label.UNKNOWN).astype(np.uint8)
+        cell_labels[edge_count > 0] = Label.OBSTACLE
+    else:
+        if drops is not None and len(drops):
+            edge_count += segment_cells(drops, spec)
+        cell_labels, high, own, closest = _fuse(points, g, var, pca, edge_count, config,
+                                                sensor, mount_height)
+    cell_labels[g.out_of_range] = Label.OUT_OF_RANGE
+
+    labels_pts = np.zeros(points.shape[0], np.uint8)
+    labels_pts[ok] = cell_labels.reshape(-1)[cell_of_point[ok]]
+    if method == "fused":
+        refined = refine_points(labels_pts, points[:, 2], own, closest,
+                                point_obstacle_height=config.fused.point_obstacle_height,
+                                ground_tolerance=config.fused.ground_tolerance)
+        labels_pts = np.where(ok, refined, labels_pts)
+        labels_pts[high] = Label.OBSTACLE
+    if method in ("depth", "fused"):
+        labels_pts[ok & depth_obstacle] = Label.OBSTACLE
+    labels_pts[~g.in_range] = Label.OUT_OF_RANGE
+    return cell_labels, labels_pts
+
+
+def _fuse(points, g: _GridState, var, pca, edge_count, config, sensor, mount_height):
+    """The fused method's cells, and per point: standing high above the reachable ground,
+    its own cell's plane height, and the closest reachable plane nearby."""
+    r, spec, st = config.robot, g.spec, g.stats
+    cx, cy = g.centres
+    res, ground = pca.result, pca.ground
+    height = r.sensor_height if r.sensor_height is not None else mount_height
+    seed = np.hypot(cx - sensor[0], cy - sensor[1]) <= r.seed_radius
+    if height is not None:  # only ground at the robot's own level seeds the flood
+        with np.errstate(invalid="ignore"):
+            seed &= np.abs(ground - (sensor[2] - height)) <= r.max_step
+    cell_labels = fuse_cells(
+        pca_labels=res.labels, pca_slope=res.slope_deg, ground=ground,
+        variance_obstacle=var.labels == Label.OBSTACLE, d_h=var.height_range, count=st.count,
+        edge_cells=edge_count > 0, seed=seed, min_points=config.grid.min_points,
+        max_step=r.max_step, max_slope_deg=r.max_slope_deg,
+        reachability=config.fused.reachability, bridge_cells=config.fused.bridge_gap_cells,
+        fill_gap_cells=config.fused.fill_gap_cells)
+    # points more than a step above the reachable ground nearby (a post top too small for a
+    # plane, a box) make their cell an obstacle
+    lo = st.local_origin
+    px, py, pz = points[:, 0] - lo[0], points[:, 1] - lo[1], points[:, 2] - lo[2]
+    reach = cell_labels == Label.DRIVABLE
+    nearest = nearest_ground_at_points(reach, res.normal, res.centroid, st.cell, px, py,
+                                       config.fused.ground_reference_cells)
+    with np.errstate(invalid="ignore"):
+        high = (st.cell >= 0) & (pz - nearest > r.max_step)
+    cell_labels.reshape(-1)[np.bincount(st.cell[high], minlength=spec.n_cells) > 0] = Label.OBSTACLE
+    own = planes_at_points(*plane_coefficients(res.normal, res.centroid), st.cell, px, py)
+    reach = (cell_labels == Label.DRIVABLE) & ~g.out_of_range
+    closest = closest_ground_at_points(reach, res.normal, res.centroid, st.cell, px, py, pz,
+                                       nearest)
+    return cell_labels, high, own + lo[2], closest + lo[2]
 
 
 def segment_cells(segments: np.ndarray, spec: GridSpec) -> np.ndarray:
