@@ -79,11 +79,15 @@ def test_pca_paths_agree(monkeypatch):
                              rng.uniform(0, 0.3, 800)])
     spec = GridSpec((0.0, 0.0), 0.1, (32, 32))
     st = cell_stats(np.vstack([floor, posts]), spec)
-    kw = dict(unevenness_threshold=1e-4, max_slope_deg=20, macro_cells=16, min_points=5)
-    a, b = _both(monkeypatch, lambda: hierarchical_pca(st.sat, spec.shape, **kw))
-    np.testing.assert_array_equal(a.labels, b.labels)
-    np.testing.assert_allclose(a.unevenness, b.unevenness, atol=1e-12)
-    np.testing.assert_allclose(a.normal, b.normal, atol=1e-9)
+    rough = (st.z_max - st.z_min) > 0.06
+    for extra in ({}, {"rough_cells": rough, "cell_min_points": 2}):
+        kw = dict(unevenness_threshold=1e-4, max_slope_deg=20, macro_cells=16, min_points=5,
+                  **extra)
+        a, b = _both(monkeypatch, lambda: hierarchical_pca(st.sat, spec.shape, **kw))
+        np.testing.assert_array_equal(a.labels, b.labels)
+        np.testing.assert_allclose(a.unevenness, b.unevenness, atol=1e-12)
+        np.testing.assert_allclose(a.normal, b.normal, atol=1e-9)
+        np.testing.assert_allclose(a.centroid, b.centroid, atol=1e-12)
 
 
 def test_flood_and_nearest_paths_agree(monkeypatch):
@@ -124,3 +128,13 @@ def test_flood_and_nearest_paths_agree(monkeypatch):
                                                                x, y, 2.0))
     np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
     np.testing.assert_allclose(a[~np.isnan(a)], 0.25)
+
+
+def test_range_masks_paths_agree(monkeypatch):
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-80, 80, size=(5000, 3))
+    a, b = _both(monkeypatch, lambda: _kernels.range_masks(pts, np.array([1.0, -2.0, 0.5]), 60.0, 2.5))
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    np.testing.assert_allclose(a[2], b[2])
+    assert _kernels.range_masks(pts, np.zeros(3), 0.1, 5.0)[2] is None

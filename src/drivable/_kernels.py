@@ -144,6 +144,31 @@ if HAVE_NUMBA:
                         vecs[k, j + 1] = tv
 
     @njit(cache=True, nogil=True)
+    def _plane_of(a, vals, vecs, line_ratio):  # pragma: no cover - compiled
+        """Unevenness (eq. 3.17), slope in degrees (eq. 3.18) and upward unit normal of one
+        covariance (copied into ``a``, overwritten)."""
+        _sym3_eigen(a, vals, vecs)
+        k = 0
+        best = -1.0
+        for j in range(3):
+            if abs(vecs[2, j]) > best:
+                best = abs(vecs[2, j])
+                k = j
+        nx, ny, nz = vecs[0, k], vecs[1, k], vecs[2, k]
+        uu = max(vals[k], 0.0)
+        if vals[1] <= line_ratio * vals[2]:
+            # points on a line: the normal is the most vertical direction across it
+            ex, ey, ez = vecs[0, 2], vecs[1, 2], vecs[2, 2]
+            mx, my, mz = -ez * ex, -ez * ey, 1.0 - ez * ez
+            length = np.sqrt(mx * mx + my * my + mz * mz)
+            if length > 1e-9:
+                nx, ny, nz = mx / length, my / length, mz / length
+                uu = max(vals[1], 0.0)
+        if nz < 0:
+            nx, ny, nz = -nx, -ny, -nz
+        return uu, np.degrees(np.arccos(min(abs(nz), 1.0))), nx, ny, nz
+
+    @njit(cache=True, nogil=True)
     def _plane_fit_numba(cov, line_ratio):  # pragma: no cover - compiled
         r = cov.shape[0]
         u = np.full(r, np.nan)
@@ -162,30 +187,11 @@ if HAVE_NUMBA:
                     a[p, q] = v
             if not finite:
                 continue
-            _sym3_eigen(a, vals, vecs)
-            k = 0
-            best = -1.0
-            for j in range(3):
-                if abs(vecs[2, j]) > best:
-                    best = abs(vecs[2, j])
-                    k = j
-            nx, ny, nz = vecs[0, k], vecs[1, k], vecs[2, k]
-            uu = max(vals[k], 0.0)
-            if vals[1] <= line_ratio * vals[2]:
-                # points on a line: the normal is the most vertical direction across it
-                ex, ey, ez = vecs[0, 2], vecs[1, 2], vecs[2, 2]
-                mx, my, mz = -ez * ex, -ez * ey, 1.0 - ez * ez
-                length = np.sqrt(mx * mx + my * my + mz * mz)
-                if length > 1e-9:
-                    nx, ny, nz = mx / length, my / length, mz / length
-                    uu = max(vals[1], 0.0)
-            if nz < 0:
-                nx, ny, nz = -nx, -ny, -nz
+            uu, sl, nx, ny, nz = _plane_of(a, vals, vecs, line_ratio)
             u[i] = uu
+            slope[i] = sl
             normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
-            slope[i] = np.degrees(np.arccos(min(abs(nz), 1.0)))
         return u, slope, normal
-
 
 if HAVE_NUMBA:
 
@@ -498,3 +504,135 @@ def nearest_within(known, query, max_r):
         return None
     return _nearest_within_numba(np.ascontiguousarray(known), np.ascontiguousarray(query),
                                  float(max_r))
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _range_masks_numba(points, sx, sy, sz, max_range, min_range):  # pragma: no cover
+        n = points.shape[0]
+        in_range = np.empty(n, np.bool_)
+        use = np.empty(n, np.bool_)
+        lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+        r2max, r2min = max_range * max_range, min_range * min_range
+        for i in range(n):
+            dx, dy, dz = points[i, 0] - sx, points[i, 1] - sy, points[i, 2] - sz
+            d2 = dx * dx + dy * dy
+            inside = d2 <= r2max
+            in_range[i] = inside
+            u = inside and (d2 + dz * dz >= r2min)
+            use[i] = u
+            if u:
+                lo_x = min(lo_x, points[i, 0])
+                hi_x = max(hi_x, points[i, 0])
+                lo_y = min(lo_y, points[i, 1])
+                hi_y = max(hi_y, points[i, 1])
+        return in_range, use, lo_x, lo_y, hi_x, hi_y
+
+
+def range_masks(points, sensor, max_range, min_range):
+    """Points within ``max_range`` (xy) of the sensor, those also beyond ``min_range`` (3-D),
+    and the xy extent of the latter (None if there are none); one pass."""
+    if HAVE_NUMBA:
+        in_range, use, *ext = _range_masks_numba(np.ascontiguousarray(points, np.float64),
+                                                 float(sensor[0]), float(sensor[1]),
+                                                 float(sensor[2]), float(max_range),
+                                                 float(min_range))
+        return in_range, use, (tuple(ext) if np.isfinite(ext[0]) else None)
+    dx, dy, dz = (points[:, k] - sensor[k] for k in range(3))
+    d2 = dx * dx + dy * dy
+    in_range = d2 <= max_range**2
+    use = in_range & (d2 + dz * dz >= min_range**2)
+    if not use.any():
+        return in_range, use, None
+    xs, ys = points[use, 0], points[use, 1]
+    return in_range, use, (xs.min(), ys.min(), xs.max(), ys.max())
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _hierarchical_pca_numba(sat, rough_sat, regions0, unevenness_threshold, max_slope_deg,
+                                min_points, cell_min_points, line_ratio):  # pragma: no cover
+        """The thesis' recursivePCA with an explicit stack (see classify/pca.py)."""
+        h, w = sat.shape[0] - 1, sat.shape[1] - 1
+        labels = np.zeros((h, w), np.uint8)
+        unevenness = np.full((h, w), np.nan)
+        slope_deg = np.full((h, w), np.nan)
+        region = np.full((h, w), -1, np.int64)
+        normal = np.full((h, w, 3), np.nan)
+        centroid = np.full((h, w, 3), np.nan)
+        stack = np.empty((4 * h * w + regions0.shape[0] + 4, 4), np.int64)
+        top = 0
+        for i in range(regions0.shape[0]):
+            stack[top] = regions0[i]
+            top += 1
+        m = np.empty(10)
+        a = np.empty((3, 3))
+        vals = np.empty(3)
+        vecs = np.empty((3, 3))
+        next_id = 0
+        has_rough = rough_sat.shape[0] > 1
+        while top > 0:
+            top -= 1
+            r0, c0, r1, c1 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
+            for k in range(10):
+                m[k] = sat[r1, c1, k] - sat[r0, c1, k] - sat[r1, c0, k] + sat[r0, c0, k]
+            n = m[0]
+            single = (r1 - r0 == 1) and (c1 - c0 == 1)
+            if n <= 0:
+                continue  # no points: unknown
+            has_points = n >= min_points
+            mx, my, mz = m[1] / n, m[2] / n, m[3] / n
+            a[0, 0] = m[4] / n - mx * mx
+            a[0, 1] = a[1, 0] = m[5] / n - mx * my
+            a[0, 2] = a[2, 0] = m[6] / n - mx * mz
+            a[1, 1] = m[7] / n - my * my
+            a[1, 2] = a[2, 1] = m[8] / n - my * mz
+            a[2, 2] = m[9] / n - mz * mz
+            uu, sl, nx, ny, nz = _plane_of(a, vals, vecs, line_ratio)
+            flat = has_points and uu < unevenness_threshold
+            if has_rough and not single:
+                steps = (rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0]
+                         + rough_sat[r0, c0])
+                if steps > 0:
+                    flat = False
+            plane = flat and not (sl >= max_slope_deg)
+            obstacle = single and not plane and n >= cell_min_points
+            if plane or obstacle:
+                lab = np.uint8(1) if plane else np.uint8(2)
+                for rr in range(r0, r1):
+                    for cc in range(c0, c1):
+                        labels[rr, cc] = lab
+                        unevenness[rr, cc] = uu
+                        slope_deg[rr, cc] = sl
+                        region[rr, cc] = next_id
+                        normal[rr, cc, 0], normal[rr, cc, 1], normal[rr, cc, 2] = nx, ny, nz
+                        centroid[rr, cc, 0], centroid[rr, cc, 1], centroid[rr, cc, 2] = mx, my, mz
+                next_id += 1
+                continue
+            if single or not has_points:
+                continue  # a cell that is neither; or too few points to split further
+            rs, cs = r1 - r0, c1 - c0
+            if rs >= cs:  # split across the longest axis, in the middle
+                mid = r0 + rs // 2
+                stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, mid, c1
+                stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = mid, c0, r1, c1
+            else:
+                mid = c0 + cs // 2
+                stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, r1, mid
+                stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = r0, mid, r1, c1
+            top += 2
+        return labels, unevenness, slope_deg, region, normal, centroid
+
+
+def hierarchical_pca_kernel(sat_hwk, rough_sat, regions, unevenness_threshold, max_slope_deg,
+                            min_points, cell_min_points, line_ratio=1e-3):
+    """Compiled :func:`drivable.classify.pca.hierarchical_pca`; None without numba."""
+    if not HAVE_NUMBA:
+        return None
+    rough = np.zeros((1, 1)) if rough_sat is None else np.ascontiguousarray(rough_sat, np.float64)
+    return _hierarchical_pca_numba(np.ascontiguousarray(sat_hwk, np.float64), rough,
+                                   np.ascontiguousarray(regions, np.int64),
+                                   float(unevenness_threshold), float(max_slope_deg),
+                                   float(min_points), float(cell_min_points), float(line_ratio))

@@ -18,7 +18,7 @@ from .classify.fused import (closest_ground_at_points, fuse_cells, nearest_groun
 from .classify.pca import hierarchical_pca
 from .classify.variance import (classify_variance, moment_height_variance,
                                 trimmed_height_variance)
-from ._kernels import planes_at_points
+from ._kernels import planes_at_points, range_masks
 from .config import Config, make_config
 from .errors import InputError
 from .geometry import chain_transforms
@@ -158,14 +158,7 @@ class _GridState:
 
 
 def _grid_statistics(points: np.ndarray, sensor: np.ndarray, g) -> _GridState:
-    dx, dy, dz = (points[:, k] - sensor[k] for k in range(3))
-    dist = np.hypot(dx, dy)
-    in_range = dist <= g.max_range
-    use = in_range & (dist * dist + dz * dz >= g.min_range**2)
-    extent = None
-    if use.any():
-        xs, ys = points[use, 0], points[use, 1]
-        extent = (xs.min(), ys.min(), xs.max(), ys.max())
+    in_range, use, extent = range_masks(points, sensor, g.max_range, g.min_range)
     spec = grid_around(sensor[:2], g.max_range, g.cell_size, extent)
     stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
     cx, cy = spec.centers()

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels import region_planes
+from .._kernels import hierarchical_pca_kernel, region_planes
 from ..grid import N, mean_and_covariance, plane_fit, region_moments
 from ..labels import Label
 
@@ -53,6 +53,10 @@ def hierarchical_pca(sat: np.ndarray, shape: tuple[int, int], *, unevenness_thre
                         np.minimum(C0.ravel() + macro_cells, w)], axis=1)
     decided = []  # per level: (rectangles, label, u, slope, normal, centroid)
     sat_hwk = np.moveaxis(sat, 0, -1)  # layer-innermost: contiguous for the kernels
+    compiled = hierarchical_pca_kernel(sat_hwk, rough_sat, regions, unevenness_threshold,
+                                       max_slope_deg, min_points, cell_min_points)
+    if compiled is not None:
+        return PCAResult(*compiled)
     while regions.size:
         compiled = region_planes(sat_hwk, regions)
         if compiled is not None:
