@@ -109,24 +109,21 @@ def depth_image_edges(ranges: np.ndarray, valid: np.ndarray, points: np.ndarray,
 
 
 def mark_higher_points(image: np.ndarray, points: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """For each edge pixel, the neighbouring pair of readings (within two columns) with the
-    largest range jump; the higher of the two 3-D points is marked (the last floor point
-    before a drop, the wall rather than the floor)."""
+    """For each edge pixel, of the readings it joins (the columns within the operators' reach,
+    two on either side), the highest 3-D point is marked: the last floor point before a drop
+    (not a point on the hole's wall below it), the wall rather than the floor."""
     s_idx, b_idx = np.nonzero(edges)
     out = np.zeros(edges.shape, bool)
     if s_idx.size == 0:
         return out
     n_beams = image.shape[1]
-    cands = np.clip(b_idx[:, None] + np.arange(-2, 2)[None, :], 0, n_beams - 2)  # pair (c, c+1)
-    jump = np.abs(image[s_idx[:, None], cands + 1] - image[s_idx[:, None], cands])
-    jump = np.where(np.isfinite(jump), jump, -1.0)
-    c = cands[np.arange(s_idx.size), np.argmax(jump, axis=1)]
-    z_left = points[s_idx, c, 2]
-    z_right = points[s_idx, c + 1, 2]
-    left_higher = np.where(np.isnan(z_right), True, z_left >= np.nan_to_num(z_right, nan=-np.inf))
-    both_nan = np.isnan(z_left) & np.isnan(z_right)
-    col = np.where(left_higher, c, c + 1)
-    out[s_idx[~both_nan], col[~both_nan]] = True
+    cols = np.clip(b_idx[:, None] + np.arange(-2, 3)[None, :], 0, n_beams - 1)
+    z = points[s_idx[:, None], cols, 2]
+    z = np.where(np.isfinite(z), z, -np.inf)
+    # of equally high points, the one nearest the edge pixel
+    best = np.argmax(z - 1e-9 * np.abs(np.arange(-2, 3))[None, :], axis=1)
+    found = np.isfinite(z[np.arange(s_idx.size), best])
+    out[s_idx[found], cols[np.arange(s_idx.size), best][found]] = True
     return out
 
 
