@@ -39,7 +39,7 @@ def _user_errors():
 
 @app.command()
 def assemble(
-    sweep: Path = typer.Argument(..., help="Sweep .npz (DESIGN.md format)."),
+    sweep: Path = typer.Argument(..., help="Sweep .npz (see the README, Formats)."),
     out: Path = typer.Option(..., "--out", "-o", help="Cloud to write: .npy, .ply or .pcd."),
     calibration: list[Path] = typer.Option(None, help="Servo calibration JSON, one per joint "
                                            "in chain order, for sweeps that carry pwm."),
