@@ -250,6 +250,8 @@ if HAVE_NUMBA:
             if c < 0:
                 continue
             r0, c0 = c // w, c % w
+            if reach[r0, c0]:
+                continue  # a reachable cell's points are judged against its own plane
             for dr in range(-1, 2):
                 rr = r0 + dr
                 if rr < 0 or rr >= h:

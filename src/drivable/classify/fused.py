@@ -108,15 +108,17 @@ def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np
 def closest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np.ndarray,
                              cell_of_point: np.ndarray, x: np.ndarray, y: np.ndarray,
                              z: np.ndarray, nearest: np.ndarray) -> np.ndarray:
-    """For each point, of the planes of the reachable cells among its cell's 8 neighbours
-    (and of the nearest reachable cell, ``nearest``), the height closest to the point's z:
-    a sidewalk point beside the road is judged against the sidewalk, not the road."""
+    """For each point of a cell that is not reachable, of the planes of the reachable cells
+    among its cell's 8 neighbours (and of the nearest reachable cell, ``nearest``), the height
+    closest to the point's z: a sidewalk point beside the road is judged against the
+    sidewalk, not the road. Points of reachable cells keep ``nearest`` (their own plane)."""
     compiled = closest_ground_kernel(reach, normal, centroid, cell_of_point, x, y, z, nearest)
     if compiled is not None:
         return compiled
     h, w = reach.shape
     best = nearest.copy()
     ok = cell_of_point >= 0
+    ok[ok] = ~reach.reshape(-1)[cell_of_point[ok]]
     r0, c0 = np.divmod(np.where(ok, cell_of_point, 0), w)
     flat_n, flat_c, flat_r = normal.reshape(-1, 3), centroid.reshape(-1, 3), reach.reshape(-1)
     for dr in (-1, 0, 1):
