@@ -13,7 +13,10 @@ except ImportError:  # pragma: no cover - exercised only without numba
     HAVE_NUMBA = False
 
 
-def _cell_moments_numpy(x, y, z, cell, n_cells):
+def cell_moments(x, y, z, cell, n_cells):
+    """Per cell the count, the sums of x, y, z and of their products (``[n_cells, 10]``), and
+    the lowest and highest z; ``cell = -1`` skips a point. The numpy path of
+    :func:`bin_and_accumulate`, which does this and the binning in one compiled pass."""
     use = cell >= 0
     idx, x, y, z = cell[use], x[use], y[use], z[use]
     weights = (None, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z)
@@ -25,47 +28,6 @@ def _cell_moments_numpy(x, y, z, cell, n_cells):
     np.minimum.at(z_min, idx, z)
     np.maximum.at(z_max, idx, z)
     return moments, z_min, z_max
-
-
-if HAVE_NUMBA:
-
-    @njit(cache=True, nogil=True)
-    def _cell_moments_numba(x, y, z, cell, n_cells):  # pragma: no cover - compiled
-        moments = np.zeros((n_cells, 10))  # a cell's ten sums side by side: one cache line
-        z_min = np.full(n_cells, np.inf)
-        z_max = np.full(n_cells, -np.inf)
-        for i in range(cell.shape[0]):
-            c = cell[i]
-            if c < 0:
-                continue
-            xi, yi, zi = x[i], y[i], z[i]
-            moments[c, 0] += 1.0
-            moments[c, 1] += xi
-            moments[c, 2] += yi
-            moments[c, 3] += zi
-            moments[c, 4] += xi * xi
-            moments[c, 5] += xi * yi
-            moments[c, 6] += xi * zi
-            moments[c, 7] += yi * yi
-            moments[c, 8] += yi * zi
-            moments[c, 9] += zi * zi
-            if zi < z_min[c]:
-                z_min[c] = zi
-            if zi > z_max[c]:
-                z_max[c] = zi
-        return moments, z_min, z_max
-
-
-def cell_moments(x, y, z, cell, n_cells):
-    """One pass over the points: per cell the count, the sums of x, y, z and of their
-    products (``[n_cells, 10]``), and the lowest and highest z. ``cell = -1`` skips a point."""
-    if HAVE_NUMBA:
-        m, z_min, z_max = _cell_moments_numba(np.ascontiguousarray(x, np.float64),
-                                              np.ascontiguousarray(y, np.float64),
-                                              np.ascontiguousarray(z, np.float64),
-                                              np.ascontiguousarray(cell, np.int64), int(n_cells))
-        return m, z_min, z_max
-    return _cell_moments_numpy(x, y, z, cell, n_cells)
 
 
 if HAVE_NUMBA:
@@ -326,46 +288,6 @@ def bin_and_accumulate(points, use, origin_xy, resolution, shape, local_origin):
                                np.ascontiguousarray(use, np.bool_), float(origin_xy[0]),
                                float(origin_xy[1]), float(resolution), int(shape[0]),
                                int(shape[1]), np.asarray(local_origin, np.float64))
-
-
-if HAVE_NUMBA:
-
-    @njit(cache=True, nogil=True)
-    def _region_planes_numba(sat, regions, line_ratio):  # pragma: no cover - compiled
-        """Per rectangle: count, mean (eq. 3.14's first moments) and the plane fit of its
-        covariance (eqs. 3.14-3.18), from the summed-area tables ``[H + 1, W + 1, 10]``."""
-        r = regions.shape[0]
-        n_out = np.zeros(r)
-        mean = np.full((r, 3), np.nan)
-        cov = np.full((r, 3, 3), np.nan)
-        m = np.empty(10)
-        for i in range(r):
-            r0, c0, r1, c1 = regions[i, 0], regions[i, 1], regions[i, 2], regions[i, 3]
-            for k in range(10):
-                m[k] = sat[r1, c1, k] - sat[r0, c1, k] - sat[r1, c0, k] + sat[r0, c0, k]
-            n = m[0]
-            n_out[i] = n
-            if n <= 0:
-                continue
-            mx, my, mz = m[1] / n, m[2] / n, m[3] / n
-            mean[i, 0], mean[i, 1], mean[i, 2] = mx, my, mz
-            cov[i, 0, 0] = m[4] / n - mx * mx
-            cov[i, 0, 1] = cov[i, 1, 0] = m[5] / n - mx * my
-            cov[i, 0, 2] = cov[i, 2, 0] = m[6] / n - mx * mz
-            cov[i, 1, 1] = m[7] / n - my * my
-            cov[i, 1, 2] = cov[i, 2, 1] = m[8] / n - my * mz
-            cov[i, 2, 2] = m[9] / n - mz * mz
-        u, slope, normal = _plane_fit_numba(cov, line_ratio)
-        return n_out, mean, u, slope, normal
-
-
-def region_planes(sat_hwk, regions, line_ratio=1e-3):
-    """Count, mean, unevenness, slope and normal of each rectangle ``[r0, c0, r1, c1]``, from
-    layer-innermost summed-area tables; None without numba."""
-    if not HAVE_NUMBA:
-        return None
-    return _region_planes_numba(np.ascontiguousarray(sat_hwk, np.float64),
-                                np.ascontiguousarray(regions, np.int64), float(line_ratio))
 
 
 if HAVE_NUMBA:

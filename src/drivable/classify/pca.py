@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels import hierarchical_pca_kernel, region_planes
+from .._kernels import hierarchical_pca_kernel
 from ..grid import N, mean_and_covariance, plane_fit, region_moments
 from ..labels import Label
 
@@ -52,20 +52,18 @@ def hierarchical_pca(sat: np.ndarray, shape: tuple[int, int], *, unevenness_thre
     regions = np.stack([R0.ravel(), C0.ravel(), np.minimum(R0.ravel() + macro_cells, h),
                         np.minimum(C0.ravel() + macro_cells, w)], axis=1)
     decided = []  # per level: (rectangles, label, u, slope, normal, centroid)
-    sat_hwk = np.moveaxis(sat, 0, -1)  # layer-innermost: contiguous for the kernels
+    # compiled: the thesis' recursion with an explicit stack; numpy: breadth-first, a whole
+    # level of regions per array operation
+    sat_hwk = np.moveaxis(sat, 0, -1)  # layer-innermost: contiguous for the kernel
     compiled = hierarchical_pca_kernel(sat_hwk, rough_sat, regions, unevenness_threshold,
                                        max_slope_deg, min_points, cell_min_points)
     if compiled is not None:
         return PCAResult(*compiled)
     while regions.size:
-        compiled = region_planes(sat_hwk, regions)
-        if compiled is not None:
-            n, mean, u, slope, nrm = compiled
-        else:
-            m = region_moments(sat, regions[:, 0], regions[:, 1], regions[:, 2], regions[:, 3])
-            n = m[N]
-            mean, cov = mean_and_covariance(m)
-            u, slope, nrm = plane_fit(cov)
+        m = region_moments(sat, regions[:, 0], regions[:, 1], regions[:, 2], regions[:, 3])
+        n = m[N]
+        mean, cov = mean_and_covariance(m)
+        u, slope, nrm = plane_fit(cov)
         single = (regions[:, 2] - regions[:, 0] == 1) & (regions[:, 3] - regions[:, 1] == 1)
         has_points = n >= min_points
         is_flat = has_points & (u < unevenness_threshold)
