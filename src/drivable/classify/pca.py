@@ -3,8 +3,9 @@
 The thesis' ``recursivePCA(area)``: a region whose points are flat (unevenness ``u``, eq.
 3.17, under the threshold) and not too steep (slope ``delta``, eq. 3.18) is one drivable
 plane; otherwise it is split across its longest axis, down to single cells, which then are
-obstacles. Here the recursion runs breadth-first: all regions of one level are evaluated at
-once from the summed-area tables, so there is no Python call per region.
+obstacles. Every region's covariance comes from the summed-area tables in O(1), and there is
+no Python call per region: compiled (numba), the recursion runs on an explicit stack; in
+numpy, breadth-first, a whole level of regions per array operation.
 """
 
 from __future__ import annotations
