@@ -92,7 +92,7 @@ def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
         paths.append(p)
     pwm_only = Sweep(sweep.ranges, sweep.angle_min, sweep.angle_increment, sweep.mount, None,
                      sweep.pwm)
-    exact = assemble(apply_calibrations(pwm_only, paths))
+    exact = assemble(apply_calibrations(pwm_only, paths)[0])
     np.testing.assert_allclose(exact.points, assemble(sweep).points, atol=1e-9)
     # fitted from a simulated log: the floor comes out where the angle sweep puts it
     write_npz_atomic(tmp_path / "tilt.npz", simulate_calibration("tilt", seed=3))
@@ -100,7 +100,7 @@ def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
                               str(tmp_path / "tilt_fit.json")])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "tilt_fit_fit.png").exists() and (tmp_path / "tilt_fit_stairs.png").exists()
-    fitted = assemble(apply_calibrations(pwm_only, [paths[0], tmp_path / "tilt_fit.json"]))
+    fitted = assemble(apply_calibrations(pwm_only, [paths[0], tmp_path / "tilt_fit.json"])[0])
     ref = assemble(sweep)
     assert np.array_equal(fitted.index, ref.index)
     near = np.hypot(ref.points[:, 0], ref.points[:, 1]) < 3.0
@@ -114,3 +114,22 @@ def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
     res = runner.invoke(app, ["assemble", str(tmp_path / "pwm.npz"), "--out",
                               str(tmp_path / "d.npy")])
     assert res.exit_code == 2 and "--calibration" in res.output
+
+
+def test_warning_when_the_plan_steps_under_the_dead_band(tmp_path):
+    from drivable.sim.scanner import scan_plan
+
+    cal = tmp_path / "tilt.json"
+    cal.write_text(json.dumps({"ticks_per_degree": 17.3913, "offset_ticks": 3500.0,
+                               "deadband_ticks": 8.0}))
+    roll = tmp_path / "roll.json"
+    roll.write_text(json.dumps({"ticks_per_degree": 17.3913, "offset_ticks": 3925.0}))
+    for n_scans, warned in ((86, False), (111, True)):  # 9-tick steps, then 7-tick steps
+        plan = scan_plan("nod", n_scans)
+        sweep, _ = simulate_sweep(build_scene("floor"), plan=plan, seed=0)
+        p = write_sweep(tmp_path / f"s{n_scans}.npz", Sweep(sweep.ranges, sweep.angle_min,
+                        sweep.angle_increment, sweep.mount, None, sweep.pwm))
+        res = runner.invoke(app, ["assemble", str(p), "--out", str(tmp_path / "c.npy"),
+                                  "--calibration", str(roll), "--calibration", str(cal)])
+        assert res.exit_code == 0, res.output
+        assert ("smaller than its dead band" in res.output) == warned

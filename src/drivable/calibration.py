@@ -301,8 +301,10 @@ def pwm_to_radians(pwm: np.ndarray, calibration: dict) -> np.ndarray:
                       / calibration["ticks_per_degree"])
 
 
-def apply_calibrations(sweep: Sweep, paths: list) -> Sweep:
-    """A sweep's ``pwm`` turned into joint angles, one calibration file per joint."""
+def apply_calibrations(sweep: Sweep, paths: list) -> tuple[Sweep, list]:
+    """A sweep's ``pwm`` turned into joint angles, one calibration file per joint; and the
+    joints whose commands step by less than their dead band (see
+    :func:`steps_below_dead_band`)."""
     if sweep.pwm is None:
         raise InputError(sweep.source, "sweep has no 'pwm' to calibrate")
     if len(paths) != sweep.pwm.shape[1]:
@@ -310,7 +312,23 @@ def apply_calibrations(sweep: Sweep, paths: list) -> Sweep:
                                        f"{len(paths)} calibration files were given")
     cals = [read_calibration(p) for p in paths]
     joints = np.column_stack([pwm_to_radians(sweep.pwm[:, j], c) for j, c in enumerate(cals)])
-    return sweep.with_joints(joints)
+    return sweep.with_joints(joints), steps_below_dead_band(sweep.pwm, cals)
+
+
+def steps_below_dead_band(pwm: np.ndarray, calibrations: list[dict]) -> list[tuple[int, int, float]]:
+    """Joints whose scan plan moves them by less than their dead band between scans (thesis
+    4.2.2: the servo then does not move, and the sweep's angles are wrong): ``(joint, number
+    of such steps, dead band in ticks)`` for each joint where it happens."""
+    out = []
+    for j, cal in enumerate(calibrations):
+        band = cal.get("deadband_ticks")
+        if not isinstance(band, (int, float)) or band <= 0:
+            continue
+        step = np.abs(np.diff(np.asarray(pwm)[:, j]))
+        small = int(np.sum((step > 0) & (step < band)))
+        if small:
+            out.append((j, small, float(band)))
+    return out
 
 
 def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list[Path]:

@@ -454,7 +454,15 @@ def _load_sweep(path: Path, calibration: list[Path] | None):
     if calibration:
         from .calibration import apply_calibrations
 
-        return apply_calibrations(sweep, calibration)
+        sweep, small_steps = apply_calibrations(sweep, calibration)
+        for joint, count, band in small_steps:
+            name = sweep.mount.joints[joint].name
+            err_console.print(
+                f"[yellow]warning:[/] {path}: {count} of {sweep.shape[0] - 1} steps of joint "
+                f"'{name}' are smaller than its dead band ({band:g} ticks); the servo does not "
+                "move for them (thesis 4.2.2), so those scans' angles are off", highlight=False,
+                soft_wrap=True)
+        return sweep
     if sweep.joints is None:
         raise InputError(path, "sweep has 'pwm' but no 'joints': give --calibration FILE "
                                "(one per joint)")
