@@ -147,3 +147,17 @@ def test_broad_phase_finds_every_hit():
     culled = cast(origins, dirs, scene.boxes, _scan_plane_candidates(origins_s, rot, laser))
     np.testing.assert_array_equal(brute[1], culled[1])
     np.testing.assert_array_equal(brute[0], culled[0])
+
+
+def test_bad_truth_files_are_input_errors(tmp_path):
+    from drivable.errors import InputError
+
+    junk = tmp_path / "t.truth.npz"
+    junk.write_text("not a zip")
+    with pytest.raises(InputError, match="not a zip/npz file"):
+        read_truth(junk)
+    with pytest.raises(InputError, match="no such file"):
+        read_truth(tmp_path / "missing.truth.npz")
+    np.savez(tmp_path / "other.npz", a=np.zeros(3))
+    with pytest.raises(InputError, match="not a drivable truth file"):
+        read_truth(tmp_path / "other.npz")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import numpy as np
 from scipy import stats
 
 from .errors import InputError
-from .sweep import ERROR_CODE_MAX, Sweep
+from .sweep import ERROR_CODE_MAX, Sweep, read_npz
 
 PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
 
@@ -54,13 +53,7 @@ class CalibrationLog:
 
 def read_calibration_log(path: str | os.PathLike) -> CalibrationLog:
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such file")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
-        raise InputError(path, f"not a zip/npz file or truncated ({exc})") from None
+    data = read_npz(path)
     for key in ("pwm", "ranges", "angle_min", "angle_increment", "axis", "axis_height", "radius"):
         if key not in data:
             raise InputError(path, f"missing key '{key}'")

@@ -152,15 +152,21 @@ def read_sweep(path: str | os.PathLike) -> Sweep:
     joint angles or angle increment, an empty sweep, or a file that is not a (complete) zip.
     """
     path = Path(path)
-    if not path.exists():
+    return sweep_from_arrays(read_npz(path), source=str(path))
+
+
+def read_npz(path: str | os.PathLike) -> dict:
+    """All arrays of an ``.npz`` (no pickles), or :class:`InputError` naming the file when it
+    is missing, not a zip or truncated."""
+    path = Path(path)
+    if not path.is_file():
         raise InputError(path, "no such file")
     try:
         with np.load(path, allow_pickle=False) as npz:
-            data = {k: npz[k] for k in npz.files}
+            return {k: npz[k] for k in npz.files}
     except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
-        reason = "not a zip/npz file or truncated"
-        raise InputError(path, f"{reason} ({type(exc).__name__}: {exc})") from None
-    return sweep_from_arrays(data, source=str(path))
+        raise InputError(path, f"not a zip/npz file or truncated ({type(exc).__name__}: "
+                               f"{exc})") from None
 
 
 def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:

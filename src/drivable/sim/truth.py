@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..labels import Label
-from ..sweep import write_npz_atomic
+from ..sweep import read_npz, write_npz_atomic
 from .raycast import cast
 from .scene import GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Scene
 
@@ -215,16 +215,13 @@ def write_truth(path: str | os.PathLike, truth: Truth) -> Path:
 
 def read_truth(path: str | os.PathLike) -> Truth:
     path = Path(path)
+    d = read_npz(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            d = {k: z[k] for k in z.files}
         meta = json.loads(str(d["meta"]))
         return Truth(d["labels"], d["points"], d["surface"], d["true_joints"], d["cell_labels"],
                      d["cell_origin"], float(d["cell_resolution"]), d["cliff_edges"],
                      d["cliff_normals"], meta["surface_names"], meta["surface_roles"],
                      meta["scene"], int(meta["seed"]), float(meta["sensor_height"]),
                      float(meta["max_slope_deg"]))
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except (KeyError, ValueError, OSError, EOFError, json.JSONDecodeError) as exc:
+    except (KeyError, ValueError, json.JSONDecodeError) as exc:
         raise InputError(path, f"not a drivable truth file ({type(exc).__name__}: {exc})") from None
