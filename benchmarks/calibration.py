@@ -14,7 +14,7 @@ from pathlib import Path
 from drivable.bench import machine, markdown_table, today
 from drivable.calibration import calibrate, read_calibration_log, repeatability
 from drivable.sim.scanner import simulate_calibration, simulate_repeatability
-from drivable.sweep import write_npz_atomic
+from drivable.io._atomic import write_npz_atomic
 
 
 def main() -> None:

@@ -19,7 +19,8 @@ import numpy as np
 
 from drivable.bench import machine, markdown_table, today
 from drivable.geometry import Joint, Mount
-from drivable.outputs import atomic_output_dir, write_result
+from drivable.io._atomic import atomic_output_dir
+from drivable.outputs import write_result
 from drivable.pipeline import classify
 from drivable.sweep import Sweep, assemble
 

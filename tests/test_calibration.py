@@ -10,7 +10,8 @@ from drivable.cli import app
 from drivable.errors import InputError
 from drivable.sim import build_scene, simulate_sweep
 from drivable.sim.scanner import simulate_calibration, simulate_repeatability
-from drivable.sweep import Sweep, assemble, write_npz_atomic, write_sweep
+from drivable.io._atomic import write_npz_atomic
+from drivable.sweep import Sweep, assemble, write_sweep
 
 runner = CliRunner()
 

@@ -4,7 +4,7 @@ import pytest
 from drivable.classify.depth_edges import (mark_higher_points, remove_isolated, sobel_x,
                                            symmetric_difference, thin_runs)
 from drivable.classify.fused import between_observed, reachable_ground
-from drivable.classify.pca import hierarchical_pca, paint_rectangles
+from drivable.classify.pca import hierarchical_pca
 from drivable.classify.variance import classify_variance, erode_isolated, trimmed_height_variance
 from drivable.grid import GridSpec, cell_stats
 from drivable.labels import Label
@@ -76,12 +76,6 @@ def test_pca_steep_plane_is_not_drivable():
                            macro_cells=8, min_points=5)
     assert not np.any(res.labels == Label.DRIVABLE)
     np.testing.assert_allclose(res.slope_deg[res.labels == Label.OBSTACLE], 30.0, atol=1e-6)
-
-
-def test_paint_rectangles():
-    rects = np.array([[0, 0, 2, 3], [2, 0, 3, 1]])
-    out = paint_rectangles(rects, (3, 4))
-    assert out.tolist() == [[0, 0, 0, -1], [0, 0, 0, -1], [1, -1, -1, -1]]
 
 
 def test_sobel_second_difference_and_thinning_on_a_step():

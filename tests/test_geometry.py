@@ -1,11 +1,36 @@
 import numpy as np
 import pytest
 
-from drivable.geometry import (
-    Joint, Mount, chain_transforms, laser_point, pan_tilt_mount, roll_tilt_mount, rot_x, rot_y,
-    rot_z, translation,
-)
+from drivable.geometry import (Joint, Mount, axis_rotation, beam_directions, chain_transforms,
+                               pan_tilt_mount, roll_tilt_mount)
 from drivable.sweep import Sweep, assemble
+
+
+# the thesis' homogeneous matrices of 3.2.1, written out as the thesis prints them
+def rot_x(g):
+    c, s = np.cos(g), np.sin(g)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_y(b):
+    c, s = np.cos(b), np.sin(b)
+    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_z(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def translation(t):
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m
+
+
+def laser_point(d, phi):
+    """Eq. 3.1: (d cos phi, d sin phi, 0, 1)."""
+    return np.array([d * np.cos(phi), d * np.sin(phi), 0.0, 1.0])
 
 
 def _sweep(ranges, joints, mount, angle_min=-1.0, inc=0.01):
@@ -90,8 +115,36 @@ def test_chain_matches_homogeneous_matrix_product():
             m = m @ translation(c) @ rots[joint.axis](joints[s, j]) @ translation(-c)
         np.testing.assert_allclose(rot[s], m[:3, :3], atol=1e-12)
         np.testing.assert_allclose(trans[s], m[:3, 3], atol=1e-12)
-    p = laser_point(2.0, 0.3)
-    assert p.shape == (4,) and p[3] == 1.0
+        # and a reading through the whole 4x4 chain (eq. 3.1, then eqs. 3.2-3.4)
+        d, phi = 2.0, 0.3
+        sw = Sweep(np.array([[d]]), phi, 0.01, mount, joints[s:s + 1])
+        np.testing.assert_allclose(assemble(sw).points[0], (m @ laser_point(d, phi))[:3],
+                                   atol=1e-12)
+
+
+def test_axis_rotations_are_the_thesis_matrices():
+    for axis, ref in (("x", rot_x), ("y", rot_y), ("z", rot_z)):
+        np.testing.assert_allclose(axis_rotation(axis, 0.7), ref(0.7)[:3, :3], atol=1e-15)
+    batch = axis_rotation("z", np.array([0.0, np.pi / 2]))
+    np.testing.assert_allclose(batch[1] @ [1.0, 0, 0], [0, 1.0, 0], atol=1e-15)
+    with pytest.raises(ValueError):
+        axis_rotation("w", 0.1)
+
+
+def test_beam_directions_point_at_the_readings():
+    """The unit direction of eq. 3.1 turned by the scan's rotation: a reading d along it
+    (from the scan's origin) is the assembled point."""
+    rng = np.random.default_rng(4)
+    mount = roll_tilt_mount(0.06, 0.04)
+    joints = rng.uniform(-0.5, 0.5, (4, 2))
+    rot, trans = chain_transforms(mount, joints)
+    phi = np.linspace(-2.0, 2.0, 9)
+    dirs = beam_directions(rot, phi)
+    np.testing.assert_allclose(np.linalg.norm(dirs, axis=-1), 1.0, atol=1e-15)
+    ranges = rng.uniform(0.5, 4.0, (4, 9))
+    sw = Sweep(ranges, phi[0], phi[1] - phi[0], mount, joints)
+    expected = trans[:, None, :] + ranges[..., None] * dirs
+    np.testing.assert_allclose(assemble(sw).points, expected.reshape(-1, 3), atol=1e-12)
 
 
 def test_positive_tilt_looks_down():

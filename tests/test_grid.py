@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from drivable.grid import (GridSpec, cell_stats, grid_around, mean_and_covariance, plane_fit,
-                           region_moments)
+from drivable.classify.pca import plane_fit
+from drivable.grid import GridSpec, cell_stats, grid_around, mean_and_covariance, region_moments
 
 
 def test_region_covariance_matches_numpy():

@@ -60,11 +60,11 @@ def test_bad_files(tmp_path, points):
     p = tmp_path / "short.ply"
     write_cloud(p, points)
     p.write_bytes(p.read_bytes()[:-10])
-    with pytest.raises(InputError, match="PLY body has"):
+    with pytest.raises(InputError, match="PLY declares 1000 vertices .12000 B. but its body holds 11990 B"):
         read_cloud(p)
     p = tmp_path / "junk.pcd"
     p.write_text("not a pcd")
-    with pytest.raises(InputError, match="not a readable PCD"):
+    with pytest.raises(InputError, match="not a PCD file"):
         read_cloud(p)
     with pytest.raises(InputError, match="unknown point-cloud extension"):
         read_cloud(tmp_path / "a.xyz")

@@ -1,58 +1,67 @@
-"""The compiled kernels and their numpy equivalents give the same answers."""
+"""Each compiled kernel against its numpy/scipy reference (tests/reference.py): exactly, or
+to a stated float tolerance where the arithmetic differs."""
 
 import numpy as np
+import reference
+from scipy import ndimage
 
-from drivable import _kernels
-from drivable.geometry import roll_tilt_mount
-from drivable.grid import GridSpec, cell_stats, plane_fit
+from drivable.classify.fused import (bridge_gaps, closest_ground_at_points, nearest_within,
+                                     reachable_ground)
+from drivable.classify.pca import hierarchical_pca, plane_fit
+from drivable.geometry import chain_transforms, roll_tilt_mount
+from drivable.grid import GridSpec, cell_stats, range_masks
 from drivable.sweep import Sweep, assemble
 
 
-def _both(monkeypatch, fn):
-    compiled = fn()
-    monkeypatch.setattr(_kernels, "HAVE_NUMBA", False)
-    plain = fn()
-    monkeypatch.setattr(_kernels, "HAVE_NUMBA", True)
-    return compiled, plain
-
-
-def test_assemble_paths_agree(monkeypatch):
+def test_assembly_matches_reference():
     rng = np.random.default_rng(0)
     ranges = rng.uniform(-0.5, 6.0, size=(30, 100)).astype(np.float32)
     ranges[3, 4], ranges[5, 6] = np.nan, np.inf
     sw = Sweep(ranges, -1.0, 0.02, roll_tilt_mount(), rng.uniform(-0.3, 0.6, (30, 2)),
                range_max=5.6)
-    a, b = _both(monkeypatch, lambda: assemble(sw))
-    np.testing.assert_array_equal(a.index, b.index)
-    np.testing.assert_allclose(a.points, b.points, atol=1e-12)
-    assert np.array_equal(np.sort(a.index), np.flatnonzero(sw.valid_mask()))
+    cloud = assemble(sw)
+    rot, trans = chain_transforms(sw.mount, sw.joints)
+    lo = float(np.nextafter(0.02, -np.inf))
+    points, index = reference.assemble(ranges, sw.beam_angles, rot, trans, (lo, 5.6))
+    np.testing.assert_array_equal(cloud.index, index)
+    # the kernel sums r00*dc + r01*ds + t in another order: 1e-12 m is float64 rounding
+    np.testing.assert_allclose(cloud.points, points, rtol=0, atol=1e-12)
+    assert np.array_equal(cloud.index, np.flatnonzero(sw.valid_mask()))
 
 
-def test_cell_stats_paths_agree(monkeypatch):
+def test_cell_stats_match_reference():
     rng = np.random.default_rng(1)
-    pts = rng.uniform([-1, -1, -0.5], [1, 1, 0.5], size=(3000, 3))
+    pts = rng.uniform([-1.2, -1.2, -0.5], [1.2, 1.2, 0.5], size=(3000, 3))
     spec = GridSpec((-1.0, -1.0), 0.25, (8, 8))
-    a, b = _both(monkeypatch, lambda: cell_stats(pts, spec))
-    np.testing.assert_allclose(a.moments, b.moments, atol=1e-9)
-    np.testing.assert_allclose(a.sat, b.sat, atol=1e-9)
-    np.testing.assert_array_equal(a.z_min, b.z_min)
+    st = cell_stats(pts, spec)
+    moments, z_min, z_max, cell = reference.cell_moments(pts, spec, st.local_origin)
+    np.testing.assert_array_equal(st.cell, cell)
+    # bincount adds in the same order as the kernel's loop: the sums agree to rounding
+    np.testing.assert_allclose(np.moveaxis(st.moments, 0, -1), moments, rtol=1e-12, atol=1e-12)
+    filled = moments[..., 0].reshape(-1) > 0
+    np.testing.assert_array_equal(st.z_min.reshape(-1)[filled], z_min[filled])
+    np.testing.assert_array_equal(st.z_max.reshape(-1)[filled], z_max[filled])
+    sat = np.zeros((9, 9, 10))
+    sat[1:, 1:] = np.cumsum(np.cumsum(moments, 0), 1)
+    np.testing.assert_allclose(np.moveaxis(st.sat, 0, -1), sat, rtol=1e-12, atol=1e-9)
 
 
-def test_plane_fit_paths_agree(monkeypatch):
+def test_plane_fit_matches_lapack():
     rng = np.random.default_rng(2)
     m = rng.normal(size=(500, 3, 3))
     cov = m @ m.transpose(0, 2, 1)
     cov[:10] = np.diag([1.0, 0.0, 0.0])  # points on a line along x
-    (ua, sa, na), (ub, sb, nb) = _both(monkeypatch, lambda: plane_fit(cov))
+    ua, sa, na = plane_fit(cov)
+    ub, sb, nb = reference.plane_fit(cov)
+    # Jacobi against LAPACK: eigenvalues to 1e-10, directions to 1e-8 (converged to 1e-30
+    # of the off-diagonal mass, not bit-identical)
     np.testing.assert_allclose(ua, ub, atol=1e-10)
     np.testing.assert_allclose(sa, sb, atol=1e-8)
     np.testing.assert_allclose(na, nb, atol=1e-8)
     np.testing.assert_allclose(na[:10], [[0, 0, 1]] * 10, atol=1e-12)  # horizontal line: flat
 
 
-def test_closest_ground_paths_agree(monkeypatch):
-    from drivable.classify.fused import closest_ground_at_points
-
+def test_closest_ground_matches_reference():
     rng = np.random.default_rng(3)
     h, w = 6, 7
     reach = rng.random((h, w)) < 0.6
@@ -64,14 +73,12 @@ def test_closest_ground_paths_agree(monkeypatch):
     cell = rng.integers(-1, h * w, n)
     x, y, z = rng.normal(size=(3, n))
     nearest = np.where(rng.random(n) < 0.3, np.nan, rng.normal(size=n))
-    a, b = _both(monkeypatch, lambda: closest_ground_at_points(reach, normal, centroid, cell,
-                                                               x, y, z, nearest))
-    np.testing.assert_allclose(a, b, atol=1e-12)
+    got = closest_ground_at_points(reach, normal, centroid, cell, x, y, z, nearest)
+    want = reference.closest_ground(reach, normal, centroid, cell, x, y, z, nearest)
+    np.testing.assert_array_equal(got, want)  # the same formula in the same order
 
 
-def test_pca_paths_agree(monkeypatch):
-    from drivable.classify.pca import hierarchical_pca
-
+def test_pca_matches_breadth_first_reference():
     rng = np.random.default_rng(5)
     floor = np.column_stack([rng.uniform(0, 3.2, 8000), rng.uniform(0, 3.2, 8000),
                              rng.normal(0, 0.003, 8000)])
@@ -83,58 +90,70 @@ def test_pca_paths_agree(monkeypatch):
     for extra in ({}, {"rough_cells": rough, "cell_min_points": 2}):
         kw = dict(unevenness_threshold=1e-4, max_slope_deg=20, macro_cells=16, min_points=5,
                   **extra)
-        a, b = _both(monkeypatch, lambda: hierarchical_pca(st.sat, spec.shape, **kw))
-        np.testing.assert_array_equal(a.labels, b.labels)
-        np.testing.assert_allclose(a.unevenness, b.unevenness, atol=1e-12)
-        np.testing.assert_allclose(a.normal, b.normal, atol=1e-9)
-        np.testing.assert_allclose(a.centroid, b.centroid, atol=1e-12)
+        got = hierarchical_pca(st.sat, spec.shape, **kw)
+        labels, unevenness, normal, centroid = reference.hierarchical_pca(st.sat, spec.shape, **kw)
+        # depth-first and breadth-first visit the same regions: the same decisions; the
+        # planes differ by the eigen-solvers' rounding (see test_plane_fit_matches_lapack)
+        # and the centroids by one ulp (m / n against m * (1 / n))
+        np.testing.assert_array_equal(got.labels, labels)
+        np.testing.assert_allclose(got.unevenness, unevenness, atol=1e-12)
+        np.testing.assert_allclose(got.normal, normal, atol=1e-9)
+        np.testing.assert_allclose(got.centroid, centroid, rtol=1e-15, atol=1e-15)
+        assert (got.labels == 2).any() and (got.labels == 1).any()
 
 
-def test_flood_and_nearest_paths_agree(monkeypatch):
-    from drivable.classify.fused import bridge_gaps, nearest_ground_at_points, reachable_ground
-
+def test_flood_matches_connected_components():
     rng = np.random.default_rng(6)
     h, w = 40, 50
     ground = np.round(rng.normal(0, 0.04, (h, w)), 3) + np.where(np.arange(w) > 30, 0.3, 0.0)
     drivable = rng.random((h, w)) < 0.7
     seed = np.zeros((h, w), bool)
     seed[20, 5] = True
-    unseen = ~drivable & (rng.random((h, w)) < 0.8)
     for sd in (seed, np.zeros_like(seed)):  # with a seed, and the largest region without
-        a, b = _both(monkeypatch, lambda: reachable_ground(ground, drivable, sd, max_step=0.06))
-        np.testing.assert_array_equal(a, b)
-    a, b = _both(monkeypatch, lambda: bridge_gaps(ground, drivable, unseen, seed, max_step=0.06,
-                                                  max_cells=3.0))
-    assert np.mean(a == b) > 0.99  # ties between equally near cells may fall either way
-    # the nearest known cell: the same distance as scipy's exact transform (ties aside)
-    from scipy import ndimage
+        got = reachable_ground(ground, drivable, sd, max_step=0.06)
+        np.testing.assert_array_equal(got, reference.flood(ground, drivable, sd, 0.06))
+        assert 0 < got.sum() < drivable.sum()
 
+
+def test_nearest_within_matches_distance_transform():
+    rng = np.random.default_rng(7)
+    h, w = 40, 50
+    known = rng.random((h, w)) < 0.3
     query = rng.random((h, w)) < 0.5
-    near = _kernels.nearest_within(drivable, query, 2.5)
-    dist = ndimage.distance_transform_edt(~drivable)
+    near = nearest_within(known, query, 2.5)
+    dist = ndimage.distance_transform_edt(~known)
     rows, cols = np.divmod(np.arange(h * w), w)
     got = np.where(near >= 0, np.hypot(rows - near // w, cols - near % w), np.inf)
     want = np.where(dist.reshape(-1) <= 2.5, dist.reshape(-1), np.inf)
     q = query.reshape(-1)
-    np.testing.assert_allclose(got[q], want[q])
-    # and through nearest_ground_at_points, where every cell holds the same plane
-    normal = np.zeros((h, w, 3))
-    normal[..., 2] = 1.0
-    centroid = np.zeros((h, w, 3))
-    centroid[..., 2] = 0.25
-    cell = rng.integers(-1, h * w, 3000)
-    x, y = rng.normal(size=(2, 3000))
-    a, b = _both(monkeypatch, lambda: nearest_ground_at_points(drivable, normal, centroid, cell,
-                                                               x, y, 2.0))
-    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
-    np.testing.assert_allclose(a[~np.isnan(a)], 0.25)
+    # ties between equally near cells may pick another cell, at exactly the same distance
+    np.testing.assert_array_equal(got[q], want[q])
+    assert (near[~q] == -1).all()
 
 
-def test_range_masks_paths_agree(monkeypatch):
-    rng = np.random.default_rng(7)
+def test_bridge_gaps_joins_regions_across_a_gap_at_one_height_only():
+    h, w = 5, 20
+    ground = np.zeros((h, w))
+    ground[:, 12:] = 0.0
+    drivable = np.ones((h, w), bool)
+    drivable[:, 8:11] = False  # a 3-cell unseen gap
+    unseen = ~drivable
+    seed = np.zeros((h, w), bool)
+    seed[2, 0] = True
+    kw = dict(max_step=0.06, max_cells=3.0)
+    assert bridge_gaps(ground, drivable, unseen, seed, **kw)[:, 11:].all()
+    assert not bridge_gaps(ground, drivable, unseen, seed, max_step=0.06, max_cells=2.0)[:, 11:].any()
+    ground[:, 11:] = 0.3  # the far side a step higher: never joined
+    assert not bridge_gaps(ground, drivable, unseen, seed, **kw)[:, 11:].any()
+
+
+def test_range_masks_match_reference():
+    rng = np.random.default_rng(8)
     pts = rng.uniform(-80, 80, size=(5000, 3))
-    a, b = _both(monkeypatch, lambda: _kernels.range_masks(pts, np.array([1.0, -2.0, 0.5]), 60.0, 2.5))
-    np.testing.assert_array_equal(a[0], b[0])
-    np.testing.assert_array_equal(a[1], b[1])
-    np.testing.assert_allclose(a[2], b[2])
-    assert _kernels.range_masks(pts, np.zeros(3), 0.1, 5.0)[2] is None
+    sensor = np.array([1.0, -2.0, 0.5])
+    got = range_masks(pts, sensor, 60.0, 2.5)
+    want = reference.range_masks(pts, sensor, 60.0, 2.5)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    np.testing.assert_array_equal(got[2], want[2])
+    assert range_masks(pts, np.zeros(3), 0.1, 5.0)[2] is None

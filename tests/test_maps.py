@@ -5,6 +5,7 @@ from typer.testing import CliRunner
 
 from drivable.cli import app
 from drivable.labels import LABEL_COLOURS, Label
+from drivable.grid import GridSpec
 from drivable.maps import (FREE, L_FREE, L_OCCUPIED, OCCUPIED, LogOddsMap,
                            read_nav2_map, read_poses, write_nav2_map)
 from drivable.viz import cell_pixel, write_classes_png
@@ -59,11 +60,11 @@ def test_classes_png_colours_at_known_cells(tmp_path):
 
 
 def test_log_odds_of_two_disagreeing_sweeps():
-    m = LogOddsMap((0.0, 0.0), 1.0, (1, 2))
+    m = LogOddsMap(GridSpec((0.0, 0.0), 1.0, (1, 2)))
     obstacle = np.array([[Label.OBSTACLE, Label.OBSTACLE]], np.uint8)
     free = np.array([[Label.DRIVABLE, Label.UNKNOWN]], np.uint8)
-    m.update(obstacle, (0.0, 0.0), 1.0, (0.0, 0.0, 0.0))
-    m.update(free, (0.0, 0.0), 1.0, (0.0, 0.0, 0.0))
+    m.update(obstacle, GridSpec((0.0, 0.0), 1.0, (1, 2)), (0.0, 0.0, 0.0))
+    m.update(free, GridSpec((0.0, 0.0), 1.0, (1, 2)), (0.0, 0.0, 0.0))
     p = m.probability
     assert p[0, 0] == pytest.approx(1 / (1 + np.exp(-(L_OCCUPIED + L_FREE))))  # 0.5
     assert p[0, 1] == pytest.approx(0.7)  # one obstacle vote: log(0.7 / 0.3)
@@ -71,11 +72,11 @@ def test_log_odds_of_two_disagreeing_sweeps():
 
 
 def test_update_places_cells_by_pose():
-    m = LogOddsMap((0.0, 0.0), 1.0, (3, 3))
+    m = LogOddsMap(GridSpec((0.0, 0.0), 1.0, (3, 3)))
     local = np.zeros((1, 1), np.uint8)
     local[0, 0] = Label.OBSTACLE
     # the robot at (2, 1) facing +y: its cell [0, 0] (x in [0, 1), y in [0, 1) ahead-left)
-    m.update(local, (0.0, -1.0), 1.0, (2.0, 1.0, np.pi / 2))
+    m.update(local, GridSpec((0.0, -1.0), 1.0, (1, 1)), (2.0, 1.0, np.pi / 2))
     # robot frame x in [0, 1), y in [-1, 0) -> world x in [2, 3), y in [1, 2)
     assert np.argwhere(m.labels() == Label.OBSTACLE).tolist() == [[1, 2]]
 

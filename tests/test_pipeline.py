@@ -165,7 +165,8 @@ def test_sensor_height_keeps_a_raised_flat_top_out_of_the_seeds():
 
 
 def test_rings_from_azimuth_wraps_and_from_elevation():
-    from drivable.range_image import build_range_image, estimate_rings
+    from drivable.range_image import estimate_rings, lidar_range_image
+    from drivable.types import Cloud
 
     rings, per = 16, 400
     elev = np.radians(np.linspace(-15, 2, rings))
@@ -179,9 +180,14 @@ def test_rings_from_azimuth_wraps_and_from_elevation():
     est = estimate_rings(pts[shuffled], n_rings=rings)  # unordered: elevation bins
     assert len(np.unique(est)) == rings
     assert np.all(np.diff(est[np.argsort(truth[shuffled], kind="stable")].reshape(rings, per)[:, 0]) > 0)
-    img = build_range_image(pts, truth, n_cols=per)
-    assert img.ranges.shape == (rings, per) and np.isfinite(img.ranges).all()
+    cloud = Cloud(pts, np.arange(len(pts)), len(pts), ring=truth)
+    img = lidar_range_image(cloud, np.zeros(3), n_cols=per)
+    assert img.ranges.shape == (rings, per) and img.valid.all()
     assert img.point_index[0, 0] >= 0 and np.allclose(img.ranges, r)
+    # the top ring first, +x in the middle column; each pixel's direction points at its point
+    assert img.points[0, 0, 2] > img.points[-1, 0, 2]
+    np.testing.assert_allclose(img.dirs * r, img.points, atol=1e-12)
+    np.testing.assert_array_equal(np.sort(img.point_index.reshape(-1)), np.arange(len(pts)))
 
 
 def test_depth_method_on_a_lidar_cloud_marks_a_box():

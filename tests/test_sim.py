@@ -154,7 +154,7 @@ def test_bad_truth_files_are_input_errors(tmp_path):
 
     junk = tmp_path / "t.truth.npz"
     junk.write_text("not a zip")
-    with pytest.raises(InputError, match="not a zip/npz file"):
+    with pytest.raises(InputError, match="not an .npz .zip. file"):
         read_truth(junk)
     with pytest.raises(InputError, match="no such file"):
         read_truth(tmp_path / "missing.truth.npz")

@@ -89,7 +89,7 @@ def test_truncated_and_non_zip(tmp_path):
     junk = tmp_path / "junk.npz"
     junk.write_text("hello")
     for p in (cut, junk):
-        with pytest.raises(InputError, match="not a zip/npz file or truncated"):
+        with pytest.raises(InputError, match="not an .npz .zip. file or truncated"):
             read_sweep(p)
     with pytest.raises(InputError, match="no such file"):
         read_sweep(tmp_path / "missing.npz")

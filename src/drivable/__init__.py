@@ -13,7 +13,8 @@ from .errors import InputError
 from .geometry import Joint, Mount, pan_tilt_mount, roll_tilt_mount
 from .io import read_cloud, write_cloud
 from .labels import Label
-from .sweep import Cloud, Sweep, assemble, read_sweep, write_sweep
+from .sweep import Sweep, assemble, read_sweep, write_sweep
+from .types import Cloud
 from .pipeline import Result, classify  # noqa: E402 - after the types it builds on
 
 __version__ = "0.1.0"

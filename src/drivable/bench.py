@@ -16,6 +16,8 @@ import numpy as np
 from .evaluate import cliff_edge_recall, kitti_ground_scores, read_kitti_labels, reading_scores
 from .io import CLOUD_SUFFIXES, read_cloud
 from .labels import Label
+from .classify import METHODS
+from .errors import InputError
 from .pipeline import classify
 
 PEER = "Patchwork++"
@@ -192,7 +194,7 @@ def bench_sweep_stages(sweep, runs: int = 10, method: str = "fused") -> dict:
 
     from .outputs import write_pictures, write_result
 
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp:  # a scratch folder the benchmark deletes
         t0 = time.perf_counter()
         write_result(r, Path(tmp), source="bench", pictures=False)
         out["outputs (files)"] = 1000 * (time.perf_counter() - t0)
@@ -204,7 +206,6 @@ def bench_sweep_stages(sweep, runs: int = 10, method: str = "fused") -> dict:
 
 THESIS_SCENES = ["stepfield", "bar", "box", "wall", "floor", "ramp15", "ramp30", "slotted",
                  "cliff", "hole", "stairs", "arena"]
-METHODS = ["variance", "pca", "depth", "fused"]
 
 
 def thesis_comparison(seeds: int = 5, scenes=THESIS_SCENES, max_range: float = 3.5) -> dict:
@@ -253,3 +254,45 @@ def thesis_markdown(res: dict) -> str:
             row.append(f"{v['obstacle_f1']:.3f} / {100 * v['false_obstacle_rate']:.2f} / {cliff}")
         rows.append(row)
     return markdown_table(["scene"] + [f"{m} F1 / FP % / cliff (seen)" for m in METHODS], rows)
+
+
+def run(data: list[Path], *, runs: int = 10, methods: tuple[str, ...] = ("fused",),
+        sensor_height: float | None = None) -> tuple[str, dict]:
+    """``drivable bench DATA...``: clouds (and folders of them) against the peer, sweeps per
+    stage. Returns the markdown text and the JSON-able results."""
+    from .sweep import read_sweep
+
+    for m in methods:
+        if m not in METHODS:
+            raise InputError(m, f"unknown method (known: {', '.join(METHODS)})")
+    for p in data:
+        if not p.exists():
+            raise InputError(p, "no such file or folder")
+    sweeps = [p for p in data if p.suffix == ".npz"]
+    clouds = [p for p in data if p.suffix != ".npz"]
+    res: dict = {}
+    parts = []
+    if clouds:
+        res["clouds"] = bench_clouds(clouds, runs=runs, methods=tuple(methods),
+                                     sensor_height=sensor_height)
+        if not res["clouds"]["scans"]:
+            raise InputError(clouds[0], "no point clouds found")
+        parts.append(clouds_markdown(res["clouds"]))
+    for sp in sweeps:
+        sweep = read_sweep(sp)
+        if sweep.joints is None:
+            raise InputError(sp, "sweep has 'pwm' but no 'joints': calibrate it first")
+        stages = {m: bench_sweep_stages(sweep, runs, m) for m in methods}
+        res.setdefault("sweeps", {})[sp.name] = stages
+        all_stages = list(dict.fromkeys(k for st in stages.values() for k in st))
+        parts.append(f"{sp.name}: ms per stage\n\n" + markdown_table(
+            ["stage", *methods],
+            [[k] + [f"{stages[m].get(k, float('nan')):.2f}" for m in methods] for k in all_stages]))
+    header = f"{today()}, {machine()}"
+    return f"Benchmark, {runs} runs after a warm-up, {header}\n\n" + "\n\n".join(parts), res
+
+
+def run_scenes(seeds: int = 5) -> tuple[str, dict]:
+    """``drivable bench --scenes``: the thesis' comparison table and its results."""
+    res = thesis_comparison(seeds)
+    return f"Simulated scenes, {seeds} seeds, {today()}, {machine()}\n\n" + thesis_markdown(res), res

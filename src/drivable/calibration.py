@@ -19,7 +19,8 @@ import numpy as np
 from scipy import stats
 
 from .errors import InputError
-from .sweep import ERROR_CODE_MAX, Sweep, read_npz
+from .io.npz import read_npz
+from .sweep import ERROR_CODE_MAX, Sweep, scalar_value
 
 PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
 
@@ -60,24 +61,33 @@ def read_calibration_log(path: str | os.PathLike) -> CalibrationLog:
     pwm = np.asarray(data["pwm"])
     if pwm.ndim != 1 or not np.issubdtype(pwm.dtype, np.integer):
         raise InputError(path, f"'pwm' must be a 1-D integer array, got {pwm.dtype} {pwm.shape}")
-    ranges = np.asarray(data["ranges"], dtype=np.float64)
+    ranges = np.asarray(data["ranges"])
+    if ranges.dtype.kind not in "biuf":
+        raise InputError(path, f"'ranges' must be numbers (metres), got dtype {ranges.dtype}")
+    ranges = ranges.astype(np.float64)
     if ranges.ndim == 2:
         ranges = ranges[:, None, :]
     if ranges.ndim != 3:
         raise InputError(path, f"'ranges' must be [K, B] or [K, M, B], got shape {ranges.shape}")
     if ranges.shape[0] != pwm.size:
         raise InputError(path, f"'ranges' has {ranges.shape[0]} entries but 'pwm' has {pwm.size}")
-    axis = str(data["axis"])
+    if ranges.shape[0] == 0 or ranges.shape[2] == 0:
+        raise InputError(path, f"'ranges' is empty (shape {ranges.shape})")
+    axis_raw = np.asarray(data["axis"])
+    axis = str(axis_raw.reshape(()).item()) if axis_raw.size == 1 else repr(axis_raw.tolist())
     if axis not in ("tilt", "roll"):
         raise InputError(path, f"'axis' must be 'tilt' or 'roll', got {axis!r}")
-    inc = float(data["angle_increment"])
+    angle_min = scalar_value(data, "angle_min", path)
+    inc = scalar_value(data, "angle_increment", path)
+    if not np.isfinite(angle_min):
+        raise InputError(path, "'angle_min' is not finite")
     if not np.isfinite(inc) or inc == 0:
         raise InputError(path, "'angle_increment' must be finite and non-zero")
-    h, r = float(data["axis_height"]), float(data["radius"])
+    h, r = scalar_value(data, "axis_height", path), scalar_value(data, "radius", path)
     if not (np.isfinite(h) and h > 0 and np.isfinite(r) and r >= 0):
         raise InputError(path, f"axis_height must be > 0 and radius >= 0 (got h={h}, r={r})")
     known = {"pwm", "ranges", "angle_min", "angle_increment", "axis", "axis_height", "radius"}
-    return CalibrationLog(pwm.astype(np.int64), ranges, float(data["angle_min"]), inc, axis, h, r,
+    return CalibrationLog(pwm.astype(np.int64), ranges, angle_min, inc, axis, h, r,
                           {k: v for k, v in data.items() if k not in known}, str(path))
 
 
@@ -203,7 +213,13 @@ def fit_line(angle_deg: np.ndarray, pwm: np.ndarray) -> dict:
 
 
 def calibrate(log: CalibrationLog, k: int = 40) -> dict:
-    """The full calibration of one servo axis; raises :class:`InputError` when it cannot be."""
+    """The full calibration of one servo axis (eqs. 3.5-3.9); raises :class:`InputError`
+    when it cannot be."""
+    if "series" in log.extra:
+        raise InputError(log.source, "this is a repeatability log (it has 'series'): use "
+                                     "drivable calibrate repeatability")
+    if np.unique(log.pwm).size < 2:
+        raise InputError(log.source, "PWM never changes: nothing to fit")
     meas = measured_angles(log, k)
     no_floor = meas["used"] == 0
     if no_floor.all():
@@ -218,6 +234,10 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
     if fit_sel.sum() < 3:
         raise InputError(log.source, f"only {int(fit_sel.sum())} PWM values usable; at least 3 "
                                      "are needed to fit eq. 3.5")
+    span = np.ptp(meas["angle_deg"][fit_sel])
+    if span < 1.0 or np.unique(log.pwm[fit_sel]).size < 2:
+        raise InputError(log.source, f"the measured angles span {span:.2f} deg, under 1 deg: "
+                                     "nothing to fit")
     line = fit_line(meas["angle_deg"][fit_sel], log.pwm[fit_sel].astype(float))
     inlier_res = line["residual_deg"][line["inlier"]]
     residual_std = float(np.std(inlier_res, ddof=1)) if inlier_res.size > 1 else 0.0
@@ -273,15 +293,21 @@ def repeatability(log: CalibrationLog, k: int = 40) -> list[dict]:
 
 
 def read_calibration(path: str | os.PathLike) -> dict:
+    """A ``calib.json`` written by ``drivable calibrate``, checked."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError(path, "is a folder, not a calibration file")
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(path, "no such calibration file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"not a calibration JSON ({exc})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+        raise InputError(path, f"not a calibration JSON ({type(exc).__name__})") from None
+    if not isinstance(data, dict):
+        raise InputError(path, f"calibration must be a JSON object, got {type(data).__name__}")
     for key in ("ticks_per_degree", "offset_ticks"):
-        if not isinstance(data.get(key), (int, float)) or not np.isfinite(data[key]):
+        if (not isinstance(data.get(key), (int, float)) or isinstance(data[key], bool)
+                or not np.isfinite(data[key])):
             raise InputError(path, f"calibration lacks a finite '{key}'")
     if data["ticks_per_degree"] == 0:
         raise InputError(path, "ticks_per_degree is zero")
@@ -324,6 +350,18 @@ def steps_below_dead_band(pwm: np.ndarray, calibrations: list[dict]) -> list[tup
     return out
 
 
+def _save_atomic(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from .io._atomic import atomic_file
+
+    try:
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=90, format="png")
+    finally:
+        plt.close(fig)
+
+
 def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list[Path]:
     """``STEM_fit.png`` (PWM against angle with the line and the residuals, Fig. 4.3) and,
     where there was a slow sweep, ``STEM_stairs.png`` (Fig. 4.4)."""
@@ -355,8 +393,7 @@ def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list
     axr.set_ylabel("residual (deg)")
     fig.tight_layout()
     path = directory / f"{stem}_fit.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _save_atomic(fig, path)
     paths.append(path)
     if plot["slow"].any():
         fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -372,7 +409,38 @@ def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list
         ax.legend(fontsize=8)
         fig.tight_layout()
         path = directory / f"{stem}_stairs.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
+        _save_atomic(fig, path)
         paths.append(path)
     return paths
+
+
+def load_calibrated_sweep(path, calibrations: list | None) -> tuple[Sweep, list]:
+    """A sweep file with joint angles: its own, or its ``pwm`` through the calibration files
+    (one per joint; they win over recorded joints, since the user asked for them). Also the
+    joints whose scan plan steps by less than their dead band (see
+    :func:`steps_below_dead_band`)."""
+    from .sweep import read_sweep
+
+    sweep = read_sweep(path)
+    if calibrations:
+        return apply_calibrations(sweep, calibrations)
+    if sweep.joints is None:
+        raise InputError(path, "sweep has 'pwm' but no 'joints': give --calibration FILE "
+                               "(one per joint)")
+    return sweep, []
+
+
+def write_calibration(result: dict, out: Path) -> list[Path]:
+    """``calib.json`` and its pictures beside it (``STEM_fit.png``, ``STEM_stairs.png``),
+    each written atomically; nothing is left behind when one of them fails."""
+    from .io._atomic import check_file_target, write_json_atomic
+
+    out = Path(out)
+    if out.is_dir():
+        raise InputError(out, "is a folder; --out names the calibration JSON file")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    check_file_target(out)
+    pictures = write_calibration_pictures(result, out.parent, out.stem)
+    report = {k: v for k, v in result.items() if not k.startswith("_")}
+    write_json_atomic(out, report)
+    return pictures

@@ -1,30 +1,64 @@
-"""The ``drivable`` command line: a thin layer over the Python API."""
+"""The ``drivable`` command line: it parses, calls the Python API and prints; nothing else.
+
+Commands and groups: ``demo``, ``simulate scene|calibration|drive``, ``assemble``,
+``classify``, ``calibrate fit|repeatability``, ``map``, ``evaluate``, ``bench``, ``view``.
+The old spellings still work: ``drivable simulate stepfield ...`` (the ``scene`` command),
+``drivable calibrate LOG ...`` (the ``fit`` command).
+
+Errors a user can act on are one line on stderr, ``error: FILE: problem``, and exit code 2;
+so are bad options (their allowed range in the message).
+"""
 
 from __future__ import annotations
 
 import contextlib
+import enum
+import math
+import signal
+import sys
 from pathlib import Path
 
-import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
+from typer.core import TyperGroup
 
+from .classify import DEFAULT_METHOD, METHODS
+from .config import PROFILES
 from .errors import InputError
 
-app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=True,
-    help="Where can a mobile robot drive? Terrain classification from actuated 2-D laser "
-    "sweeps and 3-D LiDAR scans.",
-)
-console = Console()
-err_console = Console(stderr=True)
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
 
-@app.callback()
-def _root() -> None:
-    """Where can a mobile robot drive? Run `drivable demo` to see it on a simulated arena."""
+def _default_group(command: str, when_empty: bool):
+    """A command group whose first argument, when it names no subcommand, goes to
+    ``command`` (so that older spellings keep working)."""
+
+    class DefaultGroup(TyperGroup):
+        def parse_args(self, ctx, args):
+            if args and args[0] not in self.commands and args[0] not in ("--help", "-h"):
+                args.insert(0, command)
+            elif not args and when_empty:
+                args.insert(0, command)
+            return super().parse_args(ctx, args)
+
+    return DefaultGroup
+
+
+_common = dict(add_completion=False, rich_markup_mode=None, pretty_exceptions_enable=False)
+app = typer.Typer(no_args_is_help=True, **_common,
+                  help="Where can a mobile robot drive? Terrain classification from actuated "
+                       "2-D laser sweeps and 3-D LiDAR scans. Start with: drivable demo")
+simulate_app = typer.Typer(cls=_default_group("scene", when_empty=True), **_common,
+                           help="Simulate the thesis' scanner: a scene's sweep, a calibration "
+                                "log, or a drive.")
+calibrate_app = typer.Typer(cls=_default_group("fit", when_empty=False), no_args_is_help=True,
+                            **_common, help="Servo calibration with the laser (thesis 3.3, "
+                                            "4.2).")
+app.add_typer(simulate_app, name="simulate")
+app.add_typer(calibrate_app, name="calibrate")
 
 
 @contextlib.contextmanager
@@ -33,8 +67,164 @@ def _user_errors():
     try:
         yield
     except InputError as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-        raise typer.Exit(2) from None
+        _fail(str(exc))
+
+
+def _fail(message: str, code: int = 2):
+    err_console.print(f"[bold red]error:[/] {escape(' '.join(message.split()))}")
+    raise typer.Exit(code)
+
+
+def _number(name: str, lo: float | None = None, hi: float | None = None, *,
+            lo_open: bool = False, optional: bool = False):
+    """A typer callback: the option must be a finite number in [lo, hi] (lo excluded where
+    ``lo_open``); the message gives the range."""
+    def check(value):
+        if value is None and optional:
+            return value
+        bad = value is None or not math.isfinite(value)
+        bad = bad or (lo is not None and (value <= lo if lo_open else value < lo))
+        bad = bad or (hi is not None and value > hi)
+        if bad:
+            low = "" if lo is None else (f"> {lo:g}" if lo_open else f">= {lo:g}")
+            high = "" if hi is None else f"<= {hi:g}"
+            raise typer.BadParameter(f"{value} is not a finite number {' and '.join(x for x in (low, high) if x)}",
+                                     param_hint=name)
+        return value
+    return check
+
+
+def _choice(name: str, values) -> type[enum.Enum]:
+    """A str Enum of ``values``: typer lists them in --help and refuses anything else."""
+    return enum.Enum(name, {v: v for v in values}, type=str)
+
+
+Method = _choice("Method", METHODS)
+Profile = _choice("Profile", PROFILES)
+Plan = _choice("Plan", ("nod", "roll", "roll90", "pan"))
+Axis = _choice("Axis", ("tilt", "roll"))
+LogKind = _choice("LogKind", ("fit", "repeatability"))
+Protocol = _choice("Protocol", ("patchwork++", "patchwork"))
+_METHODS_HELP = ", ".join(METHODS)
+
+
+# ----------------------------------------------------------------------------- demo
+
+
+@app.command()
+def demo(
+    out: Path = typer.Option(Path("drivable-demo"), "--out", "-o", help="Output folder."),
+    seed: int = typer.Option(0, min=0, help="Seed of the arena and the sensor noise."),
+):
+    """The main job on the built-in default: simulate a rescue arena (a stepfield, a 15 deg
+    ramp, a bar and a cliff), classify it with the fused method, write every output and
+    score it against the simulator's truth."""
+    from .demo import run_demo
+
+    with _user_errors():
+        summary, acc = run_demo(out, seed)
+    scores = {
+        "obstacle F1 vs truth": (f"{acc['obstacle_f1']:.3f}",
+                                 f"{acc['evaluated_readings']} readings <= {acc['max_range']:g} m"),
+        "drivable F1 vs truth": (f"{acc['drivable_f1']:.3f}", ""),
+        "false obstacles": (f"{100 * acc['false_obstacle_rate']:.2f}", "% of drivable"),
+        "cliff edge found": (f"{100 * acc['cliff_edge_recall']:.0f}",
+                             f"% of {acc['cliff_edge_pieces']} pieces of 10 cm"),
+    }
+    _print_summary(summary, out, scores)
+
+
+# ----------------------------------------------------------------------------- simulate
+
+
+@simulate_app.command("scene")
+def simulate_scene(
+    scene: str = typer.Argument(None, help="Scene name (see --list)."),
+    out: Path = typer.Option(None, "--out", "-o", help="Sweep .npz to write (truth beside it)."),
+    seed: int = typer.Option(0, min=0, help="Seed of the scene and of the sensor noise."),
+    plan: Plan = typer.Option("nod", help="Scan plan."),
+    sensor_height: float = typer.Option(0.45, callback=_number("--sensor-height", 0, 100,
+                                                               lo_open=True),
+                                        help="Laser centre above the floor, metres."),
+    list_scenes: bool = typer.Option(False, "--list", help="List the scenes and exit."),
+):
+    """A scene's sweep and its truth (SWEEP.truth.npz beside it).
+
+    Examples: drivable simulate --list; drivable simulate stepfield --seed 3 --out sf.npz
+    """
+    from .sim import SCENES, build_scene, simulate_sweep, truth_path_for, write_truth
+    from .sweep import write_sweep
+
+    if list_scenes or scene is None:
+        table = Table(title="scenes")
+        table.add_column("name")
+        table.add_column("what it holds")
+        for name in SCENES:
+            table.add_row(name, escape(build_scene(name).description))
+        table.add_row("calibration", "drivable simulate calibration: a calibration log")
+        table.add_row("drive", "drivable simulate drive: sweeps along the course, poses, truth")
+        console.print(table)
+        return
+    with _user_errors():
+        if scene not in SCENES:
+            raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)}; and the "
+                                    "commands calibration, drive)")
+        if out is None:
+            raise InputError(scene, "give --out FILE.npz")
+        sweep, truth = simulate_sweep(build_scene(scene, seed), plan=plan.value, seed=seed,
+                                      sensor_height=sensor_height)
+        write_sweep(out, sweep)
+        tpath = write_truth(truth_path_for(out), truth)
+    valid = int(sweep.valid_mask().sum())
+    console.print(f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
+                  f"readings -> {escape(str(out))} (truth: {escape(tpath.name)})")
+
+
+@simulate_app.command("calibration")
+def simulate_calibration(
+    out: Path = typer.Option(..., "--out", "-o", help="Calibration log .npz to write."),
+    axis: Axis = typer.Option("tilt", help="Servo axis."),
+    kind: LogKind = typer.Option("fit", help="fit (a PWM sweep, then a slow one) or "
+                                             "repeatability (thesis 4.2.3)."),
+    spoil: float = typer.Option(0.0, callback=_number("--spoil", 0, 1),
+                                help="Share of PWM values with an object in front of the laser."),
+    seed: int = typer.Option(0, min=0, help="Seed of the sensor and servo noise."),
+):
+    """A simulated calibration log: the servo stepped over a flat floor, true values in it.
+
+    Example: drivable simulate calibration --out log.npz --spoil 0.1
+    """
+    from .sim.datasets import calibration_log, write_calibration_log
+
+    with _user_errors():
+        log = calibration_log(axis.value, kind.value, seed=seed, spoil=spoil)
+        write_calibration_log(out, log)
+    console.print(f"calibration log ({log['axis']}, {kind.value}): {log['pwm'].size} commands, "
+                  f"PWM {log['pwm'].min()}-{log['pwm'].max()} -> {escape(str(out))}")
+
+
+@simulate_app.command("drive")
+def simulate_drive(
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+    seed: int = typer.Option(0, min=0, help="Seed of the course and the sensor noise."),
+    sensor_height: float = typer.Option(0.45, callback=_number("--sensor-height", 0, 100,
+                                                               lo_open=True),
+                                        help="Laser centre above the floor, metres."),
+):
+    """Sweeps at six poses along a 10 m course, poses.txt and the world truth, for
+    `drivable map`.
+
+    Example: drivable simulate drive --out drive
+    """
+    from .sim.datasets import write_drive_dataset
+
+    with _user_errors():
+        n = write_drive_dataset(out, seed=seed, sensor_height=sensor_height)
+    console.print(f"drive through the course: {n} sweeps, poses.txt and world_truth.npz -> "
+                  f"{escape(str(out))}")
+
+
+# ----------------------------------------------------------------------------- assemble
 
 
 @app.command()
@@ -57,8 +247,7 @@ def assemble(
         sw = _load_sweep(sweep, calibration)
         cloud = assemble_sweep(sw)
         write_cloud(out, cloud.points)
-    table = Table(title=f"{sweep.name} -> {out.name}", show_header=True)
-    table.add_column("metric"); table.add_column("value", justify="right"); table.add_column("unit")
+    table = _table(f"{sweep.name} -> {out.name}")
     table.add_row("scans x beams", f"{sw.shape[0]} x {sw.shape[1]}", "")
     table.add_row("points", str(len(cloud)), "")
     table.add_row("invalid readings", str(sw.n_readings - len(cloud)), "")
@@ -69,184 +258,169 @@ def assemble(
     console.print(table)
 
 
-@app.command()
-def simulate(
-    scene: str = typer.Argument(None, help="Scene name (see --list), or 'calibration'."),
-    out: Path = typer.Option(None, "--out", "-o", help="Sweep (or calibration log) .npz to write."),
-    seed: int = typer.Option(0, help="Seed of the scene and of the sensor noise."),
-    plan: str = typer.Option("nod", help="Scan plan: nod, roll, roll90 or pan."),
-    sensor_height: float = typer.Option(0.45, help="Laser centre above the floor, metres."),
-    axis: str = typer.Option("tilt", help="For 'calibration': tilt or roll."),
-    kind: str = typer.Option("fit", help="For 'calibration': fit (a PWM sweep, then a slow "
-                             "one) or repeatability (thesis 4.2.3)."),
-    spoil: float = typer.Option(0.0, help="For 'calibration': share of PWM values with an "
-                                "object in front of the laser."),
-    list_scenes: bool = typer.Option(False, "--list", help="List the scenes and exit."),
-):
-    """Simulate the thesis' scanner (Hokuyo URG-04LX on a roll-tilt servo unit) in a rescue
-    arena; write the sweep and its truth (SWEEP.truth.npz beside it).
-
-    Examples: drivable simulate --list; drivable simulate stepfield --seed 3 --out sf.npz;
-    drivable simulate calibration --out log.npz
-    """
-    from .sim import SCENES, build_scene, simulate_sweep, truth_path_for, write_truth
-    from .sim.scanner import PLANS, simulate_calibration, simulate_repeatability
-    from .sweep import write_npz_atomic, write_sweep
-
-    if list_scenes or scene is None:
-        table = Table(title="scenes")
-        table.add_column("name"); table.add_column("what it holds")
-        for name in SCENES:
-            table.add_row(name, build_scene(name).description)
-        table.add_row("calibration", "a calibration log: the servo stepped over a flat floor")
-        table.add_row("drive", "sweeps at six poses along the course, poses.txt, world truth "
-                      "(--out is a folder), for `drivable map`")
-        console.print(table)
-        return
-    with _user_errors():
-        if out is None:
-            raise InputError(scene, "give --out FILE.npz")
-        if scene == "calibration":
-            if axis not in ("tilt", "roll"):
-                raise InputError(axis, "axis must be tilt or roll")
-            if kind == "repeatability":
-                log = simulate_repeatability(seed=seed)
-            elif kind == "fit":
-                log = simulate_calibration(axis, seed=seed, spoil_share=spoil)
-            else:
-                raise InputError(kind, "kind must be fit or repeatability")
-            write_npz_atomic(out, log)
-            console.print(f"calibration log ({log['axis']}, {kind}): {log['pwm'].size} commands, "
-                          f"PWM {log['pwm'].min()}-{log['pwm'].max()} -> {out}")
-            return
-        if scene == "drive":
-            _simulate_drive(out, seed, sensor_height)
-            return
-        if scene not in SCENES:
-            raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)}, calibration, "
-                                    "drive)")
-        if plan not in PLANS:
-            raise InputError(plan, f"unknown scan plan (known: {', '.join(PLANS)})")
-        sweep, truth = simulate_sweep(build_scene(scene, seed), plan=plan, seed=seed,
-                                      sensor_height=sensor_height)
-        write_sweep(out, sweep)
-        tpath = write_truth(truth_path_for(out), truth)
-    valid = int(sweep.valid_mask().sum())
-    console.print(f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
-                  f"readings -> {out} (truth: {tpath.name})")
+# ----------------------------------------------------------------------------- classify
 
 
 @app.command()
-def calibrate(
-    args: list[str] = typer.Argument(..., help="LOG.npz, or: repeatability LOG.npz"),
-    out: Path = typer.Option(None, "--out", "-o", help="Calibration JSON to write (pictures "
-                             "go beside it)."),
-    k: int = typer.Option(40, help="Beams on each side of the centre beam (eq. 3.6)."),
+def classify(
+    input: Path = typer.Argument(..., help="Sweep .npz or point cloud (.bin .npy .pcd .ply .las)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder (replaced only when complete)."),
+    method: Method = typer.Option(DEFAULT_METHOD, help="Classifier."),
+    profile: Profile = typer.Option(None, help="Default: tilting-laser for a sweep, lidar for "
+                                               "a cloud."),
+    config: Path = typer.Option(None, help="TOML/YAML/JSON file overriding the profile."),
+    calibration: list[Path] = typer.Option(None, help="Servo calibration JSON, one per joint, "
+                                           "for sweeps that carry pwm."),
+    pictures: bool = typer.Option(True, help="Write classes.png, features.png, side.png, depth.png."),
+    sensor_height: float = typer.Option(None, callback=_number("--sensor-height", 0, 100,
+                                                               lo_open=True, optional=True),
+                                        help="Sensor above the ground under the robot, metres "
+                                             "(e.g. 1.73 for KITTI); a sweep's mount may "
+                                             "already say."),
 ):
-    """Calibrate a servo with the laser against a flat floor (thesis 3.3), or measure its
-    repeatability (thesis 4.2.3).
+    """Classify a sweep or a LiDAR scan: labels per reading and per cell, a nav2 map and
+    pictures.
 
-    Examples: drivable calibrate log.npz --out tilt.json; drivable calibrate repeatability
-    rep.npz
+    Examples: drivable classify sweep.npz --out result; drivable classify 000000.bin --out
+    kitti --method pca
     """
-    import json
-
-    from .calibration import (calibrate as run_calibration, read_calibration_log,
-                              repeatability, write_calibration_pictures)
+    from .config import load_config
+    from .io._atomic import atomic_output_dir
+    from .outputs import write_result
+    from .pipeline import classify as run
 
     with _user_errors():
-        if args[0] == "repeatability":
-            if len(args) != 2:
-                raise InputError("calibrate", "usage: drivable calibrate repeatability LOG.npz")
-            log = read_calibration_log(args[1])
-            rows = repeatability(log, k=k)
-            table = Table(title=f"repeatability of {Path(args[1]).name} (thesis 4.2.3)")
-            table.add_column("series"); table.add_column("scans", justify="right")
-            table.add_column("mean (deg)", justify="right"); table.add_column("std (deg)", justify="right")
-            for r in rows:
-                table.add_row(r["series"], str(r["scans"]), f"{r['mean_deg']:.3f}", f"{r['std_deg']:.4f}")
-            console.print(table)
-            if out is not None:
-                out.write_text(json.dumps(rows, indent=2))
-            return
-        if len(args) != 1:
-            raise InputError("calibrate", "usage: drivable calibrate LOG.npz --out calib.json")
-        if out is None:
-            raise InputError(args[0], "give --out calib.json")
-        log = read_calibration_log(args[0])
-        result = run_calibration(log, k=k)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        pictures = write_calibration_pictures(result, out.parent, out.stem)
-        report = {k_: v for k_, v in result.items() if not k_.startswith("_")}
-        tmp = out.with_name(f".{out.name}.tmp")
-        tmp.write_text(json.dumps(report, indent=2))
-        tmp.replace(out)
-    table = Table(title=f"{result['axis']} servo calibration from {Path(args[0]).name}")
-    table.add_column("metric"); table.add_column("value", justify="right"); table.add_column("unit")
+        data = _load_input(input, calibration)
+        cfg = load_config(config, profile.value if profile else None,
+                          default_profile=_default_profile(data))
+        if sensor_height is not None:
+            cfg = cfg.model_copy(update={"robot": cfg.robot.model_copy(
+                update={"sensor_height": sensor_height})})
+        result = run(data, method.value, config=cfg)
+        with atomic_output_dir(out) as tmp:
+            summary = write_result(result, tmp, source=str(input), pictures=pictures)
+    _print_summary(summary, out)
+
+
+# ----------------------------------------------------------------------------- calibrate
+
+
+@calibrate_app.command("fit")
+def calibrate_fit(
+    log: Path = typer.Argument(..., help="Calibration log .npz (see the README, Formats)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Calibration JSON to write (pictures "
+                             "go beside it: STEM_fit.png, STEM_stairs.png)."),
+    k: int = typer.Option(40, min=0, max=10000, help="Beams on each side of the centre beam "
+                          "(eq. 3.6)."),
+):
+    """Calibrate a servo with the laser against a flat floor (thesis 3.3): ticks per degree,
+    offset, residual, dead band.
+
+    Example: drivable calibrate fit log.npz --out tilt.json (or: drivable calibrate log.npz
+    --out tilt.json)
+    """
+    from .calibration import calibrate, read_calibration_log, write_calibration
+
+    with _user_errors():
+        result = calibrate(read_calibration_log(log), k=k)
+        pictures = write_calibration(result, out)
+    table = _table(f"{result['axis']} servo calibration from {log.name}")
     table.add_row("ticks per degree (m, eq. 3.5)", f"{result['ticks_per_degree']:.4f}", "ticks/deg")
     table.add_row("  as time", f"{1000 * result['ms_per_degree']:.3f}", "us/deg")
     table.add_row("offset (b, eq. 3.5)", f"{result['offset_ticks']:.1f}", "ticks")
     table.add_row("residual std", f"{result['residual_deg']:.3f}", "deg")
     if result["deadband_ticks"] is not None:
-        table.add_row("dead band", f"{result['deadband_ticks']:.0f} ({result['deadband_deg']:.2f} deg)", "ticks")
+        table.add_row("dead band", f"{result['deadband_ticks']:.0f} "
+                                   f"({result['deadband_deg']:.2f} deg)", "ticks")
     else:
         table.add_row("dead band", "no slow sweep in the log", "")
     lo, hi = result["pwm_range"]
-    table.add_row("PWM range", f"{lo}-{hi} ({result['pwm_range_ms'][0]:.3f}-{result['pwm_range_ms'][1]:.3f} ms)", "ticks")
-    table.add_row("PWM values used / rejected", f"{result['samples_used']} / {result['samples_rejected']}", "")
-    table.add_row("readings used / rejected", f"{result['readings_used']} / {result['readings_rejected']}", "")
+    ms = result["pwm_range_ms"]
+    table.add_row("PWM range", f"{lo}-{hi} ({ms[0]:.3f}-{ms[1]:.3f} ms, eq. 4.1)", "ticks")
+    table.add_row("PWM values used / rejected",
+                  f"{result['samples_used']} / {result['samples_rejected']}", "")
+    table.add_row("readings used / rejected",
+                  f"{result['readings_used']} / {result['readings_rejected']}", "")
     console.print(table)
-    console.print(f"wrote {out} and {', '.join(p.name for p in pictures)}")
+    console.print(f"wrote {escape(str(out))} and {', '.join(p.name for p in pictures)}")
 
 
-def _prediction_for(pred: Path, stem: str | None = None):
-    """Per-reading labels from a ``point_labels.npy`` or a ``classify`` folder (or, for many
-    frames, ``PRED/STEM/point_labels.npy`` or ``PRED/STEM.npy``), and the folder's grid."""
-    if stem is not None:
-        for cand in (pred / stem / "point_labels.npy", pred / f"{stem}.npy",
-                     pred / stem / f"{stem}.npy"):
-            if cand.is_file():
-                pred = cand if cand.name != "point_labels.npy" else cand.parent
-                break
-        else:
-            raise InputError(pred, f"no prediction for frame {stem} (looked for {stem}/"
-                                   f"point_labels.npy and {stem}.npy)")
-    folder = pred if pred.is_dir() else None
-    path = pred / "point_labels.npy" if folder else pred
-    if not path.is_file():
-        raise InputError(path, "no such prediction file")
-    try:
-        labels = np.load(path, allow_pickle=False)
-    except (ValueError, OSError) as exc:
-        raise InputError(path, f"not a readable .npy ({exc})") from None
-    if labels.ndim != 1 or not np.issubdtype(labels.dtype, np.integer):
-        raise InputError(path, f"labels must be a 1-D integer array, got {labels.dtype} {labels.shape}")
-    grid = None
-    if folder is not None and (folder / "grid.npz").is_file():
-        with np.load(folder / "grid.npz") as z:
-            grid = {k: z[k] for k in ("labels", "origin", "resolution")}
-    return labels, grid, folder
+@calibrate_app.command("repeatability")
+def calibrate_repeatability(
+    log: Path = typer.Argument(..., help="Repeatability log .npz (with 'series')."),
+    out: Path = typer.Option(None, "--out", "-o", help="Also write the rows as JSON."),
+    k: int = typer.Option(40, min=0, max=10000, help="Beams on each side of the centre beam "
+                          "(eq. 3.6)."),
+):
+    """Standard deviation of repeated approaches per series (thesis 4.2.3).
+
+    Example: drivable calibrate repeatability rep.npz
+    """
+    from .calibration import read_calibration_log, repeatability
+    from .io._atomic import write_json_atomic
+
+    with _user_errors():
+        rows = repeatability(read_calibration_log(log), k=k)
+        if out is not None:
+            write_json_atomic(out, rows)
+    table = Table(title=f"repeatability of {escape(log.name)} (thesis 4.2.3)")
+    for c, just in (("series", "left"), ("scans", "right"), ("mean (deg)", "right"),
+                    ("std (deg)", "right")):
+        table.add_column(c, justify=just)
+    for r in rows:
+        table.add_row(escape(r["series"]), str(r["scans"]), f"{r['mean_deg']:.3f}",
+                      f"{r['std_deg']:.4f}")
+    console.print(table)
 
 
-def _cloud_points_for(label_path: Path, folder: Path | None, cloud: Path | None):
-    """The scan's points, for distance bands: --cloud (a file, or a folder with STEM.bin),
-    the input named in the prediction's summary.json, or the .bin beside the label (or in the
-    SemanticKITTI layout, ../velodyne/STEM.bin). None if none is there."""
-    import json
+# ----------------------------------------------------------------------------- map
 
-    from .io import read_cloud
 
-    stem = label_path.stem
-    cands = []
-    if cloud is not None:
-        cands += [cloud] if cloud.is_file() else [cloud / f"{stem}.bin"]
-    if folder is not None and (folder / "summary.json").is_file():
-        cands.append(Path(json.loads((folder / "summary.json").read_text()).get("input", "")))
-    cands += [label_path.with_suffix(".bin"), label_path.parent.parent / "velodyne" / f"{stem}.bin"]
-    for c in cands:
-        if c.is_file() and c.suffix.lower() == ".bin":
-            return read_cloud(c).points
-    return None
+@app.command(name="map")
+def map_command(
+    sweeps: list[Path] = typer.Argument(..., help="Sweeps (.npz) or clouds, one per pose "
+                                        "(.truth.npz files are left out)."),
+    poses: Path = typer.Option(..., help="Text file: x y yaw per sweep, or KITTI 3x4 rows."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+    resolution: float = typer.Option(0.1, callback=_number("--resolution", 0.005, 100),
+                                     help="World cell size, metres."),
+    method: Method = typer.Option(DEFAULT_METHOD, help="Classifier for each sweep."),
+    calibration: list[Path] = typer.Option(None, help="Servo calibrations for pwm sweeps."),
+):
+    """Fuse sweeps taken at known robot poses into one map, with log-odds per cell (the
+    probabilistic step after Stanley's height test, thesis 2.4.1): one noisy sweep does not
+    block a cell for good.
+
+    Example: drivable simulate drive --out drive; drivable map drive/sweep_*.npz --poses
+    drive/poses.txt --out drive_map
+    """
+    from .io._atomic import atomic_output_dir, write_json_atomic
+    from .maps import fuse, read_poses, write_map_folder
+    from .pipeline import classify as run
+
+    inputs = [p for p in sweeps if not p.name.endswith(".truth.npz")]
+    with _user_errors():
+        if not inputs:
+            raise InputError(sweeps[0], "only .truth.npz files given; give the sweeps")
+        pose_arr = read_poses(poses)
+        if len(pose_arr) != len(inputs):
+            raise InputError(poses, f"{len(pose_arr)} poses for {len(inputs)} sweeps")
+        results = [run(_load_input(p, calibration), method.value) for p in inputs]
+        reach = max(r.config.grid.max_range for r in results) + 0.5
+        world = fuse([(r.grid.labels, r.grid.spec) for r in results], pose_arr, resolution,
+                     reach, source=poses)
+        with atomic_output_dir(out, kind="map") as tmp:
+            counts = write_map_folder(tmp, world, pose_arr, title=f"{len(inputs)} sweeps fused")
+            write_json_atomic(tmp / "summary.json", {
+                "sweeps": [str(p) for p in inputs], "poses": pose_arr, "method": method.value,
+                "resolution": resolution, "cell_labels": counts})
+    h, w = world.shape
+    console.print(f"{len(inputs)} sweeps fused into {h} x {w} cells: {counts['drivable']} "
+                  f"drivable, {counts['obstacle']} obstacle, {counts['unknown']} unknown -> "
+                  f"{escape(str(out))}")
+
+
+# ----------------------------------------------------------------------------- evaluate
 
 
 @app.command()
@@ -255,9 +429,9 @@ def evaluate(
                                 "folder of per-frame predictions."),
     truth: Path = typer.Argument(..., help="Simulator truth (.truth.npz), a SemanticKITTI "
                                  ".label, or a folder of .label files."),
-    protocol: str = typer.Option("patchwork++", help="SemanticKITTI ground protocol: "
-                                 "patchwork++ (vegetation left out) or patchwork "
-                                 "(vegetation below -1.2975 m is ground)."),
+    protocol: Protocol = typer.Option("patchwork++", help="SemanticKITTI ground protocol: "
+                                      "patchwork++ (vegetation left out) or patchwork "
+                                      "(vegetation below -1.2975 m is ground)."),
     cloud: Path = typer.Option(None, help="The scan (or a folder of STEM.bin) for distance bands."),
     json_out: Path = typer.Option(None, "--json", help="Write the scores as JSON too."),
 ):
@@ -266,106 +440,86 @@ def evaluate(
 
     Examples: drivable evaluate out/ arena.truth.npz; drivable evaluate kitti/ 000000.label
     """
-    import json
-
-    from .evaluate import (evaluate_kitti, evaluate_sim, mean_over_frames, read_kitti_labels)
-    from .sim import read_truth
+    from .evaluate import evaluate_paths
+    from .io._atomic import check_file_target, write_json_atomic
 
     with _user_errors():
-        if protocol not in ("patchwork++", "patchwork"):
-            raise InputError(protocol, "protocol must be patchwork++ or patchwork")
-        if truth.is_dir():
-            labels = sorted(truth.rglob("*.label"))
-            if not labels:
-                raise InputError(truth, "folder holds no .label files")
-        elif truth.name.endswith(".truth.npz") or truth.suffix == ".npz":
-            tr = read_truth(truth)
-            labels_pred, grid, _ = _prediction_for(pred)
-            if labels_pred.size != tr.labels.size:
-                raise InputError(pred, f"{labels_pred.size} predictions for {tr.labels.size} "
-                                       "readings of the truth")
-            res = evaluate_sim(labels_pred, tr, grid)
-            _print_sim_scores(res, truth)
-            if json_out:
-                json_out.write_text(json.dumps(res, indent=2, default=float))
-            return
-        elif truth.suffix == ".label":
-            labels = [truth]
-        else:
-            raise InputError(truth, "truth must be a .truth.npz, a .label or a folder of them")
-        frames = {}
-        for lab in labels:
-            semantic = read_kitti_labels(lab)
-            lp, _, folder = _prediction_for(pred, None if len(labels) == 1 else lab.stem)
-            if lp.size != semantic.size:
-                raise InputError(lab, f"{semantic.size} labels but {lp.size} predictions")
-            pts = _cloud_points_for(lab, folder, cloud)
-            if protocol == "patchwork" and pts is None:
-                raise InputError(lab, "the patchwork protocol needs the scan: give --cloud")
-            seq = lab.parent.parent.name if lab.parent.name == "labels" else "all"
-            frames[(seq, lab.stem)] = evaluate_kitti(lp, semantic, pts, protocol)
-    means = mean_over_frames(frames)
-    _print_kitti_scores(frames, means, protocol)
-    if json_out:
-        json_out.write_text(json.dumps({"frames": {f"{s}/{f}": r for (s, f), r in frames.items()},
-                                        **means}, indent=2, default=float))
+        if json_out is not None:
+            check_file_target(json_out)
+        res = evaluate_paths(pred, truth, protocol.value, cloud)
+        if json_out is not None:
+            write_json_atomic(json_out, res, make_parent=False)
+    if res["kind"] == "simulator":
+        _print_sim_scores(res, truth)
+    else:
+        _print_kitti_scores(res, protocol.value)
 
 
 def _print_sim_scores(res: dict, truth: Path) -> None:
-    table = Table(title=f"against {truth.name} ({res['scene']}), readings within 3.5 m")
+    table = Table(title=f"against {escape(truth.name)} ({escape(res['scene'])}), readings "
+                        "within 3.5 m")
     table.add_column("metric")
     for c in ("precision", "recall", "F1", "IoU"):
         table.add_column(c, justify="right")
+    keys = ("precision", "recall", "f1", "iou")
     for cls in ("drivable", "obstacle"):
         s = res["overall"][cls]
-        table.add_row(cls, *(f"{s[k]:.3f}" for k in ("precision", "recall", "f1", "iou")))
+        table.add_row(cls, *(f"{s[k]:.3f}" for k in keys))
     for cls in ("drivable", "obstacle"):
         for band, sc in res["bands"].items():
-            s = sc[cls]
-            table.add_row(f"{cls} {band}", *(f"{s[k]:.3f}" for k in ("precision", "recall", "f1", "iou")))
+            table.add_row(f"{cls} {band}", *(f"{sc[cls][k]:.3f}" for k in keys))
     console.print(table)
+    edge = ""
+    if res.get("cliff_edge_pieces"):
+        edge = (f"; cliff edge {100 * res['cliff_edge_recall']:.0f} % of "
+                f"{res['cliff_edge_pieces']} pieces")
     console.print(f"coverage {100 * res['overall']['coverage']:.1f} % of labelled readings; "
-                  f"false obstacles {100 * res['overall']['false_obstacle_rate']:.2f} % of drivable"
-                  + (f"; cliff edge {100 * res['cliff_edge_recall']:.0f} % of "
-                     f"{res['cliff_edge_pieces']} pieces" if "cliff_edge_recall" in res
-                     and res.get("cliff_edge_pieces") else ""))
+                  f"false obstacles {100 * res['overall']['false_obstacle_rate']:.2f} % of "
+                  f"drivable{edge}")
 
 
-def _print_kitti_scores(frames: dict, means: dict, protocol: str) -> None:
+def _print_kitti_scores(res: dict, protocol: str) -> None:
     table = Table(title=f"SemanticKITTI ground ({protocol} protocol), %")
     table.add_column("frame")
     for c in ("P", "R", "F1", "IoU", "obstacle F1", "coverage"):
         table.add_column(c, justify="right")
-    for (seq, frame), r in frames.items():
+    keys = ("precision", "recall", "f1", "iou")
+    for frame, r in res["frames"].items():
         g = r["ground"]
-        table.add_row(f"{seq}/{frame}", *(f"{g[k]:.2f}" for k in ("precision", "recall", "f1", "iou")),
-                      f"{r['obstacle']['f1']:.2f}", f"{r['coverage']:.1f}")
-    m = means["mean"]
-    table.add_row("mean (frames, then sequences)", *(f"{m[k]:.2f}" for k in ("precision", "recall", "f1", "iou")), "", "")
+        table.add_row(escape(frame), *(f"{g[k]:.2f}" for k in keys), f"{r['obstacle']['f1']:.2f}",
+                      f"{r['coverage']:.1f}")
+    m = res["mean"]
+    table.add_row("mean (frames, then sequences)", *(f"{m[k]:.2f}" for k in keys), "", "")
     console.print(table)
-    first = next(iter(frames.values()))
+    first = next(iter(res["frames"].values()))
     if "bands" in first:
         bands = Table(title="ground F1 per distance band, %")
         bands.add_column("frame")
         for b in first["bands"]:
             bands.add_column(b, justify="right")
-        for (seq, frame), r in frames.items():
-            bands.add_row(f"{seq}/{frame}", *(f"{v['f1']:.2f}" for v in r["bands"].values()))
+        for frame, r in res["frames"].items():
+            bands.add_row(escape(frame), *(f"{v['f1']:.2f}" for v in r["bands"].values()))
         console.print(bands)
+
+
+# ----------------------------------------------------------------------------- bench
 
 
 @app.command()
 def bench(
     data: list[Path] = typer.Argument(None, help="Clouds or folders of them (KITTI .bin with "
                                       ".label beside are scored), or sweep .npz files."),
-    runs: int = typer.Option(10, help="Timed runs after one warm-up."),
-    methods: str = typer.Option("fused", help="Comma-separated methods to time."),
+    runs: int = typer.Option(10, min=1, max=100000, help="Timed runs after one warm-up."),
+    methods: str = typer.Option(DEFAULT_METHOD, help=f"Comma-separated methods to time "
+                                                     f"({_METHODS_HELP})."),
     out: Path = typer.Option(None, "--out", "-o", help="Folder for bench.md and bench.json."),
     scenes: bool = typer.Option(False, "--scenes", help="The thesis' comparison (4.3.4) on the "
                                 "simulator's scenes instead."),
-    seeds: int = typer.Option(5, help="Seeds per scene for --scenes."),
-    sensor_height: float = typer.Option(None, help="Sensor height above the ground for our "
-                                        "methods, metres (Patchwork++ assumes 1.723)."),
+    seeds: int = typer.Option(5, min=1, max=1000, help="Seeds per scene for --scenes."),
+    sensor_height: float = typer.Option(None, callback=_number("--sensor-height", 0, 100,
+                                                               lo_open=True, optional=True),
+                                        help="Sensor height above the ground for our methods, "
+                                             "metres (Patchwork++ assumes 1.723)."),
 ):
     """Time our methods and, when installed (pip install 'drivable[bench]'), Patchwork++ on
     the same scans in one process; per-stage times on sweeps; or --scenes for the thesis'
@@ -373,55 +527,33 @@ def bench(
 
     Examples: drivable bench data/kitti --runs 10 --out bench; drivable bench --scenes
     """
-    import json
-
     from . import bench as b
-    from .classify import METHODS
+    from .io._atomic import atomic_output_dir, json_text
 
     with _user_errors():
-        header = f"{b.today()}, {b.machine()}"
+        if out is not None and out.exists() and not out.is_dir():
+            raise InputError(out, "exists and is not a folder; --out names a folder")
         if scenes:
-            res = b.thesis_comparison(seeds)
-            text = (f"Simulated scenes, {seeds} seeds, {header}\n\n" + b.thesis_markdown(res))
+            text, res = b.run_scenes(seeds)
         else:
             if not data:
                 raise InputError("bench", "give clouds, sweeps or folders, or --scenes")
-            names = [m.strip() for m in methods.split(",") if m.strip()]
-            for m in names:
-                if m not in METHODS:
-                    raise InputError(m, f"unknown method (known: {', '.join(METHODS)})")
-            for p in data:
-                if not p.exists():
-                    raise InputError(p, "no such file or folder")
-            sweeps = [p for p in data if p.suffix == ".npz"]
-            res = {}
-            parts = []
-            clouds = [p for p in data if p.suffix != ".npz"]
-            if clouds:
-                res["clouds"] = b.bench_clouds(clouds, runs=runs, methods=tuple(names),
-                                               sensor_height=sensor_height)
-                if not res["clouds"]["scans"]:
-                    raise InputError(clouds[0], "no point clouds found")
-                parts.append(b.clouds_markdown(res["clouds"]))
-            for sp in sweeps:
-                stages = {m: b.bench_sweep_stages(_load_sweep(sp, None), runs, m) for m in names}
-                res.setdefault("sweeps", {})[sp.name] = stages
-                all_stages = list(dict.fromkeys(k for st in stages.values() for k in st))
-                parts.append(f"{sp.name}: ms per stage\n\n" + b.markdown_table(
-                    ["stage"] + names, [[k] + [f"{stages[m].get(k, float('nan')):.2f}" for m in names]
-                                        for k in all_stages]))
-            text = f"Benchmark, {runs} runs after a warm-up, {header}\n\n" + "\n\n".join(parts)
-    console.print(text, highlight=False, soft_wrap=True)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "bench.md").write_text(text + "\n")
-        (out / "bench.json").write_text(json.dumps(res, indent=2, default=float))
+            names = tuple(m.strip() for m in methods.split(",") if m.strip())
+            text, res = b.run(data, runs=runs, methods=names, sensor_height=sensor_height)
+        if out is not None:
+            with atomic_output_dir(out, kind="bench") as tmp:
+                (tmp / "bench.md").write_text(text + "\n")
+                (tmp / "bench.json").write_text(json_text(res))
+    console.print(escape(text), soft_wrap=True)
+
+
+# ----------------------------------------------------------------------------- view
 
 
 @app.command()
 def view(
     directory: Path = typer.Argument(..., help="A classify (or demo) output folder."),
-    port: int = typer.Option(8765, help="Port on localhost (0: any free one)."),
+    port: int = typer.Option(8765, min=0, max=65535, help="Port on localhost (0: any free one)."),
 ):
     """Show the labelled cloud and the grid in 3-D in a browser (three.js, served on
     localhost from the package; no network). Stop with Ctrl-C.
@@ -436,7 +568,8 @@ def view(
         except OSError as exc:
             raise InputError(f"port {port}", f"cannot listen on localhost ({exc.strerror})") from None
     host, bound = server.server_address[:2]
-    console.print(f"drivable view of {directory}: open http://{host}:{bound}/ (Ctrl-C stops)")
+    console.print(f"drivable view of {escape(str(directory))}: open http://{host}:{bound}/ "
+                  "(Ctrl-C stops)")
     try:
         server.serve_forever()
     except KeyboardInterrupt:
@@ -445,108 +578,44 @@ def view(
         server.server_close()
 
 
+# ----------------------------------------------------------------------------- helpers
+
+
+def _table(title: str) -> Table:
+    table = Table(title=escape(title), show_header=True)
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    return table
+
+
+def _default_profile(data) -> str:
+    from .sweep import Sweep
+
+    return "tilting-laser" if isinstance(data, Sweep) else "lidar"
+
+
 def _load_sweep(path: Path, calibration: list[Path] | None):
     """A sweep with joint angles: its own, or its pwm through the given calibrations (which
-    win over recorded joints: the user asked for them)."""
-    from .sweep import read_sweep
+    win over recorded joints: the user asked for them). Warns where the scan plan steps a
+    joint by less than its dead band."""
+    from .calibration import load_calibrated_sweep
 
-    sweep = read_sweep(path)
-    if calibration:
-        from .calibration import apply_calibrations
-
-        sweep, small_steps = apply_calibrations(sweep, calibration)
-        for joint, count, band in small_steps:
-            name = sweep.mount.joints[joint].name
-            err_console.print(
-                f"[yellow]warning:[/] {path}: {count} of {sweep.shape[0] - 1} steps of joint "
-                f"'{name}' are smaller than its dead band ({band:g} ticks); the servo does not "
-                "move for them (thesis 4.2.2), so those scans' angles are off", highlight=False,
-                soft_wrap=True)
-        return sweep
-    if sweep.joints is None:
-        raise InputError(path, "sweep has 'pwm' but no 'joints': give --calibration FILE "
-                               "(one per joint)")
+    sweep, small_steps = load_calibrated_sweep(path, calibration)
+    for joint, count, band in small_steps:
+        name = sweep.mount.joints[joint].name
+        err_console.print(
+            f"[yellow]warning:[/] {escape(str(path))}: {count} of {sweep.shape[0] - 1} steps of "
+            f"joint '{escape(name)}' are smaller than its dead band ({band:g} ticks); the servo "
+            "does not move for them (thesis 4.2.2), so those scans' angles are off")
     return sweep
-
-
-def _simulate_drive(out: Path, seed: int, sensor_height: float) -> None:
-    from .outputs import atomic_output_dir
-    from .sim import build_scene, write_truth
-    from .sim.scanner import drive_poses, simulate_drive
-    from .sim.truth import world_cell_truth
-    from .sweep import write_npz_atomic, write_sweep
-
-    scene = build_scene("course", seed)
-    poses = drive_poses()
-    runs = simulate_drive(scene, poses, seed=seed, sensor_height=sensor_height)
-    origin = np.array([-1.0, -3.0])
-    n = 110
-    with atomic_output_dir(out) as tmp:
-        for i, (sweep, truth) in enumerate(runs):
-            write_sweep(tmp / f"sweep_{i:03d}.npz", sweep)
-            write_truth(tmp / f"sweep_{i:03d}.truth.npz", truth)
-        np.savetxt(tmp / "poses.txt", poses, fmt="%.6f", header="x y yaw (m, m, rad)")
-        write_npz_atomic(tmp / "world_truth.npz", {
-            "cell_labels": world_cell_truth(scene, origin, n), "origin": origin,
-            "resolution": np.float64(0.1)})
-        (tmp / "summary.json").write_text('{"kind": "simulated drive"}')
-    console.print(f"drive through the course: {len(runs)} sweeps, poses.txt and world_truth.npz "
-                  f"-> {out}")
-
-
-@app.command(name="map")
-def map_command(
-    sweeps: list[Path] = typer.Argument(..., help="Sweeps (.npz) or clouds, one per pose."),
-    poses: Path = typer.Option(..., help="Text file: x y yaw per sweep, or KITTI 3x4 rows."),
-    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
-    resolution: float = typer.Option(0.1, help="World cell size, metres."),
-    method: str = typer.Option("fused", help="Classifier for each sweep."),
-    calibration: list[Path] = typer.Option(None, help="Servo calibrations for pwm sweeps."),
-):
-    """Fuse sweeps taken at known robot poses into one map, with log-odds per cell (the
-    probabilistic step after Stanley's height test, thesis 2.4.1): one noisy sweep does not
-    block a cell for good.
-
-    Example: drivable map drive/sweep_*.npz --poses drive/poses.txt --out drive_map
-    """
-    import json
-
-    from .maps import LogOddsMap, read_poses, write_grid_npz, write_nav2_map
-    from .outputs import atomic_output_dir
-    from .pipeline import classify as run
-    from .viz import write_classes_png
-
-    with _user_errors():
-        pose_arr = read_poses(poses)
-        if len(pose_arr) != len(sweeps):
-            raise InputError(poses, f"{len(pose_arr)} poses for {len(sweeps)} sweeps")
-        results = [run(_load_input(p, calibration), method) for p in sweeps]
-        reach = max(r.config.grid.max_range for r in results) + 0.5
-        world = LogOddsMap.covering(pose_arr, reach, resolution)
-        for r, pose in zip(results, pose_arr):
-            world.update(r.grid.labels, r.grid.origin, r.grid.resolution, pose)
-        labels = world.labels()
-        with atomic_output_dir(out) as tmp:
-            write_nav2_map(tmp, labels, world.origin, world.resolution)
-            write_grid_npz(tmp / "grid.npz", labels, world.origin, world.resolution,
-                           {"logodds": world.logodds, "probability": world.probability,
-                            "observations": world.observed})
-            write_classes_png(tmp / "classes.png", labels, world.origin, world.resolution,
-                              sensor_xy=pose_arr[-1, :2], heading=pose_arr[-1, 2],
-                              title=f"{len(sweeps)} sweeps fused")
-            counts = np.bincount(labels.reshape(-1), minlength=4)
-            summary = {"sweeps": [str(p) for p in sweeps], "poses": pose_arr.tolist(),
-                       "method": method, "resolution": resolution,
-                       "cell_labels": {"unknown": int(counts[0]), "drivable": int(counts[1]),
-                                       "obstacle": int(counts[2])}}
-            (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
-    console.print(f"{len(sweeps)} sweeps fused into {labels.shape[0]} x {labels.shape[1]} cells: "
-                  f"{counts[1]} drivable, {counts[2]} obstacle, {counts[0]} unknown -> {out}")
 
 
 def _load_input(path: Path, calibration: list[Path] | None):
     from .io import CLOUD_SUFFIXES, read_cloud
 
+    if path.is_dir():
+        raise InputError(path, "is a folder; give a sweep .npz or a point-cloud file")
     if path.suffix.lower() == ".npz":
         return _load_sweep(path, calibration)
     if path.suffix.lower() in CLOUD_SUFFIXES:
@@ -555,117 +624,49 @@ def _load_input(path: Path, calibration: list[Path] | None):
                            f"{', '.join(CLOUD_SUFFIXES)})")
 
 
+_OUTPUT_FILES = ("point_labels.npy", "points.ply", "grid.npz", "map.yaml + map.pgm",
+                 "config.json", "summary.json")
+
+
 def _print_summary(summary: dict, out: Path, scores: dict | None = None) -> None:
-    table = Table(title=f"{Path(summary['input']).name}: {summary['method']} "
-                        f"({summary['profile']} profile)")
-    table.add_column("metric"); table.add_column("value", justify="right"); table.add_column("unit")
+    table = _table(f"{Path(summary['input']).name}: {summary['method']} "
+                   f"({summary['profile']} profile)")
     table.add_row("readings", str(summary["readings"]), "")
     for name, n in summary["reading_labels"].items():
         table.add_row(f"  {name.replace('_', ' ')}", str(n), "readings")
     for name, n in summary["cell_labels"].items():
         table.add_row(f"  {name.replace('_', ' ')}", str(n), "cells")
-    if scores:
-        for name, (value, unit) in scores.items():
-            table.add_row(name, value, unit)
+    for name, (value, unit) in (scores or {}).items():
+        table.add_row(name, value, unit)
     for stage, sec in summary["seconds"].items():
         table.add_row(f"time: {stage}", f"{1000 * sec:.1f}", "ms")
     console.print(table)
-    pics = sorted(p.name for p in out.glob("*.png"))
-    console.print(f"outputs in [bold]{out}[/]: point_labels.npy, grid.npz, map.yaml + map.pgm, "
-                  f"summary.json, {', '.join(pics)}")
+    files = list(_OUTPUT_FILES) + sorted(p.name for p in out.glob("*.png"))
+    console.print(f"outputs in [bold]{escape(str(out))}[/]: {', '.join(files)}")
 
 
-@app.command()
-def classify(
-    input: Path = typer.Argument(..., help="Sweep .npz or point cloud (.bin .npy .pcd .ply .las)."),
-    out: Path = typer.Option(..., "--out", "-o", help="Output folder (replaced only when complete)."),
-    method: str = typer.Option("fused", help="fused, variance, pca or depth."),
-    profile: str = typer.Option(None, help="tilting-laser or lidar (default: by input type)."),
-    config: Path = typer.Option(None, help="TOML/YAML/JSON file overriding the profile."),
-    calibration: list[Path] = typer.Option(None, help="Servo calibration JSON, one per joint, "
-                                           "for sweeps that carry pwm."),
-    pictures: bool = typer.Option(True, help="Write classes.png, features.png, side.png, depth.png."),
-    sensor_height: float = typer.Option(None, help="Sensor above the ground under the robot, "
-                                        "metres (e.g. 1.73 for KITTI); a sweep's mount may "
-                                        "already say."),
-):
-    """Classify a sweep or a LiDAR scan: labels per reading and per cell, a nav2 map and
-    pictures.
-
-    Examples: drivable classify sweep.npz --out result; drivable classify 000000.bin --out
-    kitti --method pca
-    """
-    from .classify import METHODS
-    from .config import load_config
-    from .outputs import atomic_output_dir, write_result
-    from .pipeline import classify as run
-    from .sweep import Sweep
-
-    with _user_errors():
-        if method not in METHODS:
-            raise InputError(method, f"unknown method (known: {', '.join(METHODS)})")
-        data = _load_input(input, calibration)
-        default = "tilting-laser" if isinstance(data, Sweep) else "lidar"
-        cfg = load_config(config, profile, default_profile=default)
-        if sensor_height is not None:
-            cfg = cfg.model_copy(update={"robot": cfg.robot.model_copy(
-                update={"sensor_height": sensor_height})})
-        result = run(data, method, config=cfg)
-        with atomic_output_dir(out) as tmp:
-            summary = write_result(result, tmp, source=str(input), pictures=pictures)
-    _print_summary(summary, out)
+def _terminate(signum, frame):
+    # SIGTERM unwinds like Ctrl-C: temporary outputs are removed on the way out
+    raise SystemExit(128 + signum)
 
 
-@app.command()
-def demo(
-    out: Path = typer.Option(Path("drivable-demo"), "--out", "-o", help="Output folder."),
-    seed: int = typer.Option(0, help="Seed of the arena and the sensor noise."),
-):
-    """The main job on the built-in default: simulate a rescue arena (a stepfield, a 15 deg
-    ramp, a bar and a cliff), classify it with the fused method, write every output and
-    score it against the simulator's truth."""
-    import time as _time
-
-    from .evaluate import cliff_edge_recall, reading_scores
-    from .outputs import atomic_output_dir, write_result
-    from .pipeline import classify as run
-    from .sim import build_scene, simulate_sweep, write_truth
-    from .sweep import write_sweep
-
-    with _user_errors():
-        t0 = _time.perf_counter()
-        sweep, truth = simulate_sweep(build_scene("arena", seed), seed=seed)
-        t_sim = _time.perf_counter() - t0
-        result = run(sweep, "fused")
-        near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= result.config.grid.max_range
-        sc = reading_scores(result.point_labels, truth.labels, near)
-        recall, pieces = cliff_edge_recall(result.grid.labels, result.grid.origin,
-                                           result.grid.resolution, truth.cliff_edges,
-                                           truth.cliff_normals,
-                                           max_range=result.config.grid.max_range)
-        result.seconds["simulation"] = t_sim
-        accuracy = {
-            "obstacle_f1": sc["obstacle"]["f1"], "obstacle_precision": sc["obstacle"]["precision"],
-            "obstacle_recall": sc["obstacle"]["recall"], "drivable_f1": sc["drivable"]["f1"],
-            "false_obstacle_rate": sc["false_obstacle_rate"], "cliff_edge_recall": recall,
-            "cliff_edge_pieces": pieces, "evaluated_readings": sc["readings"],
-        }
-        with atomic_output_dir(out) as tmp:
-            write_sweep(tmp / "arena.npz", sweep)
-            write_truth(tmp / "arena.truth.npz", truth)
-            summary = write_result(result, tmp, source="arena.npz",
-                                   extra={"accuracy_vs_truth": accuracy, "seed": seed})
-    scores = {
-        "obstacle F1 vs truth": (f"{accuracy['obstacle_f1']:.3f}", f"{sc['readings']} readings <= 3.5 m"),
-        "drivable F1 vs truth": (f"{accuracy['drivable_f1']:.3f}", ""),
-        "false obstacles": (f"{100 * accuracy['false_obstacle_rate']:.2f}", "% of drivable"),
-        "cliff edge found": (f"{100 * recall:.0f}", f"% of {pieces} pieces of 10 cm"),
-    }
-    _print_summary(summary, out, scores)
-
-
-def main() -> None:
-    app()
+def main(argv: list[str] | None = None) -> None:
+    """The console script: usage errors become one line and exit code 2, as input errors."""
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        rc = app(args=argv, standalone_mode=False, prog_name="drivable")
+    except typer.Abort:
+        err_console.print("aborted")
+        sys.exit(130)
+    except typer.TyperException as exc:  # usage errors: a bad option, a missing argument
+        ctx = getattr(exc, "ctx", None)
+        where = f"{ctx.command_path}: " if ctx is not None else ""
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        err_console.print(f"[bold red]error:[/] {escape(where + ' '.join(message.split()))}")
+        sys.exit(getattr(exc, "exit_code", 2))
+    except KeyboardInterrupt:
+        sys.exit(130)
+    sys.exit(rc if isinstance(rc, int) else 0)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,11 @@
 """Typed configuration: one model per stage, in physical units, with the thesis' defaults.
 
 Two profiles: ``tilting-laser`` (indoor sweeps of an actuated 2-D laser, thesis defaults) and
-``lidar`` (outdoor 3-D LiDAR at car height). Every value can be overridden from a TOML or
-YAML file whose tables mirror these models (``[grid]``, ``[variance]``, ...).
+``lidar`` (outdoor 3-D LiDAR at car height). Every value can be overridden from a TOML, YAML
+or JSON file whose tables mirror these models (``[grid]``, ``[variance]``, ...).
+
+The robot model (:class:`RobotConfig`) is the one home of the physical limits: the PCA's
+slope limit is ``robot.max_slope_deg`` and its step test a multiple of ``robot.max_step``.
 """
 
 from __future__ import annotations
@@ -12,20 +15,26 @@ import os
 import tomllib
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import InputError
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 class GridConfig(_Model):
-    cell_size: float = Field(0.10, gt=0, description="cell edge, m (thesis 3.4.1: 10 x 10 cm)")
-    min_points: int = Field(3, ge=1, description="fewer points in a cell -> unknown")
-    max_range: float = Field(3.5, gt=0, description="cells farther from the sensor -> out of range, m")
+    cell_size: float = Field(0.10, ge=0.005, le=100.0,
+                             description="cell edge, m (thesis 3.4.1: 10 x 10 cm)")
+    min_points: int = Field(3, ge=1, le=1_000_000, description="fewer points in a cell -> unknown")
+    max_range: float = Field(3.5, gt=0, le=10_000.0,
+                             description="cells farther from the sensor -> out of range, m")
     min_range: float = Field(0.05, ge=0, description="points closer to the sensor are ignored, m")
+    max_cells: int = Field(4_000_000, ge=1, le=100_000_000, description="larger grids are "
+                           "refused before anything is allocated (about 520 B per cell)")
 
 
 class PrefilterConfig(_Model):
@@ -42,12 +51,29 @@ class VarianceConfig(_Model):
 
 
 class PCAConfig(_Model):
-    unevenness_threshold: float = Field(1.5e-4, gt=0, description="u (eq. 3.17) under this, m^2, is flat")
-    max_slope_deg: float = Field(20.0, gt=0, le=90, description="delta (eq. 3.18) under this")
-    macro_cells: int = Field(16, ge=1, description="edge of the first macro-regions, cells")
+    unevenness_threshold: float = Field(1.5e-4, gt=0,
+                                        description="u (eq. 3.17) under this, m^2, is flat")
+    macro_cells: int = Field(16, ge=1, le=4096, description="edge of the first macro-regions, cells")
     min_points: int = Field(5, ge=3, description="fewer points in a region -> no plane")
-    max_cell_height_range: float = Field(0.06, gt=0, description="a region holding a cell whose "
-                                         "height range exceeds this (m) is split further")
+    split_step_factor: float = Field(1.0, gt=0, le=100, description="a region holding a cell "
+                                     "whose height range exceeds this times robot.max_step is "
+                                     "split further (a bar barely moves a big region's "
+                                     "covariance)")
+    line_ratio: float = Field(1e-3, gt=0, lt=1, description="points on a line: the second "
+                              "eigenvalue under this share of the largest; the normal is then "
+                              "the most vertical direction across the line")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _moved_to_robot(cls, data):
+        # the slope and step limits are the robot's (one setting, not two)
+        if isinstance(data, dict):
+            for old, new in (("max_slope_deg", "robot.max_slope_deg"),
+                             ("max_cell_height_range", "robot.max_step (times "
+                                                       "pca.split_step_factor)")):
+                if old in data:
+                    raise ValueError(f"pca.{old} is now {new}")
+        return data
 
 
 class DepthEdgeConfig(_Model):
@@ -57,16 +83,26 @@ class DepthEdgeConfig(_Model):
     relative_threshold: float = Field(0.15, ge=0, description="... and above this share of the "
                                       "range, so that range noise (1 % of it) makes no edges")
     forward_only: bool = Field(True, description="only beams that look forward and down")
+    drop_max_gap: float = Field(0.5, gt=0, le=100, description="a drop's edge lies within "
+                                "this far beyond the last point on the ground, m")
+    drop_echo_share: float = Field(0.9, gt=0, le=1, description="a missing echo counts as a "
+                                   "drop only where the ground would lie within this share "
+                                   "of the scanner's range")
+    range_image_columns: int = Field(2048, ge=16, le=65536, description="azimuth bins of a "
+                                     "LiDAR range image")
+    ring_bins: int = Field(64, ge=2, le=1024, description="elevation bins for a LiDAR cloud "
+                           "whose rings cannot be told from the point order")
 
 
 class RobotConfig(_Model):
-    max_step: float = Field(0.06, gt=0, description="highest step the robot climbs, m")
-    max_slope_deg: float = Field(20.0, gt=0, le=90, description="steepest slope it drives, deg")
+    max_step: float = Field(0.06, gt=0, le=10, description="highest step the robot climbs, m")
+    max_slope_deg: float = Field(20.0, gt=0, le=90, description="steepest slope it drives, deg "
+                                 "(also the PCA's limit on delta, eq. 3.18)")
     seed_radius: float = Field(1.0, gt=0, description="cells this close to the sensor seed "
                                "the reachable ground, m")
-    sensor_height: float | None = Field(None, description="sensor above the ground the robot "
-                                        "stands on, m; seeds only ground at that height "
-                                        "(None: a sweep's mount says, else any)")
+    sensor_height: float | None = Field(None, gt=0, le=100, description="sensor above the "
+                                        "ground the robot stands on, m; seeds only ground at "
+                                        "that height (None: a sweep's mount says, else any)")
 
 
 class FusedConfig(_Model):
@@ -74,12 +110,15 @@ class FusedConfig(_Model):
                                          "drivable cell's plane is an obstacle, m")
     ground_tolerance: float = Field(0.0, ge=0, description="a point of an obstacle cell this "
                                     "close to the neighbours' plane is drivable, m")
-    ground_reference_cells: float = Field(5.0, gt=0, description="how far the reachable "
-                                          "ground reaches to judge a point's height, cells")
-    fill_gap_cells: int = Field(2, ge=0, description="an empty cell takes its region's plane "
-                                "only between observed cells at most this far apart, cells")
-    bridge_gap_cells: float = Field(0.0, ge=0, description="reachable ground reaches across "
-                                    "unseen gaps this wide, cells (0: only through neighbours)")
+    ground_reference_cells: float = Field(5.0, gt=0, le=1000, description="how far the "
+                                          "reachable ground reaches to judge a point's height, "
+                                          "cells")
+    fill_gap_cells: int = Field(2, ge=0, le=1000, description="an empty cell takes its "
+                                "region's plane only between observed cells at most this far "
+                                "apart, cells")
+    bridge_gap_cells: float = Field(0.0, ge=0, le=1000, description="reachable ground reaches "
+                                    "across unseen gaps this wide, cells (0: only through "
+                                    "neighbours)")
     depth_edges: bool = Field(True, description="use the depth-image edges (thesis 3.4.3)")
     drop_detection: bool = Field(True, description="find drops across depth-image rows too")
     reachability: bool = Field(True, description="ground not reachable from the robot within "
@@ -87,7 +126,7 @@ class FusedConfig(_Model):
 
 
 class Config(_Model):
-    profile: str = "tilting-laser"
+    profile: Literal["tilting-laser", "lidar"] = "tilting-laser"
     grid: GridConfig = GridConfig()
     prefilter: PrefilterConfig = PrefilterConfig()
     variance: VarianceConfig = VarianceConfig()
@@ -103,8 +142,9 @@ PROFILES: dict[str, dict] = {
         "grid": {"cell_size": 0.4, "max_range": 60.0, "min_range": 2.5, "min_points": 2},
         "prefilter": {"median_3x3": False},
         "variance": {"variance_threshold": 0.01, "height_diff_threshold": 0.3},
-        "pca": {"unevenness_threshold": 0.004, "max_slope_deg": 20.0, "macro_cells": 8,
-                "min_points": 4, "max_cell_height_range": 0.3},
+        # a 0.4 m cell on a kerb or a slope spans more height than the robot's step
+        "pca": {"unevenness_threshold": 0.004, "macro_cells": 8, "min_points": 4,
+                "split_step_factor": 1.2},
         "depth": {"threshold": 1.0, "relative_threshold": 0.1},
         "robot": {"max_step": 0.25, "max_slope_deg": 20.0, "seed_radius": 10.0},
         "fused": {"point_obstacle_height": 0.25, "ground_tolerance": 0.10, "bridge_gap_cells": 6.0,
@@ -125,7 +165,7 @@ def _merge(base: dict, over: dict) -> dict:
 def make_config(profile: str = "tilting-laser", overrides: dict | None = None,
                 source: object = "config") -> Config:
     """The profile's configuration with ``overrides`` (nested dict) applied."""
-    if profile not in PROFILES:
+    if not isinstance(profile, str) or profile not in PROFILES:
         raise InputError(source, f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
     data = _merge(Config().model_dump(), PROFILES[profile])
     data["profile"] = profile
@@ -134,36 +174,57 @@ def make_config(profile: str = "tilting-laser", overrides: dict | None = None,
     try:
         return Config.model_validate(data)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
-        raise InputError(source, f"invalid setting {where}: {first['msg']}") from None
+        raise InputError(source, validation_message(exc)) from None
+
+
+def validation_message(exc: ValidationError) -> str:
+    """One line from pydantic's error: where, what, and the allowed range."""
+    first = exc.errors()[0]
+    where = ".".join(str(p) for p in first["loc"])
+    msg = first["msg"]
+    if first.get("input") is not None and first["type"] not in ("extra_forbidden", "missing"):
+        msg += f", got {first['input']!r}"[:80]
+    return f"invalid setting {where}: {msg}" if where else f"invalid settings: {msg}"
 
 
 def load_config(path: str | os.PathLike | None, profile: str | None = None,
                 default_profile: str = "tilting-laser") -> Config:
-    """Read a TOML (or YAML, where PyYAML is installed) config file over a profile. A
-    ``profile`` key in the file picks the profile unless ``profile`` is given."""
+    """Read a TOML, YAML or JSON config file over a profile. A ``profile`` key in the file
+    picks the profile unless ``profile`` is given."""
     overrides: dict = {}
     if path is not None:
         path = Path(path)
         if not path.is_file():
             raise InputError(path, "no such config file")
-        text = path.read_text()
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise InputError(path, "config is not UTF-8 text") from None
+        except OSError as exc:
+            raise InputError(path, f"cannot read config ({exc.strerror})") from None
         try:
             if path.suffix.lower() in (".yaml", ".yml"):
-                try:
-                    import yaml
-                except ImportError:
-                    raise InputError(path, "YAML config needs PyYAML (or use TOML)") from None
+                import yaml
+
                 overrides = yaml.safe_load(text) or {}
             elif path.suffix.lower() == ".json":
                 overrides = json.loads(text)
             else:
                 overrides = tomllib.loads(text)
-        except (tomllib.TOMLDecodeError, json.JSONDecodeError, ValueError) as exc:
-            raise InputError(path, f"cannot parse config ({exc})") from None
+        except (tomllib.TOMLDecodeError, json.JSONDecodeError, ValueError, RecursionError) as exc:
+            raise InputError(path, f"cannot parse config ({_first_line(exc)})") from None
+        except Exception as exc:  # yaml.YAMLError
+            raise InputError(path, f"cannot parse config ({_first_line(exc)})") from None
         if not isinstance(overrides, dict):
             raise InputError(path, "config must be a table of settings")
+    if profile is not None and profile not in PROFILES:
+        raise InputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
     chosen = profile or overrides.pop("profile", None) or default_profile
     overrides.pop("profile", None)
     return make_config(chosen, overrides, source=path or "config")
+
+
+def _first_line(exc: BaseException) -> str:
+    # YAML errors repeat the file name and span lines; keep what says where and what
+    text = " ".join(str(exc).replace(f'in "{getattr(exc, "filename", "")}"', "").split())
+    return text[:160] or type(exc).__name__

@@ -1,9 +1,17 @@
-"""Scores of predictions against truth: per reading and per cliff edge."""
+"""Scores of predictions against truth: per reading, per cliff edge, per distance band, and
+SemanticKITTI ground as the Patchwork evaluations compute it; and finding the prediction,
+the truth and the scan behind each frame on disk."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 
+from .errors import InputError
+from .grid import GridSpec
+from .io.npz import read_npy, read_npz
 from .labels import Label
 
 
@@ -52,7 +60,7 @@ def cliff_edge_recall(cell_labels: np.ndarray, origin, resolution: float, edges:
     ``observed_only``: count only pieces whose near-side strip holds a cell that is not
     unknown (a piece in a shadow, never seen, cannot be found by any method)."""
     found = total = 0
-    h, w = cell_labels.shape
+    spec = GridSpec((float(origin[0]), float(origin[1])), float(resolution), cell_labels.shape)
     for (a, b), n in zip(np.asarray(edges, float), np.asarray(normals, float)):
         length = float(np.linalg.norm(b - a))
         k = max(int(np.floor(length / piece)), 1)
@@ -64,10 +72,7 @@ def cliff_edge_recall(cell_labels: np.ndarray, origin, resolution: float, edges:
             s = np.linspace(-piece / 2, piece / 2, 5)
             t = np.linspace(0.0, reach, 7)
             pts = c + s[:, None, None] * along + t[None, :, None] * n
-            pts = pts.reshape(-1, 2)
-            col = np.floor((pts[:, 0] - origin[0]) / resolution).astype(int)
-            row = np.floor((pts[:, 1] - origin[1]) / resolution).astype(int)
-            ok = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+            row, col, ok = spec.cell_index(pts.reshape(-1, 2))
             strip = cell_labels[row[ok], col[ok]]
             if observed_only and np.all(strip == Label.UNKNOWN):
                 continue
@@ -77,7 +82,7 @@ def cliff_edge_recall(cell_labels: np.ndarray, origin, resolution: float, edges:
     return (found / total if total else float("nan")), total
 
 
-# SemanticKITTI (ECOSYSTEM.md section 5): ground classes of the Patchwork evaluations
+# SemanticKITTI: ground classes of the Patchwork evaluations
 KITTI_GROUND = (40, 44, 48, 49, 60, 72)  # road, parking, sidewalk, other-ground, lane-marking, terrain
 KITTI_VEGETATION = 70
 KITTI_UNLABELED, KITTI_OUTLIER = 0, 1
@@ -86,10 +91,6 @@ PATCHWORK_VEGETATION_Z = -1.73 * 3 / 4  # -1.2975 m
 
 def read_kitti_labels(path) -> np.ndarray:
     """Semantic ids (low 16 bits) of a SemanticKITTI ``.label`` file."""
-    from pathlib import Path
-
-    from .errors import InputError
-
     path = Path(path)
     size = path.stat().st_size if path.exists() else -1
     if size < 0:
@@ -99,15 +100,13 @@ def read_kitti_labels(path) -> np.ndarray:
     return (np.fromfile(path, dtype="<u4") & 0xFFFF).astype(np.int64)
 
 
-def kitti_ground_scores(pred_ground: np.ndarray, semantic: np.ndarray, z: np.ndarray | None = None,
-                        protocol: str = "patchwork++") -> dict:
-    """Ground precision, recall and F1 (in %) of one frame as the peers compute them.
+def kitti_ground_truth(semantic: np.ndarray, z: np.ndarray | None, protocol: str):
+    """True ground and the points left out, per point, by the peers' rules.
 
     ``patchwork++`` (url-kaist/patchwork-plusplus): ground = road, parking, sidewalk,
-    other-ground, lane-marking, terrain; vegetation, unlabeled and outlier points are dropped
-    from the estimate. ``patchwork`` (LimHyungTae/patchwork): the same plus vegetation below
-    z = -1.2975 m as ground; unlabeled and outlier points dropped from the estimate."""
-    pred_ground = np.asarray(pred_ground, bool)
+    other-ground, lane-marking, terrain; vegetation, unlabeled and outlier points are left
+    out. ``patchwork`` (LimHyungTae/patchwork): the same plus vegetation below z = -1.2975 m
+    as ground; unlabeled and outlier points left out."""
     gt = np.isin(semantic, KITTI_GROUND)
     ignore = np.isin(semantic, (KITTI_UNLABELED, KITTI_OUTLIER))
     if protocol == "patchwork++":
@@ -118,6 +117,15 @@ def kitti_ground_scores(pred_ground: np.ndarray, semantic: np.ndarray, z: np.nda
         gt = gt | ((semantic == KITTI_VEGETATION) & (z < PATCHWORK_VEGETATION_Z))
     else:
         raise ValueError(f"unknown protocol {protocol!r} (patchwork, patchwork++)")
+    return gt, ignore
+
+
+def kitti_ground_scores(pred_ground: np.ndarray, semantic: np.ndarray, z: np.ndarray | None = None,
+                        protocol: str = "patchwork++") -> dict:
+    """Ground precision, recall and F1 (in %) of one frame as the peers compute them (see
+    :func:`kitti_ground_truth`): left-out points do not count as estimated ground."""
+    pred_ground = np.asarray(pred_ground, bool)
+    gt, ignore = kitti_ground_truth(semantic, z, protocol)
     tp = int(np.sum(pred_ground & gt))
     est = int(np.sum(pred_ground & ~ignore))
     n_gt = int(gt.sum())
@@ -170,13 +178,7 @@ def evaluate_kitti(pred: np.ndarray, semantic: np.ndarray, points: np.ndarray | 
     ground = pred == Label.DRIVABLE
     out = {"kind": "semantickitti", "protocol": protocol,
            "ground": kitti_ground_scores(ground, semantic, z, protocol)}
-    ignore = np.isin(semantic, (KITTI_UNLABELED, KITTI_OUTLIER))
-    if protocol == "patchwork++":
-        ignore |= semantic == KITTI_VEGETATION
-        gt_ground = np.isin(semantic, KITTI_GROUND)
-    else:
-        gt_ground = np.isin(semantic, KITTI_GROUND) | ((semantic == KITTI_VEGETATION)
-                                                      & (z < PATCHWORK_VEGETATION_Z))
+    gt_ground, ignore = kitti_ground_truth(semantic, z, protocol)
     keep = ~ignore
     ob = binary_scores((pred == Label.OBSTACLE)[keep], (~gt_ground)[keep])
     out["obstacle"] = {k: (100.0 * v if k in ("precision", "recall", "f1", "iou") else v)
@@ -206,3 +208,129 @@ def mean_over_frames(frames: dict) -> dict:
     return {"sequences": per_seq,
             "mean": {k: float(np.nanmean([v[k] for v in per_seq.values()])) for k in keys},
             "n_frames": len(frames)}
+
+
+# ----------------------------------------------------------------------------- files
+
+PROTOCOLS = ("patchwork++", "patchwork")
+
+
+def check_labels(labels: np.ndarray, source) -> np.ndarray:
+    """Per-reading predictions must be a 1-D integer array of the labels 0-3."""
+    if labels.ndim != 1 or labels.dtype.kind not in "iu":
+        raise InputError(source, f"labels must be a 1-D integer array, got {labels.dtype} "
+                                 f"{labels.shape}")
+    if labels.size and (labels.min() < 0 or labels.max() > max(Label)):
+        bad = labels[(labels < 0) | (labels > max(Label))]
+        raise InputError(source, f"{bad.size} labels are not 0-3 (e.g. {int(bad[0])}): "
+                                 "0 unknown, 1 drivable, 2 obstacle, 3 out of range")
+    return labels
+
+
+def load_prediction(pred: Path, stem: str | None = None):
+    """Per-reading labels from a ``point_labels.npy`` or a ``classify`` folder (or, for many
+    frames, ``PRED/STEM/point_labels.npy`` or ``PRED/STEM.npy``), the folder's grid (labels,
+    origin, resolution) where it has one, and the folder."""
+    pred = Path(pred)
+    if stem is not None:
+        for cand in (pred / stem / "point_labels.npy", pred / f"{stem}.npy",
+                     pred / stem / f"{stem}.npy"):
+            if cand.is_file():
+                pred = cand if cand.name != "point_labels.npy" else cand.parent
+                break
+        else:
+            raise InputError(pred, f"no prediction for frame {stem} (looked for {stem}/"
+                                   f"point_labels.npy and {stem}.npy)")
+    folder = pred if pred.is_dir() else None
+    path = pred / "point_labels.npy" if folder else pred
+    if not path.is_file():
+        raise InputError(path, "no such prediction file")
+    labels = check_labels(read_npy(path), path)
+    grid = None
+    if folder is not None and (folder / "grid.npz").is_file():
+        z = read_npz(folder / "grid.npz")
+        try:
+            grid = {"labels": np.asarray(z["labels"]), "origin": np.asarray(z["origin"], float),
+                    "resolution": float(z["resolution"])}
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(folder / "grid.npz", f"not a drivable grid ({exc})") from None
+        if grid["labels"].ndim != 2 or grid["origin"].shape != (2,):
+            raise InputError(folder / "grid.npz", "not a drivable grid (labels H x W, origin x, y)")
+    return labels, grid, folder
+
+
+def read_summary(folder: Path) -> dict | None:
+    """A prediction folder's ``summary.json``, None where there is none."""
+    path = folder / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+        raise InputError(path, f"not a drivable summary ({type(exc).__name__})") from None
+    if not isinstance(data, dict):
+        raise InputError(path, "not a drivable summary (not a JSON object)")
+    return data
+
+
+def scan_points_for(label_path: Path, folder: Path | None, cloud: Path | None):
+    """The scan's points, for distance bands: ``cloud`` (a file, or a folder with STEM.bin),
+    the input named in the prediction's ``summary.json``, or the ``.bin`` beside the label
+    (or, in the SemanticKITTI layout, ``../velodyne/STEM.bin``). None if none is there."""
+    from .io import read_cloud
+
+    stem = label_path.stem
+    cands = []
+    if cloud is not None:
+        cands += [cloud] if cloud.is_file() else [cloud / f"{stem}.bin"]
+    summary = read_summary(folder) if folder is not None else None
+    if summary and isinstance(summary.get("input"), str):
+        cands.append(Path(summary["input"]))
+    cands += [label_path.with_suffix(".bin"), label_path.parent.parent / "velodyne" / f"{stem}.bin"]
+    for c in cands:
+        if c.is_file() and c.suffix.lower() == ".bin":
+            return read_cloud(c).points
+    return None
+
+
+def evaluate_paths(pred: Path, truth: Path, protocol: str = "patchwork++",
+                   cloud: Path | None = None) -> dict:
+    """Scores of a prediction (file or folder) against a simulator truth, a SemanticKITTI
+    ``.label`` or a folder of them (means per frame, then per sequence)."""
+    from .sim import read_truth
+
+    pred, truth = Path(pred), Path(truth)
+    if protocol not in PROTOCOLS:
+        raise InputError(protocol, f"protocol must be one of {', '.join(PROTOCOLS)}")
+    if truth.is_dir():
+        labels = sorted(truth.rglob("*.label"))
+        if not labels:
+            raise InputError(truth, "folder holds no .label files")
+    elif truth.suffix == ".npz":
+        tr = read_truth(truth)
+        labels_pred, grid, _ = load_prediction(pred)
+        if labels_pred.size != tr.labels.size:
+            raise InputError(pred, f"{labels_pred.size} predictions for {tr.labels.size} "
+                                   "readings of the truth")
+        return evaluate_sim(labels_pred, tr, grid)
+    elif truth.suffix == ".label":
+        labels = [truth]
+    elif not truth.exists():
+        raise InputError(truth, "no such file")
+    else:
+        raise InputError(truth, "truth must be a .truth.npz, a .label or a folder of them")
+    frames = {}
+    for lab in labels:
+        semantic = read_kitti_labels(lab)
+        lp, _, folder = load_prediction(pred, None if len(labels) == 1 else lab.stem)
+        if lp.size != semantic.size:
+            raise InputError(lab, f"{semantic.size} labels but {lp.size} predictions")
+        pts = scan_points_for(lab, folder, cloud)
+        if pts is not None and len(pts) != lp.size:
+            pts = None  # not this frame's scan
+        if protocol == "patchwork" and pts is None:
+            raise InputError(lab, "the patchwork protocol needs the scan: give --cloud")
+        seq = lab.parent.parent.name if lab.parent.name == "labels" else "all"
+        frames[(seq, lab.stem)] = evaluate_kitti(lp, semantic, pts, protocol)
+    return {"kind": "semantickitti", "protocol": protocol,
+            "frames": {f"{s}/{f}": r for (s, f), r in frames.items()}, **mean_over_frames(frames)}

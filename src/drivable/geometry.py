@@ -1,8 +1,8 @@
 """Kinematics of an actuated 2-D laser scanner (thesis 3.2).
 
-The generic matrices of thesis 3.2.1 (``R_X``, ``R_Y``, ``R_Z``, ``T``), the
-laser point of eq. 3.1, and a revolute joint chain that generalises the
-"Umkehr-Matrizen" of eqs. 3.2-3.4::
+This module owns the mount (a chain of revolute joints), the rotations about the axes of
+thesis 3.2.1 (``R_X``, ``R_Y``, ``R_Z``), the beam directions of the laser point of eq. 3.1,
+and the chain that generalises the "Umkehr-Matrizen" of eqs. 3.2-3.4::
 
     p = prod_i [ T(c_i) R_axis_i(theta_i) T(-c_i) ] p_L       (outermost joint first)
 
@@ -17,42 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._kernels import assemble_kernel
+from ._assembly_kernel import assemble_kernel
 from .errors import InputError
 
 AXES = ("x", "y", "z")
-
-
-def rot_x(gamma: float) -> np.ndarray:
-    """4x4 rotation about the x axis (thesis 3.2.1, ``R_X``)."""
-    c, s = np.cos(gamma), np.sin(gamma)
-    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
-
-
-def rot_y(beta: float) -> np.ndarray:
-    """4x4 rotation about the y axis (thesis 3.2.1, ``R_Y``)."""
-    c, s = np.cos(beta), np.sin(beta)
-    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
-
-
-def rot_z(alpha: float) -> np.ndarray:
-    """4x4 rotation about the z axis (thesis 3.2.1, ``R_Z``)."""
-    c, s = np.cos(alpha), np.sin(alpha)
-    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-
-
-def translation(t) -> np.ndarray:
-    """4x4 translation ``T(t_x, t_y, t_z)`` (thesis 3.2.1)."""
-    m = np.eye(4)
-    m[:3, 3] = t
-    return m
-
-
-def laser_point(d, phi) -> np.ndarray:
-    """Homogeneous point of a reading in the laser frame, ``(d cos phi, d sin phi, 0, 1)`` (eq. 3.1)."""
-    d = np.asarray(d, dtype=np.float64)
-    phi = np.asarray(phi, dtype=np.float64)
-    return np.stack([d * np.cos(phi), d * np.sin(phi), np.zeros_like(d), np.ones_like(d)], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -99,8 +67,8 @@ class Mount:
         """Parse the sweep file's ``mount`` JSON; raise :class:`InputError` naming ``source``."""
         try:
             data = json.loads(text)
-        except (json.JSONDecodeError, TypeError) as exc:
-            raise InputError(source, f"mount is not valid JSON ({exc})") from None
+        except (json.JSONDecodeError, TypeError, RecursionError) as exc:
+            raise InputError(source, f"mount is not valid JSON ({type(exc).__name__})") from None
         if not isinstance(data, dict) or not isinstance(data.get("joints"), list):
             raise InputError(source, "mount JSON must be an object with a 'joints' list")
         joints = []
@@ -149,19 +117,20 @@ def pan_tilt_mount(r_z: float = 0.03, r_y: float = 0.04, sensor_height: float | 
     )
 
 
-MOUNT_PRESETS = {"roll-tilt": roll_tilt_mount, "pan-tilt": pan_tilt_mount}
-
-
-def _axis_rotations(axis: str, theta: np.ndarray) -> np.ndarray:
-    """Batched 3x3 rotations ``[S, 3, 3]`` about one axis, right-hand rule (thesis 3.2.1)."""
+def axis_rotation(axis: str, theta) -> np.ndarray:
+    """Rotations ``[..., 3, 3]`` about the ``x``, ``y`` or ``z`` axis by ``theta`` (radians,
+    any shape), right-hand rule: the 3x3 parts of ``R_X``, ``R_Y``, ``R_Z`` (thesis 3.2.1)."""
+    theta = np.asarray(theta, dtype=np.float64)
     c, s = np.cos(theta), np.sin(theta)
     one, zero = np.ones_like(theta), np.zeros_like(theta)
     if axis == "x":
         rows = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
     elif axis == "y":
         rows = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
-    else:
+    elif axis == "z":
         rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
+    else:
+        raise ValueError(f"axis must be x, y or z, not {axis!r}")
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
@@ -177,7 +146,7 @@ def chain_transforms(mount: Mount, joints: np.ndarray) -> tuple[np.ndarray, np.n
     rot = np.broadcast_to(np.eye(3), (n_scans, 3, 3)).copy()
     trans = np.zeros((n_scans, 3))
     for i, joint in enumerate(mount.joints):
-        r_i = _axis_rotations(joint.axis, joints[:, i])
+        r_i = axis_rotation(joint.axis, joints[:, i])
         c = np.asarray(joint.offset, dtype=np.float64)
         t_i = c - r_i @ c
         # [R|t] [R_i|t_i] = [R R_i | R t_i + t]
@@ -186,43 +155,31 @@ def chain_transforms(mount: Mount, joints: np.ndarray) -> tuple[np.ndarray, np.n
     return rot, trans
 
 
-def assemble_points(
-    ranges: np.ndarray,
-    beam_angles: np.ndarray,
-    rot: np.ndarray,
-    trans: np.ndarray,
-    valid: np.ndarray | None = None,
-    limits: tuple[float, float] | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """3-D points of the valid readings of an ``[S, B]`` depth image: those where ``valid``,
-    or (compiled, one pass) those with ``limits[0] < d <= limits[1]``.
+def beam_directions(rot: np.ndarray, beam_angles: np.ndarray) -> np.ndarray:
+    """Unit direction ``[S, B, 3]`` of each beam in the cloud frame.
 
-    Since ``p_L`` has z = 0 (eq. 3.1), ``p = d (cos phi R[:,0] + sin phi R[:,1]) + t``:
-    a per-scan pair of columns, no 4x4 product per reading. Returns ``points [N, 3]``
-    (float64, metres) and ``index [N]`` (int64), the row-major reading index ``s * B + b``
-    of each point.
+    The laser point of eq. 3.1, ``p_L = (d cos phi, d sin phi, 0)``, turned by the scan's
+    rotation ``rot [S, 3, 3]``: ``cos phi R[:, 0] + sin phi R[:, 1]``.
     """
-    ranges = np.asarray(ranges)
-    n_scans, n_beams = ranges.shape
-    if limits is not None and valid is None:
-        compiled = assemble_kernel(ranges, *limits, np.asarray(beam_angles, np.float64), rot, trans)
-        if compiled is not None:
-            return compiled
-        with np.errstate(invalid="ignore"):
-            valid = (ranges > limits[0]) & (ranges <= limits[1]) & np.isfinite(ranges)
-    if valid is None:
-        valid = np.isfinite(ranges)
-    index = np.flatnonzero(valid)
-    scan = index // n_beams
-    beam = index - scan * n_beams
-    d = ranges.reshape(-1)[index].astype(np.float64)
-    dc = d * np.cos(beam_angles)[beam]
-    ds = d * np.sin(beam_angles)[beam]
-    points = np.empty((index.size, 3))
-    for k in range(3):
-        # one coordinate at a time keeps temporaries at N floats
-        col = points[:, k]
-        np.multiply(rot[scan, k, 0], dc, out=col)
-        col += rot[scan, k, 1] * ds
-        col += trans[scan, k]
-    return points, index
+    phi = np.asarray(beam_angles, np.float64)
+    return (np.cos(phi)[None, :, None] * rot[:, None, :, 0]
+            + np.sin(phi)[None, :, None] * rot[:, None, :, 1])
+
+
+def assemble_points(ranges: np.ndarray, beam_angles: np.ndarray, rot: np.ndarray,
+                    trans: np.ndarray, limits: tuple[float, float]):
+    """3-D points of the readings ``limits[0] < d <= limits[1]`` of an ``[S, B]`` depth image,
+    in one compiled pass.
+
+    Since ``p_L`` has z = 0 (eq. 3.1), ``p = d (cos phi R[:, 0] + sin phi R[:, 1]) + t``: a
+    per-scan pair of columns, no 4x4 product per reading (eqs. 3.2-3.4).
+
+    Returns
+    -------
+    points : ``[N, 3]`` float64, metres.
+    index : ``[N]`` int64, the row-major reading index ``s * B + b`` of each point.
+    """
+    phi = np.asarray(beam_angles, np.float64)
+    return assemble_kernel(np.ascontiguousarray(ranges), float(limits[0]), float(limits[1]),
+                           np.cos(phi), np.sin(phi), np.ascontiguousarray(rot, np.float64),
+                           np.ascontiguousarray(trans, np.float64))

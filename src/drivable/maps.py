@@ -1,4 +1,5 @@
-"""Grid files: the nav2 / ROS map_server map (``map.yaml`` + ``map.pgm``) and ``grid.npz``.
+"""Maps: the nav2 / ROS map_server map (``map.yaml`` + ``map.pgm``), ``grid.npz``, robot
+poses, and the log-odds map that fuses many sweeps.
 
 nav2 (``nav2_map_server`` ``loadMapFromFile``): ``occ = 1 - value / 255``; ``occ >
 occupied_thresh`` is occupied (100), ``occ < free_thresh`` free (0), anything else unknown
@@ -15,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .geometry import axis_rotation
+from .grid import GridSpec, check_grid_size
 from .labels import Label
 
 FREE, OCCUPIED, UNKNOWN = 254, 0, 205
@@ -32,16 +35,14 @@ def labels_to_pgm_values(labels: np.ndarray) -> np.ndarray:
 
 def write_nav2_map(directory: str | os.PathLike, labels: np.ndarray, origin, resolution: float,
                    name: str = "map") -> tuple[Path, Path]:
-    """Write ``NAME.pgm`` (binary P5) and ``NAME.yaml`` into ``directory``."""
+    """Write ``NAME.pgm`` (binary P5, through Pillow) and ``NAME.yaml`` into ``directory``."""
+    from PIL import Image
+
     directory = Path(directory)
-    img = labels_to_pgm_values(labels)
-    h, w = img.shape
     pgm = directory / f"{name}.pgm"
-    with open(pgm, "wb") as fh:
-        fh.write(f"P5\n# drivable\n{w} {h}\n255\n".encode("ascii"))
-        fh.write(img.tobytes())
-    yaml = directory / f"{name}.yaml"
-    yaml.write_text(
+    Image.fromarray(labels_to_pgm_values(labels), mode="L").save(pgm, format="PPM")
+    yaml_path = directory / f"{name}.yaml"
+    yaml_path.write_text(
         f"image: {pgm.name}\n"
         "mode: trinary\n"
         f"resolution: {float(resolution):.6f}\n"
@@ -50,51 +51,42 @@ def write_nav2_map(directory: str | os.PathLike, labels: np.ndarray, origin, res
         f"occupied_thresh: {OCCUPIED_THRESH}\n"
         f"free_thresh: {FREE_THRESH}\n"
     )
-    return yaml, pgm
-
-
-def _read_pgm(path: Path) -> np.ndarray:
-    data = path.read_bytes()
-    tokens, pos = [], 0
-    while len(tokens) < 4:
-        while pos < len(data) and data[pos:pos + 1].isspace():
-            pos += 1
-        if data[pos:pos + 1] == b"#":
-            pos = data.index(b"\n", pos) + 1
-            continue
-        end = pos
-        while end < len(data) and not data[end:end + 1].isspace():
-            end += 1
-        tokens.append(data[pos:end].decode("ascii"))
-        pos = end
-    magic, w, h, maxval = tokens[0], int(tokens[1]), int(tokens[2]), int(tokens[3])
-    if magic != "P5" or maxval != 255:
-        raise InputError(path, f"only 8-bit binary PGM (P5) is read, got {magic} max {maxval}")
-    body = data[pos + 1: pos + 1 + w * h]
-    if len(body) != w * h:
-        raise InputError(path, "PGM is truncated")
-    return np.frombuffer(body, np.uint8).reshape(h, w)
+    return yaml_path, pgm
 
 
 def read_nav2_map(yaml_path: str | os.PathLike) -> tuple[np.ndarray, dict]:
     """Load a map as nav2's ``loadMapFromFile`` does (trinary mode): an int8 occupancy grid
     ``[H, W]`` with row 0 at the origin (lowest y): 0 free, 100 occupied, -1 unknown."""
+    import yaml
+    from PIL import Image, UnidentifiedImageError
+
     yaml_path = Path(yaml_path)
-    meta: dict = {}
-    for line in yaml_path.read_text().splitlines():
-        if ":" in line and not line.lstrip().startswith("#"):
-            key, value = line.split(":", 1)
-            meta[key.strip()] = value.strip()
-    img = _read_pgm(yaml_path.parent / meta["image"])
-    negate = meta.get("negate", "0") in ("1", "true", "True")
+    try:
+        meta = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(yaml_path, "no such map file") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise InputError(yaml_path, f"not a map YAML ({type(exc).__name__})") from None
+    try:
+        image = yaml_path.parent / meta["image"]
+        resolution = float(meta["resolution"])
+        origin = [float(v) for v in meta["origin"]]
+        occupied, free = float(meta["occupied_thresh"]), float(meta["free_thresh"])
+        negate = bool(meta.get("negate", 0))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(yaml_path, f"map YAML lacks a valid {exc}") from None
+    try:
+        with Image.open(image) as im:
+            img = np.asarray(im.convert("L"))
+    except (FileNotFoundError, UnidentifiedImageError, OSError) as exc:
+        raise InputError(image, f"cannot read the map image ({type(exc).__name__})") from None
     occ = img.astype(np.float64) / 255.0
     if not negate:
         occ = 1.0 - occ
     grid = np.full(img.shape, -1, np.int8)
-    grid[occ > float(meta["occupied_thresh"])] = 100
-    grid[occ < float(meta["free_thresh"])] = 0
-    origin = [float(v) for v in meta["origin"].strip("[]").split(",")]
-    return grid[::-1].copy(), {"resolution": float(meta["resolution"]), "origin": origin}
+    grid[occ > occupied] = 100
+    grid[occ < free] = 0
+    return grid[::-1].copy(), {"resolution": resolution, "origin": origin}
 
 
 def write_grid_npz(path: str | os.PathLike, labels: np.ndarray, origin, resolution: float,
@@ -118,8 +110,12 @@ def read_poses(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such poses file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(path, "poses file is not UTF-8 text") from None
     poses = []
-    for n, line in enumerate(path.read_text().splitlines(), 1):
+    for n, line in enumerate(text.splitlines(), 1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
@@ -150,42 +146,45 @@ class LogOddsMap:
     """A world grid of log-odds of "obstacle", fused from labelled grids at robot poses, so
     that one noisy sweep does not block a cell for good."""
 
-    def __init__(self, origin, resolution: float, shape, *, l_occupied=L_OCCUPIED,
-                 l_free=L_FREE, clamp=L_CLAMP):
-        self.origin = (float(origin[0]), float(origin[1]))
-        self.resolution = float(resolution)
-        self.shape = tuple(int(v) for v in shape)
-        self.logodds = np.zeros(self.shape)
-        self.observed = np.zeros(self.shape, np.int32)
+    def __init__(self, spec: GridSpec, *, l_occupied=L_OCCUPIED, l_free=L_FREE, clamp=L_CLAMP):
+        self.spec = spec
+        self.logodds = np.zeros(spec.shape)
+        self.observed = np.zeros(spec.shape, np.int32)
         self.l_occupied, self.l_free, self.clamp = l_occupied, l_free, clamp
 
+    @property
+    def origin(self):
+        return self.spec.origin
+
+    @property
+    def resolution(self):
+        return self.spec.resolution
+
+    @property
+    def shape(self):
+        return self.spec.shape
+
     @classmethod
-    def covering(cls, poses: np.ndarray, reach: float, resolution: float, **kw) -> "LogOddsMap":
+    def covering(cls, poses: np.ndarray, reach: float, resolution: float, source="poses",
+                 **kw) -> "LogOddsMap":
+        """A map covering every pose's surroundings within ``reach`` metres; refused before
+        allocating when it would be too large (:func:`~drivable.grid.check_grid_size`)."""
         lo = np.floor((poses[:, :2].min(axis=0) - reach) / resolution) * resolution
         hi = np.ceil((poses[:, :2].max(axis=0) + reach) / resolution) * resolution
-        shape = np.round((hi - lo) / resolution).astype(int)[::-1]
-        return cls(lo, resolution, shape, **kw)
+        shape = tuple(int(v) for v in np.round((hi - lo) / resolution).astype(np.int64)[::-1])
+        check_grid_size(shape, source)
+        return cls(GridSpec((float(lo[0]), float(lo[1])), float(resolution), shape), **kw)
 
-    def centres(self):
-        xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.resolution
-        ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.resolution
-        return np.meshgrid(xs, ys, indexing="xy")
-
-    def update(self, labels: np.ndarray, origin, resolution: float, pose) -> None:
-        """Add one grid of labels (in the robot's frame at ``pose`` = x, y, yaw): each world
-        cell looks up the label under its centre; obstacle adds ``l_occupied``, drivable
-        ``l_free``, unknown and out of range nothing."""
+    def update(self, labels: np.ndarray, spec: GridSpec, pose) -> None:
+        """Add one grid of labels (``spec`` in the robot's frame at ``pose`` = x, y, yaw):
+        each world cell looks up the label under its centre; obstacle adds ``l_occupied``,
+        drivable ``l_free``, unknown and out of range nothing."""
         x, y, yaw = pose
-        wx, wy = self.centres()
-        c, s = np.cos(yaw), np.sin(yaw)
-        lx = c * (wx - x) + s * (wy - y)  # world -> robot frame
-        ly = -s * (wx - x) + c * (wy - y)
-        col = np.floor((lx - origin[0]) / resolution).astype(np.int64)
-        row = np.floor((ly - origin[1]) / resolution).astype(np.int64)
-        h, w = labels.shape
-        inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
-        lab = np.zeros(self.shape, np.uint8)
-        lab[inside] = labels[row[inside], col[inside]]
+        wx, wy = self.spec.centers()
+        # world -> robot frame: row vectors times the robot's yaw rotation is R^T p
+        rot = axis_rotation("z", yaw)[:2, :2]
+        local = np.stack([wx - x, wy - y], axis=-1) @ rot
+        lab = spec.lookup(labels, local, fill=Label.UNKNOWN)
         occ = lab == Label.OBSTACLE
         free = lab == Label.DRIVABLE
         self.logodds[occ] += self.l_occupied
@@ -205,3 +204,30 @@ class LogOddsMap:
         out[seen & (p > occupied)] = Label.OBSTACLE
         out[seen & (p < free)] = Label.DRIVABLE
         return out
+
+
+def fuse(grids: list, poses: np.ndarray, resolution: float, reach: float,
+         source="poses") -> LogOddsMap:
+    """One log-odds map from labelled grids (``(labels, spec)`` pairs, each in the robot's
+    frame) at their ``poses [K, 3]`` (x, y, yaw)."""
+    world = LogOddsMap.covering(poses, reach, resolution, source=source)
+    for (labels, spec), pose in zip(grids, poses):
+        world.update(labels, spec, pose)
+    return world
+
+
+def write_map_folder(directory: Path, world: LogOddsMap, poses: np.ndarray, *,
+                     title: str = "") -> dict:
+    """A fused map's outputs: the nav2 map, ``grid.npz`` (labels, log-odds, probability,
+    observations) and ``classes.png``; returns the cell counts."""
+    from .viz import write_classes_png
+
+    labels = world.labels()
+    write_nav2_map(directory, labels, world.origin, world.resolution)
+    write_grid_npz(directory / "grid.npz", labels, world.origin, world.resolution,
+                   {"logodds": world.logodds, "probability": world.probability,
+                    "observations": world.observed})
+    write_classes_png(directory / "classes.png", labels, world.origin, world.resolution,
+                      sensor_xy=poses[-1, :2], heading=poses[-1, 2], title=title)
+    counts = np.bincount(labels.reshape(-1), minlength=4)
+    return {"unknown": int(counts[0]), "drivable": int(counts[1]), "obstacle": int(counts[2])}

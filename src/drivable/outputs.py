@@ -1,55 +1,26 @@
-"""The output folder of ``classify`` and ``demo``: written to a temporary folder beside DIR
-and renamed into place, so a failed run leaves no half-written DIR and a good DIR is only
-replaced by a complete new one."""
+"""The output folder of ``classify`` and ``demo``: labels, the cloud, the grid, the nav2
+map, the configuration, pictures and the summary, written into a folder that
+:func:`drivable.io._atomic.atomic_output_dir` renames into place when complete."""
 
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import tempfile
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .errors import InputError
+from .io import ply
+from .io._atomic import json_text
 from .labels import Label
 from .maps import write_grid_npz, write_nav2_map
 
-OUR_MARKER = "summary.json"
+SUMMARY = "summary.json"
 
 
-@contextmanager
-def atomic_output_dir(out_dir: str | os.PathLike):
-    """Yield a temporary folder; on success it becomes ``out_dir``. An existing ``out_dir``
-    that is not empty and not one of ours (no ``summary.json``) is never replaced."""
-    out = Path(out_dir)
-    if out.exists():
-        if not out.is_dir():
-            raise InputError(out, "exists and is not a folder")
-        if any(out.iterdir()) and not (out / OUR_MARKER).exists():
-            raise InputError(out, "exists, is not empty and holds no drivable output; "
-                                  "choose another --out")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        yield tmp
-        old = None
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            os.replace(out, old / "x")
-        os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def summary_dict(result, source: str, extra: dict | None = None) -> dict:
+def summary_dict(result, source: str, seconds: dict, extra: dict | None = None) -> dict:
+    """The summary of one classification: counts per label, the grid, the parameters used
+    and seconds per stage."""
     cells = np.bincount(result.grid.labels.reshape(-1), minlength=4)
     summary = {
         "drivable_version": __version__,
@@ -62,7 +33,7 @@ def summary_dict(result, source: str, extra: dict | None = None) -> dict:
         "cell_labels": {Label(i).name.lower(): int(cells[i]) for i in range(4)},
         "grid": {"shape": list(result.grid.labels.shape), "origin": list(result.grid.origin),
                  "resolution": result.grid.resolution},
-        "seconds": {k: round(v, 6) for k, v in result.seconds.items()},
+        "seconds": {k: round(v, 6) for k, v in seconds.items()},
         "config": result.config.model_dump(),
     }
     if extra:
@@ -71,31 +42,33 @@ def summary_dict(result, source: str, extra: dict | None = None) -> dict:
 
 
 def write_result(result, directory: Path, *, source: str, pictures: bool = True,
-                 extra: dict | None = None) -> dict:
-    """Write every output of DESIGN.md's ``classify`` into ``directory`` (which exists)."""
+                 extra: dict | None = None, seconds: dict | None = None) -> dict:
+    """Write every output of ``classify`` into ``directory`` (which exists) and return the
+    summary. ``seconds`` adds stages timed outside :func:`~drivable.pipeline.classify`
+    (e.g. the simulation); the files' and pictures' own times are added too."""
     t0 = time.perf_counter()
     grid = result.grid
     np.save(directory / "point_labels.npy", result.point_labels)
     # the classified points with their labels, for `drivable view` and any PLY viewer
-    from .io import ply
-
     ply.write(directory / "points.ply", result.cloud.points,
               labels=result.point_labels[result.cloud.index])
     write_grid_npz(directory / "grid.npz", grid.labels, grid.origin, grid.resolution, grid.layers)
     write_nav2_map(directory, grid.labels, grid.origin, grid.resolution)
-    (directory / "config.json").write_text(json.dumps(result.config.model_dump(), indent=2))
+    (directory / "config.json").write_text(json_text(result.config.model_dump()))
+    all_seconds = {**result.seconds, **(seconds or {})}
     seconds_files = time.perf_counter() - t0
     if pictures:
         t1 = time.perf_counter()
         write_pictures(result, directory, title=f"{Path(source).name}: {result.method}")
-        result.seconds["pictures"] = time.perf_counter() - t1
-    result.seconds["outputs"] = seconds_files
-    summary = summary_dict(result, source, extra)
-    (directory / OUR_MARKER).write_text(json.dumps(summary, indent=2))
+        all_seconds["pictures"] = time.perf_counter() - t1
+    all_seconds["outputs"] = seconds_files
+    summary = summary_dict(result, source, all_seconds, extra)
+    (directory / SUMMARY).write_text(json_text(summary))
     return summary
 
 
 def write_pictures(result, directory: Path, title: str = "") -> None:
+    """``classes.png``, ``features.png``, ``side.png`` and, for sweeps, ``depth.png``."""
     from . import viz
 
     grid = result.grid

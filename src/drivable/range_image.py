@@ -1,4 +1,11 @@
-"""Range images of 3-D LiDAR scans: the rings form the rows (thesis 3.4.3 applied to LiDAR)."""
+"""Range images: the one input of the depth-image stage (thesis 3.4.3), for sweeps and for
+3-D LiDAR scans alike.
+
+A sweep's depth image is its ``[S, B]`` ranges, rows = scans in acquisition order. A LiDAR
+scan's rows are its rings, top ring first, and its columns azimuth bins. Either way the
+stage gets the same :class:`RangeImage`: ranges and validity per pixel, each pixel's 3-D
+point and beam direction, each row's beam origin, and the cloud point behind each pixel.
+"""
 
 from __future__ import annotations
 
@@ -6,16 +13,62 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import beam_directions
+
 
 @dataclass(frozen=True, eq=False)
 class RangeImage:
-    """``ranges [R, C]`` (NaN where empty), ``points [R, C, 3]``, ``point_index [R, C]`` (the
-    cloud point kept for each pixel, -1 where empty) and each point's ``pixel [N]`` (flat)."""
+    """A range image of ``R`` rows and ``C`` columns.
+
+    Attributes
+    ----------
+    ranges : ``[R, C]`` metres (meaningful where ``valid``).
+    valid : ``[R, C]`` pixels that hold a real echo.
+    points : ``[R, C, 3]`` the pixel's 3-D point relative to the sensor (NaN where none).
+    dirs : ``[R, C, 3]`` unit beam directions.
+    origins : ``[R, 3]`` each row's beam origin relative to the sensor.
+    point_index : ``[R, C]`` index of the cloud point behind the pixel, -1 where none.
+    spinning : a 360-degree scanner: every azimuth looks forward.
+    range_max : the scanner's range, metres (where missing echoes are expected).
+    """
 
     ranges: np.ndarray
+    valid: np.ndarray
     points: np.ndarray
+    dirs: np.ndarray
+    origins: np.ndarray
     point_index: np.ndarray
-    pixel: np.ndarray
+    spinning: bool
+    range_max: float
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.ranges.shape
+
+    def per_point(self, marks: np.ndarray, n_points: int) -> np.ndarray:
+        """Pixel marks ``[R, C]`` -> one bool per cloud point."""
+        out = np.zeros(n_points, bool)
+        idx = self.point_index[marks]
+        out[idx[idx >= 0]] = True
+        return out
+
+
+def sweep_range_image(sweep, ranges: np.ndarray, cloud, rot: np.ndarray, trans: np.ndarray,
+                      sensor=None) -> RangeImage:
+    """The depth image of a sweep: ``ranges [S, B]`` (prefiltered), the assembled ``cloud``
+    and the scans' chain transforms ``rot [S, 3, 3]``, ``trans [S, 3]`` (as assembly used
+    them)."""
+    s, b = sweep.shape
+    sensor = np.zeros(3) if sensor is None else np.asarray(sensor, np.float64)
+    valid = sweep.valid_mask(ranges)
+    point_index = np.full(s * b, -1, np.int64)
+    point_index[cloud.index] = np.arange(len(cloud))
+    points = np.full((s * b, 3), np.nan)
+    points[cloud.index] = cloud.points - sensor
+    return RangeImage(ranges, valid, points.reshape(s, b, 3),
+                      beam_directions(rot, sweep.beam_angles), trans - sensor,
+                      point_index.reshape(s, b), spinning=False,
+                      range_max=float(sweep.range_max))
 
 
 def estimate_rings(points: np.ndarray, n_rings: int = 64) -> np.ndarray:
@@ -34,8 +87,12 @@ def estimate_rings(points: np.ndarray, n_rings: int = 64) -> np.ndarray:
     return np.clip(((elev - lo) / max(hi - lo, 1e-9) * n_rings).astype(np.int64), 0, n_rings - 1)
 
 
-def build_range_image(points: np.ndarray, ring: np.ndarray, n_cols: int = 2048) -> RangeImage:
-    """Pixels (ring ordered by elevation, azimuth bin); the nearest point wins a pixel."""
+def lidar_range_image(cloud, sensor, *, n_cols: int = 2048, n_rings: int = 64) -> RangeImage:
+    """The range image of a LiDAR cloud: rings (the ``ring`` field, else estimated, see
+    :func:`estimate_rings`) ordered by elevation form the rows, ``n_cols`` azimuth bins the
+    columns (+x in the middle); the nearest point wins a pixel."""
+    points = cloud.points - np.asarray(sensor, np.float64)
+    ring = cloud.ring if cloud.ring is not None else estimate_rings(points, n_rings)
     ring = np.asarray(ring, np.int64)
     rings, ring_row = np.unique(ring, return_inverse=True)
     elev = np.arctan2(points[:, 2], np.hypot(points[:, 0], points[:, 1]))
@@ -44,7 +101,7 @@ def build_range_image(points: np.ndarray, ring: np.ndarray, n_cols: int = 2048) 
     rank[np.argsort(-mean_elev)] = np.arange(rings.size)  # top ring first
     row = rank[ring_row]
     az = np.arctan2(points[:, 1], points[:, 0])
-    col = ((np.pi - az) / (2 * np.pi) * n_cols).astype(np.int64) % n_cols  # +x in the middle
+    col = ((np.pi - az) / (2 * np.pi) * n_cols).astype(np.int64) % n_cols
     pixel = row * n_cols + col
     r = np.linalg.norm(points, axis=1)
     order = np.lexsort((r, pixel))
@@ -58,5 +115,9 @@ def build_range_image(points: np.ndarray, ring: np.ndarray, n_cols: int = 2048) 
     ranges[pixel[keep]] = r[keep]
     img_pts = np.full((n_rows * n_cols, 3), np.nan)
     img_pts[pixel[keep]] = points[keep]
-    return RangeImage(ranges.reshape(n_rows, n_cols), img_pts.reshape(n_rows, n_cols, 3),
-                      point_index.reshape(n_rows, n_cols), pixel)
+    ranges = ranges.reshape(n_rows, n_cols)
+    img_pts = img_pts.reshape(n_rows, n_cols, 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dirs = img_pts / ranges[..., None]
+    return RangeImage(ranges, np.isfinite(ranges), img_pts, dirs, np.zeros((n_rows, 3)),
+                      point_index.reshape(n_rows, n_cols), spinning=True, range_max=np.inf)

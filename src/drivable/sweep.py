@@ -1,6 +1,7 @@
-"""The sweep: a depth image of 2-D scans with the mount's joint angles per scan.
+"""The sweep: a depth image of 2-D scans with the mount's joint angles per scan; its file,
+and its assembly into one 3-D cloud (thesis 3.2).
 
-File format (DESIGN.md, "Sweep file"): an ``.npz`` with ``ranges [S, B]`` float32 (metres),
+File format (the README's "Formats"): an ``.npz`` with ``ranges [S, B]`` float32 (metres),
 ``angle_min``/``angle_increment`` (radians), optional ``range_min``/``range_max``, ``joints
 [S, J]`` float64 (radians, chain order) or ``pwm [S, J]`` int (raw servo commands, used with a
 calibration), ``mount`` (JSON) and optional ``stamps [S]`` (seconds).
@@ -9,8 +10,6 @@ calibration), ``mount`` (JSON) and optional ``stamps [S]`` (seconds).
 from __future__ import annotations
 
 import os
-import tempfile
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +17,9 @@ import numpy as np
 
 from .errors import InputError
 from .geometry import Mount, assemble_points, chain_transforms
+from .io._atomic import write_npz_atomic
+from .io.npz import read_npz
+from .types import Cloud
 
 # Hokuyo error codes are 0-20 mm (thesis 3.4.3); no reading at or below this is real.
 ERROR_CODE_MAX = 0.02
@@ -83,63 +85,49 @@ class Sweep:
         return f"Sweep({s} scans x {b} beams, {self.mount.name} mount, {kind})"
 
 
-@dataclass(frozen=True, eq=False)
-class Cloud:
-    """3-D points with, for a sweep, the reading each point came from.
-
-    ``points`` is ``[N, 3]`` float64 metres. ``index`` is ``[N]`` int64: the row-major
-    reading index ``s * B + b`` in the source sweep (for a plain cloud, ``arange(N)``).
-    ``n_readings`` is the number of readings of the source, so that per-point labels can be
-    scattered back to one label per reading. ``ring`` and ``intensity`` are optional ``[N]``.
-    """
-
-    points: np.ndarray
-    index: np.ndarray
-    n_readings: int
-    ring: np.ndarray | None = None
-    intensity: np.ndarray | None = None
-    image_shape: tuple[int, int] | None = None
-
-    def __len__(self) -> int:
-        return int(self.points.shape[0])
-
-    def per_reading(self, values: np.ndarray, fill=0) -> np.ndarray:
-        """Scatter one value per point back to one value per reading (``fill`` elsewhere)."""
-        out = np.full(self.n_readings, fill, dtype=np.asarray(values).dtype)
-        out[self.index] = values
-        return out
-
-    def __repr__(self) -> str:
-        return f"Cloud({len(self)} points of {self.n_readings} readings)"
+def scan_transforms(sweep: Sweep) -> tuple[np.ndarray, np.ndarray]:
+    """Each scan's laser pose: rotation ``[S, 3, 3]`` and translation ``[S, 3]`` through the
+    mount's joint chain (eqs. 3.2-3.4)."""
+    if sweep.joints is None:
+        raise InputError(sweep.source, "sweep has pwm but no joint angles: give a --calibration")
+    return chain_transforms(sweep.mount, sweep.joints)
 
 
-def assemble(sweep: Sweep, ranges: np.ndarray | None = None) -> Cloud:
+def assemble(sweep: Sweep, ranges: np.ndarray | None = None, transforms=None) -> Cloud:
     """Turn a sweep into one 3-D cloud (thesis 3.2).
 
     Every valid reading goes through eq. 3.1 and the mount's joint chain (eqs. 3.2-3.4).
-    ``ranges`` may replace the sweep's own (e.g. median-filtered) depth image. Returns a
-    :class:`Cloud` in the frame of the laser centre at rest (x forward, y left, z up), whose
-    ``index`` maps each point to its reading ``(s, b)`` as ``s * B + b``.
+
+    Parameters
+    ----------
+    sweep : the sweep, with joint angles.
+    ranges : optional ``[S, B]`` replacing the sweep's own (e.g. median-filtered) ranges.
+    transforms : optional ``(rot, trans)`` of :func:`scan_transforms`, where already known.
+
+    Returns
+    -------
+    Cloud
+        In the frame of the laser centre at rest (x forward, y left, z up); its ``index``
+        maps each point to its reading ``(s, b)`` as ``s * B + b``.
     """
-    if sweep.joints is None:
-        raise InputError(sweep.source, "sweep has pwm but no joint angles: give a --calibration")
     r = sweep.ranges if ranges is None else ranges
-    rot, trans = chain_transforms(sweep.mount, sweep.joints)
+    rot, trans = scan_transforms(sweep) if transforms is None else transforms
     # valid (as valid_mask): d > 0.02 m (error codes), d >= range_min, d <= range_max
     lo = max(ERROR_CODE_MAX, float(np.nextafter(sweep.range_min, -np.inf)))
     points, index = assemble_points(r, sweep.beam_angles, rot, trans,
                                     limits=(lo, sweep.range_max))
-    return Cloud(points, index, sweep.n_readings, image_shape=sweep.shape)
+    return Cloud(points, index, sweep.n_readings, image_shape=sweep.shape, source=sweep.source)
 
 
 # ----------------------------------------------------------------------------- file I/O
 
 
-def _scalar(data, key: str, source) -> float:
-    arr = data[key]
+def scalar_value(data, key: str, source) -> float:
+    """``data[key]`` as one float, or :class:`InputError` naming ``source``."""
+    arr = np.asarray(data[key])
     if arr.shape != () and arr.size != 1:
         raise InputError(source, f"'{key}' must be a scalar, got shape {arr.shape}")
-    if not np.issubdtype(arr.dtype, np.number):
+    if arr.dtype.kind not in "biuf":
         raise InputError(source, f"'{key}' must be a number, got dtype {arr.dtype}")
     return float(arr.reshape(()))
 
@@ -153,20 +141,6 @@ def read_sweep(path: str | os.PathLike) -> Sweep:
     """
     path = Path(path)
     return sweep_from_arrays(read_npz(path), source=str(path))
-
-
-def read_npz(path: str | os.PathLike) -> dict:
-    """All arrays of an ``.npz`` (no pickles), or :class:`InputError` naming the file when it
-    is missing, not a zip or truncated."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such file")
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            return {k: npz[k] for k in npz.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
-        raise InputError(path, f"not a zip/npz file or truncated ({type(exc).__name__}: "
-                               f"{exc})") from None
 
 
 def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
@@ -186,14 +160,14 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
     ranges = ranges.astype(np.float32, copy=False)
     n_scans = ranges.shape[0]
 
-    angle_min = _scalar(data, "angle_min", source)
-    angle_increment = _scalar(data, "angle_increment", source)
+    angle_min = scalar_value(data, "angle_min", source)
+    angle_increment = scalar_value(data, "angle_increment", source)
     if not np.isfinite(angle_min):
         raise InputError(source, "'angle_min' is not finite")
     if not np.isfinite(angle_increment) or angle_increment == 0:
         raise InputError(source, f"'angle_increment' must be finite and non-zero, got {angle_increment}")
-    range_min = _scalar(data, "range_min", source) if "range_min" in data else ERROR_CODE_MAX
-    range_max = _scalar(data, "range_max", source) if "range_max" in data else float("inf")
+    range_min = scalar_value(data, "range_min", source) if "range_min" in data else ERROR_CODE_MAX
+    range_max = scalar_value(data, "range_max", source) if "range_max" in data else float("inf")
     if np.isnan(range_min) or np.isnan(range_max) or range_min > range_max:
         raise InputError(source, f"bad range limits [{range_min}, {range_max}]")
 
@@ -241,7 +215,10 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
 
     stamps = None
     if "stamps" in data:
-        stamps = np.asarray(data["stamps"], dtype=np.float64)
+        stamps = np.asarray(data["stamps"])
+        if not (np.issubdtype(stamps.dtype, np.number) and stamps.dtype.kind != "c"):
+            raise InputError(source, f"'stamps' must be numbers (seconds), got dtype {stamps.dtype}")
+        stamps = stamps.astype(np.float64)
         if stamps.shape != (n_scans,):
             raise InputError(source, f"'stamps' must have shape ({n_scans},), got {stamps.shape}")
     return Sweep(
@@ -270,17 +247,3 @@ def write_sweep(path: str | os.PathLike, sweep: Sweep) -> Path:
     write_npz_atomic(path, arrays)
     return path
 
-
-def write_npz_atomic(path: Path, arrays: dict) -> None:
-    """``numpy.savez_compressed`` to a temporary file beside ``path``, then rename, so a failed
-    write never leaves a half-written file or clobbers a good one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
-    os.close(fd)
-    try:
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -9,6 +9,10 @@ forward and down count.
 Beyond the thesis, :func:`drops_across_rows` finds a drop that runs parallel to the scan
 lines (a cliff met head-on), which no row ever crosses: along each column, a ray that would
 have met the ground of the previous row's point but returned nothing, or met it far lower.
+
+This module owns the depth-image stage, on the one input of
+:class:`~drivable.range_image.RangeImage` (sweeps and LiDAR scans alike), and ``--method
+depth``.
 """
 
 from __future__ import annotations
@@ -129,15 +133,16 @@ def mark_higher_points(image: np.ndarray, points: np.ndarray, edges: np.ndarray)
 
 def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
                       origins: np.ndarray, look_mask: np.ndarray, *, max_step: float,
-                      range_max: float, max_range: float,
-                      max_gap: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+                      range_max: float, max_range: float, max_gap: float = 0.5,
+                      echo_share: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
     """Readings at the near side of a drop that runs along the scan lines.
 
     In each column the rays are ordered by how steeply they look down (so a dead-band pause
     of the servo, which repeats a row, only adds a pair with no evidence). For each ray and
     the next shallower one: if the shallower ray would have met the horizontal plane of the
-    steeper ray's point within the scanner's range but returned nothing, or returned a point
-    lower by more than ``max_step`` and farther away, the steeper ray's point is the edge.
+    steeper ray's point within ``echo_share`` of the scanner's range but returned nothing, or
+    returned a point lower by more than ``max_step`` and farther away, the steeper ray's point
+    is the edge.
     Returns that mask ``[S, B]`` and the segments ``[K, 2, 2]`` (xy) from each such point to
     where the shallower ray crossed its height: the ground ends somewhere on them.
     """
@@ -153,7 +158,8 @@ def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
     far_d, far_o = d[:-1], o[:-1]
     with np.errstate(invalid="ignore", divide="ignore"):
         t_expected = (near_p[..., 2] - far_o[..., 2]) / far_d[..., 2]
-        expect_echo = (far_d[..., 2] < 0) & (t_expected > 0) & (t_expected < 0.9 * range_max)
+        expect_echo = ((far_d[..., 2] < 0) & (t_expected > 0)
+                       & (t_expected < echo_share * range_max))
         missing = ~far_valid & expect_echo
         r_near = np.hypot(near_p[..., 0], near_p[..., 1])
         r_far = np.hypot(far_p[..., 0], far_p[..., 1])
@@ -172,3 +178,69 @@ def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
     step = np.where(length > max_gap, step * (max_gap / np.maximum(length, 1e-12)), step)
     segments = np.stack([start, start + np.nan_to_num(step)], axis=1)
     return out, segments
+
+
+@dataclass(frozen=True, eq=False)
+class DepthFeatures:
+    """The depth stage's output: per cloud point, marked obstacle (``obstacle [N]``); the
+    chain of Fig. 4.8 on the image; the drop segments ``[K, 2, 2]`` (xy, data frame) where
+    drops were searched, else None."""
+
+    obstacle: np.ndarray
+    chain: DepthEdges
+    drops: np.ndarray | None
+
+
+def look_mask(image, forward_only: bool) -> np.ndarray:
+    """The beams that count: looking down, and (not for a spinning LiDAR) forward."""
+    if not forward_only:
+        return np.ones(image.shape, bool)
+    with np.errstate(invalid="ignore"):
+        down = image.dirs[..., 2] < 0
+        return down if image.spinning else down & (image.dirs[..., 0] > 0)
+
+
+def depth_features(image, n_points: int, config, *, drops: bool, sensor) -> DepthFeatures:
+    """The depth-image stage on a :class:`~drivable.range_image.RangeImage`: thesis 3.4.3,
+    plus (``drops``) the drops found across rows. ``config`` is the whole
+    :class:`~drivable.config.Config`; ``sensor`` places the image in the data frame."""
+    d = config.depth
+    look = look_mask(image, d.forward_only)
+    chain = depth_image_edges(np.where(image.valid, image.ranges, 0.0), image.valid,
+                              image.points, look, threshold=d.threshold,
+                              relative_threshold=d.relative_threshold, median=d.median_3x1)
+    marks = chain.obstacle.copy()
+    segments = None
+    if drops:
+        dropped, segments = drops_across_rows(
+            image.points, image.valid, image.dirs, image.origins, look,
+            max_step=config.robot.max_step, range_max=min(image.range_max, 1e3),
+            max_range=config.grid.max_range, max_gap=d.drop_max_gap,
+            echo_share=d.drop_echo_share)
+        marks |= dropped
+        segments = segments + np.asarray(sensor, np.float64)[:2]
+    return DepthFeatures(image.per_point(marks, n_points), chain, segments)
+
+
+class DepthImageEdges:
+    """``--method depth``: the thesis' edges in the depth image alone (3.4.3): cells with
+    points are drivable unless an edge marks a point in them."""
+
+    name = "depth"
+    description = "edges in the depth image (thesis 3.4.3)"
+
+    def stages(self, config) -> tuple[str, ...]:
+        return ("depth",)
+
+    def decide(self, features, config):
+        from ..labels import Label
+        from . import edge_counts, point_labels_from_cells
+
+        st = features.grid.stats
+        cells = np.where(st.count >= config.grid.min_points, Label.DRIVABLE,
+                         Label.UNKNOWN).astype(np.uint8)
+        cells[edge_counts(features) > 0] = Label.OBSTACLE
+        cells[features.grid.out_of_range] = Label.OUT_OF_RANGE
+        labels = point_labels_from_cells(cells, features)
+        labels[(st.cell >= 0) & features.depth.obstacle] = Label.OBSTACLE
+        return cells, labels

@@ -1,57 +1,44 @@
 """The fused default (beyond the thesis): hierarchical PCA for the ground planes, the robot's
 own limits (``max_step``, ``max_slope_deg``) for what it can reach, height variance for
 steps inside a cell, depth-image edges and drops for cliffs, and a per-reading refinement
-against the cell's ground plane."""
+against the cell's ground plane.
+
+This module owns the fused method's decisions: reachability, the gap rules, the cell
+verdicts and the per-point refinement.
+"""
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
-from .._kernels import closest_ground_kernel, flood, nearest_within, planes_at_points
 from ..labels import Label
-
-
-def plane_height(normal: np.ndarray, centroid: np.ndarray, x: np.ndarray, y: np.ndarray):
-    """Height of the plane through ``centroid`` with ``normal`` at (x, y) (all broadcast)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return centroid[..., 2] - (normal[..., 0] * (x - centroid[..., 0])
-                                   + normal[..., 1] * (y - centroid[..., 1])) / normal[..., 2]
+from ._fused_kernels import (closest_ground_kernel, flood_kernel, nearest_within_kernel,
+                             planes_at_points_kernel)
+from .pca import plane_coefficients
 
 
 def reachable_ground(ground: np.ndarray, drivable: np.ndarray, seed: np.ndarray, *,
                      max_step: float) -> np.ndarray:
     """Cells reachable from ``seed`` cells through 4-neighbours of ``drivable`` cells whose
     ground heights differ by at most ``max_step`` (no seed: the largest such region)."""
-    compiled = flood(ground, drivable, seed, max_step)
-    if compiled is not None:
-        return compiled
-    h, w = ground.shape
-    ids = np.arange(h * w).reshape(h, w)
-    rows, cols = [], []
-    for a, b, ga, gb in (
-        (ids[:, :-1], ids[:, 1:], ground[:, :-1], ground[:, 1:]),
-        (ids[:-1, :], ids[1:, :], ground[:-1, :], ground[1:, :]),
-    ):
-        da, db = drivable.reshape(-1)[a], drivable.reshape(-1)[b]
-        with np.errstate(invalid="ignore"):
-            ok = da & db & (np.abs(ga - gb) <= max_step)
-        rows.append(a[ok]); cols.append(b[ok])
-    r = np.concatenate(rows); c = np.concatenate(cols)
-    graph = coo_matrix((np.ones(r.size, np.int8), (r, c)), shape=(h * w, h * w))
-    _, comp = connected_components(graph, directed=False)
-    seed_flat = (seed & drivable).reshape(-1)
-    if not seed_flat.any():
-        # no seed: the largest connected ground is the robot's
-        sizes = np.bincount(comp[drivable.reshape(-1)])
-        if sizes.size == 0:
-            return np.zeros_like(drivable)
-        keep = np.array([np.argmax(sizes)])
-    else:
-        keep = np.unique(comp[seed_flat])
-    return (np.isin(comp, keep) & drivable.reshape(-1)).reshape(h, w)
+    return flood_kernel(np.ascontiguousarray(ground, np.float64),
+                        np.ascontiguousarray(drivable), np.ascontiguousarray(seed),
+                        float(max_step))
+
+
+def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float) -> np.ndarray:
+    """Flat index of the nearest ``known`` cell (Euclidean distance between cell centres at
+    most ``max_cells``) for each ``query`` cell, -1 elsewhere. Of equally near cells the
+    first in row-major scan order wins."""
+    return nearest_within_kernel(np.ascontiguousarray(known), np.ascontiguousarray(query),
+                                 float(max_cells))
+
+
+def planes_at_points(a, b, c, cell, x, y) -> np.ndarray:
+    """``a[cell] x + b[cell] y + c[cell]`` per point (NaN where ``cell`` is -1)."""
+    f64 = lambda v: np.ascontiguousarray(v, np.float64).reshape(-1)  # noqa: E731
+    return planes_at_points_kernel(f64(a), f64(b), f64(c), np.ascontiguousarray(cell, np.int64),
+                                   f64(x), f64(y))
 
 
 def bridge_gaps(ground: np.ndarray, drivable: np.ndarray, unseen: np.ndarray, seed: np.ndarray,
@@ -59,32 +46,16 @@ def bridge_gaps(ground: np.ndarray, drivable: np.ndarray, unseen: np.ndarray, se
     """Reachable ground when the robot may also cross gaps of unseen cells (the sparse rings
     of a LiDAR far away), up to ``max_cells`` wide: each unseen cell takes the ground height
     of the nearest drivable cell, so two regions joined across a gap stay apart exactly when
-    their heights differ by more than ``max_step``. One distance transform, one labelling."""
+    their heights differ by more than ``max_step``."""
     if max_cells <= 0:
         return reachable_ground(ground, drivable, seed, max_step=max_step)
-    radius = max_cells / 2 + 0.5
-    near = nearest_within(drivable, unseen & ~drivable, radius)
-    if near is not None:
-        bridge = (near >= 0).reshape(ground.shape) & ~drivable
-        filled = np.where(drivable, ground,
-                          np.where(bridge, ground.reshape(-1)[np.maximum(near, 0)].reshape(ground.shape),
-                                   np.nan))
-    else:
-        dist, (ri, ci) = ndimage.distance_transform_edt(~drivable, return_indices=True)
-        bridge = unseen & ~drivable & (dist <= radius)
-        filled = np.where(drivable, ground, np.where(bridge, ground[ri, ci], np.nan))
+    near = nearest_within(drivable, unseen & ~drivable, max_cells / 2 + 0.5)
+    bridge = (near >= 0).reshape(ground.shape) & ~drivable
+    filled = np.where(drivable, ground,
+                      np.where(bridge, ground.reshape(-1)[np.maximum(near, 0)].reshape(ground.shape),
+                               np.nan))
     reach = reachable_ground(filled, drivable | bridge, seed, max_step=max_step)
     return reach & drivable
-
-
-def plane_coefficients(normal: np.ndarray, centroid: np.ndarray):
-    """Planes as ``z = a x + b y + c`` per cell (three ``[H, W]`` arrays; NaN where none):
-    three numbers to look up per point instead of two vectors."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        a = -normal[..., 0] / normal[..., 2]
-        b = -normal[..., 1] / normal[..., 2]
-        c = centroid[..., 2] - a * centroid[..., 0] - b * centroid[..., 1]
-    return a, b, c
 
 
 def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np.ndarray,
@@ -98,9 +69,6 @@ def nearest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np
     query = np.zeros(reach.size, bool)
     query[cell_of_point[cell_of_point >= 0]] = True
     nearest = nearest_within(reach, query.reshape(reach.shape), max_cells)
-    if nearest is None:
-        dist, (ri, ci) = ndimage.distance_transform_edt(~reach, return_indices=True)
-        nearest = np.where(dist <= max_cells, ri * reach.shape[1] + ci, -1).reshape(-1)
     a, b, c = plane_coefficients(normal, centroid)
     return planes_at_points(a, b, c, np.where(cell_of_point >= 0, nearest[cell_of_point], -1), x, y)
 
@@ -112,29 +80,10 @@ def closest_ground_at_points(reach: np.ndarray, normal: np.ndarray, centroid: np
     among its cell's 8 neighbours (and of the nearest reachable cell, ``nearest``), the height
     closest to the point's z: a sidewalk point beside the road is judged against the
     sidewalk, not the road. Points of reachable cells keep ``nearest`` (their own plane)."""
-    compiled = closest_ground_kernel(reach, normal, centroid, cell_of_point, x, y, z, nearest)
-    if compiled is not None:
-        return compiled
-    h, w = reach.shape
-    best = nearest.copy()
-    ok = cell_of_point >= 0
-    ok[ok] = ~reach.reshape(-1)[cell_of_point[ok]]
-    r0, c0 = np.divmod(np.where(ok, cell_of_point, 0), w)
-    flat_n, flat_c, flat_r = normal.reshape(-1, 3), centroid.reshape(-1, 3), reach.reshape(-1)
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            rr, cc = r0 + dr, c0 + dc
-            inside = ok & (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-            nb = np.where(inside, rr * w + cc, 0)
-            use = inside & flat_r[nb]
-            if not use.any():
-                continue
-            idx = np.flatnonzero(use)
-            hgt = plane_height(flat_n[nb[idx]], flat_c[nb[idx]], x[idx], y[idx])
-            with np.errstate(invalid="ignore"):
-                closer = ~(np.abs(z[idx] - best[idx]) <= np.abs(z[idx] - hgt))
-            best[idx[closer]] = hgt[closer]
-    return best
+    f64 = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
+    return closest_ground_kernel(np.ascontiguousarray(reach), f64(normal), f64(centroid),
+                                 np.ascontiguousarray(cell_of_point, np.int64), f64(x), f64(y),
+                                 f64(z), np.array(nearest, np.float64))
 
 
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
@@ -142,10 +91,14 @@ def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
     within ``gap`` cells: the gaps between scan lines, not the unseen land beyond the last one
     (where a cliff may be)."""
     seen = count > 0
+    h, w = seen.shape
+    gap = int(min(gap, max(h, w)))  # farther than the grid is no farther
 
     def any_shift(axis: int, direction: int) -> np.ndarray:
         out = np.zeros_like(seen)
         for k in range(1, gap + 1):
+            if k >= seen.shape[axis]:
+                break
             shifted = np.zeros_like(seen)
             if axis == 1 and direction > 0:
                 shifted[:, :-k] = seen[:, k:]
@@ -161,18 +114,18 @@ def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
     return seen | (any_shift(1, 1) & any_shift(1, -1)) | (any_shift(0, 1) & any_shift(0, -1))
 
 
-def fill_from_nearest(values: np.ndarray, known: np.ndarray, max_cells: float) -> np.ndarray:
-    """Each cell takes the value of the nearest ``known`` cell within ``max_cells`` (else NaN)."""
-    if not known.any():
-        return np.full(values.shape, np.nan)
-    dist, (ri, ci) = ndimage.distance_transform_edt(~known, return_indices=True)
-    return np.where(dist <= max_cells, values[ri, ci], np.nan)
-
-
 def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, edge_cells,
                seed, min_points, max_step, max_slope_deg, reachability=True,
                bridge_cells: float = 0.0, fill_gap_cells: int = 2) -> np.ndarray:
-    """Cell labels of the fused method (before range limits)."""
+    """Cell labels of the fused method (before range limits).
+
+    A cell is drivable when its region is a PCA plane (``pca_labels``) no steeper than
+    ``max_slope_deg`` (``is_steep``), it holds no step (``has_step``: variance obstacle with
+    a height range over ``max_step``) and no depth edge, and (``reachability``) the robot can
+    reach it from a ``seed`` cell through neighbours whose ground differs by at most
+    ``max_step``, across unseen gaps up to ``bridge_cells`` wide. Empty cells take their
+    region's plane only between observed cells at most ``fill_gap_cells`` apart.
+    """
     labels = np.full(pca_labels.shape, Label.UNKNOWN, np.uint8)
     with np.errstate(invalid="ignore"):
         is_steep = pca_slope > max_slope_deg
@@ -198,8 +151,9 @@ def fuse_cells(*, pca_labels, pca_slope, ground, variance_obstacle, d_h, count, 
 def refine_points(point_labels: np.ndarray, z: np.ndarray, ground_at_point: np.ndarray,
                   nb_ground_at_point: np.ndarray, *, point_obstacle_height: float,
                   ground_tolerance: float) -> np.ndarray:
-    """Per-reading refinement: a reading in a drivable cell well above its plane is an
-    obstacle; a reading in an obstacle cell on the neighbours' plane is drivable."""
+    """Per-reading refinement: a reading in a drivable cell more than
+    ``point_obstacle_height`` above its plane is an obstacle; a reading in an obstacle (or
+    unknown) cell within ``ground_tolerance`` of the neighbours' plane is drivable."""
     out = point_labels.copy()
     with np.errstate(invalid="ignore"):
         above = (point_labels == Label.DRIVABLE) & (z - ground_at_point > point_obstacle_height)
@@ -208,3 +162,64 @@ def refine_points(point_labels: np.ndarray, z: np.ndarray, ground_at_point: np.n
     out[above] = Label.OBSTACLE
     out[on_ground] = Label.DRIVABLE
     return out
+
+
+class Fused:
+    """``--method fused`` (the default): all three classifiers and the robot's own limits."""
+
+    name = "fused"
+    description = "all three and the robot's own limits (default)"
+
+    def stages(self, config) -> tuple[str, ...]:
+        f = config.fused
+        return (("variance", "pca") + (("depth",) if f.depth_edges else ())
+                + (("drops",) if f.depth_edges and f.drop_detection else ()))
+
+    def decide(self, features, config):
+        from . import edge_counts, point_labels_from_cells
+
+        r, g = config.robot, features.grid
+        spec, st = g.spec, g.stats
+        cx, cy = g.centres
+        pca, var = features.pca, features.variance
+        res, ground = pca.result, pca.ground
+        sensor = features.sensor
+        seed = np.hypot(cx - sensor[0], cy - sensor[1]) <= r.seed_radius
+        if features.sensor_height is not None:  # only ground at the robot's level seeds
+            with np.errstate(invalid="ignore"):
+                seed &= np.abs(ground - (sensor[2] - features.sensor_height)) <= r.max_step
+        cells = fuse_cells(
+            pca_labels=res.labels, pca_slope=res.slope_deg, ground=ground,
+            variance_obstacle=var.labels == Label.OBSTACLE, d_h=var.height_range,
+            count=st.count, edge_cells=edge_counts(features, with_drops=True) > 0, seed=seed,
+            min_points=config.grid.min_points, max_step=r.max_step,
+            max_slope_deg=r.max_slope_deg, reachability=config.fused.reachability,
+            bridge_cells=config.fused.bridge_gap_cells,
+            fill_gap_cells=config.fused.fill_gap_cells)
+        # points more than a step above the reachable ground nearby (a post top too small
+        # for a plane, a box) make their cell an obstacle
+        lo = st.local_origin
+        points = features.points
+        px, py, pz = points[:, 0] - lo[0], points[:, 1] - lo[1], points[:, 2] - lo[2]
+        reach = cells == Label.DRIVABLE
+        nearest = nearest_ground_at_points(reach, res.normal, res.centroid, st.cell, px, py,
+                                           config.fused.ground_reference_cells)
+        with np.errstate(invalid="ignore"):
+            high = (st.cell >= 0) & (pz - nearest > r.max_step)
+        cells.reshape(-1)[np.bincount(st.cell[high], minlength=spec.n_cells) > 0] = \
+            Label.OBSTACLE
+        own = planes_at_points(*plane_coefficients(res.normal, res.centroid), st.cell, px, py)
+        reach = (cells == Label.DRIVABLE) & ~g.out_of_range
+        closest = closest_ground_at_points(reach, res.normal, res.centroid, st.cell, px, py, pz,
+                                           nearest)
+        cells[g.out_of_range] = Label.OUT_OF_RANGE
+        labels = point_labels_from_cells(cells, features)
+        ok = st.cell >= 0
+        refined = refine_points(labels, points[:, 2], own + lo[2], closest + lo[2],
+                                point_obstacle_height=config.fused.point_obstacle_height,
+                                ground_tolerance=config.fused.ground_tolerance)
+        labels = np.where(ok, refined, labels)
+        labels[high] = Label.OBSTACLE
+        if features.depth is not None:
+            labels[ok & features.depth.obstacle] = Label.OBSTACLE
+        return cells, labels

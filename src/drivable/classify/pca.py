@@ -3,9 +3,12 @@
 The thesis' ``recursivePCA(area)``: a region whose points are flat (unevenness ``u``, eq.
 3.17, under the threshold) and not too steep (slope ``delta``, eq. 3.18) is one drivable
 plane; otherwise it is split across its longest axis, down to single cells, which then are
-obstacles. Every region's covariance comes from the summed-area tables in O(1), and there is
-no Python call per region: compiled (numba), the recursion runs on an explicit stack; in
-numpy, breadth-first, a whole level of regions per array operation.
+obstacles. Every region's covariance comes from the summed-area tables in O(1) (eq. 3.14),
+and the recursion runs compiled on an explicit stack, depth first
+(:mod:`drivable.classify._pca_kernel`).
+
+This module owns the PCA stage, the plane fit of a covariance (eqs. 3.16-3.18) and the
+plane geometry the fused method looks up (heights of a plane at points).
 """
 
 from __future__ import annotations
@@ -14,9 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels import hierarchical_pca_kernel
-from ..grid import N, mean_and_covariance, plane_fit, region_moments
 from ..labels import Label
+from ._pca_kernel import hierarchical_pca_kernel, plane_fit_kernel
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,95 +35,136 @@ class PCAResult:
     centroid: np.ndarray
 
 
-def hierarchical_pca(sat: np.ndarray, shape: tuple[int, int], *, unevenness_threshold: float,
-                     max_slope_deg: float, macro_cells: int, min_points: int,
-                     cell_min_points: int = 3, rough_cells: np.ndarray | None = None) -> PCAResult:
-    """Run the adaptive-cell PCA over a grid given its moment summed-area tables.
-
-    ``rough_cells [H, W]`` (optional) marks cells whose own height range is more than a step:
-    a small obstacle (a bar) in a large flat region barely moves the region's covariance, so
-    a region holding such a cell is split as if it were uneven (``has_step``)."""
+def macro_regions(shape: tuple[int, int], macro_cells: int) -> np.ndarray:
+    """The first macro-regions ``[R, 4]`` (r0, c0, r1, c1; half-open) that tile the grid."""
     h, w = shape
-    rough_sat = None
-    if rough_cells is not None:
-        rough_sat = np.zeros((h + 1, w + 1))
-        rough_sat[1:, 1:] = np.cumsum(np.cumsum(rough_cells.astype(np.float64), 0), 1)
-    # the first macro-regions tile the grid
     r0 = np.arange(0, h, macro_cells)
     c0 = np.arange(0, w, macro_cells)
-    R0, C0 = np.meshgrid(r0, c0, indexing="ij")
-    regions = np.stack([R0.ravel(), C0.ravel(), np.minimum(R0.ravel() + macro_cells, h),
-                        np.minimum(C0.ravel() + macro_cells, w)], axis=1)
-    decided = []  # per level: (rectangles, label, u, slope, normal, centroid)
-    # compiled: the thesis' recursion with an explicit stack; numpy: breadth-first, a whole
-    # level of regions per array operation
-    sat_hwk = np.moveaxis(sat, 0, -1)  # layer-innermost: contiguous for the kernel
-    compiled = hierarchical_pca_kernel(sat_hwk, rough_sat, regions, unevenness_threshold,
-                                       max_slope_deg, min_points, cell_min_points)
-    if compiled is not None:
-        return PCAResult(*compiled)
-    while regions.size:
-        m = region_moments(sat, regions[:, 0], regions[:, 1], regions[:, 2], regions[:, 3])
-        n = m[N]
-        mean, cov = mean_and_covariance(m)
-        u, slope, nrm = plane_fit(cov)
-        single = (regions[:, 2] - regions[:, 0] == 1) & (regions[:, 3] - regions[:, 1] == 1)
-        has_points = n >= min_points
-        is_flat = has_points & (u < unevenness_threshold)
-        if rough_sat is not None:
-            r0, c0, r1, c1 = regions.T
-            has_step = (rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0]
-                        + rough_sat[r0, c0]) > 0
-            is_flat &= ~(has_step & ~single)
-        is_steep = slope >= max_slope_deg
-        plane = is_flat & ~is_steep
-        obstacle = single & ~plane & (n >= cell_min_points)
-        done = plane | single | ~has_points
-        keep = plane | obstacle
-        lab = np.where(plane, Label.DRIVABLE, Label.OBSTACLE).astype(np.uint8)
-        decided.append((regions[keep], lab[keep], u[keep], slope[keep], nrm[keep], mean[keep]))
-        split = regions[~done]
-        if not split.size:
-            break
-        # split across the longest axis, in the middle (thesis: "mittig quer zur längsten Achse")
-        rs = split[:, 2] - split[:, 0]
-        cs = split[:, 3] - split[:, 1]
-        by_rows = rs >= cs
-        mid_r = split[:, 0] + rs // 2
-        mid_c = split[:, 1] + cs // 2
-        first = split.copy()
-        second = split.copy()
-        first[by_rows, 2] = mid_r[by_rows]
-        second[by_rows, 0] = mid_r[by_rows]
-        first[~by_rows, 3] = mid_c[~by_rows]
-        second[~by_rows, 1] = mid_c[~by_rows]
-        regions = np.concatenate([first, second])
-
-    rects, lab, u, slope, nrm, mean = (np.concatenate(parts) for parts in zip(*decided))
-    region_id = paint_rectangles(rects, shape)
-    labels = np.full(shape, Label.UNKNOWN, np.uint8)
-    has = region_id >= 0
-    rid = region_id[has]
-    labels[has] = lab[rid]
-    unevenness = np.full(shape, np.nan)
-    unevenness[has] = u[rid]
-    slope_deg = np.full(shape, np.nan)
-    slope_deg[has] = slope[rid]
-    normal = np.full((h, w, 3), np.nan)
-    normal[has] = nrm[rid]
-    centroid = np.full((h, w, 3), np.nan)
-    centroid[has] = mean[rid]
-    return PCAResult(labels, unevenness, slope_deg, region_id, normal, centroid)
+    rr, cc = np.meshgrid(r0, c0, indexing="ij")
+    return np.stack([rr.ravel(), cc.ravel(), np.minimum(rr.ravel() + macro_cells, h),
+                     np.minimum(cc.ravel() + macro_cells, w)], axis=1)
 
 
-def paint_rectangles(rects: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Index of the disjoint rectangle ``[r0, r1) x [c0, c1)`` covering each cell, -1 for none:
-    a 2-D difference array and two cumulative sums, no loop over rectangles."""
+def hierarchical_pca(sat: np.ndarray, shape: tuple[int, int], *, unevenness_threshold: float,
+                     max_slope_deg: float, macro_cells: int, min_points: int,
+                     cell_min_points: int = 3, rough_cells: np.ndarray | None = None,
+                     line_ratio: float = 1e-3) -> PCAResult:
+    """Run the adaptive-cell PCA over a grid given its moment summed-area tables.
+
+    Parameters
+    ----------
+    sat : ``[10, H + 1, W + 1]`` summed-area tables of the cell moments.
+    shape : (H, W) cells.
+    unevenness_threshold : ``u`` (eq. 3.17) under this, m^2, is flat.
+    max_slope_deg : ``delta`` (eq. 3.18) under this is not too steep.
+    macro_cells : edge of the first macro-regions, cells.
+    min_points : fewer points in a region: no plane.
+    cell_min_points : fewer points in a single cell: unknown, not obstacle.
+    rough_cells : optional ``[H, W]`` mask of cells whose own height range is more than a
+        step: a small obstacle (a bar) in a large flat region barely moves the region's
+        covariance, so a region holding such a cell is split as if it were uneven.
+    line_ratio : points on a line (second eigenvalue under this share of the largest) get
+        the most vertical normal across the line.
+
+    Returns
+    -------
+    PCAResult
+
+    References
+    ----------
+    Thesis 3.4.2 (``recursivePCA``), eqs. 3.14-3.18.
+    """
     h, w = shape
-    diff = np.zeros((h + 1, w + 1), np.int64)
-    val = np.arange(1, rects.shape[0] + 1)
-    np.add.at(diff, (rects[:, 0], rects[:, 1]), val)
-    np.add.at(diff, (rects[:, 0], rects[:, 3]), -val)
-    np.add.at(diff, (rects[:, 2], rects[:, 1]), -val)
-    np.add.at(diff, (rects[:, 2], rects[:, 3]), val)
-    return np.cumsum(np.cumsum(diff, axis=0), axis=1)[:h, :w] - 1
+    rough = np.zeros((1, 1))
+    if rough_cells is not None:
+        rough = np.zeros((h + 1, w + 1))
+        rough[1:, 1:] = np.cumsum(np.cumsum(rough_cells.astype(np.float64), 0), 1)
+    sat_hwk = np.ascontiguousarray(np.moveaxis(sat, 0, -1), np.float64)  # layers innermost
+    return PCAResult(*hierarchical_pca_kernel(
+        sat_hwk, rough, np.ascontiguousarray(macro_regions(shape, macro_cells), np.int64),
+        float(unevenness_threshold), float(max_slope_deg), float(min_points),
+        float(cell_min_points), float(line_ratio)))
+
+
+def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3):
+    """Planes of covariances ``[R, 3, 3]``.
+
+    Returns
+    -------
+    u : ``[R]`` the eigenvalue whose eigenvector is most vertical (eq. 3.17), m^2.
+    slope : ``[R]`` slope ``delta`` of that normal (eq. 3.18), degrees.
+    normal : ``[R, 3]`` the unit normal with n_z >= 0.
+
+    Points on a line (the two smaller eigenvalues under ``line_ratio`` of the largest: one
+    scan line crossing a region) get the direction across the line that is most vertical.
+
+    References
+    ----------
+    Thesis eqs. 3.16 (eigen-decomposition), 3.17, 3.18.
+    """
+    return plane_fit_kernel(np.ascontiguousarray(cov, np.float64), float(line_ratio))
+
+
+def plane_height(normal: np.ndarray, centroid: np.ndarray, x, y) -> np.ndarray:
+    """Height of the plane through ``centroid`` with ``normal`` at (x, y), all broadcast:
+    ``z = c_z - (n_x (x - c_x) + n_y (y - c_y)) / n_z``."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return centroid[..., 2] - (normal[..., 0] * (x - centroid[..., 0])
+                                   + normal[..., 1] * (y - centroid[..., 1])) / normal[..., 2]
+
+
+def plane_coefficients(normal: np.ndarray, centroid: np.ndarray):
+    """Planes as ``z = a x + b y + c`` per cell (three ``[H, W]`` arrays; NaN where none):
+    three numbers to look up per point instead of two vectors."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = -normal[..., 0] / normal[..., 2]
+        b = -normal[..., 1] / normal[..., 2]
+        c = centroid[..., 2] - a * centroid[..., 0] - b * centroid[..., 1]
+    return a, b, c
+
+
+@dataclass(frozen=True, eq=False)
+class PCAFeatures:
+    """The PCA stage's output for the methods: the per-cell result, the ground height of
+    each drivable cell's plane at its centre (data frame; NaN elsewhere) and the layers."""
+
+    result: PCAResult
+    ground: np.ndarray
+    layers: dict
+
+
+def pca_features(grid, config) -> PCAFeatures:
+    """The PCA stage on a :class:`~drivable.grid.GridState`: the slope limit is the robot's
+    (``robot.max_slope_deg``), and a cell higher than ``pca.split_step_factor`` times the
+    robot's step splits its region."""
+    p, st = config.pca, grid.stats
+    with np.errstate(invalid="ignore"):
+        rough = (st.z_max - st.z_min) > p.split_step_factor * config.robot.max_step
+    res = hierarchical_pca(st.sat, grid.spec.shape, unevenness_threshold=p.unevenness_threshold,
+                           max_slope_deg=config.robot.max_slope_deg, macro_cells=p.macro_cells,
+                           min_points=p.min_points, cell_min_points=config.grid.min_points,
+                           rough_cells=rough, line_ratio=p.line_ratio)
+    lo = st.local_origin
+    cx, cy = grid.centres
+    ground = plane_height(res.normal, res.centroid, cx - lo[0], cy - lo[1]) + lo[2]
+    ground[res.labels != Label.DRIVABLE] = np.nan
+    return PCAFeatures(res, ground, {"unevenness": res.unevenness, "slope_deg": res.slope_deg,
+                                     "ground_height": ground,
+                                     "pca_region": res.region.astype(np.float64)})
+
+
+class HierarchicalPCA:
+    """``--method pca``: the thesis' recursive PCA alone (3.4.2)."""
+
+    name = "pca"
+    description = "hierarchical PCA with adaptive cells (thesis 3.4.2)"
+
+    def stages(self, config) -> tuple[str, ...]:
+        return ("pca",)
+
+    def decide(self, features, config):
+        from . import point_labels_from_cells
+
+        cells = features.pca.result.labels.copy()
+        cells[features.grid.out_of_range] = Label.OUT_OF_RANGE
+        return cells, point_labels_from_cells(cells, features)

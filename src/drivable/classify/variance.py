@@ -1,8 +1,14 @@
-"""Height variance per grid cell (thesis 3.4.1): trimmed variance ``V_H`` (eq. 3.11), max height
-difference ``D_H`` (eq. 3.13), obstacle where both exceed their thresholds, erosion of
-isolated obstacle cells."""
+"""Height variance per grid cell (thesis 3.4.1): of the points ``p_i = (x_i, y_i, z_i)`` of a
+cell (eqs. 3.10, 3.12), the height variance ``V_H`` (eq. 3.11, by the shifting theorem, with
+a share of the highest and lowest points left out) and the max height difference ``D_H``
+(eq. 3.13); obstacle where both exceed their thresholds; erosion of isolated obstacle cells.
+
+This module owns the variance stage and ``--method variance``.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
@@ -12,9 +18,20 @@ from ..labels import Label
 
 def trimmed_height_variance(z: np.ndarray, cell: np.ndarray, n_cells: int, *,
                             trim_share: float) -> np.ndarray:
-    """``V_H`` per cell (eq. 3.11) after dropping ``trim_share`` of the highest and of the
-    lowest points of each cell. ``cell [N]`` is each point's flat cell index (-1: unused).
-    NaN where fewer than two points remain."""
+    """``V_H`` per cell (eq. 3.11) of the cell's points (eq. 3.10) after dropping
+    ``trim_share`` of the highest and of the lowest (thesis 3.4.1, against outliers).
+
+    Parameters
+    ----------
+    z : ``[N]`` point heights, metres.
+    cell : ``[N]`` each point's flat cell index (-1: unused).
+    n_cells : cells of the grid.
+    trim_share : share left out at each end, in [0, 0.5).
+
+    Returns
+    -------
+    ``[n_cells]`` variance, m^2 (eq. 3.11); NaN where fewer than two points remain.
+    """
     use = cell >= 0
     z, cell = z[use], cell[use]
     order = np.lexsort((z, cell))
@@ -40,7 +57,8 @@ def trimmed_height_variance(z: np.ndarray, cell: np.ndarray, n_cells: int, *,
 
 def moment_height_variance(moments: np.ndarray) -> np.ndarray:
     """Untrimmed ``V_H`` per cell (eq. 3.11) from the cell moments ``[10, H, W]`` (count at 0,
-    sum of z at 3, sum of z^2 at 9, taken about a local origin). NaN under two points."""
+    sum of z at 3, sum of z^2 at 9, taken about a local origin), by the shifting theorem.
+    NaN under two points."""
     n, sz, szz = moments[0], moments[3], moments[9]
     with np.errstate(invalid="ignore", divide="ignore"):
         v = (szz - sz * sz / n) / (n - 1)
@@ -67,3 +85,50 @@ def classify_variance(v_h: np.ndarray, d_h: np.ndarray, count: np.ndarray, *,
     labels[known] = Label.DRIVABLE
     labels[obstacle] = Label.OBSTACLE
     return labels
+
+
+@dataclass(frozen=True, eq=False)
+class VarianceFeatures:
+    """The variance stage's output: cell ``labels`` of the thesis' test, ``D_H`` per cell
+    (``height_range``) and the layers ``height_variance`` and ``height_range``."""
+
+    labels: np.ndarray
+    height_range: np.ndarray
+    layers: dict
+
+
+def variance_features(points: np.ndarray, grid, config, *, trimmed: bool) -> VarianceFeatures:
+    """Thesis 3.4.1 on a :class:`~drivable.grid.GridState`: ``V_H`` (eq. 3.11; trimmed where
+    ``trimmed``, else straight from the moments) and ``D_H`` (eq. 3.13) of each cell's points
+    (eqs. 3.10, 3.12)."""
+    st, spec = grid.stats, grid.spec
+    if trimmed:
+        v_h = trimmed_height_variance(points[:, 2], st.cell, spec.n_cells,
+                                      trim_share=config.variance.trim_share).reshape(spec.shape)
+    else:
+        v_h = moment_height_variance(st.moments)
+    d_h = st.z_max - st.z_min  # eq. 3.13
+    labels = classify_variance(v_h, d_h, st.count,
+                               variance_threshold=config.variance.variance_threshold,
+                               height_diff_threshold=config.variance.height_diff_threshold,
+                               min_points=config.grid.min_points,
+                               erode=config.variance.erode_isolated)
+    return VarianceFeatures(labels, d_h, {"height_variance": v_h, "height_range": d_h})
+
+
+class HeightVariance:
+    """``--method variance``: the thesis' height-variance test alone (3.4.1)."""
+
+    name = "variance"
+    description = "height variance per cell (thesis 3.4.1)"
+    trimmed = True  # the thesis' V_H drops the highest and lowest points
+
+    def stages(self, config) -> tuple[str, ...]:
+        return ("variance",)
+
+    def decide(self, features, config):
+        from . import point_labels_from_cells
+
+        cells = features.variance.labels.copy()
+        cells[features.grid.out_of_range] = Label.OUT_OF_RANGE
+        return cells, point_labels_from_cells(cells, features)

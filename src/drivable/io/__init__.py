@@ -8,14 +8,15 @@ Write: ``.npy``, ``.ply``, ``.pcd``.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from ..sweep import Cloud
+from ..types import Cloud
 from . import kitti, las, npy, pcd, ply
+from ._atomic import atomic_file
+from .npz import check_is_file
 
 READERS = {".bin": kitti.read, ".npy": npy.read, ".pcd": pcd.read, ".ply": ply.read,
            ".las": las.read, ".laz": las.read}
@@ -36,14 +37,20 @@ def read_cloud(path: str | os.PathLike) -> Cloud:
     if reader is None:
         raise InputError(path, f"unknown point-cloud extension '{path.suffix}' "
                                f"(known: {', '.join(READERS)})")
-    if not path.is_file():
-        raise InputError(path, "no such file")
+    check_is_file(path)
     fields = reader(path)
     return _cloud_from_fields(path, fields)
 
 
+def _numeric(path: Path, name: str, values) -> np.ndarray:
+    arr = np.asarray(values)
+    if arr.dtype.kind not in "biuf":
+        raise InputError(path, f"field '{name}' must be numbers, got dtype {arr.dtype}")
+    return arr
+
+
 def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
-    points = np.asarray(fields["points"], dtype=np.float64)
+    points = _numeric(path, "x, y, z", fields["points"]).astype(np.float64, copy=False)
     if points.ndim != 2 or points.shape[1] != 3:
         raise InputError(path, f"points must be N x 3, got shape {points.shape}")
     bad = ~np.isfinite(points).all(axis=1)
@@ -54,13 +61,18 @@ def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
     n = points.shape[0]
     ring = fields.get("ring")
     intensity = fields.get("intensity")
-    return Cloud(
-        points,
-        np.arange(n, dtype=np.int64),
-        n,
-        ring=None if ring is None else np.asarray(ring, dtype=np.int64),
-        intensity=None if intensity is None else np.asarray(intensity, dtype=np.float32),
-    )
+    if ring is not None:
+        ring = _numeric(path, "ring", ring)
+        if ring.shape != (n,) or not np.isfinite(ring).all():
+            raise InputError(path, "field 'ring' must be one finite number per point")
+        ring = ring.astype(np.int64)
+    if intensity is not None:
+        intensity = _numeric(path, "intensity", intensity)
+        if intensity.shape != (n,):
+            raise InputError(path, "field 'intensity' must be one number per point")
+        intensity = intensity.astype(np.float32)
+    return Cloud(points, np.arange(n, dtype=np.int64), n, ring=ring, intensity=intensity,
+                 source=str(path))
 
 
 def write_cloud(path: str | os.PathLike, points: np.ndarray, *, labels: np.ndarray | None = None,
@@ -72,13 +84,6 @@ def write_cloud(path: str | os.PathLike, points: np.ndarray, *, labels: np.ndarr
     if writer is None:
         raise InputError(path, f"cannot write '{path.suffix}' (writable: {', '.join(WRITERS)})")
     points = np.asarray(points, dtype=np.float64)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        writer(Path(tmp), points, labels=labels, intensity=intensity)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as tmp:
+        writer(tmp, points, labels=labels, intensity=intensity)
     return path

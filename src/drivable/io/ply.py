@@ -1,11 +1,14 @@
 """PLY point clouds, read and written with numpy (plyfile is GPL, so not used).
 
 Reads the ``vertex`` element of ascii, binary_little_endian and binary_big_endian files with
-scalar properties; writes binary little-endian x, y, z (float32) and an optional uint8 label.
+scalar properties; writes binary little-endian x, y, z (float32) and an optional uint8
+label. The header is checked against the body: a count that disagrees with the data is an
+error naming both numbers.
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +25,15 @@ _FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"
 
 
 def _parse_header(path: Path, raw: bytes):
+    if not raw.startswith(b"ply"):
+        raise InputError(path, "not a PLY file (no 'ply' magic)")
     end = raw.find(b"end_header")
-    if not raw.startswith(b"ply") or end < 0:
-        raise InputError(path, "not a PLY file (no 'ply' magic or no 'end_header')")
-    body_start = raw.index(b"\n", end) + 1
+    if end < 0:
+        raise InputError(path, "not a PLY file (no 'end_header')")
+    newline = raw.find(b"\n", end)
+    if newline < 0 or raw[end + len(b"end_header"):newline].strip():
+        raise InputError(path, "PLY 'end_header' is not followed by a line end")
+    body_start = newline + 1
     fmt, elements = None, []
     for line in raw[:end].decode("ascii", "replace").splitlines()[1:]:
         words = line.split()
@@ -33,15 +41,29 @@ def _parse_header(path: Path, raw: bytes):
             continue
         if words[0] == "format":
             fmt = words[1] if len(words) > 1 else None
-        elif words[0] == "element" and len(words) == 3:
-            elements.append((words[1], int(words[2]), []))
-        elif words[0] == "property" and elements:
-            if words[1] == "list":
+        elif words[0] == "element":
+            if len(words) != 3:
+                raise InputError(path, f"PLY line '{line.strip()}' is not 'element NAME COUNT'")
+            try:
+                count = int(words[2])
+            except ValueError:
+                raise InputError(path, f"PLY element {words[1]!r} count {words[2]!r} is not "
+                                       "a whole number") from None
+            if count < 0:
+                raise InputError(path, f"PLY element {words[1]!r} has a negative count ({count})")
+            elements.append((words[1], count, []))
+        elif words[0] == "property":
+            if not elements:
+                raise InputError(path, f"PLY '{line.strip()}' comes before any element")
+            if len(words) >= 2 and words[1] == "list" and len(words) == 5:
                 elements[-1][2].append((words[-1], None))
-            elif words[1] in _TYPES and len(words) == 3:
+            elif len(words) == 3 and words[1] in _TYPES:
                 elements[-1][2].append((words[2], _TYPES[words[1]]))
             else:
-                raise InputError(path, f"unknown PLY property type in '{line.strip()}'")
+                raise InputError(path, f"PLY property line '{line.strip()}' is not "
+                                       "'property TYPE NAME'")
+        else:
+            raise InputError(path, f"PLY header line '{line.strip()[:40]}' is not understood")
     if fmt not in _FORMATS:
         raise InputError(path, f"unknown PLY format {fmt!r}")
     return fmt, elements, body_start
@@ -53,36 +75,40 @@ def read(path: Path) -> dict:
     if not elements or elements[0][0] != "vertex":
         raise InputError(path, "PLY 'vertex' must be the first element")
     _, count, props = elements[0]
+    only = len(elements) == 1
     names = [p[0] for p in props]
     if any(t is None for _, t in props):
         raise InputError(path, "PLY vertex element has list properties")
     if not {"x", "y", "z"} <= set(names):
         raise InputError(path, f"PLY vertex has no x, y, z properties (has {', '.join(names)})")
     if fmt == "ascii":
-        lines = raw[body:].decode("ascii", "replace").split("\n")
-        rows = [ln for ln in lines[: count + 1] if ln.strip()][:count]
-        if len(rows) < count:
-            raise InputError(path, f"PLY declares {count} vertices but has {len(rows)} lines")
+        text = raw[body:]
+        lines = [ln for ln in text.split(b"\n") if ln.strip()]
+        if len(lines) < count or (only and len(lines) != count):
+            raise InputError(path, f"PLY declares {count} vertices but has {len(lines)} lines")
         try:
-            table = np.array([r.split()[: len(names)] for r in rows], dtype=np.float64)
+            table = np.loadtxt(io.BytesIO(b"\n".join(lines[:count])), dtype=np.float64,
+                               ndmin=2, usecols=range(len(names))) if count else \
+                np.zeros((0, len(names)))
         except ValueError:
-            raise InputError(path, "PLY ascii vertex lines are not all numbers") from None
-        if table.ndim != 2 or table.shape[1] != len(names):
+            raise InputError(path, "PLY ascii vertex lines are not all numbers, or have too "
+                                   "few values") from None
+        if table.shape != (count, len(names)):
             raise InputError(path, "PLY ascii vertex lines have the wrong number of values")
         cols = {n: table[:, i] for i, n in enumerate(names)}
     else:
         dtype = np.dtype([(n, _FORMATS[fmt] + t) for n, t in props])
         need = dtype.itemsize * count
-        if len(raw) - body < need:
-            raise InputError(path, f"PLY body has {len(raw) - body} B, {count} vertices need {need} B")
+        have = len(raw) - body
+        if have < need or (only and have != need):
+            raise InputError(path, f"PLY declares {count} vertices ({need} B) but its body "
+                                   f"holds {have} B")
         rec = np.frombuffer(raw, dtype=dtype, count=count, offset=body)
         cols = {n: rec[n] for n in names}
     out = {"points": np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)}
-    for key in ("intensity", "ring"):
+    for key in ("intensity", "ring", "label"):
         if key in cols:
             out[key] = cols[key]
-    if "label" in cols:
-        out["label"] = cols["label"]
     return out
 
 

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..geometry import Joint, Mount, chain_transforms, pan_tilt_mount, roll_tilt_mount
+from ..geometry import (Joint, Mount, axis_rotation, beam_directions, chain_transforms,
+                        pan_tilt_mount, roll_tilt_mount)
 from ..sweep import Sweep
 from .raycast import cast
 from .scene import Scene
@@ -144,15 +145,13 @@ def simulate_sweep(
     # rays of the real mechanism, in the world frame of the scene
     rot, trans = chain_transforms(mount, np.radians(real))
     x, y, yaw = robot_pose
-    c, s = np.cos(yaw), np.sin(yaw)
-    world_rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    world_rot = axis_rotation("z", yaw)
     sensor = np.array([x, y, sensor_height])
     rot_w = world_rot @ rot
     origins_s = trans @ world_rot.T + sensor
     phi = laser.beam_angles
     n_scans, n_beams = plan_deg.shape[0], laser.n_beams
-    dirs = (np.cos(phi)[None, :, None] * rot_w[:, None, :, 0]
-            + np.sin(phi)[None, :, None] * rot_w[:, None, :, 1]).reshape(-1, 3)
+    dirs = beam_directions(rot_w, phi).reshape(-1, 3)
     origins = np.repeat(origins_s, n_beams, axis=0)
     t, box, normal = cast(origins, dirs, scene.boxes,
                           _scan_plane_candidates(origins_s, rot_w, laser))
@@ -226,7 +225,7 @@ def _floor_scans(angles_deg: np.ndarray, axis: str, axis_height: float, radius: 
     phi = laser.beam_angles
     mount = Mount((Joint(axis, "y" if axis == "tilt" else "x", (0.0, 0.0, -radius)),))
     rot, trans = chain_transforms(mount, np.radians(angles_deg)[:, None])
-    dirs = np.cos(phi)[None, :, None] * rot[:, None, :, 0] + np.sin(phi)[None, :, None] * rot[:, None, :, 1]
+    dirs = beam_directions(rot, phi)
     floor_z = -(axis_height + radius)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (floor_z - trans[:, None, 2]) / dirs[..., 2]
@@ -256,7 +255,7 @@ def simulate_calibration(
     spoil_share: float = 0.0,
     seed: int = 0,
 ) -> dict:
-    """A calibration log (DESIGN.md "Calibration log"): the servo is stepped through PWM
+    """A calibration log (the README's "Calibration log"): the servo is stepped through PWM
     values over a flat floor with ``repeats`` scans at each, then swept slowly, one tick per
     command, over ``slow_ticks`` ticks (the stairs of Fig. 4.4). ``spoil_share`` of the PWM
     values see an object (a foot, a cable) in front of the laser. The truth goes into the log
@@ -295,6 +294,7 @@ def simulate_calibration(
 
 
 def simulate_repeatability(
+    axis: str = "tilt",
     *,
     target_deg: float = 45.0,
     scans: int = 200,
@@ -304,11 +304,13 @@ def simulate_repeatability(
     servo: ServoModel | None = None,
     seed: int = 0,
 ) -> dict:
-    """A repeatability log as in thesis 4.2.3: ``scans`` scans of the tilt servo at
+    """A repeatability log as in thesis 4.2.3: ``scans`` scans of the ``axis`` servo at
     ``target_deg`` for each of three series: standing still, approached from 35 deg, and
     approached from a random angle in 40-50 deg. ``series [K]`` names each scan's series."""
+    if axis not in ("tilt", "roll"):
+        raise ValueError("axis must be 'tilt' or 'roll'")
     rng = np.random.default_rng(seed)
-    servo = servo or TILT_SERVO
+    servo = servo or (TILT_SERVO if axis == "tilt" else ROLL_SERVO)
     target = int(servo.ticks(target_deg))
     still = servo.run(np.full(scans, target), rng, start_ticks=target)
     fixed_cmds = np.tile([int(servo.ticks(target_deg - 10.0)), target], scans)
@@ -317,10 +319,10 @@ def simulate_repeatability(
     rand_cmds = np.column_stack([rand_from, np.full(scans, target)]).reshape(-1)
     random_ = servo.run(rand_cmds, rng)[1::2]
     real = np.concatenate([still, fixed, random_])
-    ranges = _floor_scans(real, "tilt", axis_height, radius, laser, rng)
+    ranges = _floor_scans(real, axis, axis_height, radius, laser, rng)
     names = ["still", f"from {target_deg - 10:g} deg", f"from random {target_deg:g} +- 5 deg"]
     return {
-        **_log_arrays(np.full(real.size, target), ranges, laser, "tilt", axis_height, radius),
+        **_log_arrays(np.full(real.size, target), ranges, laser, axis, axis_height, radius),
         "series": np.repeat(np.array(names), scans),
         "true_angles_deg": real,
     }

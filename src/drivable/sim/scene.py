@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry import axis_rotation
 # What the robot can do with a surface (the truth of thesis 3.4's scenarios):
 GROUND = "ground"        # top drivable (floor, reachable platform); sides obstacle
 RAMP = "ramp"            # top drivable when not steeper than max_slope; sides obstacle
@@ -18,16 +19,6 @@ GAP_FLOOR = "gap_floor"  # what the laser sees through the gaps of a slotted flo
 PIT = "pit"              # bottom and walls of a hole: obstacle
 SLAT = "slat"            # a plank of a slotted floor: top drivable, sides inside the gaps left out
 ROLES = (GROUND, RAMP, OBSTACLE, LOWER, GAP_FLOOR, PIT, SLAT)
-
-
-def rotation_z(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-
-
-def rotation_y(pitch: float) -> np.ndarray:
-    c, s = np.cos(pitch), np.sin(pitch)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,7 +35,7 @@ class Box:
     @classmethod
     def aligned(cls, lo, hi, role: str, name: str, yaw: float = 0.0) -> "Box":
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-        return cls((lo + hi) / 2, (hi - lo) / 2, rotation_z(yaw), role, name)
+        return cls((lo + hi) / 2, (hi - lo) / 2, axis_rotation("z", yaw), role, name)
 
     @property
     def radius(self) -> float:

@@ -10,7 +10,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Box, Scene, rotation_y
+from ..geometry import axis_rotation
+from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Box, Scene
 
 FLOOR_THICKNESS = 0.05
 
@@ -51,7 +52,7 @@ def ramp(x0: float, y0: float, y1: float, slope_deg: float, length: float,
     # thick enough that its underside stays below the floor: a solid ramp, not a plank
     t = length * np.tan(a) + 0.02
     # slab centre: top face passes through (x0, 0) and (x0 + run, rise)
-    rot = rotation_y(-a)  # pitch up toward +x
+    rot = axis_rotation("y", -a)  # pitch up toward +x
     top_mid = np.array([x0 + run / 2, (y0 + y1) / 2, rise / 2])
     centre = top_mid - rot[:, 2] * t / 2
     slab = Box(centre, np.array([length / 2, (y1 - y0) / 2, t / 2]), rot, RAMP, name)

@@ -16,7 +16,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..labels import Label
-from ..sweep import read_npz, write_npz_atomic
+from ..io._atomic import write_npz_atomic
+from ..io.npz import read_npz
 from .raycast import cast
 from .scene import GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Scene
 

@@ -1,0 +1,41 @@
+"""Compiled kernel of sweep assembly (numba, cached on disk): every valid reading through
+eq. 3.1 and its scan's joint-chain transform (eqs. 3.2-3.4), in one pass."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def assemble_kernel(ranges, r_lo, r_hi, cos_phi, sin_phi, rot, trans):  # pragma: no cover
+    s_n, b_n = ranges.shape
+    # valid: finite and in (r_lo, r_hi]
+    valid = np.empty((s_n, b_n), np.bool_)
+    n = 0
+    for s in range(s_n):
+        for b in range(b_n):
+            r = ranges[s, b]
+            ok = (r > r_lo) and (r <= r_hi) and np.isfinite(r)
+            valid[s, b] = ok
+            if ok:
+                n += 1
+    points = np.empty((n, 3))
+    index = np.empty(n, np.int64)
+    k = 0
+    for s in range(s_n):
+        r00, r01 = rot[s, 0, 0], rot[s, 0, 1]
+        r10, r11 = rot[s, 1, 0], rot[s, 1, 1]
+        r20, r21 = rot[s, 2, 0], rot[s, 2, 1]
+        t0, t1, t2 = trans[s, 0], trans[s, 1], trans[s, 2]
+        for b in range(b_n):
+            if not valid[s, b]:
+                continue
+            d = np.float64(ranges[s, b])
+            dc, ds = d * cos_phi[b], d * sin_phi[b]  # p_L of eq. 3.1
+            points[k, 0] = r00 * dc + r01 * ds + t0
+            points[k, 1] = r10 * dc + r11 * ds + t1
+            points[k, 2] = r20 * dc + r21 * ds + t2
+            index[k] = s * b_n + b
+            k += 1
+    return points, index

@@ -1,0 +1,180 @@
+"""Compiled kernels of the hierarchical PCA (numba, cached on disk): the eigen-decomposition
+of a 3x3 covariance (eq. 3.16), the plane it gives (unevenness eq. 3.17, slope eq. 3.18),
+and the thesis' ``recursivePCA`` over the summed-area tables with an explicit stack."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def sym3_eigen(a, vals, vecs):  # pragma: no cover - compiled
+    """Cyclic Jacobi on one symmetric 3x3 matrix (copied into ``a``): eigenvalues in
+    ``vals`` (ascending) and eigenvectors in the columns of ``vecs``."""
+    for i in range(3):
+        for j in range(3):
+            vecs[i, j] = 1.0 if i == j else 0.0
+    for _sweep in range(12):
+        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+        scale = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+        if off <= 1e-30 * scale or off == 0.0:
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            apq = a[p, q]
+            if apq == 0.0:
+                continue
+            theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+            t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+            c = 1.0 / np.sqrt(t * t + 1.0)
+            s = t * c
+            for k in range(3):  # A <- J^T A J
+                akp, akq = a[k, p], a[k, q]
+                a[k, p] = c * akp - s * akq
+                a[k, q] = s * akp + c * akq
+            for k in range(3):
+                apk, aqk = a[p, k], a[q, k]
+                a[p, k] = c * apk - s * aqk
+                a[q, k] = s * apk + c * aqk
+            for k in range(3):
+                vkp, vkq = vecs[k, p], vecs[k, q]
+                vecs[k, p] = c * vkp - s * vkq
+                vecs[k, q] = s * vkp + c * vkq
+    for i in range(3):
+        vals[i] = a[i, i]
+    # sort ascending
+    for i in range(2):
+        for j in range(2 - i):
+            if vals[j] > vals[j + 1]:
+                tmp = vals[j]
+                vals[j] = vals[j + 1]
+                vals[j + 1] = tmp
+                for k in range(3):
+                    tv = vecs[k, j]
+                    vecs[k, j] = vecs[k, j + 1]
+                    vecs[k, j + 1] = tv
+
+@njit(cache=True, nogil=True)
+def plane_of(a, vals, vecs, line_ratio):  # pragma: no cover - compiled
+    """Unevenness (eq. 3.17), slope in degrees (eq. 3.18) and upward unit normal of one
+    covariance (copied into ``a``, overwritten)."""
+    sym3_eigen(a, vals, vecs)
+    k = 0
+    best = -1.0
+    for j in range(3):
+        if abs(vecs[2, j]) > best:
+            best = abs(vecs[2, j])
+            k = j
+    nx, ny, nz = vecs[0, k], vecs[1, k], vecs[2, k]
+    uu = max(vals[k], 0.0)
+    if vals[1] <= line_ratio * vals[2]:
+        # points on a line: the normal is the most vertical direction across it
+        ex, ey, ez = vecs[0, 2], vecs[1, 2], vecs[2, 2]
+        mx, my, mz = -ez * ex, -ez * ey, 1.0 - ez * ez
+        length = np.sqrt(mx * mx + my * my + mz * mz)
+        if length > 1e-9:
+            nx, ny, nz = mx / length, my / length, mz / length
+            uu = max(vals[1], 0.0)
+    if nz < 0:
+        nx, ny, nz = -nx, -ny, -nz
+    return uu, np.degrees(np.arccos(min(abs(nz), 1.0))), nx, ny, nz
+
+@njit(cache=True, nogil=True)
+def plane_fit_kernel(cov, line_ratio):  # pragma: no cover - compiled
+    r = cov.shape[0]
+    u = np.full(r, np.nan)
+    slope = np.full(r, np.nan)
+    normal = np.full((r, 3), np.nan)
+    a = np.empty((3, 3))
+    vals = np.empty(3)
+    vecs = np.empty((3, 3))
+    for i in range(r):
+        finite = True
+        for p in range(3):
+            for q in range(3):
+                v = cov[i, p, q]
+                if not np.isfinite(v):
+                    finite = False
+                a[p, q] = v
+        if not finite:
+            continue
+        uu, sl, nx, ny, nz = plane_of(a, vals, vecs, line_ratio)
+        u[i] = uu
+        slope[i] = sl
+        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+    return u, slope, normal
+
+
+@njit(cache=True, nogil=True)
+def hierarchical_pca_kernel(sat, rough_sat, regions0, unevenness_threshold, max_slope_deg,
+                            min_points, cell_min_points, line_ratio):  # pragma: no cover
+    """The thesis' ``recursivePCA`` with an explicit stack (see :mod:`drivable.classify.pca`)."""
+    h, w = sat.shape[0] - 1, sat.shape[1] - 1
+    labels = np.zeros((h, w), np.uint8)
+    unevenness = np.full((h, w), np.nan)
+    slope_deg = np.full((h, w), np.nan)
+    region = np.full((h, w), -1, np.int64)
+    normal = np.full((h, w, 3), np.nan)
+    centroid = np.full((h, w, 3), np.nan)
+    stack = np.empty((4 * h * w + regions0.shape[0] + 4, 4), np.int64)
+    top = 0
+    for i in range(regions0.shape[0]):
+        stack[top] = regions0[i]
+        top += 1
+    m = np.empty(10)
+    a = np.empty((3, 3))
+    vals = np.empty(3)
+    vecs = np.empty((3, 3))
+    next_id = 0
+    has_rough = rough_sat.shape[0] > 1
+    while top > 0:
+        top -= 1
+        r0, c0, r1, c1 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
+        for k in range(10):
+            m[k] = sat[r1, c1, k] - sat[r0, c1, k] - sat[r1, c0, k] + sat[r0, c0, k]
+        n = m[0]
+        single = (r1 - r0 == 1) and (c1 - c0 == 1)
+        if n <= 0:
+            continue  # no points: unknown
+        has_points = n >= min_points
+        mx, my, mz = m[1] / n, m[2] / n, m[3] / n
+        a[0, 0] = m[4] / n - mx * mx
+        a[0, 1] = a[1, 0] = m[5] / n - mx * my
+        a[0, 2] = a[2, 0] = m[6] / n - mx * mz
+        a[1, 1] = m[7] / n - my * my
+        a[1, 2] = a[2, 1] = m[8] / n - my * mz
+        a[2, 2] = m[9] / n - mz * mz
+        uu, sl, nx, ny, nz = plane_of(a, vals, vecs, line_ratio)
+        flat = has_points and uu < unevenness_threshold
+        if has_rough and not single:
+            steps = (rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0]
+                     + rough_sat[r0, c0])
+            if steps > 0:
+                flat = False
+        plane = flat and not (sl >= max_slope_deg)
+        obstacle = single and not plane and n >= cell_min_points
+        if plane or obstacle:
+            lab = np.uint8(1) if plane else np.uint8(2)
+            for rr in range(r0, r1):
+                for cc in range(c0, c1):
+                    labels[rr, cc] = lab
+                    unevenness[rr, cc] = uu
+                    slope_deg[rr, cc] = sl
+                    region[rr, cc] = next_id
+                    normal[rr, cc, 0], normal[rr, cc, 1], normal[rr, cc, 2] = nx, ny, nz
+                    centroid[rr, cc, 0], centroid[rr, cc, 1], centroid[rr, cc, 2] = mx, my, mz
+            next_id += 1
+            continue
+        if single or not has_points:
+            continue  # a cell that is neither; or too few points to split further
+        rs, cs = r1 - r0, c1 - c0
+        if rs >= cs:  # split across the longest axis, in the middle
+            mid = r0 + rs // 2
+            stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, mid, c1
+            stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = mid, c0, r1, c1
+        else:
+            mid = c0 + cs // 2
+            stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, r1, mid
+            stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = r0, mid, r1, c1
+        top += 2
+    return labels, unevenness, slope_deg, region, normal, centroid

@@ -1,0 +1,233 @@
+"""Grid statistics (thesis 3.4.1, 3.4.2): points binned into square cells with per-cell
+moments, and summed-area tables of them, so that any rectangle of cells has its mean and
+covariance in O(1) (eqs. 3.14, 3.15).
+
+This module owns the grid's geometry (:class:`GridSpec`), the range limits of the grid
+stage, and the moments. Numerics: the shifting theorem (eqs. 3.11, 3.14) cancels badly far
+from the origin, so all moments are taken in float64 relative to a local origin (the grid's
+centre and the sensor's height), never in the input frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ._binning import bin_and_accumulate_kernel, range_masks_kernel, summed_area_kernel
+
+# moment layers: count, first moments, second moments (upper triangle of x x^T)
+N, SX, SY, SZ, SXX, SXY, SXZ, SYY, SYZ, SZZ = range(10)
+N_MOMENTS = 10
+# bytes the classification holds per cell (moments, tables, planes, layers): the grid bound
+BYTES_PER_CELL = 520
+DEFAULT_MAX_CELLS = 4_000_000
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """A square grid: ``shape`` (rows, cols) cells of ``resolution`` metres; ``origin`` is the
+    (x, y) of the lower-left corner of cell [0, 0]. Row index grows with y, column with x."""
+
+    origin: tuple[float, float]
+    resolution: float
+    shape: tuple[int, int]
+
+    @property
+    def n_cells(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+    def cell_index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row, column and inside-mask of points ``xy [N, 2]`` (metres)."""
+        xy = np.asarray(xy, np.float64)
+        col = np.floor((xy[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        row = np.floor((xy[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        inside = (row >= 0) & (row < self.shape[0]) & (col >= 0) & (col < self.shape[1])
+        return row, col, inside
+
+    def lookup(self, values: np.ndarray, xy: np.ndarray, fill=0) -> np.ndarray:
+        """The cell value of ``values [H, W]`` under each point ``xy [..., 2]`` (``fill``
+        outside the grid)."""
+        flat = np.asarray(xy, np.float64).reshape(-1, 2)
+        row, col, inside = self.cell_index(flat)
+        out = np.full(flat.shape[0], fill, dtype=np.asarray(values).dtype)
+        out[inside] = values[row[inside], col[inside]]
+        return out.reshape(np.shape(xy)[:-1])
+
+    def cells_on_segments(self, segments: np.ndarray) -> np.ndarray:
+        """Cells ``[H, W]`` (0 or 1) that segments ``[K, 2, 2]`` (xy, metres) pass through,
+        sampled every half cell."""
+        segments = np.asarray(segments, np.float64)
+        length = np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
+        n = np.maximum(np.ceil(length / (self.resolution / 2)).astype(int), 1) + 1
+        k = np.repeat(np.arange(len(segments)), n)
+        t = np.concatenate([np.linspace(0.0, 1.0, m) for m in n]) if len(n) else np.zeros(0)
+        xy = segments[k, 0] + (segments[k, 1] - segments[k, 0]) * t[:, None]
+        row, col, inside = self.cell_index(xy)
+        out = np.zeros(self.n_cells, np.int64)
+        out[np.unique(row[inside] * self.shape[1] + col[inside])] = 1
+        return out.reshape(self.shape)
+
+    def centers(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-centre coordinates ``(x [H, W], y [H, W])``."""
+        xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.resolution
+        ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.resolution
+        return np.meshgrid(xs, ys, indexing="xy")
+
+
+def check_grid_size(shape, source: object = "grid", max_cells: int | None = None) -> None:
+    """Refuse a grid too large to hold, before anything is allocated for it.
+
+    Raises
+    ------
+    InputError
+        "grid of H x W cells, X GB: raise cell_size or crop" when it has more than
+        ``max_cells`` cells.
+    """
+    h, w = int(shape[0]), int(shape[1])
+    limit = DEFAULT_MAX_CELLS if max_cells is None else max_cells
+    if h * w > limit:
+        gb = h * w * BYTES_PER_CELL / 1e9
+        raise InputError(source, f"grid of {h} x {w} cells, {gb:.1f} GB (limit {limit} cells): "
+                                 "raise cell_size or crop")
+
+
+def grid_around(sensor_xy, max_range: float, resolution: float, extent=None) -> GridSpec:
+    """A grid covering ``max_range`` around the sensor, aligned to whole cells.
+
+    Parameters
+    ----------
+    sensor_xy : (x, y) of the sensor, metres.
+    max_range : metres; cells beyond it are not needed.
+    resolution : cell edge, metres.
+    extent : optional ``(x_min, y_min, x_max, y_max)`` of the points: crops the grid so
+        that empty land costs no cells; the sensor's cell always stays in.
+    """
+    n_half = int(np.ceil(max_range / resolution))
+    sx = np.floor(sensor_xy[0] / resolution)
+    sy = np.floor(sensor_xy[1] / resolution)
+    c0, c1 = sx - n_half, sx + n_half + 1  # cell columns [c0, c1)
+    r0, r1 = sy - n_half, sy + n_half + 1
+    if extent is not None:
+        x_min, y_min, x_max, y_max = extent
+        c0 = max(c0, min(sx, np.floor(x_min / resolution)))
+        c1 = min(c1, max(sx + 1, np.floor(x_max / resolution) + 1))
+        r0 = max(r0, min(sy, np.floor(y_min / resolution)))
+        r1 = min(r1, max(sy + 1, np.floor(y_max / resolution) + 1))
+    origin = (float(c0 * resolution), float(r0 * resolution))
+    return GridSpec(origin, float(resolution), (int(r1 - r0), int(c1 - c0)))
+
+
+def range_masks(points: np.ndarray, sensor, max_range: float, min_range: float):
+    """One pass over the points: those within ``max_range`` (horizontal distance) of the
+    sensor, those also beyond ``min_range`` (3-D distance), and the xy extent
+    ``(x_min, y_min, x_max, y_max)`` of the latter (None if there are none)."""
+    in_range, use, *ext = range_masks_kernel(
+        np.ascontiguousarray(points, np.float64), float(sensor[0]), float(sensor[1]),
+        float(sensor[2]), float(max_range), float(min_range))
+    return in_range, use, (tuple(ext) if np.isfinite(ext[0]) else None)
+
+
+def summed_area(layers: np.ndarray) -> np.ndarray:
+    """Summed-area tables ``[H + 1, W + 1, K]`` of layers ``[H, W, K]``, with a zero first
+    row and column."""
+    return summed_area_kernel(np.ascontiguousarray(layers, np.float64))
+
+
+@dataclass(frozen=True, eq=False)
+class CellStats:
+    """Per-cell moments ``[10, H, W]`` about ``local_origin`` (x, y, z), their summed-area
+    tables ``[10, H + 1, W + 1]`` (a rectangle's moments are four look-ups), per-cell
+    ``z_min``/``z_max`` (NaN where empty), and each point's flat cell index ``cell [N]`` (-1
+    for points outside the grid or not used)."""
+
+    spec: GridSpec
+    local_origin: np.ndarray
+    moments: np.ndarray
+    sat: np.ndarray
+    z_min: np.ndarray
+    z_max: np.ndarray
+    cell: np.ndarray
+
+    @property
+    def count(self) -> np.ndarray:
+        return self.moments[N]
+
+
+def cell_stats(points: np.ndarray, spec: GridSpec, use: np.ndarray | None = None,
+               z_origin: float = 0.0) -> CellStats:
+    """Bin ``points [N, 3]`` (those where ``use``) into ``spec`` and accumulate their moments
+    (the sums of eqs. 3.11 and 3.14) in one compiled pass."""
+    h, w = spec.shape
+    local_origin = np.array([spec.origin[0] + w * spec.resolution / 2,
+                             spec.origin[1] + h * spec.resolution / 2, z_origin])
+    use_mask = np.ones(points.shape[0], bool) if use is None else use
+    cell, per_cell, z_min, z_max = bin_and_accumulate_kernel(
+        np.ascontiguousarray(points, np.float64), np.ascontiguousarray(use_mask, np.bool_),
+        float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution), int(h), int(w),
+        local_origin)
+    per_cell = per_cell.reshape(h, w, N_MOMENTS)
+    empty = per_cell[:, :, N].reshape(-1) == 0
+    z_min[empty] = np.nan
+    z_max[empty] = np.nan
+    # [10, H, W] views of layer-innermost arrays: the layout the kernels fill fastest
+    moments = np.moveaxis(per_cell, -1, 0)
+    sat = np.moveaxis(summed_area(per_cell), -1, 0)
+    return CellStats(spec, local_origin, moments, sat,
+                     z_min.reshape(h, w) + z_origin, z_max.reshape(h, w) + z_origin, cell)
+
+
+@dataclass(frozen=True, eq=False)
+class GridState:
+    """What the grid stage hands to the classifiers: the grid, its cell statistics, which
+    points lie within ``max_range`` of the sensor, the cell centres, and the cells wholly
+    beyond ``max_range`` (out of range)."""
+
+    spec: GridSpec
+    stats: CellStats
+    in_range: np.ndarray      # [N] points within max_range of the sensor
+    centres: tuple            # (x [H, W], y [H, W]) cell centres
+    out_of_range: np.ndarray  # [H, W] cells wholly beyond max_range
+
+
+def grid_statistics(points: np.ndarray, sensor: np.ndarray, config, source: object = "input"
+                    ) -> GridState:
+    """The grid stage: range masks, a grid around the sensor cropped to the data, and the
+    cell statistics. ``config`` is a :class:`~drivable.config.GridConfig`."""
+    in_range, use, extent = range_masks(points, sensor, config.max_range, config.min_range)
+    spec = grid_around(sensor[:2], config.max_range, config.cell_size, extent)
+    check_grid_size(spec.shape, source, config.max_cells)
+    stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
+    cx, cy = spec.centers()
+    # out of range only where the whole cell is: points in range always get a verdict
+    half = spec.resolution / 2
+    gap_x = np.maximum(np.abs(cx - sensor[0]) - half, 0.0)
+    gap_y = np.maximum(np.abs(cy - sensor[1]) - half, 0.0)
+    return GridState(spec, stats, in_range, (cx, cy),
+                     np.hypot(gap_x, gap_y) > config.max_range)
+
+
+def region_moments(sat: np.ndarray, r0, c0, r1, c1) -> np.ndarray:
+    """Moments ``[10, R]`` of the cell rectangles ``[r0, r1) x [c0, c1)`` (arrays of R):
+    four look-ups in the summed-area tables."""
+    return sat[:, r1, c1] - sat[:, r0, c1] - sat[:, r1, c0] + sat[:, r0, c0]
+
+
+def mean_and_covariance(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean ``[R, 3]`` and covariance ``[R, 3, 3]`` from moments ``[10, R]`` by the shifting
+    theorem, ``C = 1/n sum x x^T - 1/n^2 sum x sum x^T`` (eq. 3.14), whose entries are the
+    ``Cov(X, Y)`` of eq. 3.15. NaN where n = 0."""
+    n = m[N]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = 1.0 / n
+        mean = np.stack([m[SX], m[SY], m[SZ]], axis=1) * inv[:, None]
+        cxx = m[SXX] * inv - mean[:, 0] ** 2
+        cxy = m[SXY] * inv - mean[:, 0] * mean[:, 1]
+        cxz = m[SXZ] * inv - mean[:, 0] * mean[:, 2]
+        cyy = m[SYY] * inv - mean[:, 1] ** 2
+        cyz = m[SYZ] * inv - mean[:, 1] * mean[:, 2]
+        czz = m[SZZ] * inv - mean[:, 2] ** 2
+    cov = np.stack([np.stack([cxx, cxy, cxz], -1), np.stack([cxy, cyy, cyz], -1),
+                    np.stack([cxz, cyz, czz], -1)], -2)
+    return mean, cov

@@ -1,0 +1,188 @@
+"""Atomic outputs: every file and folder ``drivable`` writes appears whole or not at all.
+
+A file is written to a temporary name beside its target and renamed into place; an output
+folder is built as a temporary folder and renamed into place. Nothing half-written is left
+behind, on an error, Ctrl-C or SIGTERM (the CLI turns SIGTERM into an exit that unwinds
+through these helpers). Files and folders get the user's umask, as any other tool's do.
+
+An output folder carries a marker, :data:`MARKER`, listing the files ``drivable`` wrote into
+it. An existing folder is replaced only when it is empty or holds exactly those files: a
+folder with anything else in it is refused, naming what is foreign.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+MARKER = ".drivable-output.json"
+MARKER_FORMAT = 1
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _apply_umask(path: Path, directory: bool = False) -> None:
+    """mkstemp/mkdtemp create private (0600/0700) entries; give them the umask's modes."""
+    os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
+
+
+def check_file_target(path: Path) -> None:
+    """Refuse a target that cannot be a file: an existing folder, or a missing parent."""
+    if path.is_dir():
+        raise InputError(path, "is a folder; give a file name")
+    if path.parent != Path("") and not path.parent.exists():
+        raise InputError(path, f"folder {path.parent} does not exist")
+    if path.parent.exists() and not path.parent.is_dir():
+        raise InputError(path, f"{path.parent} is not a folder")
+
+
+@contextmanager
+def atomic_file(path: str | os.PathLike, *, make_parent: bool = True):
+    """Yield a temporary path beside ``path``; on success it is renamed to ``path``."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(path, "is a folder; give a file name")
+    if make_parent:
+        for parent in [path.parent, *path.parent.parents]:
+            if parent.exists() and not parent.is_dir():
+                raise InputError(path, f"{parent} is not a folder")
+        path.parent.mkdir(parents=True, exist_ok=True)
+    check_file_target(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        _apply_umask(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_bytes_atomic(path, data: bytes, **kw) -> Path:
+    with atomic_file(path, **kw) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def json_safe(obj):
+    """``obj`` as strict JSON values: NaN and infinities become null, numpy scalars and
+    arrays Python numbers and lists, paths strings."""
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer, int)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return obj
+
+
+def json_text(obj) -> str:
+    """Strict JSON (no NaN, no Infinity: ``JSON.parse`` and every other reader accept it)."""
+    return json.dumps(json_safe(obj), indent=2, allow_nan=False) + "\n"
+
+
+def write_json_atomic(path, obj, **kw) -> Path:
+    return write_bytes_atomic(path, json_text(obj).encode(), **kw)
+
+
+def write_npz_atomic(path, arrays: dict, **kw) -> Path:
+    """``numpy.savez_compressed`` to a temporary file beside ``path``, then rename."""
+    with atomic_file(path, **kw) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+    return Path(path)
+
+
+def _ours(out: Path) -> set[str] | None:
+    """The files our marker lists, or None where the folder holds no (valid) marker."""
+    try:
+        data = json.loads((out / MARKER).read_text())
+        files = data["files"]
+        if data.get("format") != MARKER_FORMAT or not isinstance(files, list):
+            return None
+        return {str(f) for f in files}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _files_in(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if not p.is_dir())
+
+
+def check_output_dir(out: Path) -> None:
+    """Refuse to replace ``out`` unless it is missing, empty, or holds only files we wrote."""
+    if not out.exists():
+        if out.parent.exists() and not out.parent.is_dir():
+            raise InputError(out, f"{out.parent} is not a folder")
+        return
+    if not out.is_dir():
+        raise InputError(out, "exists and is not a folder; choose another --out")
+    present = _files_in(out)
+    if not present and not any(out.iterdir()):
+        return
+    ours = _ours(out)
+    if ours is None:
+        shown = ", ".join(present[:3]) + (f" and {len(present) - 3} more" if len(present) > 3
+                                          else "")
+        raise InputError(out, f"exists and holds files drivable did not write ({shown or 'folders'}); "
+                              "choose another --out")
+    foreign = [f for f in present if f != MARKER and f not in ours]
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3
+                                          else "")
+        raise InputError(out, f"holds files drivable did not write ({shown}); "
+                              "choose another --out or move them")
+
+
+@contextmanager
+def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
+    """Yield a temporary folder; on success it becomes ``out_dir``, with our marker in it.
+
+    An existing ``out_dir`` is replaced only when it is empty or holds only files a
+    previous run of ours wrote (see :func:`check_output_dir`)."""
+    out = Path(out_dir)
+    check_output_dir(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        _apply_umask(tmp, directory=True)
+        yield tmp
+        files = _files_in(tmp)
+        (tmp / MARKER).write_text(json.dumps({"format": MARKER_FORMAT, "kind": kind,
+                                              "files": files}, indent=2) + "\n")
+        for name in files + [MARKER]:
+            _apply_umask(tmp / name)
+        old = None
+        if out.exists():
+            check_output_dir(out)  # nothing foreign arrived while we worked
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.replace(out, old / "x")
+        os.replace(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

@@ -1,0 +1,57 @@
+"""Simulated datasets written to disk: calibration logs and a drive through the course with
+its poses and world truth (the inputs of ``drivable calibrate`` and ``drivable map``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..io._atomic import atomic_output_dir, write_json_atomic, write_npz_atomic
+from ..sweep import write_sweep
+from .scanner import drive_poses, simulate_calibration, simulate_drive, simulate_repeatability
+from .scenes import build_scene
+from .truth import CELL, write_truth, world_cell_truth
+
+# the world truth of the course: 11 m x 11 m of 10 cm cells from (-1, -3)
+DRIVE_TRUTH_ORIGIN = (-1.0, -3.0)
+DRIVE_TRUTH_CELLS = 110
+
+
+def calibration_log(axis: str = "tilt", kind: str = "fit", *, seed: int = 0,
+                    spoil: float = 0.0) -> dict:
+    """A simulated calibration log (``kind`` fit: a PWM sweep, then a slow one; or
+    repeatability, thesis 4.2.3) as the arrays of its ``.npz``."""
+    if kind == "repeatability":
+        return simulate_repeatability(axis, seed=seed)
+    return simulate_calibration(axis, seed=seed, spoil_share=spoil)
+
+
+def write_calibration_log(path: Path, log: dict) -> Path:
+    return write_npz_atomic(path, log)
+
+
+def sweep_files(folder: Path) -> list[Path]:
+    """The sweeps of a drive folder in pose order (not their ``.truth.npz``)."""
+    return sorted(p for p in Path(folder).glob("sweep_*.npz") if not p.name.endswith(".truth.npz"))
+
+
+def write_drive_dataset(out: Path, *, seed: int = 0, sensor_height: float = 0.45) -> int:
+    """Sweeps at the poses of :func:`~drivable.sim.scanner.drive_poses` through the
+    ``course`` scene: ``sweep_NNN.npz`` with their truth, ``poses.txt`` (x y yaw) and
+    ``world_truth.npz`` (cell labels in the scene's frame). Returns the number of sweeps."""
+    scene = build_scene("course", seed)
+    poses = drive_poses()
+    runs = simulate_drive(scene, poses, seed=seed, sensor_height=sensor_height)
+    origin = np.array(DRIVE_TRUTH_ORIGIN)
+    with atomic_output_dir(out, kind="simulated drive") as tmp:
+        for i, (sweep, truth) in enumerate(runs):
+            write_sweep(tmp / f"sweep_{i:03d}.npz", sweep)
+            write_truth(tmp / f"sweep_{i:03d}.truth.npz", truth)
+        np.savetxt(tmp / "poses.txt", poses, fmt="%.6f", header="x y yaw (m, m, rad)")
+        write_npz_atomic(tmp / "world_truth.npz", {
+            "cell_labels": world_cell_truth(scene, origin, DRIVE_TRUTH_CELLS), "origin": origin,
+            "resolution": np.float64(CELL)})
+        write_json_atomic(tmp / "summary.json", {"kind": "simulated drive", "seed": seed,
+                                                 "sweeps": len(runs)})
+    return len(runs)

@@ -1,0 +1,45 @@
+"""Core data types shared by every stage: the point cloud (:class:`Cloud`). The sweep, the
+other input type, lives with its kinematics in :mod:`drivable.sweep`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Cloud:
+    """3-D points with, for a sweep, the reading each point came from.
+
+    Attributes
+    ----------
+    points : ``[N, 3]`` float64, metres.
+    index : ``[N]`` int64, the row-major reading index ``s * B + b`` in the source sweep (for
+        a plain cloud, ``arange(N)``).
+    n_readings : readings of the source, so that per-point labels can be scattered back to
+        one label per reading.
+    ring, intensity : optional ``[N]`` per-point fields.
+    image_shape : ``(S, B)`` of the source sweep, where there is one.
+    source : the file (or input) the cloud came from, for messages.
+    """
+
+    points: np.ndarray
+    index: np.ndarray
+    n_readings: int
+    ring: np.ndarray | None = None
+    intensity: np.ndarray | None = None
+    image_shape: tuple[int, int] | None = None
+    source: str = "input"
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def per_reading(self, values: np.ndarray, fill=0) -> np.ndarray:
+        """Scatter one value per point back to one value per reading (``fill`` elsewhere)."""
+        out = np.full(self.n_readings, fill, dtype=np.asarray(values).dtype)
+        out[self.index] = values
+        return out
+
+    def __repr__(self) -> str:
+        return f"Cloud({len(self)} points of {self.n_readings} readings)"

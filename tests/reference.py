@@ -1,0 +1,179 @@
+"""Reference implementations in plain numpy/scipy of the compiled kernels, for the tests
+only. Each test states how exactly the kernel must agree with its reference."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from drivable.grid import N, mean_and_covariance, region_moments
+from drivable.labels import Label
+
+
+def assemble(ranges, beam_angles, rot, trans, limits):
+    """Points and reading indices of the readings in ``(limits[0], limits[1]]``."""
+    with np.errstate(invalid="ignore"):
+        valid = (ranges > limits[0]) & (ranges <= limits[1]) & np.isfinite(ranges)
+    n_beams = ranges.shape[1]
+    index = np.flatnonzero(valid)
+    scan, beam = np.divmod(index, n_beams)
+    d = ranges.reshape(-1)[index].astype(np.float64)
+    dc, ds = d * np.cos(beam_angles)[beam], d * np.sin(beam_angles)[beam]
+    points = np.stack([rot[scan, k, 0] * dc + rot[scan, k, 1] * ds + trans[scan, k]
+                       for k in range(3)], axis=1)
+    return points, index
+
+
+def cell_moments(points, spec, local_origin):
+    """Per-cell count, sums and products (``[H, W, 10]``), z min/max, cell of each point."""
+    row, col, inside = spec.cell_index(points[:, :2])
+    cell = np.where(inside, row * spec.shape[1] + col, -1)
+    p = points[inside] - local_origin
+    idx = cell[inside]
+    x, y, z = p.T
+    weights = (None, x, y, z, x * x, x * y, x * z, y * y, y * z, z * z)
+    moments = np.stack([np.bincount(idx, weights=w, minlength=spec.n_cells) for w in weights], 1)
+    z_min = np.full(spec.n_cells, np.inf)
+    z_max = np.full(spec.n_cells, -np.inf)
+    np.minimum.at(z_min, idx, z)
+    np.maximum.at(z_max, idx, z)
+    return moments.reshape(*spec.shape, 10), z_min, z_max, cell
+
+
+def plane_fit(cov, line_ratio=1e-3):
+    """LAPACK's eigh in place of the kernel's Jacobi (eqs. 3.16-3.18)."""
+    r = cov.shape[0]
+    u, slope, normal = np.full(r, np.nan), np.full(r, np.nan), np.full((r, 3), np.nan)
+    ok = np.isfinite(cov).all(axis=(1, 2))
+    vals, vecs = np.linalg.eigh(cov[ok])
+    k = np.argmax(np.abs(vecs[:, 2, :]), axis=1)
+    rows = np.arange(k.size)
+    uu = np.maximum(vals[rows, k], 0.0)
+    nrm = vecs[rows, :, k]
+    line = vals[:, 1] <= line_ratio * vals[:, 2]
+    e = vecs[:, :, 2]
+    across = np.array([0.0, 0.0, 1.0]) - e[:, 2:3] * e
+    length = np.linalg.norm(across, axis=1)
+    use = line & (length > 1e-9)
+    nrm[use] = across[use] / length[use, None]
+    uu[use] = np.maximum(vals[use, 1], 0.0)
+    nrm *= np.where(nrm[:, 2] < 0, -1.0, 1.0)[:, None]
+    u[ok], normal[ok] = uu, nrm
+    slope[ok] = np.degrees(np.arccos(np.clip(np.abs(nrm[:, 2]), 0.0, 1.0)))
+    return u, slope, normal
+
+
+def paint_rectangles(rects, shape):
+    """Index of the disjoint rectangle covering each cell, -1 for none."""
+    out = np.full(shape, -1, np.int64)
+    for i, (r0, c0, r1, c1) in enumerate(rects):
+        out[r0:r1, c0:c1] = i
+    return out
+
+
+def hierarchical_pca(sat, shape, *, unevenness_threshold, max_slope_deg, macro_cells,
+                     min_points, cell_min_points=3, rough_cells=None):
+    """The thesis' recursivePCA breadth-first, a whole level of regions per array operation.
+    Returns labels, unevenness, normal and centroid per cell."""
+    from drivable.classify.pca import macro_regions
+
+    h, w = shape
+    rough_sat = None
+    if rough_cells is not None:
+        rough_sat = np.zeros((h + 1, w + 1))
+        rough_sat[1:, 1:] = np.cumsum(np.cumsum(rough_cells.astype(np.float64), 0), 1)
+    regions = macro_regions(shape, macro_cells)
+    decided = []
+    while regions.size:
+        m = region_moments(sat, *regions.T)
+        n = m[N]
+        mean, cov = mean_and_covariance(m)
+        u, slope, nrm = plane_fit(cov)
+        single = (regions[:, 2] - regions[:, 0] == 1) & (regions[:, 3] - regions[:, 1] == 1)
+        has_points = n >= min_points
+        flat = has_points & (u < unevenness_threshold)
+        if rough_sat is not None:
+            r0, c0, r1, c1 = regions.T
+            steps = rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0] + rough_sat[r0, c0]
+            flat &= ~((steps > 0) & ~single)
+        plane = flat & ~(slope >= max_slope_deg)
+        obstacle = single & ~plane & (n >= cell_min_points)
+        keep = plane | obstacle
+        lab = np.where(plane, Label.DRIVABLE, Label.OBSTACLE).astype(np.uint8)
+        decided.append((regions[keep], lab[keep], u[keep], nrm[keep], mean[keep]))
+        split = regions[~(plane | single | ~has_points)]
+        rs, cs = split[:, 2] - split[:, 0], split[:, 3] - split[:, 1]
+        by_rows = rs >= cs
+        first, second = split.copy(), split.copy()
+        first[by_rows, 2] = second[by_rows, 0] = split[by_rows, 0] + rs[by_rows] // 2
+        first[~by_rows, 3] = second[~by_rows, 1] = split[~by_rows, 1] + cs[~by_rows] // 2
+        regions = np.concatenate([first, second])
+    rects, lab, u, nrm, mean = (np.concatenate(p) for p in zip(*decided))
+    rid = paint_rectangles(rects, shape)
+    has = rid >= 0
+    labels = np.zeros(shape, np.uint8)
+    labels[has] = lab[rid[has]]
+    unevenness = np.full(shape, np.nan)
+    unevenness[has] = u[rid[has]]
+    normal = np.full((h, w, 3), np.nan)
+    normal[has] = nrm[rid[has]]
+    centroid = np.full((h, w, 3), np.nan)
+    centroid[has] = mean[rid[has]]
+    return labels, unevenness, normal, centroid
+
+
+def flood(ground, passable, seed, max_step):
+    """Reachable cells by scipy's connected components of the step graph."""
+    h, w = ground.shape
+    ids = np.arange(h * w).reshape(h, w)
+    rows, cols = [], []
+    for a, b, ga, gb in ((ids[:, :-1], ids[:, 1:], ground[:, :-1], ground[:, 1:]),
+                         (ids[:-1, :], ids[1:, :], ground[:-1, :], ground[1:, :])):
+        with np.errstate(invalid="ignore"):
+            ok = passable.reshape(-1)[a] & passable.reshape(-1)[b] & (np.abs(ga - gb) <= max_step)
+        rows.append(a[ok])
+        cols.append(b[ok])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(r.size, np.int8), (r, c)), shape=(h * w, h * w))
+    _, comp = connected_components(graph, directed=False)
+    seeds = (seed & passable).reshape(-1)
+    if seeds.any():
+        keep = np.unique(comp[seeds])
+    else:
+        sizes = np.bincount(comp[passable.reshape(-1)])
+        if sizes.size == 0:
+            return np.zeros_like(passable)
+        keep = [np.argmax(sizes)]
+    return (np.isin(comp, keep) & passable.reshape(-1)).reshape(h, w)
+
+
+def closest_ground(reach, normal, centroid, cell, x, y, z, nearest):
+    """Of the reachable neighbour cells' planes (and ``nearest``), the height closest to z."""
+    h, w = reach.shape
+    best = nearest.copy()
+    for i in range(cell.size):
+        c = cell[i]
+        if c < 0 or reach.reshape(-1)[c]:
+            continue
+        r0, c0 = divmod(c, w)
+        for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
+            for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
+                if not reach[rr, cc] or normal[rr, cc, 2] == 0:
+                    continue
+                n, m = normal[rr, cc], centroid[rr, cc]
+                hgt = m[2] - (n[0] * (x[i] - m[0]) + n[1] * (y[i] - m[1])) / n[2]
+                if not abs(z[i] - best[i]) <= abs(z[i] - hgt):
+                    best[i] = hgt
+    return best
+
+
+def range_masks(points, sensor, max_range, min_range):
+    d = points - sensor
+    d2 = d[:, 0] ** 2 + d[:, 1] ** 2
+    in_range = d2 <= max_range**2
+    use = in_range & (d2 + d[:, 2] ** 2 >= min_range**2)
+    if not use.any():
+        return in_range, use, None
+    xs, ys = points[use, 0], points[use, 1]
+    return in_range, use, (xs.min(), ys.min(), xs.max(), ys.max())
