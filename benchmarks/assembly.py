@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+
 import numpy as np
 
 from drivable.bench import machine, markdown_table, time_alternating, today
@@ -32,15 +33,32 @@ def main() -> None:
         n = scans * beams
         out = np.empty((n, 3))
         src = np.ones((n, 3))
-        times = time_alternating({"assemble": lambda: assemble(sw),
-                                  "copyto": lambda: np.copyto(out, src)}, args.runs)
+        times = time_alternating(
+            {
+                "assemble": lambda sw=sw: assemble(sw),
+                "copyto": lambda out=out, src=src: np.copyto(out, src),
+            },
+            args.runs,
+        )
         t_asm, t_copy = (float(np.median(times[k])) for k in ("assemble", "copyto"))
-        rows.append([f"{scans} x {beams}", f"{n:,}", f"{1000 * t_asm:.2f}",
-                     f"{n / t_asm / 1e6:.1f}", f"{1000 * t_copy:.3f}", f"{t_asm / t_copy:.1f}"])
+        rows.append(
+            [
+                f"{scans} x {beams}",
+                f"{n:,}",
+                f"{1000 * t_asm:.2f}",
+                f"{n / t_asm / 1e6:.1f}",
+                f"{1000 * t_copy:.3f}",
+                f"{t_asm / t_copy:.1f}",
+            ]
+        )
     print(f"Assembly, median of {args.runs} runs, {today()}, {machine()}")
     print(f"command: python benchmarks/assembly.py --runs {args.runs}\n")
-    print(markdown_table(["sweep", "readings", "assemble ms", "M readings/s", "copyto ms",
-                          "ratio to copyto"], rows))
+    print(
+        markdown_table(
+            ["sweep", "readings", "assemble ms", "M readings/s", "copyto ms", "ratio to copyto"],
+            rows,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -27,14 +27,20 @@ def main() -> int:
     ap.add_argument("--sensor-height", type=float, default=1.723)
     args = ap.parse_args()
     if not args.data.is_dir() or not any(args.data.glob("*.label")):
-        print(f"skipped: no SemanticKITTI .bin/.label scans at {args.data} (real data is not "
-              "shipped with drivable; see the README)")
+        print(
+            f"skipped: no SemanticKITTI .bin/.label scans at {args.data} (real data is not "
+            "shipped with drivable; see the README)"
+        )
         return 0
     res = bench_clouds([args.data], runs=args.runs, sensor_height=args.sensor_height)
-    print(f"SemanticKITTI ground, {len(res['scans'])} scans, {args.runs} runs each after a "
-          f"warm-up, {today()}, {machine()}")
-    print(f"command: python benchmarks/kitti.py {args.data} --runs {args.runs} "
-          f"--sensor-height {args.sensor_height}\n")
+    print(
+        f"SemanticKITTI ground, {len(res['scans'])} scans, {args.runs} runs each after a "
+        f"warm-up, {today()}, {machine()}"
+    )
+    print(
+        f"command: python benchmarks/kitti.py {args.data} --runs {args.runs} "
+        f"--sensor-height {args.sensor_height}\n"
+    )
     print(clouds_markdown(res))
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))

@@ -34,8 +34,10 @@ def main() -> None:
             per_stage.setdefault(k, []).append(v)
     rows = [[k, f"{1000 * np.median(v):.1f}"] for k, v in per_stage.items()]
     rows.append(["total", f"{1000 * np.median(totals):.1f}"])
-    print(f"Fused pipeline on a {sweep.shape[0]} x {sweep.shape[1]} sweep ({sweep.n_readings:,} "
-          f"readings), median of {args.runs} runs, {today()}, {machine()}")
+    print(
+        f"Fused pipeline on a {sweep.shape[0]} x {sweep.shape[1]} sweep ({sweep.n_readings:,} "
+        f"readings), median of {args.runs} runs, {today()}, {machine()}"
+    )
     print(f"command: python benchmarks/stages.py --runs {args.runs}\n")
     print(markdown_table(["stage", "ms"], rows))
 
@@ -52,14 +54,17 @@ def main() -> None:
         t0 = time.perf_counter()
         sim_sweep, _ = simulate_sweep(big, plan=plan, seed=0)
         times.append(time.perf_counter() - t0)
-    print(f"\nsimulator: {sim_sweep.n_readings:,} readings (111 x 682) through {len(big.boxes)} "
-          f"boxes, truth per reading and per cell included: {1000 * np.median(times):.0f} ms")
+    print(
+        f"\nsimulator: {sim_sweep.n_readings:,} readings (111 x 682) through {len(big.boxes)} "
+        f"boxes, truth per reading and per cell included: {1000 * np.median(times):.0f} ms"
+    )
 
     if args.big:
         rng = np.random.default_rng(0)
         n = args.big
-        pts = np.column_stack([rng.uniform(-70, 70, n), rng.uniform(-70, 70, n),
-                               rng.normal(-1.73, 0.03, n)])
+        pts = np.column_stack(
+            [rng.uniform(-70, 70, n), rng.uniform(-70, 70, n), rng.normal(-1.73, 0.03, n)]
+        )
         # 5 % of the points on 60 boxes of 2 x 2 m standing on the ground
         box = rng.random(n) < 0.05
         centres = rng.uniform(-60, 60, size=(60, 2))
@@ -72,9 +77,11 @@ def main() -> None:
         dt = time.perf_counter() - t0
         peak = tracemalloc.get_traced_memory()[1] / 2**20
         tracemalloc.stop()
-        print(f"\n{n:,}-point synthetic cloud (lidar profile): {dt:.1f} s, peak Python-traced "
-              f"memory {peak:.0f} MiB ({peak * 2**20 / n:.0f} B per point; the input itself is "
-              f"{pts.nbytes / 2**20:.0f} MiB), labels {res.counts()}")
+        print(
+            f"\n{n:,}-point synthetic cloud (lidar profile): {dt:.1f} s, peak Python-traced "
+            f"memory {peak:.0f} MiB ({peak * 2**20 / n:.0f} B per point; the input itself is "
+            f"{pts.nbytes / 2**20:.0f} MiB), labels {res.counts()}"
+        )
 
 
 if __name__ == "__main__":

@@ -38,7 +38,7 @@ def sweeps_from(data: dict, latency: float = 0.0) -> list[Sweep]:
     inc = 2 * np.pi / BEAMS
     ranges = np.full((offsets.size - 1, BEAMS), np.nan, np.float32)
     for k in range(offsets.size - 1):  # one scan of a few hundred readings at a time
-        r = data["ranges_flat"][offsets[k]:offsets[k + 1]]
+        r = data["ranges_flat"][offsets[k] : offsets[k + 1]]
         if r.size == 0:
             continue
         phi = data["scan_angle_min"][k] + data["scan_angle_increment"][k] * np.arange(r.size)
@@ -54,8 +54,18 @@ def sweeps_from(data: dict, latency: float = 0.0) -> list[Sweep]:
         if seg.size < 10 or np.ptp(deg[seg]) < 20:
             continue
         joints = np.radians(-(deg[seg] - 90.0))[:, None]
-        out.append(Sweep(ranges[seg], 0.0, inc, mount, joints, range_min=0.05, range_max=14.0,
-                         source=f"turboslam scans {seg[0]}-{seg[-1]}"))
+        out.append(
+            Sweep(
+                ranges[seg],
+                0.0,
+                inc,
+                mount,
+                joints,
+                range_min=0.05,
+                range_max=14.0,
+                source=f"turboslam scans {seg[0]}-{seg[-1]}",
+            )
+        )
     return out
 
 
@@ -103,18 +113,45 @@ def main() -> int:
         h, spread, share = floor_stats(cloud.points)
         res = classify(sw)
         c = res.counts()
-        rows.append([i, sw.source.split("scans ")[1], sw.shape[0], len(cloud), f"{h:.3f}",
-                     f"{1000 * spread:.1f}", f"{100 * share:.0f}", c["drivable"], c["obstacle"]])
+        rows.append(
+            [
+                i,
+                sw.source.split("scans ")[1],
+                sw.shape[0],
+                len(cloud),
+                f"{h:.3f}",
+                f"{1000 * spread:.1f}",
+                f"{100 * share:.0f}",
+                c["drivable"],
+                c["obstacle"],
+            ]
+        )
         if args.out is not None and i < 3:
             with atomic_output_dir(args.out / f"sweep_{i:02d}") as tmp:
                 write_result(res, tmp, source=sw.source)
     print(f"TurboSLAM tilting RPLIDAR, {len(sweeps)} half-nods, {today()}, {machine()}")
     print(f"command: python benchmarks/turboslam.py {args.data}\n")
-    print(f"scan latency estimated {latency:.3f} s: the half-nods' floor heights then spread by "
-          f"{100 * gaps[latency]:.1f} cm (std; with the bag's times as they are: "
-          f"{100 * gaps[0.0]:.1f} cm)\n")
-    print(markdown_table(["sweep", "scans", "rows", "points", "floor z (m)", "floor spread (mm)",
-                          "near points on it %", "drivable", "obstacle"], rows))
+    print(
+        f"scan latency estimated {latency:.3f} s: the half-nods' floor heights then spread by "
+        f"{100 * gaps[latency]:.1f} cm (std; with the bag's times as they are: "
+        f"{100 * gaps[0.0]:.1f} cm)\n"
+    )
+    print(
+        markdown_table(
+            [
+                "sweep",
+                "scans",
+                "rows",
+                "points",
+                "floor z (m)",
+                "floor spread (mm)",
+                "near points on it %",
+                "drivable",
+                "obstacle",
+            ],
+            rows,
+        )
+    )
     return 0
 
 

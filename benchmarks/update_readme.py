@@ -35,9 +35,13 @@ def demo_block() -> str:
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "drivable-demo"
-        res = subprocess.run([sys.executable, "-m", "drivable", "demo", "--out", str(out)],
-                             capture_output=True, text=True, check=True,
-                             env={"COLUMNS": "100", **__import__("os").environ})
+        res = subprocess.run(
+            [sys.executable, "-m", "drivable", "demo", "--out", str(out)],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={"COLUMNS": "100", **__import__("os").environ},
+        )
         shutil.copy(out / "classes.png", HERE.parent / "docs" / "demo_classes.png")
         shutil.copy(out / "depth.png", HERE.parent / "docs" / "demo_depth.png")
         text = res.stdout.replace(str(out), "drivable-demo")
@@ -47,8 +51,11 @@ def demo_block() -> str:
 def block(output: str) -> str:
     """The script's output as README text: tables and notes, the heading line as a caption,
     the command line dropped (the README names it above the block)."""
-    lines = [ln for ln in output.strip().splitlines() if not ln.startswith("command:")
-             and "INITIALIZATION" not in ln]
+    lines = [
+        ln
+        for ln in output.strip().splitlines()
+        if not ln.startswith("command:") and "INITIALIZATION" not in ln
+    ]
     caption = lines[0]
     return "\n".join(lines[1:]).strip() + f"\n\n({caption})"
 
@@ -63,21 +70,30 @@ def main() -> int:
     if args.only:
         wanted = {k: v for k, v in wanted.items() if k in args.only.split(",")}
     if not args.only or "demo" in args.only.split(","):
-        text = re.sub(r"(<!-- results:demo -->\n)(.*?\n)?(<!-- /results:demo -->)",
-                      lambda m: m.group(1) + demo_block() + "\n" + m.group(3), text, flags=re.S)
+        text = re.sub(
+            r"(<!-- results:demo -->\n)(.*?\n)?(<!-- /results:demo -->)",
+            lambda m: m.group(1) + demo_block() + "\n" + m.group(3),
+            text,
+            flags=re.S,
+        )
         print("demo: updated")
     for name, cmd in wanted.items():
-        out = subprocess.run([sys.executable, str(HERE / cmd[0]), *cmd[1:]], capture_output=True,
-                             text=True, check=True).stdout
+        out = subprocess.run(
+            [sys.executable, str(HERE / cmd[0]), *cmd[1:]],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
         if out.startswith("skipped"):
             print(f"{name}: {out.strip()}")
             continue
-        pattern = re.compile(rf"(<!-- results:{name} -->\n)(.*?\n)?(<!-- /results:{name} -->)",
-                             re.S)
+        pattern = re.compile(
+            rf"(<!-- results:{name} -->\n)(.*?\n)?(<!-- /results:{name} -->)", re.S
+        )
         if not pattern.search(text):
             print(f"{name}: no block in README.md")
             continue
-        text = pattern.sub(lambda m: m.group(1) + block(out) + "\n" + m.group(3), text)
+        text = pattern.sub(lambda m, out=out: m.group(1) + block(out) + "\n" + m.group(3), text)
         print(f"{name}: updated")
     README.write_text(text)
     return 0

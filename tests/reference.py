@@ -20,8 +20,9 @@ def assemble(ranges, beam_angles, rot, trans, limits):
     scan, beam = np.divmod(index, n_beams)
     d = ranges.reshape(-1)[index].astype(np.float64)
     dc, ds = d * np.cos(beam_angles)[beam], d * np.sin(beam_angles)[beam]
-    points = np.stack([rot[scan, k, 0] * dc + rot[scan, k, 1] * ds + trans[scan, k]
-                       for k in range(3)], axis=1)
+    points = np.stack(
+        [rot[scan, k, 0] * dc + rot[scan, k, 1] * ds + trans[scan, k] for k in range(3)], axis=1
+    )
     return points, index
 
 
@@ -72,8 +73,17 @@ def paint_rectangles(rects, shape):
     return out
 
 
-def hierarchical_pca(sat, shape, *, unevenness_threshold, max_slope_deg, macro_cells,
-                     min_points, cell_min_points=3, rough_cells=None):
+def hierarchical_pca(
+    sat,
+    shape,
+    *,
+    unevenness_threshold,
+    max_slope_deg,
+    macro_cells,
+    min_points,
+    cell_min_points=3,
+    rough_cells=None,
+):
     """The thesis' recursivePCA breadth-first, a whole level of regions per array operation.
     Returns labels, unevenness, normal and centroid per cell."""
     from drivable.classify.pca import macro_regions
@@ -128,8 +138,10 @@ def flood(ground, passable, seed, max_step):
     h, w = ground.shape
     ids = np.arange(h * w).reshape(h, w)
     rows, cols = [], []
-    for a, b, ga, gb in ((ids[:, :-1], ids[:, 1:], ground[:, :-1], ground[:, 1:]),
-                         (ids[:-1, :], ids[1:, :], ground[:-1, :], ground[1:, :])):
+    for a, b, ga, gb in (
+        (ids[:, :-1], ids[:, 1:], ground[:, :-1], ground[:, 1:]),
+        (ids[:-1, :], ids[1:, :], ground[:-1, :], ground[1:, :]),
+    ):
         with np.errstate(invalid="ignore"):
             ok = passable.reshape(-1)[a] & passable.reshape(-1)[b] & (np.abs(ga - gb) <= max_step)
         rows.append(a[ok])

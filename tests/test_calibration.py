@@ -4,13 +4,19 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from drivable.calibration import (apply_calibrations, calibrate, ground_distance,
-                                  read_calibration_log, repeatability, servo_angle_deg)
+from drivable.calibration import (
+    apply_calibrations,
+    calibrate,
+    ground_distance,
+    read_calibration_log,
+    repeatability,
+    servo_angle_deg,
+)
 from drivable.cli import app
 from drivable.errors import InputError
+from drivable.io._atomic import write_npz_atomic
 from drivable.sim import build_scene, simulate_sweep
 from drivable.sim.scanner import simulate_calibration, simulate_repeatability
-from drivable.io._atomic import write_npz_atomic
 from drivable.sweep import Sweep, assemble, write_sweep
 
 runner = CliRunner()
@@ -58,7 +64,9 @@ def test_spoiled_log_gives_the_same_result(tmp_path):
 
 def test_repeatability_series(tmp_path):
     write_npz_atomic(tmp_path / "r.npz", simulate_repeatability(seed=2))
-    rows = {r["series"]: r["std_deg"] for r in repeatability(read_calibration_log(tmp_path / "r.npz"))}
+    rows = {
+        r["series"]: r["std_deg"] for r in repeatability(read_calibration_log(tmp_path / "r.npz"))
+    }
     still, fixed, rand = rows.values()
     assert still < fixed < rand  # thesis 4.2.3: 0.0918 < 0.1470 < 0.2497
     assert 0.05 < still < 0.2 and 0.15 < rand < 0.35
@@ -88,17 +96,22 @@ def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
     paths = []
     for name, servo in (("roll", ROLL_SERVO), ("tilt", TILT_SERVO)):
         p = tmp_path / f"{name}.json"
-        p.write_text(json.dumps({"ticks_per_degree": servo.ticks_per_degree,
-                                 "offset_ticks": servo.offset_ticks}))
+        p.write_text(
+            json.dumps(
+                {"ticks_per_degree": servo.ticks_per_degree, "offset_ticks": servo.offset_ticks}
+            )
+        )
         paths.append(p)
-    pwm_only = Sweep(sweep.ranges, sweep.angle_min, sweep.angle_increment, sweep.mount, None,
-                     sweep.pwm)
+    pwm_only = Sweep(
+        sweep.ranges, sweep.angle_min, sweep.angle_increment, sweep.mount, None, sweep.pwm
+    )
     exact = assemble(apply_calibrations(pwm_only, paths)[0])
     np.testing.assert_allclose(exact.points, assemble(sweep).points, atol=1e-9)
     # fitted from a simulated log: the floor comes out where the angle sweep puts it
     write_npz_atomic(tmp_path / "tilt.npz", simulate_calibration("tilt", seed=3))
-    res = runner.invoke(app, ["calibrate", str(tmp_path / "tilt.npz"), "--out",
-                              str(tmp_path / "tilt_fit.json")])
+    res = runner.invoke(
+        app, ["calibrate", str(tmp_path / "tilt.npz"), "--out", str(tmp_path / "tilt_fit.json")]
+    )
     assert res.exit_code == 0, res.output
     assert (tmp_path / "tilt_fit_fit.png").exists() and (tmp_path / "tilt_fit_stairs.png").exists()
     fitted = assemble(apply_calibrations(pwm_only, [paths[0], tmp_path / "tilt_fit.json"])[0])
@@ -108,12 +121,23 @@ def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
     assert np.median(np.abs(fitted.points[near, 2] - ref.points[near, 2])) < 0.01
     # and through the command line
     write_sweep(tmp_path / "pwm.npz", pwm_only)
-    res = runner.invoke(app, ["assemble", str(tmp_path / "pwm.npz"), "--out",
-                              str(tmp_path / "c.npy"), "--calibration", str(paths[0]),
-                              "--calibration", str(paths[1])])
+    res = runner.invoke(
+        app,
+        [
+            "assemble",
+            str(tmp_path / "pwm.npz"),
+            "--out",
+            str(tmp_path / "c.npy"),
+            "--calibration",
+            str(paths[0]),
+            "--calibration",
+            str(paths[1]),
+        ],
+    )
     assert res.exit_code == 0, res.output
-    res = runner.invoke(app, ["assemble", str(tmp_path / "pwm.npz"), "--out",
-                              str(tmp_path / "d.npy")])
+    res = runner.invoke(
+        app, ["assemble", str(tmp_path / "pwm.npz"), "--out", str(tmp_path / "d.npy")]
+    )
     assert res.exit_code == 2 and "--calibration" in res.output
 
 
@@ -121,16 +145,32 @@ def test_warning_when_the_plan_steps_under_the_dead_band(tmp_path):
     from drivable.sim.scanner import scan_plan
 
     cal = tmp_path / "tilt.json"
-    cal.write_text(json.dumps({"ticks_per_degree": 17.3913, "offset_ticks": 3500.0,
-                               "deadband_ticks": 8.0}))
+    cal.write_text(
+        json.dumps({"ticks_per_degree": 17.3913, "offset_ticks": 3500.0, "deadband_ticks": 8.0})
+    )
     roll = tmp_path / "roll.json"
     roll.write_text(json.dumps({"ticks_per_degree": 17.3913, "offset_ticks": 3925.0}))
     for n_scans, warned in ((86, False), (111, True)):  # 9-tick steps, then 7-tick steps
         plan = scan_plan("nod", n_scans)
         sweep, _ = simulate_sweep(build_scene("floor"), plan=plan, seed=0)
-        p = write_sweep(tmp_path / f"s{n_scans}.npz", Sweep(sweep.ranges, sweep.angle_min,
-                        sweep.angle_increment, sweep.mount, None, sweep.pwm))
-        res = runner.invoke(app, ["assemble", str(p), "--out", str(tmp_path / "c.npy"),
-                                  "--calibration", str(roll), "--calibration", str(cal)])
+        p = write_sweep(
+            tmp_path / f"s{n_scans}.npz",
+            Sweep(
+                sweep.ranges, sweep.angle_min, sweep.angle_increment, sweep.mount, None, sweep.pwm
+            ),
+        )
+        res = runner.invoke(
+            app,
+            [
+                "assemble",
+                str(p),
+                "--out",
+                str(tmp_path / "c.npy"),
+                "--calibration",
+                str(roll),
+                "--calibration",
+                str(cal),
+            ],
+        )
         assert res.exit_code == 0, res.output
         assert ("smaller than its dead band" in res.output) == warned

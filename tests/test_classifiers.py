@@ -1,8 +1,13 @@
 import numpy as np
 import pytest
 
-from drivable.classify.depth_edges import (mark_higher_points, remove_isolated, sobel_x,
-                                           symmetric_difference, thin_runs)
+from drivable.classify.depth_edges import (
+    mark_higher_points,
+    remove_isolated,
+    sobel_x,
+    symmetric_difference,
+    thin_runs,
+)
 from drivable.classify.fused import between_observed, reachable_ground
 from drivable.classify.pca import hierarchical_pca
 from drivable.classify.variance import classify_variance, erode_isolated, trimmed_height_variance
@@ -21,7 +26,7 @@ def test_trimmed_variance_by_hand():
 
 def test_erosion_removes_isolated_cells_only():
     g = np.zeros((5, 6), bool)
-    g[0, 0] = True           # isolated
+    g[0, 0] = True  # isolated
     g[2, 2] = g[3, 3] = True  # diagonal pair: kept
     out = erode_isolated(g)
     expected = np.zeros_like(g)
@@ -33,8 +38,9 @@ def test_variance_needs_both_thresholds():
     v = np.array([[1e-3, 1e-3, 1e-5], [1e-3, 1e-3, 1e-3]])
     d = np.array([[0.1, 0.01, 0.1], [0.1, 0.1, 0.1]])
     count = np.array([[10, 10, 10], [10, 10, 1]])
-    lab = classify_variance(v, d, count, variance_threshold=4e-4, height_diff_threshold=0.05,
-                            min_points=3, erode=False)
+    lab = classify_variance(
+        v, d, count, variance_threshold=4e-4, height_diff_threshold=0.05, min_points=3, erode=False
+    )
     assert lab.tolist() == [[2, 1, 1], [2, 2, 0]]
 
 
@@ -45,24 +51,39 @@ def _cloud_grid(pts, shape=(16, 16), res=0.1):
 
 def test_pca_flat_plane_is_one_region():
     rng = np.random.default_rng(0)
-    pts = np.column_stack([rng.uniform(0, 1.6, 4000), rng.uniform(0, 1.6, 4000),
-                           rng.normal(0, 0.002, 4000)])
+    pts = np.column_stack(
+        [rng.uniform(0, 1.6, 4000), rng.uniform(0, 1.6, 4000), rng.normal(0, 0.002, 4000)]
+    )
     spec, st = _cloud_grid(pts)
-    res = hierarchical_pca(st.sat, spec.shape, unevenness_threshold=1e-4, max_slope_deg=20,
-                           macro_cells=16, min_points=5)
+    res = hierarchical_pca(
+        st.sat,
+        spec.shape,
+        unevenness_threshold=1e-4,
+        max_slope_deg=20,
+        macro_cells=16,
+        min_points=5,
+    )
     assert np.all(res.labels == Label.DRIVABLE)
     assert np.unique(res.region).size == 1
 
 
 def test_pca_splits_around_a_post_down_to_its_cell():
     rng = np.random.default_rng(1)
-    floor = np.column_stack([rng.uniform(0, 1.6, 6000), rng.uniform(0, 1.6, 6000),
-                             rng.normal(0, 0.002, 6000)])
-    post = np.column_stack([rng.uniform(0.81, 0.89, 300), rng.uniform(0.41, 0.49, 300),
-                            rng.uniform(0, 0.3, 300)])
+    floor = np.column_stack(
+        [rng.uniform(0, 1.6, 6000), rng.uniform(0, 1.6, 6000), rng.normal(0, 0.002, 6000)]
+    )
+    post = np.column_stack(
+        [rng.uniform(0.81, 0.89, 300), rng.uniform(0.41, 0.49, 300), rng.uniform(0, 0.3, 300)]
+    )
     spec, st = _cloud_grid(np.vstack([floor, post]))
-    res = hierarchical_pca(st.sat, spec.shape, unevenness_threshold=1e-4, max_slope_deg=20,
-                           macro_cells=16, min_points=5)
+    res = hierarchical_pca(
+        st.sat,
+        spec.shape,
+        unevenness_threshold=1e-4,
+        max_slope_deg=20,
+        macro_cells=16,
+        min_points=5,
+    )
     assert res.labels[4, 8] == Label.OBSTACLE
     assert (res.labels == Label.OBSTACLE).sum() == 1
     assert np.unique(res.region).size > 4  # split into smaller regions near the post
@@ -72,8 +93,9 @@ def test_pca_steep_plane_is_not_drivable():
     x, y = np.meshgrid(np.linspace(0, 0.79, 40), np.linspace(0, 0.79, 40))
     pts = np.column_stack([x.ravel(), y.ravel(), np.tan(np.radians(30)) * x.ravel()])
     spec, st = _cloud_grid(pts, shape=(8, 8))
-    res = hierarchical_pca(st.sat, spec.shape, unevenness_threshold=1e-4, max_slope_deg=20,
-                           macro_cells=8, min_points=5)
+    res = hierarchical_pca(
+        st.sat, spec.shape, unevenness_threshold=1e-4, max_slope_deg=20, macro_cells=8, min_points=5
+    )
     assert not np.any(res.labels == Label.DRIVABLE)
     np.testing.assert_allclose(res.slope_deg[res.labels == Label.OBSTACLE], 30.0, atol=1e-6)
 
@@ -107,8 +129,7 @@ def test_isolated_edge_pixels_removed_and_higher_point_marked():
 
 
 def test_reachability_through_steps():
-    ground = np.array([[0.0, 0.02, 0.04, 0.30, 0.30],
-                       [0.0, 0.02, 0.04, 0.30, 0.30]])
+    ground = np.array([[0.0, 0.02, 0.04, 0.30, 0.30], [0.0, 0.02, 0.04, 0.30, 0.30]])
     drivable = np.ones_like(ground, bool)
     seed = np.zeros_like(drivable)
     seed[0, 0] = True

@@ -19,7 +19,11 @@ def _floor_sweep(tmp_path):
     d = (h + r * np.cos(betas)) / np.sin(betas)
     ranges = np.stack([d, d], axis=1).astype(np.float32)  # two beams at phi = 0 and a tiny angle
     mount = Mount((Joint("tilt", "y", (0.0, 0.0, -r)),))
-    return write_sweep(tmp_path / "floor.npz", Sweep(ranges, 0.0, 1e-9, mount, betas[:, None])), h, r
+    return (
+        write_sweep(tmp_path / "floor.npz", Sweep(ranges, 0.0, 1e-9, mount, betas[:, None])),
+        h,
+        r,
+    )
 
 
 def test_assemble_writes_cloud(tmp_path):
@@ -35,8 +39,11 @@ def test_assemble_writes_cloud(tmp_path):
 def test_bad_sweep_exits_2_with_one_line(tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_text("junk")
-    res = subprocess.run([sys.executable, "-m", "drivable", "assemble", str(bad), "--out",
-                          str(tmp_path / "c.npy")], capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "drivable", "assemble", str(bad), "--out", str(tmp_path / "c.npy")],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 2
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and str(bad) in lines[0] and "not a zip" in lines[0]
@@ -50,7 +57,6 @@ def test_assemble_refuses_unknown_output_before_work(tmp_path):
 
 
 import pytest  # noqa: E402
-
 from test_sweep_file import BAD_CASES, _write  # noqa: E402
 
 
@@ -58,8 +64,10 @@ from test_sweep_file import BAD_CASES, _write  # noqa: E402
 def test_every_malformed_sweep_exits_2_with_one_line(tmp_path, case):
     over, message = BAD_CASES[case]
     path = _write(tmp_path, **over)
-    for cmd in (["assemble", str(path), "--out", str(tmp_path / "c.npy")],
-                ["classify", str(path), "--out", str(tmp_path / "out")]):
+    for cmd in (
+        ["assemble", str(path), "--out", str(tmp_path / "c.npy")],
+        ["classify", str(path), "--out", str(tmp_path / "out")],
+    ):
         res = runner.invoke(app, cmd)
         assert res.exit_code == 2, (case, res.output)
         lines = [ln for ln in res.output.splitlines() if ln.strip()]
@@ -73,7 +81,10 @@ def test_failed_classify_keeps_the_good_folder(tmp_path):
     sweep, _ = simulate_sweep(build_scene("floor"), seed=0)
     good = write_sweep(tmp_path / "good.npz", sweep)
     out = tmp_path / "out"
-    assert runner.invoke(app, ["classify", str(good), "--out", str(out), "--no-pictures"]).exit_code == 0
+    assert (
+        runner.invoke(app, ["classify", str(good), "--out", str(out), "--no-pictures"]).exit_code
+        == 0
+    )
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     bad = tmp_path / "bad.npz"
     bad.write_bytes(good.read_bytes()[:100])
@@ -103,8 +114,19 @@ def test_classify_writes_every_output_and_config_file_applies(tmp_path):
     res = runner.invoke(app, ["classify", str(path), "--out", str(out), "--config", str(cfg)])
     assert res.exit_code == 0, res.output
     names = {p.name for p in out.iterdir()}
-    assert {"point_labels.npy", "grid.npz", "map.yaml", "map.pgm", "summary.json", "config.json",
-            "classes.png", "features.png", "side.png", "depth.png", "points.ply"} <= names
+    assert {
+        "point_labels.npy",
+        "grid.npz",
+        "map.yaml",
+        "map.pgm",
+        "summary.json",
+        "config.json",
+        "classes.png",
+        "features.png",
+        "side.png",
+        "depth.png",
+        "points.ply",
+    } <= names
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["robot"]["max_step"] == 0.1
     assert summary["grid"]["resolution"] == 0.05
@@ -116,5 +138,7 @@ def test_classify_writes_every_output_and_config_file_applies(tmp_path):
     np.testing.assert_array_equal(nav == 100, grid_labels == 2)
     np.testing.assert_array_equal(nav == 0, grid_labels == 1)
     cfg.write_text("[robot]\nmax_step = -1\n")
-    res = runner.invoke(app, ["classify", str(path), "--out", str(tmp_path / "o2"), "--config", str(cfg)])
+    res = runner.invoke(
+        app, ["classify", str(path), "--out", str(tmp_path / "o2"), "--config", str(cfg)]
+    )
     assert res.exit_code == 2 and "robot.max_step" in res.output

@@ -7,8 +7,13 @@ from typer.testing import CliRunner
 
 from drivable.bench import bench_clouds, clouds_markdown
 from drivable.cli import app
-from drivable.evaluate import (binary_scores, evaluate_kitti, kitti_ground_scores,
-                               mean_over_frames, reading_scores)
+from drivable.evaluate import (
+    binary_scores,
+    evaluate_kitti,
+    kitti_ground_scores,
+    mean_over_frames,
+    reading_scores,
+)
 from drivable.labels import Label
 
 runner = CliRunner()
@@ -61,9 +66,11 @@ def test_perfect_and_all_unknown_predictions():
 
 
 def test_means_per_frame_then_sequence():
-    frames = {("00", "a"): {"ground": {"precision": 90, "recall": 90, "f1": 90, "iou": 80}},
-              ("00", "b"): {"ground": {"precision": 100, "recall": 100, "f1": 100, "iou": 100}},
-              ("01", "c"): {"ground": {"precision": 80, "recall": 80, "f1": 80, "iou": 60}}}
+    frames = {
+        ("00", "a"): {"ground": {"precision": 90, "recall": 90, "f1": 90, "iou": 80}},
+        ("00", "b"): {"ground": {"precision": 100, "recall": 100, "f1": 100, "iou": 100}},
+        ("01", "c"): {"ground": {"precision": 80, "recall": 80, "f1": 80, "iou": 60}},
+    }
     m = mean_over_frames(frames)
     assert m["sequences"]["00"]["f1"] == pytest.approx(95.0)
     assert m["mean"]["f1"] == pytest.approx(87.5)  # (95 + 80) / 2, not (90 + 100 + 80) / 3
@@ -72,8 +79,9 @@ def test_means_per_frame_then_sequence():
 def _scan(tmp_path):
     rng = np.random.default_rng(0)
     n = 4000
-    pts = np.column_stack([rng.uniform(-20, 20, n), rng.uniform(-20, 20, n),
-                           rng.normal(-1.73, 0.02, n), np.zeros(n)]).astype("<f4")
+    pts = np.column_stack(
+        [rng.uniform(-20, 20, n), rng.uniform(-20, 20, n), rng.normal(-1.73, 0.02, n), np.zeros(n)]
+    ).astype("<f4")
     pts[:300, :2] = rng.uniform(5, 7, (300, 2))
     pts[:300, 2] = rng.uniform(-1.6, 0.0, 300)
     (tmp_path / "000000.bin").write_bytes(pts.tobytes())
@@ -97,24 +105,33 @@ def test_bench_without_patchwork_times_ours(tmp_path, monkeypatch):
 def test_evaluate_command_on_kitti_and_sim(tmp_path):
     _scan(tmp_path)
     out = tmp_path / "pred"
-    res = runner.invoke(app, ["classify", str(tmp_path / "000000.bin"), "--out", str(out),
-                              "--no-pictures"])
+    res = runner.invoke(
+        app, ["classify", str(tmp_path / "000000.bin"), "--out", str(out), "--no-pictures"]
+    )
     assert res.exit_code == 0, res.output
-    res = runner.invoke(app, ["evaluate", str(out), str(tmp_path / "000000.label"), "--json",
-                              str(tmp_path / "k.json")])
+    res = runner.invoke(
+        app,
+        ["evaluate", str(out), str(tmp_path / "000000.label"), "--json", str(tmp_path / "k.json")],
+    )
     assert res.exit_code == 0, res.output
     data = json.loads((tmp_path / "k.json").read_text())
     assert data["mean"]["f1"] > 90 and "bands" in data["frames"]["all/000000"]
     # the simulator's truth, through demo's outputs
     demo = tmp_path / "demo"
     assert runner.invoke(app, ["demo", "--out", str(demo)]).exit_code == 0
-    res = runner.invoke(app, ["evaluate", str(demo), str(demo / "arena.truth.npz"), "--json",
-                              str(tmp_path / "s.json")])
+    res = runner.invoke(
+        app,
+        ["evaluate", str(demo), str(demo / "arena.truth.npz"), "--json", str(tmp_path / "s.json")],
+    )
     assert res.exit_code == 0, res.output
     sim = json.loads((tmp_path / "s.json").read_text())
     summary = json.loads((demo / "summary.json").read_text())
-    assert sim["overall"]["obstacle"]["f1"] == pytest.approx(summary["accuracy_vs_truth"]["obstacle_f1"])
+    assert sim["overall"]["obstacle"]["f1"] == pytest.approx(
+        summary["accuracy_vs_truth"]["obstacle_f1"]
+    )
     # a prediction of the wrong length is an error, not a score
     np.save(tmp_path / "short.npy", np.zeros(5, np.uint8))
-    res = runner.invoke(app, ["evaluate", str(tmp_path / "short.npy"), str(demo / "arena.truth.npz")])
+    res = runner.invoke(
+        app, ["evaluate", str(tmp_path / "short.npy"), str(demo / "arena.truth.npz")]
+    )
     assert res.exit_code == 2

@@ -1,8 +1,15 @@
 import numpy as np
 import pytest
 
-from drivable.geometry import (Joint, Mount, axis_rotation, beam_directions, chain_transforms,
-                               pan_tilt_mount, roll_tilt_mount)
+from drivable.geometry import (
+    Joint,
+    Mount,
+    axis_rotation,
+    beam_directions,
+    chain_transforms,
+    pan_tilt_mount,
+    roll_tilt_mount,
+)
 from drivable.sweep import Sweep, assemble
 
 
@@ -103,8 +110,13 @@ def test_pan_tilt_hand_computed_point():
 def test_chain_matches_homogeneous_matrix_product():
     """The vectorised chain equals the thesis' 4x4 product T(c) R T(-c) per joint."""
     rng = np.random.default_rng(3)
-    mount = Mount((Joint("a", "z", (0.1, -0.2, 0.05)), Joint("b", "x", (0.0, 0.3, -0.1)),
-                   Joint("c", "y", (0.02, 0.0, -0.04))))
+    mount = Mount(
+        (
+            Joint("a", "z", (0.1, -0.2, 0.05)),
+            Joint("b", "x", (0.0, 0.3, -0.1)),
+            Joint("c", "y", (0.02, 0.0, -0.04)),
+        )
+    )
     joints = rng.uniform(-1, 1, size=(5, 3))
     rot, trans = chain_transforms(mount, joints)
     rots = {"x": rot_x, "y": rot_y, "z": rot_z}
@@ -117,9 +129,10 @@ def test_chain_matches_homogeneous_matrix_product():
         np.testing.assert_allclose(trans[s], m[:3, 3], atol=1e-12)
         # and a reading through the whole 4x4 chain (eq. 3.1, then eqs. 3.2-3.4)
         d, phi = 2.0, 0.3
-        sw = Sweep(np.array([[d]]), phi, 0.01, mount, joints[s:s + 1])
-        np.testing.assert_allclose(assemble(sw).points[0], (m @ laser_point(d, phi))[:3],
-                                   atol=1e-12)
+        sw = Sweep(np.array([[d]]), phi, 0.01, mount, joints[s : s + 1])
+        np.testing.assert_allclose(
+            assemble(sw).points[0], (m @ laser_point(d, phi))[:3], atol=1e-12
+        )
 
 
 def test_axis_rotations_are_the_thesis_matrices():

@@ -23,8 +23,9 @@ def test_region_covariance_matches_numpy():
 def test_far_from_origin_same_covariance():
     """10 km from the origin the shifting theorem would cancel; local moments do not."""
     rng = np.random.default_rng(1)
-    pts = np.column_stack([rng.uniform(0, 1, 2000), rng.uniform(0, 1, 2000),
-                           rng.normal(0, 0.003, 2000)])
+    pts = np.column_stack(
+        [rng.uniform(0, 1, 2000), rng.uniform(0, 1, 2000), rng.normal(0, 0.003, 2000)]
+    )
     far = pts + [1e4, -1e4, 50.0]
     out = []
     for p, origin in ((pts, (0.0, 0.0)), (far, (1e4, -1e4))):

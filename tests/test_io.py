@@ -31,9 +31,11 @@ def test_kitti_bin(tmp_path, points):
 
 def test_ascii_ply(tmp_path):
     p = tmp_path / "a.ply"
-    p.write_text("ply\nformat ascii 1.0\ncomment hi\nelement vertex 2\nproperty float x\n"
-                 "property float y\nproperty float z\nproperty uchar ring\nend_header\n"
-                 "1 2 3 4\n-1.5 0 2 7\n")
+    p.write_text(
+        "ply\nformat ascii 1.0\ncomment hi\nelement vertex 2\nproperty float x\n"
+        "property float y\nproperty float z\nproperty uchar ring\nend_header\n"
+        "1 2 3 4\n-1.5 0 2 7\n"
+    )
     cloud = read_cloud(p)
     np.testing.assert_array_equal(cloud.points, [[1, 2, 3], [-1.5, 0, 2]])
     assert cloud.ring.tolist() == [4, 7]
@@ -45,9 +47,12 @@ def test_bad_files(tmp_path, points):
     with pytest.raises(InputError, match="not a multiple of 16 B"):
         read_cloud(p)
     p = tmp_path / "nan.npy"
-    bad = points.copy(); bad[7, 1] = np.nan
+    bad = points.copy()
+    bad[7, 1] = np.nan
     np.save(p, bad)
-    with pytest.raises(InputError, match="1 points have NaN or infinite coordinates .first at index 7"):
+    with pytest.raises(
+        InputError, match="1 points have NaN or infinite coordinates .first at index 7"
+    ):
         read_cloud(p)
     p = tmp_path / "five.npy"
     np.save(p, np.zeros((3, 5)))
@@ -60,7 +65,9 @@ def test_bad_files(tmp_path, points):
     p = tmp_path / "short.ply"
     write_cloud(p, points)
     p.write_bytes(p.read_bytes()[:-10])
-    with pytest.raises(InputError, match="PLY declares 1000 vertices .12000 B. but its body holds 11990 B"):
+    with pytest.raises(
+        InputError, match="PLY declares 1000 vertices .12000 B. but its body holds 11990 B"
+    ):
         read_cloud(p)
     p = tmp_path / "junk.pcd"
     p.write_text("not a pcd")

@@ -5,8 +5,12 @@ import numpy as np
 import reference
 from scipy import ndimage
 
-from drivable.classify.fused import (bridge_gaps, closest_ground_at_points, nearest_within,
-                                     reachable_ground)
+from drivable.classify.fused import (
+    bridge_gaps,
+    closest_ground_at_points,
+    nearest_within,
+    reachable_ground,
+)
 from drivable.classify.pca import hierarchical_pca, plane_fit
 from drivable.geometry import chain_transforms, roll_tilt_mount
 from drivable.grid import GridSpec, cell_stats, range_masks
@@ -17,8 +21,9 @@ def test_assembly_matches_reference():
     rng = np.random.default_rng(0)
     ranges = rng.uniform(-0.5, 6.0, size=(30, 100)).astype(np.float32)
     ranges[3, 4], ranges[5, 6] = np.nan, np.inf
-    sw = Sweep(ranges, -1.0, 0.02, roll_tilt_mount(), rng.uniform(-0.3, 0.6, (30, 2)),
-               range_max=5.6)
+    sw = Sweep(
+        ranges, -1.0, 0.02, roll_tilt_mount(), rng.uniform(-0.3, 0.6, (30, 2)), range_max=5.6
+    )
     cloud = assemble(sw)
     rot, trans = chain_transforms(sw.mount, sw.joints)
     lo = float(np.nextafter(0.02, -np.inf))
@@ -80,16 +85,19 @@ def test_closest_ground_matches_reference():
 
 def test_pca_matches_breadth_first_reference():
     rng = np.random.default_rng(5)
-    floor = np.column_stack([rng.uniform(0, 3.2, 8000), rng.uniform(0, 3.2, 8000),
-                             rng.normal(0, 0.003, 8000)])
-    posts = np.column_stack([rng.uniform(1.0, 1.4, 800), rng.uniform(2.0, 2.4, 800),
-                             rng.uniform(0, 0.3, 800)])
+    floor = np.column_stack(
+        [rng.uniform(0, 3.2, 8000), rng.uniform(0, 3.2, 8000), rng.normal(0, 0.003, 8000)]
+    )
+    posts = np.column_stack(
+        [rng.uniform(1.0, 1.4, 800), rng.uniform(2.0, 2.4, 800), rng.uniform(0, 0.3, 800)]
+    )
     spec = GridSpec((0.0, 0.0), 0.1, (32, 32))
     st = cell_stats(np.vstack([floor, posts]), spec)
     rough = (st.z_max - st.z_min) > 0.06
     for extra in ({}, {"rough_cells": rough, "cell_min_points": 2}):
-        kw = dict(unevenness_threshold=1e-4, max_slope_deg=20, macro_cells=16, min_points=5,
-                  **extra)
+        kw = dict(
+            unevenness_threshold=1e-4, max_slope_deg=20, macro_cells=16, min_points=5, **extra
+        )
         got = hierarchical_pca(st.sat, spec.shape, **kw)
         labels, unevenness, normal, centroid = reference.hierarchical_pca(st.sat, spec.shape, **kw)
         # depth-first and breadth-first visit the same regions: the same decisions; the
@@ -142,7 +150,9 @@ def test_bridge_gaps_joins_regions_across_a_gap_at_one_height_only():
     seed[2, 0] = True
     kw = dict(max_step=0.06, max_cells=3.0)
     assert bridge_gaps(ground, drivable, unseen, seed, **kw)[:, 11:].all()
-    assert not bridge_gaps(ground, drivable, unseen, seed, max_step=0.06, max_cells=2.0)[:, 11:].any()
+    assert not bridge_gaps(ground, drivable, unseen, seed, max_step=0.06, max_cells=2.0)[
+        :, 11:
+    ].any()
     ground[:, 11:] = 0.3  # the far side a step higher: never joined
     assert not bridge_gaps(ground, drivable, unseen, seed, **kw)[:, 11:].any()
 

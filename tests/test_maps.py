@@ -4,20 +4,27 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from drivable.cli import app
-from drivable.labels import LABEL_COLOURS, Label
 from drivable.grid import GridSpec
-from drivable.maps import (FREE, L_FREE, L_OCCUPIED, OCCUPIED, LogOddsMap,
-                           read_nav2_map, read_poses, write_nav2_map)
+from drivable.labels import LABEL_COLOURS, Label
+from drivable.maps import (
+    FREE,
+    L_FREE,
+    L_OCCUPIED,
+    OCCUPIED,
+    LogOddsMap,
+    read_nav2_map,
+    read_poses,
+    write_nav2_map,
+)
 from drivable.viz import cell_pixel, write_classes_png
 
 runner = CliRunner()
 
 
 def test_nav2_round_trip_of_a_hand_built_grid(tmp_path):
-    labels = np.array([[1, 1, 2, 0, 3],
-                       [1, 2, 2, 1, 1],
-                       [0, 0, 1, 1, 2],
-                       [3, 1, 1, 1, 1]], np.uint8)  # 4 rows (y) x 5 columns (x)
+    labels = np.array(
+        [[1, 1, 2, 0, 3], [1, 2, 2, 1, 1], [0, 0, 1, 1, 2], [3, 1, 1, 1, 1]], np.uint8
+    )  # 4 rows (y) x 5 columns (x)
     yaml, pgm = write_nav2_map(tmp_path, labels, (-1.0, 2.0), 0.25)
     text = yaml.read_text()
     assert "free_thresh: 0.196" in text and "origin: [-1.000000, 2.000000, 0.0]" in text
@@ -120,7 +127,7 @@ def test_fused_drive_beats_every_single_sweep(tmp_path):
         h, w = lab.shape
         r0, c0 = max(dr, 0), max(dc, 0)
         r1, c1 = min(dr + h, truth.shape[0]), min(dc + w, truth.shape[1])
-        out[r0:r1, c0:c1] = lab[r0 - dr:r1 - dr, c0 - dc:c1 - dc]
+        out[r0:r1, c0:c1] = lab[r0 - dr : r1 - dr, c0 - dc : c1 - dc]
         return out
 
     fused = _cell_f1(on_truth(labels, origin), truth)
@@ -128,8 +135,12 @@ def test_fused_drive_beats_every_single_sweep(tmp_path):
     pose_arr = read_poses(poses)
     for i, s in enumerate(sweeps):
         one = tmp_path / f"one{i}"
-        assert runner.invoke(app, ["map", s, "--poses", str(_one_pose(tmp_path, pose_arr[i])),
-                                   "--out", str(one)]).exit_code == 0
+        assert (
+            runner.invoke(
+                app, ["map", s, "--poses", str(_one_pose(tmp_path, pose_arr[i])), "--out", str(one)]
+            ).exit_code
+            == 0
+        )
         with np.load(one / "grid.npz") as z:
             singles.append(_cell_f1(on_truth(z["labels"], z["origin"]), truth))
     assert fused > max(singles) + 0.05

@@ -29,7 +29,9 @@ def test_stepfield_is_found(scenes):
     for method in ("variance", "pca", "fused"):
         res, truth, sc = _scores(scenes, "stepfield", method)
         posts = np.array([n.startswith("post") for n in truth.surface_names + ["-"]])[truth.surface]
-        found = np.mean(res.point_labels.reshape(truth.labels.shape)[posts & (truth.labels == 2)] == 2)
+        found = np.mean(
+            res.point_labels.reshape(truth.labels.shape)[posts & (truth.labels == 2)] == 2
+        )
         assert found > 0.8, method
     assert sc["obstacle"]["f1"] >= 0.95
 
@@ -50,9 +52,13 @@ def test_cliff_edge_is_marked_by_fused_only(scenes):
     recalls = {}
     for method in ("variance", "pca", "fused"):
         res = classify(sweep, method)
-        recalls[method], pieces = cliff_edge_recall(res.grid.labels, res.grid.origin,
-                                                    res.grid.resolution, truth.cliff_edges,
-                                                    truth.cliff_normals)
+        recalls[method], pieces = cliff_edge_recall(
+            res.grid.labels,
+            res.grid.origin,
+            res.grid.resolution,
+            truth.cliff_edges,
+            truth.cliff_normals,
+        )
     assert pieces > 30
     assert recalls["fused"] >= 0.9
     assert recalls["variance"] < 0.2 and recalls["pca"] < 0.2  # thesis 4.3.4: they cannot
@@ -88,10 +94,12 @@ def test_point_labels_one_per_reading(scenes):
 
 def _plane_cloud(n=20000, seed=0, z=-1.73):
     rng = np.random.default_rng(seed)
-    pts = np.column_stack([rng.uniform(-30, 30, n), rng.uniform(-30, 30, n),
-                           np.full(n, z) + rng.normal(0, 0.02, n)])
-    box = np.column_stack([rng.uniform(8, 10, 2000), rng.uniform(-1, 1, 2000),
-                           rng.uniform(-1.7, 0.0, 2000)])
+    pts = np.column_stack(
+        [rng.uniform(-30, 30, n), rng.uniform(-30, 30, n), np.full(n, z) + rng.normal(0, 0.02, n)]
+    )
+    box = np.column_stack(
+        [rng.uniform(8, 10, 2000), rng.uniform(-1, 1, 2000), rng.uniform(-1.7, 0.0, 2000)]
+    )
     return np.vstack([pts, box])
 
 
@@ -115,8 +123,9 @@ def test_cloud_far_from_origin_classified_as_at_origin():
 
 @pytest.mark.parametrize("bad", ["empty", "nan", "shape"])
 def test_bad_arrays_raise_input_error(bad):
-    arr = {"empty": np.zeros((0, 3)), "nan": np.array([[0, 0, np.nan]]),
-           "shape": np.zeros((5, 2))}[bad]
+    arr = {"empty": np.zeros((0, 3)), "nan": np.array([[0, 0, np.nan]]), "shape": np.zeros((5, 2))}[
+        bad
+    ]
     with pytest.raises(InputError):
         classify(arr)
 
@@ -125,8 +134,9 @@ def test_degenerate_clouds_give_correct_results():
     one = classify(np.array([[5.0, 0.0, -1.7]]))
     assert one.point_labels.tolist() == [Label.UNKNOWN]
     rng = np.random.default_rng(0)
-    same_cell = np.column_stack([rng.uniform(5.0, 5.4, 50), rng.uniform(0.0, 0.4, 50),
-                                 rng.normal(-1.7, 1e-3, 50)])
+    same_cell = np.column_stack(
+        [rng.uniform(5.0, 5.4, 50), rng.uniform(0.0, 0.4, 50), rng.normal(-1.7, 1e-3, 50)]
+    )
     res = classify(same_cell)
     assert np.all(res.point_labels == Label.DRIVABLE)
     far = classify(np.array([[1e9, 1e9, 0.0], [1e9, -1e9, 1.0]]))
@@ -137,8 +147,13 @@ def test_all_invalid_sweep_raises(scenes):
     sweep, _ = scenes["floor"]
     from drivable.sweep import Sweep
 
-    dead = Sweep(np.zeros_like(sweep.ranges), sweep.angle_min, sweep.angle_increment,
-                 sweep.mount, sweep.joints)
+    dead = Sweep(
+        np.zeros_like(sweep.ranges),
+        sweep.angle_min,
+        sweep.angle_increment,
+        sweep.mount,
+        sweep.joints,
+    )
     with pytest.raises(InputError, match="no valid readings"):
         classify(dead)
 
@@ -147,10 +162,12 @@ def test_sensor_height_keeps_a_raised_flat_top_out_of_the_seeds():
     """A flat 4 x 4 m top 1.5 m above the ground beside the sensor (a truck bed) is reachable
     ground only if it seeds the flood; knowing the sensor's height, it is not."""
     rng = np.random.default_rng(4)
-    ground = np.column_stack([rng.uniform(-25, 25, 60000), rng.uniform(-25, 25, 60000),
-                              rng.normal(-1.73, 0.01, 60000)])
-    top = np.column_stack([rng.uniform(3, 7, 8000), rng.uniform(-2, 2, 8000),
-                           rng.normal(-0.23, 0.01, 8000)])
+    ground = np.column_stack(
+        [rng.uniform(-25, 25, 60000), rng.uniform(-25, 25, 60000), rng.normal(-1.73, 0.01, 60000)]
+    )
+    top = np.column_stack(
+        [rng.uniform(3, 7, 8000), rng.uniform(-2, 2, 8000), rng.normal(-0.23, 0.01, 8000)]
+    )
     keep = ~((ground[:, 0] > 2.9) & (ground[:, 0] < 7.1) & (np.abs(ground[:, 1]) < 2.1))
     pts = np.vstack([ground[keep], top])
     on_top = np.arange(len(pts)) >= keep.sum()
@@ -160,8 +177,12 @@ def test_sensor_height_keeps_a_raised_flat_top_out_of_the_seeds():
     assert np.mean(unknown_height.point_labels[on_top] == Label.DRIVABLE) > 0.9
     known = classify(pts, config=make_config("lidar", {"robot": {"sensor_height": 1.73}}))
     assert np.mean(known.point_labels[on_top] == Label.OBSTACLE) > 0.95
-    assert np.mean(known.point_labels[~on_top & (np.hypot(pts[:, 0], pts[:, 1]) > 3)]
-                   == Label.DRIVABLE) > 0.97
+    assert (
+        np.mean(
+            known.point_labels[~on_top & (np.hypot(pts[:, 0], pts[:, 1]) > 3)] == Label.DRIVABLE
+        )
+        > 0.97
+    )
 
 
 def test_rings_from_azimuth_wraps_and_from_elevation():
@@ -172,14 +193,21 @@ def test_rings_from_azimuth_wraps_and_from_elevation():
     elev = np.radians(np.linspace(-15, 2, rings))
     az = np.pi - (np.arange(per) + 0.5) * 2 * np.pi / per  # one per azimuth bin, turning clockwise
     r = 10.0
-    pts = np.array([[r * np.cos(e) * np.cos(a), r * np.cos(e) * np.sin(a), r * np.sin(e)]
-                    for e in elev for a in az])
+    pts = np.array(
+        [
+            [r * np.cos(e) * np.cos(a), r * np.cos(e) * np.sin(a), r * np.sin(e)]
+            for e in elev
+            for a in az
+        ]
+    )
     truth = np.repeat(np.arange(rings), per)
     np.testing.assert_array_equal(estimate_rings(pts), truth)  # stored ring by ring
     shuffled = np.random.default_rng(0).permutation(len(pts))
     est = estimate_rings(pts[shuffled], n_rings=rings)  # unordered: elevation bins
     assert len(np.unique(est)) == rings
-    assert np.all(np.diff(est[np.argsort(truth[shuffled], kind="stable")].reshape(rings, per)[:, 0]) > 0)
+    assert np.all(
+        np.diff(est[np.argsort(truth[shuffled], kind="stable")].reshape(rings, per)[:, 0]) > 0
+    )
     cloud = Cloud(pts, np.arange(len(pts)), len(pts), ring=truth)
     img = lidar_range_image(cloud, np.zeros(3), n_cols=per)
     assert img.ranges.shape == (rings, per) and img.valid.all()

@@ -88,8 +88,22 @@ def test_pwm_clock():
     assert pwm_to_seconds(1843) == pytest.approx(1e-3, rel=1e-3)  # thesis 4.2.1
 
 
-@pytest.mark.parametrize("name", ["stepfield", "bar", "box", "cliff", "hole", "stairs",
-                                  "slotted", "ramp15", "ramp30", "wall", "arena"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "stepfield",
+        "bar",
+        "box",
+        "cliff",
+        "hole",
+        "stairs",
+        "slotted",
+        "ramp15",
+        "ramp30",
+        "wall",
+        "arena",
+    ],
+)
 def test_scene_truth_has_both_classes(name):
     sweep, truth = simulate_sweep(build_scene(name), seed=1)
     counts = np.bincount(truth.labels.ravel(), minlength=3)
@@ -140,8 +154,10 @@ def test_broad_phase_finds_every_hit():
     rot, trans = chain_transforms(roll_tilt_mount(), joints)
     origins_s = trans + [0, 0, H]
     phi = laser.beam_angles
-    dirs = (np.cos(phi)[None, :, None] * rot[:, None, :, 0]
-            + np.sin(phi)[None, :, None] * rot[:, None, :, 1]).reshape(-1, 3)
+    dirs = (
+        np.cos(phi)[None, :, None] * rot[:, None, :, 0]
+        + np.sin(phi)[None, :, None] * rot[:, None, :, 1]
+    ).reshape(-1, 3)
     origins = np.repeat(origins_s, phi.size, axis=0)
     brute = cast(origins, dirs, scene.boxes)
     culled = cast(origins, dirs, scene.boxes, _scan_plane_candidates(origins_s, rot, laser))

@@ -30,9 +30,17 @@ def _write(tmp_path, **over):
 def test_round_trip(tmp_path):
     mount = roll_tilt_mount(0.05, 0.03, sensor_height=0.4)
     rng = np.random.default_rng(1)
-    sw = Sweep(rng.uniform(0, 5, (6, 20)).astype(np.float32), -1.2, 0.01, mount,
-               rng.uniform(-0.5, 0.5, (6, 2)), pwm=rng.integers(3475, 4375, (6, 2)),
-               range_min=0.02, range_max=5.6, stamps=np.arange(6) * 0.1)
+    sw = Sweep(
+        rng.uniform(0, 5, (6, 20)).astype(np.float32),
+        -1.2,
+        0.01,
+        mount,
+        rng.uniform(-0.5, 0.5, (6, 2)),
+        pwm=rng.integers(3475, 4375, (6, 2)),
+        range_min=0.02,
+        range_max=5.6,
+        stamps=np.arange(6) * 0.1,
+    )
     back = read_sweep(write_sweep(tmp_path / "a.npz", sw))
     np.testing.assert_array_equal(back.ranges, sw.ranges)
     np.testing.assert_array_equal(back.joints, sw.joints)
@@ -57,14 +65,21 @@ BAD_CASES = {
     "joint count": (dict(joints=np.zeros((4, 3))), "mount names 2 joints but 'joints' has 3"),
     "mount json": (dict(mount=np.array("{not json")), "mount is not valid JSON"),
     "mount axis": (
-        dict(mount=np.array(json.dumps({"joints": [{"name": "a", "axis": "w",
-                                                    "offset": [0, 0, 0]}] * 2}))),
+        dict(
+            mount=np.array(
+                json.dumps({"joints": [{"name": "a", "axis": "w", "offset": [0, 0, 0]}] * 2})
+            )
+        ),
         "axis 'w'",
     ),
-    "nan joint": (dict(joints=np.array([[0, 0], [np.nan, 0], [0, 0], [0, 0]], float)),
-                  "joint angle not finite (scan 1, joint 0"),
-    "inf joint": (dict(joints=np.array([[0, 0], [0, 0], [0, np.inf], [0, 0]], float)),
-                  "joint angle not finite (scan 2, joint 1"),
+    "nan joint": (
+        dict(joints=np.array([[0, 0], [np.nan, 0], [0, 0], [0, 0]], float)),
+        "joint angle not finite (scan 1, joint 0",
+    ),
+    "inf joint": (
+        dict(joints=np.array([[0, 0], [0, 0], [0, np.inf], [0, 0]], float)),
+        "joint angle not finite (scan 2, joint 1",
+    ),
     "zero increment": (dict(angle_increment=np.float64(0.0)), "'angle_increment' must be finite"),
     "nan increment": (dict(angle_increment=np.float64(np.nan)), "'angle_increment' must be finite"),
     "empty": (dict(ranges=np.zeros((0, 10), np.float32), joints=np.zeros((0, 2))), "empty sweep"),

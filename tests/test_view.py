@@ -16,10 +16,20 @@ from drivable.view import serve_in_thread, view_data
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ARTIFACTS = Path(os.environ.get("DRIVABLE_ARTIFACTS", "test-artifacts"))
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--window-size=1200,800",
-         "--virtual-time-budget=20000"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--window-size=1200,800",
+    "--virtual-time-budget=20000",
+]
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +46,10 @@ def test_view_data_from_a_classify_folder(demo_dir):
     point_labels = np.load(demo_dir / "point_labels.npy")
     assert pts.shape[0] == labels.size == np.count_nonzero(np.isfinite(pts[:, 0]))
     # the same labels as point_labels.npy, for the readings that became points
-    assert np.bincount(labels, minlength=4)[1:].tolist() == np.bincount(point_labels, minlength=4)[1:].tolist()
+    assert (
+        np.bincount(labels, minlength=4)[1:].tolist()
+        == np.bincount(point_labels, minlength=4)[1:].tolist()
+    )
 
 
 def test_view_refuses_a_folder_that_is_not_ours(tmp_path):
@@ -44,15 +57,18 @@ def test_view_refuses_a_folder_that_is_not_ours(tmp_path):
     assert res.exit_code == 2 and "not a drivable classify folder" in res.output
 
 
-@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"),
-                    reason="Chromium is not installed (apt-get install chromium); CI installs it")
+@pytest.mark.skipif(
+    CHROMIUM is None and not os.environ.get("CI"),
+    reason="Chromium is not installed (apt-get install chromium); CI installs it",
+)
 def test_page_draws_in_headless_chromium(demo_dir, tmp_path):
     assert CHROMIUM is not None, "CI must have Chromium (see .ci/run)"
     server, url = serve_in_thread(demo_dir)
     try:
         flags = FLAGS + [f"--user-data-dir={tmp_path / 'profile'}"]
-        dom = subprocess.run([CHROMIUM, *flags, "--dump-dom", url], capture_output=True,
-                             text=True, timeout=180).stdout
+        dom = subprocess.run(
+            [CHROMIUM, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180
+        ).stdout
         status = re.findall(r'id="status">([^<]*)<', dom)
         drawn = re.findall(r'data-drawn="(\d+)"', dom)
         expected = np.frombuffer(view_data(demo_dir)["labels.bin"], np.uint8).size
@@ -60,8 +76,12 @@ def test_page_draws_in_headless_chromium(demo_dir, tmp_path):
         assert drawn == [str(expected)]
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         shot = ARTIFACTS / "view.png"
-        subprocess.run([CHROMIUM, *flags, f"--screenshot={shot}", url], capture_output=True,
-                       timeout=180, check=True)
+        subprocess.run(
+            [CHROMIUM, *flags, f"--screenshot={shot}", url],
+            capture_output=True,
+            timeout=180,
+            check=True,
+        )
         from PIL import Image
 
         img = np.asarray(Image.open(shot).convert("RGB")).astype(int)

@@ -13,14 +13,26 @@ from .errors import InputError
 from .geometry import Joint, Mount, pan_tilt_mount, roll_tilt_mount
 from .io import read_cloud, write_cloud
 from .labels import Label
+from .pipeline import Result, classify
 from .sweep import Sweep, assemble, read_sweep, write_sweep
 from .types import Cloud
-from .pipeline import Result, classify  # noqa: E402 - after the types it builds on
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Cloud", "InputError", "Joint", "Label", "Mount", "Result", "Sweep", "assemble", "classify",
-    "pan_tilt_mount", "read_cloud", "read_sweep", "roll_tilt_mount", "write_cloud",
+    "Cloud",
+    "InputError",
+    "Joint",
+    "Label",
+    "Mount",
+    "Result",
+    "Sweep",
+    "assemble",
+    "classify",
+    "pan_tilt_mount",
+    "read_cloud",
+    "read_sweep",
+    "roll_tilt_mount",
+    "write_cloud",
     "write_sweep",
 ]

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .classify import METHODS
+from .errors import InputError
 from .evaluate import cliff_edge_recall, kitti_ground_scores, read_kitti_labels, reading_scores
 from .io import CLOUD_SUFFIXES, read_cloud
 from .labels import Label
-from .classify import METHODS
-from .errors import InputError
 from .pipeline import classify
 
 PEER = "Patchwork++"
@@ -101,8 +101,13 @@ def _cloud_files(data: list[Path]) -> list[Path]:
     return files
 
 
-def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: bool = True,
-                 sensor_height: float | None = None) -> dict:
+def bench_clouds(
+    data: list[Path],
+    runs: int = 10,
+    methods=("fused",),
+    peer: bool = True,
+    sensor_height: float | None = None,
+) -> dict:
     """Time (and, where a ``.label`` lies beside a scan, score) our methods and Patchwork++ on
     each cloud; ``sensor_height`` (m) goes to ours, as Patchwork++ gets its own. Returns a
     JSON-able dict with per-scan rows and a summary."""
@@ -110,8 +115,14 @@ def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: boo
 
     peer_fn = load_peer() if peer else None
     config = make_config("lidar", {"robot": {"sensor_height": sensor_height}})
-    out = {"date": today(), "machine": machine(), "runs": runs, "peer_installed": peer_fn is not None,
-           "sensor_height": sensor_height, "scans": {}}
+    out = {
+        "date": today(),
+        "machine": machine(),
+        "runs": runs,
+        "peer_installed": peer_fn is not None,
+        "sensor_height": sensor_height,
+        "scans": {},
+    }
     for path in _cloud_files(data):
         cloud = read_cloud(path)
         pts = cloud.points
@@ -121,27 +132,34 @@ def bench_clouds(data: list[Path], runs: int = 10, methods=("fused",), peer: boo
         semantic = read_kitti_labels(label_path) if label_path.exists() else None
         fns = {}
         for m in methods:
-            fns[f"drivable {m}"] = (lambda m=m: classify(pts, m, config=config).point_labels)
+            fns[f"drivable {m}"] = lambda m=m, pts=pts: classify(pts, m, config=config).point_labels
         if peer_fn is not None:
-            fns[PEER] = lambda: peer_fn(pts4)
+            fns[PEER] = lambda pts4=pts4: peer_fn(pts4)
         times = time_alternating(fns, runs)
         entry = {"points": len(cloud), "methods": {}}
         for name, fn in fns.items():
             result = fn()
             ground = result if name == PEER else result == Label.DRIVABLE
             t = np.array(times[name]) * 1000
-            row = {"ms_median": float(np.median(t)),
-                   "ms_iqr": float(np.subtract(*np.percentile(t, [75, 25]))),
-                   "points_per_s": float(len(cloud) / np.median(t) * 1000)}
+            row = {
+                "ms_median": float(np.median(t)),
+                "ms_iqr": float(np.subtract(*np.percentile(t, [75, 25]))),
+                "points_per_s": float(len(cloud) / np.median(t) * 1000),
+            }
             if semantic is not None:
-                row["f1_patchwork++"] = kitti_ground_scores(ground, semantic, pts[:, 2], "patchwork++")
+                row["f1_patchwork++"] = kitti_ground_scores(
+                    ground, semantic, pts[:, 2], "patchwork++"
+                )
                 row["f1_patchwork"] = kitti_ground_scores(ground, semantic, pts[:, 2], "patchwork")
             entry["methods"][name] = row
         entry["methods"][f"drivable {methods[0]}"]["peak_mib"] = peak_mib(
-            lambda: classify(pts, methods[0], config=config))
+            lambda pts=pts: classify(pts, methods[0], config=config)
+        )
         if peer_fn is not None:
-            entry["ratio_ours_over_peer"] = (entry["methods"][f"drivable {methods[0]}"]["ms_median"]
-                                             / entry["methods"][PEER]["ms_median"])
+            entry["ratio_ours_over_peer"] = (
+                entry["methods"][f"drivable {methods[0]}"]["ms_median"]
+                / entry["methods"][PEER]["ms_median"]
+            )
         out["scans"][path.name] = entry
     return out
 
@@ -152,23 +170,42 @@ def clouds_markdown(res: dict) -> str:
         for name, r in entry["methods"].items():
             f1 = r.get("f1_patchwork++")
             f1pw = r.get("f1_patchwork")
-            rows.append([scan, name,
-                         "-" if f1 is None else f"{f1['precision']:.2f}",
-                         "-" if f1 is None else f"{f1['recall']:.2f}",
-                         "-" if f1 is None else f"{f1['f1']:.2f}",
-                         "-" if f1pw is None else f"{f1pw['f1']:.2f}",
-                         f"{r['ms_median']:.1f} ± {r['ms_iqr']:.1f}",
-                         f"{r['points_per_s'] / 1e6:.2f}",
-                         f"{r['peak_mib']:.0f}" if "peak_mib" in r else "-"])
-    text = markdown_table(["scan", "method", "P %", "R %", "F1 % (PW++)", "F1 % (PW)",
-                           "ms (median ± IQR)", "Mpts/s", "peak MiB"], rows)
+            rows.append(
+                [
+                    scan,
+                    name,
+                    "-" if f1 is None else f"{f1['precision']:.2f}",
+                    "-" if f1 is None else f"{f1['recall']:.2f}",
+                    "-" if f1 is None else f"{f1['f1']:.2f}",
+                    "-" if f1pw is None else f"{f1pw['f1']:.2f}",
+                    f"{r['ms_median']:.1f} ± {r['ms_iqr']:.1f}",
+                    f"{r['points_per_s'] / 1e6:.2f}",
+                    f"{r['peak_mib']:.0f}" if "peak_mib" in r else "-",
+                ]
+            )
+    text = markdown_table(
+        [
+            "scan",
+            "method",
+            "P %",
+            "R %",
+            "F1 % (PW++)",
+            "F1 % (PW)",
+            "ms (median ± IQR)",
+            "Mpts/s",
+            "peak MiB",
+        ],
+        rows,
+    )
     ours = [e["methods"] for e in res["scans"].values()]
     lines = [text, ""]
-    for name in (ours[0] if ours else {}):
+    for name in ours[0] if ours else {}:
         f1 = [m[name]["f1_patchwork++"]["f1"] for m in ours if "f1_patchwork++" in m[name]]
         if f1:
             lines.append(f"mean ground F1 (Patchwork++ protocol), {name}: {np.mean(f1):.2f}")
-    ratios = [e["ratio_ours_over_peer"] for e in res["scans"].values() if "ratio_ours_over_peer" in e]
+    ratios = [
+        e["ratio_ours_over_peer"] for e in res["scans"].values() if "ratio_ours_over_peer" in e
+    ]
     if ratios:
         lines.append(f"time ours / {PEER}: median {np.median(ratios):.2f}")
     if not res["peer_installed"]:
@@ -204,8 +241,20 @@ def bench_sweep_stages(sweep, runs: int = 10, method: str = "fused") -> dict:
     return out
 
 
-THESIS_SCENES = ["stepfield", "bar", "box", "wall", "floor", "ramp15", "ramp30", "slotted",
-                 "cliff", "hole", "stairs", "arena"]
+THESIS_SCENES = [
+    "stepfield",
+    "bar",
+    "box",
+    "wall",
+    "floor",
+    "ramp15",
+    "ramp30",
+    "slotted",
+    "cliff",
+    "hole",
+    "stairs",
+    "arena",
+]
 
 
 def thesis_comparison(seeds: int = 5, scenes=THESIS_SCENES, max_range: float = 3.5) -> dict:
@@ -223,23 +272,44 @@ def thesis_comparison(seeds: int = 5, scenes=THESIS_SCENES, max_range: float = 3
             for m in METHODS:
                 r = classify(sweep, m)
                 sc = reading_scores(r.point_labels, truth.labels, near)
-                edge_args = (r.grid.labels, r.grid.origin, r.grid.resolution,
-                             truth.cliff_edges, truth.cliff_normals)
+                edge_args = (
+                    r.grid.labels,
+                    r.grid.origin,
+                    r.grid.resolution,
+                    truth.cliff_edges,
+                    truth.cliff_normals,
+                )
                 rec, pieces = cliff_edge_recall(*edge_args, max_range=max_range)
-                seen, n_seen = cliff_edge_recall(*edge_args, max_range=max_range,
-                                                 observed_only=True)
-                per[m].append((sc["obstacle"]["f1"], sc["false_obstacle_rate"],
-                               rec if pieces else np.nan, seen if n_seen else np.nan))
+                seen, n_seen = cliff_edge_recall(
+                    *edge_args, max_range=max_range, observed_only=True
+                )
+                per[m].append(
+                    (
+                        sc["obstacle"]["f1"],
+                        sc["false_obstacle_rate"],
+                        rec if pieces else np.nan,
+                        seen if n_seen else np.nan,
+                    )
+                )
         with np.errstate(invalid="ignore"):
             import warnings
 
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 results[scene] = {
-                    m: dict(zip(("obstacle_f1", "false_obstacle_rate", "cliff_edge_recall",
-                                 "cliff_edge_recall_seen"),
-                                np.nanmean(np.array(v, float), axis=0).tolist()))
-                    for m, v in per.items()}
+                    m: dict(
+                        zip(
+                            (
+                                "obstacle_f1",
+                                "false_obstacle_rate",
+                                "cliff_edge_recall",
+                                "cliff_edge_recall_seen",
+                            ),
+                            np.nanmean(np.array(v, float), axis=0).tolist(),
+                        )
+                    )
+                    for m, v in per.items()
+                }
     return results
 
 
@@ -249,15 +319,23 @@ def thesis_markdown(res: dict) -> str:
         row = [scene]
         for m in METHODS:
             v = per[m]
-            cliff = "-" if np.isnan(v["cliff_edge_recall"]) else (
-                f"{v['cliff_edge_recall']:.2f} ({v['cliff_edge_recall_seen']:.2f})")
+            cliff = (
+                "-"
+                if np.isnan(v["cliff_edge_recall"])
+                else (f"{v['cliff_edge_recall']:.2f} ({v['cliff_edge_recall_seen']:.2f})")
+            )
             row.append(f"{v['obstacle_f1']:.3f} / {100 * v['false_obstacle_rate']:.2f} / {cliff}")
         rows.append(row)
     return markdown_table(["scene"] + [f"{m} F1 / FP % / cliff (seen)" for m in METHODS], rows)
 
 
-def run(data: list[Path], *, runs: int = 10, methods: tuple[str, ...] = ("fused",),
-        sensor_height: float | None = None) -> tuple[str, dict]:
+def run(
+    data: list[Path],
+    *,
+    runs: int = 10,
+    methods: tuple[str, ...] = ("fused",),
+    sensor_height: float | None = None,
+) -> tuple[str, dict]:
     """``drivable bench DATA...``: clouds (and folders of them) against the peer, sweeps per
     stage. Returns the markdown text and the JSON-able results."""
     from .sweep import read_sweep
@@ -273,8 +351,9 @@ def run(data: list[Path], *, runs: int = 10, methods: tuple[str, ...] = ("fused"
     res: dict = {}
     parts = []
     if clouds:
-        res["clouds"] = bench_clouds(clouds, runs=runs, methods=tuple(methods),
-                                     sensor_height=sensor_height)
+        res["clouds"] = bench_clouds(
+            clouds, runs=runs, methods=tuple(methods), sensor_height=sensor_height
+        )
         if not res["clouds"]["scans"]:
             raise InputError(clouds[0], "no point clouds found")
         parts.append(clouds_markdown(res["clouds"]))
@@ -285,9 +364,16 @@ def run(data: list[Path], *, runs: int = 10, methods: tuple[str, ...] = ("fused"
         stages = {m: bench_sweep_stages(sweep, runs, m) for m in methods}
         res.setdefault("sweeps", {})[sp.name] = stages
         all_stages = list(dict.fromkeys(k for st in stages.values() for k in st))
-        parts.append(f"{sp.name}: ms per stage\n\n" + markdown_table(
-            ["stage", *methods],
-            [[k] + [f"{stages[m].get(k, float('nan')):.2f}" for m in methods] for k in all_stages]))
+        parts.append(
+            f"{sp.name}: ms per stage\n\n"
+            + markdown_table(
+                ["stage", *methods],
+                [
+                    [k] + [f"{stages[m].get(k, float('nan')):.2f}" for m in methods]
+                    for k in all_stages
+                ],
+            )
+        )
     header = f"{today()}, {machine()}"
     return f"Benchmark, {runs} runs after a warm-up, {header}\n\n" + "\n\n".join(parts), res
 
@@ -295,4 +381,6 @@ def run(data: list[Path], *, runs: int = 10, methods: tuple[str, ...] = ("fused"
 def run_scenes(seeds: int = 5) -> tuple[str, dict]:
     """``drivable bench --scenes``: the thesis' comparison table and its results."""
     res = thesis_comparison(seeds)
-    return f"Simulated scenes, {seeds} seeds, {today()}, {machine()}\n\n" + thesis_markdown(res), res
+    return f"Simulated scenes, {seeds} seeds, {today()}, {machine()}\n\n" + thesis_markdown(
+        res
+    ), res

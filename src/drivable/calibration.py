@@ -87,12 +87,22 @@ def read_calibration_log(path: str | os.PathLike) -> CalibrationLog:
     if not (np.isfinite(h) and h > 0 and np.isfinite(r) and r >= 0):
         raise InputError(path, f"axis_height must be > 0 and radius >= 0 (got h={h}, r={r})")
     known = {"pwm", "ranges", "angle_min", "angle_increment", "axis", "axis_height", "radius"}
-    return CalibrationLog(pwm.astype(np.int64), ranges, angle_min, inc, axis, h, r,
-                          {k: v for k, v in data.items() if k not in known}, str(path))
+    return CalibrationLog(
+        pwm.astype(np.int64),
+        ranges,
+        angle_min,
+        inc,
+        axis,
+        h,
+        r,
+        {k: v for k, v in data.items() if k not in known},
+        str(path),
+    )
 
 
-def ground_distance(ranges: np.ndarray, phi: np.ndarray, *, centre: float, k: int,
-                    tolerance: float = 0.03) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def ground_distance(
+    ranges: np.ndarray, phi: np.ndarray, *, centre: float, k: int, tolerance: float = 0.03
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``d_ground`` per command (eq. 3.6) from ``ranges [K, M, B]``: the mean of
     ``cos(phi_i - centre) d_i`` over the ``2k + 1`` beams around ``centre`` and all M scans,
     leaving out readings that are invalid or off the floor line (more than ``tolerance`` as a
@@ -124,8 +134,11 @@ def servo_angle_deg(d_ground: np.ndarray, *, h: float, r: float) -> np.ndarray:
     c = np.sqrt(d_ground**2 + r**2)  # eq. 3.7
     with np.errstate(invalid="ignore"):
         ok = (c >= h) & (c >= r)
-        beta = 180.0 - np.degrees(np.arccos(np.clip(r / c, -1, 1))) \
-            - np.degrees(np.arccos(np.clip(h / c, -1, 1)))  # eqs. 3.8, 3.9
+        beta = (
+            180.0
+            - np.degrees(np.arccos(np.clip(r / c, -1, 1)))
+            - np.degrees(np.arccos(np.clip(h / c, -1, 1)))
+        )  # eqs. 3.8, 3.9
     return np.where(ok, beta, np.nan)
 
 
@@ -140,7 +153,9 @@ def _centre(log: CalibrationLog, phi: np.ndarray, k: int) -> np.ndarray:
         d, used, _ = ground_distance(log.ranges, phi, centre=c, k=k)
         sides.append((c, d, used))
     (c0, d0, u0), (c1, d1, u1) = sides
-    pick_first = (u0 > u1) | ((u0 == u1) & (np.nan_to_num(d0, nan=np.inf) <= np.nan_to_num(d1, nan=np.inf)))
+    pick_first = (u0 > u1) | (
+        (u0 == u1) & (np.nan_to_num(d0, nan=np.inf) <= np.nan_to_num(d1, nan=np.inf))
+    )
     out[:] = np.where(pick_first, c0, c1)
     return out
 
@@ -155,8 +170,12 @@ def measured_angles(log: CalibrationLog, k: int = 40) -> dict:
     for c in np.unique(centres):
         sel = centres == c
         d[sel], used[sel], rejected[sel] = ground_distance(log.ranges[sel], phi, centre=c, k=k)
-    return {"d_ground": d, "angle_deg": servo_angle_deg(d, h=log.axis_height, r=log.radius),
-            "used": used, "rejected": rejected}
+    return {
+        "d_ground": d,
+        "angle_deg": servo_angle_deg(d, h=log.axis_height, r=log.radius),
+        "used": used,
+        "rejected": rejected,
+    }
 
 
 def slow_segment(pwm: np.ndarray, max_step: int = 2, min_len: int = 20) -> np.ndarray:
@@ -176,7 +195,7 @@ def slow_segment(pwm: np.ndarray, max_step: int = 2, min_len: int = 20) -> np.nd
             run = 0
     mask = np.zeros(pwm.size, bool)
     if best + 1 >= min_len:
-        mask[best_start: best_start + best + 1] = True
+        mask[best_start : best_start + best + 1] = True
     return mask
 
 
@@ -216,8 +235,10 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
     """The full calibration of one servo axis (eqs. 3.5-3.9); raises :class:`InputError`
     when it cannot be."""
     if "series" in log.extra:
-        raise InputError(log.source, "this is a repeatability log (it has 'series'): use "
-                                     "drivable calibrate repeatability")
+        raise InputError(
+            log.source,
+            "this is a repeatability log (it has 'series'): use drivable calibrate repeatability",
+        )
     if np.unique(log.pwm).size < 2:
         raise InputError(log.source, "PWM never changes: nothing to fit")
     meas = measured_angles(log, k)
@@ -226,18 +247,24 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
         raise InputError(log.source, "no floor in view around the chosen beams at any PWM value")
     bad_geometry = ~no_floor & ~np.isfinite(meas["angle_deg"])
     if bad_geometry.all():
-        raise InputError(log.source, "geometry cannot be (c < h or c < r in eqs. 3.7-3.9) at "
-                                     f"every PWM value, e.g. {int(log.pwm[0])}")
+        raise InputError(
+            log.source,
+            "geometry cannot be (c < h or c < r in eqs. 3.7-3.9) at "
+            f"every PWM value, e.g. {int(log.pwm[0])}",
+        )
     usable = np.isfinite(meas["angle_deg"])
     slow = slow_segment(log.pwm)
     fit_sel = usable & ~slow if (usable & ~slow).sum() >= 5 else usable
     if fit_sel.sum() < 3:
-        raise InputError(log.source, f"only {int(fit_sel.sum())} PWM values usable; at least 3 "
-                                     "are needed to fit eq. 3.5")
+        raise InputError(
+            log.source,
+            f"only {int(fit_sel.sum())} PWM values usable; at least 3 are needed to fit eq. 3.5",
+        )
     span = np.ptp(meas["angle_deg"][fit_sel])
     if span < 1.0 or np.unique(log.pwm[fit_sel]).size < 2:
-        raise InputError(log.source, f"the measured angles span {span:.2f} deg, under 1 deg: "
-                                     "nothing to fit")
+        raise InputError(
+            log.source, f"the measured angles span {span:.2f} deg, under 1 deg: nothing to fit"
+        )
     line = fit_line(meas["angle_deg"][fit_sel], log.pwm[fit_sel].astype(float))
     inlier_res = line["residual_deg"][line["inlier"]]
     residual_std = float(np.std(inlier_res, ddof=1)) if inlier_res.size > 1 else 0.0
@@ -258,7 +285,8 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
         "pwm_range": [int(log.pwm.min()), int(log.pwm.max())],
         "pwm_range_ms": [float(pwm_to_ms(log.pwm.min())), float(pwm_to_ms(log.pwm.max()))],
         "samples_used": int(line["inlier"].sum()),
-        "samples_rejected": int((~slow).sum() - line["inlier"].sum()) if fit_sel is not usable
+        "samples_rejected": int((~slow).sum() - line["inlier"].sum())
+        if fit_sel is not usable
         else int(log.pwm.size - line["inlier"].sum()),
         "slow_sweep_samples": int(slow.sum()),
         "readings_used": int(meas["used"].sum()),
@@ -267,8 +295,14 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
         "axis_height": log.axis_height,
         "radius": log.radius,
         **problems,
-        "_plot": {"pwm": log.pwm, "angle_deg": meas["angle_deg"], "fit": fit_sel, "slow": slow,
-                  "inlier": line["inlier"], "residual_deg": line["residual_deg"]},
+        "_plot": {
+            "pwm": log.pwm,
+            "angle_deg": meas["angle_deg"],
+            "fit": fit_sel,
+            "slow": slow,
+            "inlier": line["inlier"],
+            "residual_deg": line["residual_deg"],
+        },
     }
 
 
@@ -284,8 +318,14 @@ def repeatability(log: CalibrationLog, k: int = 40) -> list[dict]:
         a = a[np.isfinite(a)]
         if a.size < 2:
             raise InputError(log.source, f"series {name!r} has fewer than two usable scans")
-        out.append({"series": name, "scans": int(a.size), "mean_deg": float(a.mean()),
-                    "std_deg": float(a.std(ddof=1))})
+        out.append(
+            {
+                "series": name,
+                "scans": int(a.size),
+                "mean_deg": float(a.mean()),
+                "std_deg": float(a.std(ddof=1)),
+            }
+        )
     return out
 
 
@@ -306,8 +346,11 @@ def read_calibration(path: str | os.PathLike) -> dict:
     if not isinstance(data, dict):
         raise InputError(path, f"calibration must be a JSON object, got {type(data).__name__}")
     for key in ("ticks_per_degree", "offset_ticks"):
-        if (not isinstance(data.get(key), (int, float)) or isinstance(data[key], bool)
-                or not np.isfinite(data[key])):
+        if (
+            not isinstance(data.get(key), (int, float))
+            or isinstance(data[key], bool)
+            or not np.isfinite(data[key])
+        ):
             raise InputError(path, f"calibration lacks a finite '{key}'")
     if data["ticks_per_degree"] == 0:
         raise InputError(path, "ticks_per_degree is zero")
@@ -316,8 +359,9 @@ def read_calibration(path: str | os.PathLike) -> dict:
 
 def pwm_to_radians(pwm: np.ndarray, calibration: dict) -> np.ndarray:
     """Joint angle of a command by the calibration, ``alpha = (p - b) / m`` (eq. 3.5)."""
-    return np.radians((np.asarray(pwm, float) - calibration["offset_ticks"])
-                      / calibration["ticks_per_degree"])
+    return np.radians(
+        (np.asarray(pwm, float) - calibration["offset_ticks"]) / calibration["ticks_per_degree"]
+    )
 
 
 def apply_calibrations(sweep: Sweep, paths: list) -> tuple[Sweep, list]:
@@ -327,14 +371,18 @@ def apply_calibrations(sweep: Sweep, paths: list) -> tuple[Sweep, list]:
     if sweep.pwm is None:
         raise InputError(sweep.source, "sweep has no 'pwm' to calibrate")
     if len(paths) != sweep.pwm.shape[1]:
-        raise InputError(sweep.source, f"sweep has {sweep.pwm.shape[1]} joints but "
-                                       f"{len(paths)} calibration files were given")
+        raise InputError(
+            sweep.source,
+            f"sweep has {sweep.pwm.shape[1]} joints but {len(paths)} calibration files were given",
+        )
     cals = [read_calibration(p) for p in paths]
     joints = np.column_stack([pwm_to_radians(sweep.pwm[:, j], c) for j, c in enumerate(cals)])
     return sweep.with_joints(joints), steps_below_dead_band(sweep.pwm, cals)
 
 
-def steps_below_dead_band(pwm: np.ndarray, calibrations: list[dict]) -> list[tuple[int, int, float]]:
+def steps_below_dead_band(
+    pwm: np.ndarray, calibrations: list[dict]
+) -> list[tuple[int, int, float]]:
     """Joints whose scan plan moves them by less than their dead band between scans (thesis
     4.2.2: the servo then does not move, and the sweep's angles are wrong): ``(joint, number
     of such steps, dead band in ticks)`` for each joint where it happens."""
@@ -373,8 +421,9 @@ def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list
     plot = result["_plot"]
     m, b = result["ticks_per_degree"], result["offset_ticks"]
     paths = []
-    fig, (ax, axr) = plt.subplots(2, 1, figsize=(7, 6), sharex=True,
-                                  gridspec_kw={"height_ratios": [3, 1]})
+    fig, (ax, axr) = plt.subplots(
+        2, 1, figsize=(7, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1]}
+    )
     sel = plot["fit"]
     a, p = plot["angle_deg"][sel], plot["pwm"][sel]
     inl = plot["inlier"]
@@ -382,8 +431,14 @@ def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list
     if (~inl).any():
         ax.plot(a[~inl], p[~inl], "x", color="red", label="rejected")
     xs = np.linspace(np.nanmin(a), np.nanmax(a), 2)
-    ax.plot(xs, m * xs + b, "-", color="black", lw=1,
-            label=f"p = {m:.3f} alpha + {b:.1f}  ({result['residual_deg']:.3f} deg residual)")
+    ax.plot(
+        xs,
+        m * xs + b,
+        "-",
+        color="black",
+        lw=1,
+        label=f"p = {m:.3f} alpha + {b:.1f}  ({result['residual_deg']:.3f} deg residual)",
+    )
     ax.set_ylabel("PWM (ticks)")
     ax.set_title(f"{result['axis']} servo calibration (thesis Fig. 4.3)", fontsize=10)
     ax.legend(fontsize=8)
@@ -401,9 +456,12 @@ def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list
         ax.step(ps, ang, where="post", lw=1)
         ax.plot(ps, (ps - b) / m, "--", color="gray", lw=0.8, label="commanded")
         band = result["deadband_ticks"]
-        ax.set_title("dead band: the servo moves every "
-                     + (f"{band:.0f} ticks" if band else "? ticks") + " (thesis Fig. 4.4)",
-                     fontsize=10)
+        ax.set_title(
+            "dead band: the servo moves every "
+            + (f"{band:.0f} ticks" if band else "? ticks")
+            + " (thesis Fig. 4.4)",
+            fontsize=10,
+        )
         ax.set_xlabel("PWM (ticks)")
         ax.set_ylabel("measured angle (deg)")
         ax.legend(fontsize=8)
@@ -425,8 +483,9 @@ def load_calibrated_sweep(path, calibrations: list | None) -> tuple[Sweep, list]
     if calibrations:
         return apply_calibrations(sweep, calibrations)
     if sweep.joints is None:
-        raise InputError(path, "sweep has 'pwm' but no 'joints': give --calibration FILE "
-                               "(one per joint)")
+        raise InputError(
+            path, "sweep has 'pwm' but no 'joints': give --calibration FILE (one per joint)"
+        )
     return sweep, []
 
 

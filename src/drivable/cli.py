@@ -38,9 +38,13 @@ def _default_group(command: str, when_empty: bool):
 
     class DefaultGroup(TyperGroup):
         def parse_args(self, ctx, args):
-            if args and args[0] not in self.commands and args[0] not in ("--help", "-h"):
-                args.insert(0, command)
-            elif not args and when_empty:
+            if (
+                args
+                and args[0] not in self.commands
+                and args[0] not in ("--help", "-h")
+                or not args
+                and when_empty
+            ):
                 args.insert(0, command)
             return super().parse_args(ctx, args)
 
@@ -48,15 +52,23 @@ def _default_group(command: str, when_empty: bool):
 
 
 _common = dict(add_completion=False, rich_markup_mode=None, pretty_exceptions_enable=False)
-app = typer.Typer(no_args_is_help=True, **_common,
-                  help="Where can a mobile robot drive? Terrain classification from actuated "
-                       "2-D laser sweeps and 3-D LiDAR scans. Start with: drivable demo")
-simulate_app = typer.Typer(cls=_default_group("scene", when_empty=True), **_common,
-                           help="Simulate the thesis' scanner: a scene's sweep, a calibration "
-                                "log, or a drive.")
-calibrate_app = typer.Typer(cls=_default_group("fit", when_empty=False), no_args_is_help=True,
-                            **_common, help="Servo calibration with the laser (thesis 3.3, "
-                                            "4.2).")
+app = typer.Typer(
+    no_args_is_help=True,
+    **_common,
+    help="Where can a mobile robot drive? Terrain classification from actuated "
+    "2-D laser sweeps and 3-D LiDAR scans. Start with: drivable demo",
+)
+simulate_app = typer.Typer(
+    cls=_default_group("scene", when_empty=True),
+    **_common,
+    help="Simulate the thesis' scanner: a scene's sweep, a calibration log, or a drive.",
+)
+calibrate_app = typer.Typer(
+    cls=_default_group("fit", when_empty=False),
+    no_args_is_help=True,
+    **_common,
+    help="Servo calibration with the laser (thesis 3.3, 4.2).",
+)
 app.add_typer(simulate_app, name="simulate")
 app.add_typer(calibrate_app, name="calibrate")
 
@@ -75,10 +87,17 @@ def _fail(message: str, code: int = 2):
     raise typer.Exit(code)
 
 
-def _number(name: str, lo: float | None = None, hi: float | None = None, *,
-            lo_open: bool = False, optional: bool = False):
+def _number(
+    name: str,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = False,
+    optional: bool = False,
+):
     """A typer callback: the option must be a finite number in [lo, hi] (lo excluded where
     ``lo_open``); the message gives the range."""
+
     def check(value):
         if value is None and optional:
             return value
@@ -88,9 +107,12 @@ def _number(name: str, lo: float | None = None, hi: float | None = None, *,
         if bad:
             low = "" if lo is None else (f"> {lo:g}" if lo_open else f">= {lo:g}")
             high = "" if hi is None else f"<= {hi:g}"
-            raise typer.BadParameter(f"{value} is not a finite number {' and '.join(x for x in (low, high) if x)}",
-                                     param_hint=name)
+            raise typer.BadParameter(
+                f"{value} is not a finite number {' and '.join(x for x in (low, high) if x)}",
+                param_hint=name,
+            )
         return value
+
     return check
 
 
@@ -124,12 +146,16 @@ def demo(
     with _user_errors():
         summary, acc = run_demo(out, seed)
     scores = {
-        "obstacle F1 vs truth": (f"{acc['obstacle_f1']:.3f}",
-                                 f"{acc['evaluated_readings']} readings <= {acc['max_range']:g} m"),
+        "obstacle F1 vs truth": (
+            f"{acc['obstacle_f1']:.3f}",
+            f"{acc['evaluated_readings']} readings <= {acc['max_range']:g} m",
+        ),
         "drivable F1 vs truth": (f"{acc['drivable_f1']:.3f}", ""),
         "false obstacles": (f"{100 * acc['false_obstacle_rate']:.2f}", "% of drivable"),
-        "cliff edge found": (f"{100 * acc['cliff_edge_recall']:.0f}",
-                             f"% of {acc['cliff_edge_pieces']} pieces of 10 cm"),
+        "cliff edge found": (
+            f"{100 * acc['cliff_edge_recall']:.0f}",
+            f"% of {acc['cliff_edge_pieces']} pieces of 10 cm",
+        ),
     }
     _print_summary(summary, out, scores)
 
@@ -143,9 +169,11 @@ def simulate_scene(
     out: Path = typer.Option(None, "--out", "-o", help="Sweep .npz to write (truth beside it)."),
     seed: int = typer.Option(0, min=0, help="Seed of the scene and of the sensor noise."),
     plan: Plan = typer.Option("nod", help="Scan plan."),
-    sensor_height: float = typer.Option(0.45, callback=_number("--sensor-height", 0, 100,
-                                                               lo_open=True),
-                                        help="Laser centre above the floor, metres."),
+    sensor_height: float = typer.Option(
+        0.45,
+        callback=_number("--sensor-height", 0, 100, lo_open=True),
+        help="Laser centre above the floor, metres.",
+    ),
     list_scenes: bool = typer.Option(False, "--list", help="List the scenes and exit."),
 ):
     """A scene's sweep and its truth (SWEEP.truth.npz beside it).
@@ -167,27 +195,36 @@ def simulate_scene(
         return
     with _user_errors():
         if scene not in SCENES:
-            raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)}; and the "
-                                    "commands calibration, drive)")
+            raise InputError(
+                scene,
+                f"unknown scene (known: {', '.join(SCENES)}; and the commands calibration, drive)",
+            )
         if out is None:
             raise InputError(scene, "give --out FILE.npz")
-        sweep, truth = simulate_sweep(build_scene(scene, seed), plan=plan.value, seed=seed,
-                                      sensor_height=sensor_height)
+        sweep, truth = simulate_sweep(
+            build_scene(scene, seed), plan=plan.value, seed=seed, sensor_height=sensor_height
+        )
         write_sweep(out, sweep)
         tpath = write_truth(truth_path_for(out), truth)
     valid = int(sweep.valid_mask().sum())
-    console.print(f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
-                  f"readings -> {escape(str(out))} (truth: {escape(tpath.name)})")
+    console.print(
+        f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
+        f"readings -> {escape(str(out))} (truth: {escape(tpath.name)})"
+    )
 
 
 @simulate_app.command("calibration")
 def simulate_calibration(
     out: Path = typer.Option(..., "--out", "-o", help="Calibration log .npz to write."),
     axis: Axis = typer.Option("tilt", help="Servo axis."),
-    kind: LogKind = typer.Option("fit", help="fit (a PWM sweep, then a slow one) or "
-                                             "repeatability (thesis 4.2.3)."),
-    spoil: float = typer.Option(0.0, callback=_number("--spoil", 0, 1),
-                                help="Share of PWM values with an object in front of the laser."),
+    kind: LogKind = typer.Option(
+        "fit", help="fit (a PWM sweep, then a slow one) or repeatability (thesis 4.2.3)."
+    ),
+    spoil: float = typer.Option(
+        0.0,
+        callback=_number("--spoil", 0, 1),
+        help="Share of PWM values with an object in front of the laser.",
+    ),
     seed: int = typer.Option(0, min=0, help="Seed of the sensor and servo noise."),
 ):
     """A simulated calibration log: the servo stepped over a flat floor, true values in it.
@@ -199,17 +236,21 @@ def simulate_calibration(
     with _user_errors():
         log = calibration_log(axis.value, kind.value, seed=seed, spoil=spoil)
         write_calibration_log(out, log)
-    console.print(f"calibration log ({log['axis']}, {kind.value}): {log['pwm'].size} commands, "
-                  f"PWM {log['pwm'].min()}-{log['pwm'].max()} -> {escape(str(out))}")
+    console.print(
+        f"calibration log ({log['axis']}, {kind.value}): {log['pwm'].size} commands, "
+        f"PWM {log['pwm'].min()}-{log['pwm'].max()} -> {escape(str(out))}"
+    )
 
 
 @simulate_app.command("drive")
 def simulate_drive(
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
     seed: int = typer.Option(0, min=0, help="Seed of the course and the sensor noise."),
-    sensor_height: float = typer.Option(0.45, callback=_number("--sensor-height", 0, 100,
-                                                               lo_open=True),
-                                        help="Laser centre above the floor, metres."),
+    sensor_height: float = typer.Option(
+        0.45,
+        callback=_number("--sensor-height", 0, 100, lo_open=True),
+        help="Laser centre above the floor, metres.",
+    ),
 ):
     """Sweeps at six poses along a 10 m course, poses.txt and the world truth, for
     `drivable map`.
@@ -220,8 +261,9 @@ def simulate_drive(
 
     with _user_errors():
         n = write_drive_dataset(out, seed=seed, sensor_height=sensor_height)
-    console.print(f"drive through the course: {n} sweeps, poses.txt and world_truth.npz -> "
-                  f"{escape(str(out))}")
+    console.print(
+        f"drive through the course: {n} sweeps, poses.txt and world_truth.npz -> {escape(str(out))}"
+    )
 
 
 # ----------------------------------------------------------------------------- assemble
@@ -231,8 +273,10 @@ def simulate_drive(
 def assemble(
     sweep: Path = typer.Argument(..., help="Sweep .npz (see the README, Formats)."),
     out: Path = typer.Option(..., "--out", "-o", help="Cloud to write: .npy, .ply or .pcd."),
-    calibration: list[Path] = typer.Option(None, help="Servo calibration JSON, one per joint "
-                                           "in chain order, for sweeps that carry pwm."),
+    calibration: list[Path] = typer.Option(
+        None,
+        help="Servo calibration JSON, one per joint in chain order, for sweeps that carry pwm.",
+    ),
 ):
     """Assemble a sweep into one 3-D point cloud (thesis 3.2).
 
@@ -264,19 +308,27 @@ def assemble(
 @app.command()
 def classify(
     input: Path = typer.Argument(..., help="Sweep .npz or point cloud (.bin .npy .pcd .ply .las)."),
-    out: Path = typer.Option(..., "--out", "-o", help="Output folder (replaced only when complete)."),
+    out: Path = typer.Option(
+        ..., "--out", "-o", help="Output folder (replaced only when complete)."
+    ),
     method: Method = typer.Option(DEFAULT_METHOD, help="Classifier."),
-    profile: Profile = typer.Option(None, help="Default: tilting-laser for a sweep, lidar for "
-                                               "a cloud."),
+    profile: Profile = typer.Option(
+        None, help="Default: tilting-laser for a sweep, lidar for a cloud."
+    ),
     config: Path = typer.Option(None, help="TOML/YAML/JSON file overriding the profile."),
-    calibration: list[Path] = typer.Option(None, help="Servo calibration JSON, one per joint, "
-                                           "for sweeps that carry pwm."),
-    pictures: bool = typer.Option(True, help="Write classes.png, features.png, side.png, depth.png."),
-    sensor_height: float = typer.Option(None, callback=_number("--sensor-height", 0, 100,
-                                                               lo_open=True, optional=True),
-                                        help="Sensor above the ground under the robot, metres "
-                                             "(e.g. 1.73 for KITTI); a sweep's mount may "
-                                             "already say."),
+    calibration: list[Path] = typer.Option(
+        None, help="Servo calibration JSON, one per joint, for sweeps that carry pwm."
+    ),
+    pictures: bool = typer.Option(
+        True, help="Write classes.png, features.png, side.png, depth.png."
+    ),
+    sensor_height: float = typer.Option(
+        None,
+        callback=_number("--sensor-height", 0, 100, lo_open=True, optional=True),
+        help="Sensor above the ground under the robot, metres "
+        "(e.g. 1.73 for KITTI); a sweep's mount may "
+        "already say.",
+    ),
 ):
     """Classify a sweep or a LiDAR scan: labels per reading and per cell, a nav2 map and
     pictures.
@@ -291,11 +343,13 @@ def classify(
 
     with _user_errors():
         data = _load_input(input, calibration)
-        cfg = load_config(config, profile.value if profile else None,
-                          default_profile=_default_profile(data))
+        cfg = load_config(
+            config, profile.value if profile else None, default_profile=_default_profile(data)
+        )
         if sensor_height is not None:
-            cfg = cfg.model_copy(update={"robot": cfg.robot.model_copy(
-                update={"sensor_height": sensor_height})})
+            cfg = cfg.model_copy(
+                update={"robot": cfg.robot.model_copy(update={"sensor_height": sensor_height})}
+            )
         result = run(data, method.value, config=cfg)
         with atomic_output_dir(out) as tmp:
             summary = write_result(result, tmp, source=str(input), pictures=pictures)
@@ -308,10 +362,15 @@ def classify(
 @calibrate_app.command("fit")
 def calibrate_fit(
     log: Path = typer.Argument(..., help="Calibration log .npz (see the README, Formats)."),
-    out: Path = typer.Option(..., "--out", "-o", help="Calibration JSON to write (pictures "
-                             "go beside it: STEM_fit.png, STEM_stairs.png)."),
-    k: int = typer.Option(40, min=0, max=10000, help="Beams on each side of the centre beam "
-                          "(eq. 3.6)."),
+    out: Path = typer.Option(
+        ...,
+        "--out",
+        "-o",
+        help="Calibration JSON to write (pictures go beside it: STEM_fit.png, STEM_stairs.png).",
+    ),
+    k: int = typer.Option(
+        40, min=0, max=10000, help="Beams on each side of the centre beam (eq. 3.6)."
+    ),
 ):
     """Calibrate a servo with the laser against a flat floor (thesis 3.3): ticks per degree,
     offset, residual, dead band.
@@ -330,17 +389,22 @@ def calibrate_fit(
     table.add_row("offset (b, eq. 3.5)", f"{result['offset_ticks']:.1f}", "ticks")
     table.add_row("residual std", f"{result['residual_deg']:.3f}", "deg")
     if result["deadband_ticks"] is not None:
-        table.add_row("dead band", f"{result['deadband_ticks']:.0f} "
-                                   f"({result['deadband_deg']:.2f} deg)", "ticks")
+        table.add_row(
+            "dead band",
+            f"{result['deadband_ticks']:.0f} ({result['deadband_deg']:.2f} deg)",
+            "ticks",
+        )
     else:
         table.add_row("dead band", "no slow sweep in the log", "")
     lo, hi = result["pwm_range"]
     ms = result["pwm_range_ms"]
     table.add_row("PWM range", f"{lo}-{hi} ({ms[0]:.3f}-{ms[1]:.3f} ms, eq. 4.1)", "ticks")
-    table.add_row("PWM values used / rejected",
-                  f"{result['samples_used']} / {result['samples_rejected']}", "")
-    table.add_row("readings used / rejected",
-                  f"{result['readings_used']} / {result['readings_rejected']}", "")
+    table.add_row(
+        "PWM values used / rejected", f"{result['samples_used']} / {result['samples_rejected']}", ""
+    )
+    table.add_row(
+        "readings used / rejected", f"{result['readings_used']} / {result['readings_rejected']}", ""
+    )
     console.print(table)
     console.print(f"wrote {escape(str(out))} and {', '.join(p.name for p in pictures)}")
 
@@ -349,8 +413,9 @@ def calibrate_fit(
 def calibrate_repeatability(
     log: Path = typer.Argument(..., help="Repeatability log .npz (with 'series')."),
     out: Path = typer.Option(None, "--out", "-o", help="Also write the rows as JSON."),
-    k: int = typer.Option(40, min=0, max=10000, help="Beams on each side of the centre beam "
-                          "(eq. 3.6)."),
+    k: int = typer.Option(
+        40, min=0, max=10000, help="Beams on each side of the centre beam (eq. 3.6)."
+    ),
 ):
     """Standard deviation of repeated approaches per series (thesis 4.2.3).
 
@@ -364,12 +429,17 @@ def calibrate_repeatability(
         if out is not None:
             write_json_atomic(out, rows)
     table = Table(title=f"repeatability of {escape(log.name)} (thesis 4.2.3)")
-    for c, just in (("series", "left"), ("scans", "right"), ("mean (deg)", "right"),
-                    ("std (deg)", "right")):
+    for c, just in (
+        ("series", "left"),
+        ("scans", "right"),
+        ("mean (deg)", "right"),
+        ("std (deg)", "right"),
+    ):
         table.add_column(c, justify=just)
     for r in rows:
-        table.add_row(escape(r["series"]), str(r["scans"]), f"{r['mean_deg']:.3f}",
-                      f"{r['std_deg']:.4f}")
+        table.add_row(
+            escape(r["series"]), str(r["scans"]), f"{r['mean_deg']:.3f}", f"{r['std_deg']:.4f}"
+        )
     console.print(table)
 
 
@@ -378,12 +448,14 @@ def calibrate_repeatability(
 
 @app.command(name="map")
 def map_command(
-    sweeps: list[Path] = typer.Argument(..., help="Sweeps (.npz) or clouds, one per pose "
-                                        "(.truth.npz files are left out)."),
+    sweeps: list[Path] = typer.Argument(
+        ..., help="Sweeps (.npz) or clouds, one per pose (.truth.npz files are left out)."
+    ),
     poses: Path = typer.Option(..., help="Text file: x y yaw per sweep, or KITTI 3x4 rows."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
-    resolution: float = typer.Option(0.1, callback=_number("--resolution", 0.005, 100),
-                                     help="World cell size, metres."),
+    resolution: float = typer.Option(
+        0.1, callback=_number("--resolution", 0.005, 100), help="World cell size, metres."
+    ),
     method: Method = typer.Option(DEFAULT_METHOD, help="Classifier for each sweep."),
     calibration: list[Path] = typer.Option(None, help="Servo calibrations for pwm sweeps."),
 ):
@@ -407,17 +479,31 @@ def map_command(
             raise InputError(poses, f"{len(pose_arr)} poses for {len(inputs)} sweeps")
         results = [run(_load_input(p, calibration), method.value) for p in inputs]
         reach = max(r.config.grid.max_range for r in results) + 0.5
-        world = fuse([(r.grid.labels, r.grid.spec) for r in results], pose_arr, resolution,
-                     reach, source=poses)
+        world = fuse(
+            [(r.grid.labels, r.grid.spec) for r in results],
+            pose_arr,
+            resolution,
+            reach,
+            source=poses,
+        )
         with atomic_output_dir(out, kind="map") as tmp:
             counts = write_map_folder(tmp, world, pose_arr, title=f"{len(inputs)} sweeps fused")
-            write_json_atomic(tmp / "summary.json", {
-                "sweeps": [str(p) for p in inputs], "poses": pose_arr, "method": method.value,
-                "resolution": resolution, "cell_labels": counts})
+            write_json_atomic(
+                tmp / "summary.json",
+                {
+                    "sweeps": [str(p) for p in inputs],
+                    "poses": pose_arr,
+                    "method": method.value,
+                    "resolution": resolution,
+                    "cell_labels": counts,
+                },
+            )
     h, w = world.shape
-    console.print(f"{len(inputs)} sweeps fused into {h} x {w} cells: {counts['drivable']} "
-                  f"drivable, {counts['obstacle']} obstacle, {counts['unknown']} unknown -> "
-                  f"{escape(str(out))}")
+    console.print(
+        f"{len(inputs)} sweeps fused into {h} x {w} cells: {counts['drivable']} "
+        f"drivable, {counts['obstacle']} obstacle, {counts['unknown']} unknown -> "
+        f"{escape(str(out))}"
+    )
 
 
 # ----------------------------------------------------------------------------- evaluate
@@ -425,13 +511,20 @@ def map_command(
 
 @app.command()
 def evaluate(
-    pred: Path = typer.Argument(..., help="point_labels.npy, a classify output folder, or a "
-                                "folder of per-frame predictions."),
-    truth: Path = typer.Argument(..., help="Simulator truth (.truth.npz), a SemanticKITTI "
-                                 ".label, or a folder of .label files."),
-    protocol: Protocol = typer.Option("patchwork++", help="SemanticKITTI ground protocol: "
-                                      "patchwork++ (vegetation left out) or patchwork "
-                                      "(vegetation below -1.2975 m is ground)."),
+    pred: Path = typer.Argument(
+        ...,
+        help="point_labels.npy, a classify output folder, or a folder of per-frame predictions.",
+    ),
+    truth: Path = typer.Argument(
+        ...,
+        help="Simulator truth (.truth.npz), a SemanticKITTI .label, or a folder of .label files.",
+    ),
+    protocol: Protocol = typer.Option(
+        "patchwork++",
+        help="SemanticKITTI ground protocol: "
+        "patchwork++ (vegetation left out) or patchwork "
+        "(vegetation below -1.2975 m is ground).",
+    ),
     cloud: Path = typer.Option(None, help="The scan (or a folder of STEM.bin) for distance bands."),
     json_out: Path = typer.Option(None, "--json", help="Write the scores as JSON too."),
 ):
@@ -456,8 +549,9 @@ def evaluate(
 
 
 def _print_sim_scores(res: dict, truth: Path) -> None:
-    table = Table(title=f"against {escape(truth.name)} ({escape(res['scene'])}), readings "
-                        "within 3.5 m")
+    table = Table(
+        title=f"against {escape(truth.name)} ({escape(res['scene'])}), readings within 3.5 m"
+    )
     table.add_column("metric")
     for c in ("precision", "recall", "F1", "IoU"):
         table.add_column(c, justify="right")
@@ -471,11 +565,15 @@ def _print_sim_scores(res: dict, truth: Path) -> None:
     console.print(table)
     edge = ""
     if res.get("cliff_edge_pieces"):
-        edge = (f"; cliff edge {100 * res['cliff_edge_recall']:.0f} % of "
-                f"{res['cliff_edge_pieces']} pieces")
-    console.print(f"coverage {100 * res['overall']['coverage']:.1f} % of labelled readings; "
-                  f"false obstacles {100 * res['overall']['false_obstacle_rate']:.2f} % of "
-                  f"drivable{edge}")
+        edge = (
+            f"; cliff edge {100 * res['cliff_edge_recall']:.0f} % of "
+            f"{res['cliff_edge_pieces']} pieces"
+        )
+    console.print(
+        f"coverage {100 * res['overall']['coverage']:.1f} % of labelled readings; "
+        f"false obstacles {100 * res['overall']['false_obstacle_rate']:.2f} % of "
+        f"drivable{edge}"
+    )
 
 
 def _print_kitti_scores(res: dict, protocol: str) -> None:
@@ -486,8 +584,12 @@ def _print_kitti_scores(res: dict, protocol: str) -> None:
     keys = ("precision", "recall", "f1", "iou")
     for frame, r in res["frames"].items():
         g = r["ground"]
-        table.add_row(escape(frame), *(f"{g[k]:.2f}" for k in keys), f"{r['obstacle']['f1']:.2f}",
-                      f"{r['coverage']:.1f}")
+        table.add_row(
+            escape(frame),
+            *(f"{g[k]:.2f}" for k in keys),
+            f"{r['obstacle']['f1']:.2f}",
+            f"{r['coverage']:.1f}",
+        )
     m = res["mean"]
     table.add_row("mean (frames, then sequences)", *(f"{m[k]:.2f}" for k in keys), "", "")
     console.print(table)
@@ -507,19 +609,25 @@ def _print_kitti_scores(res: dict, protocol: str) -> None:
 
 @app.command()
 def bench(
-    data: list[Path] = typer.Argument(None, help="Clouds or folders of them (KITTI .bin with "
-                                      ".label beside are scored), or sweep .npz files."),
+    data: list[Path] = typer.Argument(
+        None,
+        help="Clouds or folders of them (KITTI .bin with "
+        ".label beside are scored), or sweep .npz files.",
+    ),
     runs: int = typer.Option(10, min=1, max=100000, help="Timed runs after one warm-up."),
-    methods: str = typer.Option(DEFAULT_METHOD, help=f"Comma-separated methods to time "
-                                                     f"({_METHODS_HELP})."),
+    methods: str = typer.Option(
+        DEFAULT_METHOD, help=f"Comma-separated methods to time ({_METHODS_HELP})."
+    ),
     out: Path = typer.Option(None, "--out", "-o", help="Folder for bench.md and bench.json."),
-    scenes: bool = typer.Option(False, "--scenes", help="The thesis' comparison (4.3.4) on the "
-                                "simulator's scenes instead."),
+    scenes: bool = typer.Option(
+        False, "--scenes", help="The thesis' comparison (4.3.4) on the simulator's scenes instead."
+    ),
     seeds: int = typer.Option(5, min=1, max=1000, help="Seeds per scene for --scenes."),
-    sensor_height: float = typer.Option(None, callback=_number("--sensor-height", 0, 100,
-                                                               lo_open=True, optional=True),
-                                        help="Sensor height above the ground for our methods, "
-                                             "metres (Patchwork++ assumes 1.723)."),
+    sensor_height: float = typer.Option(
+        None,
+        callback=_number("--sensor-height", 0, 100, lo_open=True, optional=True),
+        help="Sensor height above the ground for our methods, metres (Patchwork++ assumes 1.723).",
+    ),
 ):
     """Time our methods and, when installed (pip install 'drivable[bench]'), Patchwork++ on
     the same scans in one process; per-stage times on sweeps; or --scenes for the thesis'
@@ -566,10 +674,13 @@ def view(
         try:
             server = serve(directory, port)
         except OSError as exc:
-            raise InputError(f"port {port}", f"cannot listen on localhost ({exc.strerror})") from None
+            raise InputError(
+                f"port {port}", f"cannot listen on localhost ({exc.strerror})"
+            ) from None
     host, bound = server.server_address[:2]
-    console.print(f"drivable view of {escape(str(directory))}: open http://{host}:{bound}/ "
-                  "(Ctrl-C stops)")
+    console.print(
+        f"drivable view of {escape(str(directory))}: open http://{host}:{bound}/ (Ctrl-C stops)"
+    )
     try:
         server.serve_forever()
     except KeyboardInterrupt:
@@ -607,7 +718,8 @@ def _load_sweep(path: Path, calibration: list[Path] | None):
         err_console.print(
             f"[yellow]warning:[/] {escape(str(path))}: {count} of {sweep.shape[0] - 1} steps of "
             f"joint '{escape(name)}' are smaller than its dead band ({band:g} ticks); the servo "
-            "does not move for them (thesis 4.2.2), so those scans' angles are off")
+            "does not move for them (thesis 4.2.2), so those scans' angles are off"
+        )
     return sweep
 
 
@@ -620,17 +732,27 @@ def _load_input(path: Path, calibration: list[Path] | None):
         return _load_sweep(path, calibration)
     if path.suffix.lower() in CLOUD_SUFFIXES:
         return read_cloud(path)
-    raise InputError(path, f"unknown input type '{path.suffix}' (a sweep .npz or a cloud: "
-                           f"{', '.join(CLOUD_SUFFIXES)})")
+    raise InputError(
+        path,
+        f"unknown input type '{path.suffix}' (a sweep .npz or a cloud: "
+        f"{', '.join(CLOUD_SUFFIXES)})",
+    )
 
 
-_OUTPUT_FILES = ("point_labels.npy", "points.ply", "grid.npz", "map.yaml + map.pgm",
-                 "config.json", "summary.json")
+_OUTPUT_FILES = (
+    "point_labels.npy",
+    "points.ply",
+    "grid.npz",
+    "map.yaml + map.pgm",
+    "config.json",
+    "summary.json",
+)
 
 
 def _print_summary(summary: dict, out: Path, scores: dict | None = None) -> None:
-    table = _table(f"{Path(summary['input']).name}: {summary['method']} "
-                   f"({summary['profile']} profile)")
+    table = _table(
+        f"{Path(summary['input']).name}: {summary['method']} ({summary['profile']} profile)"
+    )
     table.add_row("readings", str(summary["readings"]), "")
     for name, n in summary["reading_labels"].items():
         table.add_row(f"  {name.replace('_', ' ')}", str(n), "readings")

@@ -14,7 +14,6 @@ import json
 import os
 import tomllib
 from pathlib import Path
-
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -27,50 +26,80 @@ class _Model(BaseModel):
 
 
 class GridConfig(_Model):
-    cell_size: float = Field(0.10, ge=0.005, le=100.0,
-                             description="cell edge, m (thesis 3.4.1: 10 x 10 cm)")
+    cell_size: float = Field(
+        0.10, ge=0.005, le=100.0, description="cell edge, m (thesis 3.4.1: 10 x 10 cm)"
+    )
     min_points: int = Field(3, ge=1, le=1_000_000, description="fewer points in a cell -> unknown")
-    max_range: float = Field(3.5, gt=0, le=10_000.0,
-                             description="cells farther from the sensor -> out of range, m")
+    max_range: float = Field(
+        3.5, gt=0, le=10_000.0, description="cells farther from the sensor -> out of range, m"
+    )
     min_range: float = Field(0.05, ge=0, description="points closer to the sensor are ignored, m")
-    max_cells: int = Field(4_000_000, ge=1, le=100_000_000, description="larger grids are "
-                           "refused before anything is allocated (about 520 B per cell)")
+    max_cells: int = Field(
+        4_000_000,
+        ge=1,
+        le=100_000_000,
+        description="larger grids are refused before anything is allocated (about 520 B per cell)",
+    )
 
 
 class PrefilterConfig(_Model):
-    median_3x3: bool = Field(True, description="3x3 median on the depth image (thesis 3.4.1 step 1)")
+    median_3x3: bool = Field(
+        True, description="3x3 median on the depth image (thesis 3.4.1 step 1)"
+    )
 
 
 class VarianceConfig(_Model):
-    trim_share: float = Field(0.1, ge=0, lt=0.5, description="share of highest and of lowest "
-                              "points left out of V_H (thesis 3.4.1)")
+    trim_share: float = Field(
+        0.1,
+        ge=0,
+        lt=0.5,
+        description="share of highest and of lowest points left out of V_H (thesis 3.4.1)",
+    )
     variance_threshold: float = Field(4e-4, gt=0, description="V_H above this (m^2) ...")
-    height_diff_threshold: float = Field(0.05, gt=0, description="... and D_H above this (m) -> obstacle")
-    erode_isolated: bool = Field(True, description="obstacle cells with no obstacle neighbour "
-                                 "(8-neighbourhood) become drivable")
+    height_diff_threshold: float = Field(
+        0.05, gt=0, description="... and D_H above this (m) -> obstacle"
+    )
+    erode_isolated: bool = Field(
+        True,
+        description="obstacle cells with no obstacle neighbour (8-neighbourhood) become drivable",
+    )
 
 
 class PCAConfig(_Model):
-    unevenness_threshold: float = Field(1.5e-4, gt=0,
-                                        description="u (eq. 3.17) under this, m^2, is flat")
-    macro_cells: int = Field(16, ge=1, le=4096, description="edge of the first macro-regions, cells")
+    unevenness_threshold: float = Field(
+        1.5e-4, gt=0, description="u (eq. 3.17) under this, m^2, is flat"
+    )
+    macro_cells: int = Field(
+        16, ge=1, le=4096, description="edge of the first macro-regions, cells"
+    )
     min_points: int = Field(5, ge=3, description="fewer points in a region -> no plane")
-    split_step_factor: float = Field(1.0, gt=0, le=100, description="a region holding a cell "
-                                     "whose height range exceeds this times robot.max_step is "
-                                     "split further (a bar barely moves a big region's "
-                                     "covariance)")
-    line_ratio: float = Field(1e-3, gt=0, lt=1, description="points on a line: the second "
-                              "eigenvalue under this share of the largest; the normal is then "
-                              "the most vertical direction across the line")
+    split_step_factor: float = Field(
+        1.0,
+        gt=0,
+        le=100,
+        description="a region holding a cell "
+        "whose height range exceeds this times robot.max_step is "
+        "split further (a bar barely moves a big region's "
+        "covariance)",
+    )
+    line_ratio: float = Field(
+        1e-3,
+        gt=0,
+        lt=1,
+        description="points on a line: the second "
+        "eigenvalue under this share of the largest; the normal is then "
+        "the most vertical direction across the line",
+    )
 
     @model_validator(mode="before")
     @classmethod
     def _moved_to_robot(cls, data):
         # the slope and step limits are the robot's (one setting, not two)
         if isinstance(data, dict):
-            for old, new in (("max_slope_deg", "robot.max_slope_deg"),
-                             ("max_cell_height_range", "robot.max_step (times "
-                                                       "pca.split_step_factor)")):
+            for old, new in (
+                ("max_slope_deg", "robot.max_slope_deg"),
+                ("max_cell_height_range", "robot.max_step (times pca.split_step_factor)"),
+            ):
                 if old in data:
                     raise ValueError(f"pca.{old} is now {new}")
         return data
@@ -78,51 +107,102 @@ class PCAConfig(_Model):
 
 class DepthEdgeConfig(_Model):
     median_3x1: bool = Field(True, description="horizontal 3x1 median first (thesis 3.4.3)")
-    threshold: float = Field(0.5, gt=0, description="|second difference of Sobel G_x| above "
-                             "this (m, Sobel-scaled) is an edge ...")
-    relative_threshold: float = Field(0.15, ge=0, description="... and above this share of the "
-                                      "range, so that range noise (1 % of it) makes no edges")
+    threshold: float = Field(
+        0.5,
+        gt=0,
+        description="|second difference of Sobel G_x| above this (m, Sobel-scaled) is an edge ...",
+    )
+    relative_threshold: float = Field(
+        0.15,
+        ge=0,
+        description="... and above this share of the "
+        "range, so that range noise (1 % of it) makes no edges",
+    )
     forward_only: bool = Field(True, description="only beams that look forward and down")
-    drop_max_gap: float = Field(0.5, gt=0, le=100, description="a drop's edge lies within "
-                                "this far beyond the last point on the ground, m")
-    drop_echo_share: float = Field(0.9, gt=0, le=1, description="a missing echo counts as a "
-                                   "drop only where the ground would lie within this share "
-                                   "of the scanner's range")
-    range_image_columns: int = Field(2048, ge=16, le=65536, description="azimuth bins of a "
-                                     "LiDAR range image")
-    ring_bins: int = Field(64, ge=2, le=1024, description="elevation bins for a LiDAR cloud "
-                           "whose rings cannot be told from the point order")
+    drop_max_gap: float = Field(
+        0.5,
+        gt=0,
+        le=100,
+        description="a drop's edge lies within this far beyond the last point on the ground, m",
+    )
+    drop_echo_share: float = Field(
+        0.9,
+        gt=0,
+        le=1,
+        description="a missing echo counts as a "
+        "drop only where the ground would lie within this share "
+        "of the scanner's range",
+    )
+    range_image_columns: int = Field(
+        2048, ge=16, le=65536, description="azimuth bins of a LiDAR range image"
+    )
+    ring_bins: int = Field(
+        64,
+        ge=2,
+        le=1024,
+        description="elevation bins for a LiDAR cloud "
+        "whose rings cannot be told from the point order",
+    )
 
 
 class RobotConfig(_Model):
     max_step: float = Field(0.06, gt=0, le=10, description="highest step the robot climbs, m")
-    max_slope_deg: float = Field(20.0, gt=0, le=90, description="steepest slope it drives, deg "
-                                 "(also the PCA's limit on delta, eq. 3.18)")
-    seed_radius: float = Field(1.0, gt=0, description="cells this close to the sensor seed "
-                               "the reachable ground, m")
-    sensor_height: float | None = Field(None, gt=0, le=100, description="sensor above the "
-                                        "ground the robot stands on, m; seeds only ground at "
-                                        "that height (None: a sweep's mount says, else any)")
+    max_slope_deg: float = Field(
+        20.0,
+        gt=0,
+        le=90,
+        description="steepest slope it drives, deg (also the PCA's limit on delta, eq. 3.18)",
+    )
+    seed_radius: float = Field(
+        1.0, gt=0, description="cells this close to the sensor seed the reachable ground, m"
+    )
+    sensor_height: float | None = Field(
+        None,
+        gt=0,
+        le=100,
+        description="sensor above the "
+        "ground the robot stands on, m; seeds only ground at "
+        "that height (None: a sweep's mount says, else any)",
+    )
 
 
 class FusedConfig(_Model):
-    point_obstacle_height: float = Field(0.05, gt=0, description="a point this far above its "
-                                         "drivable cell's plane is an obstacle, m")
-    ground_tolerance: float = Field(0.0, ge=0, description="a point of an obstacle cell this "
-                                    "close to the neighbours' plane is drivable, m")
-    ground_reference_cells: float = Field(5.0, gt=0, le=1000, description="how far the "
-                                          "reachable ground reaches to judge a point's height, "
-                                          "cells")
-    fill_gap_cells: int = Field(2, ge=0, le=1000, description="an empty cell takes its "
-                                "region's plane only between observed cells at most this far "
-                                "apart, cells")
-    bridge_gap_cells: float = Field(0.0, ge=0, le=1000, description="reachable ground reaches "
-                                    "across unseen gaps this wide, cells (0: only through "
-                                    "neighbours)")
+    point_obstacle_height: float = Field(
+        0.05, gt=0, description="a point this far above its drivable cell's plane is an obstacle, m"
+    )
+    ground_tolerance: float = Field(
+        0.0,
+        ge=0,
+        description="a point of an obstacle cell this "
+        "close to the neighbours' plane is drivable, m",
+    )
+    ground_reference_cells: float = Field(
+        5.0,
+        gt=0,
+        le=1000,
+        description="how far the reachable ground reaches to judge a point's height, cells",
+    )
+    fill_gap_cells: int = Field(
+        2,
+        ge=0,
+        le=1000,
+        description="an empty cell takes its "
+        "region's plane only between observed cells at most this far "
+        "apart, cells",
+    )
+    bridge_gap_cells: float = Field(
+        0.0,
+        ge=0,
+        le=1000,
+        description="reachable ground reaches "
+        "across unseen gaps this wide, cells (0: only through "
+        "neighbours)",
+    )
     depth_edges: bool = Field(True, description="use the depth-image edges (thesis 3.4.3)")
     drop_detection: bool = Field(True, description="find drops across depth-image rows too")
-    reachability: bool = Field(True, description="ground not reachable from the robot within "
-                               "max_step is an obstacle")
+    reachability: bool = Field(
+        True, description="ground not reachable from the robot within max_step is an obstacle"
+    )
 
 
 class Config(_Model):
@@ -143,14 +223,23 @@ PROFILES: dict[str, dict] = {
         "prefilter": {"median_3x3": False},
         "variance": {"variance_threshold": 0.01, "height_diff_threshold": 0.3},
         # a 0.4 m cell on a kerb or a slope spans more height than the robot's step
-        "pca": {"unevenness_threshold": 0.004, "macro_cells": 8, "min_points": 4,
-                "split_step_factor": 1.2},
+        "pca": {
+            "unevenness_threshold": 0.004,
+            "macro_cells": 8,
+            "min_points": 4,
+            "split_step_factor": 1.2,
+        },
         "depth": {"threshold": 1.0, "relative_threshold": 0.1},
         "robot": {"max_step": 0.25, "max_slope_deg": 20.0, "seed_radius": 10.0},
-        "fused": {"point_obstacle_height": 0.25, "ground_tolerance": 0.10, "bridge_gap_cells": 6.0,
-                  "fill_gap_cells": 5,
-                  "depth_edges": False,
-                  "drop_detection": False, "reachability": True},
+        "fused": {
+            "point_obstacle_height": 0.25,
+            "ground_tolerance": 0.10,
+            "bridge_gap_cells": 6.0,
+            "fill_gap_cells": 5,
+            "depth_edges": False,
+            "drop_detection": False,
+            "reachability": True,
+        },
     },
 }
 
@@ -162,8 +251,9 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def make_config(profile: str = "tilting-laser", overrides: dict | None = None,
-                source: object = "config") -> Config:
+def make_config(
+    profile: str = "tilting-laser", overrides: dict | None = None, source: object = "config"
+) -> Config:
     """The profile's configuration with ``overrides`` (nested dict) applied."""
     if not isinstance(profile, str) or profile not in PROFILES:
         raise InputError(source, f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
@@ -187,8 +277,11 @@ def validation_message(exc: ValidationError) -> str:
     return f"invalid setting {where}: {msg}" if where else f"invalid settings: {msg}"
 
 
-def load_config(path: str | os.PathLike | None, profile: str | None = None,
-                default_profile: str = "tilting-laser") -> Config:
+def load_config(
+    path: str | os.PathLike | None,
+    profile: str | None = None,
+    default_profile: str = "tilting-laser",
+) -> Config:
     """Read a TOML, YAML or JSON config file over a profile. A ``profile`` key in the file
     picks the profile unless ``profile`` is given."""
     overrides: dict = {}

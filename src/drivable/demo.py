@@ -26,19 +26,33 @@ def run_demo(out: Path, seed: int = 0) -> tuple[dict, dict]:
     max_range = result.config.grid.max_range
     near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= max_range
     sc = reading_scores(result.point_labels, truth.labels, near)
-    recall, pieces = cliff_edge_recall(result.grid.labels, result.grid.origin,
-                                       result.grid.resolution, truth.cliff_edges,
-                                       truth.cliff_normals, max_range=max_range)
+    recall, pieces = cliff_edge_recall(
+        result.grid.labels,
+        result.grid.origin,
+        result.grid.resolution,
+        truth.cliff_edges,
+        truth.cliff_normals,
+        max_range=max_range,
+    )
     accuracy = {
-        "obstacle_f1": sc["obstacle"]["f1"], "obstacle_precision": sc["obstacle"]["precision"],
-        "obstacle_recall": sc["obstacle"]["recall"], "drivable_f1": sc["drivable"]["f1"],
-        "false_obstacle_rate": sc["false_obstacle_rate"], "cliff_edge_recall": recall,
-        "cliff_edge_pieces": pieces, "evaluated_readings": sc["readings"],
+        "obstacle_f1": sc["obstacle"]["f1"],
+        "obstacle_precision": sc["obstacle"]["precision"],
+        "obstacle_recall": sc["obstacle"]["recall"],
+        "drivable_f1": sc["drivable"]["f1"],
+        "false_obstacle_rate": sc["false_obstacle_rate"],
+        "cliff_edge_recall": recall,
+        "cliff_edge_pieces": pieces,
+        "evaluated_readings": sc["readings"],
         "max_range": max_range,
     }
     with atomic_output_dir(out, kind="demo") as tmp:
         write_sweep(tmp / "arena.npz", sweep)
         write_truth(tmp / "arena.truth.npz", truth)
-        summary = write_result(result, tmp, source="arena.npz", seconds={"simulation": t_sim},
-                               extra={"accuracy_vs_truth": accuracy, "seed": seed})
+        summary = write_result(
+            result,
+            tmp,
+            source="arena.npz",
+            seconds={"simulation": t_sim},
+            extra={"accuracy_vs_truth": accuracy, "seed": seed},
+        )
     return summary, accuracy

@@ -24,8 +24,15 @@ def binary_scores(pred: np.ndarray, truth: np.ndarray) -> dict:
     recall = tp / (tp + fn) if tp + fn else float("nan")
     f1 = 2 * tp / (2 * tp + fp + fn) if tp + fp + fn else float("nan")
     iou = tp / (tp + fp + fn) if tp + fp + fn else float("nan")
-    return {"precision": precision, "recall": recall, "f1": f1, "iou": iou,
-            "tp": tp, "fp": fp, "fn": fn}
+    return {
+        "precision": precision,
+        "recall": recall,
+        "f1": f1,
+        "iou": iou,
+        "tp": tp,
+        "fp": fp,
+        "fn": fn,
+    }
 
 
 def reading_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray | None = None) -> dict:
@@ -45,16 +52,29 @@ def reading_scores(pred: np.ndarray, truth: np.ndarray, mask: np.ndarray | None 
         "readings": int(ev.sum()),
         "obstacle": binary_scores(p == Label.OBSTACLE, t == Label.OBSTACLE),
         "drivable": binary_scores(p == Label.DRIVABLE, drivable),
-        "false_obstacle_rate": float(np.sum(drivable & (p == Label.OBSTACLE)) / max(drivable.sum(), 1)),
-        "coverage": float(np.mean((p == Label.DRIVABLE) | (p == Label.OBSTACLE))) if p.size else 0.0,
+        "false_obstacle_rate": float(
+            np.sum(drivable & (p == Label.OBSTACLE)) / max(drivable.sum(), 1)
+        ),
+        "coverage": float(np.mean((p == Label.DRIVABLE) | (p == Label.OBSTACLE)))
+        if p.size
+        else 0.0,
     }
     return out
 
 
-def cliff_edge_recall(cell_labels: np.ndarray, origin, resolution: float, edges: np.ndarray,
-                      normals: np.ndarray, *, sensor_xy=(0.0, 0.0), max_range: float = 3.5,
-                      piece: float = 0.10, reach: float = 0.15,
-                      observed_only: bool = False) -> tuple[float, int]:
+def cliff_edge_recall(
+    cell_labels: np.ndarray,
+    origin,
+    resolution: float,
+    edges: np.ndarray,
+    normals: np.ndarray,
+    *,
+    sensor_xy=(0.0, 0.0),
+    max_range: float = 3.5,
+    piece: float = 0.10,
+    reach: float = 0.15,
+    observed_only: bool = False,
+) -> tuple[float, int]:
     """Share of the ``piece``-long parts of the cliff edges (within ``max_range``) that have an
     obstacle cell within ``reach`` on their near side. Returns (recall, pieces).
     ``observed_only``: count only pieces whose near-side strip holds a cell that is not
@@ -83,7 +103,14 @@ def cliff_edge_recall(cell_labels: np.ndarray, origin, resolution: float, edges:
 
 
 # SemanticKITTI: ground classes of the Patchwork evaluations
-KITTI_GROUND = (40, 44, 48, 49, 60, 72)  # road, parking, sidewalk, other-ground, lane-marking, terrain
+KITTI_GROUND = (
+    40,
+    44,
+    48,
+    49,
+    60,
+    72,
+)  # road, parking, sidewalk, other-ground, lane-marking, terrain
 KITTI_VEGETATION = 70
 KITTI_UNLABELED, KITTI_OUTLIER = 0, 1
 PATCHWORK_VEGETATION_Z = -1.73 * 3 / 4  # -1.2975 m
@@ -120,8 +147,12 @@ def kitti_ground_truth(semantic: np.ndarray, z: np.ndarray | None, protocol: str
     return gt, ignore
 
 
-def kitti_ground_scores(pred_ground: np.ndarray, semantic: np.ndarray, z: np.ndarray | None = None,
-                        protocol: str = "patchwork++") -> dict:
+def kitti_ground_scores(
+    pred_ground: np.ndarray,
+    semantic: np.ndarray,
+    z: np.ndarray | None = None,
+    protocol: str = "patchwork++",
+) -> dict:
     """Ground precision, recall and F1 (in %) of one frame as the peers compute them (see
     :func:`kitti_ground_truth`): left-out points do not count as estimated ground."""
     pred_ground = np.asarray(pred_ground, bool)
@@ -134,8 +165,15 @@ def kitti_ground_scores(pred_ground: np.ndarray, semantic: np.ndarray, z: np.nda
     f1 = 2 * p * r / (p + r) if p + r > 0 else float("nan")
     union = est + n_gt - tp
     iou = 100.0 * tp / union if union else float("nan")
-    return {"precision": p, "recall": r, "f1": f1, "iou": iou, "tp": tp, "estimated": est,
-            "ground": n_gt}
+    return {
+        "precision": p,
+        "recall": r,
+        "f1": f1,
+        "iou": iou,
+        "tp": tp,
+        "estimated": est,
+        "ground": n_gt,
+    }
 
 
 SWEEP_BANDS = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.5))
@@ -152,20 +190,36 @@ def evaluate_sim(pred: np.ndarray, truth, grid: dict | None = None, max_range: f
     (``labels``, ``origin``, ``resolution``) is given."""
     pts = truth.points.reshape(-1, 3)
     dist = np.hypot(pts[:, 0], pts[:, 1])
-    out = {"kind": "simulator", "scene": truth.scene,
-           "overall": reading_scores(pred, truth.labels, dist <= max_range), "bands": {}}
+    out = {
+        "kind": "simulator",
+        "scene": truth.scene,
+        "overall": reading_scores(pred, truth.labels, dist <= max_range),
+        "bands": {},
+    }
     for lo, hi in SWEEP_BANDS:
-        out["bands"][_band_name(lo, hi)] = reading_scores(pred, truth.labels, (dist >= lo) & (dist < hi))
+        out["bands"][_band_name(lo, hi)] = reading_scores(
+            pred, truth.labels, (dist >= lo) & (dist < hi)
+        )
     if grid is not None:
-        rec, pieces = cliff_edge_recall(grid["labels"], grid["origin"], float(grid["resolution"]),
-                                        truth.cliff_edges, truth.cliff_normals, max_range=max_range)
+        rec, pieces = cliff_edge_recall(
+            grid["labels"],
+            grid["origin"],
+            float(grid["resolution"]),
+            truth.cliff_edges,
+            truth.cliff_normals,
+            max_range=max_range,
+        )
         out["cliff_edge_recall"] = rec
         out["cliff_edge_pieces"] = pieces
     return out
 
 
-def evaluate_kitti(pred: np.ndarray, semantic: np.ndarray, points: np.ndarray | None = None,
-                   protocol: str = "patchwork++") -> dict:
+def evaluate_kitti(
+    pred: np.ndarray,
+    semantic: np.ndarray,
+    points: np.ndarray | None = None,
+    protocol: str = "patchwork++",
+) -> dict:
     """One SemanticKITTI frame: ground (= our drivable) scores in % by ``protocol``, obstacle
     scores (labelled non-ground points, ignored classes left out), coverage, and per distance
     band where ``points`` are given."""
@@ -176,22 +230,26 @@ def evaluate_kitti(pred: np.ndarray, semantic: np.ndarray, points: np.ndarray | 
     if protocol == "patchwork" and z is None:
         raise ValueError("the patchwork protocol needs the points (for the vegetation height)")
     ground = pred == Label.DRIVABLE
-    out = {"kind": "semantickitti", "protocol": protocol,
-           "ground": kitti_ground_scores(ground, semantic, z, protocol)}
+    out = {
+        "kind": "semantickitti",
+        "protocol": protocol,
+        "ground": kitti_ground_scores(ground, semantic, z, protocol),
+    }
     gt_ground, ignore = kitti_ground_truth(semantic, z, protocol)
     keep = ~ignore
     ob = binary_scores((pred == Label.OBSTACLE)[keep], (~gt_ground)[keep])
-    out["obstacle"] = {k: (100.0 * v if k in ("precision", "recall", "f1", "iou") else v)
-                       for k, v in ob.items()}
+    out["obstacle"] = {
+        k: (100.0 * v if k in ("precision", "recall", "f1", "iou") else v) for k, v in ob.items()
+    }
     out["coverage"] = 100.0 * float(np.mean(np.isin(pred[keep], (Label.DRIVABLE, Label.OBSTACLE))))
     if points is not None:
         dist = np.hypot(points[:, 0], points[:, 1])
         out["bands"] = {}
         for lo, hi in LIDAR_BANDS:
             sel = (dist >= lo) & (dist < hi)
-            out["bands"][_band_name(lo, hi)] = kitti_ground_scores(ground[sel], semantic[sel],
-                                                                   None if z is None else z[sel],
-                                                                   protocol)
+            out["bands"][_band_name(lo, hi)] = kitti_ground_scores(
+                ground[sel], semantic[sel], None if z is None else z[sel], protocol
+            )
     return out
 
 
@@ -203,11 +261,15 @@ def mean_over_frames(frames: dict) -> dict:
     seqs: dict = {}
     for (seq, _), res in frames.items():
         seqs.setdefault(seq, []).append(res)
-    per_seq = {seq: {k: float(np.nanmean([r["ground"][k] for r in rs])) for k in keys}
-               for seq, rs in seqs.items()}
-    return {"sequences": per_seq,
-            "mean": {k: float(np.nanmean([v[k] for v in per_seq.values()])) for k in keys},
-            "n_frames": len(frames)}
+    per_seq = {
+        seq: {k: float(np.nanmean([r["ground"][k] for r in rs])) for k in keys}
+        for seq, rs in seqs.items()
+    }
+    return {
+        "sequences": per_seq,
+        "mean": {k: float(np.nanmean([v[k] for v in per_seq.values()])) for k in keys},
+        "n_frames": len(frames),
+    }
 
 
 # ----------------------------------------------------------------------------- files
@@ -218,12 +280,16 @@ PROTOCOLS = ("patchwork++", "patchwork")
 def check_labels(labels: np.ndarray, source) -> np.ndarray:
     """Per-reading predictions must be a 1-D integer array of the labels 0-3."""
     if labels.ndim != 1 or labels.dtype.kind not in "iu":
-        raise InputError(source, f"labels must be a 1-D integer array, got {labels.dtype} "
-                                 f"{labels.shape}")
+        raise InputError(
+            source, f"labels must be a 1-D integer array, got {labels.dtype} {labels.shape}"
+        )
     if labels.size and (labels.min() < 0 or labels.max() > max(Label)):
         bad = labels[(labels < 0) | (labels > max(Label))]
-        raise InputError(source, f"{bad.size} labels are not 0-3 (e.g. {int(bad[0])}): "
-                                 "0 unknown, 1 drivable, 2 obstacle, 3 out of range")
+        raise InputError(
+            source,
+            f"{bad.size} labels are not 0-3 (e.g. {int(bad[0])}): "
+            "0 unknown, 1 drivable, 2 obstacle, 3 out of range",
+        )
     return labels
 
 
@@ -233,14 +299,20 @@ def load_prediction(pred: Path, stem: str | None = None):
     origin, resolution) where it has one, and the folder."""
     pred = Path(pred)
     if stem is not None:
-        for cand in (pred / stem / "point_labels.npy", pred / f"{stem}.npy",
-                     pred / stem / f"{stem}.npy"):
+        for cand in (
+            pred / stem / "point_labels.npy",
+            pred / f"{stem}.npy",
+            pred / stem / f"{stem}.npy",
+        ):
             if cand.is_file():
                 pred = cand if cand.name != "point_labels.npy" else cand.parent
                 break
         else:
-            raise InputError(pred, f"no prediction for frame {stem} (looked for {stem}/"
-                                   f"point_labels.npy and {stem}.npy)")
+            raise InputError(
+                pred,
+                f"no prediction for frame {stem} (looked for {stem}/"
+                f"point_labels.npy and {stem}.npy)",
+            )
     folder = pred if pred.is_dir() else None
     path = pred / "point_labels.npy" if folder else pred
     if not path.is_file():
@@ -250,8 +322,11 @@ def load_prediction(pred: Path, stem: str | None = None):
     if folder is not None and (folder / "grid.npz").is_file():
         z = read_npz(folder / "grid.npz")
         try:
-            grid = {"labels": np.asarray(z["labels"]), "origin": np.asarray(z["origin"], float),
-                    "resolution": float(z["resolution"])}
+            grid = {
+                "labels": np.asarray(z["labels"]),
+                "origin": np.asarray(z["origin"], float),
+                "resolution": float(z["resolution"]),
+            }
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(folder / "grid.npz", f"not a drivable grid ({exc})") from None
         if grid["labels"].ndim != 2 or grid["origin"].shape != (2,):
@@ -293,8 +368,9 @@ def scan_points_for(label_path: Path, folder: Path | None, cloud: Path | None):
     return None
 
 
-def evaluate_paths(pred: Path, truth: Path, protocol: str = "patchwork++",
-                   cloud: Path | None = None) -> dict:
+def evaluate_paths(
+    pred: Path, truth: Path, protocol: str = "patchwork++", cloud: Path | None = None
+) -> dict:
     """Scores of a prediction (file or folder) against a simulator truth, a SemanticKITTI
     ``.label`` or a folder of them (means per frame, then per sequence)."""
     from .sim import read_truth
@@ -310,8 +386,9 @@ def evaluate_paths(pred: Path, truth: Path, protocol: str = "patchwork++",
         tr = read_truth(truth)
         labels_pred, grid, _ = load_prediction(pred)
         if labels_pred.size != tr.labels.size:
-            raise InputError(pred, f"{labels_pred.size} predictions for {tr.labels.size} "
-                                   "readings of the truth")
+            raise InputError(
+                pred, f"{labels_pred.size} predictions for {tr.labels.size} readings of the truth"
+            )
         return evaluate_sim(labels_pred, tr, grid)
     elif truth.suffix == ".label":
         labels = [truth]
@@ -332,5 +409,9 @@ def evaluate_paths(pred: Path, truth: Path, protocol: str = "patchwork++",
             raise InputError(lab, "the patchwork protocol needs the scan: give --cloud")
         seq = lab.parent.parent.name if lab.parent.name == "labels" else "all"
         frames[(seq, lab.stem)] = evaluate_kitti(lp, semantic, pts, protocol)
-    return {"kind": "semantickitti", "protocol": protocol,
-            "frames": {f"{s}/{f}": r for (s, f), r in frames.items()}, **mean_over_frames(frames)}
+    return {
+        "kind": "semantickitti",
+        "protocol": protocol,
+        "frames": {f"{s}/{f}": r for (s, f), r in frames.items()},
+        **mean_over_frames(frames),
+    }

@@ -63,7 +63,7 @@ class Mount:
         )
 
     @classmethod
-    def from_json(cls, text: str, source: object = "mount") -> "Mount":
+    def from_json(cls, text: str, source: object = "mount") -> Mount:
         """Parse the sweep file's ``mount`` JSON; raise :class:`InputError` naming ``source``."""
         try:
             data = json.loads(text)
@@ -97,7 +97,9 @@ class Mount:
         return cls(tuple(joints), h, str(data.get("name", "custom")))
 
 
-def roll_tilt_mount(r_x: float = 0.06, r_y: float = 0.04, sensor_height: float | None = 0.45) -> Mount:
+def roll_tilt_mount(
+    r_x: float = 0.06, r_y: float = 0.04, sensor_height: float | None = 0.45
+) -> Mount:
     """The thesis' roll-tilt unit (Fig. 3.1): roll about x through ``(0,0,-r_X)``, then tilt
     about y through ``(0,0,-r_Y)``; p = S_rRoll S_rTilt p_L (eqs. 3.2, 3.3)."""
     return Mount(
@@ -107,7 +109,9 @@ def roll_tilt_mount(r_x: float = 0.06, r_y: float = 0.04, sensor_height: float |
     )
 
 
-def pan_tilt_mount(r_z: float = 0.03, r_y: float = 0.04, sensor_height: float | None = 0.45) -> Mount:
+def pan_tilt_mount(
+    r_z: float = 0.03, r_y: float = 0.04, sensor_height: float | None = 0.45
+) -> Mount:
     """The thesis' pan-tilt unit (Fig. 3.2): pan about z through ``(0,r_Z,0)``, then tilt about
     y through ``(0,0,-r_Y)``; p = S_rPan S_rTilt p_L (eqs. 3.4, 3.3)."""
     return Mount(
@@ -162,12 +166,19 @@ def beam_directions(rot: np.ndarray, beam_angles: np.ndarray) -> np.ndarray:
     rotation ``rot [S, 3, 3]``: ``cos phi R[:, 0] + sin phi R[:, 1]``.
     """
     phi = np.asarray(beam_angles, np.float64)
-    return (np.cos(phi)[None, :, None] * rot[:, None, :, 0]
-            + np.sin(phi)[None, :, None] * rot[:, None, :, 1])
+    return (
+        np.cos(phi)[None, :, None] * rot[:, None, :, 0]
+        + np.sin(phi)[None, :, None] * rot[:, None, :, 1]
+    )
 
 
-def assemble_points(ranges: np.ndarray, beam_angles: np.ndarray, rot: np.ndarray,
-                    trans: np.ndarray, limits: tuple[float, float]):
+def assemble_points(
+    ranges: np.ndarray,
+    beam_angles: np.ndarray,
+    rot: np.ndarray,
+    trans: np.ndarray,
+    limits: tuple[float, float],
+):
     """3-D points of the readings ``limits[0] < d <= limits[1]`` of an ``[S, B]`` depth image,
     in one compiled pass.
 
@@ -180,6 +191,12 @@ def assemble_points(ranges: np.ndarray, beam_angles: np.ndarray, rot: np.ndarray
     index : ``[N]`` int64, the row-major reading index ``s * B + b`` of each point.
     """
     phi = np.asarray(beam_angles, np.float64)
-    return assemble_kernel(np.ascontiguousarray(ranges), float(limits[0]), float(limits[1]),
-                           np.cos(phi), np.sin(phi), np.ascontiguousarray(rot, np.float64),
-                           np.ascontiguousarray(trans, np.float64))
+    return assemble_kernel(
+        np.ascontiguousarray(ranges),
+        float(limits[0]),
+        float(limits[1]),
+        np.cos(phi),
+        np.sin(phi),
+        np.ascontiguousarray(rot, np.float64),
+        np.ascontiguousarray(trans, np.float64),
+    )

@@ -33,8 +33,9 @@ def labels_to_pgm_values(labels: np.ndarray) -> np.ndarray:
     return values[::-1]
 
 
-def write_nav2_map(directory: str | os.PathLike, labels: np.ndarray, origin, resolution: float,
-                   name: str = "map") -> tuple[Path, Path]:
+def write_nav2_map(
+    directory: str | os.PathLike, labels: np.ndarray, origin, resolution: float, name: str = "map"
+) -> tuple[Path, Path]:
     """Write ``NAME.pgm`` (binary P5, through Pillow) and ``NAME.yaml`` into ``directory``."""
     from PIL import Image
 
@@ -89,12 +90,16 @@ def read_nav2_map(yaml_path: str | os.PathLike) -> tuple[np.ndarray, dict]:
     return grid[::-1].copy(), {"resolution": resolution, "origin": origin}
 
 
-def write_grid_npz(path: str | os.PathLike, labels: np.ndarray, origin, resolution: float,
-                   layers: dict) -> Path:
+def write_grid_npz(
+    path: str | os.PathLike, labels: np.ndarray, origin, resolution: float, layers: dict
+) -> Path:
     """``grid.npz``: ``labels`` (H x W uint8), ``origin`` (x, y of the lower-left corner of
     cell [0, 0]), ``resolution`` and the feature layers (NaN where unknown)."""
-    arrays = {"labels": np.asarray(labels, np.uint8), "origin": np.asarray(origin, np.float64),
-              "resolution": np.float64(resolution)}
+    arrays = {
+        "labels": np.asarray(labels, np.uint8),
+        "origin": np.asarray(origin, np.float64),
+        "resolution": np.float64(resolution),
+    }
     for k, v in layers.items():
         arrays[k] = np.asarray(v, np.float32)
     np.savez_compressed(path, **arrays)
@@ -165,8 +170,9 @@ class LogOddsMap:
         return self.spec.shape
 
     @classmethod
-    def covering(cls, poses: np.ndarray, reach: float, resolution: float, source="poses",
-                 **kw) -> "LogOddsMap":
+    def covering(
+        cls, poses: np.ndarray, reach: float, resolution: float, source="poses", **kw
+    ) -> LogOddsMap:
         """A map covering every pose's surroundings within ``reach`` metres; refused before
         allocating when it would be too large (:func:`~drivable.grid.check_grid_size`)."""
         lo = np.floor((poses[:, :2].min(axis=0) - reach) / resolution) * resolution
@@ -206,8 +212,9 @@ class LogOddsMap:
         return out
 
 
-def fuse(grids: list, poses: np.ndarray, resolution: float, reach: float,
-         source="poses") -> LogOddsMap:
+def fuse(
+    grids: list, poses: np.ndarray, resolution: float, reach: float, source="poses"
+) -> LogOddsMap:
     """One log-odds map from labelled grids (``(labels, spec)`` pairs, each in the robot's
     frame) at their ``poses [K, 3]`` (x, y, yaw)."""
     world = LogOddsMap.covering(poses, reach, resolution, source=source)
@@ -216,18 +223,34 @@ def fuse(grids: list, poses: np.ndarray, resolution: float, reach: float,
     return world
 
 
-def write_map_folder(directory: Path, world: LogOddsMap, poses: np.ndarray, *,
-                     title: str = "") -> dict:
+def write_map_folder(
+    directory: Path, world: LogOddsMap, poses: np.ndarray, *, title: str = ""
+) -> dict:
     """A fused map's outputs: the nav2 map, ``grid.npz`` (labels, log-odds, probability,
     observations) and ``classes.png``; returns the cell counts."""
     from .viz import write_classes_png
 
     labels = world.labels()
     write_nav2_map(directory, labels, world.origin, world.resolution)
-    write_grid_npz(directory / "grid.npz", labels, world.origin, world.resolution,
-                   {"logodds": world.logodds, "probability": world.probability,
-                    "observations": world.observed})
-    write_classes_png(directory / "classes.png", labels, world.origin, world.resolution,
-                      sensor_xy=poses[-1, :2], heading=poses[-1, 2], title=title)
+    write_grid_npz(
+        directory / "grid.npz",
+        labels,
+        world.origin,
+        world.resolution,
+        {
+            "logodds": world.logodds,
+            "probability": world.probability,
+            "observations": world.observed,
+        },
+    )
+    write_classes_png(
+        directory / "classes.png",
+        labels,
+        world.origin,
+        world.resolution,
+        sensor_xy=poses[-1, :2],
+        heading=poses[-1, 2],
+        title=title,
+    )
     counts = np.bincount(labels.reshape(-1), minlength=4)
     return {"unknown": int(counts[0]), "drivable": int(counts[1]), "obstacle": int(counts[2])}

@@ -31,8 +31,11 @@ def summary_dict(result, source: str, seconds: dict, extra: dict | None = None) 
         "points": int(len(result.cloud)),
         "reading_labels": result.counts(),
         "cell_labels": {Label(i).name.lower(): int(cells[i]) for i in range(4)},
-        "grid": {"shape": list(result.grid.labels.shape), "origin": list(result.grid.origin),
-                 "resolution": result.grid.resolution},
+        "grid": {
+            "shape": list(result.grid.labels.shape),
+            "origin": list(result.grid.origin),
+            "resolution": result.grid.resolution,
+        },
         "seconds": {k: round(v, 6) for k, v in seconds.items()},
         "config": result.config.model_dump(),
     }
@@ -41,8 +44,15 @@ def summary_dict(result, source: str, seconds: dict, extra: dict | None = None) 
     return summary
 
 
-def write_result(result, directory: Path, *, source: str, pictures: bool = True,
-                 extra: dict | None = None, seconds: dict | None = None) -> dict:
+def write_result(
+    result,
+    directory: Path,
+    *,
+    source: str,
+    pictures: bool = True,
+    extra: dict | None = None,
+    seconds: dict | None = None,
+) -> dict:
     """Write every output of ``classify`` into ``directory`` (which exists) and return the
     summary. ``seconds`` adds stages timed outside :func:`~drivable.pipeline.classify`
     (e.g. the simulation); the files' and pictures' own times are added too."""
@@ -50,8 +60,11 @@ def write_result(result, directory: Path, *, source: str, pictures: bool = True,
     grid = result.grid
     np.save(directory / "point_labels.npy", result.point_labels)
     # the classified points with their labels, for `drivable view` and any PLY viewer
-    ply.write(directory / "points.ply", result.cloud.points,
-              labels=result.point_labels[result.cloud.index])
+    ply.write(
+        directory / "points.ply",
+        result.cloud.points,
+        labels=result.point_labels[result.cloud.index],
+    )
     write_grid_npz(directory / "grid.npz", grid.labels, grid.origin, grid.resolution, grid.layers)
     write_nav2_map(directory, grid.labels, grid.origin, grid.resolution)
     (directory / "config.json").write_text(json_text(result.config.model_dump()))
@@ -73,15 +86,34 @@ def write_pictures(result, directory: Path, title: str = "") -> None:
 
     grid = result.grid
     labels_per_point = result.point_labels[result.cloud.index]
-    viz.write_classes_png(directory / "classes.png", grid.labels, grid.origin, grid.resolution,
-                          points=result.cloud.points, point_labels=labels_per_point,
-                          sensor_xy=result.sensor[:2], title=title)
-    viz.write_features_png(directory / "features.png", grid.layers, grid.origin, grid.resolution,
-                           title=title)
-    viz.write_side_png(directory / "side.png", result.cloud.points, labels_per_point,
-                       max_range=result.config.grid.max_range, title=title)
+    viz.write_classes_png(
+        directory / "classes.png",
+        grid.labels,
+        grid.origin,
+        grid.resolution,
+        points=result.cloud.points,
+        point_labels=labels_per_point,
+        sensor_xy=result.sensor[:2],
+        title=title,
+    )
+    viz.write_features_png(
+        directory / "features.png", grid.layers, grid.origin, grid.resolution, title=title
+    )
+    viz.write_side_png(
+        directory / "side.png",
+        result.cloud.points,
+        labels_per_point,
+        max_range=result.config.grid.max_range,
+        title=title,
+    )
     if result.depth is not None and result.depth_image_shape is not None:
-        marks = (result.point_labels.reshape(result.depth_image_shape) == Label.OBSTACLE) \
-            & result.depth.obstacle
-        viz.write_depth_png(directory / "depth.png", result.depth, marks | result.depth.obstacle,
-                            look=result.depth.look, title=title)
+        marks = (
+            result.point_labels.reshape(result.depth_image_shape) == Label.OBSTACLE
+        ) & result.depth.obstacle
+        viz.write_depth_png(
+            directory / "depth.png",
+            result.depth,
+            marks | result.depth.obstacle,
+            look=result.depth.look,
+            title=title,
+        )

@@ -87,8 +87,14 @@ class _Timer:
         self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - t0
 
 
-def classify(data, method: str = DEFAULT_METHOD, profile: str | None = None,
-             config: Config | None = None, *, sensor=None) -> Result:
+def classify(
+    data,
+    method: str = DEFAULT_METHOD,
+    profile: str | None = None,
+    config: Config | None = None,
+    *,
+    sensor=None,
+) -> Result:
     """Classify a sweep or a point cloud.
 
     Parameters
@@ -135,30 +141,53 @@ def classify(data, method: str = DEFAULT_METHOD, profile: str | None = None,
     features = Features(cloud.points, grid, sensor, height)
     if "variance" in stages:
         with timer("variance"):
-            features = _with(features, variance=variance_features(
-                cloud.points, grid, config, trimmed=getattr(chosen, "trimmed", False)))
+            features = _with(
+                features,
+                variance=variance_features(
+                    cloud.points, grid, config, trimmed=getattr(chosen, "trimmed", False)
+                ),
+            )
     if "pca" in stages:
         with timer("pca"):
             features = _with(features, pca=pca_features(grid, config))
     if "depth" in stages:
         with timer("depth_edges"):
-            image = (sweep_range_image(data, ranges, cloud, *transforms, sensor=sensor)
-                     if is_sweep else
-                     lidar_range_image(cloud, sensor, n_cols=config.depth.range_image_columns,
-                                       n_rings=config.depth.ring_bins))
-            features = _with(features, depth=depth_features(
-                image, len(cloud), config, drops="drops" in stages, sensor=sensor))
+            image = (
+                sweep_range_image(data, ranges, cloud, *transforms, sensor=sensor)
+                if is_sweep
+                else lidar_range_image(
+                    cloud,
+                    sensor,
+                    n_cols=config.depth.range_image_columns,
+                    n_rings=config.depth.ring_bins,
+                )
+            )
+            features = _with(
+                features,
+                depth=depth_features(
+                    image, len(cloud), config, drops="drops" in stages, sensor=sensor
+                ),
+            )
     with timer("fusion"):
         cell_labels, labels = chosen.decide(features, config)
         labels[~grid.in_range] = Label.OUT_OF_RANGE
 
-    layers = {"count": grid.stats.count,
-              **(features.variance.layers if features.variance else {}),
-              **(features.pca.layers if features.pca else {})}
-    return Result(cloud.per_reading(labels, fill=Label.UNKNOWN), Grid(cell_labels, grid.spec, layers),
-                  cloud, method, config, MappingProxyType(dict(timer.seconds)), sensor,
-                  depth=features.depth.chain if features.depth else None,
-                  depth_image_shape=data.shape if is_sweep else None)
+    layers = {
+        "count": grid.stats.count,
+        **(features.variance.layers if features.variance else {}),
+        **(features.pca.layers if features.pca else {}),
+    }
+    return Result(
+        cloud.per_reading(labels, fill=Label.UNKNOWN),
+        Grid(cell_labels, grid.spec, layers),
+        cloud,
+        method,
+        config,
+        MappingProxyType(dict(timer.seconds)),
+        sensor,
+        depth=features.depth.chain if features.depth else None,
+        depth_image_shape=data.shape if is_sweep else None,
+    )
 
 
 def _with(features: Features, **stage) -> Features:
@@ -174,8 +203,9 @@ def prefilter(sweep: Sweep, config: Config) -> np.ndarray:
         return sweep.ranges
     valid = sweep.valid_mask()
     raw = np.where(valid, sweep.ranges, 0.0).astype(np.float32)
-    return np.where(valid, ndimage.median_filter(raw, size=3, mode="nearest"),
-                    np.nan).astype(np.float32)
+    return np.where(valid, ndimage.median_filter(raw, size=3, mode="nearest"), np.nan).astype(
+        np.float32
+    )
 
 
 def as_cloud(data) -> Cloud:
@@ -184,7 +214,9 @@ def as_cloud(data) -> Cloud:
         return data
     arr = np.asarray(data)
     if arr.ndim != 2 or arr.shape[1] not in (3, 4) or arr.dtype.kind not in "biuf":
-        raise InputError("input", f"expected an (N, 3) or (N, 4) array, got {arr.dtype} {arr.shape}")
+        raise InputError(
+            "input", f"expected an (N, 3) or (N, 4) array, got {arr.dtype} {arr.shape}"
+        )
     pts = arr[:, :3].astype(np.float64)
     if not np.isfinite(pts).all():
         bad = int((~np.isfinite(pts).all(axis=1)).sum())

@@ -53,8 +53,9 @@ class RangeImage:
         return out
 
 
-def sweep_range_image(sweep, ranges: np.ndarray, cloud, rot: np.ndarray, trans: np.ndarray,
-                      sensor=None) -> RangeImage:
+def sweep_range_image(
+    sweep, ranges: np.ndarray, cloud, rot: np.ndarray, trans: np.ndarray, sensor=None
+) -> RangeImage:
     """The depth image of a sweep: ``ranges [S, B]`` (prefiltered), the assembled ``cloud``
     and the scans' chain transforms ``rot [S, 3, 3]``, ``trans [S, 3]`` (as assembly used
     them)."""
@@ -65,10 +66,16 @@ def sweep_range_image(sweep, ranges: np.ndarray, cloud, rot: np.ndarray, trans: 
     point_index[cloud.index] = np.arange(len(cloud))
     points = np.full((s * b, 3), np.nan)
     points[cloud.index] = cloud.points - sensor
-    return RangeImage(ranges, valid, points.reshape(s, b, 3),
-                      beam_directions(rot, sweep.beam_angles), trans - sensor,
-                      point_index.reshape(s, b), spinning=False,
-                      range_max=float(sweep.range_max))
+    return RangeImage(
+        ranges,
+        valid,
+        points.reshape(s, b, 3),
+        beam_directions(rot, sweep.beam_angles),
+        trans - sensor,
+        point_index.reshape(s, b),
+        spinning=False,
+        range_max=float(sweep.range_max),
+    )
 
 
 def estimate_rings(points: np.ndarray, n_rings: int = 64) -> np.ndarray:
@@ -119,5 +126,13 @@ def lidar_range_image(cloud, sensor, *, n_cols: int = 2048, n_rings: int = 64) -
     img_pts = img_pts.reshape(n_rows, n_cols, 3)
     with np.errstate(invalid="ignore", divide="ignore"):
         dirs = img_pts / ranges[..., None]
-    return RangeImage(ranges, np.isfinite(ranges), img_pts, dirs, np.zeros((n_rows, 3)),
-                      point_index.reshape(n_rows, n_cols), spinning=True, range_max=np.inf)
+    return RangeImage(
+        ranges,
+        np.isfinite(ranges),
+        img_pts,
+        dirs,
+        np.zeros((n_rows, 3)),
+        point_index.reshape(n_rows, n_cols),
+        spinning=True,
+        range_max=np.inf,
+    )

@@ -71,12 +71,19 @@ class Sweep:
                 & (r <= self.range_max)
             )
 
-    def with_joints(self, joints: np.ndarray) -> "Sweep":
+    def with_joints(self, joints: np.ndarray) -> Sweep:
         """A copy with joint angles filled in (e.g. from a PWM calibration)."""
         return Sweep(
-            self.ranges, self.angle_min, self.angle_increment, self.mount,
-            np.asarray(joints, dtype=np.float64), self.pwm, self.range_min, self.range_max,
-            self.stamps, self.source,
+            self.ranges,
+            self.angle_min,
+            self.angle_increment,
+            self.mount,
+            np.asarray(joints, dtype=np.float64),
+            self.pwm,
+            self.range_min,
+            self.range_max,
+            self.stamps,
+            self.source,
         )
 
     def __repr__(self) -> str:
@@ -114,8 +121,7 @@ def assemble(sweep: Sweep, ranges: np.ndarray | None = None, transforms=None) ->
     rot, trans = scan_transforms(sweep) if transforms is None else transforms
     # valid (as valid_mask): d > 0.02 m (error codes), d >= range_min, d <= range_max
     lo = max(ERROR_CODE_MAX, float(np.nextafter(sweep.range_min, -np.inf)))
-    points, index = assemble_points(r, sweep.beam_angles, rot, trans,
-                                    limits=(lo, sweep.range_max))
+    points, index = assemble_points(r, sweep.beam_angles, rot, trans, limits=(lo, sweep.range_max))
     return Cloud(points, index, sweep.n_readings, image_shape=sweep.shape, source=sweep.source)
 
 
@@ -165,7 +171,9 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
     if not np.isfinite(angle_min):
         raise InputError(source, "'angle_min' is not finite")
     if not np.isfinite(angle_increment) or angle_increment == 0:
-        raise InputError(source, f"'angle_increment' must be finite and non-zero, got {angle_increment}")
+        raise InputError(
+            source, f"'angle_increment' must be finite and non-zero, got {angle_increment}"
+        )
     range_min = scalar_value(data, "range_min", source) if "range_min" in data else ERROR_CODE_MAX
     range_max = scalar_value(data, "range_max", source) if "range_max" in data else float("inf")
     if np.isnan(range_min) or np.isnan(range_max) or range_min > range_max:
@@ -189,9 +197,7 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         if arr.ndim != 2:
             raise InputError(source, f"'{key}' must be 2-D [scans, joints], got shape {arr.shape}")
         if arr.shape[0] != n_scans:
-            raise InputError(
-                source, f"'ranges' has {n_scans} scans but '{key}' has {arr.shape[0]}"
-            )
+            raise InputError(source, f"'ranges' has {n_scans} scans but '{key}' has {arr.shape[0]}")
         if arr.shape[1] != mount.n_joints:
             raise InputError(
                 source,
@@ -204,8 +210,9 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
             if bad.any():
                 s, j = np.argwhere(bad)[0]
                 raise InputError(
-                    source, f"joint angle not finite (scan {s}, joint {j}: {arr[s, j]}); "
-                    f"{int(bad.sum())} such values"
+                    source,
+                    f"joint angle not finite (scan {s}, joint {j}: {arr[s, j]}); "
+                    f"{int(bad.sum())} such values",
                 )
             joints = arr.astype(np.float64, copy=False)
         else:
@@ -217,12 +224,22 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
     if "stamps" in data:
         stamps = np.asarray(data["stamps"])
         if not (np.issubdtype(stamps.dtype, np.number) and stamps.dtype.kind != "c"):
-            raise InputError(source, f"'stamps' must be numbers (seconds), got dtype {stamps.dtype}")
+            raise InputError(
+                source, f"'stamps' must be numbers (seconds), got dtype {stamps.dtype}"
+            )
         stamps = stamps.astype(np.float64)
         if stamps.shape != (n_scans,):
             raise InputError(source, f"'stamps' must have shape ({n_scans},), got {stamps.shape}")
     return Sweep(
-        ranges, angle_min, angle_increment, mount, joints, pwm, range_min, range_max, stamps,
+        ranges,
+        angle_min,
+        angle_increment,
+        mount,
+        joints,
+        pwm,
+        range_min,
+        range_max,
+        stamps,
         source,
     )
 
@@ -246,4 +263,3 @@ def write_sweep(path: str | os.PathLike, sweep: Sweep) -> Path:
         arrays["stamps"] = np.asarray(sweep.stamps, dtype=np.float64)
     write_npz_atomic(path, arrays)
     return path
-

@@ -25,8 +25,10 @@ def view_data(directory: Path) -> dict[str, bytes]:
     directory = Path(directory)
     for name in ("points.ply", "grid.npz", "summary.json"):
         if not (directory / name).is_file():
-            raise InputError(directory, f"no {name}: not a drivable classify folder "
-                                        "(written by drivable classify or demo)")
+            raise InputError(
+                directory,
+                f"no {name}: not a drivable classify folder (written by drivable classify or demo)",
+            )
     from .io import ply
 
     fields = ply.read(directory / "points.ply")
@@ -36,12 +38,19 @@ def view_data(directory: Path) -> dict[str, bytes]:
         grid_labels, origin, res = z["labels"], z["origin"], float(z["resolution"])
     ground = points[labels == Label.DRIVABLE, 2]
     z_ground = float(np.median(ground)) if ground.size else float(np.median(points[:, 2]))
-    grid = {"labels": grid_labels.reshape(-1).astype(int).tolist(),
-            "shape": list(grid_labels.shape), "origin": [float(v) for v in origin],
-            "resolution": res, "z": z_ground}
-    return {"points.bin": points.tobytes(), "labels.bin": labels.tobytes(),
-            "grid.json": json.dumps(grid).encode(),
-            "summary.json": (directory / "summary.json").read_bytes()}
+    grid = {
+        "labels": grid_labels.reshape(-1).astype(int).tolist(),
+        "shape": list(grid_labels.shape),
+        "origin": [float(v) for v in origin],
+        "resolution": res,
+        "z": z_ground,
+    }
+    return {
+        "points.bin": points.tobytes(),
+        "labels.bin": labels.tobytes(),
+        "grid.json": json.dumps(grid).encode(),
+        "summary.json": (directory / "summary.json").read_bytes(),
+    }
 
 
 class _Handler(SimpleHTTPRequestHandler):
@@ -49,7 +58,7 @@ class _Handler(SimpleHTTPRequestHandler):
         self._data = data
         super().__init__(*args, **kw)
 
-    def do_GET(self):  # noqa: N802 - http.server's name
+    def do_GET(self):
         path = self.path.split("?", 1)[0].lstrip("/") or "index.html"
         if path.startswith("data/") and path[5:] in self._data:
             body = self._data[path[5:]]

@@ -38,8 +38,13 @@ def classes_layout(shape: tuple[int, int]) -> dict:
     cell, its lower-left corner at (``left``, ``bottom``) pixels from the image's bottom-left."""
     h, w = shape
     px = int(np.clip(np.ceil(800 / max(h, w)), 2, 12))  # about 800 pixels across
-    return {"px": px, "left": _MARGIN, "bottom": _MARGIN, "width": w * px + 2 * _MARGIN + 160,
-            "height": h * px + 2 * _MARGIN}
+    return {
+        "px": px,
+        "left": _MARGIN,
+        "bottom": _MARGIN,
+        "width": w * px + 2 * _MARGIN + 160,
+        "height": h * px + 2 * _MARGIN,
+    }
 
 
 def cell_pixel(shape: tuple[int, int], row: int, col: int) -> tuple[int, int]:
@@ -50,27 +55,45 @@ def cell_pixel(shape: tuple[int, int], row: int, col: int) -> tuple[int, int]:
     return x, y
 
 
-def write_classes_png(path, labels: np.ndarray, origin, resolution: float, *,
-                      points: np.ndarray | None = None, point_labels: np.ndarray | None = None,
-                      sensor_xy=(0.0, 0.0), heading: float = 0.0, title: str = "") -> Path:
+def write_classes_png(
+    path,
+    labels: np.ndarray,
+    origin,
+    resolution: float,
+    *,
+    points: np.ndarray | None = None,
+    point_labels: np.ndarray | None = None,
+    sensor_xy=(0.0, 0.0),
+    heading: float = 0.0,
+    title: str = "",
+) -> Path:
     """Top view of cell labels (and readings on top, small) in the thesis' colours."""
     plt = _mpl()
-    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
     from matplotlib.patches import Patch
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
     h, w = labels.shape
     lay = classes_layout(labels.shape)
     dpi = 100
     fig = plt.figure(figsize=(lay["width"] / dpi, lay["height"] / dpi), dpi=dpi)
-    ax = fig.add_axes([lay["left"] / lay["width"], lay["bottom"] / lay["height"],
-                       w * lay["px"] / lay["width"], h * lay["px"] / lay["height"]])
+    ax = fig.add_axes(
+        [
+            lay["left"] / lay["width"],
+            lay["bottom"] / lay["height"],
+            w * lay["px"] / lay["width"],
+            h * lay["px"] / lay["height"],
+        ]
+    )
     x0, y0 = origin
     extent = [x0, x0 + w * resolution, y0, y0 + h * resolution]
-    ax.imshow(label_rgb(labels), origin="lower", extent=extent, interpolation="nearest",
-              alpha=1.0)
+    ax.imshow(label_rgb(labels), origin="lower", extent=extent, interpolation="nearest", alpha=1.0)
     if points is not None and point_labels is not None and len(points):
-        inside = ((points[:, 0] >= extent[0]) & (points[:, 0] <= extent[1])
-                  & (points[:, 1] >= extent[2]) & (points[:, 1] <= extent[3]))
+        inside = (
+            (points[:, 0] >= extent[0])
+            & (points[:, 0] <= extent[1])
+            & (points[:, 1] >= extent[2])
+            & (points[:, 1] <= extent[3])
+        )
         sel = np.flatnonzero(inside)
         if sel.size > 60000:
             sel = sel[:: sel.size // 60000 + 1]
@@ -78,19 +101,41 @@ def write_classes_png(path, labels: np.ndarray, origin, resolution: float, *,
         ax.scatter(points[sel, 0], points[sel, 1], s=0.4, c=cols * 0.6, linewidths=0)
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
-    ax.set_xticks([]); ax.set_yticks([])
+    ax.set_xticks([])
+    ax.set_yticks([])
     span = w * resolution
     bar = 10 ** np.floor(np.log10(span / 4))
-    ax.add_artist(AnchoredSizeBar(ax.transData, bar, f"{bar:g} m", "lower left", pad=0.4,
-                                  color="white", frameon=False, size_vertical=span / 200))
+    ax.add_artist(
+        AnchoredSizeBar(
+            ax.transData,
+            bar,
+            f"{bar:g} m",
+            "lower left",
+            pad=0.4,
+            color="white",
+            frameon=False,
+            size_vertical=span / 200,
+        )
+    )
     arrow = span / 15
-    ax.plot(sensor_xy[0], sensor_xy[1], marker="^", color="yellow", markersize=8,
-            markeredgecolor="black")
-    ax.annotate("", xy=(sensor_xy[0] + arrow * np.cos(heading), sensor_xy[1] + arrow * np.sin(heading)),
-                xytext=(sensor_xy[0], sensor_xy[1]),
-                arrowprops=dict(arrowstyle="->", color="yellow", lw=1.5))
-    handles = [Patch(color=np.array(LABEL_COLOURS[lab]) / 255, label=lab.name.lower().replace("_", " "))
-               for lab in Label]
+    ax.plot(
+        sensor_xy[0],
+        sensor_xy[1],
+        marker="^",
+        color="yellow",
+        markersize=8,
+        markeredgecolor="black",
+    )
+    ax.annotate(
+        "",
+        xy=(sensor_xy[0] + arrow * np.cos(heading), sensor_xy[1] + arrow * np.sin(heading)),
+        xytext=(sensor_xy[0], sensor_xy[1]),
+        arrowprops=dict(arrowstyle="->", color="yellow", lw=1.5),
+    )
+    handles = [
+        Patch(color=np.array(LABEL_COLOURS[lab]) / 255, label=lab.name.lower().replace("_", " "))
+        for lab in Label
+    ]
     fig.legend(handles=handles, loc="upper right", frameon=False, fontsize=8)
     if title:
         fig.text(0.01, 0.98, title, va="top", fontsize=9)
@@ -109,9 +154,12 @@ def _region_edges(region: np.ndarray) -> np.ndarray:
 def write_features_png(path, layers: dict, origin, resolution: float, title: str = "") -> Path:
     """Feature layers as grey images, bright = high (Figs. 4.5, 4.6)."""
     plt = _mpl()
-    names = [("height_variance", "height variance V_H (m^2)"),
-             ("unevenness", "PCA unevenness u (m^2), regions outlined"),
-             ("slope_deg", "PCA slope delta (deg)"), ("count", "points per cell")]
+    names = [
+        ("height_variance", "height variance V_H (m^2)"),
+        ("unevenness", "PCA unevenness u (m^2), regions outlined"),
+        ("slope_deg", "PCA slope delta (deg)"),
+        ("count", "points per cell"),
+    ]
     names = [(k, t) for k, t in names if k in layers]
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 4.4), squeeze=False)
     h, w = next(iter(layers.values())).shape
@@ -120,16 +168,23 @@ def write_features_png(path, layers: dict, origin, resolution: float, title: str
         img = np.asarray(layers[key], float)
         finite = img[np.isfinite(img)]
         vmax = np.percentile(finite, 98) if finite.size else 1.0
-        shown = ax.imshow(np.where(np.isfinite(img), img, 0), origin="lower", cmap="gray",
-                          vmin=0, vmax=vmax if vmax > 0 else 1, extent=extent,
-                          interpolation="nearest")
+        shown = ax.imshow(
+            np.where(np.isfinite(img), img, 0),
+            origin="lower",
+            cmap="gray",
+            vmin=0,
+            vmax=vmax if vmax > 0 else 1,
+            extent=extent,
+            interpolation="nearest",
+        )
         if key == "unevenness" and "pca_region" in layers:
             edges = _region_edges(layers["pca_region"])
             overlay = np.zeros((h, w, 4))
             overlay[edges] = (0.2, 0.6, 1.0, 0.8)
             ax.imshow(overlay, origin="lower", extent=extent, interpolation="nearest")
         ax.set_title(label, fontsize=9)
-        ax.set_xlabel("x (m)"); ax.set_ylabel("y (m)")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
         fig.colorbar(shown, ax=ax, fraction=0.046)
     if title:
         fig.suptitle(title, fontsize=10)
@@ -139,20 +194,24 @@ def write_features_png(path, layers: dict, origin, resolution: float, title: str
     return Path(path)
 
 
-def write_depth_png(path, chain, marks: np.ndarray, look: np.ndarray | None = None,
-                    title: str = "") -> Path:
+def write_depth_png(
+    path, chain, marks: np.ndarray, look: np.ndarray | None = None, title: str = ""
+) -> Path:
     """The depth-image chain of Fig. 4.8: depth image, Sobel G_x, second difference, and
     the result with the marked readings."""
     plt = _mpl()
     fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
-    panels = [(chain.filtered, "depth image (m)", "viridis"),
-              (np.abs(chain.sobel), "|Sobel G_x|", "gray"),
-              (np.abs(chain.second), "|symmetric difference of G_x|", "gray")]
+    panels = [
+        (chain.filtered, "depth image (m)", "viridis"),
+        (np.abs(chain.sobel), "|Sobel G_x|", "gray"),
+        (np.abs(chain.second), "|symmetric difference of G_x|", "gray"),
+    ]
     for ax, (img, label, cmap) in zip(axes, panels):
         finite = img[np.isfinite(img)]
         vmax = np.percentile(finite, 99) if finite.size else 1
         ax.imshow(img, aspect="auto", cmap=cmap, vmin=0, vmax=vmax or 1, interpolation="nearest")
-        ax.set_title(label, fontsize=9); ax.set_ylabel("scan")
+        ax.set_title(label, fontsize=9)
+        ax.set_ylabel("scan")
     axes[3].imshow(chain.filtered, aspect="auto", cmap="gray", interpolation="nearest")
     s, b = np.nonzero(marks)
     axes[3].scatter(b, s, s=3, c="red", linewidths=0)
@@ -164,9 +223,13 @@ def write_depth_png(path, chain, marks: np.ndarray, look: np.ndarray | None = No
         for ax in axes:
             ax.plot(first, rows, color="deepskyblue", lw=1)
             ax.plot(last, rows, color="deepskyblue", lw=1)
-    axes[3].set_title("result: readings marked obstacle (red); blue lines bound the beams "
-                      "that look forward and down", fontsize=9)
-    axes[3].set_xlabel("beam"); axes[3].set_ylabel("scan")
+    axes[3].set_title(
+        "result: readings marked obstacle (red); blue lines bound the beams "
+        "that look forward and down",
+        fontsize=9,
+    )
+    axes[3].set_xlabel("beam")
+    axes[3].set_ylabel("scan")
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -175,8 +238,9 @@ def write_depth_png(path, chain, marks: np.ndarray, look: np.ndarray | None = No
     return Path(path)
 
 
-def write_side_png(path, points: np.ndarray, point_labels: np.ndarray, *, max_range: float,
-                   title: str = "") -> Path:
+def write_side_png(
+    path, points: np.ndarray, point_labels: np.ndarray, *, max_range: float, title: str = ""
+) -> Path:
     """Side view (x against z) of the readings in front of the sensor, in label colours."""
     plt = _mpl()
     fig, ax = plt.subplots(figsize=(10, 3.2))
@@ -184,9 +248,12 @@ def write_side_png(path, points: np.ndarray, point_labels: np.ndarray, *, max_ra
     idx = np.flatnonzero(sel)
     if idx.size > 80000:
         idx = idx[:: idx.size // 80000 + 1]
-    ax.scatter(points[idx, 0], points[idx, 2], s=0.5, c=label_rgb(point_labels[idx]) / 255,
-               linewidths=0)
-    ax.set_xlabel("x (m)"); ax.set_ylabel("z (m)"); ax.set_aspect("equal", adjustable="datalim")
+    ax.scatter(
+        points[idx, 0], points[idx, 2], s=0.5, c=label_rgb(point_labels[idx]) / 255, linewidths=0
+    )
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(title or "side view", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

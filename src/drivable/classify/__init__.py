@@ -14,7 +14,6 @@ from typing import Protocol
 
 import numpy as np
 
-from ..labels import Label
 from .depth_edges import DepthFeatures, DepthImageEdges
 from .fused import Fused
 from .pca import HierarchicalPCA, PCAFeatures
@@ -72,9 +71,16 @@ def edge_counts(features: Features, with_drops: bool = False) -> np.ndarray:
 
 
 # the thesis' methods in its order (3.4.1-3.4.3), then the fused default
-METHODS: dict[str, Method] = {m.name: m for m in (HeightVariance(), HierarchicalPCA(),
-                                                  DepthImageEdges(), Fused())}
+METHODS: dict[str, Method] = {
+    m.name: m for m in (HeightVariance(), HierarchicalPCA(), DepthImageEdges(), Fused())
+}
 DEFAULT_METHOD = "fused"
 
-__all__ = ["DEFAULT_METHOD", "Features", "METHODS", "Method", "edge_counts",
-           "point_labels_from_cells"]
+__all__ = [
+    "DEFAULT_METHOD",
+    "Features",
+    "METHODS",
+    "Method",
+    "edge_counts",
+    "point_labels_from_cells",
+]

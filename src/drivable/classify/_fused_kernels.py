@@ -29,8 +29,14 @@ def closest_ground_kernel(reach, normal, centroid, cell, x, y, z, best):  # prag
                 nz = normal[rr, cc, 2]
                 if nz == 0.0:
                     continue
-                hgt = centroid[rr, cc, 2] - (normal[rr, cc, 0] * (x[i] - centroid[rr, cc, 0])
-                                             + normal[rr, cc, 1] * (y[i] - centroid[rr, cc, 1])) / nz
+                hgt = (
+                    centroid[rr, cc, 2]
+                    - (
+                        normal[rr, cc, 0] * (x[i] - centroid[rr, cc, 0])
+                        + normal[rr, cc, 1] * (y[i] - centroid[rr, cc, 1])
+                    )
+                    / nz
+                )
                 b = best[i]
                 if not (abs(z[i] - b) <= abs(z[i] - hgt)):  # NaN best: take hgt
                     best[i] = hgt

@@ -54,6 +54,7 @@ def sym3_eigen(a, vals, vecs):  # pragma: no cover - compiled
                     vecs[k, j] = vecs[k, j + 1]
                     vecs[k, j + 1] = tv
 
+
 @njit(cache=True, nogil=True)
 def plane_of(a, vals, vecs, line_ratio):  # pragma: no cover - compiled
     """Unevenness (eq. 3.17), slope in degrees (eq. 3.18) and upward unit normal of one
@@ -78,6 +79,7 @@ def plane_of(a, vals, vecs, line_ratio):  # pragma: no cover - compiled
     if nz < 0:
         nx, ny, nz = -nx, -ny, -nz
     return uu, np.degrees(np.arccos(min(abs(nz), 1.0))), nx, ny, nz
+
 
 @njit(cache=True, nogil=True)
 def plane_fit_kernel(cov, line_ratio):  # pragma: no cover - compiled
@@ -106,8 +108,16 @@ def plane_fit_kernel(cov, line_ratio):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def hierarchical_pca_kernel(sat, rough_sat, regions0, unevenness_threshold, max_slope_deg,
-                            min_points, cell_min_points, line_ratio):  # pragma: no cover
+def hierarchical_pca_kernel(
+    sat,
+    rough_sat,
+    regions0,
+    unevenness_threshold,
+    max_slope_deg,
+    min_points,
+    cell_min_points,
+    line_ratio,
+):  # pragma: no cover
     """The thesis' ``recursivePCA`` with an explicit stack (see :mod:`drivable.classify.pca`)."""
     h, w = sat.shape[0] - 1, sat.shape[1] - 1
     labels = np.zeros((h, w), np.uint8)
@@ -147,8 +157,7 @@ def hierarchical_pca_kernel(sat, rough_sat, regions0, unevenness_threshold, max_
         uu, sl, nx, ny, nz = plane_of(a, vals, vecs, line_ratio)
         flat = has_points and uu < unevenness_threshold
         if has_rough and not single:
-            steps = (rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0]
-                     + rough_sat[r0, c0])
+            steps = rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0] + rough_sat[r0, c0]
             if steps > 0:
                 flat = False
         plane = flat and not (sl >= max_slope_deg)
@@ -171,10 +180,20 @@ def hierarchical_pca_kernel(sat, rough_sat, regions0, unevenness_threshold, max_
         if rs >= cs:  # split across the longest axis, in the middle
             mid = r0 + rs // 2
             stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, mid, c1
-            stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = mid, c0, r1, c1
+            stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = (
+                mid,
+                c0,
+                r1,
+                c1,
+            )
         else:
             mid = c0 + cs // 2
             stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, r1, mid
-            stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = r0, mid, r1, c1
+            stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = (
+                r0,
+                mid,
+                r1,
+                c1,
+            )
         top += 2
     return labels, unevenness, slope_deg, region, normal, centroid

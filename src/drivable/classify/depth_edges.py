@@ -97,9 +97,16 @@ class DepthEdges:
     look: np.ndarray
 
 
-def depth_image_edges(ranges: np.ndarray, valid: np.ndarray, points: np.ndarray,
-                      look_mask: np.ndarray, *, threshold: float, relative_threshold: float = 0.0,
-                      median: bool = True) -> DepthEdges:
+def depth_image_edges(
+    ranges: np.ndarray,
+    valid: np.ndarray,
+    points: np.ndarray,
+    look_mask: np.ndarray,
+    *,
+    threshold: float,
+    relative_threshold: float = 0.0,
+    median: bool = True,
+) -> DepthEdges:
     """Thesis 3.4.3 on an ``[S, B]`` depth image. ``points [S, B, 3]`` are the readings' 3-D
     points (NaN where invalid); ``look_mask [S, B]`` marks the beams that count. An edge
     needs ``|second difference| > max(threshold, relative_threshold * range)``."""
@@ -131,10 +138,19 @@ def mark_higher_points(image: np.ndarray, points: np.ndarray, edges: np.ndarray)
     return out
 
 
-def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
-                      origins: np.ndarray, look_mask: np.ndarray, *, max_step: float,
-                      range_max: float, max_range: float, max_gap: float = 0.5,
-                      echo_share: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
+def drops_across_rows(
+    points: np.ndarray,
+    valid: np.ndarray,
+    dirs: np.ndarray,
+    origins: np.ndarray,
+    look_mask: np.ndarray,
+    *,
+    max_step: float,
+    range_max: float,
+    max_range: float,
+    max_gap: float = 0.5,
+    echo_share: float = 0.9,
+) -> tuple[np.ndarray, np.ndarray]:
     """Readings at the near side of a drop that runs along the scan lines.
 
     In each column the rays are ordered by how steeply they look down (so a dead-band pause
@@ -153,13 +169,12 @@ def drops_across_rows(points: np.ndarray, valid: np.ndarray, dirs: np.ndarray,
     v = valid[order, cols] & look_mask[order, cols]
     d = dirs[order, cols]
     o = origins[order]  # [S, B, 3] after fancy indexing of [S, 3] by [S, B]
-    near_p, near_v = p[1:], v[1:]        # steeper ray
+    near_p, near_v = p[1:], v[1:]  # steeper ray
     far_p, far_valid = p[:-1], valid[order, cols][:-1]
     far_d, far_o = d[:-1], o[:-1]
     with np.errstate(invalid="ignore", divide="ignore"):
         t_expected = (near_p[..., 2] - far_o[..., 2]) / far_d[..., 2]
-        expect_echo = ((far_d[..., 2] < 0) & (t_expected > 0)
-                       & (t_expected < echo_share * range_max))
+        expect_echo = (far_d[..., 2] < 0) & (t_expected > 0) & (t_expected < echo_share * range_max)
         missing = ~far_valid & expect_echo
         r_near = np.hypot(near_p[..., 0], near_p[..., 1])
         r_far = np.hypot(far_p[..., 0], far_p[..., 1])
@@ -206,17 +221,30 @@ def depth_features(image, n_points: int, config, *, drops: bool, sensor) -> Dept
     :class:`~drivable.config.Config`; ``sensor`` places the image in the data frame."""
     d = config.depth
     look = look_mask(image, d.forward_only)
-    chain = depth_image_edges(np.where(image.valid, image.ranges, 0.0), image.valid,
-                              image.points, look, threshold=d.threshold,
-                              relative_threshold=d.relative_threshold, median=d.median_3x1)
+    chain = depth_image_edges(
+        np.where(image.valid, image.ranges, 0.0),
+        image.valid,
+        image.points,
+        look,
+        threshold=d.threshold,
+        relative_threshold=d.relative_threshold,
+        median=d.median_3x1,
+    )
     marks = chain.obstacle.copy()
     segments = None
     if drops:
         dropped, segments = drops_across_rows(
-            image.points, image.valid, image.dirs, image.origins, look,
-            max_step=config.robot.max_step, range_max=min(image.range_max, 1e3),
-            max_range=config.grid.max_range, max_gap=d.drop_max_gap,
-            echo_share=d.drop_echo_share)
+            image.points,
+            image.valid,
+            image.dirs,
+            image.origins,
+            look,
+            max_step=config.robot.max_step,
+            range_max=min(image.range_max, 1e3),
+            max_range=config.grid.max_range,
+            max_gap=d.drop_max_gap,
+            echo_share=d.drop_echo_share,
+        )
         marks |= dropped
         segments = segments + np.asarray(sensor, np.float64)[:2]
     return DepthFeatures(image.per_point(marks, n_points), chain, segments)
@@ -237,8 +265,9 @@ class DepthImageEdges:
         from . import edge_counts, point_labels_from_cells
 
         st = features.grid.stats
-        cells = np.where(st.count >= config.grid.min_points, Label.DRIVABLE,
-                         Label.UNKNOWN).astype(np.uint8)
+        cells = np.where(st.count >= config.grid.min_points, Label.DRIVABLE, Label.UNKNOWN).astype(
+            np.uint8
+        )
         cells[edge_counts(features) > 0] = Label.OBSTACLE
         cells[features.grid.out_of_range] = Label.OUT_OF_RANGE
         labels = point_labels_from_cells(cells, features)

@@ -41,14 +41,29 @@ def macro_regions(shape: tuple[int, int], macro_cells: int) -> np.ndarray:
     r0 = np.arange(0, h, macro_cells)
     c0 = np.arange(0, w, macro_cells)
     rr, cc = np.meshgrid(r0, c0, indexing="ij")
-    return np.stack([rr.ravel(), cc.ravel(), np.minimum(rr.ravel() + macro_cells, h),
-                     np.minimum(cc.ravel() + macro_cells, w)], axis=1)
+    return np.stack(
+        [
+            rr.ravel(),
+            cc.ravel(),
+            np.minimum(rr.ravel() + macro_cells, h),
+            np.minimum(cc.ravel() + macro_cells, w),
+        ],
+        axis=1,
+    )
 
 
-def hierarchical_pca(sat: np.ndarray, shape: tuple[int, int], *, unevenness_threshold: float,
-                     max_slope_deg: float, macro_cells: int, min_points: int,
-                     cell_min_points: int = 3, rough_cells: np.ndarray | None = None,
-                     line_ratio: float = 1e-3) -> PCAResult:
+def hierarchical_pca(
+    sat: np.ndarray,
+    shape: tuple[int, int],
+    *,
+    unevenness_threshold: float,
+    max_slope_deg: float,
+    macro_cells: int,
+    min_points: int,
+    cell_min_points: int = 3,
+    rough_cells: np.ndarray | None = None,
+    line_ratio: float = 1e-3,
+) -> PCAResult:
     """Run the adaptive-cell PCA over a grid given its moment summed-area tables.
 
     Parameters
@@ -80,10 +95,18 @@ def hierarchical_pca(sat: np.ndarray, shape: tuple[int, int], *, unevenness_thre
         rough = np.zeros((h + 1, w + 1))
         rough[1:, 1:] = np.cumsum(np.cumsum(rough_cells.astype(np.float64), 0), 1)
     sat_hwk = np.ascontiguousarray(np.moveaxis(sat, 0, -1), np.float64)  # layers innermost
-    return PCAResult(*hierarchical_pca_kernel(
-        sat_hwk, rough, np.ascontiguousarray(macro_regions(shape, macro_cells), np.int64),
-        float(unevenness_threshold), float(max_slope_deg), float(min_points),
-        float(cell_min_points), float(line_ratio)))
+    return PCAResult(
+        *hierarchical_pca_kernel(
+            sat_hwk,
+            rough,
+            np.ascontiguousarray(macro_regions(shape, macro_cells), np.int64),
+            float(unevenness_threshold),
+            float(max_slope_deg),
+            float(min_points),
+            float(cell_min_points),
+            float(line_ratio),
+        )
+    )
 
 
 def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3):
@@ -109,8 +132,11 @@ def plane_height(normal: np.ndarray, centroid: np.ndarray, x, y) -> np.ndarray:
     """Height of the plane through ``centroid`` with ``normal`` at (x, y), all broadcast:
     ``z = c_z - (n_x (x - c_x) + n_y (y - c_y)) / n_z``."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        return centroid[..., 2] - (normal[..., 0] * (x - centroid[..., 0])
-                                   + normal[..., 1] * (y - centroid[..., 1])) / normal[..., 2]
+        return (
+            centroid[..., 2]
+            - (normal[..., 0] * (x - centroid[..., 0]) + normal[..., 1] * (y - centroid[..., 1]))
+            / normal[..., 2]
+        )
 
 
 def plane_coefficients(normal: np.ndarray, centroid: np.ndarray):
@@ -140,17 +166,31 @@ def pca_features(grid, config) -> PCAFeatures:
     p, st = config.pca, grid.stats
     with np.errstate(invalid="ignore"):
         rough = (st.z_max - st.z_min) > p.split_step_factor * config.robot.max_step
-    res = hierarchical_pca(st.sat, grid.spec.shape, unevenness_threshold=p.unevenness_threshold,
-                           max_slope_deg=config.robot.max_slope_deg, macro_cells=p.macro_cells,
-                           min_points=p.min_points, cell_min_points=config.grid.min_points,
-                           rough_cells=rough, line_ratio=p.line_ratio)
+    res = hierarchical_pca(
+        st.sat,
+        grid.spec.shape,
+        unevenness_threshold=p.unevenness_threshold,
+        max_slope_deg=config.robot.max_slope_deg,
+        macro_cells=p.macro_cells,
+        min_points=p.min_points,
+        cell_min_points=config.grid.min_points,
+        rough_cells=rough,
+        line_ratio=p.line_ratio,
+    )
     lo = st.local_origin
     cx, cy = grid.centres
     ground = plane_height(res.normal, res.centroid, cx - lo[0], cy - lo[1]) + lo[2]
     ground[res.labels != Label.DRIVABLE] = np.nan
-    return PCAFeatures(res, ground, {"unevenness": res.unevenness, "slope_deg": res.slope_deg,
-                                     "ground_height": ground,
-                                     "pca_region": res.region.astype(np.float64)})
+    return PCAFeatures(
+        res,
+        ground,
+        {
+            "unevenness": res.unevenness,
+            "slope_deg": res.slope_deg,
+            "ground_height": ground,
+            "pca_region": res.region.astype(np.float64),
+        },
+    )
 
 
 class HierarchicalPCA:

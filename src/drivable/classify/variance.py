@@ -16,8 +16,9 @@ from scipy import ndimage
 from ..labels import Label
 
 
-def trimmed_height_variance(z: np.ndarray, cell: np.ndarray, n_cells: int, *,
-                            trim_share: float) -> np.ndarray:
+def trimmed_height_variance(
+    z: np.ndarray, cell: np.ndarray, n_cells: int, *, trim_share: float
+) -> np.ndarray:
     """``V_H`` per cell (eq. 3.11) of the cell's points (eq. 3.10) after dropping
     ``trim_share`` of the highest and of the lowest (thesis 3.4.1, against outliers).
 
@@ -67,14 +68,23 @@ def moment_height_variance(moments: np.ndarray) -> np.ndarray:
 
 def erode_isolated(obstacle: np.ndarray) -> np.ndarray:
     """An obstacle cell with no obstacle in its 8-neighbourhood becomes drivable."""
-    neighbours = ndimage.convolve(obstacle.astype(np.int32), np.ones((3, 3), np.int32),
-                                  mode="constant") - obstacle
+    neighbours = (
+        ndimage.convolve(obstacle.astype(np.int32), np.ones((3, 3), np.int32), mode="constant")
+        - obstacle
+    )
     return obstacle & (neighbours > 0)
 
 
-def classify_variance(v_h: np.ndarray, d_h: np.ndarray, count: np.ndarray, *,
-                      variance_threshold: float, height_diff_threshold: float, min_points: int,
-                      erode: bool = True) -> np.ndarray:
+def classify_variance(
+    v_h: np.ndarray,
+    d_h: np.ndarray,
+    count: np.ndarray,
+    *,
+    variance_threshold: float,
+    height_diff_threshold: float,
+    min_points: int,
+    erode: bool = True,
+) -> np.ndarray:
     """Cell labels ``[H, W]`` from ``V_H``, ``D_H`` and point counts (steps 5 and 6 of 3.4.1)."""
     known = count >= min_points
     with np.errstate(invalid="ignore"):
@@ -103,16 +113,21 @@ def variance_features(points: np.ndarray, grid, config, *, trimmed: bool) -> Var
     (eqs. 3.10, 3.12)."""
     st, spec = grid.stats, grid.spec
     if trimmed:
-        v_h = trimmed_height_variance(points[:, 2], st.cell, spec.n_cells,
-                                      trim_share=config.variance.trim_share).reshape(spec.shape)
+        v_h = trimmed_height_variance(
+            points[:, 2], st.cell, spec.n_cells, trim_share=config.variance.trim_share
+        ).reshape(spec.shape)
     else:
         v_h = moment_height_variance(st.moments)
     d_h = st.z_max - st.z_min  # eq. 3.13
-    labels = classify_variance(v_h, d_h, st.count,
-                               variance_threshold=config.variance.variance_threshold,
-                               height_diff_threshold=config.variance.height_diff_threshold,
-                               min_points=config.grid.min_points,
-                               erode=config.variance.erode_isolated)
+    labels = classify_variance(
+        v_h,
+        d_h,
+        st.count,
+        variance_threshold=config.variance.variance_threshold,
+        height_diff_threshold=config.variance.height_diff_threshold,
+        min_points=config.grid.min_points,
+        erode=config.variance.erode_isolated,
+    )
     return VarianceFeatures(labels, d_h, {"height_variance": v_h, "height_range": d_h})
 
 

@@ -89,8 +89,10 @@ def check_grid_size(shape, source: object = "grid", max_cells: int | None = None
     limit = DEFAULT_MAX_CELLS if max_cells is None else max_cells
     if h * w > limit:
         gb = h * w * BYTES_PER_CELL / 1e9
-        raise InputError(source, f"grid of {h} x {w} cells, {gb:.1f} GB (limit {limit} cells): "
-                                 "raise cell_size or crop")
+        raise InputError(
+            source,
+            f"grid of {h} x {w} cells, {gb:.1f} GB (limit {limit} cells): raise cell_size or crop",
+        )
 
 
 def grid_around(sensor_xy, max_range: float, resolution: float, extent=None) -> GridSpec:
@@ -124,8 +126,13 @@ def range_masks(points: np.ndarray, sensor, max_range: float, min_range: float):
     sensor, those also beyond ``min_range`` (3-D distance), and the xy extent
     ``(x_min, y_min, x_max, y_max)`` of the latter (None if there are none)."""
     in_range, use, *ext = range_masks_kernel(
-        np.ascontiguousarray(points, np.float64), float(sensor[0]), float(sensor[1]),
-        float(sensor[2]), float(max_range), float(min_range))
+        np.ascontiguousarray(points, np.float64),
+        float(sensor[0]),
+        float(sensor[1]),
+        float(sensor[2]),
+        float(max_range),
+        float(min_range),
+    )
     return in_range, use, (tuple(ext) if np.isfinite(ext[0]) else None)
 
 
@@ -155,18 +162,30 @@ class CellStats:
         return self.moments[N]
 
 
-def cell_stats(points: np.ndarray, spec: GridSpec, use: np.ndarray | None = None,
-               z_origin: float = 0.0) -> CellStats:
+def cell_stats(
+    points: np.ndarray, spec: GridSpec, use: np.ndarray | None = None, z_origin: float = 0.0
+) -> CellStats:
     """Bin ``points [N, 3]`` (those where ``use``) into ``spec`` and accumulate their moments
     (the sums of eqs. 3.11 and 3.14) in one compiled pass."""
     h, w = spec.shape
-    local_origin = np.array([spec.origin[0] + w * spec.resolution / 2,
-                             spec.origin[1] + h * spec.resolution / 2, z_origin])
+    local_origin = np.array(
+        [
+            spec.origin[0] + w * spec.resolution / 2,
+            spec.origin[1] + h * spec.resolution / 2,
+            z_origin,
+        ]
+    )
     use_mask = np.ones(points.shape[0], bool) if use is None else use
     cell, per_cell, z_min, z_max = bin_and_accumulate_kernel(
-        np.ascontiguousarray(points, np.float64), np.ascontiguousarray(use_mask, np.bool_),
-        float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution), int(h), int(w),
-        local_origin)
+        np.ascontiguousarray(points, np.float64),
+        np.ascontiguousarray(use_mask, np.bool_),
+        float(spec.origin[0]),
+        float(spec.origin[1]),
+        float(spec.resolution),
+        int(h),
+        int(w),
+        local_origin,
+    )
     per_cell = per_cell.reshape(h, w, N_MOMENTS)
     empty = per_cell[:, :, N].reshape(-1) == 0
     z_min[empty] = np.nan
@@ -174,8 +193,15 @@ def cell_stats(points: np.ndarray, spec: GridSpec, use: np.ndarray | None = None
     # [10, H, W] views of layer-innermost arrays: the layout the kernels fill fastest
     moments = np.moveaxis(per_cell, -1, 0)
     sat = np.moveaxis(summed_area(per_cell), -1, 0)
-    return CellStats(spec, local_origin, moments, sat,
-                     z_min.reshape(h, w) + z_origin, z_max.reshape(h, w) + z_origin, cell)
+    return CellStats(
+        spec,
+        local_origin,
+        moments,
+        sat,
+        z_min.reshape(h, w) + z_origin,
+        z_max.reshape(h, w) + z_origin,
+        cell,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,13 +212,14 @@ class GridState:
 
     spec: GridSpec
     stats: CellStats
-    in_range: np.ndarray      # [N] points within max_range of the sensor
-    centres: tuple            # (x [H, W], y [H, W]) cell centres
+    in_range: np.ndarray  # [N] points within max_range of the sensor
+    centres: tuple  # (x [H, W], y [H, W]) cell centres
     out_of_range: np.ndarray  # [H, W] cells wholly beyond max_range
 
 
-def grid_statistics(points: np.ndarray, sensor: np.ndarray, config, source: object = "input"
-                    ) -> GridState:
+def grid_statistics(
+    points: np.ndarray, sensor: np.ndarray, config, source: object = "input"
+) -> GridState:
     """The grid stage: range masks, a grid around the sensor cropped to the data, and the
     cell statistics. ``config`` is a :class:`~drivable.config.GridConfig`."""
     in_range, use, extent = range_masks(points, sensor, config.max_range, config.min_range)
@@ -204,8 +231,7 @@ def grid_statistics(points: np.ndarray, sensor: np.ndarray, config, source: obje
     half = spec.resolution / 2
     gap_x = np.maximum(np.abs(cx - sensor[0]) - half, 0.0)
     gap_y = np.maximum(np.abs(cy - sensor[1]) - half, 0.0)
-    return GridState(spec, stats, in_range, (cx, cy),
-                     np.hypot(gap_x, gap_y) > config.max_range)
+    return GridState(spec, stats, in_range, (cx, cy), np.hypot(gap_x, gap_y) > config.max_range)
 
 
 def region_moments(sat: np.ndarray, r0, c0, r1, c1) -> np.ndarray:
@@ -228,6 +254,12 @@ def mean_and_covariance(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         cyy = m[SYY] * inv - mean[:, 1] ** 2
         cyz = m[SYZ] * inv - mean[:, 1] * mean[:, 2]
         czz = m[SZZ] * inv - mean[:, 2] ** 2
-    cov = np.stack([np.stack([cxx, cxy, cxz], -1), np.stack([cxy, cyy, cyz], -1),
-                    np.stack([cxz, cyz, czz], -1)], -2)
+    cov = np.stack(
+        [
+            np.stack([cxx, cxy, cxz], -1),
+            np.stack([cxy, cyy, cyz], -1),
+            np.stack([cxz, cyz, czz], -1),
+        ],
+        -2,
+    )
     return mean, cov

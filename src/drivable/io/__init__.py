@@ -18,8 +18,14 @@ from . import kitti, las, npy, pcd, ply
 from ._atomic import atomic_file
 from .npz import check_is_file
 
-READERS = {".bin": kitti.read, ".npy": npy.read, ".pcd": pcd.read, ".ply": ply.read,
-           ".las": las.read, ".laz": las.read}
+READERS = {
+    ".bin": kitti.read,
+    ".npy": npy.read,
+    ".pcd": pcd.read,
+    ".ply": ply.read,
+    ".las": las.read,
+    ".laz": las.read,
+}
 WRITERS = {".npy": npy.write, ".ply": ply.write, ".pcd": pcd.write}
 CLOUD_SUFFIXES = tuple(READERS)
 
@@ -35,8 +41,9 @@ def read_cloud(path: str | os.PathLike) -> Cloud:
     path = Path(path)
     reader = READERS.get(path.suffix.lower())
     if reader is None:
-        raise InputError(path, f"unknown point-cloud extension '{path.suffix}' "
-                               f"(known: {', '.join(READERS)})")
+        raise InputError(
+            path, f"unknown point-cloud extension '{path.suffix}' (known: {', '.join(READERS)})"
+        )
     check_is_file(path)
     fields = reader(path)
     return _cloud_from_fields(path, fields)
@@ -56,8 +63,10 @@ def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
     bad = ~np.isfinite(points).all(axis=1)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
-        raise InputError(path, f"{int(bad.sum())} points have NaN or infinite coordinates "
-                               f"(first at index {first})")
+        raise InputError(
+            path,
+            f"{int(bad.sum())} points have NaN or infinite coordinates (first at index {first})",
+        )
     n = points.shape[0]
     ring = fields.get("ring")
     intensity = fields.get("intensity")
@@ -71,12 +80,18 @@ def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
         if intensity.shape != (n,):
             raise InputError(path, "field 'intensity' must be one number per point")
         intensity = intensity.astype(np.float32)
-    return Cloud(points, np.arange(n, dtype=np.int64), n, ring=ring, intensity=intensity,
-                 source=str(path))
+    return Cloud(
+        points, np.arange(n, dtype=np.int64), n, ring=ring, intensity=intensity, source=str(path)
+    )
 
 
-def write_cloud(path: str | os.PathLike, points: np.ndarray, *, labels: np.ndarray | None = None,
-                intensity: np.ndarray | None = None) -> Path:
+def write_cloud(
+    path: str | os.PathLike,
+    points: np.ndarray,
+    *,
+    labels: np.ndarray | None = None,
+    intensity: np.ndarray | None = None,
+) -> Path:
     """Write ``points [N, 3]`` (and optional per-point ``labels``, ``intensity``) in the format
     the extension names, atomically (temporary file, then rename)."""
     path = Path(path)

@@ -110,9 +110,8 @@ def write_json_atomic(path, obj, **kw) -> Path:
 
 def write_npz_atomic(path, arrays: dict, **kw) -> Path:
     """``numpy.savez_compressed`` to a temporary file beside ``path``, then rename."""
-    with atomic_file(path, **kw) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+    with atomic_file(path, **kw) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
     return Path(path)
 
 
@@ -145,16 +144,22 @@ def check_output_dir(out: Path) -> None:
         return
     ours = _ours(out)
     if ours is None:
-        shown = ", ".join(present[:3]) + (f" and {len(present) - 3} more" if len(present) > 3
-                                          else "")
-        raise InputError(out, f"exists and holds files drivable did not write ({shown or 'folders'}); "
-                              "choose another --out")
+        shown = ", ".join(present[:3]) + (
+            f" and {len(present) - 3} more" if len(present) > 3 else ""
+        )
+        raise InputError(
+            out,
+            f"exists and holds files drivable did not write ({shown or 'folders'}); "
+            "choose another --out",
+        )
     foreign = [f for f in present if f != MARKER and f not in ours]
     if foreign:
-        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3
-                                          else "")
-        raise InputError(out, f"holds files drivable did not write ({shown}); "
-                              "choose another --out or move them")
+        shown = ", ".join(foreign[:3]) + (
+            f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+        )
+        raise InputError(
+            out, f"holds files drivable did not write ({shown}); choose another --out or move them"
+        )
 
 
 @contextmanager
@@ -171,8 +176,9 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
         _apply_umask(tmp, directory=True)
         yield tmp
         files = _files_in(tmp)
-        (tmp / MARKER).write_text(json.dumps({"format": MARKER_FORMAT, "kind": kind,
-                                              "files": files}, indent=2) + "\n")
+        (tmp / MARKER).write_text(
+            json.dumps({"format": MARKER_FORMAT, "kind": kind, "files": files}, indent=2) + "\n"
+        )
         for name in files + [MARKER]:
             _apply_umask(tmp / name)
         old = None

@@ -16,7 +16,10 @@ def read(path: Path) -> dict:
     if size == 0:
         raise InputError(path, "empty file")
     if size % RECORD:
-        raise InputError(path, f"size {size} B is not a multiple of {RECORD} B "
-                               "(KITTI .bin holds float32 x, y, z, intensity)")
+        raise InputError(
+            path,
+            f"size {size} B is not a multiple of {RECORD} B "
+            "(KITTI .bin holds float32 x, y, z, intensity)",
+        )
     data = np.fromfile(path, dtype="<f4").reshape(-1, 4)
     return {"points": data[:, :3], "intensity": data[:, 3]}

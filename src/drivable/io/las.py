@@ -34,12 +34,16 @@ def read(path: Path) -> dict:
         raise InputError(path, f"not a readable LAS/LAZ file ({_reason(exc)})") from None
     need, body = n * record, size - offset
     if (not compressed and need > body) or (compressed and need > LAZ_MAX_RATIO * body + 4096):
-        raise InputError(path, f"LAS header declares {n} points ({need} B) but the file holds "
-                               f"{max(body, 0)} B of point data")
+        raise InputError(
+            path,
+            f"LAS header declares {n} points ({need} B) but the file holds "
+            f"{max(body, 0)} B of point data",
+        )
     try:
         las = laspy.read(path)
-        out = {"points": np.stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)],
-                                  axis=1)}
+        out = {
+            "points": np.stack([np.asarray(las.x), np.asarray(las.y), np.asarray(las.z)], axis=1)
+        }
         if "intensity" in las.point_format.dimension_names:
             out["intensity"] = np.asarray(las.intensity)
     except Exception as exc:

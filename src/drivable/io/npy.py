@@ -21,16 +21,18 @@ def read(path: Path) -> dict:
             raise InputError(path, f"structured .npy must be 1-D, got shape {data.shape}")
         for key in ("x", "y", "z", "intensity", "ring"):
             if key in names and (data.dtype[key].kind not in "biuf" or data.dtype[key].shape):
-                raise InputError(path, f"field '{key}' must be scalar numbers, got "
-                                       f"{data.dtype[key]}")
+                raise InputError(
+                    path, f"field '{key}' must be scalar numbers, got {data.dtype[key]}"
+                )
         out = {"points": np.stack([data[k] for k in "xyz"], axis=1).astype(np.float64)}
         for key in ("intensity", "ring"):
             if key in names:
                 out[key] = data[key]
         return out
     if data.ndim != 2 or data.shape[1] not in (3, 4) or data.dtype.kind not in "biuf":
-        raise InputError(path, f"expected a numeric N x 3 or N x 4 array, got {data.dtype} "
-                               f"{data.shape}")
+        raise InputError(
+            path, f"expected a numeric N x 3 or N x 4 array, got {data.dtype} {data.shape}"
+        )
     out = {"points": data[:, :3].astype(np.float64)}
     if data.shape[1] == 4:
         out["intensity"] = data[:, 3]

@@ -46,8 +46,11 @@ def read_npy_stream(fh, available: int, source, name: str) -> np.ndarray:
     count = int(np.prod(shape, dtype=object))
     need = count * dtype.itemsize
     if need > available - header:
-        raise InputError(source, f"{name}: header declares shape {tuple(shape)} ({need} B) "
-                                 f"but the file holds {max(available - header, 0)} B")
+        raise InputError(
+            source,
+            f"{name}: header declares shape {tuple(shape)} ({need} B) "
+            f"but the file holds {max(available - header, 0)} B",
+        )
     buf = bytearray(need)
     try:
         got = 0
@@ -99,16 +102,23 @@ def read_npz(path: str | os.PathLike) -> dict:
         for info in infos:
             name = info.filename
             key = name[:-4] if name.endswith(".npy") else name
-            limit = info.compress_size * (1 if info.compress_type == zipfile.ZIP_STORED
-                                          else DEFLATE_MAX_RATIO) + 4096
+            limit = (
+                info.compress_size
+                * (1 if info.compress_type == zipfile.ZIP_STORED else DEFLATE_MAX_RATIO)
+                + 4096
+            )
             if info.file_size > limit:
-                raise InputError(path, f"member {name!r} claims {info.file_size} B from "
-                                       f"{info.compress_size} B: damaged")
+                raise InputError(
+                    path,
+                    f"member {name!r} claims {info.file_size} B from "
+                    f"{info.compress_size} B: damaged",
+                )
             try:
                 fh = zf.open(info)
             except Exception as exc:
-                raise InputError(path, f"member {name!r} cannot be opened ({_reason(exc)})") \
-                    from None
+                raise InputError(
+                    path, f"member {name!r} cannot be opened ({_reason(exc)})"
+                ) from None
             with fh:
                 out[key] = read_npy_stream(fh, info.file_size, path, f"array '{key}'")
     if not out:

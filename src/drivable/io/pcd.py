@@ -12,8 +12,18 @@ import numpy as np
 from ..errors import InputError
 
 _SIZES = {"I": (1, 2, 4, 8), "U": (1, 2, 4, 8), "F": (4, 8)}
-_HEADER_KEYS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT",
-                "POINTS", "DATA")
+_HEADER_KEYS = (
+    "VERSION",
+    "FIELDS",
+    "SIZE",
+    "TYPE",
+    "COUNT",
+    "WIDTH",
+    "HEIGHT",
+    "VIEWPOINT",
+    "POINTS",
+    "DATA",
+)
 LZF_MAX_RATIO = 100  # an LZF back-reference copies at most 264 bytes for 3: about 88:1
 
 
@@ -52,15 +62,19 @@ def check_header(path: Path, raw: bytes) -> dict:
     n = len(fields)
     counts = head.get("COUNT", ["1"] * n)
     if not (len(head["SIZE"]) == len(head["TYPE"]) == len(counts) == n):
-        raise InputError(path, f"PCD header lists {n} fields but {len(head['SIZE'])} sizes, "
-                               f"{len(head['TYPE'])} types and {len(counts)} counts")
+        raise InputError(
+            path,
+            f"PCD header lists {n} fields but {len(head['SIZE'])} sizes, "
+            f"{len(head['TYPE'])} types and {len(counts)} counts",
+        )
     sizes = [_int(path, "SIZE", w) for w in head["SIZE"]]
     counts = [_int(path, "COUNT", w) for w in counts]
     types = [t.upper() for t in head["TYPE"]]
     for f, t, sz, c in zip(fields, types, sizes, counts):
         if t not in _SIZES or sz not in _SIZES[t]:
-            raise InputError(path, f"PCD field {f!r} has TYPE {t} SIZE {sz}, which is not a "
-                                   "number type")
+            raise InputError(
+                path, f"PCD field {f!r} has TYPE {t} SIZE {sz}, which is not a number type"
+            )
         if c < 1:
             raise InputError(path, f"PCD field {f!r} has COUNT {c}")
     width = _int(path, "WIDTH", (head.get("WIDTH") or ["0"])[0])
@@ -73,18 +87,26 @@ def check_header(path: Path, raw: bytes) -> dict:
     body = len(raw) - pos
     if kind == "binary":
         if points * record != body:
-            raise InputError(path, f"PCD declares {points} points ({points * record} B) but its "
-                                   f"body holds {body} B")
+            raise InputError(
+                path,
+                f"PCD declares {points} points ({points * record} B) but its body holds {body} B",
+            )
     elif kind == "binary_compressed":
         if body < 8:
             raise InputError(path, "PCD compressed body is truncated")
-        packed, unpacked = struct.unpack("<II", raw[pos:pos + 8])
+        packed, unpacked = struct.unpack("<II", raw[pos : pos + 8])
         if unpacked != points * record:
-            raise InputError(path, f"PCD declares {points} points ({points * record} B) but its "
-                                   f"compressed body unpacks to {unpacked} B")
+            raise InputError(
+                path,
+                f"PCD declares {points} points ({points * record} B) but its "
+                f"compressed body unpacks to {unpacked} B",
+            )
         if packed > body - 8 or unpacked > LZF_MAX_RATIO * packed + 4096:
-            raise InputError(path, f"PCD compressed body claims {packed} B packed, {unpacked} B "
-                                   f"unpacked, in {body - 8} B: damaged")
+            raise InputError(
+                path,
+                f"PCD compressed body claims {packed} B packed, {unpacked} B "
+                f"unpacked, in {body - 8} B: damaged",
+            )
     elif kind == "ascii":
         lines = sum(1 for ln in raw[pos:].split(b"\n") if ln.strip())
         if lines != points:
@@ -116,8 +138,9 @@ def read(path: Path) -> dict:
         text = " ".join(str(exc).split())[:100]
         raise InputError(path, f"not a readable PCD file ({type(exc).__name__}: {text})") from None
     if out["points"].shape[0] != head["points"]:
-        raise InputError(path, f"PCD declares {head['points']} points but "
-                               f"{out['points'].shape[0]} were read")
+        raise InputError(
+            path, f"PCD declares {head['points']} points but {out['points'].shape[0]} were read"
+        )
     return out
 
 

@@ -16,10 +16,22 @@ import numpy as np
 from ..errors import InputError
 
 _TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
 _FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
 
@@ -31,7 +43,7 @@ def _parse_header(path: Path, raw: bytes):
     if end < 0:
         raise InputError(path, "not a PLY file (no 'end_header')")
     newline = raw.find(b"\n", end)
-    if newline < 0 or raw[end + len(b"end_header"):newline].strip():
+    if newline < 0 or raw[end + len(b"end_header") : newline].strip():
         raise InputError(path, "PLY 'end_header' is not followed by a line end")
     body_start = newline + 1
     fmt, elements = None, []
@@ -47,8 +59,9 @@ def _parse_header(path: Path, raw: bytes):
             try:
                 count = int(words[2])
             except ValueError:
-                raise InputError(path, f"PLY element {words[1]!r} count {words[2]!r} is not "
-                                       "a whole number") from None
+                raise InputError(
+                    path, f"PLY element {words[1]!r} count {words[2]!r} is not a whole number"
+                ) from None
             if count < 0:
                 raise InputError(path, f"PLY element {words[1]!r} has a negative count ({count})")
             elements.append((words[1], count, []))
@@ -60,8 +73,9 @@ def _parse_header(path: Path, raw: bytes):
             elif len(words) == 3 and words[1] in _TYPES:
                 elements[-1][2].append((words[2], _TYPES[words[1]]))
             else:
-                raise InputError(path, f"PLY property line '{line.strip()}' is not "
-                                       "'property TYPE NAME'")
+                raise InputError(
+                    path, f"PLY property line '{line.strip()}' is not 'property TYPE NAME'"
+                )
         else:
             raise InputError(path, f"PLY header line '{line.strip()[:40]}' is not understood")
     if fmt not in _FORMATS:
@@ -87,12 +101,20 @@ def read(path: Path) -> dict:
         if len(lines) < count or (only and len(lines) != count):
             raise InputError(path, f"PLY declares {count} vertices but has {len(lines)} lines")
         try:
-            table = np.loadtxt(io.BytesIO(b"\n".join(lines[:count])), dtype=np.float64,
-                               ndmin=2, usecols=range(len(names))) if count else \
-                np.zeros((0, len(names)))
+            table = (
+                np.loadtxt(
+                    io.BytesIO(b"\n".join(lines[:count])),
+                    dtype=np.float64,
+                    ndmin=2,
+                    usecols=range(len(names)),
+                )
+                if count
+                else np.zeros((0, len(names)))
+            )
         except ValueError:
-            raise InputError(path, "PLY ascii vertex lines are not all numbers, or have too "
-                                   "few values") from None
+            raise InputError(
+                path, "PLY ascii vertex lines are not all numbers, or have too few values"
+            ) from None
         if table.shape != (count, len(names)):
             raise InputError(path, "PLY ascii vertex lines have the wrong number of values")
         cols = {n: table[:, i] for i, n in enumerate(names)}
@@ -101,8 +123,9 @@ def read(path: Path) -> dict:
         need = dtype.itemsize * count
         have = len(raw) - body
         if have < need or (only and have != need):
-            raise InputError(path, f"PLY declares {count} vertices ({need} B) but its body "
-                                   f"holds {have} B")
+            raise InputError(
+                path, f"PLY declares {count} vertices ({need} B) but its body holds {have} B"
+            )
         rec = np.frombuffer(raw, dtype=dtype, count=count, offset=body)
         cols = {n: rec[n] for n in names}
     out = {"points": np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)}
@@ -114,8 +137,14 @@ def read(path: Path) -> dict:
 
 def write(path: Path, points: np.ndarray, *, labels=None, intensity=None) -> None:
     fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
-    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(points)}",
-              "property float x", "property float y", "property float z"]
+    header = [
+        "ply",
+        "format binary_little_endian 1.0",
+        f"element vertex {len(points)}",
+        "property float x",
+        "property float y",
+        "property float z",
+    ]
     if intensity is not None:
         fields.append(("intensity", "<f4"))
         header.append("property float intensity")

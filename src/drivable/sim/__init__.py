@@ -9,6 +9,15 @@ from .servo import ServoModel
 from .truth import Truth, read_truth, truth_path_for, write_truth
 
 __all__ = [
-    "HOKUYO_URG04LX", "LaserModel", "SCENES", "ServoModel", "Truth", "build_scene", "read_truth",
-    "scan_plan", "simulate_sweep", "truth_path_for", "write_truth",
+    "HOKUYO_URG04LX",
+    "LaserModel",
+    "SCENES",
+    "ServoModel",
+    "Truth",
+    "build_scene",
+    "read_truth",
+    "scan_plan",
+    "simulate_sweep",
+    "truth_path_for",
+    "write_truth",
 ]

@@ -11,15 +11,16 @@ from ..io._atomic import atomic_output_dir, write_json_atomic, write_npz_atomic
 from ..sweep import write_sweep
 from .scanner import drive_poses, simulate_calibration, simulate_drive, simulate_repeatability
 from .scenes import build_scene
-from .truth import CELL, write_truth, world_cell_truth
+from .truth import CELL, world_cell_truth, write_truth
 
 # the world truth of the course: 11 m x 11 m of 10 cm cells from (-1, -3)
 DRIVE_TRUTH_ORIGIN = (-1.0, -3.0)
 DRIVE_TRUTH_CELLS = 110
 
 
-def calibration_log(axis: str = "tilt", kind: str = "fit", *, seed: int = 0,
-                    spoil: float = 0.0) -> dict:
+def calibration_log(
+    axis: str = "tilt", kind: str = "fit", *, seed: int = 0, spoil: float = 0.0
+) -> dict:
     """A simulated calibration log (``kind`` fit: a PWM sweep, then a slow one; or
     repeatability, thesis 4.2.3) as the arrays of its ``.npz``."""
     if kind == "repeatability":
@@ -49,9 +50,15 @@ def write_drive_dataset(out: Path, *, seed: int = 0, sensor_height: float = 0.45
             write_sweep(tmp / f"sweep_{i:03d}.npz", sweep)
             write_truth(tmp / f"sweep_{i:03d}.truth.npz", truth)
         np.savetxt(tmp / "poses.txt", poses, fmt="%.6f", header="x y yaw (m, m, rad)")
-        write_npz_atomic(tmp / "world_truth.npz", {
-            "cell_labels": world_cell_truth(scene, origin, DRIVE_TRUTH_CELLS), "origin": origin,
-            "resolution": np.float64(CELL)})
-        write_json_atomic(tmp / "summary.json", {"kind": "simulated drive", "seed": seed,
-                                                 "sweeps": len(runs)})
+        write_npz_atomic(
+            tmp / "world_truth.npz",
+            {
+                "cell_labels": world_cell_truth(scene, origin, DRIVE_TRUTH_CELLS),
+                "origin": origin,
+                "resolution": np.float64(CELL),
+            },
+        )
+        write_json_atomic(
+            tmp / "summary.json", {"kind": "simulated drive", "seed": seed, "sweeps": len(runs)}
+        )
     return len(runs)

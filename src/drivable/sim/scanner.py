@@ -10,13 +10,20 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..geometry import (Joint, Mount, axis_rotation, beam_directions, chain_transforms,
-                        pan_tilt_mount, roll_tilt_mount)
+from ..geometry import (
+    Joint,
+    Mount,
+    axis_rotation,
+    beam_directions,
+    chain_transforms,
+    pan_tilt_mount,
+    roll_tilt_mount,
+)
 from ..sweep import Sweep
 from .raycast import cast
 from .scene import Scene
 from .servo import ROLL_SERVO, TILT_SERVO, ServoModel
-from .truth import Truth, label_hits, cell_truth
+from .truth import Truth, cell_truth, label_hits
 
 
 class LaserModel(BaseModel):
@@ -79,7 +86,7 @@ def _ranges_to_indices(start: np.ndarray, stop: np.ndarray) -> np.ndarray:
     return np.arange(total) + offsets
 
 
-def _scan_plane_candidates(origins_s, rot_s, laser: "LaserModel"):
+def _scan_plane_candidates(origins_s, rot_s, laser: LaserModel):
     """Broad phase: a box can only be hit by the scans whose plane passes within its bounding
     sphere, and within such a scan only by the beams inside the sphere's angular width."""
     n_beams = laser.n_beams
@@ -98,9 +105,13 @@ def _scan_plane_candidates(origins_s, rot_s, laser: "LaserModel"):
         # the sphere's circle in the scan plane, seen from the laser: its angular half-width
         circle = np.sqrt(np.maximum(box.radius**2 - dist_plane[scans] ** 2, 0.0))
         inside = in_plane <= circle + 1e-9
-        half = np.where(inside, np.pi, np.arcsin(np.clip(circle / np.maximum(in_plane, 1e-12), 0, 1)))
+        half = np.where(
+            inside, np.pi, np.arcsin(np.clip(circle / np.maximum(in_plane, 1e-12), 0, 1))
+        )
         centre = np.arctan2(v, u)
-        lo = np.floor((centre - half - laser.angle_min) / laser.angle_increment).astype(np.int64) - 1
+        lo = (
+            np.floor((centre - half - laser.angle_min) / laser.angle_increment).astype(np.int64) - 1
+        )
         hi = np.ceil((centre + half - laser.angle_min) / laser.angle_increment).astype(np.int64) + 2
         full = inside | (hi - lo >= n_beams)
         lo = np.where(full, 0, np.clip(lo, 0, n_beams))
@@ -110,6 +121,7 @@ def _scan_plane_candidates(origins_s, rot_s, laser: "LaserModel"):
         lo = np.where(wraps, 0, lo)
         hi = np.where(wraps, n_beams, hi)
         return _ranges_to_indices(scans * n_beams + lo, scans * n_beams + hi)
+
     return candidates
 
 
@@ -132,8 +144,11 @@ def simulate_sweep(
     """
     rng = np.random.default_rng(seed)
     if mount is None:
-        mount = pan_tilt_mount(sensor_height=sensor_height) if (isinstance(plan, str) and plan == "pan") \
+        mount = (
+            pan_tilt_mount(sensor_height=sensor_height)
+            if (isinstance(plan, str) and plan == "pan")
             else roll_tilt_mount(sensor_height=sensor_height)
+        )
     plan_deg = scan_plan(plan) if isinstance(plan, str) else np.asarray(plan, float)
     if servos is None:
         servos = (ROLL_SERVO, TILT_SERVO)
@@ -153,8 +168,9 @@ def simulate_sweep(
     n_scans, n_beams = plan_deg.shape[0], laser.n_beams
     dirs = beam_directions(rot_w, phi).reshape(-1, 3)
     origins = np.repeat(origins_s, n_beams, axis=0)
-    t, box, normal = cast(origins, dirs, scene.boxes,
-                          _scan_plane_candidates(origins_s, rot_w, laser))
+    t, box, normal = cast(
+        origins, dirs, scene.boxes, _scan_plane_candidates(origins_s, rot_w, laser)
+    )
 
     ranges, wild = _hokuyo_readings(t.reshape(n_scans, n_beams), laser, rng)
     hit_world = origins + dirs * np.where(np.isfinite(t), t, np.nan)[:, None]
@@ -173,16 +189,33 @@ def simulate_sweep(
     cell_labels, cell_origin, cell_res = cell_truth(scene, sensor, world_rot, max_slope_deg)
 
     sweep = Sweep(
-        ranges.astype(np.float32), laser.angle_min, laser.angle_increment, mount,
-        np.radians(commanded), pwm, laser.range_min, laser.range_max,
-        np.arange(n_scans) * 0.1, source=f"simulated {scene.name}",
+        ranges.astype(np.float32),
+        laser.angle_min,
+        laser.angle_increment,
+        mount,
+        np.radians(commanded),
+        pwm,
+        laser.range_min,
+        laser.range_max,
+        np.arange(n_scans) * 0.1,
+        source=f"simulated {scene.name}",
     )
     truth = Truth(
-        labels=labels.astype(np.uint8), points=points, surface=box.reshape(n_scans, n_beams),
-        true_joints=np.radians(real), cell_labels=cell_labels, cell_origin=cell_origin,
-        cell_resolution=cell_res, cliff_edges=edges_c, cliff_normals=normals_c,
-        surface_names=[b.name for b in scene.boxes], surface_roles=[b.role for b in scene.boxes],
-        scene=scene.name, seed=seed, sensor_height=sensor_height, max_slope_deg=max_slope_deg,
+        labels=labels.astype(np.uint8),
+        points=points,
+        surface=box.reshape(n_scans, n_beams),
+        true_joints=np.radians(real),
+        cell_labels=cell_labels,
+        cell_origin=cell_origin,
+        cell_resolution=cell_res,
+        cliff_edges=edges_c,
+        cliff_normals=normals_c,
+        surface_names=[b.name for b in scene.boxes],
+        surface_roles=[b.role for b in scene.boxes],
+        scene=scene.name,
+        seed=seed,
+        sensor_height=sensor_height,
+        max_slope_deg=max_slope_deg,
     )
     return sweep, truth
 
@@ -214,12 +247,15 @@ def _apply_mixed_pixels(ranges, t, laser: LaserModel, rng) -> np.ndarray:
     mix = jump & (rng.random(t.shape) < laser.mixed_pixel_rate)
     s_idx, b_idx = np.nonzero(mix)
     w = rng.uniform(0.2, 0.8, size=s_idx.size)
-    ranges[s_idx, b_idx] = np.round((w * t[s_idx, b_idx] + (1 - w) * t[s_idx, b_idx - 1]) * 1000) / 1000
+    ranges[s_idx, b_idx] = (
+        np.round((w * t[s_idx, b_idx] + (1 - w) * t[s_idx, b_idx - 1]) * 1000) / 1000
+    )
     return mix
 
 
-def _floor_scans(angles_deg: np.ndarray, axis: str, axis_height: float, radius: float,
-                 laser: LaserModel, rng) -> np.ndarray:
+def _floor_scans(
+    angles_deg: np.ndarray, axis: str, axis_height: float, radius: float, laser: LaserModel, rng
+) -> np.ndarray:
     """URG-04LX scans of a flat floor ``axis_height`` below the servo axis, the laser
     ``radius`` above it, the servo at each of ``angles_deg``."""
     phi = laser.beam_angles
@@ -236,10 +272,15 @@ def _floor_scans(angles_deg: np.ndarray, axis: str, axis_height: float, radius: 
 
 def _log_arrays(pwm, ranges, laser: LaserModel, axis: str, axis_height: float, radius: float):
     """The keys every calibration log has (DESIGN.md "Calibration log")."""
-    return {"pwm": np.asarray(pwm, np.int64), "ranges": np.asarray(ranges, np.float32),
-            "angle_min": np.float64(laser.angle_min),
-            "angle_increment": np.float64(laser.angle_increment), "axis": np.array(axis),
-            "axis_height": np.float64(axis_height), "radius": np.float64(radius)}
+    return {
+        "pwm": np.asarray(pwm, np.int64),
+        "ranges": np.asarray(ranges, np.float32),
+        "angle_min": np.float64(laser.angle_min),
+        "angle_increment": np.float64(laser.angle_increment),
+        "axis": np.array(axis),
+        "axis_height": np.float64(axis_height),
+        "radius": np.float64(radius),
+    }
 
 
 def simulate_calibration(
@@ -277,7 +318,9 @@ def simulate_calibration(
     ranges = _floor_scans(real, axis, axis_height, radius, laser, rng)
     phi = laser.beam_angles
     n_spoiled = int(round(spoil_share * pwm.size))
-    spoiled = rng.choice(pwm.size, size=n_spoiled, replace=False) if n_spoiled else np.array([], int)
+    spoiled = (
+        rng.choice(pwm.size, size=n_spoiled, replace=False) if n_spoiled else np.array([], int)
+    )
     centre = int(np.argmin(np.abs(phi - (0.0 if axis == "tilt" else -np.pi / 2))))
     for k in spoiled:  # an object 40-80 % of the way to the floor over a dozen beams
         rows = slice(k * repeats, (k + 1) * repeats)
@@ -336,5 +379,6 @@ def drive_poses(n: int = 6, step: float = 1.0) -> np.ndarray:
 
 def simulate_drive(scene: Scene, poses: np.ndarray, *, seed: int = 0, **kw) -> list:
     """One sweep (and its truth) at each pose: a drive through ``scene``."""
-    return [simulate_sweep(scene, robot_pose=tuple(p), seed=seed + i, **kw)
-            for i, p in enumerate(poses)]
+    return [
+        simulate_sweep(scene, robot_pose=tuple(p), seed=seed + i, **kw) for i, p in enumerate(poses)
+    ]

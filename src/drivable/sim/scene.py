@@ -10,14 +10,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import axis_rotation
+
 # What the robot can do with a surface (the truth of thesis 3.4's scenarios):
-GROUND = "ground"        # top drivable (floor, reachable platform); sides obstacle
-RAMP = "ramp"            # top drivable when not steeper than max_slope; sides obstacle
-OBSTACLE = "obstacle"    # every face an obstacle (posts, bars, walls, boxes)
-LOWER = "lower"          # ground below a drop the robot cannot reach: truth left out
+GROUND = "ground"  # top drivable (floor, reachable platform); sides obstacle
+RAMP = "ramp"  # top drivable when not steeper than max_slope; sides obstacle
+OBSTACLE = "obstacle"  # every face an obstacle (posts, bars, walls, boxes)
+LOWER = "lower"  # ground below a drop the robot cannot reach: truth left out
 GAP_FLOOR = "gap_floor"  # what the laser sees through the gaps of a slotted floor: left out
-PIT = "pit"              # bottom and walls of a hole: obstacle
-SLAT = "slat"            # a plank of a slotted floor: top drivable, sides inside the gaps left out
+PIT = "pit"  # bottom and walls of a hole: obstacle
+SLAT = "slat"  # a plank of a slotted floor: top drivable, sides inside the gaps left out
 ROLES = (GROUND, RAMP, OBSTACLE, LOWER, GAP_FLOOR, PIT, SLAT)
 
 
@@ -33,7 +34,7 @@ class Box:
     name: str
 
     @classmethod
-    def aligned(cls, lo, hi, role: str, name: str, yaw: float = 0.0) -> "Box":
+    def aligned(cls, lo, hi, role: str, name: str, yaw: float = 0.0) -> Box:
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         return cls((lo + hi) / 2, (hi - lo) / 2, axis_rotation("z", yaw), role, name)
 

@@ -30,20 +30,39 @@ def _walls(x0=-1.0, x1=5.0, y0=-4.0, y1=4.0, height=0.8, z0=-1.0) -> list[Box]:
     ]
 
 
-def stepfield(rng: np.random.Generator, x0: float, y0: float, nx: int = 8, ny: int = 8,
-              post: float = 0.10, h_lo: float = 0.05, h_hi: float = 0.30) -> list[Box]:
+def stepfield(
+    rng: np.random.Generator,
+    x0: float,
+    y0: float,
+    nx: int = 8,
+    ny: int = 8,
+    post: float = 0.10,
+    h_lo: float = 0.05,
+    h_hi: float = 0.30,
+) -> list[Box]:
     """Square posts of random heights side by side, as in thesis Fig. 3.4."""
     heights = rng.uniform(h_lo, h_hi, size=(nx, ny))
     return [
-        Box.aligned((x0 + i * post, y0 + j * post, 0.0),
-                    (x0 + (i + 1) * post, y0 + (j + 1) * post, heights[i, j]),
-                    OBSTACLE, f"post_{i}_{j}")
-        for i in range(nx) for j in range(ny)
+        Box.aligned(
+            (x0 + i * post, y0 + j * post, 0.0),
+            (x0 + (i + 1) * post, y0 + (j + 1) * post, heights[i, j]),
+            OBSTACLE,
+            f"post_{i}_{j}",
+        )
+        for i in range(nx)
+        for j in range(ny)
     ]
 
 
-def ramp(x0: float, y0: float, y1: float, slope_deg: float, length: float,
-         platform: float = 0.6, name: str = "ramp") -> list[Box]:
+def ramp(
+    x0: float,
+    y0: float,
+    y1: float,
+    slope_deg: float,
+    length: float,
+    platform: float = 0.6,
+    name: str = "ramp",
+) -> list[Box]:
     """A pitched slab from the floor at x0 up along +x, and the platform it leads onto.
     Their open sides are drops: see :func:`ramp_edges`."""
     a = np.radians(slope_deg)
@@ -58,21 +77,29 @@ def ramp(x0: float, y0: float, y1: float, slope_deg: float, length: float,
     slab = Box(centre, np.array([length / 2, (y1 - y0) / 2, t / 2]), rot, RAMP, name)
     boxes = [slab]
     if platform > 0:
-        boxes.append(Box.aligned((x0 + run, y0, 0.0), (x0 + run + platform, y1, rise),
-                                 GROUND if slope_deg <= 45 else OBSTACLE, f"{name}_platform"))
+        boxes.append(
+            Box.aligned(
+                (x0 + run, y0, 0.0),
+                (x0 + run + platform, y1, rise),
+                GROUND if slope_deg <= 45 else OBSTACLE,
+                f"{name}_platform",
+            )
+        )
     return boxes
 
 
-def ramp_edges(x0: float, y0: float, y1: float, slope_deg: float, length: float,
-               platform: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
+def ramp_edges(
+    x0: float, y0: float, y1: float, slope_deg: float, length: float, platform: float = 0.6
+) -> tuple[np.ndarray, np.ndarray]:
     """Drop edges of a ramp and its platform (sides and far end), with near-side normals."""
     a = np.radians(slope_deg)
     x_top = x0 + length * np.cos(a)
     x_end = x_top + platform
     # only where the drop exceeds a step: from a tenth of the ramp on
     x_from = x0 + 0.3 * length * np.cos(a)
-    edges = np.array([[[x_from, y0], [x_end, y0]], [[x_from, y1], [x_end, y1]],
-                      [[x_end, y0], [x_end, y1]]])
+    edges = np.array(
+        [[[x_from, y0], [x_end, y0]], [[x_from, y1], [x_end, y1]], [[x_end, y0], [x_end, y1]]]
+    )
     normals = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0]])
     return edges, normals
 
@@ -82,28 +109,39 @@ def _scene_floor(rng):
 
 
 def _scene_stepfield(rng):
-    return Scene("stepfield", "an 8 x 8 stepfield of 10 cm posts, 5-30 cm high, 1.2 m ahead",
-                 [_floor(), *_walls(), *stepfield(rng, 1.2, -0.4)])
+    return Scene(
+        "stepfield",
+        "an 8 x 8 stepfield of 10 cm posts, 5-30 cm high, 1.2 m ahead",
+        [_floor(), *_walls(), *stepfield(rng, 1.2, -0.4)],
+    )
 
 
 def _scene_ramp(slope):
     def build(rng):
-        return Scene(f"ramp{slope}", f"a {slope} deg ramp 1.2 m ahead onto a platform",
-                     [_floor(), *_walls(), *ramp(1.2, -0.6, 0.6, slope, 1.0)],
-                     *ramp_edges(1.2, -0.6, 0.6, slope, 1.0))
+        return Scene(
+            f"ramp{slope}",
+            f"a {slope} deg ramp 1.2 m ahead onto a platform",
+            [_floor(), *_walls(), *ramp(1.2, -0.6, 0.6, slope, 1.0)],
+            *ramp_edges(1.2, -0.6, 0.6, slope, 1.0),
+        )
+
     return build
 
 
 def _scene_bar(rng):
     bar = Box.aligned((1.5, -1.0, 0.0), (1.55, 1.0, 0.08), OBSTACLE, "bar")
-    return Scene("bar", "an 8 cm high, 5 cm wide bar screwed to the floor 1.5 m ahead "
-                 "(thesis Fig. 4.7)", [_floor(), *_walls(), bar])
+    return Scene(
+        "bar",
+        "an 8 cm high, 5 cm wide bar screwed to the floor 1.5 m ahead (thesis Fig. 4.7)",
+        [_floor(), *_walls(), bar],
+    )
 
 
 def _scene_box(rng):
     box = Box.aligned((1.5, -0.3, 0.0), (1.9, 0.3, 0.30), OBSTACLE, "box", yaw=0.3)
-    return Scene("box", "a 40 x 60 x 30 cm box 1.5 m ahead, turned 17 deg",
-                 [_floor(), *_walls(), box])
+    return Scene(
+        "box", "a 40 x 60 x 30 cm box 1.5 m ahead, turned 17 deg", [_floor(), *_walls(), box]
+    )
 
 
 def _scene_wall(rng):
@@ -113,24 +151,39 @@ def _scene_wall(rng):
 
 def _scene_cliff(rng):
     edge_x = 2.0
-    boxes = [_floor(x1=edge_x), _floor(x0=edge_x, z=-0.6, role=LOWER, name="lower_floor"),
-             *_walls(z0=-1.0)]
+    boxes = [
+        _floor(x1=edge_x),
+        _floor(x0=edge_x, z=-0.6, role=LOWER, name="lower_floor"),
+        *_walls(z0=-1.0),
+    ]
     edges = np.array([[[edge_x, -4.0], [edge_x, 4.0]]])
-    return Scene("cliff", "the floor ends 2 m ahead and drops 60 cm (thesis Fig. 3.6)",
-                 boxes, edges, np.array([[-1.0, 0.0]]))
+    return Scene(
+        "cliff",
+        "the floor ends 2 m ahead and drops 60 cm (thesis Fig. 3.6)",
+        boxes,
+        edges,
+        np.array([[-1.0, 0.0]]),
+    )
 
 
 def _scene_hole(rng):
     hx0, hx1, hy0, hy1 = 1.5, 2.1, -0.4, 0.4
     boxes = [
-        _floor(x1=hx0, name="floor_near"), _floor(x0=hx1, name="floor_far"),
+        _floor(x1=hx0, name="floor_near"),
+        _floor(x0=hx1, name="floor_far"),
         _floor(x0=hx0, x1=hx1, y1=hy0, name="floor_right"),
         _floor(x0=hx0, x1=hx1, y0=hy1, name="floor_left"),
         Box.aligned((hx0, hy0, -0.55), (hx1, hy1, -0.5), PIT, "hole_bottom"),
         *_walls(),
     ]
-    edges = np.array([[[hx0, hy0], [hx0, hy1]], [[hx1, hy0], [hx1, hy1]],
-                      [[hx0, hy0], [hx1, hy0]], [[hx0, hy1], [hx1, hy1]]])
+    edges = np.array(
+        [
+            [[hx0, hy0], [hx0, hy1]],
+            [[hx1, hy0], [hx1, hy1]],
+            [[hx0, hy0], [hx1, hy0]],
+            [[hx0, hy1], [hx1, hy1]],
+        ]
+    )
     normals = np.array([[-1.0, 0], [1.0, 0], [0, -1.0], [0, 1.0]])
     return Scene("hole", "a 60 x 80 cm hole, 50 cm deep, 1.5 m ahead", boxes, edges, normals)
 
@@ -141,25 +194,44 @@ def _scene_stairs(rng):
     for k in range(1, 6):
         x0 = edge_x + (k - 1) * step_run
         x1 = 5.0 if k == 5 else x0 + step_run
-        boxes.append(Box.aligned((x0, -4.0, -k * step_rise - FLOOR_THICKNESS), (x1, 4.0, -k * step_rise),
-                                 LOWER, f"step_{k}"))
+        boxes.append(
+            Box.aligned(
+                (x0, -4.0, -k * step_rise - FLOOR_THICKNESS),
+                (x1, 4.0, -k * step_rise),
+                LOWER,
+                f"step_{k}",
+            )
+        )
     edges = np.array([[[edge_x, -4.0], [edge_x, 4.0]]])
-    return Scene("stairs", "descending stairs 1.8 m ahead: 18 cm steps, 28 cm deep",
-                 boxes, edges, np.array([[-1.0, 0.0]]))
+    return Scene(
+        "stairs",
+        "descending stairs 1.8 m ahead: 18 cm steps, 28 cm deep",
+        boxes,
+        edges,
+        np.array([[-1.0, 0.0]]),
+    )
 
 
 def _scene_slotted(rng):
-    boxes = [Box.aligned((-1.0, -4.0, -0.35), (5.0, 4.0, -0.30), GAP_FLOOR, "under_floor"),
-             _floor(x1=1.0, name="floor_near"), *_walls(z0=-1.0)]
+    boxes = [
+        Box.aligned((-1.0, -4.0, -0.35), (5.0, 4.0, -0.30), GAP_FLOOR, "under_floor"),
+        _floor(x1=1.0, name="floor_near"),
+        *_walls(z0=-1.0),
+    ]
     x, k = 1.0, 0
     while x < 5.0:
         plank = 0.20
-        boxes.append(Box.aligned((x + 0.02, -4.0, -FLOOR_THICKNESS),
-                                 (min(x + 0.02 + plank, 5.0), 4.0, 0.0), SLAT, f"plank_{k}"))
+        boxes.append(
+            Box.aligned(
+                (x + 0.02, -4.0, -FLOOR_THICKNESS),
+                (min(x + 0.02 + plank, 5.0), 4.0, 0.0),
+                SLAT,
+                f"plank_{k}",
+            )
+        )
         x += 0.02 + plank
         k += 1
-    return Scene("slotted", "a floor of 20 cm planks with 2 cm gaps from 1 m on, drivable",
-                 boxes)
+    return Scene("slotted", "a floor of 20 cm planks with 2 cm gaps from 1 m on, drivable", boxes)
 
 
 def _scene_arena(rng):
@@ -176,22 +248,36 @@ def _scene_arena(rng):
     r_edges, r_normals = ramp_edges(1.1, -1.6, -0.8, 15.0, 1.0, platform=0.5)
     edges = np.concatenate([[[[edge_x, -4.0], [edge_x, 4.0]]], r_edges])
     normals = np.concatenate([[[-1.0, 0.0]], r_normals])
-    return Scene("arena", "the default: a stepfield, a 15 deg ramp, a bar and a cliff 3 m ahead",
-                 boxes, edges, normals)
+    return Scene(
+        "arena",
+        "the default: a stepfield, a 15 deg ramp, a bar and a cliff 3 m ahead",
+        boxes,
+        edges,
+        normals,
+    )
 
 
 def _scene_course(rng):
     """A 10 m course for a drive: a clear lane along y = 0 between obstacles."""
     x0, x1, y0, y1 = -1.0, 10.0, -3.0, 3.0
-    boxes = [_floor(x0, x1, y0, y1), *_walls(x0, x1, y0, y1),
-             *stepfield(rng, 2.0, 0.8, nx=5, ny=5),
-             Box.aligned((3.5, -1.6, 0.0), (3.55, -0.6, 0.08), OBSTACLE, "bar"),
-             Box.aligned((5.0, 0.7, 0.0), (5.5, 1.3, 0.30), OBSTACLE, "box", yaw=0.2),
-             *ramp(6.0, -1.8, -1.0, 15.0, 1.0, platform=0.5),
-             Box.aligned((7.8, 0.8, 0.0), (8.4, 0.85, 0.6), OBSTACLE, "inner_wall")]
+    boxes = [
+        _floor(x0, x1, y0, y1),
+        *_walls(x0, x1, y0, y1),
+        *stepfield(rng, 2.0, 0.8, nx=5, ny=5),
+        Box.aligned((3.5, -1.6, 0.0), (3.55, -0.6, 0.08), OBSTACLE, "bar"),
+        Box.aligned((5.0, 0.7, 0.0), (5.5, 1.3, 0.30), OBSTACLE, "box", yaw=0.2),
+        *ramp(6.0, -1.8, -1.0, 15.0, 1.0, platform=0.5),
+        Box.aligned((7.8, 0.8, 0.0), (8.4, 0.85, 0.6), OBSTACLE, "inner_wall"),
+    ]
     edges, normals = ramp_edges(6.0, -1.8, -1.0, 15.0, 1.0, platform=0.5)
-    return Scene("course", "a 10 m course with a stepfield, a bar, a box, a ramp and a wall "
-                 "beside a clear lane, for `simulate drive`", boxes, edges, normals)
+    return Scene(
+        "course",
+        "a 10 m course with a stepfield, a bar, a box, a ramp and a wall "
+        "beside a clear lane, for `simulate drive`",
+        boxes,
+        edges,
+        normals,
+    )
 
 
 SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
@@ -215,5 +301,6 @@ def build_scene(name: str, seed: int = 0) -> Scene:
     if name not in SCENES:
         raise KeyError(name)
     scene = SCENES[name](np.random.default_rng(seed))
-    return Scene(scene.name, scene.description, scene.boxes, scene.cliff_edges,
-                 scene.cliff_normals, seed)
+    return Scene(
+        scene.name, scene.description, scene.boxes, scene.cliff_edges, scene.cliff_normals, seed
+    )

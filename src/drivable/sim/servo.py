@@ -39,8 +39,9 @@ class ServoModel(BaseModel):
         """The angle a command asks for, ``alpha = (p - b) / m`` (eq. 3.5 inverted)."""
         return (np.asarray(ticks, float) - self.offset_ticks) / self.ticks_per_degree
 
-    def run(self, commands: np.ndarray, rng: np.random.Generator,
-            start_ticks: float | None = None) -> np.ndarray:
+    def run(
+        self, commands: np.ndarray, rng: np.random.Generator, start_ticks: float | None = None
+    ) -> np.ndarray:
         """Real angles (deg) after each command of a sequence, in order.
 
         The servo remembers the command it last moved to; a new command closer than the dead
@@ -56,8 +57,11 @@ class ServoModel(BaseModel):
             if abs(c - ref) >= self.deadband_ticks:
                 last_dir = float(np.sign(c - ref))
                 ref = float(c)
-                pos = float(self.angle_deg(c)) - last_dir * self.settle_bias_deg \
+                pos = (
+                    float(self.angle_deg(c))
+                    - last_dir * self.settle_bias_deg
                     + rng.normal(0.0, self.settle_std_deg)
+                )
             real[i] = pos + rng.normal(0.0, self.jitter_std_deg)
         return real
 

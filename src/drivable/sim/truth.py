@@ -15,17 +15,17 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..labels import Label
 from ..io._atomic import write_npz_atomic
 from ..io.npz import read_npz
+from ..labels import Label
 from .raycast import cast
 from .scene import GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Scene
 
 AMBIGUOUS_BAND = 0.10  # m around obstacle footprints where truth is left out
-EDGE_BAND = 0.10       # m of floor before a drop that count as its edge (obstacle)
-CELL = 0.10            # m, truth grid resolution (thesis 3.4.1)
-CELL_SAMPLES = 4       # per cell and axis
-TRUTH_EXTENT = 4.0     # m around the sensor
+EDGE_BAND = 0.10  # m of floor before a drop that count as its edge (obstacle)
+CELL = 0.10  # m, truth grid resolution (thesis 3.4.1)
+CELL_SAMPLES = 4  # per cell and axis
+TRUTH_EXTENT = 4.0  # m around the sensor
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,8 +70,9 @@ def _surface_labels(scene: Scene, box: np.ndarray, normal: np.ndarray, max_slope
     return out, (role == GROUND) | (role == RAMP) | (role == SLAT)
 
 
-def _near_obstacle(scene: Scene, xy: np.ndarray, band: float,
-                   exclude: np.ndarray | None = None) -> np.ndarray:
+def _near_obstacle(
+    scene: Scene, xy: np.ndarray, band: float, exclude: np.ndarray | None = None
+) -> np.ndarray:
     """Points within ``band`` (xy) of the footprint of an obstacle or of a ramp (whose sides
     are obstacles); ``exclude [N]`` names each point's own box, which does not count."""
     near = np.zeros(xy.shape[0], bool)
@@ -79,8 +80,9 @@ def _near_obstacle(scene: Scene, xy: np.ndarray, band: float,
         if b.role not in (OBSTACLE, RAMP):
             continue
         reach = np.hypot(*b.half[:2]) + band  # cheap circle test before the exact distance
-        cand = np.flatnonzero((np.abs(xy[:, 0] - b.center[0]) <= reach)
-                              & (np.abs(xy[:, 1] - b.center[1]) <= reach))
+        cand = np.flatnonzero(
+            (np.abs(xy[:, 0] - b.center[0]) <= reach) & (np.abs(xy[:, 1] - b.center[1]) <= reach)
+        )
         if exclude is not None:
             cand = cand[exclude[cand] != k]
         if cand.size:
@@ -110,8 +112,9 @@ def _near_edge(scene: Scene, xy: np.ndarray, band: float) -> np.ndarray:
     return near
 
 
-def label_hits(scene: Scene, hits: np.ndarray, box: np.ndarray, normal: np.ndarray,
-               max_slope_deg: float) -> tuple[np.ndarray, np.ndarray]:
+def label_hits(
+    scene: Scene, hits: np.ndarray, box: np.ndarray, normal: np.ndarray, max_slope_deg: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Truth label per ray hit (world points ``[N, 3]``, NaN where none), and the mask of
     drivable hits left out for lying within the band around an obstacle."""
     labels, on_ground = _surface_labels(scene, box, normal, max_slope_deg)
@@ -122,10 +125,12 @@ def label_hits(scene: Scene, hits: np.ndarray, box: np.ndarray, normal: np.ndarr
     near = np.zeros(labels.shape, bool)
     own = box[drivable]
     # a ramp's own top is no ambiguity, nor the platform it leads onto
-    ramp_parts = np.array([b.role == RAMP or b.name.endswith("_platform") for b in scene.boxes]
-                          + [False])
-    near[drivable] = _near_obstacle(scene, xy, AMBIGUOUS_BAND,
-                                    exclude=np.where(ramp_parts[own], _ramp_of(scene, own), own))
+    ramp_parts = np.array(
+        [b.role == RAMP or b.name.endswith("_platform") for b in scene.boxes] + [False]
+    )
+    near[drivable] = _near_obstacle(
+        scene, xy, AMBIGUOUS_BAND, exclude=np.where(ramp_parts[own], _ramp_of(scene, own), own)
+    )
     edge = np.zeros(labels.shape, bool)
     edge[drivable] = _near_edge(scene, xy, EDGE_BAND)
     labels[near] = 0
@@ -133,9 +138,17 @@ def label_hits(scene: Scene, hits: np.ndarray, box: np.ndarray, normal: np.ndarr
     return labels, near
 
 
-def cell_truth(scene: Scene, sensor: np.ndarray, world_rot: np.ndarray, max_slope_deg: float,
-               extent: float = TRUTH_EXTENT, cell: float = CELL, samples: int = CELL_SAMPLES,
-               origin=None, n: int | None = None):
+def cell_truth(
+    scene: Scene,
+    sensor: np.ndarray,
+    world_rot: np.ndarray,
+    max_slope_deg: float,
+    extent: float = TRUTH_EXTENT,
+    cell: float = CELL,
+    samples: int = CELL_SAMPLES,
+    origin=None,
+    n: int | None = None,
+):
     """Truth per grid cell in the cloud frame (cells aligned with the robot's axes): vertical
     rays at ``samples x samples`` points per cell find the top surface. A cell is obstacle if
     any sample is, drivable if at least half are and none is near an obstacle, else 0.
@@ -183,11 +196,13 @@ def cell_truth(scene: Scene, sensor: np.ndarray, world_rot: np.ndarray, max_slop
     return cells, origin, cell
 
 
-def world_cell_truth(scene: Scene, origin, n: int, max_slope_deg: float = 20.0,
-                     cell: float = CELL) -> np.ndarray:
+def world_cell_truth(
+    scene: Scene, origin, n: int, max_slope_deg: float = 20.0, cell: float = CELL
+) -> np.ndarray:
     """Truth cells ``[n, n]`` of the scene's own frame, lower-left corner at ``origin``."""
-    cells, _, _ = cell_truth(scene, np.zeros(3), np.eye(3), max_slope_deg, cell=cell,
-                             origin=origin, n=n)
+    cells, _, _ = cell_truth(
+        scene, np.zeros(3), np.eye(3), max_slope_deg, cell=cell, origin=origin, n=n
+    )
     return cells
 
 
@@ -201,16 +216,29 @@ def truth_path_for(sweep_path: str | os.PathLike) -> Path:
 
 
 def write_truth(path: str | os.PathLike, truth: Truth) -> Path:
-    meta = {"scene": truth.scene, "seed": truth.seed, "sensor_height": truth.sensor_height,
-            "max_slope_deg": truth.max_slope_deg, "surface_names": truth.surface_names,
-            "surface_roles": truth.surface_roles}
-    write_npz_atomic(Path(path), {
-        "labels": truth.labels, "points": truth.points, "surface": truth.surface.astype(np.int32),
-        "true_joints": truth.true_joints, "cell_labels": truth.cell_labels,
-        "cell_origin": truth.cell_origin, "cell_resolution": np.float64(truth.cell_resolution),
-        "cliff_edges": truth.cliff_edges, "cliff_normals": truth.cliff_normals,
-        "meta": np.array(json.dumps(meta)),
-    })
+    meta = {
+        "scene": truth.scene,
+        "seed": truth.seed,
+        "sensor_height": truth.sensor_height,
+        "max_slope_deg": truth.max_slope_deg,
+        "surface_names": truth.surface_names,
+        "surface_roles": truth.surface_roles,
+    }
+    write_npz_atomic(
+        Path(path),
+        {
+            "labels": truth.labels,
+            "points": truth.points,
+            "surface": truth.surface.astype(np.int32),
+            "true_joints": truth.true_joints,
+            "cell_labels": truth.cell_labels,
+            "cell_origin": truth.cell_origin,
+            "cell_resolution": np.float64(truth.cell_resolution),
+            "cliff_edges": truth.cliff_edges,
+            "cliff_normals": truth.cliff_normals,
+            "meta": np.array(json.dumps(meta)),
+        },
+    )
     return Path(path)
 
 
@@ -219,10 +247,22 @@ def read_truth(path: str | os.PathLike) -> Truth:
     d = read_npz(path)
     try:
         meta = json.loads(str(d["meta"]))
-        return Truth(d["labels"], d["points"], d["surface"], d["true_joints"], d["cell_labels"],
-                     d["cell_origin"], float(d["cell_resolution"]), d["cliff_edges"],
-                     d["cliff_normals"], meta["surface_names"], meta["surface_roles"],
-                     meta["scene"], int(meta["seed"]), float(meta["sensor_height"]),
-                     float(meta["max_slope_deg"]))
+        return Truth(
+            d["labels"],
+            d["points"],
+            d["surface"],
+            d["true_joints"],
+            d["cell_labels"],
+            d["cell_origin"],
+            float(d["cell_resolution"]),
+            d["cliff_edges"],
+            d["cliff_normals"],
+            meta["surface_names"],
+            meta["surface_roles"],
+            meta["scene"],
+            int(meta["seed"]),
+            float(meta["sensor_height"]),
+            float(meta["max_slope_deg"]),
+        )
     except (KeyError, ValueError, json.JSONDecodeError) as exc:
         raise InputError(path, f"not a drivable truth file ({type(exc).__name__}: {exc})") from None
