@@ -90,3 +90,18 @@ def test_page_draws_in_headless_chromium(demo_dir, tmp_path):
         assert green[:, :900].sum() > 1000
     finally:
         server.shutdown()
+
+
+def test_bundle_matches_its_recorded_inputs():
+    """web/bundle.sha256 records the sources, the pinned lockfile and the bundle built from
+    them (web/rebuild-check.sh rebuilds and compares); any edit to one without the others
+    fails here."""
+    import hashlib
+
+    root = Path(__file__).resolve().parents[1]
+    lines = (root / "web" / "bundle.sha256").read_text().split("\n")
+    recorded = dict(reversed(line.split()) for line in lines if line.strip())
+    assert set(recorded) == {"web/package.json", "web/package-lock.json", "web/src/viewer.js",
+                             "src/drivable/web/viewer.js"}
+    for rel, digest in recorded.items():
+        assert hashlib.sha256((root / rel).read_bytes()).hexdigest() == digest, rel
