@@ -174,3 +174,24 @@ def test_warning_when_the_plan_steps_under_the_dead_band(tmp_path):
         )
         assert res.exit_code == 0, res.output
         assert ("smaller than its dead band" in res.output) == warned
+
+
+def test_repeatability_command_against_the_true_angles(tmp_path):
+    """`drivable calibrate repeatability`: one row per series; each series' mean angle is the
+    mean of the simulator's true servo angles within the laser's resolution, and the spread
+    grows from standing still to random starts as in thesis 4.2.3."""
+    from helpers import run_cli
+
+    log = simulate_repeatability(seed=4)
+    write_npz_atomic(tmp_path / "rep.npz", log)
+    code, out, err = run_cli("calibrate", "repeatability", tmp_path / "rep.npz", "--out",
+                             tmp_path / "rows.json")
+    assert code == 0, err
+    rows = json.loads((tmp_path / "rows.json").read_text())
+    names = list(dict.fromkeys(log["series"].tolist()))
+    assert [r["series"] for r in rows] == names and all(r["scans"] == 200 for r in rows)
+    for r in rows:
+        true = log["true_angles_deg"][log["series"] == r["series"]]
+        assert abs(r["mean_deg"] - true.mean()) < 0.1, r
+        assert r["series"] in out
+    assert rows[0]["std_deg"] < rows[2]["std_deg"]

@@ -142,3 +142,97 @@ def test_between_observed_fills_gaps_not_the_land_beyond():
     count[0, [0, 2, 3]] = 5
     out = between_observed(count, gap=2)
     assert out[0].tolist() == [True, True, True, True, False, False, False, False]
+
+
+def test_fuse_cells_by_hand():
+    """One row of cells seen from the left: a step up beyond max_step cuts the flood, a
+    steep plane and a depth edge are obstacles, an empty cell between seen ones is not."""
+    from drivable.classify.fused import fuse_cells
+
+    d, o, u = Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN
+    pca = np.array([[d, d, d, d, d, d, d, o]], np.uint8)
+    slope = np.array([[0, 0, 0, 30, 0, 0, 0, np.nan]], float)
+    ground = np.array([[0.0, 0.01, 0.02, 0.03, 0.02, 0.10, 0.10, np.nan]])
+    count = np.array([[9, 9, 9, 9, 9, 9, 9, 9]])
+    edge = np.zeros((1, 8), bool)
+    edge[0, 4] = True
+    seed = np.zeros((1, 8), bool)
+    seed[0, 0] = True
+    kw = dict(
+        pca_labels=pca,
+        pca_slope=slope,
+        ground=ground,
+        variance_obstacle=np.zeros((1, 8), bool),
+        d_h=np.zeros((1, 8)),
+        count=count,
+        seed=seed,
+        min_points=3,
+        max_step=0.06,
+        max_slope_deg=20.0,
+    )
+    got = fuse_cells(edge_cells=edge, **kw)
+    # 0-2 reachable; 3 steep; 4 an edge; 5, 6 drivable planes but cut off (3 and 4 block)
+    assert got.tolist() == [[d, d, d, o, o, o, o, o]]
+    without = fuse_cells(edge_cells=np.zeros((1, 8), bool), reachability=False, **kw)
+    assert without.tolist() == [[d, d, d, o, d, d, d, o]]
+    count[0, 1] = 0  # an empty cell between observed ones keeps its plane
+    assert fuse_cells(edge_cells=edge, **kw)[0, 1] == d
+    assert u not in got
+
+
+def test_refine_points_by_hand():
+    from drivable.classify.fused import refine_points
+
+    d, o, u = Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN
+    labels = np.array([d, d, o, o, u], np.uint8)
+    z = np.array([0.01, 0.09, 0.02, 0.30, 0.0])
+    own = np.zeros(5)
+    neighbours = np.array([np.nan, np.nan, 0.0, 0.0, 0.05])
+    got = refine_points(
+        labels, z, own, neighbours, point_obstacle_height=0.05, ground_tolerance=0.05
+    )
+    # 9 cm above its plane: obstacle; 2 cm from the neighbours' plane: drivable; 30 cm: stays
+    assert got.tolist() == [d, o, d, o, d]
+
+
+def test_drops_across_rows_marks_the_last_floor_point_before_a_cliff():
+    """A nodding laser 0.5 m above a floor that ends at x = 1.2 m: one column of rays, each
+    row looking less steeply down. Rays past the edge return nothing; the last ray on the
+    floor is the edge, and the ground ends on the segment toward where the next ray would
+    have met it."""
+    from drivable.classify.depth_edges import drops_across_rows
+
+    angles = np.radians(np.linspace(60, 15, 10))  # below the horizon, steepest first
+    dirs = np.stack([np.cos(angles), np.zeros(10), -np.sin(angles)], -1)[:, None, :]
+    origins = np.zeros((10, 3))
+    t = 0.5 / np.sin(angles)
+    hits = dirs[:, 0] * t[:, None]
+    valid = hits[:, 0] <= 1.2
+    points = np.where(valid[:, None], hits, np.nan)[:, None, :]
+    marks, segments = drops_across_rows(
+        points,
+        valid[:, None],
+        dirs,
+        origins,
+        np.ones((10, 1), bool),
+        max_step=0.06,
+        range_max=5.6,
+        max_range=3.5,
+    )
+    last = np.flatnonzero(valid)[-1]
+    assert np.flatnonzero(marks[:, 0]).tolist() == [last]
+    start, end = segments[0]
+    np.testing.assert_allclose(start, hits[last, :2])
+    assert hits[last, 0] < end[0] <= hits[last + 1, 0] + 1e-9 and end[0] - start[0] <= 0.5
+    # the same floor going on: no drop anywhere
+    full, _ = drops_across_rows(
+        hits[:, None, :],
+        np.ones((10, 1), bool),
+        dirs,
+        origins,
+        np.ones((10, 1), bool),
+        max_step=0.06,
+        range_max=5.6,
+        max_range=3.5,
+    )
+    assert not full.any()

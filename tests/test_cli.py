@@ -1,7 +1,10 @@
+import re
 import subprocess
 import sys
 
 import numpy as np
+import pytest
+from helpers import BAD_SWEEPS, one_error_line, run_cli, write_sweep_arrays
 from typer.testing import CliRunner
 
 from drivable.cli import app
@@ -31,7 +34,7 @@ def test_assemble_writes_cloud(tmp_path):
     out = tmp_path / "cloud.ply"
     res = runner.invoke(app, ["assemble", str(path), "--out", str(out)])
     assert res.exit_code == 0, res.output
-    assert "points" in res.output and "8" in res.output
+    assert re.search(r"points\s+\S\s+8\s", res.output), res.output  # 4 scans x 2 beams
     pts = read_cloud(out).points
     np.testing.assert_allclose(pts[:, 2], -(h + r), atol=1e-5)  # float32 file
 
@@ -56,22 +59,18 @@ def test_assemble_refuses_unknown_output_before_work(tmp_path):
     assert res.exit_code == 2
 
 
-import pytest  # noqa: E402
-from test_sweep_file import BAD_CASES, _write  # noqa: E402
-
-
-@pytest.mark.parametrize("case", sorted(BAD_CASES))
+@pytest.mark.parametrize("case", sorted(BAD_SWEEPS))
 def test_every_malformed_sweep_exits_2_with_one_line(tmp_path, case):
-    over, message = BAD_CASES[case]
-    path = _write(tmp_path, **over)
+    over, message = BAD_SWEEPS[case]
+    path = write_sweep_arrays(tmp_path, **over)
     for cmd in (
-        ["assemble", str(path), "--out", str(tmp_path / "c.npy")],
-        ["classify", str(path), "--out", str(tmp_path / "out")],
+        ["assemble", path, "--out", tmp_path / "c.npy"],
+        ["classify", path, "--out", tmp_path / "out"],
     ):
-        res = runner.invoke(app, cmd)
-        assert res.exit_code == 2, (case, res.output)
-        lines = [ln for ln in res.output.splitlines() if ln.strip()]
-        assert len(lines) == 1 and message in lines[0] and str(path) in lines[0]
+        code, _, err = run_cli(*cmd)
+        assert code == 2, (case, err)
+        line = one_error_line(err)
+        assert message in line and str(path) in line
     assert not (tmp_path / "c.npy").exists() and not (tmp_path / "out").exists()
 
 

@@ -97,7 +97,10 @@ def test_bench_without_patchwork_times_ours(tmp_path, monkeypatch):
     res = bench_clouds([tmp_path], runs=2)
     assert not res["peer_installed"]
     entry = res["scans"]["000000.bin"]["methods"]
-    assert list(entry) == ["drivable fused"] and entry["drivable fused"]["ms_median"] > 0
+    assert list(entry) == ["drivable fused"]
+    ours = entry["drivable fused"]
+    n = res["scans"]["000000.bin"]["points"]
+    assert ours["points_per_s"] == pytest.approx(n / ours["ms_median"] * 1000)
     assert entry["drivable fused"]["f1_patchwork++"]["f1"] > 90
     assert "Patchwork++ is not installed" in clouds_markdown(res)
 
@@ -125,10 +128,16 @@ def test_evaluate_command_on_kitti_and_sim(tmp_path):
     )
     assert res.exit_code == 0, res.output
     sim = json.loads((tmp_path / "s.json").read_text())
-    summary = json.loads((demo / "summary.json").read_text())
-    assert sim["overall"]["obstacle"]["f1"] == pytest.approx(
-        summary["accuracy_vs_truth"]["obstacle_f1"]
-    )
+    # the obstacle F1 counted by hand from the files: readings within 3.5 m with a truth
+    with np.load(demo / "arena.truth.npz") as t:
+        truth, hits = t["labels"].reshape(-1), t["points"].reshape(-1, 3)
+    pred = np.load(demo / "point_labels.npy")
+    keep = (truth > 0) & (np.hypot(hits[:, 0], hits[:, 1]) <= 3.5)
+    tp = np.sum(keep & (pred == 2) & (truth == 2))
+    fp = np.sum(keep & (pred == 2) & (truth != 2))
+    fn = np.sum(keep & (pred != 2) & (truth == 2))
+    assert sim["overall"]["readings"] == keep.sum()
+    assert sim["overall"]["obstacle"]["f1"] == pytest.approx(2 * tp / (2 * tp + fp + fn))
     # a prediction of the wrong length is an error, not a score
     np.save(tmp_path / "short.npy", np.zeros(5, np.uint8))
     res = runner.invoke(

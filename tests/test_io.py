@@ -90,3 +90,16 @@ def test_las_file(tmp_path, points):
     cloud = read_cloud(p)
     np.testing.assert_allclose(cloud.points, points, atol=1e-3)
     assert cloud.intensity[5] == 5
+
+
+def test_structured_npy_with_ring_and_intensity(tmp_path):
+    rec = np.zeros(4, dtype=[("x", "f4"), ("y", "f4"), ("z", "f8"), ("intensity", "u1"),
+                             ("ring", "u2"), ("t", "f8")])
+    rec["x"], rec["y"], rec["z"] = [1, 2, 3, 4], [5, 6, 7, 8], [-1, -1, -2, -2]
+    rec["intensity"], rec["ring"] = [10, 20, 30, 40], [0, 0, 1, 1]
+    p = tmp_path / "s.npy"
+    np.save(p, rec)
+    cloud = read_cloud(p)
+    np.testing.assert_array_equal(cloud.points, [[1, 5, -1], [2, 6, -1], [3, 7, -2], [4, 8, -2]])
+    assert cloud.ring.tolist() == [0, 0, 1, 1] and cloud.intensity.tolist() == [10, 20, 30, 40]
+    assert cloud.source == str(p)

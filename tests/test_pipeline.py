@@ -25,15 +25,29 @@ def _scores(scenes, name, method):
     return res, truth, reading_scores(res.point_labels, truth.labels, near)
 
 
-def test_stepfield_is_found(scenes):
-    for method in ("variance", "pca", "fused"):
-        res, truth, sc = _scores(scenes, "stepfield", method)
-        posts = np.array([n.startswith("post") for n in truth.surface_names + ["-"]])[truth.surface]
-        found = np.mean(
-            res.point_labels.reshape(truth.labels.shape)[posts & (truth.labels == 2)] == 2
-        )
-        assert found > 0.8, method
-    assert sc["obstacle"]["f1"] >= 0.95
+@pytest.mark.parametrize("method,min_f1", [("variance", 0.95), ("pca", 0.97), ("fused", 0.99)])
+def test_stepfield_is_found(scenes, method, min_f1):
+    res, truth, sc = _scores(scenes, "stepfield", method)
+    posts = np.array([n.startswith("post") for n in truth.surface_names + ["-"]])[truth.surface]
+    found = np.mean(res.point_labels.reshape(truth.labels.shape)[posts & (truth.labels == 2)] == 2)
+    assert found > 0.8
+    assert sc["obstacle"]["f1"] >= min_f1
+    assert sc["false_obstacle_rate"] < 0.005
+
+
+@pytest.mark.parametrize("plan,min_f1", [("roll", 0.98), ("roll90", 0.97), ("pan", 0.93)])
+def test_other_scan_plans_find_the_stepfield(plan, min_f1):
+    """The thesis' other motions (Figs. 4.2, 3.2): a roll at 30 deg tilt, a tilt sweep with
+    the laser rolled 90 deg, a pan-tilt mount panning. Each is assembled through its own
+    mount and classified as well as the nod."""
+    sweep, truth = simulate_sweep(build_scene("stepfield", 1), seed=1, plan=plan)
+    assert sweep.mount.name == ("pan-tilt" if plan == "pan" else "roll-tilt")
+    res = classify(sweep)
+    near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
+    sc = reading_scores(res.point_labels, truth.labels, near)
+    assert sc["readings"] > 30000
+    assert sc["obstacle"]["f1"] >= min_f1
+    assert sc["false_obstacle_rate"] < 0.01
 
 
 def test_ramp_is_not_blocked(scenes):

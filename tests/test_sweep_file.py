@@ -1,30 +1,11 @@
-import json
-
 import numpy as np
 import pytest
+from helpers import BAD_SWEEPS
+from helpers import write_sweep_arrays as _write
 
 from drivable.errors import InputError
 from drivable.geometry import roll_tilt_mount
 from drivable.sweep import Sweep, read_sweep, write_sweep
-
-
-def _arrays(**over):
-    mount = roll_tilt_mount()
-    data = {
-        "ranges": np.full((4, 10), 1.5, np.float32),
-        "angle_min": np.float64(-0.5),
-        "angle_increment": np.float64(0.1),
-        "joints": np.zeros((4, 2)),
-        "mount": np.array(mount.to_json()),
-    }
-    data.update(over)
-    return {k: v for k, v in data.items() if v is not None}
-
-
-def _write(tmp_path, **over):
-    p = tmp_path / "s.npz"
-    np.savez(p, **_arrays(**over))
-    return p
 
 
 def test_round_trip(tmp_path):
@@ -56,40 +37,9 @@ def test_pwm_instead_of_joints(tmp_path):
     assert sw.joints is None and sw.pwm.shape == (4, 2)
 
 
-BAD_CASES = {
-    "missing key": (dict(angle_min=None), "missing key 'angle_min'"),
-    "no joints": (dict(joints=None), "missing key 'joints'"),
-    "dtype": (dict(ranges=np.ones((4, 10), np.int32)), "'ranges' must be float32"),
-    "shape": (dict(ranges=np.ones(10, np.float32)), "'ranges' must be 2-D"),
-    "scan count": (dict(joints=np.zeros((3, 2))), "'ranges' has 4 scans but 'joints' has 3"),
-    "joint count": (dict(joints=np.zeros((4, 3))), "mount names 2 joints but 'joints' has 3"),
-    "mount json": (dict(mount=np.array("{not json")), "mount is not valid JSON"),
-    "mount axis": (
-        dict(
-            mount=np.array(
-                json.dumps({"joints": [{"name": "a", "axis": "w", "offset": [0, 0, 0]}] * 2})
-            )
-        ),
-        "axis 'w'",
-    ),
-    "nan joint": (
-        dict(joints=np.array([[0, 0], [np.nan, 0], [0, 0], [0, 0]], float)),
-        "joint angle not finite (scan 1, joint 0",
-    ),
-    "inf joint": (
-        dict(joints=np.array([[0, 0], [0, 0], [0, np.inf], [0, 0]], float)),
-        "joint angle not finite (scan 2, joint 1",
-    ),
-    "zero increment": (dict(angle_increment=np.float64(0.0)), "'angle_increment' must be finite"),
-    "nan increment": (dict(angle_increment=np.float64(np.nan)), "'angle_increment' must be finite"),
-    "empty": (dict(ranges=np.zeros((0, 10), np.float32), joints=np.zeros((0, 2))), "empty sweep"),
-    "joints dtype": (dict(joints=np.zeros((4, 2), np.int64)), "'joints' must be float64"),
-}
-
-
-@pytest.mark.parametrize("case", sorted(BAD_CASES))
+@pytest.mark.parametrize("case", sorted(BAD_SWEEPS))
 def test_malformed_files(tmp_path, case):
-    over, message = BAD_CASES[case]
+    over, message = BAD_SWEEPS[case]
     p = _write(tmp_path, **over)
     with pytest.raises(InputError) as err:
         read_sweep(p)

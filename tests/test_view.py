@@ -1,6 +1,7 @@
 """The 3-D view in a real headless Chromium: the page loads, draws with WebGL, and reports the
 number of points it drew. The screenshot is kept in test-artifacts/view.png."""
 
+import json
 import os
 import re
 import shutil
@@ -44,12 +45,19 @@ def test_view_data_from_a_classify_folder(demo_dir):
     pts = np.frombuffer(data["points.bin"], np.float32).reshape(-1, 3)
     labels = np.frombuffer(data["labels.bin"], np.uint8)
     point_labels = np.load(demo_dir / "point_labels.npy")
-    assert pts.shape[0] == labels.size == np.count_nonzero(np.isfinite(pts[:, 0]))
-    # the same labels as point_labels.npy, for the readings that became points
-    assert (
-        np.bincount(labels, minlength=4)[1:].tolist()
-        == np.bincount(point_labels, minlength=4)[1:].tolist()
-    )
+    summary = json.loads((demo_dir / "summary.json").read_text())
+    # one point per reading that became a point (after the prefilter), with its label
+    from drivable.config import make_config
+    from drivable.pipeline import prefilter
+    from drivable.sweep import assemble, read_sweep
+
+    sweep = read_sweep(demo_dir / "arena.npz")
+    cloud = assemble(sweep, prefilter(sweep, make_config("tilting-laser")))
+    assert pts.shape[0] == labels.size == summary["points"] == len(cloud)
+    np.testing.assert_array_equal(labels, point_labels[cloud.index])
+    np.testing.assert_allclose(pts, cloud.points, atol=1e-5)  # float32 in the PLY
+    grid = json.loads(data["grid.json"])
+    assert grid["shape"] == summary["grid"]["shape"]
 
 
 def test_view_refuses_a_folder_that_is_not_ours(tmp_path):
@@ -101,7 +109,11 @@ def test_bundle_matches_its_recorded_inputs():
     root = Path(__file__).resolve().parents[1]
     lines = (root / "web" / "bundle.sha256").read_text().split("\n")
     recorded = dict(reversed(line.split()) for line in lines if line.strip())
-    assert set(recorded) == {"web/package.json", "web/package-lock.json", "web/src/viewer.js",
-                             "src/drivable/web/viewer.js"}
+    assert set(recorded) == {
+        "web/package.json",
+        "web/package-lock.json",
+        "web/src/viewer.js",
+        "src/drivable/web/viewer.js",
+    }
     for rel, digest in recorded.items():
         assert hashlib.sha256((root / rel).read_bytes()).hexdigest() == digest, rel

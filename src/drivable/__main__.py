@@ -1,3 +1,5 @@
+"""``python -m drivable``: the same as the ``drivable`` command."""
+
 from .cli import main
 
 main()

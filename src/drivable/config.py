@@ -319,5 +319,5 @@ def load_config(
 
 def _first_line(exc: BaseException) -> str:
     # YAML errors repeat the file name and span lines; keep what says where and what
-    text = " ".join(str(exc).replace(f'in "{getattr(exc, "filename", "")}"', "").split())
+    text = " ".join(str(exc).replace('in "<unicode string>", ', "").split())
     return text[:160] or type(exc).__name__

@@ -241,7 +241,8 @@ def evaluate_kitti(
     out["obstacle"] = {
         k: (100.0 * v if k in ("precision", "recall", "f1", "iou") else v) for k, v in ob.items()
     }
-    out["coverage"] = 100.0 * float(np.mean(np.isin(pred[keep], (Label.DRIVABLE, Label.OBSTACLE))))
+    seen = np.isin(pred[keep], (Label.DRIVABLE, Label.OBSTACLE))
+    out["coverage"] = 100.0 * float(seen.mean()) if seen.size else float("nan")
     if points is not None:
         dist = np.hypot(points[:, 0], points[:, 1])
         out["bands"] = {}
@@ -259,15 +260,15 @@ def mean_over_frames(frames: dict) -> dict:
     :func:`evaluate_kitti` results."""
     keys = ("precision", "recall", "f1", "iou")
     seqs: dict = {}
+
     for (seq, _), res in frames.items():
         seqs.setdefault(seq, []).append(res)
     per_seq = {
-        seq: {k: float(np.nanmean([r["ground"][k] for r in rs])) for k in keys}
-        for seq, rs in seqs.items()
+        seq: {k: _nanmean([r["ground"][k] for r in rs]) for k in keys} for seq, rs in seqs.items()
     }
     return {
         "sequences": per_seq,
-        "mean": {k: float(np.nanmean([v[k] for v in per_seq.values()])) for k in keys},
+        "mean": {k: _nanmean([v[k] for v in per_seq.values()]) for k in keys},
         "n_frames": len(frames),
     }
 
@@ -415,3 +416,11 @@ def evaluate_paths(
         "frames": {f"{s}/{f}": r for (s, f), r in frames.items()},
         **mean_over_frames(frames),
     }
+
+
+def _nanmean(values) -> float:
+    """The mean of the finite values; NaN (no warning) where there are none: a frame with no
+    ground in it has no ground F1."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")

@@ -1,4 +1,5 @@
-"""Label values and colours shared by every stage (DESIGN.md, "Labels")."""
+"""Label values and colours shared by every stage: 0 unknown, 1 drivable, 2 obstacle, 3 out of
+range, in the colours of the thesis' GUI (Fig. 4.5)."""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ nav2 (``nav2_map_server`` ``loadMapFromFile``): ``occ = 1 - value / 255``; ``occ
 occupied_thresh`` is occupied (100), ``occ < free_thresh`` free (0), anything else unknown
 (-1). Written in trinary mode: free 254, occupied 0, unknown 205, image rows flipped so the
 map's origin is the lower-left pixel. ``free_thresh`` is 0.196, as ROS 1 wrote it: with nav2's
-default 0.25, grey 205 (occ 0.196) would load as free (ECOSYSTEM.md section 2).
+default 0.25, grey 205 (occ 0.196) would load as free.
 """
 
 from __future__ import annotations

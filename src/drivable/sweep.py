@@ -139,7 +139,7 @@ def scalar_value(data, key: str, source) -> float:
 
 
 def read_sweep(path: str | os.PathLike) -> Sweep:
-    """Read and validate a sweep ``.npz`` (DESIGN.md "Sweep file").
+    """Read and validate a sweep ``.npz`` (the README, "Formats").
 
     Raises :class:`InputError` with a one-line message naming the file and the problem for a
     missing key, a wrong dtype or shape, mismatched scan counts, an invalid mount, non-finite

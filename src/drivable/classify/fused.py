@@ -183,12 +183,14 @@ def fuse_cells(
     with np.errstate(invalid="ignore"):
         is_steep = pca_slope > max_slope_deg
         has_step = variance_obstacle & (d_h > max_step)
-    plane = (
+    # a PCA plane the robot may be on (a gap between scan lines keeps its region's plane) ...
+    any_plane = (
         (pca_labels == Label.DRIVABLE)
-        & ~is_steep
         & np.isfinite(ground)
         & between_observed(count, fill_gap_cells)
     )
+    # ... and one it can drive: a plane steeper than the robot's limit is an obstacle
+    plane = any_plane & ~is_steep
     drivable = plane & ~has_step & ~edge_cells
     if reachability:
         unseen = (count == 0) & (pca_labels == Label.UNKNOWN)
@@ -205,7 +207,11 @@ def fuse_cells(
         reach, unreachable = drivable, np.zeros_like(drivable)
     labels[reach] = Label.DRIVABLE
     obstacle = (
-        (pca_labels == Label.OBSTACLE) | (plane & is_steep) | has_step | edge_cells | unreachable
+        (pca_labels == Label.OBSTACLE)
+        | (any_plane & is_steep)
+        | has_step
+        | edge_cells
+        | unreachable
     )
     obstacle &= (count >= min_points) | (pca_labels != Label.UNKNOWN) | edge_cells
     labels[obstacle] = Label.OBSTACLE

@@ -57,7 +57,8 @@ def _numeric(path: Path, name: str, values) -> np.ndarray:
 
 
 def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
-    points = _numeric(path, "x, y, z", fields["points"]).astype(np.float64, copy=False)
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN are reported below, not warned
+        points = _numeric(path, "x, y, z", fields["points"]).astype(np.float64, copy=False)
     if points.ndim != 2 or points.shape[1] != 3:
         raise InputError(path, f"points must be N x 3, got shape {points.shape}")
     bad = ~np.isfinite(points).all(axis=1)

@@ -115,14 +115,15 @@ def write_npz_atomic(path, arrays: dict, **kw) -> Path:
     return Path(path)
 
 
-def _ours(out: Path) -> set[str] | None:
-    """The files our marker lists, or None where the folder holds no (valid) marker."""
+def _ours(out: Path) -> tuple[str, set[str]] | None:
+    """The kind of output and the files our marker lists, or None where the folder holds no
+    (valid) marker."""
     try:
         data = json.loads((out / MARKER).read_text())
         files = data["files"]
         if data.get("format") != MARKER_FORMAT or not isinstance(files, list):
             return None
-        return {str(f) for f in files}
+        return str(data.get("kind")), {str(f) for f in files}
     except (OSError, ValueError, KeyError, TypeError):
         return None
 
@@ -131,8 +132,9 @@ def _files_in(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if not p.is_dir())
 
 
-def check_output_dir(out: Path) -> None:
-    """Refuse to replace ``out`` unless it is missing, empty, or holds only files we wrote."""
+def check_output_dir(out: Path, kind: str) -> None:
+    """Refuse to replace ``out`` unless it is missing, empty, or holds only files we wrote
+    as an output of the same ``kind`` (a classify folder never replaces a drive's sweeps)."""
     if not out.exists():
         if out.parent.exists() and not out.parent.is_dir():
             raise InputError(out, f"{out.parent} is not a folder")
@@ -142,8 +144,8 @@ def check_output_dir(out: Path) -> None:
     present = _files_in(out)
     if not present and not any(out.iterdir()):
         return
-    ours = _ours(out)
-    if ours is None:
+    marker = _ours(out)
+    if marker is None:
         shown = ", ".join(present[:3]) + (
             f" and {len(present) - 3} more" if len(present) > 3 else ""
         )
@@ -151,6 +153,11 @@ def check_output_dir(out: Path) -> None:
             out,
             f"exists and holds files drivable did not write ({shown or 'folders'}); "
             "choose another --out",
+        )
+    old_kind, ours = marker
+    if old_kind != kind:
+        raise InputError(
+            out, f"holds a drivable {old_kind} output, not a {kind} output; choose another --out"
         )
     foreign = [f for f in present if f != MARKER and f not in ours]
     if foreign:
@@ -169,7 +176,7 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
     An existing ``out_dir`` is replaced only when it is empty or holds only files a
     previous run of ours wrote (see :func:`check_output_dir`)."""
     out = Path(out_dir)
-    check_output_dir(out)
+    check_output_dir(out, kind)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
     try:
@@ -183,7 +190,7 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
             _apply_umask(tmp / name)
         old = None
         if out.exists():
-            check_output_dir(out)  # nothing foreign arrived while we worked
+            check_output_dir(out, kind)  # nothing foreign arrived while we worked
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
             os.replace(out, old / "x")
         os.replace(tmp, out)

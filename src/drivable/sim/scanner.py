@@ -271,7 +271,7 @@ def _floor_scans(
 
 
 def _log_arrays(pwm, ranges, laser: LaserModel, axis: str, axis_height: float, radius: float):
-    """The keys every calibration log has (DESIGN.md "Calibration log")."""
+    """The keys every calibration log has (the README, "Calibration log")."""
     return {
         "pwm": np.asarray(pwm, np.int64),
         "ranges": np.asarray(ranges, np.float32),

@@ -1,0 +1,90 @@
+"""Shared helpers of the tests (not a test module): sweep files with one thing wrong, and
+the command line run in this process as a user runs it."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import numpy as np
+
+from drivable.geometry import roll_tilt_mount
+
+
+def sweep_arrays(**over):
+    """The arrays of a small valid sweep file, with ``over`` replacing (None: removing) keys."""
+    mount = roll_tilt_mount()
+    data = {
+        "ranges": np.full((4, 10), 1.5, np.float32),
+        "angle_min": np.float64(-0.5),
+        "angle_increment": np.float64(0.1),
+        "joints": np.zeros((4, 2)),
+        "mount": np.array(mount.to_json()),
+    }
+    data.update(over)
+    return {k: v for k, v in data.items() if v is not None}
+
+
+def write_sweep_arrays(tmp_path, name="s.npz", **over):
+    p = tmp_path / name
+    np.savez(p, **sweep_arrays(**over))
+    return p
+
+
+# case: (the arrays that differ from a valid sweep, words the error must say)
+BAD_SWEEPS = {
+    "missing key": (dict(angle_min=None), "missing key 'angle_min'"),
+    "no joints": (dict(joints=None), "missing key 'joints'"),
+    "dtype": (dict(ranges=np.ones((4, 10), np.int32)), "'ranges' must be float32"),
+    "shape": (dict(ranges=np.ones(10, np.float32)), "'ranges' must be 2-D"),
+    "scan count": (dict(joints=np.zeros((3, 2))), "'ranges' has 4 scans but 'joints' has 3"),
+    "joint count": (dict(joints=np.zeros((4, 3))), "mount names 2 joints but 'joints' has 3"),
+    "mount json": (dict(mount=np.array("{not json")), "mount is not valid JSON"),
+    "mount axis": (
+        dict(
+            mount=np.array(
+                json.dumps({"joints": [{"name": "a", "axis": "w", "offset": [0, 0, 0]}] * 2})
+            )
+        ),
+        "axis 'w'",
+    ),
+    "nan joint": (
+        dict(joints=np.array([[0, 0], [np.nan, 0], [0, 0], [0, 0]], float)),
+        "joint angle not finite (scan 1, joint 0",
+    ),
+    "inf joint": (
+        dict(joints=np.array([[0, 0], [0, 0], [0, np.inf], [0, 0]], float)),
+        "joint angle not finite (scan 2, joint 1",
+    ),
+    "zero increment": (dict(angle_increment=np.float64(0.0)), "'angle_increment' must be finite"),
+    "nan increment": (dict(angle_increment=np.float64(np.nan)), "'angle_increment' must be finite"),
+    "empty": (dict(ranges=np.zeros((0, 10), np.float32), joints=np.zeros((0, 2))), "empty sweep"),
+    "joints dtype": (dict(joints=np.zeros((4, 2), np.int64)), "'joints' must be float64"),
+}
+
+
+def run_cli(*args) -> tuple[int, str, str]:
+    """``drivable ARGS`` through the console script's own entry point, in this process:
+    exit code, stdout and stderr."""
+    from drivable.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    code = 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main([str(a) for a in args])
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+    return code, out.getvalue(), err.getvalue()
+
+
+def one_error_line(stderr: str) -> str:
+    """The stderr of a refused command: exactly one non-empty line, starting with error:."""
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith("error: "), lines[0]
+    return lines[0]
+
+
+__all__ = ["BAD_SWEEPS", "json", "one_error_line", "run_cli", "sweep_arrays", "write_sweep_arrays"]
