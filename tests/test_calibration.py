@@ -184,8 +184,9 @@ def test_repeatability_command_against_the_true_angles(tmp_path):
 
     log = simulate_repeatability(seed=4)
     write_npz_atomic(tmp_path / "rep.npz", log)
-    code, out, err = run_cli("calibrate", "repeatability", tmp_path / "rep.npz", "--out",
-                             tmp_path / "rows.json")
+    code, out, err = run_cli(
+        "calibrate", "repeatability", tmp_path / "rep.npz", "--out", tmp_path / "rows.json"
+    )
     assert code == 0, err
     rows = json.loads((tmp_path / "rows.json").read_text())
     names = list(dict.fromkeys(log["series"].tolist()))

@@ -93,8 +93,17 @@ def test_las_file(tmp_path, points):
 
 
 def test_structured_npy_with_ring_and_intensity(tmp_path):
-    rec = np.zeros(4, dtype=[("x", "f4"), ("y", "f4"), ("z", "f8"), ("intensity", "u1"),
-                             ("ring", "u2"), ("t", "f8")])
+    rec = np.zeros(
+        4,
+        dtype=[
+            ("x", "f4"),
+            ("y", "f4"),
+            ("z", "f8"),
+            ("intensity", "u1"),
+            ("ring", "u2"),
+            ("t", "f8"),
+        ],
+    )
     rec["x"], rec["y"], rec["z"] = [1, 2, 3, 4], [5, 6, 7, 8], [-1, -1, -2, -2]
     rec["intensity"], rec["ring"] = [10, 20, 30, 40], [0, 0, 1, 1]
     p = tmp_path / "s.npy"
