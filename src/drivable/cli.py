@@ -340,11 +340,12 @@ def classify(
     from .io._atomic import atomic_output_dir
     from .outputs import write_result
     from .pipeline import classify as run
+    from .pipeline import default_profile
 
     with _user_errors():
         data = _load_input(input, calibration)
         cfg = load_config(
-            config, profile.value if profile else None, default_profile=_default_profile(data)
+            config, profile.value if profile else None, default_profile=default_profile(data)
         )
         if sensor_height is not None:
             cfg = cfg.model_copy(
@@ -467,7 +468,7 @@ def map_command(
     drive/poses.txt --out drive_map
     """
     from .io._atomic import atomic_output_dir, write_json_atomic
-    from .maps import fuse, read_poses, write_map_folder
+    from .maps import fuse_results, read_poses, write_map_folder
     from .pipeline import classify as run
 
     inputs = [p for p in sweeps if not p.name.endswith(".truth.npz")]
@@ -478,14 +479,7 @@ def map_command(
         if len(pose_arr) != len(inputs):
             raise InputError(poses, f"{len(pose_arr)} poses for {len(inputs)} sweeps")
         results = [run(_load_input(p, calibration), method.value) for p in inputs]
-        reach = max(r.config.grid.max_range for r in results) + 0.5
-        world = fuse(
-            [(r.grid.labels, r.grid.spec) for r in results],
-            pose_arr,
-            resolution,
-            reach,
-            source=poses,
-        )
+        world = fuse_results(results, pose_arr, resolution, source=poses)
         with atomic_output_dir(out, kind="map") as tmp:
             counts = write_map_folder(tmp, world, pose_arr, title=f"{len(inputs)} sweeps fused")
             write_json_atomic(
@@ -700,43 +694,26 @@ def _table(title: str) -> Table:
     return table
 
 
-def _default_profile(data) -> str:
-    from .sweep import Sweep
+def _load_input(path: Path, calibration: list[Path] | None):
+    """A sweep (its pwm through the calibrations, if given) or a cloud; warns where the scan
+    plan steps a joint by less than its dead band."""
+    from .pipeline import load_input
 
-    return "tilting-laser" if isinstance(data, Sweep) else "lidar"
-
-
-def _load_sweep(path: Path, calibration: list[Path] | None):
-    """A sweep with joint angles: its own, or its pwm through the given calibrations (which
-    win over recorded joints: the user asked for them). Warns where the scan plan steps a
-    joint by less than its dead band."""
-    from .calibration import load_calibrated_sweep
-
-    sweep, small_steps = load_calibrated_sweep(path, calibration)
+    data, small_steps = load_input(path, calibration)
     for joint, count, band in small_steps:
-        name = sweep.mount.joints[joint].name
+        name = data.mount.joints[joint].name
         err_console.print(
-            f"[yellow]warning:[/] {escape(str(path))}: {count} of {sweep.shape[0] - 1} steps of "
+            f"[yellow]warning:[/] {escape(str(path))}: {count} of {data.shape[0] - 1} steps of "
             f"joint '{escape(name)}' are smaller than its dead band ({band:g} ticks); the servo "
             "does not move for them (thesis 4.2.2), so those scans' angles are off"
         )
-    return sweep
+    return data
 
 
-def _load_input(path: Path, calibration: list[Path] | None):
-    from .io import CLOUD_SUFFIXES, read_cloud
-
-    if path.is_dir():
-        raise InputError(path, "is a folder; give a sweep .npz or a point-cloud file")
-    if path.suffix.lower() == ".npz":
-        return _load_sweep(path, calibration)
-    if path.suffix.lower() in CLOUD_SUFFIXES:
-        return read_cloud(path)
-    raise InputError(
-        path,
-        f"unknown input type '{path.suffix}' (a sweep .npz or a cloud: "
-        f"{', '.join(CLOUD_SUFFIXES)})",
-    )
+def _load_sweep(path: Path, calibration: list[Path] | None):
+    if path.suffix.lower() != ".npz" and not path.is_dir():
+        raise InputError(path, "not a sweep .npz (assemble turns a sweep into a cloud)")
+    return _load_input(path, calibration)
 
 
 _OUTPUT_FILES = (

@@ -223,6 +223,15 @@ def fuse(
     return world
 
 
+def fuse_results(results: list, poses: np.ndarray, resolution: float, source="poses") -> LogOddsMap:
+    """One log-odds map from classification results (:class:`~drivable.pipeline.Result`) at
+    their poses, covering each one's range (half a metre more, for the cells' corners)."""
+    reach = max(r.config.grid.max_range for r in results) + 0.5
+    return fuse(
+        [(r.grid.labels, r.grid.spec) for r in results], poses, resolution, reach, source=source
+    )
+
+
 def write_map_folder(
     directory: Path, world: LogOddsMap, poses: np.ndarray, *, title: str = ""
 ) -> dict:

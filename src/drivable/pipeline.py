@@ -119,7 +119,7 @@ def classify(
     timer = _Timer()
     is_sweep = isinstance(data, Sweep)
     if config is None:
-        config = make_config(profile or ("tilting-laser" if is_sweep else "lidar"))
+        config = make_config(profile or default_profile(data))
     sensor = np.zeros(3) if sensor is None else np.asarray(sensor, dtype=np.float64)
     stages = chosen.stages(config)
 
@@ -224,3 +224,31 @@ def as_cloud(data) -> Cloud:
     n = pts.shape[0]
     intensity = arr[:, 3].astype(np.float32) if arr.shape[1] == 4 else None
     return Cloud(pts, np.arange(n, dtype=np.int64), n, intensity=intensity)
+
+
+def default_profile(data) -> str:
+    """The profile an input gets by default: ``tilting-laser`` for a sweep, else ``lidar``."""
+    return "tilting-laser" if isinstance(data, Sweep) else "lidar"
+
+
+def load_input(path, calibrations=None):
+    """A sweep ``.npz`` (with joint angles: its own, or its pwm through ``calibrations``, one
+    file per joint) or a point-cloud file. Returns the data and, for a calibrated sweep, the
+    joints whose scan plan steps by less than their dead band."""
+    from pathlib import Path
+
+    from .calibration import load_calibrated_sweep
+    from .io import CLOUD_SUFFIXES, read_cloud
+
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(path, "is a folder; give a sweep .npz or a point-cloud file")
+    if path.suffix.lower() == ".npz":
+        return load_calibrated_sweep(path, calibrations)
+    if path.suffix.lower() in CLOUD_SUFFIXES:
+        return read_cloud(path), []
+    raise InputError(
+        path,
+        f"unknown input type '{path.suffix}' (a sweep .npz or a cloud: "
+        f"{', '.join(CLOUD_SUFFIXES)})",
+    )
