@@ -11,6 +11,7 @@ one set-point show the repeatability (thesis 4.2.3).
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -332,6 +333,13 @@ def repeatability(log: CalibrationLog, k: int = 40) -> list[dict]:
 # ----------------------------------------------------------------------------- use
 
 
+def _finite(value) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:  # an integer too large for a float
+        return False
+
+
 def read_calibration(path: str | os.PathLike) -> dict:
     """A ``calib.json`` written by ``drivable calibrate``, checked."""
     path = Path(path)
@@ -346,12 +354,13 @@ def read_calibration(path: str | os.PathLike) -> dict:
     if not isinstance(data, dict):
         raise InputError(path, f"calibration must be a JSON object, got {type(data).__name__}")
     for key in ("ticks_per_degree", "offset_ticks"):
-        if (
-            not isinstance(data.get(key), (int, float))
-            or isinstance(data[key], bool)
-            or not np.isfinite(data[key])
-        ):
+        value = data.get(key)
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not _finite(value):
             raise InputError(path, f"calibration lacks a finite '{key}'")
+        data[key] = float(value)
+    band = data.get("deadband_ticks")
+    if band is not None and (not isinstance(band, (int, float)) or not _finite(band)):
+        data["deadband_ticks"] = None  # unknown: no dead-band warning
     if data["ticks_per_degree"] == 0:
         raise InputError(path, "ticks_per_degree is zero")
     return data

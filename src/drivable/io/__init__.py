@@ -73,8 +73,10 @@ def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
     intensity = fields.get("intensity")
     if ring is not None:
         ring = _numeric(path, "ring", ring)
-        if ring.shape != (n,) or not np.isfinite(ring).all():
-            raise InputError(path, "field 'ring' must be one finite number per point")
+        with np.errstate(invalid="ignore"):
+            in_range = np.isfinite(ring) & (ring >= 0) & (ring < 65536)
+        if ring.shape != (n,) or not in_range.all():
+            raise InputError(path, "field 'ring' must be one number 0-65535 per point")
         ring = ring.astype(np.int64)
     if intensity is not None:
         intensity = _numeric(path, "intensity", intensity)

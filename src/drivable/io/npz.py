@@ -28,6 +28,8 @@ def _read_header(fh, source, name: str):
             raise ValueError(f"npy format version {version} is not read")
     except Exception as exc:  # numpy raises ValueError, TokenError, SyntaxError, EOFError...
         raise InputError(source, f"{name}: not a valid .npy header ({_reason(exc)})") from None
+    if any(int(n) < 0 for n in shape):
+        raise InputError(source, f"{name}: header declares a negative shape {tuple(shape)}")
     if dtype.hasobject:
         raise InputError(source, f"{name}: holds Python objects (pickles), which are not loaded")
     return shape, fortran, dtype
@@ -91,7 +93,7 @@ def read_npz(path: str | os.PathLike) -> dict:
     check_is_file(path)
     try:
         zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except Exception as exc:  # BadZipFile, OSError, NotImplementedError (zip version), ...
         raise InputError(path, f"not an .npz (zip) file or truncated ({_reason(exc)})") from None
     out = {}
     with zf:

@@ -128,7 +128,8 @@ def read(path: Path) -> dict:
             )
         rec = np.frombuffer(raw, dtype=dtype, count=count, offset=body)
         cols = {n: rec[n] for n in names}
-    out = {"points": np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)}
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN are reported by the caller
+        out = {"points": np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)}
     for key in ("intensity", "ring", "label"):
         if key in cols:
             out[key] = cols[key]
