@@ -301,6 +301,7 @@ class Fused:
         closest = closest_ground_at_points(
             reach, res.normal, res.centroid, st.cell, px, py, pz, nearest
         )
+        del px, py, pz, nearest  # three floats a point: free them before the labels
         cells[g.out_of_range] = Label.OUT_OF_RANGE
         labels = point_labels_from_cells(cells, features)
         ok = st.cell >= 0
