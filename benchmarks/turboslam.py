@@ -1,140 +1,120 @@
-"""A real tilting 2-D scanner: the TurboSLAM RPLIDAR on a hobby servo (ROS 2 bag, derived
-arrays in shared/data/real/turboslam_tilting_rplidar). Its scans are resampled to fixed beams,
-each gets the servo angle interpolated at its bag time, each half-nod becomes one sweep, and
-the sweeps are assembled and classified; the script prints how flat the floor comes out.
+"""A real tilting 2-D scanner: the TurboSLAM RPLIDAR on a hobby servo, read from its ROS 2 bag
+(``shared/data/real/turboslam_tilting_rplidar/lidarServo``) with the rig file
+``benchmarks/turboslam.toml``: one joint angle per beam, each half-nod one sweep, the scan
+latency estimated from the floor. Prints how flat and how consistent the floor comes out
+(there are no labels) and how fast the bag goes through, against its own duration.
 
-    python benchmarks/turboslam.py DATA_DIR [--out DIR]
-
-Geometry, as the data's own tilt node has it (not verified by us): 90 deg = horizontal,
-tilt = -(deg - 90) about the servo's y axis, the laser 0.04 m above the servo axis.
+    python benchmarks/turboslam.py DATA_DIR [--pictures DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
+from drivable.bag.reader import bag_info
+from drivable.bag.rig import read_rig
+from drivable.bag.sweeps import floor_height, sweeps_from_bag
 from drivable.bench import machine, markdown_table, today
-from drivable.geometry import Joint, Mount
-from drivable.io._atomic import atomic_output_dir
-from drivable.outputs import write_result
 from drivable.pipeline import classify
-from drivable.sweep import Sweep, assemble
+from drivable.sweep import assemble
 
-BEAMS = 512
-
-
-def sweeps_from(data: dict, latency: float = 0.0) -> list[Sweep]:
-    """Half-nod sweeps; each scan's servo angle is taken ``latency`` seconds before the scan
-    reached the bag (a scan is stamped when it has been sent, after it was measured)."""
-    offsets = data["scan_offsets"]
-    t_scan = data["scan_bag_time_ns"].astype(np.float64) - latency * 1e9
-    t_servo = data["servo_bag_time_ns"].astype(np.float64)
-    servo = data["servo_angle_deg"].astype(np.float64)
-    deg = np.interp(t_scan, t_servo, servo)  # servo angle at each scan's arrival
-    inc = 2 * np.pi / BEAMS
-    ranges = np.full((offsets.size - 1, BEAMS), np.nan, np.float32)
-    for k in range(offsets.size - 1):  # one scan of a few hundred readings at a time
-        r = data["ranges_flat"][offsets[k] : offsets[k + 1]]
-        if r.size == 0:
-            continue
-        phi = data["scan_angle_min"][k] + data["scan_angle_increment"][k] * np.arange(r.size)
-        b = np.round(phi / inc).astype(int) % BEAMS
-        ranges[k, b] = r
-    mount = Mount((Joint("tilt", "y", (0.0, 0.0, -0.04)),), None, "turboslam")
-    # half-nods: runs of scans while the servo moves one way
-    direction = np.sign(np.diff(deg, prepend=deg[0]))
-    direction[direction == 0] = 1
-    cuts = np.flatnonzero(np.diff(direction) != 0) + 1
-    out = []
-    for seg in np.split(np.arange(deg.size), cuts):
-        if seg.size < 10 or np.ptp(deg[seg]) < 20:
-            continue
-        joints = np.radians(-(deg[seg] - 90.0))[:, None]
-        out.append(
-            Sweep(
-                ranges[seg],
-                0.0,
-                inc,
-                mount,
-                joints,
-                range_min=0.05,
-                range_max=14.0,
-                source=f"turboslam scans {seg[0]}-{seg[-1]}",
-            )
-        )
-    return out
+HERE = Path(__file__).resolve().parent
 
 
-def floor_stats(points: np.ndarray) -> tuple[float, float, float]:
-    """Height of the dominant horizontal surface below the laser (the densest 2 cm z bin
-    among points within 3 m and below the laser), the spread of the points within 5 cm of
-    it, and the share of those points."""
-    near = (np.hypot(points[:, 0], points[:, 1]) < 3.0) & (points[:, 2] < 0)
-    z = points[near, 2]
-    hist, edges = np.histogram(z, bins=np.arange(-1.0, 0.0, 0.02))
-    peak = edges[np.argmax(hist)] + 0.01
-    on = np.abs(z - peak) < 0.05
-    return float(np.median(z[on])), float(np.std(z[on])), float(on.mean())
+def floor_near(points: np.ndarray, within: float = 1.5) -> tuple[float, float]:
+    """The floor's height and spread (std, of the points within 5 cm of it) within
+    ``within`` metres of the laser."""
+    near = np.hypot(points[:, 0], points[:, 1]) < within
+    h, spread, _ = floor_height(points[near])
+    return h, spread
 
 
-def estimate_latency(data: dict) -> tuple[float, dict]:
-    """The latency for which all half-nods, up- and down-going, put the floor at one height
-    (least standard deviation of their floor heights): the servo angle and the scans are
-    not synchronised in this bag."""
-    spread = {}
-    for latency in np.arange(0.0, 0.401, 0.025):
-        sweeps = sweeps_from(data, latency)
-        heights = np.array([floor_stats(assemble(s).points)[0] for s in sweeps])
-        spread[round(float(latency), 3)] = float(np.std(heights))
-    best = min(spread, key=spread.get)
-    return best, spread
+def run(bag: Path, rig, latency):
+    rig = rig.model_copy(update={"timing": rig.timing.model_copy(update={"latency": latency})})
+    return sweeps_from_bag(bag, rig)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("data", type=Path)
-    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--pictures", type=Path, default=HERE.parent / "docs")
     args = ap.parse_args()
-    npz = args.data / "lidarServo_derived.npz"
-    if not npz.is_file():
-        print(f"skipped: {npz} is not there (real data is not shipped with drivable)")
+    bag = args.data / "lidarServo"
+    if not (bag / "metadata.yaml").is_file():
+        print(f"skipped: {bag} is not there (real data is not shipped with drivable)")
         return 0
-    with np.load(npz) as z:
-        data = {k: z[k] for k in z.files}
-    latency, gaps = estimate_latency(data)
-    sweeps = sweeps_from(data, latency)
+    rig = read_rig(HERE / "turboslam.toml")
+    duration = bag_info(bag)["duration_s"]
+    raw, _ = run(bag, rig, 0.0)
+    t0 = time.perf_counter()
+    sweeps, report = run(bag, rig, "auto")
+    t_import = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    results = [classify(s) for s in sweeps]
+    t_classify = time.perf_counter() - t0
+
+    def heights(sws):
+        return np.array([floor_near(assemble(s).points)[0] for s in sws])
+
     rows = []
-    for i, sw in enumerate(sweeps):
-        cloud = assemble(sw)
-        h, spread, share = floor_stats(cloud.points)
-        res = classify(sw)
+    for i, (sw, res) in enumerate(zip(sweeps, results)):
+        h, spread = floor_near(assemble(sw).points)
         c = res.counts()
+        first, last = report.half_nods[i]
         rows.append(
             [
                 i,
-                sw.source.split("scans ")[1],
+                f"{first}-{last}",
                 sw.shape[0],
-                len(cloud),
+                len(res.cloud),
                 f"{h:.3f}",
                 f"{1000 * spread:.1f}",
-                f"{100 * share:.0f}",
                 c["drivable"],
                 c["obstacle"],
             ]
         )
-        if args.out is not None and i < 3:
-            with atomic_output_dir(args.out / f"sweep_{i:02d}") as tmp:
-                write_result(res, tmp, source=sw.source)
-    print(f"TurboSLAM tilting RPLIDAR, {len(sweeps)} half-nods, {today()}, {machine()}")
+    spreads = [float(r[5]) for r in rows]
+    if args.pictures is not None:
+        from drivable import viz
+
+        best = int(np.argmax([r.counts()["drivable"] for r in results]))
+        res = results[best]
+        viz.write_classes_png(
+            args.pictures / "turboslam_classes.png",
+            res.grid.labels,
+            res.grid.origin,
+            res.grid.resolution,
+            points=res.cloud.points,
+            point_labels=res.point_labels[res.cloud.index],
+            title=f"TurboSLAM bag, half-nod {best}: fused",
+        )
+    print(f"TurboSLAM tilting RPLIDAR bag, {len(sweeps)} half-nods, {today()}, {machine()}")
     print(f"command: python benchmarks/turboslam.py {args.data}\n")
     print(
-        f"scan latency estimated {latency:.3f} s: the half-nods' floor heights then spread by "
-        f"{100 * gaps[latency]:.1f} cm (std; with the bag's times as they are: "
-        f"{100 * gaps[0.0]:.1f} cm)\n"
+        f"- {report.scans} scans ({report.empty_scans} empty, {report.scans_without_joint} "
+        f"without a servo angle before and after, dropped), {report.beams} beams a scan, "
+        "one servo angle per beam"
+    )
+    print(f"- scan latency estimated from the floor: {report.latency:.3f} s")
+    print(
+        f"- the half-nods' floor heights (within 1.5 m) spread by "
+        f"{1000 * np.std(heights(raw)):.1f} mm (std) at the bag's times as they are, "
+        f"{1000 * np.std(heights(sweeps)):.1f} mm after the latency fit (target 5 mm)"
+    )
+    print(
+        f"- floor spread per half-nod within 1.5 m: {min(spreads):.1f}-{max(spreads):.1f} mm "
+        f"(std; target at most 10 mm)"
+    )
+    print(
+        f"- import {t_import:.2f} s (the latency search included) + classify "
+        f"{t_classify:.2f} s for a {duration:.1f} s bag: "
+        f"{duration / (t_import + t_classify):.0f} times faster than the bag's own duration "
+        "(target 20)\n"
     )
     print(
         markdown_table(
@@ -145,7 +125,6 @@ def main() -> int:
                 "points",
                 "floor z (m)",
                 "floor spread (mm)",
-                "near points on it %",
                 "drivable",
                 "obstacle",
             ],

@@ -172,3 +172,29 @@ def test_invalid_readings_never_become_points():
     assert cloud.index.tolist() == [0, 5]
     labels = cloud.per_reading(np.array([7, 9], np.uint8))
     assert labels.tolist() == [7, 0, 0, 0, 0, 9]
+
+
+def test_per_beam_joint_angles():
+    """A sweep with one joint angle per beam assembles each reading through its own chain:
+    the same as a sweep of one-beam scans at those angles."""
+    rng = np.random.default_rng(5)
+    mount = roll_tilt_mount(0.06, 0.04)
+    s, b = 3, 7
+    joints = rng.uniform(-0.5, 0.5, (s, b, 2))
+    ranges = rng.uniform(0.5, 4.0, (s, b))
+    phi0, inc = -0.6, 0.2
+    per_beam = assemble(Sweep(ranges, phi0, inc, mount, joints))
+    for k in range(s * b):
+        row, col = divmod(k, b)
+        one = Sweep(
+            ranges[row : row + 1, col : col + 1],
+            phi0 + col * inc,
+            inc,
+            mount,
+            joints[row, col][None, :],
+        )
+        np.testing.assert_allclose(per_beam.points[k], assemble(one).points[0], atol=1e-12)
+    rot, trans = chain_transforms(mount, joints.reshape(-1, 2))
+    dirs = beam_directions(rot.reshape(s, b, 3, 3), phi0 + inc * np.arange(b))
+    expected = trans.reshape(s, b, 3) + ranges[..., None] * dirs
+    np.testing.assert_allclose(per_beam.points, expected.reshape(-1, 3), atol=1e-12)

@@ -39,3 +39,31 @@ def assemble_kernel(ranges, r_lo, r_hi, cos_phi, sin_phi, rot, trans):  # pragma
             index[k] = s * b_n + b
             k += 1
     return points, index
+
+
+@njit(cache=True, nogil=True)
+def assemble_beams_kernel(ranges, r_lo, r_hi, cos_phi, sin_phi, rot, trans):  # pragma: no cover
+    """As :func:`assemble_kernel`, with one transform per beam (``rot [S, B, 3, 3]``,
+    ``trans [S, B, 3]``): the scanner turned while the servo moved."""
+    s_n, b_n = ranges.shape
+    n = 0
+    for s in range(s_n):
+        for b in range(b_n):
+            r = ranges[s, b]
+            if (r > r_lo) and (r <= r_hi) and np.isfinite(r):
+                n += 1
+    points = np.empty((n, 3))
+    index = np.empty(n, np.int64)
+    k = 0
+    for s in range(s_n):
+        for b in range(b_n):
+            r = ranges[s, b]
+            if not ((r > r_lo) and (r <= r_hi) and np.isfinite(r)):
+                continue
+            d = np.float64(r)
+            dc, ds = d * cos_phi[b], d * sin_phi[b]  # p_L of eq. 3.1
+            for i in range(3):
+                points[k, i] = rot[s, b, i, 0] * dc + rot[s, b, i, 1] * ds + trans[s, b, i]
+            index[k] = s * b_n + b
+            k += 1
+    return points, index

@@ -69,8 +69,15 @@ calibrate_app = typer.Typer(
     **_common,
     help="Servo calibration with the laser (thesis 3.3, 4.2).",
 )
+bag_app = typer.Typer(
+    no_args_is_help=True,
+    **_common,
+    help="ROS 1 / ROS 2 bags (sqlite3, MCAP): what they hold, and their sweeps "
+    "(pip install 'drivable[bag]').",
+)
 app.add_typer(simulate_app, name="simulate")
 app.add_typer(calibrate_app, name="calibrate")
+app.add_typer(bag_app, name="bag")
 
 
 @contextlib.contextmanager
@@ -175,6 +182,17 @@ def simulate_scene(
         help="Laser centre above the floor, metres.",
     ),
     list_scenes: bool = typer.Option(False, "--list", help="List the scenes and exit."),
+    bag: Path = typer.Option(
+        None,
+        help="Write a ROS 2 bag folder (MCAP) of a nod up and back "
+        "down instead: LaserScan, JointState, tf_static; the true latency, "
+        "a matching rig.toml and the sweep beside its storage.",
+    ),
+    latency: float = typer.Option(
+        0.05,
+        callback=_number("--latency", 0, 5),
+        help="With --bag: seconds the scans reach the bag late.",
+    ),
 ):
     """A scene's sweep and its truth (SWEEP.truth.npz beside it).
 
@@ -199,8 +217,19 @@ def simulate_scene(
                 scene,
                 f"unknown scene (known: {', '.join(SCENES)}; and the commands calibration, drive)",
             )
+        if bag is not None:
+            from .bag.simulate import write_simulated_bag
+
+            meta = write_simulated_bag(
+                bag, scene, seed=seed, latency=latency, sensor_height=sensor_height
+            )
+            console.print(
+                f"{scene}: a bag of {meta['scans']} scans (latency {latency:g} s) -> "
+                f"{escape(str(bag))} (rig.toml, sweep.npz, simulation.json inside)"
+            )
+            return
         if out is None:
-            raise InputError(scene, "give --out FILE.npz")
+            raise InputError(scene, "give --out FILE.npz (or --bag FOLDER)")
         sweep, truth = simulate_sweep(
             build_scene(scene, seed), plan=plan.value, seed=seed, sensor_height=sensor_height
         )
@@ -263,6 +292,59 @@ def simulate_drive(
         n = write_drive_dataset(out, seed=seed, sensor_height=sensor_height)
     console.print(
         f"drive through the course: {n} sweeps, poses.txt and world_truth.npz -> {escape(str(out))}"
+    )
+
+
+# ----------------------------------------------------------------------------- bag
+
+
+@bag_app.command("info")
+def bag_info(bag: Path = typer.Argument(..., help="A ROS 1 .bag, or a ROS 2 bag folder.")):
+    """Topics, types, counts, rates and time span of a bag, and which topics look like scans,
+    joint angles, IMU, odometry and tf.
+
+    Example: drivable bag info lidarServo/
+    """
+    from .bag.reader import bag_info as read_info
+
+    with _user_errors():
+        info = read_info(bag)
+    table = Table(title=f"{escape(str(bag))}: {info['duration_s']:.1f} s")
+    for c, just in (
+        ("topic", "left"),
+        ("type", "left"),
+        ("messages", "right"),
+        ("rate (Hz)", "right"),
+        ("looks like", "left"),
+    ):
+        table.add_column(c, justify=just)
+    for name, t in sorted(info["topics"].items()):
+        rate = "-" if t["rate_hz"] is None else f"{t['rate_hz']:.1f}"
+        table.add_row(escape(name), escape(t["type"]), str(t["count"]), rate, t["role"])
+    console.print(table)
+
+
+@bag_app.command("sweeps")
+def bag_sweeps(
+    bag: Path = typer.Argument(..., help="A ROS 1 .bag, or a ROS 2 bag folder."),
+    rig: Path = typer.Option(..., help="Rig file (TOML): which topics, the mount, the timing."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder: sweep_NNN.npz, rig.json."),
+):
+    """One sweep file per half-nod (the joint moving one way), one joint angle per beam.
+
+    Example: drivable bag sweeps lidarServo/ --rig turboslam.toml --out sweeps
+    """
+    from .bag.pipeline import write_bag_sweeps
+    from .bag.rig import read_rig
+
+    with _user_errors():
+        sweeps, report = write_bag_sweeps(bag, read_rig(rig), out)
+    console.print(
+        f"{len(sweeps)} sweeps of {report.beams} beams from {report.scans} scans "
+        f"({report.empty_scans} empty, {report.scans_without_joint} without a joint angle "
+        f"before and after them, dropped); latency {report.latency:.3f} s"
+        + (" (estimated from the floor)" if report.latency_estimated else "")
+        + f" -> {escape(str(out))}"
     )
 
 
@@ -329,9 +411,12 @@ def classify(
         "(e.g. 1.73 for KITTI); a sweep's mount may "
         "already say.",
     ),
+    rig: Path = typer.Option(
+        None, help="For a bag: the rig file (TOML) that says how its topics become sweeps."
+    ),
 ):
     """Classify a sweep or a LiDAR scan: labels per reading and per cell, a nav2 map and
-    pictures.
+    pictures. A bag (with --rig): every sweep, a fused map and results.mcap.
 
     Examples: drivable classify sweep.npz --out result; drivable classify 000000.bin --out
     kitti --method pca
@@ -343,6 +428,10 @@ def classify(
     from .pipeline import default_profile
 
     with _user_errors():
+        if rig is not None or _is_bag(input):
+            return _classify_bag(
+                input, rig, out, method.value, config, profile, sensor_height, pictures
+            )
         data = _load_input(input, calibration)
         cfg = load_config(
             config, profile.value if profile else None, default_profile=default_profile(data)
@@ -355,6 +444,31 @@ def classify(
         with atomic_output_dir(out) as tmp:
             summary = write_result(result, tmp, source=str(input), pictures=pictures)
     _print_summary(summary, out)
+
+
+def _is_bag(path: Path) -> bool:
+    return path.suffix == ".bag" or (path.is_dir() and (path / "metadata.yaml").is_file())
+
+
+def _classify_bag(bag, rig, out, method, config, profile, sensor_height, pictures):
+    from .bag.pipeline import classify_bag
+    from .bag.rig import read_rig
+    from .config import load_config
+
+    if rig is None:
+        raise InputError(bag, "a bag needs --rig RIG.toml (which topics, the mount, the timing)")
+    the_rig = read_rig(rig)
+    if sensor_height is not None:
+        the_rig = the_rig.model_copy(update={"sensor_height": sensor_height})
+    cfg = load_config(config, profile.value if profile else None, "tilting-laser")
+    summary = classify_bag(bag, the_rig, out, method=method, config=cfg, pictures=pictures)
+    rep = summary["report"]
+    console.print(
+        f"{len(summary['sweeps'])} sweeps classified from {rep['scans']} scans (latency "
+        f"{rep['latency']:.3f} s); fused map {summary['map_cells']['drivable']} drivable, "
+        f"{summary['map_cells']['obstacle']} obstacle cells -> {escape(str(out))}: "
+        "sweep_NNN/, map/, results/ (results.mcap inside), rig.json, summary.json"
+    )
 
 
 # ----------------------------------------------------------------------------- calibrate

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._assembly_kernel import assemble_kernel
+from ._assembly_kernel import assemble_beams_kernel, assemble_kernel
 from .errors import InputError
 
 AXES = ("x", "y", "z")
@@ -163,13 +163,14 @@ def beam_directions(rot: np.ndarray, beam_angles: np.ndarray) -> np.ndarray:
     """Unit direction ``[S, B, 3]`` of each beam in the cloud frame.
 
     The laser point of eq. 3.1, ``p_L = (d cos phi, d sin phi, 0)``, turned by the scan's
-    rotation ``rot [S, 3, 3]``: ``cos phi R[:, 0] + sin phi R[:, 1]``.
+    rotation ``rot [S, 3, 3]`` (or each beam's, ``[S, B, 3, 3]``): ``cos phi R[:, 0] + sin phi
+    R[:, 1]``.
     """
     phi = np.asarray(beam_angles, np.float64)
-    return (
-        np.cos(phi)[None, :, None] * rot[:, None, :, 0]
-        + np.sin(phi)[None, :, None] * rot[:, None, :, 1]
-    )
+    c, s = np.cos(phi)[None, :, None], np.sin(phi)[None, :, None]
+    if rot.ndim == 4:
+        return c * rot[..., 0] + s * rot[..., 1]
+    return c * rot[:, None, :, 0] + s * rot[:, None, :, 1]
 
 
 def assemble_points(
@@ -180,7 +181,8 @@ def assemble_points(
     limits: tuple[float, float],
 ):
     """3-D points of the readings ``limits[0] < d <= limits[1]`` of an ``[S, B]`` depth image,
-    in one compiled pass.
+    in one compiled pass; ``rot``, ``trans`` per scan (``[S, 3, 3]``, ``[S, 3]``) or per beam
+    (``[S, B, 3, 3]``, ``[S, B, 3]``).
 
     Since ``p_L`` has z = 0 (eq. 3.1), ``p = d (cos phi R[:, 0] + sin phi R[:, 1]) + t``: a
     per-scan pair of columns, no 4x4 product per reading (eqs. 3.2-3.4).
@@ -191,7 +193,8 @@ def assemble_points(
     index : ``[N]`` int64, the row-major reading index ``s * B + b`` of each point.
     """
     phi = np.asarray(beam_angles, np.float64)
-    return assemble_kernel(
+    kernel = assemble_beams_kernel if rot.ndim == 4 else assemble_kernel
+    return kernel(
         np.ascontiguousarray(ranges),
         float(limits[0]),
         float(limits[1]),

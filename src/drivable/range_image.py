@@ -26,7 +26,8 @@ class RangeImage:
     valid : ``[R, C]`` pixels that hold a real echo.
     points : ``[R, C, 3]`` the pixel's 3-D point relative to the sensor (NaN where none).
     dirs : ``[R, C, 3]`` unit beam directions.
-    origins : ``[R, 3]`` each row's beam origin relative to the sensor.
+    origins : ``[R, 3]`` each row's beam origin relative to the sensor (``[R, C, 3]`` where
+        every beam has its own: a sweep with one joint angle per beam).
     point_index : ``[R, C]`` index of the cloud point behind the pixel, -1 where none.
     spinning : a 360-degree scanner: every azimuth looks forward.
     range_max : the scanner's range, metres (where missing echoes are expected).
@@ -57,8 +58,8 @@ def sweep_range_image(
     sweep, ranges: np.ndarray, cloud, rot: np.ndarray, trans: np.ndarray, sensor=None
 ) -> RangeImage:
     """The depth image of a sweep: ``ranges [S, B]`` (prefiltered), the assembled ``cloud``
-    and the scans' chain transforms ``rot [S, 3, 3]``, ``trans [S, 3]`` (as assembly used
-    them)."""
+    and the chain transforms as assembly used them (per scan ``[S, 3, 3]``, ``[S, 3]``, or
+    per beam ``[S, B, 3, 3]``, ``[S, B, 3]``)."""
     s, b = sweep.shape
     sensor = np.zeros(3) if sensor is None else np.asarray(sensor, np.float64)
     valid = sweep.valid_mask(ranges)

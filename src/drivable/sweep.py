@@ -31,7 +31,8 @@ class Sweep:
 
     ``ranges`` is the ``[S, B]`` depth image in metres (rows = scans in acquisition order,
     columns = beams); beam ``b`` looks along ``phi = angle_min + b * angle_increment``.
-    ``joints`` is ``[S, J]`` joint angles in radians (chain order of ``mount``), or None when
+    ``joints`` is ``[S, J]`` joint angles in radians (chain order of ``mount``), or ``[S, B,
+    J]`` with one angle per beam (a scanner that turns while the servo moves), or None when
     the sweep carries raw ``pwm`` commands that a calibration turns into angles.
     """
 
@@ -93,11 +94,17 @@ class Sweep:
 
 
 def scan_transforms(sweep: Sweep) -> tuple[np.ndarray, np.ndarray]:
-    """Each scan's laser pose: rotation ``[S, 3, 3]`` and translation ``[S, 3]`` through the
-    mount's joint chain (eqs. 3.2-3.4)."""
+    """The laser's pose through the mount's joint chain (eqs. 3.2-3.4): rotation
+    ``[S, 3, 3]`` and translation ``[S, 3]`` per scan, or ``[S, B, 3, 3]`` and ``[S, B, 3]``
+    per beam where the sweep has one joint angle per beam."""
     if sweep.joints is None:
         raise InputError(sweep.source, "sweep has pwm but no joint angles: give a --calibration")
-    return chain_transforms(sweep.mount, sweep.joints)
+    joints = sweep.joints
+    if joints.ndim == 3:
+        s, b, j = joints.shape
+        rot, trans = chain_transforms(sweep.mount, joints.reshape(s * b, j))
+        return rot.reshape(s, b, 3, 3), trans.reshape(s, b, 3)
+    return chain_transforms(sweep.mount, joints)
 
 
 def assemble(sweep: Sweep, ranges: np.ndarray | None = None, transforms=None) -> Cloud:
@@ -194,24 +201,35 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         arr = np.asarray(data[key])
         if arr.ndim == 1 and mount.n_joints == 1:
             arr = arr[:, None]
-        if arr.ndim != 2:
-            raise InputError(source, f"'{key}' must be 2-D [scans, joints], got shape {arr.shape}")
-        if arr.shape[0] != n_scans:
-            raise InputError(source, f"'ranges' has {n_scans} scans but '{key}' has {arr.shape[0]}")
-        if arr.shape[1] != mount.n_joints:
+        per_beam = key == "joints" and arr.ndim == 3
+        if arr.ndim != 2 and not per_beam:
             raise InputError(
                 source,
-                f"mount names {mount.n_joints} joints but '{key}' has {arr.shape[1]} columns",
+                f"'{key}' must be 2-D [scans, joints]"
+                + (" or 3-D [scans, beams, joints]" if key == "joints" else "")
+                + f", got shape {arr.shape}",
+            )
+        if arr.shape[0] != n_scans:
+            raise InputError(source, f"'ranges' has {n_scans} scans but '{key}' has {arr.shape[0]}")
+        if per_beam and arr.shape[1] != ranges.shape[1]:
+            raise InputError(
+                source, f"'ranges' has {ranges.shape[1]} beams but 'joints' has {arr.shape[1]}"
+            )
+        if arr.shape[-1] != mount.n_joints:
+            raise InputError(
+                source,
+                f"mount names {mount.n_joints} joints but '{key}' has {arr.shape[-1]} columns",
             )
         if key == "joints":
             if not np.issubdtype(arr.dtype, np.floating):
                 raise InputError(source, f"'joints' must be float64 radians, got dtype {arr.dtype}")
             bad = ~np.isfinite(arr)
             if bad.any():
-                s, j = np.argwhere(bad)[0]
+                where = np.argwhere(bad)[0]
+                s, j = int(where[0]), int(where[-1])
                 raise InputError(
                     source,
-                    f"joint angle not finite (scan {s}, joint {j}: {arr[s, j]}); "
+                    f"joint angle not finite (scan {s}, joint {j}: {arr[tuple(where)]}); "
                     f"{int(bad.sum())} such values",
                 )
             joints = arr.astype(np.float64, copy=False)

@@ -168,7 +168,8 @@ def drops_across_rows(
     p = points[order, cols]
     v = valid[order, cols] & look_mask[order, cols]
     d = dirs[order, cols]
-    o = origins[order]  # [S, B, 3] after fancy indexing of [S, 3] by [S, B]
+    # [S, B, 3]: per-scan origins [S, 3] indexed by [S, B], or per-beam ones reordered
+    o = origins[order, cols] if origins.ndim == 3 else origins[order]
     near_p, near_v = p[1:], v[1:]  # steeper ray
     far_p, far_valid = p[:-1], valid[order, cols][:-1]
     far_d, far_o = d[:-1], o[:-1]

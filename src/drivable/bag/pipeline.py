@@ -1,0 +1,75 @@
+"""Whole bags through the pipeline: sweeps written as files, or every sweep classified with
+a fused map over all of them and ``results.mcap``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..io._atomic import atomic_output_dir, write_json_atomic
+from ..maps import fuse_results, write_map_folder
+from ..outputs import write_result
+from ..pipeline import classify
+from ..sweep import write_sweep
+from .results import write_results
+from .rig import Rig, rig_dict
+from .sweeps import sweeps_from_bag
+
+
+def write_bag_sweeps(bag: Path, rig: Rig, out: Path):
+    """``DIR/sweep_NNN.npz`` per half-nod in time order and ``DIR/rig.json`` (the values
+    used, the latency included). Returns the sweeps and the report."""
+    sweeps, report = sweeps_from_bag(bag, rig)
+    with atomic_output_dir(out, kind="bag sweeps") as tmp:
+        for i, sweep in enumerate(sweeps):
+            write_sweep(tmp / f"sweep_{i:03d}.npz", sweep)
+        write_json_atomic(
+            tmp / "rig.json", {**rig_dict(rig, report.latency), "report": report.as_dict()}
+        )
+    return sweeps, report
+
+
+def classify_bag(
+    bag: Path,
+    rig: Rig,
+    out: Path,
+    *,
+    method: str = "fused",
+    config=None,
+    pictures: bool = True,
+    resolution: float = 0.1,
+):
+    """Every sweep of a bag classified (one folder each), a fused map over all of them (the
+    rig standing still) and ``results.mcap``. Returns the summary."""
+    sweeps, report = sweeps_from_bag(bag, rig)
+    results = [(float(s.stamps[-1]), classify(s, method, config=config)) for s in sweeps]
+    poses = np.zeros((len(results), 3))
+    world = fuse_results([r for _, r in results], poses, resolution, source=bag)
+    with atomic_output_dir(out, kind="bag classify") as tmp:
+        per_sweep = []
+        for i, ((stamp, res), sweep) in enumerate(zip(results, sweeps)):
+            folder = tmp / f"sweep_{i:03d}"
+            folder.mkdir()
+            summary = write_result(res, folder, source=sweep.source, pictures=pictures)
+            per_sweep.append(
+                {
+                    "folder": folder.name,
+                    "stamp": stamp,
+                    "scans": sweep.shape[0],
+                    "reading_labels": summary["reading_labels"],
+                }
+            )
+        (tmp / "map").mkdir()
+        counts = write_map_folder(tmp / "map", world, poses, title=f"{len(results)} sweeps fused")
+        write_results(tmp / "results", results, world, rig.sensor_height)
+        summary = {
+            "input": str(bag),
+            "method": method,
+            "sweeps": per_sweep,
+            "map_cells": counts,
+            "report": report.as_dict(),
+        }
+        write_json_atomic(tmp / "rig.json", rig_dict(rig, report.latency))
+        write_json_atomic(tmp / "summary.json", summary)
+    return summary

@@ -1,0 +1,120 @@
+"""The rig file: how a bag's topics become sweeps (TOML, checked by pydantic).
+
+::
+
+    scan_topic = "/scan"            # sensor_msgs/LaserScan
+    [[joints]]                      # outermost first: the mount chain of the sweep format
+    name = "tilt"
+    axis = "y"
+    offset = [0.0, 0.0, -0.04]      # the joint's axis in the laser frame at rest, metres
+    topic = "/lidar_servo_angle"    # std_msgs Int32/Float32/Float64, or sensor_msgs/JointState
+    field = "data"                  # for JointState: the joint's name
+    unit = "deg"                    # "deg" or "rad"
+    scale = -1.0                    # joint angle = scale * (value - zero)
+    zero = 90.0
+    [timing]
+    stamp = "receive"               # "receive" (bag time) or "header" (message stamps)
+    latency = "auto"                # seconds the scan lags its stamp, or "auto"
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from ..config import validation_message
+from ..errors import InputError
+from ..geometry import Joint, Mount
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class RigJoint(_Model):
+    name: str
+    axis: Literal["x", "y", "z"]
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    topic: str
+    field: str = Field("data", description="'data' for std_msgs; the joint's name in a JointState")
+    unit: Literal["deg", "rad"] = "rad"
+    scale: float = 1.0
+    zero: float = 0.0
+
+    def angle(self, value):
+        """The joint angle in radians of a recorded value: ``scale * (value - zero)``."""
+        a = self.scale * (value - self.zero)
+        return a * (math.pi / 180.0) if self.unit == "deg" else a
+
+
+class RigTiming(_Model):
+    stamp: Literal["receive", "header"] = "receive"
+    latency: float | Literal["auto"] = Field(0.0, description="seconds the scan lags its stamp")
+
+    @field_validator("latency")
+    @classmethod
+    def _bounded(cls, v):
+        if v != "auto" and not -5.0 <= v <= 5.0:
+            raise ValueError("must be 'auto' or seconds within [-5, 5]")
+        return v
+
+
+class RigSweeps(_Model):
+    min_scans: int = Field(10, ge=2, description="shorter half-nods are dropped")
+    min_span_deg: float = Field(
+        10.0, ge=0, le=360, description="half-nods that move the joint less are dropped"
+    )
+    range_max: float | None = Field(
+        None, gt=0, description="readings beyond are invalid (default the scans' own range_max)"
+    )
+    range_min: float | None = Field(None, ge=0, description="readings nearer are invalid")
+
+
+class Rig(_Model):
+    """How a bag's topics become sweeps."""
+
+    scan_topic: str
+    joints: list[RigJoint] = Field(min_length=1)
+    timing: RigTiming = RigTiming()
+    sweeps: RigSweeps = RigSweeps()
+    sensor_height: float | None = Field(
+        None, gt=0, le=100, description="laser above the floor at rest, m"
+    )
+    name: str = "rig"
+
+    def mount(self) -> Mount:
+        return Mount(
+            tuple(Joint(j.name, j.axis, tuple(j.offset)) for j in self.joints),
+            self.sensor_height,
+            self.name,
+        )
+
+
+def read_rig(path: str | Path) -> Rig:
+    """A rig file (TOML), checked; :class:`InputError` names the file and the setting."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(path, "is a folder, not a rig file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(path, "no such rig file") from None
+    except UnicodeDecodeError:
+        raise InputError(path, "rig file is not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, f"not a TOML rig file ({exc})") from None
+    try:
+        return Rig.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(path, validation_message(exc)) from None
+
+
+def rig_dict(rig: Rig, latency: float) -> dict:
+    """The rig as written beside the sweeps, with the latency actually used."""
+    out = rig.model_dump()
+    out["timing"]["latency_used"] = latency
+    return out

@@ -1,0 +1,179 @@
+"""Bags in and out: a simulated bag (true latency and mount known) back to its sweep, reading
+for reading; the latency found from the floor; results read back by two independent
+readers (rosbags and mcap + mcap-ros2-support); bad bags and rigs as one line."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from helpers import one_error_line, run_cli
+
+pytest.importorskip("rosbags")
+
+from drivable.bag.rig import read_rig
+from drivable.bag.simulate import write_simulated_bag
+from drivable.bag.sweeps import sweeps_from_bag
+from drivable.evaluate import reading_scores
+from drivable.labels import Label
+from drivable.pipeline import classify
+from drivable.sim import read_truth
+from drivable.sweep import read_sweep
+
+LATENCY = 0.15
+
+
+@pytest.fixture(scope="module")
+def simbag(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bags") / "stepfield"
+    write_simulated_bag(path, "stepfield", seed=2, latency=LATENCY)
+    return path
+
+
+def test_simulated_bag_gives_back_its_sweep(simbag):
+    rig = read_rig(simbag / "rig.toml")
+    sweeps, report = sweeps_from_bag(simbag, rig)
+    original = read_sweep(simbag / "sweep.npz")
+    assert report.scans == original.shape[0] and report.empty_scans == 0
+    assert report.scans_without_joint == 0 and len(sweeps) == 2  # up, then back down
+    for sweep, (first, last) in zip(sweeps, report.half_nods):
+        rows = slice(first, last + 1)
+        np.testing.assert_array_equal(sweep.ranges, original.ranges[rows])
+        assert sweep.joints.shape == (last - first + 1, original.shape[1], 2)  # one per beam
+        np.testing.assert_allclose(
+            sweep.joints,
+            np.broadcast_to(original.joints[rows, None, :], sweep.joints.shape),
+            atol=1e-12,
+        )
+        assert sweep.angle_min == pytest.approx(original.angle_min, abs=1e-6)
+        assert sweep.angle_increment == pytest.approx(original.angle_increment, rel=1e-6)
+    assert sum(s.shape[0] for s in sweeps) == original.shape[0]
+
+
+def test_latency_found_from_the_floor(simbag):
+    rig = read_rig(simbag / "rig.toml")
+    auto = rig.model_copy(update={"timing": rig.timing.model_copy(update={"latency": "auto"})})
+    _, report = sweeps_from_bag(simbag, auto)
+    period = json.loads((simbag / "simulation.json").read_text())["scan_period"]
+    assert report.latency_estimated
+    assert abs(report.latency - LATENCY) <= period / 10, report.latency
+    # at the bag's times as they are, the two half-nods disagree about the floor
+    assert report.latency_table[0.0] > 5 * report.latency_table[round(report.latency, 5)]
+
+
+def test_bag_sweeps_classify_like_the_simulated_sweep(simbag):
+    rig = read_rig(simbag / "rig.toml")
+    sweeps, report = sweeps_from_bag(simbag, rig)
+    truth = read_truth(simbag / "sweep.truth.npz")
+    first, last = report.half_nods[0]
+    labels = truth.labels[first : last + 1]
+    pts = truth.points[first : last + 1]
+    near = np.hypot(pts[..., 0], pts[..., 1]) <= 3.5
+    sc = reading_scores(classify(sweeps[0]).point_labels, labels, near)
+    assert sc["obstacle"]["f1"] > 0.97 and sc["false_obstacle_rate"] < 0.01
+
+
+def test_classify_bag_writes_results_two_readers_agree(simbag, tmp_path):
+    out = tmp_path / "out"
+    code, stdout, err = run_cli(
+        "classify", simbag, "--rig", simbag / "rig.toml", "--out", out, "--no-pictures"
+    )
+    assert code == 0, err
+    assert {p.name for p in out.iterdir()} >= {
+        "sweep_000",
+        "sweep_001",
+        "map",
+        "results",
+        "rig.json",
+        "summary.json",
+    }
+    expected = [np.load(out / f"sweep_{i:03d}" / "point_labels.npy") for i in range(2)]
+    # rosbags
+    from rosbags.highlevel import AnyReader
+
+    clouds, maps = [], []
+    with AnyReader([out / "results"]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/drivable/points":
+                clouds.append(msg)
+            elif conn.topic == "/map":
+                maps.append(msg)
+        durability = {
+            c.topic: c.ext.offered_qos_profiles[0].durability.name for c in reader.connections
+        }
+    assert durability["/map"] == "TRANSIENT_LOCAL" and durability["/tf_static"] == "TRANSIENT_LOCAL"
+    assert len(clouds) == 2 and len(maps) == 1
+    for msg, labels in zip(clouds, expected):
+        rec = np.frombuffer(
+            bytes(msg.data), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("label", "u1")]
+        )
+        assert msg.point_step == 13 and [f.name for f in msg.fields] == ["x", "y", "z", "label"]
+        np.testing.assert_array_equal(
+            np.bincount(rec["label"], minlength=4)[1:], np.bincount(labels, minlength=4)[1:]
+        )
+    # mcap + mcap-ros2-support, on the MCAP file itself
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    mcap_file = out / "results" / "results.mcap"
+    with open(mcap_file, "rb") as fh:
+        decoded = [
+            (ch.topic, msg)
+            for _, ch, _, msg in make_reader(
+                fh, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages()
+        ]
+    fused = [m for t, m in decoded if t == "/map"][0]
+    with np.load(out / "map" / "grid.npz") as g:
+        grid = g["labels"]
+    values = np.asarray(fused.data, np.int8).reshape(fused.info.height, fused.info.width)
+    np.testing.assert_array_equal(values == 100, grid == Label.OBSTACLE)
+    np.testing.assert_array_equal(values == 0, grid == Label.DRIVABLE)
+    np.testing.assert_array_equal(values == -1, grid == Label.UNKNOWN)
+    assert sum(1 for t, _ in decoded if t == "/drivable/points") == 2
+
+
+def test_bag_info_and_sweeps_commands(simbag, tmp_path):
+    code, out, err = run_cli("bag", "info", simbag)
+    assert code == 0, err
+    assert "/scan" in out and "sensor_msgs/msg/Laser" in out and "joint angles" in out
+    code, out, err = run_cli(
+        "bag", "sweeps", simbag, "--rig", simbag / "rig.toml", "--out", tmp_path / "sw"
+    )
+    assert code == 0, err
+    used = json.loads((tmp_path / "sw" / "rig.json").read_text())
+    assert used["timing"]["latency_used"] == LATENCY
+    back = read_sweep(tmp_path / "sw" / "sweep_001.npz")
+    assert back.joints.ndim == 3 and back.stamps is not None
+
+
+def test_bad_bags_and_rigs(simbag, tmp_path):
+    def refused(*args, says):
+        code, _, err = run_cli(*args)
+        assert code == 2, err
+        line = one_error_line(err)
+        assert says in line, line
+        return line
+
+    junk = tmp_path / "junk.bag"
+    junk.write_bytes(b"not a bag at all")
+    refused("bag", "info", junk, says="cannot open the bag")
+    cut = tmp_path / "cut"
+    shutil.copytree(simbag, cut)
+    store = cut / "stepfield.mcap"
+    store.write_bytes(store.read_bytes()[: store.stat().st_size // 3])
+    refused("classify", cut, "--rig", cut / "rig.toml", "--out", tmp_path / "o", says=str(cut))
+    rig = tmp_path / "rig.toml"
+    rig.write_text(
+        (simbag / "rig.toml").read_text().replace('scan_topic = "/scan"', 'scan_topic = "/laser"')
+    )
+    refused("bag", "sweeps", simbag, "--rig", rig, "--out", tmp_path / "s", says="no topic /laser")
+    rig.write_text((simbag / "rig.toml").read_text().replace('unit = "rad"', 'unit = "grad"'))
+    refused("bag", "sweeps", simbag, "--rig", rig, "--out", tmp_path / "s", says="joints.0.unit")
+    rig.write_text((simbag / "rig.toml").read_text().replace("latency = 0.15", "latency = 1e9"))
+    refused("bag", "sweeps", simbag, "--rig", rig, "--out", tmp_path / "s", says="timing.latency")
+    refused("classify", simbag, "--out", tmp_path / "o", says="needs --rig")
+    assert not (tmp_path / "o").exists() and not (tmp_path / "s").exists()
