@@ -177,3 +177,87 @@ def test_bad_bags_and_rigs(simbag, tmp_path):
     refused("bag", "sweeps", simbag, "--rig", rig, "--out", tmp_path / "s", says="timing.latency")
     refused("classify", simbag, "--out", tmp_path / "o", says="needs --rig")
     assert not (tmp_path / "o").exists() and not (tmp_path / "s").exists()
+
+
+def _bag_with_joint_values(path, values, header_times=None, storage="sqlite3"):
+    """A small ROS 2 bag: 30 scans of 5 beams at 10 Hz and a tilt JointState per scan."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from drivable.bag.results import qos, ros_time, typestore
+
+    ts = typestore()
+    types = ts.types
+    header = types["std_msgs/msg/Header"]
+    plugin = StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP
+    with Writer(path, version=8, storage_plugin=plugin) as bag:
+        sc = bag.add_connection(
+            "/scan", "sensor_msgs/msg/LaserScan", typestore=ts, offered_qos_profiles=[qos()]
+        )
+        jc = bag.add_connection(
+            "/joints", "sensor_msgs/msg/JointState", typestore=ts, offered_qos_profiles=[qos()]
+        )
+        for k, value in enumerate(values):
+            t = 10.0 + 0.1 * k
+            th = t if header_times is None else header_times[k]
+            js = types["sensor_msgs/msg/JointState"](
+                header=header(stamp=ros_time(ts, th), frame_id=""),
+                name=["tilt"],
+                position=np.array([value]),
+                velocity=np.zeros(0),
+                effort=np.zeros(0),
+            )
+            bag.write(jc, int(t * 1e9), ts.serialize_cdr(js, "sensor_msgs/msg/JointState"))
+            scan = types["sensor_msgs/msg/LaserScan"](
+                header=header(stamp=ros_time(ts, th), frame_id="laser"),
+                angle_min=-0.2,
+                angle_max=0.2,
+                angle_increment=0.1,
+                time_increment=0.0,
+                scan_time=0.0,
+                range_min=0.02,
+                range_max=5.0,
+                ranges=np.full(5, 1.0, np.float32),
+                intensities=np.zeros(0, np.float32),
+            )
+            bag.write(
+                sc, int((t + 0.01) * 1e9), ts.serialize_cdr(scan, "sensor_msgs/msg/LaserScan")
+            )
+    rig = path.parent / f"{path.name}.toml"
+    rig.write_text(
+        'scan_topic = "/scan"\n[[joints]]\nname = "tilt"\naxis = "y"\n'
+        'topic = "/joints"\nfield = "tilt"\n[timing]\nstamp = "receive"\n'
+        "latency = 0.01\n[sweeps]\nmin_scans = 5\nmin_span_deg = 1\n"
+    )
+    return rig
+
+
+def test_sqlite3_bag_and_derived_beam_times(tmp_path):
+    """A sqlite3 bag with time_increment and scan_time 0: the beams' times come from the
+    scan rate, and a scan past the last joint sample is dropped, not extrapolated."""
+    angles = np.radians(np.concatenate([np.linspace(0, 20, 15), np.linspace(20, 0, 15)[1:]]))
+    rig = _bag_with_joint_values(tmp_path / "b", angles)
+    sweeps, report = sweeps_from_bag(tmp_path / "b", read_rig(rig))
+    assert len(sweeps) == 2 and report.scans == 29
+    assert report.scans_without_joint == 1  # the last scan outlasts the last joint sample
+    # derived: 0.1 s a scan over 5 beams; each beam's angle interpolated at its own time
+    first = sweeps[0]
+    step = angles[1] - angles[0]
+    np.testing.assert_allclose(np.diff(first.joints[0, :, 0]), step * 0.02 / 0.1, atol=1e-12)
+
+
+def test_nan_angles_and_stamps_that_go_back(tmp_path):
+    angles = np.radians(np.linspace(0, 20, 12))
+    bad = angles.copy()
+    bad[4] = np.nan
+    rig = _bag_with_joint_values(tmp_path / "nan", bad)
+    code, _, err = run_cli("bag", "sweeps", tmp_path / "nan", "--rig", rig, "--out", tmp_path / "o")
+    assert code == 2 and "topic /joints: angle nan in message 4" in one_error_line(err)
+    back = list(10.0 + 0.1 * np.arange(12))
+    back[6] = 9.0
+    rig = _bag_with_joint_values(tmp_path / "back", angles, header_times=back)
+    rig.write_text(rig.read_text().replace('stamp = "receive"', 'stamp = "header"'))
+    code, _, err = run_cli(
+        "bag", "sweeps", tmp_path / "back", "--rig", rig, "--out", tmp_path / "o"
+    )
+    assert code == 2 and "stamps go back in time at message 6" in one_error_line(err)
+    assert not (tmp_path / "o").exists()
