@@ -872,6 +872,9 @@ def main(argv: list[str] | None = None) -> None:
         err_console.print("aborted")
         sys.exit(130)
     except typer.TyperException as exc:  # usage errors: a bad option, a missing argument
+        if type(exc).__name__ == "NoArgsIsHelpError":  # a bare group: its help, as asked
+            print(exc.format_message())
+            sys.exit(0)
         ctx = getattr(exc, "ctx", None)
         where = f"{ctx.command_path}: " if ctx is not None else ""
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
