@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drivable.bag.calibrate import self_calibrate
 from drivable.bag.reader import bag_info
 from drivable.bag.rig import read_rig
 from drivable.bag.sweeps import floor_height, sweeps_from_bag
@@ -32,6 +33,25 @@ def floor_near(points: np.ndarray, within: float = 1.5) -> tuple[float, float]:
     near = np.hypot(points[:, 0], points[:, 1]) < within
     h, spread, _ = floor_height(points[near])
     return h, spread
+
+
+def single_scan_noise(sweeps) -> float:
+    """The laser's own noise on the floor: within each scan, the floor points within 1.5 m
+    on either side of the laser about a straight line across them; the median std (m)."""
+    out = []
+    for sw in sweeps:
+        cloud = assemble(sw)
+        row = cloud.index // sw.shape[1]
+        for k in np.unique(row):
+            pts = cloud.points[row == k]
+            h, _, _ = floor_height(pts)
+            near = (np.hypot(pts[:, 0], pts[:, 1]) < 1.5) & (np.abs(pts[:, 2] - h) < 0.05)
+            for side in (pts[near & (pts[:, 0] > 0)], pts[near & (pts[:, 0] < 0)]):
+                if len(side) >= 15:
+                    a = np.column_stack([side[:, 1], np.ones(len(side))])
+                    coef, *_ = np.linalg.lstsq(a, side[:, 2], rcond=None)
+                    out.append(np.std(side[:, 2] - a @ coef))
+    return float(np.median(out)) if out else float("nan")
 
 
 def run(bag: Path, rig, latency):
@@ -52,8 +72,12 @@ def main() -> int:
     duration = bag_info(bag)["duration_s"]
     raw, _ = run(bag, rig, 0.0)
     t0 = time.perf_counter()
-    sweeps, report = run(bag, rig, "auto")
+    latency_only, report = run(bag, rig, "auto")
     t_import = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    fitted, cal = self_calibrate(bag, rig)
+    t_calibrate = time.perf_counter() - t0
+    sweeps, report = sweeps_from_bag(bag, fitted)
     t0 = time.perf_counter()
     results = [classify(s) for s in sweeps]
     t_classify = time.perf_counter() - t0
@@ -100,21 +124,32 @@ def main() -> int:
         f"without a servo angle before and after, dropped), {report.beams} beams a scan, "
         "one servo angle per beam"
     )
-    print(f"- scan latency estimated from the floor: {report.latency:.3f} s")
+    j = [x for x in fitted.joints if x.name == cal.joint][0]
+    lo_iv, hi_iv = cal.latency_interval
+    z_lo, z_hi = cal.zero_interval_deg
+    dz_lo, dz_hi = (1000 * v for v in cal.offset_interval)
+    print(
+        f"- self-calibration (`drivable bag calibrate`): scan latency {cal.latency:.3f} s "
+        f"({lo_iv:.3f}-{hi_iv:.3f}); the servo's zero {j.zero:.2f} deg instead of "
+        f"{rig.joints[0].zero:g} ({z_lo:+.2f} to {z_hi:+.2f}); the axis offset's height is not "
+        f"decided by the data ({dz_lo:+.0f} to {dz_hi:+.0f} mm all fit within 5 %): kept"
+    )
     print(
         f"- the half-nods' floor heights (within 1.5 m) spread by "
         f"{1000 * np.std(heights(raw)):.1f} mm (std) at the bag's times as they are, "
-        f"{1000 * np.std(heights(sweeps)):.1f} mm after the latency fit (target 5 mm)"
+        f"{1000 * np.std(heights(latency_only)):.1f} mm with the latency fitted, "
+        f"{1000 * np.std(heights(sweeps)):.1f} mm self-calibrated (target 5 mm)"
     )
     print(
-        f"- floor spread per half-nod within 1.5 m: {min(spreads):.1f}-{max(spreads):.1f} mm "
-        f"(std; target at most 10 mm)"
+        f"- floor spread per half-nod within 1.5 m, self-calibrated: {min(spreads):.1f}-"
+        f"{max(spreads):.1f} mm (std; target at most 10 mm; the laser's own noise on the floor "
+        f"within a single scan is {1000 * single_scan_noise(sweeps):.0f} mm)"
     )
     print(
         f"- import {t_import:.2f} s (the latency search included) + classify "
         f"{t_classify:.2f} s for a {duration:.1f} s bag: "
         f"{duration / (t_import + t_classify):.0f} times faster than the bag's own duration "
-        "(target 20)\n"
+        f"(target 20); the self-calibration takes {t_calibrate:.1f} s, once\n"
     )
     print(
         markdown_table(

@@ -261,3 +261,26 @@ def test_nan_angles_and_stamps_that_go_back(tmp_path):
     )
     assert code == 2 and "stamps go back in time at message 6" in one_error_line(err)
     assert not (tmp_path / "o").exists()
+
+
+def test_self_calibration_finds_the_zero_and_the_latency(simbag, tmp_path):
+    """The simulated bag's rig with the tilt zero 1 deg off and the latency unknown: the
+    fitted rig has the zero back within 0.1 deg and the latency within a scan period / 10,
+    and the two half-nods then agree on the floor."""
+    text = (simbag / "rig.toml").read_text()
+    wrong = text.replace(
+        'field = "tilt"\nunit = "rad"',
+        f'field = "tilt"\nunit = "rad"\nzero = {float(np.radians(1.0))!r}',
+    ).replace("latency = 0.15", 'latency = "auto"')
+    assert wrong != text
+    rig = tmp_path / "wrong.toml"
+    rig.write_text(wrong)
+    fitted = tmp_path / "fitted.toml"
+    code, out, err = run_cli("bag", "calibrate", simbag, "--rig", rig, "--out", fitted)
+    assert code == 0, err
+    back = read_rig(fitted)
+    tilt = [j for j in back.joints if j.name == "tilt"][0]
+    assert abs(np.degrees(tilt.zero)) < 0.1, tilt.zero
+    period = json.loads((simbag / "simulation.json").read_text())["scan_period"]
+    assert abs(back.timing.latency - LATENCY) <= period / 10
+    assert "floor heights std, after" in out

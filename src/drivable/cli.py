@@ -348,6 +348,50 @@ def bag_sweeps(
     )
 
 
+@bag_app.command("calibrate")
+def bag_calibrate(
+    bag: Path = typer.Argument(..., help="A ROS 1 .bag, or a ROS 2 bag folder."),
+    rig: Path = typer.Option(..., help="Rig file (TOML) to start from."),
+    out: Path = typer.Option(..., "--out", "-o", help="The fitted rig file (TOML) to write."),
+):
+    """Fit the scan latency, the nodding joint's zero and its axis height so that the floor
+    seen by the up- and down-going half-nods comes out at one height and flat.
+
+    Example: drivable bag calibrate lidarServo/ --rig turboslam.toml --out fitted.toml
+    """
+    from .bag.calibrate import rig_toml, self_calibrate
+    from .bag.rig import read_rig
+    from .io._atomic import check_file_target, write_bytes_atomic
+
+    with _user_errors():
+        check_file_target(out)
+        fitted, rep = self_calibrate(bag, read_rig(rig))
+        write_bytes_atomic(out, rig_toml(fitted).encode())
+    table = _table(f"self-calibration of {bag.name} ({rep.joint} joint)")
+
+    def interval(iv, scale=1.0, fmt=".3f"):
+        return f"{scale * iv[0]:{fmt}} .. {scale * iv[1]:{fmt}}"
+
+    table.add_row("scan latency", f"{rep.latency:.3f}", f"s ({interval(rep.latency_interval)})")
+    table.add_row(
+        "joint zero shift",
+        f"{rep.zero_shift_deg:+.2f}",
+        f"deg ({interval(rep.zero_interval_deg, fmt='+.2f')})",
+    )
+    table.add_row(
+        "axis offset z shift",
+        f"{1000 * rep.offset_dz:+.0f}",
+        f"mm ({interval(rep.offset_interval, 1000, '+.0f')})",
+    )
+    for name, st in (("before", rep.before), ("after", rep.after)):
+        table.add_row(f"floor heights std, {name}", f"{st.heights_std_mm:.1f}", "mm")
+        table.add_row(f"floor spread median, {name}", f"{st.spread_median_mm:.1f}", "mm")
+    console.print(table)
+    console.print(
+        f"(the intervals hold the values within 5 % of the best fit) -> {escape(str(out))}"
+    )
+
+
 # ----------------------------------------------------------------------------- assemble
 
 
