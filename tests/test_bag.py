@@ -284,3 +284,105 @@ def test_self_calibration_finds_the_zero_and_the_latency(simbag, tmp_path):
     period = json.loads((simbag / "simulation.json").read_text())["scan_period"]
     assert abs(back.timing.latency - LATENCY) <= period / 10
     assert "floor heights std, after" in out
+
+
+def test_ros1_bag(tmp_path):
+    """A ROS 1 .bag (rosbags' own writer, the Noetic type store): the same sweeps."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    types = ts.types
+    path = tmp_path / "nod.bag"
+    angles = np.radians(np.concatenate([np.linspace(0, 20, 12), np.linspace(20, 0, 12)[1:]]))
+    with Writer(path) as bag:
+        sc = bag.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
+        jc = bag.add_connection("/tilt", "std_msgs/msg/Float64", typestore=ts)
+        for k, a in enumerate(angles):
+            t = 5.0 + 0.1 * k
+            stamp = types["builtin_interfaces/msg/Time"](
+                sec=int(t), nanosec=int(round(t % 1 * 1e9))
+            )
+            bag.write(
+                jc,
+                int(t * 1e9),
+                ts.serialize_ros1(types["std_msgs/msg/Float64"](data=a), "std_msgs/msg/Float64"),
+            )
+            scan = types["sensor_msgs/msg/LaserScan"](
+                header=types["std_msgs/msg/Header"](seq=k, stamp=stamp, frame_id="laser"),
+                angle_min=-0.3,
+                angle_max=0.3,
+                angle_increment=0.1,
+                time_increment=1e-4,
+                scan_time=0.1,
+                range_min=0.02,
+                range_max=5.0,
+                ranges=np.linspace(1.0, 2.0, 7).astype(np.float32),
+                intensities=np.zeros(0, np.float32),
+            )
+            bag.write(sc, int(t * 1e9), ts.serialize_ros1(scan, "sensor_msgs/msg/LaserScan"))
+    rig = tmp_path / "rig.toml"
+    rig.write_text(
+        'scan_topic = "/scan"\n[[joints]]\nname = "tilt"\naxis = "y"\ntopic = "/tilt"\n'
+        "[sweeps]\nmin_scans = 5\nmin_span_deg = 1\n"
+    )
+    code, out, err = run_cli("bag", "info", path)
+    assert code == 0 and "/tilt" in out, err
+    sweeps, report = sweeps_from_bag(path, read_rig(rig))
+    assert len(sweeps) == 2 and sweeps[0].shape[1] == 7
+    np.testing.assert_allclose(sweeps[0].ranges[0], np.linspace(1.0, 2.0, 7), rtol=1e-6)
+    # beam 0 of scan 3 at the sample's own time: exactly the recorded angle
+    first = report.half_nods[0][0]
+    np.testing.assert_allclose(sweeps[0].joints[3 - first, 0, 0], angles[3], atol=1e-12)
+
+
+def test_imu_levels_a_pitched_robot_and_odometry_places_the_map(tmp_path):
+    """A robot standing pitched by 25 deg, recorded with its IMU and its odometry pose: the
+    sweeps carry gravity and are levelled (the floor drivable, not a 25 deg slope), and the
+    fused map and /tf put the robot where the odometry says."""
+    bag = tmp_path / "pitched"
+    pose = (2.0, -1.0, 0.5)
+    write_simulated_bag(bag, "floor", seed=3, latency=0.0, pitch_deg=-25.0, pose=pose, imu=True)
+    rig = read_rig(bag / "rig.toml")
+    assert [j.name for j in rig.joints] == ["roll", "tilt"]  # the robot knows no body joint
+    sweeps, report = sweeps_from_bag(bag, rig)
+    meta = json.loads((bag / "simulation.json").read_text())
+    np.testing.assert_allclose(sweeps[0].gravity, meta["gravity"], atol=1e-9)
+    np.testing.assert_allclose(report.poses, [pose, pose], atol=1e-9)
+    truth = read_truth(bag / "sweep.truth.npz")
+    first, last = report.half_nods[0]
+    near = np.hypot(truth.points[..., 0], truth.points[..., 1])[first : last + 1] <= 3.5
+    labels = truth.labels[first : last + 1]
+    level = reading_scores(classify(sweeps[0]).point_labels, labels, near)
+    from dataclasses import replace
+
+    tilted = reading_scores(classify(replace(sweeps[0], gravity=None)).point_labels, labels, near)
+    assert level["drivable"]["f1"] > 0.99 and tilted["drivable"]["recall"] < 0.3
+    out = tmp_path / "out"
+    code, _, err = run_cli(
+        "classify", bag, "--rig", bag / "rig.toml", "--out", out, "--no-pictures"
+    )
+    assert code == 0, err
+    from drivable.grid import GridSpec
+
+    with np.load(out / "map" / "grid.npz") as g:
+        spec = GridSpec(tuple(g["origin"]), float(g["resolution"]), g["labels"].shape)
+        ahead = [(2.0, 0.0), (2.5, 0.5), (3.0, -0.5)]  # robot frame: floor it sees
+        c, sn = np.cos(pose[2]), np.sin(pose[2])
+        world = [(pose[0] + c * u - sn * v, pose[1] + sn * u + c * v) for u, v in ahead]
+        under = spec.lookup(g["labels"], np.array(world))
+        behind = spec.lookup(g["labels"], np.array([(pose[0] - 2 * c, pose[1] - 2 * sn)]))
+    assert under.tolist() == [Label.DRIVABLE] * 3  # the floor ahead, where the pose puts it
+    assert behind.tolist() == [Label.UNKNOWN]  # behind the robot: never seen
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out / "results"]) as reader:
+        moves = [
+            reader.deserialize(raw, c.msgtype)
+            for c, _, raw in reader.messages()
+            if c.topic == "/tf"
+        ]
+    t = moves[0].transforms[0]
+    assert (t.header.frame_id, t.child_frame_id) == ("odom", "base_link")
+    assert (t.transform.translation.x, t.transform.translation.y) == pose[:2]
+    assert 2 * np.arctan2(t.transform.rotation.z, t.transform.rotation.w) == pytest.approx(0.5)

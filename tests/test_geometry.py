@@ -198,3 +198,47 @@ def test_per_beam_joint_angles():
     dirs = beam_directions(rot.reshape(s, b, 3, 3), phi0 + inc * np.arange(b))
     expected = trans.reshape(s, b, 3) + ranges[..., None] * dirs
     np.testing.assert_allclose(per_beam.points, expected.reshape(-1, 3), atol=1e-12)
+
+
+def test_gravity_levels_a_pitched_robot():
+    """A robot pitched 25 deg (an extra outer joint at a fixed angle): in its own frame the
+    floor is a 25 deg slope, steeper than it may drive. With the gravity an IMU would have
+    measured recorded in the sweep, the floor is level again and drivable."""
+    from drivable.evaluate import reading_scores
+    from drivable.geometry import axis_rotation
+    from drivable.pipeline import classify
+    from drivable.sim import build_scene, simulate_sweep
+    from drivable.sweep import leveling_rotation
+
+    sweep, truth = simulate_sweep(build_scene("floor", 1), seed=1)
+    pitch = np.radians(-25.0)
+    body = Joint("body", "y", (0.0, 0.0, 0.0))
+    mount = Mount((body, *sweep.mount.joints), sweep.mount.sensor_height, "pitched")
+    joints = np.column_stack([np.full(sweep.shape[0], pitch), sweep.joints])
+    pitched = Sweep(
+        sweep.ranges,
+        sweep.angle_min,
+        sweep.angle_increment,
+        mount,
+        joints,
+        range_min=sweep.range_min,
+        range_max=sweep.range_max,
+    )
+    gravity = axis_rotation("y", pitch) @ np.array([0.0, 0.0, -1.0])
+    np.testing.assert_allclose(leveling_rotation(gravity) @ gravity, [0, 0, -1], atol=1e-12)
+    leveled = Sweep(
+        sweep.ranges,
+        sweep.angle_min,
+        sweep.angle_increment,
+        mount,
+        joints,
+        range_min=sweep.range_min,
+        range_max=sweep.range_max,
+        gravity=gravity,
+    )
+    np.testing.assert_allclose(assemble(leveled).points, assemble(sweep).points, atol=1e-9)
+    near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
+    tilted = reading_scores(classify(pitched).point_labels, truth.labels, near)
+    level = reading_scores(classify(leveled).point_labels, truth.labels, near)
+    assert tilted["drivable"]["recall"] < 0.3  # the floor looks like a 25 deg slope
+    assert level["drivable"]["f1"] > 0.99 and level["false_obstacle_rate"] < 0.01

@@ -22,7 +22,7 @@ from .errors import InputError
 from .grid import GridSpec, grid_statistics
 from .labels import Label
 from .range_image import lidar_range_image, sweep_range_image
-from .sweep import Sweep, assemble, scan_transforms
+from .sweep import Sweep, assemble, leveled_transforms
 from .types import Cloud
 
 
@@ -127,7 +127,7 @@ def classify(
         with timer("prefilter"):
             ranges = prefilter(data, config)
         with timer("assembly"):
-            transforms = scan_transforms(data)
+            transforms = leveled_transforms(data)  # levelled against gravity where known
             cloud = assemble(data, ranges, transforms)
     else:
         cloud = as_cloud(data)

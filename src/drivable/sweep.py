@@ -46,6 +46,7 @@ class Sweep:
     range_max: float = float("inf")
     stamps: np.ndarray | None = None
     source: str = field(default="sweep", compare=False)
+    gravity: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -85,6 +86,7 @@ class Sweep:
             self.range_max,
             self.stamps,
             self.source,
+            self.gravity,
         )
 
     def __repr__(self) -> str:
@@ -107,6 +109,32 @@ def scan_transforms(sweep: Sweep) -> tuple[np.ndarray, np.ndarray]:
     return chain_transforms(sweep.mount, joints)
 
 
+def leveling_rotation(gravity) -> np.ndarray:
+    """The rotation ``[3, 3]`` that turns the direction ``gravity`` (cloud frame) into
+    ``(0, 0, -1)``: applied to a sweep, its z axis points up against gravity (the thesis'
+    levelling, Lageausgleich), so that slopes are judged against gravity."""
+    g = np.asarray(gravity, np.float64)
+    g = g / np.linalg.norm(g)
+    down = np.array([0.0, 0.0, -1.0])
+    axis = np.cross(g, down)
+    s, c = np.linalg.norm(axis), float(np.dot(g, down))
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1 - c) * kx @ kx  # Rodrigues
+
+
+def leveled_transforms(sweep: Sweep, transforms=None):
+    """The scans' chain transforms (see :func:`scan_transforms`), turned by the sweep's
+    :func:`leveling_rotation` where it records gravity."""
+    rot, trans = scan_transforms(sweep) if transforms is None else transforms
+    if sweep.gravity is None:
+        return rot, trans
+    r = leveling_rotation(sweep.gravity)
+    return r @ rot, trans @ r.T
+
+
 def assemble(sweep: Sweep, ranges: np.ndarray | None = None, transforms=None) -> Cloud:
     """Turn a sweep into one 3-D cloud (thesis 3.2).
 
@@ -116,16 +144,17 @@ def assemble(sweep: Sweep, ranges: np.ndarray | None = None, transforms=None) ->
     ----------
     sweep : the sweep, with joint angles.
     ranges : optional ``[S, B]`` replacing the sweep's own (e.g. median-filtered) ranges.
-    transforms : optional ``(rot, trans)`` of :func:`scan_transforms`, where already known.
+    transforms : optional ``(rot, trans)`` of :func:`leveled_transforms`, where already known.
 
     Returns
     -------
     Cloud
-        In the frame of the laser centre at rest (x forward, y left, z up); its ``index``
-        maps each point to its reading ``(s, b)`` as ``s * B + b``.
+        In the frame of the laser centre at rest (x forward, y left, z up), levelled where
+        the sweep records gravity (z then points up against it); its ``index`` maps each
+        point to its reading ``(s, b)`` as ``s * B + b``.
     """
     r = sweep.ranges if ranges is None else ranges
-    rot, trans = scan_transforms(sweep) if transforms is None else transforms
+    rot, trans = leveled_transforms(sweep) if transforms is None else transforms
     # valid (as valid_mask): d > 0.02 m (error codes), d >= range_min, d <= range_max
     lo = max(ERROR_CODE_MAX, float(np.nextafter(sweep.range_min, -np.inf)))
     points, index = assemble_points(r, sweep.beam_angles, rot, trans, limits=(lo, sweep.range_max))
@@ -248,6 +277,20 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         stamps = stamps.astype(np.float64)
         if stamps.shape != (n_scans,):
             raise InputError(source, f"'stamps' must have shape ({n_scans},), got {stamps.shape}")
+    gravity = None
+    if "gravity" in data:
+        gravity = np.asarray(data["gravity"])
+        if (
+            gravity.shape != (3,)
+            or gravity.dtype.kind not in "iuf"
+            or not np.isfinite(gravity).all()
+        ):
+            raise InputError(
+                source, f"'gravity' must be 3 finite numbers, got {gravity.dtype} {gravity.shape}"
+            )
+        if np.linalg.norm(gravity) < 1e-6:
+            raise InputError(source, "'gravity' is the zero vector")
+        gravity = gravity.astype(np.float64) / np.linalg.norm(gravity)
     return Sweep(
         ranges,
         angle_min,
@@ -259,6 +302,7 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         range_max,
         stamps,
         source,
+        gravity,
     )
 
 
@@ -279,5 +323,7 @@ def write_sweep(path: str | os.PathLike, sweep: Sweep) -> Path:
         arrays["pwm"] = np.asarray(sweep.pwm, dtype=np.int64)
     if sweep.stamps is not None:
         arrays["stamps"] = np.asarray(sweep.stamps, dtype=np.float64)
+    if sweep.gravity is not None:
+        arrays["gravity"] = np.asarray(sweep.gravity, dtype=np.float64)
     write_npz_atomic(path, arrays)
     return path

@@ -44,7 +44,7 @@ def classify_bag(
     rig standing still) and ``results.mcap``. Returns the summary."""
     sweeps, report = sweeps_from_bag(bag, rig)
     results = [(float(s.stamps[-1]), classify(s, method, config=config)) for s in sweeps]
-    poses = np.zeros((len(results), 3))
+    poses = np.array(report.poses) if report.poses else np.zeros((len(results), 3))
     world = fuse_results([r for _, r in results], poses, resolution, source=bag)
     with atomic_output_dir(out, kind="bag classify") as tmp:
         per_sweep = []
@@ -62,7 +62,7 @@ def classify_bag(
             )
         (tmp / "map").mkdir()
         counts = write_map_folder(tmp / "map", world, poses, title=f"{len(results)} sweeps fused")
-        write_results(tmp / "results", results, world, rig.sensor_height)
+        write_results(tmp / "results", results, world, rig.sensor_height, poses)
         summary = {
             "input": str(bag),
             "method": method,

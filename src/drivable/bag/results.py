@@ -5,7 +5,8 @@ DIR/results`` plays it, and Foxglove opens its ``results/results.mcap``.
   ``label`` (0 unknown, 1 drivable, 2 obstacle, 3 out of range), in the ``laser`` frame;
 - ``/drivable/grid``: ``nav_msgs/OccupancyGrid`` per sweep, and ``/map`` the fused map once
   (nav2's values: 0 free, 100 occupied, -1 unknown), reliable and transient local;
-- ``/tf_static``: ``map`` -> ``base_link`` -> ``laser``.
+- ``/tf_static``: ``map`` -> ``odom`` and ``base_link`` -> ``laser``; ``/tf``: ``odom`` ->
+  ``base_link`` at each sweep (its odometry pose, or standing still) (REP 105).
 
 Stamps are the sweeps' own times (their last scan).
 """
@@ -116,24 +117,29 @@ def occupancy_grid(
     )
 
 
-def _tf(ts, stamp, parent, child, z=0.0):
+def _tf(ts, stamp, parent, child, z=0.0, x=0.0, y=0.0, yaw=0.0):
     types = ts.types
     return types["geometry_msgs/msg/TransformStamped"](
         header=types["std_msgs/msg/Header"](stamp=ros_time(ts, stamp), frame_id=parent),
         child_frame_id=child,
         transform=types["geometry_msgs/msg/Transform"](
-            translation=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=float(z)),
-            rotation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+            translation=types["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=float(z)),
+            rotation=types["geometry_msgs/msg/Quaternion"](
+                x=0.0, y=0.0, z=float(np.sin(yaw / 2)), w=float(np.cos(yaw / 2))
+            ),
         ),
     )
 
 
-def write_results(path: Path, sweeps: list, world=None, sensor_height: float | None = None) -> Path:
+def write_results(
+    path: Path, sweeps: list, world=None, sensor_height: float | None = None, poses=None
+) -> Path:
     """Write a rosbag2 folder whose storage is MCAP at ``path`` (its file ``NAME.mcap``).
 
     ``sweeps`` holds ``(stamp, Result)`` per sweep (a :class:`~drivable.pipeline.Result`);
-    ``world`` the fused :class:`~drivable.maps.LogOddsMap`, if any. The laser stands at the
-    origin of ``base_link``, ``sensor_height`` above it.
+    ``world`` the fused :class:`~drivable.maps.LogOddsMap`, if any; ``poses`` ``[K, 3]`` the
+    robot's x, y, yaw in ``odom`` at each sweep (default: standing still at the origin). The
+    laser stands at the origin of ``base_link``, ``sensor_height`` above it.
     """
     require_rosbags(path)
     from rosbags.rosbag2 import StoragePlugin, Writer
@@ -166,14 +172,22 @@ def write_results(path: Path, sweeps: list, world=None, sensor_height: float | N
             offered_qos_profiles=[qos(latched=True)],
         )
         t0 = min(t for t, _ in sweeps)
-        tfs = ts.types["tf2_msgs/msg/TFMessage"](
+        tfd_c = bag.add_connection(
+            "/tf", "tf2_msgs/msg/TFMessage", typestore=ts, offered_qos_profiles=[qos()]
+        )
+        message = ts.types["tf2_msgs/msg/TFMessage"]
+        tfs = message(
             transforms=[
-                _tf(ts, t0, "map", "base_link"),
+                _tf(ts, t0, "map", "odom"),
                 _tf(ts, t0, "base_link", "laser", sensor_height or 0.0),
             ]
         )
         bag.write(tf_c, int(t0 * 1e9), ts.serialize_cdr(tfs, "tf2_msgs/msg/TFMessage"))
-        for stamp, res in sorted(sweeps, key=lambda s: s[0]):
+        poses = np.zeros((len(sweeps), 3)) if poses is None else np.asarray(poses, float)
+        for (stamp, res), pose in zip(sorted(sweeps, key=lambda s: s[0]), poses):
+            x, y, yaw = pose
+            moved = message(transforms=[_tf(ts, stamp, "odom", "base_link", 0.0, x, y, yaw)])
+            bag.write(tfd_c, int(stamp * 1e9), ts.serialize_cdr(moved, "tf2_msgs/msg/TFMessage"))
             labels = res.point_labels[res.cloud.index]
             cloud = point_cloud(ts, stamp, res.cloud.points, labels)
             bag.write(

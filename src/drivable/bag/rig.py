@@ -84,6 +84,15 @@ class Rig(_Model):
     sensor_height: float | None = Field(
         None, gt=0, le=100, description="laser above the floor at rest, m"
     )
+    odometry_topic: str | None = Field(
+        None,
+        description="nav_msgs/Odometry: the robot's pose for each sweep (else it stands still)",
+    )
+    imu_topic: str | None = Field(
+        None,
+        description="sensor_msgs/Imu: gravity for each sweep, so that slopes are judged against "
+        "it (the IMU's axes are those of the laser at rest)",
+    )
     name: str = "rig"
 
     def mount(self) -> Mount:

@@ -1,7 +1,13 @@
 """Simulated bags as known answers: a nod up and back down over a simulated scene, written
-as a ROS 2 bag (``sensor_msgs/LaserScan`` + ``sensor_msgs/JointState`` + ``tf_static``) with
-the scans reaching the bag ``latency`` seconds after they were taken. The true latency, the
-mount and a matching rig file lie beside the bag's storage, with the sweep itself."""
+as a ROS 2 bag (``sensor_msgs/LaserScan`` + ``sensor_msgs/JointState`` + ``tf_static``, and
+optionally ``sensor_msgs/Imu`` and ``nav_msgs/Odometry``) with the scans reaching the bag
+``latency`` seconds after they were taken. The true latency, the mount and a matching rig
+file lie beside the bag's storage, with the sweep itself.
+
+``pitch_deg`` pitches the robot (standing on a slope): the simulator casts the rays through
+an extra outer joint at that fixed angle, which the robot does not know of; its rig is the
+plain roll-tilt mount, and the IMU measures gravity in the pitched body frame.
+"""
 
 from __future__ import annotations
 
@@ -11,39 +17,22 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..geometry import Joint, Mount, axis_rotation, roll_tilt_mount
 from ..sim import build_scene, simulate_sweep, write_truth
 from ..sim.servo import ROLL_SERVO, TILT_SERVO
-from ..sweep import write_sweep
+from ..sweep import Sweep, write_sweep
 from . import require_rosbags
 from .results import qos, ros_time, typestore
 
 SCAN_PERIOD = 0.1  # s, the URG-04LX at 600 rpm
 BEAM_TIME = 1e-6  # s per beam: the servo stands still while a scan is taken
-RIG_TEMPLATE = """# the rig of a bag written by `drivable simulate scene SCENE --bag`
-scan_topic = "/scan"
-sensor_height = {height}
-name = "roll-tilt"
-
-[[joints]]
-name = "roll"
-axis = "x"
-offset = [0.0, 0.0, {roll}]
-topic = "/joint_states"
-field = "roll"
-unit = "rad"
-
-[[joints]]
-name = "tilt"
-axis = "y"
-offset = [0.0, 0.0, {tilt}]
-topic = "/joint_states"
-field = "tilt"
-unit = "rad"
-
-[timing]
-stamp = "receive"
-latency = {latency}
-"""
+GRAVITY = 9.80665
+IDEAL = {
+    "deadband_ticks": 0.0,
+    "settle_bias_deg": 0.0,
+    "settle_std_deg": 0.0,
+    "jitter_std_deg": 0.0,
+}
 
 
 def nod_plan(n_up: int = 86, lo: float = 0.0, hi: float = 44.0) -> np.ndarray:
@@ -51,6 +40,32 @@ def nod_plan(n_up: int = 86, lo: float = 0.0, hi: float = 44.0) -> np.ndarray:
     up = np.linspace(lo, hi, n_up)
     tilt = np.concatenate([up, up[::-1][1:]])
     return np.stack([np.zeros(tilt.size), tilt], axis=1)
+
+
+def _rig_text(mount: Mount, height: float, latency: float, imu: bool, odometry: bool) -> str:
+    lines = [
+        "# the rig of a bag written by `drivable simulate scene SCENE --bag`",
+        'scan_topic = "/scan"',
+        f"sensor_height = {height!r}",
+        'name = "simulated"',
+    ]
+    if imu:
+        lines.append('imu_topic = "/imu"')
+    if odometry:
+        lines.append('odometry_topic = "/odom"')
+    for j in mount.joints:
+        lines += [
+            "",
+            "[[joints]]",
+            f'name = "{j.name}"',
+            f'axis = "{j.axis}"',
+            f"offset = [{', '.join(repr(float(v)) for v in j.offset)}]",
+            'topic = "/joint_states"',
+            f'field = "{j.name}"',
+            'unit = "rad"',
+        ]
+    lines += ["", "[timing]", 'stamp = "receive"', f"latency = {latency!r}"]
+    return "\n".join(lines) + "\n"
 
 
 def write_simulated_bag(
@@ -61,53 +76,95 @@ def write_simulated_bag(
     latency: float = 0.05,
     sensor_height: float = 0.45,
     storage: str = "mcap",
+    pitch_deg: float = 0.0,
+    pose=None,
+    imu: bool = False,
 ) -> dict:
-    """Write the bag folder ``out``; returns what it holds (the truth of the simulation)."""
+    """Write the bag folder ``out``; returns what it holds (the truth of the simulation).
+
+    ``pose`` ``(x, y, yaw)``: the robot's odometry pose (published on ``/odom``); ``imu``:
+    publish the accelerometer (``/imu``), gravity in the laser-at-rest frame."""
     require_rosbags(out)
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     out = Path(out)
     if out.exists():
         raise InputError(out, "exists; a bag is written into a new folder")
-    ideal = {
-        "deadband_ticks": 0.0,
-        "settle_bias_deg": 0.0,
-        "settle_std_deg": 0.0,
-        "jitter_std_deg": 0.0,
-    }
-    servos = (ROLL_SERVO.model_copy(update=ideal), TILT_SERVO.model_copy(update=ideal))
-    sweep, truth = simulate_sweep(
+    plan = nod_plan()
+    servos = [ROLL_SERVO.model_copy(update=IDEAL), TILT_SERVO.model_copy(update=IDEAL)]
+    mount = roll_tilt_mount(sensor_height=sensor_height)
+    world_mount = mount
+    if pitch_deg:
+        body = TILT_SERVO.model_copy(update={**IDEAL, "offset_ticks": 4000.0})
+        servos.insert(0, body)
+        world_mount = Mount(
+            (Joint("body", "y", (0.0, 0.0, 0.0)), *mount.joints), sensor_height, "pitched"
+        )
+        plan = np.column_stack([np.full(plan.shape[0], pitch_deg), plan])
+    seen, truth = simulate_sweep(
         build_scene(scene, seed),
-        plan=nod_plan(),
-        servos=servos,
+        plan=plan,
+        mount=world_mount,
+        servos=tuple(servos),
         seed=seed,
         sensor_height=sensor_height,
+    )
+    true_joints = truth.true_joints[:, -2:]  # what the robot's own joints read: roll, tilt
+    body_angle = float(truth.true_joints[0, 0]) if pitch_deg else 0.0
+    # gravity in the robot's frame: the world's down seen from the pitched body, R^T (0, 0, -1)
+    down = axis_rotation("y", body_angle).T @ np.array([0.0, 0.0, -1.0])
+    sweep = Sweep(
+        seen.ranges,
+        seen.angle_min,
+        seen.angle_increment,
+        mount,
+        true_joints,
+        range_min=seen.range_min,
+        range_max=seen.range_max,
+        stamps=seen.stamps,
+        source=seen.source,
+        gravity=down if pitch_deg else None,
     )
     ts = typestore()
     types = ts.types
     n_scans, n_beams = sweep.shape
     stamps = np.arange(n_scans) * SCAN_PERIOD + 100.0  # s since the bag's clock started
+    names = [j.name for j in mount.joints]
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    header = types["std_msgs/msg/Header"]
+    vec = types["geometry_msgs/msg/Vector3"]
+    quat = types["geometry_msgs/msg/Quaternion"]
+    events = []
     with Writer(out, version=8, storage_plugin=plugin) as bag:
-        scan_c = bag.add_connection(
-            "/scan", "sensor_msgs/msg/LaserScan", typestore=ts, offered_qos_profiles=[qos()]
+
+        def topic(name, msgtype, latched=False):
+            return bag.add_connection(
+                name, msgtype, typestore=ts, offered_qos_profiles=[qos(latched=latched)]
+            )
+
+        scan_c = topic("/scan", "sensor_msgs/msg/LaserScan")
+        joint_c = topic("/joint_states", "sensor_msgs/msg/JointState")
+        tf_c = topic("/tf_static", "tf2_msgs/msg/TFMessage", latched=True)
+        imu_c = topic("/imu", "sensor_msgs/msg/Imu") if imu else None
+        odom_c = topic("/odom", "nav_msgs/msg/Odometry") if pose is not None else None
+        tf = types["geometry_msgs/msg/TransformStamped"](
+            header=header(stamp=ros_time(ts, stamps[0]), frame_id="base_link"),
+            child_frame_id="laser",
+            transform=types["geometry_msgs/msg/Transform"](
+                translation=vec(x=0.0, y=0.0, z=sensor_height),
+                rotation=quat(x=0.0, y=0.0, z=0.0, w=1.0),
+            ),
         )
-        joint_c = bag.add_connection(
-            "/joint_states",
-            "sensor_msgs/msg/JointState",
-            typestore=ts,
-            offered_qos_profiles=[qos()],
+        events.append(
+            (
+                stamps[0],
+                0,
+                tf_c,
+                ts.serialize_cdr(
+                    types["tf2_msgs/msg/TFMessage"](transforms=[tf]), "tf2_msgs/msg/TFMessage"
+                ),
+            )
         )
-        tf_c = bag.add_connection(
-            "/tf_static",
-            "tf2_msgs/msg/TFMessage",
-            typestore=ts,
-            offered_qos_profiles=[qos(latched=True)],
-        )
-        header = types["std_msgs/msg/Header"]
-        transform = _static_tf(ts, stamps[0], sensor_height)
-        bag.write(tf_c, int(stamps[0] * 1e9), ts.serialize_cdr(transform, "tf2_msgs/msg/TFMessage"))
-        events = []
         for k in range(n_scans):
             t = stamps[k]
             msg = types["sensor_msgs/msg/LaserScan"](
@@ -129,21 +186,50 @@ def write_simulated_bag(
             for tj in (t, t + BEAM_TIME * (n_beams - 1)):
                 js = types["sensor_msgs/msg/JointState"](
                     header=header(stamp=ros_time(ts, tj), frame_id=""),
-                    name=["roll", "tilt"],
-                    position=np.asarray(truth.true_joints[k], np.float64),
+                    name=names,
+                    position=np.asarray(true_joints[k], np.float64),
                     velocity=np.zeros(0),
                     effort=np.zeros(0),
                 )
                 events.append((tj, 0, joint_c, ts.serialize_cdr(js, "sensor_msgs/msg/JointState")))
+            if imu:
+                acc = -GRAVITY * down  # at rest an accelerometer reads +g upward
+                m = types["sensor_msgs/msg/Imu"](
+                    header=header(stamp=ros_time(ts, t), frame_id="laser"),
+                    orientation=quat(x=0.0, y=0.0, z=0.0, w=1.0),
+                    orientation_covariance=np.full(9, -1.0),
+                    angular_velocity=vec(x=0.0, y=0.0, z=0.0),
+                    angular_velocity_covariance=np.zeros(9),
+                    linear_acceleration=vec(x=float(acc[0]), y=float(acc[1]), z=float(acc[2])),
+                    linear_acceleration_covariance=np.zeros(9),
+                )
+                events.append((t, 0, imu_c, ts.serialize_cdr(m, "sensor_msgs/msg/Imu")))
+            if pose is not None:
+                x, y, yaw = pose
+                cov = np.zeros(36)
+                point = types["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0)
+                p = types["geometry_msgs/msg/Pose"](
+                    position=point,
+                    orientation=quat(
+                        x=0.0, y=0.0, z=float(np.sin(yaw / 2)), w=float(np.cos(yaw / 2))
+                    ),
+                )
+                twist = types["geometry_msgs/msg/Twist"](
+                    linear=vec(x=0.0, y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=0.0)
+                )
+                m = types["nav_msgs/msg/Odometry"](
+                    header=header(stamp=ros_time(ts, t), frame_id="odom"),
+                    child_frame_id="base_link",
+                    pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=p, covariance=cov),
+                    twist=types["geometry_msgs/msg/TwistWithCovariance"](
+                        twist=twist, covariance=cov
+                    ),
+                )
+                events.append((t, 0, odom_c, ts.serialize_cdr(m, "nav_msgs/msg/Odometry")))
         for t, _, conn, raw in sorted(events, key=lambda e: (e[0], e[1])):
             bag.write(conn, int(round(t * 1e9)), raw)
-    offsets = {j.name: j.offset[2] for j in sweep.mount.joints}
-    (out / "rig.toml").write_text(
-        RIG_TEMPLATE.format(
-            height=sensor_height, roll=offsets["roll"], tilt=offsets["tilt"], latency=latency
-        )
-    )
-    write_sweep(out / "sweep.npz", sweep.with_joints(truth.true_joints))
+    (out / "rig.toml").write_text(_rig_text(mount, sensor_height, latency, imu, pose is not None))
+    write_sweep(out / "sweep.npz", sweep)
     write_truth(out / "sweep.truth.npz", truth)
     meta = {
         "scene": scene,
@@ -153,22 +239,10 @@ def write_simulated_bag(
         "scan_period": SCAN_PERIOD,
         "beam_time": BEAM_TIME,
         "scans": n_scans,
+        "pitch_deg": pitch_deg,
+        "pose": None if pose is None else list(pose),
+        "gravity": down.tolist(),
         "mount": json.loads(sweep.mount.to_json()),
     }
     (out / "simulation.json").write_text(json.dumps(meta, indent=2) + "\n")
     return meta
-
-
-def _static_tf(ts, t: float, height: float):
-    types = ts.types
-    header = types["std_msgs/msg/Header"]
-    vec = types["geometry_msgs/msg/Vector3"]
-    quat = types["geometry_msgs/msg/Quaternion"]
-    tf = types["geometry_msgs/msg/TransformStamped"](
-        header=header(stamp=ros_time(ts, t), frame_id="base_link"),
-        child_frame_id="laser",
-        transform=types["geometry_msgs/msg/Transform"](
-            translation=vec(x=0.0, y=0.0, z=height), rotation=quat(x=0.0, y=0.0, z=0.0, w=1.0)
-        ),
-    )
-    return types["tf2_msgs/msg/TFMessage"](transforms=[tf])

@@ -65,6 +65,7 @@ class SweepReport:
     latency_estimated: bool = False
     latency_table: dict = field(default_factory=dict)
     half_nods: list = field(default_factory=list)
+    poses: list | None = None  # x, y, yaw per sweep from odometry (None: standing still)
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -164,6 +165,61 @@ def read_joint(reader, joint, rig: Rig, t0_ns: int, source) -> JointStream:
     return JointStream((times - t0_ns) / 1e9, np.asarray(joint.angle(values), np.float64))
 
 
+@dataclass
+class Extras:
+    """The optional streams of a rig: IMU accelerations and odometry poses (times in seconds
+    from the scans' ``t0_ns``)."""
+
+    imu_times: np.ndarray | None = None
+    imu_acc: np.ndarray | None = None  # [K, 3], m/s^2, the laser-at-rest frame
+    odom_times: np.ndarray | None = None
+    odom_pose: np.ndarray | None = None  # [K, 3] x, y, yaw (unwrapped)
+
+
+def read_extras(reader, rig: Rig, t0_ns: int, source) -> Extras:
+    """The rig's IMU and odometry topics, where it names them."""
+    out = Extras()
+    if rig.imu_topic:
+        times, msgs = messages(reader, rig.imu_topic, source, stamp=rig.timing.stamp)
+        if not msgs or not hasattr(msgs[0], "linear_acceleration"):
+            raise InputError(source, f"topic {rig.imu_topic} holds no sensor_msgs/Imu messages")
+        acc = np.array(
+            [
+                [m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z]
+                for m in msgs
+            ]
+        )
+        if not np.isfinite(acc).all():
+            raise InputError(source, f"topic {rig.imu_topic}: accelerations not finite")
+        out.imu_times, out.imu_acc = (times - t0_ns) / 1e9, acc
+    if rig.odometry_topic:
+        times, msgs = messages(reader, rig.odometry_topic, source, stamp=rig.timing.stamp)
+        if not msgs or not hasattr(msgs[0], "pose"):
+            raise InputError(source, f"topic {rig.odometry_topic} holds no nav_msgs/Odometry")
+        _monotonic(times, source, rig.odometry_topic)
+        pose = []
+        for m in msgs:
+            p, q = m.pose.pose.position, m.pose.pose.orientation
+            yaw = np.arctan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+            pose.append([p.x, p.y, yaw])
+        pose = np.array(pose, np.float64)
+        if not np.isfinite(pose).all():
+            raise InputError(source, f"topic {rig.odometry_topic}: poses not finite")
+        pose[:, 2] = np.unwrap(pose[:, 2])
+        out.odom_times, out.odom_pose = (times - t0_ns) / 1e9, pose
+    return out
+
+
+def _gravity(extras: Extras, t0: float, t1: float, source, topic) -> np.ndarray:
+    """The direction of gravity over ``[t0, t1]``: minus the mean acceleration (at rest an
+    accelerometer reads +g upward)."""
+    sel = (extras.imu_times >= t0) & (extras.imu_times <= t1)
+    if not sel.any():
+        raise InputError(source, f"topic {topic} has no message during the sweep at {t0:.2f} s")
+    g = -extras.imu_acc[sel].mean(axis=0)
+    return g / np.linalg.norm(g)
+
+
 @dataclass(frozen=True)
 class BeamGrid:
     angle_min: float
@@ -219,9 +275,15 @@ def half_nods(angle: np.ndarray, min_scans: int, min_span: float) -> list[np.nda
 
 
 def build_sweeps(
-    scans: Scans, joints: list[JointStream], rig: Rig, latency: float, source: str = "bag"
+    scans: Scans,
+    joints: list[JointStream],
+    rig: Rig,
+    latency: float,
+    source: str = "bag",
+    extras: Extras | None = None,
 ) -> tuple[list[Sweep], SweepReport]:
-    """Sweeps (one joint angle per beam, ``joints [S, B, J]``) at a given latency."""
+    """Sweeps (one joint angle per beam, ``joints [S, B, J]``) at a given latency; with
+    ``extras``, each sweep's gravity (IMU) and pose (odometry)."""
     grid = beam_grid(scans)
     report = SweepReport(
         scans=len(scans.ranges) + scans.empty,
@@ -257,8 +319,25 @@ def build_sweeps(
         else float(np.median(scans.range_min))
     )
     sweeps = []
+    poses = []
     for seg in half_nods(mid[:, lead], rig.sweeps.min_scans, np.radians(rig.sweeps.min_span_deg)):
         scan_ids = idx[seg]
+        t_span = (float(beam_t[seg].min()), float(beam_t[seg].max()))
+        gravity = None
+        if extras is not None and extras.imu_acc is not None:
+            gravity = _gravity(extras, *t_span, source, rig.imu_topic)
+        if extras is not None and extras.odom_pose is not None:
+            t_mid = 0.5 * (t_span[0] + t_span[1])
+            if not extras.odom_times[0] <= t_mid <= extras.odom_times[-1]:
+                raise InputError(
+                    source, f"topic {rig.odometry_topic} has no pose around {t_mid:.2f} s"
+                )
+            poses.append(
+                [
+                    float(np.interp(t_mid, extras.odom_times, extras.odom_pose[:, k]))
+                    for k in range(3)
+                ]
+            )
         sweeps.append(
             Sweep(
                 ranges[seg],
@@ -271,9 +350,12 @@ def build_sweeps(
                 range_max,
                 scans.stamps[scan_ids] + scans.t0_ns / 1e9,
                 source=f"{source} scans {scan_ids[0]}-{scan_ids[-1]}",
+                gravity=gravity,
             )
         )
         report.half_nods.append([int(scan_ids[0]), int(scan_ids[-1])])
+    if extras is not None and extras.odom_pose is not None:
+        report.poses = poses
     report.scans_in_sweeps = int(sum(s.shape[0] for s in sweeps))
     if not sweeps:
         raise InputError(
@@ -339,10 +421,13 @@ def sweeps_from_bag(path: str | Path, rig: Rig) -> tuple[list[Sweep], SweepRepor
     with open_bag(path) as reader:
         scans = read_scans(reader, rig, path)
         joints = [read_joint(reader, j, rig, scans.t0_ns, path) for j in rig.joints]
+        extras = read_extras(reader, rig, scans.t0_ns, path)
     if rig.timing.latency == "auto":
         latency, table = estimate_latency(scans, joints, rig, str(path))
-        sweeps, report = build_sweeps(scans, joints, rig, latency, str(path))
+        sweeps, report = build_sweeps(scans, joints, rig, latency, str(path), extras)
         report.latency_estimated, report.latency_table = True, table
     else:
-        sweeps, report = build_sweeps(scans, joints, rig, float(rig.timing.latency), str(path))
+        sweeps, report = build_sweeps(
+            scans, joints, rig, float(rig.timing.latency), str(path), extras
+        )
     return sweeps, report
