@@ -386,3 +386,21 @@ def test_imu_levels_a_pitched_robot_and_odometry_places_the_map(tmp_path):
     assert (t.header.frame_id, t.child_frame_id) == ("odom", "base_link")
     assert (t.transform.translation.x, t.transform.translation.y) == pose[:2]
     assert 2 * np.arctan2(t.transform.rotation.z, t.transform.rotation.w) == pytest.approx(0.5)
+
+
+def test_truncated_db3_and_joints_outside_the_scans(tmp_path):
+    angles = np.radians(np.linspace(0, 20, 12))
+    rig = _bag_with_joint_values(tmp_path / "b", angles)
+    db3 = next((tmp_path / "b").glob("*.db3"))
+    data = db3.read_bytes()
+    db3.write_bytes(data[: len(data) // 2])
+    code, _, err = run_cli("bag", "sweeps", tmp_path / "b", "--rig", rig, "--out", tmp_path / "o")
+    assert code == 2 and str(tmp_path / "b") in one_error_line(err)
+    # a joint topic whose samples all come after the scans: nothing to interpolate from
+    late = _bag_with_joint_values(tmp_path / "late", angles)
+    late.write_text(late.read_text().replace("latency = 0.01", "latency = 3.0"))
+    code, _, err = run_cli(
+        "bag", "sweeps", tmp_path / "late", "--rig", late, "--out", tmp_path / "o"
+    )
+    assert code == 2 and "no scan lies within the joint topics' time span" in one_error_line(err)
+    assert not (tmp_path / "o").exists()

@@ -193,6 +193,13 @@ def simulate_scene(
         callback=_number("--latency", 0, 5),
         help="With --bag: seconds the scans reach the bag late.",
     ),
+    imu: bool = typer.Option(False, "--imu", help="With --bag: an IMU topic (/imu) too."),
+    pitch: float = typer.Option(
+        0.0, callback=_number("--pitch", -30, 30), help="With --bag: the robot pitched, deg."
+    ),
+    odometry: str = typer.Option(
+        None, help="With --bag: an odometry topic (/odom) with the pose X,Y,YAW (m, m, rad)."
+    ),
 ):
     """A scene's sweep and its truth (SWEEP.truth.npz beside it).
 
@@ -220,8 +227,23 @@ def simulate_scene(
         if bag is not None:
             from .bag.simulate import write_simulated_bag
 
+            pose = None
+            if odometry is not None:
+                try:
+                    pose = tuple(float(v) for v in odometry.split(","))
+                except ValueError:
+                    pose = ()
+                if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+                    raise InputError("--odometry", f"{odometry!r} is not X,Y,YAW")
             meta = write_simulated_bag(
-                bag, scene, seed=seed, latency=latency, sensor_height=sensor_height
+                bag,
+                scene,
+                seed=seed,
+                latency=latency,
+                sensor_height=sensor_height,
+                pitch_deg=pitch,
+                pose=pose,
+                imu=imu,
             )
             console.print(
                 f"{scene}: a bag of {meta['scans']} scans (latency {latency:g} s) -> "
