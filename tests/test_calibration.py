@@ -196,3 +196,90 @@ def test_repeatability_command_against_the_true_angles(tmp_path):
         assert abs(r["mean_deg"] - true.mean()) < 0.1, r
         assert r["series"] in out
     assert rows[0]["std_deg"] < rows[2]["std_deg"]
+
+
+def test_fit_line_offset_is_not_biased_by_one_sided_outliers():
+    """Hand-built: p = 17.4 alpha + 3500 exactly, and 8 % of the samples 200 ticks off, all
+    to one side (an object in front of the laser reads as a steeper angle)."""
+    from drivable.calibration import fit_line
+
+    a = np.arange(0.0, 50.0, 0.5)
+    p = 17.4 * a + 3500.0
+    bad = np.zeros(a.size, bool)
+    bad[::12] = True
+    p_obs = np.where(bad, p + 200.0, p)
+    f = fit_line(a, p_obs)
+    assert f["m"] == pytest.approx(17.4, abs=1e-9) and f["b"] == pytest.approx(3500.0, abs=1e-6)
+    np.testing.assert_array_equal(~f["inlier"], bad)
+
+
+def test_fit_line_two_directions():
+    """Up-going samples on p = m alpha + 3507, down-going on p = m alpha + 3493: two
+    parallel lines, 14 ticks apart, centred on 3500."""
+    from drivable.calibration import direction_of_motion, fit_line
+
+    up = np.arange(3500, 4300, 20)
+    pwm = np.concatenate([up, up[::-1][1:]])
+    d = direction_of_motion(pwm)
+    assert d[0] == 1 and d[-1] == -1 and (d[: up.size] == 1).all()
+    a = (pwm - np.where(d > 0, 3507.0, 3493.0)) / 17.4
+    f = fit_line(a, pwm.astype(float), d)
+    assert f["both_directions"]
+    assert (f["b_up"], f["b_down"], f["b"]) == pytest.approx((3507.0, 3493.0, 3500.0), abs=1e-6)
+    with pytest.raises(ValueError):  # nothing agrees: no fit is made up
+        fit_line(np.array([1.0, 2.0, 3.0]), np.array([0.0, 1e6, -1e6]))
+
+
+@pytest.mark.parametrize("width", [5, 8, 12])
+def test_dead_band_from_stairs_of_known_width(width):
+    """A slow sweep whose servo moves every ``width`` ticks, up and then back down."""
+    from drivable.calibration import dead_band, slow_runs
+
+    rng = np.random.default_rng(width)
+    up = np.arange(3600, 3800)
+    pwm = np.concatenate([up, up[::-1][1:]])
+    held = np.concatenate(
+        [3600 + (up - 3600) // width * width, 3799 - (3799 - up[::-1][1:]) // width * width]
+    )
+    angle = (held - 3500) / 17.4 + rng.normal(0, 0.002, held.size)
+    runs = slow_runs(pwm)
+    assert [len(r) for r in runs] == [200, 200]  # one up, one down (the turn shared)
+    for run in runs:
+        direction = int(np.sign(pwm[run[-1]] - pwm[run[0]]))
+        assert dead_band(pwm[run], angle[run], direction)["ticks"] == width
+
+
+def test_coarse_log_reports_the_dead_band_as_not_observable(tmp_path):
+    log = simulate_calibration("tilt", protocol="coarse", step=15, seed=2, spoil_share=0.08)
+    write_npz_atomic(tmp_path / "c.npz", log)
+    r = calibrate(read_calibration_log(tmp_path / "c.npz"))
+    assert r["deadband_ticks"] is None and r["deadband_note"].startswith(
+        "not observable: every PWM step is 15"
+    )
+    assert r["hysteresis_ticks"] is not None and r["samples_used"] > 90
+    m = float(log["true_ticks_per_degree"])
+    assert abs(r["offset_ticks"] - float(log["true_offset_ticks"])) / m < 0.15
+    assert abs(r["ticks_per_degree"] / m - 1) < 0.005
+
+
+def test_calibration_with_both_directions_corrects_a_nod_up_and_down(tmp_path):
+    """A sweep nodding up and back down with the simulated servo (dead band, settle bias):
+    turned into angles with the up- and down-going lines, its angles are nearer the truth
+    than with the mean line."""
+    from drivable.calibration import pwm_to_radians
+    from drivable.sim.servo import TILT_SERVO
+
+    log = simulate_calibration("tilt", protocol="coarse", step=15, seed=3)
+    write_npz_atomic(tmp_path / "c.npz", log)
+    cal = calibrate(read_calibration_log(tmp_path / "c.npz"))
+    up = np.arange(3600, 4300, 15)
+    pwm = np.concatenate([up, up[::-1][1:]])
+    true = TILT_SERVO.model_copy(update={"jitter_std_deg": 0.0, "settle_std_deg": 0.0}).run(
+        pwm, np.random.default_rng(0)
+    )
+    from drivable.calibration import direction_of_motion
+
+    plain = np.degrees(pwm_to_radians(pwm, cal))
+    directed = np.degrees(pwm_to_radians(pwm, cal, direction_of_motion(pwm)))
+    err_plain, err_dir = np.abs(plain - true).mean(), np.abs(directed - true).mean()
+    assert err_dir < 0.5 * err_plain and err_dir < 0.05, (err_plain, err_dir)

@@ -179,57 +179,118 @@ def measured_angles(log: CalibrationLog, k: int = 40) -> dict:
     }
 
 
+def direction_of_motion(pwm: np.ndarray) -> np.ndarray:
+    """+1 where a command moved the servo up, -1 down; a repeated command keeps the direction
+    before it (the first commands take the first move's)."""
+    step = np.sign(np.diff(np.asarray(pwm, np.int64), prepend=pwm[0]))
+    moving = np.flatnonzero(step)
+    if moving.size == 0:
+        return np.ones(step.size, np.int64)
+    step[: moving[0]] = step[moving[0]]
+    for i in range(moving[0] + 1, step.size):
+        if step[i] == 0:
+            step[i] = step[i - 1]
+    return step.astype(np.int64)
+
+
+def slow_runs(pwm: np.ndarray, max_step: int = 2, min_len: int = 20) -> list[np.ndarray]:
+    """Runs of at least ``min_len`` commands, each changing by at most ``max_step`` ticks and
+    all one way (a slow sweep up, or down: where the dead band shows as stairs)."""
+    pwm = np.asarray(pwm, np.int64)
+    d = np.diff(pwm)
+    runs = []
+    start, run_dir = None, 0
+    for i in range(d.size):
+        small = abs(d[i]) <= max_step
+        same_way = run_dir == 0 or d[i] == 0 or np.sign(d[i]) == run_dir
+        if start is not None and small and same_way:
+            run_dir = run_dir or int(np.sign(d[i]))
+            continue
+        if start is not None and i - start + 1 >= min_len:
+            runs.append(np.arange(start, i + 1))
+        start, run_dir = (i, int(np.sign(d[i]))) if small else (None, 0)
+    if start is not None and d.size - start + 1 >= min_len:
+        runs.append(np.arange(start, d.size + 1))
+    return runs
+
+
 def slow_segment(pwm: np.ndarray, max_step: int = 2, min_len: int = 20) -> np.ndarray:
-    """Mask of the longest run of commands changing by at most ``max_step`` ticks (a slow
-    sweep, where the dead band shows), if it has ``min_len`` commands."""
-    steps = np.abs(np.diff(pwm)) <= max_step
-    best, best_start, start = 0, 0, 0
-    run = 0
-    for i, small in enumerate(steps):
-        if small:
-            if run == 0:
-                start = i
-            run += 1
-            if run > best:
-                best, best_start = run, start
-        else:
-            run = 0
-    mask = np.zeros(pwm.size, bool)
-    if best + 1 >= min_len:
-        mask[best_start : best_start + best + 1] = True
+    """Mask of all slow runs (see :func:`slow_runs`)."""
+    mask = np.zeros(np.asarray(pwm).size, bool)
+    for run in slow_runs(pwm, max_step, min_len):
+        mask[run] = True
     return mask
 
 
-def dead_band(pwm: np.ndarray, angle_deg: np.ndarray) -> dict | None:
-    """Stair step of a slow sweep (Fig. 4.4): most command changes leave the servo where it
-    is, so the spread of the angle differences between neighbouring commands is the noise;
-    where the difference stands out of it by three times, the servo moved. The step is the
-    median distance between moves, in ticks."""
+def dead_band(pwm: np.ndarray, angle_deg: np.ndarray, direction: int | None = None) -> dict | None:
+    """Stair step of a slow sweep one way (Fig. 4.4): most command changes leave the servo
+    where it is, so the spread of the angle differences between neighbouring commands is the
+    noise; where the difference stands out of it by three times, the way the servo moves,
+    it moved. The step is the median distance between moves, in ticks."""
     ok = np.isfinite(angle_deg)
-    p, a = pwm[ok], angle_deg[ok]
+    p, a = np.asarray(pwm)[ok], np.asarray(angle_deg)[ok]
     if p.size < 10:
         return None
     diff = np.diff(a)
     noise = 1.4826 * np.median(np.abs(diff - np.median(diff)))
-    jumps = np.flatnonzero(np.abs(diff) > max(3 * noise, 1e-6)) + 1
+    big = np.abs(diff) > max(3 * noise, 1e-6)
+    if direction is not None:
+        big &= np.sign(diff) == np.sign(direction)  # angles grow with the ticks (m > 0)
+    jumps = np.flatnonzero(big) + 1
     if jumps.size < 3:
         return None
-    step_ticks = float(np.median(np.diff(p[jumps])))
-    step_deg = float(np.median(np.abs(np.diff(a))[jumps - 1]))
+    step_ticks = float(np.median(np.abs(np.diff(p[jumps]))))
+    step_deg = float(np.median(np.abs(diff)[jumps - 1]))
     return {"ticks": step_ticks, "degrees": step_deg, "moves": int(jumps.size)}
 
 
-def fit_line(angle_deg: np.ndarray, pwm: np.ndarray) -> dict:
-    """Robust ``p = m alpha + b`` (eq. 3.5): Theil-Sen, then least squares on the samples
-    within 3.5 robust standard deviations of it. Returns m, b, inlier mask, residuals (deg)."""
-    slope, intercept, _, _ = stats.theilslopes(pwm, angle_deg)
-    res_deg = angle_deg - (pwm - intercept) / slope
-    mad = 1.4826 * np.median(np.abs(res_deg - np.median(res_deg)))
-    inlier = np.abs(res_deg) <= max(3.5 * mad, 1e-9)
-    if inlier.sum() >= 3:
-        slope, intercept = np.polyfit(angle_deg[inlier], pwm[inlier], 1)
-        res_deg = angle_deg - (pwm - intercept) / slope
-    return {"m": float(slope), "b": float(intercept), "inlier": inlier, "residual_deg": res_deg}
+def fit_line(angle_deg: np.ndarray, pwm: np.ndarray, direction: np.ndarray | None = None) -> dict:
+    """Robust ``p = m alpha + b`` (eq. 3.5), with one intercept per direction of motion where
+    ``direction`` (+1 / -1 per sample) holds both: the servo lags the command the way it
+    moves, so the up- and the down-going samples lie on two parallel lines.
+
+    Theil-Sen gives the slope; each intercept is the median of its direction's residuals
+    ``p - m alpha``; the samples within 3.5 robust standard deviations of their line (the
+    residuals centred on their median) are the inliers; least squares on them gives the
+    result, twice over. Returns ``m``, the intercepts (``b`` their mean, ``b_up``,
+    ``b_down``), the inlier mask and the residuals in degrees.
+
+    Raises
+    ------
+    ValueError
+        When fewer than 3 samples agree on the line: no fit is reported from nothing.
+    """
+    angle_deg = np.asarray(angle_deg, np.float64)
+    pwm = np.asarray(pwm, np.float64)
+    d = np.ones(pwm.size, np.int64) if direction is None else np.asarray(direction, np.int64)
+    both = (d > 0).sum() >= 3 and (d < 0).sum() >= 3
+    if not both:
+        d = np.full(pwm.size, 1 if (d > 0).sum() >= (d < 0).sum() else -1, np.int64)
+    slope = float(stats.theilslopes(pwm, angle_deg)[0])
+    keys = sorted(int(k) for k in np.unique(d))
+    b = {k: float(np.median((pwm - slope * angle_deg)[d == k])) for k in keys}
+    inlier = np.ones(pwm.size, bool)
+    for _ in range(2):
+        res = pwm - slope * angle_deg - np.array([b[k] for k in d])
+        centre = np.median(res)
+        mad = 1.4826 * np.median(np.abs(res - centre))
+        inlier = np.abs(res - centre) <= max(3.5 * mad, 1e-9)
+        if inlier.sum() < 3:
+            raise ValueError("fewer than 3 samples agree on a line")
+        design = np.column_stack([angle_deg] + [(d == k).astype(float) for k in keys])
+        sol, *_ = np.linalg.lstsq(design[inlier], pwm[inlier], rcond=None)
+        slope = float(sol[0])
+        b = {k: float(v) for k, v in zip(keys, sol[1:])}
+    res_deg = angle_deg - (pwm - np.array([b[k] for k in d])) / slope
+    return {
+        "m": slope,
+        "b": float(np.mean(list(b.values()))),
+        "b_up": b.get(1),
+        "b_down": b.get(-1),
+        "inlier": inlier,
+        "residual_deg": res_deg,
+        "both_directions": bool(both),
+    }
 
 
 def calibrate(log: CalibrationLog, k: int = 40) -> dict:
@@ -254,7 +315,11 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
             f"every PWM value, e.g. {int(log.pwm[0])}",
         )
     usable = np.isfinite(meas["angle_deg"])
+    runs = slow_runs(log.pwm)
     slow = slow_segment(log.pwm)
+    direction = direction_of_motion(log.pwm)
+    # a log with coarse steps and a slow sweep: the line from the coarse steps (where the
+    # servo reached every command), the dead band from the slow sweep's stairs
     fit_sel = usable & ~slow if (usable & ~slow).sum() >= 5 else usable
     if fit_sel.sum() < 3:
         raise InputError(
@@ -266,10 +331,38 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
         raise InputError(
             log.source, f"the measured angles span {span:.2f} deg, under 1 deg: nothing to fit"
         )
-    line = fit_line(meas["angle_deg"][fit_sel], log.pwm[fit_sel].astype(float))
+    try:
+        line = fit_line(
+            meas["angle_deg"][fit_sel], log.pwm[fit_sel].astype(float), direction[fit_sel]
+        )
+    except ValueError:
+        raise InputError(
+            log.source, "fewer than 3 PWM values agree on a line (eq. 3.5): too noisy to fit"
+        ) from None
     inlier_res = line["residual_deg"][line["inlier"]]
-    residual_std = float(np.std(inlier_res, ddof=1)) if inlier_res.size > 1 else 0.0
-    band = dead_band(log.pwm[slow], meas["angle_deg"][slow]) if slow.any() else None
+    residual_std = float(np.std(inlier_res, ddof=1)) if inlier_res.size > 1 else float("nan")
+    bands: dict = {}
+    for run in runs:
+        run_dir = int(np.sign(log.pwm[run[-1]] - log.pwm[run[0]]))
+        band = dead_band(log.pwm[run], meas["angle_deg"][run], run_dir)
+        if band is not None:
+            bands.setdefault("up" if run_dir > 0 else "down", []).append(band["ticks"])
+    per_dir = {k: float(np.median(v)) for k, v in bands.items()}
+    deadband = float(np.mean(list(per_dir.values()))) if per_dir else None
+    steps = np.abs(np.diff(log.pwm[fit_sel]))
+    steps = steps[steps > 0]
+    if deadband is not None:
+        note = "from the stairs of the slow sweep (thesis Fig. 4.4)"
+    elif not runs:
+        smallest = int(steps.min()) if steps.size else 0
+        note = (
+            f"not observable: every PWM step is {smallest} ticks or more, and no slow "
+            "sweep shows the stairs"
+        )
+    else:
+        note = "not observable: the slow sweep shows no stairs"
+    m = line["m"]
+    hysteresis = line["b_up"] - line["b_down"] if line["both_directions"] else None
     problems = {
         "no_floor_pwm": [int(p) for p in log.pwm[no_floor]],
         "impossible_geometry_pwm": [int(p) for p in log.pwm[bad_geometry]],
@@ -277,18 +370,23 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
     }
     return {
         "axis": log.axis,
-        "ticks_per_degree": line["m"],
+        "ticks_per_degree": m,
         "offset_ticks": line["b"],
-        "ms_per_degree": float(pwm_to_ms(line["m"])),
+        "ms_per_degree": float(pwm_to_ms(m)),
         "residual_deg": residual_std,
-        "deadband_ticks": None if band is None else band["ticks"],
-        "deadband_deg": None if band is None else band["ticks"] / line["m"],
+        "up": None if line["b_up"] is None else {"offset_ticks": line["b_up"]},
+        "down": None if line["b_down"] is None else {"offset_ticks": line["b_down"]},
+        "hysteresis_ticks": hysteresis,
+        "hysteresis_deg": None if hysteresis is None else hysteresis / m,
+        "deadband_ticks": deadband,
+        "deadband_deg": None if deadband is None else deadband / m,
+        "deadband_up_ticks": per_dir.get("up"),
+        "deadband_down_ticks": per_dir.get("down"),
+        "deadband_note": note,
         "pwm_range": [int(log.pwm.min()), int(log.pwm.max())],
         "pwm_range_ms": [float(pwm_to_ms(log.pwm.min())), float(pwm_to_ms(log.pwm.max()))],
         "samples_used": int(line["inlier"].sum()),
-        "samples_rejected": int((~slow).sum() - line["inlier"].sum())
-        if fit_sel is not usable
-        else int(log.pwm.size - line["inlier"].sum()),
+        "samples_rejected": int(fit_sel.sum() - line["inlier"].sum()),
         "slow_sweep_samples": int(slow.sum()),
         "readings_used": int(meas["used"].sum()),
         "readings_rejected": int(meas["rejected"].sum()),
@@ -301,6 +399,7 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
             "angle_deg": meas["angle_deg"],
             "fit": fit_sel,
             "slow": slow,
+            "direction": direction,
             "inlier": line["inlier"],
             "residual_deg": line["residual_deg"],
         },
@@ -353,6 +452,14 @@ def read_calibration(path: str | os.PathLike) -> dict:
         raise InputError(path, f"not a calibration JSON ({type(exc).__name__})") from None
     if not isinstance(data, dict):
         raise InputError(path, f"calibration must be a JSON object, got {type(data).__name__}")
+    for side in ("up", "down"):
+        line = data.get(side)
+        if line is not None and not (
+            isinstance(line, dict)
+            and isinstance(line.get("offset_ticks"), (int, float))
+            and _finite(line["offset_ticks"])
+        ):
+            raise InputError(path, f"calibration '{side}' is not a line with a finite offset_ticks")
     for key in ("ticks_per_degree", "offset_ticks"):
         value = data.get(key)
         if not isinstance(value, (int, float)) or isinstance(value, bool) or not _finite(value):
@@ -366,11 +473,19 @@ def read_calibration(path: str | os.PathLike) -> dict:
     return data
 
 
-def pwm_to_radians(pwm: np.ndarray, calibration: dict) -> np.ndarray:
-    """Joint angle of a command by the calibration, ``alpha = (p - b) / m`` (eq. 3.5)."""
-    return np.radians(
-        (np.asarray(pwm, float) - calibration["offset_ticks"]) / calibration["ticks_per_degree"]
-    )
+def pwm_to_radians(pwm: np.ndarray, calibration: dict, direction=None) -> np.ndarray:
+    """Joint angle of each command by the calibration, ``alpha = (p - b) / m`` (eq. 3.5).
+
+    Where the calibration fitted the up- and the down-going lines and ``direction`` (+1 / -1
+    per command, see :func:`direction_of_motion`) is given, each command takes the offset of
+    the way the servo moved: it lags the command that way (the hysteresis)."""
+    p = np.asarray(pwm, float)
+    b = np.full(p.shape, float(calibration["offset_ticks"]))
+    up, down = calibration.get("up"), calibration.get("down")
+    if direction is not None and isinstance(up, dict) and isinstance(down, dict):
+        d = np.asarray(direction)
+        b = np.where(d > 0, float(up["offset_ticks"]), float(down["offset_ticks"]))
+    return np.radians((p - b) / calibration["ticks_per_degree"])
 
 
 def apply_calibrations(sweep: Sweep, paths: list) -> tuple[Sweep, list]:
@@ -385,7 +500,12 @@ def apply_calibrations(sweep: Sweep, paths: list) -> tuple[Sweep, list]:
             f"sweep has {sweep.pwm.shape[1]} joints but {len(paths)} calibration files were given",
         )
     cals = [read_calibration(p) for p in paths]
-    joints = np.column_stack([pwm_to_radians(sweep.pwm[:, j], c) for j, c in enumerate(cals)])
+    joints = np.column_stack(
+        [
+            pwm_to_radians(sweep.pwm[:, j], c, direction_of_motion(sweep.pwm[:, j]))
+            for j, c in enumerate(cals)
+        ]
+    )
     return sweep.with_joints(joints), steps_below_dead_band(sweep.pwm, cals)
 
 
@@ -420,50 +540,97 @@ def _save_atomic(fig, path: Path) -> None:
 
 
 def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list[Path]:
-    """``STEM_fit.png`` (PWM against angle with the line and the residuals, Fig. 4.3) and,
-    where there was a slow sweep, ``STEM_stairs.png`` (Fig. 4.4)."""
+    """``STEM_fit.png`` (PWM against angle with the line, or the up- and down-going lines,
+    and the residuals on a scale where the inliers show, Fig. 4.3) and, where there was a
+    slow sweep, ``STEM_stairs.png`` (Fig. 4.4: the stairs, outliers left out of the scale)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     plot = result["_plot"]
-    m, b = result["ticks_per_degree"], result["offset_ticks"]
+    m = result["ticks_per_degree"]
     paths = []
     fig, (ax, axr) = plt.subplots(
         2, 1, figsize=(7, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1]}
     )
     sel = plot["fit"]
-    a, p = plot["angle_deg"][sel], plot["pwm"][sel]
+    a, p, d = plot["angle_deg"][sel], plot["pwm"][sel], plot["direction"][sel]
     inl = plot["inlier"]
-    ax.plot(a[inl], p[inl], ".", ms=4, label="measured (used)")
+    lines = [("up", 1, "tab:blue"), ("down", -1, "tab:orange")]
+    lines = [(n, k, c) for n, k, c in lines if result[n] is not None] or [("all", 1, "tab:blue")]
+    # the scale of the used samples: rejected ones (a blocked view reads as 60-90 deg) are
+    # drawn at the edge instead of squashing the line
+    x_lo, x_hi = float(np.min(a[inl])) - 2.0, float(np.max(a[inl])) + 2.0
+    y_lo, y_hi = float(np.min(p[inl])) - 40.0, float(np.max(p[inl])) + 40.0
+    xs = np.linspace(x_lo + 2.0, x_hi - 2.0, 2)
+    for name, k, colour in lines:
+        mine = (d == k) if name != "all" else np.ones(d.size, bool)
+        b = result[name]["offset_ticks"] if name != "all" else result["offset_ticks"]
+        ax.plot(a[inl & mine], p[inl & mine], ".", ms=3, color=colour, label=f"{name} (used)")
+        ax.plot(xs, m * xs + b, "-", color=colour, lw=1, label=f"p = {m:.3f} alpha + {b:.1f}")
     if (~inl).any():
-        ax.plot(a[~inl], p[~inl], "x", color="red", label="rejected")
-    xs = np.linspace(np.nanmin(a), np.nanmax(a), 2)
-    ax.plot(
-        xs,
-        m * xs + b,
-        "-",
-        color="black",
-        lw=1,
-        label=f"p = {m:.3f} alpha + {b:.1f}  ({result['residual_deg']:.3f} deg residual)",
-    )
+        ax.plot(
+            np.clip(a[~inl], x_lo, x_hi),
+            np.clip(p[~inl], y_lo, y_hi),
+            "x",
+            color="red",
+            label="rejected (at the edge where outside)",
+        )
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(y_lo, y_hi)
     ax.set_ylabel("PWM (ticks)")
-    ax.set_title(f"{result['axis']} servo calibration (thesis Fig. 4.3)", fontsize=10)
-    ax.legend(fontsize=8)
-    axr.plot(a, plot["residual_deg"], ".", ms=3)
+    hyst = result.get("hysteresis_ticks")
+    extra = f", hysteresis {hyst:.1f} ticks" if hyst is not None else ""
+    ax.set_title(
+        f"{result['axis']} servo calibration (thesis Fig. 4.3): "
+        f"{result['residual_deg']:.3f} deg residual{extra}",
+        fontsize=10,
+    )
+    ax.legend(fontsize=7)
+    res = plot["residual_deg"]
+    ok = res[inl]
+    lim = 4 * max(float(np.max(np.abs(ok))) if ok.size else 0.1, 0.05)
+    axr.plot(a[inl], res[inl], ".", ms=2, color="tab:blue")
+    axr.plot(np.clip(a[~inl], x_lo, x_hi), np.clip(res[~inl], -lim, lim), "x", color="red", ms=4)
+    axr.set_ylim(-lim, lim)
     axr.axhline(0, color="black", lw=0.8)
     axr.set_xlabel("angle (deg)")
     axr.set_ylabel("residual (deg)")
+    axr.set_title("residuals of the used samples; rejected ones at the edge (red)", fontsize=8)
     fig.tight_layout()
     path = directory / f"{stem}_fit.png"
     _save_atomic(fig, path)
     paths.append(path)
     if plot["slow"].any():
         fig, ax = plt.subplots(figsize=(7, 3.5))
-        ps, ang = plot["pwm"][plot["slow"]], plot["angle_deg"][plot["slow"]]
-        ax.step(ps, ang, where="post", lw=1)
-        ax.plot(ps, (ps - b) / m, "--", color="gray", lw=0.8, label="commanded")
+        slow = plot["slow"] & np.isfinite(plot["angle_deg"])
+        # a window of 120 ticks, as Fig. 4.4: over the whole range the stairs are too fine
+        centre = float(np.median(plot["pwm"][slow])) if slow.any() else 0.0
+        slow &= np.abs(plot["pwm"] - centre) <= 60
+        ps, ang, dirs = plot["pwm"][slow], plot["angle_deg"][slow], plot["direction"][slow]
+        # the scale of the stairs: where the commanded line runs, not where outliers lie
+        cmd = (ps - result["offset_ticks"]) / m
+        near = np.abs(ang - cmd) < 1.0
+        for k, colour, name in ((1, "tab:blue", "going up"), (-1, "tab:orange", "going down")):
+            mine = (dirs == k) & near
+            if mine.any():
+                order = np.argsort(ps[mine]) if k > 0 else np.argsort(-ps[mine])
+                ax.step(
+                    ps[mine][order], ang[mine][order], where="post", lw=1, color=colour, label=name
+                )
+        ax.plot(ps, cmd, "--", color="gray", lw=0.8, label="commanded (mean line)")
+        if (~near).any():
+            ax.plot(
+                ps[~near],
+                np.clip(ang[~near], cmd.min(), cmd.max()),
+                "x",
+                color="red",
+                ms=4,
+                label="off the floor line (left out)",
+            )
+        lo, hi = np.percentile(cmd, [0, 100])
+        ax.set_ylim(lo - 0.5, hi + 0.5)
         band = result["deadband_ticks"]
         ax.set_title(
             "dead band: the servo moves every "
@@ -473,7 +640,7 @@ def write_calibration_pictures(result: dict, directory: Path, stem: str) -> list
         )
         ax.set_xlabel("PWM (ticks)")
         ax.set_ylabel("measured angle (deg)")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
         fig.tight_layout()
         path = directory / f"{stem}_stairs.png"
         _save_atomic(fig, path)

@@ -132,7 +132,7 @@ Method = _choice("Method", METHODS)
 Profile = _choice("Profile", PROFILES)
 Plan = _choice("Plan", ("nod", "roll", "roll90", "pan"))
 Axis = _choice("Axis", ("tilt", "roll"))
-LogKind = _choice("LogKind", ("fit", "repeatability"))
+LogKind = _choice("LogKind", ("fit", "coarse", "thesis", "repeatability"))
 Protocol = _choice("Protocol", ("patchwork++", "patchwork"))
 _METHODS_HELP = ", ".join(METHODS)
 
@@ -269,12 +269,19 @@ def simulate_calibration(
     out: Path = typer.Option(..., "--out", "-o", help="Calibration log .npz to write."),
     axis: Axis = typer.Option("tilt", help="Servo axis."),
     kind: LogKind = typer.Option(
-        "fit", help="fit (a PWM sweep, then a slow one) or repeatability (thesis 4.2.3)."
+        "fit",
+        help="fit (a PWM sweep up and back down, then a slow one), coarse (steps of --step "
+        "ticks), thesis (every PWM value 3475-4375, thesis 4.2), or repeatability (4.2.3).",
     ),
     spoil: float = typer.Option(
         0.0,
         callback=_number("--spoil", 0, 1),
         help="Share of PWM values with an object in front of the laser.",
+    ),
+    one_way: bool = typer.Option(False, "--one-way", help="Up only, not up and back down."),
+    step: int = typer.Option(15, min=1, max=900, help="For coarse: the PWM step, ticks."),
+    scans_per_command: int = typer.Option(
+        1, min=1, max=100, help="For repeatability: scans at each command (eq. 3.6 averages them)."
     ),
     seed: int = typer.Option(0, min=0, help="Seed of the sensor and servo noise."),
 ):
@@ -285,7 +292,15 @@ def simulate_calibration(
     from .sim.datasets import calibration_log, write_calibration_log
 
     with _user_errors():
-        log = calibration_log(axis.value, kind.value, seed=seed, spoil=spoil)
+        log = calibration_log(
+            axis.value,
+            kind.value,
+            seed=seed,
+            spoil=spoil,
+            one_way=one_way,
+            step=step,
+            scans_per_command=scans_per_command,
+        )
         write_calibration_log(out, log)
     console.print(
         f"calibration log ({log['axis']}, {kind.value}): {log['pwm'].size} commands, "
@@ -569,14 +584,30 @@ def calibrate_fit(
     table.add_row("  as time", f"{1000 * result['ms_per_degree']:.3f}", "us/deg")
     table.add_row("offset (b, eq. 3.5)", f"{result['offset_ticks']:.1f}", "ticks")
     table.add_row("residual std", f"{result['residual_deg']:.3f}", "deg")
+    if result["hysteresis_ticks"] is not None:
+        table.add_row(
+            "up / down offsets",
+            f"{result['up']['offset_ticks']:.1f} / {result['down']['offset_ticks']:.1f}",
+            "ticks",
+        )
+        table.add_row(
+            "hysteresis (up - down)",
+            f"{result['hysteresis_ticks']:.1f} ({result['hysteresis_deg']:.2f} deg)",
+            "ticks",
+        )
     if result["deadband_ticks"] is not None:
+        sides = ", ".join(
+            f"{k} {result[f'deadband_{k}_ticks']:.0f}"
+            for k in ("up", "down")
+            if result[f"deadband_{k}_ticks"] is not None
+        )
         table.add_row(
             "dead band",
-            f"{result['deadband_ticks']:.0f} ({result['deadband_deg']:.2f} deg)",
+            f"{result['deadband_ticks']:.0f} ({result['deadband_deg']:.2f} deg; {sides})",
             "ticks",
         )
     else:
-        table.add_row("dead band", "no slow sweep in the log", "")
+        table.add_row("dead band", escape(result["deadband_note"]), "")
     lo, hi = result["pwm_range"]
     ms = result["pwm_range_ms"]
     table.add_row("PWM range", f"{lo}-{hi} ({ms[0]:.3f}-{ms[1]:.3f} ms, eq. 4.1)", "ticks")

@@ -18,14 +18,31 @@ DRIVE_TRUTH_ORIGIN = (-1.0, -3.0)
 DRIVE_TRUTH_CELLS = 110
 
 
+KINDS = ("fit", "coarse", "thesis", "repeatability")
+
+
 def calibration_log(
-    axis: str = "tilt", kind: str = "fit", *, seed: int = 0, spoil: float = 0.0
+    axis: str = "tilt",
+    kind: str = "fit",
+    *,
+    seed: int = 0,
+    spoil: float = 0.0,
+    one_way: bool = False,
+    step: int = 15,
+    scans_per_command: int = 1,
 ) -> dict:
-    """A simulated calibration log (``kind`` fit: a PWM sweep, then a slow one; or
-    repeatability, thesis 4.2.3) as the arrays of its ``.npz``."""
+    """A simulated calibration log as the arrays of its ``.npz``.
+
+    ``kind``: ``fit`` (a PWM sweep up and back down, then a slow one), ``coarse`` (steps of
+    ``step`` ticks over the range), ``thesis`` (every PWM value 3475-4375, thesis 4.2), each
+    up and back down unless ``one_way``; or ``repeatability`` (thesis 4.2.3, with
+    ``scans_per_command`` scans at each command)."""
     if kind == "repeatability":
-        return simulate_repeatability(axis, seed=seed)
-    return simulate_calibration(axis, seed=seed, spoil_share=spoil)
+        return simulate_repeatability(axis, seed=seed, scans_per_command=scans_per_command)
+    protocol = {"fit": "default", "coarse": "coarse", "thesis": "thesis"}[kind]
+    return simulate_calibration(
+        axis, protocol=protocol, both=not one_way, step=step, seed=seed, spoil_share=spoil
+    )
 
 
 def write_calibration_log(path: Path, log: dict) -> Path:

@@ -283,12 +283,47 @@ def _log_arrays(pwm, ranges, laser: LaserModel, axis: str, axis_height: float, r
     }
 
 
+def calibration_commands(
+    servo: ServoModel,
+    protocol: str = "default",
+    *,
+    n_pwm: int = 60,
+    slow_ticks: int = 120,
+    step: int = 15,
+    both: bool = True,
+    lo_deg: float = 6.0,
+) -> np.ndarray:
+    """The PWM commands of a calibration log.
+
+    ``default``: ``n_pwm`` values over the range up and (every other one) back down, then a
+    slow sweep of ``slow_ticks`` one-tick commands (the stairs of Fig. 4.4). ``coarse``: steps
+    of ``step`` ticks over the whole range. ``thesis``: every value from ``pwm_min`` to
+    ``pwm_max`` (thesis 4.2). ``coarse`` and ``thesis`` run up and back down where ``both``.
+    """
+    lo = int(servo.ticks(lo_deg))
+    if protocol == "default":
+        up = np.unique(servo.ticks(np.linspace(lo_deg, servo.angle_deg(servo.pwm_max), n_pwm)))
+        coarse = np.concatenate([up, up[::-1][1::2]]) if both else up
+        start = int(servo.ticks(lo_deg + 5.0))
+        return np.concatenate([coarse, np.arange(start, min(start + slow_ticks, servo.pwm_max))])
+    if protocol == "coarse":
+        up = np.arange(lo, servo.pwm_max + 1, step)
+    elif protocol == "thesis":
+        up = np.arange(servo.pwm_min, servo.pwm_max + 1)
+    else:
+        raise ValueError(f"unknown calibration protocol {protocol!r} (default, coarse, thesis)")
+    return np.concatenate([up, up[::-1][1:]]) if both else up
+
+
 def simulate_calibration(
     axis: str = "tilt",
     *,
+    protocol: str = "default",
     n_pwm: int = 60,
     repeats: int = 3,
     slow_ticks: int = 120,
+    step: int = 15,
+    both: bool = True,
     axis_height: float = 0.41,
     radius: float = 0.04,
     laser: LaserModel = HOKUYO_URG04LX,
@@ -296,24 +331,19 @@ def simulate_calibration(
     spoil_share: float = 0.0,
     seed: int = 0,
 ) -> dict:
-    """A calibration log (the README's "Calibration log"): the servo is stepped through PWM
-    values over a flat floor with ``repeats`` scans at each, then swept slowly, one tick per
-    command, over ``slow_ticks`` ticks (the stairs of Fig. 4.4). ``spoil_share`` of the PWM
-    values see an object (a foot, a cable) in front of the laser. The truth goes into the log
-    as ``true_ticks_per_degree``, ``true_offset_ticks``, ``true_deadband_ticks`` and
+    """A calibration log (the README's "Calibration log"): the servo is stepped through the
+    PWM commands of ``protocol`` (see :func:`calibration_commands`) over a flat floor with
+    ``repeats`` scans at each. ``spoil_share`` of the commands see an object 0.3-0.6 m away
+    (a foot, a cable) over a dozen beams near the centre beam. The truth goes into the log as
+    ``true_ticks_per_degree``, ``true_offset_ticks``, ``true_deadband_ticks`` and
     ``true_angles_deg``."""
     if axis not in ("tilt", "roll"):
         raise ValueError("axis must be 'tilt' or 'roll'")
     rng = np.random.default_rng(seed)
     servo = servo or (TILT_SERVO if axis == "tilt" else ROLL_SERVO)
-    lo_deg, hi_deg = 6.0, float(servo.angle_deg(servo.pwm_max))
-    up = np.unique(servo.ticks(np.linspace(lo_deg, hi_deg, n_pwm)))
-    # up and back down: the servo stops short in the direction it came from (thesis 4.2.3),
-    # and approaching from both sides averages that out of the fitted offset
-    coarse = np.concatenate([up, up[::-1][1::2]])
-    start = int(servo.ticks(lo_deg + 5.0))
-    slow = np.arange(start, min(start + slow_ticks, servo.pwm_max))
-    pwm = np.concatenate([coarse, slow])
+    pwm = calibration_commands(
+        servo, protocol, n_pwm=n_pwm, slow_ticks=slow_ticks, step=step, both=both
+    )
     real = servo.run(np.repeat(pwm, repeats), rng)  # per scan, jitter included
     ranges = _floor_scans(real, axis, axis_height, radius, laser, rng)
     phi = laser.beam_angles
@@ -322,10 +352,10 @@ def simulate_calibration(
         rng.choice(pwm.size, size=n_spoiled, replace=False) if n_spoiled else np.array([], int)
     )
     centre = int(np.argmin(np.abs(phi - (0.0 if axis == "tilt" else -np.pi / 2))))
-    for k in spoiled:  # an object 40-80 % of the way to the floor over a dozen beams
+    for k in spoiled:  # an object 0.3-0.6 m away over a dozen beams near the centre
         rows = slice(k * repeats, (k + 1) * repeats)
         cols = slice(centre - int(rng.integers(3, 8)), centre + int(rng.integers(3, 8)))
-        ranges[rows, cols] *= rng.uniform(0.4, 0.8)
+        ranges[rows, cols] = rng.uniform(0.3, 0.6)
     return {
         **_log_arrays(pwm, ranges.reshape(pwm.size, repeats, -1), laser, axis, axis_height, radius),
         "true_ticks_per_degree": np.float64(servo.ticks_per_degree),
@@ -341,6 +371,7 @@ def simulate_repeatability(
     *,
     target_deg: float = 45.0,
     scans: int = 200,
+    scans_per_command: int = 1,
     axis_height: float = 0.41,
     radius: float = 0.04,
     laser: LaserModel = HOKUYO_URG04LX,
@@ -349,7 +380,9 @@ def simulate_repeatability(
 ) -> dict:
     """A repeatability log as in thesis 4.2.3: ``scans`` scans of the ``axis`` servo at
     ``target_deg`` for each of three series: standing still, approached from 35 deg, and
-    approached from a random angle in 40-50 deg. ``series [K]`` names each scan's series."""
+    approached from a random angle in 40-50 deg. ``series [K]`` names each command's series.
+    ``scans_per_command`` scans are taken at each (the servo standing, jittering): eq. 3.6
+    then averages over them as over its beams."""
     if axis not in ("tilt", "roll"):
         raise ValueError("axis must be 'tilt' or 'roll'")
     rng = np.random.default_rng(seed)
@@ -362,7 +395,12 @@ def simulate_repeatability(
     rand_cmds = np.column_stack([rand_from, np.full(scans, target)]).reshape(-1)
     random_ = servo.run(rand_cmds, rng)[1::2]
     real = np.concatenate([still, fixed, random_])
-    ranges = _floor_scans(real, axis, axis_height, radius, laser, rng)
+    m = int(scans_per_command)
+    per_scan = np.repeat(real, m)
+    if m > 1:  # each further scan of a command: the standing servo's own jitter again
+        extra = rng.normal(0.0, servo.jitter_std_deg, per_scan.size)
+        per_scan = per_scan + np.where(np.arange(per_scan.size) % m == 0, 0.0, extra)
+    ranges = _floor_scans(per_scan, axis, axis_height, radius, laser, rng).reshape(real.size, m, -1)
     names = ["still", f"from {target_deg - 10:g} deg", f"from random {target_deg:g} +- 5 deg"]
     return {
         **_log_arrays(np.full(real.size, target), ranges, laser, axis, axis_height, radius),
