@@ -25,6 +25,7 @@ def commands(data: Path) -> dict[str, list[str]]:
         "stages": ["stages.py", "--runs", "10"],
         "calibration": ["calibration.py"],
         "turboslam": ["turboslam.py", str(data / "turboslam_tilting_rplidar")],
+        "sensor_height": ["sensor_height.py", str(data)],
     }
 
 

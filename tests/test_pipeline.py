@@ -174,7 +174,8 @@ def test_all_invalid_sweep_raises(scenes):
 
 def test_sensor_height_keeps_a_raised_flat_top_out_of_the_seeds():
     """A flat 4 x 4 m top 1.5 m above the ground beside the sensor (a truck bed) is reachable
-    ground only if it seeds the flood; knowing the sensor's height, it is not."""
+    ground only if it seeds the flood; knowing the sensor's height, given or found from the
+    data (the ground covers more area than the bed), it is not."""
     rng = np.random.default_rng(4)
     ground = np.column_stack(
         [rng.uniform(-25, 25, 60000), rng.uniform(-25, 25, 60000), rng.normal(-1.73, 0.01, 60000)]
@@ -187,8 +188,9 @@ def test_sensor_height_keeps_a_raised_flat_top_out_of_the_seeds():
     on_top = np.arange(len(pts)) >= keep.sum()
     from drivable.config import make_config
 
-    unknown_height = classify(pts)  # any flat ground near the sensor seeds
-    assert np.mean(unknown_height.point_labels[on_top] == Label.DRIVABLE) > 0.9
+    found = classify(pts)
+    assert found.sensor_height.height == pytest.approx(1.73, abs=0.03)
+    assert np.mean(found.point_labels[on_top] == Label.OBSTACLE) > 0.95
     known = classify(pts, config=make_config("lidar", {"robot": {"sensor_height": 1.73}}))
     assert np.mean(known.point_labels[on_top] == Label.OBSTACLE) > 0.95
     assert (

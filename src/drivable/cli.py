@@ -946,6 +946,18 @@ def _print_summary(summary: dict, out: Path, scores: dict | None = None) -> None
         table.add_row(f"  {name.replace('_', ' ')}", str(n), "readings")
     for name, n in summary["cell_labels"].items():
         table.add_row(f"  {name.replace('_', ' ')}", str(n), "cells")
+    height = summary.get("sensor_height")
+    if height is not None and height["value"] is not None:
+        how = height["source"]
+        if how == "estimated":
+            how = f"estimated from the data, confidence {height['confidence']:.2f}"
+        table.add_row("sensor height", f"{height['value']:.3f}", f"m ({how})")
+    elif height is not None:
+        err_console.print(
+            f"[yellow]warning:[/] {escape(str(summary['input']))}: no confident sensor height "
+            f"from the data (confidence {height['confidence']:.2f}): the reachable ground was "
+            "seeded at any height near the sensor; give --sensor-height"
+        )
     for name, (value, unit) in (scores or {}).items():
         table.add_row(name, value, unit)
     for stage, sec in summary["seconds"].items():

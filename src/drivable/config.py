@@ -156,6 +156,13 @@ class RobotConfig(_Model):
     seed_radius: float = Field(
         1.0, gt=0, description="cells this close to the sensor seed the reachable ground, m"
     )
+    height_search_radius: float = Field(
+        20.0,
+        gt=0,
+        le=1000,
+        description="where no sensor_height is given, the ground is "
+        "looked for within this far of the sensor, m",
+    )
     sensor_height: float | None = Field(
         None,
         gt=0,

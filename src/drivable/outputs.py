@@ -37,6 +37,7 @@ def summary_dict(result, source: str, seconds: dict, extra: dict | None = None) 
             "resolution": result.grid.resolution,
         },
         "seconds": {k: round(v, 6) for k, v in seconds.items()},
+        "sensor_height": None if result.sensor_height is None else result.sensor_height.as_dict(),
         "config": result.config.model_dump(),
     }
     if extra:

@@ -22,6 +22,7 @@ from .errors import InputError
 from .grid import GridSpec, grid_statistics
 from .labels import Label
 from .range_image import lidar_range_image, sweep_range_image
+from .sensor_height import HeightEstimate, estimate_sensor_height
 from .sweep import Sweep, assemble, leveled_transforms
 from .types import Cloud
 
@@ -59,6 +60,8 @@ class Result:
     sensor : the sensor's (x, y, z) in the data frame.
     depth : the depth-image chain (Fig. 4.8), where the depth stage ran.
     depth_image_shape : ``(S, B)`` of a sweep's depth image.
+    sensor_height : the sensor's height used and where it came from (given, the mount, or
+        estimated from the data with a confidence; None where the method needs none).
     """
 
     point_labels: np.ndarray
@@ -70,6 +73,7 @@ class Result:
     sensor: np.ndarray
     depth: DepthEdges | None = None
     depth_image_shape: tuple | None = None
+    sensor_height: HeightEstimate | None = None
 
     def counts(self) -> dict:
         c = np.bincount(self.point_labels, minlength=4)
@@ -136,8 +140,10 @@ def classify(
     with timer("grid"):
         grid = grid_statistics(cloud.points, sensor, config.grid, source=cloud.source)
     height = config.robot.sensor_height
-    if height is None and is_sweep:
+    height_info = HeightEstimate(height, 1.0, 0, "given") if height is not None else None
+    if height is None and is_sweep and data.mount.sensor_height is not None:
         height = data.mount.sensor_height
+        height_info = HeightEstimate(height, 1.0, 0, "mount")
     features = Features(cloud.points, grid, sensor, height)
     if "variance" in stages:
         with timer("variance"):
@@ -150,6 +156,11 @@ def classify(
     if "pca" in stages:
         with timer("pca"):
             features = _with(features, pca=pca_features(grid, config))
+            if height_info is None:  # nobody said: the data do
+                height_info = estimate_sensor_height(
+                    grid, features.pca, sensor, radius=config.robot.height_search_radius
+                )
+                features = _with(features, sensor_height=height_info.height)
     if "depth" in stages:
         with timer("depth_edges"):
             image = (
@@ -187,6 +198,7 @@ def classify(
         sensor,
         depth=features.depth.chain if features.depth else None,
         depth_image_shape=data.shape if is_sweep else None,
+        sensor_height=height_info,
     )
 
 

@@ -1,0 +1,112 @@
+"""The sensor's height above the ground it stands on, found from the data when nobody gave
+it: the dominant ground plane around the sensor, from the PCA's own planes.
+
+The grid stage's PCA (thesis 3.4.2) has already fitted a plane to every flat region; the
+drivable cells around the sensor vote, by *area* (cells, not points: a LiDAR puts many
+points on a car roof next to it, few on the road far away), for the one plane most of them
+lie on. A car roof, a table or a wall's foot on a ramp covers less area than the ground
+around a robot. The confidence is the winning plane's share of those cells; a sensor that
+sees no ground (a wall ahead) gives a low one, and the estimate is not used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .labels import Label
+
+MIN_CONFIDENCE = 0.2  # the winning height's share of the flat area, to be trusted
+MIN_CELLS = 8
+VOTERS = 800
+
+
+@dataclass(frozen=True)
+class HeightEstimate:
+    """``height`` (m above the ground, None where not confident), the ``confidence`` (0-1),
+    the flat cells it rests on, and where it came from (``given``, ``mount``, ``estimated``,
+    ``none``)."""
+
+    height: float | None
+    confidence: float
+    cells: int
+    source: str
+
+    def as_dict(self) -> dict:
+        return {
+            "value": self.height,
+            "confidence": self.confidence,
+            "cells": self.cells,
+            "source": self.source,
+        }
+
+
+def estimate_sensor_height(
+    grid,
+    pca,
+    sensor,
+    *,
+    radius: float,
+    max_slope_deg: float = 25.0,
+    tolerance: float = 0.1,
+    trials: int = 300,
+    seed: int = 0,
+) -> HeightEstimate:
+    """The sensor's height above the dominant ground plane around it.
+
+    The drivable PCA cells within ``radius`` of the sensor, no steeper than
+    ``max_slope_deg`` (eq. 3.18's delta), each give a point: its centre at its plane's
+    height. Of the planes through three of them (``trials`` drawn, seeded), the one that
+    most cells lie within ``tolerance`` of wins (RANSAC), then a least-squares fit to those.
+    The sensor's height is its height above that plane, straight below it: so a sensor
+    pitched or rolled by a few degrees still finds the ground it stands on.
+
+    Parameters
+    ----------
+    grid : the :class:`~drivable.grid.GridState`.
+    pca : the :class:`~drivable.classify.pca.PCAFeatures` (planes and their ground heights).
+    sensor : (x, y, z) of the sensor, data frame.
+    radius : metres around the sensor to look at.
+    """
+    cx, cy = grid.centres
+    r = np.hypot(cx - sensor[0], cy - sensor[1])
+    res = pca.result
+    with np.errstate(invalid="ignore"):
+        flat = (
+            (res.labels == Label.DRIVABLE)
+            & np.isfinite(pca.ground)
+            & (res.slope_deg < max_slope_deg)
+            & (r <= radius)
+        )
+    n = int(flat.sum())
+    if n < MIN_CELLS:
+        return HeightEstimate(None, 0.0, n, "none")
+    xyz = np.column_stack([cx[flat] - sensor[0], cy[flat] - sensor[1], pca.ground[flat]])
+    design = np.column_stack([xyz[:, 0], xyz[:, 1], np.ones(n)])
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, n, (trials, 3))
+    picks = picks[
+        (picks[:, 0] != picks[:, 1]) & (picks[:, 0] != picks[:, 2]) & (picks[:, 1] != picks[:, 2])
+    ]
+    a, z = design[picks], xyz[picks, 2]  # [T, 3, 3], [T, 3]
+    ok = np.abs(np.linalg.det(a)) > 1e-9
+    if not ok.any():
+        return HeightEstimate(None, 0.0, n, "none")
+    coefs = np.linalg.solve(a[ok], z[ok][..., None])[..., 0]  # [T', 3]: z = c0 x + c1 y + c2
+    coefs = coefs[np.hypot(coefs[:, 0], coefs[:, 1]) <= np.tan(np.radians(max_slope_deg))]
+    if not len(coefs):
+        return HeightEstimate(None, 0.0, n, "none")
+    # the votes of at most VOTERS cells (a fixed sample): enough to tell the planes apart
+    voters = rng.choice(n, VOTERS, replace=False) if n > VOTERS else np.arange(n)
+    counts = (np.abs(design[voters] @ coefs.T - xyz[voters, 2:3]) < tolerance).sum(axis=0)
+    # of planes as well supported, the lower: the ground under a table, not its top
+    top = np.flatnonzero(counts == counts.max())
+    best = coefs[top[np.argmin(coefs[top, 2])]]
+    inliers = np.abs(design @ best - xyz[:, 2]) < tolerance
+    coef, *_ = np.linalg.lstsq(design[inliers], xyz[inliers, 2], rcond=None)
+    confidence = float(inliers.sum() / n)
+    height = float(sensor[2] - coef[2])  # the plane straight below the sensor
+    if confidence < MIN_CONFIDENCE or height <= 0:
+        return HeightEstimate(None, confidence, n, "none")
+    return HeightEstimate(height, confidence, n, "estimated")
