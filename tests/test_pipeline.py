@@ -241,3 +241,37 @@ def test_depth_method_on_a_lidar_cloud_marks_a_box():
     box = np.arange(len(pts)) >= 20000
     assert np.mean(res.point_labels[box] == Label.OBSTACLE) > 0.2
     assert np.mean(res.point_labels[~box] == Label.OBSTACLE) < 0.02
+
+
+def test_georeferenced_cloud_keeps_its_coordinates(tmp_path):
+    """A cloud offset by (4e5, 5.6e6, 250) m: with --sensor it classifies as it does at the
+    origin; without, the origin's distance is said in one line and the densest spot taken;
+    the outputs keep the input's coordinates to the centimetre."""
+    from helpers import run_cli
+
+    from drivable.io import read_cloud
+
+    pts = _plane_cloud()
+    offset = np.array([4e5, 5.6e6, 250.0])
+    at_origin = classify(pts).point_labels
+    p = tmp_path / "utm.npy"
+    np.save(p, pts + offset)
+    code, _, err = run_cli(
+        "classify",
+        p,
+        "--out",
+        tmp_path / "a",
+        "--no-pictures",
+        "--sensor",
+        ",".join(f"{v:.3f}" for v in offset),
+    )
+    assert code == 0, err
+    np.testing.assert_array_equal(np.load(tmp_path / "a" / "point_labels.npy"), at_origin)
+    back = read_cloud(tmp_path / "a" / "points.ply").points
+    np.testing.assert_allclose(back, pts + offset, rtol=0, atol=0.005)
+    code, _, err = run_cli("classify", p, "--out", tmp_path / "b", "--no-pictures")
+    assert code == 0 and "the origin lies far outside the cloud" in err
+    guessed = np.load(tmp_path / "b" / "point_labels.npy")
+    assert np.mean(guessed[:20000] == Label.DRIVABLE) > 0.8  # not all out of range
+    code, _, err = run_cli("classify", p, "--out", tmp_path / "c", "--sensor", "1,2")
+    assert code == 2 and "is not X,Y,Z" in err

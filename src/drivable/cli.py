@@ -492,6 +492,11 @@ def classify(
         "(e.g. 1.73 for KITTI); a sweep's mount may "
         "already say.",
     ),
+    sensor: str = typer.Option(
+        None,
+        help="The sensor's X,Y,Z in the cloud's frame, metres (a georeferenced cloud; default "
+        "the origin, or a guess where the origin lies far outside the cloud).",
+    ),
     rig: Path = typer.Option(
         None, help="For a bag: the rig file (TOML) that says how its topics become sweeps."
     ),
@@ -521,10 +526,29 @@ def classify(
             cfg = cfg.model_copy(
                 update={"robot": cfg.robot.model_copy(update={"sensor_height": sensor_height})}
             )
+        if sensor is not None:
+            cfg = cfg.model_copy(update={"sensor": _xyz(sensor, "--sensor")})
         result = run(data, method.value, config=cfg)
+        if result.sensor_source == "guessed":
+            x, y, z = result.sensor
+            err_console.print(
+                f"[yellow]warning:[/] {escape(str(input))}: the origin lies far outside the "
+                f"cloud; classified around its densest spot ({x:.2f}, {y:.2f}, {z:.2f}) as the "
+                "sensor: give --sensor X,Y,Z"
+            )
         with atomic_output_dir(out) as tmp:
             summary = write_result(result, tmp, source=str(input), pictures=pictures)
     _print_summary(summary, out)
+
+
+def _xyz(text: str, option: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise InputError(option, f"{text!r} is not X,Y,Z (three finite numbers, metres)")
+    return values
 
 
 def _is_bag(path: Path) -> bool:

@@ -214,6 +214,11 @@ class FusedConfig(_Model):
 
 class Config(_Model):
     profile: Literal["tilting-laser", "lidar"] = "tilting-laser"
+    sensor: tuple[float, float, float] | None = Field(
+        None,
+        description="the sensor's x, y, z in the data's frame, m (None: the origin, or for a "
+        "cloud whose origin lies far outside it, a guess: its densest spot)",
+    )
     grid: GridConfig = GridConfig()
     prefilter: PrefilterConfig = PrefilterConfig()
     variance: VarianceConfig = VarianceConfig()

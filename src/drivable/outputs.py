@@ -38,6 +38,7 @@ def summary_dict(result, source: str, seconds: dict, extra: dict | None = None) 
         },
         "seconds": {k: round(v, 6) for k, v in seconds.items()},
         "sensor_height": None if result.sensor_height is None else result.sensor_height.as_dict(),
+        "sensor": {"position": [float(v) for v in result.sensor], "source": result.sensor_source},
         "config": result.config.model_dump(),
     }
     if extra:

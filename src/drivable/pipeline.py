@@ -57,7 +57,8 @@ class Result:
     cloud : the cloud that was classified.
     method, config : what was run.
     seconds : seconds per stage (read-only).
-    sensor : the sensor's (x, y, z) in the data frame.
+    sensor : the sensor's (x, y, z) in the data frame, and ``sensor_source``: ``given``, the
+        ``origin``, or ``guessed`` (a georeferenced cloud whose origin lies far outside it).
     depth : the depth-image chain (Fig. 4.8), where the depth stage ran.
     depth_image_shape : ``(S, B)`` of a sweep's depth image.
     sensor_height : the sensor's height used and where it came from (given, the mount, or
@@ -74,6 +75,7 @@ class Result:
     depth: DepthEdges | None = None
     depth_image_shape: tuple | None = None
     sensor_height: HeightEstimate | None = None
+    sensor_source: str = "given"
 
     def counts(self) -> dict:
         c = np.bincount(self.point_labels, minlength=4)
@@ -124,8 +126,13 @@ def classify(
     is_sweep = isinstance(data, Sweep)
     if config is None:
         config = make_config(profile or default_profile(data))
-    sensor = np.zeros(3) if sensor is None else np.asarray(sensor, dtype=np.float64)
     stages = chosen.stages(config)
+    sensor_source = "given"
+    if sensor is None and config.sensor is not None:
+        sensor = config.sensor
+    if sensor is None:
+        sensor, sensor_source = np.zeros(3), "origin"
+    sensor = np.asarray(sensor, dtype=np.float64)
 
     if is_sweep:
         with timer("prefilter"):
@@ -137,6 +144,12 @@ def classify(
         cloud = as_cloud(data)
     if len(cloud) == 0:
         raise InputError(cloud.source, "no valid readings to classify")
+    if (
+        sensor_source == "origin"
+        and not is_sweep
+        and far_outside(cloud.points, config.grid.max_range)
+    ):
+        sensor, sensor_source = guess_sensor(cloud.points), "guessed"
     with timer("grid"):
         grid = grid_statistics(cloud.points, sensor, config.grid, source=cloud.source)
     height = config.robot.sensor_height
@@ -199,6 +212,7 @@ def classify(
         depth=features.depth.chain if features.depth else None,
         depth_image_shape=data.shape if is_sweep else None,
         sensor_height=height_info,
+        sensor_source=sensor_source,
     )
 
 
@@ -264,3 +278,26 @@ def load_input(path, calibrations=None):
         f"unknown input type '{path.suffix}' (a sweep .npz or a cloud: "
         f"{', '.join(CLOUD_SUFFIXES)})",
     )
+
+
+def far_outside(points: np.ndarray, max_range: float) -> bool:
+    """Whether the origin lies farther than ``max_range`` from every point's xy box (a
+    georeferenced cloud: UTM-like coordinates, the sensor somewhere inside)."""
+    lo, hi = points[:, :2].min(axis=0), points[:, :2].max(axis=0)
+    gap = np.maximum(np.maximum(lo, -hi), 0.0)
+    return bool(np.hypot(*gap) > max_range)
+
+
+def guess_sensor(points: np.ndarray, cell: float = 1.0) -> np.ndarray:
+    """Where a spinning sensor most likely stood: the densest ``cell``-metre square of the
+    cloud (a LiDAR's points crowd around it), 1 m above the lowest tenth of that square's
+    points. Relative coordinates are taken in float64 about the cloud's first point."""
+    ref = points[0, :2]
+    rel = points[:, :2] - ref
+    ij = np.floor(rel / cell).astype(np.int64)
+    keys, counts = np.unique(ij, axis=0, return_counts=True)
+    best = keys[np.argmax(counts)]
+    inside = (ij == best).all(axis=1)
+    xy = ref + (best + 0.5) * cell
+    z = float(np.percentile(points[inside, 2], 10)) + 1.0
+    return np.array([xy[0], xy[1], z])

@@ -32,7 +32,13 @@ def view_data(directory: Path) -> dict[str, bytes]:
     from .io import ply
 
     fields = ply.read(directory / "points.ply")
-    points = np.asarray(fields["points"], np.float32)
+    # georeferenced: drawn relative to the grid's origin, where float32 (what the browser
+    # draws) holds centimetres
+    shift = np.zeros(3)
+    if ply.needs_double(fields["points"]):
+        with np.load(directory / "grid.npz") as z:
+            shift = np.append(np.asarray(z["origin"], np.float64), 0.0)
+    points = np.asarray(fields["points"] - shift, np.float32)
     labels = np.asarray(fields.get("label", np.zeros(len(points))), np.uint8)
     with np.load(directory / "grid.npz") as z:
         grid_labels, origin, res = z["labels"], z["origin"], float(z["resolution"])
@@ -41,7 +47,7 @@ def view_data(directory: Path) -> dict[str, bytes]:
     grid = {
         "labels": grid_labels.reshape(-1).astype(int).tolist(),
         "shape": list(grid_labels.shape),
-        "origin": [float(v) for v in origin],
+        "origin": [float(origin[0] - shift[0]), float(origin[1] - shift[1])],
         "resolution": res,
         "z": z_ground,
     }

@@ -147,8 +147,10 @@ def read(path: Path) -> dict:
 def write(path: Path, points: np.ndarray, *, labels=None, intensity=None) -> None:
     import pypcd4
 
+    from .ply import needs_double
+
     cols = [points[:, 0], points[:, 1], points[:, 2]]
-    names, types = ["x", "y", "z"], [np.float32] * 3
+    names, types = ["x", "y", "z"], [np.float64 if needs_double(points) else np.float32] * 3
     if intensity is not None:
         cols.append(np.asarray(intensity))
         names.append("intensity")

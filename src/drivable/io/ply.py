@@ -136,15 +136,26 @@ def read(path: Path) -> dict:
     return out
 
 
+# beyond this, float32 no longer holds centimetres: coordinates are written as doubles
+DOUBLE_BEYOND = 1e4
+
+
+def needs_double(points: np.ndarray) -> bool:
+    return bool(len(points)) and float(np.max(np.abs(points))) > DOUBLE_BEYOND
+
+
 def write(path: Path, points: np.ndarray, *, labels=None, intensity=None) -> None:
-    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    """Binary little-endian x, y, z (float, or double for georeferenced coordinates), and
+    optional intensity and uint8 label."""
+    kind, typ = ("<f8", "double") if needs_double(points) else ("<f4", "float")
+    fields = [("x", kind), ("y", kind), ("z", kind)]
     header = [
         "ply",
         "format binary_little_endian 1.0",
         f"element vertex {len(points)}",
-        "property float x",
-        "property float y",
-        "property float z",
+        f"property {typ} x",
+        f"property {typ} y",
+        f"property {typ} z",
     ]
     if intensity is not None:
         fields.append(("intensity", "<f4"))
