@@ -282,7 +282,11 @@ def load_input(path, calibrations=None):
 
 def far_outside(points: np.ndarray, max_range: float) -> bool:
     """Whether the origin lies farther than ``max_range`` from every point's xy box (a
-    georeferenced cloud: UTM-like coordinates, the sensor somewhere inside)."""
+    georeferenced cloud: UTM-like coordinates, the sensor somewhere inside). A sample of a
+    thousand points answers the usual case (points around the origin) at once."""
+    sample = points[:: max(len(points) // 1000, 1), :2]
+    if (np.hypot(sample[:, 0], sample[:, 1]) <= max_range).any():
+        return False
     lo, hi = points[:, :2].min(axis=0), points[:, :2].max(axis=0)
     gap = np.maximum(np.maximum(lo, -hi), 0.0)
     return bool(np.hypot(*gap) > max_range)
