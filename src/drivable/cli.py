@@ -134,6 +134,7 @@ Plan = _choice("Plan", ("nod", "roll", "roll90", "pan"))
 Axis = _choice("Axis", ("tilt", "roll"))
 LogKind = _choice("LogKind", ("fit", "coarse", "thesis", "repeatability"))
 Protocol = _choice("Protocol", ("patchwork++", "patchwork"))
+PictureSet = _choice("PictureSet", ("all", "fast", "none"))
 _METHODS_HELP = ", ".join(METHODS)
 
 
@@ -482,9 +483,12 @@ def classify(
     calibration: list[Path] = typer.Option(
         None, help="Servo calibration JSON, one per joint, for sweeps that carry pwm."
     ),
-    pictures: bool = typer.Option(
-        True, help="Write classes.png, features.png, side.png, depth.png."
+    pictures: PictureSet = typer.Option(
+        "all",
+        help="all (classes, depth, features, side), fast (classes and depth, drawn straight "
+        "from the arrays) or none.",
     ),
+    no_pictures: bool = typer.Option(False, "--no-pictures", help="The same as --pictures none."),
     sensor_height: float = typer.Option(
         None,
         callback=_number("--sensor-height", 0, 100, lo_open=True, optional=True),
@@ -516,7 +520,14 @@ def classify(
     with _user_errors():
         if rig is not None or _is_bag(input):
             return _classify_bag(
-                input, rig, out, method.value, config, profile, sensor_height, pictures
+                input,
+                rig,
+                out,
+                method.value,
+                config,
+                profile,
+                sensor_height,
+                "none" if no_pictures else pictures.value,
             )
         data = _load_input(input, calibration)
         cfg = load_config(
@@ -537,7 +548,9 @@ def classify(
                 "sensor: give --sensor X,Y,Z"
             )
         with atomic_output_dir(out) as tmp:
-            summary = write_result(result, tmp, source=str(input), pictures=pictures)
+            summary = write_result(
+                result, tmp, source=str(input), pictures="none" if no_pictures else pictures.value
+            )
     _print_summary(summary, out)
 
 

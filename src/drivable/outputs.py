@@ -56,8 +56,11 @@ def write_result(
     seconds: dict | None = None,
 ) -> dict:
     """Write every output of ``classify`` into ``directory`` (which exists) and return the
-    summary. ``seconds`` adds stages timed outside :func:`~drivable.pipeline.classify`
-    (e.g. the simulation); the files' and pictures' own times are added too."""
+    summary. ``pictures``: ``all`` (or True), ``fast`` (the pictures drawn straight from the
+    arrays: classes.png, depth.png) or ``none`` (or False). ``seconds`` adds stages timed
+    outside :func:`~drivable.pipeline.classify` (e.g. the simulation); the files' and
+    pictures' own times are added too."""
+    pictures = {True: "all", False: "none"}.get(pictures, pictures)
     t0 = time.perf_counter()
     grid = result.grid
     np.save(directory / "point_labels.npy", result.point_labels)
@@ -72,9 +75,14 @@ def write_result(
     (directory / "config.json").write_text(json_text(result.config.model_dump()))
     all_seconds = {**result.seconds, **(seconds or {})}
     seconds_files = time.perf_counter() - t0
-    if pictures:
+    if pictures != "none":
         t1 = time.perf_counter()
-        write_pictures(result, directory, title=f"{Path(source).name}: {result.method}")
+        write_pictures(
+            result,
+            directory,
+            title=f"{Path(source).name}: {result.method}",
+            fast=pictures == "fast",
+        )
         all_seconds["pictures"] = time.perf_counter() - t1
     all_seconds["outputs"] = seconds_files
     summary = summary_dict(result, source, all_seconds, extra)
@@ -82,8 +90,9 @@ def write_result(
     return summary
 
 
-def write_pictures(result, directory: Path, title: str = "") -> None:
-    """``classes.png``, ``features.png``, ``side.png`` and, for sweeps, ``depth.png``."""
+def write_pictures(result, directory: Path, title: str = "", fast: bool = False) -> None:
+    """``classes.png`` and, for sweeps, ``depth.png`` (drawn from the arrays, milliseconds);
+    unless ``fast``, ``features.png`` and ``side.png`` too (matplotlib: axes and legends)."""
     from . import viz
 
     grid = result.grid
@@ -98,16 +107,6 @@ def write_pictures(result, directory: Path, title: str = "") -> None:
         sensor_xy=result.sensor[:2],
         title=title,
     )
-    viz.write_features_png(
-        directory / "features.png", grid.layers, grid.origin, grid.resolution, title=title
-    )
-    viz.write_side_png(
-        directory / "side.png",
-        result.cloud.points,
-        labels_per_point,
-        max_range=result.config.grid.max_range,
-        title=title,
-    )
     if result.depth is not None and result.depth_image_shape is not None:
         marks = (
             result.point_labels.reshape(result.depth_image_shape) == Label.OBSTACLE
@@ -117,5 +116,16 @@ def write_pictures(result, directory: Path, title: str = "") -> None:
             result.depth,
             marks | result.depth.obstacle,
             look=result.depth.look,
+            title=title,
+        )
+    if not fast:
+        viz.write_features_png(
+            directory / "features.png", grid.layers, grid.origin, grid.resolution, title=title
+        )
+        viz.write_side_png(
+            directory / "side.png",
+            result.cloud.points,
+            labels_per_point,
+            max_range=result.config.grid.max_range,
             title=title,
         )

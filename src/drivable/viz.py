@@ -67,80 +67,54 @@ def write_classes_png(
     heading: float = 0.0,
     title: str = "",
 ) -> Path:
-    """Top view of cell labels (and readings on top, small) in the thesis' colours."""
-    plt = _mpl()
-    from matplotlib.patches import Patch
-    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+    """Top view of cell labels (and readings on top, darker) in the thesis' colours, drawn
+    straight from the arrays (Pillow): the map an exact raster of ``px`` pixels a cell (see
+    :func:`classes_layout`), a scale bar, the sensor and its heading, a legend."""
+    from PIL import Image, ImageDraw
 
     h, w = labels.shape
     lay = classes_layout(labels.shape)
-    dpi = 100
-    fig = plt.figure(figsize=(lay["width"] / dpi, lay["height"] / dpi), dpi=dpi)
-    ax = fig.add_axes(
-        [
-            lay["left"] / lay["width"],
-            lay["bottom"] / lay["height"],
-            w * lay["px"] / lay["width"],
-            h * lay["px"] / lay["height"],
-        ]
-    )
-    x0, y0 = origin
-    extent = [x0, x0 + w * resolution, y0, y0 + h * resolution]
-    ax.imshow(label_rgb(labels), origin="lower", extent=extent, interpolation="nearest", alpha=1.0)
+    px, left, bottom = lay["px"], lay["left"], lay["bottom"]
+    img = Image.new("RGB", (lay["width"], lay["height"]), "white")
+    raster = np.repeat(np.repeat(label_rgb(labels)[::-1], px, axis=0), px, axis=1)
+    top = lay["height"] - bottom - h * px
+    canvas = np.asarray(img).copy()
+    canvas[top : top + h * px, left : left + w * px] = raster
+
+    def to_pixel(x, y):
+        u = left + (np.asarray(x) - origin[0]) / resolution * px
+        v = lay["height"] - bottom - (np.asarray(y) - origin[1]) / resolution * px
+        return u, v
+
     if points is not None and point_labels is not None and len(points):
-        inside = (
-            (points[:, 0] >= extent[0])
-            & (points[:, 0] <= extent[1])
-            & (points[:, 1] >= extent[2])
-            & (points[:, 1] <= extent[3])
-        )
-        sel = np.flatnonzero(inside)
-        if sel.size > 60000:
-            sel = sel[:: sel.size // 60000 + 1]
-        cols = label_rgb(point_labels[sel]) / 255.0
-        ax.scatter(points[sel, 0], points[sel, 1], s=0.4, c=cols * 0.6, linewidths=0)
-    ax.set_xlim(extent[0], extent[1])
-    ax.set_ylim(extent[2], extent[3])
-    ax.set_xticks([])
-    ax.set_yticks([])
+        u, v = to_pixel(points[:, 0], points[:, 1])
+        ui, vi = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
+        inside = (ui >= left) & (ui < left + w * px) & (vi >= top) & (vi < top + h * px)
+        shade = (label_rgb(point_labels[inside]) * 0.6).astype(np.uint8)
+        canvas[vi[inside], ui[inside]] = shade
+    img = Image.fromarray(canvas)
+    draw = ImageDraw.Draw(img)
     span = w * resolution
     bar = 10 ** np.floor(np.log10(span / 4))
-    ax.add_artist(
-        AnchoredSizeBar(
-            ax.transData,
-            bar,
-            f"{bar:g} m",
-            "lower left",
-            pad=0.4,
-            color="white",
-            frameon=False,
-            size_vertical=span / 200,
-        )
-    )
-    arrow = span / 15
-    ax.plot(
-        sensor_xy[0],
-        sensor_xy[1],
-        marker="^",
-        color="yellow",
-        markersize=8,
-        markeredgecolor="black",
-    )
-    ax.annotate(
-        "",
-        xy=(sensor_xy[0] + arrow * np.cos(heading), sensor_xy[1] + arrow * np.sin(heading)),
-        xytext=(sensor_xy[0], sensor_xy[1]),
-        arrowprops=dict(arrowstyle="->", color="yellow", lw=1.5),
-    )
-    handles = [
-        Patch(color=np.array(LABEL_COLOURS[lab]) / 255, label=lab.name.lower().replace("_", " "))
-        for lab in Label
-    ]
-    fig.legend(handles=handles, loc="upper right", frameon=False, fontsize=8)
+    x0, y0 = left + 8, lay["height"] - bottom - 12
+    draw.rectangle([x0, y0, x0 + bar / resolution * px, y0 + 3], fill="white")
+    draw.text((x0, y0 - 14), f"{bar:g} m", fill="white")
+    su, sv = to_pixel(sensor_xy[0], sensor_xy[1])
+    arrow = max(span / 15 / resolution * px, 12)
+    tip = (su + arrow * np.cos(heading), sv - arrow * np.sin(heading))
+    draw.line([(su, sv), tip], fill="yellow", width=2)
+    for side in (2.6, -2.6):  # the arrow's head
+        back = (tip[0] - 8 * np.cos(heading + side), tip[1] + 8 * np.sin(heading + side))
+        draw.line([tip, back], fill="yellow", width=2)
+    draw.polygon([(su, sv - 7), (su - 6, sv + 5), (su + 6, sv + 5)], fill="yellow", outline="black")
+    lx = left + w * px + 20
+    for k, lab in enumerate(Label):
+        y = 20 + 18 * k
+        draw.rectangle([lx, y, lx + 22, y + 10], fill=tuple(LABEL_COLOURS[lab]))
+        draw.text((lx + 28, y - 1), lab.name.lower().replace("_", " "), fill="black")
     if title:
-        fig.text(0.01, 0.98, title, va="top", fontsize=9)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+        draw.text((8, 8), title, fill="black")
+    img.save(path, format="PNG")
     return Path(path)
 
 
@@ -197,44 +171,61 @@ def write_features_png(path, layers: dict, origin, resolution: float, title: str
 def write_depth_png(
     path, chain, marks: np.ndarray, look: np.ndarray | None = None, title: str = ""
 ) -> Path:
-    """The depth-image chain of Fig. 4.8: depth image, Sobel G_x, second difference, and
-    the result with the marked readings."""
-    plt = _mpl()
-    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
-    panels = [
-        (chain.filtered, "depth image (m)", "viridis"),
-        (np.abs(chain.sobel), "|Sobel G_x|", "gray"),
-        (np.abs(chain.second), "|symmetric difference of G_x|", "gray"),
-    ]
-    for ax, (img, label, cmap) in zip(axes, panels):
+    """The depth-image chain of Fig. 4.8, drawn straight from the arrays (Pillow): the depth
+    image, Sobel G_x, the second difference, and the result with the marked readings (red);
+    blue lines bound the beams that look forward and down."""
+    from matplotlib import colormaps
+    from PIL import Image, ImageDraw
+
+    s, b = chain.filtered.shape
+    scale = max(1, int(np.ceil(160 / s)))  # rows are scans: at least 160 pixels a panel
+    gap = 18
+
+    def scaled(img, cmap, q):
+        img = np.abs(np.asarray(img, np.float64))
         finite = img[np.isfinite(img)]
-        vmax = np.percentile(finite, 99) if finite.size else 1
-        ax.imshow(img, aspect="auto", cmap=cmap, vmin=0, vmax=vmax or 1, interpolation="nearest")
-        ax.set_title(label, fontsize=9)
-        ax.set_ylabel("scan")
-    axes[3].imshow(chain.filtered, aspect="auto", cmap="gray", interpolation="nearest")
-    s, b = np.nonzero(marks)
-    axes[3].scatter(b, s, s=3, c="red", linewidths=0)
-    if look is not None:
-        # the beams that count differ per scan; mark each row's first and last one
-        rows = np.flatnonzero(look.any(axis=1))
-        first = np.array([np.flatnonzero(look[r])[0] for r in rows])
-        last = np.array([np.flatnonzero(look[r])[-1] for r in rows])
-        for ax in axes:
-            ax.plot(first, rows, color="deepskyblue", lw=1)
-            ax.plot(last, rows, color="deepskyblue", lw=1)
-    axes[3].set_title(
-        "result: readings marked obstacle (red); blue lines bound the beams "
-        "that look forward and down",
-        fontsize=9,
-    )
-    axes[3].set_xlabel("beam")
-    axes[3].set_ylabel("scan")
+        vmax = np.percentile(finite, q) if finite.size else 1.0
+        norm = np.clip(np.nan_to_num(img) / (vmax or 1.0), 0.0, 1.0)
+        rgb = (colormaps[cmap](norm)[..., :3] * 255).astype(np.uint8)
+        return np.repeat(rgb, scale, axis=0)
+
+    result = scaled(chain.filtered, "gray", 100)
+    rows, cols = np.nonzero(marks)
+    for dr in range(scale):  # two pixels wide: one beam is too thin to see
+        result[rows * scale + dr, cols] = (220, 30, 30)
+        result[rows * scale + dr, np.minimum(cols + 1, b - 1)] = (220, 30, 30)
+    panels = [
+        (scaled(chain.filtered, "viridis", 99), "depth image (m)"),
+        (scaled(chain.sobel, "gray", 99), "|Sobel G_x|"),
+        (scaled(chain.second, "gray", 99), "|symmetric difference of G_x|"),
+        (
+            result,
+            "result: readings marked obstacle (red); blue lines bound the beams that "
+            "look forward and down",
+        ),
+    ]
+    height = 24 + len(panels) * (s * scale + gap)
+    img = Image.new("RGB", (b + 20, height), "white")
+    draw = ImageDraw.Draw(img)
     if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+        draw.text((10, 4), title, fill="black")
+    y = 24
+    for panel, label in panels:
+        draw.text((10, y), label, fill="black")
+        img.paste(Image.fromarray(panel), (10, y + gap - 4))
+        if look is not None:
+            for r in np.flatnonzero(look.any(axis=1)):
+                idx = np.flatnonzero(look[r])
+                for c in (idx[0], idx[-1]):
+                    draw.line(
+                        [
+                            (10 + c, y + gap - 4 + r * scale),
+                            (10 + c, y + gap - 4 + (r + 1) * scale - 1),
+                        ],
+                        fill=(0, 160, 255),
+                    )
+        y += s * scale + gap
+    img.save(path, format="PNG")
     return Path(path)
 
 
