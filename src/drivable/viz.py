@@ -103,7 +103,7 @@ def write_classes_png(
     arrow = max(span / 15 / resolution * px, 12)
     tip = (su + arrow * np.cos(heading), sv - arrow * np.sin(heading))
     draw.line([(su, sv), tip], fill="yellow", width=2)
-    for side in (2.6, -2.6):  # the arrow's head
+    for side in (0.5, -0.5):  # the arrow's head, pointing along the heading
         back = (tip[0] - 8 * np.cos(heading + side), tip[1] + 8 * np.sin(heading + side))
         draw.line([tip, back], fill="yellow", width=2)
     draw.polygon([(su, sv - 7), (su - 6, sv + 5), (su + 6, sv + 5)], fill="yellow", outline="black")
