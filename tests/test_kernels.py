@@ -167,3 +167,20 @@ def test_range_masks_match_reference():
     np.testing.assert_array_equal(got[1], want[1])
     np.testing.assert_array_equal(got[2], want[2])
     assert range_masks(pts, np.zeros(3), 0.1, 5.0)[2] is None
+
+
+def test_medians_match_scipy_exactly():
+    """The compiled medians give scipy.ndimage's values, edges (mode="nearest") and ties
+    included."""
+    from drivable._median_kernel import median_3x1_kernel, median_3x3_kernel
+
+    rng = np.random.default_rng(9)
+    img = np.round(rng.uniform(0, 5, (37, 53)), 1).astype(np.float32)  # many ties
+    img[rng.random(img.shape) < 0.1] = 0.0
+    np.testing.assert_array_equal(
+        median_3x3_kernel(img), ndimage.median_filter(img, size=3, mode="nearest")
+    )
+    valid = img > 0
+    med = ndimage.median_filter(img, size=(1, 3), mode="nearest")
+    all_valid = ndimage.minimum_filter(valid.astype(np.uint8), size=(1, 3), mode="nearest") > 0
+    np.testing.assert_array_equal(median_3x1_kernel(img, valid), np.where(all_valid, med, img))

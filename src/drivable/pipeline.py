@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
-from scipy import ndimage
 
+from ._median_kernel import prefilter_kernel
 from .classify import DEFAULT_METHOD, METHODS, Features
 from .classify.depth_edges import DepthEdges, depth_features
 from .classify.pca import pca_features
@@ -23,7 +23,7 @@ from .grid import GridSpec, grid_statistics
 from .labels import Label
 from .range_image import lidar_range_image, sweep_range_image
 from .sensor_height import HeightEstimate, estimate_sensor_height
-from .sweep import Sweep, assemble, leveled_transforms
+from .sweep import ERROR_CODE_MAX, Sweep, assemble, leveled_transforms
 from .types import Cloud
 
 
@@ -227,10 +227,10 @@ def prefilter(sweep: Sweep, config: Config) -> np.ndarray:
     the small values they are; an invalid reading stays invalid (it never becomes a point)."""
     if not config.prefilter.median_3x3:
         return sweep.ranges
-    valid = sweep.valid_mask()
-    raw = np.where(valid, sweep.ranges, 0.0).astype(np.float32)
-    return np.where(valid, ndimage.median_filter(raw, size=3, mode="nearest"), np.nan).astype(
-        np.float32
+    # valid as Sweep.valid_mask: finite, above the error codes, within [range_min, range_max]
+    lo = max(ERROR_CODE_MAX, float(np.nextafter(sweep.range_min, -np.inf)))
+    return prefilter_kernel(
+        np.ascontiguousarray(sweep.ranges, np.float32), lo, float(sweep.range_max)
     )
 
 

@@ -22,15 +22,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from .._median_kernel import median_3x1_kernel
+
 SOBEL_X = np.array([[1.0, 0.0, -1.0], [2.0, 0.0, -2.0], [1.0, 0.0, -1.0]])
 SYMMETRIC_DIFFERENCE = np.array([1.0, 0.0, -1.0])
 
 
 def median_3x1(ranges: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Horizontal 3x1 median where the three readings are valid; others unchanged."""
-    med = ndimage.median_filter(ranges, size=(1, 3), mode="nearest")
-    all_valid = ndimage.minimum_filter(valid.astype(np.uint8), size=(1, 3), mode="nearest") > 0
-    return np.where(all_valid, med, ranges)
+    """Horizontal 3x1 median where the three readings are valid; others unchanged (edges as
+    ``mode="nearest"``)."""
+    return median_3x1_kernel(np.ascontiguousarray(ranges), np.ascontiguousarray(valid))
 
 
 def sobel_x(image: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
