@@ -189,3 +189,61 @@ def range_masks(points, sensor, max_range, min_range):
         return in_range, use, None
     xs, ys = points[use, 0], points[use, 1]
     return in_range, use, (xs.min(), ys.min(), xs.max(), ys.max())
+
+
+def drops_across_rows(
+    points: np.ndarray,
+    valid: np.ndarray,
+    dirs: np.ndarray,
+    origins: np.ndarray,
+    look_mask: np.ndarray,
+    *,
+    max_step: float,
+    range_max: float,
+    max_range: float,
+    max_gap: float = 0.5,
+    echo_share: float = 0.9,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Readings at the near side of a drop that runs along the scan lines.
+
+    In each column the rays are ordered by how steeply they look down (so a dead-band pause
+    of the servo, which repeats a row, only adds a pair with no evidence). For each ray and
+    the next shallower one: if the shallower ray would have met the horizontal plane of the
+    steeper ray's point within ``echo_share`` of the scanner's range but returned nothing, or
+    returned a point lower by more than ``max_step`` and farther away, the steeper ray's point
+    is the edge.
+    Returns that mask ``[S, B]`` and the segments ``[K, 2, 2]`` (xy) from each such point to
+    where the shallower ray crossed its height: the ground ends somewhere on them.
+    """
+    s, b = valid.shape
+    order = np.argsort(-dirs[..., 2], axis=0, kind="stable")  # steepest (most negative) last
+    cols = np.arange(b)[None, :]
+    p = points[order, cols]
+    v = valid[order, cols] & look_mask[order, cols]
+    d = dirs[order, cols]
+    # [S, B, 3]: per-scan origins [S, 3] indexed by [S, B], or per-beam ones reordered
+    o = origins[order, cols] if origins.ndim == 3 else origins[order]
+    near_p, near_v = p[1:], v[1:]  # steeper ray
+    far_p, far_valid = p[:-1], valid[order, cols][:-1]
+    far_d, far_o = d[:-1], o[:-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_expected = (near_p[..., 2] - far_o[..., 2]) / far_d[..., 2]
+        expect_echo = (far_d[..., 2] < 0) & (t_expected > 0) & (t_expected < echo_share * range_max)
+        missing = ~far_valid & expect_echo
+        r_near = np.hypot(near_p[..., 0], near_p[..., 1])
+        r_far = np.hypot(far_p[..., 0], far_p[..., 1])
+        lower = far_valid & (far_p[..., 2] < near_p[..., 2] - max_step) & (r_far > r_near)
+        in_range = r_near <= max_range
+    edge_sorted = near_v & in_range & (missing | lower)
+    out = np.zeros((s, b), bool)
+    rows = order[1:]
+    out[rows[edge_sorted], np.broadcast_to(cols, rows.shape)[edge_sorted]] = True
+    # the ground ends somewhere between the last point on it and where the shallower ray
+    # crossed its height: that stretch (at most max_gap long) is the edge's uncertainty
+    start = near_p[edge_sorted][:, :2]
+    end = far_o[edge_sorted][:, :2] + far_d[edge_sorted][:, :2] * t_expected[edge_sorted][:, None]
+    step = end - start
+    length = np.linalg.norm(step, axis=1, keepdims=True)
+    step = np.where(length > max_gap, step * (max_gap / np.maximum(length, 1e-12)), step)
+    segments = np.stack([start, start + np.nan_to_num(step)], axis=1)
+    return out, segments

@@ -184,3 +184,29 @@ def test_medians_match_scipy_exactly():
     med = ndimage.median_filter(img, size=(1, 3), mode="nearest")
     all_valid = ndimage.minimum_filter(valid.astype(np.uint8), size=(1, 3), mode="nearest") > 0
     np.testing.assert_array_equal(median_3x1_kernel(img, valid), np.where(all_valid, med, img))
+
+
+def test_drops_kernel_matches_reference():
+    """The compiled drops across rows against the numpy reference, on the default arena's
+    depth image (a cliff, a ramp's open sides, stepfield shadows): the same readings marked,
+    the same segments (in another order)."""
+    from drivable.classify.depth_edges import drops_across_rows, look_mask
+    from drivable.config import make_config
+    from drivable.pipeline import prefilter
+    from drivable.range_image import sweep_range_image
+    from drivable.sim import build_scene, simulate_sweep
+    from drivable.sweep import leveled_transforms
+
+    sweep, _ = simulate_sweep(build_scene("arena", 0), seed=0)
+    ranges = prefilter(sweep, make_config("tilting-laser"))
+    transforms = leveled_transforms(sweep)
+    img = sweep_range_image(sweep, ranges, assemble(sweep, ranges, transforms), *transforms)
+    look = look_mask(img, True)
+    args = (img.points, img.valid, img.dirs, img.origins, look)
+    kw = dict(max_step=0.06, range_max=5.6, max_range=3.5)
+    marks, segments = drops_across_rows(*args, **kw)
+    want_marks, want_segments = reference.drops_across_rows(*args, **kw)
+    np.testing.assert_array_equal(marks, want_marks)
+    assert marks.sum() > 50
+    order = lambda seg: seg[np.lexsort(seg.reshape(len(seg), 4).T[::-1])]  # noqa: E731
+    np.testing.assert_allclose(order(segments), order(want_segments), atol=1e-12)

@@ -67,3 +67,15 @@ def assemble_beams_kernel(ranges, r_lo, r_hi, cos_phi, sin_phi, rot, trans):  # 
             index[k] = s * b_n + b
             k += 1
     return points, index
+
+
+@njit(cache=True, nogil=True)
+def beam_directions_kernel(rot, cos_phi, sin_phi):  # pragma: no cover - compiled
+    """``cos phi R[:, 0] + sin phi R[:, 1]`` per scan and beam (eq. 3.1's direction)."""
+    s_n, b_n = rot.shape[0], cos_phi.shape[0]
+    out = np.empty((s_n, b_n, 3))
+    for s in range(s_n):
+        for b in range(b_n):
+            for i in range(3):
+                out[s, b, i] = cos_phi[b] * rot[s, i, 0] + sin_phi[b] * rot[s, i, 1]
+    return out

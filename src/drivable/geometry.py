@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._assembly_kernel import assemble_beams_kernel, assemble_kernel
+from ._assembly_kernel import assemble_beams_kernel, assemble_kernel, beam_directions_kernel
 from .errors import InputError
 
 AXES = ("x", "y", "z")
@@ -170,7 +170,7 @@ def beam_directions(rot: np.ndarray, beam_angles: np.ndarray) -> np.ndarray:
     c, s = np.cos(phi)[None, :, None], np.sin(phi)[None, :, None]
     if rot.ndim == 4:
         return c * rot[..., 0] + s * rot[..., 1]
-    return c * rot[:, None, :, 0] + s * rot[:, None, :, 1]
+    return beam_directions_kernel(np.ascontiguousarray(rot, np.float64), np.cos(phi), np.sin(phi))
 
 
 def assemble_points(

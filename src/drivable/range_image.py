@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._range_image_kernel import scatter_points_kernel
 from .geometry import beam_directions
 
 
@@ -63,10 +64,14 @@ def sweep_range_image(
     s, b = sweep.shape
     sensor = np.zeros(3) if sensor is None else np.asarray(sensor, np.float64)
     valid = sweep.valid_mask(ranges)
-    point_index = np.full(s * b, -1, np.int64)
-    point_index[cloud.index] = np.arange(len(cloud))
-    points = np.full((s * b, 3), np.nan)
-    points[cloud.index] = cloud.points - sensor
+    points, point_index = scatter_points_kernel(
+        np.ascontiguousarray(cloud.index, np.int64),
+        np.ascontiguousarray(cloud.points, np.float64),
+        s * b,
+        float(sensor[0]),
+        float(sensor[1]),
+        float(sensor[2]),
+    )
     return RangeImage(
         ranges,
         valid,

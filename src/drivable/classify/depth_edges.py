@@ -23,6 +23,7 @@ import numpy as np
 from scipy import ndimage
 
 from .._median_kernel import median_3x1_kernel
+from ._depth_kernels import drops_kernel
 
 SOBEL_X = np.array([[1.0, 0.0, -1.0], [2.0, 0.0, -2.0], [1.0, 0.0, -1.0]])
 SYMMETRIC_DIFFERENCE = np.array([1.0, 0.0, -1.0])
@@ -164,37 +165,21 @@ def drops_across_rows(
     where the shallower ray crossed its height: the ground ends somewhere on them.
     """
     s, b = valid.shape
-    order = np.argsort(-dirs[..., 2], axis=0, kind="stable")  # steepest (most negative) last
-    cols = np.arange(b)[None, :]
-    p = points[order, cols]
-    v = valid[order, cols] & look_mask[order, cols]
-    d = dirs[order, cols]
-    # [S, B, 3]: per-scan origins [S, 3] indexed by [S, B], or per-beam ones reordered
-    o = origins[order, cols] if origins.ndim == 3 else origins[order]
-    near_p, near_v = p[1:], v[1:]  # steeper ray
-    far_p, far_valid = p[:-1], valid[order, cols][:-1]
-    far_d, far_o = d[:-1], o[:-1]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t_expected = (near_p[..., 2] - far_o[..., 2]) / far_d[..., 2]
-        expect_echo = (far_d[..., 2] < 0) & (t_expected > 0) & (t_expected < echo_share * range_max)
-        missing = ~far_valid & expect_echo
-        r_near = np.hypot(near_p[..., 0], near_p[..., 1])
-        r_far = np.hypot(far_p[..., 0], far_p[..., 1])
-        lower = far_valid & (far_p[..., 2] < near_p[..., 2] - max_step) & (r_far > r_near)
-        in_range = r_near <= max_range
-    edge_sorted = near_v & in_range & (missing | lower)
-    out = np.zeros((s, b), bool)
-    rows = order[1:]
-    out[rows[edge_sorted], np.broadcast_to(cols, rows.shape)[edge_sorted]] = True
-    # the ground ends somewhere between the last point on it and where the shallower ray
-    # crossed its height: that stretch (at most max_gap long) is the edge's uncertainty
-    start = near_p[edge_sorted][:, :2]
-    end = far_o[edge_sorted][:, :2] + far_d[edge_sorted][:, :2] * t_expected[edge_sorted][:, None]
-    step = end - start
-    length = np.linalg.norm(step, axis=1, keepdims=True)
-    step = np.where(length > max_gap, step * (max_gap / np.maximum(length, 1e-12)), step)
-    segments = np.stack([start, start + np.nan_to_num(step)], axis=1)
-    return out, segments
+    if origins.ndim == 2:  # per-scan origins: every beam of a scan shares its scan's
+        origins = np.broadcast_to(origins[:, None, :], (s, b, 3))
+    f64 = lambda v: np.asarray(v, np.float64)  # noqa: E731
+    return drops_kernel(
+        f64(points),
+        np.asarray(valid, np.bool_),
+        f64(dirs),
+        f64(origins),
+        np.asarray(look_mask, np.bool_),
+        float(max_step),
+        float(range_max),
+        float(max_range),
+        float(max_gap),
+        float(echo_share),
+    )
 
 
 @dataclass(frozen=True, eq=False)
