@@ -16,6 +16,7 @@ import enum
 import math
 import signal
 import sys
+import time
 from pathlib import Path
 
 import typer
@@ -471,7 +472,11 @@ def assemble(
 
 @app.command()
 def classify(
-    input: Path = typer.Argument(..., help="Sweep .npz or point cloud (.bin .npy .pcd .ply .las)."),
+    inputs: list[Path] = typer.Argument(
+        ...,
+        help="Sweep .npz, point cloud (.bin .npy .pcd .ply .las) or bag; several, folders "
+        "or globs make a batch (DIR/NAME per input).",
+    ),
     out: Path = typer.Option(
         ..., "--out", "-o", help="Output folder (replaced only when complete)."
     ),
@@ -504,12 +509,22 @@ def classify(
     rig: Path = typer.Option(
         None, help="For a bag: the rig file (TOML) that says how its topics become sweeps."
     ),
+    workers: int = typer.Option(
+        None,
+        min=1,
+        max=1024,
+        help="A batch on a local Dask cluster of N workers (default: all cores).",
+    ),
+    scheduler: str = typer.Option(
+        None, help="A batch on an existing Dask cluster instead: tcp://HOST:PORT."
+    ),
 ):
     """Classify a sweep or a LiDAR scan: labels per reading and per cell, a nav2 map and
-    pictures. A bag (with --rig): every sweep, a fused map and results.mcap.
+    pictures. A bag (with --rig): every sweep, a fused map and results.mcap. Many inputs:
+    a batch on Dask, one folder each and DIR/index.json, resumable.
 
     Examples: drivable classify sweep.npz --out result; drivable classify 000000.bin --out
-    kitti --method pca
+    kitti --method pca; drivable classify scans/ --out all --workers 2
     """
     from .config import load_config
     from .io._atomic import atomic_output_dir
@@ -518,6 +533,28 @@ def classify(
     from .pipeline import default_profile
 
     with _user_errors():
+        batch = (
+            len(inputs) > 1
+            or workers is not None
+            or scheduler is not None
+            or any(
+                (p.is_dir() and not _is_bag(p)) or any(ch in str(p) for ch in "*?[") for p in inputs
+            )
+        )
+        if batch:
+            return _classify_batch(
+                inputs,
+                out,
+                method.value,
+                config,
+                profile,
+                sensor_height,
+                "none" if no_pictures else pictures.value,
+                workers,
+                scheduler,
+                rig,
+            )
+        input = inputs[0]
         if rig is not None or _is_bag(input):
             return _classify_bag(
                 input,
@@ -562,6 +599,59 @@ def _xyz(text: str, option: str) -> tuple[float, float, float]:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise InputError(option, f"{text!r} is not X,Y,Z (three finite numbers, metres)")
     return values
+
+
+def _classify_batch(
+    inputs, out, method, config, profile, sensor_height, pictures, workers, scheduler, rig
+):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    from .batch import expand_inputs, run_batch
+
+    files = expand_inputs(inputs)
+    settings = {
+        "config": config,
+        "profile": profile.value if profile else None,
+        "sensor_height": sensor_height,
+    }
+    columns = (
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        "{task.fields[rate]}",
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=err_console, transient=True) as bar:
+        task = bar.add_task("classifying", total=len(files), rate="")
+        t0 = time.perf_counter()
+
+        def progress(done, total):
+            rate = done / max(time.perf_counter() - t0, 1e-9)
+            bar.update(task, completed=done, total=total, rate=f"{rate:.1f}/s")
+
+        index = run_batch(
+            files,
+            out,
+            method=method,
+            settings=settings,
+            pictures=pictures,
+            workers=workers,
+            scheduler=scheduler,
+            rig=rig,
+            progress=progress,
+        )
+    states = [e["status"] for e in index.values()]
+    done, failed = states.count("done"), states.count("failed")
+    skipped = sum(s.startswith("skipped") for s in states)
+    for path, entry in index.items():
+        if entry["status"] == "failed":
+            err_console.print(f"[bold red]failed:[/] {escape(entry.get('error', path))}")
+    console.print(
+        f"{done} classified, {skipped} skipped (already complete), {failed} failed "
+        f"-> {escape(str(out))} (index.json)"
+    )
+    if failed:
+        raise InputError(out, f"{failed} of {len(index)} inputs failed (see index.json)")
 
 
 def _is_bag(path: Path) -> bool:

@@ -1,0 +1,201 @@
+"""Batches on a real Dask cluster on 127.0.0.1: the same labels as one at a time, a rerun
+that skips what is done, a corrupt input that fails alone, a killed worker whose tasks are
+done again, and an external scheduler and worker started as separate processes."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from helpers import run_cli
+
+pytest.importorskip("distributed")
+
+from drivable.batch import run_batch
+from drivable.pipeline import classify
+from drivable.sim import build_scene, simulate_sweep
+from drivable.sim.scanner import scan_plan
+from drivable.sweep import write_sweep
+
+N_SWEEPS = N_CLOUDS = 20
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    """20 simulated sweeps (short nods) and 20 synthetic LiDAR clouds."""
+    d = tmp_path_factory.mktemp("data")
+    plan = scan_plan("nod", 24)  # short nods: the batch, not the classifier, is tested
+    scenes = ["floor", "stepfield", "bar", "box", "cliff"]
+    for i in range(N_SWEEPS):
+        sweep, _ = simulate_sweep(build_scene(scenes[i % 5], i), plan=plan, seed=i)
+        write_sweep(d / f"sweep_{i:02d}.npz", sweep)
+    rng = np.random.default_rng(0)
+    for i in range(N_CLOUDS):
+        ground = np.column_stack([rng.uniform(-20, 20, (3000, 2)), rng.normal(-1.7, 0.02, 3000)])
+        box = np.column_stack([rng.uniform(5, 7, (300, 2)), rng.uniform(-1.7, 0.0, 300)])
+        np.save(d / f"cloud_{i:02d}.npy", np.vstack([ground, box]))
+    return d
+
+
+def _labels(folder):
+    return {p.name: np.load(p / "point_labels.npy") for p in sorted(folder.iterdir()) if p.is_dir()}
+
+
+def test_local_cluster_same_labels_rerun_skips_corrupt_fails_alone(dataset, tmp_path):
+    out = tmp_path / "out"
+    code, stdout, err = run_cli(
+        "classify", dataset, "--out", out, "--workers", "2", "--pictures", "none"
+    )
+    assert code == 0, err
+    assert "40 classified, 0 skipped" in stdout
+    index = json.loads((out / "index.json").read_text())
+    assert len(index) == 40 and all(e["status"] == "done" for e in index.values())
+    got = _labels(out)
+    for name in ("sweep_03", "cloud_07"):  # byte for byte what one-at-a-time runs give
+        ext = ".npz" if name.startswith("sweep") else ".npy"
+        one = tmp_path / f"one_{name}"
+        assert run_cli("classify", dataset / f"{name}{ext}", "--out", one, "--no-pictures")[0] == 0
+        assert np.load(one / "point_labels.npy").tobytes() == got[name].tobytes()
+    code, stdout, _ = run_cli("classify", dataset, "--out", out, "--workers", "2")
+    assert code == 0 and "0 classified, 40 skipped" in stdout
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for p in sorted(dataset.iterdir())[:5]:
+        (bad / p.name).write_bytes(p.read_bytes())
+    (bad / "cloud_99.npy").write_bytes(b"\x93NUMPY garbage")
+    code, stdout, err = run_cli(
+        "classify", bad, "--out", tmp_path / "bad_out", "--workers", "2", "--pictures", "none"
+    )
+    assert code == 2 and "5 classified" in stdout and "1 of 6 inputs failed" in err
+    entry = json.loads((tmp_path / "bad_out" / "index.json").read_text())[str(bad / "cloud_99.npy")]
+    assert entry["status"] == "failed" and "cloud_99.npy" in entry["error"]
+
+
+def test_a_killed_worker_costs_only_its_tasks(dataset, tmp_path):
+    """Kill one of two worker processes while the batch runs: every input is still done,
+    once, with the labels of an undisturbed run, and no temporary folder is left."""
+    from distributed import Client, LocalCluster
+
+    files = sorted(dataset.iterdir())
+    cluster = LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+    )
+    try:
+        client = Client(cluster)
+        pids = list(client.run(os.getpid).values())
+        killed = []
+
+        def kill_soon(done, total):
+            if done == 3 and not killed:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+
+        index = run_batch(
+            files,
+            tmp_path / "out",
+            pictures="none",
+            scheduler=cluster.scheduler_address,
+            progress=kill_soon,
+        )
+        client.close()
+    finally:
+        cluster.close()
+    assert killed and all(e["status"] == "done" for e in index.values()), index
+    assert not list((tmp_path / "out").glob(".*.tmp"))
+    reference = run_batch(files[:6], tmp_path / "ref", pictures="none", workers=1)
+    assert reference and all(e["status"] == "done" for e in reference.values())
+    got, want = _labels(tmp_path / "out"), _labels(tmp_path / "ref")
+    for name, labels in want.items():
+        assert labels.tobytes() == got[name].tobytes()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_external_scheduler_and_worker_processes(dataset, tmp_path):
+    port = _free_port()
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+    scheduler = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--dashboard-address",
+            ":0",
+            "--no-show",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
+    worker = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_worker",
+            f"tcp://127.0.0.1:{port}",
+            "--nworkers",
+            "1",
+            "--nthreads",
+            "1",
+            "--host",
+            "127.0.0.1",
+            "--no-dashboard",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
+    try:
+        from distributed import Client
+
+        deadline = time.time() + 60
+        while True:
+            try:
+                with Client(f"tcp://127.0.0.1:{port}", timeout=5) as c:
+                    c.wait_for_workers(1, timeout=30)
+                break
+            except (OSError, TimeoutError):
+                if time.time() > deadline:
+                    raise
+                time.sleep(0.5)
+        files = sorted(dataset.iterdir())[::8]
+        code, stdout, err = run_cli(
+            "classify",
+            *files,
+            "--out",
+            tmp_path / "ext",
+            "--scheduler",
+            f"tcp://127.0.0.1:{port}",
+            "--pictures",
+            "none",
+        )
+        assert code == 0, err
+        assert f"{len(files)} classified" in stdout
+        for f in files[:2]:
+            want = classify(np.load(f)).point_labels if f.suffix == ".npy" else None
+            if want is not None:
+                got = np.load(tmp_path / "ext" / f.stem / "point_labels.npy")
+                assert got.tobytes() == want.tobytes()
+    finally:
+        for proc in (worker, scheduler):
+            proc.terminate()
+        for proc in (worker, scheduler):
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
