@@ -582,7 +582,15 @@ def test_commands_given_the_wrong_thing(tmp_path, inputs):
         says="is not a folder",
         names=f,
     )
-    _refused(tmp_path, "classify", d, "--out", tmp_path / "o", says="is a folder", names=d)
+    _refused(
+        tmp_path,
+        "classify",
+        d,
+        "--out",
+        tmp_path / "o",
+        says="folder holds no sweep or point-cloud file",
+        names=d,
+    )
     code, _, _ = run_cli(
         "calibrate", "repeatability", inputs / "rep.npz", "--out", tmp_path / "new" / "r.json"
     )

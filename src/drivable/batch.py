@@ -44,7 +44,7 @@ def expand_inputs(items: list[Path]) -> list[Path]:
         if any(ch in text for ch in "*?[") and not item.exists():
             matches = [Path(p) for p in sorted(glob.glob(text))]
             if not matches:
-                raise InputError(item, "matches no file")
+                raise InputError(item, "no such file (nor any that matches it as a pattern)")
             out += [p for p in matches if not p.name.endswith(".truth.npz")]
         elif item.is_dir() and not _is_bag(item):
             found = sorted(
