@@ -26,6 +26,7 @@ def commands(data: Path) -> dict[str, list[str]]:
         "calibration": ["calibration.py"],
         "turboslam": ["turboslam.py", str(data / "turboslam_tilting_rplidar")],
         "sensor_height": ["sensor_height.py", str(data)],
+        "batch": ["batch.py", str(data)],
     }
 
 
