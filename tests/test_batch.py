@@ -199,3 +199,36 @@ def test_external_scheduler_and_worker_processes(dataset, tmp_path):
                 proc.wait(20)
             except subprocess.TimeoutExpired:
                 proc.kill()
+
+
+def test_evaluate_many_frames_on_the_cluster(tmp_path):
+    """SemanticKITTI-layout frames (labels/, velodyne/) scored frame by frame on 2 workers:
+    the same per-frame and per-sequence means as in one process."""
+    rng = np.random.default_rng(3)
+    seq = tmp_path / "sequences" / "00"
+    (seq / "labels").mkdir(parents=True)
+    (seq / "velodyne").mkdir()
+    pred = tmp_path / "pred"
+    for k in range(6):
+        ground = np.column_stack([rng.uniform(-20, 20, (2000, 2)), rng.normal(-1.7, 0.02, 2000)])
+        box = np.column_stack([rng.uniform(5, 7, (200, 2)), rng.uniform(-1.7, 0.0, 200)])
+        pts = np.vstack([ground, box]).astype(np.float32)
+        np.column_stack([pts, np.zeros(len(pts), np.float32)]).tofile(
+            seq / "velodyne" / f"{k:06d}.bin"
+        )
+        np.concatenate([np.full(2000, 40, "<u4"), np.full(200, 10, "<u4")]).tofile(
+            seq / "labels" / f"{k:06d}.label"
+        )
+        (pred / f"{k:06d}").mkdir(parents=True)
+        np.save(
+            pred / f"{k:06d}" / "point_labels.npy", classify(pts.astype(np.float64)).point_labels
+        )
+    code, _, err = run_cli("evaluate", pred, seq / "labels", "--json", tmp_path / "one.json")
+    assert code == 0, err
+    code, _, err = run_cli(
+        "evaluate", pred, seq / "labels", "--json", tmp_path / "dask.json", "--workers", "2"
+    )
+    assert code == 0, err
+    one = json.loads((tmp_path / "one.json").read_text())
+    many = json.loads((tmp_path / "dask.json").read_text())
+    assert one == many and one["n_frames"] == 6 and one["mean"]["f1"] > 90

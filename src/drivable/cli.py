@@ -859,6 +859,10 @@ def evaluate(
     ),
     cloud: Path = typer.Option(None, help="The scan (or a folder of STEM.bin) for distance bands."),
     json_out: Path = typer.Option(None, "--json", help="Write the scores as JSON too."),
+    workers: int = typer.Option(
+        None, min=1, max=1024, help="Many frames on a local Dask cluster of N workers."
+    ),
+    scheduler: str = typer.Option(None, help="Many frames on an existing Dask cluster."),
 ):
     """Score predictions against truth: precision, recall, F1, IoU for drivable/ground and
     obstacles, coverage, per distance band, and (simulator) the cliff-edge recall.
@@ -871,7 +875,9 @@ def evaluate(
     with _user_errors():
         if json_out is not None:
             check_file_target(json_out)
-        res = evaluate_paths(pred, truth, protocol.value, cloud)
+        res = evaluate_paths(
+            pred, truth, protocol.value, cloud, workers=workers, scheduler=scheduler
+        )
         if json_out is not None:
             write_json_atomic(json_out, res, make_parent=False)
     if res["kind"] == "simulator":

@@ -10,3 +10,6 @@ class InputError(ValueError):
         self.source = str(source)
         self.problem = problem
         super().__init__(f"{self.source}: {problem}")
+
+    def __reduce__(self):  # picklable, so that it crosses from a Dask worker unchanged
+        return (InputError, (self.source, self.problem))

@@ -369,8 +369,29 @@ def scan_points_for(label_path: Path, folder: Path | None, cloud: Path | None):
     return None
 
 
+def evaluate_frame(lab: Path, pred: Path, many: bool, cloud: Path | None, protocol: str):
+    """One SemanticKITTI frame: ``((sequence, frame), scores)``."""
+    semantic = read_kitti_labels(lab)
+    lp, _, folder = load_prediction(pred, lab.stem if many else None)
+    if lp.size != semantic.size:
+        raise InputError(lab, f"{semantic.size} labels but {lp.size} predictions")
+    pts = scan_points_for(lab, folder, cloud)
+    if pts is not None and len(pts) != lp.size:
+        pts = None  # not this frame's scan
+    if protocol == "patchwork" and pts is None:
+        raise InputError(lab, "the patchwork protocol needs the scan: give --cloud")
+    seq = lab.parent.parent.name if lab.parent.name == "labels" else "all"
+    return (seq, lab.stem), evaluate_kitti(lp, semantic, pts, protocol)
+
+
 def evaluate_paths(
-    pred: Path, truth: Path, protocol: str = "patchwork++", cloud: Path | None = None
+    pred: Path,
+    truth: Path,
+    protocol: str = "patchwork++",
+    cloud: Path | None = None,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
 ) -> dict:
     """Scores of a prediction (file or folder) against a simulator truth, a SemanticKITTI
     ``.label`` or a folder of them (means per frame, then per sequence)."""
@@ -397,19 +418,30 @@ def evaluate_paths(
         raise InputError(truth, "no such file")
     else:
         raise InputError(truth, "truth must be a .truth.npz, a .label or a folder of them")
-    frames = {}
-    for lab in labels:
-        semantic = read_kitti_labels(lab)
-        lp, _, folder = load_prediction(pred, None if len(labels) == 1 else lab.stem)
-        if lp.size != semantic.size:
-            raise InputError(lab, f"{semantic.size} labels but {lp.size} predictions")
-        pts = scan_points_for(lab, folder, cloud)
-        if pts is not None and len(pts) != lp.size:
-            pts = None  # not this frame's scan
-        if protocol == "patchwork" and pts is None:
-            raise InputError(lab, "the patchwork protocol needs the scan: give --cloud")
-        seq = lab.parent.parent.name if lab.parent.name == "labels" else "all"
-        frames[(seq, lab.stem)] = evaluate_kitti(lp, semantic, pts, protocol)
+    many = len(labels) > 1
+    if workers is None and scheduler is None:
+        results = [evaluate_frame(lab, pred, many, cloud, protocol) for lab in labels]
+    else:  # thousands of frames: one task a frame, each sending back only its scores
+        from .batch import _client
+
+        client, cluster = _client(workers, scheduler)
+        try:
+            results = client.gather(
+                client.map(
+                    evaluate_frame,
+                    labels,
+                    pred=pred,
+                    many=many,
+                    cloud=cloud,
+                    protocol=protocol,
+                    pure=False,
+                )
+            )
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    frames = dict(results)
     return {
         "kind": "semantickitti",
         "protocol": protocol,
