@@ -58,22 +58,22 @@ def test_local_cluster_same_labels_rerun_skips_corrupt_fails_alone(dataset, tmp_
     index = json.loads((out / "index.json").read_text())
     assert len(index) == 40 and all(e["status"] == "done" for e in index.values())
     got = _labels(out)
-    for name in ("sweep_03", "cloud_07"):  # byte for byte what one-at-a-time runs give
-        ext = ".npz" if name.startswith("sweep") else ".npy"
-        one = tmp_path / f"one_{name}"
-        assert run_cli("classify", dataset / f"{name}{ext}", "--out", one, "--no-pictures")[0] == 0
-        assert np.load(one / "point_labels.npy").tobytes() == got[name].tobytes()
+    from drivable.pipeline import load_input
+
+    for path in sorted(dataset.iterdir()):  # byte for byte what one-at-a-time runs give
+        serial = classify(load_input(path)[0]).point_labels
+        assert serial.tobytes() == got[path.stem].tobytes(), path.name
     code, stdout, _ = run_cli("classify", dataset, "--out", out, "--workers", "2")
     assert code == 0 and "0 classified, 40 skipped" in stdout
     bad = tmp_path / "bad"
     bad.mkdir()
-    for p in sorted(dataset.iterdir())[:5]:
+    for p in sorted(dataset.iterdir())[:39]:
         (bad / p.name).write_bytes(p.read_bytes())
     (bad / "cloud_99.npy").write_bytes(b"\x93NUMPY garbage")
     code, stdout, err = run_cli(
         "classify", bad, "--out", tmp_path / "bad_out", "--workers", "2", "--pictures", "none"
     )
-    assert code == 2 and "5 classified" in stdout and "1 of 6 inputs failed" in err
+    assert code == 2 and "39 classified" in stdout and "1 of 40 inputs failed" in err
     entry = json.loads((tmp_path / "bad_out" / "index.json").read_text())[str(bad / "cloud_99.npy")]
     assert entry["status"] == "failed" and "cloud_99.npy" in entry["error"]
 
