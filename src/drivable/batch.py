@@ -197,8 +197,6 @@ def run_batch(
     ``out/index.json``). ``progress(done, total)`` is called as tasks finish."""
     out = Path(out)
     check_batch_folder(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / MARKER).write_text(json_text({"format": 1, "kind": BATCH_KIND, "files": []}))
     names = output_names(inputs)
     index, todo = {}, []
     for path, name in zip(inputs, names):
@@ -213,7 +211,9 @@ def run_batch(
     if todo:
         from distributed import as_completed
 
-        client, cluster = _client(workers, scheduler)
+        client, cluster = _client(workers, scheduler)  # before anything is written
+        out.mkdir(parents=True, exist_ok=True)
+        (out / MARKER).write_text(json_text({"format": 1, "kind": BATCH_KIND, "files": []}))
         try:
             futures = {
                 client.submit(
