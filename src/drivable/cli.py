@@ -434,6 +434,120 @@ def bag_calibrate(
 # ----------------------------------------------------------------------------- assemble
 
 
+def _need_pyserial(command: str) -> None:
+    try:
+        import serial  # noqa: F401
+    except ImportError:
+        raise InputError(
+            command, "devices need pyserial: pip install 'drivable[devices]'"
+        ) from None
+
+
+@simulate_app.command("device")
+def simulate_device(
+    scene: str = typer.Argument("arena", help="Scene the simulated laser looks into."),
+    seed: int = typer.Option(0, min=0, help="Seed of the scene and of the sensor noise."),
+    tilt: float = typer.Option(
+        30.0, callback=_number("--tilt", -90, 90), help="The laser tilted down, deg."
+    ),
+    sensor_height: float = typer.Option(
+        0.45,
+        callback=_number("--sensor-height", 0, 100, lo_open=True),
+        help="Laser centre above the floor, metres.",
+    ),
+    seconds: float = typer.Option(
+        0.0, callback=_number("--seconds", 0, 1e6), help="Serve this long (0: until Ctrl-C)."
+    ),
+):
+    """A simulated URG-04LX speaking SCIP 2.0 on a pseudo-terminal: prints the port to give
+    `drivable scan --laser PORT` (or any SCIP 2.0 driver), serves until Ctrl-C.
+
+    Example: drivable simulate device stepfield --tilt 30
+    """
+    from .sim import SCENES
+
+    with _user_errors():
+        if scene not in SCENES:
+            raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)})")
+        _need_pyserial("drivable simulate device")
+        from .devices.record import simulated_laser
+
+        sim = simulated_laser(scene, seed=seed, tilt_deg=tilt, sensor_height=sensor_height)
+    with sim:
+        print(sim.path, flush=True)
+        err_console.print(
+            f"a simulated URG-04LX in {scene!r}, tilted {tilt:g} deg, on {sim.path} "
+            f"(drivable scan --laser {sim.path} --out scans.npz); Ctrl-C stops"
+        )
+        deadline = time.monotonic() + seconds if seconds else math.inf
+        try:
+            while time.monotonic() < deadline:
+                time.sleep(min(0.2, max(deadline - time.monotonic(), 0.0)))
+        except KeyboardInterrupt:
+            pass
+
+
+@app.command()
+def scan(
+    laser: str = typer.Option(
+        ...,
+        "--laser",
+        help="Serial port of a Hokuyo URG-04LX (SCIP 2.0; a SCIP 1.1 one is switched), "
+        "e.g. /dev/ttyACM0, or the port `drivable simulate device` prints.",
+    ),
+    out: Path = typer.Option(..., "--out", "-o", help="Sweep .npz to write."),
+    count: int = typer.Option(10, min=1, max=100000, help="Scans to record."),
+    tilt: float = typer.Option(
+        0.0, callback=_number("--tilt", -90, 90), help="The laser's tilt (held), deg."
+    ),
+    roll: float = typer.Option(
+        0.0, callback=_number("--roll", -90, 90), help="The laser's roll (held), deg."
+    ),
+    sensor_height: float = typer.Option(
+        0.45,
+        callback=_number("--sensor-height", 0, 100, lo_open=True),
+        help="Laser centre above the floor, metres.",
+    ),
+    baudrate: int = typer.Option(115200, min=1, help="Serial baud rate (USB ignores it)."),
+    timeout: float = typer.Option(
+        1.0, callback=_number("--timeout", 0, 60, lo_open=True), help="Seconds a reply may take."
+    ),
+):
+    """Record scans from a laser into a sweep file (the roll-tilt unit held at --roll and
+    --tilt: the servo controller's driver is still to come).
+
+    Example: drivable scan --laser /dev/ttyACM0 --count 50 --tilt 30 --out scans.npz
+    """
+    from .geometry import roll_tilt_mount
+    from .io._atomic import check_file_target
+    from .sweep import write_sweep
+
+    with _user_errors():
+        _need_pyserial("drivable scan")
+        from .devices.record import record_sweep
+        from .devices.scip import Urg
+
+        check_file_target(out)  # before the laser runs: a bad target loses no recording
+        urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
+        try:
+            urg.start()
+            sweep = record_sweep(
+                urg,
+                count,
+                joints_rad=[math.radians(roll), math.radians(tilt)],
+                mount=roll_tilt_mount(sensor_height=sensor_height),
+            )
+        finally:
+            urg.close()
+        write_sweep(out, sweep)
+    valid = int(sweep.valid_mask().sum())
+    model = urg.parameters.get("MODL", "laser")
+    console.print(
+        f"{escape(model)} on {escape(laser)}: {sweep.shape[0]} scans x {sweep.shape[1]} "
+        f"beams, {valid} valid readings -> {escape(str(out))}"
+    )
+
+
 @app.command()
 def assemble(
     sweep: Path = typer.Argument(..., help="Sweep .npz (see the README, Formats)."),

@@ -1,0 +1,307 @@
+"""The Hokuyo URG-04LX over SCIP 2.0 (thesis appendix A: the ``ActiveLaserscannerModule``'s
+laser), as Hokuyo documents the protocol.
+
+A command is ASCII ending in a line feed. Every reply starts with the command echoed, then
+a status line (two characters and a checksum; ``00`` is OK, ``99`` a scan of a stream),
+then data lines, each at most 64 characters and a checksum, then an empty line. The
+checksum of a line is ``(sum of its characters & 0x3F) + 0x30``. Values are 6 bits a
+character plus 0x30: 3 characters (18 bits) a reading for ``GD``/``MD``, 2 (12 bits) for
+``GS``/``MS``, 4 for a timestamp; a value may be split across the end of a line, so the
+data lines are joined before decoding. Readings under 20 mm are error codes: invalid.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+ERROR_CODE_MM = 20  # readings under this are error codes (thesis 3.4.3)
+
+
+class ScipError(InputError):
+    """The laser answered something a SCIP 2.0 sensor does not: one line naming the port."""
+
+
+def checksum(text: bytes) -> int:
+    """A line's checksum character: ``(sum & 0x3F) + 0x30``."""
+    return (sum(text) & 0x3F) + 0x30
+
+
+def encode(values, chars: int) -> bytes:
+    """Values as SCIP characters, ``chars`` (2, 3 or 4) each, 6 bits a character + 0x30."""
+    out = bytearray()
+    for v in np.asarray(values, np.int64):
+        for k in range(chars - 1, -1, -1):
+            out.append(((int(v) >> (6 * k)) & 0x3F) + 0x30)
+    return bytes(out)
+
+
+def decode(data: bytes, chars: int) -> np.ndarray:
+    """SCIP characters back to values (``len(data)`` a multiple of ``chars``)."""
+    raw = np.frombuffer(data, np.uint8).astype(np.int64) - 0x30
+    if raw.size % chars or (raw < 0).any() or (raw > 0x3F).any():
+        raise ValueError("not SCIP-encoded data")
+    raw = raw.reshape(-1, chars)
+    weights = 1 << (6 * np.arange(chars - 1, -1, -1))
+    return raw @ weights
+
+
+def data_lines(payload: bytes, width: int = 64) -> list[bytes]:
+    """A payload cut into lines of at most ``width`` characters, each with its checksum."""
+    return [
+        payload[i : i + width] + bytes([checksum(payload[i : i + width])])
+        for i in range(0, len(payload), width)
+    ]
+
+
+@dataclass
+class Scan:
+    """One scan: ``ranges`` in metres (NaN where an error code), the sensor's timestamp
+    (ms, unwrapped) and the host time it maps to, and the steps it covers."""
+
+    ranges: np.ndarray
+    timestamp_ms: int
+    host_time: float
+    first_step: int
+    last_step: int
+    cluster: int
+
+
+class Urg:
+    """A URG-04LX on a serial port (pyserial), or anything with ``write``, ``readline`` and
+    ``close``. Every read has a timeout: a silent or unplugged sensor is an error, never a
+    hang."""
+
+    def __init__(self, port, *, timeout: float = 1.0, name: str | None = None):
+        self.port = port
+        self.name = name or str(getattr(port, "port", "laser"))
+        self.timeout = timeout
+        self.parameters: dict[str, str] = {}
+        self.version: dict[str, str] = {}
+        self._last_raw_ms = None
+        self._wraps = 0
+        self._offset = None  # host seconds at sensor time 0
+
+    @classmethod
+    def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> Urg:
+        try:
+            import serial
+        except ImportError:
+            raise InputError(
+                path, "devices need pyserial: pip install 'drivable[devices]'"
+            ) from None
+        try:
+            port = serial.Serial(path, baudrate=baudrate, timeout=timeout)
+        except (OSError, ValueError) as exc:  # serial.SerialException is an OSError
+            raise ScipError(path, f"cannot open the laser's port ({exc})") from None
+        return cls(port, timeout=timeout, name=path)
+
+    def close(self) -> None:
+        self.port.close()
+
+    # ------------------------------------------------------------------ the wire
+
+    def _line(self) -> bytes:
+        try:
+            line = self.port.readline()
+        except (OSError, ValueError) as exc:
+            raise ScipError(self.name, f"the laser's port failed ({exc})") from None
+        if not line.endswith(b"\n"):
+            raise ScipError(
+                self.name, "no answer from the laser in time (unplugged, or not a SCIP 2.0 sensor?)"
+            )
+        return line[:-1].rstrip(b"\r")
+
+    def _send(self, command: bytes) -> None:
+        try:
+            self.port.write(command + b"\n")
+        except (OSError, ValueError) as exc:
+            raise ScipError(self.name, f"the laser's port failed ({exc})") from None
+
+    def _reply(self, command: bytes, ok=(b"00",)) -> tuple[bytes, list[bytes]]:
+        """The status and data lines of a reply to ``command`` (echo checked)."""
+        echo = self._line()
+        if echo != command:
+            raise ScipError(
+                self.name,
+                f"expected the echo {command.decode()!r}, got "
+                f"{echo[:20].decode('ascii', 'replace')!r}",
+            )
+        status = self._status()
+        if status not in ok:
+            raise ScipError(
+                self.name, f"{command[:2].decode()}: status {status.decode('ascii', 'replace')!r}"
+            )
+        lines = []
+        while True:
+            line = self._line()
+            if not line:
+                return status, lines
+            lines.append(line)
+
+    def _status(self) -> bytes:
+        line = self._line()
+        if len(line) != 3 or checksum(line[:2]) != line[2]:
+            # SCIP 1.1 answers a SCIP 2.0 command with a status alone: no checksum
+            raise ScipError(self.name, f"bad status line {line[:10].decode('ascii', 'replace')!r}")
+        return line[:2]
+
+    @staticmethod
+    def _checked(lines: list[bytes], name: str) -> bytes:
+        payload = bytearray()
+        for line in lines:
+            if len(line) < 2 or checksum(line[:-1]) != line[-1]:
+                raise ScipError(name, "a data line's checksum does not match (a damaged line)")
+            payload += line[:-1]
+        return bytes(payload)
+
+    # ------------------------------------------------------------------ commands
+
+    def start(self) -> dict:
+        """Stop any stream (``QT``), switch to SCIP 2.0 where the sensor speaks 1.1, read
+        its version (``VV``) and parameters (``PP``)."""
+        self._send(b"QT")
+        try:
+            self._reply(b"QT")
+        except ScipError:
+            self._drain()
+            self._send(b"SCIP2.0")  # a SCIP 1.1 sensor: switch, then start over
+            self._drain()
+            self._send(b"QT")
+            self._reply(b"QT")
+        self.version = self._key_values(b"VV")
+        self.parameters = self._key_values(b"PP")
+        for key in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN"):
+            if key not in self.parameters:
+                raise ScipError(self.name, f"PP did not say {key}")
+        self.sync_time()
+        return self.parameters
+
+    def _drain(self) -> None:
+        deadline = time.monotonic() + self.timeout
+        while time.monotonic() < deadline:
+            try:
+                line = self.port.readline()
+            except (OSError, ValueError):
+                return
+            if not line:
+                return
+
+    def _key_values(self, command: bytes) -> dict:
+        self._send(command)
+        _, lines = self._reply(command)
+        out = {}
+        for line in lines:
+            body, semi, mark = line[:-2], line[-2:-1], line[-1]
+            if semi != b";" or checksum(body) != mark or b":" not in body:
+                raise ScipError(
+                    self.name,
+                    f"{command.decode()}: bad line {line[:20].decode('ascii', 'replace')!r}",
+                )
+            key, value = body.decode("ascii", "replace").split(":", 1)
+            out[key] = value
+        return out
+
+    @property
+    def angle_increment(self) -> float:
+        return 2 * np.pi / int(self.parameters["ARES"])
+
+    def step_angle(self, step) -> np.ndarray:
+        """Beam angle (rad, counter-clockwise, 0 ahead) of a step."""
+        return (np.asarray(step, np.float64) - int(self.parameters["AFRT"])) * self.angle_increment
+
+    def sync_time(self, rounds: int = 5) -> float:
+        """The sensor's clock against the host's: ``TM0``, ``TM1`` a few times (the
+        round trip halved, the shortest kept), ``TM2``. Returns the offset (s)."""
+        self._send(b"TM0")
+        self._reply(b"TM0")
+        best = None
+        for _ in range(rounds):
+            t0 = time.monotonic()
+            self._send(b"TM1")
+            _, lines = self._reply(b"TM1")
+            t1 = time.monotonic()
+            stamp = self._checked(lines[:1], self.name)
+            if len(stamp) != 4:
+                raise ScipError(self.name, "TM1: the timestamp is not 4 characters")
+            ms = int(decode(stamp, 4)[0])
+            rtt = t1 - t0
+            if best is None or rtt < best[0]:
+                best = (rtt, (t0 + t1) / 2 - ms / 1000.0)
+        self._send(b"TM2")
+        self._reply(b"TM2")
+        self._offset = best[1]
+        self._last_raw_ms, self._wraps = None, 0
+        return self._offset
+
+    def _unwrap(self, raw_ms: int) -> int:
+        """The 24-bit millisecond clock unwrapped (it wraps every 4.66 hours)."""
+        if self._last_raw_ms is not None and raw_ms < self._last_raw_ms - (1 << 23):
+            self._wraps += 1
+        self._last_raw_ms = raw_ms
+        return raw_ms + (self._wraps << 24)
+
+    def _scan_from(self, lines, chars, first, last, cluster) -> Scan:
+        if not lines:
+            raise ScipError(self.name, "a scan without its timestamp")
+        stamp = self._checked(lines[:1], self.name)
+        if len(stamp) != 4:
+            raise ScipError(self.name, "a scan's timestamp is not 4 characters")
+        payload = self._checked(lines[1:], self.name)
+        n = (last - first) // cluster + 1
+        if len(payload) != n * chars:
+            raise ScipError(
+                self.name, f"a scan of {len(payload) // chars} readings, {n} expected (truncated)"
+            )
+        try:
+            mm = decode(payload, chars)
+            raw_ms = int(decode(stamp, 4)[0])
+        except ValueError:
+            raise ScipError(self.name, "a scan holds characters SCIP does not use") from None
+        ranges = np.where(mm < ERROR_CODE_MM, np.nan, mm / 1000.0).astype(np.float32)
+        ms = self._unwrap(raw_ms)
+        host = (self._offset or 0.0) + ms / 1000.0
+        return Scan(ranges, ms, host, first, last, cluster)
+
+    def scan(
+        self,
+        first: int | None = None,
+        last: int | None = None,
+        cluster: int = 1,
+        *,
+        two_char: bool = False,
+    ) -> Scan:
+        """One scan, ``GD`` (3 characters a reading) or ``GS`` (2: ranges under 4096 mm)."""
+        first = int(self.parameters["AMIN"]) if first is None else first
+        last = int(self.parameters["AMAX"]) if last is None else last
+        code = b"GS" if two_char else b"GD"
+        command = code + b"%04d%04d%02d" % (first, last, cluster)
+        self._send(command)
+        _, lines = self._reply(command)
+        return self._scan_from(lines, 2 if two_char else 3, first, last, cluster)
+
+    def stream(
+        self,
+        count: int,
+        first: int | None = None,
+        last: int | None = None,
+        cluster: int = 1,
+        skip: int = 0,
+        *,
+        two_char: bool = False,
+    ):
+        """``count`` scans in a row (``MD``/``MS``, 1-99), ``skip`` scans left out between."""
+        first = int(self.parameters["AMIN"]) if first is None else first
+        last = int(self.parameters["AMAX"]) if last is None else last
+        code = b"MS" if two_char else b"MD"
+        command = code + b"%04d%04d%02d%01d%02d" % (first, last, cluster, skip, count)
+        self._send(command)
+        self._reply(command)  # the acknowledgement: echo, 00, empty line
+        for remaining in range(count - 1, -1, -1):
+            echo = command[:-2] + b"%02d" % remaining
+            _, lines = self._reply(echo, ok=(b"99",))
+            yield self._scan_from(lines, 2 if two_char else 3, first, last, cluster)

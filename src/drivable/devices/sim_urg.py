@@ -1,0 +1,183 @@
+"""A simulated URG-04LX serving SCIP 2.0 on a pseudo-terminal, so that the whole chain runs
+with no hardware: ``drivable simulate device`` prints the path a driver opens.
+
+The readings come from a callable (the simulator's ray caster at the laser's current pose,
+in ``drivable simulate device``), as millimetres for every step 0-768. Faults can be asked
+for, for the tests: a damaged checksum, a truncated scan, garbage, the port closed mid-scan.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+import time
+import tty
+from collections.abc import Callable
+
+import numpy as np
+
+from .scip import checksum, data_lines, encode
+
+PARAMETERS = {
+    "MODL": "URG-04LX(Hokuyo Automatic Co.,Ltd.)",
+    "DMIN": "20",
+    "DMAX": "5600",
+    "ARES": "1024",
+    "AMIN": "44",
+    "AMAX": "725",
+    "AFRT": "384",
+    "SCAN": "600",
+}
+VERSION = {
+    "VEND": "Hokuyo Automatic Co.,Ltd.",
+    "PROD": "SOKUIKI Sensor URG-04LX",
+    "FIRM": "3.4.03(drivable simulation)",
+    "PROT": "SCIP 2.0",
+    "SERI": "H0000000",
+}
+STEPS = 769  # 0..768 as the URG-04LX counts them
+
+
+class SimulatedUrg:
+    """Serves SCIP 2.0 on a pty until :meth:`close`. ``ranges_mm()`` gives the readings of
+    all steps for the next scan; ``scan_period`` seconds between streamed scans;
+    ``scip1`` starts in SCIP 1.1 (it answers only ``SCIP2.0``); ``clock_start_ms`` sets
+    the 24-bit clock (near 2^24 to see it wrap)."""
+
+    def __init__(
+        self,
+        ranges_mm: Callable[[], np.ndarray],
+        *,
+        scan_period: float = 0.1,
+        scip1: bool = False,
+        clock_start_ms: int = 0,
+    ):
+        self.ranges_mm = ranges_mm
+        self.scan_period = scan_period
+        self.scip2 = not scip1
+        self.fault: str | None = None
+        self.served: list[np.ndarray] = []  # every scan sent, as the step readings (mm)
+        self._t0 = time.monotonic() - clock_start_ms / 1000.0
+        self.master, slave = os.openpty()
+        tty.setraw(slave)
+        tty.setraw(self.master)
+        self.path = os.ttyname(slave)
+        self._slave = slave
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        for fd in (self.master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ------------------------------------------------------------------ serving
+
+    def _clock(self) -> int:
+        return int((time.monotonic() - self._t0) * 1000) % (1 << 24)
+
+    def _write(self, data: bytes) -> None:
+        try:
+            os.write(self.master, data)
+        except OSError:
+            self._stop.set()
+
+    def _serve(self) -> None:
+        buf = b""
+        while not self._stop.is_set():
+            try:
+                chunk = os.read(self.master, 4096)
+            except OSError:
+                return
+            if not chunk:
+                return
+            buf += chunk
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                self._answer(line.rstrip(b"\r"))
+
+    def _ok(self, echo: bytes, status: bytes = b"00", lines=()) -> bytes:
+        out = echo + b"\n" + status + bytes([checksum(status)]) + b"\n"
+        for ln in lines:
+            out += ln + b"\n"
+        return out + b"\n"
+
+    def _answer(self, cmd: bytes) -> None:
+        if not self.scip2:
+            if cmd == b"SCIP2.0":
+                self.scip2 = True
+                self._write(b"SCIP2.0\n0\n\n")
+            else:
+                self._write(cmd + b"\nE\n\n")  # SCIP 1.1: status without a checksum
+            return
+        if cmd in (b"QT", b"TM0", b"TM2", b"RS", b"BM"):
+            self._write(self._ok(cmd))
+        elif cmd == b"SCIP2.0":
+            self._write(self._ok(cmd, b"0E"))  # already in SCIP 2.0
+        elif cmd == b"TM1":
+            stamp = encode([self._clock()], 4)
+            self._write(self._ok(cmd, lines=[stamp + bytes([checksum(stamp)])]))
+        elif cmd in (b"VV", b"PP"):
+            table = VERSION if cmd == b"VV" else PARAMETERS
+            lines = []
+            for k, v in table.items():
+                body = f"{k}:{v}".encode()
+                lines.append(body + b";" + bytes([checksum(body)]))
+            self._write(self._ok(cmd, lines=lines))
+        elif cmd[:2] in (b"GD", b"GS") and len(cmd) == 12:
+            first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)
+            self._write(
+                cmd
+                + b"\n"
+                + b"00"
+                + bytes([checksum(b"00")])
+                + b"\n"
+                + self._scan(first, last, cluster, 2 if cmd[1:2] == b"S" else 3)
+            )
+        elif cmd[:2] in (b"MD", b"MS") and len(cmd) == 15:
+            first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)
+            skip, count = int(cmd[12:13]), int(cmd[13:15])
+            self._write(self._ok(cmd))
+            chars = 2 if cmd[1:2] == b"S" else 3
+            for remaining in range(count - 1, -1, -1):
+                time.sleep(self.scan_period * (skip + 1))
+                if self._stop.is_set():
+                    return
+                echo = cmd[:13] + b"%02d" % remaining
+                head = echo + b"\n" + b"99" + bytes([checksum(b"99")]) + b"\n"
+                self._write(head + self._scan(first, last, cluster, chars))
+        else:
+            self._write(self._ok(cmd, b"0E"))  # unknown command
+
+    def _scan(self, first: int, last: int, cluster: int, chars: int) -> bytes:
+        mm = np.asarray(self.ranges_mm(), np.int64)
+        self.served.append(mm)
+        group = [mm[s : min(s + cluster, last + 1)].min() for s in range(first, last + 1, cluster)]
+        values = np.asarray(group, np.int64)
+        if chars == 2:
+            values = np.minimum(values, 4095)
+        stamp = encode([self._clock()], 4)
+        lines = [stamp + bytes([checksum(stamp)])] + data_lines(encode(values, chars))
+        fault, self.fault = self.fault, None
+        if fault == "checksum":
+            bad = lines[1]
+            lines[1] = bad[:-1] + bytes([((bad[-1] - 0x30 + 1) & 0x3F) + 0x30])
+        elif fault == "truncate":
+            lines = lines[:-1]
+        elif fault == "garbage":
+            return b"\x07\xff garbage\n\n"
+        elif fault == "close":
+            part = b"\n".join(lines[:2])
+            self._write(part)
+            self.close()
+            return b""
+        return b"\n".join(lines) + b"\n\n"

@@ -1,0 +1,308 @@
+"""The URG-04LX driver (SCIP 2.0) against the protocol's documented examples, a hand-written
+byte-level responder, and the simulated sensor on a real pseudo-terminal through pyserial."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from helpers import one_error_line, run_cli
+
+from drivable.devices.scip import ScipError, Urg, checksum, decode, encode
+from drivable.devices.sim_urg import SimulatedUrg
+from drivable.errors import InputError
+from drivable.sweep import read_sweep
+
+# -------------------------------------------------------------- the documented examples
+
+
+def test_checksum_of_documented_lines():
+    # Hokuyo's SCIP 2.0 specification: the VV line "VEND:Hokuyo Automatic Co.,Ltd.;[" and the
+    # status "00P"
+    assert chr(checksum(b"VEND:Hokuyo Automatic Co.,Ltd.")) == "["
+    assert chr(checksum(b"00")) == "P"
+    assert chr(checksum(b"99")) == "b"
+
+
+def test_encoding_of_documented_values():
+    # the specification's examples: 1234 in two characters is "CB", 5432 in three is "1Dh"
+    assert encode([1234], 2) == b"CB"
+    assert encode([5432], 3) == b"1Dh"
+    assert decode(b"CB1Dh"[:2], 2).tolist() == [1234]
+    assert decode(b"1Dh", 3).tolist() == [5432]
+    with pytest.raises(ValueError):
+        decode(b"\x10\x10", 2)
+
+
+# -------------------------------------------------------------- a responder by hand
+
+
+class ScriptedPort:
+    """A port that answers each command with bytes written out by hand from the spec."""
+
+    def __init__(self, replies: dict[bytes, bytes]):
+        self.replies = replies
+        self.pending = b""
+        self.sent: list[bytes] = []
+
+    def write(self, data: bytes) -> int:
+        self.sent.append(data)
+        self.pending += self.replies.get(data.rstrip(b"\n"), b"")
+        return len(data)
+
+    def readline(self) -> bytes:
+        if b"\n" not in self.pending:
+            line, self.pending = self.pending, b""
+            return line  # as pyserial on a timeout: what came, without the line feed
+        line, self.pending = self.pending.split(b"\n", 1)
+        return line + b"\n"
+
+    def close(self) -> None:
+        pass
+
+
+HAND_REPLIES = {
+    b"QT": b"QT\n00P\n\n",
+    b"VV": b"VV\n00P\nVEND:Hokuyo Automatic Co.,Ltd.;[\n\n",
+    # PP: each line's checksum worked out by hand from its characters
+    b"PP": None,  # filled below
+    b"TM0": b"TM0\n00P\n\n",
+    b"TM1": b"TM1\n00P\n00011\n\n",  # the clock at 1 ms: "0001" and its checksum "1"
+    b"TM2": b"TM2\n00P\n\n",
+    # three readings of 5432 mm ("1Dh", checksum of "1Dh1Dh1Dh" is "G") at 1 ms
+    b"GD0044004601": b"GD0044004601\n00P\n00011\n1Dh1Dh1DhG\n\n",
+}
+
+
+def _pp_lines() -> bytes:
+    out = b"PP\n00P\n"
+    for key, value in [
+        ("DMIN", "20"),
+        ("DMAX", "5600"),
+        ("ARES", "1024"),
+        ("AMIN", "44"),
+        ("AMAX", "725"),
+        ("AFRT", "384"),
+        ("SCAN", "600"),
+    ]:
+        body = f"{key}:{value}".encode()
+        out += body + b";" + bytes([(sum(body) & 0x3F) + 0x30]) + b"\n"
+    return out + b"\n"
+
+
+def test_driver_reads_a_hand_written_reply():
+    replies = {**HAND_REPLIES, b"PP": _pp_lines()}
+    port = ScriptedPort(replies)
+    urg = Urg(port, timeout=0.2, name="hand")
+    params = urg.start()
+    assert params["AFRT"] == "384" and urg.version["VEND"] == "Hokuyo Automatic Co.,Ltd."
+    scan = urg.scan(44, 46)
+    np.testing.assert_array_equal(scan.ranges, np.float32([5.432, 5.432, 5.432]))
+    assert scan.timestamp_ms == 1
+    # the step angles: 0 at AFRT=384, 360/1024 degrees a step, counter-clockwise
+    assert urg.step_angle(384) == 0.0
+    assert np.isclose(urg.step_angle(384 + 256), np.pi / 2)
+    assert port.sent[0] == b"QT\n"
+
+
+def test_driver_rejects_a_wrong_checksum_by_hand():
+    replies = {**HAND_REPLIES, b"PP": _pp_lines()}
+    replies[b"GD0044004601"] = b"GD0044004601\n00P\n00011\n1Dh1Dh1DhH\n\n"
+    urg = Urg(ScriptedPort(replies), timeout=0.2, name="hand")
+    urg.start()
+    with pytest.raises(ScipError, match="checksum"):
+        urg.scan(44, 46)
+
+
+def test_driver_says_when_nothing_answers():
+    urg = Urg(ScriptedPort({}), timeout=0.2, name="silent-port")
+    with pytest.raises(ScipError, match="silent-port: no answer"):
+        urg.start()
+
+
+# -------------------------------------------------------------- the simulated sensor
+
+
+def _ramp() -> np.ndarray:
+    # every step its own reading: 20..4000 mm, with error codes (under 20) at 3 steps
+    mm = 20 + (np.arange(769) * 37) % 3981
+    mm[[100, 200, 300]] = [0, 7, 19]
+    return mm
+
+
+def _expected(mm, first, last, cluster, cap=None):
+    group = np.array(
+        [mm[s : min(s + cluster, last + 1)].min() for s in range(first, last + 1, cluster)], float
+    )
+    if cap is not None:
+        group = np.minimum(group, cap)
+    return np.where(group < 20, np.nan, group / 1000.0).astype(np.float32)
+
+
+@pytest.fixture
+def sim():
+    with SimulatedUrg(_ramp, scan_period=0.02) as s:
+        yield s
+
+
+def test_gd_and_gs_bit_exact_on_a_pty(sim):
+    urg = Urg.open(sim.path, timeout=1.0)
+    try:
+        urg.start()
+        scan = urg.scan()
+        np.testing.assert_array_equal(scan.ranges, _expected(sim.served[-1], 44, 725, 1))
+        assert scan.ranges.shape == (682,)
+        scan = urg.scan(100, 400, 3)
+        np.testing.assert_array_equal(scan.ranges, _expected(sim.served[-1], 100, 400, 3))
+        scan = urg.scan(two_char=True)
+        np.testing.assert_array_equal(scan.ranges, _expected(sim.served[-1], 44, 725, 1, 4095))
+    finally:
+        urg.close()
+
+
+def test_md_stream_bit_exact_and_in_time_order(sim):
+    urg = Urg.open(sim.path, timeout=1.0)
+    try:
+        urg.start()
+        scans = list(urg.stream(5))
+        assert len(scans) == 5 and len(sim.served) == 5
+        for scan, mm in zip(scans, sim.served):
+            np.testing.assert_array_equal(scan.ranges, _expected(mm, 44, 725, 1))
+        stamps = [s.timestamp_ms for s in scans]
+        assert all(b > a for a, b in zip(stamps, stamps[1:]))
+        # host times follow the sensor's clock through the TM offset: within the round trip
+        now = time.monotonic()
+        assert abs(scans[-1].host_time - now) < 0.5
+    finally:
+        urg.close()
+
+
+def test_a_scip1_sensor_is_switched_to_scip2():
+    with SimulatedUrg(_ramp, scip1=True) as sim:
+        urg = Urg.open(sim.path, timeout=0.3)
+        try:
+            assert urg.start()["AMAX"] == "725"
+            assert sim.scip2
+            np.testing.assert_array_equal(urg.scan().ranges, _expected(sim.served[-1], 44, 725, 1))
+        finally:
+            urg.close()
+
+
+@pytest.mark.parametrize(
+    "fault, message",
+    [
+        ("checksum", "checksum"),
+        ("truncate", "truncated"),
+        ("garbage", "timestamp|characters|checksum"),
+        ("close", "port failed|no answer"),
+    ],
+)
+def test_faults_are_one_line_errors_without_a_hang(fault, message):
+    with SimulatedUrg(_ramp) as sim:
+        urg = Urg.open(sim.path, timeout=0.5)
+        try:
+            urg.start()
+            sim.fault = fault
+            t0 = time.monotonic()
+            with pytest.raises(ScipError, match=message) as info:
+                urg.scan()
+            assert time.monotonic() - t0 < 3.0
+            assert "\n" not in str(info.value) and sim.path in str(info.value)
+        finally:
+            urg.close()
+
+
+def test_the_24_bit_clock_unwraps():
+    # the clock starts 0.15 s before its wrap at 2^24 ms; 10 scans 0.05 s apart pass it
+    with SimulatedUrg(_ramp, scan_period=0.05, clock_start_ms=(1 << 24) - 150) as sim:
+        urg = Urg.open(sim.path, timeout=1.0)
+        try:
+            urg.start()
+            stamps = [s.timestamp_ms for s in urg.stream(10)]
+        finally:
+            urg.close()
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert stamps[0] < (1 << 24) < stamps[-1]
+    assert np.all(np.diff(stamps) < 200)
+
+
+def test_a_missing_port_is_one_line():
+    with pytest.raises(InputError, match="no-such-port"):
+        Urg.open("/dev/no-such-port-for-drivable", timeout=0.1)
+
+
+# -------------------------------------------------------------- the command line
+
+
+def test_scan_records_what_the_laser_served(tmp_path):
+    from drivable.devices.record import simulated_laser
+
+    out = tmp_path / "scans.npz"
+    with simulated_laser("stepfield", tilt_deg=30.0, scan_period=0.01) as sim:
+        code, _, err = run_cli(
+            "scan", "--laser", sim.path, "--count", "120", "--tilt", "30", "--out", out
+        )
+        assert code == 0, err
+        served = np.stack(sim.served)
+    sweep = read_sweep(out)
+    # 120 scans: two MD requests (99 + 21), every reading as served, steps 44-725
+    assert sweep.shape == (120, 682) and served.shape == (120, 769)
+    mm = served[:, 44:726]
+    np.testing.assert_array_equal(
+        sweep.ranges, np.where(mm < 20, np.nan, mm / 1000.0).astype(np.float32)
+    )
+    np.testing.assert_allclose(sweep.joints, np.tile(np.radians([0.0, 30.0]), (120, 1)))
+    assert np.isclose(sweep.angle_min, -340 * 2 * np.pi / 1024)
+    assert (sweep.range_min, sweep.range_max) == (0.02, 5.6)
+    assert np.all(np.diff(sweep.stamps) > 0)
+    # the stepfield's floor in front of a laser 0.45 m up tilted 30 deg down: the beam
+    # straight ahead meets it 0.45 / sin(30 deg) = 0.9 m away (the floor's stones vary it)
+    assert abs(np.nanmedian(sweep.ranges[:, 340]) - 0.9) < 0.15
+
+
+def test_scan_from_a_failing_laser_keeps_the_old_file(tmp_path):
+    out = tmp_path / "scans.npz"
+    out.write_bytes(b"a good earlier file")
+    with SimulatedUrg(_ramp, scan_period=0.01) as sim:
+        sim.fault = "truncate"
+        code, _, err = run_cli(
+            "scan", "--laser", sim.path, "--count", "3", "--out", out, "--timeout", "0.5"
+        )
+    assert code == 2
+    assert sim.path in one_error_line(err) and "truncated" in err
+    assert out.read_bytes() == b"a good earlier file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scans.npz"]
+
+
+def test_scan_with_a_port_that_is_no_laser(tmp_path):
+    code, _, err = run_cli("scan", "--laser", tmp_path / "nothing", "--out", tmp_path / "s.npz")
+    assert code == 2 and "cannot open the laser's port" in one_error_line(err)
+    code, _, err = run_cli("scan", "--laser", "x", "--out", tmp_path / "s.npz", "--count", "0")
+    assert code == 2 and "--count" in one_error_line(err)
+
+
+def test_simulate_device_prints_a_port_that_answers():
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "simulate", "device", "floor", "--seconds", "20"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        path = proc.stdout.readline().strip()
+        urg = Urg.open(path, timeout=1.0)
+        try:
+            assert urg.start()["MODL"].startswith("URG-04LX")
+            ranges = urg.scan().ranges
+        finally:
+            urg.close()
+        # the laser 0.45 m over the flat floor, tilted 30 deg down (the default): straight
+        # ahead it meets the floor 0.45 / sin(30 deg) = 0.9 m away
+        assert ranges.shape == (682,) and abs(ranges[340] - 0.9) < 0.08
+    finally:
+        proc.terminate()
+        proc.wait(10)
