@@ -27,6 +27,7 @@ def commands(data: Path) -> dict[str, list[str]]:
         "turboslam": ["turboslam.py", str(data / "turboslam_tilting_rplidar")],
         "sensor_height": ["sensor_height.py", str(data)],
         "batch": ["batch.py", str(data)],
+        "scip": ["scip.py", "--runs", "2000"],
     }
 
 
