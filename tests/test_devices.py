@@ -178,6 +178,35 @@ def test_md_stream_bit_exact_and_in_time_order(sim):
         urg.close()
 
 
+def test_a_stream_stopped_early_is_stopped_on_the_sensor(sim):
+    urg = Urg.open(sim.path, timeout=1.0)
+    try:
+        urg.start()
+        stream = urg.stream(50)
+        next(stream)
+        stream.close()  # the caller stops after one scan of 50: the driver sends QT
+        time.sleep(0.1)  # a sensor still streaming would have sent some scans by now
+        np.testing.assert_array_equal(urg.scan().ranges, _expected(sim.served[-1], 44, 725, 1))
+    finally:
+        urg.close()
+
+
+def test_start_skips_a_stream_an_earlier_program_left_running(sim):
+    first = Urg.open(sim.path, timeout=1.0)
+    first.start()
+    first._send(b"MD0044072501050")  # 50 scans asked for, then the program dies
+    time.sleep(0.1)
+    first.port.close()
+    urg = Urg.open(sim.path, timeout=1.0)
+    try:
+        urg.start()  # QT, the stream's scans skipped up to QT's reply
+        n_served = len(sim.served)
+        np.testing.assert_array_equal(urg.scan().ranges, _expected(sim.served[-1], 44, 725, 1))
+        assert 1 < n_served < 50 and len(sim.served) == n_served + 1
+    finally:
+        urg.close()
+
+
 def test_a_scip1_sensor_is_switched_to_scip2():
     with SimulatedUrg(_ramp, scip1=True) as sim:
         urg = Urg.open(sim.path, timeout=0.3)

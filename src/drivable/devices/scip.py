@@ -12,6 +12,7 @@ data lines are joined before decoding. Readings under 20 mm are error codes: inv
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
@@ -164,15 +165,7 @@ class Urg:
     def start(self) -> dict:
         """Stop any stream (``QT``), switch to SCIP 2.0 where the sensor speaks 1.1, read
         its version (``VV``) and parameters (``PP``)."""
-        self._send(b"QT")
-        try:
-            self._reply(b"QT")
-        except ScipError:
-            self._drain()
-            self._send(b"SCIP2.0")  # a SCIP 1.1 sensor: switch, then start over
-            self._drain()
-            self._send(b"QT")
-            self._reply(b"QT")
+        self.quiet()
         self.version = self._key_values(b"VV")
         self.parameters = self._key_values(b"PP")
         for key in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN"):
@@ -180,6 +173,31 @@ class Urg:
                 raise ScipError(self.name, f"PP did not say {key}")
         self.sync_time()
         return self.parameters
+
+    def quiet(self) -> None:
+        """Stop whatever the sensor is doing (``QT``) and skip what was still on its way, a
+        stream left running by an earlier program included, up to QT's own reply. A SCIP 1.1
+        sensor answers with a status without a checksum: switch it (``SCIP2.0``), ask again."""
+        for attempt in range(2):
+            self._send(b"QT")
+            deadline = time.monotonic() + max(2.0, 3 * self.timeout)
+            while self._line() != b"QT":
+                if time.monotonic() > deadline:
+                    raise ScipError(
+                        self.name, "QT: no reply among the sensor's output (a SCIP 2.0 sensor?)"
+                    )
+            status = self._line()
+            if status == b"00" + bytes([checksum(b"00")]):
+                while self._line():
+                    pass
+                return
+            if attempt == 0:
+                self._drain()
+                self._send(b"SCIP2.0")  # a SCIP 1.1 sensor: switch, then start over
+                self._drain()
+        raise ScipError(
+            self.name, f"QT: status {status[:10].decode('ascii', 'replace')!r}, not SCIP 2.0's"
+        )
 
     def _drain(self) -> None:
         deadline = time.monotonic() + self.timeout
@@ -301,7 +319,14 @@ class Urg:
         command = code + b"%04d%04d%02d%01d%02d" % (first, last, cluster, skip, count)
         self._send(command)
         self._reply(command)  # the acknowledgement: echo, 00, empty line
-        for remaining in range(count - 1, -1, -1):
-            echo = command[:-2] + b"%02d" % remaining
-            _, lines = self._reply(echo, ok=(b"99",))
-            yield self._scan_from(lines, 2 if two_char else 3, first, last, cluster)
+        done = False
+        try:
+            for remaining in range(count - 1, -1, -1):
+                echo = command[:-2] + b"%02d" % remaining
+                _, lines = self._reply(echo, ok=(b"99",))
+                yield self._scan_from(lines, 2 if two_char else 3, first, last, cluster)
+            done = True
+        finally:
+            if not done:
+                with contextlib.suppress(ScipError):
+                    self.quiet()  # stopped early: the sensor would go on streaming

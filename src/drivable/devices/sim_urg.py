@@ -65,6 +65,9 @@ class SimulatedUrg:
         self.path = os.ttyname(slave)
         self._slave = slave
         self._stop = threading.Event()
+        self._write_lock = threading.Lock()
+        self._streaming = threading.Event()
+        self._streamer: threading.Thread | None = None
         self._thread = threading.Thread(target=self._serve, daemon=True)
         self._thread.start()
 
@@ -119,7 +122,10 @@ class SimulatedUrg:
             else:
                 self._write(cmd + b"\nE\n\n")  # SCIP 1.1: status without a checksum
             return
-        if cmd in (b"QT", b"TM0", b"TM2", b"RS", b"BM"):
+        if cmd in (b"QT", b"RS"):
+            self._end_stream()  # QT stops a running MD/MS stream, as the sensor's does
+            self._write(self._ok(cmd))
+        elif cmd in (b"TM0", b"TM2", b"BM"):
             self._write(self._ok(cmd))
         elif cmd == b"SCIP2.0":
             self._write(self._ok(cmd, b"0E"))  # already in SCIP 2.0
@@ -146,17 +152,34 @@ class SimulatedUrg:
         elif cmd[:2] in (b"MD", b"MS") and len(cmd) == 15:
             first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)
             skip, count = int(cmd[12:13]), int(cmd[13:15])
+            self._end_stream()
             self._write(self._ok(cmd))
             chars = 2 if cmd[1:2] == b"S" else 3
-            for remaining in range(count - 1, -1, -1):
-                time.sleep(self.scan_period * (skip + 1))
-                if self._stop.is_set():
-                    return
-                echo = cmd[:13] + b"%02d" % remaining
-                head = echo + b"\n" + b"99" + bytes([checksum(b"99")]) + b"\n"
-                self._write(head + self._scan(first, last, cluster, chars))
+            args = (cmd, first, last, cluster, skip, count, chars)
+            self._streaming = threading.Event()
+            self._streamer = threading.Thread(target=self._stream, args=args, daemon=True)
+            self._streamer.start()
         else:
             self._write(self._ok(cmd, b"0E"))  # unknown command
+
+    def _stream(self, cmd, first, last, cluster, skip, count, chars) -> None:
+        # the scans of an MD/MS, in their own thread so that a QT can stop them
+        stop = self._streaming
+        for remaining in range(count - 1, -1, -1):
+            if stop.wait(self.scan_period * (skip + 1)) or self._stop.is_set():
+                return
+            echo = cmd[:13] + b"%02d" % remaining
+            head = echo + b"\n" + b"99" + bytes([checksum(b"99")]) + b"\n"
+            with self._write_lock:
+                if stop.is_set():
+                    return
+                self._write(head + self._scan(first, last, cluster, chars))
+
+    def _end_stream(self) -> None:
+        if self._streamer is not None:
+            self._streaming.set()
+            self._streamer.join()
+            self._streamer = None
 
     def _scan(self, first: int, last: int, cluster: int, chars: int) -> bytes:
         mm = np.asarray(self.ranges_mm(), np.int64)
