@@ -256,6 +256,30 @@ def test_the_24_bit_clock_unwraps():
     assert np.all(np.diff(stamps) < 200)
 
 
+def test_the_clock_drift_is_followed():
+    # a sensor clock 1 % fast (a crystal is off by ppm: exaggerated so that 3 s show it);
+    # without the rate the last scan's host time would be 30 ms off
+    with SimulatedUrg(_ramp, scan_period=0.02, clock_rate=1.01) as sim:
+        urg = Urg.open(sim.path, timeout=1.0)
+        urg.drift_min_span_s = 1.0
+        try:
+            urg.start()
+            errors = []
+            for scan in urg.stream(99):
+                errors.append(time.monotonic() - scan.host_time)
+            for scan in urg.stream(50):
+                errors.append(time.monotonic() - scan.host_time)
+        finally:
+            urg.close()
+    assert abs(urg.clock_rate - 1 / 1.01) < 2e-3
+    # each scan's host time precedes its arrival by the transfer alone (a few ms here: the
+    # scan's 2 kB read through pyserial), never after it; the naive time would be 30 ms on
+    late = float(np.median(errors[-20:]))
+    assert -0.002 < late < 0.015
+    naive = (scan.timestamp_ms - urg._anchor_ms) / 1000.0 * (1 - 1 / 1.01)
+    assert naive > 0.025 and late - naive < -0.01
+
+
 def test_a_missing_port_is_one_line():
     with pytest.raises(InputError, match="no-such-port"):
         Urg.open("/dev/no-such-port-for-drivable", timeout=0.1)

@@ -86,6 +86,10 @@ class Urg:
         self._last_raw_ms = None
         self._wraps = 0
         self._offset = None  # host seconds at sensor time 0
+        self._anchor_ms = 0  # the sensor time of the TM sync
+        self.clock_rate = 1.0  # host seconds per sensor second (drift), from the scans
+        self.drift_min_span_s = 10.0  # scans spanning less than this leave the rate alone
+        self._arrivals: list[tuple[int, float]] = []  # (sensor ms, host arrival s)
 
     @classmethod
     def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> Urg:
@@ -249,12 +253,38 @@ class Urg:
             ms = int(decode(stamp, 4)[0])
             rtt = t1 - t0
             if best is None or rtt < best[0]:
-                best = (rtt, (t0 + t1) / 2 - ms / 1000.0)
+                best = (rtt, (t0 + t1) / 2 - ms / 1000.0, ms)
         self._send(b"TM2")
         self._reply(b"TM2")
-        self._offset = best[1]
+        self._offset, self._anchor_ms = best[1], best[2]
         self._last_raw_ms, self._wraps = None, 0
+        self.clock_rate, self._arrivals = 1.0, []
         return self._offset
+
+    def host_time(self, ms: int) -> float:
+        """Host time (s, ``time.monotonic``) of an unwrapped sensor time (ms): the TM offset,
+        and the sensor clock's rate against the host's from then on."""
+        return (self._offset or 0.0) + (
+            self._anchor_ms + (ms - self._anchor_ms) * self.clock_rate
+        ) / 1000.0
+
+    def _track_drift(self, ms: int, arrival: float) -> None:
+        """The clock rate from scan arrivals: a scan arrives at its stamp plus a delay that
+        is never negative, so the earliest arrivals (for their stamps) of the first and the
+        last third of the scans trace the clock; their slope is the rate."""
+        self._arrivals.append((ms, arrival))
+        if len(self._arrivals) > 3000:
+            del self._arrivals[: len(self._arrivals) - 3000]
+        span = (self._arrivals[-1][0] - self._arrivals[0][0]) / 1000.0
+        if span < self.drift_min_span_s or len(self._arrivals) < 6:
+            return
+        third = len(self._arrivals) // 3
+        early = min(self._arrivals[:third], key=lambda p: p[1] - p[0] / 1000.0)
+        late = min(self._arrivals[-third:], key=lambda p: p[1] - p[0] / 1000.0)
+        if late[0] > early[0]:
+            rate = (late[1] - early[1]) / ((late[0] - early[0]) / 1000.0)
+            if abs(rate - 1.0) < 0.05:  # a crystal is off by ppm: anything else is noise
+                self.clock_rate = rate
 
     def _unwrap(self, raw_ms: int) -> int:
         """The 24-bit millisecond clock unwrapped (it wraps every 4.66 hours)."""
@@ -282,8 +312,8 @@ class Urg:
             raise ScipError(self.name, "a scan holds characters SCIP does not use") from None
         ranges = np.where(mm < ERROR_CODE_MM, np.nan, mm / 1000.0).astype(np.float32)
         ms = self._unwrap(raw_ms)
-        host = (self._offset or 0.0) + ms / 1000.0
-        return Scan(ranges, ms, host, first, last, cluster)
+        self._track_drift(ms, time.monotonic())
+        return Scan(ranges, ms, self.host_time(ms), first, last, cluster)
 
     def scan(
         self,

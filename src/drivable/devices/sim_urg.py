@@ -43,7 +43,7 @@ class SimulatedUrg:
     """Serves SCIP 2.0 on a pty until :meth:`close`. ``ranges_mm()`` gives the readings of
     all steps for the next scan; ``scan_period`` seconds between streamed scans;
     ``scip1`` starts in SCIP 1.1 (it answers only ``SCIP2.0``); ``clock_start_ms`` sets
-    the 24-bit clock (near 2^24 to see it wrap)."""
+    the 24-bit clock (near 2^24 to see it wrap), ``clock_rate`` its speed (drift)."""
 
     def __init__(
         self,
@@ -52,13 +52,15 @@ class SimulatedUrg:
         scan_period: float = 0.1,
         scip1: bool = False,
         clock_start_ms: int = 0,
+        clock_rate: float = 1.0,
     ):
         self.ranges_mm = ranges_mm
         self.scan_period = scan_period
         self.scip2 = not scip1
         self.fault: str | None = None
         self.served: list[np.ndarray] = []  # every scan sent, as the step readings (mm)
-        self._t0 = time.monotonic() - clock_start_ms / 1000.0
+        self.clock_rate = clock_rate
+        self._t0 = time.monotonic() - clock_start_ms / 1000.0 / clock_rate
         self.master, slave = os.openpty()
         tty.setraw(slave)
         tty.setraw(self.master)
@@ -86,7 +88,7 @@ class SimulatedUrg:
     # ------------------------------------------------------------------ serving
 
     def _clock(self) -> int:
-        return int((time.monotonic() - self._t0) * 1000) % (1 << 24)
+        return int((time.monotonic() - self._t0) * 1000 * self.clock_rate) % (1 << 24)
 
     def _write(self, data: bytes) -> None:
         try:
