@@ -278,6 +278,8 @@ class Urg:
         span = (self._arrivals[-1][0] - self._arrivals[0][0]) / 1000.0
         if span < self.drift_min_span_s or len(self._arrivals) < 6:
             return
+        if len(self._arrivals) % 20:  # the rate changes slowly: every 20th scan is enough
+            return
         third = len(self._arrivals) // 3
         early = min(self._arrivals[:third], key=lambda p: p[1] - p[0] / 1000.0)
         late = min(self._arrivals[-third:], key=lambda p: p[1] - p[0] / 1000.0)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import threading
 import time
 import tty
@@ -68,16 +69,22 @@ class SimulatedUrg:
         self._slave = slave
         self._stop = threading.Event()
         self._write_lock = threading.Lock()
+        self._fd_lock = threading.RLock()
         self._streaming = threading.Event()
         self._streamer: threading.Thread | None = None
         self._thread = threading.Thread(target=self._serve, daemon=True)
         self._thread.start()
 
     def close(self) -> None:
-        self._stop.set()
-        for fd in (self.master, self._slave):
-            with contextlib.suppress(OSError):
-                os.close(fd)
+        # once only, and under the lock every read and write takes: a closed descriptor's
+        # number is soon another's (the next test's pty), which nothing here may touch
+        with self._fd_lock:
+            if self._stop.is_set():
+                return
+            self._stop.set()
+            for fd in (self.master, self._slave):
+                with contextlib.suppress(OSError):
+                    os.close(fd)
 
     def __enter__(self):
         return self
@@ -91,18 +98,30 @@ class SimulatedUrg:
         return int((time.monotonic() - self._t0) * 1000 * self.clock_rate) % (1 << 24)
 
     def _write(self, data: bytes) -> None:
-        try:
-            os.write(self.master, data)
-        except OSError:
-            self._stop.set()
+        with self._fd_lock:
+            if self._stop.is_set():
+                return
+            try:
+                os.write(self.master, data)
+            except OSError:
+                self._stop.set()
 
     def _serve(self) -> None:
         buf = b""
-        while not self._stop.is_set():
-            try:
-                chunk = os.read(self.master, 4096)
-            except OSError:
-                return
+        while True:
+            try:  # wait outside the lock; read under it, once sure the pty is still ours
+                ready, _, _ = select.select([self.master], [], [], 0.05)
+            except (OSError, ValueError):
+                ready = []
+            with self._fd_lock:
+                if self._stop.is_set():
+                    return
+                if not ready:
+                    continue
+                try:
+                    chunk = os.read(self.master, 4096)
+                except OSError:
+                    return
             if not chunk:
                 return
             buf += chunk
@@ -143,14 +162,8 @@ class SimulatedUrg:
             self._write(self._ok(cmd, lines=lines))
         elif cmd[:2] in (b"GD", b"GS") and len(cmd) == 12:
             first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)
-            self._write(
-                cmd
-                + b"\n"
-                + b"00"
-                + bytes([checksum(b"00")])
-                + b"\n"
-                + self._scan(first, last, cluster, 2 if cmd[1:2] == b"S" else 3)
-            )
+            head = cmd + b"\n" + b"00" + bytes([checksum(b"00")]) + b"\n"
+            self._write(self._scan(first, last, cluster, 2 if cmd[1:2] == b"S" else 3, head))
         elif cmd[:2] in (b"MD", b"MS") and len(cmd) == 15:
             first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)
             skip, count = int(cmd[12:13]), int(cmd[13:15])
@@ -175,7 +188,7 @@ class SimulatedUrg:
             with self._write_lock:
                 if stop.is_set():
                     return
-                self._write(head + self._scan(first, last, cluster, chars))
+                self._write(self._scan(first, last, cluster, chars, head))
 
     def _end_stream(self) -> None:
         if self._streamer is not None:
@@ -183,7 +196,8 @@ class SimulatedUrg:
             self._streamer.join()
             self._streamer = None
 
-    def _scan(self, first: int, last: int, cluster: int, chars: int) -> bytes:
+    def _scan(self, first: int, last: int, cluster: int, chars: int, head: bytes) -> bytes:
+        """A scan's reply after its ``head`` (echo and status), faults applied."""
         mm = np.asarray(self.ranges_mm(), np.int64)
         self.served.append(mm)
         group = [mm[s : min(s + cluster, last + 1)].min() for s in range(first, last + 1, cluster)]
@@ -199,10 +213,9 @@ class SimulatedUrg:
         elif fault == "truncate":
             lines = lines[:-1]
         elif fault == "garbage":
-            return b"\x07\xff garbage\n\n"
+            return head + b"\x07\xff garbage\n\n"
         elif fault == "close":
-            part = b"\n".join(lines[:2])
-            self._write(part)
+            self._write(head + b"\n".join(lines[:2]))  # the reply cut off mid-line
             self.close()
             return b""
-        return b"\n".join(lines) + b"\n\n"
+        return head + b"\n".join(lines) + b"\n\n"
