@@ -204,17 +204,8 @@ def drops_across_rows(
     max_gap: float = 0.5,
     echo_share: float = 0.9,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Readings at the near side of a drop that runs along the scan lines.
-
-    In each column the rays are ordered by how steeply they look down (so a dead-band pause
-    of the servo, which repeats a row, only adds a pair with no evidence). For each ray and
-    the next shallower one: if the shallower ray would have met the horizontal plane of the
-    steeper ray's point within ``echo_share`` of the scanner's range but returned nothing, or
-    returned a point lower by more than ``max_step`` and farther away, the steeper ray's point
-    is the edge.
-    Returns that mask ``[S, B]`` and the segments ``[K, 2, 2]`` (xy) from each such point to
-    where the shallower ray crossed its height: the ground ends somewhere on them.
-    """
+    """numpy reference of :func:`drivable.classify.depth_edges.drops_across_rows` (its
+    docstring says what it finds), written with whole-array operations."""
     s, b = valid.shape
     order = np.argsort(-dirs[..., 2], axis=0, kind="stable")  # steepest (most negative) last
     cols = np.arange(b)[None, :]

@@ -21,6 +21,7 @@ from scipy import stats
 
 from .errors import InputError
 from .io.npz import read_npz
+from .io.text import read_text_file
 from .sweep import ERROR_CODE_MAX, Sweep, scalar_value
 
 PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
@@ -442,13 +443,10 @@ def _finite(value) -> bool:
 def read_calibration(path: str | os.PathLike) -> dict:
     """A ``calib.json`` written by ``drivable calibrate``, checked."""
     path = Path(path)
-    if path.is_dir():
-        raise InputError(path, "is a folder, not a calibration file")
+    text = read_text_file(path, "calibration")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "no such calibration file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+        data = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise InputError(path, f"not a calibration JSON ({type(exc).__name__})") from None
     if not isinstance(data, dict):
         raise InputError(path, f"calibration must be a JSON object, got {type(data).__name__}")

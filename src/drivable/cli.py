@@ -142,6 +142,15 @@ _METHODS_HELP = ", ".join(METHODS)
 # ----------------------------------------------------------------------------- demo
 
 
+def _laser_height_option():
+    """``--sensor-height`` of a simulated or held laser: the thesis robot's 0.45 m."""
+    return typer.Option(
+        0.45,
+        callback=_number("--sensor-height", 0, 100, lo_open=True),
+        help="Laser centre above the floor, metres.",
+    )
+
+
 @app.command()
 def demo(
     out: Path = typer.Option(Path("drivable-demo"), "--out", "-o", help="Output folder."),
@@ -178,11 +187,7 @@ def simulate_scene(
     out: Path = typer.Option(None, "--out", "-o", help="Sweep .npz to write (truth beside it)."),
     seed: int = typer.Option(0, min=0, help="Seed of the scene and of the sensor noise."),
     plan: Plan = typer.Option("nod", help="Scan plan."),
-    sensor_height: float = typer.Option(
-        0.45,
-        callback=_number("--sensor-height", 0, 100, lo_open=True),
-        help="Laser centre above the floor, metres.",
-    ),
+    sensor_height: float = _laser_height_option(),
     list_scenes: bool = typer.Option(False, "--list", help="List the scenes and exit."),
     bag: Path = typer.Option(
         None,
@@ -314,11 +319,7 @@ def simulate_calibration(
 def simulate_drive(
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
     seed: int = typer.Option(0, min=0, help="Seed of the course and the sensor noise."),
-    sensor_height: float = typer.Option(
-        0.45,
-        callback=_number("--sensor-height", 0, 100, lo_open=True),
-        help="Laser centre above the floor, metres.",
-    ),
+    sensor_height: float = _laser_height_option(),
 ):
     """Sweeps at six poses along a 10 m course, poses.txt and the world truth, for
     `drivable map`.
@@ -450,11 +451,7 @@ def simulate_device(
     tilt: float = typer.Option(
         30.0, callback=_number("--tilt", -90, 90), help="The laser tilted down, deg."
     ),
-    sensor_height: float = typer.Option(
-        0.45,
-        callback=_number("--sensor-height", 0, 100, lo_open=True),
-        help="Laser centre above the floor, metres.",
-    ),
+    sensor_height: float = _laser_height_option(),
     seconds: float = typer.Option(
         0.0, callback=_number("--seconds", 0, 1e6), help="Serve this long (0: until Ctrl-C)."
     ),
@@ -503,11 +500,7 @@ def scan(
     roll: float = typer.Option(
         0.0, callback=_number("--roll", -90, 90), help="The laser's roll (held), deg."
     ),
-    sensor_height: float = typer.Option(
-        0.45,
-        callback=_number("--sensor-height", 0, 100, lo_open=True),
-        help="Laser centre above the floor, metres.",
-    ),
+    sensor_height: float = _laser_height_option(),
     baudrate: int = typer.Option(115200, min=1, help="Serial baud rate (USB ignores it)."),
     timeout: float = typer.Option(
         1.0, callback=_number("--timeout", 0, 60, lo_open=True), help="Seconds a reply may take."

@@ -19,6 +19,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import InputError
+from .io.text import read_text_file
 
 
 class _Model(BaseModel):
@@ -299,14 +300,7 @@ def load_config(
     overrides: dict = {}
     if path is not None:
         path = Path(path)
-        if not path.is_file():
-            raise InputError(path, "no such config file")
-        try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError:
-            raise InputError(path, "config is not UTF-8 text") from None
-        except OSError as exc:
-            raise InputError(path, f"cannot read config ({exc.strerror})") from None
+        text = read_text_file(path, "config")
         try:
             if path.suffix.lower() in (".yaml", ".yml"):
                 import yaml

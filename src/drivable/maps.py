@@ -18,6 +18,7 @@ import numpy as np
 from .errors import InputError
 from .geometry import axis_rotation
 from .grid import GridSpec, check_grid_size
+from .io.text import read_text_file
 from .labels import Label
 
 FREE, OCCUPIED, UNKNOWN = 254, 0, 205
@@ -113,12 +114,7 @@ def read_poses(path: str | os.PathLike) -> np.ndarray:
     """Robot poses, one line per sweep: ``x y yaw`` (metres, radians) or KITTI-style 12
     numbers (a 3 x 4 ``[R | t]`` row-major; x, y from t, yaw from R). Returns ``[K, 3]``."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such poses file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise InputError(path, "poses file is not UTF-8 text") from None
+    text = read_text_file(path, "poses")
     poses = []
     for n, line in enumerate(text.splitlines(), 1):
         line = line.split("#", 1)[0].strip()

@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from ..config import validation_message
 from ..errors import InputError
 from ..geometry import Joint, Mount
+from ..io.text import read_text_file
 
 
 class _Model(BaseModel):
@@ -106,14 +107,9 @@ class Rig(_Model):
 def read_rig(path: str | Path) -> Rig:
     """A rig file (TOML), checked; :class:`InputError` names the file and the setting."""
     path = Path(path)
-    if path.is_dir():
-        raise InputError(path, "is a folder, not a rig file")
+    text = read_text_file(path, "rig")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "no such rig file") from None
-    except UnicodeDecodeError:
-        raise InputError(path, "rig file is not UTF-8 text") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(path, f"not a TOML rig file ({exc})") from None
     try:

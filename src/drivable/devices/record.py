@@ -7,6 +7,8 @@ pipeline reads like any other (``drivable classify scans.npz``).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from ..geometry import Mount, roll_tilt_mount
@@ -64,5 +66,5 @@ def simulated_laser(
     # no echo (NaN) or beyond DMAX reads the error code 0, as the real sensor's
     ranges = np.where(np.isfinite(sweep.ranges) & (sweep.ranges <= 5.6), sweep.ranges, 0.0)
     mm[:, 44 : 44 + sweep.shape[1]] = np.round(ranges * 1000.0).astype(np.int64)
-    turn = iter(range(1 << 62))
+    turn = itertools.count()
     return SimulatedUrg(lambda: mm[next(turn) % n_distinct], scan_period=scan_period)

@@ -65,10 +65,10 @@ class SimulatedUrg:
         self.master, slave = os.openpty()
         tty.setraw(slave)
         tty.setraw(self.master)
+        os.set_blocking(self.master, False)
         self.path = os.ttyname(slave)
         self._slave = slave
         self._stop = threading.Event()
-        self._write_lock = threading.Lock()
         self._fd_lock = threading.RLock()
         self._streaming = threading.Event()
         self._streamer: threading.Thread | None = None
@@ -98,13 +98,22 @@ class SimulatedUrg:
         return int((time.monotonic() - self._t0) * 1000 * self.clock_rate) % (1 << 24)
 
     def _write(self, data: bytes) -> None:
-        with self._fd_lock:
-            if self._stop.is_set():
-                return
-            try:
-                os.write(self.master, data)
-            except OSError:
-                self._stop.set()
+        # non-blocking, the lock held only for each attempt: with nobody reading, a full pty
+        # must not keep close() (Ctrl-C) waiting
+        view = memoryview(data)
+        while view:
+            with self._fd_lock:
+                if self._stop.is_set():
+                    return
+                try:
+                    view = view[os.write(self.master, view) :]
+                    continue
+                except BlockingIOError:
+                    pass
+                except OSError:
+                    self._stop.set()
+                    return
+            time.sleep(0.0005)
 
     def _serve(self) -> None:
         buf = b""
@@ -120,6 +129,8 @@ class SimulatedUrg:
                     continue
                 try:
                     chunk = os.read(self.master, 4096)
+                except BlockingIOError:
+                    continue
                 except OSError:
                     return
             if not chunk:
@@ -185,10 +196,9 @@ class SimulatedUrg:
                 return
             echo = cmd[:13] + b"%02d" % remaining
             head = echo + b"\n" + b"99" + bytes([checksum(b"99")]) + b"\n"
-            with self._write_lock:
-                if stop.is_set():
-                    return
-                self._write(self._scan(first, last, cluster, chars, head))
+            # a scan begun is sent whole: QT waits for it (join), then answers, as the
+            # sensor does, so that the driver skips it on its way to QT's reply
+            self._write(self._scan(first, last, cluster, chars, head))
 
     def _end_stream(self) -> None:
         if self._streamer is not None:
