@@ -28,6 +28,7 @@ def commands(data: Path) -> dict[str, list[str]]:
         "sensor_height": ["sensor_height.py", str(data)],
         "batch": ["batch.py", str(data)],
         "scip": ["scip.py", "--runs", "2000"],
+        "directed": ["directed.py", "--runs", "2"],
     }
 
 

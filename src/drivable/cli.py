@@ -449,17 +449,20 @@ def simulate_device(
     scene: str = typer.Argument("arena", help="Scene the simulated laser looks into."),
     seed: int = typer.Option(0, min=0, help="Seed of the scene and of the sensor noise."),
     tilt: float = typer.Option(
-        30.0, callback=_number("--tilt", -90, 90), help="The laser tilted down, deg."
+        30.0, callback=_number("--tilt", -90, 90), help="Where the tilt servo starts, deg."
     ),
     sensor_height: float = _laser_height_option(),
     seconds: float = typer.Option(
         0.0, callback=_number("--seconds", 0, 1e6), help="Serve this long (0: until Ctrl-C)."
     ),
 ):
-    """A simulated URG-04LX speaking SCIP 2.0 on a pseudo-terminal: prints the port to give
-    `drivable scan --laser PORT` (or any SCIP 2.0 driver), serves until Ctrl-C.
+    """The thesis' sensor head simulated on two pseudo-terminals: a URG-04LX speaking SCIP 2.0
+    and the servo board speaking the firmware's protocol. Every scan is cast at the servos'
+    real angles of that moment (dead band, settling, jitter). Prints the laser's port, then
+    the board's; serves until Ctrl-C.
 
-    Example: drivable simulate device stepfield --tilt 30
+    Example: drivable simulate device stepfield, then in another shell
+    drivable scan --laser LASER --servo BOARD --plan nod --out sweep.npz
     """
     from .sim import SCENES
 
@@ -467,14 +470,16 @@ def simulate_device(
         if scene not in SCENES:
             raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)})")
         _need_pyserial("drivable simulate device")
-        from .devices.record import simulated_laser
+        from .devices.record import simulated_rig
 
-        sim = simulated_laser(scene, seed=seed, tilt_deg=tilt, sensor_height=sensor_height)
-    with sim:
-        print(sim.path, flush=True)
+        rig = simulated_rig(scene, seed=seed, sensor_height=sensor_height, start_deg=(0.0, tilt))
+    with rig:
+        print(rig.laser.path, flush=True)
+        print(rig.board.path, flush=True)
         err_console.print(
-            f"a simulated URG-04LX in {scene!r}, tilted {tilt:g} deg, on {sim.path} "
-            f"(drivable scan --laser {sim.path} --out scans.npz); Ctrl-C stops"
+            f"a simulated URG-04LX in {scene!r} on {rig.laser.path}, its servo board (roll 0, "
+            f"tilt {tilt:g} deg) on {rig.board.path}: drivable scan --laser {rig.laser.path} "
+            f"--servo {rig.board.path} --plan nod --out sweep.npz; Ctrl-C stops"
         )
         deadline = time.monotonic() + seconds if seconds else math.inf
         try:
@@ -482,6 +487,9 @@ def simulate_device(
                 time.sleep(min(0.2, max(deadline - time.monotonic(), 0.0)))
         except KeyboardInterrupt:
             pass
+
+
+DeadBand = _choice("DeadBand", ("merge", "refuse"))
 
 
 @app.command()
@@ -493,7 +501,34 @@ def scan(
         "e.g. /dev/ttyACM0, or the port `drivable simulate device` prints.",
     ),
     out: Path = typer.Option(..., "--out", "-o", help="Sweep .npz to write."),
-    count: int = typer.Option(10, min=1, max=100000, help="Scans to record."),
+    servo: str = typer.Option(
+        None,
+        help="Servo controller PORT[:KIND], KIND drivable (the thesis' board, firmware/; the "
+        "default) or maestro (Pololu, channels 0 roll, 1 tilt). With it: a directed scan.",
+    ),
+    plan: Plan = typer.Option(
+        None, help="Scan plan of a directed scan (needs --servo); without it, --count scans."
+    ),
+    scans: int = typer.Option(
+        None, min=2, max=10000, help="Scans of the plan (its default: nod 86, roll 101, ...)."
+    ),
+    calibration: list[Path] = typer.Option(
+        None,
+        help="calib.json of each joint (roll, then tilt), from `drivable calibrate`: its line "
+        "and dead band. Without: the thesis' servo (17.3913 ticks/deg).",
+    ),
+    dead_band: DeadBand = typer.Option(
+        "merge", help="Plan steps under a servo's dead band: merge them, or refuse the plan."
+    ),
+    readback: bool = typer.Option(
+        False, help="Also wait until the controller reads back each command."
+    ),
+    accel: str = typer.Option(
+        None,
+        help="The accelerometer at rest, X,Y,Z in the robot's frame (m/s^2): the laser is "
+        "levelled (held scans) and gravity recorded for the classification.",
+    ),
+    count: int = typer.Option(10, min=1, max=100000, help="Scans to record where it stands."),
     tilt: float = typer.Option(
         0.0, callback=_number("--tilt", -90, 90), help="The laser's tilt (held), deg."
     ),
@@ -506,10 +541,12 @@ def scan(
         1.0, callback=_number("--timeout", 0, 60, lo_open=True), help="Seconds a reply may take."
     ),
 ):
-    """Record scans from a laser into a sweep file (the roll-tilt unit held at --roll and
-    --tilt: the servo controller's driver is still to come).
+    """Record scans from a laser into a sweep file: with --servo and --plan a directed 3-D
+    scan (thesis A.1.3: one scan per tuple of joint angles, each taken once the servos
+    stand); without, --count scans where the laser stands (at --roll and --tilt, or levelled
+    by --accel when a --servo holds it).
 
-    Example: drivable scan --laser /dev/ttyACM0 --count 50 --tilt 30 --out scans.npz
+    Example: drivable scan --laser /dev/ttyACM0 --servo /dev/ttyUSB0 --plan nod --out sweep.npz
     """
     from .geometry import roll_tilt_mount
     from .io._atomic import check_file_target
@@ -517,21 +554,54 @@ def scan(
 
     with _user_errors():
         _need_pyserial("drivable scan")
+        from .devices.directed import directed_sweep, gravity_of, level_joints
         from .devices.record import record_sweep
         from .devices.scip import Urg
 
+        if plan is not None and servo is None:
+            raise InputError("--plan", "a directed scan needs the servo controller: --servo PORT")
+        if calibration and len(calibration) != 2:
+            raise InputError("--calibration", "one calib.json for each joint: roll, then tilt")
         check_file_target(out)  # before the laser runs: a bad target loses no recording
-        urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
-        try:
+        mount = roll_tilt_mount(sensor_height=sensor_height)
+        acc = _xyz(accel, "--accel", "m/s^2") if accel else None
+        gravity = gravity_of(acc) if acc else None
+        angles = (roll, tilt)
+        if acc is not None:
+            angles = tuple(level_joints(acc, mount))
+        with contextlib.ExitStack() as stack:
+            joints = _servo_joints(servo, calibration, baudrate, timeout, stack) if servo else []
+            urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
+            stack.callback(urg.close)
             urg.start()
-            sweep = record_sweep(
-                urg,
-                count,
-                joints_rad=[math.radians(roll), math.radians(tilt)],
-                mount=roll_tilt_mount(sensor_height=sensor_height),
-            )
-        finally:
-            urg.close()
+            if plan is not None:
+                from .sim.scanner import scan_plan
+
+                with _progress_bar("scanning") as progress:
+                    sweep, commands = directed_sweep(
+                        urg,
+                        joints,
+                        scan_plan(plan.value, scans),
+                        mount=mount,
+                        policy=dead_band.value,
+                        readback=readback,
+                        gravity=gravity,
+                        progress=progress,
+                    )
+                err_console.print(f"plan {plan.value}: {escape(commands.summary())}")
+            else:
+                for joint, angle in zip(joints, angles):
+                    joint.controller.set_ticks(joint.channel, joint.ticks(angle))
+                if joints:  # from wherever they were: the longest turn
+                    time.sleep(max(float(j.model.settle_time(90.0)) for j in joints))
+                    angles = tuple(j.angle_deg(j.ticks(a)) for j, a in zip(joints, angles))
+                sweep = record_sweep(
+                    urg,
+                    count,
+                    joints_rad=[math.radians(a) for a in angles],
+                    mount=mount,
+                    gravity=gravity,
+                )
         write_sweep(out, sweep)
     valid = int(sweep.valid_mask().sum())
     model = urg.parameters.get("MODL", "laser")
@@ -539,6 +609,34 @@ def scan(
         f"{escape(model)} on {escape(laser)}: {sweep.shape[0]} scans x {sweep.shape[1]} "
         f"beams, {valid} valid readings -> {escape(str(out))}"
     )
+
+
+def _servo_joints(spec, calibration, baudrate, timeout, stack):
+    """The roll and tilt joints on channels 0 and 1 of the controller ``spec``."""
+    from .calibration import read_calibration
+    from .devices.servo import ServoJoint, open_controller
+    from .sim.servo import ROLL_SERVO, TILT_SERVO
+
+    controller = open_controller(spec, baudrate=baudrate, timeout=timeout)
+    stack.callback(controller.close)
+    models = (ROLL_SERVO, TILT_SERVO)
+    if not calibration:
+        return [ServoJoint(controller, k, m) for k, m in enumerate(models)]
+    return [
+        ServoJoint.calibrated(controller, k, read_calibration(c), m)
+        for k, (c, m) in enumerate(zip(calibration, models))
+    ]
+
+
+@contextlib.contextmanager
+def _progress_bar(what: str):
+    """A rich progress bar on stderr; yields ``progress(done, total)``."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    columns = ("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn())
+    with Progress(*columns, TimeRemainingColumn(), console=err_console, transient=True) as bar:
+        task = bar.add_task(what, total=None)
+        yield lambda done, total: bar.update(task, completed=done, total=total)
 
 
 @app.command()
@@ -698,13 +796,13 @@ def classify(
     _print_summary(summary, out)
 
 
-def _xyz(text: str, option: str) -> tuple[float, float, float]:
+def _xyz(text: str, option: str, unit: str = "metres") -> tuple[float, float, float]:
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise InputError(option, f"{text!r} is not X,Y,Z (three finite numbers, metres)")
+        raise InputError(option, f"{text!r} is not X,Y,Z (three finite numbers, {unit})")
     return values
 
 

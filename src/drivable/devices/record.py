@@ -1,27 +1,33 @@
 """Recording from a laser into a sweep file, and the simulated laser that a scene drives.
 
-With no servo controller attached (its driver is still to come) the laser holds one pose:
-the joints of every scan are the fixed angles the user gives, so the file is a sweep the
-pipeline reads like any other (``drivable classify scans.npz``).
+With no servo controller the laser holds one pose: the joints of every scan are the fixed
+angles the user gives, so the file is a sweep the pipeline reads like any other
+(``drivable classify scans.npz``). With one, see :mod:`drivable.devices.directed`.
 """
 
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..geometry import Mount, roll_tilt_mount
 from ..sweep import Sweep
 from .scip import Urg
+from .servo import SimulatedServos
+from .sim_servo import SimulatedBoard
 from .sim_urg import STEPS, SimulatedUrg
 
 STREAM_MAX = 99  # MD/MS ask for at most 99 scans at a time
 
 
-def record_sweep(urg: Urg, count: int, *, joints_rad, mount: Mount | None = None) -> Sweep:
+def record_sweep(
+    urg: Urg, count: int, *, joints_rad, mount: Mount | None = None, gravity=None
+) -> Sweep:
     """``count`` scans streamed (``MD``) from a started laser, the laser's own steps and
-    range limits (``PP``), host time stamps (``TM``), ``joints_rad`` for every scan."""
+    range limits (``PP``), host time stamps (``TM``), ``joints_rad`` for every scan;
+    ``gravity`` (cloud frame) where known."""
     mount = roll_tilt_mount() if mount is None else mount
     joints = np.asarray(joints_rad, np.float64).reshape(-1)
     if joints.size != mount.n_joints:
@@ -41,6 +47,7 @@ def record_sweep(urg: Urg, count: int, *, joints_rad, mount: Mount | None = None
         range_max=int(p["DMAX"]) / 1000.0,
         stamps=np.array([s.host_time for s in scans]),
         source=urg.name,
+        gravity=None if gravity is None else np.asarray(gravity, np.float64),
     )
 
 
@@ -62,9 +69,71 @@ def simulated_laser(
     scene = build_scene(scene_name, seed)
     plan = np.tile([0.0, tilt_deg], (n_distinct, 1))
     sweep, _ = simulate_sweep(scene, plan=plan, sensor_height=sensor_height, seed=seed)
-    mm = np.zeros((n_distinct, STEPS), np.int64)
-    # no echo (NaN) or beyond DMAX reads the error code 0, as the real sensor's
-    ranges = np.where(np.isfinite(sweep.ranges) & (sweep.ranges <= 5.6), sweep.ranges, 0.0)
-    mm[:, 44 : 44 + sweep.shape[1]] = np.round(ranges * 1000.0).astype(np.int64)
+    mm = _steps_mm(sweep.ranges)
     turn = itertools.count()
     return SimulatedUrg(lambda: mm[next(turn) % n_distinct], scan_period=scan_period)
+
+
+def _steps_mm(ranges: np.ndarray) -> np.ndarray:
+    """The simulator's readings of steps 44-725 (m) as the URG-04LX's millimetres of all 769
+    steps; no echo (NaN) or beyond DMAX reads the error code 0, as the real sensor's."""
+    ranges = np.atleast_2d(ranges)
+    mm = np.zeros((ranges.shape[0], STEPS), np.int64)
+    ok = np.where(np.isfinite(ranges) & (ranges <= 5.6), ranges, 0.0)
+    mm[:, 44 : 44 + ranges.shape[1]] = np.round(ok * 1000.0).astype(np.int64)
+    return mm
+
+
+@dataclass
+class SimulatedRig:
+    """The thesis' sensor head simulated: a URG-04LX on a pty whose every scan is cast at the
+    servos' real angles of that moment (dead band, settling and jitter included), and the
+    servo board on another pty. ``real_deg`` records the real angles of each scan served
+    (the truth a test scores against)."""
+
+    laser: SimulatedUrg
+    board: SimulatedBoard
+    servos: SimulatedServos
+    scene: object
+    mount: Mount
+    sensor_height: float
+    real_deg: list
+
+    def close(self) -> None:
+        self.laser.close()
+        self.board.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def simulated_rig(
+    scene_name: str,
+    *,
+    seed: int = 0,
+    sensor_height: float = 0.45,
+    start_deg: tuple[float, float] = (0.0, 0.0),
+    scan_period: float = 0.1,
+) -> SimulatedRig:
+    """A :class:`SimulatedRig` in ``scene_name`` (roll-tilt mount, the thesis' servos)."""
+    from ..sim.scanner import laser_readings
+    from ..sim.scenes import build_scene
+
+    scene = build_scene(scene_name, seed)
+    mount = roll_tilt_mount(sensor_height=sensor_height)
+    servos = SimulatedServos(seed=seed, start_deg=start_deg)
+    rng = np.random.default_rng(seed + 1)
+    real_deg: list = []
+
+    def ranges_mm():
+        real = servos.angles_deg()
+        real_deg.append(real)
+        ranges = laser_readings(scene, real, mount=mount, sensor_height=sensor_height, rng=rng)
+        return _steps_mm(ranges)[0]
+
+    laser = SimulatedUrg(ranges_mm, scan_period=scan_period)
+    board = SimulatedBoard(servos)
+    return SimulatedRig(laser, board, servos, scene, mount, sensor_height, real_deg)

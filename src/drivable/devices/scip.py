@@ -90,6 +90,7 @@ class Urg:
         self.clock_rate = 1.0  # host seconds per sensor second (drift), from the scans
         self.drift_min_span_s = 10.0  # scans spanning less than this leave the rate alone
         self._arrivals: list[tuple[int, float]] = []  # (sensor ms, host arrival s)
+        self._buffer = bytearray()  # what the port gave beyond the last line
 
     @classmethod
     def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> Urg:
@@ -110,9 +111,25 @@ class Urg:
 
     # ------------------------------------------------------------------ the wire
 
+    def _readline(self) -> bytes:
+        # pyserial's readline reads a byte a call (2 kB a scan); take what has arrived at once
+        if not hasattr(self.port, "in_waiting"):
+            return self.port.readline()
+        buf = self._buffer
+        while (end := buf.find(b"\n")) < 0:
+            chunk = self.port.read(max(1, self.port.in_waiting))
+            if not chunk:  # the port's timeout passed: what came, without its line feed
+                line = bytes(buf)
+                buf.clear()
+                return line
+            buf += chunk
+        line = bytes(buf[: end + 1])
+        del buf[: end + 1]
+        return line
+
     def _line(self) -> bytes:
         try:
-            line = self.port.readline()
+            line = self._readline()
         except (OSError, ValueError) as exc:
             raise ScipError(self.name, f"the laser's port failed ({exc})") from None
         if not line.endswith(b"\n"):
@@ -207,7 +224,7 @@ class Urg:
         deadline = time.monotonic() + self.timeout
         while time.monotonic() < deadline:
             try:
-                line = self.port.readline()
+                line = self._readline()
             except (OSError, ValueError):
                 return
             if not line:

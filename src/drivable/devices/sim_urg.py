@@ -8,16 +8,13 @@ for, for the tests: a damaged checksum, a truncated scan, garbage, the port clos
 
 from __future__ import annotations
 
-import contextlib
-import os
-import select
 import threading
 import time
-import tty
 from collections.abc import Callable
 
 import numpy as np
 
+from ._pty import PtyPeer
 from .scip import checksum, data_lines, encode
 
 PARAMETERS = {
@@ -40,9 +37,10 @@ VERSION = {
 STEPS = 769  # 0..768 as the URG-04LX counts them
 
 
-class SimulatedUrg:
+class SimulatedUrg(PtyPeer):
     """Serves SCIP 2.0 on a pty until :meth:`close`. ``ranges_mm()`` gives the readings of
-    all steps for the next scan; ``scan_period`` seconds between streamed scans;
+    all steps for the next scan; ``scan_period`` seconds a turn (between streamed scans, and
+    from a ``GD``/``GS`` to its reply);
     ``scip1`` starts in SCIP 1.1 (it answers only ``SCIP2.0``); ``clock_start_ms`` sets
     the 24-bit clock (near 2^24 to see it wrap), ``clock_rate`` its speed (drift)."""
 
@@ -62,83 +60,15 @@ class SimulatedUrg:
         self.served: list[np.ndarray] = []  # every scan sent, as the step readings (mm)
         self.clock_rate = clock_rate
         self._t0 = time.monotonic() - clock_start_ms / 1000.0 / clock_rate
-        self.master, slave = os.openpty()
-        tty.setraw(slave)
-        tty.setraw(self.master)
-        os.set_blocking(self.master, False)
-        self.path = os.ttyname(slave)
-        self._slave = slave
-        self._stop = threading.Event()
-        self._fd_lock = threading.RLock()
+        super().__init__()
         self._streaming = threading.Event()
         self._streamer: threading.Thread | None = None
-        self._thread = threading.Thread(target=self._serve, daemon=True)
-        self._thread.start()
-
-    def close(self) -> None:
-        # once only, and under the lock every read and write takes: a closed descriptor's
-        # number is soon another's (the next test's pty), which nothing here may touch
-        with self._fd_lock:
-            if self._stop.is_set():
-                return
-            self._stop.set()
-            for fd in (self.master, self._slave):
-                with contextlib.suppress(OSError):
-                    os.close(fd)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
+        self.start_serving()
 
     # ------------------------------------------------------------------ serving
 
     def _clock(self) -> int:
         return int((time.monotonic() - self._t0) * 1000 * self.clock_rate) % (1 << 24)
-
-    def _write(self, data: bytes) -> None:
-        # non-blocking, the lock held only for each attempt: with nobody reading, a full pty
-        # must not keep close() (Ctrl-C) waiting
-        view = memoryview(data)
-        while view:
-            with self._fd_lock:
-                if self._stop.is_set():
-                    return
-                try:
-                    view = view[os.write(self.master, view) :]
-                    continue
-                except BlockingIOError:
-                    pass
-                except OSError:
-                    self._stop.set()
-                    return
-            time.sleep(0.0005)
-
-    def _serve(self) -> None:
-        buf = b""
-        while True:
-            try:  # wait outside the lock; read under it, once sure the pty is still ours
-                ready, _, _ = select.select([self.master], [], [], 0.05)
-            except (OSError, ValueError):
-                ready = []
-            with self._fd_lock:
-                if self._stop.is_set():
-                    return
-                if not ready:
-                    continue
-                try:
-                    chunk = os.read(self.master, 4096)
-                except BlockingIOError:
-                    continue
-                except OSError:
-                    return
-            if not chunk:
-                return
-            buf += chunk
-            while b"\n" in buf:
-                line, buf = buf.split(b"\n", 1)
-                self._answer(line.rstrip(b"\r"))
 
     def _ok(self, echo: bytes, status: bytes = b"00", lines=()) -> bytes:
         out = echo + b"\n" + status + bytes([checksum(status)]) + b"\n"
@@ -174,7 +104,10 @@ class SimulatedUrg:
         elif cmd[:2] in (b"GD", b"GS") and len(cmd) == 12:
             first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)
             head = cmd + b"\n" + b"00" + bytes([checksum(b"00")]) + b"\n"
-            self._write(self._scan(first, last, cluster, 2 if cmd[1:2] == b"S" else 3, head))
+            begun = time.monotonic()  # the scan begun at the request ends a turn later
+            reply = self._scan(first, last, cluster, 2 if cmd[1:2] == b"S" else 3, head)
+            time.sleep(max(0.0, begun + self.scan_period - time.monotonic()))
+            self._write(reply)
         elif cmd[:2] in (b"MD", b"MS") and len(cmd) == 15:
             first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)
             skip, count = int(cmd[12:13]), int(cmd[13:15])

@@ -7,6 +7,8 @@ knows (the commanded angles and PWM values); the truth records the real servo an
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -157,20 +159,10 @@ def simulate_sweep(
     commanded = np.stack([servos[j].angle_deg(pwm[:, j]) for j in range(pwm.shape[1])], axis=1)
     real = np.stack([servos[j].run(pwm[:, j], rng) for j in range(pwm.shape[1])], axis=1)
 
-    # rays of the real mechanism, in the world frame of the scene
-    rot, trans = chain_transforms(mount, np.radians(real))
-    x, y, yaw = robot_pose
-    world_rot = axis_rotation("z", yaw)
-    sensor = np.array([x, y, sensor_height])
-    rot_w = world_rot @ rot
-    origins_s = trans @ world_rot.T + sensor
-    phi = laser.beam_angles
+    rays = _cast_rays(scene, mount, real, sensor_height, laser, robot_pose)
+    t, box, normal, origins, dirs = rays.t, rays.box, rays.normal, rays.origins, rays.dirs
+    sensor, world_rot = rays.sensor, rays.world_rot
     n_scans, n_beams = plan_deg.shape[0], laser.n_beams
-    dirs = beam_directions(rot_w, phi).reshape(-1, 3)
-    origins = np.repeat(origins_s, n_beams, axis=0)
-    t, box, normal = cast(
-        origins, dirs, scene.boxes, _scan_plane_candidates(origins_s, rot_w, laser)
-    )
 
     ranges, wild = _hokuyo_readings(t.reshape(n_scans, n_beams), laser, rng)
     hit_world = origins + dirs * np.where(np.isfinite(t), t, np.nan)[:, None]
@@ -218,6 +210,55 @@ def simulate_sweep(
         max_slope_deg=max_slope_deg,
     )
     return sweep, truth
+
+
+@dataclass
+class _Rays:
+    t: np.ndarray  # [S * B] distance to the first surface, inf where none
+    box: np.ndarray
+    normal: np.ndarray
+    origins: np.ndarray  # [S * B, 3] world frame
+    dirs: np.ndarray
+    sensor: np.ndarray  # the laser centre at rest, world frame
+    world_rot: np.ndarray  # the robot's yaw
+
+
+def _cast_rays(scene, mount, real_deg, sensor_height, laser, robot_pose) -> _Rays:
+    """The beams of the real mechanism at joint angles ``real_deg`` [S, J], cast into the
+    scene (world frame)."""
+    rot, trans = chain_transforms(mount, np.radians(real_deg))
+    x, y, yaw = robot_pose
+    world_rot = axis_rotation("z", yaw)
+    sensor = np.array([x, y, sensor_height])
+    rot_w = world_rot @ rot
+    origins_s = trans @ world_rot.T + sensor
+    dirs = beam_directions(rot_w, laser.beam_angles).reshape(-1, 3)
+    origins = np.repeat(origins_s, laser.n_beams, axis=0)
+    t, box, normal = cast(
+        origins, dirs, scene.boxes, _scan_plane_candidates(origins_s, rot_w, laser)
+    )
+    return _Rays(t, box, normal, origins, dirs, sensor, world_rot)
+
+
+def laser_readings(
+    scene: Scene,
+    real_deg,
+    *,
+    mount: Mount,
+    sensor_height: float,
+    rng: np.random.Generator,
+    laser: LaserModel = HOKUYO_URG04LX,
+    robot_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """What the laser reads ``[S, B]`` (m, error codes under 0.02) with its joints at the
+    real angles ``real_deg`` [S, J] (deg): the readings of :func:`simulate_sweep`, for the
+    simulated devices, which scan one pose at a time."""
+    real = np.atleast_2d(np.asarray(real_deg, float))
+    rays = _cast_rays(scene, mount, real, sensor_height, laser, robot_pose)
+    t = rays.t.reshape(real.shape[0], laser.n_beams)
+    ranges, _ = _hokuyo_readings(t, laser, rng)
+    _apply_mixed_pixels(ranges, t, laser, rng)
+    return ranges
 
 
 def _hokuyo_readings(t: np.ndarray, laser: LaserModel, rng) -> tuple[np.ndarray, np.ndarray]:

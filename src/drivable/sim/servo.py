@@ -29,6 +29,16 @@ class ServoModel(BaseModel):
     settle_bias_deg: float = Field(0.20, description="stops short of the target by this, deg")
     settle_std_deg: float = Field(0.10, description="spread of where a move stops, deg")
     jitter_std_deg: float = Field(0.06, description="spread while standing, deg")
+    # the thesis gives no speed; a typical hobby servo's datasheet: 0.16 s per 60 deg
+    speed_deg_s: float = Field(375.0, gt=0, description="turning speed, deg/s")
+    settle_s: float = Field(0.03, ge=0, description="still moving after it arrives, s")
+
+    def settle_time(self, delta_deg) -> np.ndarray:
+        """Seconds from a command until the servo stands: the turn at ``speed_deg_s``, then
+        ``settle_s``; a command inside the dead band moves nothing (0 s)."""
+        delta = np.abs(np.asarray(delta_deg, float))
+        moves = delta * self.ticks_per_degree >= self.deadband_ticks
+        return np.where(moves, delta / self.speed_deg_s + self.settle_s, 0.0)
 
     def ticks(self, angle_deg) -> np.ndarray:
         """Command for an angle, ``p = m alpha + b`` (eq. 3.5), rounded and clipped to range."""
@@ -68,3 +78,43 @@ class ServoModel(BaseModel):
 
 TILT_SERVO = ServoModel()
 ROLL_SERVO = ServoModel(offset_ticks=3925.0)
+
+
+class LiveServo:
+    """One servo moving in time, for the simulated devices: :meth:`command` at a moment,
+    :meth:`angle_at` any later moment (deg). The same dead band, bias, settling spread and
+    jitter as :meth:`ServoModel.run`; between, it turns at ``speed_deg_s``."""
+
+    def __init__(self, model: ServoModel, rng: np.random.Generator, ticks: int | None = None):
+        self.model = model
+        self.rng = rng
+        self.ref = int(model.ticks(0.0) if ticks is None else ticks)  # the command it moved to
+        self._from = self._to = float(model.angle_deg(self.ref))
+        self._t0 = self._t1 = 0.0
+
+    def command(self, ticks: int, now: float) -> float:
+        """Command ``ticks`` at time ``now`` (s); returns when it will stand (s)."""
+        if abs(ticks - self.ref) < self.model.deadband_ticks:
+            return max(now, self._t1)
+        direction = float(np.sign(ticks - self.ref))
+        start = self._position(now)
+        self.ref = int(ticks)
+        self._to = (
+            float(self.model.angle_deg(ticks))
+            - direction * self.model.settle_bias_deg
+            + self.rng.normal(0.0, self.model.settle_std_deg)
+        )
+        self._from, self._t0 = start, now
+        self._t1 = now + float(self.model.settle_time(self._to - start))
+        return self._t1
+
+    def _position(self, t: float) -> float:
+        if t >= self._t1 or self._t1 <= self._t0:
+            return self._to
+        turn = abs(self._to - self._from) / self.model.speed_deg_s
+        share = min((t - self._t0) / turn, 1.0) if turn > 0 else 1.0
+        return self._from + share * (self._to - self._from)
+
+    def angle_at(self, t: float) -> float:
+        """The real angle at ``t`` (deg): where the turn has got to, plus the jitter."""
+        return self._position(t) + self.rng.normal(0.0, self.model.jitter_std_deg)

@@ -1,0 +1,202 @@
+"""Directed 3-D scans (thesis appendix A.1.3: ``GetLaserscanDirectedM`` in, a list of angle
+pairs; ``LaserscanDirectedM`` out, one scan per pair) and levelling (A.1.2: the attitude
+sensor read, filtered, and the laser levelled).
+
+For each tuple of joint angles: command the servos, wait until they stand (the servo model's
+settle time, or until the controller reads back the command as well), take one scan. A
+servo moves only for a command that differs from the one it last moved to by its dead band
+(thesis 4.2.2): a plan with smaller steps would record angles the laser never had, so the
+planner holds such a joint where it is until the steps add up to the dead band, drops the
+scans that then repeat the one before, and says so; or refuses.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..errors import InputError
+from ..geometry import Mount, chain_transforms, roll_tilt_mount
+from ..sweep import Sweep
+from .scip import Urg
+from .servo import ServoError, ServoJoint
+
+POLICIES = ("merge", "refuse")
+
+
+@dataclass
+class PlanCommands:
+    """A plan turned into servo commands: ``pwm [K, J]`` for the scans kept, ``held`` the
+    joint steps held back as under the dead band, ``dropped`` the scans that then repeated the
+    one before, out of ``requested``."""
+
+    pwm: np.ndarray
+    held: int
+    dropped: int
+    requested: int
+    deadband_ticks: tuple[float, ...]
+
+    def summary(self) -> str:
+        if not self.held:
+            return f"{self.requested} scans, every step at least the servos' dead band"
+        band = "/".join(f"{b:g}" for b in self.deadband_ticks)
+        return (
+            f"{self.held} joint steps under the dead band ({band} ticks) held until they add "
+            f"up; {self.dropped} of {self.requested} scans merged into the next, "
+            f"{len(self.pwm)} taken"
+        )
+
+
+def plan_commands(plan_deg, joints: list[ServoJoint], policy: str = "merge") -> PlanCommands:
+    """PWM commands for a plan ``[S, J]`` (deg, chain order), dead band observed (see the
+    module's text). ``policy`` ``refuse`` raises instead of merging."""
+    plan = np.atleast_2d(np.asarray(plan_deg, float))
+    if plan.shape[1] != len(joints):
+        raise InputError("plan", f"{plan.shape[1]} angles a scan for {len(joints)} joints")
+    if policy not in POLICIES:
+        raise InputError("plan", f"unknown dead-band policy {policy!r} ({', '.join(POLICIES)})")
+    ticks = np.column_stack([[j.ticks(a) for a in plan[:, k]] for k, j in enumerate(joints)])
+    band = np.array([j.model.deadband_ticks for j in joints])
+    held = dropped = 0
+    last = ticks[0].copy()
+    kept = [last]
+    for i in range(1, len(ticks)):
+        step = np.abs(ticks[i] - last)
+        small = (step > 0) & (step < band)
+        if small.any() and policy == "refuse":
+            k = int(np.flatnonzero(small)[0])
+            raise InputError(
+                "plan",
+                f"scan {i} moves joint {k} by {int(step[k])} ticks, under its dead band of "
+                f"{band[k]:g}: the servo would not move (use the merge policy, or fewer scans)",
+            )
+        held += int(small.sum())
+        new = np.where(step >= band, ticks[i], last)
+        if (new == last).all():
+            dropped += 1
+            continue
+        last = new
+        kept.append(new)
+    return PlanCommands(np.array(kept, np.int64), held, dropped, len(ticks), tuple(band))
+
+
+def directed_sweep(
+    urg: Urg,
+    joints: list[ServoJoint],
+    plan_deg,
+    *,
+    mount: Mount | None = None,
+    policy: str = "merge",
+    readback: bool = False,
+    gravity=None,
+    progress=None,
+) -> tuple[Sweep, PlanCommands]:
+    """One scan per tuple of ``plan_deg`` from a started laser, the servos moved and waited
+    for; the sweep records the commands (``pwm``), the angles they stand for (``joints``), each
+    scan's host time and ``gravity`` where given (cloud frame)."""
+    mount = roll_tilt_mount() if mount is None else mount
+    if mount.n_joints != len(joints):
+        raise InputError("plan", f"the mount has {mount.n_joints} joints, {len(joints)} servos")
+    commands = plan_commands(plan_deg, joints, policy)
+    last = [None] * len(joints)
+    ranges, stamps, first = [], [], None
+    for k, row in enumerate(commands.pwm):
+        wait = 0.0
+        t_cmd = time.monotonic()
+        for j, joint in enumerate(joints):
+            if last[j] == row[j]:
+                continue
+            joint.controller.set_ticks(joint.channel, int(row[j]))
+            # from an unknown start, the longest turn the servo can make
+            delta = (
+                abs(joint.angle_deg(row[j]) - joint.angle_deg(last[j]))
+                if last[j] is not None
+                else (joint.model.pwm_max - joint.model.pwm_min) / joint.model.ticks_per_degree
+            )
+            wait = max(wait, float(joint.model.settle_time(delta)))
+            last[j] = int(row[j])
+        if readback:
+            _wait_readback(joints, row, t_cmd + max(wait, 1.0))
+        time.sleep(max(0.0, t_cmd + wait - time.monotonic()))
+        scan = urg.scan()
+        first = scan.first_step
+        ranges.append(scan.ranges)
+        stamps.append(scan.host_time)
+        if progress is not None:
+            progress(k + 1, len(commands.pwm))
+    angles = np.column_stack(
+        [[j.angle_deg(p) for p in commands.pwm[:, k]] for k, j in enumerate(joints)]
+    )
+    p = urg.parameters
+    sweep = Sweep(
+        ranges=np.stack(ranges).astype(np.float32),
+        angle_min=float(urg.step_angle(first)),
+        angle_increment=urg.angle_increment,
+        mount=mount,
+        joints=np.radians(angles),
+        pwm=commands.pwm,
+        range_min=int(p["DMIN"]) / 1000.0,
+        range_max=int(p["DMAX"]) / 1000.0,
+        stamps=np.array(stamps),
+        source=urg.name,
+        gravity=None if gravity is None else np.asarray(gravity, np.float64),
+    )
+    return sweep, commands
+
+
+def _wait_readback(joints: list[ServoJoint], row, deadline: float) -> None:
+    """Until every controller reads back the command it was sent (a Maestro reports its
+    position as it ramps)."""
+    while True:
+        if all(j.controller.get_ticks(j.channel) == int(row[k]) for k, j in enumerate(joints)):
+            return
+        if time.monotonic() > deadline:
+            raise ServoError(joints[0].controller.name, "the servos did not reach the command")
+        time.sleep(0.005)
+
+
+class GravityFilter:
+    """The attitude sensor's readings low-pass filtered (an exponential mean, time constant
+    ``tau`` seconds at ``rate`` Hz): a robot's vibration shakes the accelerometer, gravity
+    does not change."""
+
+    def __init__(self, tau: float = 0.5, rate: float = 50.0):
+        self.alpha = 1.0 - np.exp(-1.0 / (tau * rate))
+        self.value: np.ndarray | None = None
+
+    def update(self, accel) -> np.ndarray:
+        a = np.asarray(accel, np.float64)
+        self.value = a.copy() if self.value is None else self.value + self.alpha * (a - self.value)
+        return self.value
+
+
+def level_joints(accel, mount: Mount | None = None) -> np.ndarray:
+    """Joint angles (deg, chain order) that make the scan plane level: the laser's z axis
+    along the accelerometer's reading at rest (which points up, against gravity), in the
+    robot's frame. Solved through the mount's own chain, so any roll-tilt or pan-tilt
+    convention holds."""
+    mount = roll_tilt_mount() if mount is None else mount
+    up = np.asarray(accel, np.float64)
+    norm = np.linalg.norm(up)
+    if not np.isfinite(norm) or norm < 1e-6:
+        raise InputError("accelerometer", "a reading without a direction")
+    up = up / norm
+
+    def residual(q):
+        rot, _ = chain_transforms(mount, q[None, :])
+        return rot[0][:, 2] - up
+
+    fit = least_squares(residual, np.zeros(mount.n_joints), bounds=(-np.pi / 2, np.pi / 2))
+    if np.linalg.norm(fit.fun) > 1e-6:
+        raise InputError("accelerometer", "the mount cannot level the laser this far")
+    return np.degrees(fit.x)
+
+
+def gravity_of(accel) -> np.ndarray:
+    """Gravity's direction in the robot's frame from an accelerometer at rest (which reads
+    the reaction, up)."""
+    a = np.asarray(accel, np.float64)
+    return -a / np.linalg.norm(a)

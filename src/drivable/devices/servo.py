@@ -1,0 +1,325 @@
+"""Servo controllers behind one interface: pulse widths in PWM ticks of the thesis' timer
+(1 843 200 ticks a second, eq. 4.1: ``t = p / 1 843 200 s``), in microseconds, or joint angles
+through a calibration (eq. 3.5, ``p = m alpha + b``).
+
+Three kinds:
+- :class:`DrivableBoard`: the thesis' own controller, an ATmega8 (Crumb8-USB) or ATmega328P
+  (Arduino Uno / Nano) running ``firmware/servo.c``; its line protocol is in ``firmware/README.md``.
+- :class:`Maestro`: a Pololu Maestro, compact protocol (Set Target ``0x84`` and Get Position
+  ``0x90``, both in quarter-microseconds).
+- :class:`SimulatedServos`: in-process servos with the thesis' behaviour (dead band, settling,
+  jitter; :class:`drivable.sim.servo.LiveServo`), for tests and the simulated robot.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..calibration import PWM_CLOCK_HZ
+from ..errors import InputError
+from ..sim.servo import ROLL_SERVO, TILT_SERVO, LiveServo, ServoModel
+
+KINDS = ("drivable", "maestro")
+TICKS_PER_US = PWM_CLOCK_HZ / 1e6  # 1.8432
+
+
+class ServoError(InputError):
+    """The servo controller failed or answered out of protocol: one line naming the port."""
+
+
+def _open_serial(path: str, baudrate: int, timeout: float):
+    try:
+        import serial
+    except ImportError:
+        raise InputError(path, "devices need pyserial: pip install 'drivable[devices]'") from None
+    try:
+        return serial.Serial(path, baudrate=baudrate, timeout=timeout)
+    except (OSError, ValueError) as exc:
+        raise ServoError(path, f"cannot open the servo controller's port ({exc})") from None
+
+
+class ServoController:
+    """Channels of pulse widths. Subclasses send :meth:`set_ticks` and read :meth:`get_ticks`."""
+
+    name = "servos"
+    channels = 2
+
+    def set_ticks(self, channel: int, ticks: int) -> None:
+        raise NotImplementedError
+
+    def get_ticks(self, channel: int) -> int:
+        raise NotImplementedError
+
+    def set_us(self, channel: int, us: float) -> None:
+        """A pulse of ``us`` microseconds (rounded to the nearest tick)."""
+        self.set_ticks(channel, round(us * TICKS_PER_US))
+
+    def get_us(self, channel: int) -> float:
+        return self.get_ticks(channel) / TICKS_PER_US
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _check_channel(self, channel: int) -> None:
+        if not 0 <= channel < self.channels:
+            raise ServoError(self.name, f"no channel {channel} (0-{self.channels - 1})")
+
+
+def frame(body: str) -> bytes:
+    """A line of the board's protocol: ``BODY*HH\\n``, HH the byte sum of BODY mod 256 in
+    upper-case hex."""
+    return f"{body}*{sum(body.encode()) & 0xFF:02X}\n".encode()
+
+
+BOARD_ERRORS = {
+    "1": "a checksum it did not accept",
+    "2": "an unknown command",
+    "3": "bad arguments",
+    "4": "a value outside its limits",
+    "5": "a line too long",
+}
+
+
+class DrivableBoard(ServoController):
+    """The thesis' controller running ``firmware/servo.c`` (115200 8N1), on a pyserial port or
+    anything with ``write`` and ``readline``."""
+
+    def __init__(self, port, *, name: str | None = None):
+        self.port = port
+        self.name = name or str(getattr(port, "port", "servo board"))
+        self.firmware = ""
+
+    @classmethod
+    def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> DrivableBoard:
+        board = cls(_open_serial(path, baudrate, timeout), name=path)
+        try:
+            board.start()
+        except BaseException:
+            board.close()
+            raise
+        return board
+
+    def start(self) -> str:
+        """Flush what a reset left on the line, then ``V``: the firmware's name, checked."""
+        try:  # a newline ends a half line a previous program left in the board
+            self.port.write(b"\n")
+            time.sleep(0.05)
+            if hasattr(self.port, "reset_input_buffer"):
+                self.port.reset_input_buffer()  # with the error that half line got
+        except (OSError, ValueError) as exc:
+            raise ServoError(self.name, f"the servo controller's port failed ({exc})") from None
+        self.firmware = self._request("V", "V")
+        if "drivable-servo" not in self.firmware:
+            raise ServoError(self.name, f"not the drivable servo firmware ({self.firmware!r})")
+        return self.firmware
+
+    def close(self) -> None:
+        self.port.close()
+
+    def _request(self, body: str, tag: str) -> str:
+        try:
+            self.port.write(frame(body))
+            line = self.port.readline()
+        except (OSError, ValueError) as exc:
+            raise ServoError(self.name, f"the servo controller's port failed ({exc})") from None
+        if not line.endswith(b"\n"):
+            raise ServoError(self.name, "no answer from the servo controller in time")
+        text = line.rstrip(b"\r\n").decode("ascii", "replace")
+        reply, _, check = text.rpartition("*")
+        if not reply or frame(reply).rstrip(b"\n") != text.encode():
+            raise ServoError(self.name, f"a reply with a bad checksum ({text!r})")
+        if reply.startswith("E "):
+            why = BOARD_ERRORS.get(reply[2:], f"error {reply[2:]}")
+            raise ServoError(self.name, f"the controller refused {body!r}: {why}")
+        if reply.split(" ")[0] != tag:
+            raise ServoError(self.name, f"{reply!r} in answer to {body!r}")
+        return reply
+
+    def _numbers(self, body: str, tag: str, count: int) -> list[int]:
+        parts = self._request(body, tag).split(" ")[1:]
+        try:
+            values = [int(v) for v in parts]
+        except ValueError:
+            values = []
+        if len(values) != count:
+            raise ServoError(self.name, f"a reply to {body!r} without {count} numbers")
+        return values
+
+    def set_ticks(self, channel: int, ticks: int) -> None:
+        self._check_channel(channel)
+        self._numbers(f"S {channel} {int(ticks)}", "S", 2)
+
+    def get_ticks(self, channel: int) -> int:
+        self._check_channel(channel)
+        return self._numbers(f"G {channel}", "G", 2)[1]
+
+    def limits(self, channel: int) -> tuple[int, int]:
+        self._check_channel(channel)
+        lo, hi = self._numbers(f"L {channel}", "L", 3)[1:]
+        return lo, hi
+
+    def set_limits(self, channel: int, lo: int, hi: int) -> None:
+        self._check_channel(channel)
+        self._numbers(f"L {channel} {int(lo)} {int(hi)}", "L", 3)
+
+
+class Maestro(ServoController):
+    """A Pololu Maestro, compact protocol: Set Target ``0x84, channel, low 7 bits, high 7 bits``
+    of the pulse in quarter-microseconds; Get Position ``0x90, channel`` answers two bytes,
+    low first. A tick (0.543 us) is not a whole number of quarter-microseconds: a command is
+    rounded to the nearest quarter, and read back as the nearest tick."""
+
+    def __init__(self, port, *, channels: int = 6, name: str | None = None):
+        self.port = port
+        self.channels = channels
+        self.name = name or str(getattr(port, "port", "Maestro"))
+
+    @classmethod
+    def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0, channels: int = 6):
+        maestro = cls(_open_serial(path, baudrate, timeout), channels=channels, name=path)
+        try:
+            maestro.errors()  # Set Target has no answer: make sure a Maestro listens
+        except BaseException:
+            maestro.close()
+            raise
+        return maestro
+
+    def errors(self) -> int:
+        """Get Errors (``0xA1``): the Maestro's error bits, which the read clears."""
+        self._write(bytes([0xA1]))
+        reply = self._read2(
+            "no Maestro answers Get Errors (not a Maestro, or not in USB dual port / UART mode?)"
+        )
+        return reply[0] | reply[1] << 8
+
+    def _read2(self, silent: str) -> bytes:
+        try:
+            reply = self.port.read(2)
+        except (OSError, ValueError) as exc:
+            raise ServoError(self.name, f"the Maestro's port failed ({exc})") from None
+        if len(reply) != 2:
+            raise ServoError(self.name, silent)
+        return reply
+
+    def close(self) -> None:
+        self.port.close()
+
+    @staticmethod
+    def quarter_us(ticks: int) -> int:
+        return round(ticks * 4.0 / TICKS_PER_US)
+
+    def set_ticks(self, channel: int, ticks: int) -> None:
+        self._check_channel(channel)
+        q = self.quarter_us(ticks)
+        if not 0 <= q < 1 << 14:
+            raise ServoError(self.name, f"{ticks} ticks is beyond the Maestro's range")
+        self._write(bytes([0x84, channel, q & 0x7F, (q >> 7) & 0x7F]))
+
+    def get_ticks(self, channel: int) -> int:
+        self._check_channel(channel)
+        self._write(bytes([0x90, channel]))
+        reply = self._read2("no position from the Maestro in time")
+        return round((reply[0] | reply[1] << 8) / 4.0 * TICKS_PER_US)
+
+    def _write(self, data: bytes) -> None:
+        try:
+            self.port.write(data)
+        except (OSError, ValueError) as exc:
+            raise ServoError(self.name, f"the Maestro's port failed ({exc})") from None
+
+
+class SimulatedServos(ServoController):
+    """Servos in this process with the thesis' behaviour: each channel a
+    :class:`~drivable.sim.servo.LiveServo` (roll, then tilt by default). ``clock`` gives the
+    time (``time.monotonic``); :meth:`angles_deg` the real angles now."""
+
+    def __init__(
+        self,
+        models: tuple[ServoModel, ...] = (ROLL_SERVO, TILT_SERVO),
+        *,
+        seed: int = 0,
+        clock=time.monotonic,
+        start_deg: tuple[float, ...] | None = None,
+        name: str = "simulated servos",
+    ):
+        rng = np.random.default_rng(seed)
+        start = start_deg or (0.0,) * len(models)
+        self.models = models
+        self.servos = [LiveServo(m, rng, int(m.ticks(a))) for m, a in zip(models, start)]
+        self.channels = len(models)
+        self.clock = clock
+        self.name = name
+        self.commands = [int(m.ticks(a)) for m, a in zip(models, start)]
+
+    def set_ticks(self, channel: int, ticks: int) -> None:
+        self._check_channel(channel)
+        m = self.models[channel]
+        if not m.pwm_min <= ticks <= m.pwm_max:
+            raise ServoError(self.name, f"{ticks} ticks is outside {m.pwm_min}-{m.pwm_max}")
+        self.command(channel, ticks)
+
+    def command(self, channel: int, ticks: int) -> float:
+        """Move a channel without the range check (a board's own limits apply); returns when
+        it will stand (the clock's seconds)."""
+        self.commands[channel] = int(ticks)
+        return self.servos[channel].command(int(ticks), self.clock())
+
+    def get_ticks(self, channel: int) -> int:
+        self._check_channel(channel)
+        return self.commands[channel]
+
+    def angles_deg(self, t: float | None = None) -> np.ndarray:
+        now = self.clock() if t is None else t
+        return np.array([s.angle_at(now) for s in self.servos])
+
+
+class ServoJoint:
+    """One joint of the mount on one channel: an angle (deg) through the joint's line
+    ``p = m alpha + b`` (eq. 3.5, from a ``calib.json`` or a servo model), its dead band, and
+    the servo's timing for the wait until it stands."""
+
+    def __init__(self, controller: ServoController, channel: int, model: ServoModel):
+        self.controller = controller
+        self.channel = channel
+        self.model = model
+
+    @classmethod
+    def calibrated(cls, controller, channel: int, calibration: dict, timing: ServoModel):
+        """The line and the dead band from ``drivable calibrate``'s JSON; the speed from
+        ``timing``."""
+        band = calibration.get("deadband_ticks")
+        model = timing.model_copy(
+            update={
+                "ticks_per_degree": float(calibration["ticks_per_degree"]),
+                "offset_ticks": float(calibration["offset_ticks"]),
+                "deadband_ticks": float(band) if band else timing.deadband_ticks,
+            }
+        )
+        return cls(controller, channel, model)
+
+    def ticks(self, angle_deg: float) -> int:
+        return int(self.model.ticks(angle_deg))
+
+    def angle_deg(self, ticks: int) -> float:
+        return float(self.model.angle_deg(ticks))
+
+
+def open_controller(spec: str, *, baudrate: int = 115200, timeout: float = 1.0):
+    """``PORT`` or ``PORT:KIND`` (``drivable``, the default, or ``maestro``)."""
+    path, kind = spec, "drivable"
+    head, sep, tail = spec.rpartition(":")
+    if sep and tail in KINDS:
+        path, kind = head, tail
+    elif sep and tail and "/" not in tail and not tail.isdigit():
+        raise InputError(spec, f"unknown servo controller kind {tail!r} ({', '.join(KINDS)})")
+    if kind == "maestro":
+        return Maestro.open(path, baudrate=baudrate, timeout=timeout)
+    return DrivableBoard.open(path, baudrate=baudrate, timeout=timeout)

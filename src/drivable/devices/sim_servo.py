@@ -1,0 +1,64 @@
+"""The thesis' servo board simulated on a pseudo-terminal: the protocol of
+``firmware/servo.c`` (``firmware/README.md``) in front of :class:`SimulatedServos`, so that
+``drivable scan --servo PORT`` drives simulated servos as it drives the real board."""
+
+from __future__ import annotations
+
+from ._pty import PtyPeer
+from .servo import SimulatedServos, frame
+
+HARD_MIN, HARD_MAX = 1843, 4608  # 1.0-2.5 ms, as the firmware allows
+
+
+class SimulatedBoard(PtyPeer):
+    """Serves the board's protocol for ``servos`` (channel 0 roll, 1 tilt) until
+    :meth:`close`; the firmware's limits 3475-4375 ticks."""
+
+    def __init__(self, servos: SimulatedServos, *, mcu: str = "atmega8"):
+        self.servos = servos
+        self.mcu = mcu
+        self.limits = [[3475, 4375] for _ in range(servos.channels)]
+        self.pulse = [0] * servos.channels  # 0: no pulse sent yet
+        super().__init__()
+        self.start_serving()
+
+    def _reply(self, body: str) -> None:
+        self._write(frame(body))
+
+    def _answer(self, line: bytes) -> None:
+        if not line:
+            return
+        if len(line) > 31:
+            return self._reply("E 5")
+        text = line.decode("ascii", "replace")
+        body, star, _ = text.rpartition("*")
+        if not star or frame(body).rstrip(b"\n") != line:
+            return self._reply("E 1")
+        cmd, args = body[:1], body[1:].split()
+        if body[1:2] not in ("", " ") or not all(a.isdigit() for a in args):
+            return self._reply("E 3")
+        v = [int(a) for a in args]
+        if cmd == "V" and not v:
+            return self._reply(f"V 1 drivable-servo {self.mcu}")
+        if cmd not in "SGL" or not cmd:
+            return self._reply("E 2")
+        if not v or v[0] >= self.servos.channels:
+            return self._reply("E 3")
+        c = v[0]
+        lo, hi = self.limits[c]
+        if cmd == "S" and len(v) == 2:
+            if not lo <= v[1] <= hi:
+                return self._reply("E 4")
+            self.pulse[c] = v[1]
+            self.servos.command(c, v[1])
+            return self._reply(f"S {c} {v[1]}")
+        if cmd == "G" and len(v) == 1:
+            return self._reply(f"G {c} {self.pulse[c]}")
+        if cmd == "L" and len(v) in (1, 3):
+            if len(v) == 3:
+                now = self.pulse[c]
+                if not HARD_MIN <= v[1] <= v[2] <= HARD_MAX or (now and not v[1] <= now <= v[2]):
+                    return self._reply("E 4")
+                self.limits[c] = [v[1], v[2]]
+            return self._reply(f"L {c} {self.limits[c][0]} {self.limits[c][1]}")
+        return self._reply("E 3")
