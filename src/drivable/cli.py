@@ -990,6 +990,65 @@ def calibrate_repeatability(
 # ----------------------------------------------------------------------------- map
 
 
+@app.command(name="run")
+def run_command(
+    simulate: str = typer.Option(
+        ..., help="Run the robot against the simulated sensor head in this scene."
+    ),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder: the map and the sweeps."),
+    sweeps: int = typer.Option(None, min=1, help="Stop after this many sweeps (default: Ctrl-C)."),
+    plan: Plan = typer.Option("nod", help="Scan plan of each directed scan."),
+    scans: int = typer.Option(None, min=2, max=10000, help="Scans a sweep (the plan's own)."),
+    method: Method = typer.Option(DEFAULT_METHOD, help="Classifier for each sweep."),
+    resolution: float = typer.Option(
+        0.1, callback=_number("--resolution", 0.005, 100), help="Map cell size, metres."
+    ),
+    laser_turn: float = typer.Option(
+        0.1,
+        callback=_number("--laser-turn", 0, 1, lo_open=True),
+        help="The simulated laser's turn, s (the URG-04LX: 0.1).",
+    ),  # fmt: skip
+    seed: int = typer.Option(0, min=0, help="Seed of the scene and the sensor noise."),
+):
+    """The robot live (thesis appendix A.1): the laser-scanner module takes directed scans,
+    obstacle detection classifies each sweep, the map module fuses them, the outputs module
+    writes the map; a dispatcher routes every message. A line per sweep: time per stage and
+    the map. Ctrl-C (or SIGTERM) stops within a second, the map written first.
+
+    Example: drivable run --simulate stepfield --sweeps 3 --out run
+    """
+    from .io._atomic import check_output_dir
+    from .runtime import simulated_robot
+    from .sim import SCENES
+
+    with _user_errors():
+        if simulate not in SCENES:
+            raise InputError(simulate, f"unknown scene (known: {', '.join(SCENES)})")
+        _need_pyserial("drivable run --simulate")
+        check_output_dir(out, "run")
+        robot = simulated_robot(
+            simulate,
+            out,
+            plan=plan.value,
+            scans=scans,
+            method=method.value,
+            resolution=resolution,
+            sweeps=sweeps,
+            seed=seed,
+            laser_turn=laser_turn,
+            progress=lambda line: err_console.print(escape(line)),
+        )
+    try:
+        done = robot.run(sweeps)
+    except KeyboardInterrupt:
+        done = robot.map.sweeps
+    for failure in robot.dispatcher.failures:
+        err_console.print(f"[bold red]module failed:[/] {escape(failure)}")
+    console.print(f"{done} sweeps mapped -> {escape(str(out))}")
+    if robot.dispatcher.failures:
+        raise typer.Exit(1)
+
+
 @app.command(name="map")
 def map_command(
     sweeps: list[Path] = typer.Argument(

@@ -1,0 +1,88 @@
+"""The runtime's messages (thesis appendix A.1): typed dataclasses a module publishes and the
+dispatcher routes. ``REQUEST`` messages are never dropped; sensor data keeps the newest."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Message:
+    REQUEST = False  # requests wait in a queue of their own, never dropped
+
+
+@dataclass(frozen=True)
+class DirectedScanRequest(Message):
+    """``GetLaserscanDirectedM``: a list of joint-angle tuples (deg, chain order); one scan
+    for each comes back."""
+
+    REQUEST = True
+    angles_deg: np.ndarray
+    request_id: int = 0
+
+
+@dataclass(frozen=True)
+class DirectedScanResult(Message):
+    """``LaserscanDirectedM``: the angle tuples and their scans, as one sweep."""
+
+    request_id: int
+    sweep: object  # drivable.sweep.Sweep
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class LaserScan(Message):
+    ranges: np.ndarray
+    angle_min: float
+    angle_increment: float
+    stamp: float
+
+
+@dataclass(frozen=True)
+class JointState(Message):
+    positions_rad: np.ndarray
+    stamp: float
+
+
+@dataclass(frozen=True)
+class Pose(Message):
+    """The robot in the odometry frame: x, y (m), yaw (rad)."""
+
+    x: float
+    y: float
+    yaw: float
+    stamp: float = 0.0
+
+
+@dataclass(frozen=True)
+class LabelledCloud(Message):
+    """One classified sweep: the pipeline's result, its pose, and the time per stage."""
+
+    request_id: int
+    result: object  # drivable.pipeline.Result
+    pose: tuple[float, float, float]
+    timings: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class OccupancyGrid(Message):
+    """The fused map: labels (drivable / obstacle / unknown), its origin and cell size."""
+
+    labels: np.ndarray
+    origin: tuple[float, float]
+    resolution: float
+    sweeps: int
+
+
+@dataclass(frozen=True)
+class SaveMap(Message):
+    """Write the map's files now (the outputs module answers with :class:`MapSaved`)."""
+
+    REQUEST = True
+
+
+@dataclass(frozen=True)
+class MapSaved(Message):
+    path: str

@@ -1,0 +1,250 @@
+"""The runtime (thesis appendix A.1): the dispatcher and its queues with fake modules, the map
+module's rolling window on hand-built grids, and `drivable run --simulate` against
+`drivable map` of the same sweeps."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from drivable.grid import GridSpec
+from drivable.labels import Label
+from drivable.runtime import Dispatcher, Inbox, Module
+from drivable.runtime.messages import LabelledCloud, Message, OccupancyGrid
+from drivable.runtime.modules import MapModule
+
+
+@dataclass(frozen=True)
+class Reading(Message):
+    value: int
+
+
+@dataclass(frozen=True)
+class Order(Message):
+    REQUEST = True
+    value: int
+
+
+def test_inbox_keeps_the_newest_data_counts_drops_and_never_drops_requests():
+    box = Inbox(maxlen=3)
+    for i in range(10):
+        box.put(Reading(i))
+        box.put(Order(i))
+    assert box.dropped == 7
+    got = [box.get(0.0) for _ in range(13)]
+    assert [m.value for m in got[:10]] == list(range(10))  # requests first, all, in order
+    assert all(isinstance(m, Order) for m in got[:10])
+    assert [m.value for m in got[10:]] == [7, 8, 9]  # the newest data, in order
+    assert box.get(0.0) is None
+
+
+class Recorder(Module):
+    subscriptions = (Reading, Order)
+    queue_size = 1000
+
+    def __init__(self, name="recorder"):
+        super().__init__(name)
+        self.seen = []
+
+    def handle(self, message):
+        self.seen.append(message)
+
+
+class Echo(Module):
+    """Answers each Order with a Reading of the same value; must not hear itself."""
+
+    subscriptions = (Order, Reading)
+
+    def __init__(self):
+        super().__init__("echo")
+        self.heard_readings = 0
+
+    def handle(self, message):
+        if isinstance(message, Reading):
+            self.heard_readings += 1
+        else:
+            self.publish(Reading(message.value))
+
+
+def _wait(cond, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.005)
+
+
+def test_dispatcher_routes_by_type_in_order_and_not_back_to_the_sender():
+    d = Dispatcher()
+    rec, echo = d.add(Recorder()), d.add(Echo())
+    d.start()
+    try:
+        for i in range(50):
+            d.publish(Order(i))
+        _wait(lambda: len([m for m in rec.seen if isinstance(m, Reading)]) == 50)
+        assert [m.value for m in rec.seen if isinstance(m, Order)] == list(range(50))
+        assert [m.value for m in rec.seen if isinstance(m, Reading)] == list(range(50))
+        assert echo.heard_readings == 0
+    finally:
+        assert d.stop(1.0)
+
+
+class Crashy(Module):
+    subscriptions = (Order,)
+
+    def __init__(self, fail_times):
+        super().__init__("crashy")
+        self.fail_times, self.starts, self.handled = fail_times, 0, []
+
+    def on_start(self):
+        self.starts += 1
+
+    def handle(self, message):
+        if len(self.handled) < self.fail_times and message.value < 0:
+            self.handled.append(None)
+            raise RuntimeError("bad order")
+        self.handled.append(message.value)
+
+
+def test_a_crashing_module_is_restarted_and_the_others_go_on():
+    d = Dispatcher(max_restarts=3)
+    crashy, rec = d.add(Crashy(fail_times=2)), d.add(Recorder())
+    d.start()
+    try:
+        d.publish(Order(-1))
+        d.publish(Order(-1))
+        d.publish(Order(5))
+        _wait(lambda: 5 in crashy.handled)
+        assert crashy.starts == 3 and crashy.restarts == 2 and "bad order" in crashy.error
+        assert not d.failures
+        assert [m.value for m in rec.seen] == [-1, -1, 5]
+    finally:
+        assert d.stop(1.0)
+
+
+def test_a_module_failing_again_and_again_is_stopped_with_a_clear_message():
+    d = Dispatcher(max_restarts=2)
+    d.add(Crashy(fail_times=99))
+    rec = d.add(Recorder())
+    d.start()
+    try:
+        for _ in range(5):
+            d.publish(Order(-1))
+        _wait(lambda: d.failures)
+        assert d.failures == ["crashy stopped after 3 failures: bad order"]
+        d.publish(Order(7))
+        _wait(lambda: rec.seen and rec.seen[-1].value == 7)  # the dispatcher lives on
+    finally:
+        assert d.stop(1.0)
+
+
+class Busy(Module):
+    """Floods the bus from its tick and burns time in each message."""
+
+    subscriptions = (Reading,)
+    tick_s = 0.0
+
+    def __init__(self, k):
+        super().__init__(f"busy{k}")
+        self.stopped = threading.Event()
+
+    def tick(self):
+        for i in range(100):
+            self.publish(Reading(i))
+
+    def handle(self, message):
+        t = time.perf_counter()
+        while time.perf_counter() - t < 0.002:
+            pass
+
+    def on_stop(self):
+        self.stopped.set()
+
+
+def test_shutdown_under_load_within_a_second():
+    d = Dispatcher()
+    busy = [d.add(Busy(k)) for k in range(4)]
+    d.start()
+    time.sleep(0.5)
+    assert sum(b.inbox.dropped for b in busy) > 0  # bounded: the flood was dropped, counted
+    assert all(len(b.inbox) <= b.queue_size for b in busy)
+    t0 = time.monotonic()
+    assert d.stop(1.0)
+    assert time.monotonic() - t0 < 1.0
+    assert all(b.stopped.is_set() for b in busy)  # every on_stop ran (the map is saved there)
+
+
+def _cloud(pose, obstacle_xy_local=None, seen=1.0):
+    """A hand-built classified sweep: drivable cells within ``seen`` metres of the robot
+    (square), unknown beyond, one obstacle cell at ``obstacle_xy_local`` (robot frame)."""
+    spec = GridSpec((-1.0, -1.0), 0.1, (20, 20))
+    cx = spec.origin[0] + 0.1 * (np.arange(20) + 0.5)
+    near = np.abs(cx) < seen
+    labels = np.full(spec.shape, Label.UNKNOWN, np.uint8)
+    labels[np.ix_(near, near)] = Label.DRIVABLE
+    if obstacle_xy_local is not None:
+        col, row = (np.floor((np.array(obstacle_xy_local) + 1.0) / 0.1)).astype(int)
+        labels[row, col] = Label.OBSTACLE
+    result = SimpleNamespace(
+        grid=SimpleNamespace(labels=labels, spec=spec),
+        config=SimpleNamespace(grid=SimpleNamespace(max_range=1.0)),
+    )
+    return LabelledCloud(0, result, pose)
+
+
+def _label_at(grid: OccupancyGrid, x: float, y: float) -> int:
+    col = int(np.floor((x - grid.origin[0]) / grid.resolution))
+    row = int(np.floor((y - grid.origin[1]) / grid.resolution))
+    assert 0 <= row < grid.labels.shape[0] and 0 <= col < grid.labels.shape[1]
+    return int(grid.labels[row, col])
+
+
+def test_map_module_rolls_with_the_robot_and_keeps_what_it_saw():
+    m = MapModule(resolution=0.1, reach=1.5)
+    out = []
+    m.publish = out.append
+    m.handle(_cloud((0.0, 0.0, 0.0), (0.55, 0.25)))
+    first: OccupancyGrid = out[-1]
+    assert first.origin == pytest.approx((-1.5, -1.5)) and first.labels.shape == (30, 30)
+    assert _label_at(first, 0.55, 0.25) == Label.OBSTACLE
+    # 1 m on (beyond half the reach from the centre): the window moves by 10 whole cells
+    m.handle(_cloud((1.0, 0.0, 0.0), seen=0.3))
+    moved = out[-1]
+    assert moved.origin == pytest.approx((-0.5, -1.5)) and moved.labels.shape == (30, 30)
+    assert _label_at(moved, 0.55, 0.25) == Label.OBSTACLE  # kept at its world place
+    assert _label_at(moved, 1.0, 0.0) == Label.DRIVABLE
+    assert _label_at(moved, 2.3, 1.2) == Label.UNKNOWN  # rolled in, never seen
+
+
+pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
+
+
+def test_drivable_run_simulate_ends_with_the_map_drivable_map_makes(tmp_path):
+    run = subprocess.run(
+        [sys.executable, "-m", "drivable", "run", "--simulate", "stepfield", "--sweeps", "3",
+         "--laser-turn", "0.005", "--out", str(tmp_path / "run")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "3 sweeps mapped" in run.stdout
+    assert run.stderr.count("map: ") == 3  # a progress line per sweep
+    sweeps = sorted(str(p) for p in (tmp_path / "run").glob("sweep_*.npz"))
+    assert len(sweeps) == 3
+    offline = subprocess.run(
+        [sys.executable, "-m", "drivable", "map", *sweeps, "--poses",
+         str(tmp_path / "run" / "poses.txt"), "--out", str(tmp_path / "offline")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert offline.returncode == 0, offline.stderr
+    live = np.load(tmp_path / "run" / "grid.npz")
+    ref = np.load(tmp_path / "offline" / "grid.npz")
+    assert np.array_equal(live["labels"], ref["labels"])
+    assert np.array_equal(live["logodds"], ref["logodds"])
+    assert np.array_equal(live["origin"], ref["origin"])
+    assert (live["labels"] == Label.OBSTACLE).sum() > 50  # the stepfield's posts are there
