@@ -993,8 +993,20 @@ def calibrate_repeatability(
 @app.command(name="run")
 def run_command(
     simulate: str = typer.Option(
-        ..., help="Run the robot against the simulated sensor head in this scene."
+        None, help="Run the robot against the simulated sensor head in this scene."
     ),
+    ros2_in: bool = typer.Option(
+        False,
+        "--ros2-in",
+        help="Take the sweeps from a ROS 2 robot's own rt/scan and rt/joint_states (roll, "
+        "tilt) instead of driving the devices (pip install 'drivable[ros2]').",
+    ),
+    dds: bool = typer.Option(
+        False,
+        help="Publish on ROS 2's topics over DDS: rt/drivable/points, rt/drivable/obstacles, "
+        "rt/drivable/ground, rt/map, rt/tf (ROS_DOMAIN_ID; CYCLONEDDS_URI).",
+    ),
+    sensor_height: float = _laser_height_option(),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder: the map and the sweeps."),
     sweeps: int = typer.Option(None, min=1, help="Stop after this many sweeps (default: Ctrl-C)."),
     plan: Plan = typer.Option("nod", help="Scan plan of each directed scan."),
@@ -1017,27 +1029,47 @@ def run_command(
 
     Example: drivable run --simulate stepfield --sweeps 3 --out run
     """
+    from .geometry import roll_tilt_mount
     from .io._atomic import check_output_dir
     from .runtime import simulated_robot
+    from .runtime.robot import ros2_robot
     from .sim import SCENES
 
+    def progress(line):
+        err_console.print(escape(line))
+
     with _user_errors():
-        if simulate not in SCENES:
-            raise InputError(simulate, f"unknown scene (known: {', '.join(SCENES)})")
-        _need_pyserial("drivable run --simulate")
+        if (simulate is None) == (not ros2_in):
+            raise InputError("drivable run", "give --simulate SCENE or --ros2-in (one of them)")
         check_output_dir(out, "run")
-        robot = simulated_robot(
-            simulate,
-            out,
-            plan=plan.value,
-            scans=scans,
-            method=method.value,
-            resolution=resolution,
-            sweeps=sweeps,
-            seed=seed,
-            laser_turn=laser_turn,
-            progress=lambda line: err_console.print(escape(line)),
-        )
+        if ros2_in:
+            robot = ros2_robot(
+                out,
+                mount=roll_tilt_mount(sensor_height=sensor_height),
+                method=method.value,
+                resolution=resolution,
+                sweeps=sweeps,
+                progress=progress,
+                dds=dds,
+            )
+        else:
+            if simulate not in SCENES:
+                raise InputError(simulate, f"unknown scene (known: {', '.join(SCENES)})")
+            _need_pyserial("drivable run --simulate")
+            robot = simulated_robot(
+                simulate,
+                out,
+                plan=plan.value,
+                scans=scans,
+                method=method.value,
+                resolution=resolution,
+                sweeps=sweeps,
+                seed=seed,
+                sensor_height=sensor_height,
+                laser_turn=laser_turn,
+                progress=progress,
+                dds=dds,
+            )
     try:
         done = robot.run(sweeps)
     except KeyboardInterrupt:

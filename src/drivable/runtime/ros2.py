@@ -1,0 +1,186 @@
+"""ROS 2 on the wire, with no ROS installation: the runtime's messages as ROS 2's own DDS
+topics and types through Cyclone DDS (``pip install 'drivable[ros2]'``; the DDS of
+``rmw_cyclonedds_cpp``).
+
+ROS 2 names a topic ``/x`` on DDS ``rt/x`` and a type ``pkg/msg/T`` ``pkg::msg::dds_::T_``;
+the fields are the ``.msg`` files' in order. A cloud's ``uint8[]`` is serialised as one block
+of bytes (a Python list of 2 million ints would take 60 ms), see :func:`write_cloud`. The
+domain is ``ROS_DOMAIN_ID`` (default 0); Cyclone reads its own configuration from
+``CYCLONEDDS_URI``, as ROS 2 users set it.
+
+Published (REP 105 frames): ``rt/drivable/points`` (PointCloud2: x y z float32 and a uint8
+``label``), ``rt/drivable/obstacles`` and ``rt/drivable/ground`` (x y z: nav2's
+``obstacle_layer`` marks with the one and clears with the other), ``rt/map`` (OccupancyGrid,
+reliable and transient local as nav2's ``map_server``: 0 free, 100 occupied, -1 unknown) and
+``rt/tf`` (``odom`` -> ``base_link``). Subscribed, where the robot drives its own laser:
+``rt/scan`` (LaserScan) and ``rt/joint_states`` (JointState).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..labels import Label
+
+POINT_STEP = 13  # x, y, z float32 + label uint8
+
+
+def _need_cyclonedds():
+    try:
+        import cyclonedds.idl  # noqa: F401
+    except ImportError:
+        raise InputError(
+            "--dds", "ROS 2 over DDS needs cyclonedds: pip install 'drivable[ros2]'"
+        ) from None
+
+
+def ros_types():
+    """The module of ROS 2 message types as Cyclone DDS structs (imported on first use)."""
+    _need_cyclonedds()
+    from . import _ros2_types
+
+    return _ros2_types
+
+
+# ----------------------------------------------------------------------------- conversions
+
+FLOAT32, UINT8 = 7, 2  # sensor_msgs/PointField datatypes
+
+
+def ros_time(seconds: float):
+    T = ros_types()
+    sec = math.floor(seconds)
+    return T.Time(int(sec), int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+
+
+def cloud_message(points: np.ndarray, labels: np.ndarray | None, frame: str, stamp: float):
+    """A PointCloud2 of ``points [N, 3]`` (x y z float32) and, where given, a uint8 ``label``
+    field (point_step 13), its data one block of bytes (write it with :func:`write_cloud`)."""
+    T = ros_types()
+    n = len(points)
+    fields = [T.PointField(c, 4 * k, FLOAT32, 1) for k, c in enumerate("xyz")]
+    if labels is None:
+        step, data = 12, np.ascontiguousarray(points, np.float32).tobytes()
+    else:
+        step = POINT_STEP
+        rec = np.empty(n, np.dtype([("xyz", "<f4", 3), ("label", "u1")]))
+        rec["xyz"], rec["label"] = points, labels
+        data = rec.tobytes()
+        fields.append(T.PointField("label", 12, UINT8, 1))
+    return T.PointCloud2Bytes(
+        T.Header(ros_time(stamp), frame), 1, n, fields, False, step, step * n, data, True
+    )
+
+
+def write_cloud(writer, cloud) -> None:
+    """Write a :func:`cloud_message` on a PointCloud2 topic: its CDR bytes in one block, as
+    Cyclone's own ``write`` does after serialising (padded to 4 bytes)."""
+    from cyclonedds._clayer import ddspy_write
+
+    ser = cloud.serialize(use_version_2=writer._use_version_2)
+    ser = ser.ljust((len(ser) + 3) & ~3, b"\0")
+    if ddspy_write(writer._ref, ser) < 0:
+        raise InputError("rt/drivable/points", "DDS refused the cloud")
+
+
+def grid_message(labels: np.ndarray, origin, resolution: float, frame: str, stamp: float):
+    """An OccupancyGrid with nav2's values: 0 drivable, 100 obstacle, -1 unknown; row-major
+    from the cell at ``origin`` (rows along y, as the grid's)."""
+    T = ros_types()
+    values = np.full(labels.shape, -1, np.int8)
+    values[labels == Label.DRIVABLE] = 0
+    values[labels == Label.OBSTACLE] = 100
+    h, w = labels.shape
+    pose = T.Pose(T.Point(float(origin[0]), float(origin[1]), 0.0), T.Quaternion(0, 0, 0, 1.0))
+    info = T.MapMetaData(ros_time(stamp), float(resolution), w, h, pose)
+    return T.OccupancyGrid(T.Header(ros_time(stamp), frame), info, values.reshape(-1).tolist())
+
+
+def tf_message(pose, stamp: float, parent: str = "odom", child: str = "base_link"):
+    T = ros_types()
+    x, y, yaw = pose
+    q = T.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    tr = T.Transform(T.Vector3(float(x), float(y), 0.0), q)
+    return T.TFMessage([T.TransformStamped(T.Header(ros_time(stamp), parent), child, tr)])
+
+
+def seconds_of(header) -> float:
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+# ----------------------------------------------------------------------------- the link
+
+
+@dataclass(frozen=True)
+class Ros2Topics:
+    """Topic names (without ``rt/``), for remapping."""
+
+    points: str = "drivable/points"
+    obstacles: str = "drivable/obstacles"
+    ground: str = "drivable/ground"
+    map: str = "map"
+    tf: str = "tf"
+    scan: str = "scan"
+    joint_states: str = "joint_states"
+
+
+class Ros2Link:
+    """One DDS participant in ``ROS_DOMAIN_ID``'s domain with the writers and readers of
+    :class:`Ros2Topics`; QoS as ROS 2 sets them (the map reliable and transient local, depth 1;
+    the rest reliable, volatile)."""
+
+    def __init__(self, topics: Ros2Topics = Ros2Topics(), *, subscribe: bool = False):
+        _need_cyclonedds()
+        from cyclonedds.core import Policy, Qos
+        from cyclonedds.domain import DomainParticipant
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.sub import DataReader
+        from cyclonedds.topic import Topic
+        from cyclonedds.util import duration
+
+        T = ros_types()
+        domain = os.environ.get("ROS_DOMAIN_ID", "0").strip() or "0"
+        if not domain.isdigit() or int(domain) > 232:
+            raise InputError("ROS_DOMAIN_ID", f"{domain!r} is not a domain id (0-232)")
+        try:
+            self.participant = DomainParticipant(int(domain))
+        except Exception as exc:  # a bad CYCLONEDDS_URI, no usable interface
+            raise InputError("CYCLONEDDS_URI", f"DDS did not start ({exc})") from None
+        reliable = Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100))
+        stream = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10))
+        latched = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
+
+        def writer(name, kind, qos=stream):
+            return DataWriter(self.participant, Topic(self.participant, f"rt/{name}", kind), qos)
+
+        self.points = writer(topics.points, T.PointCloud2)
+        self.obstacles = writer(topics.obstacles, T.PointCloud2)
+        self.ground = writer(topics.ground, T.PointCloud2)
+        self.map = writer(topics.map, T.OccupancyGrid, latched)
+        self.tf = writer(topics.tf, T.TFMessage, Qos(reliable, Policy.History.KeepLast(100)))
+        self.scan = self.joint_states = None
+        if subscribe:
+            deep = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
+            self.scan = DataReader(
+                self.participant, Topic(self.participant, f"rt/{topics.scan}", T.LaserScan), deep
+            )
+            self.joint_states = DataReader(
+                self.participant,
+                Topic(self.participant, f"rt/{topics.joint_states}", T.JointState),
+                deep,
+            )
+
+    def flush(self, timeout: float) -> None:
+        """Until the subscribers have what was written (reliable), at most ``timeout`` s."""
+        from cyclonedds.util import duration
+
+        for w in (self.points, self.obstacles, self.ground, self.map, self.tf):
+            # a writer with no reader has nothing to wait for
+            with contextlib.suppress(Exception):
+                w.wait_for_acks(duration(seconds=timeout))

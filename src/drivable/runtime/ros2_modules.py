@@ -1,0 +1,115 @@
+"""The runtime's ROS 2 modules: one publishes the labelled clouds, the map and the robot's
+pose on ROS 2's topics; the other turns a robot's own LaserScan and JointState topics into
+sweeps, the alternative to driving the devices ourselves."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..labels import Label
+from ..sweep import Sweep
+from .bus import Module
+from .messages import DirectedScanResult, LabelledCloud, OccupancyGrid
+from .ros2 import Ros2Link, cloud_message, grid_message, seconds_of, tf_message, write_cloud
+
+
+class Ros2PublisherModule(Module):
+    subscriptions = (LabelledCloud, OccupancyGrid)
+
+    def __init__(self, link: Ros2Link, *, map_frame: str = "odom"):
+        super().__init__("ros2 out")
+        self.link, self.map_frame = link, map_frame
+
+    def handle(self, message) -> None:
+        now = time.time()
+        if isinstance(message, OccupancyGrid):
+            self.link.map.write(
+                grid_message(
+                    message.labels, message.origin, message.resolution, self.map_frame, now
+                )
+            )
+            return
+        result = message.result
+        cloud = result.cloud
+        labels = result.point_labels[cloud.index]
+        pts = np.asarray(cloud.points, np.float32)
+        write_cloud(self.link.points, cloud_message(pts, labels, "base_link", now))
+        for writer, keep in (
+            (self.link.obstacles, Label.OBSTACLE),
+            (self.link.ground, Label.DRIVABLE),
+        ):
+            write_cloud(writer, cloud_message(pts[labels == keep], None, "base_link", now))
+        self.link.tf.write(tf_message(message.pose, now))
+
+
+class Ros2SweepSource(Module):
+    """Sweeps from ``rt/scan`` and ``rt/joint_states``: each scan takes the joint angles of the
+    latest joint state at or before its stamp (by the joints' names, else their order); a
+    sweep ends where the last joint turns back or after ``gap_s`` with no scan."""
+
+    tick_s = 0.01
+
+    def __init__(self, link: Ros2Link, mount, *, joint_names=("roll", "tilt"), gap_s=0.5):
+        super().__init__("ros2 in")
+        self.link, self.mount, self.joint_names, self.gap_s = link, mount, joint_names, gap_s
+        self.joints: list[tuple[float, np.ndarray]] = []  # (stamp, positions)
+        self.scans: list = []  # (stamp, ranges, joints)
+        self.meta = None
+        self.last_arrival = 0.0
+        self.count = 0
+
+    def tick(self) -> None:
+        for js in self.link.joint_states.take(N=4000):
+            self.joints.append((seconds_of(js.header), self._positions(js)))
+        for scan in self.link.scan.take(N=4000):
+            stamp = seconds_of(scan.header)
+            positions = self._joints_at(stamp)
+            if positions is None:
+                continue  # no joint state yet: the scan's pose is unknown
+            if self.scans and self._turned(positions):
+                self._emit()
+            self.meta = (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max)
+            self.scans.append((stamp, np.asarray(scan.ranges, np.float32), positions))
+            self.last_arrival = time.monotonic()
+        if self.scans and time.monotonic() - self.last_arrival > self.gap_s:
+            self._emit()
+
+    def _positions(self, js) -> np.ndarray:
+        names = list(js.name)
+        if all(n in names for n in self.joint_names):
+            return np.array([js.position[names.index(n)] for n in self.joint_names])
+        return np.asarray(js.position[: self.mount.n_joints], np.float64)
+
+    def _joints_at(self, stamp: float):
+        before = [p for t, p in self.joints if t <= stamp + 1e-9]
+        if not before:
+            return None
+        self.joints = self.joints[len(before) - 1 :]  # older ones are not needed again
+        return before[-1]
+
+    def _turned(self, positions) -> bool:
+        if len(self.scans) < 2:
+            return False
+        a, b = self.scans[-2][2][-1], self.scans[-1][2][-1]
+        step = positions[-1] - b
+        return (b - a) * step < 0
+
+    def _emit(self) -> None:
+        scans, self.scans = self.scans, []
+        angle_min, inc, rmin, rmax = self.meta
+        beams = min(len(r) for _, r, _ in scans)
+        sweep = Sweep(
+            ranges=np.stack([r[:beams] for _, r, _ in scans]),
+            angle_min=float(angle_min),
+            angle_increment=float(inc),
+            mount=self.mount,
+            joints=np.stack([p for _, _, p in scans]),
+            range_min=float(rmin),
+            range_max=float(rmax),
+            stamps=np.array([t for t, _, _ in scans]),
+            source="rt/scan",
+        )
+        self.count += 1
+        self.publish(DirectedScanResult(self.count, sweep))

@@ -1,0 +1,297 @@
+"""ROS 2 over DDS, loopback only: the bytes of every message type against rosbags' CDR, and a
+peer process with its own type definitions (written here from the ROS 2 .msg files) that
+publishes a simulated sweep as LaserScan + JointState and receives drivable's map.
+
+Cyclone DDS is held to the ``lo`` interface, multicast off, the one peer 127.0.0.1, in a
+domain of this test's own: no test traffic leaves the machine."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cyclonedds", reason="ROS 2 over DDS: pip install 'drivable[ros2]'")
+rosbags = pytest.importorskip("rosbags", reason="rosbags: pip install 'drivable[bag]'")
+
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+from drivable.labels import Label  # noqa: E402
+from drivable.runtime import ros2  # noqa: E402
+
+LOOPBACK = (
+    '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo" '
+    'multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General>'
+    "<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer "
+    'Address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>'
+)
+TS = get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _ros(name):
+    return TS.types[name]
+
+
+def _header(stamp, frame):
+    sec = int(np.floor(stamp))
+    return _ros("std_msgs/msg/Header")(
+        _ros("builtin_interfaces/msg/Time")(sec, int(round((stamp - sec) * 1e9))), frame
+    )
+
+
+def test_cloud_bytes_equal_rosbags_cdr():
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(1000, 3)).astype(np.float32)
+    labels = rng.integers(0, 4, 1000).astype(np.uint8)
+    ours = ros2.cloud_message(pts, labels, "base_link", 12.25).serialize()  # what write_cloud sends
+    F = _ros("sensor_msgs/msg/PointField")
+    rec = np.empty(1000, np.dtype([("xyz", "<f4", 3), ("label", "u1")]))
+    rec["xyz"], rec["label"] = pts, labels
+    theirs = _ros("sensor_msgs/msg/PointCloud2")(
+        _header(12.25, "base_link"), 1, 1000,
+        [F("x", 0, 7, 1), F("y", 4, 7, 1), F("z", 8, 7, 1), F("label", 12, 2, 1)],
+        False, 13, 13000, np.frombuffer(rec.tobytes(), np.uint8), True,
+    )  # fmt: skip
+    assert ours == bytes(TS.serialize_cdr(theirs, "sensor_msgs/msg/PointCloud2"))
+    # and rosbags reads our bytes back to the same points and labels
+    back = TS.deserialize_cdr(ours, "sensor_msgs/msg/PointCloud2")
+    arr = np.frombuffer(back.data.tobytes(), rec.dtype)
+    assert np.array_equal(arr["xyz"], pts) and np.array_equal(arr["label"], labels)
+
+
+def test_map_and_tf_bytes_equal_rosbags_cdr():
+    labels = np.array([[Label.DRIVABLE, Label.OBSTACLE], [Label.UNKNOWN, Label.OUT_OF_RANGE]])
+    ours = ros2.grid_message(labels, (-1.5, 2.0), 0.1, "odom", 3.5).serialize()
+    P = _ros("geometry_msgs/msg/Pose")
+    pose = P(_ros("geometry_msgs/msg/Point")(-1.5, 2.0, 0.0),
+             _ros("geometry_msgs/msg/Quaternion")(0.0, 0.0, 0.0, 1.0))  # fmt: skip
+    info = _ros("nav_msgs/msg/MapMetaData")(_header(3.5, "").stamp, np.float32(0.1), 2, 2, pose)
+    grid = _ros("nav_msgs/msg/OccupancyGrid")(
+        _header(3.5, "odom"), info, np.array([0, 100, -1, -1], np.int8)
+    )
+    assert ours == bytes(TS.serialize_cdr(grid, "nav_msgs/msg/OccupancyGrid"))
+    ours = ros2.tf_message((1.0, -2.0, 0.5), 3.5).serialize()
+    back = TS.deserialize_cdr(ours, "tf2_msgs/msg/TFMessage")
+    tr = back.transforms[0]
+    assert tr.header.frame_id == "odom" and tr.child_frame_id == "base_link"
+    assert tr.transform.rotation.z == pytest.approx(np.sin(0.25))
+    assert tr.transform.translation.x == 1.0
+
+
+PEER = textwrap.dedent(
+    '''
+    """A ROS 2 robot's laser, as a second process: its own types, from the .msg files."""
+    import json, sys, time
+    from dataclasses import dataclass
+    import numpy as np
+    import cyclonedds.idl.types as t
+    from cyclonedds.idl import IdlStruct
+    from cyclonedds.idl.annotations import final
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    @dataclass
+    @final
+    class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+        sec: t.int32
+        nanosec: t.uint32
+
+    @dataclass
+    @final
+    class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+        stamp: Time
+        frame_id: str
+
+    @dataclass
+    @final
+    class LaserScan(IdlStruct, typename="sensor_msgs::msg::dds_::LaserScan_"):
+        header: Header
+        angle_min: t.float32
+        angle_max: t.float32
+        angle_increment: t.float32
+        time_increment: t.float32
+        scan_time: t.float32
+        range_min: t.float32
+        range_max: t.float32
+        ranges: t.sequence[t.float32]
+        intensities: t.sequence[t.float32]
+
+    @dataclass
+    @final
+    class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+        header: Header
+        name: t.sequence[str]
+        position: t.sequence[t.float64]
+        velocity: t.sequence[t.float64]
+        effort: t.sequence[t.float64]
+
+    @dataclass
+    @final
+    class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
+        x: t.float64
+        y: t.float64
+        z: t.float64
+
+    @dataclass
+    @final
+    class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+        x: t.float64
+        y: t.float64
+        z: t.float64
+        w: t.float64
+
+    @dataclass
+    @final
+    class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
+        position: Point
+        orientation: Quaternion
+
+    @dataclass
+    @final
+    class MapMetaData(IdlStruct, typename="nav_msgs::msg::dds_::MapMetaData_"):
+        map_load_time: Time
+        resolution: t.float32
+        width: t.uint32
+        height: t.uint32
+        origin: Pose
+
+    @dataclass
+    @final
+    class OccupancyGrid(IdlStruct, typename="nav_msgs::msg::dds_::OccupancyGrid_"):
+        header: Header
+        info: MapMetaData
+        data: t.sequence[t.int8]
+
+    @dataclass
+    @final
+    class PointField(IdlStruct, typename="sensor_msgs::msg::dds_::PointField_"):
+        name: str
+        offset: t.uint32
+        datatype: t.uint8
+        count: t.uint32
+
+    @dataclass
+    @final
+    class PointCloud2(IdlStruct, typename="sensor_msgs::msg::dds_::PointCloud2_"):
+        header: Header
+        height: t.uint32
+        width: t.uint32
+        fields: t.sequence[PointField]
+        is_bigendian: bool
+        point_step: t.uint32
+        row_step: t.uint32
+        data: t.sequence[t.uint8]
+        is_dense: bool
+
+    data = np.load(sys.argv[1])
+    dp = DomainParticipant(int(sys.argv[3]))
+    rel = Policy.Reliability.Reliable(max_blocking_time=1_000_000_000)
+    qos = Qos(rel, Policy.Durability.Volatile, Policy.History.KeepLast(1000))
+    scan_w = DataWriter(dp, Topic(dp, "rt/scan", LaserScan), qos)
+    joint_w = DataWriter(dp, Topic(dp, "rt/joint_states", JointState), qos)
+    map_r = DataReader(dp, Topic(dp, "rt/map", OccupancyGrid),
+                       Qos(rel, Policy.Durability.TransientLocal, Policy.History.KeepLast(1)))
+    cloud_r = DataReader(dp, Topic(dp, "rt/drivable/points", PointCloud2),
+                         Qos(rel, Policy.Durability.Volatile, Policy.History.KeepLast(10)))
+    deadline = time.monotonic() + 60
+    while not (scan_w.get_matched_subscriptions() and joint_w.get_matched_subscriptions()):
+        assert time.monotonic() < deadline, "drivable never subscribed"
+        time.sleep(0.05)
+    ranges, joints, stamps = data["ranges"], data["joints"], data["stamps"]
+    for k in range(len(ranges)):
+        sec = int(stamps[k]); ns = int(round((stamps[k] - sec) * 1e9))
+        h = Header(Time(sec, ns), "laser")
+        joint_w.write(JointState(h, ["roll", "tilt"], [float(v) for v in joints[k]], [], []))
+        scan_w.write(LaserScan(h, float(data["angle_min"]), 0.0, float(data["angle_increment"]),
+                               0.0, 0.1, 0.02, 5.6, [float(v) for v in ranges[k]], []))
+        time.sleep(0.002)
+    got_map = got_cloud = None
+    while got_map is None or got_cloud is None:
+        assert time.monotonic() < deadline, "no map from drivable"
+        for m in map_r.take():
+            got_map = m
+        for c in cloud_r.take():
+            got_cloud = c
+        time.sleep(0.05)
+    with open(sys.argv[2], "w") as f:
+        json.dump({
+            "data": list(got_map.data), "width": got_map.info.width,
+            "height": got_map.info.height, "resolution": got_map.info.resolution,
+            "origin": [got_map.info.origin.position.x, got_map.info.origin.position.y],
+            "frame": got_map.header.frame_id,
+            "cloud_fields": [f.name for f in got_cloud.fields],
+            "cloud_points": got_cloud.width, "cloud_step": got_cloud.point_step,
+        }, f)
+    '''
+)
+
+
+def test_a_ros2_peer_sends_a_sweep_and_receives_the_map_the_offline_pipeline_makes(tmp_path):
+    from drivable.maps import fuse_results
+    from drivable.pipeline import classify
+    from drivable.sim.scanner import simulate_sweep
+    from drivable.sim.scenes import build_scene
+    from drivable.sweep import Sweep
+
+    sweep, _ = simulate_sweep(build_scene("stepfield", 0), plan="nod", seed=0)
+    stamps = 100.0 + np.arange(sweep.shape[0]) * 0.1
+    np.savez(
+        tmp_path / "sweep.npz",
+        ranges=sweep.ranges.astype(np.float32),
+        joints=sweep.joints,
+        stamps=stamps,
+        angle_min=np.float32(sweep.angle_min),
+        angle_increment=np.float32(sweep.angle_increment),
+    )
+    (tmp_path / "peer.py").write_text(PEER)
+    domain = str(40 + os.getpid() % 150)
+    env = {**os.environ, "CYCLONEDDS_URI": LOOPBACK, "ROS_DOMAIN_ID": domain}
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", "--sweeps", "1",
+         "--out", str(tmp_path / "run")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        peer = subprocess.run(
+            [sys.executable, str(tmp_path / "peer.py"), str(tmp_path / "sweep.npz"),
+             str(tmp_path / "got.json"), domain],
+            env=env, capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert peer.returncode == 0, peer.stderr
+        out, err = robot.communicate(timeout=60)
+        assert robot.returncode == 0, err
+    finally:
+        robot.kill()
+    got = json.loads((tmp_path / "got.json").read_text())
+    assert got["cloud_fields"] == ["x", "y", "z", "label"] and got["cloud_step"] == 13
+    assert got["frame"] == "odom"
+
+    # the offline result of the same data as it travelled (float32 angles and ranges)
+    sent = Sweep(
+        ranges=sweep.ranges.astype(np.float32),
+        angle_min=float(np.float32(sweep.angle_min)),
+        angle_increment=float(np.float32(sweep.angle_increment)),
+        mount=sweep.mount,
+        joints=sweep.joints,
+        range_min=float(np.float32(0.02)),
+        range_max=float(np.float32(5.6)),
+        stamps=stamps,
+    )
+    world = fuse_results([classify(sent)], np.zeros((1, 3)), 0.1)
+    expect = np.full(world.shape, -1, np.int8)
+    labels = world.labels()
+    expect[labels == Label.DRIVABLE] = 0
+    expect[labels == Label.OBSTACLE] = 100
+    assert (got["height"], got["width"]) == world.shape
+    assert got["origin"] == pytest.approx(list(world.origin))
+    received = np.array(got["data"], np.int8).reshape(world.shape)
+    assert np.array_equal(received, expect)  # cell for cell
+    assert (received == 100).sum() > 50
