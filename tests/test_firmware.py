@@ -2,9 +2,10 @@
 by the Python driver over the harness' pty, their pulses measured on the output pins.
 
 Pulse widths must be p ticks of the 1 843 200 Hz timer exactly (eq. 4.1, t = p / 1 843 200 s),
-for every p in 3475..4375, on both channels, and whatever the commands before. The harness
-sees a pin change at the end of an instruction, up to 1 CPU cycle late of the 8 a tick has,
-so a width in cycles names its tick count without doubt.
+for every p in 3475..4375, on both channels, and whatever the commands before. simavr
+changes a pin at the end of the instruction running when the timer matches, so each edge is
+seen up to 3 CPU cycles late (AVR instructions take 1-4 cycles) and a width up to 3 cycles
+off; a tick is 8 cycles, so a width in cycles still names its tick count without doubt.
 """
 
 from __future__ import annotations
@@ -76,7 +77,7 @@ class Bench:
 
     def ticks_of(self, cycles: int) -> int:
         ticks = round(cycles / CYCLES_PER_TICK)
-        assert abs(cycles - ticks * CYCLES_PER_TICK) <= 1, cycles
+        assert abs(cycles - ticks * CYCLES_PER_TICK) <= 3, cycles
         return ticks
 
     def next_pulses(self, wanted: dict[int, int], timeout: float = 2.0) -> list:
@@ -136,7 +137,7 @@ def test_every_pulse_width_is_exact_on_both_channels(bench):
             want = p if channel == 0 else q
             assert ticks in (want, previous[channel]), (channel, ticks, want)
             if ticks == want:  # eq. 4.1: t = p / 1 843 200 s
-                assert abs(cycles / CPU_HZ - want / 1_843_200) < 1.5 / CPU_HZ
+                assert abs(cycles / CPU_HZ - want / 1_843_200) < 3.5 / CPU_HZ
         assert board.get_ticks(0) == p and board.get_ticks(1) == q
         previous = {0: p, 1: q}
 
@@ -174,6 +175,7 @@ def test_pulses_stay_exact_after_any_sequence_of_commands(bench):
             last[channel] = p
         time.sleep(rng.random() * 0.004)
     assert set(last) == {0, 1}
+    assert board.resent <= 3  # lines damaged on the simulated wire, sent again (E 1)
     for channel, ticks, _ in bench.next_pulses(last):
         assert ticks in sent[channel]
     # settled: the following frames send the last command, exactly, on both channels

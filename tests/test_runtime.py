@@ -248,3 +248,70 @@ def test_drivable_run_simulate_ends_with_the_map_drivable_map_makes(tmp_path):
     assert np.array_equal(live["logodds"], ref["logodds"])
     assert np.array_equal(live["origin"], ref["origin"])
     assert (live["labels"] == Label.OBSTACLE).sum() > 50  # the stepfield's posts are there
+
+
+def test_drivable_run_stops_on_sigterm_within_a_second_and_saves_the_map(tmp_path):
+    import signal
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--simulate", "stepfield",
+         "--laser-turn", "0.005", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while "map: 1 sweeps" not in proc.stderr.readline():
+            assert time.monotonic() < deadline and proc.poll() is None
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        stdout, _ = proc.communicate(timeout=30)
+        stopped = time.monotonic() - t0
+    finally:
+        proc.kill()
+    assert proc.returncode == 0 and "sweeps mapped" in stdout
+    assert stopped < 1.5  # the modules within 1 s, and the interpreter's own exit
+    grid = np.load(out / "grid.npz")
+    assert (grid["labels"] == Label.OBSTACLE).sum() > 50  # the map was written first
+    assert len(list(out.glob("sweep_*.npz"))) >= 1
+
+
+def test_drivable_run_from_a_robot_file(tmp_path):
+    (tmp_path / "robot.toml").write_text(
+        '[laser]\nsimulate = "stepfield"\nturn_s = 0.005\n'
+        '[scan]\nplan = "nod"\nscans = 40\n'
+        "[map]\nresolution = 0.2\n"
+        '[output]\ndir = "out"\nsweeps = 2\n'
+    )
+    run = subprocess.run(
+        [sys.executable, "-m", "drivable", "run", str(tmp_path / "robot.toml")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "2 sweeps mapped" in run.stdout
+    grid = np.load(tmp_path / "out" / "grid.npz")
+    assert float(grid["resolution"]) == pytest.approx(0.2)
+    from drivable.sweep import read_sweep
+
+    assert read_sweep(tmp_path / "out" / "sweep_000.npz").shape[0] == 40
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('[laser]\nsimulate = "stepfield"\n[map]\nresolutoin = 0.1\n', "map.resolutoin"),
+        ('[laser]\nsimulate = "stepfield"\nport = "/dev/ttyACM0"\n', "give one source"),
+        ('[laser]\nport = "/dev/ttyACM0"\n', "needs the servo controller"),
+        ('[laser]\nsimulate = "stepfield"\n[map]\nresolution = -1\n', "map.resolution"),
+        ("[laser\n", "not TOML"),
+    ],
+)
+def test_a_bad_robot_file_is_one_line_and_exit_2(tmp_path, text, message):
+    (tmp_path / "robot.toml").write_text(text)
+    run = subprocess.run(
+        [sys.executable, "-m", "drivable", "run", str(tmp_path / "robot.toml")],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert run.returncode == 2
+    assert message in run.stderr and len(run.stderr.strip().splitlines()) == 1
+    assert "robot.toml" in run.stderr

@@ -992,6 +992,12 @@ def calibrate_repeatability(
 
 @app.command(name="run")
 def run_command(
+    robot_file: Path = typer.Argument(
+        None,
+        metavar="[ROBOT.toml]",
+        help="The robot from a file (see the README): devices, "
+        "plan, classifier, map, outputs, transports.",
+    ),
     simulate: str = typer.Option(
         None, help="Run the robot against the simulated sensor head in this scene."
     ),
@@ -1007,7 +1013,16 @@ def run_command(
         "rt/drivable/ground, rt/map, rt/tf (ROS_DOMAIN_ID; CYCLONEDDS_URI).",
     ),
     sensor_height: float = _laser_height_option(),
-    out: Path = typer.Option(..., "--out", "-o", help="Output folder: the map and the sweeps."),
+    foxglove: bool = typer.Option(
+        False,
+        help="Serve the live view (cloud, map, pose) to the Foxglove app on 127.0.0.1 "
+        "(pip install 'drivable[live]').",
+    ),
+    foxglove_port: int = typer.Option(
+        8765, min=0, max=65535, help="The live view's port (0: any free one)."
+    ),
+    record: Path = typer.Option(None, help="Record the live view's channels to this .mcap."),
+    out: Path = typer.Option(None, "--out", "-o", help="Output folder: the map and the sweeps."),
     sweeps: int = typer.Option(None, min=1, help="Stop after this many sweeps (default: Ctrl-C)."),
     plan: Plan = typer.Option("nod", help="Scan plan of each directed scan."),
     scans: int = typer.Option(None, min=2, max=10000, help="Scans a sweep (the plan's own)."),
@@ -1039,9 +1054,27 @@ def run_command(
         err_console.print(escape(line))
 
     with _user_errors():
+        if robot_file is not None:
+            from .runtime.config import read_robot_config, robot_from_config
+
+            if simulate is not None or ros2_in:
+                raise InputError(robot_file, "the file gives the source: no --simulate/--ros2-in")
+            cfg = read_robot_config(robot_file)
+            out = out or (robot_file.parent / cfg.output.dir)
+            check_output_dir(out, "run")
+            out, robot = robot_from_config(
+                cfg, robot_file.parent, out=out, sweeps=sweeps, progress=progress
+            )
+            return _run_robot(robot, out)
         if (simulate is None) == (not ros2_in):
             raise InputError("drivable run", "give --simulate SCENE or --ros2-in (one of them)")
+        if out is None:
+            raise InputError("drivable run", "--out DIR: where the map and the sweeps go")
         check_output_dir(out, "run")
+        if record is not None:
+            from .io._atomic import check_file_target
+
+            check_file_target(record)
         if ros2_in:
             robot = ros2_robot(
                 out,
@@ -1051,6 +1084,8 @@ def run_command(
                 sweeps=sweeps,
                 progress=progress,
                 dds=dds,
+                foxglove_port=foxglove_port if foxglove else None,
+                record=record,
             )
         else:
             if simulate not in SCENES:
@@ -1069,10 +1104,23 @@ def run_command(
                 laser_turn=laser_turn,
                 progress=progress,
                 dds=dds,
+                foxglove_port=foxglove_port if foxglove else None,
+                record=record,
             )
+    _run_robot(robot, out)
+
+
+def _run_robot(robot, out: Path) -> None:
+    if robot.view is not None:
+        err_console.print(f"live view: ws://127.0.0.1:{robot.view.port} (the Foxglove app)")
+    sweeps = robot.detection.sweeps
     try:
         done = robot.run(sweeps)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C: the robot's normal stop (the map was written)
+        done = robot.map.sweeps
+    except SystemExit as exc:  # SIGTERM (see _terminate), as a service manager stops it
+        if exc.code != 128 + signal.SIGTERM:
+            raise
         done = robot.map.sweeps
     for failure in robot.dispatcher.failures:
         err_console.print(f"[bold red]module failed:[/] {escape(failure)}")

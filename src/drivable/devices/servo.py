@@ -79,6 +79,10 @@ def frame(body: str) -> bytes:
     return f"{body}*{sum(body.encode()) & 0xFF:02X}\n".encode()
 
 
+class _Damaged(ServoError):
+    """The board answered ``E 1``: the line it got was damaged on the way."""
+
+
 BOARD_ERRORS = {
     "1": "a checksum it did not accept",
     "2": "an unknown command",
@@ -96,6 +100,7 @@ class DrivableBoard(ServoController):
         self.port = port
         self.name = name or str(getattr(port, "port", "servo board"))
         self.firmware = ""
+        self.resent = 0  # lines sent again after the board found them damaged
 
     @classmethod
     def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> DrivableBoard:
@@ -124,7 +129,17 @@ class DrivableBoard(ServoController):
     def close(self) -> None:
         self.port.close()
 
-    def _request(self, body: str, tag: str) -> str:
+    def _request(self, body: str, tag: str, resends: int = 2) -> str:
+        """Send a line, read the reply; a line the board got damaged (``E 1``, its checksum)
+        is sent again, as the checksum is there for, up to ``resends`` times."""
+        for _ in range(resends):
+            try:
+                return self._exchange(body, tag)
+            except _Damaged:
+                self.resent += 1
+        return self._exchange(body, tag)
+
+    def _exchange(self, body: str, tag: str) -> str:
         try:
             self.port.write(frame(body))
             line = self.port.readline()
@@ -136,6 +151,8 @@ class DrivableBoard(ServoController):
         reply, _, check = text.rpartition("*")
         if not reply or frame(reply).rstrip(b"\n") != text.encode():
             raise ServoError(self.name, f"a reply with a bad checksum ({text!r})")
+        if reply == "E 1":
+            raise _Damaged(self.name, f"the controller refused {body!r}: {BOARD_ERRORS['1']}")
         if reply.startswith("E "):
             why = BOARD_ERRORS.get(reply[2:], f"error {reply[2:]}")
             raise ServoError(self.name, f"the controller refused {body!r}: {why}")

@@ -21,6 +21,7 @@ class Robot:
     outputs: OutputModule
     closers: list = field(default_factory=list)
     link: object = None  # the ROS 2 link, where there is one
+    view: object = None  # the Foxglove server, where there is one
 
     def run(self, sweeps: int | None, timeout: float | None = None) -> int:
         """Until ``sweeps`` are in the map (None: until Ctrl-C / SIGTERM), then stop: the map
@@ -48,82 +49,122 @@ class Robot:
         return self.map.sweeps
 
 
-def simulated_robot(
-    scene: str,
+def assemble_robot(
     out: Path,
+    source,
     *,
-    plan: str = "nod",
-    scans: int | None = None,
+    plan_deg,
     method: str = "fused",
     resolution: float = 0.1,
     sweeps: int | None = None,
-    seed: int = 0,
-    sensor_height: float = 0.45,
-    laser_turn: float = 0.1,
     progress=None,
     dds: bool = False,
+    foxglove_port: int | None = None,
+    record: Path | None = None,
+    closers=(),
+    link=None,
+    config=None,
 ) -> Robot:
-    """The robot against the simulated sensor head in ``scene``: the drivers talk to it over
-    its ptys as they would to the hardware."""
-    from ..devices.record import simulated_rig
-    from ..devices.scip import Urg
-    from ..devices.servo import DrivableBoard, ServoJoint
-    from ..sim.scanner import scan_plan
-    from ..sim.servo import ROLL_SERVO, TILT_SERVO
-
-    rig = simulated_rig(scene, seed=seed, sensor_height=sensor_height, scan_period=laser_turn)
-    urg = Urg.open(rig.laser.path, timeout=max(1.0, 3 * laser_turn))
-    urg.start()
-    board = DrivableBoard.open(rig.board.path)
-    joints = [ServoJoint(board, 0, ROLL_SERVO), ServoJoint(board, 1, TILT_SERVO)]
+    """The modules around a source of sweeps (the laser-scanner module, or the ROS 2 input):
+    obstacle detection, the map, the outputs, and where asked ROS 2 out and the live view."""
     dispatcher = Dispatcher()
-    dispatcher.add(LaserScannerModule(urg, joints, rig.mount))
+    dispatcher.add(source)
     detection = dispatcher.add(
-        ObstacleDetectionModule(scan_plan(plan, scans), method=method, sweeps=sweeps)
+        ObstacleDetectionModule(plan_deg, method=method, config=config, sweeps=sweeps)
     )
     world = dispatcher.add(MapModule(resolution))
     outputs = dispatcher.add(OutputModule(out, world, progress))
-    robot = Robot(dispatcher, detection, world, outputs, [urg.close, board.close, rig.close])
-    if dds:
-        _add_ros2_out(robot)
+    robot = Robot(dispatcher, detection, world, outputs, list(closers))
+    if dds or link is not None:
+        from .ros2 import Ros2Link
+        from .ros2_modules import Ros2PublisherModule
+
+        robot.link = link or Ros2Link()
+        if dds:
+            dispatcher.add(Ros2PublisherModule(robot.link))
+    if foxglove_port is not None or record is not None:
+        from .foxglove_view import FoxgloveModule
+
+        robot.view = dispatcher.add(
+            FoxgloveModule(8765 if foxglove_port is None else foxglove_port, mcap=record)
+        )
     return robot
 
 
-def ros2_robot(
+def simulated_robot(scene: str, out: Path, *, seed=0, sensor_height=0.45, laser_turn=0.1, **kw):
+    """The robot against the simulated sensor head in ``scene``: the drivers talk to it over
+    its ptys as they would to the hardware."""
+    from ..devices.record import simulated_rig
+
+    rig = simulated_rig(scene, seed=seed, sensor_height=sensor_height, scan_period=laser_turn)
+    try:
+        robot = device_robot(
+            out,
+            rig.laser.path,
+            rig.board.path,
+            mount=rig.mount,
+            timeout=max(1.0, 3 * laser_turn),
+            **kw,
+        )
+    except BaseException:
+        rig.close()
+        raise
+    robot.closers.append(rig.close)
+    return robot
+
+
+def device_robot(
     out: Path,
+    laser: str,
+    servo: str,
     *,
     mount,
-    method: str = "fused",
-    resolution: float = 0.1,
-    sweeps: int | None = None,
-    progress=None,
-    dds: bool = True,
-    gap_s: float = 0.5,
+    plan: str = "nod",
+    scans: int | None = None,
+    calibrations=None,
+    timeout: float = 1.0,
+    baudrate: int = 115200,
+    **kw,
 ) -> Robot:
+    """The robot on a URG-04LX at ``laser`` and a servo controller ``servo`` (PORT[:KIND]),
+    roll on channel 0 and tilt on 1, each joint through its ``calib.json`` where given."""
+    from ..calibration import read_calibration
+    from ..devices.scip import Urg
+    from ..devices.servo import ServoJoint, open_controller
+    from ..sim.scanner import scan_plan
+    from ..sim.servo import ROLL_SERVO, TILT_SERVO
+
+    urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
+    closers = [urg.close]
+    try:
+        urg.start()
+        controller = open_controller(servo, baudrate=baudrate, timeout=timeout)
+        closers.append(controller.close)
+        models = (ROLL_SERVO, TILT_SERVO)
+        if calibrations:
+            joints = [
+                ServoJoint.calibrated(controller, k, read_calibration(c), m)
+                for k, (c, m) in enumerate(zip(calibrations, models))
+            ]
+        else:
+            joints = [ServoJoint(controller, k, m) for k, m in enumerate(models)]
+        source = LaserScannerModule(urg, joints, mount)
+        return assemble_robot(out, source, plan_deg=scan_plan(plan, scans), closers=closers, **kw)
+    except BaseException:
+        for close in closers:
+            with contextlib.suppress(Exception):
+                close()
+        raise
+
+
+def ros2_robot(out: Path, *, mount, gap_s: float = 0.5, dds: bool = True, **kw) -> Robot:
     """The robot on a ROS 2 robot's own laser: sweeps from ``rt/scan`` and
     ``rt/joint_states`` (see :class:`~drivable.runtime.ros2_modules.Ros2SweepSource`)."""
     from .ros2 import Ros2Link
     from .ros2_modules import Ros2SweepSource
 
     link = Ros2Link(subscribe=True)
-    dispatcher = Dispatcher()
-    dispatcher.add(Ros2SweepSource(link, mount, gap_s=gap_s))
-    detection = dispatcher.add(
-        ObstacleDetectionModule(np.zeros((2, mount.n_joints)), method=method, sweeps=sweeps)
+    source = Ros2SweepSource(link, mount, gap_s=gap_s)
+    return assemble_robot(
+        out, source, plan_deg=np.zeros((2, mount.n_joints)), dds=dds, link=link, **kw
     )
-    world = dispatcher.add(MapModule(resolution))
-    outputs = dispatcher.add(OutputModule(out, world, progress))
-    robot = Robot(dispatcher, detection, world, outputs, [])
-    robot.link = link
-    if dds:
-        _add_ros2_out(robot, link)
-    return robot
-
-
-def _add_ros2_out(robot: Robot, link=None) -> None:
-    from .ros2 import Ros2Link
-    from .ros2_modules import Ros2PublisherModule
-
-    link = link or Ros2Link()
-    robot.link = link
-    robot.dispatcher.add(Ros2PublisherModule(link))

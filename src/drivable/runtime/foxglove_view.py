@@ -1,0 +1,143 @@
+"""The live view: the labelled cloud, the map and the robot's pose on a Foxglove WebSocket
+server on this machine (``pip install 'drivable[live]'``; the Foxglove app connects to
+``ws://127.0.0.1:PORT``), and the same channels recorded to an MCAP file where asked.
+
+Channels: ``/drivable/points`` (PointCloud: x y z float32, the label's colour as red green
+blue alpha uint8, and the label), ``/drivable/map`` (Grid: one uint8 label a cell, its colour
+beside) and ``/tf`` (FrameTransform ``odom`` -> ``base_link``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from ..labels import LABEL_COLOURS
+from .bus import Module
+from .messages import LabelledCloud, OccupancyGrid
+
+_COLOUR = np.zeros((256, 4), np.uint8)
+for _label, _rgb in LABEL_COLOURS.items():
+    _COLOUR[int(_label)] = (*_rgb, 255)
+
+
+def _stamp(fm, seconds: float):
+    sec = math.floor(seconds)
+    return fm.Timestamp(sec=int(sec), nsec=int((seconds - sec) * 1e9))
+
+
+def _identity(fm):
+    return fm.Pose(
+        position=fm.Vector3(x=0.0, y=0.0, z=0.0),
+        orientation=fm.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+    )
+
+
+def point_cloud(fm, points: np.ndarray, labels: np.ndarray, stamp: float):
+    """A Foxglove PointCloud: 12 bytes of x y z, 4 of colour, 1 of label (17 a point)."""
+    rec = np.empty(len(points), np.dtype([("xyz", "<f4", 3), ("rgba", "u1", 4), ("label", "u1")]))
+    rec["xyz"], rec["rgba"], rec["label"] = points, _COLOUR[labels], labels
+    nt = fm.PackedElementFieldNumericType
+    fields = [
+        fm.PackedElementField(name=c, offset=4 * k, type=nt.Float32) for k, c in enumerate("xyz")
+    ]
+    fields += [
+        fm.PackedElementField(name=c, offset=12 + k, type=nt.Uint8)
+        for k, c in enumerate(("red", "green", "blue", "alpha"))
+    ]
+    fields.append(fm.PackedElementField(name="label", offset=16, type=nt.Uint8))
+    return fm.PointCloud(
+        timestamp=_stamp(fm, stamp),
+        frame_id="base_link",
+        pose=_identity(fm),
+        point_stride=rec.dtype.itemsize,
+        fields=fields,
+        data=rec.tobytes(),
+    )
+
+
+def grid(fm, labels: np.ndarray, origin, resolution: float, stamp: float):
+    """A Foxglove Grid from the map's corner, row-major from it: the label, then its colour."""
+    h, w = labels.shape
+    rec = np.empty((h, w), np.dtype([("rgba", "u1", 4), ("label", "u1")]))
+    rec["rgba"], rec["label"] = _COLOUR[labels], labels
+    nt = fm.PackedElementFieldNumericType
+    fields = [
+        fm.PackedElementField(name=c, offset=k, type=nt.Uint8)
+        for k, c in enumerate(("red", "green", "blue", "alpha"))
+    ]
+    fields.append(fm.PackedElementField(name="label", offset=4, type=nt.Uint8))
+    pose = fm.Pose(
+        position=fm.Vector3(x=float(origin[0]), y=float(origin[1]), z=0.0),
+        orientation=fm.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+    )
+    return fm.Grid(
+        timestamp=_stamp(fm, stamp),
+        frame_id="odom",
+        pose=pose,
+        column_count=w,
+        cell_size=fm.Vector2(x=float(resolution), y=float(resolution)),
+        row_stride=w * 5,
+        cell_stride=5,
+        fields=fields,
+        data=rec.tobytes(),
+    )
+
+
+class FoxgloveModule(Module):
+    """Serves the channels on ``127.0.0.1:port`` (0: a free port, in :attr:`port` once
+    started) and records them to ``mcap`` where given."""
+
+    subscriptions = (LabelledCloud, OccupancyGrid)
+
+    def __init__(self, port: int = 8765, *, host: str = "127.0.0.1", mcap=None):
+        super().__init__("foxglove")
+        try:
+            import foxglove
+            import foxglove.channels as fc
+        except ImportError:
+            raise InputError(
+                "--foxglove", "the live view needs foxglove-sdk: pip install 'drivable[live]'"
+            ) from None
+
+        self.context = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(
+                name="drivable", host=host, port=port, context=self.context
+            )
+        except Exception as exc:  # the port taken, most often
+            raise InputError(f"{host}:{port}", f"the live view cannot listen ({exc})") from None
+        self.port = self.server.port
+        self.recording = foxglove.open_mcap(mcap, context=self.context) if mcap else None
+        self.cloud = fc.PointCloudChannel("/drivable/points", context=self.context)
+        self.map = fc.GridChannel("/drivable/map", context=self.context)
+        self.tf = fc.FrameTransformChannel("/tf", context=self.context)
+
+    def handle(self, message) -> None:
+        import foxglove.messages as fm
+
+        now = time.time()
+        if isinstance(message, OccupancyGrid):
+            self.map.log(grid(fm, message.labels, message.origin, message.resolution, now))
+            return
+        cloud = message.result.cloud
+        labels = message.result.point_labels[cloud.index]
+        self.cloud.log(point_cloud(fm, cloud.points, labels, now))
+        x, y, yaw = message.pose
+        self.tf.log(
+            fm.FrameTransform(
+                timestamp=_stamp(fm, now),
+                parent_frame_id="odom",
+                child_frame_id="base_link",
+                translation=fm.Vector3(x=float(x), y=float(y), z=0.0),
+                rotation=fm.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
+            )
+        )
+
+    def on_stop(self) -> None:
+        if self.recording is not None:
+            self.recording.close()
+        self.server.stop()
