@@ -29,6 +29,7 @@ def commands(data: Path) -> dict[str, list[str]]:
         "batch": ["batch.py", str(data)],
         "scip": ["scip.py", "--runs", "2000"],
         "directed": ["directed.py", "--runs", "2"],
+        "runtime": ["runtime.py", "--sweeps", "8", "--seconds", "600"],
     }
 
 

@@ -315,3 +315,29 @@ def test_a_bad_robot_file_is_one_line_and_exit_2(tmp_path, text, message):
     assert run.returncode == 2
     assert message in run.stderr and len(run.stderr.strip().splitlines()) == 1
     assert "robot.toml" in run.stderr
+
+
+def test_laser_scanner_module_filters_the_attitude_sensor_into_gravity():
+    from drivable.runtime.messages import Acceleration
+    from drivable.runtime.modules import LaserScannerModule
+
+    module = LaserScannerModule(urg=None, joints=[], mount=None)
+    rng = np.random.default_rng(1)
+    tilt = np.array([0.0, 1.7, 9.66])  # the robot on a 10 deg slope, shaken
+    for _ in range(400):
+        module.handle(Acceleration(tuple(tilt + rng.normal(0.0, 0.8, 3))))
+    assert module.gravity == pytest.approx(-tilt / np.linalg.norm(tilt), abs=0.03)
+
+
+def test_outputs_save_every_n_sweeps_while_running(tmp_path):
+    from drivable.runtime.modules import OutputModule
+
+    m = MapModule(resolution=0.1, reach=1.5)
+    published = []
+    m.publish = published.append
+    out = OutputModule(tmp_path / "run", m, save_every=2)
+    out.publish = lambda message: None
+    for k in range(3):
+        m.handle(_cloud((0.0, 0.0, 0.0), (0.55, 0.25)))
+        out.handle(published[-1])
+        assert (tmp_path / "run" / "grid.npz").exists() == (k >= 1)

@@ -21,6 +21,7 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     [output]
     dir = "run"
     sweeps = 0                   # 0: until Ctrl-C / SIGTERM
+    save_every = 0               # write the map every N sweeps too (0: at the end only)
     [ros2]
     publish = false              # rt/drivable/*, rt/map, rt/tf
     subscribe = false            # sweeps from rt/scan + rt/joint_states instead of the devices
@@ -83,6 +84,9 @@ class MapSection(_Section):
 class OutputSection(_Section):
     dir: str = "run"
     sweeps: int = Field(0, ge=0, description="0: until stopped")
+    save_every: int = Field(
+        0, ge=0, description="sweeps between saves while running (0: at the end)"
+    )
 
 
 class Ros2Section(_Section):
@@ -151,7 +155,12 @@ def robot_from_config(cfg: RobotConfig, base: Path, *, out=None, sweeps=None, pr
         dds=cfg.ros2.publish,
         foxglove_port=cfg.foxglove.port,
         record=rel(cfg.foxglove.record),
-        config=load_config(rel(cfg.classify.config), profile) if cfg.classify.config else None,
+        config=(
+            load_config(rel(cfg.classify.config), profile)
+            if cfg.classify.config or profile
+            else None
+        ),
+        save_every=cfg.output.save_every,
     )
     out = Path(out) if out is not None else rel(cfg.output.dir)
     mount = roll_tilt_mount(sensor_height=cfg.robot.sensor_height)

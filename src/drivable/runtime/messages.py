@@ -47,6 +47,14 @@ class JointState(Message):
 
 
 @dataclass(frozen=True)
+class Acceleration(Message):
+    """The attitude sensor: an accelerometer reading in the robot's frame (m/s^2)."""
+
+    accel: tuple[float, float, float]
+    stamp: float = 0.0
+
+
+@dataclass(frozen=True)
 class Pose(Message):
     """The robot in the odometry frame: x, y (m), yaw (rad)."""
 
@@ -63,7 +71,8 @@ class LabelledCloud(Message):
     request_id: int
     result: object  # drivable.pipeline.Result
     pose: tuple[float, float, float]
-    timings: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)  # seconds per stage
+    seconds: float = 0.0  # the classification's wall time
 
 
 @dataclass(frozen=True)

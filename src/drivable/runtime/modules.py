@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import collections
 import time
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from ..labels import Label
 from ..maps import LogOddsMap
 from .bus import Module
 from .messages import (
+    Acceleration,
     DirectedScanRequest,
     DirectedScanResult,
     LabelledCloud,
@@ -35,19 +37,28 @@ class Stopped(Exception):
 
 
 class LaserScannerModule(Module):
-    subscriptions = (DirectedScanRequest, Pose)
+    """Answers directed-scan requests; the attitude sensor's readings (:class:`Acceleration`)
+    are filtered (thesis A.1.2) and each sweep records the gravity they give."""
+
+    subscriptions = (DirectedScanRequest, Pose, Acceleration)
 
     def __init__(self, urg, joints, mount, *, policy: str = "merge", gravity=None):
+        from ..devices.directed import GravityFilter
+
         super().__init__("laser scanner")
         self.urg, self.joints, self.mount = urg, joints, mount
         self.policy, self.gravity = policy, gravity
         self.pose = (0.0, 0.0, 0.0)
+        self.attitude = GravityFilter()
 
     def handle(self, message) -> None:
-        from ..devices.directed import directed_sweep
+        from ..devices.directed import directed_sweep, gravity_of
 
         if isinstance(message, Pose):
             self.pose = (message.x, message.y, message.yaw)
+            return
+        if isinstance(message, Acceleration):
+            self.gravity = gravity_of(self.attitude.update(message.accel))
             return
 
         def progress(done, total):
@@ -98,9 +109,13 @@ class ObstacleDetectionModule(Module):
         from ..pipeline import classify
 
         self._request()  # the next sweep is taken while this one is classified
+        t0 = time.perf_counter()
         result = classify(message.sweep, self.method, self.config)
+        took = time.perf_counter() - t0
         self.done = message.request_id
-        self.publish(LabelledCloud(message.request_id, result, message.pose, dict(result.seconds)))
+        self.publish(
+            LabelledCloud(message.request_id, result, message.pose, dict(result.seconds), took)
+        )
 
 
 class MapModule(Module):
@@ -158,27 +173,42 @@ class MapModule(Module):
 
 class OutputModule(Module):
     """Writes ``drivable map``'s files into ``out`` (the map, ``grid.npz``, ``classes.png``),
-    each sweep as ``sweep_NNN.npz`` with ``poses.txt``, on :class:`SaveMap` and when stopping.
+    the newest ``keep_sweeps`` sweeps as ``sweep_NNN.npz`` with their ``poses.txt``, on
+    :class:`SaveMap`, every ``save_every`` sweeps, and when stopping.
     ``progress(line)`` gets a line per sweep."""
 
     subscriptions = (LabelledCloud, OccupancyGrid, SaveMap, DirectedScanResult)
     queue_size = 64  # every sweep must reach the disk
 
-    def __init__(self, out: Path, map_module: MapModule, progress=None):
+    def __init__(
+        self,
+        out: Path,
+        map_module: MapModule,
+        progress=None,
+        save_every: int = 0,
+        keep_sweeps: int = 50,
+    ):
         super().__init__("outputs")
         self.out, self.map_module, self.progress = Path(out), map_module, progress
-        self.sweeps: list = []
+        self.save_every = save_every  # sweeps between saves while running (0: at the end)
+        # the newest sweeps only: a robot running for hours must not fill its memory
+        self.sweeps: collections.deque = collections.deque(maxlen=keep_sweeps)
+        self.first_kept = 0
         self.t0 = time.monotonic()
         self.last_grid: OccupancyGrid | None = None
 
     def handle(self, message) -> None:
         if isinstance(message, DirectedScanResult):
+            if len(self.sweeps) == self.sweeps.maxlen:
+                self.first_kept += 1
             self.sweeps.append((message.sweep, message.pose))
         elif isinstance(message, LabelledCloud) and self.progress:
             stages = ", ".join(f"{k} {1000 * v:.0f} ms" for k, v in message.timings.items())
             self.progress(f"sweep {message.request_id}: {stages}")
         elif isinstance(message, OccupancyGrid):
             self.last_grid = message
+            if self.save_every and message.sweeps % self.save_every == 0:
+                self.save()
             known = float(np.mean(message.labels != Label.UNKNOWN)) if message.labels.size else 0.0
             if self.progress:
                 self.progress(
@@ -199,7 +229,7 @@ class OutputModule(Module):
             return self.out
         poses = np.array(self.map_module.poses)
         with atomic_output_dir(self.out, kind="run") as tmp:
-            for i, (sweep, _) in enumerate(self.sweeps):
+            for i, (sweep, _) in enumerate(self.sweeps, start=self.first_kept):
                 write_sweep(tmp / f"sweep_{i:03d}.npz", sweep)
             np.savetxt(
                 tmp / "poses.txt",

@@ -64,6 +64,7 @@ def assemble_robot(
     closers=(),
     link=None,
     config=None,
+    save_every: int = 0,
 ) -> Robot:
     """The modules around a source of sweeps (the laser-scanner module, or the ROS 2 input):
     obstacle detection, the map, the outputs, and where asked ROS 2 out and the live view."""
@@ -73,7 +74,7 @@ def assemble_robot(
         ObstacleDetectionModule(plan_deg, method=method, config=config, sweeps=sweeps)
     )
     world = dispatcher.add(MapModule(resolution))
-    outputs = dispatcher.add(OutputModule(out, world, progress))
+    outputs = dispatcher.add(OutputModule(out, world, progress, save_every))
     robot = Robot(dispatcher, detection, world, outputs, list(closers))
     if dds or link is not None:
         from .ros2 import Ros2Link
