@@ -76,4 +76,4 @@ def test_foxglove_client_sees_the_channels_and_receives_a_cloud(tmp_path):
         for _, channel, _ in reader.iter_messages():
             topics[channel.topic] = topics.get(channel.topic, 0) + 1
     assert topics["/drivable/points"] == 3 and topics["/drivable/map"] == 3
-    assert topics["/tf"] == 3
+    assert topics["/tf"] == 6  # odom -> base_link and base_link -> drivable_laser, a sweep

@@ -83,6 +83,37 @@ def test_map_and_tf_bytes_equal_rosbags_cdr():
     assert tr.transform.translation.x == 1.0
 
 
+def test_scan_joint_state_and_tf_bytes_equal_rosbags_cdr():
+    T = ros2.ros_types()
+    h = T.Header(ros2.ros_time(7.125), "laser")
+    ranges = [0.5, 1.25, 5.5]
+    ours = T.LaserScan(h, -2.0, 2.0, 0.25, 0.0, 0.1, 0.02, 5.6, ranges, []).serialize()
+    f32 = np.float32
+    theirs = _ros("sensor_msgs/msg/LaserScan")(
+        _header(7.125, "laser"), f32(-2.0), f32(2.0), f32(0.25), f32(0.0), f32(0.1),
+        f32(0.02), f32(5.6), np.array(ranges, np.float32), np.array([], np.float32),
+    )  # fmt: skip
+    assert ours == bytes(TS.serialize_cdr(theirs, "sensor_msgs/msg/LaserScan"))
+    ours = T.JointState(h, ["roll", "tilt"], [0.1, -0.2], [], []).serialize()
+    theirs = _ros("sensor_msgs/msg/JointState")(
+        _header(7.125, "laser"), ["roll", "tilt"], np.array([0.1, -0.2]),
+        np.array([], float), np.array([], float),
+    )  # fmt: skip
+    assert ours == bytes(TS.serialize_cdr(theirs, "sensor_msgs/msg/JointState"))
+    ours = ros2.tf_message((1.0, -2.0, 0.5), 3.5, sensor_height=0.45).serialize()
+    V, Q = _ros("geometry_msgs/msg/Vector3"), _ros("geometry_msgs/msg/Quaternion")
+    TSd, Tr = _ros("geometry_msgs/msg/TransformStamped"), _ros("geometry_msgs/msg/Transform")
+    theirs = _ros("tf2_msgs/msg/TFMessage")(
+        [
+            TSd(_header(3.5, "odom"), "base_link",
+                Tr(V(1.0, -2.0, 0.0), Q(0.0, 0.0, np.sin(0.25), np.cos(0.25)))),
+            TSd(_header(3.5, "base_link"), "drivable_laser",
+                Tr(V(0.0, 0.0, 0.45), Q(0.0, 0.0, 0.0, 1.0))),
+        ]
+    )  # fmt: skip
+    assert ours == bytes(TS.serialize_cdr(theirs, "tf2_msgs/msg/TFMessage"))
+
+
 PEER = textwrap.dedent(
     '''
     """A ROS 2 robot's laser, as a second process: its own types, from the .msg files."""

@@ -39,6 +39,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..classify import METHODS
+from ..config import validation_message
 from ..errors import InputError
 from ..io.text import read_text_file
 
@@ -121,9 +122,7 @@ def read_robot_config(path: Path) -> RobotConfig:
     try:
         cfg = RobotConfig.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        where = ".".join(str(p) for p in err["loc"])
-        raise InputError(path, f"[{where}] {err['msg']}") from None
+        raise InputError(path, validation_message(exc)) from None
     if cfg.classify.method not in METHODS:
         raise InputError(path, f"[classify] unknown method {cfg.classify.method!r}")
     sources = [cfg.laser.port is not None, cfg.laser.simulate is not None, cfg.ros2.subscribe]

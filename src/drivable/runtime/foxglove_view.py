@@ -4,7 +4,8 @@ server on this machine (``pip install 'drivable[live]'``; the Foxglove app conne
 
 Channels: ``/drivable/points`` (PointCloud: x y z float32, the label's colour as red green
 blue alpha uint8, and the label), ``/drivable/map`` (Grid: one uint8 label a cell, its colour
-beside) and ``/tf`` (FrameTransform ``odom`` -> ``base_link``).
+beside) and ``/tf`` (FrameTransforms ``odom`` -> ``base_link`` -> ``drivable_laser``, the
+cloud's frame: the laser's centre at rest).
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ def point_cloud(fm, points: np.ndarray, labels: np.ndarray, stamp: float):
     fields.append(fm.PackedElementField(name="label", offset=16, type=nt.Uint8))
     return fm.PointCloud(
         timestamp=_stamp(fm, stamp),
-        frame_id="base_link",
+        frame_id="drivable_laser",
         pose=_identity(fm),
         point_stride=rec.dtype.itemsize,
         fields=fields,
@@ -127,6 +128,16 @@ class FoxgloveModule(Module):
         labels = message.result.point_labels[cloud.index]
         self.cloud.log(point_cloud(fm, cloud.points, labels, now))
         x, y, yaw = message.pose
+        if message.sensor_height is not None:
+            self.tf.log(
+                fm.FrameTransform(
+                    timestamp=_stamp(fm, now),
+                    parent_frame_id="base_link",
+                    child_frame_id="drivable_laser",
+                    translation=fm.Vector3(x=0.0, y=0.0, z=float(message.sensor_height)),
+                    rotation=fm.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+                )
+            )
         self.tf.log(
             fm.FrameTransform(
                 timestamp=_stamp(fm, now),

@@ -73,6 +73,7 @@ class LabelledCloud(Message):
     pose: tuple[float, float, float]
     timings: dict = field(default_factory=dict)  # seconds per stage
     seconds: float = 0.0  # the classification's wall time
+    sensor_height: float | None = None  # the cloud frame's height above base_link, m
 
 
 @dataclass(frozen=True)

@@ -114,7 +114,14 @@ class ObstacleDetectionModule(Module):
         took = time.perf_counter() - t0
         self.done = message.request_id
         self.publish(
-            LabelledCloud(message.request_id, result, message.pose, dict(result.seconds), took)
+            LabelledCloud(
+                message.request_id,
+                result,
+                message.pose,
+                dict(result.seconds),
+                took,
+                getattr(message.sweep.mount, "sensor_height", None),
+            )
         )
 
 

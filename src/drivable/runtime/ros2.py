@@ -12,8 +12,9 @@ Published (REP 105 frames): ``rt/drivable/points`` (PointCloud2: x y z float32 a
 ``label``), ``rt/drivable/obstacles`` and ``rt/drivable/ground`` (x y z: nav2's
 ``obstacle_layer`` marks with the one and clears with the other), ``rt/map`` (OccupancyGrid,
 reliable and transient local as nav2's ``map_server``: 0 free, 100 occupied, -1 unknown) and
-``rt/tf`` (``odom`` -> ``base_link``). Subscribed, where the robot drives its own laser:
-``rt/scan`` (LaserScan) and ``rt/joint_states`` (JointState).
+``rt/tf`` (``odom`` -> ``base_link`` -> ``drivable_laser``, the clouds' frame: the laser's
+centre at rest, the robot's axes, the sensor's height above ``base_link``). Subscribed, where
+the robot drives its own laser: ``rt/scan`` (LaserScan) and ``rt/joint_states`` (JointState).
 """
 
 from __future__ import annotations
@@ -102,12 +103,24 @@ def grid_message(labels: np.ndarray, origin, resolution: float, frame: str, stam
     return T.OccupancyGrid(T.Header(ros_time(stamp), frame), info, values.reshape(-1).tolist())
 
 
-def tf_message(pose, stamp: float, parent: str = "odom", child: str = "base_link"):
+CLOUD_FRAME = "drivable_laser"  # the laser's centre at rest, the robot's axes
+
+
+def tf_message(pose, stamp: float, sensor_height: float | None = None):
+    """``odom`` -> ``base_link`` at the robot's pose, and ``base_link`` -> ``drivable_laser``
+    (the clouds' frame: the laser's centre at rest) ``sensor_height`` above it, where known."""
     T = ros_types()
     x, y, yaw = pose
     q = T.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
     tr = T.Transform(T.Vector3(float(x), float(y), 0.0), q)
-    return T.TFMessage([T.TransformStamped(T.Header(ros_time(stamp), parent), child, tr)])
+    header = T.Header(ros_time(stamp), "odom")
+    transforms = [T.TransformStamped(header, "base_link", tr)]
+    if sensor_height is not None:
+        up = T.Transform(T.Vector3(0.0, 0.0, float(sensor_height)), T.Quaternion(0, 0, 0, 1.0))
+        transforms.append(
+            T.TransformStamped(T.Header(ros_time(stamp), "base_link"), CLOUD_FRAME, up)
+        )
+    return T.TFMessage(transforms)
 
 
 def seconds_of(header) -> float:

@@ -12,7 +12,15 @@ from ..labels import Label
 from ..sweep import Sweep
 from .bus import Module
 from .messages import DirectedScanResult, LabelledCloud, OccupancyGrid
-from .ros2 import Ros2Link, cloud_message, grid_message, seconds_of, tf_message, write_cloud
+from .ros2 import (
+    CLOUD_FRAME,
+    Ros2Link,
+    cloud_message,
+    grid_message,
+    seconds_of,
+    tf_message,
+    write_cloud,
+)
 
 
 class Ros2PublisherModule(Module):
@@ -35,13 +43,13 @@ class Ros2PublisherModule(Module):
         cloud = result.cloud
         labels = result.point_labels[cloud.index]
         pts = np.asarray(cloud.points, np.float32)
-        write_cloud(self.link.points, cloud_message(pts, labels, "base_link", now))
+        write_cloud(self.link.points, cloud_message(pts, labels, CLOUD_FRAME, now))
         for writer, keep in (
             (self.link.obstacles, Label.OBSTACLE),
             (self.link.ground, Label.DRIVABLE),
         ):
-            write_cloud(writer, cloud_message(pts[labels == keep], None, "base_link", now))
-        self.link.tf.write(tf_message(message.pose, now))
+            write_cloud(writer, cloud_message(pts[labels == keep], None, CLOUD_FRAME, now))
+        self.link.tf.write(tf_message(message.pose, now, message.sensor_height))
 
 
 class Ros2SweepSource(Module):
