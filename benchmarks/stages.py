@@ -82,6 +82,53 @@ def main() -> None:
             f"memory {peak:.0f} MiB ({peak * 2**20 / n:.0f} B per point; the input itself is "
             f"{pts.nbytes / 2**20:.0f} MiB), labels {res.counts()}"
         )
+        del res
+        print("\n" + cli_rss(pts.astype(np.float32)))
+
+
+def cli_rss(points: np.ndarray) -> str:
+    """The process' peak RSS of `drivable classify CLOUD.npy` (the whole process, as
+    `/usr/bin/time -v` reports it), for each --pictures setting, and for one tenth of the
+    cloud: what a user's machine needs, and how it grows with N."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    def peak_mib(path: Path, pictures: str) -> float:
+        out = path.parent / f"out-{pictures}-{path.stem}"
+        cmd = [sys.executable, "-c", "from drivable.cli import main; main()"]
+        cmd += ["classify", str(path), "--out", str(out), "--pictures", pictures]
+        # a child of its own, so that its peak is its own (ru_maxrss of the children waited
+        # for is the largest of them: measure the smaller runs first)
+        run = subprocess.run(
+            [sys.executable, "-c", _MEASURE, *cmd], capture_output=True, text=True, check=True
+        )
+        return float(run.stdout.split()[-1]) / 1024
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        small = Path(tmp) / "tenth.npy"
+        big = Path(tmp) / "cloud.npy"
+        np.save(small, points[: len(points) // 10])
+        np.save(big, points)
+        base = peak_mib(small, "none")
+        for pictures in ("none", "fast", "all"):
+            rows.append((pictures, peak_mib(big, pictures)))
+    n = len(points)
+    per_point = (rows[0][1] - base) * 2**20 / (n - n // 10)
+    text = ", ".join(f"--pictures {p}: {m:.0f} MiB ({m * 2**20 / 1e9:.2f} GB)" for p, m in rows)
+    return (
+        f"`drivable classify` of the {n:,}-point cloud as float32 .npy, the process' peak RSS: "
+        f"{text}; {base:.0f} MiB for a tenth of it, so {per_point:.0f} B a point more"
+    )
+
+
+_MEASURE = """
+import resource, subprocess, sys
+subprocess.run(sys.argv[1:], check=True, stdout=subprocess.DEVNULL)
+print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+"""
 
 
 if __name__ == "__main__":

@@ -181,18 +181,29 @@ def test_fuse_cells_by_hand():
 
 
 def test_refine_points_by_hand():
-    from drivable.classify.fused import refine_points
+    """Three flat cells in a row at local height 0 (the grid's local origin 0.5 m up), the
+    middle one not reachable: a reading 9 cm above a drivable cell's plane becomes an
+    obstacle; one 2 cm above the reachable neighbours' plane in the middle cell becomes
+    drivable; one 30 cm up stays; one outside the grid keeps its label."""
+    from drivable.classify.fused import PointPlanes, refine_points
 
     d, o, u = Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN
-    labels = np.array([d, d, o, o, u], np.uint8)
-    z = np.array([0.01, 0.09, 0.02, 0.30, 0.0])
-    own = np.zeros(5)
-    neighbours = np.array([np.nan, np.nan, 0.0, 0.0, 0.05])
+    normal = np.zeros((1, 3, 3))
+    normal[..., 2] = 1.0
+    centroid = np.zeros((1, 3, 3))
+    centroid[0, :, 0] = [0.05, 0.15, 0.25]
+    centroid[0, :, 1] = 0.05
+    reach = np.array([[True, False, True]])
+    lo = np.array([0.0, 0.0, 0.5])
+    cell = np.array([0, 0, 1, 1, 1, -1], np.int32)
+    z_local = np.array([0.01, 0.09, 0.02, 0.30, 0.0, 0.4])
+    points = np.column_stack([0.05 + 0.1 * np.maximum(cell, 0), np.full(6, 0.05), z_local + 0.5])
+    labels = np.array([d, d, o, o, u, d], np.uint8)
+    planes = PointPlanes(normal, centroid, reach, cell, max_cells=2.0)
     got = refine_points(
-        labels, z, own, neighbours, point_obstacle_height=0.05, ground_tolerance=0.05
+        labels, points, lo, cell, planes, reach, point_obstacle_height=0.05, ground_tolerance=0.05
     )
-    # 9 cm above its plane: obstacle; 2 cm from the neighbours' plane: drivable; 30 cm: stays
-    assert got.tolist() == [d, o, d, o, d]
+    assert got.tolist() == [d, o, d, o, d, d]
 
 
 def test_drops_across_rows_marks_the_last_floor_point_before_a_cliff():

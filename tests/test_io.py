@@ -17,7 +17,7 @@ def test_round_trip(tmp_path, points, suffix):
     cloud = read_cloud(p)
     np.testing.assert_array_equal(cloud.points, points)
     np.testing.assert_array_equal(cloud.intensity, np.arange(1000))
-    assert cloud.index.tolist() == list(range(1000)) and cloud.n_readings == 1000
+    assert cloud.index is None and cloud.n_readings == 1000  # the points are the readings
 
 
 def test_kitti_bin(tmp_path, points):
@@ -112,3 +112,18 @@ def test_structured_npy_with_ring_and_intensity(tmp_path):
     np.testing.assert_array_equal(cloud.points, [[1, 5, -1], [2, 6, -1], [3, 7, -2], [4, 8, -2]])
     assert cloud.ring.tolist() == [0, 0, 1, 1] and cloud.intensity.tolist() == [10, 20, 30, 40]
     assert cloud.source == str(p)
+
+
+def test_ply_written_in_chunks_is_the_same_file(tmp_path, monkeypatch):
+    """The PLY writer goes a chunk of points at a time; the file is byte for byte the one a
+    single chunk writes."""
+    from drivable.io import ply
+
+    rng = np.random.default_rng(5)
+    pts = rng.normal(size=(1000, 3))
+    labels = rng.integers(0, 4, 1000).astype(np.uint8)
+    ply.write(tmp_path / "one.ply", pts, labels=labels)
+    monkeypatch.setattr(ply, "CHUNK_POINTS", 7)
+    ply.write(tmp_path / "many.ply", pts, labels=labels)
+    assert (tmp_path / "one.ply").read_bytes() == (tmp_path / "many.ply").read_bytes()
+    assert ply.needs_double(np.array([[0.0, -2e6, 1.0]])) and not ply.needs_double(pts)

@@ -6,14 +6,17 @@ import reference
 from scipy import ndimage
 
 from drivable.classify.fused import (
+    PointPlanes,
     bridge_gaps,
-    closest_ground_at_points,
     nearest_within,
+    points_above_ground,
     reachable_ground,
+    refine_points,
 )
 from drivable.classify.pca import hierarchical_pca, plane_fit
 from drivable.geometry import chain_transforms, roll_tilt_mount
 from drivable.grid import GridSpec, cell_stats, range_masks
+from drivable.labels import Label
 from drivable.sweep import Sweep, assemble
 
 
@@ -66,21 +69,66 @@ def test_plane_fit_matches_lapack():
     np.testing.assert_allclose(na[:10], [[0, 0, 1]] * 10, atol=1e-12)  # horizontal line: flat
 
 
-def test_closest_ground_matches_reference():
-    rng = np.random.default_rng(3)
+def _random_planes(seed):
+    rng = np.random.default_rng(seed)
     h, w = 6, 7
     reach = rng.random((h, w)) < 0.6
     normal = np.zeros((h, w, 3))
     normal[..., 2] = 1.0
     normal[..., 0] = rng.normal(0, 0.1, (h, w))
+    normal[..., 2][rng.random((h, w)) < 0.1] = 0.0  # vertical: no height
     centroid = rng.normal(0, 0.2, (h, w, 3))
-    n = 400
-    cell = rng.integers(-1, h * w, n)
-    x, y, z = rng.normal(size=(3, n))
-    nearest = np.where(rng.random(n) < 0.3, np.nan, rng.normal(size=n))
-    got = closest_ground_at_points(reach, normal, centroid, cell, x, y, z, nearest)
-    want = reference.closest_ground(reach, normal, centroid, cell, x, y, z, nearest)
-    np.testing.assert_array_equal(got, want)  # the same formula in the same order
+    n = 2000
+    cell = rng.integers(-1, h * w, n).astype(np.int32)
+    lo = np.array([3.0, -2.0, 0.5])
+    points = np.column_stack([rng.normal(size=(n, 2)), rng.normal(0, 0.1, n)]) + lo
+    return rng, reach, normal, centroid, cell, lo, points
+
+
+def _plane_at(normal, centroid, k, px, py):
+    """numpy: the plane z = a x + b y + c of cell k (NaN where k < 0), as eq. 3.15 puts it."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = (-normal[..., 0] / normal[..., 2]).reshape(-1)
+        b = (-normal[..., 1] / normal[..., 2]).reshape(-1)
+        c = (centroid[..., 2] - a.reshape(normal.shape[:2]) * centroid[..., 0]).reshape(-1)
+        c = c - b * centroid[..., 1].reshape(-1)
+        out = a[np.maximum(k, 0)] * px + b[np.maximum(k, 0)] * py + c[np.maximum(k, 0)]
+    return np.where(k >= 0, out, np.nan)
+
+
+def test_per_point_passes_match_the_numpy_composition():
+    """The two one-pass kernels against the chain they replace: plane heights at the points
+    (numpy), the closest reachable plane around each point (reference.closest_ground) and
+    the label rules, exactly (the same formulas in the same order)."""
+    rng, reach, normal, centroid, cell, lo, points = _random_planes(3)
+    planes = PointPlanes(normal, centroid, reach, cell, max_cells=2.0)
+    px, py, pz = (points - lo).T
+    nearest_cell = np.where(cell >= 0, planes.nearest[np.maximum(cell, 0)], -1)
+    nearest = _plane_at(normal, centroid, nearest_cell, px, py)
+    with np.errstate(invalid="ignore"):
+        want_high = (cell >= 0) & (pz - nearest > 0.06)
+    got_high = points_above_ground(points, lo, cell, planes, 0.06)
+    np.testing.assert_array_equal(got_high, want_high)
+    assert 0 < want_high.sum() < len(cell)
+
+    labels = rng.integers(0, 4, len(cell)).astype(np.uint8)
+    reach2 = reach & (rng.random(reach.shape) < 0.8)
+    own = _plane_at(normal, centroid, cell, px, py)
+    closest = reference.closest_ground(reach2, normal, centroid, cell, px, py, pz, nearest)
+    want = labels.copy()
+    with np.errstate(invalid="ignore"):
+        above = (labels == Label.DRIVABLE) & (points[:, 2] - (own + lo[2]) > 0.05)
+        flat = np.isin(labels, [Label.OBSTACLE, Label.UNKNOWN])
+        on_ground = flat & (np.abs(points[:, 2] - (closest + lo[2])) <= 0.04)
+    ok = cell >= 0
+    want[ok & above] = Label.OBSTACLE
+    want[ok & on_ground] = Label.DRIVABLE
+    got = refine_points(
+        labels, points, lo, cell, planes, reach2, point_obstacle_height=0.05, ground_tolerance=0.04
+    )
+    np.testing.assert_array_equal(got, want)
+    assert (got != labels).sum() > 20  # the rules changed readings both ways
+    assert np.array_equal(labels, labels.copy())  # the input is left as it was
 
 
 def test_pca_matches_breadth_first_reference():

@@ -68,7 +68,7 @@ def write_result(
     ply.write(
         directory / "points.ply",
         result.cloud.points,
-        labels=result.point_labels[result.cloud.index],
+        labels=result.cloud.per_point(result.point_labels),
     )
     write_grid_npz(directory / "grid.npz", grid.labels, grid.origin, grid.resolution, grid.layers)
     write_nav2_map(directory, grid.labels, grid.origin, grid.resolution)
@@ -96,7 +96,7 @@ def write_pictures(result, directory: Path, title: str = "", fast: bool = False)
     from . import viz
 
     grid = result.grid
-    labels_per_point = result.point_labels[result.cloud.index]
+    labels_per_point = result.cloud.per_point(result.point_labels)
     viz.write_classes_png(
         directory / "classes.png",
         grid.labels,

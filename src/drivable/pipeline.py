@@ -78,8 +78,10 @@ class Result:
     sensor_source: str = "given"
 
     def counts(self) -> dict:
-        c = np.bincount(self.point_labels, minlength=4)
-        return {Label(i).name.lower(): int(c[i]) for i in range(4)}
+        # four counts, not bincount: that would widen every uint8 label to 8 bytes first
+        return {
+            Label(i).name.lower(): int(np.count_nonzero(self.point_labels == i)) for i in range(4)
+        }
 
 
 class _Timer:
@@ -247,9 +249,8 @@ def as_cloud(data) -> Cloud:
     if not np.isfinite(pts).all():
         bad = int((~np.isfinite(pts).all(axis=1)).sum())
         raise InputError("input", f"{bad} points have NaN or infinite coordinates")
-    n = pts.shape[0]
     intensity = arr[:, 3].astype(np.float32) if arr.shape[1] == 4 else None
-    return Cloud(pts, np.arange(n, dtype=np.int64), n, intensity=intensity)
+    return Cloud(pts, None, pts.shape[0], intensity=intensity)
 
 
 def default_profile(data) -> str:

@@ -15,8 +15,9 @@ class Cloud:
     Attributes
     ----------
     points : ``[N, 3]`` float64, metres.
-    index : ``[N]`` int64, the row-major reading index ``s * B + b`` in the source sweep (for
-        a plain cloud, ``arange(N)``).
+    index : ``[N]`` int64, the row-major reading index ``s * B + b`` in the source sweep; None
+        for a plain cloud, whose points are its readings in order (no 8 B a point spent on
+        ``arange(N)``).
     n_readings : readings of the source, so that per-point labels can be scattered back to
         one label per reading.
     ring, intensity : optional ``[N]`` per-point fields.
@@ -25,7 +26,7 @@ class Cloud:
     """
 
     points: np.ndarray
-    index: np.ndarray
+    index: np.ndarray | None
     n_readings: int
     ring: np.ndarray | None = None
     intensity: np.ndarray | None = None
@@ -37,9 +38,15 @@ class Cloud:
 
     def per_reading(self, values: np.ndarray, fill=0) -> np.ndarray:
         """Scatter one value per point back to one value per reading (``fill`` elsewhere)."""
+        if self.index is None:
+            return np.asarray(values)
         out = np.full(self.n_readings, fill, dtype=np.asarray(values).dtype)
         out[self.index] = values
         return out
+
+    def per_point(self, values: np.ndarray) -> np.ndarray:
+        """One value per reading (``per_reading``'s output) back to one per point."""
+        return np.asarray(values) if self.index is None else np.asarray(values)[self.index]
 
     def __repr__(self) -> str:
         return f"Cloud({len(self)} points of {self.n_readings} readings)"

@@ -87,11 +87,15 @@ def write_classes_png(
         return u, v
 
     if points is not None and point_labels is not None and len(points):
-        u, v = to_pixel(points[:, 0], points[:, 1])
-        ui, vi = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-        inside = (ui >= left) & (ui < left + w * px) & (vi >= top) & (vi < top + h * px)
-        shade = (label_rgb(point_labels[inside]) * 0.6).astype(np.uint8)
-        canvas[vi[inside], ui[inside]] = shade
+        # a million readings at a time, in order: the same picture, without pixel
+        # coordinates for all of a 10 M-point cloud at once
+        for lo in range(0, len(points), 1 << 20):
+            part = points[lo : lo + (1 << 20)]
+            u, v = to_pixel(part[:, 0], part[:, 1])
+            ui, vi = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
+            inside = (ui >= left) & (ui < left + w * px) & (vi >= top) & (vi < top + h * px)
+            shade = (label_rgb(point_labels[lo : lo + len(part)][inside]) * 0.6).astype(np.uint8)
+            canvas[vi[inside], ui[inside]] = shade
     img = Image.fromarray(canvas)
     draw = ImageDraw.Draw(img)
     span = w * resolution
@@ -235,8 +239,16 @@ def write_side_png(
     """Side view (x against z) of the readings in front of the sensor, in label colours."""
     plt = _mpl()
     fig, ax = plt.subplots(figsize=(10, 3.2))
-    sel = (points[:, 0] > 0) & (np.hypot(points[:, 0], points[:, 1]) <= max_range)
-    idx = np.flatnonzero(sel)
+    # the readings in front, found a million at a time (no N-sized temporaries)
+    chunk = 1 << 20
+    idx = np.concatenate(
+        [
+            lo + np.flatnonzero((part[:, 0] > 0) & (np.hypot(part[:, 0], part[:, 1]) <= max_range))
+            for lo in range(0, len(points), chunk)
+            for part in (points[lo : lo + chunk],)
+        ]
+        or [np.zeros(0, np.int64)]
+    )
     if idx.size > 80000:
         idx = idx[:: idx.size // 80000 + 1]
     ax.scatter(

@@ -188,7 +188,7 @@ def write_results(
             x, y, yaw = pose
             moved = message(transforms=[_tf(ts, stamp, "odom", "base_link", 0.0, x, y, yaw)])
             bag.write(tfd_c, int(stamp * 1e9), ts.serialize_cdr(moved, "tf2_msgs/msg/TFMessage"))
-            labels = res.point_labels[res.cloud.index]
+            labels = res.cloud.per_point(res.point_labels)
             cloud = point_cloud(ts, stamp, res.cloud.points, labels)
             bag.write(
                 pts_c, int(stamp * 1e9), ts.serialize_cdr(cloud, "sensor_msgs/msg/PointCloud2")

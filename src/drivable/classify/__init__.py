@@ -49,11 +49,10 @@ class Method(Protocol):
 
 def point_labels_from_cells(cells: np.ndarray, features: Features) -> np.ndarray:
     """Each point takes its cell's label; points outside the grid (or not used) are 0."""
-    cell = features.grid.stats.cell
-    ok = cell >= 0
-    labels = np.zeros(cell.shape[0], np.uint8)
-    labels[ok] = cells.reshape(-1)[cell[ok]]
-    return labels
+    # a table with one more entry, 0, where the cell index -1 lands: one uint8 look-up per
+    # point and no temporary of the points' size
+    table = np.append(cells.reshape(-1).astype(np.uint8), np.uint8(0))
+    return table[features.grid.stats.cell]
 
 
 def edge_counts(features: Features, with_drops: bool = False) -> np.ndarray:

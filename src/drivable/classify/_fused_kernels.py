@@ -1,6 +1,8 @@
 """Compiled kernels of the fused method (numba, cached on disk): the reachability flood,
-the nearest known cell within a radius, plane heights at points, and the closest reachable
-plane among a point's neighbour cells."""
+the nearest known cell within a radius, and the per-point passes: points above the nearest
+reachable ground, and the per-reading refinement against the own and the closest reachable
+plane. The per-point passes take the points as they are and subtract the grid's local origin
+inside, so that no N x 3 temporary is made."""
 
 from __future__ import annotations
 
@@ -9,48 +11,80 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def closest_ground_kernel(reach, normal, centroid, cell, x, y, z, best):  # pragma: no cover
+def _closest_height(px, py, pz, r0, c0, reach, normal, centroid, best):  # pragma: no cover
+    # of the reachable cells around (r0, c0), the plane height closest to pz (best: so far)
     h, w = reach.shape
-    for i in range(cell.shape[0]):
-        c = cell[i]
-        if c < 0:
+    for dr in range(-1, 2):
+        rr = r0 + dr
+        if rr < 0 or rr >= h:
             continue
-        r0, c0 = c // w, c % w
-        if reach[r0, c0]:
-            continue  # a reachable cell's points are judged against its own plane
-        for dr in range(-1, 2):
-            rr = r0 + dr
-            if rr < 0 or rr >= h:
+        for dc in range(-1, 2):
+            cc = c0 + dc
+            if cc < 0 or cc >= w or not reach[rr, cc]:
                 continue
-            for dc in range(-1, 2):
-                cc = c0 + dc
-                if cc < 0 or cc >= w or not reach[rr, cc]:
-                    continue
-                nz = normal[rr, cc, 2]
-                if nz == 0.0:
-                    continue
-                hgt = (
-                    centroid[rr, cc, 2]
-                    - (
-                        normal[rr, cc, 0] * (x[i] - centroid[rr, cc, 0])
-                        + normal[rr, cc, 1] * (y[i] - centroid[rr, cc, 1])
-                    )
-                    / nz
+            nz = normal[rr, cc, 2]
+            if nz == 0.0:
+                continue
+            hgt = (
+                centroid[rr, cc, 2]
+                - (
+                    normal[rr, cc, 0] * (px - centroid[rr, cc, 0])
+                    + normal[rr, cc, 1] * (py - centroid[rr, cc, 1])
                 )
-                b = best[i]
-                if not (abs(z[i] - b) <= abs(z[i] - hgt)):  # NaN best: take hgt
-                    best[i] = hgt
+                / nz
+            )
+            if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
+                best = hgt
     return best
 
 
 @njit(cache=True, nogil=True)
-def planes_at_points_kernel(a, b, c, cell, x, y):  # pragma: no cover - compiled
-    out = np.full(cell.shape[0], np.nan)
+def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step):  # pragma: no cover
+    """Points more than ``max_step`` above the plane of the nearest reachable cell of their
+    cell (``nearest[cell]``, -1: none)."""
+    out = np.zeros(cell.shape[0], np.bool_)
     for i in range(cell.shape[0]):
         k = cell[i]
-        if k >= 0:
-            out[i] = a[k] * x[i] + b[k] * y[i] + c[k]
+        if k < 0:
+            continue
+        m = nearest[k]
+        if m < 0:
+            continue
+        px, py, pz = points[i, 0] - lo[0], points[i, 1] - lo[1], points[i, 2] - lo[2]
+        out[i] = pz - (a[m] * px + b[m] * py + c[m]) > max_step
     return out
+
+
+@njit(cache=True, nogil=True)
+def refine_points_kernel(
+    points, lo, cell, a, b, c, nearest, reach, normal, centroid, labels, lift, tol, codes
+):  # pragma: no cover - compiled
+    """Per reading, in place: drivable more than ``lift`` above its own cell's plane ->
+    obstacle; obstacle or unknown within ``tol`` of the closest reachable plane around it
+    (starting from the nearest reachable cell's) -> drivable. ``codes``: drivable, obstacle,
+    unknown."""
+    drivable, obstacle, unknown = codes[0], codes[1], codes[2]
+    w = reach.shape[1]
+    for i in range(cell.shape[0]):
+        k = cell[i]
+        if k < 0:
+            continue
+        px, py, pz = points[i, 0] - lo[0], points[i, 1] - lo[1], points[i, 2] - lo[2]
+        z = points[i, 2]
+        label = labels[i]
+        if label == drivable:
+            own = a[k] * px + b[k] * py + c[k]
+            if z - (own + lo[2]) > lift:
+                labels[i] = obstacle
+        elif label in (obstacle, unknown):
+            m = nearest[k]
+            best = a[m] * px + b[m] * py + c[m] if m >= 0 else np.nan
+            r0, c0 = k // w, k % w
+            if not reach[r0, c0]:  # a reachable cell's points keep their own plane
+                best = _closest_height(px, py, pz, r0, c0, reach, normal, centroid, best)
+            if abs(z - (best + lo[2])) <= tol:
+                labels[i] = drivable
+    return labels
 
 
 @njit(cache=True, nogil=True)

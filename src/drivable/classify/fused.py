@@ -13,10 +13,10 @@ import numpy as np
 
 from ..labels import Label
 from ._fused_kernels import (
-    closest_ground_kernel,
     flood_kernel,
     nearest_within_kernel,
-    planes_at_points_kernel,
+    points_above_kernel,
+    refine_points_kernel,
 )
 from .pca import plane_coefficients
 
@@ -40,14 +40,6 @@ def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float) -> np
     first in row-major scan order wins."""
     return nearest_within_kernel(
         np.ascontiguousarray(known), np.ascontiguousarray(query), float(max_cells)
-    )
-
-
-def planes_at_points(a, b, c, cell, x, y) -> np.ndarray:
-    """``a[cell] x + b[cell] y + c[cell]`` per point (NaN where ``cell`` is -1)."""
-    f64 = lambda v: np.ascontiguousarray(v, np.float64).reshape(-1)  # noqa: E731
-    return planes_at_points_kernel(
-        f64(a), f64(b), f64(c), np.ascontiguousarray(cell, np.int64), f64(x), f64(y)
     )
 
 
@@ -77,51 +69,73 @@ def bridge_gaps(
     return reach & drivable
 
 
-def nearest_ground_at_points(
-    reach: np.ndarray,
-    normal: np.ndarray,
-    centroid: np.ndarray,
-    cell_of_point: np.ndarray,
-    x: np.ndarray,
-    y: np.ndarray,
-    max_cells: float,
-) -> np.ndarray:
-    """For each point, the height at its (x, y) of the plane of the nearest reachable cell
-    (its own, where its cell is reachable), or NaN beyond ``max_cells`` or outside the grid."""
-    out = np.full(x.shape, np.nan)
-    if not reach.any():
-        return out
-    query = np.zeros(reach.size, bool)
-    query[cell_of_point[cell_of_point >= 0]] = True
-    nearest = nearest_within(reach, query.reshape(reach.shape), max_cells)
-    a, b, c = plane_coefficients(normal, centroid)
-    return planes_at_points(a, b, c, np.where(cell_of_point >= 0, nearest[cell_of_point], -1), x, y)
+class PointPlanes:
+    """What the per-point passes look up, per cell: the planes ``z = a x + b y + c`` (eq.
+    3.15's plane through the centroid, local frame), the normals and centroids, and for
+    each cell with points the nearest reachable cell (-1: none within reach)."""
+
+    def __init__(self, normal, centroid, reach, cell_of_point, max_cells):
+        a, b, c = plane_coefficients(normal, centroid)
+        f64 = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
+        self.a, self.b, self.c = (f64(v).reshape(-1) for v in (a, b, c))
+        self.normal, self.centroid = f64(normal), f64(centroid)
+        self.nearest = np.full(reach.size, -1, np.int64)
+        if reach.any():
+            # one slot more, where the index -1 (no cell) lands: no temporary of the points
+            query = np.zeros(reach.size + 1, bool)
+            query[cell_of_point] = True
+            query = query[:-1].reshape(reach.shape)
+            self.nearest = nearest_within(reach, query, max_cells)
 
 
-def closest_ground_at_points(
-    reach: np.ndarray,
-    normal: np.ndarray,
-    centroid: np.ndarray,
+def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes, max_step):
+    """Readings more than ``max_step`` above the plane of their cell's nearest reachable
+    cell (:class:`PointPlanes`), in one pass over the points."""
+    return points_above_kernel(
+        np.ascontiguousarray(points, np.float64),
+        np.asarray(local_origin, np.float64),
+        np.ascontiguousarray(cell_of_point),
+        planes.a,
+        planes.b,
+        planes.c,
+        planes.nearest,
+        float(max_step),
+    )
+
+
+def refine_points(
+    labels: np.ndarray,
+    points: np.ndarray,
+    local_origin,
     cell_of_point: np.ndarray,
-    x: np.ndarray,
-    y: np.ndarray,
-    z: np.ndarray,
-    nearest: np.ndarray,
+    planes: PointPlanes,
+    reach: np.ndarray,
+    *,
+    point_obstacle_height: float,
+    ground_tolerance: float,
 ) -> np.ndarray:
-    """For each point of a cell that is not reachable, of the planes of the reachable cells
-    among its cell's 8 neighbours (and of the nearest reachable cell, ``nearest``), the height
-    closest to the point's z: a sidewalk point beside the road is judged against the
-    sidewalk, not the road. Points of reachable cells keep ``nearest`` (their own plane)."""
-    f64 = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
-    return closest_ground_kernel(
+    """Per-reading refinement, in one pass: a reading in a drivable cell more than
+    ``point_obstacle_height`` above its cell's plane is an obstacle; a reading in an obstacle
+    (or unknown) cell within ``ground_tolerance`` of the closest plane among the reachable
+    cells around it (a sidewalk point is judged against the sidewalk, not the road; where its
+    own cell is reachable, against the nearest reachable plane) is drivable. Returns new
+    labels; readings outside the grid keep theirs."""
+    codes = np.array([Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN], np.uint8)
+    return refine_points_kernel(
+        np.ascontiguousarray(points, np.float64),
+        np.asarray(local_origin, np.float64),
+        np.ascontiguousarray(cell_of_point),
+        planes.a,
+        planes.b,
+        planes.c,
+        planes.nearest,
         np.ascontiguousarray(reach),
-        f64(normal),
-        f64(centroid),
-        np.ascontiguousarray(cell_of_point, np.int64),
-        f64(x),
-        f64(y),
-        f64(z),
-        np.array(nearest, np.float64),
+        planes.normal,
+        planes.centroid,
+        np.array(labels, np.uint8),
+        float(point_obstacle_height),
+        float(ground_tolerance),
+        codes,
     )
 
 
@@ -218,29 +232,6 @@ def fuse_cells(
     return labels
 
 
-def refine_points(
-    point_labels: np.ndarray,
-    z: np.ndarray,
-    ground_at_point: np.ndarray,
-    nb_ground_at_point: np.ndarray,
-    *,
-    point_obstacle_height: float,
-    ground_tolerance: float,
-) -> np.ndarray:
-    """Per-reading refinement: a reading in a drivable cell more than
-    ``point_obstacle_height`` above its plane is an obstacle; a reading in an obstacle (or
-    unknown) cell within ``ground_tolerance`` of the neighbours' plane is drivable."""
-    out = point_labels.copy()
-    with np.errstate(invalid="ignore"):
-        above = (point_labels == Label.DRIVABLE) & (z - ground_at_point > point_obstacle_height)
-        on_ground = ((point_labels == Label.OBSTACLE) | (point_labels == Label.UNKNOWN)) & (
-            np.abs(z - nb_ground_at_point) <= ground_tolerance
-        )
-    out[above] = Label.OBSTACLE
-    out[on_ground] = Label.DRIVABLE
-    return out
-
-
 class Fused:
     """``--method fused`` (the default): all three classifiers and the robot's own limits."""
 
@@ -286,35 +277,29 @@ class Fused:
         )
         # points more than a step above the reachable ground nearby (a post top too small
         # for a plane, a box) make their cell an obstacle
-        lo = st.local_origin
-        points = features.points
-        px, py, pz = points[:, 0] - lo[0], points[:, 1] - lo[1], points[:, 2] - lo[2]
-        reach = cells == Label.DRIVABLE
-        nearest = nearest_ground_at_points(
-            reach, res.normal, res.centroid, st.cell, px, py, config.fused.ground_reference_cells
+        lo, points = st.local_origin, features.points
+        planes = PointPlanes(
+            res.normal,
+            res.centroid,
+            cells == Label.DRIVABLE,
+            st.cell,
+            config.fused.ground_reference_cells,
         )
-        with np.errstate(invalid="ignore"):
-            high = (st.cell >= 0) & (pz - nearest > r.max_step)
+        high = points_above_ground(points, lo, st.cell, planes, r.max_step)
         cells.reshape(-1)[np.bincount(st.cell[high], minlength=spec.n_cells) > 0] = Label.OBSTACLE
-        own = planes_at_points(*plane_coefficients(res.normal, res.centroid), st.cell, px, py)
         reach = (cells == Label.DRIVABLE) & ~g.out_of_range
-        closest = closest_ground_at_points(
-            reach, res.normal, res.centroid, st.cell, px, py, pz, nearest
-        )
-        del px, py, pz, nearest  # three floats a point: free them before the labels
         cells[g.out_of_range] = Label.OUT_OF_RANGE
-        labels = point_labels_from_cells(cells, features)
-        ok = st.cell >= 0
-        refined = refine_points(
-            labels,
-            points[:, 2],
-            own + lo[2],
-            closest + lo[2],
+        labels = refine_points(
+            point_labels_from_cells(cells, features),
+            points,
+            lo,
+            st.cell,
+            planes,
+            reach,
             point_obstacle_height=config.fused.point_obstacle_height,
             ground_tolerance=config.fused.ground_tolerance,
         )
-        labels = np.where(ok, refined, labels)
         labels[high] = Label.OBSTACLE
         if features.depth is not None:
-            labels[ok & features.depth.obstacle] = Label.OBSTACLE
+            labels[(st.cell >= 0) & features.depth.obstacle] = Label.OBSTACLE
         return cells, labels

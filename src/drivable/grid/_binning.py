@@ -32,7 +32,7 @@ def range_masks_kernel(points, sx, sy, sz, max_range, min_range):  # pragma: no 
 @njit(cache=True, nogil=True)
 def bin_and_accumulate_kernel(points, use, x0, y0, res, h, w, origin):  # pragma: no cover
     n = points.shape[0]
-    cell = np.empty(n, np.int64)
+    cell = np.empty(n, np.int32)  # 4 B a point; grids stay far below 2^31 cells
     moments = np.zeros((h * w, 10))
     z_min = np.full(h * w, np.inf)
     z_max = np.full(h * w, -np.inf)

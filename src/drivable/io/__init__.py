@@ -83,9 +83,7 @@ def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
         if intensity.shape != (n,):
             raise InputError(path, "field 'intensity' must be one number per point")
         intensity = intensity.astype(np.float32)
-    return Cloud(
-        points, np.arange(n, dtype=np.int64), n, ring=ring, intensity=intensity, source=str(path)
-    )
+    return Cloud(points, None, n, ring=ring, intensity=intensity, source=str(path))
 
 
 def write_cloud(

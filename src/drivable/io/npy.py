@@ -33,7 +33,7 @@ def read(path: Path) -> dict:
         raise InputError(
             path, f"expected a numeric N x 3 or N x 4 array, got {data.dtype} {data.shape}"
         )
-    out = {"points": data[:, :3].astype(np.float64)}
+    out = {"points": data[:, :3].astype(np.float64, copy=False)}  # float64 N x 3: as it is
     if data.shape[1] == 4:
         out["intensity"] = data[:, 3]
     return out

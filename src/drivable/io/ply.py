@@ -141,7 +141,11 @@ DOUBLE_BEYOND = 1e4
 
 
 def needs_double(points: np.ndarray) -> bool:
-    return bool(len(points)) and float(np.max(np.abs(points))) > DOUBLE_BEYOND
+    # the largest magnitude without an |points| temporary of the cloud's size
+    return bool(len(points)) and max(float(np.max(points)), -float(np.min(points))) > DOUBLE_BEYOND
+
+
+CHUNK_POINTS = 1 << 20
 
 
 def write(path: Path, points: np.ndarray, *, labels=None, intensity=None) -> None:
@@ -164,12 +168,16 @@ def write(path: Path, points: np.ndarray, *, labels=None, intensity=None) -> Non
         fields.append(("label", "u1"))
         header.append("property uchar label")
     header.append("end_header")
-    rec = np.empty(len(points), dtype=fields)
-    rec["x"], rec["y"], rec["z"] = points[:, 0], points[:, 1], points[:, 2]
-    if intensity is not None:
-        rec["intensity"] = intensity
-    if labels is not None:
-        rec["label"] = labels
     with open(path, "wb") as fh:
         fh.write(("\n".join(header) + "\n").encode("ascii"))
-        fh.write(rec.tobytes())
+        # a million points at a time: a 10 M-point cloud needs no second copy of itself
+        for lo in range(0, len(points), CHUNK_POINTS):
+            hi = min(lo + CHUNK_POINTS, len(points))
+            rec = np.empty(hi - lo, dtype=fields)
+            part = points[lo:hi]
+            rec["x"], rec["y"], rec["z"] = part[:, 0], part[:, 1], part[:, 2]
+            if intensity is not None:
+                rec["intensity"] = intensity[lo:hi]
+            if labels is not None:
+                rec["label"] = labels[lo:hi]
+            fh.write(memoryview(rec).cast("B"))

@@ -125,7 +125,7 @@ class FoxgloveModule(Module):
             self.map.log(grid(fm, message.labels, message.origin, message.resolution, now))
             return
         cloud = message.result.cloud
-        labels = message.result.point_labels[cloud.index]
+        labels = cloud.per_point(message.result.point_labels)
         self.cloud.log(point_cloud(fm, cloud.points, labels, now))
         x, y, yaw = message.pose
         if message.sensor_height is not None:

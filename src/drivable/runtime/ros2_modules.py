@@ -41,7 +41,7 @@ class Ros2PublisherModule(Module):
             return
         result = message.result
         cloud = result.cloud
-        labels = result.point_labels[cloud.index]
+        labels = cloud.per_point(result.point_labels)
         pts = np.asarray(cloud.points, np.float32)
         write_cloud(self.link.points, cloud_message(pts, labels, CLOUD_FRAME, now))
         for writer, keep in (
