@@ -92,6 +92,13 @@ def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes
     """Readings more than ``max_step`` above the plane of their cell's nearest reachable
     cell (:class:`PointPlanes`), in one pass over the points."""
     return points_above_kernel(
+        *_per_point_args(points, local_origin, cell_of_point, planes), float(max_step)
+    )
+
+
+def _per_point_args(points, local_origin, cell_of_point, planes: PointPlanes) -> tuple:
+    # the arrays both per-point kernels start with, as the kernels take them
+    return (
         np.ascontiguousarray(points, np.float64),
         np.asarray(local_origin, np.float64),
         np.ascontiguousarray(cell_of_point),
@@ -99,7 +106,6 @@ def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes
         planes.b,
         planes.c,
         planes.nearest,
-        float(max_step),
     )
 
 
@@ -122,13 +128,7 @@ def refine_points(
     labels; readings outside the grid keep theirs."""
     codes = np.array([Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN], np.uint8)
     return refine_points_kernel(
-        np.ascontiguousarray(points, np.float64),
-        np.asarray(local_origin, np.float64),
-        np.ascontiguousarray(cell_of_point),
-        planes.a,
-        planes.b,
-        planes.c,
-        planes.nearest,
+        *_per_point_args(points, local_origin, cell_of_point, planes),
         np.ascontiguousarray(reach),
         planes.normal,
         planes.centroid,
