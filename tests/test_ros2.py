@@ -326,3 +326,50 @@ def test_a_ros2_peer_sends_a_sweep_and_receives_the_map_the_offline_pipeline_mak
     received = np.array(got["data"], np.int8).reshape(world.shape)
     assert np.array_equal(received, expect)  # cell for cell
     assert (received == 100).sum() > 50
+
+
+class _Reader:
+    def __init__(self, items):
+        self.items = list(items)
+
+    def take(self, N=1):
+        out, self.items = self.items[:N], self.items[N:]
+        return out
+
+
+def test_sweep_source_pairs_scans_with_joints_splits_at_the_turn_and_takes_the_odometry():
+    """A robot's own topics, hand-made: 10 scans while the tilt rises, 5 while it falls;
+    each scan takes the joint state at or before its stamp, the sweep ends where the tilt
+    turns back, and it carries the pose of the newest odometry."""
+    import math
+
+    from drivable.geometry import roll_tilt_mount
+    from drivable.runtime.ros2_modules import Ros2SweepSource
+
+    T = ros2.ros_types()
+    tilt = list(np.radians(np.linspace(0, 27, 10))) + list(np.radians(np.linspace(24, 12, 5)))
+    joints, scans = [], []
+    for k, a in enumerate(tilt):
+        stamp = 10.0 + 0.1 * k
+        joints.append(T.JointState(T.Header(ros2.ros_time(stamp - 0.01), ""), ["tilt", "roll"],
+                                   [a, 0.0], [], []))  # fmt: skip
+        scans.append(T.LaserScan(T.Header(ros2.ros_time(stamp), "laser"), -1.0, 1.0, 0.5, 0.0,
+                                 0.1, 0.02, 5.6, [1.0 + k, 2.0, 3.0, 4.0, 5.0], []))  # fmt: skip
+    q = T.Quaternion(0.0, 0.0, math.sin(0.25), math.cos(0.25))
+    pose = T.PoseWithCovariance(T.Pose(T.Point(3.0, -1.0, 0.0), q), [0.0] * 36)
+    still = T.TwistWithCovariance(T.Twist(T.Vector3(0, 0, 0), T.Vector3(0, 0, 0)), [0.0] * 36)
+    odom = T.Odometry(T.Header(ros2.ros_time(10.0), "odom"), "base_link", pose, still)
+    link = type("Link", (), {})()
+    link.scan, link.joint_states, link.odom = _Reader(scans), _Reader(joints), _Reader([odom])
+    source = Ros2SweepSource(link, roll_tilt_mount(), gap_s=0.0)
+    sent = []
+    source.publish = sent.append
+    source.tick()
+    assert len(sent) == 2  # the rising half, then (no more scans) the falling one
+    up, down = sent[0].sweep, sent[1].sweep
+    assert up.shape == (10, 5) and down.shape == (5, 5)
+    np.testing.assert_allclose(up.joints[:, 1], tilt[:10])  # by name: roll first, then tilt
+    np.testing.assert_allclose(up.joints[:, 0], 0.0)
+    np.testing.assert_allclose(up.ranges[:, 0], np.arange(1, 11))
+    assert sent[0].pose == pytest.approx((3.0, -1.0, 0.5))
+    assert up.angle_min == pytest.approx(-1.0) and up.angle_increment == pytest.approx(0.5)

@@ -14,7 +14,8 @@ Published (REP 105 frames): ``rt/drivable/points`` (PointCloud2: x y z float32 a
 reliable and transient local as nav2's ``map_server``: 0 free, 100 occupied, -1 unknown) and
 ``rt/tf`` (``odom`` -> ``base_link`` -> ``drivable_laser``, the clouds' frame: the laser's
 centre at rest, the robot's axes, the sensor's height above ``base_link``). Subscribed, where
-the robot drives its own laser: ``rt/scan`` (LaserScan) and ``rt/joint_states`` (JointState).
+the robot drives its own laser: ``rt/scan`` (LaserScan), ``rt/joint_states`` (JointState) and
+``rt/odom`` (Odometry, the robot's pose).
 """
 
 from __future__ import annotations
@@ -123,6 +124,13 @@ def tf_message(pose, stamp: float, sensor_height: float | None = None):
     return T.TFMessage(transforms)
 
 
+def pose_of(odometry) -> tuple[float, float, float]:
+    """x, y and yaw (rad) of a nav_msgs/Odometry: the robot in the odometry frame."""
+    p, q = odometry.pose.pose.position, odometry.pose.pose.orientation
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return float(p.x), float(p.y), yaw
+
+
 def seconds_of(header) -> float:
     return header.stamp.sec + header.stamp.nanosec * 1e-9
 
@@ -141,6 +149,7 @@ class Ros2Topics:
     tf: str = "tf"
     scan: str = "scan"
     joint_states: str = "joint_states"
+    odom: str = "odom"
 
 
 class Ros2Link:
@@ -177,7 +186,7 @@ class Ros2Link:
         self.ground = writer(topics.ground, T.PointCloud2)
         self.map = writer(topics.map, T.OccupancyGrid, latched)
         self.tf = writer(topics.tf, T.TFMessage, Qos(reliable, Policy.History.KeepLast(100)))
-        self.scan = self.joint_states = None
+        self.scan = self.joint_states = self.odom = None
         if subscribe:
             deep = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
             self.scan = DataReader(
@@ -187,6 +196,9 @@ class Ros2Link:
                 self.participant,
                 Topic(self.participant, f"rt/{topics.joint_states}", T.JointState),
                 deep,
+            )
+            self.odom = DataReader(
+                self.participant, Topic(self.participant, f"rt/{topics.odom}", T.Odometry), deep
             )
 
     def flush(self, timeout: float) -> None:

@@ -17,6 +17,7 @@ from .ros2 import (
     Ros2Link,
     cloud_message,
     grid_message,
+    pose_of,
     seconds_of,
     tf_message,
     write_cloud,
@@ -55,7 +56,8 @@ class Ros2PublisherModule(Module):
 class Ros2SweepSource(Module):
     """Sweeps from ``rt/scan`` and ``rt/joint_states``: each scan takes the joint angles of the
     latest joint state at or before its stamp (by the joints' names, else their order); a
-    sweep ends where the last joint turns back or after ``gap_s`` with no scan."""
+    sweep ends where the last joint turns back or after ``gap_s`` with no scan, and carries
+    the newest pose from ``rt/odom`` (the origin where none came)."""
 
     tick_s = 0.01
 
@@ -67,8 +69,12 @@ class Ros2SweepSource(Module):
         self.meta = None
         self.last_arrival = 0.0
         self.count = 0
+        self.pose = (0.0, 0.0, 0.0)  # from rt/odom, where the robot publishes it
 
     def tick(self) -> None:
+        if self.link.odom is not None:
+            for odometry in self.link.odom.take(N=4000):
+                self.pose = pose_of(odometry)  # the newest: where the robot is now
         for js in self.link.joint_states.take(N=4000):
             self.joints.append((seconds_of(js.header), self._positions(js)))
         for scan in self.link.scan.take(N=4000):
@@ -120,4 +126,4 @@ class Ros2SweepSource(Module):
             source="rt/scan",
         )
         self.count += 1
-        self.publish(DirectedScanResult(self.count, sweep))
+        self.publish(DirectedScanResult(self.count, sweep, self.pose))
