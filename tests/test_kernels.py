@@ -187,6 +187,21 @@ def test_nearest_within_matches_distance_transform():
     assert (near[~q] == -1).all()
 
 
+def test_nearest_within_breaks_ties_in_row_major_order():
+    """Two known cells at one distance (above and left of the query): the one met first in
+    row-major scan order, above, wins; a nearer one beats both; none within reach: -1."""
+    known = np.zeros((5, 5), bool)
+    known[1, 2] = known[2, 1] = True
+    query = np.zeros((5, 5), bool)
+    query[2, 2] = query[4, 4] = True
+    near = nearest_within(known, query, 1.5)
+    assert near[2 * 5 + 2] == 1 * 5 + 2 and near[4 * 5 + 4] == -1
+    known[3, 3] = True  # diagonal: sqrt(2), farther than the two at 1
+    assert nearest_within(known, query, 1.5)[2 * 5 + 2] == 1 * 5 + 2
+    known[2, 2] = True  # the cell itself
+    assert nearest_within(known, query, 1.5)[2 * 5 + 2] == 2 * 5 + 2
+
+
 def test_bridge_gaps_joins_regions_across_a_gap_at_one_height_only():
     h, w = 5, 20
     ground = np.zeros((h, w))

@@ -151,31 +151,22 @@ def flood_kernel(ground, passable, seed, max_step):  # pragma: no cover - compil
 
 
 @njit(cache=True, nogil=True)
-def nearest_within_kernel(known, query, max_r):  # pragma: no cover - compiled
-    """For each query cell, the flat index of the nearest known cell (Euclidean distance
-    between cell centres at most max_r), or -1."""
+def nearest_within_kernel(known, query, offsets):  # pragma: no cover - compiled
+    """For each query cell, the flat index of the first known cell along ``offsets``
+    ``[M, 2]`` (row, column steps sorted by distance, then row-major: the nearest, ties to the
+    first in scan order), or -1: the search stops at the first hit."""
     h, w = known.shape
     out = np.full(h * w, -1, np.int64)
-    k = int(np.floor(max_r))
-    r2max = max_r * max_r
     for r in range(h):
         for c in range(w):
             if not query[r, c]:
                 continue
-            if known[r, c]:
-                out[r * w + c] = r * w + c
-                continue
-            best = r2max + 1.0
-            for dr in range(-k, k + 1):
-                rr = r + dr
-                if rr < 0 or rr >= h:
+            for j in range(offsets.shape[0]):
+                rr = r + offsets[j, 0]
+                cc = c + offsets[j, 1]
+                if rr < 0 or rr >= h or cc < 0 or cc >= w:
                     continue
-                for dc in range(-k, k + 1):
-                    cc = c + dc
-                    if cc < 0 or cc >= w or not known[rr, cc]:
-                        continue
-                    d2 = dr * dr + dc * dc
-                    if d2 <= r2max and d2 < best:
-                        best = d2
-                        out[r * w + c] = rr * w + cc
+                if known[rr, cc]:
+                    out[r * w + c] = rr * w + cc
+                    break
     return out

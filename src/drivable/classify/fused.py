@@ -9,6 +9,8 @@ verdicts and the per-point refinement.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..labels import Label
@@ -39,8 +41,24 @@ def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float) -> np
     most ``max_cells``) for each ``query`` cell, -1 elsewhere. Of equally near cells the
     first in row-major scan order wins."""
     return nearest_within_kernel(
-        np.ascontiguousarray(known), np.ascontiguousarray(query), float(max_cells)
+        np.ascontiguousarray(known), np.ascontiguousarray(query), search_offsets(max_cells)
     )
+
+
+@functools.lru_cache(maxsize=16)
+def search_offsets(max_cells: float) -> np.ndarray:
+    """The cell steps ``(dr, dc)`` within ``max_cells`` of a cell, nearest first and, at one
+    distance, in row-major order (the cell itself first): the order that makes the first
+    known cell met the nearest one, ties to the first in scan order."""
+    k = int(np.floor(max_cells))
+    dr, dc = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+    dr, dc = dr.reshape(-1), dc.reshape(-1)
+    d2 = dr * dr + dc * dc
+    keep = d2 <= max_cells * max_cells
+    order = np.lexsort((dc[keep], dr[keep], d2[keep]))  # by distance, then row, then column
+    out = np.stack([dr[keep][order], dc[keep][order]], axis=1).astype(np.int64)
+    out.setflags(write=False)
+    return out
 
 
 def bridge_gaps(
