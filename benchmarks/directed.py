@@ -19,9 +19,9 @@ from drivable.bench import machine, markdown_table, today
 from drivable.devices.directed import directed_sweep
 from drivable.devices.record import simulated_rig
 from drivable.devices.scip import Urg
-from drivable.devices.servo import DrivableBoard, ServoJoint
+from drivable.devices.servo import DrivableBoard, roll_tilt_joints
 from drivable.sim.scanner import scan_plan
-from drivable.sim.servo import ROLL_SERVO, TILT_SERVO
+from drivable.sim.servo import TILT_SERVO
 
 TARGET = 0.05
 TURN_S = 0.1  # the URG-04LX: 600 rpm
@@ -33,7 +33,7 @@ def one_run(seed: int) -> tuple[float, float, int]:
         board = DrivableBoard.open(rig.board.path)
         try:
             urg.start()
-            joints = [ServoJoint(board, 0, ROLL_SERVO), ServoJoint(board, 1, TILT_SERVO)]
+            joints = roll_tilt_joints(board)
             plan = scan_plan("nod")
             t0 = time.perf_counter()
             sweep, commands = directed_sweep(urg, joints, plan, mount=rig.mount)

@@ -291,15 +291,15 @@ def test_a_missing_port_is_one_line():
 
 
 def test_scan_records_what_the_laser_served(tmp_path):
-    from drivable.devices.record import simulated_laser
+    from drivable.devices.record import simulated_rig
 
     out = tmp_path / "scans.npz"
-    with simulated_laser("stepfield", tilt_deg=30.0, scan_period=0.01) as sim:
+    with simulated_rig("stepfield", start_deg=(0.0, 30.0), scan_period=0.01) as rig:
         code, _, err = run_cli(
-            "scan", "--laser", sim.path, "--count", "120", "--tilt", "30", "--out", out
+            "scan", "--laser", rig.laser.path, "--count", "120", "--tilt", "30", "--out", out
         )
         assert code == 0, err
-        served = np.stack(sim.served)
+        served = np.stack(rig.laser.served)
     sweep = read_sweep(out)
     # 120 scans: two MD requests (99 + 21), every reading as served, steps 44-725
     assert sweep.shape == (120, 682) and served.shape == (120, 769)

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -226,16 +228,7 @@ def test_gravity_levels_a_pitched_robot():
     )
     gravity = axis_rotation("y", pitch) @ np.array([0.0, 0.0, -1.0])
     np.testing.assert_allclose(leveling_rotation(gravity) @ gravity, [0, 0, -1], atol=1e-12)
-    leveled = Sweep(
-        sweep.ranges,
-        sweep.angle_min,
-        sweep.angle_increment,
-        mount,
-        joints,
-        range_min=sweep.range_min,
-        range_max=sweep.range_max,
-        gravity=gravity,
-    )
+    leveled = dataclasses.replace(pitched, gravity=gravity)
     np.testing.assert_allclose(assemble(leveled).points, assemble(sweep).points, atol=1e-9)
     near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
     tilted = reading_scores(classify(pitched).point_labels, truth.labels, near)

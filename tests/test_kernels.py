@@ -112,6 +112,7 @@ def test_per_point_passes_match_the_numpy_composition():
     assert 0 < want_high.sum() < len(cell)
 
     labels = rng.integers(0, 4, len(cell)).astype(np.uint8)
+    given = labels.copy()
     reach2 = reach & (rng.random(reach.shape) < 0.8)
     own = _plane_at(normal, centroid, cell, px, py)
     closest = reference.closest_ground(reach2, normal, centroid, cell, px, py, pz, nearest)
@@ -128,7 +129,7 @@ def test_per_point_passes_match_the_numpy_composition():
     )
     np.testing.assert_array_equal(got, want)
     assert (got != labels).sum() > 20  # the rules changed readings both ways
-    assert np.array_equal(labels, labels.copy())  # the input is left as it was
+    assert np.array_equal(labels, given)  # the input is left as it was
 
 
 def test_pca_matches_breadth_first_reference():

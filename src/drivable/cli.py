@@ -613,19 +613,11 @@ def scan(
 
 def _servo_joints(spec, calibration, baudrate, timeout, stack):
     """The roll and tilt joints on channels 0 and 1 of the controller ``spec``."""
-    from .calibration import read_calibration
-    from .devices.servo import ServoJoint, open_controller
-    from .sim.servo import ROLL_SERVO, TILT_SERVO
+    from .devices.servo import open_controller, roll_tilt_joints
 
     controller = open_controller(spec, baudrate=baudrate, timeout=timeout)
     stack.callback(controller.close)
-    models = (ROLL_SERVO, TILT_SERVO)
-    if not calibration:
-        return [ServoJoint(controller, k, m) for k, m in enumerate(models)]
-    return [
-        ServoJoint.calibrated(controller, k, read_calibration(c), m)
-        for k, (c, m) in enumerate(zip(calibration, models))
-    ]
+    return roll_tilt_joints(controller, calibration)
 
 
 @contextlib.contextmanager

@@ -21,6 +21,7 @@ from scipy.optimize import least_squares
 from ..errors import InputError
 from ..geometry import Mount, chain_transforms, roll_tilt_mount
 from ..sweep import Sweep
+from .record import sweep_of_scans
 from .scip import Urg
 from .servo import ServoError, ServoJoint
 
@@ -102,7 +103,7 @@ def directed_sweep(
         raise InputError("plan", f"the mount has {mount.n_joints} joints, {len(joints)} servos")
     commands = plan_commands(plan_deg, joints, policy)
     last = [None] * len(joints)
-    ranges, stamps, first = [], [], None
+    scans = []
     for k, row in enumerate(commands.pwm):
         wait = 0.0
         t_cmd = time.monotonic()
@@ -121,29 +122,13 @@ def directed_sweep(
         if readback:
             _wait_readback(joints, row, t_cmd + max(wait, 1.0))
         time.sleep(max(0.0, t_cmd + wait - time.monotonic()))
-        scan = urg.scan()
-        first = scan.first_step
-        ranges.append(scan.ranges)
-        stamps.append(scan.host_time)
+        scans.append(urg.scan())
         if progress is not None:
             progress(k + 1, len(commands.pwm))
     angles = np.column_stack(
         [[j.angle_deg(p) for p in commands.pwm[:, k]] for k, j in enumerate(joints)]
     )
-    p = urg.parameters
-    sweep = Sweep(
-        ranges=np.stack(ranges).astype(np.float32),
-        angle_min=float(urg.step_angle(first)),
-        angle_increment=urg.angle_increment,
-        mount=mount,
-        joints=np.radians(angles),
-        pwm=commands.pwm,
-        range_min=int(p["DMIN"]) / 1000.0,
-        range_max=int(p["DMAX"]) / 1000.0,
-        stamps=np.array(stamps),
-        source=urg.name,
-        gravity=None if gravity is None else np.asarray(gravity, np.float64),
-    )
+    sweep = sweep_of_scans(urg, scans, np.radians(angles), mount, pwm=commands.pwm, gravity=gravity)
     return sweep, commands
 
 

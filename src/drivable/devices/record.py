@@ -7,7 +7,6 @@ angles the user gives, so the file is a sweep the pipeline reads like any other
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,43 +34,27 @@ def record_sweep(
     scans = []
     while len(scans) < count:
         scans.extend(urg.stream(min(STREAM_MAX, count - len(scans))))
-    first = scans[0].first_step
+    return sweep_of_scans(urg, scans, np.tile(joints, (len(scans), 1)), mount, gravity=gravity)
+
+
+def sweep_of_scans(urg: Urg, scans, joints_rad, mount: Mount, *, pwm=None, gravity=None) -> Sweep:
+    """A sweep of the laser's scans (:class:`~drivable.devices.scip.Scan`, one per row of
+    ``joints_rad``): the laser's own steps and range limits (``PP``), each scan's host time,
+    the commands ``pwm`` and ``gravity`` (cloud frame) where given."""
     p = urg.parameters
     return Sweep(
         ranges=np.stack([s.ranges for s in scans]).astype(np.float32),
-        angle_min=float(urg.step_angle(first)),
+        angle_min=float(urg.step_angle(scans[0].first_step)),
         angle_increment=urg.angle_increment,
         mount=mount,
-        joints=np.tile(joints, (len(scans), 1)),
+        joints=np.asarray(joints_rad, np.float64),
+        pwm=pwm,
         range_min=int(p["DMIN"]) / 1000.0,
         range_max=int(p["DMAX"]) / 1000.0,
         stamps=np.array([s.host_time for s in scans]),
         source=urg.name,
         gravity=None if gravity is None else np.asarray(gravity, np.float64),
     )
-
-
-def simulated_laser(
-    scene_name: str,
-    *,
-    seed: int = 0,
-    tilt_deg: float = 0.0,
-    sensor_height: float = 0.45,
-    n_distinct: int = 16,
-    scan_period: float = 0.1,
-) -> SimulatedUrg:
-    """A simulated URG-04LX whose readings are the simulator's, the laser tilted by
-    ``tilt_deg`` in ``scene_name``: ``n_distinct`` scans (their own sensor noise) served in
-    turn. Steps outside the 44-725 the simulator casts read the error code 0."""
-    from ..sim.scanner import simulate_sweep
-    from ..sim.scenes import build_scene
-
-    scene = build_scene(scene_name, seed)
-    plan = np.tile([0.0, tilt_deg], (n_distinct, 1))
-    sweep, _ = simulate_sweep(scene, plan=plan, sensor_height=sensor_height, seed=seed)
-    mm = _steps_mm(sweep.ranges)
-    turn = itertools.count()
-    return SimulatedUrg(lambda: mm[next(turn) % n_distinct], scan_period=scan_period)
 
 
 def _steps_mm(ranges: np.ndarray) -> np.ndarray:

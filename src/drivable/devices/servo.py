@@ -329,6 +329,20 @@ class ServoJoint:
         return float(self.model.angle_deg(ticks))
 
 
+def roll_tilt_joints(controller: ServoController, calibrations=None) -> list[ServoJoint]:
+    """The roll and tilt joints on channels 0 and 1: each through its ``calib.json`` (paths,
+    roll then tilt) where given, else the thesis' servo (17.3913 ticks/deg)."""
+    from ..calibration import read_calibration
+
+    models = (ROLL_SERVO, TILT_SERVO)
+    if not calibrations:
+        return [ServoJoint(controller, k, m) for k, m in enumerate(models)]
+    return [
+        ServoJoint.calibrated(controller, k, read_calibration(c), m)
+        for k, (c, m) in enumerate(zip(calibrations, models))
+    ]
+
+
 def open_controller(spec: str, *, baudrate: int = 115200, timeout: float = 1.0):
     """``PORT`` or ``PORT:KIND`` (``drivable``, the default, or ``maestro``)."""
     path, kind = spec, "drivable"

@@ -19,6 +19,7 @@ from ..errors import InputError
 from ..labels import LABEL_COLOURS
 from .bus import Module
 from .messages import LabelledCloud, OccupancyGrid
+from .ros2 import CLOUD_FRAME
 
 _COLOUR = np.zeros((256, 4), np.uint8)
 for _label, _rgb in LABEL_COLOURS.items():
@@ -37,6 +38,17 @@ def _identity(fm):
     )
 
 
+def _transform(fm, stamp: float, parent: str, child: str, x, y, z, yaw: float = 0.0):
+    """``child`` in ``parent``: translated by (x, y, z), turned by ``yaw`` about z."""
+    return fm.FrameTransform(
+        timestamp=_stamp(fm, stamp),
+        parent_frame_id=parent,
+        child_frame_id=child,
+        translation=fm.Vector3(x=float(x), y=float(y), z=float(z)),
+        rotation=fm.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
+    )
+
+
 def point_cloud(fm, points: np.ndarray, labels: np.ndarray, stamp: float):
     """A Foxglove PointCloud: 12 bytes of x y z, 4 of colour, 1 of label (17 a point)."""
     rec = np.empty(len(points), np.dtype([("xyz", "<f4", 3), ("rgba", "u1", 4), ("label", "u1")]))
@@ -52,7 +64,7 @@ def point_cloud(fm, points: np.ndarray, labels: np.ndarray, stamp: float):
     fields.append(fm.PackedElementField(name="label", offset=16, type=nt.Uint8))
     return fm.PointCloud(
         timestamp=_stamp(fm, stamp),
-        frame_id="drivable_laser",
+        frame_id=CLOUD_FRAME,
         pose=_identity(fm),
         point_stride=rec.dtype.itemsize,
         fields=fields,
@@ -129,24 +141,9 @@ class FoxgloveModule(Module):
         self.cloud.log(point_cloud(fm, cloud.points, labels, now))
         x, y, yaw = message.pose
         if message.sensor_height is not None:
-            self.tf.log(
-                fm.FrameTransform(
-                    timestamp=_stamp(fm, now),
-                    parent_frame_id="base_link",
-                    child_frame_id="drivable_laser",
-                    translation=fm.Vector3(x=0.0, y=0.0, z=float(message.sensor_height)),
-                    rotation=fm.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
-                )
-            )
-        self.tf.log(
-            fm.FrameTransform(
-                timestamp=_stamp(fm, now),
-                parent_frame_id="odom",
-                child_frame_id="base_link",
-                translation=fm.Vector3(x=float(x), y=float(y), z=0.0),
-                rotation=fm.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
-            )
-        )
+            up = message.sensor_height  # the cloud frame: the laser's centre at rest
+            self.tf.log(_transform(fm, now, "base_link", CLOUD_FRAME, 0.0, 0.0, up))
+        self.tf.log(_transform(fm, now, "odom", "base_link", x, y, 0.0, yaw))
 
     def on_stop(self) -> None:
         if self.recording is not None:

@@ -129,11 +129,9 @@ def device_robot(
 ) -> Robot:
     """The robot on a URG-04LX at ``laser`` and a servo controller ``servo`` (PORT[:KIND]),
     roll on channel 0 and tilt on 1, each joint through its ``calib.json`` where given."""
-    from ..calibration import read_calibration
     from ..devices.scip import Urg
-    from ..devices.servo import ServoJoint, open_controller
+    from ..devices.servo import open_controller, roll_tilt_joints
     from ..sim.scanner import scan_plan
-    from ..sim.servo import ROLL_SERVO, TILT_SERVO
 
     urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
     closers = [urg.close]
@@ -141,15 +139,7 @@ def device_robot(
         urg.start()
         controller = open_controller(servo, baudrate=baudrate, timeout=timeout)
         closers.append(controller.close)
-        models = (ROLL_SERVO, TILT_SERVO)
-        if calibrations:
-            joints = [
-                ServoJoint.calibrated(controller, k, read_calibration(c), m)
-                for k, (c, m) in enumerate(zip(calibrations, models))
-            ]
-        else:
-            joints = [ServoJoint(controller, k, m) for k, m in enumerate(models)]
-        source = LaserScannerModule(urg, joints, mount)
+        source = LaserScannerModule(urg, roll_tilt_joints(controller, calibrations), mount)
         return assemble_robot(out, source, plan_deg=scan_plan(plan, scans), closers=closers, **kw)
     except BaseException:
         for close in closers:
