@@ -170,13 +170,15 @@ def test_fuse_cells_by_hand():
         max_step=0.06,
         max_slope_deg=20.0,
     )
-    got = fuse_cells(edge_cells=edge, **kw)
+    got, edge_only = fuse_cells(edge_cells=edge, **kw)
     # 0-2 reachable; 3 steep; 4 an edge; 5, 6 drivable planes but cut off (3 and 4 block)
     assert got.tolist() == [[d, d, d, o, o, o, o, o]]
-    without = fuse_cells(edge_cells=np.zeros((1, 8), bool), reachability=False, **kw)
+    # only cell 4 is an obstacle for its edge alone (3 is steep, 7 a PCA obstacle)
+    assert edge_only.tolist() == [[False] * 4 + [True] + [False] * 3]
+    without, _ = fuse_cells(edge_cells=np.zeros((1, 8), bool), reachability=False, **kw)
     assert without.tolist() == [[d, d, d, o, d, d, d, o]]
     count[0, 1] = 0  # an empty cell between observed ones keeps its plane
-    assert fuse_cells(edge_cells=edge, **kw)[0, 1] == d
+    assert fuse_cells(edge_cells=edge, **kw)[0][0, 1] == d
     assert u not in got
 
 
@@ -247,3 +249,69 @@ def test_drops_across_rows_marks_the_last_floor_point_before_a_cliff():
         max_range=3.5,
     )
     assert not full.any()
+
+
+def _flat_planes(n_cells, slopes_deg, cell=0.1):
+    """Planes for a 1 x n row of 10 cm cells, each through its own centre at local height 0,
+    rising along x at ``slopes_deg``."""
+    a = np.radians(np.asarray(slopes_deg, float))
+    normal = np.zeros((1, n_cells, 3))
+    normal[0, :, 0], normal[0, :, 2] = -np.sin(a), np.cos(a)
+    centroid = np.zeros((1, n_cells, 3))
+    centroid[0, :, 0] = cell * (np.arange(n_cells) + 0.5)
+    centroid[0, :, 1] = 0.05
+    return normal, centroid
+
+
+def test_ground_away_from_rim_by_hand():
+    """A floor (local height 0) in a row of six 10 cm cells; a drop found at x = 0.50 m with
+    its segment on to x = 0.58 (the edge likely from 0.54 on). Cells 4 and 5 are obstacles
+    for that mark alone. Of their floor readings, those farther than 10 cm from the
+    segment's second half are the floor before the rim and drivable again; those within it
+    (the rim, the drop's own near end among them) and one 20 cm up (not ground) stay
+    obstacles."""
+    from drivable.classify.depth_edges import DepthFeatures
+    from drivable.classify.fused import PointPlanes, ground_away_from_rim
+    from drivable.grid import GridSpec
+
+    normal, centroid = _flat_planes(6, [0.0] * 6)
+    reach = np.array([[True, True, True, True, False, False]])
+    spec = GridSpec((0.0, 0.0), 0.1, (1, 6))
+    x = np.array([0.05, 0.41, 0.43, 0.47, 0.50, 0.42, 0.52])
+    z = np.array([0.0, 0.0, 0.01, 0.0, 0.0, 0.20, 0.0])
+    points = np.column_stack([x, np.full(x.size, 0.05), z])
+    cell = np.floor(x / 0.1).astype(np.int32)
+    marked = np.zeros(x.size, bool)
+    marked[4] = True  # the drop's near end (the chain marked nothing)
+    segment = np.array([[[0.50, 0.05], [0.58, 0.05]]])
+    depth = DepthFeatures(marked, None, segment, np.zeros(x.size, bool))
+    planes = PointPlanes(normal, centroid, reach, cell, max_cells=2.0)
+    rim_cells = np.array([[False, False, False, False, True, True]])
+    got = ground_away_from_rim(
+        points, np.zeros(3), spec, cell, planes, reach, rim_cells, depth,
+        rim_width=0.10, tolerance=0.05,
+    )  # fmt: skip
+    # 0: not a rim cell; 1, 2 (0.41, 0.43): more than 10 cm before 0.54 -> drivable;
+    # 3 (0.47): within it; 4 (the drop's near end, 0.50): within it; 5: 20 cm up;
+    # 6 (0.52): within it
+    assert got.tolist() == [False, True, True, False, False, False, False]
+
+
+def test_foot_of_a_steep_ramp_by_hand():
+    """Cell 0 is floor (0 deg); a 30 deg ramp rises from x = 0.06 m, its plane in cell 1.
+    In the floor cell, readings on the ramp at x = 0.08 and 0.09 (1.2 and 1.7 cm up) are on
+    the slope; one on the ramp 0.6 cm up (within the noise), one on the floor and one 4 cm
+    up but nearer the floor's plane than the ramp's are not."""
+    from drivable.classify.fused import PointPlanes, on_steep_neighbour
+
+    tan30 = np.tan(np.radians(30.0))
+    normal, centroid = _flat_planes(2, [0.0, 30.0])
+    centroid[0, 1, 2] = (0.15 - 0.06) * tan30  # the ramp's plane at its cell's centre
+    drivable, steep = np.array([[True, False]]), np.array([[False, True]])
+    x = np.array([0.08, 0.09, 0.07, 0.09, 0.02])
+    z = np.array([0.02 * tan30, 0.03 * tan30, 0.01 * tan30, 0.0, 0.04])
+    points = np.column_stack([x, np.full(x.size, 0.05), z])
+    cell = np.floor(x / 0.1).astype(np.int32)
+    planes = PointPlanes(normal, centroid, drivable, cell, max_cells=2.0)
+    got = on_steep_neighbour(points, np.zeros(3), cell, planes, drivable, steep, lift=0.01)
+    assert got.tolist() == [True, True, False, False, False]

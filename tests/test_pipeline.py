@@ -278,3 +278,87 @@ def test_georeferenced_cloud_keeps_its_coordinates(tmp_path):
     assert np.mean(guessed[:20000] == Label.DRIVABLE) > 0.8  # not all out of range
     code, _, err = run_cli("classify", p, "--out", tmp_path / "c", "--sensor", "1,2")
     assert code == 2 and "is not X,Y,Z" in err
+
+
+def _near_edge_distance(truth, xy):
+    """xy distance of points ``[N, 2]`` to the nearest cliff edge segment."""
+    best = np.full(len(xy), np.inf)
+    for a, b in truth.cliff_edges:
+        u = (b - a) / np.linalg.norm(b - a)
+        t = np.clip((xy - a) @ u, 0.0, np.linalg.norm(b - a))
+        best = np.minimum(best, np.linalg.norm(xy - (a + t[:, None] * u), axis=1))
+    return best
+
+
+@pytest.mark.parametrize("name", ["cliff", "cliff_angled", "stairs"])
+def test_drops_are_marked_at_the_rim_not_before_it(name):
+    """A drop met head-on, at 35 deg, and descending stairs: every edge piece whose near side
+    was seen has an obstacle cell (at 35 deg, 95 %), fewer than 1 % of the drivable readings
+    are obstacles, and every floor reading called an obstacle lies at the rim (within 25 cm
+    of the edge). With the whole marked cell as the obstacle (``rim_width`` 0) more floor is
+    lost."""
+    from drivable.config import Config
+
+    sweep, truth = simulate_sweep(build_scene(name, 1), seed=1)
+    near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
+    res = classify(sweep)
+    sc = reading_scores(res.point_labels, truth.labels, near)
+    g = res.grid
+    edge_args = (g.labels, g.origin, g.resolution, truth.cliff_edges, truth.cliff_normals)
+    recall, pieces = cliff_edge_recall(*edge_args, observed_only=True)
+    assert pieces > 20 and recall >= (0.95 if name == "cliff_angled" else 1.0)
+    assert sc["false_obstacle_rate"] < 0.01
+    labels = res.point_labels.reshape(truth.labels.shape)
+    false = near & (truth.labels == Label.DRIVABLE) & (labels == Label.OBSTACLE)
+    assert _near_edge_distance(truth, truth.points[false][:, :2]).max() < 0.25
+    whole_cells = classify(sweep, config=Config.model_validate({"fused": {"rim_width": 0}}))
+    before = reading_scores(whole_cells.point_labels, truth.labels, near)
+    assert before["false_obstacle_rate"] > sc["false_obstacle_rate"]
+
+
+def test_slotted_floor_with_a_box():
+    """A 30 cm box on a slotted floor: the box is found, the planks beside it are free."""
+    sweep, truth = simulate_sweep(build_scene("slotted_box", 1), seed=1)
+    near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
+    sc = reading_scores(classify(sweep).point_labels, truth.labels, near)
+    assert sc["obstacle"]["f1"] >= 0.97 and sc["false_obstacle_rate"] < 0.01
+
+
+def test_foot_of_a_steep_ramp_is_an_obstacle():
+    """The 30 deg ramp's first centimetres rise less than a step, but the robot cannot climb
+    its slope: judged per reading against the ramp's plane, more of them are obstacles than
+    by their cells alone (where a cell holds floor and ramp, its plane is gentler)."""
+    from drivable.config import Config
+
+    sweep, truth = simulate_sweep(build_scene("ramp30", 1), seed=1)
+    labels = classify(sweep).point_labels.reshape(truth.labels.shape)
+    ramp = (truth.surface == truth.surface_names.index("ramp")) & (truth.labels == 2)
+    foot = ramp & (truth.points[..., 0] < 1.3)  # its first 10 cm, 0 to 5.8 cm up
+    assert foot.sum() > 300
+    without = classify(sweep, config=Config.model_validate({"fused": {"steep_foot_height": 10}}))
+    before = without.point_labels.reshape(truth.labels.shape)
+    assert np.mean(labels[foot] == Label.OBSTACLE) > np.mean(before[foot] == Label.OBSTACLE) + 0.08
+    assert np.mean(labels[ramp] == Label.OBSTACLE) > 0.9
+
+
+def test_gravity_judges_slopes_for_a_robot_on_an_incline():
+    """The robot stands on a 10 deg incline, a 25 deg ramp ahead. With the gravity its IMU
+    recorded, the incline is drivable and the ramp is not; in the robot's own frame (no
+    gravity) the ramp looks like 15 deg and drivable."""
+    import dataclasses
+
+    sweep, truth = simulate_sweep(build_scene("incline", 1), seed=1)
+    np.testing.assert_allclose(sweep.gravity, [-np.sin(np.radians(10)), 0, -np.cos(np.radians(10))])
+    near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
+    incline = near & (truth.surface == truth.surface_names.index("incline")) & (truth.labels > 0)
+    ramp = near & (truth.surface == truth.surface_names.index("ramp")) & (truth.labels > 0)
+    assert np.all(truth.labels[incline] == Label.DRIVABLE)
+    assert np.all(truth.labels[ramp] == Label.OBSTACLE)
+    level = classify(sweep).point_labels.reshape(truth.labels.shape)
+    assert np.mean(level[incline] == Label.DRIVABLE) > 0.99
+    assert np.mean(level[ramp] == Label.OBSTACLE) > 0.85
+    # the ramp beyond its foot (where its plane meets the incline's) is an obstacle throughout
+    assert np.mean(level[ramp & (truth.points[..., 0] > 1.7)] == Label.OBSTACLE) > 0.98
+    own_frame = classify(dataclasses.replace(sweep, gravity=None))
+    tilted = own_frame.point_labels.reshape(truth.labels.shape)
+    assert np.mean(tilted[ramp] == Label.DRIVABLE) > 0.8

@@ -102,6 +102,9 @@ def test_pwm_clock():
         "ramp30",
         "wall",
         "arena",
+        "cliff_angled",
+        "slotted_box",
+        "incline",
     ],
 )
 def test_scene_truth_has_both_classes(name):

@@ -250,9 +250,12 @@ THESIS_SCENES = [
     "ramp15",
     "ramp30",
     "slotted",
+    "slotted_box",
     "cliff",
+    "cliff_angled",
     "hole",
     "stairs",
+    "incline",
     "arena",
 ]
 

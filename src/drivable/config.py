@@ -206,6 +206,22 @@ class FusedConfig(_Model):
         "across unseen gaps this wide, cells (0: only through "
         "neighbours)",
     )
+    rim_width: float = Field(
+        0.10,
+        ge=0,
+        le=100,
+        description="at a drop or depth edge, the ground readings within this of a marked "
+        "reading are the obstacle, the rest of the marked cell's ground drivable (0: the "
+        "whole cell), m",
+    )
+    steep_foot_height: float = Field(
+        0.01,
+        gt=0,
+        le=10,
+        description="a reading of a drivable cell this far above its plane that lies closer "
+        "to a neighbouring plane too steep to drive is on that slope (a ramp's foot; about "
+        "the laser's range noise), m",
+    )
     depth_edges: bool = Field(True, description="use the depth-image edges (thesis 3.4.3)")
     drop_detection: bool = Field(True, description="find drops across depth-image rows too")
     reachability: bool = Field(
@@ -247,6 +263,8 @@ PROFILES: dict[str, dict] = {
         "fused": {
             "point_obstacle_height": 0.25,
             "ground_tolerance": 0.10,
+            # a spinning LiDAR's range noise at tens of metres is several centimetres
+            "steep_foot_height": 0.05,
             "bridge_gap_cells": 6.0,
             "fill_gap_cells": 5,
             "depth_edges": False,

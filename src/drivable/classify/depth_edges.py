@@ -186,11 +186,13 @@ def drops_across_rows(
 class DepthFeatures:
     """The depth stage's output: per cloud point, marked obstacle (``obstacle [N]``); the
     chain of Fig. 4.8 on the image; the drop segments ``[K, 2, 2]`` (xy, data frame) where
-    drops were searched, else None."""
+    drops were searched, else None; and per cloud point, marked by the chain's edges alone
+    (``edge_marks [N]``, the rest of ``obstacle`` are the drops' near ends)."""
 
     obstacle: np.ndarray
     chain: DepthEdges
     drops: np.ndarray | None
+    edge_marks: np.ndarray | None = None
 
 
 def look_mask(image, forward_only: bool) -> np.ndarray:
@@ -234,7 +236,8 @@ def depth_features(image, n_points: int, config, *, drops: bool, sensor) -> Dept
         )
         marks |= dropped
         segments = segments + np.asarray(sensor, np.float64)[:2]
-    return DepthFeatures(image.per_point(marks, n_points), chain, segments)
+    edge_marks = image.per_point(chain.obstacle, n_points) if drops else None
+    return DepthFeatures(image.per_point(marks, n_points), chain, segments, edge_marks)
 
 
 class DepthImageEdges:

@@ -1,7 +1,8 @@
 """The fused default (beyond the thesis): hierarchical PCA for the ground planes, the robot's
 own limits (``max_step``, ``max_slope_deg``) for what it can reach, height variance for
 steps inside a cell, depth-image edges and drops for cliffs, and a per-reading refinement
-against the cell's ground plane.
+against the cell's ground plane and, at an edge or a drop, against where the edge lies (the
+last ``fused.rim_width`` of ground before it is the obstacle).
 
 This module owns the fused method's decisions: reachability, the gap rules, the cell
 verdicts and the per-point refinement.
@@ -12,6 +13,8 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from ..labels import Label
 from ._fused_kernels import (
@@ -157,6 +160,99 @@ def refine_points(
     )
 
 
+def rim_marks(depth, points, cell_of_point, rim_width) -> np.ndarray:
+    """Where the depth stage places edges, as xy points ``[M, 2]``: the readings its edges
+    marked (the thesis' higher point of each pair, 3.4.3) and each drop segment from its
+    middle on, sampled at a fifth of ``rim_width``. A drop's ground ends somewhere on its
+    segment, from the last ground reading on; the middle on is where the edge likely is."""
+    edge_marks = depth.obstacle if depth.edge_marks is None else depth.edge_marks
+    marks = np.asarray(points[edge_marks & (cell_of_point >= 0)], np.float64)[:, :2]
+    if depth.drops is None or not len(depth.drops):
+        return marks
+    seg = np.asarray(depth.drops, np.float64)
+    n = np.ceil(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1) / (rim_width / 5))
+    n = np.maximum(n, 1).astype(np.int64) + 1
+    k = np.repeat(np.arange(len(seg)), n)
+    t = np.concatenate([np.linspace(0.5, 1.0, m) for m in n])
+    return np.concatenate([marks, seg[k, 0] + (seg[k, 1] - seg[k, 0]) * t[:, None]])
+
+
+def ground_away_from_rim(
+    points,
+    local_origin,
+    grid_spec,
+    cell_of_point,
+    planes,
+    reach,
+    rim_cells,
+    depth,
+    *,
+    rim_width,
+    tolerance,
+) -> np.ndarray:
+    """The readings ``[N]`` of ``rim_cells`` (obstacles only for an edge or drop mark)
+    farther than ``rim_width`` (xy) from every :func:`rim_marks` that lie on the reachable
+    ground (within ``tolerance`` of the closest reachable plane around them): the floor
+    before the rim. The obstacle at an edge or a drop is the last ``rim_width`` of ground
+    before it, not the whole cell a mark falls in nor the stretch the missing returns
+    would have covered. The chain's own marks stay obstacles."""
+    away = np.zeros(cell_of_point.shape[0], bool)
+    edge_marks = depth.obstacle if depth.edge_marks is None else depth.edge_marks
+    table = np.append(rim_cells.reshape(-1), False)  # one slot more, where the index -1 lands
+    cand = np.flatnonzero(table[cell_of_point] & ~edge_marks)
+    if cand.size == 0:
+        return away
+    marks = rim_marks(depth, points, cell_of_point, rim_width)
+    if len(marks):
+        dist, _ = cKDTree(marks).query(
+            np.asarray(points[cand], np.float64)[:, :2], distance_upper_bound=rim_width
+        )
+        cand = cand[~np.isfinite(dist)]
+    on_ground = refine_points(
+        np.full(cand.size, Label.OBSTACLE, np.uint8),
+        points[cand],
+        local_origin,
+        cell_of_point[cand],
+        planes,
+        reach,
+        point_obstacle_height=np.inf,
+        ground_tolerance=tolerance,
+    )
+    away[cand[on_ground == Label.DRIVABLE]] = True
+    return away
+
+
+def on_steep_neighbour(points, local_origin, cell_of_point, planes, drivable, steep, *, lift):
+    """Readings ``[N]`` of drivable cells beside a plane too steep to drive (``steep [H,
+    W]``) that lie closer to that plane than to their own and more than ``lift`` above their
+    own: the foot of a steep ramp, whose first centimetres rise less than a step but whose
+    slope the robot cannot climb (eq. 3.18's slope, judged per reading)."""
+    out = np.zeros(cell_of_point.shape[0], bool)
+    h, w = steep.shape
+    cells = drivable & ndimage.binary_dilation(steep, np.ones((3, 3), bool))
+    table = np.append(cells.reshape(-1), False)
+    cand = np.flatnonzero(table[cell_of_point])
+    if cand.size == 0:
+        return out
+    k = cell_of_point[cand]
+    p = np.asarray(points[cand], np.float64) - np.asarray(local_origin, np.float64)
+    own = p[:, 2] - (planes.a[k] * p[:, 0] + planes.b[k] * p[:, 1] + planes.c[k])
+    r0, c0 = k // w, k % w
+    closer = np.zeros(cand.size, bool)
+    flat_steep = steep.reshape(-1)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            rr, cc = r0 + dr, c0 + dc
+            ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+            m = np.where(ok, rr * w + cc, 0)
+            ok &= flat_steep[m]
+            d = p[:, 2] - (planes.a[m] * p[:, 0] + planes.b[m] * p[:, 1] + planes.c[m])
+            with np.errstate(invalid="ignore"):
+                closer |= ok & (np.abs(d) < np.abs(own))
+    out[cand[closer & (own > lift)]] = True
+    return out
+
+
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
     """Cells with points, or with points on both sides (left and right, or below and above)
     within ``gap`` cells: the gaps between scan lines, not the unseen land beyond the last one
@@ -201,8 +297,9 @@ def fuse_cells(
     reachability=True,
     bridge_cells: float = 0.0,
     fill_gap_cells: int = 2,
-) -> np.ndarray:
-    """Cell labels of the fused method (before range limits).
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cell labels of the fused method (before range limits), and the mask of the cells that
+    are obstacles only because an edge or a drop marks them (a plane the robot could drive).
 
     A cell is drivable when its region is a PCA plane (``pca_labels``) no steeper than
     ``max_slope_deg`` (``is_steep``), it holds no step (``has_step``: variance obstacle with
@@ -238,6 +335,9 @@ def fuse_cells(
     else:
         reach, unreachable = drivable, np.zeros_like(drivable)
     labels[reach] = Label.DRIVABLE
+    # cells that are obstacles only for an edge or drop mark in them: their ground readings
+    # away from the marks are judged one by one (:func:`rim_only`)
+    edge_only = plane & ~has_step & edge_cells & (pca_labels != Label.OBSTACLE)
     obstacle = (
         (pca_labels == Label.OBSTACLE)
         | (any_plane & is_steep)
@@ -247,7 +347,7 @@ def fuse_cells(
     )
     obstacle &= (count >= min_points) | (pca_labels != Label.UNKNOWN) | edge_cells
     labels[obstacle] = Label.OBSTACLE
-    return labels
+    return labels, edge_only
 
 
 class Fused:
@@ -277,14 +377,15 @@ class Fused:
         if features.sensor_height is not None:  # only ground at the robot's level seeds
             with np.errstate(invalid="ignore"):
                 seed &= np.abs(ground - (sensor[2] - features.sensor_height)) <= r.max_step
-        cells = fuse_cells(
+        edge_cells = edge_counts(features, with_drops=True) > 0
+        cells, edge_only = fuse_cells(
             pca_labels=res.labels,
             pca_slope=res.slope_deg,
             ground=ground,
             variance_obstacle=var.labels == Label.OBSTACLE,
             d_h=var.height_range,
             count=st.count,
-            edge_cells=edge_counts(features, with_drops=True) > 0,
+            edge_cells=edge_cells,
             seed=seed,
             min_points=config.grid.min_points,
             max_step=r.max_step,
@@ -317,7 +418,33 @@ class Fused:
             point_obstacle_height=config.fused.point_obstacle_height,
             ground_tolerance=config.fused.ground_tolerance,
         )
+        away = np.zeros(st.cell.shape[0], bool)
+        if features.depth is not None and config.fused.rim_width > 0:
+            away = ground_away_from_rim(
+                points,
+                lo,
+                spec,
+                st.cell,
+                planes,
+                reach,
+                edge_only & (cells == Label.OBSTACLE),
+                features.depth,
+                rim_width=config.fused.rim_width,
+                tolerance=config.fused.point_obstacle_height,
+            )
+            labels[away] = Label.DRIVABLE
+        with np.errstate(invalid="ignore"):
+            # a steep surface, not a cell that holds a step (a post's side, a drop's wall)
+            steep = (
+                (res.slope_deg > r.max_slope_deg)
+                & (st.count > 0)
+                & (var.height_range <= r.max_step)
+            )
+        foot = on_steep_neighbour(
+            points, lo, st.cell, planes, reach, steep, lift=config.fused.steep_foot_height
+        )
+        labels[foot] = Label.OBSTACLE
         labels[high] = Label.OBSTACLE
         if features.depth is not None:
-            labels[(st.cell >= 0) & features.depth.obstacle] = Label.OBSTACLE
+            labels[(st.cell >= 0) & features.depth.obstacle & ~away] = Label.OBSTACLE
         return cells, labels

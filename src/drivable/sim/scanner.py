@@ -15,7 +15,6 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..geometry import (
     Joint,
     Mount,
-    axis_rotation,
     beam_directions,
     chain_transforms,
     pan_tilt_mount,
@@ -191,6 +190,8 @@ def simulate_sweep(
         laser.range_max,
         np.arange(n_scans) * 0.1,
         source=f"simulated {scene.name}",
+        # a tilted robot's IMU: gravity in the robot's frame
+        gravity=world_rot.T @ np.array([0.0, 0.0, -1.0]) if any(scene.robot_tilt) else None,
     )
     truth = Truth(
         labels=labels.astype(np.uint8),
@@ -228,8 +229,8 @@ def _cast_rays(scene, mount, real_deg, sensor_height, laser, robot_pose) -> _Ray
     scene (world frame)."""
     rot, trans = chain_transforms(mount, np.radians(real_deg))
     x, y, yaw = robot_pose
-    world_rot = axis_rotation("z", yaw)
-    sensor = np.array([x, y, sensor_height])
+    world_rot = scene.robot_rotation(yaw)
+    sensor = np.array([x, y, 0.0]) + world_rot[:, 2] * sensor_height
     rot_w = world_rot @ rot
     origins_s = trans @ world_rot.T + sensor
     dirs = beam_directions(rot_w, laser.beam_angles).reshape(-1, 3)

@@ -66,7 +66,9 @@ class Box:
 @dataclass(frozen=True, eq=False)
 class Scene:
     """A named, seeded arena: boxes and the cliff edges (segments ``[E, 2, 2]`` in world xy,
-    with ``cliff_normals [E, 2]`` pointing to the near, drivable side)."""
+    with ``cliff_normals [E, 2]`` pointing to the near, drivable side), and how the robot
+    stands: ``robot_tilt`` (roll, pitch) in degrees, pitch positive nose up, as on an
+    incline (then its sweeps record gravity, as from an IMU)."""
 
     name: str
     description: str
@@ -74,6 +76,13 @@ class Scene:
     cliff_edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)))
     cliff_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     seed: int = 0
+    robot_tilt: tuple[float, float] = (0.0, 0.0)
+
+    def robot_rotation(self, yaw: float) -> np.ndarray:
+        """The robot's axes in the world ``[3, 3]`` (columns), heading ``yaw`` (rad)."""
+        roll, pitch = np.radians(self.robot_tilt)
+        # pitch positive nose up: a negative turn about y lifts +x
+        return axis_rotation("z", yaw) @ axis_rotation("y", -pitch) @ axis_rotation("x", roll)
 
     def __post_init__(self):
         for b in self.boxes:

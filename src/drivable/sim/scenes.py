@@ -6,6 +6,7 @@ so that the laser sees a closed arena. Sizes in metres.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -166,6 +167,36 @@ def _scene_cliff(rng):
     )
 
 
+def _scene_cliff_angled(rng):
+    """A drop met at an angle: the edge's normal turned 35 deg from the view direction."""
+    yaw = np.radians(35.0)
+    n, t = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
+    d = 1.8  # m from the robot to the edge line, along its normal
+    rot = axis_rotation("z", yaw)
+    # the upper floor in the edge's own frame: 10 m behind the edge line, 16 m along it
+    centre = np.array([*((d - 5.0) * n), -FLOOR_THICKNESS / 2])
+    upper = Box(centre, np.array([5.0, 8.0, FLOOR_THICKNESS / 2]), rot, GROUND, "floor")
+    boxes = [upper, _floor(z=-0.6, role=LOWER, name="lower_floor"), *_walls(z0=-1.0)]
+    # the edge between the side walls (y = +-4) and the front wall (x = 5)
+    ends = []
+    for s in (-12.0, 12.0):
+        a = d * n + s * t
+        ends.append(a)
+    a, b = ends
+    # clip the edge line to the arena x in [-1, 5], y in [-4, 4]
+    ts = np.linspace(0.0, 1.0, 4001)
+    line = a[None, :] + ts[:, None] * (b - a)[None, :]
+    inside = (line[:, 0] >= -1) & (line[:, 0] <= 5) & (np.abs(line[:, 1]) <= 4)
+    seg = line[inside][[0, -1]]
+    return Scene(
+        "cliff_angled",
+        "the floor ends 1.8 m ahead at 35 deg to the view and drops 60 cm",
+        boxes,
+        seg[None, :, :],
+        -n[None, :],
+    )
+
+
 def _scene_hole(rng):
     hx0, hx1, hy0, hy1 = 1.5, 2.1, -0.4, 0.4
     boxes = [
@@ -234,6 +265,43 @@ def _scene_slotted(rng):
     return Scene("slotted", "a floor of 20 cm planks with 2 cm gaps from 1 m on, drivable", boxes)
 
 
+def _scene_slotted_box(rng):
+    """The slotted floor with a 30 cm box standing on its planks."""
+    scene = _scene_slotted(rng)
+    box = Box.aligned((1.8, -0.35, 0.0), (2.2, 0.25, 0.30), OBSTACLE, "box", yaw=0.25)
+    return Scene(
+        "slotted_box",
+        "a slotted floor of 20 cm planks with a 40 x 60 x 30 cm box on it 1.8 m ahead",
+        [*scene.boxes, box],
+    )
+
+
+def _scene_incline(rng):
+    """The robot stands on a 10 deg incline, nose up; a 25 deg ramp rises from it ahead. In
+    the robot's own frame the incline is level and the ramp 15 deg, drivable: only gravity
+    (its IMU, recorded in the sweep) tells that the ramp is too steep."""
+    a = np.radians(10.0)
+    rot = axis_rotation("y", -a)
+    # a solid incline through the robot's feet at the origin, 12 m along its slope
+    half = np.array([6.0, 4.5, 0.5])
+    incline = Box(-rot[:, 2] * half[2], half, rot, GROUND, "incline")
+    x0 = 1.4  # the ramp's foot, along x
+    z0 = x0 * np.tan(a)
+    steep = []
+    for b in ramp(x0, -0.6, 0.6, 25.0, 1.0, platform=0.5):
+        # the platform's underside reaches down into the incline
+        lo_z = -0.5 if b.name.endswith("_platform") else 0.0
+        centre = b.center + np.array([0.0, 0.0, z0 + lo_z / 2])
+        half_b = b.half + np.array([0.0, 0.0, -lo_z / 2])
+        steep.append(Box(centre, half_b, b.rotation, b.role, b.name))
+    return Scene(
+        "incline",
+        "the robot on a 10 deg incline (its IMU records gravity), a 25 deg ramp 1.4 m ahead",
+        [incline, *steep, *_walls(z0=-2.0, height=2.0)],
+        robot_tilt=(0.0, 10.0),
+    )
+
+
 def _scene_arena(rng):
     """The default arena: a stepfield, a 15 deg ramp, a bar and a cliff, as in the thesis."""
     edge_x = 3.0
@@ -293,6 +361,9 @@ SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
     "hole": _scene_hole,
     "stairs": _scene_stairs,
     "slotted": _scene_slotted,
+    "slotted_box": _scene_slotted_box,
+    "cliff_angled": _scene_cliff_angled,
+    "incline": _scene_incline,
     "course": _scene_course,
 }
 
@@ -300,7 +371,4 @@ SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
 def build_scene(name: str, seed: int = 0) -> Scene:
     if name not in SCENES:
         raise KeyError(name)
-    scene = SCENES[name](np.random.default_rng(seed))
-    return Scene(
-        scene.name, scene.description, scene.boxes, scene.cliff_edges, scene.cliff_normals, seed
-    )
+    return dataclasses.replace(SCENES[name](np.random.default_rng(seed)), seed=seed)
