@@ -13,7 +13,14 @@ from __future__ import annotations
 import argparse
 import json
 
-from drivable.bench import machine, thesis_comparison, thesis_markdown, today
+from drivable.bench import (
+    machine,
+    thesis_comparison,
+    thesis_markdown,
+    tilted_markdown,
+    tilted_robot,
+    today,
+)
 
 
 def main() -> None:
@@ -25,9 +32,15 @@ def main() -> None:
     print(f"Simulated scenes, {args.seeds} seeds each, {today()}, {machine()}")
     print(f"command: python benchmarks/sim_scenes.py --seeds {args.seeds}\n")
     print(thesis_markdown(res))
+    print(
+        "\nThe fused method in the arena with the robot standing tilted, its sweep levelled by "
+        "the IMU's gravity and in the robot's own frame (obstacle F1 / false obstacles %):\n"
+    )
+    tilted = tilted_robot(args.seeds)
+    print(tilted_markdown(tilted))
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=2)
+            json.dump({"scenes": res, "tilted": tilted}, fh, indent=2, default=str)
 
 
 if __name__ == "__main__":

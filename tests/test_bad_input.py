@@ -675,6 +675,25 @@ def test_config_values_out_of_range(tmp_path, inputs, setting, says):
     assert "http" not in line
 
 
+@pytest.mark.parametrize(
+    "option,value,says",
+    [
+        ("--gravity", "0,0", "not X,Y,Z"),
+        ("--gravity", "0,0,-9.8,1", "not X,Y,Z"),
+        ("--gravity", "0,0,nan", "not X,Y,Z"),
+        ("--gravity", "0,0,0", "zero vector"),
+        ("--sensor", "1,2", "not X,Y,Z"),
+        ("--sensor", "1,2,x", "not X,Y,Z"),
+    ],
+)
+def test_vector_options_need_three_numbers(tmp_path, inputs, option, value, says):
+    out = tmp_path / "o"
+    line = _refused(
+        tmp_path, "classify", inputs / "cloud.npy", "--out", out, option, value, says=says
+    )
+    assert option in line and not out.exists()
+
+
 def test_a_grid_too_large_is_refused_before_allocating(tmp_path, inputs):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[grid]\ncell_size = 0.005\nmax_range = 60\nmax_cells = 100000\n")

@@ -127,6 +127,32 @@ def test_lidar_cloud_ground_and_box():
     assert np.mean(lab[~ground] == Label.OBSTACLE) > 0.95
 
 
+def test_gravity_levels_a_cloud_from_a_tilted_sensor():
+    """The ground and the box as a sensor pitched 25 deg records them: in its frame the
+    ground is a 25 deg slope, too steep. Given gravity (what its IMU reads), the ground is
+    drivable and the box an obstacle again, the labels one per input point, and the points
+    kept as given."""
+    from drivable.config import make_config
+    from drivable.geometry import axis_rotation
+
+    pts = _plane_cloud()
+    rot = axis_rotation("y", np.radians(25.0))  # world -> sensor
+    tilted = pts @ rot.T
+    gravity = rot @ np.array([0.0, 0.0, -9.81])
+    ground = np.arange(len(pts)) < 20000
+    near = np.hypot(pts[:, 0], pts[:, 1]) > 3.0
+    cfg = make_config("lidar", {"robot": {"sensor_height": 1.73}})
+    own = classify(tilted, config=cfg).point_labels
+    assert np.mean(own[ground & near] == Label.DRIVABLE) < 0.5
+    cfg = make_config("lidar", {"robot": {"sensor_height": 1.73}, "gravity": gravity.tolist()})
+    res = classify(tilted, config=cfg)
+    assert np.mean(res.point_labels[ground & near] == Label.DRIVABLE) > 0.97
+    assert np.mean(res.point_labels[~ground] == Label.OBSTACLE) > 0.95
+    np.testing.assert_array_equal(res.cloud.points, tilted)
+    with pytest.raises(InputError, match="zero vector"):
+        make_config("lidar", {"gravity": [0, 0, 0]})
+
+
 def test_cloud_far_from_origin_classified_as_at_origin():
     pts = _plane_cloud()
     shift = np.array([1e4, -1e4, 0.0])

@@ -316,6 +316,48 @@ def thesis_comparison(seeds: int = 5, scenes=THESIS_SCENES, max_range: float = 3
     return results
 
 
+TILTS = ((0.0, 0.0), (0.0, 10.0), (0.0, -10.0), (10.0, 0.0), (-10.0, 0.0))
+
+
+def tilted_robot(seeds: int = 5, scene: str = "arena", tilts=TILTS, max_range=3.5) -> list:
+    """The fused method with the robot standing tilted (roll, pitch in degrees) in
+    ``scene``: levelled by the gravity its IMU recorded, and in its own frame (no gravity).
+    Per tilt, means over ``seeds`` of obstacle F1 and false obstacles (% of drivable)."""
+    import dataclasses
+
+    from .sim import build_scene, simulate_sweep
+
+    rows = []
+    for tilt in tilts:
+        per = {True: [], False: []}
+        for seed in range(1, seeds + 1):
+            tilted = dataclasses.replace(build_scene(scene, seed), robot_tilt=tilt)
+            sweep, truth = simulate_sweep(tilted, seed=seed)
+            near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= max_range
+            for levelled in (True, False):
+                sw = sweep if levelled else dataclasses.replace(sweep, gravity=None)
+                sc = reading_scores(classify(sw).point_labels, truth.labels, near)
+                per[levelled].append((sc["obstacle"]["f1"], 100 * sc["false_obstacle_rate"]))
+        rows.append({"tilt": tilt, **{k: np.mean(v, axis=0).tolist() for k, v in per.items()}})
+    return rows
+
+
+def tilted_markdown(rows: list) -> str:
+    def name(tilt):
+        roll, pitch = tilt
+        if not roll and not pitch:
+            return "level"
+        return f"roll {roll:+.0f} deg" if roll else f"pitch {pitch:+.0f} deg"
+
+    return markdown_table(
+        ["robot", "levelled by gravity: F1 / FP %", "own frame: F1 / FP %"],
+        [
+            [name(r["tilt"])] + [f"{r[k][0]:.3f} / {r[k][1]:.2f}" for k in (True, False)]
+            for r in rows
+        ],
+    )
+
+
 def thesis_markdown(res: dict) -> str:
     rows = []
     for scene, per in res.items():

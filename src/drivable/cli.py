@@ -703,6 +703,12 @@ def classify(
         help="The sensor's X,Y,Z in the cloud's frame, metres (a georeferenced cloud; default "
         "the origin, or a guess where the origin lies far outside the cloud).",
     ),
+    gravity: str = typer.Option(
+        None,
+        help="The direction of gravity X,Y,Z in the data's frame (an IMU at rest: minus its "
+        "acceleration): slopes and heights are judged against it (default: a sweep's own, "
+        "else -z).",
+    ),
     rig: Path = typer.Option(
         None, help="For a bag: the rig file (TOML) that says how its topics become sweeps."
     ),
@@ -738,6 +744,12 @@ def classify(
                 (p.is_dir() and not _is_bag(p)) or any(ch in str(p) for ch in "*?[") for p in inputs
             )
         )
+        if gravity is not None and (batch or rig is not None or _is_bag(inputs[0])):
+            raise InputError(
+                "--gravity",
+                "for one sweep or cloud only (a bag's IMU topic levels its sweeps; for a batch, "
+                "set gravity in the --config file)",
+            )
         if batch:
             return _classify_batch(
                 inputs,
@@ -773,6 +785,11 @@ def classify(
             )
         if sensor is not None:
             cfg = cfg.model_copy(update={"sensor": _xyz(sensor, "--sensor")})
+        if gravity is not None:
+            g = _xyz(gravity, "--gravity", "any length")
+            if math.hypot(*g) < 1e-9:
+                raise InputError("--gravity", f"{gravity!r} is the zero vector")
+            cfg = cfg.model_copy(update={"gravity": g})
         result = run(data, method.value, config=cfg)
         if result.sensor_source == "guessed":
             x, y, z = result.sensor

@@ -236,6 +236,12 @@ class Config(_Model):
         description="the sensor's x, y, z in the data's frame, m (None: the origin, or for a "
         "cloud whose origin lies far outside it, a guess: its densest spot)",
     )
+    gravity: tuple[float, float, float] | None = Field(
+        None,
+        description="the direction of gravity in the data's frame (an IMU at rest: minus its "
+        "acceleration; any length): the data are levelled against it, so that slopes and "
+        "heights are judged against gravity (None: a sweep's own, else the frame's -z)",
+    )
     grid: GridConfig = GridConfig()
     prefilter: PrefilterConfig = PrefilterConfig()
     variance: VarianceConfig = VarianceConfig()
@@ -243,6 +249,12 @@ class Config(_Model):
     depth: DepthEdgeConfig = DepthEdgeConfig()
     robot: RobotConfig = RobotConfig()
     fused: FusedConfig = FusedConfig()
+
+    @model_validator(mode="after")
+    def _gravity_has_a_direction(self):
+        if self.gravity is not None and sum(v * v for v in self.gravity) < 1e-12:
+            raise ValueError("gravity is the zero vector")
+        return self
 
 
 PROFILES: dict[str, dict] = {

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 
 import numpy as np
@@ -23,7 +23,7 @@ from .grid import GridSpec, grid_statistics
 from .labels import Label
 from .range_image import lidar_range_image, sweep_range_image
 from .sensor_height import HeightEstimate, estimate_sensor_height
-from .sweep import ERROR_CODE_MAX, Sweep, assemble, leveled_transforms
+from .sweep import ERROR_CODE_MAX, Sweep, assemble, leveled_transforms, leveling_rotation
 from .types import Cloud
 
 
@@ -136,6 +136,9 @@ def classify(
         sensor, sensor_source = np.zeros(3), "origin"
     sensor = np.asarray(sensor, dtype=np.float64)
 
+    given_cloud = None
+    if is_sweep and config.gravity is not None:
+        data = replace(data, gravity=np.asarray(config.gravity, np.float64))
     if is_sweep:
         with timer("prefilter"):
             ranges = prefilter(data, config)
@@ -144,6 +147,8 @@ def classify(
             cloud = assemble(data, ranges, transforms)
     else:
         cloud = as_cloud(data)
+        if config.gravity is not None:  # levelled: z up against gravity
+            given_cloud, cloud = cloud, leveled_cloud(cloud, config.gravity, sensor)
     if len(cloud) == 0:
         raise InputError(cloud.source, "no valid readings to classify")
     if (
@@ -206,7 +211,7 @@ def classify(
     return Result(
         cloud.per_reading(labels, fill=Label.UNKNOWN),
         Grid(cell_labels, grid.spec, layers),
-        cloud,
+        cloud if given_cloud is None else given_cloud,
         method,
         config,
         MappingProxyType(dict(timer.seconds)),
@@ -218,9 +223,15 @@ def classify(
     )
 
 
-def _with(features: Features, **stage) -> Features:
-    from dataclasses import replace
+def leveled_cloud(cloud: Cloud, gravity, sensor) -> Cloud:
+    """The cloud turned about the sensor so that z points up against ``gravity`` (a
+    georeferenced cloud keeps its place); the points in float64."""
+    rot = leveling_rotation(gravity)
+    turned = (np.asarray(cloud.points, np.float64) - sensor) @ rot.T + sensor
+    return replace(cloud, points=turned)
 
+
+def _with(features: Features, **stage) -> Features:
     return replace(features, **stage)
 
 
