@@ -16,7 +16,11 @@ import json
 import sys
 from pathlib import Path
 
-from drivable.bench import bench_clouds, clouds_markdown, machine, today
+import numpy as np
+
+from drivable.bench import bench_clouds, clouds_markdown, machine, thread_speedup, today
+from drivable.config import make_config
+from drivable.io import read_cloud
 
 
 def main() -> int:
@@ -42,6 +46,19 @@ def main() -> int:
         f"--sensor-height {args.sensor_height}\n"
     )
     print(clouds_markdown(res))
+    # the same scans on all cores (the `threads` option's default)
+    config = make_config("lidar", {"robot": {"sensor_height": args.sensor_height}})
+    speed = [
+        thread_speedup(read_cloud(p).points, args.runs, config)
+        for p in sorted(args.data.glob("*.bin"))
+    ]
+    one = np.median([s["ms_one_thread"] for s in speed])
+    all_ = np.median([s["ms_all_cores"] for s in speed])
+    print(
+        f"\nthe table times one thread, as Patchwork++ runs; with all {speed[0]['cores']} cores "
+        f"(`--threads`, default all): median {all_:.1f} ms against {one:.1f} ms on one, "
+        f"{one / all_:.2f} times as fast"
+    )
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))
     return 0

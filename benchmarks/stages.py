@@ -12,7 +12,8 @@ import tracemalloc
 
 import numpy as np
 
-from drivable.bench import machine, markdown_table, today
+from drivable import set_threads
+from drivable.bench import machine, markdown_table, thread_speedup, today
 from drivable.pipeline import classify
 from drivable.sim import build_scene, simulate_sweep
 
@@ -23,6 +24,7 @@ def main() -> None:
     ap.add_argument("--big", type=int, default=10_000_000)
     args = ap.parse_args()
     sweep, _ = simulate_sweep(build_scene("arena", 0), seed=0)
+    set_threads(1)  # the per-stage split on one thread; all cores below
     classify(sweep)  # warm-up (loads compiled kernels)
     per_stage: dict[str, list] = {}
     totals = []
@@ -40,6 +42,7 @@ def main() -> None:
     )
     print(f"command: python benchmarks/stages.py --runs {args.runs}\n")
     print(markdown_table(["stage", "ms"], rows))
+    set_threads(None)
 
     # the simulator: a thesis-style nod of 111 scans through an arena of 201 boxes
     from drivable.sim import scenes as S
@@ -84,6 +87,25 @@ def main() -> None:
         )
         del res
         print("\n" + cli_rss(pts.astype(np.float32)))
+        print("\n" + threads_table(sweep, pts, args.runs))
+
+
+def threads_table(sweep, big_cloud, runs: int) -> str:
+    """One thread against all cores (``--threads``), alternating, on the demo's sweep, a
+    KITTI-sized cloud (the big cloud's first 124,668 points) and the big cloud."""
+    rows = []
+    for name, data, n_runs in (
+        (f"sweep {sweep.shape[0]} x {sweep.shape[1]}", sweep, runs),
+        ("cloud of 124,668 points", big_cloud[:124_668], runs),
+        (f"cloud of {len(big_cloud):,} points", big_cloud, max(runs // 3, 2)),
+    ):
+        s = thread_speedup(data, n_runs)
+        rows.append(
+            [name, f"{s['ms_one_thread']:.1f}", f"{s['ms_all_cores']:.1f}", f"{s['speedup']:.2f}"]
+        )
+    return markdown_table(
+        ["input", "ms, 1 thread", f"ms, all {s['cores']} cores", "speed-up"], rows
+    )
 
 
 def cli_rss(points: np.ndarray) -> str:

@@ -694,6 +694,15 @@ def test_vector_options_need_three_numbers(tmp_path, inputs, option, value, says
     assert option in line and not out.exists()
 
 
+@pytest.mark.parametrize("value,says", [("x", "not a whole number"), ("0", "under 1")])
+def test_a_bad_thread_count_is_one_line(tmp_path, monkeypatch, value, says):
+    monkeypatch.setenv("DRIVABLE_THREADS", value)
+    line = _refused(tmp_path, "demo", "--out", tmp_path / "d", says=says)
+    assert "DRIVABLE_THREADS" in line
+    monkeypatch.delenv("DRIVABLE_THREADS")
+    _refused(tmp_path, "--threads", "0", "demo", "--out", tmp_path / "d", says="--threads")
+
+
 def test_a_grid_too_large_is_refused_before_allocating(tmp_path, inputs):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[grid]\ncell_size = 0.005\nmax_range = 60\nmax_cells = 100000\n")

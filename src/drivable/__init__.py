@@ -7,8 +7,10 @@ The Python API mirrors the command line::
     cloud = drivable.assemble(sweep)              # [N, 3] points + reading index
     cloud = drivable.read_cloud("scan.bin")       # KITTI .bin, .npy, .pcd, .ply, .las
     result = drivable.classify(sweep)             # labels per reading and per cell
+    drivable.set_threads(1)                       # the kernels' threads (default: all cores)
 """
 
+from ._threads import set_threads, threads
 from .errors import InputError
 from .geometry import Joint, Mount, pan_tilt_mount, roll_tilt_mount
 from .io import read_cloud, write_cloud
@@ -33,6 +35,8 @@ __all__ = [
     "read_cloud",
     "read_sweep",
     "roll_tilt_mount",
+    "set_threads",
+    "threads",
     "write_cloud",
     "write_sweep",
 ]

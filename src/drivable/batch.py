@@ -103,6 +103,9 @@ def classify_one(
     """One task: classify ``path`` into the folder ``out``; returns its summary (small).
     ``settings``: ``config`` (a file), ``profile`` and ``sensor_height``, applied over the
     profile the input's type gets."""
+    from ._threads import set_threads
+
+    set_threads(1)  # a worker per core already: its kernels stay on its own
     t0 = time.perf_counter()
     try:
         p = Path(path)

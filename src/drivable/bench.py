@@ -111,10 +111,19 @@ def bench_clouds(
     """Time (and, where a ``.label`` lies beside a scan, score) our methods and Patchwork++ on
     each cloud; ``sensor_height`` (m) goes to ours, as Patchwork++ gets its own. Returns a
     JSON-able dict with per-scan rows and a summary."""
+    from ._threads import set_threads
     from .config import make_config
 
     peer_fn = load_peer() if peer else None
     config = make_config("lidar", {"robot": {"sensor_height": sensor_height}})
+    set_threads(1)  # Patchwork++ runs on one thread: so do we, here
+    try:
+        return _bench_clouds(data, runs, methods, peer_fn, config, sensor_height)
+    finally:
+        set_threads(None)
+
+
+def _bench_clouds(data, runs, methods, peer_fn, config, sensor_height) -> dict:
     out = {
         "date": today(),
         "machine": machine(),
@@ -162,6 +171,29 @@ def bench_clouds(
             )
         out["scans"][path.name] = entry
     return out
+
+
+def thread_speedup(data, runs: int = 10, config=None) -> dict:
+    """``classify(data)`` timed with one thread and with all cores, alternating (``runs``
+    each, after a warm-up): the medians in ms and their ratio."""
+    from ._threads import available_cores, set_threads
+
+    cores = available_cores()
+    times: dict[int, list] = {1: [], cores: []}
+    try:
+        for n in times:
+            set_threads(n)
+            classify(data, config=config)
+        for _ in range(runs):
+            for n in times:
+                set_threads(n)
+                t0 = time.perf_counter()
+                classify(data, config=config)
+                times[n].append(time.perf_counter() - t0)
+    finally:
+        set_threads(None)
+    one, all_ = (1000 * float(np.median(times[n])) for n in (1, cores))
+    return {"cores": cores, "ms_one_thread": one, "ms_all_cores": all_, "speedup": one / all_}
 
 
 def clouds_markdown(res: dict) -> str:

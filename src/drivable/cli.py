@@ -76,6 +76,26 @@ bag_app = typer.Typer(
     help="ROS 1 / ROS 2 bags (sqlite3, MCAP): what they hold, and their sweeps "
     "(pip install 'drivable[bag]').",
 )
+
+
+@app.callback()
+def _everywhere(
+    threads: int = typer.Option(
+        None,
+        min=1,
+        max=4096,
+        help="Threads for the compiled kernels (default: all cores, or DRIVABLE_THREADS); "
+        "the results are the same with any number.",
+    ),
+):
+    from ._threads import set_threads
+    from ._threads import threads as threads_now
+
+    set_threads(threads)
+    with _user_errors():
+        threads_now()  # a bad DRIVABLE_THREADS: one line, before any work
+
+
 app.add_typer(simulate_app, name="simulate")
 app.add_typer(calibrate_app, name="calibrate")
 app.add_typer(bag_app, name="bag")

@@ -88,6 +88,41 @@ def refine_points_kernel(
 
 
 @njit(cache=True, nogil=True)
+def steep_foot_kernel(points, lo, cell, a, b, c, drivable, steep, lift):  # pragma: no cover
+    """Points of ``drivable`` cells (``[H, W]``) more than ``lift`` above their own cell's
+    plane that lie closer to the plane of a steep 8-neighbour (``steep [H, W]``) than to
+    their own."""
+    h, w = steep.shape
+    out = np.zeros(cell.shape[0], np.bool_)
+    for i in range(cell.shape[0]):
+        k = cell[i]
+        if k < 0:
+            continue
+        r0, c0 = k // w, k % w
+        if not drivable[r0, c0]:
+            continue
+        px, py, pz = points[i, 0] - lo[0], points[i, 1] - lo[1], points[i, 2] - lo[2]
+        own = pz - (a[k] * px + b[k] * py + c[k])
+        if not own > lift:
+            continue
+        for dr in range(-1, 2):
+            rr = r0 + dr
+            if rr < 0 or rr >= h:
+                continue
+            for dc in range(-1, 2):
+                cc = c0 + dc
+                if cc < 0 or cc >= w or not steep[rr, cc]:
+                    continue
+                m = rr * w + cc
+                if abs(pz - (a[m] * px + b[m] * py + c[m])) < abs(own):
+                    out[i] = True
+                    break
+            if out[i]:
+                break
+    return out
+
+
+@njit(cache=True, nogil=True)
 def flood_kernel(ground, passable, seed, max_step):  # pragma: no cover - compiled
     """Cells connected to a seed through 4-neighbours of passable cells whose heights
     differ by at most max_step; with no seed, the largest such component."""
@@ -151,13 +186,13 @@ def flood_kernel(ground, passable, seed, max_step):  # pragma: no cover - compil
 
 
 @njit(cache=True, nogil=True)
-def nearest_within_kernel(known, query, offsets):  # pragma: no cover - compiled
-    """For each query cell, the flat index of the first known cell along ``offsets``
-    ``[M, 2]`` (row, column steps sorted by distance, then row-major: the nearest, ties to the
-    first in scan order), or -1: the search stops at the first hit."""
+def nearest_within_kernel(known, query, offsets, out, r_start, r_stop):  # pragma: no cover
+    """For each query cell of rows ``[r_start, r_stop)``, the flat index of the first known
+    cell along ``offsets`` ``[M, 2]`` (row, column steps sorted by distance, then row-major:
+    the nearest, ties to the first in scan order), written into ``out`` (-1 where none): the
+    search stops at the first hit."""
     h, w = known.shape
-    out = np.full(h * w, -1, np.int64)
-    for r in range(h):
+    for r in range(r_start, r_stop):
         for c in range(w):
             if not query[r, c]:
                 continue

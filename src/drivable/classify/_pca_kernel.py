@@ -117,16 +117,20 @@ def hierarchical_pca_kernel(
     min_points,
     cell_min_points,
     line_ratio,
+    labels,
+    unevenness,
+    slope_deg,
+    region,
+    normal,
+    centroid,
 ):  # pragma: no cover
-    """The thesis' ``recursivePCA`` with an explicit stack (see :mod:`drivable.classify.pca`)."""
-    h, w = sat.shape[0] - 1, sat.shape[1] - 1
-    labels = np.zeros((h, w), np.uint8)
-    unevenness = np.full((h, w), np.nan)
-    slope_deg = np.full((h, w), np.nan)
-    region = np.full((h, w), -1, np.int64)
-    normal = np.full((h, w, 3), np.nan)
-    centroid = np.full((h, w, 3), np.nan)
-    stack = np.empty((4 * h * w + regions0.shape[0] + 4, 4), np.int64)
+    """The thesis' ``recursivePCA`` with an explicit stack (see :mod:`drivable.classify.pca`)
+    over the first regions ``regions0``, writing the cells they cover in the output arrays
+    (labels ... centroid); region ids count from 0. Returns how many regions it made."""
+    area = 0
+    for i in range(regions0.shape[0]):
+        area += (regions0[i, 2] - regions0[i, 0]) * (regions0[i, 3] - regions0[i, 1])
+    stack = np.empty((4 * area + regions0.shape[0] + 4, 4), np.int64)
     top = 0
     for i in range(regions0.shape[0]):
         stack[top] = regions0[i]
@@ -196,4 +200,4 @@ def hierarchical_pca_kernel(
                 c1,
             )
         top += 2
-    return labels, unevenness, slope_deg, region, normal, centroid
+    return next_id

@@ -13,15 +13,16 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from .._threads import per_point, ranges, run_pieces
 from ..labels import Label
 from ._fused_kernels import (
     flood_kernel,
     nearest_within_kernel,
     points_above_kernel,
     refine_points_kernel,
+    steep_foot_kernel,
 )
 from .pca import plane_coefficients
 
@@ -43,9 +44,15 @@ def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float) -> np
     """Flat index of the nearest ``known`` cell (Euclidean distance between cell centres at
     most ``max_cells``) for each ``query`` cell, -1 elsewhere. Of equally near cells the
     first in row-major scan order wins."""
-    return nearest_within_kernel(
-        np.ascontiguousarray(known), np.ascontiguousarray(query), search_offsets(max_cells)
+    known, query = np.ascontiguousarray(known), np.ascontiguousarray(query)
+    offsets = search_offsets(max_cells)
+    out = np.full(known.size, -1, np.int64)
+    # by bands of rows at once, each band writing its own rows
+    run_pieces(
+        lambda r0, r1: nearest_within_kernel(known, query, offsets, out, r0, r1),
+        ranges(known.shape[0], 16),
     )
+    return out
 
 
 @functools.lru_cache(maxsize=16)
@@ -112,21 +119,25 @@ class PointPlanes:
 def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes, max_step):
     """Readings more than ``max_step`` above the plane of their cell's nearest reachable
     cell (:class:`PointPlanes`), in one pass over the points."""
-    return points_above_kernel(
-        *_per_point_args(points, local_origin, cell_of_point, planes), float(max_step)
+    pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
+    return per_point(
+        _points_above,
+        len(cell),
+        (pts, cell),
+        (lo, planes.a, planes.b, planes.c, planes.nearest, float(max_step)),
     )
 
 
-def _per_point_args(points, local_origin, cell_of_point, planes: PointPlanes) -> tuple:
-    # the arrays both per-point kernels start with, as the kernels take them
+def _points_above(points, cell, lo, a, b, c, nearest, max_step):
+    return points_above_kernel(points, lo, cell, a, b, c, nearest, max_step)
+
+
+def _per_point_arrays(points, local_origin, cell_of_point) -> tuple:
+    # the arrays the per-point kernels take, as they take them
     return (
         np.ascontiguousarray(points, np.float64),
         np.asarray(local_origin, np.float64),
         np.ascontiguousarray(cell_of_point),
-        planes.a,
-        planes.b,
-        planes.c,
-        planes.nearest,
     )
 
 
@@ -148,15 +159,17 @@ def refine_points(
     own cell is reachable, against the nearest reachable plane) is drivable. Returns new
     labels; readings outside the grid keep theirs."""
     codes = np.array([Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN], np.uint8)
+    pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
+    out = np.array(labels, np.uint8)  # the kernel writes each piece in place
+    shared = (lo, planes.a, planes.b, planes.c, planes.nearest, np.ascontiguousarray(reach))
+    shared += (planes.normal, planes.centroid)
+    tail = (float(point_obstacle_height), float(ground_tolerance), codes)
+    return per_point(_refine, len(cell), (pts, cell, out), shared + tail, out=out)
+
+
+def _refine(points, cell, labels, lo, a, b, c, nearest, reach, normal, centroid, lift, tol, codes):
     return refine_points_kernel(
-        *_per_point_args(points, local_origin, cell_of_point, planes),
-        np.ascontiguousarray(reach),
-        planes.normal,
-        planes.centroid,
-        np.array(labels, np.uint8),
-        float(point_obstacle_height),
-        float(ground_tolerance),
-        codes,
+        points, lo, cell, a, b, c, nearest, reach, normal, centroid, labels, lift, tol, codes
     )
 
 
@@ -226,31 +239,15 @@ def on_steep_neighbour(points, local_origin, cell_of_point, planes, drivable, st
     """Readings ``[N]`` of drivable cells beside a plane too steep to drive (``steep [H,
     W]``) that lie closer to that plane than to their own and more than ``lift`` above their
     own: the foot of a steep ramp, whose first centimetres rise less than a step but whose
-    slope the robot cannot climb (eq. 3.18's slope, judged per reading)."""
-    out = np.zeros(cell_of_point.shape[0], bool)
-    h, w = steep.shape
-    cells = drivable & ndimage.binary_dilation(steep, np.ones((3, 3), bool))
-    table = np.append(cells.reshape(-1), False)
-    cand = np.flatnonzero(table[cell_of_point])
-    if cand.size == 0:
-        return out
-    k = cell_of_point[cand]
-    p = np.asarray(points[cand], np.float64) - np.asarray(local_origin, np.float64)
-    own = p[:, 2] - (planes.a[k] * p[:, 0] + planes.b[k] * p[:, 1] + planes.c[k])
-    r0, c0 = k // w, k % w
-    closer = np.zeros(cand.size, bool)
-    flat_steep = steep.reshape(-1)
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            rr, cc = r0 + dr, c0 + dc
-            ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-            m = np.where(ok, rr * w + cc, 0)
-            ok &= flat_steep[m]
-            d = p[:, 2] - (planes.a[m] * p[:, 0] + planes.b[m] * p[:, 1] + planes.c[m])
-            with np.errstate(invalid="ignore"):
-                closer |= ok & (np.abs(d) < np.abs(own))
-    out[cand[closer & (own > lift)]] = True
-    return out
+    slope the robot cannot climb (eq. 3.18's slope, judged per reading). One pass."""
+    pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
+    shared = (lo, planes.a, planes.b, planes.c, np.ascontiguousarray(drivable, np.bool_))
+    shared += (np.ascontiguousarray(steep, np.bool_), float(lift))
+    return per_point(_steep_foot, len(cell), (pts, cell), shared)
+
+
+def _steep_foot(points, cell, lo, a, b, c, drivable, steep, lift):
+    return steep_foot_kernel(points, lo, cell, a, b, c, drivable, steep, lift)
 
 
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:

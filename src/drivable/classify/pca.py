@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import ranges, run_pieces
 from ..labels import Label
 from ._pca_kernel import hierarchical_pca_kernel, plane_fit_kernel
 
@@ -95,18 +96,42 @@ def hierarchical_pca(
         rough = np.zeros((h + 1, w + 1))
         rough[1:, 1:] = np.cumsum(np.cumsum(rough_cells.astype(np.float64), 0), 1)
     sat_hwk = np.ascontiguousarray(np.moveaxis(sat, 0, -1), np.float64)  # layers innermost
-    return PCAResult(
-        *hierarchical_pca_kernel(
+    out = (
+        np.zeros((h, w), np.uint8),  # labels
+        np.full((h, w), np.nan),  # unevenness
+        np.full((h, w), np.nan),  # slope
+        np.full((h, w), -1, np.int64),  # region
+        np.full((h, w, 3), np.nan),  # normal
+        np.full((h, w, 3), np.nan),  # centroid
+    )
+    regions0 = np.ascontiguousarray(macro_regions(shape, macro_cells), np.int64)
+    per_row = -(-w // macro_cells)  # macro-regions in a row of them
+
+    def rows_of_macro_regions(m0, m1):
+        # the macro-regions of macro rows [m0, m1): a band of grid rows of its own
+        return hierarchical_pca_kernel(
             sat_hwk,
             rough,
-            np.ascontiguousarray(macro_regions(shape, macro_cells), np.int64),
+            regions0[m0 * per_row : m1 * per_row],
             float(unevenness_threshold),
             float(max_slope_deg),
             float(min_points),
             float(cell_min_points),
             float(line_ratio),
+            *out,
         )
-    )
+
+    bands = ranges(-(-h // macro_cells), 4)
+    made = run_pieces(rows_of_macro_regions, bands)
+    # one thread takes the macro-regions last to first (a stack), so a band's ids follow
+    # those of every band after it: the same ids as one pass over all of them
+    region = out[3]
+    after = np.cumsum([0] + made[::-1])[:-1][::-1]
+    for (m0, m1), offset in zip(bands, after):
+        if offset:
+            band = region[m0 * macro_cells : m1 * macro_cells]
+            band[band >= 0] += offset
+    return PCAResult(*out)
 
 
 def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3):

@@ -14,8 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import per_point, ranges, run_pieces
 from ..errors import InputError
-from ._binning import bin_and_accumulate_kernel, range_masks_kernel, summed_area_kernel
+from ._binning import (
+    accumulate_kernel,
+    cell_index_kernel,
+    column_prefix_kernel,
+    range_masks_kernel,
+    row_prefix_kernel,
+)
 
 # moment layers: count, first moments, second moments (upper triangle of x x^T)
 N, SX, SY, SZ, SXX, SXY, SXZ, SYY, SYZ, SZZ = range(10)
@@ -125,21 +132,33 @@ def range_masks(points: np.ndarray, sensor, max_range: float, min_range: float):
     """One pass over the points: those within ``max_range`` (horizontal distance) of the
     sensor, those also beyond ``min_range`` (3-D distance), and the xy extent
     ``(x_min, y_min, x_max, y_max)`` of the latter (None if there are none)."""
-    in_range, use, *ext = range_masks_kernel(
-        np.ascontiguousarray(points, np.float64),
-        float(sensor[0]),
-        float(sensor[1]),
-        float(sensor[2]),
-        float(max_range),
-        float(min_range),
+    points = np.ascontiguousarray(points, np.float64)
+    args = (float(sensor[0]), float(sensor[1]), float(sensor[2]), float(max_range))
+    pieces = ranges(points.shape[0], 200_000)
+    parts = run_pieces(
+        lambda s, e: range_masks_kernel(points[s:e], *args, float(min_range)), pieces
     )
-    return in_range, use, (tuple(ext) if np.isfinite(ext[0]) else None)
+    if len(parts) == 1:
+        in_range, use = parts[0][0], parts[0][1]
+    else:
+        in_range = np.concatenate([p[0] for p in parts])
+        use = np.concatenate([p[1] for p in parts])
+    lo_x, lo_y = min(p[2] for p in parts), min(p[3] for p in parts)
+    hi_x, hi_y = max(p[4] for p in parts), max(p[5] for p in parts)
+    ext = (lo_x, lo_y, hi_x, hi_y)
+    return in_range, use, (ext if np.isfinite(ext[0]) else None)
 
 
 def summed_area(layers: np.ndarray) -> np.ndarray:
     """Summed-area tables ``[H + 1, W + 1, K]`` of layers ``[H, W, K]``, with a zero first
     row and column."""
-    return summed_area_kernel(np.ascontiguousarray(layers, np.float64))
+    layers = np.ascontiguousarray(layers, np.float64)
+    h, w, k = layers.shape
+    sat = np.zeros((h + 1, w + 1, k))
+    # along the rows by bands of rows, then down the columns by bands of columns
+    run_pieces(lambda r0, r1: row_prefix_kernel(layers, sat, r0, r1), ranges(h, 32))
+    run_pieces(lambda c0, c1: column_prefix_kernel(sat, c0, c1), ranges(w, 32))
+    return sat
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,15 +195,21 @@ def cell_stats(
         ]
     )
     use_mask = np.ones(points.shape[0], bool) if use is None else use
-    cell, per_cell, z_min, z_max = bin_and_accumulate_kernel(
-        np.ascontiguousarray(points, np.float64),
-        np.ascontiguousarray(use_mask, np.bool_),
-        float(spec.origin[0]),
-        float(spec.origin[1]),
-        float(spec.resolution),
-        int(h),
-        int(w),
-        local_origin,
+    points = np.ascontiguousarray(points, np.float64)
+    cell = per_point(
+        cell_index_kernel,
+        points.shape[0],
+        (points, np.ascontiguousarray(use_mask, np.bool_)),
+        (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution), int(h), int(w)),
+    )
+    per_cell = np.zeros((h * w, N_MOMENTS))
+    z_min, z_max = np.full(h * w, np.inf), np.full(h * w, -np.inf)
+    # each band of grid rows sums its own cells, in the points' order
+    run_pieces(
+        lambda r0, r1: accumulate_kernel(
+            points, cell, local_origin, per_cell, z_min, z_max, r0 * w, r1 * w
+        ),
+        ranges(h, 8) if points.shape[0] >= 100_000 else [(0, h)],
     )
     per_cell = per_cell.reshape(h, w, N_MOMENTS)
     empty = per_cell[:, :, N].reshape(-1) == 0

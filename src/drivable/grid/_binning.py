@@ -1,5 +1,6 @@
-"""Compiled kernels of the grid-statistics stage (numba, cached on disk): range masks,
-one-pass binning with per-cell moments, and summed-area tables."""
+"""Compiled kernels of the grid-statistics stage (numba, cached on disk): range masks, cell
+indices, per-cell moments and summed-area tables, each over a range of points, cells, rows
+or columns so that :mod:`drivable._threads` can run pieces at once with the serial sums."""
 
 from __future__ import annotations
 
@@ -30,20 +31,29 @@ def range_masks_kernel(points, sx, sy, sz, max_range, min_range):  # pragma: no 
 
 
 @njit(cache=True, nogil=True)
-def bin_and_accumulate_kernel(points, use, x0, y0, res, h, w, origin):  # pragma: no cover
+def cell_index_kernel(points, use, x0, y0, res, h, w):  # pragma: no cover - compiled
+    """Each point's flat cell index (-1: not used, or outside the grid)."""
     n = points.shape[0]
     cell = np.empty(n, np.int32)  # 4 B a point; grids stay far below 2^31 cells
-    moments = np.zeros((h * w, 10))
-    z_min = np.full(h * w, np.inf)
-    z_max = np.full(h * w, -np.inf)
     for i in range(n):
         col = int(np.floor((points[i, 0] - x0) / res))
         row = int(np.floor((points[i, 1] - y0) / res))
         if not use[i] or row < 0 or row >= h or col < 0 or col >= w:
             cell[i] = -1
+        else:
+            cell[i] = row * w + col
+    return cell
+
+
+@njit(cache=True, nogil=True)
+def accumulate_kernel(points, cell, origin, moments, z_min, z_max, c_start, c_stop):
+    """Add the moments about ``origin`` (count, sums of x, y, z and of their products) and
+    the height range of the points whose cell lies in ``[c_start, c_stop)``, in the points'
+    order: each band of cells is summed exactly as one pass over all would sum it."""
+    for i in range(cell.shape[0]):
+        c = cell[i]
+        if c < c_start or c >= c_stop:
             continue
-        c = row * w + col
-        cell[i] = c
         xi = points[i, 0] - origin[0]
         yi = points[i, 1] - origin[1]
         zi = points[i, 2] - origin[2]
@@ -61,18 +71,28 @@ def bin_and_accumulate_kernel(points, use, x0, y0, res, h, w, origin):  # pragma
             z_min[c] = zi
         if zi > z_max[c]:
             z_max[c] = zi
-    return cell, moments, z_min, z_max
 
 
 @njit(cache=True, nogil=True)
-def summed_area_kernel(layers):  # pragma: no cover - compiled
-    h, w, k = layers.shape  # layer index innermost: contiguous
-    sat = np.zeros((h + 1, w + 1, k))
+def row_prefix_kernel(layers, sat, r_start, r_stop):  # pragma: no cover - compiled
+    """Running sums along each row of ``layers [H, W, K]`` for rows ``[r_start, r_stop)``,
+    into ``sat[r + 1, c + 1]``."""
+    w, k = layers.shape[1], layers.shape[2]
     run = np.zeros(k)
-    for r in range(h):
+    for r in range(r_start, r_stop):
         run[:] = 0.0
         for c in range(w):
             for m in range(k):
                 run[m] += layers[r, c, m]
-                sat[r + 1, c + 1, m] = sat[r, c + 1, m] + run[m]
-    return sat
+                sat[r + 1, c + 1, m] = run[m]
+
+
+@njit(cache=True, nogil=True)
+def column_prefix_kernel(sat, c_start, c_stop):  # pragma: no cover - compiled
+    """Then down each column ``[c_start, c_stop)`` of ``sat``: the summed-area table, each
+    entry the sum one pass row by row would make."""
+    h1, k = sat.shape[0], sat.shape[2]
+    for r in range(1, h1):
+        for c in range(c_start + 1, c_stop + 1):
+            for m in range(k):
+                sat[r, c, m] = sat[r - 1, c, m] + sat[r, c, m]
