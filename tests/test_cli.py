@@ -141,3 +141,28 @@ def test_classify_writes_every_output_and_config_file_applies(tmp_path):
         app, ["classify", str(path), "--out", str(tmp_path / "o2"), "--config", str(cfg)]
     )
     assert res.exit_code == 2 and "robot.max_step" in res.output
+
+
+def test_compile_fills_a_fresh_kernel_cache(tmp_path):
+    """`drivable compile` (the README's install step) compiles what the demo's and a LiDAR
+    cloud's paths call into the cache, from an empty one."""
+    import os
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    run = subprocess.run(
+        [sys.executable, "-m", "drivable", "compile"], capture_output=True, text=True, env=env
+    )
+    assert run.returncode == 0, run.stderr
+    assert "compiled the kernels" in run.stdout
+    cached = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
+    for kernel in (
+        "_median_kernel.prefilter_kernel",
+        "_assembly_kernel.assemble_kernel",
+        "_binning.accumulate_kernel",
+        "_pca_kernel.hierarchical_pca_kernel",
+        "_depth_kernels.drops_kernel",
+        "_fused_kernels.refine_points_kernel",
+        "_range_image_kernel.scatter_points_kernel",
+    ):
+        assert kernel in cached, (kernel, sorted(cached))
+    assert len(list(tmp_path.rglob("*.nbc"))) >= len(cached)

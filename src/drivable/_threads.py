@@ -15,8 +15,6 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
-import numpy as np
-
 _lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
@@ -89,18 +87,8 @@ def _get_pool(size: int) -> ThreadPoolExecutor:
         return _pool
 
 
-def per_point(kernel, n: int, pointwise: tuple, shared: tuple, out=None, min_piece=50_000):
-    """``kernel(*pointwise[start:stop], *shared)`` over ranges of ``n`` points at once: each
-    ``pointwise`` array sliced to the piece, the ``shared`` ones whole. The kernel returns
-    its piece's ``[stop - start]`` result, which lands in ``out`` (made from the first
-    piece's dtype where None)."""
-    pieces = ranges(n, min_piece)
-    if len(pieces) == 1:
-        return kernel(*pointwise, *shared)
-    results = run_pieces(lambda s, e: kernel(*(a[s:e] for a in pointwise), *shared), pieces)
-    if out is None:
-        out = np.empty(n, results[0].dtype)
-    for (s, e), r in zip(pieces, results):
-        if r.base is not out:  # a kernel that wrote its piece of out in place returns it
-            out[s:e] = r
-    return out
+def per_point(kernel, n: int, pointwise: tuple, shared: tuple, min_piece=250_000) -> None:
+    """``kernel(*pointwise[start:stop], *shared)`` over ranges of ``n`` points at once, each
+    ``pointwise`` array (the outputs among them, which the kernel fills in place) sliced to
+    the piece, the ``shared`` ones whole."""
+    run_pieces(lambda s, e: kernel(*(a[s:e] for a in pointwise), *shared), ranges(n, min_piece))

@@ -39,12 +39,12 @@ def _closest_height(px, py, pz, r0, c0, reach, normal, centroid, best):  # pragm
 
 
 @njit(cache=True, nogil=True)
-def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step):  # pragma: no cover
+def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out):  # pragma: no cover
     """Points more than ``max_step`` above the plane of the nearest reachable cell of their
-    cell (``nearest[cell]``, -1: none)."""
-    out = np.zeros(cell.shape[0], np.bool_)
+    cell (``nearest[cell]``, -1: none), into ``out``."""
     for i in range(cell.shape[0]):
         k = cell[i]
+        out[i] = False
         if k < 0:
             continue
         m = nearest[k]
@@ -88,14 +88,14 @@ def refine_points_kernel(
 
 
 @njit(cache=True, nogil=True)
-def steep_foot_kernel(points, lo, cell, a, b, c, drivable, steep, lift):  # pragma: no cover
+def steep_foot_kernel(points, lo, cell, a, b, c, drivable, steep, lift, out):  # pragma: no cover
     """Points of ``drivable`` cells (``[H, W]``) more than ``lift`` above their own cell's
     plane that lie closer to the plane of a steep 8-neighbour (``steep [H, W]``) than to
-    their own."""
+    their own, into ``out``."""
     h, w = steep.shape
-    out = np.zeros(cell.shape[0], np.bool_)
     for i in range(cell.shape[0]):
         k = cell[i]
+        out[i] = False
         if k < 0:
             continue
         r0, c0 = k // w, k % w

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._threads import per_point, ranges, run_pieces
+from ..grid import segment_samples
 from ..labels import Label
 from ._fused_kernels import (
     flood_kernel,
@@ -50,7 +51,7 @@ def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float) -> np
     # by bands of rows at once, each band writing its own rows
     run_pieces(
         lambda r0, r1: nearest_within_kernel(known, query, offsets, out, r0, r1),
-        ranges(known.shape[0], 16),
+        ranges(known.shape[0], 128),
     )
     return out
 
@@ -120,16 +121,14 @@ def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes
     """Readings more than ``max_step`` above the plane of their cell's nearest reachable
     cell (:class:`PointPlanes`), in one pass over the points."""
     pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
-    return per_point(
-        _points_above,
-        len(cell),
-        (pts, cell),
-        (lo, planes.a, planes.b, planes.c, planes.nearest, float(max_step)),
-    )
+    out = np.empty(len(cell), np.bool_)
+    shared = (lo, planes.a, planes.b, planes.c, planes.nearest, float(max_step))
+    per_point(_points_above, len(cell), (pts, cell, out), shared)
+    return out
 
 
-def _points_above(points, cell, lo, a, b, c, nearest, max_step):
-    return points_above_kernel(points, lo, cell, a, b, c, nearest, max_step)
+def _points_above(points, cell, out, lo, a, b, c, nearest, max_step):
+    points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out)
 
 
 def _per_point_arrays(points, local_origin, cell_of_point) -> tuple:
@@ -164,7 +163,8 @@ def refine_points(
     shared = (lo, planes.a, planes.b, planes.c, planes.nearest, np.ascontiguousarray(reach))
     shared += (planes.normal, planes.centroid)
     tail = (float(point_obstacle_height), float(ground_tolerance), codes)
-    return per_point(_refine, len(cell), (pts, cell, out), shared + tail, out=out)
+    per_point(_refine, len(cell), (pts, cell, out), shared + tail)
+    return out
 
 
 def _refine(points, cell, labels, lo, a, b, c, nearest, reach, normal, centroid, lift, tol, codes):
@@ -176,18 +176,13 @@ def _refine(points, cell, labels, lo, a, b, c, nearest, reach, normal, centroid,
 def rim_marks(depth, points, cell_of_point, rim_width) -> np.ndarray:
     """Where the depth stage places edges, as xy points ``[M, 2]``: the readings its edges
     marked (the thesis' higher point of each pair, 3.4.3) and each drop segment from its
-    middle on, sampled at a fifth of ``rim_width``. A drop's ground ends somewhere on its
+    middle on, sampled at most a tenth of ``rim_width`` apart. A drop's ground ends somewhere on its
     segment, from the last ground reading on; the middle on is where the edge likely is."""
     edge_marks = depth.obstacle if depth.edge_marks is None else depth.edge_marks
     marks = np.asarray(points[edge_marks & (cell_of_point >= 0)], np.float64)[:, :2]
     if depth.drops is None or not len(depth.drops):
         return marks
-    seg = np.asarray(depth.drops, np.float64)
-    n = np.ceil(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1) / (rim_width / 5))
-    n = np.maximum(n, 1).astype(np.int64) + 1
-    k = np.repeat(np.arange(len(seg)), n)
-    t = np.concatenate([np.linspace(0.5, 1.0, m) for m in n])
-    return np.concatenate([marks, seg[k, 0] + (seg[k, 1] - seg[k, 0]) * t[:, None]])
+    return np.concatenate([marks, segment_samples(depth.drops, rim_width / 10, start=0.5)])
 
 
 def ground_away_from_rim(
@@ -243,11 +238,13 @@ def on_steep_neighbour(points, local_origin, cell_of_point, planes, drivable, st
     pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
     shared = (lo, planes.a, planes.b, planes.c, np.ascontiguousarray(drivable, np.bool_))
     shared += (np.ascontiguousarray(steep, np.bool_), float(lift))
-    return per_point(_steep_foot, len(cell), (pts, cell), shared)
+    out = np.empty(len(cell), np.bool_)
+    per_point(_steep_foot, len(cell), (pts, cell, out), shared)
+    return out
 
 
-def _steep_foot(points, cell, lo, a, b, c, drivable, steep, lift):
-    return steep_foot_kernel(points, lo, cell, a, b, c, drivable, steep, lift)
+def _steep_foot(points, cell, out, lo, a, b, c, drivable, steep, lift):
+    steep_foot_kernel(points, lo, cell, a, b, c, drivable, steep, lift, out)
 
 
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:

@@ -121,7 +121,7 @@ def hierarchical_pca(
             *out,
         )
 
-    bands = ranges(-(-h // macro_cells), 4)
+    bands = ranges(-(-h // macro_cells), 16)
     made = run_pieces(rows_of_macro_regions, bands)
     # one thread takes the macro-regions last to first (a stack), so a band's ids follow
     # those of every band after it: the same ids as one pass over all of them

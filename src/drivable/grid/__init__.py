@@ -65,12 +65,7 @@ class GridSpec:
     def cells_on_segments(self, segments: np.ndarray) -> np.ndarray:
         """Cells ``[H, W]`` (0 or 1) that segments ``[K, 2, 2]`` (xy, metres) pass through,
         sampled every half cell."""
-        segments = np.asarray(segments, np.float64)
-        length = np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
-        n = np.maximum(np.ceil(length / (self.resolution / 2)).astype(int), 1) + 1
-        k = np.repeat(np.arange(len(segments)), n)
-        t = np.concatenate([np.linspace(0.0, 1.0, m) for m in n]) if len(n) else np.zeros(0)
-        xy = segments[k, 0] + (segments[k, 1] - segments[k, 0]) * t[:, None]
+        xy = segment_samples(segments, self.resolution / 2)
         row, col, inside = self.cell_index(xy)
         out = np.zeros(self.n_cells, np.int64)
         out[np.unique(row[inside] * self.shape[1] + col[inside])] = 1
@@ -81,6 +76,23 @@ class GridSpec:
         xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.resolution
         ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.resolution
         return np.meshgrid(xs, ys, indexing="xy")
+
+
+def segment_samples(segments: np.ndarray, spacing: float, start: float = 0.0) -> np.ndarray:
+    """Points ``[M, 2]`` along each segment ``[K, 2, 2]`` (xy) from the fraction ``start`` of
+    it to its end, at most ``spacing`` apart, both ends included: for each segment the values
+    ``np.linspace(start, 1, m)`` would give, made for all segments at once."""
+    segments = np.asarray(segments, np.float64)
+    if not len(segments):
+        return np.zeros((0, 2))
+    length = np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1) * (1.0 - start)
+    n = np.maximum(np.ceil(length / spacing).astype(np.int64), 1) + 1
+    k = np.repeat(np.arange(len(segments)), n)
+    j = np.arange(k.size) - np.repeat(np.cumsum(n) - n, n)
+    # linspace's own arithmetic: j * (delta / (m - 1)) + start, the last value exactly 1
+    t = j * ((1.0 - start) / (n[k] - 1)) + start
+    t[np.cumsum(n) - 1] = 1.0
+    return segments[k, 0] + (segments[k, 1] - segments[k, 0]) * t[:, None]
 
 
 def check_grid_size(shape, source: object = "grid", max_cells: int | None = None) -> None:
@@ -134,17 +146,16 @@ def range_masks(points: np.ndarray, sensor, max_range: float, min_range: float):
     ``(x_min, y_min, x_max, y_max)`` of the latter (None if there are none)."""
     points = np.ascontiguousarray(points, np.float64)
     args = (float(sensor[0]), float(sensor[1]), float(sensor[2]), float(max_range))
-    pieces = ranges(points.shape[0], 200_000)
+    n = points.shape[0]
+    in_range, use = np.empty(n, np.bool_), np.empty(n, np.bool_)
     parts = run_pieces(
-        lambda s, e: range_masks_kernel(points[s:e], *args, float(min_range)), pieces
+        lambda s, e: range_masks_kernel(
+            points[s:e], *args, float(min_range), in_range[s:e], use[s:e]
+        ),
+        ranges(n, 500_000),
     )
-    if len(parts) == 1:
-        in_range, use = parts[0][0], parts[0][1]
-    else:
-        in_range = np.concatenate([p[0] for p in parts])
-        use = np.concatenate([p[1] for p in parts])
-    lo_x, lo_y = min(p[2] for p in parts), min(p[3] for p in parts)
-    hi_x, hi_y = max(p[4] for p in parts), max(p[5] for p in parts)
+    lo_x, lo_y = min(p[0] for p in parts), min(p[1] for p in parts)
+    hi_x, hi_y = max(p[2] for p in parts), max(p[3] for p in parts)
     ext = (lo_x, lo_y, hi_x, hi_y)
     return in_range, use, (ext if np.isfinite(ext[0]) else None)
 
@@ -156,8 +167,8 @@ def summed_area(layers: np.ndarray) -> np.ndarray:
     h, w, k = layers.shape
     sat = np.zeros((h + 1, w + 1, k))
     # along the rows by bands of rows, then down the columns by bands of columns
-    run_pieces(lambda r0, r1: row_prefix_kernel(layers, sat, r0, r1), ranges(h, 32))
-    run_pieces(lambda c0, c1: column_prefix_kernel(sat, c0, c1), ranges(w, 32))
+    run_pieces(lambda r0, r1: row_prefix_kernel(layers, sat, r0, r1), ranges(h, 256))
+    run_pieces(lambda c0, c1: column_prefix_kernel(sat, c0, c1), ranges(w, 256))
     return sat
 
 
@@ -196,10 +207,11 @@ def cell_stats(
     )
     use_mask = np.ones(points.shape[0], bool) if use is None else use
     points = np.ascontiguousarray(points, np.float64)
-    cell = per_point(
+    cell = np.empty(points.shape[0], np.int32)  # 4 B a point; grids stay below 2^31 cells
+    per_point(
         cell_index_kernel,
         points.shape[0],
-        (points, np.ascontiguousarray(use_mask, np.bool_)),
+        (points, np.ascontiguousarray(use_mask, np.bool_), cell),
         (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution), int(h), int(w)),
     )
     per_cell = np.zeros((h * w, N_MOMENTS))
@@ -209,7 +221,7 @@ def cell_stats(
         lambda r0, r1: accumulate_kernel(
             points, cell, local_origin, per_cell, z_min, z_max, r0 * w, r1 * w
         ),
-        ranges(h, 8) if points.shape[0] >= 100_000 else [(0, h)],
+        ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)],
     )
     per_cell = per_cell.reshape(h, w, N_MOMENTS)
     empty = per_cell[:, :, N].reshape(-1) == 0

@@ -9,10 +9,8 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def range_masks_kernel(points, sx, sy, sz, max_range, min_range):  # pragma: no cover - compiled
+def range_masks_kernel(points, sx, sy, sz, max_range, min_range, in_range, use):  # pragma: no cover
     n = points.shape[0]
-    in_range = np.empty(n, np.bool_)
-    use = np.empty(n, np.bool_)
     lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
     r2max, r2min = max_range * max_range, min_range * min_range
     for i in range(n):
@@ -27,22 +25,19 @@ def range_masks_kernel(points, sx, sy, sz, max_range, min_range):  # pragma: no 
             hi_x = max(hi_x, points[i, 0])
             lo_y = min(lo_y, points[i, 1])
             hi_y = max(hi_y, points[i, 1])
-    return in_range, use, lo_x, lo_y, hi_x, hi_y
+    return lo_x, lo_y, hi_x, hi_y
 
 
 @njit(cache=True, nogil=True)
-def cell_index_kernel(points, use, x0, y0, res, h, w):  # pragma: no cover - compiled
-    """Each point's flat cell index (-1: not used, or outside the grid)."""
-    n = points.shape[0]
-    cell = np.empty(n, np.int32)  # 4 B a point; grids stay far below 2^31 cells
-    for i in range(n):
+def cell_index_kernel(points, use, cell, x0, y0, res, h, w):  # pragma: no cover - compiled
+    """Each point's flat cell index into ``cell`` (-1: not used, or outside the grid)."""
+    for i in range(points.shape[0]):
         col = int(np.floor((points[i, 0] - x0) / res))
         row = int(np.floor((points[i, 1] - y0) / res))
         if not use[i] or row < 0 or row >= h or col < 0 or col >= w:
             cell[i] = -1
         else:
             cell[i] = row * w + col
-    return cell
 
 
 @njit(cache=True, nogil=True)
