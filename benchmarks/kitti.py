@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drivable import classify, set_threads
 from drivable.bench import bench_clouds, clouds_markdown, machine, thread_speedup, today
 from drivable.config import make_config
 from drivable.io import read_cloud
@@ -46,8 +47,20 @@ def main() -> int:
         f"--sensor-height {args.sensor_height}\n"
     )
     print(clouds_markdown(res))
-    # the same scans on all cores (the `threads` option's default)
     config = make_config("lidar", {"robot": {"sensor_height": args.sensor_height}})
+    # where the time goes: the fused method's stages on one thread, median over the scans
+    set_threads(1)
+    stages: dict[str, list] = {}
+    for p in sorted(args.data.glob("*.bin")):
+        pts = read_cloud(p).points
+        classify(pts, config=config)
+        for _ in range(args.runs):
+            for k, v in classify(pts, config=config).seconds.items():
+                stages.setdefault(k, []).append(1000 * v)
+    set_threads(None)
+    split = ", ".join(f"{k} {np.median(v):.1f}" for k, v in stages.items())
+    print(f"\nper stage on one thread (ms, median): {split}")
+    # the same scans on all cores (the `threads` option's default)
     speed = [
         thread_speedup(read_cloud(p).points, args.runs, config)
         for p in sorted(args.data.glob("*.bin"))

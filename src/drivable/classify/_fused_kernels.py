@@ -186,15 +186,20 @@ def flood_kernel(ground, passable, seed, max_step):  # pragma: no cover - compil
 
 
 @njit(cache=True, nogil=True)
-def nearest_within_kernel(known, query, offsets, out, r_start, r_stop):  # pragma: no cover
+def nearest_within_kernel(known, query, offsets, out, r_start, r_stop, counts, reach):
     """For each query cell of rows ``[r_start, r_stop)``, the flat index of the first known
     cell along ``offsets`` ``[M, 2]`` (row, column steps sorted by distance, then row-major:
     the nearest, ties to the first in scan order), written into ``out`` (-1 where none): the
-    search stops at the first hit."""
+    search stops at the first hit. ``counts`` (the known cells' summed-area table) skips a
+    cell with no known one in the square ``reach`` cells around it, which holds the disk."""
     h, w = known.shape
     for r in range(r_start, r_stop):
+        ra, rb = max(r - reach, 0), min(r + reach + 1, h)
         for c in range(w):
             if not query[r, c]:
+                continue
+            ca, cb = max(c - reach, 0), min(c + reach + 1, w)
+            if counts[rb, cb] - counts[ra, cb] - counts[rb, ca] + counts[ra, ca] == 0:
                 continue
             for j in range(offsets.shape[0]):
                 rr = r + offsets[j, 0]

@@ -151,6 +151,18 @@ def hierarchical_pca_kernel(
         if n <= 0:
             continue  # no points: unknown
         has_points = n >= min_points
+        rough = False
+        if has_rough and not single:
+            steps = rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0] + rough_sat[r0, c0]
+            rough = steps > 0
+        if not single and (rough or not has_points):
+            # no plane here whatever the eigenvalues say: split (or leave) without them
+            if has_points:
+                _push_halves(stack, top, r0, c0, r1, c1)
+                top += 2
+            continue
+        if single and not has_points and n < cell_min_points:
+            continue  # neither a plane nor an obstacle: unknown
         mx, my, mz = m[1] / n, m[2] / n, m[3] / n
         a[0, 0] = m[4] / n - mx * mx
         a[0, 1] = a[1, 0] = m[5] / n - mx * my
@@ -160,10 +172,6 @@ def hierarchical_pca_kernel(
         a[2, 2] = m[9] / n - mz * mz
         uu, sl, nx, ny, nz = plane_of(a, vals, vecs, line_ratio)
         flat = has_points and uu < unevenness_threshold
-        if has_rough and not single:
-            steps = rough_sat[r1, c1] - rough_sat[r0, c1] - rough_sat[r1, c0] + rough_sat[r0, c0]
-            if steps > 0:
-                flat = False
         plane = flat and not (sl >= max_slope_deg)
         obstacle = single and not plane and n >= cell_min_points
         if plane or obstacle:
@@ -180,24 +188,20 @@ def hierarchical_pca_kernel(
             continue
         if single or not has_points:
             continue  # a cell that is neither; or too few points to split further
-        rs, cs = r1 - r0, c1 - c0
-        if rs >= cs:  # split across the longest axis, in the middle
-            mid = r0 + rs // 2
-            stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, mid, c1
-            stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = (
-                mid,
-                c0,
-                r1,
-                c1,
-            )
-        else:
-            mid = c0 + cs // 2
-            stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, r1, mid
-            stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = (
-                r0,
-                mid,
-                r1,
-                c1,
-            )
+        _push_halves(stack, top, r0, c0, r1, c1)
         top += 2
     return next_id
+
+
+@njit(cache=True, nogil=True)
+def _push_halves(stack, top, r0, c0, r1, c1):  # pragma: no cover - compiled
+    # the region split across its longest axis, in the middle: two entries on the stack
+    rs, cs = r1 - r0, c1 - c0
+    if rs >= cs:
+        mid = r0 + rs // 2
+        stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, mid, c1
+        stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = mid, c0, r1, c1
+    else:
+        mid = c0 + cs // 2
+        stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, r1, mid
+        stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = r0, mid, r1, c1

@@ -48,9 +48,12 @@ def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float) -> np
     known, query = np.ascontiguousarray(known), np.ascontiguousarray(query)
     offsets = search_offsets(max_cells)
     out = np.full(known.size, -1, np.int64)
+    counts = np.zeros((known.shape[0] + 1, known.shape[1] + 1), np.int32)
+    np.cumsum(np.cumsum(known, 0, dtype=np.int32), 1, out=counts[1:, 1:])
+    reach = int(np.abs(offsets).max()) if len(offsets) else 0
     # by bands of rows at once, each band writing its own rows
     run_pieces(
-        lambda r0, r1: nearest_within_kernel(known, query, offsets, out, r0, r1),
+        lambda r0, r1: nearest_within_kernel(known, query, offsets, out, r0, r1, counts, reach),
         ranges(known.shape[0], 128),
     )
     return out

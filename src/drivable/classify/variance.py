@@ -14,6 +14,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..labels import Label
+from ._variance_kernel import moment_variance_kernel
 
 
 def trimmed_height_variance(
@@ -60,10 +61,10 @@ def moment_height_variance(moments: np.ndarray) -> np.ndarray:
     """Untrimmed ``V_H`` per cell (eq. 3.11) from the cell moments ``[10, H, W]`` (count at 0,
     sum of z at 3, sum of z^2 at 9, taken about a local origin), by the shifting theorem.
     NaN under two points."""
-    n, sz, szz = moments[0], moments[3], moments[9]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = (szz - sz * sz / n) / (n - 1)
-    return np.where(n >= 2, np.maximum(v, 0.0), np.nan)
+    per_cell = np.moveaxis(moments, 0, -1)  # the layout the grid stage made: cell-major
+    if not per_cell.flags.c_contiguous:
+        per_cell = np.ascontiguousarray(per_cell)
+    return moment_variance_kernel(per_cell)
 
 
 def erode_isolated(obstacle: np.ndarray) -> np.ndarray:
