@@ -43,6 +43,8 @@ def main() -> None:
     print(f"command: python benchmarks/stages.py --runs {args.runs}\n")
     print(markdown_table(["stage", "ms"], rows))
     set_threads(None)
+    print("\nThe pictures of that sweep, each written alone (ms, median):\n")
+    print(pictures_table(r, args.runs))
 
     # the simulator: a thesis-style nod of 111 scans through an arena of 201 boxes
     from drivable.sim import scenes as S
@@ -88,6 +90,55 @@ def main() -> None:
         del res
         print("\n" + cli_rss(pts.astype(np.float32)))
         print("\n" + threads_table(sweep, pts, args.runs))
+
+
+def pictures_table(result, runs: int) -> str:
+    """Each picture of ``result`` written ``runs`` times after a warm-up: classes.png and
+    depth.png straight from the arrays (Pillow), features.png and side.png with matplotlib
+    (axes and legends)."""
+    import tempfile
+    from pathlib import Path
+
+    from drivable import viz
+    from drivable.labels import Label
+
+    grid, cloud = result.grid, result.cloud
+    per_point = cloud.per_point(result.point_labels)
+    marks = (
+        result.point_labels.reshape(result.depth_image_shape) == Label.OBSTACLE
+    ) & result.depth.obstacle
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        pictures = {
+            "classes.png": lambda: viz.write_classes_png(
+                out / "c.png",
+                grid.labels,
+                grid.origin,
+                grid.resolution,
+                points=cloud.points,
+                point_labels=per_point,
+                sensor_xy=result.sensor[:2],
+            ),
+            "depth.png": lambda: viz.write_depth_png(
+                out / "d.png", result.depth, marks | result.depth.obstacle, look=result.depth.look
+            ),
+            "features.png": lambda: viz.write_features_png(
+                out / "f.png", grid.layers, grid.origin, grid.resolution
+            ),
+            "side.png": lambda: viz.write_side_png(
+                out / "s.png", cloud.points, per_point, max_range=result.config.grid.max_range
+            ),
+        }
+        rows = []
+        for name, draw in pictures.items():
+            draw()
+            times = []
+            for _ in range(runs):
+                t0 = time.perf_counter()
+                draw()
+                times.append(time.perf_counter() - t0)
+            rows.append([name, f"{1000 * np.median(times):.1f}"])
+    return markdown_table(["picture", "ms"], rows)
 
 
 def threads_table(sweep, big_cloud, runs: int) -> str:
