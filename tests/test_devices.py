@@ -337,12 +337,13 @@ def test_scan_with_a_port_that_is_no_laser(tmp_path):
     assert code == 2 and "--count" in one_error_line(err)
 
 
-def test_simulate_device_prints_a_port_that_answers():
+@pytest.mark.parametrize("scene", [["floor"], ["--scene", "floor"]])
+def test_simulate_device_prints_a_port_that_answers(scene):
     import subprocess
     import sys
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "drivable", "simulate", "device", "floor", "--seconds", "20"],
+        [sys.executable, "-m", "drivable", "simulate", "device", *scene, "--seconds", "20"],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
@@ -361,3 +362,10 @@ def test_simulate_device_prints_a_port_that_answers():
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+def test_simulate_device_refuses_two_different_scenes(tmp_path):
+    code, _, err = run_cli("simulate", "device", "stepfield", "--scene", "floor")
+    assert code == 2 and "differ" in one_error_line(err)
+    code, _, err = run_cli("simulate", "device", "--scene", "moon")
+    assert code == 2 and "unknown scene" in one_error_line(err)

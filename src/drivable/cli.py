@@ -481,6 +481,9 @@ def _need_pyserial(command: str) -> None:
 @simulate_app.command("device")
 def simulate_device(
     scene: str = typer.Argument("arena", help="Scene the simulated laser looks into."),
+    scene_option: str = typer.Option(
+        None, "--scene", help="The same as the SCENE argument (give one or the other)."
+    ),
     seed: int = typer.Option(0, min=0, help="Seed of the scene and of the sensor noise."),
     tilt: float = typer.Option(
         30.0, callback=_number("--tilt", -90, 90), help="Where the tilt servo starts, deg."
@@ -501,6 +504,10 @@ def simulate_device(
     from .sim import SCENES
 
     with _user_errors():
+        if scene_option is not None:
+            if scene != "arena" and scene != scene_option:
+                raise InputError("--scene", f"{scene_option!r} and the argument {scene!r} differ")
+            scene = scene_option
         if scene not in SCENES:
             raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)})")
         _need_pyserial("drivable simulate device")
