@@ -341,3 +341,36 @@ def test_outputs_save_every_n_sweeps_while_running(tmp_path):
         m.handle(_cloud((0.0, 0.0, 0.0), (0.55, 0.25)))
         out.handle(published[-1])
         assert (tmp_path / "run" / "grid.npz").exists() == (k >= 1)
+
+
+def test_laser_scanner_module_levels_the_laser_on_request():
+    """Thesis A.1.2: on a LevelLaser request the module turns the joints so that the laser's
+    axis stands along the filtered attitude reading: through the mount's own chain, to whole
+    ticks, and the simulated servos are sent those ticks. Before any reading it says so."""
+    from drivable.devices.directed import level_joints
+    from drivable.devices.servo import SimulatedServos, roll_tilt_joints
+    from drivable.geometry import chain_transforms, roll_tilt_mount
+    from drivable.runtime.messages import Acceleration, LaserLevelled, LevelLaser
+    from drivable.runtime.modules import LaserScannerModule
+
+    servos = SimulatedServos(seed=2)
+    joints = roll_tilt_joints(servos)
+    mount = roll_tilt_mount()
+    module = LaserScannerModule(urg=None, joints=joints, mount=mount)
+    published = []
+    module.publish = published.append
+    module.handle(LevelLaser(1))
+    assert published[-1] == LaserLevelled(1, None, "no attitude reading yet")
+    up = np.array([0.9, -1.2, 9.7])  # the robot pitched and rolled a few degrees, at rest
+    for _ in range(50):
+        module.handle(Acceleration(tuple(up)))
+    module.handle(LevelLaser(2))
+    done = published[-1]
+    assert isinstance(done, LaserLevelled) and done.request_id == 2
+    want = level_joints(up, mount)
+    # within half a tick of the exact solution (17.39 ticks a degree)
+    np.testing.assert_allclose(done.angles_deg, want, atol=0.5 / 17.0)
+    assert servos.commands == [j.ticks(a) for j, a in zip(joints, want)]
+    rot, _ = chain_transforms(mount, np.radians(np.array(done.angles_deg))[None, :])
+    axis = rot[0][:, 2]
+    assert np.degrees(np.arccos(axis @ up / np.linalg.norm(up))) < 0.1

@@ -180,6 +180,28 @@ def level_joints(accel, mount: Mount | None = None) -> np.ndarray:
     return np.degrees(fit.x)
 
 
+def hold_joints(joints: list[ServoJoint], angles_deg) -> tuple[float, ...]:
+    """Command each joint to its angle and wait until the servos stand (the model's turn and
+    settling time, from where the controller says each stood, else from the far end of its
+    range). Returns the angles the commands stand for (deg: whole ticks)."""
+    wait = 0.0
+    for joint, angle in zip(joints, angles_deg):
+        ticks = joint.ticks(float(angle))
+        try:
+            before = joint.controller.get_ticks(joint.channel)
+        except (ServoError, OSError):
+            before = None
+        m = joint.model
+        if before is None or not m.pwm_min <= before <= m.pwm_max:
+            delta = (m.pwm_max - m.pwm_min) / m.ticks_per_degree
+        else:
+            delta = abs(joint.angle_deg(ticks) - joint.angle_deg(before))
+        joint.controller.set_ticks(joint.channel, ticks)
+        wait = max(wait, float(m.settle_time(delta)))
+    time.sleep(wait)
+    return tuple(j.angle_deg(j.ticks(float(a))) for j, a in zip(joints, angles_deg))
+
+
 def gravity_of(accel) -> np.ndarray:
     """Gravity's direction in the robot's frame from an accelerometer at rest (which reads
     the reaction, up)."""

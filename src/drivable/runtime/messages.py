@@ -33,6 +33,25 @@ class DirectedScanResult(Message):
 
 
 @dataclass(frozen=True)
+class LevelLaser(Message):
+    """Hold the scan plane level (thesis A.1.2, Lageausgleich): the laser scanner turns its
+    joints so that the laser's axis stands along the filtered attitude reading."""
+
+    REQUEST = True
+    request_id: int = 0
+
+
+@dataclass(frozen=True)
+class LaserLevelled(Message):
+    """The joints' angles (deg, chain order) the laser now holds; None (with ``reason``)
+    where it could not level."""
+
+    request_id: int
+    angles_deg: tuple[float, ...] | None
+    reason: str = ""
+
+
+@dataclass(frozen=True)
 class LaserScan(Message):
     ranges: np.ndarray
     angle_min: float

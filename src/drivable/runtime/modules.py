@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..grid import GridSpec
 from ..labels import Label
 from ..maps import LogOddsMap
@@ -25,6 +26,8 @@ from .messages import (
     DirectedScanRequest,
     DirectedScanResult,
     LabelledCloud,
+    LaserLevelled,
+    LevelLaser,
     MapSaved,
     OccupancyGrid,
     Pose,
@@ -38,9 +41,10 @@ class Stopped(Exception):
 
 class LaserScannerModule(Module):
     """Answers directed-scan requests; the attitude sensor's readings (:class:`Acceleration`)
-    are filtered (thesis A.1.2) and each sweep records the gravity they give."""
+    are filtered (thesis A.1.2) and each sweep records the gravity they give; a
+    :class:`LevelLaser` request turns the joints so that the scan plane is level."""
 
-    subscriptions = (DirectedScanRequest, Pose, Acceleration)
+    subscriptions = (DirectedScanRequest, Pose, Acceleration, LevelLaser)
 
     def __init__(self, urg, joints, mount, *, policy: str = "merge", gravity=None):
         from ..devices.directed import GravityFilter
@@ -59,6 +63,9 @@ class LaserScannerModule(Module):
             return
         if isinstance(message, Acceleration):
             self.gravity = gravity_of(self.attitude.update(message.accel))
+            return
+        if isinstance(message, LevelLaser):
+            self.publish(self._level(message.request_id))
             return
 
         def progress(done, total):
@@ -79,6 +86,17 @@ class LaserScannerModule(Module):
         except Stopped:
             return
         self.publish(DirectedScanResult(message.request_id, sweep, pose))
+
+    def _level(self, request_id: int) -> LaserLevelled:
+        from ..devices.directed import hold_joints, level_joints
+
+        if self.attitude.value is None:
+            return LaserLevelled(request_id, None, "no attitude reading yet")
+        try:
+            angles = level_joints(self.attitude.value, self.mount)
+        except InputError as exc:  # a reading without a direction, or beyond the joints
+            return LaserLevelled(request_id, None, str(exc))
+        return LaserLevelled(request_id, hold_joints(self.joints, angles))
 
 
 class ObstacleDetectionModule(Module):
