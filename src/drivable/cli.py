@@ -171,20 +171,6 @@ def _laser_height_option():
     )
 
 
-@app.command(name="compile")
-def compile_kernels(
-    processes: int = typer.Option(
-        None, min=1, max=64, help="Processes at once (default: one per pipeline path)."
-    ),
-):
-    """Compile every kernel now, into the package's own cache, on all cores: what the first
-    run would otherwise spend (the README's install command runs it)."""
-    from .warmup import compile_kernels as run
-
-    seconds = run(processes)
-    console.print(f"compiled the kernels in {seconds:.1f} s; later runs load them from the cache")
-
-
 @app.command()
 def demo(
     out: Path = typer.Option(Path("drivable-demo"), "--out", "-o", help="Output folder."),
@@ -531,6 +517,20 @@ def simulate_device(
 
 
 DeadBand = _choice("DeadBand", ("merge", "refuse"))
+
+
+@app.command(name="compile")
+def compile_kernels(
+    processes: int = typer.Option(
+        None, min=1, max=64, help="Processes at once (default: one per pipeline path)."
+    ),
+):
+    """Compile every kernel now, into the package's own cache, on all cores: what the first
+    run would otherwise spend (the README's install command runs it)."""
+    from .warmup import compile_kernels as run
+
+    seconds = run(processes)
+    console.print(f"compiled the kernels in {seconds:.1f} s; later runs load them from the cache")
 
 
 @app.command()
