@@ -238,3 +238,62 @@ def drops_across_rows(
     step = np.where(length > max_gap, step * (max_gap / np.maximum(length, 1e-12)), step)
     segments = np.stack([start, start + np.nan_to_num(step)], axis=1)
     return out, segments
+
+
+def between_observed(count, gap):
+    """Seen cells, or cells with seen ones within ``gap`` on both sides of a row or column:
+    shifted copies of the mask, or-ed."""
+    seen = count > 0
+    h, w = seen.shape
+
+    def within(axis, sign):
+        out = np.zeros_like(seen)
+        for k in range(1, gap + 1):
+            if k >= seen.shape[axis]:
+                break
+            shifted = np.zeros_like(seen)
+            src = [slice(None), slice(None)]
+            dst = [slice(None), slice(None)]
+            src[axis], dst[axis] = (
+                (slice(k, None), slice(None, -k))
+                if sign > 0
+                else (
+                    slice(None, -k),
+                    slice(k, None),
+                )
+            )
+            shifted[tuple(dst)] = seen[tuple(src)]
+            out |= shifted
+        return out
+
+    return seen | (within(1, 1) & within(1, -1)) | (within(0, 1) & within(0, -1))
+
+
+def moment_variance(moments):
+    """``V_H`` from the moments ``[10, H, W]`` by the shifting theorem, numpy."""
+    n, sz, szz = moments[0], moments[3], moments[9]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = (szz - sz * sz / n) / (n - 1)
+    return np.where(n >= 2, np.maximum(v, 0.0), np.nan)
+
+
+def plane_layers(normal, centroid):
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = -normal[..., 0] / normal[..., 2]
+        b = -normal[..., 1] / normal[..., 2]
+        c = centroid[..., 2] - a * centroid[..., 0] - b * centroid[..., 1]
+    return a, b, c
+
+
+def ground_heights(normal, centroid, labels, spec, lo):
+    xs = spec.origin[0] + (np.arange(spec.shape[1]) + 0.5) * spec.resolution
+    ys = spec.origin[1] + (np.arange(spec.shape[0]) + 0.5) * spec.resolution
+    cx, cy = np.meshgrid(xs, ys, indexing="xy")
+    x, y = cx - lo[0], cy - lo[1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = (
+            centroid[..., 2]
+            - (normal[..., 0] * (x - centroid[..., 0]) + normal[..., 1] * (y - centroid[..., 1]))
+            / normal[..., 2]
+        ) + lo[2]
+    return np.where(labels == Label.DRIVABLE, z, np.nan)

@@ -274,3 +274,44 @@ def test_drops_kernel_matches_reference():
     assert marks.sum() > 50
     order = lambda seg: seg[np.lexsort(seg.reshape(len(seg), 4).T[::-1])]  # noqa: E731
     np.testing.assert_allclose(order(segments), order(want_segments), atol=1e-12)
+
+
+def test_between_observed_matches_shifted_masks():
+    from drivable.classify.fused import between_observed
+
+    rng = np.random.default_rng(5)
+    for shape, gap in (((40, 57), 2), ((13, 9), 5), ((6, 6), 0), ((5, 30), 12)):
+        count = (rng.random(shape) < 0.3) * rng.integers(1, 9, shape)
+        np.testing.assert_array_equal(
+            between_observed(count, gap), reference.between_observed(count, gap)
+        )
+
+
+def test_cell_layers_match_numpy_exactly():
+    """V_H, the planes' coefficients and the ground under each cell centre: the kernels do
+    numpy's operations in numpy's order, so they agree bit for bit (NaN where numpy's is)."""
+    from drivable.classify.pca import pca_features, plane_coefficients
+    from drivable.classify.variance import moment_height_variance
+    from drivable.config import make_config
+    from drivable.grid import grid_statistics
+    from drivable.sim import build_scene, simulate_sweep
+
+    sweep, _ = simulate_sweep(build_scene("ramp15", 3), seed=3)
+    config = make_config("tilting-laser")
+    grid = grid_statistics(assemble(sweep).points, np.zeros(3), config.grid)
+    st = grid.stats
+    np.testing.assert_array_equal(
+        moment_height_variance(st.moments), reference.moment_variance(st.moments)
+    )
+    pca = pca_features(grid, config)
+    res = pca.result
+    for got, want in zip(
+        plane_coefficients(res.normal, res.centroid),
+        reference.plane_layers(res.normal, res.centroid),
+    ):
+        np.testing.assert_array_equal(got, want)
+    want = reference.ground_heights(
+        res.normal, res.centroid, res.labels, grid.spec, st.local_origin
+    )
+    np.testing.assert_array_equal(pca.ground, want)
+    assert np.isfinite(pca.ground).sum() > 500

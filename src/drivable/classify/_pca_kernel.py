@@ -205,3 +205,51 @@ def _push_halves(stack, top, r0, c0, r1, c1):  # pragma: no cover - compiled
         mid = c0 + cs // 2
         stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = r0, c0, r1, mid
         stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2], stack[top + 1, 3] = r0, mid, r1, c1
+
+
+@njit(cache=True, nogil=True)
+def plane_layers_kernel(normal, centroid):  # pragma: no cover - compiled
+    """Each cell's plane ``z = a x + b y + c`` (three ``[H, W]`` arrays, NaN where none) from
+    its normal and centroid: ``a = -n_x / n_z``, ``b = -n_y / n_z``,
+    ``c = c_z - a c_x - b c_y``, as numpy would compute them."""
+    h, w = normal.shape[0], normal.shape[1]
+    a, b, c = np.empty((h, w)), np.empty((h, w)), np.empty((h, w))
+    for r in range(h):
+        for k in range(w):
+            nz = normal[r, k, 2]
+            ar = -normal[r, k, 0] / nz if nz != 0.0 else _div0(-normal[r, k, 0])
+            br = -normal[r, k, 1] / nz if nz != 0.0 else _div0(-normal[r, k, 1])
+            a[r, k], b[r, k] = ar, br
+            c[r, k] = centroid[r, k, 2] - ar * centroid[r, k, 0] - br * centroid[r, k, 1]
+    return a, b, c
+
+
+@njit(cache=True, nogil=True)
+def _div0(x):  # pragma: no cover - compiled
+    # x / 0.0 as numpy gives it: +-inf, NaN for 0 / 0 or NaN / 0
+    if x > 0:
+        return np.inf
+    if x < 0:
+        return -np.inf
+    return np.nan
+
+
+@njit(cache=True, nogil=True)
+def ground_height_kernel(normal, centroid, labels, x0, y0, res, lo):  # pragma: no cover
+    """The height of each drivable cell's plane (``labels`` 1) at its centre, data frame;
+    NaN elsewhere: ``c_z - (n_x (x - c_x) + n_y (y - c_y)) / n_z + lo_z`` with the centre
+    ``x = x0 + (col + 0.5) res - lo_x`` (and y), as the numpy composition computes it."""
+    h, w = labels.shape
+    out = np.full((h, w), np.nan)
+    for r in range(h):
+        y = (y0 + (r + 0.5) * res) - lo[1]
+        for k in range(w):
+            if labels[r, k] != 1:
+                continue
+            x = (x0 + (k + 0.5) * res) - lo[0]
+            nz = normal[r, k, 2]
+            num = normal[r, k, 0] * (x - centroid[r, k, 0]) + normal[r, k, 1] * (
+                y - centroid[r, k, 1]
+            )
+            out[r, k] = (centroid[r, k, 2] - (num / nz if nz != 0.0 else _div0(num))) + lo[2]
+    return out

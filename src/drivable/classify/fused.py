@@ -19,6 +19,7 @@ from .._threads import per_point, ranges, run_pieces
 from ..grid import segment_samples
 from ..labels import Label
 from ._fused_kernels import (
+    between_observed_kernel,
     flood_kernel,
     nearest_within_kernel,
     points_above_kernel,
@@ -253,29 +254,8 @@ def _steep_foot(points, cell, out, lo, a, b, c, drivable, steep, lift):
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
     """Cells with points, or with points on both sides (left and right, or below and above)
     within ``gap`` cells: the gaps between scan lines, not the unseen land beyond the last one
-    (where a cliff may be)."""
-    seen = count > 0
-    h, w = seen.shape
-    gap = int(min(gap, max(h, w)))  # farther than the grid is no farther
-
-    def any_shift(axis: int, direction: int) -> np.ndarray:
-        out = np.zeros_like(seen)
-        for k in range(1, gap + 1):
-            if k >= seen.shape[axis]:
-                break
-            shifted = np.zeros_like(seen)
-            if axis == 1 and direction > 0:
-                shifted[:, :-k] = seen[:, k:]
-            elif axis == 1:
-                shifted[:, k:] = seen[:, :-k]
-            elif direction > 0:
-                shifted[:-k, :] = seen[k:, :]
-            else:
-                shifted[k:, :] = seen[:-k, :]
-            out |= shifted
-        return out
-
-    return seen | (any_shift(1, 1) & any_shift(1, -1)) | (any_shift(0, 1) & any_shift(0, -1))
+    (where a cliff may be). One compiled pass along the rows and one along the columns."""
+    return between_observed_kernel(np.ascontiguousarray(count > 0), int(max(gap, 0)))
 
 
 def fuse_cells(

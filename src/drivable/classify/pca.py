@@ -19,7 +19,12 @@ import numpy as np
 
 from .._threads import ranges, run_pieces
 from ..labels import Label
-from ._pca_kernel import hierarchical_pca_kernel, plane_fit_kernel
+from ._pca_kernel import (
+    ground_height_kernel,
+    hierarchical_pca_kernel,
+    plane_fit_kernel,
+    plane_layers_kernel,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,20 +158,13 @@ def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3):
     return plane_fit_kernel(np.ascontiguousarray(cov, np.float64), float(line_ratio))
 
 
-def plane_height(normal: np.ndarray, centroid: np.ndarray, x, y) -> np.ndarray:
-    """Height of the plane through ``centroid`` with ``normal`` at (x, y), all broadcast:
-    ``z = c_z - (n_x (x - c_x) + n_y (y - c_y)) / n_z``."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return (
-            centroid[..., 2]
-            - (normal[..., 0] * (x - centroid[..., 0]) + normal[..., 1] * (y - centroid[..., 1]))
-            / normal[..., 2]
-        )
-
-
 def plane_coefficients(normal: np.ndarray, centroid: np.ndarray):
     """Planes as ``z = a x + b y + c`` per cell (three ``[H, W]`` arrays; NaN where none):
     three numbers to look up per point instead of two vectors."""
+    if normal.ndim == 3:  # a grid of planes: one compiled pass
+        return plane_layers_kernel(
+            np.ascontiguousarray(normal, np.float64), np.ascontiguousarray(centroid, np.float64)
+        )
     with np.errstate(invalid="ignore", divide="ignore"):
         a = -normal[..., 0] / normal[..., 2]
         b = -normal[..., 1] / normal[..., 2]
@@ -203,9 +201,16 @@ def pca_features(grid, config) -> PCAFeatures:
         line_ratio=p.line_ratio,
     )
     lo = st.local_origin
-    cx, cy = grid.centres
-    ground = plane_height(res.normal, res.centroid, cx - lo[0], cy - lo[1]) + lo[2]
-    ground[res.labels != Label.DRIVABLE] = np.nan
+    spec = grid.spec
+    ground = ground_height_kernel(
+        res.normal,
+        res.centroid,
+        res.labels,
+        float(spec.origin[0]),
+        float(spec.origin[1]),
+        float(spec.resolution),
+        np.asarray(lo, np.float64),
+    )
     return PCAFeatures(
         res,
         ground,
