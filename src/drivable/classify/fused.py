@@ -313,7 +313,7 @@ def fuse_cells(
         reach, unreachable = drivable, np.zeros_like(drivable)
     labels[reach] = Label.DRIVABLE
     # cells that are obstacles only for an edge or drop mark in them: their ground readings
-    # away from the marks are judged one by one (:func:`rim_only`)
+    # away from the marks are judged one by one (:func:`ground_away_from_rim`)
     edge_only = plane & ~has_step & edge_cells & (pca_labels != Label.OBSTACLE)
     obstacle = (
         (pca_labels == Label.OBSTACLE)
