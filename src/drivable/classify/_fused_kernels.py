@@ -213,35 +213,29 @@ def nearest_within_kernel(known, query, offsets, out, r_start, r_stop, counts, r
 
 
 @njit(cache=True, nogil=True)
-def between_observed_kernel(seen, gap):  # pragma: no cover - compiled
-    """Cells that are ``seen``, or have a seen cell within ``gap`` cells on both sides along
-    their row, or on both sides along their column."""
+def _seen_on_both_sides(seen, gap, out):  # pragma: no cover - compiled
+    # along each row: a seen cell within gap before and one within gap after -> out True
     h, w = seen.shape
-    out = seen.copy()
-    left = np.zeros((h, w), np.bool_)
+    near_before = np.zeros(w, np.bool_)
     for r in range(h):
-        last = -(gap + 1)  # the nearest seen column to the left so far
+        last = -(gap + 1)  # the nearest seen column before, so far
         for c in range(w):
-            left[r, c] = c - last <= gap
+            near_before[c] = c - last <= gap
             if seen[r, c]:
                 last = c
         last = w + gap + 1
         for c in range(w - 1, -1, -1):
-            if left[r, c] and last - c <= gap:
+            if near_before[c] and last - c <= gap:
                 out[r, c] = True
             if seen[r, c]:
                 last = c
-    up = np.zeros((h, w), np.bool_)
-    for c in range(w):
-        last = -(gap + 1)
-        for r in range(h):
-            up[r, c] = r - last <= gap
-            if seen[r, c]:
-                last = r
-        last = h + gap + 1
-        for r in range(h - 1, -1, -1):
-            if up[r, c] and last - r <= gap:
-                out[r, c] = True
-            if seen[r, c]:
-                last = r
+
+
+@njit(cache=True, nogil=True)
+def between_observed_kernel(seen, gap):  # pragma: no cover - compiled
+    """Cells that are ``seen``, or have a seen cell within ``gap`` cells on both sides along
+    their row, or on both sides along their column."""
+    out = seen.copy()
+    _seen_on_both_sides(seen, gap, out)
+    _seen_on_both_sides(seen.T, gap, out.T)  # the columns, as rows of the transpose
     return out
