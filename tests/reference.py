@@ -297,3 +297,11 @@ def ground_heights(normal, centroid, labels, spec, lo):
             / normal[..., 2]
         ) + lo[2]
     return np.where(labels == Label.DRIVABLE, z, np.nan)
+
+
+def erode_isolated(obstacle):
+    """Obstacle cells with an obstacle among their 8 neighbours: a 3 x 3 convolution."""
+    from scipy import ndimage
+
+    n = ndimage.convolve(obstacle.astype(np.int32), np.ones((3, 3), np.int32), mode="constant")
+    return obstacle & (n - obstacle > 0)

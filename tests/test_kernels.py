@@ -315,3 +315,12 @@ def test_cell_layers_match_numpy_exactly():
     )
     np.testing.assert_array_equal(pca.ground, want)
     assert np.isfinite(pca.ground).sum() > 500
+
+
+def test_erosion_matches_the_convolution():
+    from drivable.classify.variance import erode_isolated
+
+    rng = np.random.default_rng(9)
+    for shape, share in (((31, 47), 0.1), ((5, 5), 0.5), ((1, 9), 0.4), ((60, 2), 0.2)):
+        obstacle = rng.random(shape) < share
+        np.testing.assert_array_equal(erode_isolated(obstacle), reference.erode_isolated(obstacle))

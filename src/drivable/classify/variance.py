@@ -11,10 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from ..labels import Label
-from ._variance_kernel import moment_variance_kernel
+from ._variance_kernel import erode_isolated_kernel, moment_variance_kernel
 
 
 def trimmed_height_variance(
@@ -69,11 +68,7 @@ def moment_height_variance(moments: np.ndarray) -> np.ndarray:
 
 def erode_isolated(obstacle: np.ndarray) -> np.ndarray:
     """An obstacle cell with no obstacle in its 8-neighbourhood becomes drivable."""
-    neighbours = (
-        ndimage.convolve(obstacle.astype(np.int32), np.ones((3, 3), np.int32), mode="constant")
-        - obstacle
-    )
-    return obstacle & (neighbours > 0)
+    return erode_isolated_kernel(np.ascontiguousarray(obstacle, np.bool_))
 
 
 def classify_variance(
