@@ -239,3 +239,80 @@ def between_observed_kernel(seen, gap):  # pragma: no cover - compiled
     _seen_on_both_sides(seen, gap, out)
     _seen_on_both_sides(seen.T, gap, out.T)  # the columns, as rows of the transpose
     return out
+
+
+@njit(cache=True, nogil=True)
+def cell_verdict_masks(
+    pca_labels,
+    slope,
+    ground,
+    variance_obstacle,
+    d_h,
+    count,
+    edge,
+    filled,
+    min_points,
+    max_step,
+    max_slope_deg,
+    drivable_code,
+    unknown_code,
+):  # pragma: no cover - compiled
+    """The fused method's cell masks before reachability (see ``fuse_cells``): steep,
+    step, any plane, a drivable plane, and the cells a bridge may cross."""
+    h, w = pca_labels.shape
+    steep = np.zeros((h, w), np.bool_)
+    step = np.zeros((h, w), np.bool_)
+    any_plane = np.zeros((h, w), np.bool_)
+    drivable = np.zeros((h, w), np.bool_)
+    crossable = np.zeros((h, w), np.bool_)
+    for r in range(h):
+        for c in range(w):
+            st = slope[r, c] > max_slope_deg  # NaN: False, as numpy
+            sp = variance_obstacle[r, c] and d_h[r, c] > max_step
+            ap = pca_labels[r, c] == drivable_code and np.isfinite(ground[r, c]) and filled[r, c]
+            steep[r, c], step[r, c], any_plane[r, c] = st, sp, ap
+            drivable[r, c] = ap and not st and not sp and not edge[r, c]
+            n = count[r, c]
+            crossable[r, c] = (n == 0 and pca_labels[r, c] == unknown_code) or (
+                n < min_points and not edge[r, c]
+            )
+    return steep, step, any_plane, drivable, crossable
+
+
+@njit(cache=True, nogil=True)
+def cell_verdict_labels(
+    pca_labels,
+    count,
+    edge,
+    steep,
+    step,
+    any_plane,
+    drivable,
+    reach,
+    min_points,
+    codes,
+):  # pragma: no cover - compiled
+    """The fused method's cell labels once reachability is known, and the cells that are
+    obstacles only for an edge or drop mark (see ``fuse_cells``). ``codes``: unknown,
+    drivable, obstacle."""
+    unknown_code, drivable_code, obstacle_code = codes[0], codes[1], codes[2]
+    h, w = pca_labels.shape
+    labels = np.full((h, w), unknown_code, np.uint8)
+    edge_only = np.zeros((h, w), np.bool_)
+    for r in range(h):
+        for c in range(w):
+            if reach[r, c]:
+                labels[r, c] = drivable_code
+            p = pca_labels[r, c]
+            plane = any_plane[r, c] and not steep[r, c]
+            edge_only[r, c] = plane and not step[r, c] and edge[r, c] and p != obstacle_code
+            obstacle = (
+                p == obstacle_code
+                or (any_plane[r, c] and steep[r, c])
+                or step[r, c]
+                or edge[r, c]
+                or (drivable[r, c] and not reach[r, c])
+            )
+            if obstacle and (count[r, c] >= min_points or p != unknown_code or edge[r, c]):
+                labels[r, c] = obstacle_code
+    return labels, edge_only

@@ -20,6 +20,8 @@ from ..grid import segment_samples
 from ..labels import Label
 from ._fused_kernels import (
     between_observed_kernel,
+    cell_verdict_labels,
+    cell_verdict_masks,
     flood_kernel,
     nearest_within_kernel,
     points_above_kernel,
@@ -285,46 +287,47 @@ def fuse_cells(
     ``max_step``, across unseen gaps up to ``bridge_cells`` wide. Empty cells take their
     region's plane only between observed cells at most ``fill_gap_cells`` apart.
     """
-    labels = np.full(pca_labels.shape, Label.UNKNOWN, np.uint8)
-    with np.errstate(invalid="ignore"):
-        is_steep = pca_slope > max_slope_deg
-        has_step = variance_obstacle & (d_h > max_step)
-    # a PCA plane the robot may be on (a gap between scan lines keeps its region's plane) ...
-    any_plane = (
-        (pca_labels == Label.DRIVABLE)
-        & np.isfinite(ground)
-        & between_observed(count, fill_gap_cells)
+    contiguous = np.ascontiguousarray
+    steep, step, any_plane, drivable, crossable = cell_verdict_masks(
+        contiguous(pca_labels),
+        contiguous(pca_slope, np.float64),
+        contiguous(ground, np.float64),
+        contiguous(variance_obstacle, np.bool_),
+        contiguous(d_h, np.float64),
+        contiguous(count, np.float64),
+        contiguous(edge_cells, np.bool_),
+        # a PCA plane the robot may be on: a gap between scan lines keeps its region's plane
+        between_observed(count, fill_gap_cells),
+        float(min_points),
+        float(max_step),
+        float(max_slope_deg),
+        np.uint8(Label.DRIVABLE),
+        np.uint8(Label.UNKNOWN),
     )
-    # ... and one it can drive: a plane steeper than the robot's limit is an obstacle
-    plane = any_plane & ~is_steep
-    drivable = plane & ~has_step & ~edge_cells
     if reachability:
-        unseen = (count == 0) & (pca_labels == Label.UNKNOWN)
+        # reachable from a seed, across unseen gaps up to bridge_cells wide
         reach = bridge_gaps(
-            ground,
-            drivable,
-            unseen | (count < min_points) & ~edge_cells,
-            seed,
-            max_step=max_step,
-            max_cells=bridge_cells,
+            ground, drivable, crossable, seed, max_step=max_step, max_cells=bridge_cells
         )
-        unreachable = drivable & ~reach
     else:
-        reach, unreachable = drivable, np.zeros_like(drivable)
-    labels[reach] = Label.DRIVABLE
-    # cells that are obstacles only for an edge or drop mark in them: their ground readings
-    # away from the marks are judged one by one (:func:`ground_away_from_rim`)
-    edge_only = plane & ~has_step & edge_cells & (pca_labels != Label.OBSTACLE)
-    obstacle = (
-        (pca_labels == Label.OBSTACLE)
-        | (any_plane & is_steep)
-        | has_step
-        | edge_cells
-        | unreachable
+        reach = drivable
+    codes = np.array([Label.UNKNOWN, Label.DRIVABLE, Label.OBSTACLE], np.uint8)
+    # a plane steeper than the robot's limit, a step, an edge or an unreachable plane is an
+    # obstacle (where observed); the cells that are obstacles only for an edge or drop mark
+    # in them have their ground readings away from the marks judged one by one
+    # (:func:`ground_away_from_rim`)
+    return cell_verdict_labels(
+        contiguous(pca_labels),
+        contiguous(count, np.float64),
+        contiguous(edge_cells, np.bool_),
+        steep,
+        step,
+        any_plane,
+        drivable,
+        contiguous(reach, np.bool_),
+        float(min_points),
+        codes,
     )
-    obstacle &= (count >= min_points) | (pca_labels != Label.UNKNOWN) | edge_cells
-    labels[obstacle] = Label.OBSTACLE
-    return labels, edge_only
 
 
 class Fused:
