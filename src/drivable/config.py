@@ -310,6 +310,21 @@ def make_config(
         raise InputError(source, validation_message(exc)) from None
 
 
+def read_toml_model(path, model: type[BaseModel], kind: str):
+    """A hand-written TOML file read and checked as ``model`` (a rig, a robot): a missing or
+    unreadable file, bad TOML, or a wrong key, type or value is one :class:`InputError`
+    naming the file."""
+    text = read_text_file(path, kind)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, f"{kind} file is not TOML ({exc})") from None
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(path, validation_message(exc)) from None
+
+
 def validation_message(exc: ValidationError) -> str:
     """One line from pydantic's error: where, what, and the allowed range."""
     first = exc.errors()[0]

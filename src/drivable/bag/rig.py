@@ -20,16 +20,13 @@
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ..config import validation_message
-from ..errors import InputError
+from ..config import read_toml_model
 from ..geometry import Joint, Mount
-from ..io.text import read_text_file
 
 
 class _Model(BaseModel):
@@ -106,16 +103,7 @@ class Rig(_Model):
 
 def read_rig(path: str | Path) -> Rig:
     """A rig file (TOML), checked; :class:`InputError` names the file and the setting."""
-    path = Path(path)
-    text = read_text_file(path, "rig")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, f"not a TOML rig file ({exc})") from None
-    try:
-        return Rig.model_validate(data)
-    except ValidationError as exc:
-        raise InputError(path, validation_message(exc)) from None
+    return read_toml_model(Path(path), Rig, "rig")
 
 
 def rig_dict(rig: Rig, latency: float) -> dict:

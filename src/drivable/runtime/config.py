@@ -32,16 +32,14 @@ out takes the thesis' defaults. Relative paths are relative to the file.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from ..classify import METHODS
-from ..config import validation_message
+from ..config import read_toml_model
 from ..errors import InputError
-from ..io.text import read_text_file
 
 
 class _Section(BaseModel):
@@ -114,15 +112,7 @@ class RobotConfig(_Section):
 
 def read_robot_config(path: Path) -> RobotConfig:
     """The file, checked: a wrong key, type or value is one line naming it."""
-    text = read_text_file(path, "robot config")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, f"not TOML ({exc})") from None
-    try:
-        cfg = RobotConfig.model_validate(data)
-    except ValidationError as exc:
-        raise InputError(path, validation_message(exc)) from None
+    cfg = read_toml_model(path, RobotConfig, "robot")
     if cfg.classify.method not in METHODS:
         raise InputError(path, f"[classify] unknown method {cfg.classify.method!r}")
     sources = [cfg.laser.port is not None, cfg.laser.simulate is not None, cfg.ros2.subscribe]
