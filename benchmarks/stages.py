@@ -99,38 +99,11 @@ def pictures_table(result, runs: int) -> str:
     import tempfile
     from pathlib import Path
 
-    from drivable import viz
-    from drivable.labels import Label
+    from drivable.outputs import picture_writers
 
-    grid, cloud = result.grid, result.cloud
-    per_point = cloud.per_point(result.point_labels)
-    marks = (
-        result.point_labels.reshape(result.depth_image_shape) == Label.OBSTACLE
-    ) & result.depth.obstacle
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp)
-        pictures = {
-            "classes.png": lambda: viz.write_classes_png(
-                out / "c.png",
-                grid.labels,
-                grid.origin,
-                grid.resolution,
-                points=cloud.points,
-                point_labels=per_point,
-                sensor_xy=result.sensor[:2],
-            ),
-            "depth.png": lambda: viz.write_depth_png(
-                out / "d.png", result.depth, marks | result.depth.obstacle, look=result.depth.look
-            ),
-            "features.png": lambda: viz.write_features_png(
-                out / "f.png", grid.layers, grid.origin, grid.resolution
-            ),
-            "side.png": lambda: viz.write_side_png(
-                out / "s.png", cloud.points, per_point, max_range=result.config.grid.max_range
-            ),
-        }
-        rows = []
-        for name, draw in pictures.items():
+        for name, draw in picture_writers(result, Path(tmp)).items():
             draw()
             times = []
             for _ in range(runs):

@@ -93,25 +93,34 @@ def write_result(
 def write_pictures(result, directory: Path, title: str = "", fast: bool = False) -> None:
     """``classes.png`` and, for sweeps, ``depth.png`` (drawn from the arrays, milliseconds);
     unless ``fast``, ``features.png`` and ``side.png`` too (matplotlib: axes and legends)."""
+    for draw in picture_writers(result, directory, title, fast).values():
+        draw()
+
+
+def picture_writers(result, directory: Path, title: str = "", fast: bool = False) -> dict:
+    """The pictures :func:`write_pictures` writes, by file name, each a function of no
+    arguments that draws it (so that a benchmark can time them one by one)."""
     from . import viz
 
     grid = result.grid
     labels_per_point = result.cloud.per_point(result.point_labels)
-    viz.write_classes_png(
-        directory / "classes.png",
-        grid.labels,
-        grid.origin,
-        grid.resolution,
-        points=result.cloud.points,
-        point_labels=labels_per_point,
-        sensor_xy=result.sensor[:2],
-        title=title,
-    )
+    writers = {
+        "classes.png": lambda: viz.write_classes_png(
+            directory / "classes.png",
+            grid.labels,
+            grid.origin,
+            grid.resolution,
+            points=result.cloud.points,
+            point_labels=labels_per_point,
+            sensor_xy=result.sensor[:2],
+            title=title,
+        )
+    }
     if result.depth is not None and result.depth_image_shape is not None:
         marks = (
             result.point_labels.reshape(result.depth_image_shape) == Label.OBSTACLE
         ) & result.depth.obstacle
-        viz.write_depth_png(
+        writers["depth.png"] = lambda: viz.write_depth_png(
             directory / "depth.png",
             result.depth,
             marks | result.depth.obstacle,
@@ -119,13 +128,14 @@ def write_pictures(result, directory: Path, title: str = "", fast: bool = False)
             title=title,
         )
     if not fast:
-        viz.write_features_png(
+        writers["features.png"] = lambda: viz.write_features_png(
             directory / "features.png", grid.layers, grid.origin, grid.resolution, title=title
         )
-        viz.write_side_png(
+        writers["side.png"] = lambda: viz.write_side_png(
             directory / "side.png",
             result.cloud.points,
             labels_per_point,
             max_range=result.config.grid.max_range,
             title=title,
         )
+    return writers
