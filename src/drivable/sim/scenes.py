@@ -177,13 +177,8 @@ def _scene_cliff_angled(rng):
     centre = np.array([*((d - 5.0) * n), -FLOOR_THICKNESS / 2])
     upper = Box(centre, np.array([5.0, 8.0, FLOOR_THICKNESS / 2]), rot, GROUND, "floor")
     boxes = [upper, _floor(z=-0.6, role=LOWER, name="lower_floor"), *_walls(z0=-1.0)]
-    # the edge between the side walls (y = +-4) and the front wall (x = 5)
-    ends = []
-    for s in (-12.0, 12.0):
-        a = d * n + s * t
-        ends.append(a)
-    a, b = ends
-    # clip the edge line to the arena x in [-1, 5], y in [-4, 4]
+    # the edge line, 24 m of it, clipped (to 6 mm) to the arena x in [-1, 5], y in [-4, 4]
+    a, b = d * n - 12.0 * t, d * n + 12.0 * t
     ts = np.linspace(0.0, 1.0, 4001)
     line = a[None, :] + ts[:, None] * (b - a)[None, :]
     inside = (line[:, 0] >= -1) & (line[:, 0] <= 5) & (np.abs(line[:, 1]) <= 4)
