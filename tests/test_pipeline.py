@@ -272,16 +272,17 @@ def test_depth_method_on_a_lidar_cloud_marks_a_box():
     assert np.mean(res.point_labels[~box] == Label.OBSTACLE) < 0.02
 
 
-def test_georeferenced_cloud_keeps_its_coordinates(tmp_path):
-    """A cloud offset by (4e5, 5.6e6, 250) m: with --sensor it classifies as it does at the
-    origin; without, the origin's distance is said in one line and the densest spot taken;
-    the outputs keep the input's coordinates to the centimetre."""
+@pytest.mark.parametrize("offset", [(4e5, 5.6e6, 250.0), (1e7, -1e7, 120.0)])
+def test_georeferenced_cloud_keeps_its_coordinates(tmp_path, offset):
+    """A cloud offset by UTM-like coordinates, and by 1e7 m: with --sensor it classifies as
+    it does at the origin; without, the origin's distance is said in one line and the
+    densest spot taken; the outputs keep the input's coordinates to the centimetre."""
     from helpers import run_cli
 
     from drivable.io import read_cloud
 
     pts = _plane_cloud()
-    offset = np.array([4e5, 5.6e6, 250.0])
+    offset = np.array(offset)
     at_origin = classify(pts).point_labels
     p = tmp_path / "utm.npy"
     np.save(p, pts + offset)
