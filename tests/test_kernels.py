@@ -324,3 +324,30 @@ def test_erosion_matches_the_convolution():
     for shape, share in (((31, 47), 0.1), ((5, 5), 0.5), ((1, 9), 0.4), ((60, 2), 0.2)):
         obstacle = rng.random(shape) < share
         np.testing.assert_array_equal(erode_isolated(obstacle), reference.erode_isolated(obstacle))
+
+
+def test_grid_tables_match_numpy_exactly():
+    from drivable.grid import _binning, cells_beyond, cells_within, count_table
+
+    rng = np.random.default_rng(9)
+    layers = rng.normal(size=(37, 23, 10))
+    two_pass = np.zeros((38, 24, 10))
+    _binning.row_prefix_kernel(layers, two_pass, 0, 37)
+    _binning.column_prefix_kernel(two_pass, 0, 23)
+    # the one-pass table adds in the same order as the two passes: equal bit for bit
+    np.testing.assert_array_equal(_binning.summed_area_kernel(layers), two_pass)
+    np.testing.assert_allclose(two_pass[1:, 1:], np.cumsum(np.cumsum(layers, 0), 1), atol=1e-12)
+    mask = rng.random((37, 23)) < 0.3
+    table = np.zeros((38, 24), np.int64)
+    table[1:, 1:] = np.cumsum(np.cumsum(mask, 0), 1)
+    np.testing.assert_array_equal(count_table(mask), table)
+    spec = GridSpec((-3.0, -2.0), 0.25, (37, 23))
+    cx, cy = spec.centers()
+    sensor = np.array([0.6, 1.3, 0.0])
+    gap = np.hypot(
+        np.maximum(np.abs(cx - sensor[0]) - 0.125, 0), np.maximum(np.abs(cy - sensor[1]) - 0.125, 0)
+    )
+    np.testing.assert_array_equal(cells_beyond(spec, sensor, 2.0), gap > 2.0)
+    for xy, radius in (((0.6, 1.3), 1.0), ((-3.5, -2.4), 0.7), ((40.0, 0.0), 1.0)):
+        expect = np.hypot(cx - xy[0], cy - xy[1]) <= radius
+        np.testing.assert_array_equal(cells_within(spec, xy, radius), expect)

@@ -316,3 +316,23 @@ def cell_verdict_labels(
             if obstacle and (count[r, c] >= min_points or p != unknown_code or edge[r, c]):
                 labels[r, c] = obstacle_code
     return labels, edge_only
+
+
+@njit(cache=True, nogil=True)
+def bridged_ground_kernel(ground, drivable, near):  # pragma: no cover - compiled
+    """The ground ``[H, W]`` with each bridged cell (not drivable, a drivable cell ``near``
+    it: flat index, -1 none) at its nearest drivable cell's height (NaN where neither), and
+    the cells passable for the flood (drivable or bridged)."""
+    h, w = ground.shape
+    filled = np.empty((h, w))
+    passable = np.empty((h, w), np.bool_)
+    for r in range(h):
+        for c in range(w):
+            k = r * w + c
+            if drivable[r, c]:
+                filled[r, c], passable[r, c] = ground[r, c], True
+            elif near[k] >= 0:
+                filled[r, c], passable[r, c] = ground[near[k] // w, near[k] % w], True
+            else:
+                filled[r, c], passable[r, c] = np.nan, False
+    return filled, passable

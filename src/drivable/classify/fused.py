@@ -16,10 +16,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._threads import per_point, ranges, run_pieces
-from ..grid import segment_samples
+from ..grid import cells_within, count_table, segment_samples
 from ..labels import Label
 from ._fused_kernels import (
     between_observed_kernel,
+    bridged_ground_kernel,
     cell_verdict_labels,
     cell_verdict_masks,
     flood_kernel,
@@ -51,8 +52,7 @@ def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float) -> np
     known, query = np.ascontiguousarray(known), np.ascontiguousarray(query)
     offsets = search_offsets(max_cells)
     out = np.full(known.size, -1, np.int64)
-    counts = np.zeros((known.shape[0] + 1, known.shape[1] + 1), np.int32)
-    np.cumsum(np.cumsum(known, 0, dtype=np.int32), 1, out=counts[1:, 1:])
+    counts = count_table(known)
     reach = int(np.abs(offsets).max()) if len(offsets) else 0
     # by bands of rows at once, each band writing its own rows
     run_pieces(
@@ -94,13 +94,10 @@ def bridge_gaps(
     if max_cells <= 0:
         return reachable_ground(ground, drivable, seed, max_step=max_step)
     near = nearest_within(drivable, unseen & ~drivable, max_cells / 2 + 0.5)
-    bridge = (near >= 0).reshape(ground.shape) & ~drivable
-    filled = np.where(
-        drivable,
-        ground,
-        np.where(bridge, ground.reshape(-1)[np.maximum(near, 0)].reshape(ground.shape), np.nan),
+    filled, passable = bridged_ground_kernel(
+        np.ascontiguousarray(ground, np.float64), np.ascontiguousarray(drivable), near
     )
-    reach = reachable_ground(filled, drivable | bridge, seed, max_step=max_step)
+    reach = reachable_ground(filled, passable, seed, max_step=max_step)
     return reach & drivable
 
 
@@ -349,11 +346,10 @@ class Fused:
 
         r, g = config.robot, features.grid
         spec, st = g.spec, g.stats
-        cx, cy = g.centres
         pca, var = features.pca, features.variance
         res, ground = pca.result, pca.ground
         sensor = features.sensor
-        seed = np.hypot(cx - sensor[0], cy - sensor[1]) <= r.seed_radius
+        seed = cells_within(spec, sensor[:2], r.seed_radius)
         if features.sensor_height is not None:  # only ground at the robot's level seeds
             with np.errstate(invalid="ignore"):
                 seed &= np.abs(ground - (sensor[2] - features.sensor_height)) <= r.max_step

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._threads import ranges, run_pieces
+from ..grid import count_table
 from ..labels import Label
 from ._pca_kernel import (
     ground_height_kernel,
@@ -96,10 +97,9 @@ def hierarchical_pca(
     Thesis 3.4.2 (``recursivePCA``), eqs. 3.14-3.18.
     """
     h, w = shape
-    rough = np.zeros((1, 1))
+    rough = np.zeros((1, 1), np.int32)
     if rough_cells is not None:
-        rough = np.zeros((h + 1, w + 1))
-        rough[1:, 1:] = np.cumsum(np.cumsum(rough_cells.astype(np.float64), 0), 1)
+        rough = count_table(rough_cells)
     sat_hwk = np.ascontiguousarray(np.moveaxis(sat, 0, -1), np.float64)  # layers innermost
     out = (
         np.zeros((h, w), np.uint8),  # labels

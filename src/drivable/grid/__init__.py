@@ -20,8 +20,12 @@ from ._binning import (
     accumulate_kernel,
     cell_index_kernel,
     column_prefix_kernel,
+    count_table_kernel,
+    finish_cells_kernel,
+    out_of_range_kernel,
     range_masks_kernel,
     row_prefix_kernel,
+    summed_area_kernel,
 )
 
 # moment layers: count, first moments, second moments (upper triangle of x x^T)
@@ -165,10 +169,14 @@ def summed_area(layers: np.ndarray) -> np.ndarray:
     row and column."""
     layers = np.ascontiguousarray(layers, np.float64)
     h, w, k = layers.shape
+    row_bands, column_bands = ranges(h, 256), ranges(w, 256)
+    if len(row_bands) == 1 and len(column_bands) == 1:
+        # one thread: both sums in one pass, each entry the same sum the two passes make
+        return summed_area_kernel(layers)
     sat = np.zeros((h + 1, w + 1, k))
     # along the rows by bands of rows, then down the columns by bands of columns
-    run_pieces(lambda r0, r1: row_prefix_kernel(layers, sat, r0, r1), ranges(h, 256))
-    run_pieces(lambda c0, c1: column_prefix_kernel(sat, c0, c1), ranges(w, 256))
+    run_pieces(lambda r0, r1: row_prefix_kernel(layers, sat, r0, r1), row_bands)
+    run_pieces(lambda c0, c1: column_prefix_kernel(sat, c0, c1), column_bands)
     return sat
 
 
@@ -176,8 +184,9 @@ def summed_area(layers: np.ndarray) -> np.ndarray:
 class CellStats:
     """Per-cell moments ``[10, H, W]`` about ``local_origin`` (x, y, z), their summed-area
     tables ``[10, H + 1, W + 1]`` (a rectangle's moments are four look-ups), per-cell
-    ``z_min``/``z_max`` (NaN where empty), and each point's flat cell index ``cell [N]`` (-1
-    for points outside the grid or not used)."""
+    ``z_min``/``z_max`` (NaN where empty), each point's flat cell index ``cell [N]`` (-1
+    for points outside the grid or not used), and the points per cell ``count [H, W]``
+    (``moments[N]``, contiguous: the layer most passes read)."""
 
     spec: GridSpec
     local_origin: np.ndarray
@@ -186,10 +195,7 @@ class CellStats:
     z_min: np.ndarray
     z_max: np.ndarray
     cell: np.ndarray
-
-    @property
-    def count(self) -> np.ndarray:
-        return self.moments[N]
+    count: np.ndarray
 
 
 def cell_stats(
@@ -223,10 +229,8 @@ def cell_stats(
         ),
         ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)],
     )
+    count = finish_cells_kernel(per_cell, z_min, z_max, float(z_origin))
     per_cell = per_cell.reshape(h, w, N_MOMENTS)
-    empty = per_cell[:, :, N].reshape(-1) == 0
-    z_min[empty] = np.nan
-    z_max[empty] = np.nan
     # [10, H, W] views of layer-innermost arrays: the layout the kernels fill fastest
     moments = np.moveaxis(per_cell, -1, 0)
     sat = np.moveaxis(summed_area(per_cell), -1, 0)
@@ -235,23 +239,28 @@ def cell_stats(
         local_origin,
         moments,
         sat,
-        z_min.reshape(h, w) + z_origin,
-        z_max.reshape(h, w) + z_origin,
+        z_min.reshape(h, w),
+        z_max.reshape(h, w),
         cell,
+        count.reshape(h, w),
     )
 
 
 @dataclass(frozen=True, eq=False)
 class GridState:
     """What the grid stage hands to the classifiers: the grid, its cell statistics, which
-    points lie within ``max_range`` of the sensor, the cell centres, and the cells wholly
-    beyond ``max_range`` (out of range)."""
+    points lie within ``max_range`` of the sensor, and the cells wholly beyond ``max_range``
+    (out of range)."""
 
     spec: GridSpec
     stats: CellStats
     in_range: np.ndarray  # [N] points within max_range of the sensor
-    centres: tuple  # (x [H, W], y [H, W]) cell centres
     out_of_range: np.ndarray  # [H, W] cells wholly beyond max_range
+
+    @property
+    def centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-centre coordinates ``(x [H, W], y [H, W])``."""
+        return self.spec.centers()
 
 
 def grid_statistics(
@@ -263,12 +272,41 @@ def grid_statistics(
     spec = grid_around(sensor[:2], config.max_range, config.cell_size, extent)
     check_grid_size(spec.shape, source, config.max_cells)
     stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
-    cx, cy = spec.centers()
     # out of range only where the whole cell is: points in range always get a verdict
+    return GridState(spec, stats, in_range, cells_beyond(spec, sensor, config.max_range))
+
+
+def cells_beyond(spec: GridSpec, sensor, max_range: float) -> np.ndarray:
+    """Cells ``[H, W]`` whose nearest point lies farther than ``max_range`` (horizontal)
+    from the sensor."""
+    cx, cy = spec.centers()
     half = spec.resolution / 2
-    gap_x = np.maximum(np.abs(cx - sensor[0]) - half, 0.0)
-    gap_y = np.maximum(np.abs(cy - sensor[1]) - half, 0.0)
-    return GridState(spec, stats, in_range, (cx, cy), np.hypot(gap_x, gap_y) > config.max_range)
+    gap_x = np.maximum(np.abs(cx[0] - sensor[0]) - half, 0.0)  # per column
+    gap_y = np.maximum(np.abs(cy[:, 0] - sensor[1]) - half, 0.0)  # per row
+    return out_of_range_kernel(gap_x, gap_y, float(max_range))
+
+
+def cells_within(spec: GridSpec, xy, radius: float) -> np.ndarray:
+    """Cells ``[H, W]`` whose centre lies within ``radius`` of ``xy``, computed only in the
+    square around it."""
+    out = np.zeros(spec.shape, bool)
+    h, w = spec.shape
+    c0 = max(int(np.floor((xy[0] - radius - spec.origin[0]) / spec.resolution)) - 1, 0)
+    c1 = min(int(np.ceil((xy[0] + radius - spec.origin[0]) / spec.resolution)) + 1, w)
+    r0 = max(int(np.floor((xy[1] - radius - spec.origin[1]) / spec.resolution)) - 1, 0)
+    r1 = min(int(np.ceil((xy[1] + radius - spec.origin[1]) / spec.resolution)) + 1, h)
+    if r0 >= r1 or c0 >= c1:
+        return out
+    xs = spec.origin[0] + (np.arange(c0, c1) + 0.5) * spec.resolution
+    ys = spec.origin[1] + (np.arange(r0, r1) + 0.5) * spec.resolution
+    out[r0:r1, c0:c1] = np.hypot(xs[None, :] - xy[0], ys[:, None] - xy[1]) <= radius
+    return out
+
+
+def count_table(mask: np.ndarray) -> np.ndarray:
+    """How many cells of a mask ``[H, W]`` are set in any rectangle: its summed-area table
+    ``[H + 1, W + 1]`` (int32, zero first row and column), one compiled pass."""
+    return count_table_kernel(np.ascontiguousarray(mask, np.bool_))
 
 
 def region_moments(sat: np.ndarray, r0, c0, r1, c1) -> np.ndarray:

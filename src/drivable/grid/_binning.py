@@ -91,3 +91,65 @@ def column_prefix_kernel(sat, c_start, c_stop):  # pragma: no cover - compiled
         for c in range(c_start + 1, c_stop + 1):
             for m in range(k):
                 sat[r, c, m] = sat[r - 1, c, m] + sat[r, c, m]
+
+
+@njit(cache=True, nogil=True)
+def finish_cells_kernel(moments, z_min, z_max, z_origin):  # pragma: no cover - compiled
+    """The height range into the data frame (NaN where a cell is empty), and the count
+    layer ``[cells]`` as an array of its own."""
+    count = np.empty(moments.shape[0])
+    for c in range(moments.shape[0]):
+        n = moments[c, 0]
+        count[c] = n
+        if n == 0:
+            z_min[c], z_max[c] = np.nan, np.nan
+        else:
+            z_min[c] += z_origin
+            z_max[c] += z_origin
+    return count
+
+
+@njit(cache=True, nogil=True)
+def summed_area_kernel(layers):  # pragma: no cover - compiled
+    """Summed-area tables ``[H + 1, W + 1, K]`` in one pass: each entry is the one above
+    plus the running sum along its row, the sums :func:`row_prefix_kernel` and
+    :func:`column_prefix_kernel` make, in their order."""
+    h, w, k = layers.shape
+    sat = np.empty((h + 1, w + 1, k))
+    sat[0] = 0.0
+    run = np.zeros(k)
+    for r in range(h):
+        sat[r + 1, 0] = 0.0
+        run[:] = 0.0
+        for c in range(w):
+            for m in range(k):
+                run[m] += layers[r, c, m]
+                sat[r + 1, c + 1, m] = sat[r, c + 1, m] + run[m]
+    return sat
+
+
+@njit(cache=True, nogil=True)
+def out_of_range_kernel(gap_x, gap_y, max_range):  # pragma: no cover - compiled
+    """Cells ``[H, W]`` whose gaps to the sensor (per column ``gap_x``, per row ``gap_y``)
+    make a distance beyond ``max_range``."""
+    out = np.empty((gap_y.shape[0], gap_x.shape[0]), np.bool_)
+    for r in range(gap_y.shape[0]):
+        for c in range(gap_x.shape[0]):
+            out[r, c] = np.hypot(gap_x[c], gap_y[r]) > max_range
+    return out
+
+
+@njit(cache=True, nogil=True)
+def count_table_kernel(mask):  # pragma: no cover - compiled
+    """The summed-area table ``[H + 1, W + 1]`` (int32) of a mask ``[H, W]``: how many cells
+    of any rectangle are set, in four look-ups."""
+    h, w = mask.shape
+    table = np.empty((h + 1, w + 1), np.int32)
+    table[0] = 0
+    for r in range(h):
+        table[r + 1, 0] = 0
+        run = 0
+        for c in range(w):
+            run += mask[r, c]
+            table[r + 1, c + 1] = table[r, c + 1] + run
+    return table
