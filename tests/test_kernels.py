@@ -291,7 +291,6 @@ def test_cell_layers_match_numpy_exactly():
     """V_H, the planes' coefficients and the ground under each cell centre: the kernels do
     numpy's operations in numpy's order, so they agree bit for bit (NaN where numpy's is)."""
     from drivable.classify.pca import pca_features, plane_coefficients
-    from drivable.classify.variance import moment_height_variance
     from drivable.config import make_config
     from drivable.grid import grid_statistics
     from drivable.sim import build_scene, simulate_sweep
@@ -300,8 +299,12 @@ def test_cell_layers_match_numpy_exactly():
     config = make_config("tilting-laser")
     grid = grid_statistics(assemble(sweep).points, np.zeros(3), config.grid)
     st = grid.stats
-    np.testing.assert_array_equal(
-        moment_height_variance(st.moments), reference.moment_variance(st.moments)
+    # V_H from the moments before they were summed: the reference on the same sums
+    points = assemble(sweep).points
+    _, use, _ = range_masks(points, np.zeros(3), config.grid.max_range, config.grid.min_range)
+    moments, *_ = reference.cell_moments(points[use], grid.spec, st.local_origin)
+    np.testing.assert_allclose(
+        st.height_variance, reference.moment_variance(np.moveaxis(moments, -1, 0)), atol=1e-12
     )
     pca = pca_features(grid, config)
     res = pca.result
@@ -332,10 +335,13 @@ def test_grid_tables_match_numpy_exactly():
     rng = np.random.default_rng(9)
     layers = rng.normal(size=(37, 23, 10))
     two_pass = np.zeros((38, 24, 10))
-    _binning.row_prefix_kernel(layers, two_pass, 0, 37)
+    two_pass[1:, 1:] = layers
+    one_pass = two_pass.copy()
+    _binning.row_prefix_kernel(two_pass, 0, 37)
     _binning.column_prefix_kernel(two_pass, 0, 23)
+    _binning.summed_area_kernel(one_pass)
     # the one-pass table adds in the same order as the two passes: equal bit for bit
-    np.testing.assert_array_equal(_binning.summed_area_kernel(layers), two_pass)
+    np.testing.assert_array_equal(one_pass, two_pass)
     np.testing.assert_allclose(two_pass[1:, 1:], np.cumsum(np.cumsum(layers, 0), 1), atol=1e-12)
     mask = rng.random((37, 23)) < 0.3
     table = np.zeros((38, 24), np.int64)

@@ -14,6 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ..grid import cell_values
 from .depth_edges import DepthFeatures, DepthImageEdges
 from .fused import Fused
 from .pca import HierarchicalPCA, PCAFeatures
@@ -49,10 +50,7 @@ class Method(Protocol):
 
 def point_labels_from_cells(cells: np.ndarray, features: Features) -> np.ndarray:
     """Each point takes its cell's label; points outside the grid (or not used) are 0."""
-    # a table with one more entry, 0, where the cell index -1 lands: one uint8 look-up per
-    # point and no temporary of the points' size
-    table = np.append(cells.reshape(-1).astype(np.uint8), np.uint8(0))
-    return table[features.grid.stats.cell]
+    return cell_values(cells.astype(np.uint8, copy=False), features.grid.stats.cell, 0)
 
 
 def edge_counts(features: Features, with_drops: bool = False) -> np.ndarray:

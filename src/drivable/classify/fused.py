@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._threads import per_point, ranges, run_pieces
-from ..grid import cells_within, count_table, segment_samples
+from ..grid import cell_values, cells_within, count_table, occupied_cells, segment_samples
 from ..labels import Label
 from ._fused_kernels import (
     between_observed_kernel,
@@ -111,13 +111,12 @@ class PointPlanes:
         f64 = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
         self.a, self.b, self.c = (f64(v).reshape(-1) for v in (a, b, c))
         self.normal, self.centroid = f64(normal), f64(centroid)
-        self.nearest = np.full(reach.size, -1, np.int64)
         if reach.any():
-            # one slot more, where the index -1 (no cell) lands: no temporary of the points
-            query = np.zeros(reach.size + 1, bool)
-            query[cell_of_point] = True
-            query = query[:-1].reshape(reach.shape)
-            self.nearest = nearest_within(reach, query, max_cells)
+            self.nearest = nearest_within(
+                reach, occupied_cells(cell_of_point, reach.shape), max_cells
+            )
+        else:
+            self.nearest = np.full(reach.size, -1, np.int64)
 
 
 def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes, max_step):
@@ -209,8 +208,7 @@ def ground_away_from_rim(
     would have covered. The chain's own marks stay obstacles."""
     away = np.zeros(cell_of_point.shape[0], bool)
     edge_marks = depth.obstacle if depth.edge_marks is None else depth.edge_marks
-    table = np.append(rim_cells.reshape(-1), False)  # one slot more, where the index -1 lands
-    cand = np.flatnonzero(table[cell_of_point] & ~edge_marks)
+    cand = np.flatnonzero(cell_values(rim_cells, cell_of_point, False) & ~edge_marks)
     if cand.size == 0:
         return away
     marks = rim_marks(depth, points, cell_of_point, rim_width)
@@ -351,8 +349,10 @@ class Fused:
         sensor = features.sensor
         seed = cells_within(spec, sensor[:2], r.seed_radius)
         if features.sensor_height is not None:  # only ground at the robot's level seeds
+            near = np.flatnonzero(seed)  # a few cells: judged alone, not the whole grid
             with np.errstate(invalid="ignore"):
-                seed &= np.abs(ground - (sensor[2] - features.sensor_height)) <= r.max_step
+                level = np.abs(ground.reshape(-1)[near] - (sensor[2] - features.sensor_height))
+            seed.reshape(-1)[near] = level <= r.max_step
         edge_cells = edge_counts(features, with_drops=True) > 0
         cells, edge_only = fuse_cells(
             pca_labels=res.labels,
@@ -381,7 +381,7 @@ class Fused:
             config.fused.ground_reference_cells,
         )
         high = points_above_ground(points, lo, st.cell, planes, r.max_step)
-        cells.reshape(-1)[np.bincount(st.cell[high], minlength=spec.n_cells) > 0] = Label.OBSTACLE
+        cells.reshape(-1)[st.cell[high]] = Label.OBSTACLE  # a high point is in the grid
         reach = (cells == Label.DRIVABLE) & ~g.out_of_range
         cells[g.out_of_range] = Label.OUT_OF_RANGE
         labels = refine_points(

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..labels import Label
-from ._variance_kernel import erode_isolated_kernel, moment_variance_kernel
+from ._variance_kernel import erode_isolated_kernel
 
 
 def trimmed_height_variance(
@@ -54,16 +54,6 @@ def trimmed_height_variance(
         v = (s2 - s1 * s1 / n_k) / (n_k - 1)  # eq. 3.11
     v[n_k < 2] = np.nan
     return v
-
-
-def moment_height_variance(moments: np.ndarray) -> np.ndarray:
-    """Untrimmed ``V_H`` per cell (eq. 3.11) from the cell moments ``[10, H, W]`` (count at 0,
-    sum of z at 3, sum of z^2 at 9, taken about a local origin), by the shifting theorem.
-    NaN under two points."""
-    per_cell = np.moveaxis(moments, 0, -1)  # the layout the grid stage made: cell-major
-    if not per_cell.flags.c_contiguous:
-        per_cell = np.ascontiguousarray(per_cell)
-    return moment_variance_kernel(per_cell)
 
 
 def erode_isolated(obstacle: np.ndarray) -> np.ndarray:
@@ -113,7 +103,7 @@ def variance_features(points: np.ndarray, grid, config, *, trimmed: bool) -> Var
             points[:, 2], st.cell, spec.n_cells, trim_share=config.variance.trim_share
         ).reshape(spec.shape)
     else:
-        v_h = moment_height_variance(st.moments)
+        v_h = st.height_variance  # eq. 3.11 from the moments (the grid stage's)
     d_h = st.z_max - st.z_min  # eq. 3.13
     labels = classify_variance(
         v_h,

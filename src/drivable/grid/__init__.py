@@ -19,9 +19,11 @@ from ..errors import InputError
 from ._binning import (
     accumulate_kernel,
     cell_index_kernel,
+    cell_values_kernel,
     column_prefix_kernel,
     count_table_kernel,
     finish_cells_kernel,
+    occupied_kernel,
     out_of_range_kernel,
     range_masks_kernel,
     row_prefix_kernel,
@@ -167,35 +169,50 @@ def range_masks(points: np.ndarray, sensor, max_range: float, min_range: float):
 def summed_area(layers: np.ndarray) -> np.ndarray:
     """Summed-area tables ``[H + 1, W + 1, K]`` of layers ``[H, W, K]``, with a zero first
     row and column."""
-    layers = np.ascontiguousarray(layers, np.float64)
-    h, w, k = layers.shape
+    h, w, k = np.shape(layers)
+    table = np.zeros((h + 1, w + 1, k))
+    table[1:, 1:] = layers
+    sum_in_place(table)
+    return table
+
+
+def sum_in_place(table: np.ndarray) -> None:
+    """The layers in ``table[1:, 1:]`` (``[H + 1, W + 1, K]`` float64, zero first row and
+    column) turned into their summed-area tables, in place: no second table's memory."""
+    h, w = table.shape[0] - 1, table.shape[1] - 1
     row_bands, column_bands = ranges(h, 256), ranges(w, 256)
     if len(row_bands) == 1 and len(column_bands) == 1:
         # one thread: both sums in one pass, each entry the same sum the two passes make
-        return summed_area_kernel(layers)
-    sat = np.zeros((h + 1, w + 1, k))
+        summed_area_kernel(table)
+        return
     # along the rows by bands of rows, then down the columns by bands of columns
-    run_pieces(lambda r0, r1: row_prefix_kernel(layers, sat, r0, r1), row_bands)
-    run_pieces(lambda c0, c1: column_prefix_kernel(sat, c0, c1), column_bands)
-    return sat
+    run_pieces(lambda r0, r1: row_prefix_kernel(table, r0, r1), row_bands)
+    run_pieces(lambda c0, c1: column_prefix_kernel(table, c0, c1), column_bands)
 
 
 @dataclass(frozen=True, eq=False)
 class CellStats:
-    """Per-cell moments ``[10, H, W]`` about ``local_origin`` (x, y, z), their summed-area
-    tables ``[10, H + 1, W + 1]`` (a rectangle's moments are four look-ups), per-cell
+    """The summed-area tables ``[10, H + 1, W + 1]`` of the per-cell moments about
+    ``local_origin`` (x, y, z; a rectangle's moments are four look-ups), per-cell
     ``z_min``/``z_max`` (NaN where empty), each point's flat cell index ``cell [N]`` (-1
-    for points outside the grid or not used), and the points per cell ``count [H, W]``
-    (``moments[N]``, contiguous: the layer most passes read)."""
+    for points outside the grid or not used), the points per cell ``count [H, W]``, and
+    each cell's untrimmed height variance ``height_variance [H, W]`` (eq. 3.11, from its
+    moments before they were summed; NaN under two points)."""
 
     spec: GridSpec
     local_origin: np.ndarray
-    moments: np.ndarray
     sat: np.ndarray
     z_min: np.ndarray
     z_max: np.ndarray
     cell: np.ndarray
     count: np.ndarray
+    height_variance: np.ndarray
+
+    @property
+    def moments(self) -> np.ndarray:
+        """Per-cell moments ``[10, H, W]``, from the tables (to their rounding)."""
+        s = self.sat
+        return s[:, 1:, 1:] - s[:, :-1, 1:] - s[:, 1:, :-1] + s[:, :-1, :-1]
 
 
 def cell_stats(
@@ -220,29 +237,28 @@ def cell_stats(
         (points, np.ascontiguousarray(use_mask, np.bool_), cell),
         (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution), int(h), int(w)),
     )
-    per_cell = np.zeros((h * w, N_MOMENTS))
+    # the moments go straight into the table that becomes their summed-area table
+    table = np.zeros((h + 1, w + 1, N_MOMENTS))
     z_min, z_max = np.full(h * w, np.inf), np.full(h * w, -np.inf)
+    grid_args = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution))
     # each band of grid rows sums its own cells, in the points' order
     run_pieces(
         lambda r0, r1: accumulate_kernel(
-            points, cell, local_origin, per_cell, z_min, z_max, r0 * w, r1 * w
+            points, cell, local_origin, table, z_min, z_max, r0 * w, r1 * w, *grid_args
         ),
         ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)],
     )
-    count = finish_cells_kernel(per_cell, z_min, z_max, float(z_origin))
-    per_cell = per_cell.reshape(h, w, N_MOMENTS)
-    # [10, H, W] views of layer-innermost arrays: the layout the kernels fill fastest
-    moments = np.moveaxis(per_cell, -1, 0)
-    sat = np.moveaxis(summed_area(per_cell), -1, 0)
+    count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
+    sum_in_place(table)
     return CellStats(
         spec,
         local_origin,
-        moments,
-        sat,
+        np.moveaxis(table, -1, 0),  # [10, H + 1, W + 1] view: layers innermost, as kernels read
         z_min.reshape(h, w),
         z_max.reshape(h, w),
         cell,
-        count.reshape(h, w),
+        count,
+        v_h,
     )
 
 
@@ -300,6 +316,22 @@ def cells_within(spec: GridSpec, xy, radius: float) -> np.ndarray:
     xs = spec.origin[0] + (np.arange(c0, c1) + 0.5) * spec.resolution
     ys = spec.origin[1] + (np.arange(r0, r1) + 0.5) * spec.resolution
     out[r0:r1, c0:c1] = np.hypot(xs[None, :] - xy[0], ys[:, None] - xy[1]) <= radius
+    return out
+
+
+def occupied_cells(cell: np.ndarray, shape) -> np.ndarray:
+    """Cells ``shape`` holding a point, from the points' flat cell indices (-1: none)."""
+    out = np.zeros(shape, np.bool_)
+    occupied_kernel(np.ascontiguousarray(cell), out.reshape(-1))
+    return out
+
+
+def cell_values(values: np.ndarray, cell: np.ndarray, fill=0) -> np.ndarray:
+    """Each point's value of its cell (``values [H, W]``; ``fill`` where the flat cell index
+    is -1), one compiled pass: no index array of the points' size."""
+    flat = np.ascontiguousarray(values).reshape(-1)
+    out = np.empty(cell.shape[0], flat.dtype)
+    per_point(cell_values_kernel, cell.shape[0], (cell, out), (flat, flat.dtype.type(fill)))
     return out
 
 

@@ -41,27 +41,33 @@ def cell_index_kernel(points, use, cell, x0, y0, res, h, w):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def accumulate_kernel(points, cell, origin, moments, z_min, z_max, c_start, c_stop):
-    """Add the moments about ``origin`` (count, sums of x, y, z and of their products) and
-    the height range of the points whose cell lies in ``[c_start, c_stop)``, in the points'
-    order: each band of cells is summed exactly as one pass over all would sum it."""
+def accumulate_kernel(points, cell, origin, table, z_min, z_max, c_start, c_stop, x0, y0, res):
+    """Add the moments about ``origin`` (count, sums of x, y, z and of their products) of the
+    points whose cell lies in ``[c_start, c_stop)`` into ``table[row + 1, col + 1]`` (``[H +
+    1, W + 1, 10]``, the summed-area table to be), and their height range into ``z_min`` /
+    ``z_max`` (flat), in the points' order: each band of cells is summed exactly as one pass
+    over all would sum it. Row and column are found again as :func:`cell_index_kernel`
+    found them: two divisions cost less than one integer division of the flat index."""
     for i in range(cell.shape[0]):
         c = cell[i]
         if c < c_start or c >= c_stop:
             continue
+        col = int(np.floor((points[i, 0] - x0) / res)) + 1
+        row = int(np.floor((points[i, 1] - y0) / res)) + 1
         xi = points[i, 0] - origin[0]
         yi = points[i, 1] - origin[1]
         zi = points[i, 2] - origin[2]
-        moments[c, 0] += 1.0
-        moments[c, 1] += xi
-        moments[c, 2] += yi
-        moments[c, 3] += zi
-        moments[c, 4] += xi * xi
-        moments[c, 5] += xi * yi
-        moments[c, 6] += xi * zi
-        moments[c, 7] += yi * yi
-        moments[c, 8] += yi * zi
-        moments[c, 9] += zi * zi
+        m = table[row, col]
+        m[0] += 1.0
+        m[1] += xi
+        m[2] += yi
+        m[3] += zi
+        m[4] += xi * xi
+        m[5] += xi * yi
+        m[6] += xi * zi
+        m[7] += yi * yi
+        m[8] += yi * zi
+        m[9] += zi * zi
         if zi < z_min[c]:
             z_min[c] = zi
         if zi > z_max[c]:
@@ -69,16 +75,16 @@ def accumulate_kernel(points, cell, origin, moments, z_min, z_max, c_start, c_st
 
 
 @njit(cache=True, nogil=True)
-def row_prefix_kernel(layers, sat, r_start, r_stop):  # pragma: no cover - compiled
-    """Running sums along each row of ``layers [H, W, K]`` for rows ``[r_start, r_stop)``,
-    into ``sat[r + 1, c + 1]``."""
-    w, k = layers.shape[1], layers.shape[2]
+def row_prefix_kernel(sat, r_start, r_stop):  # pragma: no cover - compiled
+    """Running sums in place along each row ``[r_start, r_stop)`` of the layers in
+    ``sat[1:, 1:]``."""
+    w, k = sat.shape[1] - 1, sat.shape[2]
     run = np.zeros(k)
     for r in range(r_start, r_stop):
         run[:] = 0.0
         for c in range(w):
             for m in range(k):
-                run[m] += layers[r, c, m]
+                run[m] += sat[r + 1, c + 1, m]
                 sat[r + 1, c + 1, m] = run[m]
 
 
@@ -94,38 +100,46 @@ def column_prefix_kernel(sat, c_start, c_stop):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def finish_cells_kernel(moments, z_min, z_max, z_origin):  # pragma: no cover - compiled
-    """The height range into the data frame (NaN where a cell is empty), and the count
-    layer ``[cells]`` as an array of its own."""
-    count = np.empty(moments.shape[0])
-    for c in range(moments.shape[0]):
-        n = moments[c, 0]
-        count[c] = n
-        if n == 0:
-            z_min[c], z_max[c] = np.nan, np.nan
-        else:
-            z_min[c] += z_origin
-            z_max[c] += z_origin
-    return count
+def finish_cells_kernel(table, z_min, z_max, z_origin):  # pragma: no cover - compiled
+    """From the cell moments in ``table[1:, 1:]`` (before they are summed): the count layer
+    ``[H, W]`` as an array of its own, the untrimmed ``V_H`` (eq. 3.11) by the shifting
+    theorem, ``(S_zz - S_z^2 / n) / (n - 1)``, at least 0 (NaN under two points); and the
+    height range ``[H * W]`` into the data frame (NaN where a cell is empty)."""
+    h, w = table.shape[0] - 1, table.shape[1] - 1
+    count = np.empty((h, w))
+    v_h = np.empty((h, w))
+    for r in range(h):
+        for cc in range(w):
+            m = table[r + 1, cc + 1]
+            n = m[0]
+            count[r, cc] = n
+            if n >= 2:
+                v_h[r, cc] = max((m[9] - m[3] * m[3] / n) / (n - 1), 0.0)
+            else:
+                v_h[r, cc] = np.nan
+            c = r * w + cc
+            if n == 0:
+                z_min[c], z_max[c] = np.nan, np.nan
+            else:
+                z_min[c] += z_origin
+                z_max[c] += z_origin
+    return count, v_h
 
 
 @njit(cache=True, nogil=True)
-def summed_area_kernel(layers):  # pragma: no cover - compiled
-    """Summed-area tables ``[H + 1, W + 1, K]`` in one pass: each entry is the one above
-    plus the running sum along its row, the sums :func:`row_prefix_kernel` and
-    :func:`column_prefix_kernel` make, in their order."""
-    h, w, k = layers.shape
-    sat = np.empty((h + 1, w + 1, k))
-    sat[0] = 0.0
+def summed_area_kernel(table):  # pragma: no cover - compiled
+    """The layers in ``table[1:, 1:]`` (``[H + 1, W + 1, K]``, zero first row and column)
+    summed in place in one pass: each entry the one above plus the running sum along its
+    row, the sums :func:`row_prefix_kernel` and :func:`column_prefix_kernel` make, in their
+    order."""
+    h, w, k = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
     run = np.zeros(k)
-    for r in range(h):
-        sat[r + 1, 0] = 0.0
+    for r in range(1, h + 1):
         run[:] = 0.0
-        for c in range(w):
+        for c in range(1, w + 1):
             for m in range(k):
-                run[m] += layers[r, c, m]
-                sat[r + 1, c + 1, m] = sat[r, c + 1, m] + run[m]
-    return sat
+                run[m] += table[r, c, m]
+                table[r, c, m] = table[r - 1, c, m] + run[m]
 
 
 @njit(cache=True, nogil=True)
@@ -134,8 +148,15 @@ def out_of_range_kernel(gap_x, gap_y, max_range):  # pragma: no cover - compiled
     make a distance beyond ``max_range``."""
     out = np.empty((gap_y.shape[0], gap_x.shape[0]), np.bool_)
     for r in range(gap_y.shape[0]):
+        gy = gap_y[r]
         for c in range(gap_x.shape[0]):
-            out[r, c] = np.hypot(gap_x[c], gap_y[r]) > max_range
+            gx = gap_x[c]
+            if gx > max_range or gy > max_range:
+                out[r, c] = True  # one side alone is too far
+            elif gx == 0.0 or gy == 0.0:
+                out[r, c] = False  # the other side alone, within range
+            else:
+                out[r, c] = np.hypot(gx, gy) > max_range
     return out
 
 
@@ -153,3 +174,18 @@ def count_table_kernel(mask):  # pragma: no cover - compiled
             run += mask[r, c]
             table[r + 1, c + 1] = table[r, c + 1] + run
     return table
+
+
+@njit(cache=True, nogil=True)
+def occupied_kernel(cell, out):  # pragma: no cover - compiled
+    """``out[k]`` set for every cell index ``k`` in ``cell`` (-1: none)."""
+    for i in range(cell.shape[0]):
+        if cell[i] >= 0:
+            out[cell[i]] = True
+
+
+@njit(cache=True, nogil=True)
+def cell_values_kernel(cell, out, values, fill):  # pragma: no cover - compiled
+    """Each point's value of its cell, ``values[cell[i]]`` (``fill`` where ``cell`` is -1)."""
+    for i in range(cell.shape[0]):
+        out[i] = values[cell[i]] if cell[i] >= 0 else fill
