@@ -18,6 +18,7 @@ from .._threads import per_point, ranges, run_pieces
 from ..errors import InputError
 from ._binning import (
     accumulate_kernel,
+    bin_points_kernel,
     cell_index_kernel,
     cell_values_kernel,
     column_prefix_kernel,
@@ -230,24 +231,26 @@ def cell_stats(
     )
     use_mask = np.ones(points.shape[0], bool) if use is None else use
     points = np.ascontiguousarray(points, np.float64)
+    use_mask = np.ascontiguousarray(use_mask, np.bool_)
     cell = np.empty(points.shape[0], np.int32)  # 4 B a point; grids stay below 2^31 cells
-    per_point(
-        cell_index_kernel,
-        points.shape[0],
-        (points, np.ascontiguousarray(use_mask, np.bool_), cell),
-        (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution), int(h), int(w)),
-    )
     # the moments go straight into the table that becomes their summed-area table
     table = np.zeros((h + 1, w + 1, N_MOMENTS))
     z_min, z_max = np.full(h * w, np.inf), np.full(h * w, -np.inf)
     grid_args = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution))
-    # each band of grid rows sums its own cells, in the points' order
-    run_pieces(
-        lambda r0, r1: accumulate_kernel(
-            points, cell, local_origin, table, z_min, z_max, r0 * w, r1 * w, *grid_args
-        ),
-        ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)],
-    )
+    bands = ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)]
+    if len(bands) == 1:  # one thread: cells and sums in one pass over the points
+        bin_points_kernel(
+            points, use_mask, cell, local_origin, table, z_min, z_max, *grid_args, h, w
+        )
+    else:
+        per_point(cell_index_kernel, points.shape[0], (points, use_mask, cell), (*grid_args, h, w))
+        # each band of grid rows sums its own cells, in the points' order
+        run_pieces(
+            lambda r0, r1: accumulate_kernel(
+                points, cell, local_origin, table, z_min, z_max, r0 * w, r1 * w, *grid_args
+            ),
+            bands,
+        )
     count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
     sum_in_place(table)
     return CellStats(

@@ -52,26 +52,49 @@ def accumulate_kernel(points, cell, origin, table, z_min, z_max, c_start, c_stop
         c = cell[i]
         if c < c_start or c >= c_stop:
             continue
-        col = int(np.floor((points[i, 0] - x0) / res)) + 1
         row = int(np.floor((points[i, 1] - y0) / res)) + 1
-        xi = points[i, 0] - origin[0]
-        yi = points[i, 1] - origin[1]
-        zi = points[i, 2] - origin[2]
-        m = table[row, col]
-        m[0] += 1.0
-        m[1] += xi
-        m[2] += yi
-        m[3] += zi
-        m[4] += xi * xi
-        m[5] += xi * yi
-        m[6] += xi * zi
-        m[7] += yi * yi
-        m[8] += yi * zi
-        m[9] += zi * zi
-        if zi < z_min[c]:
-            z_min[c] = zi
-        if zi > z_max[c]:
-            z_max[c] = zi
+        col = int(np.floor((points[i, 0] - x0) / res)) + 1
+        xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
+        table[row, col, 0] += 1.0
+        table[row, col, 1] += xi
+        table[row, col, 2] += yi
+        table[row, col, 3] += zi
+        table[row, col, 4] += xi * xi
+        table[row, col, 5] += xi * yi
+        table[row, col, 6] += xi * zi
+        table[row, col, 7] += yi * yi
+        table[row, col, 8] += yi * zi
+        table[row, col, 9] += zi * zi
+        z_min[c] = min(z_min[c], zi)
+        z_max[c] = max(z_max[c], zi)
+
+
+@njit(cache=True, nogil=True)
+def bin_points_kernel(points, use, cell, origin, table, z_min, z_max, x0, y0, res, h, w):
+    """:func:`cell_index_kernel` and :func:`accumulate_kernel` over all points in one pass
+    (one thread): the same cells and the same sums, each point read once."""
+    for i in range(points.shape[0]):
+        col = int(np.floor((points[i, 0] - x0) / res))
+        row = int(np.floor((points[i, 1] - y0) / res))
+        if not use[i] or row < 0 or row >= h or col < 0 or col >= w:
+            cell[i] = -1
+            continue
+        c = row * w + col
+        cell[i] = c
+        row, col = row + 1, col + 1
+        xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
+        table[row, col, 0] += 1.0
+        table[row, col, 1] += xi
+        table[row, col, 2] += yi
+        table[row, col, 3] += zi
+        table[row, col, 4] += xi * xi
+        table[row, col, 5] += xi * yi
+        table[row, col, 6] += xi * zi
+        table[row, col, 7] += yi * yi
+        table[row, col, 8] += yi * zi
+        table[row, col, 9] += zi * zi
+        z_min[c] = min(z_min[c], zi)
+        z_max[c] = max(z_max[c], zi)
 
 
 @njit(cache=True, nogil=True)
@@ -147,14 +170,18 @@ def out_of_range_kernel(gap_x, gap_y, max_range):  # pragma: no cover - compiled
     """Cells ``[H, W]`` whose gaps to the sensor (per column ``gap_x``, per row ``gap_y``)
     make a distance beyond ``max_range``."""
     out = np.empty((gap_y.shape[0], gap_x.shape[0]), np.bool_)
+    # squared distances this far from max_range^2 decide alone (relative margin 1e-9)
+    inside2 = (max_range * (1 - 1e-9)) ** 2
+    outside2 = (max_range * (1 + 1e-9)) ** 2
     for r in range(gap_y.shape[0]):
         gy = gap_y[r]
         for c in range(gap_x.shape[0]):
             gx = gap_x[c]
-            if gx > max_range or gy > max_range:
-                out[r, c] = True  # one side alone is too far
-            elif gx == 0.0 or gy == 0.0:
-                out[r, c] = False  # the other side alone, within range
+            d2 = gx * gx + gy * gy
+            if d2 < inside2:
+                out[r, c] = False  # clearly within: hypot could not round past max_range
+            elif d2 > outside2:
+                out[r, c] = True
             else:
                 out[r, c] = np.hypot(gx, gy) > max_range
     return out
