@@ -180,6 +180,24 @@ def closest_ground(reach, normal, centroid, cell, x, y, z, nearest):
     return best
 
 
+def steep_foot(drivable, steep, cell, own, plane_of_cell_at):
+    """Readings of drivable cells whose height above their own plane (``own``) is positive
+    and whose distance to the plane of a steep 8-neighbour is smaller (``lift`` applied by
+    the caller); ``plane_of_cell_at(m, i)`` the height of cell m's plane at reading i."""
+    h, w = drivable.shape
+    out = np.zeros(cell.size, bool)
+    for i in range(cell.size):
+        c = cell[i]
+        if c < 0 or not drivable.reshape(-1)[c]:
+            continue
+        r0, c0 = divmod(c, w)
+        for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
+            for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
+                if steep[rr, cc] and abs(plane_of_cell_at(rr * w + cc, i)) < abs(own[i]):
+                    out[i] = True
+    return out
+
+
 def range_masks(points, sensor, max_range, min_range):
     d = points - sensor
     d2 = d[:, 0] ** 2 + d[:, 1] ** 2

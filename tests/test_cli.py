@@ -158,10 +158,10 @@ def test_compile_fills_a_fresh_kernel_cache(tmp_path):
     for kernel in (
         "_median_kernel.prefilter_kernel",
         "_assembly_kernel.assemble_kernel",
-        "_binning.accumulate_kernel",
+        "_binning.bin_points_kernel",
         "_pca_kernel.hierarchical_pca_kernel",
         "_depth_kernels.drops_kernel",
-        "_fused_kernels.refine_points_kernel",
+        "_fused_kernels.point_verdicts_kernel",
         "_range_image_kernel.scatter_points_kernel",
     ):
         assert kernel in cached, (kernel, sorted(cached))

@@ -9,6 +9,8 @@ from drivable.classify.fused import (
     PointPlanes,
     bridge_gaps,
     nearest_within,
+    on_steep_neighbour,
+    point_verdicts,
     points_above_ground,
     reachable_ground,
     refine_points,
@@ -130,6 +132,39 @@ def test_per_point_passes_match_the_numpy_composition():
     np.testing.assert_array_equal(got, want)
     assert (got != labels).sum() > 20  # the rules changed readings both ways
     assert np.array_equal(labels, given)  # the input is left as it was
+
+
+def test_point_verdicts_are_the_passes_one_after_another():
+    """The fused method's one pass over the readings against the passes it replaces: cell
+    label, refinement, ground away from a rim, then steep feet and high readings as
+    obstacles (reference.steep_foot for the foot rule), exactly."""
+    rng, reach, normal, centroid, cell, lo, points = _random_planes(4)
+    planes = PointPlanes(normal, centroid, reach, cell, max_cells=2.0)
+    cells = rng.integers(0, 4, reach.shape).astype(np.uint8)
+    steep = rng.random(reach.shape) < 0.3
+    high = (rng.random(len(cell)) < 0.05) & (cell >= 0)
+    away = (rng.random(len(cell)) < 0.1) & (cell >= 0)
+    kw = dict(point_obstacle_height=0.05, ground_tolerance=0.04)
+    got = point_verdicts(
+        cells, points, lo, cell, planes, reach, steep, high, away, steep_foot_height=0.02, **kw
+    )
+    table = np.append(cells.reshape(-1), 0)
+    want = refine_points(table[cell], points, lo, cell, planes, reach, **kw)
+    want[away] = Label.DRIVABLE
+    px, py, pz = (points - lo).T
+    own = pz - _plane_at(normal, centroid, cell, px, py)
+    with np.errstate(invalid="ignore"):
+        lifted = own > 0.02
+
+    def height_over(m, i):
+        return pz[i] - _plane_at(normal, centroid, np.array([m]), px[i : i + 1], py[i : i + 1])[0]
+
+    foot = lifted & reference.steep_foot(reach, steep, cell, own, height_over)
+    want[foot | high] = Label.OBSTACLE
+    np.testing.assert_array_equal(got, want)
+    assert foot.sum() > 10 and (got != table[cell]).sum() > 50
+    on_foot = on_steep_neighbour(points, lo, cell, planes, reach, steep, lift=0.02)
+    np.testing.assert_array_equal(on_foot, foot)
 
 
 def test_pca_matches_breadth_first_reference():

@@ -256,8 +256,10 @@ def as_cloud(data) -> Cloud:
         raise InputError(
             "input", f"expected an (N, 3) or (N, 4) array, got {arr.dtype} {arr.shape}"
         )
-    pts = arr[:, :3].astype(np.float64)
-    if not np.isfinite(pts).all():
+    # float64 x, y, z as given are used as they are (the stages never write into them)
+    pts = np.ascontiguousarray(arr[:, :3], np.float64)
+    # min and max are NaN or infinite exactly where some coordinate is: no N x 3 mask
+    if len(pts) and not (np.isfinite(pts.min()) and np.isfinite(pts.max())):
         bad = int((~np.isfinite(pts).all(axis=1)).sum())
         raise InputError("input", f"{bad} points have NaN or infinite coordinates")
     intensity = arr[:, 3].astype(np.float32) if arr.shape[1] == 4 else None

@@ -56,26 +56,53 @@ def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out):  # p
 
 
 @njit(cache=True, nogil=True)
-def refine_points_kernel(
-    points, lo, cell, a, b, c, nearest, reach, normal, centroid, labels, lift, tol, codes
+def point_verdicts_kernel(
+    points,
+    cell,
+    high,
+    away,
+    labels,
+    lo,
+    cell_labels,
+    a,
+    b,
+    c,
+    nearest,
+    reach,
+    normal,
+    centroid,
+    steep,
+    lift,
+    tol,
+    foot_lift,
+    codes,
+    from_cells,
+    judge_all,
 ):  # pragma: no cover - compiled
-    """Per reading, in place: drivable more than ``lift`` above its own cell's plane ->
-    obstacle; obstacle or unknown within ``tol`` of the closest reachable plane around it
-    (starting from the nearest reachable cell's) -> drivable. ``codes``: drivable, obstacle,
-    unknown."""
+    """Per reading, in place into ``labels``: its label (``labels`` as given, or with
+    ``from_cells`` its cell's, ``cell_labels`` flat; 0 outside the grid) refined — drivable
+    more than ``lift`` above its own cell's plane -> obstacle; obstacle or unknown within
+    ``tol`` of the closest reachable plane around it (starting from the nearest reachable
+    cell's) -> drivable — and with ``judge_all`` then drivable where ``away``, and an
+    obstacle where ``high`` or at a steep foot: a reading of a ``reach`` cell more than
+    ``foot_lift`` above its own plane and closer to the plane of a ``steep`` 8-neighbour.
+    ``codes``: drivable, obstacle, unknown. One pass; the rules are written out here, not
+    called: numba keeps them fast only in the loop itself."""
     drivable, obstacle, unknown = codes[0], codes[1], codes[2]
     w = reach.shape[1]
     for i in range(cell.shape[0]):
         k = cell[i]
         if k < 0:
+            if from_cells:
+                labels[i] = 0
             continue
         px, py, pz = points[i, 0] - lo[0], points[i, 1] - lo[1], points[i, 2] - lo[2]
         z = points[i, 2]
-        label = labels[i]
+        label = cell_labels[k] if from_cells else labels[i]
         if label == drivable:
             own = a[k] * px + b[k] * py + c[k]
             if z - (own + lo[2]) > lift:
-                labels[i] = obstacle
+                label = obstacle
         elif label in (obstacle, unknown):
             m = nearest[k]
             best = a[m] * px + b[m] * py + c[m] if m >= 0 else np.nan
@@ -83,43 +110,23 @@ def refine_points_kernel(
             if not reach[r0, c0]:  # a reachable cell's points keep their own plane
                 best = _closest_height(px, py, pz, r0, c0, reach, normal, centroid, best)
             if abs(z - (best + lo[2])) <= tol:
-                labels[i] = drivable
-    return labels
-
-
-@njit(cache=True, nogil=True)
-def steep_foot_kernel(points, lo, cell, a, b, c, drivable, steep, lift, out):  # pragma: no cover
-    """Points of ``drivable`` cells (``[H, W]``) more than ``lift`` above their own cell's
-    plane that lie closer to the plane of a steep 8-neighbour (``steep [H, W]``) than to
-    their own, into ``out``."""
-    h, w = steep.shape
-    for i in range(cell.shape[0]):
-        k = cell[i]
-        out[i] = False
-        if k < 0:
-            continue
-        r0, c0 = k // w, k % w
-        if not drivable[r0, c0]:
-            continue
-        px, py, pz = points[i, 0] - lo[0], points[i, 1] - lo[1], points[i, 2] - lo[2]
-        own = pz - (a[k] * px + b[k] * py + c[k])
-        if not own > lift:
-            continue
-        for dr in range(-1, 2):
-            rr = r0 + dr
-            if rr < 0 or rr >= h:
-                continue
-            for dc in range(-1, 2):
-                cc = c0 + dc
-                if cc < 0 or cc >= w or not steep[rr, cc]:
-                    continue
-                m = rr * w + cc
-                if abs(pz - (a[m] * px + b[m] * py + c[m])) < abs(own):
-                    out[i] = True
-                    break
-            if out[i]:
-                break
-    return out
+                label = drivable
+        if judge_all:
+            if away[i]:
+                label = drivable
+            if high[i]:
+                label = obstacle
+            elif reach[k // w, k % w]:  # at the foot of a steep plane?
+                own = pz - (a[k] * px + b[k] * py + c[k])
+                if own > foot_lift:
+                    r0, c0 = k // w, k % w
+                    for rr in range(max(r0 - 1, 0), min(r0 + 2, steep.shape[0])):
+                        for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
+                            m = rr * w + cc
+                            there = pz - (a[m] * px + b[m] * py + c[m])
+                            if steep[rr, cc] and abs(there) < abs(own):
+                                label = obstacle
+        labels[i] = label
 
 
 @njit(cache=True, nogil=True)

@@ -127,10 +127,9 @@ def hierarchical_pca_kernel(
     """The thesis' ``recursivePCA`` with an explicit stack (see :mod:`drivable.classify.pca`)
     over the first regions ``regions0``, writing the cells they cover in the output arrays
     (labels ... centroid); region ids count from 0. Returns how many regions it made."""
-    area = 0
-    for i in range(regions0.shape[0]):
-        area += (regions0[i, 2] - regions0[i, 0]) * (regions0[i, 3] - regions0[i, 1])
-    stack = np.empty((4 * area + regions0.shape[0] + 4, 4), np.int64)
+    # depth first, a split leaves one half waiting per level: the stack never holds more
+    # than the first regions and one region per halving (under 128 for any int64 size)
+    stack = np.empty((regions0.shape[0] + 128, 4), np.int64)
     top = 0
     for i in range(regions0.shape[0]):
         stack[top] = regions0[i]

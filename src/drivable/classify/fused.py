@@ -25,9 +25,8 @@ from ._fused_kernels import (
     cell_verdict_masks,
     flood_kernel,
     nearest_within_kernel,
+    point_verdicts_kernel,
     points_above_kernel,
-    refine_points_kernel,
-    steep_foot_kernel,
 )
 from .pca import plane_coefficients
 
@@ -159,20 +158,26 @@ def refine_points(
     cells around it (a sidewalk point is judged against the sidewalk, not the road; where its
     own cell is reachable, against the nearest reachable plane) is drivable. Returns new
     labels; readings outside the grid keep theirs."""
+    out = np.array(labels, np.uint8)  # the kernel writes each piece in place
+    unread = np.zeros((1, 1), np.bool_)  # the masks the refinement alone never reads
+    masks = (unread[0], unread[0], out[:1], unread)
+    heights = (point_obstacle_height, ground_tolerance, 0.0)
+    return _point_verdicts(
+        out, points, local_origin, cell_of_point, planes, reach, masks, heights, False, False
+    )
+
+
+def _point_verdicts(out, points, local_origin, cell_of_point, planes, reach, masks, heights, *how):
+    # point_verdicts_kernel over pieces of the points. masks: high, away, the cell labels,
+    # steep; heights: lift, tolerance, foot lift; how: from_cells, judge_all
     codes = np.array([Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN], np.uint8)
     pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
-    out = np.array(labels, np.uint8)  # the kernel writes each piece in place
-    shared = (lo, planes.a, planes.b, planes.c, planes.nearest, np.ascontiguousarray(reach))
-    shared += (planes.normal, planes.centroid)
-    tail = (float(point_obstacle_height), float(ground_tolerance), codes)
-    per_point(_refine, len(cell), (pts, cell, out), shared + tail)
+    high, away, cell_labels, steep = (np.ascontiguousarray(m) for m in masks)
+    shared = (lo, cell_labels, planes.a, planes.b, planes.c, planes.nearest)
+    shared += (np.ascontiguousarray(reach), planes.normal, planes.centroid, steep)
+    shared += (*(float(h) for h in heights), codes, *(bool(f) for f in how))
+    per_point(point_verdicts_kernel, len(cell), (pts, cell, high, away, out), shared)
     return out
-
-
-def _refine(points, cell, labels, lo, a, b, c, nearest, reach, normal, centroid, lift, tol, codes):
-    return refine_points_kernel(
-        points, lo, cell, a, b, c, nearest, reach, normal, centroid, labels, lift, tol, codes
-    )
 
 
 def rim_marks(depth, points, cell_of_point, rim_width) -> np.ndarray:
@@ -235,17 +240,44 @@ def on_steep_neighbour(points, local_origin, cell_of_point, planes, drivable, st
     """Readings ``[N]`` of drivable cells beside a plane too steep to drive (``steep [H,
     W]``) that lie closer to that plane than to their own and more than ``lift`` above their
     own: the foot of a steep ramp, whose first centimetres rise less than a step but whose
-    slope the robot cannot climb (eq. 3.18's slope, judged per reading). One pass."""
-    pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
-    shared = (lo, planes.a, planes.b, planes.c, np.ascontiguousarray(drivable, np.bool_))
-    shared += (np.ascontiguousarray(steep, np.bool_), float(lift))
-    out = np.empty(len(cell), np.bool_)
-    per_point(_steep_foot, len(cell), (pts, cell, out), shared)
-    return out
+    slope the robot cannot climb (eq. 3.18's slope, judged per reading). One pass: the
+    steep-foot rule of :func:`point_verdicts` alone (cells of a label no rule changes)."""
+    n = len(cell_of_point)
+    beyond = np.full(np.shape(drivable), Label.OUT_OF_RANGE, np.uint8)
+    no = np.zeros(n, np.bool_)
+    labels = point_verdicts(
+        beyond, points, local_origin, cell_of_point, planes, drivable, steep, no, no,
+        point_obstacle_height=np.inf, ground_tolerance=0.0, steep_foot_height=lift,
+    )  # fmt: skip
+    return labels == Label.OBSTACLE
 
 
-def _steep_foot(points, cell, out, lo, a, b, c, drivable, steep, lift):
-    steep_foot_kernel(points, lo, cell, a, b, c, drivable, steep, lift, out)
+def point_verdicts(
+    cells,
+    points,
+    local_origin,
+    cell_of_point,
+    planes: PointPlanes,
+    reach,
+    steep,
+    high,
+    away,
+    *,
+    point_obstacle_height: float,
+    ground_tolerance: float,
+    steep_foot_height: float,
+) -> np.ndarray:
+    """The fused method's label of each reading ``[N]`` in one pass: its cell's label
+    (``cells [H, W]``; 0 outside the grid), then :func:`refine_points`, then drivable where
+    ``away`` (:func:`ground_away_from_rim`), then an obstacle where ``high`` or at the foot
+    of a ``steep`` plane (:func:`on_steep_neighbour` with ``reach``) — the same labels as
+    those passes one after another."""
+    masks = (high, away, np.asarray(cells, np.uint8).reshape(-1), np.asarray(steep, np.bool_))
+    heights = (point_obstacle_height, ground_tolerance, steep_foot_height)
+    out = np.empty(len(cell_of_point), np.uint8)
+    return _point_verdicts(
+        out, points, local_origin, cell_of_point, planes, reach, masks, heights, True, True
+    )
 
 
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
@@ -340,7 +372,7 @@ class Fused:
         )
 
     def decide(self, features, config):
-        from . import edge_counts, point_labels_from_cells
+        from . import edge_counts
 
         r, g = config.robot, features.grid
         spec, st = g.spec, g.stats
@@ -384,16 +416,6 @@ class Fused:
         cells.reshape(-1)[st.cell[high]] = Label.OBSTACLE  # a high point is in the grid
         reach = (cells == Label.DRIVABLE) & ~g.out_of_range
         cells[g.out_of_range] = Label.OUT_OF_RANGE
-        labels = refine_points(
-            point_labels_from_cells(cells, features),
-            points,
-            lo,
-            st.cell,
-            planes,
-            reach,
-            point_obstacle_height=config.fused.point_obstacle_height,
-            ground_tolerance=config.fused.ground_tolerance,
-        )
         away = np.zeros(st.cell.shape[0], bool)
         if features.depth is not None and config.fused.rim_width > 0:
             away = ground_away_from_rim(
@@ -408,7 +430,6 @@ class Fused:
                 rim_width=config.fused.rim_width,
                 tolerance=config.fused.point_obstacle_height,
             )
-            labels[away] = Label.DRIVABLE
         with np.errstate(invalid="ignore"):
             # a steep surface, not a cell that holds a step (a post's side, a drop's wall)
             steep = (
@@ -416,11 +437,23 @@ class Fused:
                 & (st.count > 0)
                 & (var.height_range <= r.max_step)
             )
-        foot = on_steep_neighbour(
-            points, lo, st.cell, planes, reach, steep, lift=config.fused.steep_foot_height
+        # each reading: its cell's label, refined against the planes, the ground away from
+        # a rim drivable, the foot of a steep plane and the readings high above the ground
+        # obstacles (refine_points, ground_away_from_rim, on_steep_neighbour in one pass)
+        labels = point_verdicts(
+            cells,
+            points,
+            lo,
+            st.cell,
+            planes,
+            reach,
+            steep,
+            high,
+            away,
+            point_obstacle_height=config.fused.point_obstacle_height,
+            ground_tolerance=config.fused.ground_tolerance,
+            steep_foot_height=config.fused.steep_foot_height,
         )
-        labels[foot] = Label.OBSTACLE
-        labels[high] = Label.OBSTACLE
         if features.depth is not None:
             labels[(st.cell >= 0) & features.depth.obstacle & ~away] = Label.OBSTACLE
         return cells, labels
