@@ -389,3 +389,39 @@ def test_gravity_judges_slopes_for_a_robot_on_an_incline():
     own_frame = classify(dataclasses.replace(sweep, gravity=None))
     tilted = own_frame.point_labels.reshape(truth.labels.shape)
     assert np.mean(tilted[ramp] == Label.DRIVABLE) > 0.8
+
+
+def test_scratch_buffers_are_reused_and_no_result_shares_them():
+    """classify keeps its largest per-scan arrays for the next scan in the same thread; what
+    it returns is never one of them: a later scan leaves an earlier result as it was."""
+    from drivable._workspace import release, reusing, scratch
+
+    release()
+    assert not np.shares_memory(scratch("t", 10), scratch("t", 10))  # outside: always new
+    with reusing():
+        a = scratch("t", (3, 4))
+        b = scratch("t", 8)  # smaller: a view of the same buffer
+        assert np.shares_memory(a, b) and b.shape == (8,) and a.flags.c_contiguous
+        assert not np.shares_memory(a, scratch("other", 8))
+    rng = np.random.default_rng(5)
+
+    def cloud(n, lift):
+        xy = rng.uniform(-15, 15, (n, 2))
+        z = np.where(np.hypot(*xy.T) < 4, lift, -1.7) + rng.normal(0, 0.01, n)
+        return np.column_stack([xy, z])
+
+    first = classify(cloud(60_000, -0.9))
+    kept = {
+        "points": first.point_labels.copy(),
+        "cells": first.grid.labels.copy(),
+        **{k: v.copy() for k, v in first.grid.layers.items()},
+    }
+    second = classify(cloud(50_000, -1.7))  # another scene, another grid
+    assert not np.array_equal(second.point_labels[:50_000], kept["points"][:50_000])
+    np.testing.assert_array_equal(first.point_labels, kept["points"])
+    np.testing.assert_array_equal(first.grid.labels, kept["cells"])
+    for name, layer in first.grid.layers.items():
+        np.testing.assert_array_equal(layer, kept[name])
+    # the raised disc is an obstacle in the first scene, the floor around it drivable
+    assert (first.grid.labels == Label.OBSTACLE).sum() > 50
+    assert (first.grid.labels == Label.DRIVABLE).sum() > 1000

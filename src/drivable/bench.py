@@ -82,7 +82,11 @@ def time_alternating(methods: dict, runs: int) -> dict:
 
 
 def peak_mib(fn) -> float:
-    """Peak memory that Python's allocator traced while ``fn`` ran, MiB."""
+    """Peak memory that Python's allocator traced while ``fn`` ran, MiB (its scratch arrays
+    included: the buffers kept from earlier calls are dropped first)."""
+    from ._workspace import release
+
+    release()
     tracemalloc.start()
     try:
         fn()

@@ -13,6 +13,7 @@ from types import MappingProxyType
 import numpy as np
 
 from ._median_kernel import prefilter_kernel
+from ._workspace import reusing
 from .classify import DEFAULT_METHOD, METHODS, Features
 from .classify.depth_edges import DepthEdges, depth_features
 from .classify.pca import pca_features
@@ -123,7 +124,11 @@ def classify(
     """
     if method not in METHODS:
         raise InputError(method, f"unknown method (known: {', '.join(METHODS)})")
-    chosen = METHODS[method]
+    with reusing():  # the scan's scratch arrays in this thread's buffers (none escape)
+        return _classify(data, METHODS[method], method, profile, config, sensor)
+
+
+def _classify(data, chosen, method, profile, config, sensor) -> Result:
     timer = _Timer()
     is_sweep = isinstance(data, Sweep)
     if config is None:

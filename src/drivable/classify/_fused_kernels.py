@@ -134,8 +134,8 @@ def flood_kernel(ground, passable, seed, max_step):  # pragma: no cover - compil
     """Cells connected to a seed through 4-neighbours of passable cells whose heights
     differ by at most max_step; with no seed, the largest such component."""
     h, w = ground.shape
-    label = np.full(h * w, -1, np.int64)
-    stack = np.empty(h * w, np.int64)
+    label = np.full(h * w, -1, np.int32)  # a grid stays below 2^31 cells
+    stack = np.empty(h * w, np.int32)
     sizes = np.zeros(h * w + 1, np.int64)
     n_labels = 0
     any_seed = False

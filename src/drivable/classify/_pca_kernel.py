@@ -207,12 +207,11 @@ def _push_halves(stack, top, r0, c0, r1, c1):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def plane_layers_kernel(normal, centroid):  # pragma: no cover - compiled
-    """Each cell's plane ``z = a x + b y + c`` (three ``[H, W]`` arrays, NaN where none) from
-    its normal and centroid: ``a = -n_x / n_z``, ``b = -n_y / n_z``,
+def plane_layers_kernel(normal, centroid, a, b, c):  # pragma: no cover - compiled
+    """Each cell's plane ``z = a x + b y + c`` (into three ``[H, W]`` arrays, NaN where
+    none) from its normal and centroid: ``a = -n_x / n_z``, ``b = -n_y / n_z``,
     ``c = c_z - a c_x - b c_y``, as numpy would compute them."""
     h, w = normal.shape[0], normal.shape[1]
-    a, b, c = np.empty((h, w)), np.empty((h, w)), np.empty((h, w))
     for r in range(h):
         for k in range(w):
             nz = normal[r, k, 2]

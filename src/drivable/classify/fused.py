@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._threads import per_point, ranges, run_pieces
+from .._workspace import scratch
 from ..grid import cell_values, cells_within, count_table, occupied_cells, segment_samples
 from ..labels import Label
 from ._fused_kernels import (
@@ -44,13 +45,14 @@ def reachable_ground(
     )
 
 
-def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float) -> np.ndarray:
-    """Flat index of the nearest ``known`` cell (Euclidean distance between cell centres at
-    most ``max_cells``) for each ``query`` cell, -1 elsewhere. Of equally near cells the
-    first in row-major scan order wins."""
+def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float, out=None):
+    """Flat index ``[H * W]`` (int64) of the nearest ``known`` cell (Euclidean distance
+    between cell centres at most ``max_cells``) for each ``query`` cell, -1 elsewhere. Of
+    equally near cells the first in row-major scan order wins. ``out``: where to write it."""
     known, query = np.ascontiguousarray(known), np.ascontiguousarray(query)
     offsets = search_offsets(max_cells)
-    out = np.full(known.size, -1, np.int64)
+    out = np.empty(known.size, np.int64) if out is None else out
+    out.fill(-1)
     counts = count_table(known)
     reach = int(np.abs(offsets).max()) if len(offsets) else 0
     # by bands of rows at once, each band writing its own rows
@@ -92,7 +94,12 @@ def bridge_gaps(
     their heights differ by more than ``max_step``."""
     if max_cells <= 0:
         return reachable_ground(ground, drivable, seed, max_step=max_step)
-    near = nearest_within(drivable, unseen & ~drivable, max_cells / 2 + 0.5)
+    near = nearest_within(
+        drivable,
+        unseen & ~drivable,
+        max_cells / 2 + 0.5,
+        scratch("bridges", drivable.size, np.int64),
+    )
     filled, passable = bridged_ground_kernel(
         np.ascontiguousarray(ground, np.float64), np.ascontiguousarray(drivable), near
     )
@@ -106,16 +113,18 @@ class PointPlanes:
     each cell with points the nearest reachable cell (-1: none within reach)."""
 
     def __init__(self, normal, centroid, reach, cell_of_point, max_cells):
-        a, b, c = plane_coefficients(normal, centroid)
+        shape = reach.shape
+        out = tuple(scratch(f"plane {k}", shape) for k in "abc")
+        a, b, c = plane_coefficients(normal, centroid, out=out)
+        self.a, self.b, self.c = (v.reshape(-1) for v in (a, b, c))
         f64 = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
-        self.a, self.b, self.c = (f64(v).reshape(-1) for v in (a, b, c))
         self.normal, self.centroid = f64(normal), f64(centroid)
+        self.nearest = scratch("nearest reachable", reach.size, np.int64)
         if reach.any():
-            self.nearest = nearest_within(
-                reach, occupied_cells(cell_of_point, reach.shape), max_cells
-            )
+            occupied = occupied_cells(cell_of_point, shape)
+            nearest_within(reach, occupied, max_cells, out=self.nearest)
         else:
-            self.nearest = np.full(reach.size, -1, np.int64)
+            self.nearest.fill(-1)
 
 
 def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes, max_step):

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._threads import ranges, run_pieces
+from .._workspace import scratch
 from ..grid import count_table
 from ..labels import Label
 from ._pca_kernel import (
@@ -106,9 +107,11 @@ def hierarchical_pca(
         np.full((h, w), np.nan),  # unevenness
         np.full((h, w), np.nan),  # slope
         np.full((h, w), -1, np.int64),  # region
-        np.full((h, w, 3), np.nan),  # normal
-        np.full((h, w, 3), np.nan),  # centroid
+        scratch("pca normal", (h, w, 3)),  # normal
+        scratch("pca centroid", (h, w, 3)),  # centroid
     )
+    out[4].fill(np.nan)
+    out[5].fill(np.nan)
     regions0 = np.ascontiguousarray(macro_regions(shape, macro_cells), np.int64)
     per_row = -(-w // macro_cells)  # macro-regions in a row of them
 
@@ -158,13 +161,16 @@ def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3):
     return plane_fit_kernel(np.ascontiguousarray(cov, np.float64), float(line_ratio))
 
 
-def plane_coefficients(normal: np.ndarray, centroid: np.ndarray):
+def plane_coefficients(normal: np.ndarray, centroid: np.ndarray, out=None):
     """Planes as ``z = a x + b y + c`` per cell (three ``[H, W]`` arrays; NaN where none):
-    three numbers to look up per point instead of two vectors."""
+    three numbers to look up per point instead of two vectors. ``out``: three ``[H, W]``
+    float64 arrays to write them into (a grid of planes)."""
     if normal.ndim == 3:  # a grid of planes: one compiled pass
-        return plane_layers_kernel(
-            np.ascontiguousarray(normal, np.float64), np.ascontiguousarray(centroid, np.float64)
-        )
+        if out is None:
+            out = tuple(np.empty(normal.shape[:2]) for _ in range(3))
+        f64 = np.ascontiguousarray
+        plane_layers_kernel(f64(normal, np.float64), f64(centroid, np.float64), *out)
+        return out
     with np.errstate(invalid="ignore", divide="ignore"):
         a = -normal[..., 0] / normal[..., 2]
         b = -normal[..., 1] / normal[..., 2]

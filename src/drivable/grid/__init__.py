@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._threads import per_point, ranges, run_pieces
+from .._workspace import scratch
 from ..errors import InputError
 from ._binning import (
     accumulate_kernel,
@@ -234,8 +235,11 @@ def cell_stats(
     use_mask = np.ascontiguousarray(use_mask, np.bool_)
     cell = np.empty(points.shape[0], np.int32)  # 4 B a point; grids stay below 2^31 cells
     # the moments go straight into the table that becomes their summed-area table
-    table = np.zeros((h + 1, w + 1, N_MOMENTS))
-    z_min, z_max = np.full(h * w, np.inf), np.full(h * w, -np.inf)
+    table = scratch("moment tables", (h + 1, w + 1, N_MOMENTS))
+    table.fill(0.0)
+    z_min, z_max = scratch("z_min", h * w), scratch("z_max", h * w)
+    z_min.fill(np.inf)
+    z_max.fill(-np.inf)
     grid_args = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution))
     bands = ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)]
     if len(bands) == 1:  # one thread: cells and sums in one pass over the points
