@@ -66,6 +66,27 @@ def test_classes_png_colours_at_known_cells(tmp_path):
         assert tuple(rgb[y, x]) == LABEL_COLOURS[Label(labels[r, c])], (r, c)
 
 
+def test_readings_are_painted_darker_on_their_pixel_and_only_in_the_map(tmp_path):
+    labels = np.full((12, 16), Label.DRIVABLE, np.uint8)
+    # a reading at the centre of cell (3, 5) (an obstacle reading), one at (8, 10), the
+    # later one on the same pixel as an earlier one wins; one far outside the map
+    points = np.array([[0.55, 0.35, 0.0], [1.05, 0.85, 0.0], [1.05, 0.85, 0.0], [90.0, 9.0, 0]])
+    point_labels = np.array([Label.OBSTACLE, Label.UNKNOWN, Label.DRIVABLE, Label.OBSTACLE])
+    png = write_classes_png(
+        tmp_path / "c.png", labels, (0.0, 0.0), 0.1, points=points, point_labels=point_labels
+    )
+    rgb = np.array(Image.open(png).convert("RGB")).astype(int)
+    plain = np.array(
+        Image.open(write_classes_png(tmp_path / "p.png", labels, (0.0, 0.0), 0.1)).convert("RGB")
+    ).astype(int)
+    changed = np.argwhere((rgb != plain).any(axis=2))
+    assert len(changed) == 2  # one pixel a reading inside the map, nothing for the far one
+    for (r, c), lab in (((3, 5), Label.OBSTACLE), ((8, 10), Label.DRIVABLE)):
+        x, y = cell_pixel(labels.shape, r, c)
+        assert [y, x] in changed.tolist()
+        assert tuple(rgb[y, x]) == tuple(int(v * 0.6) for v in LABEL_COLOURS[lab])
+
+
 def test_log_odds_of_two_disagreeing_sweeps():
     m = LogOddsMap(GridSpec((0.0, 0.0), 1.0, (1, 2)))
     obstacle = np.array([[Label.OBSTACLE, Label.OBSTACLE]], np.uint8)

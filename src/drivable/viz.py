@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._picture_kernel import paint_points_kernel
 from .labels import LABEL_COLOURS, Label
 
 _MARGIN = 60
@@ -87,15 +88,23 @@ def write_classes_png(
         return u, v
 
     if points is not None and point_labels is not None and len(points):
-        # a million readings at a time, in order: the same picture, without pixel
-        # coordinates for all of a 10 M-point cloud at once
-        for lo in range(0, len(points), 1 << 20):
-            part = points[lo : lo + (1 << 20)]
-            u, v = to_pixel(part[:, 0], part[:, 1])
-            ui, vi = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-            inside = (ui >= left) & (ui < left + w * px) & (vi >= top) & (vi < top + h * px)
-            shade = (label_rgb(point_labels[lo : lo + len(part)][inside]) * 0.6).astype(np.uint8)
-            canvas[vi[inside], ui[inside]] = shade
+        # each reading darker than its cell, in order, painted in one compiled pass
+        shades = (label_rgb(np.arange(256, dtype=np.uint8)) * 0.6).astype(np.uint8)
+        paint_points_kernel(
+            np.ascontiguousarray(points, np.float64),
+            np.ascontiguousarray(point_labels, np.uint8),
+            shades,
+            canvas,
+            float(origin[0]),
+            float(origin[1]),
+            float(resolution),
+            float(px),
+            int(left),
+            int(top),
+            int(lay["height"] - bottom),
+            int(w * px),
+            int(h * px),
+        )
     img = Image.fromarray(canvas)
     draw = ImageDraw.Draw(img)
     span = w * resolution
@@ -239,18 +248,23 @@ def write_side_png(
     """Side view (x against z) of the readings in front of the sensor, in label colours."""
     plt = _mpl()
     fig, ax = plt.subplots(figsize=(10, 3.2))
-    # the readings in front, found a million at a time (no N-sized temporaries)
+    # the readings in front, at most about 80,000 of them evenly by order: counted, then
+    # picked, a million at a time (no index array of all the readings in front)
     chunk = 1 << 20
-    idx = np.concatenate(
-        [
-            lo + np.flatnonzero((part[:, 0] > 0) & (np.hypot(part[:, 0], part[:, 1]) <= max_range))
-            for lo in range(0, len(points), chunk)
-            for part in (points[lo : lo + chunk],)
-        ]
-        or [np.zeros(0, np.int64)]
-    )
-    if idx.size > 80000:
-        idx = idx[:: idx.size // 80000 + 1]
+
+    def in_front(lo):
+        part = points[lo : lo + chunk]
+        return np.flatnonzero((part[:, 0] > 0) & (np.hypot(part[:, 0], part[:, 1]) <= max_range))
+
+    starts = range(0, len(points), chunk)
+    total = sum(in_front(lo).size for lo in starts)
+    step = total // 80000 + 1 if total > 80000 else 1
+    picked, seen = [np.zeros(0, np.int64)], 0
+    for lo in starts:
+        front = in_front(lo)
+        picked.append(lo + front[(seen + np.arange(front.size)) % step == 0])
+        seen += front.size
+    idx = np.concatenate(picked)
     ax.scatter(
         points[idx, 0], points[idx, 2], s=0.5, c=label_rgb(point_labels[idx]) / 255, linewidths=0
     )
