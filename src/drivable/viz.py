@@ -16,6 +16,9 @@ from ._picture_kernel import paint_points_kernel
 from .labels import LABEL_COLOURS, Label
 
 _MARGIN = 60
+# zlib level of the pictures drawn from arrays: encoding is most of their time, and level 1
+# writes them in about half of level 6's (the default) for files half again as large
+FAST_PNG = 1
 
 
 def _mpl():
@@ -127,7 +130,7 @@ def write_classes_png(
         draw.text((lx + 28, y - 1), lab.name.lower().replace("_", " "), fill="black")
     if title:
         draw.text((8, 8), title, fill="black")
-    img.save(path, format="PNG")
+    img.save(path, format="PNG", compress_level=FAST_PNG)
     return Path(path)
 
 
@@ -238,7 +241,7 @@ def write_depth_png(
                         fill=(0, 160, 255),
                     )
         y += s * scale + gap
-    img.save(path, format="PNG")
+    img.save(path, format="PNG", compress_level=FAST_PNG)
     return Path(path)
 
 
