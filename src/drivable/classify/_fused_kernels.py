@@ -11,34 +11,6 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def _closest_height(px, py, pz, r0, c0, reach, normal, centroid, best):  # pragma: no cover
-    # of the reachable cells around (r0, c0), the plane height closest to pz (best: so far)
-    h, w = reach.shape
-    for dr in range(-1, 2):
-        rr = r0 + dr
-        if rr < 0 or rr >= h:
-            continue
-        for dc in range(-1, 2):
-            cc = c0 + dc
-            if cc < 0 or cc >= w or not reach[rr, cc]:
-                continue
-            nz = normal[rr, cc, 2]
-            if nz == 0.0:
-                continue
-            hgt = (
-                centroid[rr, cc, 2]
-                - (
-                    normal[rr, cc, 0] * (px - centroid[rr, cc, 0])
-                    + normal[rr, cc, 1] * (py - centroid[rr, cc, 1])
-                )
-                / nz
-            )
-            if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
-                best = hgt
-    return best
-
-
-@njit(cache=True, nogil=True)
 def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out):  # pragma: no cover
     """Points more than ``max_step`` above the plane of the nearest reachable cell of their
     cell (``nearest[cell]``, -1: none), into ``out``."""
@@ -89,7 +61,7 @@ def point_verdicts_kernel(
     ``codes``: drivable, obstacle, unknown. One pass; the rules are written out here, not
     called: numba keeps them fast only in the loop itself."""
     drivable, obstacle, unknown = codes[0], codes[1], codes[2]
-    w = reach.shape[1]
+    h, w = reach.shape
     for i in range(cell.shape[0]):
         k = cell[i]
         if k < 0:
@@ -108,7 +80,17 @@ def point_verdicts_kernel(
             best = a[m] * px + b[m] * py + c[m] if m >= 0 else np.nan
             r0, c0 = k // w, k % w
             if not reach[r0, c0]:  # a reachable cell's points keep their own plane
-                best = _closest_height(px, py, pz, r0, c0, reach, normal, centroid, best)
+                # of the reachable cells around, the plane height closest to the reading
+                for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
+                    for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
+                        nz = normal[rr, cc, 2]
+                        if not reach[rr, cc] or nz == 0.0:
+                            continue
+                        dx, dy = px - centroid[rr, cc, 0], py - centroid[rr, cc, 1]
+                        across = normal[rr, cc, 0] * dx + normal[rr, cc, 1] * dy
+                        hgt = centroid[rr, cc, 2] - across / nz
+                        if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
+                            best = hgt
             if abs(z - (best + lo[2])) <= tol:
                 label = drivable
         if judge_all:
@@ -120,7 +102,7 @@ def point_verdicts_kernel(
                 own = pz - (a[k] * px + b[k] * py + c[k])
                 if own > foot_lift:
                     r0, c0 = k // w, k % w
-                    for rr in range(max(r0 - 1, 0), min(r0 + 2, steep.shape[0])):
+                    for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
                         for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
                             m = rr * w + cc
                             there = pz - (a[m] * px + b[m] * py + c[m])
