@@ -373,3 +373,40 @@ def test_sweep_source_pairs_scans_with_joints_splits_at_the_turn_and_takes_the_o
     np.testing.assert_allclose(up.ranges[:, 0], np.arange(1, 11))
     assert sent[0].pose == pytest.approx((3.0, -1.0, 0.5))
     assert up.angle_min == pytest.approx(-1.0) and up.angle_increment == pytest.approx(0.5)
+
+
+def test_a_scan_waits_for_its_joint_state_when_the_topics_arrive_out_of_order():
+    """The joint state of a scan comes late (a lost packet sent again): the scan is paired
+    with it once it comes, not with the one before; a turn then ends the sweep."""
+    from drivable.geometry import roll_tilt_mount
+    from drivable.runtime.ros2_modules import Ros2SweepSource
+
+    T = ros2.ros_types()
+    tilt = np.radians([0.0, 5.0, 10.0, 7.0])  # rising, then falling: a turn at the last
+
+    def joint(k):
+        return T.JointState(T.Header(ros2.ros_time(10.0 + k), ""), ["roll", "tilt"],
+                            [0.0, float(tilt[k])], [], [])  # fmt: skip
+
+    def scan(k):
+        return T.LaserScan(T.Header(ros2.ros_time(10.0 + k), "laser"), -1.0, 1.0, 0.5, 0.0,
+                           0.1, 0.02, 5.6, [1.0 + k, 2.0, 3.0, 4.0, 5.0], [])  # fmt: skip
+
+    link = type("Link", (), {})()
+    link.scan, link.joint_states = (
+        _Reader([scan(0), scan(1), scan(2)]),
+        _Reader([joint(0), joint(1)]),
+    )
+    link.odom = None
+    source = Ros2SweepSource(link, roll_tilt_mount(), gap_s=30.0)
+    sent = []
+    source.publish = sent.append
+    source.tick()
+    assert not sent and len(source.waiting) == 1  # scan 2 waits for its joint state
+    link.joint_states.items += [joint(2), joint(3)]
+    link.scan.items += [scan(3)]
+    source.tick()
+    assert len(sent) == 1  # the tilt turned at scan 3: scans 0-2 are one sweep
+    sweep = sent[0].sweep
+    np.testing.assert_allclose(sweep.joints[:, 1], tilt[:3])  # scan 2 with joint state 2
+    np.testing.assert_allclose(sweep.ranges[:, 0], [1.0, 2.0, 3.0])

@@ -57,7 +57,11 @@ class Ros2SweepSource(Module):
     """Sweeps from ``rt/scan`` and ``rt/joint_states``: each scan takes the joint angles of the
     latest joint state at or before its stamp (by the joints' names, else their order); a
     sweep ends where the last joint turns back or after ``gap_s`` with no scan, and carries
-    the newest pose from ``rt/odom`` (the origin where none came)."""
+    the newest pose from ``rt/odom`` (the origin where none came).
+
+    The two topics arrive independently (a lost packet is sent again later), so a scan
+    waits until a joint state stamped at or after it has come, which fixes the latest one
+    before it; after ``gap_s`` without one it takes what there is."""
 
     tick_s = 0.01
 
@@ -66,6 +70,7 @@ class Ros2SweepSource(Module):
         self.link, self.mount, self.joint_names, self.gap_s = link, mount, joint_names, gap_s
         self.joints: list[tuple[float, np.ndarray]] = []  # (stamp, positions)
         self.scans: list = []  # (stamp, ranges, joints)
+        self.waiting: list = []  # (arrival, scan): scans whose joint state may still come
         self.meta = None
         self.last_arrival = 0.0
         self.count = 0
@@ -77,17 +82,25 @@ class Ros2SweepSource(Module):
                 self.pose = pose_of(odometry)  # the newest: where the robot is now
         for js in self.link.joint_states.take(N=4000):
             self.joints.append((seconds_of(js.header), self._positions(js)))
-        for scan in self.link.scan.take(N=4000):
+        now = time.monotonic()
+        self.waiting += [(now, scan) for scan in self.link.scan.take(N=4000)]
+        while self.waiting:
+            arrival, scan = self.waiting[0]
             stamp = seconds_of(scan.header)
+            newest = self.joints[-1][0] if self.joints else -np.inf
+            if newest < stamp - 1e-9 and now - arrival < self.gap_s:
+                break  # its joint state may still be on its way
+            self.waiting.pop(0)
             positions = self._joints_at(stamp)
             if positions is None:
-                continue  # no joint state yet: the scan's pose is unknown
+                continue  # no joint state at or before it: the scan's pose is unknown
             if self.scans and self._turned(positions):
                 self._emit()
             self.meta = (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max)
             self.scans.append((stamp, np.asarray(scan.ranges, np.float32), positions))
-            self.last_arrival = time.monotonic()
-        if self.scans and time.monotonic() - self.last_arrival > self.gap_s:
+            self.last_arrival = arrival
+        idle = time.monotonic() - self.last_arrival
+        if self.scans and not self.waiting and idle >= self.gap_s:
             self._emit()
 
     def _positions(self, js) -> np.ndarray:
