@@ -18,7 +18,6 @@ from .._threads import per_point, ranges, run_pieces
 from .._workspace import scratch
 from ..errors import InputError
 from ._binning import (
-    accumulate_kernel,
     bin_points_kernel,
     cell_index_kernel,
     cell_values_kernel,
@@ -242,19 +241,13 @@ def cell_stats(
     z_max.fill(-np.inf)
     grid_args = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution))
     bands = ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)]
+    sums = (points, use_mask, cell, local_origin, table, z_min, z_max, *grid_args, h, w)
     if len(bands) == 1:  # one thread: cells and sums in one pass over the points
-        bin_points_kernel(
-            points, use_mask, cell, local_origin, table, z_min, z_max, *grid_args, h, w
-        )
+        bin_points_kernel(*sums, 0, h * w, False)
     else:
         per_point(cell_index_kernel, points.shape[0], (points, use_mask, cell), (*grid_args, h, w))
         # each band of grid rows sums its own cells, in the points' order
-        run_pieces(
-            lambda r0, r1: accumulate_kernel(
-                points, cell, local_origin, table, z_min, z_max, r0 * w, r1 * w, *grid_args
-            ),
-            bands,
-        )
+        run_pieces(lambda r0, r1: bin_points_kernel(*sums, r0 * w, r1 * w, True), bands)
     count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
     sum_in_place(table)
     return CellStats(

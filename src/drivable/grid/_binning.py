@@ -41,46 +41,32 @@ def cell_index_kernel(points, use, cell, x0, y0, res, h, w):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def accumulate_kernel(points, cell, origin, table, z_min, z_max, c_start, c_stop, x0, y0, res):
+def bin_points_kernel(
+    points, use, cell, origin, table, z_min, z_max, x0, y0, res, h, w, c_start, c_stop, indexed
+):  # pragma: no cover - compiled
     """Add the moments about ``origin`` (count, sums of x, y, z and of their products) of the
-    points whose cell lies in ``[c_start, c_stop)`` into ``table[row + 1, col + 1]`` (``[H +
-    1, W + 1, 10]``, the summed-area table to be), and their height range into ``z_min`` /
-    ``z_max`` (flat), in the points' order: each band of cells is summed exactly as one pass
-    over all would sum it. Row and column are found again as :func:`cell_index_kernel`
-    found them: two divisions cost less than one integer division of the flat index."""
-    for i in range(cell.shape[0]):
-        c = cell[i]
-        if c < c_start or c >= c_stop:
-            continue
-        row = int(np.floor((points[i, 1] - y0) / res)) + 1
-        col = int(np.floor((points[i, 0] - x0) / res)) + 1
-        xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
-        table[row, col, 0] += 1.0
-        table[row, col, 1] += xi
-        table[row, col, 2] += yi
-        table[row, col, 3] += zi
-        table[row, col, 4] += xi * xi
-        table[row, col, 5] += xi * yi
-        table[row, col, 6] += xi * zi
-        table[row, col, 7] += yi * yi
-        table[row, col, 8] += yi * zi
-        table[row, col, 9] += zi * zi
-        z_min[c] = min(z_min[c], zi)
-        z_max[c] = max(z_max[c], zi)
-
-
-@njit(cache=True, nogil=True)
-def bin_points_kernel(points, use, cell, origin, table, z_min, z_max, x0, y0, res, h, w):
-    """:func:`cell_index_kernel` and :func:`accumulate_kernel` over all points in one pass
-    (one thread): the same cells and the same sums, each point read once."""
+    points into ``table[row + 1, col + 1]`` (``[H + 1, W + 1, 10]``, the summed-area table
+    to be), and their height range into ``z_min`` / ``z_max`` (flat), in the points' order.
+    Not ``indexed``: each point's cell found and written into ``cell`` on the way, as
+    :func:`cell_index_kernel` finds it (one pass, one thread). ``indexed``: the cells given
+    in ``cell``, only those in ``[c_start, c_stop)`` summed (a band of them, summed exactly
+    as one pass over all would sum it); row and column found again from the point (two
+    divisions cost less than one integer division of the flat index)."""
     for i in range(points.shape[0]):
-        col = int(np.floor((points[i, 0] - x0) / res))
-        row = int(np.floor((points[i, 1] - y0) / res))
-        if not use[i] or row < 0 or row >= h or col < 0 or col >= w:
-            cell[i] = -1
-            continue
-        c = row * w + col
-        cell[i] = c
+        if indexed:
+            c = cell[i]
+            if c < c_start or c >= c_stop:
+                continue
+            col = int(np.floor((points[i, 0] - x0) / res))
+            row = int(np.floor((points[i, 1] - y0) / res))
+        else:
+            col = int(np.floor((points[i, 0] - x0) / res))
+            row = int(np.floor((points[i, 1] - y0) / res))
+            if not use[i] or row < 0 or row >= h or col < 0 or col >= w:
+                cell[i] = -1
+                continue
+            c = row * w + col
+            cell[i] = c
         row, col = row + 1, col + 1
         xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
         table[row, col, 0] += 1.0
