@@ -80,9 +80,13 @@ class GridSpec:
 
     def centers(self) -> tuple[np.ndarray, np.ndarray]:
         """Cell-centre coordinates ``(x [H, W], y [H, W])``."""
+        return np.meshgrid(*self.axis_centers(), indexing="xy")
+
+    def axis_centers(self) -> tuple[np.ndarray, np.ndarray]:
+        """The columns' centre x ``[W]`` and the rows' centre y ``[H]``."""
         xs = self.origin[0] + (np.arange(self.shape[1]) + 0.5) * self.resolution
         ys = self.origin[1] + (np.arange(self.shape[0]) + 0.5) * self.resolution
-        return np.meshgrid(xs, ys, indexing="xy")
+        return xs, ys
 
 
 def segment_samples(segments: np.ndarray, spacing: float, start: float = 0.0) -> np.ndarray:
@@ -165,16 +169,6 @@ def range_masks(points: np.ndarray, sensor, max_range: float, min_range: float):
     hi_x, hi_y = max(p[2] for p in parts), max(p[3] for p in parts)
     ext = (lo_x, lo_y, hi_x, hi_y)
     return in_range, use, (ext if np.isfinite(ext[0]) else None)
-
-
-def summed_area(layers: np.ndarray) -> np.ndarray:
-    """Summed-area tables ``[H + 1, W + 1, K]`` of layers ``[H, W, K]``, with a zero first
-    row and column."""
-    h, w, k = np.shape(layers)
-    table = np.zeros((h + 1, w + 1, k))
-    table[1:, 1:] = layers
-    sum_in_place(table)
-    return table
 
 
 def sum_in_place(table: np.ndarray) -> None:
@@ -295,10 +289,10 @@ def grid_statistics(
 def cells_beyond(spec: GridSpec, sensor, max_range: float) -> np.ndarray:
     """Cells ``[H, W]`` whose nearest point lies farther than ``max_range`` (horizontal)
     from the sensor."""
-    cx, cy = spec.centers()
+    xs, ys = spec.axis_centers()
     half = spec.resolution / 2
-    gap_x = np.maximum(np.abs(cx[0] - sensor[0]) - half, 0.0)  # per column
-    gap_y = np.maximum(np.abs(cy[:, 0] - sensor[1]) - half, 0.0)  # per row
+    gap_x = np.maximum(np.abs(xs - sensor[0]) - half, 0.0)  # per column
+    gap_y = np.maximum(np.abs(ys - sensor[1]) - half, 0.0)  # per row
     return out_of_range_kernel(gap_x, gap_y, float(max_range))
 
 
@@ -313,8 +307,8 @@ def cells_within(spec: GridSpec, xy, radius: float) -> np.ndarray:
     r1 = min(int(np.ceil((xy[1] + radius - spec.origin[1]) / spec.resolution)) + 1, h)
     if r0 >= r1 or c0 >= c1:
         return out
-    xs = spec.origin[0] + (np.arange(c0, c1) + 0.5) * spec.resolution
-    ys = spec.origin[1] + (np.arange(r0, r1) + 0.5) * spec.resolution
+    xs, ys = spec.axis_centers()
+    xs, ys = xs[c0:c1], ys[r0:r1]
     out[r0:r1, c0:c1] = np.hypot(xs[None, :] - xy[0], ys[:, None] - xy[1]) <= radius
     return out
 
