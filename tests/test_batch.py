@@ -11,6 +11,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -232,3 +233,62 @@ def test_evaluate_many_frames_on_the_cluster(tmp_path):
     one = json.loads((tmp_path / "one.json").read_text())
     many = json.loads((tmp_path / "dask.json").read_text())
     assert one == many and one["n_frames"] == 6 and one["mean"]["f1"] > 90
+
+
+def test_output_names_stay_inside_out_and_never_repeat():
+    """Known answers: repeated stems take their folder, then their suffix, then a number;
+    no name holds a separator, starts with a dot or is the index's own."""
+    from drivable.batch import output_names
+
+    assert output_names([Path("/tmp/x/good/c.bin"), Path("/tmp/x/good/c.npy")]) == [
+        "c_bin",
+        "c_npy",
+    ]
+    assert output_names([Path("a/scan.bin"), Path("a/scan.pcd"), Path("b/scan.bin")]) == [
+        "a_scan_bin",
+        "a_scan_pcd",
+        "b_scan",
+    ]
+    assert output_names([Path("a/../b/x.bin"), Path("b/y.bin")]) == ["x", "y"]
+    assert output_names([Path("/x.bin"), Path("/a/x.bin")]) == ["x", "a_x"]
+    names = output_names(
+        [Path("a_b/scan.bin"), Path("a/b_scan.bin"), Path("a/b/scan.bin"), Path(".hidden.npy")]
+    )
+    assert len(set(names)) == 4 and names[3] == "_hidden"
+    assert output_names([Path("index.json.npy")]) != ["index.json"]
+
+
+def test_a_batch_of_absolute_paths_with_one_stem_writes_each_inside_out(dataset, tmp_path):
+    """Two clouds named c (c.bin, c.npy) given by absolute paths, a third by a path with
+    '..' and a fourth with the same stem in another folder: four folders inside --out, each
+    made from its own input, and nothing written anywhere else (the old names joined the
+    paths' parts, '/' among them, and put both c's in one folder at the filesystem root)."""
+    src = np.load(sorted(dataset.glob("cloud_*.npy"))[0])
+    good, other = tmp_path / "good", tmp_path / "other"
+    good.mkdir()
+    other.mkdir()
+    np.save(good / "c.npy", src)
+    xyzi = np.column_stack([src[:100], np.zeros(100)]).astype(np.float32)
+    xyzi.tofile(good / "c.bin")  # another cloud (KITTI's x, y, z, intensity): 100 points
+    np.save(other / "c.npy", src[:500])
+    inputs = [good / "c.bin", good / "c.npy", other / ".." / "good" / "c.npy", other / "c.npy"]
+    before = set(tmp_path.iterdir())
+    out = tmp_path / "wk"
+    code, stdout, err = run_cli(
+        "classify", *inputs, "--out", out, "--workers", "1", "--pictures", "none"
+    )
+    assert code == 0, err
+    assert set(tmp_path.iterdir()) - before == {out}
+    index = json.loads((out / "index.json").read_text())
+    assert list(index) == [str(p) for p in [inputs[0], inputs[1], inputs[3]]]  # one input twice
+    folders = [e["output"] for e in index.values()]
+    assert len(set(folders)) == 3 and all("/" not in f for f in folders)
+    sizes = {100, len(src), 500}
+    for path, entry in index.items():
+        summary = json.loads((out / entry["output"] / "summary.json").read_text())
+        assert Path(summary["input"]).resolve() == Path(path).resolve()
+        n = len(np.load(out / entry["output"] / "point_labels.npy"))
+        assert n in sizes
+        sizes.remove(n)
+    code, stdout, _ = run_cli("classify", *inputs, "--out", out, "--workers", "1")
+    assert code == 0 and "0 classified, 3 skipped" in stdout

@@ -14,9 +14,11 @@ folder, status, seconds and counts.
 
 from __future__ import annotations
 
+import collections
 import glob
 import json
 import os
+import re
 import shutil
 import time
 from pathlib import Path
@@ -26,6 +28,7 @@ from .io._atomic import MARKER, atomic_output_dir, json_text, write_json_atomic
 
 INDEX = "index.json"
 BATCH_KIND = "batch"
+RESERVED = {INDEX, MARKER.lower()}  # names of the batch folder's own files
 
 
 def _is_bag(path: Path) -> bool:
@@ -70,29 +73,68 @@ def expand_inputs(items: list[Path]) -> list[Path]:
     return unique
 
 
+def _stem(path: Path) -> str:
+    return path.stem if path.suffix and not path.is_dir() else path.name
+
+
+def _safe_name(text: str) -> str:
+    """One harmless folder name: no separators, no control characters, not hidden (our
+    temporaries start with a dot), never ``.`` or ``..``."""
+    text = re.sub(r"[\x00-\x1f/\\:]", "_", text)
+    text = "_" + text[1:] if text.startswith(".") else text
+    return text or "_"
+
+
 def output_names(inputs: list[Path]) -> list[str]:
-    """One folder name per input: its stem, with its parents' names where stems repeat."""
-    names = [p.stem if p.suffix else p.name for p in inputs]
-    for depth in range(1, 6):
-        counts: dict = {}
-        for n in names:
-            counts[n] = counts.get(n, 0) + 1
-        if all(c == 1 for c in counts.values()):
-            break
-        names = [
-            "_".join([*p.parts[-1 - depth : -1], p.stem if p.suffix else p.name])
-            if counts[n] > 1
-            else n
-            for p, n in zip(inputs, names)
-        ]
-    return names
+    """One folder name per input, all distinct, each one plain name (so ``OUT/NAME`` lies
+    inside ``OUT``): the input's stem; where stems repeat, its path below the inputs' common
+    folder (``a/scan.bin`` -> ``a_scan``); where those repeat too, with the suffix
+    (``scan_bin``); what still repeats gets a number (``scan_bin-2``)."""
+    resolved = [Path(os.path.abspath(p)) for p in inputs]
+    root = Path(os.path.commonpath([p.parent for p in resolved])) if resolved else Path("/")
+    relative = [p.relative_to(root) for p in resolved]
+
+    def with_parents(rel: Path, suffix: bool) -> str:
+        last = rel.name if suffix or rel.suffix == "" else rel.stem
+        if suffix and rel.suffix:
+            last = rel.stem + "_" + rel.suffix.lstrip(".")
+        return "_".join([*rel.parts[:-1], last])
+
+    candidates = [
+        [_stem(p), with_parents(r, False), with_parents(r, True)] for p, r in zip(inputs, relative)
+    ]
+    names = [c[0] for c in candidates]
+    for level in (1, 2):
+        counts = collections.Counter(names)
+        names = [c[level] if counts[n] > 1 else n for c, n in zip(candidates, names)]
+    names = [_safe_name(n) for n in names]
+    taken = collections.Counter(n.lower() for n in names)  # a case-blind disk counts too
+    seen: collections.Counter = collections.Counter()
+    unique = []
+    for n in names:
+        key = n.lower()
+        seen[key] += 1
+        if taken[key] > 1 and seen[key] > 1 or key in RESERVED:
+            k = seen[key] + (1 if key in RESERVED else 0)
+            while f"{n}-{k}".lower() in taken:
+                k += 1
+            n = f"{n}-{k}"
+            taken[n.lower()] += 1
+        unique.append(n)
+    return unique
 
 
-def is_complete(folder: Path) -> bool:
-    """A folder an earlier run finished: our marker, and every file it lists."""
+def is_complete(folder: Path, source: Path | None = None) -> bool:
+    """A folder an earlier run finished: our marker, and every file it lists; where
+    ``source`` is given, made from that input (its ``summary.json`` names it)."""
     try:
         marker = json.loads((folder / MARKER).read_text())
-        return all((folder / f).is_file() for f in marker["files"])
+        if not all((folder / f).is_file() for f in marker["files"]):
+            return False
+        if source is None:
+            return True
+        made_from = json.loads((folder / "summary.json").read_text())["input"]
+        return os.path.abspath(made_from) == os.path.abspath(source)
     except (OSError, ValueError, KeyError, TypeError):
         return False
 
@@ -201,9 +243,12 @@ def run_batch(
     out = Path(out)
     check_batch_folder(out)
     names = output_names(inputs)
+    for name in names:  # by construction; checked because a wrong name loses data
+        if os.path.dirname(name) or name in ("", ".", ".."):
+            raise InputError(out / name, "an output name outside --out (a bug: please report)")
     index, todo = {}, []
     for path, name in zip(inputs, names):
-        if is_complete(out / name):
+        if is_complete(out / name, path):
             index[str(path)] = {"output": name, "status": "skipped (complete)"}
         else:
             todo.append((path, name))
@@ -212,16 +257,17 @@ def run_batch(
         settings["config"] = str(Path(settings["config"]).resolve())
         _config(settings, "lidar")  # a bad config file fails the batch once, before any task
     if todo:
-        from distributed import as_completed
+        # no more workers than tasks: each costs a process (about 100 MB)
+        client, cluster = _client(min(workers or os.cpu_count() or 1, len(todo)), scheduler)
+        from distributed import as_completed  # _client said what to install
 
-        client, cluster = _client(workers, scheduler)  # before anything is written
         out.mkdir(parents=True, exist_ok=True)
         (out / MARKER).write_text(json_text({"format": 1, "kind": BATCH_KIND, "files": []}))
         try:
             futures = {
                 client.submit(
                     classify_one,
-                    str(p),
+                    os.path.abspath(p),  # a worker's own folder may be another
                     str(out / n),
                     method,
                     settings,
