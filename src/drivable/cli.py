@@ -396,8 +396,10 @@ def bag_sweeps(
     """
     from .bag.pipeline import write_bag_sweeps
     from .bag.rig import read_rig
+    from .io._atomic import refuse_inputs_as_outputs
 
     with _user_errors():
+        refuse_inputs_as_outputs([out], [bag, rig])
         sweeps, report = write_bag_sweeps(bag, read_rig(rig), out)
     console.print(
         f"{len(sweeps)} sweeps of {report.beams} beams from {report.scans} scans "
@@ -421,9 +423,10 @@ def bag_calibrate(
     """
     from .bag.calibrate import rig_toml, self_calibrate
     from .bag.rig import read_rig
-    from .io._atomic import check_file_target, write_bytes_atomic
+    from .io._atomic import check_file_target, refuse_inputs_as_outputs, write_bytes_atomic
 
     with _user_errors():
+        refuse_inputs_as_outputs([out], [bag, rig])
         check_file_target(out)
         fitted, rep = self_calibrate(bag, read_rig(rig))
         write_bytes_atomic(out, rig_toml(fitted).encode())
@@ -590,7 +593,7 @@ def scan(
     Example: drivable scan --laser /dev/ttyACM0 --servo /dev/ttyUSB0 --plan nod --out sweep.npz
     """
     from .geometry import roll_tilt_mount
-    from .io._atomic import check_file_target
+    from .io._atomic import check_file_target, refuse_inputs_as_outputs
     from .sweep import write_sweep
 
     with _user_errors():
@@ -603,6 +606,7 @@ def scan(
             raise InputError("--plan", "a directed scan needs the servo controller: --servo PORT")
         if calibration and len(calibration) != 2:
             raise InputError("--calibration", "one calib.json for each joint: roll, then tilt")
+        refuse_inputs_as_outputs([out], calibration or [])
         check_file_target(out)  # before the laser runs: a bad target loses no recording
         mount = roll_tilt_mount(sensor_height=sensor_height)
         acc = _xyz(accel, "--accel", "m/s^2") if accel else None
@@ -686,11 +690,13 @@ def assemble(
     Example: drivable assemble sweep.npz --out cloud.ply
     """
     from .io import WRITERS, write_cloud
+    from .io._atomic import refuse_inputs_as_outputs
     from .sweep import assemble as assemble_sweep
 
     with _user_errors():
         if out.suffix.lower() not in WRITERS:
             raise InputError(out, f"cannot write '{out.suffix}' (writable: {', '.join(WRITERS)})")
+        refuse_inputs_as_outputs([out], [sweep, *(calibration or [])])
         sw = _load_sweep(sweep, calibration)
         cloud = assemble_sweep(sw)
         write_cloud(out, cloud.points)
@@ -771,12 +777,13 @@ def classify(
     kitti --method pca; drivable classify scans/ --out all --workers 2
     """
     from .config import load_config
-    from .io._atomic import atomic_output_dir
+    from .io._atomic import atomic_output_dir, refuse_inputs_as_outputs
     from .outputs import write_result
     from .pipeline import classify as run
     from .pipeline import default_profile
 
     with _user_errors():
+        refuse_inputs_as_outputs([out], [*inputs, config, rig, *(calibration or [])])
         batch = (
             len(inputs) > 1
             or workers is not None
@@ -862,8 +869,10 @@ def _classify_batch(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
     from .batch import expand_inputs, run_batch
+    from .io._atomic import refuse_inputs_as_outputs
 
     files = expand_inputs(inputs)
+    refuse_inputs_as_outputs([out], files)
     settings = {
         "config": config,
         "profile": profile.value if profile else None,
@@ -957,8 +966,11 @@ def calibrate_fit(
     --out tilt.json)
     """
     from .calibration import calibrate, read_calibration_log, write_calibration
+    from .io._atomic import refuse_inputs_as_outputs
 
     with _user_errors():
+        pictures_beside = [out.parent / f"{out.stem}_{kind}.png" for kind in ("fit", "stairs")]
+        refuse_inputs_as_outputs([out, *pictures_beside], [log])
         result = calibrate(read_calibration_log(log), k=k)
         pictures = write_calibration(result, out)
     table = _table(f"{result['axis']} servo calibration from {log.name}")
@@ -1016,9 +1028,10 @@ def calibrate_repeatability(
     Example: drivable calibrate repeatability rep.npz
     """
     from .calibration import read_calibration_log, repeatability
-    from .io._atomic import write_json_atomic
+    from .io._atomic import refuse_inputs_as_outputs, write_json_atomic
 
     with _user_errors():
+        refuse_inputs_as_outputs([out], [log])
         rows = repeatability(read_calibration_log(log), k=k)
         if out is not None:
             write_json_atomic(out, rows)
@@ -1095,7 +1108,7 @@ def run_command(
     Example: drivable run --simulate stepfield --sweeps 3 --out run
     """
     from .geometry import roll_tilt_mount
-    from .io._atomic import check_output_dir
+    from .io._atomic import check_output_dir, refuse_inputs_as_outputs
     from .runtime import simulated_robot
     from .runtime.robot import ros2_robot
     from .sim import SCENES
@@ -1111,6 +1124,12 @@ def run_command(
                 raise InputError(robot_file, "the file gives the source: no --simulate/--ros2-in")
             cfg = read_robot_config(robot_file)
             out = out or (robot_file.parent / cfg.output.dir)
+            base = robot_file.parent
+            refuse_inputs_as_outputs(
+                [out, cfg.foxglove.record and base / cfg.foxglove.record],
+                [robot_file, *(base / c for c in cfg.servo.calibration)]
+                + [cfg.classify.config and base / cfg.classify.config],
+            )
             check_output_dir(out, "run")
             out, robot = robot_from_config(
                 cfg, robot_file.parent, out=out, sweeps=sweeps, progress=progress
@@ -1124,6 +1143,7 @@ def run_command(
         if record is not None:
             from .io._atomic import check_file_target
 
+            refuse_inputs_as_outputs([record], [out])
             check_file_target(record)
         if ros2_in:
             robot = ros2_robot(
@@ -1199,7 +1219,7 @@ def map_command(
     Example: drivable simulate drive --out drive; drivable map drive/sweep_*.npz --poses
     drive/poses.txt --out drive_map
     """
-    from .io._atomic import atomic_output_dir, write_json_atomic
+    from .io._atomic import atomic_output_dir, refuse_inputs_as_outputs, write_json_atomic
     from .maps import fuse_results, read_poses, write_map_folder
     from .pipeline import classify as run
 
@@ -1207,6 +1227,7 @@ def map_command(
     with _user_errors():
         if not inputs:
             raise InputError(sweeps[0], "only .truth.npz files given; give the sweeps")
+        refuse_inputs_as_outputs([out], [*sweeps, poses, *(calibration or [])])
         pose_arr = read_poses(poses)
         if len(pose_arr) != len(inputs):
             raise InputError(poses, f"{len(pose_arr)} poses for {len(inputs)} sweeps")
@@ -1264,10 +1285,11 @@ def evaluate(
     Examples: drivable evaluate out/ arena.truth.npz; drivable evaluate kitti/ 000000.label
     """
     from .evaluate import evaluate_paths
-    from .io._atomic import check_file_target, write_json_atomic
+    from .io._atomic import check_file_target, refuse_inputs_as_outputs, write_json_atomic
 
     with _user_errors():
         if json_out is not None:
+            refuse_inputs_as_outputs([json_out], [pred, truth, cloud])
             check_file_target(json_out)
         res = evaluate_paths(
             pred, truth, protocol.value, cloud, workers=workers, scheduler=scheduler
@@ -1368,11 +1390,12 @@ def bench(
     Examples: drivable bench data/kitti --runs 10 --out bench; drivable bench --scenes
     """
     from . import bench as b
-    from .io._atomic import atomic_output_dir, json_text
+    from .io._atomic import atomic_output_dir, json_text, refuse_inputs_as_outputs
 
     with _user_errors():
         if out is not None and out.exists() and not out.is_dir():
             raise InputError(out, "exists and is not a folder; --out names a folder")
+        refuse_inputs_as_outputs([out], data or [])
         if scenes:
             text, res = b.run_scenes(seeds)
         else:

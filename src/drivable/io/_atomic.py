@@ -49,6 +49,28 @@ def check_file_target(path: Path) -> None:
         raise InputError(path, f"{path.parent} is not a folder")
 
 
+def _within(path: Path, folder: Path) -> bool:
+    return path == folder or folder in path.parents
+
+
+def refuse_inputs_as_outputs(outputs, inputs) -> None:
+    """Refuse an output that would replace or sit inside an input: the same file (symlinks
+    followed), a file inside an input folder (a classify folder, a bag), or an output
+    folder that holds an input. ``None`` entries are skipped."""
+    ins = [(Path(p), Path(os.path.realpath(p))) for p in inputs if p is not None]
+    for given in outputs:
+        if given is None:
+            continue
+        out = Path(os.path.realpath(given))
+        for shown, inp in ins:
+            if out == inp:
+                raise InputError(given, f"is also an input ({shown}); write elsewhere")
+            if _within(out, inp):
+                raise InputError(given, f"lies inside the input {shown}; write elsewhere")
+            if _within(inp, out):
+                raise InputError(given, f"holds the input {shown}; write elsewhere")
+
+
 @contextmanager
 def atomic_file(path: str | os.PathLike, *, make_parent: bool = True):
     """Yield a temporary path beside ``path``; on success it is renamed to ``path``."""
