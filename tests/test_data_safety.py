@@ -4,7 +4,14 @@ matched to their joints by axis."""
 
 from __future__ import annotations
 
+import errno
 import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -78,3 +85,130 @@ def test_an_input_reached_through_a_symlink_is_still_an_input(files, monkeypatch
     _refused_and_untouched(
         files, "calibrate", "log.npz", "--out", "alias.npz", says="is also an input"
     )
+
+
+# ----------------------------------------------------------------------------- drivable run
+
+serial = pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
+
+
+def _sweep_files(out: Path) -> list[str]:
+    return sorted(p.name for p in out.glob("sweep_*.npz"))
+
+
+def test_run_writes_each_sweep_and_the_map_as_it_goes_and_a_stop_keeps_them(tmp_path):
+    """The sweeps and the map are on disk while the robot runs (not only at the stop, when a
+    killed writer thread used to leave nothing); Ctrl-C then leaves every finished sweep,
+    and the last line says what is on disk."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--simulate", "floor", "--laser-turn",
+         "0.005", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while "map: 2 sweeps" not in proc.stderr.readline():
+            assert time.monotonic() < deadline and proc.poll() is None
+        # written while running: two sweeps and a map (the map of 2 follows its line soon)
+        while time.monotonic() < deadline and (
+            len(_sweep_files(out)) < 2 or not (out / "grid.npz").exists()
+        ):
+            time.sleep(0.05)
+        assert _sweep_files(out)[:2] == ["sweep_000.npz", "sweep_001.npz"]
+        proc.send_signal(signal.SIGINT)
+        stdout, _ = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, stdout
+    mapped = int(stdout.split(" sweeps mapped")[0].split()[-1])
+    assert f"{mapped} sweep files, the map of {mapped} sweeps" in stdout
+    assert len(_sweep_files(out)) == mapped >= 2
+    assert np.loadtxt(out / "poses.txt").reshape(-1, 3).shape == (mapped, 3)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["sweeps"] == mapped
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_disk_that_refuses_some_writes_costs_no_sweep(tmp_path, monkeypatch):
+    """A fake filesystem refuses every write while the second and third sweeps come: the
+    run says so in one line, keeps the first sweep's files whole, keeps mapping, and writes
+    everything once the disk takes writes again."""
+    from drivable.io._atomic import GrowingOutputDir
+    from drivable.runtime import simulated_robot
+
+    original = GrowingOutputDir.commit
+    full = {"on": False, "refused": 0}
+
+    def commit(self, write_into):
+        if full["on"]:
+            full["refused"] += 1
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.out))
+        return original(self, write_into)
+
+    monkeypatch.setattr(GrowingOutputDir, "commit", commit)
+    lines = []
+
+    def progress(line):
+        lines.append(line)
+        if line.startswith("map: 1 sweeps"):
+            full["on"] = True
+            first = json.loads((tmp_path / "run" / "summary.json").read_text())
+            assert first["sweeps"] == 1
+        if line.startswith("map: 3 sweeps"):
+            full["on"] = False
+
+    robot = simulated_robot(
+        "floor", tmp_path / "run", sweeps=4, laser_turn=0.005, progress=progress, scans=30
+    )
+    assert robot.run(4, timeout=300) == 4
+    assert full["refused"] >= 2
+    warnings = [ln for ln in lines if ln.startswith("warning:")]
+    assert len(warnings) == 1 and "No space left on device" in warnings[0]  # said once
+    assert robot.saved and robot.outputs.written == 4 and robot.outputs.map_written == 4
+    assert _sweep_files(tmp_path / "run") == [f"sweep_{i:03d}.npz" for i in range(4)]
+
+
+def _mount_tmpfs(path: Path, size: str) -> bool:
+    path.mkdir()
+    try:
+        done = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+            capture_output=True, timeout=30,
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return done.returncode == 0
+
+
+@pytest.fixture()
+def small_disk(tmp_path):
+    """A 2 MB tmpfs (where this user may mount one), nearly full."""
+    disk = tmp_path / "small"
+    if not _mount_tmpfs(disk, "2m"):
+        pytest.skip("cannot mount a tmpfs here (needs root); the fake-filesystem test covers it")
+    try:
+        (disk / "fill").write_bytes(bytes(1_750_000))
+        yield disk
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], capture_output=True, timeout=30)
+
+
+def test_run_on_a_full_disk_exits_2_with_one_line_and_keeps_what_fitted(small_disk):
+    out = small_disk / "run"
+    done = subprocess.run(
+        [sys.executable, "-m", "drivable", "run", "--simulate", "floor", "--sweeps", "3",
+         "--laser-turn", "0.005", "--out", str(out)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("error:") and "No space left on device" in last
+    assert "3 sweeps mapped but" in last
+    from drivable.sweep import read_sweep
+
+    kept = _sweep_files(out)
+    assert kept and all(read_sweep(out / k).shape[0] > 0 for k in kept)  # whole files
+    assert json.loads((out / "summary.json").read_text())["sweeps"] >= 1
+    assert not [p for p in small_disk.iterdir() if p.name.endswith(".tmp")]

@@ -1194,7 +1194,19 @@ def _run_robot(robot, out: Path) -> None:
         done = robot.map.sweeps
     for failure in robot.dispatcher.failures:
         err_console.print(f"[bold red]module failed:[/] {escape(failure)}")
-    console.print(f"{done} sweeps mapped -> {escape(str(out))}")
+    outputs = robot.outputs
+    if not robot.saved:  # the disk said no: the files of the last good write stay
+        lost = len(outputs.pending) + outputs.lost
+        _fail(
+            f"{outputs.error or out}: {done} sweeps mapped but {lost} sweeps and the newest "
+            f"map not written; on disk: {outputs.written} sweeps and the map of "
+            f"{outputs.map_written}"
+        )
+    console.print(
+        f"{done} sweeps mapped -> {escape(str(out))}: {outputs.written} sweep files, the map "
+        f"of {outputs.map_written} sweeps",
+        soft_wrap=True,
+    )
     if robot.dispatcher.failures:
         raise typer.Exit(1)
 

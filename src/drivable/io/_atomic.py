@@ -221,3 +221,57 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+class GrowingOutputDir:
+    """An output folder that is written while it grows (``drivable run``): each commit
+    brings a set of files in whole, and a stop at any moment leaves every earlier commit.
+
+    The first commit makes the folder as :func:`atomic_output_dir` does (an older output
+    of the same kind is replaced only then, when the new one has something to show). A later
+    commit writes its files into a temporary folder beside ``out``, then renames them into
+    place: a full disk fails while writing, before anything is renamed, so the last good
+    files stay whole. The marker, which lists every file committed so far, goes in first,
+    so that the folder is always recognised as ours."""
+
+    def __init__(self, out: str | os.PathLike, kind: str):
+        self.out, self.kind = Path(out), kind
+        self.files: set[str] = set()
+        self.started = False
+
+    def commit(self, write_into) -> list[str]:
+        """``write_into(folder)`` writes the files (names relative to ``out``); all of them
+        land or none. Returns their names."""
+        if not self.started:
+            with atomic_output_dir(self.out, kind=self.kind) as tmp:
+                write_into(tmp)
+                names = _files_in(tmp)
+            self.files = set(names)
+            self.started = True
+            return names
+        stage = Path(
+            tempfile.mkdtemp(prefix=f".{self.out.name}.commit.", suffix=".tmp", dir=self.out.parent)
+        )
+        try:
+            write_into(stage)
+            names = _files_in(stage)
+            files = sorted(self.files | set(names))
+            (stage / MARKER).write_text(
+                json.dumps({"format": MARKER_FORMAT, "kind": self.kind, "files": files}, indent=2)
+                + "\n"
+            )
+            for name in [*names, MARKER]:
+                _apply_umask(stage / name)
+            os.replace(stage / MARKER, self.out / MARKER)
+            for name in names:
+                (self.out / name).parent.mkdir(parents=True, exist_ok=True)
+                os.replace(stage / name, self.out / name)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+        self.files |= set(names)
+        return names
+
+    def remove(self, name: str) -> None:
+        """Take a file of ours out (the marker may list it a while longer: that is allowed)."""
+        (self.out / name).unlink(missing_ok=True)
+        self.files.discard(name)

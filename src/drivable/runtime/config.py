@@ -21,7 +21,8 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     [output]
     dir = "run"
     sweeps = 0                   # 0: until Ctrl-C / SIGTERM
-    save_every = 0               # write the map every N sweeps too (0: at the end only)
+    save_every = 1               # write the map every N sweeps (0: at the stop only)
+    keep_sweeps = 0              # only the newest N sweep files on disk (0: all)
     [ros2]
     publish = false              # rt/drivable/*, rt/map, rt/tf
     subscribe = false            # sweeps from rt/scan + rt/joint_states instead of the devices
@@ -84,7 +85,10 @@ class OutputSection(_Section):
     dir: str = "run"
     sweeps: int = Field(0, ge=0, description="0: until stopped")
     save_every: int = Field(
-        0, ge=0, description="sweeps between saves while running (0: at the end)"
+        1, ge=0, description="sweeps between writes of the map (0: at the stop only)"
+    )
+    keep_sweeps: int = Field(
+        0, ge=0, description="only the newest N sweep files stay on disk (0: all of them)"
     )
 
 
@@ -150,6 +154,7 @@ def robot_from_config(cfg: RobotConfig, base: Path, *, out=None, sweeps=None, pr
             else None
         ),
         save_every=cfg.output.save_every,
+        keep_sweeps=cfg.output.keep_sweeps or None,
     )
     out = Path(out) if out is not None else rel(cfg.output.dir)
     mount = roll_tilt_mount(sensor_height=cfg.robot.sensor_height)

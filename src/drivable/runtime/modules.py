@@ -151,13 +151,33 @@ class MapModule(Module):
     subscriptions = (LabelledCloud,)
 
     def __init__(self, resolution: float = 0.1, reach: float | None = None):
+        import threading
+
         super().__init__("map")
+        self.lock = threading.Lock()
         self.resolution, self.reach = resolution, reach
         self.map: LogOddsMap | None = None
         self.sweeps = 0
         self.poses: list = []
 
     def handle(self, message: LabelledCloud) -> None:
+        with self.lock:
+            grid = self._add(message)
+        self.publish(grid)
+
+    def snapshot(self) -> tuple[LogOddsMap | None, np.ndarray]:
+        """A copy of the map and the poses of the sweeps in it, taken whole (another thread
+        may be adding a sweep)."""
+        with self.lock:
+            if self.map is None:
+                return None, np.zeros((0, 3))
+            m = self.map
+            copy = LogOddsMap(m.spec, l_occupied=m.l_occupied, l_free=m.l_free, clamp=m.clamp)
+            copy.logodds[...] = m.logodds
+            copy.observed[...] = m.observed
+            return copy, np.asarray(self.poses, float).reshape(-1, 3)
+
+    def _add(self, message: LabelledCloud) -> OccupancyGrid:
         result, pose = message.result, np.asarray(message.pose, float)
         if self.map is None:
             reach = self.reach or result.config.grid.max_range + 0.5
@@ -167,9 +187,7 @@ class MapModule(Module):
         self.map.update(result.grid.labels, result.grid.spec, pose)
         self.sweeps += 1
         self.poses.append(pose)
-        self.publish(
-            OccupancyGrid(self.map.labels(), self.map.origin, self.map.resolution, self.sweeps)
-        )
+        return OccupancyGrid(self.map.labels(), self.map.origin, self.map.resolution, self.sweeps)
 
     def _roll_to(self, pose: np.ndarray) -> None:
         m = self.map
@@ -197,10 +215,18 @@ class MapModule(Module):
 
 
 class OutputModule(Module):
-    """Writes ``drivable map``'s files into ``out`` (the map, ``grid.npz``, ``classes.png``),
-    the newest ``keep_sweeps`` sweeps as ``sweep_NNN.npz`` with their ``poses.txt``, on
-    :class:`SaveMap`, every ``save_every`` sweeps, and when stopping.
-    ``progress(line)`` gets a line per sweep."""
+    """Writes ``drivable map``'s files into ``out`` as the robot goes: each sweep as
+    ``sweep_NNN.npz`` (with ``poses.txt``) when it comes, and the map (``map.yaml`` +
+    ``map.pgm``, ``grid.npz``, ``classes.png``, ``summary.json``) every ``save_every``
+    sweeps (0: only at the stop) and on :class:`SaveMap`. Each write is whole or not at all
+    (:class:`~drivable.io._atomic.GrowingOutputDir`), so a stop at any moment leaves every
+    sweep written so far and the last map.
+
+    A write that fails (a full disk, a folder taken away) keeps the last good files, says so
+    in one line, and is tried again with the next sweep; the sweeps not yet written wait in
+    memory (up to ``max_pending``). :meth:`finish` (the main thread, at the stop) writes
+    what is left. ``progress(line)`` gets a line per sweep. ``keep_sweeps``: only the newest
+    that many sweep files stay on disk (None: all)."""
 
     subscriptions = (LabelledCloud, OccupancyGrid, SaveMap, DirectedScanResult)
     queue_size = 64  # every sweep must reach the disk
@@ -210,30 +236,45 @@ class OutputModule(Module):
         out: Path,
         map_module: MapModule,
         progress=None,
-        save_every: int = 0,
-        keep_sweeps: int = 50,
+        save_every: int = 1,
+        keep_sweeps: int | None = None,
+        max_pending: int = 200,
     ):
+        import threading
+
+        from ..io._atomic import GrowingOutputDir
+
         super().__init__("outputs")
         self.out, self.map_module, self.progress = Path(out), map_module, progress
-        self.save_every = save_every  # sweeps between saves while running (0: at the end)
-        # the newest sweeps only: a robot running for hours must not fill its memory
-        self.sweeps: collections.deque = collections.deque(maxlen=keep_sweeps)
-        self.first_kept = 0
+        self.folder = GrowingOutputDir(out, kind="run")
+        self.save_every, self.keep_sweeps, self.max_pending = save_every, keep_sweeps, max_pending
+        self.pending: collections.deque = collections.deque()  # (index, sweep, pose) to write
+        self.on_disk: collections.deque = collections.deque()  # (index, pose) written
+        self.received = 0  # sweeps handed to this module
+        self.lost = 0  # sweeps dropped because the disk refused them too long
+        self.map_written = 0  # sweeps in the map on disk
+        self.error: str | None = None  # the last write's failure, None once one succeeds
+        self.lock = threading.Lock()  # the module's thread and finish() take turns
         self.t0 = time.monotonic()
-        self.last_grid: OccupancyGrid | None = None
 
     def handle(self, message) -> None:
+        with self.lock:
+            self._handle(message)
+
+    def _handle(self, message) -> None:
         if isinstance(message, DirectedScanResult):
-            if len(self.sweeps) == self.sweeps.maxlen:
-                self.first_kept += 1
-            self.sweeps.append((message.sweep, message.pose))
+            self.pending.append((self.received, message.sweep, message.pose))
+            self.received += 1
+            while len(self.pending) > self.max_pending:
+                self.pending.popleft()
+                self.lost += 1
+            self._write(with_map=False)
         elif isinstance(message, LabelledCloud) and self.progress:
             stages = ", ".join(f"{k} {1000 * v:.0f} ms" for k, v in message.timings.items())
             self.progress(f"sweep {message.request_id}: {stages}")
         elif isinstance(message, OccupancyGrid):
-            self.last_grid = message
             if self.save_every and message.sweeps % self.save_every == 0:
-                self.save()
+                self._write(with_map=True)
             known = float(np.mean(message.labels != Label.UNKNOWN)) if message.labels.size else 0.0
             if self.progress:
                 self.progress(
@@ -242,32 +283,78 @@ class OutputModule(Module):
                     f"{time.monotonic() - self.t0:.1f} s"
                 )
         elif isinstance(message, SaveMap):
-            self.publish(MapSaved(str(self.save())))
+            self._write(with_map=True)
+            self.publish(MapSaved(str(self.out)))
 
-    def save(self) -> Path:
-        from ..io._atomic import atomic_output_dir, write_json_atomic
+    def _write(self, with_map: bool) -> bool:
+        """Commit the pending sweeps, and the map where asked (or where a map is due and a
+        sweep is new); True when it landed. A failure is kept in ``error`` and said once."""
+        from ..io._atomic import write_json_atomic
         from ..maps import write_map_folder
         from ..sweep import write_sweep
 
-        world = self.map_module.map
-        if world is None:
-            return self.out
-        poses = np.array(self.map_module.poses)
-        with atomic_output_dir(self.out, kind="run") as tmp:
-            for i, (sweep, _) in enumerate(self.sweeps, start=self.first_kept):
-                write_sweep(tmp / f"sweep_{i:03d}.npz", sweep)
-            np.savetxt(
-                tmp / "poses.txt",
-                np.array([p for _, p in self.sweeps]).reshape(-1, 3),
-                fmt="%.6f",
-                header="x y yaw (m, m, rad)",
-            )
-            counts = write_map_folder(tmp, world, poses, title=f"{len(poses)} sweeps, live")
-            write_json_atomic(
-                tmp / "summary.json",
-                {"kind": "run", "sweeps": len(poses), "cell_labels": counts},
-            )
-        return self.out
+        world, poses = self.map_module.snapshot() if with_map else (None, np.zeros((0, 3)))
+        mapped = len(poses)
+        if world is not None and mapped == self.map_written:
+            world = None  # the map on disk is this one already
+        if not self.pending and world is None:
+            return True
+        pending = list(self.pending)
+        kept = [*self.on_disk, *((i, p) for i, _, p in pending)]
+        if self.keep_sweeps is not None:
+            kept = kept[-self.keep_sweeps :]
 
-    def on_stop(self) -> None:
-        self.save()
+        def write_into(folder: Path) -> None:
+            for i, sweep, _ in pending:
+                write_sweep(folder / f"sweep_{i:03d}.npz", sweep)
+            if pending:
+                np.savetxt(
+                    folder / "poses.txt",
+                    np.array([p for _, p in kept], float).reshape(-1, 3),
+                    fmt="%.6f",
+                    header="x y yaw (m, m, rad), one row per sweep_NNN.npz in order",
+                )
+            if world is not None:
+                counts = write_map_folder(folder, world, poses, title=f"{mapped} sweeps, live")
+                write_json_atomic(
+                    folder / "summary.json",
+                    {"kind": "run", "sweeps": mapped, "cell_labels": counts},
+                    make_parent=False,
+                )
+
+        try:
+            self.folder.commit(write_into)
+        except OSError as exc:
+            reason = exc.strerror or type(exc).__name__
+            error = f"{exc.filename or self.out}: cannot write ({reason})"
+            if error != self.error and self.progress:
+                self.progress(
+                    f"warning: {error}; the last good files stay on disk (map of "
+                    f"{self.map_written} sweeps), trying again with the next sweep"
+                )
+            self.error = error
+            return False
+        self.error = None
+        self.on_disk.extend((i, p) for i, _, p in pending)
+        for _ in pending:
+            self.pending.popleft()
+        while self.keep_sweeps is not None and len(self.on_disk) > self.keep_sweeps:
+            i, _ = self.on_disk.popleft()
+            self.folder.remove(f"sweep_{i:03d}.npz")
+        if world is not None:
+            self.map_written = mapped
+        return True
+
+    def finish(self) -> bool:
+        """At the stop, on the caller's thread: the messages still queued, then the last
+        sweeps and the map. True when everything is on disk."""
+        with self.lock:
+            while (message := self.inbox.get(0)) is not None:
+                if not isinstance(message, SaveMap):
+                    self._handle(message)
+            return self._write(with_map=True) and not self.pending
+
+    @property
+    def written(self) -> int:
+        """Sweep files written so far."""
+        return self.on_disk[-1][0] + 1 if self.on_disk else 0

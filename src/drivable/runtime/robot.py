@@ -22,10 +22,12 @@ class Robot:
     closers: list = field(default_factory=list)
     link: object = None  # the ROS 2 link, where there is one
     view: object = None  # the Foxglove server, where there is one
+    saved: bool = False  # every sweep and the map on disk at the stop
 
     def run(self, sweeps: int | None, timeout: float | None = None) -> int:
-        """Until ``sweeps`` are in the map (None: until Ctrl-C / SIGTERM), then stop: the map
-        and the sweeps are written first. Returns the sweeps mapped."""
+        """Until ``sweeps`` are in the map (None: until Ctrl-C / SIGTERM), then stop: what is
+        not on disk yet is written (``saved`` says whether all of it landed). Returns the
+        sweeps mapped."""
         self.dispatcher.start()
         deadline = None if timeout is None else time.monotonic() + timeout
         try:
@@ -41,6 +43,8 @@ class Robot:
                 time.sleep(0.01)
         finally:
             self.dispatcher.stop(1.0)
+            # the last writes on this thread: a daemon thread would die with the process
+            self.saved = self.outputs.finish()
             if self.link is not None:
                 self.link.flush(1.0)
             for close in self.closers:
@@ -64,7 +68,8 @@ def assemble_robot(
     closers=(),
     link=None,
     config=None,
-    save_every: int = 0,
+    save_every: int = 1,
+    keep_sweeps: int | None = None,
 ) -> Robot:
     """The modules around a source of sweeps (the laser-scanner module, or the ROS 2 input):
     obstacle detection, the map, the outputs, and where asked ROS 2 out and the live view."""
@@ -74,7 +79,7 @@ def assemble_robot(
         ObstacleDetectionModule(plan_deg, method=method, config=config, sweeps=sweeps)
     )
     world = dispatcher.add(MapModule(resolution))
-    outputs = dispatcher.add(OutputModule(out, world, progress, save_every))
+    outputs = dispatcher.add(OutputModule(out, world, progress, save_every, keep_sweeps))
     robot = Robot(dispatcher, detection, world, outputs, list(closers))
     if dds or link is not None:
         from .ros2 import Ros2Link
