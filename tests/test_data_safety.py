@@ -212,3 +212,70 @@ def test_run_on_a_full_disk_exits_2_with_one_line_and_keeps_what_fitted(small_di
     assert kept and all(read_sweep(out / k).shape[0] > 0 for k in kept)  # whole files
     assert json.loads((out / "summary.json").read_text())["sweeps"] >= 1
     assert not [p for p in small_disk.iterdir() if p.name.endswith(".tmp")]
+
+
+# ----------------------------------------------------------------------------- calibrations
+
+
+@pytest.fixture()
+def pwm_sweep_and_calibrations(tmp_path):
+    """A sweep that carries only pwm, and the calib.json of each of its servos (the
+    simulator's own lines, with the axis that ``drivable calibrate`` records)."""
+    from drivable.sim.servo import ROLL_SERVO, TILT_SERVO
+    from drivable.sweep import Sweep
+
+    sweep, _ = simulate_sweep(build_scene("floor"), plan="nod", seed=2)
+    pwm_only = Sweep(
+        sweep.ranges, sweep.angle_min, sweep.angle_increment, sweep.mount, None, sweep.pwm
+    )
+    write_sweep(tmp_path / "pwm.npz", pwm_only)
+    cals = {}
+    for axis, servo in (("roll", ROLL_SERVO), ("tilt", TILT_SERVO), ("pan", TILT_SERVO)):
+        cals[axis] = tmp_path / f"{axis}.json"
+        cals[axis].write_text(
+            json.dumps(
+                {
+                    "axis": axis,
+                    "ticks_per_degree": servo.ticks_per_degree,
+                    "offset_ticks": servo.offset_ticks,
+                }
+            )
+        )
+    return tmp_path, cals
+
+
+@pytest.mark.parametrize(
+    "order, says",
+    [
+        (
+            ("tilt", "roll"),
+            "given for joint 0 ('roll'): give them in the mount's order: roll, tilt",
+        ),
+        (("tilt", "tilt"), "two calibrations of the 'tilt' joint"),
+        (("roll", "pan"), "calibration of a 'pan' servo, but the mount's joints are roll, tilt"),
+    ],
+)
+def test_calibrations_are_matched_to_joints_by_axis(pwm_sweep_and_calibrations, order, says):
+    """Swapped, the two calibrations gave 5 drivable readings instead of 24,413 with no
+    word; now each is checked against the joint it is given for."""
+    folder, cals = pwm_sweep_and_calibrations
+    args = [a for axis in order for a in ("--calibration", cals[axis])]
+    for command in (["classify", folder / "pwm.npz", "--out", folder / "o"], ["assemble",
+                    folder / "pwm.npz", "--out", folder / "c.npy"]):  # fmt: skip
+        _refused_and_untouched(folder, *command, *args, says=says)
+    code, _, err = run_cli(
+        "classify", folder / "pwm.npz", "--out", folder / "o", "--pictures", "none",
+        "--calibration", cals["roll"], "--calibration", cals["tilt"],
+    )  # fmt: skip
+    assert code == 0, err
+
+
+def test_the_servo_controller_takes_calibrations_by_axis_too(pwm_sweep_and_calibrations):
+    from drivable.devices.servo import SimulatedServos, roll_tilt_joints
+    from drivable.errors import InputError
+
+    _, cals = pwm_sweep_and_calibrations
+    with pytest.raises(InputError, match="give them in the mount's order: roll, tilt"):
+        roll_tilt_joints(SimulatedServos(seed=1), [cals["tilt"], cals["roll"]])
+    joints = roll_tilt_joints(SimulatedServos(seed=1), [cals["roll"], cals["tilt"]])
+    assert [j.channel for j in joints] == [0, 1]

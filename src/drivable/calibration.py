@@ -471,6 +471,34 @@ def read_calibration(path: str | os.PathLike) -> dict:
     return data
 
 
+def check_calibration_axes(calibrations: list[dict], paths: list, joint_names) -> None:
+    """Each calibration is of the joint it is given for: its ``axis`` (``calibrate`` records
+    it) names that joint. A swapped pair, a duplicate, or an axis the mount has not is
+    refused, with the order the mount wants; one without an ``axis`` (written by hand) is
+    taken for the joint it is given for."""
+    names = [str(n) for n in joint_names]
+    want = ", ".join(names)
+    axes = [c.get("axis") for c in calibrations]
+    for path, axis in zip(paths, axes):
+        if axis is None:  # written by hand: taken for the joint it is given for
+            continue
+        if not isinstance(axis, str) or axis not in names:
+            raise InputError(
+                path, f"calibration of a '{axis}' servo, but the mount's joints are {want}"
+            )
+    for k, (path, axis) in enumerate(zip(paths, axes)):
+        if axis is None:
+            continue
+        if axes.count(axis) > 1:
+            raise InputError(path, f"two calibrations of the '{axis}' joint (one each: {want})")
+        if axis != names[k]:
+            raise InputError(
+                path,
+                f"calibration of the '{axis}' joint given for joint {k} ('{names[k]}'): give "
+                f"them in the mount's order: {want}",
+            )
+
+
 def pwm_to_radians(pwm: np.ndarray, calibration: dict, direction=None) -> np.ndarray:
     """Joint angle of each command by the calibration, ``alpha = (p - b) / m`` (eq. 3.5).
 
@@ -498,6 +526,7 @@ def apply_calibrations(sweep: Sweep, paths: list) -> tuple[Sweep, list]:
             f"sweep has {sweep.pwm.shape[1]} joints but {len(paths)} calibration files were given",
         )
     cals = [read_calibration(p) for p in paths]
+    check_calibration_axes(cals, paths, [j.name for j in sweep.mount.joints])
     joints = np.column_stack(
         [
             pwm_to_radians(sweep.pwm[:, j], c, direction_of_motion(sweep.pwm[:, j]))

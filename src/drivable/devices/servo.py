@@ -332,14 +332,17 @@ class ServoJoint:
 def roll_tilt_joints(controller: ServoController, calibrations=None) -> list[ServoJoint]:
     """The roll and tilt joints on channels 0 and 1: each through its ``calib.json`` (paths,
     roll then tilt) where given, else the thesis' servo (17.3913 ticks/deg)."""
-    from ..calibration import read_calibration
+    from ..calibration import check_calibration_axes, read_calibration
 
     models = (ROLL_SERVO, TILT_SERVO)
     if not calibrations:
         return [ServoJoint(controller, k, m) for k, m in enumerate(models)]
+    if len(calibrations) != len(models):
+        raise InputError(calibrations[0], "one calib.json for each joint: roll, then tilt")
+    cals = [read_calibration(c) for c in calibrations]
+    check_calibration_axes(cals, calibrations, ("roll", "tilt"))
     return [
-        ServoJoint.calibrated(controller, k, read_calibration(c), m)
-        for k, (c, m) in enumerate(zip(calibrations, models))
+        ServoJoint.calibrated(controller, k, c, m) for k, (c, m) in enumerate(zip(cals, models))
     ]
 
 
