@@ -176,6 +176,14 @@ def test_bad_bags_and_rigs(simbag, tmp_path):
     rig.write_text((simbag / "rig.toml").read_text().replace("latency = 0.15", "latency = 1e9"))
     refused("bag", "sweeps", simbag, "--rig", rig, "--out", tmp_path / "s", says="timing.latency")
     refused("classify", simbag, "--out", tmp_path / "o", says="needs --rig")
+    # rigs checked as sweeps are: ordered ranges, each joint once (bag sweeps wrote sweeps
+    # that classify refused)
+    good = (simbag / "rig.toml").read_text()
+    rig.write_text(good + "\n[sweeps]\nrange_min = 5.0\nrange_max = 4.0\n")
+    refused("bag", "sweeps", simbag, "--rig", rig, "--out", tmp_path / "s", says="range_min 5")
+    joint = good[good.index("[[joints]]") :].split("\n[", 1)[0]
+    rig.write_text(good + "\n" + joint + "\n")
+    refused("bag", "sweeps", simbag, "--rig", rig, "--out", tmp_path / "s", says="two joints")
     assert not (tmp_path / "o").exists() and not (tmp_path / "s").exists()
 
 

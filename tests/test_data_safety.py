@@ -279,3 +279,21 @@ def test_the_servo_controller_takes_calibrations_by_axis_too(pwm_sweep_and_calib
         roll_tilt_joints(SimulatedServos(seed=1), [cals["tilt"], cals["roll"]])
     joints = roll_tilt_joints(SimulatedServos(seed=1), [cals["roll"], cals["tilt"]])
     assert [j.channel for j in joints] == [0, 1]
+
+
+def test_an_out_symlink_stays_a_symlink(files):
+    """--out naming a link to an empty folder: the result lands in the folder it names, and
+    the link is left as it was (it used to be replaced by a real folder)."""
+    target = files / "elsewhere"
+    target.mkdir()
+    link = files / "link"
+    link.symlink_to(target)
+    code, _, err = run_cli("classify", files / "cloud.pcd", "--out", link, "--pictures", "none")
+    assert code == 0, err
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert (target / "point_labels.npy").is_file()
+    file_link = files / "tilt.json"
+    file_link.symlink_to(files / "calibrations-tilt.json")  # not there yet
+    code, _, err = run_cli("calibrate", files / "log.npz", "--out", file_link)
+    assert code == 0, err
+    assert file_link.is_symlink() and json.loads(file_link.read_text())["axis"] == "tilt"

@@ -329,8 +329,9 @@ def validation_message(exc: ValidationError) -> str:
     """One line from pydantic's error: where, what, and the allowed range."""
     first = exc.errors()[0]
     where = ".".join(str(p) for p in first["loc"])
-    msg = first["msg"]
-    if first.get("input") is not None and first["type"] not in ("extra_forbidden", "missing"):
+    msg = first["msg"].removeprefix("Value error, ")
+    shown = first.get("input") is not None and not isinstance(first["input"], dict)
+    if shown and first["type"] not in ("extra_forbidden", "missing"):
         msg += f", got {first['input']!r}"[:80]
     return f"invalid setting {where}: {msg}" if where else f"invalid settings: {msg}"
 

@@ -23,7 +23,7 @@ import math
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..config import read_toml_model
 from ..geometry import Joint, Mount
@@ -71,6 +71,15 @@ class RigSweeps(_Model):
     )
     range_min: float | None = Field(None, ge=0, description="readings nearer are invalid")
 
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.range_min is not None and self.range_max is not None:
+            if self.range_min >= self.range_max:
+                raise ValueError(
+                    f"range_min {self.range_min:g} must be below range_max {self.range_max:g}"
+                )
+        return self
+
 
 class Rig(_Model):
     """How a bag's topics become sweeps."""
@@ -92,6 +101,23 @@ class Rig(_Model):
         "it (the IMU's axes are those of the laser at rest)",
     )
     name: str = "rig"
+
+    @model_validator(mode="after")
+    def _distinct_joints(self):
+        names = [j.name for j in self.joints]
+        sources = [(j.topic, j.field) for j in self.joints]
+        for k, j in enumerate(self.joints):
+            if names.count(j.name) > 1:
+                raise ValueError(f"two joints named {j.name!r} (each joint once)")
+            first = sources.index((j.topic, j.field))
+            if first < k:
+                raise ValueError(
+                    f"joints {names[first]!r} and {j.name!r} read the same topic {j.topic!r} "
+                    f"field {j.field!r}"
+                )
+            if j.scale == 0:
+                raise ValueError(f"joint {j.name!r}: scale 0 gives no angle")
+        return self
 
     def mount(self) -> Mount:
         return Mount(

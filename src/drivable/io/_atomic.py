@@ -39,6 +39,12 @@ def _apply_umask(path: Path, directory: bool = False) -> None:
     os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
 
 
+def _through_link(path: Path) -> Path:
+    """Where a symlink points: an output named by a link replaces what the link names,
+    and the link stays."""
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
+
+
 def check_file_target(path: Path) -> None:
     """Refuse a target that cannot be a file: an existing folder, or a missing parent."""
     if path.is_dir():
@@ -74,7 +80,7 @@ def refuse_inputs_as_outputs(outputs, inputs) -> None:
 @contextmanager
 def atomic_file(path: str | os.PathLike, *, make_parent: bool = True):
     """Yield a temporary path beside ``path``; on success it is renamed to ``path``."""
-    path = Path(path)
+    path = _through_link(Path(path))
     if path.is_dir():
         raise InputError(path, "is a folder; give a file name")
     if make_parent:
@@ -197,7 +203,7 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
 
     An existing ``out_dir`` is replaced only when it is empty or holds only files a
     previous run of ours wrote (see :func:`check_output_dir`)."""
-    out = Path(out_dir)
+    out = _through_link(Path(out_dir))
     check_output_dir(out, kind)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
@@ -235,7 +241,7 @@ class GrowingOutputDir:
     so that the folder is always recognised as ours."""
 
     def __init__(self, out: str | os.PathLike, kind: str):
-        self.out, self.kind = Path(out), kind
+        self.out, self.kind = _through_link(Path(out)), kind
         self.files: set[str] = set()
         self.started = False
 
