@@ -297,3 +297,28 @@ def test_an_out_symlink_stays_a_symlink(files):
     code, _, err = run_cli("calibrate", files / "log.npz", "--out", file_link)
     assert code == 0, err
     assert file_link.is_symlink() and json.loads(file_link.read_text())["axis"] == "tilt"
+
+
+@pytest.mark.parametrize(
+    "module, args, extra",
+    [
+        ("distributed", ["classify", "cloud.pcd", "cloud2.pcd", "--out", "o"], "drivable[batch]"),
+        ("serial", ["run", "--simulate", "floor", "--out", "o"], "drivable[devices]"),
+        ("rosbags", ["bag", "info", "x.bag"], "drivable[bag]"),
+    ],
+)
+def test_a_missing_extra_is_named_not_a_traceback(files, module, args, extra):
+    """The first install has no extras: a batch used to raise ModuleNotFoundError."""
+    (files / "cloud2.pcd").write_bytes((files / "cloud.pcd").read_bytes())
+    (files / "x.bag").write_bytes(b"")
+    code = (
+        f"import sys; sys.modules[{module!r}] = None\n"
+        "from drivable.cli import main\n"
+        f"main({args!r})\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=files, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 2, done.stderr
+    assert extra in one_error_line(done.stderr)
+    assert not (files / "o").exists()

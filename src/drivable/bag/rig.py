@@ -73,11 +73,9 @@ class RigSweeps(_Model):
 
     @model_validator(mode="after")
     def _ordered(self):
-        if self.range_min is not None and self.range_max is not None:
-            if self.range_min >= self.range_max:
-                raise ValueError(
-                    f"range_min {self.range_min:g} must be below range_max {self.range_max:g}"
-                )
+        lo, hi = self.range_min, self.range_max
+        if lo is not None and hi is not None and lo >= hi:
+            raise ValueError(f"range_min {lo:g} must be below range_max {hi:g}")
         return self
 
 
