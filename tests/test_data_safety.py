@@ -322,3 +322,61 @@ def test_a_missing_extra_is_named_not_a_traceback(files, module, args, extra):
     assert done.returncode == 2, done.stderr
     assert extra in one_error_line(done.stderr)
     assert not (files / "o").exists()
+
+
+# ----------------------------------------------------------------------------- memory
+
+_PEAK = """
+import json, resource, sys
+import numpy as np
+from drivable.config import make_config
+from drivable.grid import grid_memory
+from drivable.pipeline import classify
+
+rng = np.random.default_rng(0)
+pts = np.column_stack([rng.uniform(-14, 14, (100_000, 2)), rng.normal(-1.7, 0.02, 100_000)])
+cfg = make_config("lidar")
+warm = cfg.model_copy(update={"grid": cfg.grid.model_copy(update={"cell_size": 0.5})})
+classify(pts[:1000], config=warm)  # the kernels compiled, the imports done
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+grid = cfg.grid.model_copy(update={"cell_size": 0.02, "max_range": 20.0, "max_cells": 10**8})
+result = classify(pts, config=cfg.model_copy(update={"grid": grid}))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+print(json.dumps({"measured": peak - base, "estimated": grid_memory(result.grid.spec.shape,
+      len(pts)), "cells": int(np.prod(result.grid.spec.shape))}))
+"""
+
+
+def test_the_grid_memory_estimate_is_within_2x_of_the_measured_peak():
+    """A grid of about 2M cells (0.02 m over 28 m): its peak RSS above the warmed-up
+    process, against the estimate the refusal uses."""
+    done = subprocess.run(
+        [sys.executable, "-c", _PEAK], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    assert got["cells"] > 1_900_000
+    assert 0.5 <= got["estimated"] / got["measured"] <= 2.0, got
+
+
+def test_settings_that_would_exhaust_memory_are_refused_before_allocating(files):
+    """cell_size 0.01 with max_cells 1e8 (both allowed) reached 23.6 GB on a KITTI scan
+    before the OOM killer; now the estimate is checked against the budget first."""
+    rng = np.random.default_rng(1)
+    pts = np.column_stack([rng.uniform(-40, 40, (5000, 2)), rng.normal(-1.7, 0.02, 5000)])
+    np.save(files / "wide.npy", pts)
+    (files / "fine.toml").write_text(
+        "[grid]\ncell_size = 0.01\nmax_cells = 100000000\nmax_range = 50.0\n"
+    )
+    _refused_and_untouched(
+        files, "--max-memory", "2G", "classify", files / "wide.npy", "--config",
+        files / "fine.toml", "--out", files / "o", says="more than the 2.00 GiB allowed",
+    )  # fmt: skip
+    _refused_and_untouched(
+        files, "--max-memory", "lots", "classify", files / "wide.npy", "--out", files / "o",
+        says="'lots' is not a size",
+    )  # fmt: skip
+    _refused_and_untouched(
+        files, "--max-memory", "300M", "classify", files / "wide.npy", files / "cloud.pcd",
+        "--workers", "16", "--out", files / "o", says="a local cluster of 2 workers",
+    )  # fmt: skip

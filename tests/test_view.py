@@ -117,3 +117,96 @@ def test_bundle_matches_its_recorded_inputs():
     }
     for rel, digest in recorded.items():
         assert hashlib.sha256((root / rel).read_bytes()).hexdigest() == digest, rel
+
+
+HOSTILE = '<img src=x onerror="document.body.dataset.pwned=1">'
+
+
+@pytest.fixture(scope="module")
+def hostile_dir(tmp_path_factory):
+    """A classify folder of a cloud whose file name is HTML with a script in it."""
+    d = tmp_path_factory.mktemp("hostile")
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(-5, 5, (3000, 2)), rng.normal(-1.7, 0.01, 3000)])
+    np.save(d / f"{HOSTILE}.npy", pts)
+    res = CliRunner().invoke(
+        app, ["classify", str(d / f"{HOSTILE}.npy"), "--out", str(d / "out"), "--pictures", "none"]
+    )
+    assert res.exit_code == 0, res.output
+    return d / "out"
+
+
+@pytest.mark.skipif(
+    CHROMIUM is None and not os.environ.get("CI"),
+    reason="Chromium is not installed (apt-get install chromium); CI installs it",
+)
+def test_a_hostile_file_name_is_shown_as_text_and_runs_nothing(hostile_dir, tmp_path):
+    """The summary's strings went into the page through innerHTML: the name became an
+    <img> whose onerror ran. Now they are text: the name shows, nothing runs."""
+    assert CHROMIUM is not None, "CI must have Chromium (see .ci/run)"
+    server, url = serve_in_thread(hostile_dir)
+    try:
+        flags = FLAGS + [f"--user-data-dir={tmp_path / 'profile'}"]
+        dom = subprocess.run(
+            [CHROMIUM, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180
+        ).stdout
+    finally:
+        server.shutdown()
+    assert re.findall(r'id="status">([^<]*)<', dom) == ["drawn"]
+    assert "pwned" not in dom.split("<table", 1)[0]  # the body carries no data-pwned
+    table = dom.split('id="summary"', 1)[1].split("</table>", 1)[0]
+    assert "<img" not in table
+    assert "&lt;img src=x onerror=" in table  # shown, as text
+
+
+def test_the_server_answers_only_its_own_names(demo_dir):
+    """Against DNS rebinding: a request naming another host is refused."""
+    import http.client
+
+    server, url = serve_in_thread(demo_dir)
+    try:
+        port = server.server_address[1]
+        for host, status in (
+            (f"127.0.0.1:{port}", 200),
+            (f"localhost:{port}", 200),
+            (f"evil.example:{port}", 421),
+            ("127.0.0.1", 421),
+        ):
+            conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+            conn.request("GET", "/data/summary.json", headers={"Host": host})
+            assert conn.getresponse().status == status, host
+            conn.close()
+    finally:
+        server.shutdown()
+
+
+def _spoil_grid(folder: Path, dest: Path, **arrays) -> Path:
+    shutil.copytree(folder, dest)
+    with np.load(dest / "grid.npz") as z:
+        data = {k: z[k] for k in z.files}
+    for key, value in arrays.items():
+        if value is None:
+            data.pop(key)
+        else:
+            data[key] = value
+    np.savez_compressed(dest / "grid.npz", **data)
+    return dest
+
+
+@pytest.mark.parametrize(
+    "spoil, says",
+    [
+        (dict(labels=None), "has no 'labels' array"),
+        (dict(resolution=np.array("ten")), "'resolution' must be a number"),
+        (dict(resolution=np.float64(-1.0)), "'resolution' must be a positive number"),
+        (dict(labels=np.zeros((10000, 10000), np.uint8)), "10000 x 10000 cells is too large"),
+    ],
+    ids=["no labels", "text resolution", "negative resolution", "10000 x 10000"],
+)
+def test_view_checks_the_folder_before_loading_it(demo_dir, tmp_path, spoil, says):
+    """Each was a KeyError or ValueError traceback, or (the 121 KB grid of 10000 x 10000
+    labels) 1.8 GB taken before serving; now one line and exit 2."""
+    bad = _spoil_grid(demo_dir, tmp_path / "bad", **spoil)
+    res = CliRunner().invoke(app, ["view", str(bad), "--port", "0"])
+    assert res.exit_code == 2, res.output
+    assert says in res.output and len(res.output.strip().splitlines()) == 1

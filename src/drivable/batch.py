@@ -28,6 +28,9 @@ from .io._atomic import MARKER, atomic_output_dir, json_text, write_json_atomic
 
 INDEX = "index.json"
 BATCH_KIND = "batch"
+# a worker process with drivable's kernels loaded and one scan at work: 235 MiB measured
+# (numba, scipy and a 4M-cell grid's base), rounded up
+WORKER_BYTES = 256 * 2**20
 RESERVED = {INDEX, MARKER.lower()}  # names of the batch folder's own files
 
 
@@ -204,6 +207,11 @@ def _client(workers: int | None, scheduler: str | None):
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError(scheduler, f"cannot reach the Dask scheduler ({exc})") from None
     n = workers or os.cpu_count() or 1
+    from ._memory import check_memory
+
+    check_memory(
+        n * WORKER_BYTES, "--workers", f"a local cluster of {n} workers", "fewer --workers"
+    )
     cluster = LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
     )

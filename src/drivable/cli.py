@@ -87,13 +87,21 @@ def _everywhere(
         help="Threads for the compiled kernels (default: all cores, or DRIVABLE_THREADS); "
         "the results are the same with any number.",
     ),
+    max_memory: str = typer.Option(
+        None,
+        help="Refuse work whose estimated peak exceeds this (4G, 512M; default: the memory "
+        "available less a margin, or DRIVABLE_MAX_MEMORY).",
+    ),
 ):
+    from ._memory import budget, set_max_memory
     from ._threads import set_threads
     from ._threads import threads as threads_now
 
     set_threads(threads)
     with _user_errors():
         threads_now()  # a bad DRIVABLE_THREADS: one line, before any work
+        set_max_memory(max_memory)
+        budget()  # a bad DRIVABLE_MAX_MEMORY likewise
 
 
 app.add_typer(simulate_app, name="simulate")

@@ -39,7 +39,7 @@ class GridConfig(_Model):
         4_000_000,
         ge=1,
         le=100_000_000,
-        description="larger grids are refused before anything is allocated (about 520 B per cell)",
+        description="larger grids are refused before anything is allocated (about 300 B per cell)",
     )
 
 

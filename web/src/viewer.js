@@ -27,12 +27,13 @@ function pointsOfLabel(xyz, labels, label) {
   return obj;
 }
 
-function gridMesh(grid) {
+function gridMesh(grid, cells) {
   const [h, w] = grid.shape;
   const data = new Uint8Array(h * w * 4);
   for (let i = 0; i < h * w; i++) {
-    const [r, g, b] = COLOURS[grid.labels[i]];
-    data.set([r, g, b, grid.labels[i] === 0 ? 40 : 150], 4 * i);
+    const label = cells[i] < COLOURS.length ? cells[i] : 0;  // anything else: unknown
+    const [r, g, b] = COLOURS[label];
+    data.set([r, g, b, label === 0 ? 40 : 150], 4 * i);
   }
   const tex = new THREE.DataTexture(data, w, h, THREE.RGBAFormat);
   tex.magFilter = THREE.NearestFilter;
@@ -46,10 +47,11 @@ function gridMesh(grid) {
 
 async function main() {
   const status = document.getElementById("status");
-  const [summary, grid, xyzBuf, labBuf] = await Promise.all([
+  const [summary, grid, xyzBuf, labBuf, cellBuf] = await Promise.all([
     load("summary.json", "json"), load("grid.json", "json"),
-    load("points.bin"), load("labels.bin")]);
+    load("points.bin"), load("labels.bin"), load("grid_labels.bin")]);
   const xyz = new Float32Array(xyzBuf), labels = new Uint8Array(labBuf);
+  const cells = new Uint8Array(cellBuf);  // one label per grid cell, row by row
 
   const view = document.getElementById("view");
   const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
@@ -68,7 +70,7 @@ async function main() {
 
   const layers = [0, 1, 2, 3].map((l) => pointsOfLabel(xyz, labels, l));
   layers.forEach((p) => scene.add(p));
-  const mesh = gridMesh(grid);
+  const mesh = gridMesh(grid, cells);
   scene.add(mesh);
   scene.add(new THREE.AxesHelper(0.5));
 
@@ -99,8 +101,13 @@ async function main() {
   const rows = [["input", summary.input], ["method", summary.method], ["profile", summary.profile],
     ["readings", summary.readings]];
   for (const [k, v] of Object.entries(summary.reading_labels || {})) rows.push([k, v]);
-  document.getElementById("summary").innerHTML =
-    rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join("");
+  // text only: the input's file name is the user's, and a name may look like HTML
+  const table = document.getElementById("summary");
+  for (const [k, v] of rows) {
+    const tr = table.insertRow();
+    tr.insertCell().textContent = String(k);
+    tr.insertCell().textContent = String(v);
+  }
   controls.addEventListener("change", render);
   window.addEventListener("resize", () => {
     camera.aspect = view.clientWidth / view.clientHeight;

@@ -34,8 +34,12 @@ from ._binning import (
 # moment layers: count, first moments, second moments (upper triangle of x x^T)
 N, SX, SY, SZ, SXX, SXY, SXZ, SYY, SYZ, SZZ = range(10)
 N_MOMENTS = 10
-# bytes the classification holds per cell (moments, tables, planes, layers): the grid bound
-BYTES_PER_CELL = 520
+# bytes the classification holds per cell at its peak (moments, tables, planes, layers):
+# measured 258-266 B for fused on 4M and 16M cells (variance 182, pca 251), rounded up
+BYTES_PER_CELL = 300
+# and per point (the cloud, its cell indices, masks and labels): about 56 B a point measured
+# on a 10M-point cloud with every picture, rounded up
+BYTES_PER_POINT = 64
 DEFAULT_MAX_CELLS = 4_000_000
 
 
@@ -106,23 +110,36 @@ def segment_samples(segments: np.ndarray, spacing: float, start: float = 0.0) ->
     return segments[k, 0] + (segments[k, 1] - segments[k, 0]) * t[:, None]
 
 
-def check_grid_size(shape, source: object = "grid", max_cells: int | None = None) -> None:
+def grid_memory(shape, n_points: int = 0) -> float:
+    """Bytes a classification on a grid of ``shape`` and ``n_points`` points takes at its
+    peak, as measured (see :data:`BYTES_PER_CELL`)."""
+    return float(shape[0]) * float(shape[1]) * BYTES_PER_CELL + n_points * BYTES_PER_POINT
+
+
+def check_grid_size(
+    shape, source: object = "grid", max_cells: int | None = None, n_points: int = 0
+) -> None:
     """Refuse a grid too large to hold, before anything is allocated for it.
 
     Raises
     ------
     InputError
         "grid of H x W cells, X GB: raise cell_size or crop" when it has more than
-        ``max_cells`` cells.
+        ``max_cells`` cells, or needs more memory than the budget
+        (:func:`~drivable._memory.budget`).
     """
+    from .._memory import check_memory
+
     h, w = int(shape[0]), int(shape[1])
     limit = DEFAULT_MAX_CELLS if max_cells is None else max_cells
+    need = grid_memory((h, w), n_points)
     if h * w > limit:
-        gb = h * w * BYTES_PER_CELL / 1e9
         raise InputError(
             source,
-            f"grid of {h} x {w} cells, {gb:.1f} GB (limit {limit} cells): raise cell_size or crop",
+            f"grid of {h} x {w} cells, {need / 1e9:.1f} GB (limit {limit} cells): raise "
+            "cell_size or crop",
         )
+    check_memory(need, source, f"a grid of {h} x {w} cells", "raise cell_size or crop")
 
 
 def grid_around(sensor_xy, max_range: float, resolution: float, extent=None) -> GridSpec:
@@ -280,7 +297,7 @@ def grid_statistics(
     cell statistics. ``config`` is a :class:`~drivable.config.GridConfig`."""
     in_range, use, extent = range_masks(points, sensor, config.max_range, config.min_range)
     spec = grid_around(sensor[:2], config.max_range, config.cell_size, extent)
-    check_grid_size(spec.shape, source, config.max_cells)
+    check_grid_size(spec.shape, source, config.max_cells, len(points))
     stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
     # out of range only where the whole cell is: points in range always get a verdict
     return GridState(spec, stats, in_range, cells_beyond(spec, sensor, config.max_range))
