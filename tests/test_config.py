@@ -45,9 +45,11 @@ def test_pca_limits_follow_the_robot():
     top = truth.surface == truth.surface_names.index("ramp")
     steep_ok = make_config("tilting-laser", {"robot": {"max_slope_deg": 35.0}})
     for method, share in (("pca", 0.9), ("fused", 0.75)):
-        blocked = classify(sweep, method).point_labels.reshape(truth.labels.shape)[top]
+        blocked = classify(sweep, method=method).point_labels.reshape(truth.labels.shape)[top]
         assert np.mean(blocked == Label.DRIVABLE) < 0.2, method
-        opened = classify(sweep, method, config=steep_ok).point_labels.reshape(truth.labels.shape)
+        opened = classify(sweep, method=method, config=steep_ok).point_labels.reshape(
+            truth.labels.shape
+        )
         assert np.mean(opened[top] == Label.DRIVABLE) > share, method
 
 

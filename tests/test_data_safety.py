@@ -327,21 +327,28 @@ def test_a_missing_extra_is_named_not_a_traceback(files, module, args, extra):
 # ----------------------------------------------------------------------------- memory
 
 _PEAK = """
-import json, resource, sys
+import json
 import numpy as np
 from drivable.config import make_config
 from drivable.grid import grid_memory
 from drivable.pipeline import classify
+
+def status(key):  # kB in /proc/self/status
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
 
 rng = np.random.default_rng(0)
 pts = np.column_stack([rng.uniform(-14, 14, (100_000, 2)), rng.normal(-1.7, 0.02, 100_000)])
 cfg = make_config("lidar")
 warm = cfg.model_copy(update={"grid": cfg.grid.model_copy(update={"cell_size": 0.5})})
 classify(pts[:1000], config=warm)  # the kernels compiled, the imports done
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+with open("/proc/self/clear_refs", "w") as fh:  # the peak so far (compiling) forgotten
+    fh.write("5")
+base = status("VmRSS")
 grid = cfg.grid.model_copy(update={"cell_size": 0.02, "max_range": 20.0, "max_cells": 10**8})
 result = classify(pts, config=cfg.model_copy(update={"grid": grid}))
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+peak = status("VmHWM")
 print(json.dumps({"measured": peak - base, "estimated": grid_memory(result.grid.spec.shape,
       len(pts)), "cells": int(np.prod(result.grid.spec.shape))}))
 """
@@ -349,7 +356,10 @@ print(json.dumps({"measured": peak - base, "estimated": grid_memory(result.grid.
 
 def test_the_grid_memory_estimate_is_within_2x_of_the_measured_peak():
     """A grid of about 2M cells (0.02 m over 28 m): its peak RSS above the warmed-up
-    process, against the estimate the refusal uses."""
+    process (the peak of compiling forgotten first), against the estimate the refusal
+    uses."""
+    if not Path("/proc/self/clear_refs").exists():
+        pytest.skip("needs Linux's /proc/self/clear_refs to reset the peak RSS")
     done = subprocess.run(
         [sys.executable, "-c", _PEAK], capture_output=True, text=True, timeout=600
     )

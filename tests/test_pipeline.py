@@ -20,7 +20,7 @@ def scenes():
 
 def _scores(scenes, name, method):
     sweep, truth = scenes[name]
-    res = classify(sweep, method)
+    res = classify(sweep, method=method)
     near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
     return res, truth, reading_scores(res.point_labels, truth.labels, near)
 
@@ -65,7 +65,7 @@ def test_cliff_edge_is_marked_by_fused_only(scenes):
     sweep, truth = scenes["cliff"]
     recalls = {}
     for method in ("variance", "pca", "fused"):
-        res = classify(sweep, method)
+        res = classify(sweep, method=method)
         recalls[method], pieces = cliff_edge_recall(
             res.grid.labels,
             res.grid.origin,
@@ -265,7 +265,7 @@ def test_rings_from_azimuth_wraps_and_from_elevation():
 
 def test_depth_method_on_a_lidar_cloud_marks_a_box():
     pts = _plane_cloud()
-    res = classify(pts, "depth")
+    res = classify(pts, method="depth")
     assert res.depth is not None
     box = np.arange(len(pts)) >= 20000
     assert np.mean(res.point_labels[box] == Label.OBSTACLE) > 0.2

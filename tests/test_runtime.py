@@ -374,3 +374,43 @@ def test_laser_scanner_module_levels_the_laser_on_request():
     rot, _ = chain_transforms(mount, np.radians(np.array(done.angles_deg))[None, :])
     axis = rot[0][:, 2]
     assert np.degrees(np.arccos(axis @ up / np.linalg.norm(up))) < 0.1
+
+
+def test_a_robot_file_with_every_section_maps_its_sweeps(tmp_path):
+    """A [classify] section used to hand its Config to classify()'s profile slot: "0 sweeps
+    mapped", exit 1. Every documented section at once, and the sweeps are mapped with the
+    classifier the file names."""
+    (tmp_path / "classifier.toml").write_text("[grid]\nmax_range = 3.0\n")
+    (tmp_path / "robot.toml").write_text(
+        '[laser]\nsimulate = "floor"\nturn_s = 0.005\nseed = 2\n'
+        '[servo]\nkind = "drivable"\n'
+        '[scan]\nplan = "nod"\nscans = 30\n'
+        "[robot]\nsensor_height = 0.45\n"
+        '[classify]\nmethod = "variance"\nprofile = "tilting-laser"\n'
+        'config = "classifier.toml"\n'
+        "[map]\nresolution = 0.1\n"
+        '[output]\ndir = "out"\nsweeps = 2\nsave_every = 1\nkeep_sweeps = 0\n'
+        "[ros2]\npublish = false\nsubscribe = false\n"
+        '[foxglove]\nport = 0\nrecord = "live.mcap"\n'
+    )
+    run = subprocess.run(
+        [sys.executable, "-m", "drivable", "run", str(tmp_path / "robot.toml")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "2 sweeps mapped" in run.stdout and "Traceback" not in run.stderr
+    grid = np.load(tmp_path / "out" / "grid.npz")
+    assert (grid["labels"] == Label.DRIVABLE).sum() > 100
+    assert (tmp_path / "live.mcap").stat().st_size > 0
+
+
+def test_classify_takes_its_settings_by_name_only():
+    from drivable.config import make_config
+    from drivable.pipeline import classify
+
+    pts = np.column_stack([np.linspace(1, 5, 50), np.zeros(50), np.full(50, -1.7)])
+    with pytest.raises(TypeError):
+        classify(pts, "fused", None, make_config("lidar"))  # positional: refused at the call
+    with pytest.raises(TypeError, match="profile must be a profile's name"):
+        classify(pts, profile=make_config("lidar"))
+    assert classify(pts, method="fused", config=make_config("lidar")).point_labels.size == 50

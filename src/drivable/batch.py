@@ -174,7 +174,7 @@ def classify_one(
             from .pipeline import classify, default_profile, load_input
 
             data, _ = load_input(p, None)
-            result = classify(data, method, config=_config(settings, default_profile(data)))
+            result = classify(data, method=method, config=_config(settings, default_profile(data)))
             with atomic_output_dir(out) as tmp:
                 write_result(result, tmp, source=path, pictures=pictures)
             counts = result.counts()

@@ -145,7 +145,9 @@ def _bench_clouds(data, runs, methods, peer_fn, config, sensor_height) -> dict:
         semantic = read_kitti_labels(label_path) if label_path.exists() else None
         fns = {}
         for m in methods:
-            fns[f"drivable {m}"] = lambda m=m, pts=pts: classify(pts, m, config=config).point_labels
+            fns[f"drivable {m}"] = lambda m=m, pts=pts: (
+                classify(pts, method=m, config=config).point_labels
+            )
         if peer_fn is not None:
             fns[PEER] = lambda pts4=pts4: peer_fn(pts4)
         times = time_alternating(fns, runs)
@@ -166,7 +168,7 @@ def _bench_clouds(data, runs, methods, peer_fn, config, sensor_height) -> dict:
                 row["f1_patchwork"] = kitti_ground_scores(ground, semantic, pts[:, 2], "patchwork")
             entry["methods"][name] = row
         entry["methods"][f"drivable {methods[0]}"]["peak_mib"] = peak_mib(
-            lambda pts=pts: classify(pts, methods[0], config=config)
+            lambda pts=pts: classify(pts, method=methods[0], config=config)
         )
         if peer_fn is not None:
             entry["ratio_ours_over_peer"] = (
@@ -251,12 +253,12 @@ def clouds_markdown(res: dict) -> str:
 
 def bench_sweep_stages(sweep, runs: int = 10, method: str = "fused") -> dict:
     """Median milliseconds per pipeline stage of ``method`` on one sweep."""
-    classify(sweep, method)
+    classify(sweep, method=method)
     per: dict[str, list] = {}
     total = []
     for _ in range(runs):
         t0 = time.perf_counter()
-        r = classify(sweep, method)
+        r = classify(sweep, method=method)
         total.append(time.perf_counter() - t0)
         for k, v in r.seconds.items():
             per.setdefault(k, []).append(v)
@@ -309,7 +311,7 @@ def thesis_comparison(seeds: int = 5, scenes=THESIS_SCENES, max_range: float = 3
             sweep, truth = simulate_sweep(build_scene(scene, seed), seed=seed)
             near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= max_range
             for m in METHODS:
-                r = classify(sweep, m)
+                r = classify(sweep, method=m)
                 sc = reading_scores(r.point_labels, truth.labels, near)
                 edge_args = (
                     r.grid.labels,

@@ -846,7 +846,7 @@ def classify(
             if math.hypot(*g) < 1e-9:
                 raise InputError("--gravity", f"{gravity!r} is the zero vector")
             cfg = cfg.model_copy(update={"gravity": g})
-        result = run(data, method.value, config=cfg)
+        result = run(data, method=method.value, config=cfg)
         if result.sensor_source == "guessed":
             x, y, z = result.sensor
             err_console.print(
@@ -1251,7 +1251,7 @@ def map_command(
         pose_arr = read_poses(poses)
         if len(pose_arr) != len(inputs):
             raise InputError(poses, f"{len(pose_arr)} poses for {len(inputs)} sweeps")
-        results = [run(_load_input(p, calibration), method.value) for p in inputs]
+        results = [run(_load_input(p, calibration), method=method.value) for p in inputs]
         world = fuse_results(results, pose_arr, resolution, source=poses)
         with atomic_output_dir(out, kind="map") as tmp:
             counts = write_map_folder(tmp, world, pose_arr, title=f"{len(inputs)} sweeps fused")

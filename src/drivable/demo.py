@@ -22,7 +22,7 @@ def run_demo(out: Path, seed: int = 0) -> tuple[dict, dict]:
     t0 = time.perf_counter()
     sweep, truth = simulate_sweep(build_scene("arena", seed), seed=seed)
     t_sim = time.perf_counter() - t0
-    result = classify(sweep, "fused")
+    result = classify(sweep, method="fused")
     max_range = result.config.grid.max_range
     near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= max_range
     sc = reading_scores(result.point_labels, truth.labels, near)

@@ -98,10 +98,10 @@ class _Timer:
 
 def classify(
     data,
+    *,
     method: str = DEFAULT_METHOD,
     profile: str | None = None,
     config: Config | None = None,
-    *,
     sensor=None,
 ) -> Result:
     """Classify a sweep or a point cloud.
@@ -122,6 +122,11 @@ def classify(
         One label per reading (0 unknown, 1 drivable, 2 obstacle, 3 out of range), the
         grid with its layers, and seconds per stage.
     """
+    # by name only, and checked: a Config passed as the profile once mapped nothing
+    if profile is not None and not isinstance(profile, str):
+        raise TypeError(f"profile must be a profile's name, got {type(profile).__name__}")
+    if config is not None and not isinstance(config, Config):
+        raise TypeError(f"config must be a drivable Config, got {type(config).__name__}")
     if method not in METHODS:
         raise InputError(method, f"unknown method (known: {', '.join(METHODS)})")
     with reusing():  # the scan's scratch arrays in this thread's buffers (none escape)

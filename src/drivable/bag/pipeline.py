@@ -43,7 +43,7 @@ def classify_bag(
     """Every sweep of a bag classified (one folder each), a fused map over all of them (the
     rig standing still) and ``results.mcap``. Returns the summary."""
     sweeps, report = sweeps_from_bag(bag, rig)
-    results = [(float(s.stamps[-1]), classify(s, method, config=config)) for s in sweeps]
+    results = [(float(s.stamps[-1]), classify(s, method=method, config=config)) for s in sweeps]
     poses = np.array(report.poses) if report.poses else np.zeros((len(results), 3))
     world = fuse_results([r for _, r in results], poses, resolution, source=bag)
     with atomic_output_dir(out, kind="bag classify") as tmp:

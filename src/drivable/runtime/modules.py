@@ -128,7 +128,7 @@ class ObstacleDetectionModule(Module):
 
         self._request()  # the next sweep is taken while this one is classified
         t0 = time.perf_counter()
-        result = classify(message.sweep, self.method, self.config)
+        result = classify(message.sweep, method=self.method, config=self.config)
         took = time.perf_counter() - t0
         self.done = message.request_id
         self.publish(
