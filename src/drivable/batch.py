@@ -181,6 +181,9 @@ def classify_one(
         return {"status": "done", "seconds": time.perf_counter() - t0, "counts": counts}
     except InputError as exc:
         return {"status": "failed", "seconds": time.perf_counter() - t0, "error": str(exc)}
+    except OSError as exc:  # an unreadable input, a full disk: this input fails, on its own
+        error = f"{exc.filename or path}: {exc.strerror or type(exc).__name__}"
+        return {"status": "failed", "seconds": time.perf_counter() - t0, "error": error}
 
 
 def _config(settings: dict, default: str):

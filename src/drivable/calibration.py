@@ -10,7 +10,6 @@ one set-point show the repeatability (thesis 4.2.3).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -21,7 +20,7 @@ from scipy import stats
 
 from .errors import InputError
 from .io.npz import read_npz
-from .io.text import read_text_file
+from .io.text import loads_json, read_text_file
 from .sweep import ERROR_CODE_MAX, Sweep, scalar_value
 
 PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
@@ -440,14 +439,19 @@ def _finite(value) -> bool:
         return False
 
 
+def _reason(exc: BaseException) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return text[:80] if text.startswith("a number of") else type(exc).__name__
+
+
 def read_calibration(path: str | os.PathLike) -> dict:
     """A ``calib.json`` written by ``drivable calibrate``, checked."""
     path = Path(path)
     text = read_text_file(path, "calibration")
     try:
-        data = json.loads(text)
-    except (json.JSONDecodeError, RecursionError) as exc:
-        raise InputError(path, f"not a calibration JSON ({type(exc).__name__})") from None
+        data = loads_json(text)
+    except (ValueError, RecursionError) as exc:
+        raise InputError(path, f"not a calibration JSON ({_reason(exc)})") from None
     if not isinstance(data, dict):
         raise InputError(path, f"calibration must be a JSON object, got {type(data).__name__}")
     for side in ("up", "down"):

@@ -116,6 +116,9 @@ def _user_errors():
         yield
     except InputError as exc:
         _fail(str(exc))
+    except OSError as exc:  # the disk or the folder said no, where no writer said it better
+        where = exc.filename or "drivable"
+        _fail(f"{where}: {exc.strerror or exc or type(exc).__name__}")
 
 
 def _fail(message: str, code: int = 2):
@@ -240,6 +243,7 @@ def simulate_scene(
 
     Examples: drivable simulate --list; drivable simulate stepfield --seed 3 --out sf.npz
     """
+    from .io._atomic import atomic_file
     from .sim import SCENES, build_scene, simulate_sweep, truth_path_for, write_truth
     from .sweep import write_sweep
 
@@ -290,8 +294,11 @@ def simulate_scene(
         sweep, truth = simulate_sweep(
             build_scene(scene, seed), plan=plan.value, seed=seed, sensor_height=sensor_height
         )
-        write_sweep(out, sweep)
-        tpath = write_truth(truth_path_for(out), truth)
+        tpath = truth_path_for(out)
+        # the sweep and its truth land together, or neither (nor is an older pair touched)
+        with atomic_file(out) as sweep_tmp, atomic_file(tpath) as truth_tmp:
+            write_sweep(sweep_tmp, sweep)
+            write_truth(truth_tmp, truth)
     valid = int(sweep.valid_mask().sum())
     console.print(
         f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
@@ -862,12 +869,16 @@ def classify(
 
 
 def _xyz(text: str, option: str, unit: str = "metres") -> tuple[float, float, float]:
+    from .types import MAX_COORDINATE
+
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise InputError(option, f"{text!r} is not X,Y,Z (three finite numbers, {unit})")
+    if unit == "metres" and max(abs(v) for v in values) > MAX_COORDINATE:
+        raise InputError(option, f"{text!r}: each coordinate at most {MAX_COORDINATE:g} m")
     return values
 
 
@@ -1093,6 +1104,12 @@ def run_command(
         8765, min=0, max=65535, help="The live view's port (0: any free one)."
     ),
     record: Path = typer.Option(None, help="Record the live view's channels to this .mcap."),
+    replace: bool = typer.Option(
+        False,
+        "--replace",
+        help="An existing --record file is replaced (whole, when the new recording ends) "
+        "instead of refused.",
+    ),
     out: Path = typer.Option(None, "--out", "-o", help="Output folder: the map and the sweeps."),
     sweeps: int = typer.Option(None, min=1, help="Stop after this many sweeps (default: Ctrl-C)."),
     plan: Plan = typer.Option("nod", help="Scan plan of each directed scan."),
@@ -1139,8 +1156,10 @@ def run_command(
                 + [cfg.classify.config and base / cfg.classify.config],
             )
             check_output_dir(out, "run")
+            if cfg.foxglove.record:
+                _check_recording(base / cfg.foxglove.record, replace or cfg.foxglove.replace)
             out, robot = robot_from_config(
-                cfg, robot_file.parent, out=out, sweeps=sweeps, progress=progress
+                cfg, robot_file.parent, out=out, sweeps=sweeps, progress=progress, replace=replace
             )
             return _run_robot(robot, out)
         if (simulate is None) == (not ros2_in):
@@ -1153,6 +1172,7 @@ def run_command(
 
             refuse_inputs_as_outputs([record], [out])
             check_file_target(record)
+            _check_recording(record, replace)
         if ros2_in:
             robot = ros2_robot(
                 out,
@@ -1164,6 +1184,7 @@ def run_command(
                 dds=dds,
                 foxglove_port=foxglove_port if foxglove else None,
                 record=record,
+                replace_record=replace,
             )
         else:
             if simulate not in SCENES:
@@ -1184,8 +1205,16 @@ def run_command(
                 dds=dds,
                 foxglove_port=foxglove_port if foxglove else None,
                 record=record,
+                replace_record=replace,
             )
     _run_robot(robot, out)
+
+
+def _check_recording(path: Path, replace: bool) -> None:
+    if path.exists() and not replace:
+        raise InputError(
+            path, "exists; give another path, or --replace to replace it when the new one ends"
+        )
 
 
 def _run_robot(robot, out: Path) -> None:

@@ -16,10 +16,18 @@ import tomllib
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from .errors import InputError
-from .io.text import read_text_file
+from .io.text import MAX_NUMBER_CHARS, loads_json, read_text_file
+from .types import MAX_COORDINATE
 
 
 class _Model(BaseModel):
@@ -236,6 +244,14 @@ class Config(_Model):
         description="the sensor's x, y, z in the data's frame, m (None: the origin, or for a "
         "cloud whose origin lies far outside it, a guess: its densest spot)",
     )
+
+    @field_validator("sensor")
+    @classmethod
+    def _sensor_within_reach(cls, v):
+        if v is not None and max(abs(c) for c in v) > MAX_COORDINATE:
+            raise ValueError(f"each coordinate at most {MAX_COORDINATE:g} m")
+        return v
+
     gravity: tuple[float, float, float] | None = Field(
         None,
         description="the direction of gravity in the data's frame (an IMU at rest: minus its "
@@ -310,15 +326,21 @@ def make_config(
         raise InputError(source, validation_message(exc)) from None
 
 
+def _bounded_float(text: str) -> float:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise ValueError(f"a number of {len(text)} characters")
+    return float(text)
+
+
 def read_toml_model(path, model: type[BaseModel], kind: str):
     """A hand-written TOML file read and checked as ``model`` (a rig, a robot): a missing or
     unreadable file, bad TOML, or a wrong key, type or value is one :class:`InputError`
     naming the file."""
     text = read_text_file(path, kind)
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, f"{kind} file is not TOML ({exc})") from None
+        data = tomllib.loads(text, parse_float=_bounded_float)
+    except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: a 4300-digit int
+        raise InputError(path, f"{kind} file is not TOML ({_first_line(exc)})") from None
     try:
         return model.model_validate(data)
     except ValidationError as exc:
@@ -353,7 +375,7 @@ def load_config(
 
                 overrides = yaml.safe_load(text) or {}
             elif path.suffix.lower() == ".json":
-                overrides = json.loads(text)
+                overrides = loads_json(text)
             else:
                 overrides = tomllib.loads(text)
         except (tomllib.TOMLDecodeError, json.JSONDecodeError, ValueError, RecursionError) as exc:

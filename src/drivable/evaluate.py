@@ -4,7 +4,6 @@ the truth and the scan behind each frame on disk."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -341,7 +340,9 @@ def read_summary(folder: Path) -> dict | None:
     if not path.is_file():
         return None
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        from .io.text import loads_json
+
+        data = loads_json(path.read_text(encoding="utf-8"))
     except (ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise InputError(path, f"not a drivable summary ({type(exc).__name__})") from None
     if not isinstance(data, dict):

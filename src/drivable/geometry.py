@@ -65,9 +65,11 @@ class Mount:
     @classmethod
     def from_json(cls, text: str, source: object = "mount") -> Mount:
         """Parse the sweep file's ``mount`` JSON; raise :class:`InputError` naming ``source``."""
+        from .io.text import loads_json
+
         try:
-            data = json.loads(text)
-        except (json.JSONDecodeError, TypeError, RecursionError) as exc:
+            data = loads_json(text)
+        except (ValueError, TypeError, RecursionError) as exc:
             raise InputError(source, f"mount is not valid JSON ({type(exc).__name__})") from None
         if not isinstance(data, dict) or not isinstance(data.get("joints"), list):
             raise InputError(source, "mount JSON must be an object with a 'joints' list")

@@ -20,6 +20,7 @@ from .geometry import axis_rotation
 from .grid import GridSpec, check_grid_size
 from .io.text import read_text_file
 from .labels import Label
+from .types import MAX_COORDINATE
 
 FREE, OCCUPIED, UNKNOWN = 254, 0, 205
 FREE_THRESH = 0.196
@@ -132,6 +133,8 @@ def read_poses(path: str | os.PathLike) -> np.ndarray:
             raise InputError(path, f"line {n} has {len(v)} numbers; want 3 (x y yaw) or 12 (3x4)")
         if not np.all(np.isfinite(poses[-1])):
             raise InputError(path, f"line {n} is not finite")
+        if max(abs(poses[-1][0]), abs(poses[-1][1])) > MAX_COORDINATE:
+            raise InputError(path, f"line {n}: a position beyond {MAX_COORDINATE:g} m")
     if not poses:
         raise InputError(path, "no poses")
     return np.array(poses)

@@ -25,7 +25,7 @@ from .labels import Label
 from .range_image import lidar_range_image, sweep_range_image
 from .sensor_height import HeightEstimate, estimate_sensor_height
 from .sweep import ERROR_CODE_MAX, Sweep, assemble, leveled_transforms, leveling_rotation
-from .types import Cloud
+from .types import MAX_COORDINATE, Cloud, first_beyond
 
 
 @dataclass(frozen=True, eq=False)
@@ -272,6 +272,13 @@ def as_cloud(data) -> Cloud:
     if len(pts) and not (np.isfinite(pts.min()) and np.isfinite(pts.max())):
         bad = int((~np.isfinite(pts).all(axis=1)).sum())
         raise InputError("input", f"{bad} points have NaN or infinite coordinates")
+    beyond = first_beyond(pts)
+    if beyond is not None:
+        raise InputError(
+            "input",
+            f"a coordinate of {beyond[1]:.3g} m at point {beyond[0]} (at most "
+            f"{MAX_COORDINATE:g} m)",
+        )
     intensity = arr[:, 3].astype(np.float32) if arr.shape[1] == 4 else None
     return Cloud(pts, None, pts.shape[0], intensity=intensity)
 

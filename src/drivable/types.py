@@ -7,6 +7,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# the largest coordinate a cloud, a pose or the sensor may have: a georeferenced cloud in
+# UTM (northings near 1e7 m) fits; beyond, float64 keeps no millimetres and grids overflow
+MAX_COORDINATE = 1e7
+
+
+def first_beyond(points: np.ndarray, limit: float = MAX_COORDINATE) -> tuple[int, float] | None:
+    """The index and value of the first coordinate beyond ``limit`` metres, or None (two
+    reductions, no N x 3 mask, in the common case)."""
+    if not len(points) or (points.max() <= limit and points.min() >= -limit):
+        return None
+    flat = np.flatnonzero(np.abs(np.asarray(points)).max(axis=-1) > limit)
+    row = int(flat[0])
+    value = np.asarray(points)[row]
+    return row, float(value[np.argmax(np.abs(value))])
+
 
 @dataclass(frozen=True, eq=False)
 class Cloud:

@@ -99,7 +99,9 @@ def view_data(directory: Path) -> dict[str, bytes]:
     check_memory(4 * ply_bytes, directory / "points.ply", "the view's cloud", "classify a crop")
     summary_bytes = (directory / "summary.json").read_bytes()
     try:
-        summary = json.loads(summary_bytes[:10_000_000].decode("utf-8"))
+        from .io.text import loads_json
+
+        summary = loads_json(summary_bytes[:10_000_000].decode("utf-8"))
     except (UnicodeDecodeError, ValueError, RecursionError):
         summary = None
     if not isinstance(summary, dict):

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..types import Cloud
+from ..types import MAX_COORDINATE, Cloud, first_beyond
 from . import kitti, las, npy, pcd, ply
 from ._atomic import atomic_file
 from .npz import check_is_file
@@ -67,6 +67,13 @@ def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
         raise InputError(
             path,
             f"{int(bad.sum())} points have NaN or infinite coordinates (first at index {first})",
+        )
+    beyond = first_beyond(points)
+    if beyond is not None:
+        raise InputError(
+            path,
+            f"a coordinate of {beyond[1]:.3g} m at point {beyond[0]} (at most "
+            f"{MAX_COORDINATE:g} m: shift the cloud, or give it in a local frame)",
         )
     n = points.shape[0]
     ring = fields.get("ring")

@@ -12,6 +12,7 @@ folder with anything else in it is refused, naming what is foreign.
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -37,6 +38,39 @@ def _umask() -> int:
 def _apply_umask(path: Path, directory: bool = False) -> None:
     """mkstemp/mkdtemp create private (0600/0700) entries; give them the umask's modes."""
     os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
+
+
+# the ways a disk or a folder refuses a write: one line naming the output, never a traceback
+WRITE_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
+                errno.ENAMETOOLONG, errno.EFBIG, errno.EIO}  # fmt: skip
+
+
+def _reason(path, exc: OSError) -> str:
+    """The system's reason; numpy's short writes carry none ("N requested and M written"),
+    so a disk with (nearly) nothing left is named as what it is."""
+    if exc.strerror:
+        return exc.strerror
+    try:
+        st = os.statvfs(Path(path).parent if not Path(path).is_dir() else path)
+        if st.f_bavail * st.f_frsize < 1024 * 1024:
+            return os.strerror(errno.ENOSPC)
+    except OSError:
+        pass
+    return str(exc) or type(exc).__name__
+
+
+def cannot_write(path, exc: OSError) -> InputError:
+    """An :class:`InputError` for a write that failed: the output and the system's reason."""
+    reason = _reason(path, exc)
+    where = "" if exc.filename is None else f" in {Path(exc.filename).parent}"
+    return InputError(path, f"cannot write{where if exc.errno == errno.EACCES else ''} ({reason})")
+
+
+def _ours_failed(exc: OSError, tmp: Path) -> bool:
+    """The write into our temporary failed (not a read of an input inside the block)."""
+    if exc.filename is None and (exc.errno in WRITE_ERRORS or exc.errno is None):
+        return True  # errno None: numpy's short write
+    return exc.filename is not None and str(exc.filename).startswith(str(tmp))
 
 
 def _through_link(path: Path) -> Path:
@@ -89,13 +123,26 @@ def atomic_file(path: str | os.PathLike, *, make_parent: bool = True):
                 raise InputError(path, f"{parent} is not a folder")
         path.parent.mkdir(parents=True, exist_ok=True)
     check_file_target(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise cannot_write(path, exc) from None
     os.close(fd)
     tmp = Path(tmp)
     try:
         yield tmp
         _apply_umask(tmp)
         os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        if _ours_failed(exc, tmp):
+            raise cannot_write(path, exc) from None
+        raise
+    except InputError as exc:  # a writer into our temporary said no: name the output
+        tmp.unlink(missing_ok=True)
+        if exc.source.startswith(str(tmp)):
+            raise InputError(path, exc.problem) from None
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -205,8 +252,11 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
     previous run of ours wrote (see :func:`check_output_dir`)."""
     out = _through_link(Path(out_dir))
     check_output_dir(out, kind)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    except OSError as exc:
+        raise cannot_write(out, exc) from None
     try:
         _apply_umask(tmp, directory=True)
         yield tmp
@@ -224,6 +274,16 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
         os.replace(tmp, out)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if _ours_failed(exc, tmp):
+            raise cannot_write(out, exc) from None
+        raise
+    except InputError as exc:  # a file inside that could not be written: name the output
+        shutil.rmtree(tmp, ignore_errors=True)
+        if exc.source.startswith(str(tmp)):
+            raise InputError(out, exc.problem) from None
+        raise
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -4,6 +4,7 @@ set of refusals: a folder, a missing file, bytes that are not UTF-8, a read that
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from ..errors import InputError
@@ -15,10 +16,38 @@ def read_text_file(path: str | os.PathLike, kind: str) -> str:
     if path.is_dir():
         raise InputError(path, f"is a folder, not a {kind} file")
     try:
-        return path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(path, f"no such {kind} file") from None
     except UnicodeDecodeError:
         raise InputError(path, f"{kind} file is not UTF-8 text") from None
     except OSError as exc:
         raise InputError(path, f"cannot read the {kind} file ({exc.strerror})") from None
+    long = _LONG_NUMBER.search(text)
+    if long:
+        line = text.count("\n", 0, long.start()) + 1
+        raise InputError(path, f"line {line}: a number of {len(long[0])} digits")
+    return text
+
+
+# a number written with more characters than this is no measurement: refused before Python
+# turns it into an int (which takes quadratic time, and refuses 4300 digits with a traceback)
+MAX_NUMBER_CHARS = 100
+_LONG_NUMBER = re.compile(rf"\d{{{MAX_NUMBER_CHARS + 1},}}")
+
+
+def _bounded(convert):
+    def parse(text: str):
+        if len(text) > MAX_NUMBER_CHARS:
+            raise ValueError(f"a number of {len(text)} characters")
+        return convert(text)
+
+    return parse
+
+
+def loads_json(text: str):
+    """``json.loads`` with every number bounded in length (:data:`MAX_NUMBER_CHARS`); a
+    longer one is a :class:`ValueError`, as malformed JSON is."""
+    import json
+
+    return json.loads(text, parse_int=_bounded(int), parse_float=_bounded(float))

@@ -29,6 +29,7 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     [foxglove]
     port = 8765                  # the live view; left out: none
     record = "live.mcap"
+    replace = false              # an existing recording: refused (true: replaced at the end)
 """
 
 from __future__ import annotations
@@ -100,6 +101,7 @@ class Ros2Section(_Section):
 class FoxgloveSection(_Section):
     port: int | None = Field(None, ge=0, le=65535)
     record: str | None = None
+    replace: bool = Field(False, description="an existing recording is replaced, not refused")
 
 
 class RobotConfig(_Section):
@@ -124,12 +126,23 @@ def read_robot_config(path: Path) -> RobotConfig:
         raise InputError(
             path, "give one source: [laser] port, [laser] simulate, or [ros2] subscribe = true"
         )
+    if cfg.laser.simulate is not None:
+        from ..sim import SCENES
+
+        if cfg.laser.simulate not in SCENES:
+            raise InputError(
+                path,
+                f"[laser] simulate: unknown scene {cfg.laser.simulate!r} (known: "
+                f"{', '.join(SCENES)})",
+            )
     if cfg.laser.port is not None and cfg.servo.port is None:
         raise InputError(path, "[servo] port: a directed scan needs the servo controller")
     return cfg
 
 
-def robot_from_config(cfg: RobotConfig, base: Path, *, out=None, sweeps=None, progress=None):
+def robot_from_config(
+    cfg: RobotConfig, base: Path, *, out=None, sweeps=None, progress=None, replace=False
+):
     """A :class:`~drivable.runtime.robot.Robot` as ``cfg`` says; ``out`` and ``sweeps``
     override its output section."""
     from ..config import load_config
@@ -148,6 +161,7 @@ def robot_from_config(cfg: RobotConfig, base: Path, *, out=None, sweeps=None, pr
         dds=cfg.ros2.publish,
         foxglove_port=cfg.foxglove.port,
         record=rel(cfg.foxglove.record),
+        replace_record=replace or cfg.foxglove.replace,
         config=(
             load_config(rel(cfg.classify.config), profile)
             if cfg.classify.config or profile

@@ -11,7 +11,9 @@ cloud's frame: the laser's centre at rest).
 from __future__ import annotations
 
 import math
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -106,7 +108,7 @@ class FoxgloveModule(Module):
 
     subscriptions = (LabelledCloud, OccupancyGrid)
 
-    def __init__(self, port: int = 8765, *, host: str = "127.0.0.1", mcap=None):
+    def __init__(self, port: int = 8765, *, host: str = "127.0.0.1", mcap=None, replace=False):
         super().__init__("foxglove")
         try:
             import foxglove
@@ -124,7 +126,18 @@ class FoxgloveModule(Module):
         except Exception as exc:  # the port taken, most often
             raise InputError(f"{host}:{port}", f"the live view cannot listen ({exc})") from None
         self.port = self.server.port
-        self.recording = foxglove.open_mcap(mcap, context=self.context) if mcap else None
+        self.recording, self.record_to = None, None
+        if mcap:
+            mcap = Path(mcap)
+            if mcap.exists() and not replace:
+                self.server.stop()
+                raise InputError(mcap, "exists; give another path, or replace it (--replace)")
+            # recorded beside, renamed over the old one when it ends: never half of each
+            self.record_to = mcap
+            self.record_tmp = mcap.parent / f".{mcap.name}.{os.getpid()}.tmp"
+            self.recording = foxglove.open_mcap(
+                self.record_tmp, allow_overwrite=True, context=self.context
+            )
         self.cloud = fc.PointCloudChannel("/drivable/points", context=self.context)
         self.map = fc.GridChannel("/drivable/map", context=self.context)
         self.tf = fc.FrameTransformChannel("/tf", context=self.context)
@@ -148,4 +161,5 @@ class FoxgloveModule(Module):
     def on_stop(self) -> None:
         if self.recording is not None:
             self.recording.close()
+            os.replace(self.record_tmp, self.record_to)
         self.server.stop()

@@ -289,7 +289,7 @@ class OutputModule(Module):
     def _write(self, with_map: bool) -> bool:
         """Commit the pending sweeps, and the map where asked (or where a map is due and a
         sweep is new); True when it landed. A failure is kept in ``error`` and said once."""
-        from ..io._atomic import write_json_atomic
+        from ..io._atomic import cannot_write, write_json_atomic
         from ..maps import write_map_folder
         from ..sweep import write_sweep
 
@@ -324,9 +324,11 @@ class OutputModule(Module):
 
         try:
             self.folder.commit(write_into)
-        except OSError as exc:
-            reason = exc.strerror or type(exc).__name__
-            error = f"{exc.filename or self.out}: cannot write ({reason})"
+        except (OSError, InputError) as exc:
+            if isinstance(exc, OSError):
+                error = str(cannot_write(self.out, exc))
+            else:
+                error = str(exc)
             if error != self.error and self.progress:
                 self.progress(
                     f"warning: {error}; the last good files stay on disk (map of "

@@ -65,6 +65,7 @@ def assemble_robot(
     dds: bool = False,
     foxglove_port: int | None = None,
     record: Path | None = None,
+    replace_record: bool = False,
     closers=(),
     link=None,
     config=None,
@@ -92,7 +93,11 @@ def assemble_robot(
         from .foxglove_view import FoxgloveModule
 
         robot.view = dispatcher.add(
-            FoxgloveModule(8765 if foxglove_port is None else foxglove_port, mcap=record)
+            FoxgloveModule(
+                8765 if foxglove_port is None else foxglove_port,
+                mcap=record,
+                replace=replace_record,
+            )
         )
     return robot
 
