@@ -195,11 +195,11 @@ def test_a_cloud_with_points_at_1e30_m_is_refused(good, tmp_path, suffix):
 def test_a_sensor_or_a_pose_at_1e30_m_is_refused(good, tmp_path):
     code, _, err = run_cli("classify", good / "cloud.npy", "--sensor", "1e30,0,0", "--out",
                            tmp_path / "o")  # fmt: skip
-    assert code == 2 and "each coordinate at most 1e+07 m" in one_error_line(err)
+    assert code == 2 and "each coordinate at most 2e+07 m" in one_error_line(err)
     (tmp_path / "poses.txt").write_text("1e30 0 0\n")
     code, _, err = run_cli("map", good / "sweep.npz", "--poses", tmp_path / "poses.txt", "--out",
                            tmp_path / "m")  # fmt: skip
-    assert code == 2 and "line 1: a position beyond 1e+07 m" in one_error_line(err)
+    assert code == 2 and "line 1: a position beyond 2e+07 m" in one_error_line(err)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])

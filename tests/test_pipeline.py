@@ -179,7 +179,7 @@ def test_degenerate_clouds_give_correct_results():
     )
     res = classify(same_cell)
     assert np.all(res.point_labels == Label.DRIVABLE)
-    far_points = np.array([[1e9, 1e9, 0.0], [1e9, -1e9, 1.0]])
+    far_points = np.array([[1e7, 1e7, 0.0], [1e7, -1e7, 1.0]])  # far, within 2e7 m
     far = classify(far_points, sensor=(0.0, 0.0, 0.0))  # the sensor said to be at the origin
     assert far.point_labels.tolist() == [Label.OUT_OF_RANGE] * 2 and far.sensor_source == "given"
     guessed = classify(far_points)  # not said: a guess inside the cloud, never all out of range

@@ -482,6 +482,15 @@ def _need_pyserial(command: str) -> None:
         ) from None
 
 
+def _faults_option():
+    return typer.Option(
+        None,
+        help="Faults of the simulated head, KIND=VALUE,...: drop=P, delay=P:SECONDS, "
+        "damage=P, busy=P (per scan), close=EVERY:FOR (the laser's port away), reset=EVERY "
+        "(the servo board), seed=N. E.g. drop=0.05,close=20:3",
+    )
+
+
 @simulate_app.command("device")
 def simulate_device(
     scene: str = typer.Argument("arena", help="Scene the simulated laser looks into."),
@@ -496,6 +505,7 @@ def simulate_device(
     seconds: float = typer.Option(
         0.0, callback=_number("--seconds", 0, 1e6), help="Serve this long (0: until Ctrl-C)."
     ),
+    faults: str = _faults_option(),
 ):
     """The thesis' sensor head simulated on two pseudo-terminals: a URG-04LX speaking SCIP 2.0
     and the servo board speaking the firmware's protocol. Every scan is cast at the servos'
@@ -515,9 +525,16 @@ def simulate_device(
         if scene not in SCENES:
             raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)})")
         _need_pyserial("drivable simulate device")
+        from .devices.faults import parse_faults
         from .devices.record import simulated_rig
 
-        rig = simulated_rig(scene, seed=seed, sensor_height=sensor_height, start_deg=(0.0, tilt))
+        rig = simulated_rig(
+            scene,
+            seed=seed,
+            sensor_height=sensor_height,
+            start_deg=(0.0, tilt),
+            faults=parse_faults(faults) if faults else None,
+        )
     with rig:
         print(rig.laser.path, flush=True)
         print(rig.board.path, flush=True)
@@ -1124,6 +1141,12 @@ def run_command(
         help="The simulated laser's turn, s (the URG-04LX: 0.1).",
     ),  # fmt: skip
     seed: int = typer.Option(0, min=0, help="Seed of the scene and the sensor noise."),
+    faults: str = _faults_option(),
+    device_timeout: float = typer.Option(
+        10.0,
+        callback=_number("--device-timeout", 0, 86400, lo_open=True),
+        help="A device down longer than this ends the run (exit code 3, the map written), s.",
+    ),
 ):
     """The robot live (thesis appendix A.1): the laser-scanner module takes directed scans,
     obstacle detection classifies each sweep, the map module fuses them, the outputs module
@@ -1190,6 +1213,8 @@ def run_command(
             if simulate not in SCENES:
                 raise InputError(simulate, f"unknown scene (known: {', '.join(SCENES)})")
             _need_pyserial("drivable run --simulate")
+            from .devices.faults import parse_faults
+
             robot = simulated_robot(
                 simulate,
                 out,
@@ -1201,6 +1226,8 @@ def run_command(
                 seed=seed,
                 sensor_height=sensor_height,
                 laser_turn=laser_turn,
+                faults=parse_faults(faults) if faults else None,
+                device_timeout=device_timeout,
                 progress=progress,
                 dds=dds,
                 foxglove_port=foxglove_port if foxglove else None,
@@ -1244,6 +1271,8 @@ def _run_robot(robot, out: Path) -> None:
         f"of {outputs.map_written} sweeps",
         soft_wrap=True,
     )
+    if robot.stopped_by is not None:  # a device gone: the map so far is written, then this
+        _fail(robot.stopped_by, code=3)
     if robot.dispatcher.failures:
         raise typer.Exit(1)
 

@@ -7,9 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# the largest coordinate a cloud, a pose or the sensor may have: a georeferenced cloud in
-# UTM (northings near 1e7 m) fits; beyond, float64 keeps no millimetres and grids overflow
-MAX_COORDINATE = 1e7
+# the largest coordinate a cloud, a pose or the sensor may have: half the Earth's
+# circumference, so that georeferenced clouds fit (UTM northings up to 1e7 m, ECEF up to
+# 6.4e6 m); beyond, float32 pictures keep no metres and grids overflow
+MAX_COORDINATE = 2e7
 
 
 def first_beyond(points: np.ndarray, limit: float = MAX_COORDINATE) -> tuple[int, float] | None:

@@ -94,10 +94,13 @@ def directed_sweep(
     readback: bool = False,
     gravity=None,
     progress=None,
+    scan=None,
 ) -> tuple[Sweep, PlanCommands]:
     """One scan per tuple of ``plan_deg`` from a started laser, the servos moved and waited
     for; the sweep records the commands (``pwm``), the angles they stand for (``joints``), each
-    scan's host time and ``gravity`` where given (cloud frame)."""
+    scan's host time and ``gravity`` where given (cloud frame). ``scan()`` takes each scan
+    (default ``urg.scan``; the live robot's retries a failed one)."""
+    scan = urg.scan if scan is None else scan
     mount = roll_tilt_mount() if mount is None else mount
     if mount.n_joints != len(joints):
         raise InputError("plan", f"the mount has {mount.n_joints} joints, {len(joints)} servos")
@@ -122,7 +125,7 @@ def directed_sweep(
         if readback:
             _wait_readback(joints, row, t_cmd + max(wait, 1.0))
         time.sleep(max(0.0, t_cmd + wait - time.monotonic()))
-        scans.append(urg.scan())
+        scans.append(scan())
         if progress is not None:
             progress(k + 1, len(commands.pwm))
     angles = np.column_stack(

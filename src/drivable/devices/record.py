@@ -81,8 +81,11 @@ class SimulatedRig:
     mount: Mount
     sensor_height: float
     real_deg: list
+    schedule: object = None  # the scheduled faults, where asked (faults.FaultSchedule)
 
     def close(self) -> None:
+        if self.schedule is not None:
+            self.schedule.stop()
         self.laser.close()
         self.board.close()
 
@@ -100,8 +103,10 @@ def simulated_rig(
     sensor_height: float = 0.45,
     start_deg: tuple[float, float] = (0.0, 0.0),
     scan_period: float = 0.1,
+    faults=None,
 ) -> SimulatedRig:
-    """A :class:`SimulatedRig` in ``scene_name`` (roll-tilt mount, the thesis' servos)."""
+    """A :class:`SimulatedRig` in ``scene_name`` (roll-tilt mount, the thesis' servos), with
+    ``faults`` (:class:`~drivable.devices.faults.Faults`) where given."""
     from ..sim.scanner import laser_readings
     from ..sim.scenes import build_scene
 
@@ -117,6 +122,11 @@ def simulated_rig(
         ranges = laser_readings(scene, real, mount=mount, sensor_height=sensor_height, rng=rng)
         return _steps_mm(ranges)[0]
 
-    laser = SimulatedUrg(ranges_mm, scan_period=scan_period)
+    laser = SimulatedUrg(ranges_mm, scan_period=scan_period, faults=faults)
     board = SimulatedBoard(servos)
-    return SimulatedRig(laser, board, servos, scene, mount, sensor_height, real_deg)
+    rig = SimulatedRig(laser, board, servos, scene, mount, sensor_height, real_deg)
+    if faults is not None and (faults.close_every or faults.reset_every):
+        from .faults import FaultSchedule
+
+        rig.schedule = FaultSchedule(faults, laser, board)
+    return rig

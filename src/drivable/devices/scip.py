@@ -91,6 +91,8 @@ class Urg:
         self.drift_min_span_s = 10.0  # scans spanning less than this leave the rate alone
         self._arrivals: list[tuple[int, float]] = []  # (sensor ms, host arrival s)
         self._buffer = bytearray()  # what the port gave beyond the last line
+        self.late_s = 0.0  # a scan's reply may come this much after the timeout, and is used
+        self.late = 0  # replies used although they came late
 
     @classmethod
     def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> Urg:
@@ -104,10 +106,25 @@ class Urg:
             port = serial.Serial(path, baudrate=baudrate, timeout=timeout)
         except (OSError, ValueError) as exc:  # serial.SerialException is an OSError
             raise ScipError(path, f"cannot open the laser's port ({exc})") from None
-        return cls(port, timeout=timeout, name=path)
+        urg = cls(port, timeout=timeout, name=path)
+        urg._open_args = (path, baudrate, timeout)
+        return urg
 
     def close(self) -> None:
         self.port.close()
+
+    def reopen(self) -> None:
+        """After a timeout, a damaged reply or a closed port: the port closed and opened
+        again (a USB laser unplugged comes back at its path), and the SCIP 2.0 handshake
+        repeated (``QT``, ``SCIP2.0`` where needed, ``VV``, ``PP``, ``TM``)."""
+        args = getattr(self, "_open_args", None)
+        if args is None:
+            raise ScipError(self.name, "this laser was not opened by its path; cannot reopen it")
+        with contextlib.suppress(Exception):
+            self.port.close()
+        fresh = Urg.open(*args)
+        self.port, self._buffer = fresh.port, bytearray()
+        self.start()
 
     # ------------------------------------------------------------------ the wire
 
@@ -118,10 +135,8 @@ class Urg:
         buf = self._buffer
         while (end := buf.find(b"\n")) < 0:
             chunk = self.port.read(max(1, self.port.in_waiting))
-            if not chunk:  # the port's timeout passed: what came, without its line feed
-                line = bytes(buf)
-                buf.clear()
-                return line
+            if not chunk:  # the port's timeout passed: what came stays for a late rest
+                return b""
             buf += chunk
         line = bytes(buf[: end + 1])
         del buf[: end + 1]
@@ -144,9 +159,24 @@ class Urg:
         except (OSError, ValueError) as exc:
             raise ScipError(self.name, f"the laser's port failed ({exc})") from None
 
-    def _reply(self, command: bytes, ok=(b"00",)) -> tuple[bytes, list[bytes]]:
-        """The status and data lines of a reply to ``command`` (echo checked)."""
-        echo = self._line()
+    def _reply(self, command: bytes, ok=(b"00",), late_s: float = 0.0) -> tuple[bytes, list[bytes]]:
+        """The status and data lines of a reply to ``command`` (echo checked). ``late_s``:
+        a reply that has not begun within the timeout is waited for that much longer, and
+        used when it comes whole (a busy sensor or bus is late, not wrong)."""
+        try:
+            echo = self._line()
+        except ScipError:
+            if late_s <= 0:
+                raise
+            deadline = time.monotonic() + late_s
+            while True:
+                try:
+                    echo = self._line()
+                    self.late += 1
+                    break
+                except ScipError:
+                    if time.monotonic() > deadline:
+                        raise
         if echo != command:
             raise ScipError(
                 self.name,
@@ -226,9 +256,10 @@ class Urg:
             try:
                 line = self._readline()
             except (OSError, ValueError):
-                return
+                break
             if not line:
-                return
+                break
+        self._buffer.clear()
 
     def _key_values(self, command: bytes) -> dict:
         self._send(command)
@@ -348,7 +379,7 @@ class Urg:
         code = b"GS" if two_char else b"GD"
         command = code + b"%04d%04d%02d" % (first, last, cluster)
         self._send(command)
-        _, lines = self._reply(command)
+        _, lines = self._reply(command, late_s=self.late_s)
         return self._scan_from(lines, 2 if two_char else 3, first, last, cluster)
 
     def stream(

@@ -13,6 +13,7 @@ Three kinds:
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
@@ -62,6 +63,10 @@ class ServoController:
     def close(self) -> None:
         pass
 
+    def reopen(self) -> None:
+        """The port closed and opened again and the handshake repeated, after a failure;
+        a controller without a port of its own has nothing to reopen."""
+
     def __enter__(self):
         return self
 
@@ -105,12 +110,22 @@ class DrivableBoard(ServoController):
     @classmethod
     def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> DrivableBoard:
         board = cls(_open_serial(path, baudrate, timeout), name=path)
+        board._open_args = (path, baudrate, timeout)
         try:
             board.start()
         except BaseException:
             board.close()
             raise
         return board
+
+    def reopen(self) -> None:
+        args = getattr(self, "_open_args", None)
+        if args is None:
+            return
+        with contextlib.suppress(Exception):
+            self.port.close()
+        self.port = _open_serial(*args)
+        self.start()
 
     def start(self) -> str:
         """Flush what a reset left on the line, then ``V``: the firmware's name, checked."""

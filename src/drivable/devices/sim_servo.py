@@ -25,6 +25,12 @@ class SimulatedBoard(PtyPeer):
     def _reply(self, body: str) -> None:
         self._write(frame(body))
 
+    def reset(self) -> None:
+        """A reset (power dip, watchdog): every channel sends no pulse until its next ``S``,
+        as the firmware does after power-up; the servos hold where they are."""
+        self.pulse = [0] * self.servos.channels
+        self.resets = getattr(self, "resets", 0) + 1
+
     def _answer(self, line: bytes) -> None:
         if not line:
             return

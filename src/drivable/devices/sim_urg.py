@@ -52,8 +52,10 @@ class SimulatedUrg(PtyPeer):
         scip1: bool = False,
         clock_start_ms: int = 0,
         clock_rate: float = 1.0,
+        faults=None,
     ):
         self.ranges_mm = ranges_mm
+        self.faults = faults  # drivable.devices.faults.Faults: drawn for every GD/GS
         self.scan_period = scan_period
         self.scip2 = not scip1
         self.fault: str | None = None
@@ -105,8 +107,19 @@ class SimulatedUrg(PtyPeer):
             first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)
             head = cmd + b"\n" + b"00" + bytes([checksum(b"00")]) + b"\n"
             begun = time.monotonic()  # the scan begun at the request ends a turn later
+            late = 0.0
+            f = self.faults
+            if f is not None:
+                if f.draw("busy"):
+                    self._write(self._ok(cmd, b"0E"))
+                    return
+                if f.draw("drop"):
+                    return
+                late = f.delay_s if f.draw("delay") else 0.0
+                if f.draw("damage"):
+                    self.fault = "checksum"
             reply = self._scan(first, last, cluster, 2 if cmd[1:2] == b"S" else 3, head)
-            time.sleep(max(0.0, begun + self.scan_period - time.monotonic()))
+            time.sleep(max(0.0, begun + self.scan_period + late - time.monotonic()))
             self._write(reply)
         elif cmd[:2] in (b"MD", b"MS") and len(cmd) == 15:
             first, last, cluster = int(cmd[2:6]), int(cmd[6:10]), max(int(cmd[10:12]), 1)

@@ -15,7 +15,7 @@ import logging
 import threading
 import time
 
-from .messages import Message
+from .messages import Message, RequestFailed
 
 log = logging.getLogger("drivable.runtime")
 
@@ -70,6 +70,7 @@ class Module:
         self.inbox = Inbox(self.queue_size)
         self.restarts = 0
         self.error: str | None = None
+        self.current: Message | None = None  # the message being handled
 
     def publish(self, message: Message) -> None:
         self.dispatcher.publish(message, sender=self)
@@ -132,7 +133,9 @@ class Dispatcher:
                         wait = max(0.0, min(wait, next_tick - time.monotonic()))
                     message = module.inbox.get(wait)
                     if message is not None:
+                        module.current = message
                         module.handle(message)
+                        module.current = None
                     if module.tick_s is not None and time.monotonic() >= next_tick:
                         next_tick = time.monotonic() + module.tick_s
                         module.tick()
@@ -140,7 +143,11 @@ class Dispatcher:
             except Exception as exc:  # a module's fault is its own: log, restart or stop it
                 module.restarts += 1
                 module.error = f"{type(exc).__name__}: {exc}"
-                log.exception("module %s failed", module.name)
+                log.debug("module %s failed", module.name, exc_info=True)  # -v shows it
+                log.warning("module %s failed (%s); restarting it", module.name, module.error)
+                failed, module.current = module.current, None
+                if failed is not None and failed.REQUEST:  # answered, never left in silence
+                    self.publish(RequestFailed(failed, module.name, module.error), sender=module)
                 if module.restarts > self.max_restarts:
                     message = f"{module.name} stopped after {module.restarts} failures: {exc}"
                     self.failures.append(message)

@@ -3,6 +3,8 @@ out takes the thesis' defaults. Relative paths are relative to the file.
 
     [laser]                      # the URG-04LX; or simulate = "stepfield" for the simulated head
     port = "/dev/ttyACM0"
+    device_timeout = 10          # s: a device down longer ends the run (exit code 3)
+    faults = "drop=0.05"         # the simulated head only: see drivable run --help
     [servo]
     port = "/dev/ttyUSB0"
     kind = "drivable"            # or "maestro"
@@ -55,6 +57,10 @@ class LaserSection(_Section):
     timeout: float = Field(1.0, gt=0, le=60, description="s a reply may take")
     turn_s: float = Field(0.1, gt=0, le=1, description="the simulated laser's turn, s")
     seed: int = Field(0, ge=0)
+    faults: str | None = Field(None, description="the simulated head's faults (--faults)")
+    device_timeout: float = Field(
+        10.0, gt=0, le=86400, description="a device down longer ends the run (exit 3), s"
+    )
 
 
 class ServoSection(_Section):
@@ -135,6 +141,10 @@ def read_robot_config(path: Path) -> RobotConfig:
                 f"[laser] simulate: unknown scene {cfg.laser.simulate!r} (known: "
                 f"{', '.join(SCENES)})",
             )
+    if cfg.laser.faults:
+        from ..devices.faults import parse_faults
+
+        parse_faults(cfg.laser.faults, f"{path}: [laser] faults")
     if cfg.laser.port is not None and cfg.servo.port is None:
         raise InputError(path, "[servo] port: a directed scan needs the servo controller")
     return cfg
@@ -176,9 +186,13 @@ def robot_from_config(
         return out, ros2_robot(out, mount=mount, **common)
     scan = dict(plan=cfg.scan.plan, scans=cfg.scan.scans)
     if cfg.laser.simulate is not None:
+        from ..devices.faults import parse_faults
+
         robot = simulated_robot(
             cfg.laser.simulate,
             out,
+            faults=parse_faults(cfg.laser.faults) if cfg.laser.faults else None,
+            device_timeout=cfg.laser.device_timeout,
             seed=cfg.laser.seed,
             sensor_height=cfg.robot.sensor_height,
             laser_turn=cfg.laser.turn_s,
@@ -195,6 +209,7 @@ def robot_from_config(
         calibrations=[rel(c) for c in cfg.servo.calibration] or None,
         timeout=cfg.laser.timeout,
         baudrate=cfg.laser.baudrate,
+        device_timeout=cfg.laser.device_timeout,
         **scan,
         **common,
     )

@@ -115,3 +115,28 @@ class SaveMap(Message):
 @dataclass(frozen=True)
 class MapSaved(Message):
     path: str
+
+
+@dataclass(frozen=True)
+class RequestFailed(Message):
+    """A request that its module could not carry out (it raised, or its device failed):
+    every request is answered, never with silence. The requester decides whether to ask
+    again."""
+
+    request: Message
+    module: str
+    error: str
+    device: str | None = None  # the device at fault, where one was
+
+
+@dataclass(frozen=True)
+class DeviceStatus(Message):
+    """A device's state (the laser, the servo board): ``up``, ``recovering`` or ``gone``,
+    with the seconds it has been down and the counts of retries and reconnects."""
+
+    device: str
+    state: str
+    down_s: float = 0.0
+    retries: int = 0
+    reconnects: int = 0
+    error: str = ""

@@ -23,6 +23,7 @@ from ..maps import LogOddsMap
 from .bus import Module
 from .messages import (
     Acceleration,
+    DeviceStatus,
     DirectedScanRequest,
     DirectedScanResult,
     LabelledCloud,
@@ -31,6 +32,7 @@ from .messages import (
     MapSaved,
     OccupancyGrid,
     Pose,
+    RequestFailed,
     SaveMap,
 )
 
@@ -42,11 +44,27 @@ class Stopped(Exception):
 class LaserScannerModule(Module):
     """Answers directed-scan requests; the attitude sensor's readings (:class:`Acceleration`)
     are filtered (thesis A.1.2) and each sweep records the gravity they give; a
-    :class:`LevelLaser` request turns the joints so that the scan plane is level."""
+    :class:`LevelLaser` request turns the joints so that the scan plane is level.
+
+    A device that fails (a timeout, a damaged reply, a port gone, a board that reset during
+    the sweep) costs only that request: it is answered with :class:`RequestFailed`, the
+    device is reopened before the next one (its handshake repeated), and
+    :class:`DeviceStatus` says how long it has been down; past ``device_timeout`` seconds it
+    is ``gone`` and the robot stops."""
 
     subscriptions = (DirectedScanRequest, Pose, Acceleration, LevelLaser)
 
-    def __init__(self, urg, joints, mount, *, policy: str = "merge", gravity=None):
+    def __init__(
+        self,
+        urg,
+        joints,
+        mount,
+        *,
+        policy: str = "merge",
+        gravity=None,
+        device_timeout: float = 10.0,
+        clock=time.monotonic,
+    ):
         from ..devices.directed import GravityFilter
 
         super().__init__("laser scanner")
@@ -54,6 +72,20 @@ class LaserScannerModule(Module):
         self.policy, self.gravity = policy, gravity
         self.pose = (0.0, 0.0, 0.0)
         self.attitude = GravityFilter()
+        self.device_timeout, self.clock = device_timeout, clock
+        self.broken: dict[str, str] = {}  # device -> its last error, until it works again
+        self.down_since: float | None = None
+        self.reconnects = 0
+        self.resets = 0  # board resets found after a sweep
+        self.failed_requests = 0
+        self.scan_attempts = 3
+        self.scan_retries = 0  # scans taken again
+        self._told_retries = 0
+
+    def _devices(self) -> dict:
+        controllers = {id(j.controller): j.controller for j in self.joints}
+        names = {"laser": self.urg, **{c.name: c for c in controllers.values()}}
+        return names
 
     def handle(self, message) -> None:
         from ..devices.directed import directed_sweep, gravity_of
@@ -74,6 +106,7 @@ class LaserScannerModule(Module):
 
         pose = self.pose
         try:
+            self._reopen_broken()
             sweep, _ = directed_sweep(
                 self.urg,
                 self.joints,
@@ -82,10 +115,89 @@ class LaserScannerModule(Module):
                 policy=self.policy,
                 gravity=self.gravity,
                 progress=progress,
+                scan=self._scan,
             )
+            self._check_board()
         except Stopped:
             return
+        except (InputError, OSError) as exc:  # ScipError, ServoError: the devices' faults
+            self._device_failed(message, exc)
+            return
+        if self.down_since is not None or self.scan_retries != self._told_retries:
+            for name in self._devices():  # back up, or new counts to tell
+                self.publish(
+                    DeviceStatus(name, "up", retries=self.scan_retries, reconnects=self.reconnects)
+                )
+            self._told_retries = self.scan_retries
+        self.down_since = None
         self.publish(DirectedScanResult(message.request_id, sweep, pose))
+
+    def _scan(self):
+        """One scan; one that fails (dropped, damaged, late past its grace, a busy status)
+        is taken again, up to ``scan_attempts`` times, after a ``QT`` that skips whatever
+        is left of it (or a reopened port, where even that fails)."""
+        from ..devices.scip import ScipError
+
+        for attempt in range(self.scan_attempts):
+            try:
+                return self.urg.scan()
+            except ScipError:
+                if attempt == self.scan_attempts - 1 or self.stopping:
+                    raise
+                self.scan_retries += 1
+                try:
+                    self.urg.quiet()
+                except ScipError:
+                    self.urg.reopen()
+                    self.reconnects += 1
+        raise AssertionError("unreachable")
+
+    def _device_of(self, exc) -> str:
+        from ..devices.servo import ServoError
+
+        if isinstance(exc, ServoError):
+            return next(
+                (n for n in self._devices() if n != "laser" and n in str(exc)),
+                next(iter(n for n in self._devices() if n != "laser"), "servo board"),
+            )
+        return "laser"
+
+    def _device_failed(self, request, exc) -> None:
+        now = self.clock()
+        if self.down_since is None:
+            self.down_since = now
+        device = self._device_of(exc)
+        self.broken[device] = str(exc)
+        self.failed_requests += 1
+        down = now - self.down_since
+        state = "gone" if down > self.device_timeout else "recovering"
+        self.publish(DeviceStatus(device, state, down, reconnects=self.reconnects, error=str(exc)))
+        self.publish(RequestFailed(request, self.name, str(exc), device))
+
+    def _reopen_broken(self) -> None:
+        """Reopen the devices that failed (the laser's handshake repeated; the board's
+        commands are sent again by the sweep's first scan, whatever a reset forgot)."""
+        devices = self._devices()
+        for name in list(self.broken):
+            devices.get(name, self.urg).reopen()
+            del self.broken[name]
+            self.reconnects += 1
+
+    def _check_board(self) -> None:
+        """A board that reset during the sweep sends no pulse on a channel the sweep did not
+        command again: its scans may be off. Found by reading the pulses back (``G``: 0
+        after a reset); the sweep is refused, and the next one commands every channel."""
+        from ..devices.servo import ServoError
+
+        for joint in self.joints:
+            if hasattr(joint.controller, "pulse") or not hasattr(joint.controller, "port"):
+                continue  # in-process servos: no board to reset
+            if joint.controller.get_ticks(joint.channel) == 0:
+                self.resets += 1
+                raise ServoError(
+                    joint.controller.name,
+                    f"the board reset during the sweep (channel {joint.channel} sends no pulse)",
+                )
 
     def _level(self, request_id: int) -> LaserLevelled:
         from ..devices.directed import hold_joints, level_joints
@@ -101,16 +213,38 @@ class LaserScannerModule(Module):
 
 class ObstacleDetectionModule(Module):
     """Asks for a directed scan of ``plan_deg``, classifies what comes back, asks again; up to
-    ``sweeps`` (None: for ever)."""
+    ``sweeps`` (None: for ever). A request that failed is asked again after a backoff
+    (``backoff_s`` doubled each time, at most ``max_backoff_s``), up to ``max_retries``
+    times in a row."""
 
-    subscriptions = (DirectedScanResult,)
+    subscriptions = (DirectedScanResult, RequestFailed)
+    tick_s = 0.05  # the retries' clock
 
-    def __init__(self, plan_deg, *, method: str = "fused", config=None, sweeps: int | None = None):
+    def __init__(
+        self,
+        plan_deg,
+        *,
+        method: str = "fused",
+        config=None,
+        sweeps: int | None = None,
+        backoff_s: float = 0.1,
+        max_backoff_s: float = 1.0,
+        max_retries: int = 1000,
+    ):
         super().__init__("obstacle detection")
         self.plan_deg = np.asarray(plan_deg, float)
         self.method, self.config, self.sweeps = method, config, sweeps
+        self.backoff_s, self.max_backoff_s, self.max_retries = (
+            backoff_s,
+            max_backoff_s,
+            max_retries,
+        )
         self.requested = 0
         self.done = 0
+        self.retries = 0  # requests asked again, in all
+        self.in_a_row = 0  # failures since the last sweep came back
+        self.due: list[tuple[float, DirectedScanRequest]] = []  # retries and their times
+        self.gave_up: str | None = None
 
     def on_start(self) -> None:
         if self.restarts:  # the sweep it failed on is lost: ask for the next
@@ -123,9 +257,27 @@ class ObstacleDetectionModule(Module):
         self.requested += 1
         self.publish(DirectedScanRequest(self.plan_deg, self.requested))
 
-    def handle(self, message: DirectedScanResult) -> None:
+    def tick(self) -> None:
+        now = time.monotonic()
+        for entry in [e for e in self.due if e[0] <= now]:
+            self.due.remove(entry)
+            self.publish(entry[1])
+
+    def handle(self, message) -> None:
         from ..pipeline import classify
 
+        if isinstance(message, RequestFailed):
+            if not isinstance(message.request, DirectedScanRequest):
+                return
+            self.in_a_row += 1
+            if self.in_a_row > self.max_retries:
+                self.gave_up = f"{self.max_retries} directed scans failed in a row: {message.error}"
+                return
+            self.retries += 1
+            wait = min(self.backoff_s * 2 ** (self.in_a_row - 1), self.max_backoff_s)
+            self.due.append((time.monotonic() + wait, message.request))
+            return
+        self.in_a_row = 0
         self._request()  # the next sweep is taken while this one is classified
         t0 = time.perf_counter()
         result = classify(message.sweep, method=self.method, config=self.config)
@@ -360,3 +512,55 @@ class OutputModule(Module):
     def written(self) -> int:
         """Sweep files written so far."""
         return self.on_disk[-1][0] + 1 if self.on_disk else 0
+
+
+class HealthModule(Module):
+    """The loop's health: one line a second (``progress``) with the modules up, the sweeps
+    mapped, the requests failed and asked again, the devices' reconnects and the data
+    dropped; and :attr:`gone`, the device that stayed down past its timeout (the robot
+    stops then)."""
+
+    subscriptions = (DeviceStatus, RequestFailed, LabelledCloud)
+    tick_s = 1.0
+
+    def __init__(self, progress=None):
+        super().__init__("health")
+        self.progress = progress
+        self.devices: dict[str, DeviceStatus] = {}
+        self.failed = 0  # requests answered with a failure
+        self.sweeps = 0
+        self.reconnects = 0
+        self.scan_retries = 0
+        self.gone: DeviceStatus | None = None
+
+    def handle(self, message) -> None:
+        if isinstance(message, DeviceStatus):
+            self.devices[message.device] = message
+            self.reconnects = max(self.reconnects, message.reconnects)
+            self.scan_retries = max(self.scan_retries, message.retries)
+            if message.state == "gone" and self.gone is None:
+                self.gone = message
+        elif isinstance(message, RequestFailed):
+            self.failed += 1
+        else:
+            self.sweeps += 1
+
+    def line(self) -> str:
+        modules = self.dispatcher.modules if self.dispatcher else []
+        up = sum(m.error is None or m.restarts <= self.dispatcher.max_restarts for m in modules)
+        drops = sum(m.inbox.dropped for m in modules)
+        down = [
+            f"{d.device} {d.state} ({d.down_s:.1f} s)"
+            for d in self.devices.values()
+            if d.state != "up"
+        ]
+        return (
+            f"status: {up}/{len(modules)} modules up, {self.sweeps} sweeps, "
+            f"{self.scan_retries} scans taken again, {self.failed} sweeps failed and asked "
+            f"again, {self.reconnects} reconnects, {drops} dropped"
+            + (f"; {', '.join(down)}" if down else "")
+        )
+
+    def tick(self) -> None:
+        if self.progress is not None:
+            self.progress(self.line())

@@ -10,7 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from .bus import Dispatcher
-from .modules import LaserScannerModule, MapModule, ObstacleDetectionModule, OutputModule
+from .modules import (
+    HealthModule,
+    LaserScannerModule,
+    MapModule,
+    ObstacleDetectionModule,
+    OutputModule,
+)
 
 
 @dataclass
@@ -23,6 +29,7 @@ class Robot:
     link: object = None  # the ROS 2 link, where there is one
     view: object = None  # the Foxglove server, where there is one
     saved: bool = False  # every sweep and the map on disk at the stop
+    health: HealthModule | None = None
 
     def run(self, sweeps: int | None, timeout: float | None = None) -> int:
         """Until ``sweeps`` are in the map (None: until Ctrl-C / SIGTERM), then stop: what is
@@ -34,7 +41,7 @@ class Robot:
             while sweeps is None or self.map.sweeps < sweeps:
                 if deadline is not None and time.monotonic() > deadline:
                     break
-                if self.dispatcher.failures:
+                if self.dispatcher.failures or self.stopped_by is not None:
                     break
                 time.sleep(0.02)
             # the last sweep's messages reach every module before they stop
@@ -51,6 +58,17 @@ class Robot:
                 with contextlib.suppress(Exception):
                     close()
         return self.map.sweeps
+
+    @property
+    def stopped_by(self) -> str | None:
+        """Why the robot stopped on its own: a device gone past its timeout, or the
+        directed scans failing past the retries' limit; None while neither."""
+        if self.health is not None and self.health.gone is not None:
+            g = self.health.gone
+            return f"{g.device}: gone for {g.down_s:.1f} s ({g.error})"
+        if self.detection.gave_up is not None:
+            return self.detection.gave_up
+        return None
 
 
 def assemble_robot(
@@ -82,6 +100,7 @@ def assemble_robot(
     world = dispatcher.add(MapModule(resolution))
     outputs = dispatcher.add(OutputModule(out, world, progress, save_every, keep_sweeps))
     robot = Robot(dispatcher, detection, world, outputs, list(closers))
+    robot.health = dispatcher.add(HealthModule(progress))
     if dds or link is not None:
         from .ros2 import Ros2Link
         from .ros2_modules import Ros2PublisherModule
@@ -102,12 +121,17 @@ def assemble_robot(
     return robot
 
 
-def simulated_robot(scene: str, out: Path, *, seed=0, sensor_height=0.45, laser_turn=0.1, **kw):
+def simulated_robot(
+    scene: str, out: Path, *, seed=0, sensor_height=0.45, laser_turn=0.1, faults=None, **kw
+):
     """The robot against the simulated sensor head in ``scene``: the drivers talk to it over
-    its ptys as they would to the hardware."""
+    its ptys as they would to the hardware; ``faults``
+    (:class:`~drivable.devices.faults.Faults`) injected where given."""
     from ..devices.record import simulated_rig
 
-    rig = simulated_rig(scene, seed=seed, sensor_height=sensor_height, scan_period=laser_turn)
+    rig = simulated_rig(
+        scene, seed=seed, sensor_height=sensor_height, scan_period=laser_turn, faults=faults
+    )
     try:
         robot = device_robot(
             out,
@@ -135,6 +159,7 @@ def device_robot(
     calibrations=None,
     timeout: float = 1.0,
     baudrate: int = 115200,
+    device_timeout: float = 10.0,
     **kw,
 ) -> Robot:
     """The robot on a URG-04LX at ``laser`` and a servo controller ``servo`` (PORT[:KIND]),
@@ -144,12 +169,15 @@ def device_robot(
     from ..sim.scanner import scan_plan
 
     urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
-    closers = [urg.close]
+    urg.late_s = timeout  # a scan's reply that comes late, but whole, is still used
+    closers = [lambda: urg.close()]  # the port it holds then, after any reopening
     try:
         urg.start()
         controller = open_controller(servo, baudrate=baudrate, timeout=timeout)
-        closers.append(controller.close)
-        source = LaserScannerModule(urg, roll_tilt_joints(controller, calibrations), mount)
+        closers.append(lambda: controller.close())
+        source = LaserScannerModule(
+            urg, roll_tilt_joints(controller, calibrations), mount, device_timeout=device_timeout
+        )
         return assemble_robot(out, source, plan_deg=scan_plan(plan, scans), closers=closers, **kw)
     except BaseException:
         for close in closers:
