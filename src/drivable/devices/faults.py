@@ -21,6 +21,7 @@ Example: ``drop=0.05,delay=0.05:0.5,close=20:3,reset=15``.
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -114,6 +115,7 @@ class FaultSchedule:
         self.faults, self.laser, self.board = faults, laser, board
         self._stop = threading.Event()
         self._threads = []
+        self.outages: list[tuple[float, float]] = []  # (down, back up), time.monotonic
         if faults.close_every:
             self._threads.append(threading.Thread(target=self._closer, daemon=True))
         if faults.reset_every:
@@ -126,9 +128,11 @@ class FaultSchedule:
         while not self._stop.wait(f.close_every):
             self.laser.hang_up()
             f.count("close")
+            down = time.monotonic()
             if self._stop.wait(f.close_for):
                 return
             self.laser.reopen()
+            self.outages.append((down, time.monotonic()))
 
     def _resetter(self) -> None:
         while not self._stop.wait(self.faults.reset_every):

@@ -140,3 +140,4 @@ class DeviceStatus(Message):
     retries: int = 0
     reconnects: int = 0
     error: str = ""
+    late: int = 0  # replies that came after the timeout and were used

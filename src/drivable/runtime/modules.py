@@ -80,7 +80,7 @@ class LaserScannerModule(Module):
         self.failed_requests = 0
         self.scan_attempts = 3
         self.scan_retries = 0  # scans taken again
-        self._told_retries = 0
+        self._told = (0, 0)
 
     def _devices(self) -> dict:
         controllers = {id(j.controller): j.controller for j in self.joints}
@@ -123,12 +123,15 @@ class LaserScannerModule(Module):
         except (InputError, OSError) as exc:  # ScipError, ServoError: the devices' faults
             self._device_failed(message, exc)
             return
-        if self.down_since is not None or self.scan_retries != self._told_retries:
+        counts = (self.scan_retries, getattr(self.urg, "late", 0))
+        if self.down_since is not None or counts != self._told:
             for name in self._devices():  # back up, or new counts to tell
                 self.publish(
-                    DeviceStatus(name, "up", retries=self.scan_retries, reconnects=self.reconnects)
+                    DeviceStatus(
+                        name, "up", retries=counts[0], reconnects=self.reconnects, late=counts[1]
+                    )
                 )
-            self._told_retries = self.scan_retries
+            self._told = counts
         self.down_since = None
         self.publish(DirectedScanResult(message.request_id, sweep, pose))
 
@@ -531,6 +534,7 @@ class HealthModule(Module):
         self.sweeps = 0
         self.reconnects = 0
         self.scan_retries = 0
+        self.late = 0
         self.gone: DeviceStatus | None = None
 
     def handle(self, message) -> None:
@@ -538,6 +542,7 @@ class HealthModule(Module):
             self.devices[message.device] = message
             self.reconnects = max(self.reconnects, message.reconnects)
             self.scan_retries = max(self.scan_retries, message.retries)
+            self.late = max(self.late, message.late)
             if message.state == "gone" and self.gone is None:
                 self.gone = message
         elif isinstance(message, RequestFailed):
@@ -556,9 +561,9 @@ class HealthModule(Module):
         ]
         return (
             f"status: {up}/{len(modules)} modules up, {self.sweeps} sweeps, "
-            f"{self.scan_retries} scans taken again, {self.failed} sweeps failed and asked "
-            f"again, {self.reconnects} reconnects, {drops} dropped"
-            + (f"; {', '.join(down)}" if down else "")
+            f"{self.scan_retries} scans taken again, {self.late} late replies used, "
+            f"{self.failed} sweeps failed and asked again, {self.reconnects} reconnects, "
+            f"{drops} dropped" + (f"; {', '.join(down)}" if down else "")
         )
 
     def tick(self) -> None:

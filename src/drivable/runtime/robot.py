@@ -30,6 +30,7 @@ class Robot:
     view: object = None  # the Foxglove server, where there is one
     saved: bool = False  # every sweep and the map on disk at the stop
     health: HealthModule | None = None
+    rig: object = None  # the simulated head, where the robot runs against it
 
     def run(self, sweeps: int | None, timeout: float | None = None) -> int:
         """Until ``sweeps`` are in the map (None: until Ctrl-C / SIGTERM), then stop: what is
@@ -145,6 +146,7 @@ def simulated_robot(
         rig.close()
         raise
     robot.closers.append(rig.close)
+    robot.rig = rig
     return robot
 
 
