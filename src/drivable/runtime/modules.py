@@ -143,7 +143,9 @@ class LaserScannerModule(Module):
 
         for attempt in range(self.scan_attempts):
             try:
-                return self.urg.scan()
+                scan = self.urg.scan()
+                self.down_since = None  # the laser answers: whatever failed, it is not gone
+                return scan
             except ScipError:
                 if attempt == self.scan_attempts - 1 or self.stopping:
                     raise
@@ -535,6 +537,7 @@ class HealthModule(Module):
         self.reconnects = 0
         self.scan_retries = 0
         self.late = 0
+        self.reasons: dict[str, int] = {}  # why requests failed: the error, and how often
         self.gone: DeviceStatus | None = None
 
     def handle(self, message) -> None:
@@ -547,6 +550,8 @@ class HealthModule(Module):
                 self.gone = message
         elif isinstance(message, RequestFailed):
             self.failed += 1
+            reason = message.error.split(": ", 1)[-1][:60]
+            self.reasons[reason] = self.reasons.get(reason, 0) + 1
         else:
             self.sweeps += 1
 
