@@ -410,3 +410,55 @@ def test_a_scan_waits_for_its_joint_state_when_the_topics_arrive_out_of_order():
     sweep = sent[0].sweep
     np.testing.assert_allclose(sweep.joints[:, 1], tilt[:3])  # scan 2 with joint state 2
     np.testing.assert_allclose(sweep.ranges[:, 0], [1.0, 2.0, 3.0])
+
+
+def test_diagnostics_bytes_equal_rosbags_cdr():
+    ours = ros2.diagnostics_message(
+        [("warn", "drivable: laser", "recovering", "laser", {"down_s": "1.5", "retries": 2}),
+         ("ok", "drivable: map", "running", "", {})],
+        9.5,
+    ).serialize()  # fmt: skip
+    S, K = _ros("diagnostic_msgs/msg/DiagnosticStatus"), _ros("diagnostic_msgs/msg/KeyValue")
+    theirs = _ros("diagnostic_msgs/msg/DiagnosticArray")(
+        _header(9.5, ""),
+        [S(1, "drivable: laser", "recovering", "laser", [K("down_s", "1.5"), K("retries", "2")]),
+         S(0, "drivable: map", "running", "", [])],
+    )  # fmt: skip
+    assert ours == bytes(TS.serialize_cdr(theirs, "diagnostic_msgs/msg/DiagnosticArray"))
+
+
+def test_diagnostics_report_a_laser_that_goes_away(tmp_path, monkeypatch):
+    """``drivable run --dds`` against a head whose laser goes away: a DDS reader of
+    rt/diagnostics hears a status per module, and the laser WARN (recovering)."""
+    pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    domain = 40 + (os.getpid() + 7) % 150
+    env = {**os.environ, "CYCLONEDDS_URI": LOOPBACK, "ROS_DOMAIN_ID": str(domain)}
+    monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK)  # this process's reader too
+    T = ros2.ros_types()
+    participant = DomainParticipant(domain)
+    reader = DataReader(participant, Topic(participant, "rt/diagnostics", T.DiagnosticArray))
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--simulate", "floor", "--dds",
+         "--laser-turn", "0.005", "--scans", "30", "--faults", "close=2:600",
+         "--device-timeout", "600", "--out", str(tmp_path / "run")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    import time
+
+    seen = {}
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and seen.get("drivable: laser", (None,))[0] != 1:
+            for sample in reader.take(10):
+                for st in sample.status:
+                    seen[st.name] = (st.level, st.message)
+            time.sleep(0.1)
+    finally:
+        robot.terminate()
+        robot.communicate(timeout=60)
+    assert seen.get("drivable: laser", (None,))[0] == 1, seen  # WARN: recovering
+    assert {"drivable: laser scanner", "drivable: map", "drivable: outputs"} <= set(seen)

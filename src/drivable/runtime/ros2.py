@@ -124,6 +124,28 @@ def tf_message(pose, stamp: float, sensor_height: float | None = None):
     return T.TFMessage(transforms)
 
 
+DIAGNOSTIC_LEVEL = {"ok": 0, "warn": 1, "error": 2, "stale": 3}
+
+
+def diagnostics_message(statuses, stamp: float):
+    """``diagnostic_msgs/DiagnosticArray`` of ``(level, name, message, hardware_id, values)``
+    tuples, ``level`` one of :data:`DIAGNOSTIC_LEVEL`'s names, ``values`` a dict."""
+    T = ros_types()
+    return T.DiagnosticArray(
+        T.Header(ros_time(stamp), ""),
+        [
+            T.DiagnosticStatus(
+                DIAGNOSTIC_LEVEL[level],
+                name,
+                message,
+                hardware,
+                [T.KeyValue(str(k), str(v)) for k, v in values.items()],
+            )
+            for level, name, message, hardware, values in statuses
+        ],
+    )
+
+
 def pose_of(odometry) -> tuple[float, float, float]:
     """x, y and yaw (rad) of a nav_msgs/Odometry: the robot in the odometry frame."""
     p, q = odometry.pose.pose.position, odometry.pose.pose.orientation
@@ -147,6 +169,7 @@ class Ros2Topics:
     ground: str = "drivable/ground"
     map: str = "map"
     tf: str = "tf"
+    diagnostics: str = "diagnostics"
     scan: str = "scan"
     joint_states: str = "joint_states"
     odom: str = "odom"
@@ -186,6 +209,7 @@ class Ros2Link:
         self.ground = writer(topics.ground, T.PointCloud2)
         self.map = writer(topics.map, T.OccupancyGrid, latched)
         self.tf = writer(topics.tf, T.TFMessage, Qos(reliable, Policy.History.KeepLast(100)))
+        self.diagnostics = writer(topics.diagnostics, T.DiagnosticArray)
         self.scan = self.joint_states = self.odom = None
         if subscribe:
             deep = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
@@ -205,7 +229,7 @@ class Ros2Link:
         """Until the subscribers have what was written (reliable), at most ``timeout`` s."""
         from cyclonedds.util import duration
 
-        for w in (self.points, self.obstacles, self.ground, self.map, self.tf):
+        for w in (self.points, self.obstacles, self.ground, self.map, self.tf, self.diagnostics):
             # a writer with no reader has nothing to wait for
             with contextlib.suppress(Exception):
                 w.wait_for_acks(duration(seconds=timeout))

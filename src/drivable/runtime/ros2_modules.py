@@ -11,11 +11,12 @@ import numpy as np
 from ..labels import Label
 from ..sweep import Sweep
 from .bus import Module
-from .messages import DirectedScanResult, LabelledCloud, OccupancyGrid
+from .messages import DeviceStatus, DirectedScanResult, LabelledCloud, OccupancyGrid
 from .ros2 import (
     CLOUD_FRAME,
     Ros2Link,
     cloud_message,
+    diagnostics_message,
     grid_message,
     pose_of,
     seconds_of,
@@ -25,14 +26,50 @@ from .ros2 import (
 
 
 class Ros2PublisherModule(Module):
-    subscriptions = (LabelledCloud, OccupancyGrid)
+    """The labelled clouds, the map and the pose on ROS 2's topics; and once a second
+    ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``): a status per module (OK, WARN
+    after a restart, ERROR once stopped) and per device (OK, WARN while it recovers, ERROR
+    once gone), as ``rqt_robot_monitor`` and the diagnostic aggregator read them."""
+
+    subscriptions = (LabelledCloud, OccupancyGrid, DeviceStatus)
+    tick_s = 1.0
 
     def __init__(self, link: Ros2Link, *, map_frame: str = "odom"):
         super().__init__("ros2 out")
         self.link, self.map_frame = link, map_frame
+        self.devices: dict[str, DeviceStatus] = {}
+
+    def statuses(self) -> list:
+        out = []
+        limit = self.dispatcher.max_restarts if self.dispatcher else 3
+        for m in self.dispatcher.modules if self.dispatcher else []:
+            level = "ok" if not m.restarts else ("warn" if m.restarts <= limit else "error")
+            text = "running" if not m.restarts else f"restarted {m.restarts} times: {m.error}"
+            values = {"restarts": m.restarts, "dropped": m.inbox.dropped}
+            out.append((level, f"drivable: {m.name}", text, "", values))
+        for d in self.devices.values():
+            level = {"up": "ok", "recovering": "warn"}.get(d.state, "error")
+            values = {"down_s": f"{d.down_s:.1f}", "retries": d.retries}
+            values |= {"reconnects": d.reconnects, "late": d.late}
+            out.append(
+                (
+                    level,
+                    f"drivable: {d.device}",
+                    d.state + (f": {d.error}" if d.error else ""),
+                    d.device,
+                    values,
+                )
+            )
+        return out
+
+    def tick(self) -> None:
+        self.link.diagnostics.write(diagnostics_message(self.statuses(), time.time()))
 
     def handle(self, message) -> None:
         now = time.time()
+        if isinstance(message, DeviceStatus):
+            self.devices[message.device] = message
+            return
         if isinstance(message, OccupancyGrid):
             self.link.map.write(
                 grid_message(
