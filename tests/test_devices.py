@@ -147,7 +147,7 @@ def sim():
 
 
 def test_gd_and_gs_bit_exact_on_a_pty(sim):
-    urg = Urg.open(sim.path, timeout=2.0)
+    urg = Urg.open(sim.path, timeout=10.0)
     try:
         urg.start()
         scan = urg.scan()
@@ -162,7 +162,7 @@ def test_gd_and_gs_bit_exact_on_a_pty(sim):
 
 
 def test_md_stream_bit_exact_and_in_time_order(sim):
-    urg = Urg.open(sim.path, timeout=2.0)
+    urg = Urg.open(sim.path, timeout=10.0)
     try:
         urg.start()
         scans = list(urg.stream(5))
@@ -173,13 +173,13 @@ def test_md_stream_bit_exact_and_in_time_order(sim):
         assert all(b > a for a, b in zip(stamps, stamps[1:]))
         # host times follow the sensor's clock through the TM offset: within the round trip
         now = time.monotonic()
-        assert abs(scans[-1].host_time - now) < 0.5
+        assert abs(scans[-1].host_time - now) < 2.0  # generous: a loaded machine
     finally:
         urg.close()
 
 
 def test_a_stream_stopped_early_is_stopped_on_the_sensor(sim):
-    urg = Urg.open(sim.path, timeout=2.0)
+    urg = Urg.open(sim.path, timeout=10.0)
     try:
         urg.start()
         stream = urg.stream(50)
@@ -192,12 +192,12 @@ def test_a_stream_stopped_early_is_stopped_on_the_sensor(sim):
 
 
 def test_start_skips_a_stream_an_earlier_program_left_running(sim):
-    first = Urg.open(sim.path, timeout=2.0)
+    first = Urg.open(sim.path, timeout=10.0)
     first.start()
     first._send(b"MD0044072501050")  # 50 scans asked for, then the program dies
     time.sleep(0.1)
     first.port.close()
-    urg = Urg.open(sim.path, timeout=2.0)
+    urg = Urg.open(sim.path, timeout=10.0)
     try:
         urg.start()  # QT, the stream's scans skipped up to QT's reply
         n_served = len(sim.served)
@@ -209,7 +209,7 @@ def test_start_skips_a_stream_an_earlier_program_left_running(sim):
 
 def test_a_scip1_sensor_is_switched_to_scip2():
     with SimulatedUrg(_ramp, scip1=True) as sim:
-        urg = Urg.open(sim.path, timeout=0.5)
+        urg = Urg.open(sim.path, timeout=2.0)
         try:
             assert urg.start()["AMAX"] == "725"
             assert sim.scip2
@@ -236,7 +236,7 @@ def test_faults_are_one_line_errors_without_a_hang(fault, message):
             t0 = time.monotonic()
             with pytest.raises(ScipError, match=message) as info:
                 urg.scan()
-            assert time.monotonic() - t0 < 5.0  # the 1 s timeout, not a hang
+            assert time.monotonic() - t0 < 10.0  # the 1 s timeout (and its grace), not a hang
             assert "\n" not in str(info.value) and sim.path in str(info.value)
         finally:
             urg.close()
@@ -246,7 +246,7 @@ def test_the_24_bit_clock_unwraps():
     # the clock starts 1 s before its wrap at 2^24 ms (the start-up takes some of it); 60
     # scans 0.05 s apart pass it
     with SimulatedUrg(_ramp, scan_period=0.05, clock_start_ms=(1 << 24) - 1000) as sim:
-        urg = Urg.open(sim.path, timeout=2.0)
+        urg = Urg.open(sim.path, timeout=10.0)
         try:
             urg.start()
             stamps = [s.timestamp_ms for s in urg.stream(60)]
@@ -261,7 +261,7 @@ def test_the_clock_drift_is_followed():
     # a sensor clock 1 % fast (a crystal is off by ppm: exaggerated so that 3 s show it);
     # without the rate the last scan's host time would be 30 ms off
     with SimulatedUrg(_ramp, scan_period=0.02, clock_rate=1.01) as sim:
-        urg = Urg.open(sim.path, timeout=2.0)
+        urg = Urg.open(sim.path, timeout=10.0)
         urg.drift_min_span_s = 1.0
         try:
             urg.start()

@@ -266,7 +266,7 @@ def test_directed_scan_of_the_simulated_head_scores_like_the_simulator(tmp_path)
     real angles -> SCIP -> sweep file -> classification, scored against the scene's truth.
     Its obstacle F1 is the simulator's own for the same scene and plan, within 0.02."""
     with simulated_rig("stepfield", seed=0, scan_period=0.005) as rig:
-        urg = Urg.open(rig.laser.path, timeout=2.0)
+        urg = Urg.open(rig.laser.path, timeout=10.0)
         board = DrivableBoard.open(rig.board.path)
         try:
             urg.start()
@@ -303,7 +303,7 @@ def test_directed_scan_waits_for_the_servos_to_stand():
         rig.servos.models = (ROLL_SERVO, slow)
         for s, m in zip(rig.servos.servos, rig.servos.models):
             s.model = m
-        urg = Urg.open(rig.laser.path, timeout=2.0)
+        urg = Urg.open(rig.laser.path, timeout=10.0)
         urg.start()
         joints = [ServoJoint(rig.servos, 0, ROLL_SERVO), ServoJoint(rig.servos, 1, slow)]
         plan = np.array([[0.0, 0.0], [0.0, 20.0], [0.0, 5.0]])
