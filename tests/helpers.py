@@ -64,6 +64,28 @@ BAD_SWEEPS = {
 }
 
 
+def write_good_inputs(d):
+    """Good files to spoil, in the folder ``d``: a sweep with its truth (``sweep.npz``,
+    ``sweep.truth.npz``), a calibration log and a repeatability log (``log.npz``,
+    ``rep.npz``), and one cloud as ``cloud.pcd``, ``cloud.ply`` and ``cloud.npy``."""
+    from drivable.io import write_cloud
+    from drivable.sim import build_scene, simulate_sweep, write_truth
+    from drivable.sim.scanner import simulate_calibration, simulate_repeatability
+    from drivable.sweep import write_sweep
+
+    sweep, truth = simulate_sweep(build_scene("floor"), seed=1)
+    write_sweep(d / "sweep.npz", sweep)
+    write_truth(d / "sweep.truth.npz", truth)
+    np.savez_compressed(d / "log.npz", **simulate_calibration("tilt", seed=1))
+    np.savez_compressed(d / "rep.npz", **simulate_repeatability(seed=1))
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(-5, 5, (2000, 2)), rng.normal(-1.7, 0.01, 2000)])
+    write_cloud(d / "cloud.pcd", pts)
+    write_cloud(d / "cloud.ply", pts)
+    np.save(d / "cloud.npy", pts)
+    return d
+
+
 def run_cli(*args) -> tuple[int, str, str]:
     """``drivable ARGS`` through the console script's own entry point, in this process:
     exit code, stdout and stderr."""
@@ -87,4 +109,12 @@ def one_error_line(stderr: str) -> str:
     return lines[0]
 
 
-__all__ = ["BAD_SWEEPS", "json", "one_error_line", "run_cli", "sweep_arrays", "write_sweep_arrays"]
+__all__ = [
+    "BAD_SWEEPS",
+    "json",
+    "one_error_line",
+    "run_cli",
+    "sweep_arrays",
+    "write_good_inputs",
+    "write_sweep_arrays",
+]

@@ -15,32 +15,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import one_error_line, run_cli, sweep_arrays, write_sweep_arrays
+from helpers import one_error_line, run_cli, sweep_arrays, write_good_inputs, write_sweep_arrays
 
-from drivable.io import write_cloud
 from drivable.io._atomic import MARKER, atomic_output_dir
-from drivable.sim import build_scene, simulate_sweep
-from drivable.sim.scanner import simulate_calibration, simulate_repeatability
-from drivable.sweep import write_sweep
 
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
     """Good files to spoil: a sweep (with truth), a calibration log, a cloud."""
-    d = tmp_path_factory.mktemp("good")
-    sweep, truth = simulate_sweep(build_scene("floor"), seed=1)
-    write_sweep(d / "sweep.npz", sweep)
-    from drivable.sim import write_truth
-
-    write_truth(d / "sweep.truth.npz", truth)
-    np.savez_compressed(d / "log.npz", **simulate_calibration("tilt", seed=1))
-    np.savez_compressed(d / "rep.npz", **simulate_repeatability(seed=1))
-    rng = np.random.default_rng(0)
-    pts = np.column_stack([rng.uniform(-5, 5, (2000, 2)), rng.normal(-1.7, 0.01, 2000)])
-    write_cloud(d / "cloud.pcd", pts)
-    write_cloud(d / "cloud.ply", pts)
-    np.save(d / "cloud.npy", pts)
-    return d
+    return write_good_inputs(tmp_path_factory.mktemp("good"))
 
 
 def _listing(folder: Path) -> set[str]:

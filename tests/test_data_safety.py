@@ -16,25 +16,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import one_error_line, run_cli
+from helpers import one_error_line, run_cli, write_good_inputs
 
-from drivable.io import write_cloud
-from drivable.sim import build_scene, simulate_sweep, write_truth
-from drivable.sim.scanner import simulate_calibration, simulate_repeatability
+from drivable.sim import build_scene, simulate_sweep
 from drivable.sweep import write_sweep
 
 
 @pytest.fixture()
 def files(tmp_path):
-    sweep, truth = simulate_sweep(build_scene("floor"), plan="nod", seed=1)
-    write_sweep(tmp_path / "sweep.npz", sweep)
-    write_truth(tmp_path / "sweep.truth.npz", truth)
-    np.savez_compressed(tmp_path / "log.npz", **simulate_calibration("tilt", seed=1))
-    np.savez_compressed(tmp_path / "rep.npz", **simulate_repeatability(seed=1))
-    rng = np.random.default_rng(0)
-    pts = np.column_stack([rng.uniform(-5, 5, (2000, 2)), rng.normal(-1.7, 0.01, 2000)])
-    write_cloud(tmp_path / "cloud.pcd", pts)
-    return tmp_path
+    return write_good_inputs(tmp_path)
 
 
 def _state(folder: Path) -> dict:

@@ -15,31 +15,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import one_error_line, run_cli
+from helpers import one_error_line, run_cli, write_good_inputs
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drivable.errors import InputError
-from drivable.io import write_cloud
 from drivable.outputs import write_result
-from drivable.sim import build_scene, simulate_sweep, write_truth
-from drivable.sim.scanner import simulate_calibration
-from drivable.sweep import write_sweep
 
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory):
     """Good inputs, outside the folders the tests make full or read-only."""
-    d = tmp_path_factory.mktemp("good")
-    sweep, truth = simulate_sweep(build_scene("floor"), seed=1)
-    write_sweep(d / "sweep.npz", sweep)
-    write_truth(d / "sweep.truth.npz", truth)
-    np.savez_compressed(d / "log.npz", **simulate_calibration("tilt", seed=1))
-    rng = np.random.default_rng(0)
-    pts = np.column_stack([rng.uniform(-5, 5, (2000, 2)), rng.normal(-1.7, 0.01, 2000)])
-    write_cloud(d / "cloud.pcd", pts)
-    np.save(d / "cloud.npy", pts)
-    return d
+    return write_good_inputs(tmp_path_factory.mktemp("good"))
 
 
 def _mount(path: Path, options: str) -> bool:

@@ -33,6 +33,14 @@ FLAGS = [
 ]
 
 
+def _dump_dom(url: str, tmp_path) -> str:
+    """The page's DOM once headless Chromium has run its scripts."""
+    flags = FLAGS + [f"--user-data-dir={tmp_path / 'profile'}"]
+    return subprocess.run(
+        [CHROMIUM, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180
+    ).stdout
+
+
 @pytest.fixture(scope="module")
 def demo_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("view") / "demo"
@@ -74,9 +82,7 @@ def test_page_draws_in_headless_chromium(demo_dir, tmp_path):
     server, url = serve_in_thread(demo_dir)
     try:
         flags = FLAGS + [f"--user-data-dir={tmp_path / 'profile'}"]
-        dom = subprocess.run(
-            [CHROMIUM, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180
-        ).stdout
+        dom = _dump_dom(url, tmp_path)
         status = re.findall(r'id="status">([^<]*)<', dom)
         drawn = re.findall(r'data-drawn="(\d+)"', dom)
         expected = np.frombuffer(view_data(demo_dir)["labels.bin"], np.uint8).size
@@ -146,10 +152,7 @@ def test_a_hostile_file_name_is_shown_as_text_and_runs_nothing(hostile_dir, tmp_
     assert CHROMIUM is not None, "CI must have Chromium (see .ci/run)"
     server, url = serve_in_thread(hostile_dir)
     try:
-        flags = FLAGS + [f"--user-data-dir={tmp_path / 'profile'}"]
-        dom = subprocess.run(
-            [CHROMIUM, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180
-        ).stdout
+        dom = _dump_dom(url, tmp_path)
     finally:
         server.shutdown()
     assert re.findall(r'id="status">([^<]*)<', dom) == ["drawn"]
