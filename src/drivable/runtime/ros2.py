@@ -160,6 +160,26 @@ def seconds_of(header) -> float:
 # ----------------------------------------------------------------------------- the link
 
 
+# Cyclone 11 rejects the XTypes type objects that Fast DDS 3 (ROS 2's default middleware)
+# sends for nested types, and so never matches their endpoints: a stock ROS 2 node on Fast DDS
+# heard none of our messages. For eProsima's participants (vendor id 1.15) Cyclone then
+# matches by type name, as ROS 2's own rmw_cyclonedds does in effect. A plain std_msgs/String
+# flowed without it; an OccupancyGrid or a PointCloud2 did not.
+INTEROP = (
+    '<CycloneDDS><Domain id="any"><Compatibility><IgnoreTypeInformation>1.15'
+    "</IgnoreTypeInformation></Compatibility></Domain></CycloneDDS>"
+)
+
+
+def cyclone_uri(user: str | None) -> str:
+    """``CYCLONEDDS_URI`` with :data:`INTEROP` first: Cyclone reads the parts in order, a
+    later one overriding an earlier, so that whatever the user set wins."""
+    user = (user or "").strip()
+    if INTEROP in user:  # set already (a second link in this process)
+        return user
+    return f"{INTEROP},{user}" if user else INTEROP
+
+
 @dataclass(frozen=True)
 class Ros2Topics:
     """Topic names (without ``rt/``), for remapping."""
@@ -193,6 +213,8 @@ class Ros2Link:
         domain = os.environ.get("ROS_DOMAIN_ID", "0").strip() or "0"
         if not domain.isdigit() or int(domain) > 232:
             raise InputError("ROS_DOMAIN_ID", f"{domain!r} is not a domain id (0-232)")
+        # read by Cyclone when the domain starts: this process's first participant
+        os.environ["CYCLONEDDS_URI"] = cyclone_uri(os.environ.get("CYCLONEDDS_URI"))
         try:
             self.participant = DomainParticipant(int(domain))
         except Exception as exc:  # a bad CYCLONEDDS_URI, no usable interface
