@@ -11,6 +11,15 @@ import numpy as np
 
 from drivable.geometry import roll_tilt_mount
 
+# Cyclone DDS held to the loopback interface, multicast off, the one peer 127.0.0.1: no
+# test's DDS traffic leaves the machine
+LOOPBACK = (
+    '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo" '
+    'multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General>'
+    "<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer "
+    'Address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>'
+)
+
 
 def sweep_arrays(**over):
     """The arrays of a small valid sweep file, with ``over`` replacing (None: removing) keys."""
@@ -111,6 +120,7 @@ def one_error_line(stderr: str) -> str:
 
 __all__ = [
     "BAD_SWEEPS",
+    "LOOPBACK",
     "json",
     "one_error_line",
     "run_cli",

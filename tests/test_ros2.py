@@ -19,17 +19,12 @@ import pytest
 pytest.importorskip("cyclonedds", reason="ROS 2 over DDS: pip install 'drivable[ros2]'")
 rosbags = pytest.importorskip("rosbags", reason="rosbags: pip install 'drivable[bag]'")
 
+from helpers import LOOPBACK  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from drivable.labels import Label  # noqa: E402
 from drivable.runtime import ros2  # noqa: E402
 
-LOOPBACK = (
-    '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo" '
-    'multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General>'
-    "<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer "
-    'Address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>'
-)
 TS = get_typestore(Stores.ROS2_HUMBLE)
 
 
