@@ -108,3 +108,128 @@ def test_a_stock_ros2_node_on_fast_dds_receives_the_map_and_the_clouds(tmp_path)
     assert points["width"] > 1000
     for topic in ("/drivable/obstacles", "/drivable/ground"):
         assert got[topic]["fields"] == ["x", "y", "z"] and got[topic]["width"] > 10
+
+
+PUBLISHER = r'''
+"""A stock ROS 2 robot's laser: LaserScan, JointState and Odometry with ROS 2's sensor-data
+QoS (best effort), as its drivers publish them; then the map drivable sends back."""
+import json, sys, time
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import OccupancyGrid, Odometry
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import Header
+
+rclpy.init()
+node = Node("stock_laser")
+data = np.load(sys.argv[1])
+scan_pub = node.create_publisher(LaserScan, "/scan", qos_profile_sensor_data)
+joint_pub = node.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+odom_pub = node.create_publisher(Odometry, "/odom", qos_profile_sensor_data)
+got = {}
+
+def on_map(m):
+    got["map"] = {"data": list(m.data), "width": m.info.width, "height": m.info.height,
+                  "origin": [m.info.origin.position.x, m.info.origin.position.y],
+                  "frame": m.header.frame_id}
+
+node.create_subscription(OccupancyGrid, "/map", on_map, QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+deadline = time.time() + 120
+while scan_pub.get_subscription_count() == 0 or joint_pub.get_subscription_count() == 0:
+    assert time.time() < deadline, "drivable never subscribed"
+    rclpy.spin_once(node, timeout_sec=0.05)
+# this side has matched drivable's readers; drivable's side learns of these writers a little
+# later, and best-effort data sent before then is lost: a robot's laser streams on, this one
+# sends its one sweep once both sides know each other
+time.sleep(3.0)
+ranges, joints, stamps = data["ranges"], data["joints"], data["stamps"]
+for k in range(len(ranges)):
+    sec = int(stamps[k]); ns = int(round((stamps[k] - sec) * 1e9))
+    h = Header(stamp=Time(sec=sec, nanosec=ns), frame_id="laser")
+    js = JointState(header=h, name=["roll", "tilt"], position=[float(v) for v in joints[k]])
+    joint_pub.publish(js)
+    scan_pub.publish(LaserScan(header=h, angle_min=float(data["angle_min"]),
+                               angle_increment=float(data["angle_increment"]),
+                               scan_time=0.1, range_min=0.02, range_max=5.6,
+                               ranges=[float(v) for v in ranges[k]]))
+    odom = Odometry(header=h, child_frame_id="base_link")
+    odom.pose.pose.orientation.w = 1.0
+    odom_pub.publish(odom)
+    rclpy.spin_once(node, timeout_sec=0.003)
+while "map" not in got:
+    assert time.time() < deadline, "no map from drivable"
+    rclpy.spin_once(node, timeout_sec=0.1)
+open(sys.argv[2], "w").write(json.dumps(got["map"]))
+'''
+
+
+def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
+    """The other way: a stock node publishes a sweep as its drivers do (best effort);
+    ``drivable run --ros2-in --dds`` maps it, and the node receives the map that the
+    offline pipeline makes of the same data, cell for cell."""
+    import numpy as np
+
+    from drivable.labels import Label
+    from drivable.maps import fuse_results
+    from drivable.pipeline import classify
+    from drivable.sim.scanner import simulate_sweep
+    from drivable.sim.scenes import build_scene
+    from drivable.sweep import Sweep
+
+    sweep, _ = simulate_sweep(build_scene("stepfield", 0), plan="nod", seed=0)
+    stamps = 100.0 + np.arange(sweep.shape[0]) * 0.1
+    np.savez(tmp_path / "sweep.npz", ranges=sweep.ranges.astype(np.float32),
+             joints=sweep.joints, stamps=stamps, angle_min=np.float32(sweep.angle_min),
+             angle_increment=np.float32(sweep.angle_increment))  # fmt: skip
+    (tmp_path / "publisher.py").write_text(PUBLISHER)
+    domain = str(40 + (os.getpid() + 29) % 150)
+    env = {
+        **os.environ,
+        "ROS_DOMAIN_ID": domain,
+        "CYCLONEDDS_URI": LOOPBACK,
+        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    }
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", "--sweeps", "1",
+         "--out", str(tmp_path / "run")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        peer = subprocess.run(
+            [sys.executable, str(tmp_path / "publisher.py"), str(tmp_path / "sweep.npz"),
+             str(tmp_path / "got.json")],
+            env=env, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        if peer.returncode != 0:
+            robot.send_signal(signal.SIGINT)
+        _, err = robot.communicate(timeout=120)
+        assert peer.returncode == 0, peer.stderr[-2000:] + err[-3000:]
+        assert robot.returncode == 0, err[-2000:]
+    finally:
+        robot.kill()
+    got = json.loads((tmp_path / "got.json").read_text())
+    assert got["frame"] == "odom"
+    sent = Sweep(
+        ranges=sweep.ranges.astype(np.float32),
+        angle_min=float(np.float32(sweep.angle_min)),
+        angle_increment=float(np.float32(sweep.angle_increment)),
+        mount=sweep.mount,
+        joints=sweep.joints,
+        range_min=float(np.float32(0.02)),
+        range_max=float(np.float32(5.6)),
+        stamps=stamps,
+    )
+    world = fuse_results([classify(sent)], np.zeros((1, 3)), 0.1)
+    expect = np.full(world.shape, -1, np.int8)
+    labels = world.labels()
+    expect[labels == Label.DRIVABLE] = 0
+    expect[labels == Label.OBSTACLE] = 100
+    assert (got["height"], got["width"]) == world.shape
+    received = np.array(got["data"], np.int8).reshape(world.shape)
+    assert np.array_equal(received, expect)  # cell for cell
+    assert (received == 100).sum() > 50

@@ -234,7 +234,11 @@ class Ros2Link:
         self.diagnostics = writer(topics.diagnostics, T.DiagnosticArray)
         self.scan = self.joint_states = self.odom = None
         if subscribe:
-            deep = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
+            # best effort: it matches a robot's sensor-data QoS (best effort, as ROS 2's
+            # qos_profile_sensor_data and its drivers publish) and a reliable writer alike;
+            # a reliable reader would match only the latter
+            best_effort = Policy.Reliability.BestEffort
+            deep = Qos(best_effort, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
             self.scan = DataReader(
                 self.participant, Topic(self.participant, f"rt/{topics.scan}", T.LaserScan), deep
             )

@@ -90,6 +90,12 @@ class Ros2PublisherModule(Module):
         self.link.tf.write(tf_message(message.pose, now, message.sensor_height))
 
 
+def _valid(samples) -> list:
+    """The samples that carry data: a writer that goes away (a robot's node stopped, a
+    liveliness lost) arrives as an invalid sample, a key and a state without the message."""
+    return [s for s in samples if hasattr(s, "header")]
+
+
 class Ros2SweepSource(Module):
     """Sweeps from ``rt/scan`` and ``rt/joint_states``: each scan takes the joint angles of the
     latest joint state at or before its stamp (by the joints' names, else their order); a
@@ -115,12 +121,12 @@ class Ros2SweepSource(Module):
 
     def tick(self) -> None:
         if self.link.odom is not None:
-            for odometry in self.link.odom.take(N=4000):
+            for odometry in _valid(self.link.odom.take(N=4000)):
                 self.pose = pose_of(odometry)  # the newest: where the robot is now
-        for js in self.link.joint_states.take(N=4000):
+        for js in _valid(self.link.joint_states.take(N=4000)):
             self.joints.append((seconds_of(js.header), self._positions(js)))
         now = time.monotonic()
-        self.waiting += [(now, scan) for scan in self.link.scan.take(N=4000)]
+        self.waiting += [(now, scan) for scan in _valid(self.link.scan.take(N=4000))]
         while self.waiting:
             arrival, scan = self.waiting[0]
             stamp = seconds_of(scan.header)
