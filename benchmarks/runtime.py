@@ -125,12 +125,15 @@ def sustained(seconds: float, rate: float = 10.0) -> list[str]:
         done, offered = robot.map.sweeps, replay.sent
         elapsed = time.perf_counter() - t0
         end_rss = rss_mib()
-        robot.dispatcher.stop(60.0)  # the outputs write the newest sweeps on the way out
+        robot.dispatcher.stop(60.0)
+        robot.outputs.finish()  # what the outputs had not written yet, as `run` does
         dropped = robot.detection.inbox.dropped
+        files, out_dropped = robot.outputs.written, robot.outputs.inbox.dropped
     return [
         f"sustained: {rate:g} sweeps/s of {readings:,} readings offered"
         + (", ROS 2 out on loopback" if dds else ""),
-        f"{elapsed:.0f} s, {offered} offered, {done} mapped, {dropped} dropped",
+        f"{elapsed:.0f} s, {offered} offered, {done} mapped, {dropped} dropped; {files} "
+        f"sweep files written as they came ({out_dropped} dropped by the outputs)",
         f"{done / elapsed:.1f} sweeps/s; RSS {start_rss:.0f} -> {end_rss:.0f} MiB",
         "yes" if done / elapsed >= 0.95 * rate else "no",
     ]
