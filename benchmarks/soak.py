@@ -99,6 +99,25 @@ def soak(minutes: float, faults: str, scene: str, laser_turn: float) -> dict:
         }
 
 
+def markdown(res: dict) -> str:
+    """The README's table: a caption line (the date and machine), then the measures."""
+    from drivable.bench import machine, markdown_table, today
+
+    def fmt(v):
+        if isinstance(v, float):
+            return f"{v:.2f}"
+        if isinstance(v, dict):
+            return ", ".join(f"{k} {n}" for k, n in v.items()) or "none"
+        return "none" if v is None or v == [] else str(v)
+
+    rows = [[k, fmt(v)] for k, v in res.items() if k not in ("faults", "saved")]
+    caption = f"Soak test, {res.get('date') or today()}, {res.get('machine') or machine()}"
+    return (
+        f"{caption}\ncommand: python benchmarks/soak.py --minutes {res['minutes']:.0f} "
+        f"--faults {res['faults']}\n\n" + markdown_table(["measure", "value"], rows)
+    )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=30.0)
@@ -106,12 +125,22 @@ def main(argv=None) -> int:
     ap.add_argument("--scene", default="stepfield")
     ap.add_argument("--laser-turn", type=float, default=0.1, help="s (the URG-04LX: 0.1)")
     ap.add_argument("--json", type=Path, help="also write the numbers here")
+    ap.add_argument("--markdown", action="store_true", help="print the README's table")
+    ap.add_argument("--from-json", type=Path, help="no run: the table of an earlier --json")
     args = ap.parse_args(argv)
+    if args.from_json:
+        print(markdown(json.loads(args.from_json.read_text())))
+        return 0
     res = soak(args.minutes, args.faults, args.scene, args.laser_turn)
-    for k, v in res.items():
-        print(f"{k:50s} {v}")
+    if args.markdown:
+        print(markdown(res))
+    else:
+        for k, v in res.items():
+            print(f"{k:50s} {v}")
     if args.json:
-        args.json.write_text(json.dumps(res, indent=2) + "\n")
+        from drivable.bench import machine, today
+
+        args.json.write_text(json.dumps({**res, "date": today(), "machine": machine()}, indent=2))
     return 0 if res["saved"] and not res["module failures"] else 1
 
 

@@ -30,6 +30,7 @@ def commands(data: Path) -> dict[str, list[str]]:
         "scip": ["scip.py", "--runs", "2000"],
         "directed": ["directed.py", "--runs", "2"],
         "runtime": ["runtime.py", "--sweeps", "8", "--seconds", "600"],
+        "soak": ["soak.py", "--minutes", "30", "--markdown"],
     }
 
 
