@@ -27,15 +27,9 @@ import numpy as np
 DEFAULT_FAULTS = "drop=0.02,delay=0.02:1.5,damage=0.02,busy=0.02,close=120:4,reset=90,seed=7"
 
 
-def rss_mib() -> float:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
-
-
 def soak(minutes: float, faults: str, scene: str, laser_turn: float) -> dict:
+    from runtime import rss_mib  # benchmarks/runtime.py, beside this script
+
     from drivable.devices.faults import parse_faults
     from drivable.runtime import simulated_robot
     from drivable.sweep import read_sweep

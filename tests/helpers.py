@@ -95,6 +95,33 @@ def write_good_inputs(d):
     return d
 
 
+def offline_occupancy(sweep, stamps) -> np.ndarray:
+    """nav2's occupancy values (0 free, 100 occupied, -1 unknown) of the map the offline
+    pipeline makes of ``sweep`` as it travels over ROS 2 (float32 angles and ranges, the
+    LaserScan's range limits 0.02-5.6 m), at the origin."""
+    from drivable.labels import Label
+    from drivable.maps import fuse_results
+    from drivable.pipeline import classify
+    from drivable.sweep import Sweep
+
+    sent = Sweep(
+        ranges=sweep.ranges.astype(np.float32),
+        angle_min=float(np.float32(sweep.angle_min)),
+        angle_increment=float(np.float32(sweep.angle_increment)),
+        mount=sweep.mount,
+        joints=sweep.joints,
+        range_min=float(np.float32(0.02)),
+        range_max=float(np.float32(5.6)),
+        stamps=stamps,
+    )
+    world = fuse_results([classify(sent)], np.zeros((1, 3)), 0.1)
+    expect = np.full(world.shape, -1, np.int8)
+    labels = world.labels()
+    expect[labels == Label.DRIVABLE] = 0
+    expect[labels == Label.OBSTACLE] = 100
+    return expect, world
+
+
 def run_cli(*args) -> tuple[int, str, str]:
     """``drivable ARGS`` through the console script's own entry point, in this process:
     exit code, stdout and stderr."""
@@ -122,6 +149,7 @@ __all__ = [
     "BAD_SWEEPS",
     "LOOPBACK",
     "json",
+    "offline_occupancy",
     "one_error_line",
     "run_cli",
     "sweep_arrays",

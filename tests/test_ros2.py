@@ -19,7 +19,7 @@ import pytest
 pytest.importorskip("cyclonedds", reason="ROS 2 over DDS: pip install 'drivable[ros2]'")
 rosbags = pytest.importorskip("rosbags", reason="rosbags: pip install 'drivable[bag]'")
 
-from helpers import LOOPBACK  # noqa: E402
+from helpers import LOOPBACK, offline_occupancy  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from drivable.labels import Label  # noqa: E402
@@ -261,11 +261,8 @@ PEER = textwrap.dedent(
 
 
 def test_a_ros2_peer_sends_a_sweep_and_receives_the_map_the_offline_pipeline_makes(tmp_path):
-    from drivable.maps import fuse_results
-    from drivable.pipeline import classify
     from drivable.sim.scanner import simulate_sweep
     from drivable.sim.scenes import build_scene
-    from drivable.sweep import Sweep
 
     sweep, _ = simulate_sweep(build_scene("stepfield", 0), plan="nod", seed=0)
     stamps = 100.0 + np.arange(sweep.shape[0]) * 0.1
@@ -301,21 +298,7 @@ def test_a_ros2_peer_sends_a_sweep_and_receives_the_map_the_offline_pipeline_mak
     assert got["frame"] == "odom"
 
     # the offline result of the same data as it travelled (float32 angles and ranges)
-    sent = Sweep(
-        ranges=sweep.ranges.astype(np.float32),
-        angle_min=float(np.float32(sweep.angle_min)),
-        angle_increment=float(np.float32(sweep.angle_increment)),
-        mount=sweep.mount,
-        joints=sweep.joints,
-        range_min=float(np.float32(0.02)),
-        range_max=float(np.float32(5.6)),
-        stamps=stamps,
-    )
-    world = fuse_results([classify(sent)], np.zeros((1, 3)), 0.1)
-    expect = np.full(world.shape, -1, np.int8)
-    labels = world.labels()
-    expect[labels == Label.DRIVABLE] = 0
-    expect[labels == Label.OBSTACLE] = 100
+    expect, world = offline_occupancy(sweep, stamps)
     assert (got["height"], got["width"]) == world.shape
     assert got["origin"] == pytest.approx(list(world.origin))
     received = np.array(got["data"], np.int8).reshape(world.shape)

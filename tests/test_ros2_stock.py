@@ -21,7 +21,7 @@ import pytest
 pytest.importorskip("rclpy", reason="stock ROS 2: pip install ros-rclpy ros-nav-msgs ... (cp311)")
 pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
 
-from helpers import LOOPBACK
+from helpers import LOOPBACK, offline_occupancy
 
 LISTENER = r'''
 """A stock ROS 2 node: the map as nav2's map subscribers take it (reliable, transient
@@ -60,15 +60,19 @@ open(sys.argv[1], "w").write(json.dumps(got))
 '''
 
 
-def test_a_stock_ros2_node_on_fast_dds_receives_the_map_and_the_clouds(tmp_path):
-    domain = str(40 + (os.getpid() + 13) % 150)
-    env = {
+def _environment(salt: int) -> dict:
+    """Both sides on loopback, in a domain of this test's own, the ROS side on Fast DDS."""
+    return {
         **os.environ,
-        "ROS_DOMAIN_ID": domain,
+        "ROS_DOMAIN_ID": str(40 + (os.getpid() + salt) % 150),
         "CYCLONEDDS_URI": LOOPBACK,
         "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
     }
+
+
+def test_a_stock_ros2_node_on_fast_dds_receives_the_map_and_the_clouds(tmp_path):
+    env = _environment(13)
     (tmp_path / "listener.py").write_text(LISTENER)
     robot = subprocess.Popen(
         [sys.executable, "-m", "drivable", "run", "--simulate", "stepfield", "--dds",
@@ -173,12 +177,8 @@ def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
     offline pipeline makes of the same data, cell for cell."""
     import numpy as np
 
-    from drivable.labels import Label
-    from drivable.maps import fuse_results
-    from drivable.pipeline import classify
     from drivable.sim.scanner import simulate_sweep
     from drivable.sim.scenes import build_scene
-    from drivable.sweep import Sweep
 
     sweep, _ = simulate_sweep(build_scene("stepfield", 0), plan="nod", seed=0)
     stamps = 100.0 + np.arange(sweep.shape[0]) * 0.1
@@ -186,14 +186,7 @@ def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
              joints=sweep.joints, stamps=stamps, angle_min=np.float32(sweep.angle_min),
              angle_increment=np.float32(sweep.angle_increment))  # fmt: skip
     (tmp_path / "publisher.py").write_text(PUBLISHER)
-    domain = str(40 + (os.getpid() + 29) % 150)
-    env = {
-        **os.environ,
-        "ROS_DOMAIN_ID": domain,
-        "CYCLONEDDS_URI": LOOPBACK,
-        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
-        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-    }
+    env = _environment(29)
     robot = subprocess.Popen(
         [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", "--sweeps", "1",
          "--out", str(tmp_path / "run")],
@@ -214,21 +207,7 @@ def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
         robot.kill()
     got = json.loads((tmp_path / "got.json").read_text())
     assert got["frame"] == "odom"
-    sent = Sweep(
-        ranges=sweep.ranges.astype(np.float32),
-        angle_min=float(np.float32(sweep.angle_min)),
-        angle_increment=float(np.float32(sweep.angle_increment)),
-        mount=sweep.mount,
-        joints=sweep.joints,
-        range_min=float(np.float32(0.02)),
-        range_max=float(np.float32(5.6)),
-        stamps=stamps,
-    )
-    world = fuse_results([classify(sent)], np.zeros((1, 3)), 0.1)
-    expect = np.full(world.shape, -1, np.int8)
-    labels = world.labels()
-    expect[labels == Label.DRIVABLE] = 0
-    expect[labels == Label.OBSTACLE] = 100
+    expect, world = offline_occupancy(sweep, stamps)
     assert (got["height"], got["width"]) == world.shape
     received = np.array(got["data"], np.int8).reshape(world.shape)
     assert np.array_equal(received, expect)  # cell for cell
