@@ -440,3 +440,45 @@ def test_diagnostics_report_a_laser_that_goes_away(tmp_path, monkeypatch):
         robot.communicate(timeout=60)
     assert seen.get("drivable: laser", (None,))[0] == 1, seen  # WARN: recovering
     assert {"drivable: laser scanner", "drivable: map", "drivable: outputs"} <= set(seen)
+
+
+def test_the_laser_is_shared_on_scan_and_joint_states(tmp_path, monkeypatch):
+    """Thesis: one laser for mapping and for the terrain. In device mode every scan goes out
+    on rt/scan (LaserScan, the laser's own frame and stamp) and the servo angles on
+    rt/joint_states, as a robot's drivers publish them (best effort), so that a 2-D SLAM
+    node can use the same laser."""
+    pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
+    import time
+
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    domain = 40 + (os.getpid() + 11) % 150
+    env = {**os.environ, "CYCLONEDDS_URI": LOOPBACK, "ROS_DOMAIN_ID": str(domain)}
+    monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK)
+    T = ros2.ros_types()
+    dp = DomainParticipant(domain)
+    sensor = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1000))
+    scans = DataReader(dp, Topic(dp, "rt/scan", T.LaserScan), sensor)
+    joints = DataReader(dp, Topic(dp, "rt/joint_states", T.JointState), sensor)
+    t0 = time.time()
+    done = subprocess.run(
+        [sys.executable, "-m", "drivable", "run", "--simulate", "floor", "--dds", "--sweeps",
+         "1", "--laser-turn", "0.01", "--scans", "40", "--out", str(tmp_path / "run")],
+        env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    got_scans = [s for s in scans.take(1000) if hasattr(s, "header")]
+    got_joints = [s for s in joints.take(1000) if hasattr(s, "header")]
+    assert len(got_scans) >= 30 and len(got_joints) >= 30  # best effort: nearly all of 40
+    s = got_scans[0]
+    assert s.header.frame_id == "laser" and len(s.ranges) == 682
+    assert s.angle_min == pytest.approx((44 - 384) * 2 * np.pi / 1024, abs=1e-6)  # step 44
+    assert s.angle_max == pytest.approx((725 - 384) * 2 * np.pi / 1024, abs=1e-5)  # step 725
+    stamp = s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
+    assert t0 - 1 < stamp < time.time() + 1  # ROS time: the wall clock
+    assert list(got_joints[0].name) == ["roll", "tilt"]
+    tilts = [j.position[1] for j in got_joints]
+    assert max(tilts) - min(tilts) > np.radians(20)  # the nod, as it was commanded

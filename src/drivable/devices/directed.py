@@ -95,11 +95,13 @@ def directed_sweep(
     gravity=None,
     progress=None,
     scan=None,
+    on_scan=None,
 ) -> tuple[Sweep, PlanCommands]:
     """One scan per tuple of ``plan_deg`` from a started laser, the servos moved and waited
     for; the sweep records the commands (``pwm``), the angles they stand for (``joints``), each
     scan's host time and ``gravity`` where given (cloud frame). ``scan()`` takes each scan
-    (default ``urg.scan``; the live robot's retries a failed one)."""
+    (default ``urg.scan``; the live robot's retries a failed one); ``on_scan(scan,
+    angles_deg)`` hears each scan with the joint angles its commands stand for."""
     scan = urg.scan if scan is None else scan
     mount = roll_tilt_mount() if mount is None else mount
     if mount.n_joints != len(joints):
@@ -126,6 +128,8 @@ def directed_sweep(
             _wait_readback(joints, row, t_cmd + max(wait, 1.0))
         time.sleep(max(0.0, t_cmd + wait - time.monotonic()))
         scans.append(scan())
+        if on_scan is not None:
+            on_scan(scans[-1], [j.angle_deg(int(p)) for j, p in zip(joints, row)])
         if progress is not None:
             progress(k + 1, len(commands.pwm))
     angles = np.column_stack(

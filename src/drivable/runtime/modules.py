@@ -26,8 +26,10 @@ from .messages import (
     DeviceStatus,
     DirectedScanRequest,
     DirectedScanResult,
+    JointState,
     LabelledCloud,
     LaserLevelled,
+    LaserScan,
     LevelLaser,
     MapSaved,
     OccupancyGrid,
@@ -116,6 +118,7 @@ class LaserScannerModule(Module):
                 gravity=self.gravity,
                 progress=progress,
                 scan=self._scan,
+                on_scan=self._share,
             )
             self._check_board()
         except Stopped:
@@ -134,6 +137,14 @@ class LaserScannerModule(Module):
             self._told = counts
         self.down_since = None
         self.publish(DirectedScanResult(message.request_id, sweep, pose))
+
+    def _share(self, scan, angles_deg) -> None:
+        """Each scan and the joints' angles, for whoever shares the laser (thesis: one laser
+        for mapping and for the terrain; a 2-D SLAM node takes ``/scan``)."""
+        angle_min = float(self.urg.step_angle(scan.first_step))
+        increment = float(self.urg.angle_increment) * scan.cluster
+        self.publish(LaserScan(scan.ranges, angle_min, increment, scan.host_time))
+        self.publish(JointState(np.radians(np.asarray(angles_deg, float)), scan.host_time))
 
     def _scan(self):
         """One scan; one that fails (dropped, damaged, late past its grace, a busy status)

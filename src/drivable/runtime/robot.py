@@ -106,7 +106,8 @@ def assemble_robot(
         from .ros2 import Ros2Link
         from .ros2_modules import Ros2PublisherModule
 
-        robot.link = link or Ros2Link()
+        # our own laser (not a ROS 2 robot's): its scans shared on rt/scan, rt/joint_states
+        robot.link = link or Ros2Link(laser=isinstance(source, LaserScannerModule))
         if dds:
             dispatcher.add(Ros2PublisherModule(robot.link))
     if foxglove_port is not None or record is not None:

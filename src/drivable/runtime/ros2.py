@@ -146,6 +146,36 @@ def diagnostics_message(statuses, stamp: float):
     )
 
 
+# the URG-04LX: 100 ms a turn of 1024 steps (its datasheet), the range its PP gives
+URG_SCAN_TIME = 0.1
+URG_STEP_TIME = URG_SCAN_TIME / 1024
+
+
+def scan_message(ranges, angle_min: float, increment: float, stamp: float, frame: str = "laser"):
+    """``sensor_msgs/LaserScan`` of one scan: NaN (an error code) as NaN (REP 117: invalid)."""
+    T = ros_types()
+    ranges = np.asarray(ranges, np.float32)
+    return T.LaserScan(
+        T.Header(ros_time(stamp), frame),
+        float(angle_min),
+        float(angle_min + increment * (len(ranges) - 1)),
+        float(increment),
+        URG_STEP_TIME,
+        URG_SCAN_TIME,
+        0.02,
+        5.6,
+        ranges.tolist(),
+        [],
+    )
+
+
+def joint_state_message(names, positions, stamp: float):
+    T = ros_types()
+    return T.JointState(
+        T.Header(ros_time(stamp), ""), list(names), [float(p) for p in positions], [], []
+    )
+
+
 def pose_of(odometry) -> tuple[float, float, float]:
     """x, y and yaw (rad) of a nav_msgs/Odometry: the robot in the odometry frame."""
     p, q = odometry.pose.pose.position, odometry.pose.pose.orientation
@@ -200,7 +230,9 @@ class Ros2Link:
     :class:`Ros2Topics`; QoS as ROS 2 sets them (the map reliable and transient local, depth 1;
     the rest reliable, volatile)."""
 
-    def __init__(self, topics: Ros2Topics = Ros2Topics(), *, subscribe: bool = False):
+    def __init__(
+        self, topics: Ros2Topics = Ros2Topics(), *, subscribe: bool = False, laser: bool = False
+    ):
         _need_cyclonedds()
         from cyclonedds.core import Policy, Qos
         from cyclonedds.domain import DomainParticipant
@@ -233,6 +265,15 @@ class Ros2Link:
         self.tf = writer(topics.tf, T.TFMessage, Qos(reliable, Policy.History.KeepLast(100)))
         self.diagnostics = writer(topics.diagnostics, T.DiagnosticArray)
         self.scan = self.joint_states = self.odom = None
+        self.scan_out = self.joints_out = None
+        if laser and not subscribe:  # our own laser, shared: as a robot's drivers publish
+            sensor = Qos(
+                Policy.Reliability.BestEffort,
+                Policy.Durability.Volatile,
+                Policy.History.KeepLast(5),
+            )
+            self.scan_out = writer(topics.scan, T.LaserScan, sensor)
+            self.joints_out = writer(topics.joint_states, T.JointState, sensor)
         if subscribe:
             # best effort: it matches a robot's sensor-data QoS (best effort, as ROS 2's
             # qos_profile_sensor_data and its drivers publish) and a reliable writer alike;

@@ -11,14 +11,23 @@ import numpy as np
 from ..labels import Label
 from ..sweep import Sweep
 from .bus import Module
-from .messages import DeviceStatus, DirectedScanResult, LabelledCloud, OccupancyGrid
+from .messages import (
+    DeviceStatus,
+    DirectedScanResult,
+    JointState,
+    LabelledCloud,
+    LaserScan,
+    OccupancyGrid,
+)
 from .ros2 import (
     CLOUD_FRAME,
     Ros2Link,
     cloud_message,
     diagnostics_message,
     grid_message,
+    joint_state_message,
     pose_of,
+    scan_message,
     seconds_of,
     tf_message,
     write_cloud,
@@ -31,13 +40,16 @@ class Ros2PublisherModule(Module):
     after a restart, ERROR once stopped) and per device (OK, WARN while it recovers, ERROR
     once gone), as ``rqt_robot_monitor`` and the diagnostic aggregator read them."""
 
-    subscriptions = (LabelledCloud, OccupancyGrid, DeviceStatus)
+    subscriptions = (LabelledCloud, OccupancyGrid, DeviceStatus, LaserScan, JointState)
     tick_s = 1.0
+    queue_size = 64  # the laser's scans come at 10 a second
 
-    def __init__(self, link: Ros2Link, *, map_frame: str = "odom"):
+    def __init__(self, link: Ros2Link, *, map_frame: str = "odom", joints=("roll", "tilt")):
         super().__init__("ros2 out")
-        self.link, self.map_frame = link, map_frame
+        self.link, self.map_frame, self.joint_names = link, map_frame, joints
         self.devices: dict[str, DeviceStatus] = {}
+        # the host's monotonic clock (the scans' stamps) to ROS time (the wall clock)
+        self.wall_offset = time.time() - time.monotonic()
 
     def statuses(self) -> list:
         out = []
@@ -69,6 +81,20 @@ class Ros2PublisherModule(Module):
         now = time.time()
         if isinstance(message, DeviceStatus):
             self.devices[message.device] = message
+            return
+        if isinstance(message, LaserScan):
+            if self.link.scan_out is not None:
+                stamp = message.stamp + self.wall_offset
+                self.link.scan_out.write(
+                    scan_message(message.ranges, message.angle_min, message.angle_increment, stamp)
+                )
+            return
+        if isinstance(message, JointState):
+            if self.link.joints_out is not None:
+                stamp = message.stamp + self.wall_offset
+                self.link.joints_out.write(
+                    joint_state_message(self.joint_names, message.positions_rad, stamp)
+                )
             return
         if isinstance(message, OccupancyGrid):
             self.link.map.write(
