@@ -60,13 +60,14 @@ def soak(minutes: float, faults: str, scene: str, laser_turn: float) -> dict:
             [read_sweep(p).stamps for p in sorted(out.glob("sweep_*.npz"))] or [np.zeros(0)]
         )
         stamps.sort()
+        laser = robot.dispatcher.modules[0]
+        good = np.array(laser.scan_times)  # every scan that came back whole, mapped or not
         recoveries = []
         schedule = robot.rig.schedule
         for _, up in schedule.outages if schedule is not None else []:
-            after = stamps[stamps > up]
+            after = good[good > up]
             if after.size:
                 recoveries.append(float(after.min() - up))
-        laser = robot.dispatcher.modules[0]
         return {
             "minutes": wall / 60,
             "faults": faults,
@@ -81,8 +82,12 @@ def soak(minutes: float, faults: str, scene: str, laser_turn: float) -> dict:
             "late replies used": getattr(laser.urg, "late", 0),
             "reconnects": laser.reconnects,
             "board resets found": laser.resets,
-            "longest recovery after the laser came back (s)": max(recoveries, default=None),
-            "longest gap between scans (s)": float(np.diff(stamps).max())
+            "longest recovery: laser back to its next good scan (s)": max(recoveries, default=None),
+            "median recovery (s)": float(np.median(recoveries)) if recoveries else None,
+            "longest gap between good scans (s)": float(np.diff(good).max())
+            if good.size > 1
+            else None,
+            "longest gap between mapped scans (s)": float(np.diff(stamps).max())
             if stamps.size > 1
             else None,
             "RSS after the first sweep (MiB)": memory["first sweep"],

@@ -143,6 +143,8 @@ class Urg:
         return line
 
     def _line(self) -> bytes:
+        if not getattr(self.port, "is_open", True):  # pyserial's in_waiting fails on None
+            raise ScipError(self.name, "the laser's port is closed (gone, and not back yet)")
         try:
             line = self._readline()
         except (OSError, ValueError) as exc:
@@ -154,6 +156,8 @@ class Urg:
         return line[:-1].rstrip(b"\r")
 
     def _send(self, command: bytes) -> None:
+        if not getattr(self.port, "is_open", True):
+            raise ScipError(self.name, "the laser's port is closed (gone, and not back yet)")
         try:
             self.port.write(command + b"\n")
         except (OSError, ValueError) as exc:

@@ -155,6 +155,8 @@ class DrivableBoard(ServoController):
         return self._exchange(body, tag)
 
     def _exchange(self, body: str, tag: str) -> str:
+        if not getattr(self.port, "is_open", True):
+            raise ServoError(self.name, "the servo controller's port is closed (gone, not back)")
         try:
             self.port.write(frame(body))
             line = self.port.readline()

@@ -82,6 +82,7 @@ class LaserScannerModule(Module):
         self.failed_requests = 0
         self.scan_attempts = 3
         self.scan_retries = 0  # scans taken again
+        self.scan_times: collections.deque = collections.deque(maxlen=100_000)  # good scans
         self._told = (0, 0)
 
     def _devices(self) -> dict:
@@ -156,6 +157,7 @@ class LaserScannerModule(Module):
             try:
                 scan = self.urg.scan()
                 self.down_since = None  # the laser answers: whatever failed, it is not gone
+                self.scan_times.append(time.monotonic())
                 return scan
             except ScipError:
                 if attempt == self.scan_attempts - 1 or self.stopping:
