@@ -1,12 +1,14 @@
-"""The ``drivable`` command line: it parses, calls the Python API and prints; nothing else.
+"""The ``drivable`` command line: it parses, calls the Python API and prints.
 
-Commands and groups: ``demo``, ``simulate scene|calibration|drive``, ``assemble``,
-``classify``, ``calibrate fit|repeatability``, ``map``, ``evaluate``, ``bench``, ``view``.
-The old spellings still work: ``drivable simulate stepfield ...`` (the ``scene`` command),
-``drivable calibrate LOG ...`` (the ``fit`` command).
+Commands and groups: ``demo``, ``compile``, ``scan``, ``assemble``, ``classify``, ``run``,
+``map``, ``evaluate``, ``bench``, ``view``; ``simulate scene|calibration|drive|device``,
+``calibrate fit|repeatability``, ``bag info|sweeps|calibrate``. The short spellings work
+too: ``drivable simulate stepfield ...`` (the ``scene`` command), ``drivable calibrate LOG
+...`` (the ``fit`` command).
 
-Errors a user can act on are one line on stderr, ``error: FILE: problem``, and exit code 2;
-so are bad options (their allowed range in the message).
+Errors a user can act on are one line on stderr, ``error: FILE: problem``, and exit code 2:
+bad options (their allowed range in the message), bad files, and writes the disk refuses.
+``drivable run`` exits 3 when a device stayed away past ``--device-timeout``.
 """
 
 from __future__ import annotations

@@ -31,12 +31,13 @@ CLOUD_SUFFIXES = tuple(READERS)
 
 
 def read_cloud(path: str | os.PathLike) -> Cloud:
-    """Read a point cloud file into a :class:`~drivable.sweep.Cloud`.
+    """Read a point cloud file into a :class:`~drivable.types.Cloud`.
 
-    Returns ``points [N, 3]`` float64 metres, ``index = arange(N)``, and ``ring`` /
-    ``intensity`` ``[N]`` where the file has them. Raises :class:`InputError` (one line,
-    naming the file) for an unknown extension, a size that does not fit the format, missing
-    x/y/z fields, or NaN / infinite coordinates.
+    Returns ``points [N, 3]`` float64 metres, ``index`` None (a plain cloud's points are its
+    readings in order), and ``ring`` / ``intensity`` ``[N]`` where the file has them. Raises
+    :class:`InputError` (one line, naming the file) for an unknown extension, a size that
+    does not fit the format, missing x/y/z fields, NaN / infinite coordinates, or a
+    coordinate beyond :data:`~drivable.types.MAX_COORDINATE`.
     """
     path = Path(path)
     reader = READERS.get(path.suffix.lower())
