@@ -109,7 +109,7 @@ def markdown(res: dict) -> str:
             return ", ".join(f"{k} {n}" for k, n in v.items()) or "none"
         return "none" if v is None or v == [] else str(v)
 
-    rows = [[k, fmt(v)] for k, v in res.items() if k not in ("faults", "saved")]
+    rows = [[k, fmt(v)] for k, v in res.items() if k not in ("faults", "saved", "date", "machine")]
     caption = f"Soak test, {res.get('date') or today()}, {res.get('machine') or machine()}"
     return (
         f"{caption}\ncommand: python benchmarks/soak.py --minutes {res['minutes']:.0f} "
