@@ -392,6 +392,7 @@ class OutputModule(Module):
     (:class:`~drivable.io._atomic.GrowingOutputDir`), so a stop at any moment leaves every
     sweep written so far and the last map.
 
+    The map is written at most every ``map_interval_s`` seconds (and always at the stop).
     A write that fails (a full disk, a folder taken away) keeps the last good files, says so
     in one line, and is tried again with the next sweep; the sweeps not yet written wait in
     memory (up to ``max_pending``). :meth:`finish` (the main thread, at the stop) writes
@@ -399,7 +400,7 @@ class OutputModule(Module):
     that many sweep files stay on disk (None: all)."""
 
     subscriptions = (LabelledCloud, OccupancyGrid, SaveMap, DirectedScanResult)
-    queue_size = 64  # every sweep must reach the disk
+    queue_size = 256  # every sweep must reach the disk (a sweep a slot: 0.1-0.3 MB each)
 
     def __init__(
         self,
@@ -409,6 +410,7 @@ class OutputModule(Module):
         save_every: int = 1,
         keep_sweeps: int | None = None,
         max_pending: int = 200,
+        map_interval_s: float = 1.0,
     ):
         import threading
 
@@ -425,6 +427,11 @@ class OutputModule(Module):
         self.map_written = 0  # sweeps in the map on disk
         self.error: str | None = None  # the last write's failure, None once one succeeds
         self.lock = threading.Lock()  # the module's thread and finish() take turns
+        # the map at most this often (its pictures cost tens of ms: at 10 sweeps a second a
+        # map per sweep would leave the outputs behind); sweeps as they come, in batches of
+        # at most ``batch`` when behind
+        self.map_interval_s, self.batch = map_interval_s, 20
+        self.map_written_at = -np.inf
         self.t0 = time.monotonic()
 
     def handle(self, message) -> None:
@@ -438,12 +445,16 @@ class OutputModule(Module):
             while len(self.pending) > self.max_pending:
                 self.pending.popleft()
                 self.lost += 1
-            self._write(with_map=False)
+            # written at once when the queue is empty; behind, several in one commit (each
+            # commit rewrites poses.txt and the marker), so that the outputs keep up
+            if not self.inbox.data or len(self.pending) >= self.batch:
+                self._write(with_map=False)
         elif isinstance(message, LabelledCloud) and self.progress:
             stages = ", ".join(f"{k} {1000 * v:.0f} ms" for k, v in message.timings.items())
             self.progress(f"sweep {message.request_id}: {stages}")
         elif isinstance(message, OccupancyGrid):
-            if self.save_every and message.sweeps % self.save_every == 0:
+            due = self.save_every and message.sweeps % self.save_every == 0
+            if due and time.monotonic() - self.map_written_at >= self.map_interval_s:
                 self._write(with_map=True)
             known = float(np.mean(message.labels != Label.UNKNOWN)) if message.labels.size else 0.0
             if self.progress:
@@ -515,6 +526,7 @@ class OutputModule(Module):
             self.folder.remove(f"sweep_{i:03d}.npz")
         if world is not None:
             self.map_written = mapped
+            self.map_written_at = time.monotonic()
         return True
 
     def finish(self) -> bool:
