@@ -58,12 +58,6 @@ class Faults:
     def count(self, kind: str) -> None:
         self.injected[kind] = self.injected.get(kind, 0) + 1
 
-    @property
-    def any(self) -> bool:
-        return bool(
-            self.drop or self.delay or self.damage or self.busy or self.close_every
-        ) or bool(self.reset_every)
-
 
 def _number(text: str, source, kind: str, lo: float, hi: float) -> float:
     try:

@@ -79,7 +79,6 @@ class LaserScannerModule(Module):
         self.down_since: float | None = None
         self.reconnects = 0
         self.resets = 0  # board resets found after a sweep
-        self.failed_requests = 0
         self.scan_attempts = 3
         self.scan_retries = 0  # scans taken again
         self.scan_times: collections.deque = collections.deque(maxlen=100_000)  # good scans
@@ -186,7 +185,6 @@ class LaserScannerModule(Module):
             self.down_since = now
         device = self._device_of(exc)
         self.broken[device] = str(exc)
-        self.failed_requests += 1
         down = now - self.down_since
         state = "gone" if down > self.device_timeout else "recovering"
         self.publish(DeviceStatus(device, state, down, reconnects=self.reconnects, error=str(exc)))
