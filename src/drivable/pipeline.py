@@ -14,16 +14,13 @@ import numpy as np
 
 from ._median_kernel import prefilter_kernel
 from ._workspace import reusing
-from .classify import DEFAULT_METHOD, METHODS, Features
-from .classify.depth_edges import DepthEdges, depth_features
-from .classify.pca import pca_features
-from .classify.variance import variance_features
+from .classify import DEFAULT_METHOD, METHODS, STAGES, Features, Scan
+from .classify.depth_edges import DepthEdges
 from .config import Config, make_config
 from .errors import InputError
 from .grid import GridSpec, grid_statistics
 from .labels import Label
-from .range_image import lidar_range_image, sweep_range_image
-from .sensor_height import HeightEstimate, estimate_sensor_height
+from .sensor_height import HeightEstimate
 from .sweep import ERROR_CODE_MAX, Sweep, assemble, leveled_transforms, leveling_rotation
 from .types import MAX_COORDINATE, Cloud, first_beyond
 
@@ -138,7 +135,6 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
     is_sweep = isinstance(data, Sweep)
     if config is None:
         config = make_config(profile or default_profile(data))
-    stages = chosen.stages(config)
     sensor_source = "given"
     if sensor is None and config.sensor is not None:
         sensor = config.sensor
@@ -146,7 +142,7 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         sensor, sensor_source = np.zeros(3), "origin"
     sensor = np.asarray(sensor, dtype=np.float64)
 
-    given_cloud = None
+    given_cloud = ranges = transforms = None
     if is_sweep and config.gravity is not None:
         data = replace(data, gravity=np.asarray(config.gravity, np.float64))
     if is_sweep:
@@ -174,50 +170,20 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
     if height is None and is_sweep and data.mount.sensor_height is not None:
         height = data.mount.sensor_height
         height_info = HeightEstimate(height, 1.0, 0, "mount")
-    features = Features(cloud.points, grid, sensor, height)
-    if "variance" in stages:
-        with timer("variance"):
-            features = _with(
-                features,
-                variance=variance_features(
-                    cloud.points, grid, config, trimmed=getattr(chosen, "trimmed", False)
-                ),
-            )
-    if "pca" in stages:
-        with timer("pca"):
-            features = _with(features, pca=pca_features(grid, config))
-            if height_info is None:  # nobody said: the data do
-                height_info = estimate_sensor_height(
-                    grid, features.pca, sensor, radius=config.robot.height_search_radius
-                )
-                features = _with(features, sensor_height=height_info.height)
-    if "depth" in stages:
-        with timer("depth_edges"):
-            image = (
-                sweep_range_image(data, ranges, cloud, *transforms, sensor=sensor)
-                if is_sweep
-                else lidar_range_image(
-                    cloud,
-                    sensor,
-                    n_cols=config.depth.range_image_columns,
-                    n_rings=config.depth.ring_bins,
-                )
-            )
-            features = _with(
-                features,
-                depth=depth_features(
-                    image, len(cloud), config, drops="drops" in stages, sensor=sensor
-                ),
-            )
+    features = Features(cloud.points, grid, sensor, height, height_estimate=height_info)
+    scan = Scan(data if is_sweep else None, cloud, ranges, transforms, config)
+    wanted = chosen.stages(config)
+    for name, stage in STAGES.items():  # thesis Fig. 3.8: each stage the method asks for
+        if name in wanted:
+            with timer(stage.timed_as):
+                features = stage.run(features, scan, **wanted[name])
     with timer("fusion"):
         cell_labels, labels = chosen.decide(features, config)
         labels[~grid.in_range] = Label.OUT_OF_RANGE
 
-    layers = {
-        "count": grid.stats.count,
-        **(features.variance.layers if features.variance else {}),
-        **(features.pca.layers if features.pca else {}),
-    }
+    layers = {"count": grid.stats.count}
+    for name in STAGES:  # each stage that ran adds its named layers (the depth stage none)
+        layers.update(getattr(getattr(features, name), "layers", None) or {})
     return Result(
         cloud.per_reading(labels, fill=Label.UNKNOWN),
         Grid(cell_labels, grid.spec, layers),
@@ -228,7 +194,7 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         sensor,
         depth=features.depth.chain if features.depth else None,
         depth_image_shape=data.shape if is_sweep else None,
-        sensor_height=height_info,
+        sensor_height=features.height_estimate,
         sensor_source=sensor_source,
     )
 
@@ -239,10 +205,6 @@ def leveled_cloud(cloud: Cloud, gravity, sensor) -> Cloud:
     rot = leveling_rotation(gravity)
     turned = (np.asarray(cloud.points, np.float64) - sensor) @ rot.T + sensor
     return replace(cloud, points=turned)
-
-
-def _with(features: Features, **stage) -> Features:
-    return replace(features, **stage)
 
 
 def prefilter(sweep: Sweep, config: Config) -> np.ndarray:

@@ -23,7 +23,9 @@ import numpy as np
 from scipy import ndimage
 
 from .._median_kernel import median_3x1_kernel
+from ..labels import Label
 from ._depth_kernels import drops_kernel
+from .base import Features, Scan, edge_counts, point_labels_from_cells
 
 SOBEL_X = np.array([[1.0, 0.0, -1.0], [2.0, 0.0, -2.0], [1.0, 0.0, -1.0]])
 SYMMETRIC_DIFFERENCE = np.array([1.0, 0.0, -1.0])
@@ -240,6 +242,32 @@ def depth_features(image, n_points: int, config, *, drops: bool, sensor) -> Dept
     return DepthFeatures(image.per_point(marks, n_points), chain, segments, edge_marks)
 
 
+class DepthStage:
+    """The depth-image stage (thesis 3.4.3, Fig. 4.8): the range image of the sweep (or of
+    the spinning LiDAR's cloud), its edges, and (``drops``) the drops across its rows."""
+
+    name = "depth"
+    timed_as = "depth_edges"
+
+    def run(self, features: Features, scan: Scan, *, drops: bool = False) -> Features:
+        from ..range_image import lidar_range_image, sweep_range_image
+
+        config, cloud, sensor = scan.config, scan.cloud, features.sensor
+        if scan.sweep is not None:
+            image = sweep_range_image(
+                scan.sweep, scan.ranges, cloud, *scan.transforms, sensor=sensor
+            )
+        else:
+            image = lidar_range_image(
+                cloud,
+                sensor,
+                n_cols=config.depth.range_image_columns,
+                n_rings=config.depth.ring_bins,
+            )
+        depth = depth_features(image, len(cloud), config, drops=drops, sensor=sensor)
+        return features.with_(depth=depth)
+
+
 class DepthImageEdges:
     """``--method depth``: the thesis' edges in the depth image alone (3.4.3): cells with
     points are drivable unless an edge marks a point in them."""
@@ -247,13 +275,10 @@ class DepthImageEdges:
     name = "depth"
     description = "edges in the depth image (thesis 3.4.3)"
 
-    def stages(self, config) -> tuple[str, ...]:
-        return ("depth",)
+    def stages(self, config) -> dict[str, dict]:
+        return {"depth": {"drops": False}}
 
     def decide(self, features, config):
-        from ..labels import Label
-        from . import edge_counts, point_labels_from_cells
-
         st = features.grid.stats
         cells = np.where(st.count >= config.grid.min_points, Label.DRIVABLE, Label.UNKNOWN).astype(
             np.uint8

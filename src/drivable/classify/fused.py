@@ -29,6 +29,7 @@ from ._fused_kernels import (
     point_verdicts_kernel,
     points_above_kernel,
 )
+from .base import edge_counts
 from .pca import plane_coefficients
 
 
@@ -372,17 +373,14 @@ class Fused:
     name = "fused"
     description = "all three and the robot's own limits (default)"
 
-    def stages(self, config) -> tuple[str, ...]:
+    def stages(self, config) -> dict[str, dict]:
         f = config.fused
-        return (
-            ("variance", "pca")
-            + (("depth",) if f.depth_edges else ())
-            + (("drops",) if f.depth_edges and f.drop_detection else ())
-        )
+        wanted = {"variance": {"trimmed": False}, "pca": {}}
+        if f.depth_edges:
+            wanted["depth"] = {"drops": f.drop_detection}
+        return wanted
 
     def decide(self, features, config):
-        from . import edge_counts
-
         r, g = config.robot, features.grid
         spec, st = g.spec, g.stats
         pca, var = features.pca, features.variance

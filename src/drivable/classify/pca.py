@@ -27,6 +27,7 @@ from ._pca_kernel import (
     plane_fit_kernel,
     plane_layers_kernel,
 )
+from .base import Features, Scan, point_labels_from_cells
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,18 +230,39 @@ def pca_features(grid, config) -> PCAFeatures:
     )
 
 
+class PCAStage:
+    """The hierarchical PCA stage (thesis 3.4.2), and the sensor's height from its ground
+    where nobody gave it."""
+
+    name = "pca"
+    timed_as = "pca"
+
+    def run(self, features: Features, scan: Scan) -> Features:
+        from ..sensor_height import estimate_sensor_height
+
+        config = scan.config
+        features = features.with_(pca=pca_features(features.grid, config))
+        if features.height_estimate is None:  # nobody said: the data do
+            estimate = estimate_sensor_height(
+                features.grid,
+                features.pca,
+                features.sensor,
+                radius=config.robot.height_search_radius,
+            )
+            features = features.with_(sensor_height=estimate.height, height_estimate=estimate)
+        return features
+
+
 class HierarchicalPCA:
     """``--method pca``: the thesis' recursive PCA alone (3.4.2)."""
 
     name = "pca"
     description = "hierarchical PCA with adaptive cells (thesis 3.4.2)"
 
-    def stages(self, config) -> tuple[str, ...]:
-        return ("pca",)
+    def stages(self, config) -> dict[str, dict]:
+        return {"pca": {}}
 
     def decide(self, features, config):
-        from . import point_labels_from_cells
-
         cells = features.pca.result.labels.copy()
         cells[features.grid.out_of_range] = Label.OUT_OF_RANGE
         return cells, point_labels_from_cells(cells, features)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..labels import Label
 from ._variance_kernel import erode_isolated_kernel
+from .base import Features, Scan, point_labels_from_cells
 
 
 def trimmed_height_variance(
@@ -117,19 +118,28 @@ def variance_features(points: np.ndarray, grid, config, *, trimmed: bool) -> Var
     return VarianceFeatures(labels, d_h, {"height_variance": v_h, "height_range": d_h})
 
 
+class VarianceStage:
+    """The height-variance stage (thesis 3.4.1): ``V_H`` and ``D_H`` per cell."""
+
+    name = "variance"
+    timed_as = "variance"
+
+    def run(self, features: Features, scan: Scan, *, trimmed: bool = False) -> Features:
+        return features.with_(
+            variance=variance_features(features.points, features.grid, scan.config, trimmed=trimmed)
+        )
+
+
 class HeightVariance:
     """``--method variance``: the thesis' height-variance test alone (3.4.1)."""
 
     name = "variance"
     description = "height variance per cell (thesis 3.4.1)"
-    trimmed = True  # the thesis' V_H drops the highest and lowest points
 
-    def stages(self, config) -> tuple[str, ...]:
-        return ("variance",)
+    def stages(self, config) -> dict[str, dict]:
+        return {"variance": {"trimmed": True}}  # the thesis' V_H drops the highest and lowest
 
     def decide(self, features, config):
-        from . import point_labels_from_cells
-
         cells = features.variance.labels.copy()
         cells[features.grid.out_of_range] = Label.OUT_OF_RANGE
         return cells, point_labels_from_cells(cells, features)
