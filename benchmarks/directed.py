@@ -17,11 +17,10 @@ import numpy as np
 
 from drivable.bench import machine, markdown_table, today
 from drivable.devices.directed import directed_sweep
-from drivable.devices.record import simulated_rig
 from drivable.devices.scip import Urg
 from drivable.devices.servo import DrivableBoard, roll_tilt_joints
-from drivable.sim.scanner import scan_plan
-from drivable.sim.servo import TILT_SERVO
+from drivable.hardware import TILT_SERVO, scan_plan
+from drivable.sim.rig import simulated_rig
 
 TARGET = 0.05
 TURN_S = 0.1  # the URG-04LX: 600 rpm

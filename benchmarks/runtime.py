@@ -175,7 +175,7 @@ def cloud_rate(runs: int = 60) -> list[str]:
 
 
 def _plan111():
-    from drivable.sim.scanner import scan_plan
+    from drivable.hardware import scan_plan
 
     return scan_plan("nod", 111)
 

@@ -30,8 +30,8 @@ DEFAULT_FAULTS = "drop=0.02,delay=0.02:1.5,damage=0.02,busy=0.02,close=120:4,res
 def soak(minutes: float, faults: str, scene: str, laser_turn: float) -> dict:
     from runtime import rss_mib  # benchmarks/runtime.py, beside this script
 
-    from drivable.devices.faults import parse_faults
     from drivable.runtime import simulated_robot
+    from drivable.sim.faults import parse_faults
     from drivable.sweep import read_sweep
 
     spec = parse_faults(faults)

@@ -20,9 +20,9 @@ from helpers import run_cli
 pytest.importorskip("distributed")
 
 from drivable.batch import run_batch
+from drivable.hardware import scan_plan
 from drivable.pipeline import classify
 from drivable.sim import build_scene, simulate_sweep
-from drivable.sim.scanner import scan_plan
 from drivable.sweep import write_sweep
 
 N_SWEEPS = N_CLOUDS = 20

@@ -91,7 +91,7 @@ def test_bad_logs(tmp_path):
 def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
     sweep, _ = simulate_sweep(build_scene("floor"), seed=0)
     # exact calibrations give exactly the recorded (commanded) angles
-    from drivable.sim.servo import ROLL_SERVO, TILT_SERVO
+    from drivable.hardware import ROLL_SERVO, TILT_SERVO
 
     paths = []
     for name, servo in (("roll", ROLL_SERVO), ("tilt", TILT_SERVO)):
@@ -142,7 +142,7 @@ def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
 
 
 def test_warning_when_the_plan_steps_under_the_dead_band(tmp_path):
-    from drivable.sim.scanner import scan_plan
+    from drivable.hardware import scan_plan
 
     cal = tmp_path / "tilt.json"
     cal.write_text(
@@ -267,7 +267,7 @@ def test_calibration_with_both_directions_corrects_a_nod_up_and_down(tmp_path):
     turned into angles with the up- and down-going lines, its angles are nearer the truth
     than with the mean line."""
     from drivable.calibration import pwm_to_radians
-    from drivable.sim.servo import TILT_SERVO
+    from drivable.hardware import TILT_SERVO
 
     log = simulate_calibration("tilt", protocol="coarse", step=15, seed=3)
     write_npz_atomic(tmp_path / "c.npz", log)

@@ -211,7 +211,7 @@ def test_run_on_a_full_disk_exits_2_with_one_line_and_keeps_what_fitted(small_di
 def pwm_sweep_and_calibrations(tmp_path):
     """A sweep that carries only pwm, and the calib.json of each of its servos (the
     simulator's own lines, with the axis that ``drivable calibrate`` records)."""
-    from drivable.sim.servo import ROLL_SERVO, TILT_SERVO
+    from drivable.hardware import ROLL_SERVO, TILT_SERVO
     from drivable.sweep import Sweep
 
     sweep, _ = simulate_sweep(build_scene("floor"), plan="nod", seed=2)
@@ -261,8 +261,9 @@ def test_calibrations_are_matched_to_joints_by_axis(pwm_sweep_and_calibrations, 
 
 
 def test_the_servo_controller_takes_calibrations_by_axis_too(pwm_sweep_and_calibrations):
-    from drivable.devices.servo import SimulatedServos, roll_tilt_joints
+    from drivable.devices.servo import roll_tilt_joints
     from drivable.errors import InputError
+    from drivable.sim.board import SimulatedServos
 
     _, cals = pwm_sweep_and_calibrations
     with pytest.raises(InputError, match="give them in the mount's order: roll, tilt"):

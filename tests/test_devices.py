@@ -10,8 +10,8 @@ import pytest
 from helpers import one_error_line, run_cli
 
 from drivable.devices.scip import ScipError, Urg, checksum, decode, encode
-from drivable.devices.sim_urg import SimulatedUrg
 from drivable.errors import InputError
+from drivable.sim.urg import SimulatedUrg
 from drivable.sweep import read_sweep
 
 # -------------------------------------------------------------- the documented examples
@@ -291,7 +291,7 @@ def test_a_missing_port_is_one_line():
 
 
 def test_scan_records_what_the_laser_served(tmp_path):
-    from drivable.devices.record import simulated_rig
+    from drivable.sim.rig import simulated_rig
 
     out = tmp_path / "scans.npz"
     with simulated_rig("stepfield", start_deg=(0.0, 30.0), scan_period=0.01) as rig:

@@ -22,23 +22,29 @@ from drivable.devices.directed import (  # noqa: E402
     level_joints,
     plan_commands,
 )
-from drivable.devices.record import simulated_rig  # noqa: E402
 from drivable.devices.scip import Urg  # noqa: E402
 from drivable.devices.servo import (  # noqa: E402
     DrivableBoard,
     Maestro,
     ServoError,
     ServoJoint,
-    SimulatedServos,
     open_controller,
 )
 from drivable.errors import InputError  # noqa: E402
 from drivable.evaluate import evaluate_sim, reading_scores  # noqa: E402
 from drivable.geometry import chain_transforms, roll_tilt_mount  # noqa: E402
+from drivable.hardware import (  # noqa: E402
+    ROLL_SERVO,
+    TILT_SERVO,
+    ServoModel,
+    scan_plan,
+)
 from drivable.pipeline import classify  # noqa: E402
-from drivable.sim.scanner import scan_plan, simulate_sweep  # noqa: E402
+from drivable.sim.board import SimulatedServos  # noqa: E402
+from drivable.sim.rig import simulated_rig  # noqa: E402
+from drivable.sim.scanner import simulate_sweep  # noqa: E402
 from drivable.sim.scenes import build_scene  # noqa: E402
-from drivable.sim.servo import ROLL_SERVO, TILT_SERVO, LiveServo, ServoModel  # noqa: E402
+from drivable.sim.servo import LiveServo  # noqa: E402
 from drivable.sim.truth import label_hits  # noqa: E402
 from drivable.sweep import read_sweep  # noqa: E402
 
@@ -63,7 +69,7 @@ def test_live_servo_turns_at_its_speed_and_ignores_steps_inside_the_dead_band():
 
 
 def test_board_driver_against_the_simulated_board():
-    from drivable.devices.sim_servo import SimulatedBoard
+    from drivable.sim.board import SimulatedBoard
 
     servos = SimulatedServos()
     with SimulatedBoard(servos) as sim:
@@ -250,7 +256,8 @@ def test_level_joints_refuse_a_reading_without_direction():
 def _reading_truth(rig, sweep):
     """Per-reading truth of a recorded sweep: the scene's labels where each beam, at the real
     angles the rig scanned with, meets a surface (invalid readings unlabelled)."""
-    from drivable.sim.scanner import HOKUYO_URG04LX, _cast_rays
+    from drivable.hardware import HOKUYO_URG04LX
+    from drivable.sim.scanner import _cast_rays
 
     real = np.array(rig.real_deg)
     rays = _cast_rays(rig.scene, rig.mount, real, rig.sensor_height, HOKUYO_URG04LX, (0, 0, 0))

@@ -19,8 +19,8 @@ import pytest
 
 pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
 
-from drivable.devices.faults import parse_faults
 from drivable.errors import InputError
+from drivable.sim.faults import parse_faults
 from drivable.sweep import read_sweep
 
 FAST = ["--laser-turn", "0.005", "--scans", "30"]

@@ -348,10 +348,11 @@ def test_laser_scanner_module_levels_the_laser_on_request():
     axis stands along the filtered attitude reading: through the mount's own chain, to whole
     ticks, and the simulated servos are sent those ticks. Before any reading it says so."""
     from drivable.devices.directed import level_joints
-    from drivable.devices.servo import SimulatedServos, roll_tilt_joints
+    from drivable.devices.servo import roll_tilt_joints
     from drivable.geometry import chain_transforms, roll_tilt_mount
     from drivable.runtime.messages import Acceleration, LaserLevelled, LevelLaser
     from drivable.runtime.modules import LaserScannerModule
+    from drivable.sim.board import SimulatedServos
 
     servos = SimulatedServos(seed=2)
     joints = roll_tilt_joints(servos)

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
 
+from drivable.hardware import ServoModel, pwm_to_seconds
 from drivable.labels import Label
 from drivable.sim import build_scene, read_truth, simulate_sweep, write_truth
 from drivable.sim.raycast import cast
 from drivable.sim.scanner import simulate_calibration
 from drivable.sim.scene import OBSTACLE, Box, Scene
-from drivable.sim.servo import ServoModel, pwm_to_seconds
 from drivable.sweep import assemble, write_sweep
 
 H = 0.45
@@ -149,7 +149,7 @@ def test_calibration_log_geometry():
 def test_broad_phase_finds_every_hit():
     """The scan-plane and beam-angle culling changes nothing against brute force."""
     from drivable.geometry import chain_transforms, roll_tilt_mount
-    from drivable.sim.scanner import HOKUYO_URG04LX as laser
+    from drivable.hardware import HOKUYO_URG04LX as laser
     from drivable.sim.scanner import _scan_plane_candidates
 
     scene = build_scene("arena", seed=2)

@@ -19,16 +19,10 @@ import numpy as np
 from scipy import stats
 
 from .errors import InputError
+from .hardware import pwm_to_seconds
 from .io.npz import read_npz
 from .io.text import loads_json, read_text_file
 from .sweep import ERROR_CODE_MAX, Sweep, scalar_value
-
-PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
-
-
-def pwm_to_seconds(ticks) -> np.ndarray:
-    """Length of the PWM high phase, ``t = p / 1843200`` s (thesis eq. 4.1)."""
-    return np.asarray(ticks, dtype=np.float64) / PWM_CLOCK_HZ
 
 
 def pwm_to_ms(ticks) -> np.ndarray:

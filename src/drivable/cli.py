@@ -30,6 +30,7 @@ from typer.core import TyperGroup
 from .classify import DEFAULT_METHOD, METHODS
 from .config import PROFILES
 from .errors import InputError
+from .hardware import THESIS_SENSOR_HEIGHT
 
 console = Console(highlight=False)
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
@@ -178,7 +179,7 @@ _METHODS_HELP = ", ".join(METHODS)
 def _laser_height_option():
     """``--sensor-height`` of a simulated or held laser: the thesis robot's 0.45 m."""
     return typer.Option(
-        0.45,
+        THESIS_SENSOR_HEIGHT,
         callback=_number("--sensor-height", 0, 100, lo_open=True),
         help="Laser centre above the floor, metres.",
     )
@@ -527,8 +528,8 @@ def simulate_device(
         if scene not in SCENES:
             raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)})")
         _need_pyserial("drivable simulate device")
-        from .devices.faults import parse_faults
-        from .devices.record import simulated_rig
+        from .sim.faults import parse_faults
+        from .sim.rig import simulated_rig
 
         rig = simulated_rig(
             scene,
@@ -654,7 +655,7 @@ def scan(
             stack.callback(urg.close)
             urg.start()
             if plan is not None:
-                from .sim.scanner import scan_plan
+                from .hardware import scan_plan
 
                 with _progress_bar("scanning") as progress:
                     sweep, commands = directed_sweep(
@@ -1215,7 +1216,7 @@ def run_command(
             if simulate not in SCENES:
                 raise InputError(simulate, f"unknown scene (known: {', '.join(SCENES)})")
             _need_pyserial("drivable run --simulate")
-            from .devices.faults import parse_faults
+            from .sim.faults import parse_faults
 
             robot = simulated_robot(
                 simulate,

@@ -1,3 +1,5 @@
 """Devices (optional extra ``drivable[devices]``, pyserial): the Hokuyo URG-04LX over SCIP
-2.0 (:mod:`.scip`) and a simulated one on a pseudo-terminal (:mod:`.sim_urg`), so that the
-whole chain runs with no hardware."""
+2.0 (:mod:`.scip`), the servo controllers (:mod:`.servo`), directed scans and levelling
+(:mod:`.directed`) and recording into sweeps (:mod:`.record`). The drivers import neither the
+simulator nor the calibration fitter; the simulated laser and board that stand in for these
+devices are in :mod:`drivable.sim`."""

@@ -2,13 +2,13 @@
 (1 843 200 ticks a second, eq. 4.1: ``t = p / 1 843 200 s``), in microseconds, or joint angles
 through a calibration (eq. 3.5, ``p = m alpha + b``).
 
-Three kinds:
+Two kinds:
 - :class:`DrivableBoard`: the thesis' own controller, an ATmega8 (Crumb8-USB) or ATmega328P
   (Arduino Uno / Nano) running ``firmware/servo.c``; its line protocol is in ``firmware/README.md``.
 - :class:`Maestro`: a Pololu Maestro, compact protocol (Set Target ``0x84`` and Get Position
   ``0x90``, both in quarter-microseconds).
-- :class:`SimulatedServos`: in-process servos with the thesis' behaviour (dead band, settling,
-  jitter; :class:`drivable.sim.servo.LiveServo`), for tests and the simulated robot.
+Simulated servos with the thesis' behaviour, behind the same interface, are in
+:mod:`drivable.sim.board`.
 """
 
 from __future__ import annotations
@@ -16,14 +16,10 @@ from __future__ import annotations
 import contextlib
 import time
 
-import numpy as np
-
-from ..calibration import PWM_CLOCK_HZ
 from ..errors import InputError
-from ..sim.servo import ROLL_SERVO, TILT_SERVO, LiveServo, ServoModel
+from ..hardware import ROLL_SERVO, TICKS_PER_US, TILT_SERVO, ServoModel
 
 KINDS = ("drivable", "maestro")
-TICKS_PER_US = PWM_CLOCK_HZ / 1e6  # 1.8432
 
 
 class ServoError(InputError):
@@ -268,51 +264,6 @@ class Maestro(ServoController):
             self.port.write(data)
         except (OSError, ValueError) as exc:
             raise ServoError(self.name, f"the Maestro's port failed ({exc})") from None
-
-
-class SimulatedServos(ServoController):
-    """Servos in this process with the thesis' behaviour: each channel a
-    :class:`~drivable.sim.servo.LiveServo` (roll, then tilt by default). ``clock`` gives the
-    time (``time.monotonic``); :meth:`angles_deg` the real angles now."""
-
-    def __init__(
-        self,
-        models: tuple[ServoModel, ...] = (ROLL_SERVO, TILT_SERVO),
-        *,
-        seed: int = 0,
-        clock=time.monotonic,
-        start_deg: tuple[float, ...] | None = None,
-        name: str = "simulated servos",
-    ):
-        rng = np.random.default_rng(seed)
-        start = start_deg or (0.0,) * len(models)
-        self.models = models
-        self.servos = [LiveServo(m, rng, int(m.ticks(a))) for m, a in zip(models, start)]
-        self.channels = len(models)
-        self.clock = clock
-        self.name = name
-        self.commands = [int(m.ticks(a)) for m, a in zip(models, start)]
-
-    def set_ticks(self, channel: int, ticks: int) -> None:
-        self._check_channel(channel)
-        m = self.models[channel]
-        if not m.pwm_min <= ticks <= m.pwm_max:
-            raise ServoError(self.name, f"{ticks} ticks is outside {m.pwm_min}-{m.pwm_max}")
-        self.command(channel, ticks)
-
-    def command(self, channel: int, ticks: int) -> float:
-        """Move a channel without the range check (a board's own limits apply); returns when
-        it will stand (the clock's seconds)."""
-        self.commands[channel] = int(ticks)
-        return self.servos[channel].command(int(ticks), self.clock())
-
-    def get_ticks(self, channel: int) -> int:
-        self._check_channel(channel)
-        return self.commands[channel]
-
-    def angles_deg(self, t: float | None = None) -> np.ndarray:
-        now = self.clock() if t is None else t
-        return np.array([s.angle_at(now) for s in self.servos])
 
 
 class ServoJoint:

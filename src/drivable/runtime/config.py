@@ -44,6 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..classify import METHODS
 from ..config import read_toml_model
 from ..errors import InputError
+from ..hardware import THESIS_SENSOR_HEIGHT
 
 
 class _Section(BaseModel):
@@ -75,7 +76,9 @@ class ScanSection(_Section):
 
 
 class RobotSection(_Section):
-    sensor_height: float = Field(0.45, gt=0, le=100, description="laser centre above floor, m")
+    sensor_height: float = Field(
+        THESIS_SENSOR_HEIGHT, gt=0, le=100, description="laser centre above floor, m"
+    )
 
 
 class ClassifySection(_Section):
@@ -142,7 +145,7 @@ def read_robot_config(path: Path) -> RobotConfig:
                 f"{', '.join(SCENES)})",
             )
     if cfg.laser.faults:
-        from ..devices.faults import parse_faults
+        from ..sim.faults import parse_faults
 
         parse_faults(cfg.laser.faults, f"{path}: [laser] faults")
     if cfg.laser.port is not None and cfg.servo.port is None:
@@ -186,7 +189,7 @@ def robot_from_config(
         return out, ros2_robot(out, mount=mount, **common)
     scan = dict(plan=cfg.scan.plan, scans=cfg.scan.scans)
     if cfg.laser.simulate is not None:
-        from ..devices.faults import parse_faults
+        from ..sim.faults import parse_faults
 
         robot = simulated_robot(
             cfg.laser.simulate,

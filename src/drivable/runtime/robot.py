@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..hardware import THESIS_SENSOR_HEIGHT
 from .bus import Dispatcher
 from .modules import (
     HealthModule,
@@ -124,12 +125,19 @@ def assemble_robot(
 
 
 def simulated_robot(
-    scene: str, out: Path, *, seed=0, sensor_height=0.45, laser_turn=0.1, faults=None, **kw
+    scene: str,
+    out: Path,
+    *,
+    seed=0,
+    sensor_height=THESIS_SENSOR_HEIGHT,
+    laser_turn=0.1,
+    faults=None,
+    **kw,
 ):
     """The robot against the simulated sensor head in ``scene``: the drivers talk to it over
     its ptys as they would to the hardware; ``faults``
-    (:class:`~drivable.devices.faults.Faults`) injected where given."""
-    from ..devices.record import simulated_rig
+    (:class:`~drivable.sim.faults.Faults`) injected where given."""
+    from ..sim.rig import simulated_rig
 
     rig = simulated_rig(
         scene, seed=seed, sensor_height=sensor_height, scan_period=laser_turn, faults=faults
@@ -169,7 +177,7 @@ def device_robot(
     roll on channel 0 and tilt on 1, each joint through its ``calib.json`` where given."""
     from ..devices.scip import Urg
     from ..devices.servo import open_controller, roll_tilt_joints
-    from ..sim.scanner import scan_plan
+    from ..hardware import scan_plan
 
     urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
     urg.late_s = timeout  # a scan's reply that comes late, but whole, is still used

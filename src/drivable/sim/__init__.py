@@ -3,9 +3,9 @@
 It is the project's ``skimage.data``: the demo's input and the tests' known answers.
 """
 
-from .scanner import HOKUYO_URG04LX, LaserModel, scan_plan, simulate_sweep
+from ..hardware import HOKUYO_URG04LX, LaserModel, ServoModel, scan_plan
+from .scanner import simulate_sweep
 from .scenes import SCENES, build_scene
-from .servo import ServoModel
 from .truth import Truth, read_truth, truth_path_for, write_truth
 
 __all__ = [

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..hardware import THESIS_SENSOR_HEIGHT
 from ..io._atomic import atomic_output_dir, write_json_atomic, write_npz_atomic
 from ..sweep import write_sweep
 from .scanner import drive_poses, simulate_calibration, simulate_drive, simulate_repeatability
@@ -54,7 +55,9 @@ def sweep_files(folder: Path) -> list[Path]:
     return sorted(p for p in Path(folder).glob("sweep_*.npz") if not p.name.endswith(".truth.npz"))
 
 
-def write_drive_dataset(out: Path, *, seed: int = 0, sensor_height: float = 0.45) -> int:
+def write_drive_dataset(
+    out: Path, *, seed: int = 0, sensor_height: float = THESIS_SENSOR_HEIGHT
+) -> int:
     """Sweeps at the poses of :func:`~drivable.sim.scanner.drive_poses` through the
     ``course`` scene: ``sweep_NNN.npz`` with their truth, ``poses.txt`` (x y yaw) and
     ``world_truth.npz`` (cell labels in the scene's frame). Returns the number of sweeps."""

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 
 from ..geometry import (
     Joint,
@@ -20,61 +19,19 @@ from ..geometry import (
     pan_tilt_mount,
     roll_tilt_mount,
 )
+from ..hardware import (
+    HOKUYO_URG04LX,
+    ROLL_SERVO,
+    THESIS_SENSOR_HEIGHT,
+    TILT_SERVO,
+    LaserModel,
+    ServoModel,
+    scan_plan,
+)
 from ..sweep import Sweep
 from .raycast import cast
 from .scene import Scene
-from .servo import ROLL_SERVO, TILT_SERVO, ServoModel
 from .truth import Truth, cell_truth, label_hits
-
-
-class LaserModel(BaseModel):
-    """A 2-D laser scanner. Defaults: Hokuyo URG-04LX (SCIP 2.0 ``PP``: steps 44-725, front
-    step 384, 1024 steps per turn, 20-5600 mm)."""
-
-    model_config = ConfigDict(frozen=True)
-
-    n_beams: int = Field(682, description="beams per scan")
-    angle_min: float = Field(-340 * 2 * np.pi / 1024, description="first beam, rad")
-    angle_increment: float = Field(2 * np.pi / 1024, description="beam step, rad (0.352 deg)")
-    range_min: float = Field(0.02, description="m")
-    range_max: float = Field(5.6, description="m")
-    noise_near: float = Field(0.010, description="range noise std up to 1 m, m")
-    noise_rel: float = Field(0.01, description="range noise std beyond 1 m, share of range")
-    mixed_pixel_jump: float = Field(0.15, description="range jump between beams that mixes, m")
-    mixed_pixel_rate: float = Field(0.3, description="share of jump beams that read a mix")
-    outlier_rate: float = Field(0.0005, description="share of readings that are random")
-
-    @property
-    def beam_angles(self) -> np.ndarray:
-        return self.angle_min + self.angle_increment * np.arange(self.n_beams)
-
-
-HOKUYO_URG04LX = LaserModel()
-
-
-def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
-    """Joint angles ``[S, 2]`` in degrees, chain order (roll, tilt) or (pan, tilt).
-
-    ``nod``: tilt 0 -> 44 deg, roll 0 (the default, thesis Fig. 4.1); ``roll``: roll -25 ->
-    +25 deg at 30 deg tilt (Fig. 4.2 left); ``roll90``: roll at +90 deg, tilt swept -7 ->
-    +44 deg (Fig. 4.2 right); ``pan``: pan -60 -> +60 deg at 25 deg tilt (pan-tilt mount).
-    """
-    if kind == "nod":
-        n = n_scans or 86
-        return np.stack([np.zeros(n), np.linspace(0.0, 44.0, n)], axis=1)
-    if kind == "roll":
-        n = n_scans or 101
-        return np.stack([np.linspace(-25.0, 25.0, n), np.full(n, 30.0)], axis=1)
-    if kind == "roll90":
-        n = n_scans or 90
-        return np.stack([np.full(n, 90.0), np.linspace(-7.0, 44.0, n)], axis=1)
-    if kind == "pan":
-        n = n_scans or 121
-        return np.stack([np.linspace(-60.0, 60.0, n), np.full(n, 25.0)], axis=1)
-    raise ValueError(f"unknown scan plan {kind!r} (nod, roll, roll90, pan)")
-
-
-PLANS = ("nod", "roll", "roll90", "pan")
 
 
 def _ranges_to_indices(start: np.ndarray, stop: np.ndarray) -> np.ndarray:
@@ -131,7 +88,7 @@ def simulate_sweep(
     *,
     plan: str | np.ndarray = "nod",
     mount: Mount | None = None,
-    sensor_height: float = 0.45,
+    sensor_height: float = THESIS_SENSOR_HEIGHT,
     laser: LaserModel = HOKUYO_URG04LX,
     servos: tuple[ServoModel, ServoModel] | None = None,
     max_slope_deg: float = 20.0,

@@ -14,8 +14,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._pty import PtyPeer
-from .scip import checksum, data_lines, encode
+from ..devices.scip import checksum, data_lines, encode
+from .pty import PtyPeer
 
 PARAMETERS = {
     "MODL": "URG-04LX(Hokuyo Automatic Co.,Ltd.)",
@@ -55,7 +55,7 @@ class SimulatedUrg(PtyPeer):
         faults=None,
     ):
         self.ranges_mm = ranges_mm
-        self.faults = faults  # drivable.devices.faults.Faults: drawn for every GD/GS
+        self.faults = faults  # drivable.sim.faults.Faults: drawn for every GD/GS
         self.scan_period = scan_period
         self.scip2 = not scip1
         self.fault: str | None = None

@@ -4,8 +4,60 @@
 
 from __future__ import annotations
 
-from ._pty import PtyPeer
-from .servo import SimulatedServos, frame
+import time
+
+import numpy as np
+
+from ..devices.servo import ServoController, ServoError, frame
+from ..hardware import ROLL_SERVO, TILT_SERVO, ServoModel
+from .pty import PtyPeer
+from .servo import LiveServo
+
+
+class SimulatedServos(ServoController):
+    """Servos in this process with the thesis' behaviour: each channel a
+    :class:`~drivable.sim.servo.LiveServo` (roll, then tilt by default). ``clock`` gives the
+    time (``time.monotonic``); :meth:`angles_deg` the real angles now."""
+
+    def __init__(
+        self,
+        models: tuple[ServoModel, ...] = (ROLL_SERVO, TILT_SERVO),
+        *,
+        seed: int = 0,
+        clock=time.monotonic,
+        start_deg: tuple[float, ...] | None = None,
+        name: str = "simulated servos",
+    ):
+        rng = np.random.default_rng(seed)
+        start = start_deg or (0.0,) * len(models)
+        self.models = models
+        self.servos = [LiveServo(m, rng, int(m.ticks(a))) for m, a in zip(models, start)]
+        self.channels = len(models)
+        self.clock = clock
+        self.name = name
+        self.commands = [int(m.ticks(a)) for m, a in zip(models, start)]
+
+    def set_ticks(self, channel: int, ticks: int) -> None:
+        self._check_channel(channel)
+        m = self.models[channel]
+        if not m.pwm_min <= ticks <= m.pwm_max:
+            raise ServoError(self.name, f"{ticks} ticks is outside {m.pwm_min}-{m.pwm_max}")
+        self.command(channel, ticks)
+
+    def command(self, channel: int, ticks: int) -> float:
+        """Move a channel without the range check (a board's own limits apply); returns when
+        it will stand (the clock's seconds)."""
+        self.commands[channel] = int(ticks)
+        return self.servos[channel].command(int(ticks), self.clock())
+
+    def get_ticks(self, channel: int) -> int:
+        self._check_channel(channel)
+        return self.commands[channel]
+
+    def angles_deg(self, t: float | None = None) -> np.ndarray:
+        now = self.clock() if t is None else t
+        return np.array([s.angle_at(now) for s in self.servos])
+
 
 HARD_MIN, HARD_MAX = 1843, 4608  # 1.0-2.5 ms, as the firmware allows
 

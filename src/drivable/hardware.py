@@ -1,0 +1,141 @@
+"""The thesis' hardware as numbers and models, for the drivers, the simulator and the runtime
+alike: the servo board's PWM clock (thesis 4.2.1), the hobby servos (eq. 3.5 and the dead band
+of 4.2.2), the Hokuyo URG-04LX, the scan plans, and the robot's laser height.
+
+Nothing here talks to a device or simulates one: :mod:`drivable.devices` drives the real
+ones, :mod:`drivable.sim` stands in for them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+# the laser's centre above the floor on the thesis' robot (its Fig. 4.1 mount), m
+THESIS_SENSOR_HEIGHT = 0.45
+
+PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
+
+
+def pwm_to_seconds(ticks) -> np.ndarray:
+    """Length of the PWM high phase, ``t = p / 1843200`` s (thesis eq. 4.1)."""
+    return np.asarray(ticks, dtype=np.float64) / PWM_CLOCK_HZ
+
+
+TICKS_PER_US = PWM_CLOCK_HZ / 1e6  # 1.8432
+
+
+class ServoModel(BaseModel):
+    """One servo. Angles in degrees at this interface, ticks of the 1.8432 MHz PWM timer."""
+
+    model_config = ConfigDict(frozen=True)
+
+    ticks_per_degree: float = Field(17.3913, description="m of eq. 3.5, ticks/deg (thesis 4.2.2)")
+    offset_ticks: float = Field(3500.0, description="b of eq. 3.5: PWM at 0 deg, ticks")
+    pwm_min: int = Field(3475, description="lowest command, ticks (thesis 4.2)")
+    pwm_max: int = Field(4375, description="highest command, ticks (thesis 4.2)")
+    deadband_ticks: float = Field(7.5, description="smallest command change that moves it, ticks")
+    # chosen so that the simulated laser measures the thesis' table of 4.2.3 (its numbers
+    # include the laser's own noise, so the servo's share is smaller)
+    settle_bias_deg: float = Field(0.20, description="stops short of the target by this, deg")
+    settle_std_deg: float = Field(0.10, description="spread of where a move stops, deg")
+    jitter_std_deg: float = Field(0.06, description="spread while standing, deg")
+    # the thesis gives no speed; a typical hobby servo's datasheet: 0.16 s per 60 deg
+    speed_deg_s: float = Field(375.0, gt=0, description="turning speed, deg/s")
+    settle_s: float = Field(0.03, ge=0, description="still moving after it arrives, s")
+
+    def settle_time(self, delta_deg) -> np.ndarray:
+        """Seconds from a command until the servo stands: the turn at ``speed_deg_s``, then
+        ``settle_s``; a command inside the dead band moves nothing (0 s)."""
+        delta = np.abs(np.asarray(delta_deg, float))
+        moves = delta * self.ticks_per_degree >= self.deadband_ticks
+        return np.where(moves, delta / self.speed_deg_s + self.settle_s, 0.0)
+
+    def ticks(self, angle_deg) -> np.ndarray:
+        """Command for an angle, ``p = m alpha + b`` (eq. 3.5), rounded and clipped to range."""
+        p = np.rint(self.ticks_per_degree * np.asarray(angle_deg, float) + self.offset_ticks)
+        return np.clip(p, self.pwm_min, self.pwm_max).astype(np.int64)
+
+    def angle_deg(self, ticks) -> np.ndarray:
+        """The angle a command asks for, ``alpha = (p - b) / m`` (eq. 3.5 inverted)."""
+        return (np.asarray(ticks, float) - self.offset_ticks) / self.ticks_per_degree
+
+    def run(
+        self, commands: np.ndarray, rng: np.random.Generator, start_ticks: float | None = None
+    ) -> np.ndarray:
+        """Real angles (deg) after each command of a sequence, in order.
+
+        The servo remembers the command it last moved to; a new command closer than the dead
+        band leaves it where it is (the stairs of Fig. 4.4), a larger one moves it to the
+        target less a bias in the direction it came from, plus settling noise.
+        """
+        commands = np.asarray(commands)
+        real = np.empty(commands.shape[0])
+        ref = float(commands[0] if start_ticks is None else start_ticks)
+        pos = float(self.angle_deg(ref))
+        last_dir = 0.0
+        for i, c in enumerate(commands):
+            if abs(c - ref) >= self.deadband_ticks:
+                last_dir = float(np.sign(c - ref))
+                ref = float(c)
+                pos = (
+                    float(self.angle_deg(c))
+                    - last_dir * self.settle_bias_deg
+                    + rng.normal(0.0, self.settle_std_deg)
+                )
+            real[i] = pos + rng.normal(0.0, self.jitter_std_deg)
+        return real
+
+
+TILT_SERVO = ServoModel()
+ROLL_SERVO = ServoModel(offset_ticks=3925.0)
+
+
+class LaserModel(BaseModel):
+    """A 2-D laser scanner. Defaults: Hokuyo URG-04LX (SCIP 2.0 ``PP``: steps 44-725, front
+    step 384, 1024 steps per turn, 20-5600 mm)."""
+
+    model_config = ConfigDict(frozen=True)
+
+    n_beams: int = Field(682, description="beams per scan")
+    angle_min: float = Field(-340 * 2 * np.pi / 1024, description="first beam, rad")
+    angle_increment: float = Field(2 * np.pi / 1024, description="beam step, rad (0.352 deg)")
+    range_min: float = Field(0.02, description="m")
+    range_max: float = Field(5.6, description="m")
+    noise_near: float = Field(0.010, description="range noise std up to 1 m, m")
+    noise_rel: float = Field(0.01, description="range noise std beyond 1 m, share of range")
+    mixed_pixel_jump: float = Field(0.15, description="range jump between beams that mixes, m")
+    mixed_pixel_rate: float = Field(0.3, description="share of jump beams that read a mix")
+    outlier_rate: float = Field(0.0005, description="share of readings that are random")
+
+    @property
+    def beam_angles(self) -> np.ndarray:
+        return self.angle_min + self.angle_increment * np.arange(self.n_beams)
+
+
+HOKUYO_URG04LX = LaserModel()
+
+
+def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
+    """Joint angles ``[S, 2]`` in degrees, chain order (roll, tilt) or (pan, tilt).
+
+    ``nod``: tilt 0 -> 44 deg, roll 0 (the default, thesis Fig. 4.1); ``roll``: roll -25 ->
+    +25 deg at 30 deg tilt (Fig. 4.2 left); ``roll90``: roll at +90 deg, tilt swept -7 ->
+    +44 deg (Fig. 4.2 right); ``pan``: pan -60 -> +60 deg at 25 deg tilt (pan-tilt mount).
+    """
+    if kind == "nod":
+        n = n_scans or 86
+        return np.stack([np.zeros(n), np.linspace(0.0, 44.0, n)], axis=1)
+    if kind == "roll":
+        n = n_scans or 101
+        return np.stack([np.linspace(-25.0, 25.0, n), np.full(n, 30.0)], axis=1)
+    if kind == "roll90":
+        n = n_scans or 90
+        return np.stack([np.full(n, 90.0), np.linspace(-7.0, 44.0, n)], axis=1)
+    if kind == "pan":
+        n = n_scans or 121
+        return np.stack([np.linspace(-60.0, 60.0, n), np.full(n, 25.0)], axis=1)
+    raise ValueError(f"unknown scan plan {kind!r} (nod, roll, roll90, pan)")
+
+
+PLANS = ("nod", "roll", "roll90", "pan")

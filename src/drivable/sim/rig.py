@@ -1,0 +1,88 @@
+"""The thesis' sensor head simulated: a URG-04LX and the servo board on two ptys, the laser's
+every scan cast in a scene at the servos' real angles of that moment. ``drivable simulate
+device``, ``drivable run --simulate`` and the tests drive the real drivers against it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import Mount, roll_tilt_mount
+from ..hardware import THESIS_SENSOR_HEIGHT
+from .board import SimulatedBoard, SimulatedServos
+from .scanner import laser_readings
+from .scenes import build_scene
+from .urg import STEPS, SimulatedUrg
+
+
+def _steps_mm(ranges: np.ndarray) -> np.ndarray:
+    """The simulator's readings of steps 44-725 (m) as the URG-04LX's millimetres of all 769
+    steps; no echo (NaN) or beyond DMAX reads the error code 0, as the real sensor's."""
+    ranges = np.atleast_2d(ranges)
+    mm = np.zeros((ranges.shape[0], STEPS), np.int64)
+    ok = np.where(np.isfinite(ranges) & (ranges <= 5.6), ranges, 0.0)
+    mm[:, 44 : 44 + ranges.shape[1]] = np.round(ok * 1000.0).astype(np.int64)
+    return mm
+
+
+@dataclass
+class SimulatedRig:
+    """The thesis' sensor head simulated: a URG-04LX on a pty whose every scan is cast at the
+    servos' real angles of that moment (dead band, settling and jitter included), and the
+    servo board on another pty. ``real_deg`` records the real angles of each scan served
+    (the truth a test scores against)."""
+
+    laser: SimulatedUrg
+    board: SimulatedBoard
+    servos: SimulatedServos
+    scene: object
+    mount: Mount
+    sensor_height: float
+    real_deg: list
+    schedule: object = None  # the scheduled faults, where asked (faults.FaultSchedule)
+
+    def close(self) -> None:
+        if self.schedule is not None:
+            self.schedule.stop()
+        self.laser.close()
+        self.board.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def simulated_rig(
+    scene_name: str,
+    *,
+    seed: int = 0,
+    sensor_height: float = THESIS_SENSOR_HEIGHT,
+    start_deg: tuple[float, float] = (0.0, 0.0),
+    scan_period: float = 0.1,
+    faults=None,
+) -> SimulatedRig:
+    """A :class:`SimulatedRig` in ``scene_name`` (roll-tilt mount, the thesis' servos), with
+    ``faults`` (:class:`~drivable.sim.faults.Faults`) where given."""
+    scene = build_scene(scene_name, seed)
+    mount = roll_tilt_mount(sensor_height=sensor_height)
+    servos = SimulatedServos(seed=seed, start_deg=start_deg)
+    rng = np.random.default_rng(seed + 1)
+    real_deg: list = []
+
+    def ranges_mm():
+        real = servos.angles_deg()
+        real_deg.append(real)
+        ranges = laser_readings(scene, real, mount=mount, sensor_height=sensor_height, rng=rng)
+        return _steps_mm(ranges)[0]
+
+    laser = SimulatedUrg(ranges_mm, scan_period=scan_period, faults=faults)
+    board = SimulatedBoard(servos)
+    rig = SimulatedRig(laser, board, servos, scene, mount, sensor_height, real_deg)
+    if faults is not None and (faults.close_every or faults.reset_every):
+        from .faults import FaultSchedule
+
+        rig.schedule = FaultSchedule(faults, laser, board)
+    return rig
