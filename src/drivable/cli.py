@@ -1004,7 +1004,7 @@ def calibrate_fit(
     Example: drivable calibrate fit log.npz --out tilt.json (or: drivable calibrate log.npz
     --out tilt.json)
     """
-    from .calibration import calibrate, read_calibration_log, write_calibration
+    from .calibration import calibrate, read_calibration_log, summary_rows, write_calibration
     from .io._atomic import refuse_inputs_as_outputs
 
     with _user_errors():
@@ -1013,43 +1013,8 @@ def calibrate_fit(
         result = calibrate(read_calibration_log(log), k=k)
         pictures = write_calibration(result, out)
     table = _table(f"{result['axis']} servo calibration from {log.name}")
-    table.add_row("ticks per degree (m, eq. 3.5)", f"{result['ticks_per_degree']:.4f}", "ticks/deg")
-    table.add_row("  as time", f"{1000 * result['ms_per_degree']:.3f}", "us/deg")
-    table.add_row("offset (b, eq. 3.5)", f"{result['offset_ticks']:.1f}", "ticks")
-    table.add_row("residual std", f"{result['residual_deg']:.3f}", "deg")
-    if result["hysteresis_ticks"] is not None:
-        table.add_row(
-            "up / down offsets",
-            f"{result['up']['offset_ticks']:.1f} / {result['down']['offset_ticks']:.1f}",
-            "ticks",
-        )
-        table.add_row(
-            "hysteresis (up - down)",
-            f"{result['hysteresis_ticks']:.1f} ({result['hysteresis_deg']:.2f} deg)",
-            "ticks",
-        )
-    if result["deadband_ticks"] is not None:
-        sides = ", ".join(
-            f"{k} {result[f'deadband_{k}_ticks']:.0f}"
-            for k in ("up", "down")
-            if result[f"deadband_{k}_ticks"] is not None
-        )
-        table.add_row(
-            "dead band",
-            f"{result['deadband_ticks']:.0f} ({result['deadband_deg']:.2f} deg; {sides})",
-            "ticks",
-        )
-    else:
-        table.add_row("dead band", escape(result["deadband_note"]), "")
-    lo, hi = result["pwm_range"]
-    ms = result["pwm_range_ms"]
-    table.add_row("PWM range", f"{lo}-{hi} ({ms[0]:.3f}-{ms[1]:.3f} ms, eq. 4.1)", "ticks")
-    table.add_row(
-        "PWM values used / rejected", f"{result['samples_used']} / {result['samples_rejected']}", ""
-    )
-    table.add_row(
-        "readings used / rejected", f"{result['readings_used']} / {result['readings_rejected']}", ""
-    )
+    for what, value, unit in summary_rows(result):
+        table.add_row(what, escape(value), unit)
     console.print(table)
     console.print(f"wrote {escape(str(out))} and {', '.join(p.name for p in pictures)}")
 

@@ -277,15 +277,15 @@ class ServoJoint:
         self.model = model
 
     @classmethod
-    def calibrated(cls, controller, channel: int, calibration: dict, timing: ServoModel):
-        """The line and the dead band from ``drivable calibrate``'s JSON; the speed from
-        ``timing``."""
-        band = calibration.get("deadband_ticks")
+    def calibrated(cls, controller, channel: int, calibration, timing: ServoModel):
+        """The line and the dead band of a :class:`~drivable.calibration.ServoCalibration`
+        (``drivable calibrate``'s JSON); the speed from ``timing``."""
+        band = calibration.deadband_ticks
         model = timing.model_copy(
             update={
-                "ticks_per_degree": float(calibration["ticks_per_degree"]),
-                "offset_ticks": float(calibration["offset_ticks"]),
-                "deadband_ticks": float(band) if band else timing.deadband_ticks,
+                "ticks_per_degree": calibration.ticks_per_degree,
+                "offset_ticks": calibration.offset_ticks,
+                "deadband_ticks": band if band else timing.deadband_ticks,
             }
         )
         return cls(controller, channel, model)
@@ -300,7 +300,7 @@ class ServoJoint:
 def roll_tilt_joints(controller: ServoController, calibrations=None) -> list[ServoJoint]:
     """The roll and tilt joints on channels 0 and 1: each through its ``calib.json`` (paths,
     roll then tilt) where given, else the thesis' servo (17.3913 ticks/deg)."""
-    from ..calibration import check_calibration_axes, read_calibration
+    from ..calibration.files import check_calibration_axes, read_calibration
 
     models = (ROLL_SERVO, TILT_SERVO)
     if not calibrations:
