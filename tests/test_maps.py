@@ -173,3 +173,22 @@ def _one_pose(tmp_path, pose):
     p = tmp_path / "pose.txt"
     p.write_text(" ".join(str(v) for v in pose) + "\n")
     return p
+
+
+def test_log_odds_map_rolls_by_whole_cells_and_forgets_what_wrapped():
+    """A 10 x 10 map of 1 m cells from (0, 0): within reach/2 of the centre nothing moves;
+    3.2 m east and 2 m north of it, the map moves 3 cells east and 2 north, each kept cell
+    keeps its world place, and the cells that came in are unknown."""
+    from drivable.maps import LogOddsMap
+
+    m = LogOddsMap(GridSpec((0.0, 0.0), 1.0, (10, 10)))
+    m.logodds[:] = np.arange(100, dtype=float).reshape(10, 10)  # row = y, column = x
+    m.observed[:] = 1
+    m.roll_to((6.0, 6.0), reach=4.0)  # 1 m from the centre (5, 5): stays
+    assert m.origin == (0.0, 0.0) and m.logodds[0, 0] == 0.0
+    m.roll_to((8.2, 7.0), reach=4.0)
+    assert m.origin == (3.0, 2.0)
+    # the cell at world (5.5, 4.5) was row 4, column 5 (value 45): now row 2, column 2
+    assert m.logodds[2, 2] == 45.0
+    assert np.all(m.logodds[:, -3:] == 0) and np.all(m.logodds[-2:, :] == 0)
+    assert np.all(m.observed[:, -3:] == 0) and m.observed[0, 0] == 1

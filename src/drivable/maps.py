@@ -180,6 +180,32 @@ class LogOddsMap:
         check_grid_size(shape, source)
         return cls(GridSpec((float(lo[0]), float(lo[1])), float(resolution), shape), **kw)
 
+    def roll_to(self, pose, reach: float) -> None:
+        """Keep the map centred near ``pose`` (x, y, ...): once the robot is more than
+        ``reach / 2`` from the centre on an axis, the map moves by whole cells so that it is
+        centred on the robot; what comes in at the far side is unknown."""
+        ox, oy = self.origin
+        h, w = self.shape
+        res = self.resolution
+        centre = np.array([ox + w * res / 2, oy + h * res / 2])
+        shift = np.asarray(pose[:2], float) - centre
+        if np.all(np.abs(shift) <= reach / 2):
+            return
+        cells = np.round(shift / res).astype(int)  # (x, y)
+        for arr in (self.logodds, self.observed):
+            rolled = np.roll(arr, (-cells[1], -cells[0]), axis=(0, 1))
+            # what wrapped round is new ground: unknown
+            if cells[1] > 0:
+                rolled[-cells[1] :, :] = 0
+            elif cells[1] < 0:
+                rolled[: -cells[1], :] = 0
+            if cells[0] > 0:
+                rolled[:, -cells[0] :] = 0
+            elif cells[0] < 0:
+                rolled[:, : -cells[0]] = 0
+            arr[...] = rolled
+        self.spec = GridSpec((ox + cells[0] * res, oy + cells[1] * res), res, self.shape)
+
     def update(self, labels: np.ndarray, spec: GridSpec, pose) -> None:
         """Add one grid of labels (``spec`` in the robot's frame at ``pose`` = x, y, yaw):
         each world cell looks up the label under its centre; obstacle adds ``l_occupied``,

@@ -17,10 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..labels import Label
+from ..wire import POINT_FIELD_TYPES, POINT_STEP, fields_of, occupancy_values, pack_points
 from . import require_rosbags
-
-POINT_STEP = 13  # x, y, z float32 + label uint8
 
 
 def typestore():
@@ -65,14 +63,12 @@ def ros_time(ts, seconds: float):
 def point_cloud(ts, stamp: float, points: np.ndarray, labels: np.ndarray, frame: str = "laser"):
     """A PointCloud2 of x, y, z float32 and a uint8 label, packed without Python lists."""
     types = ts.types
-    rec = np.empty(len(points), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("label", "u1")])
-    rec["x"], rec["y"], rec["z"] = points[:, 0], points[:, 1], points[:, 2]
-    rec["label"] = labels
+    rec = pack_points(points, labels)
     field = types["sensor_msgs/msg/PointField"]
     fields = [
-        field(name=n, offset=o, datatype=7, count=1) for n, o in (("x", 0), ("y", 4), ("z", 8))
+        field(name=n, offset=o, datatype=POINT_FIELD_TYPES[kind], count=1)
+        for n, o, kind in fields_of(rec.dtype)
     ]
-    fields.append(field(name="label", offset=12, datatype=2, count=1))
     return types["sensor_msgs/msg/PointCloud2"](
         header=types["std_msgs/msg/Header"](stamp=ros_time(ts, stamp), frame_id=frame),
         height=1,
@@ -84,14 +80,6 @@ def point_cloud(ts, stamp: float, points: np.ndarray, labels: np.ndarray, frame:
         data=np.frombuffer(rec.tobytes(), np.uint8),
         is_dense=True,
     )
-
-
-def occupancy_values(labels: np.ndarray) -> np.ndarray:
-    """Cell labels -> nav2's occupancy values: 0 free, 100 occupied, -1 unknown."""
-    out = np.full(labels.shape, -1, np.int8)
-    out[labels == Label.DRIVABLE] = 0
-    out[labels == Label.OBSTACLE] = 100
-    return out
 
 
 def occupancy_grid(

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..labels import LABEL_COLOURS
+from ..wire import FOXGLOVE_CELL, FOXGLOVE_POINT, fields_of, pack_coloured
 from .bus import Module
 from .messages import LabelledCloud, OccupancyGrid
 from .ros2 import CLOUD_FRAME
@@ -51,19 +52,19 @@ def _transform(fm, stamp: float, parent: str, child: str, x, y, z, yaw: float = 
     )
 
 
+def _fields(fm, layout) -> list:
+    nt = fm.PackedElementFieldNumericType
+    kinds = {"f4": nt.Float32, "u1": nt.Uint8}
+    return [
+        fm.PackedElementField(name=name, offset=off, type=kinds[kind])
+        for name, off, kind in fields_of(layout)
+    ]
+
+
 def point_cloud(fm, points: np.ndarray, labels: np.ndarray, stamp: float):
     """A Foxglove PointCloud: 12 bytes of x y z, 4 of colour, 1 of label (17 a point)."""
-    rec = np.empty(len(points), np.dtype([("xyz", "<f4", 3), ("rgba", "u1", 4), ("label", "u1")]))
-    rec["xyz"], rec["rgba"], rec["label"] = points, _COLOUR[labels], labels
-    nt = fm.PackedElementFieldNumericType
-    fields = [
-        fm.PackedElementField(name=c, offset=4 * k, type=nt.Float32) for k, c in enumerate("xyz")
-    ]
-    fields += [
-        fm.PackedElementField(name=c, offset=12 + k, type=nt.Uint8)
-        for k, c in enumerate(("red", "green", "blue", "alpha"))
-    ]
-    fields.append(fm.PackedElementField(name="label", offset=16, type=nt.Uint8))
+    rec = pack_coloured(FOXGLOVE_POINT, labels, _COLOUR, points)
+    fields = _fields(fm, FOXGLOVE_POINT)
     return fm.PointCloud(
         timestamp=_stamp(fm, stamp),
         frame_id=CLOUD_FRAME,
@@ -77,14 +78,8 @@ def point_cloud(fm, points: np.ndarray, labels: np.ndarray, stamp: float):
 def grid(fm, labels: np.ndarray, origin, resolution: float, stamp: float):
     """A Foxglove Grid from the map's corner, row-major from it: the label, then its colour."""
     h, w = labels.shape
-    rec = np.empty((h, w), np.dtype([("rgba", "u1", 4), ("label", "u1")]))
-    rec["rgba"], rec["label"] = _COLOUR[labels], labels
-    nt = fm.PackedElementFieldNumericType
-    fields = [
-        fm.PackedElementField(name=c, offset=k, type=nt.Uint8)
-        for k, c in enumerate(("red", "green", "blue", "alpha"))
-    ]
-    fields.append(fm.PackedElementField(name="label", offset=4, type=nt.Uint8))
+    rec = pack_coloured(FOXGLOVE_CELL, labels, _COLOUR)
+    fields = _fields(fm, FOXGLOVE_CELL)
     pose = fm.Pose(
         position=fm.Vector3(x=float(origin[0]), y=float(origin[1]), z=0.0),
         orientation=fm.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
@@ -95,8 +90,8 @@ def grid(fm, labels: np.ndarray, origin, resolution: float, stamp: float):
         pose=pose,
         column_count=w,
         cell_size=fm.Vector2(x=float(resolution), y=float(resolution)),
-        row_stride=w * 5,
-        cell_stride=5,
+        row_stride=w * FOXGLOVE_CELL.itemsize,
+        cell_stride=FOXGLOVE_CELL.itemsize,
         fields=fields,
         data=rec.tobytes(),
     )

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..grid import GridSpec
 from ..labels import Label
 from ..maps import LogOddsMap
 from .bus import Module
@@ -351,35 +350,11 @@ class MapModule(Module):
             reach = self.reach or result.config.grid.max_range + 0.5
             self.reach = reach
             self.map = LogOddsMap.covering(pose[None, :], reach, self.resolution)
-        self._roll_to(pose)
+        self.map.roll_to(pose, self.reach)
         self.map.update(result.grid.labels, result.grid.spec, pose)
         self.sweeps += 1
         self.poses.append(pose)
         return OccupancyGrid(self.map.labels(), self.map.origin, self.map.resolution, self.sweeps)
-
-    def _roll_to(self, pose: np.ndarray) -> None:
-        m = self.map
-        ox, oy = m.origin
-        h, w = m.shape
-        centre = np.array([ox + w * m.resolution / 2, oy + h * m.resolution / 2])
-        shift = pose[:2] - centre
-        if np.all(np.abs(shift) <= self.reach / 2):
-            return
-        cells = np.round(shift / m.resolution).astype(int)  # (x, y)
-        for arr in (m.logodds, m.observed):
-            rolled = np.roll(arr, (-cells[1], -cells[0]), axis=(0, 1))
-            # what wrapped round is new ground: unknown
-            if cells[1] > 0:
-                rolled[-cells[1] :, :] = 0
-            elif cells[1] < 0:
-                rolled[: -cells[1], :] = 0
-            if cells[0] > 0:
-                rolled[:, -cells[0] :] = 0
-            elif cells[0] < 0:
-                rolled[:, : -cells[0]] = 0
-            arr[...] = rolled
-        new_origin = (ox + cells[0] * m.resolution, oy + cells[1] * m.resolution)
-        m.spec = GridSpec(new_origin, m.resolution, m.shape)
 
 
 class OutputModule(Module):

@@ -28,9 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..labels import Label
-
-POINT_STEP = 13  # x, y, z float32 + label uint8
+from ..wire import POINT_FIELD_TYPES, fields_of, occupancy_values, pack_points
 
 
 def _need_cyclonedds():
@@ -52,8 +50,6 @@ def ros_types():
 
 # ----------------------------------------------------------------------------- conversions
 
-FLOAT32, UINT8 = 7, 2  # sensor_msgs/PointField datatypes
-
 
 def ros_time(seconds: float):
     T = ros_types()
@@ -66,15 +62,12 @@ def cloud_message(points: np.ndarray, labels: np.ndarray | None, frame: str, sta
     field (point_step 13), its data one block of bytes (write it with :func:`write_cloud`)."""
     T = ros_types()
     n = len(points)
-    fields = [T.PointField(c, 4 * k, FLOAT32, 1) for k, c in enumerate("xyz")]
-    if labels is None:
-        step, data = 12, np.ascontiguousarray(points, np.float32).tobytes()
-    else:
-        step = POINT_STEP
-        rec = np.empty(n, np.dtype([("xyz", "<f4", 3), ("label", "u1")]))
-        rec["xyz"], rec["label"] = points, labels
-        data = rec.tobytes()
-        fields.append(T.PointField("label", 12, UINT8, 1))
+    rec = pack_points(points, labels)
+    fields = [
+        T.PointField(name, off, POINT_FIELD_TYPES[kind], 1)
+        for name, off, kind in fields_of(rec.dtype)
+    ]
+    step, data = rec.dtype.itemsize, rec.tobytes()
     return T.PointCloud2Bytes(
         T.Header(ros_time(stamp), frame), 1, n, fields, False, step, step * n, data, True
     )
@@ -95,9 +88,7 @@ def grid_message(labels: np.ndarray, origin, resolution: float, frame: str, stam
     """An OccupancyGrid with nav2's values: 0 drivable, 100 obstacle, -1 unknown; row-major
     from the cell at ``origin`` (rows along y, as the grid's)."""
     T = ros_types()
-    values = np.full(labels.shape, -1, np.int8)
-    values[labels == Label.DRIVABLE] = 0
-    values[labels == Label.OBSTACLE] = 100
+    values = occupancy_values(labels)
     h, w = labels.shape
     pose = T.Pose(T.Point(float(origin[0]), float(origin[1]), 0.0), T.Quaternion(0, 0, 0, 1.0))
     info = T.MapMetaData(ros_time(stamp), float(resolution), w, h, pose)
