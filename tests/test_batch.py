@@ -59,7 +59,7 @@ def test_local_cluster_same_labels_rerun_skips_corrupt_fails_alone(dataset, tmp_
     index = json.loads((out / "index.json").read_text())
     assert len(index) == 40 and all(e["status"] == "done" for e in index.values())
     got = _labels(out)
-    from drivable.pipeline import load_input
+    from drivable.inputs import load_input
 
     for path in sorted(dataset.iterdir()):  # byte for byte what one-at-a-time runs give
         serial = classify(load_input(path)[0]).point_labels

@@ -15,16 +15,17 @@ folder, status, seconds and counts.
 from __future__ import annotations
 
 import collections
-import glob
 import json
 import os
 import re
 import shutil
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from .errors import InputError
-from .io._atomic import MARKER, atomic_output_dir, json_text, write_json_atomic
+from .inputs import is_bag
+from .io._atomic import MARKER, json_text, write_json_atomic
 
 INDEX = "index.json"
 BATCH_KIND = "batch"
@@ -32,48 +33,6 @@ BATCH_KIND = "batch"
 # (numba, scipy and a 4M-cell grid's base), rounded up
 WORKER_BYTES = 256 * 2**20
 RESERVED = {INDEX, MARKER.lower()}  # names of the batch folder's own files
-
-
-def _is_bag(path: Path) -> bool:
-    return path.suffix == ".bag" or (path.is_dir() and (path / "metadata.yaml").is_file())
-
-
-def expand_inputs(items: list[Path]) -> list[Path]:
-    """Files, folders (the sweeps and clouds in them, sorted; truth files left out), globs
-    and bags, in the order given, each once."""
-    from .io import CLOUD_SUFFIXES
-
-    suffixes = {".npz", *CLOUD_SUFFIXES}
-    out: list[Path] = []
-    for item in items:
-        text = str(item)
-        if any(ch in text for ch in "*?[") and not item.exists():
-            matches = [Path(p) for p in sorted(glob.glob(text))]
-            if not matches:
-                raise InputError(item, "no such file (nor any that matches it as a pattern)")
-            out += [p for p in matches if not p.name.endswith(".truth.npz")]
-        elif item.is_dir() and not _is_bag(item):
-            found = sorted(
-                p
-                for p in item.iterdir()
-                if p.is_file()
-                and p.suffix.lower() in suffixes
-                and not p.name.endswith(".truth.npz")
-            )
-            if not found:
-                raise InputError(item, "folder holds no sweep or point-cloud file")
-            out += found
-        elif item.exists():
-            out.append(item)
-        else:
-            raise InputError(item, "no such file or folder")
-    seen, unique = set(), []
-    for p in out:
-        key = p.resolve()
-        if key not in seen:
-            seen.add(key)
-            unique.append(p)
-    return unique
 
 
 def _stem(path: Path) -> str:
@@ -146,37 +105,24 @@ def classify_one(
     path: str, out: str, method: str, settings: dict, pictures: str, rig: str | None
 ) -> dict:
     """One task: classify ``path`` into the folder ``out``; returns its summary (small).
-    ``settings``: ``config`` (a file), ``profile`` and ``sensor_height``, applied over the
-    profile the input's type gets."""
+    ``settings``: :meth:`drivable.jobs.Settings.as_dict`, applied over the profile the
+    input's type gets."""
     from ._threads import set_threads
+    from .jobs import Settings, classify_bag_input, classify_input
 
     set_threads(1)  # a worker per core already: its kernels stay on its own
     t0 = time.perf_counter()
     try:
-        p = Path(path)
-        if rig is not None or _is_bag(p):
-            from .bag.pipeline import classify_bag
-            from .bag.rig import read_rig
-
-            if rig is None:
-                raise InputError(p, "a bag needs --rig RIG.toml")
-            summary = classify_bag(
-                p,
-                read_rig(rig),
-                Path(out),
-                method=method,
-                config=_config(settings, "tilting-laser"),
-                pictures=pictures,
+        p, chosen = Path(path), Settings.from_dict(settings)
+        if rig is not None or is_bag(p):
+            summary = classify_bag_input(
+                p, rig, Path(out), method=method, settings=chosen, pictures=pictures
             )
             counts = {"sweeps": len(summary["sweeps"])}
         else:
-            from .outputs import write_result
-            from .pipeline import classify, default_profile, load_input
-
-            data, _ = load_input(p, None)
-            result = classify(data, method=method, config=_config(settings, default_profile(data)))
-            with atomic_output_dir(out) as tmp:
-                write_result(result, tmp, source=path, pictures=pictures)
+            _, result = classify_input(
+                p, Path(out), method=method, settings=chosen, pictures=pictures
+            )
             counts = result.counts()
         return {"status": "done", "seconds": time.perf_counter() - t0, "counts": counts}
     except InputError as exc:
@@ -184,19 +130,6 @@ def classify_one(
     except OSError as exc:  # an unreadable input, a full disk: this input fails, on its own
         error = f"{exc.filename or path}: {exc.strerror or type(exc).__name__}"
         return {"status": "failed", "seconds": time.perf_counter() - t0, "error": error}
-
-
-def _config(settings: dict, default: str):
-    from .config import load_config
-
-    cfg = load_config(settings.get("config"), settings.get("profile"), default)
-    if settings.get("sensor_height") is not None:
-        cfg = cfg.model_copy(
-            update={
-                "robot": cfg.robot.model_copy(update={"sensor_height": settings["sensor_height"]})
-            }
-        )
-    return cfg
 
 
 def _client(workers: int | None, scheduler: str | None):
@@ -242,7 +175,7 @@ def run_batch(
     out: Path,
     *,
     method: str = "fused",
-    settings: dict | None = None,
+    settings=None,
     pictures: str = "fast",
     workers: int | None = None,
     scheduler: str | None = None,
@@ -263,10 +196,13 @@ def run_batch(
             index[str(path)] = {"output": name, "status": "skipped (complete)"}
         else:
             todo.append((path, name))
-    settings = dict(settings or {})
-    if settings.get("config") is not None:
-        settings["config"] = str(Path(settings["config"]).resolve())
-        _config(settings, "lidar")  # a bad config file fails the batch once, before any task
+    from .jobs import Settings
+
+    chosen = settings or Settings()
+    if chosen.config is not None:  # a worker's own folder may be another
+        chosen = replace(chosen, config=Path(chosen.config).resolve())
+        chosen.resolve("lidar")  # a bad config file fails the batch once, before any task
+    settings = chosen.as_dict()
     if todo:
         # no more workers than tasks: each costs a process (about 100 MB)
         client, cluster = _client(min(workers or os.cpu_count() or 1, len(todo)), scheduler)

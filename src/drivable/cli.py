@@ -732,7 +732,7 @@ def assemble(
         if out.suffix.lower() not in WRITERS:
             raise InputError(out, f"cannot write '{out.suffix}' (writable: {', '.join(WRITERS)})")
         refuse_inputs_as_outputs([out], [sweep, *(calibration or [])])
-        sw = _load_sweep(sweep, calibration)
+        sw = _load_input(sweep, calibration, sweep_only=True)
         cloud = assemble_sweep(sw)
         write_cloud(out, cloud.points)
     table = _table(f"{sweep.name} -> {out.name}")
@@ -811,79 +811,52 @@ def classify(
     Examples: drivable classify sweep.npz --out result; drivable classify 000000.bin --out
     kitti --method pca; drivable classify scans/ --out all --workers 2
     """
-    from .config import load_config
-    from .io._atomic import atomic_output_dir, refuse_inputs_as_outputs
-    from .outputs import write_result
-    from .pipeline import classify as run
-    from .pipeline import default_profile
+    from .inputs import is_bag, is_batch
+    from .io._atomic import refuse_inputs_as_outputs
+    from .jobs import Settings, classify_bag_input, classify_input
 
+    chosen_pictures = "none" if no_pictures else pictures.value
     with _user_errors():
         refuse_inputs_as_outputs([out], [*inputs, config, rig, *(calibration or [])])
-        batch = (
-            len(inputs) > 1
-            or workers is not None
-            or scheduler is not None
-            or any(
-                (p.is_dir() and not _is_bag(p)) or any(ch in str(p) for ch in "*?[") for p in inputs
-            )
-        )
-        if gravity is not None and (batch or rig is not None or _is_bag(inputs[0])):
+        batch = is_batch(inputs) or workers is not None or scheduler is not None
+        if gravity is not None and (batch or rig is not None or is_bag(inputs[0])):
             raise InputError(
                 "--gravity",
                 "for one sweep or cloud only (a bag's IMU topic levels its sweeps; for a batch, "
                 "set gravity in the --config file)",
             )
+        settings = Settings(
+            config=config,
+            profile=profile.value if profile else None,
+            sensor_height=sensor_height,
+            sensor=None if sensor is None else _xyz(sensor, "--sensor"),
+            gravity=None if gravity is None else _direction(gravity, "--gravity"),
+        )
         if batch:
             return _classify_batch(
-                inputs,
-                out,
-                method.value,
-                config,
-                profile,
-                sensor_height,
-                "none" if no_pictures else pictures.value,
-                workers,
-                scheduler,
-                rig,
+                inputs, out, method.value, settings, chosen_pictures, workers, scheduler, rig
             )
         input = inputs[0]
-        if rig is not None or _is_bag(input):
-            return _classify_bag(
-                input,
-                rig,
-                out,
-                method.value,
-                config,
-                profile,
-                sensor_height,
-                "none" if no_pictures else pictures.value,
+        if rig is not None or is_bag(input):
+            summary = classify_bag_input(
+                input, rig, out, method=method.value, settings=settings, pictures=chosen_pictures
             )
-        data = _load_input(input, calibration)
-        cfg = load_config(
-            config, profile.value if profile else None, default_profile=default_profile(data)
+            return _print_bag_summary(summary, out)
+        summary, result = classify_input(
+            input,
+            out,
+            method=method.value,
+            settings=settings,
+            calibrations=calibration,
+            pictures=chosen_pictures,
+            on_data=lambda data, small_steps: _warn_dead_band(input, data, small_steps),
         )
-        if sensor_height is not None:
-            cfg = cfg.model_copy(
-                update={"robot": cfg.robot.model_copy(update={"sensor_height": sensor_height})}
-            )
-        if sensor is not None:
-            cfg = cfg.model_copy(update={"sensor": _xyz(sensor, "--sensor")})
-        if gravity is not None:
-            g = _xyz(gravity, "--gravity", "any length")
-            if math.hypot(*g) < 1e-9:
-                raise InputError("--gravity", f"{gravity!r} is the zero vector")
-            cfg = cfg.model_copy(update={"gravity": g})
-        result = run(data, method=method.value, config=cfg)
         if result.sensor_source == "guessed":
             x, y, z = result.sensor
             err_console.print(
                 f"[yellow]warning:[/] {escape(str(input))}: the origin lies far outside the "
                 f"cloud; classified around its densest spot ({x:.2f}, {y:.2f}, {z:.2f}) as the "
                 "sensor: give --sensor X,Y,Z"
-            )
-        with atomic_output_dir(out) as tmp:
-            summary = write_result(
-                result, tmp, source=str(input), pictures="none" if no_pictures else pictures.value
             )
     _print_summary(summary, out)
 
@@ -902,21 +875,22 @@ def _xyz(text: str, option: str, unit: str = "metres") -> tuple[float, float, fl
     return values
 
 
-def _classify_batch(
-    inputs, out, method, config, profile, sensor_height, pictures, workers, scheduler, rig
-):
+def _direction(text: str, option: str) -> tuple[float, float, float]:
+    g = _xyz(text, option, "any length")
+    if math.hypot(*g) < 1e-9:
+        raise InputError(option, f"{text!r} is the zero vector")
+    return g
+
+
+def _classify_batch(inputs, out, method, settings, pictures, workers, scheduler, rig):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-    from .batch import expand_inputs, run_batch
+    from .batch import run_batch
+    from .inputs import expand_inputs
     from .io._atomic import refuse_inputs_as_outputs
 
     files = expand_inputs(inputs)
     refuse_inputs_as_outputs([out], files)
-    settings = {
-        "config": config,
-        "profile": profile.value if profile else None,
-        "sensor_height": sensor_height,
-    }
     columns = (
         "[progress.description]{task.description}",
         BarColumn(),
@@ -957,22 +931,7 @@ def _classify_batch(
         raise InputError(out, f"{failed} of {len(index)} inputs failed (see index.json)")
 
 
-def _is_bag(path: Path) -> bool:
-    return path.suffix == ".bag" or (path.is_dir() and (path / "metadata.yaml").is_file())
-
-
-def _classify_bag(bag, rig, out, method, config, profile, sensor_height, pictures):
-    from .bag.pipeline import classify_bag
-    from .bag.rig import read_rig
-    from .config import load_config
-
-    if rig is None:
-        raise InputError(bag, "a bag needs --rig RIG.toml (which topics, the mount, the timing)")
-    the_rig = read_rig(rig)
-    if sensor_height is not None:
-        the_rig = the_rig.model_copy(update={"sensor_height": sensor_height})
-    cfg = load_config(config, profile.value if profile else None, "tilting-laser")
-    summary = classify_bag(bag, the_rig, out, method=method, config=cfg, pictures=pictures)
+def _print_bag_summary(summary: dict, out: Path) -> None:
     rep = summary["report"]
     console.print(
         f"{len(summary['sweeps'])} sweeps classified from {rep['scans']} scans (latency "
@@ -1501,12 +1460,8 @@ def _table(title: str) -> Table:
     return table
 
 
-def _load_input(path: Path, calibration: list[Path] | None):
-    """A sweep (its pwm through the calibrations, if given) or a cloud; warns where the scan
-    plan steps a joint by less than its dead band."""
-    from .pipeline import load_input
-
-    data, small_steps = load_input(path, calibration)
+def _warn_dead_band(path, data, small_steps) -> None:
+    """Where the scan plan steps a joint by less than its dead band: one warning each."""
     for joint, count, band in small_steps:
         name = data.mount.joints[joint].name
         err_console.print(
@@ -1514,13 +1469,15 @@ def _load_input(path: Path, calibration: list[Path] | None):
             f"joint '{escape(name)}' are smaller than its dead band ({band:g} ticks); the servo "
             "does not move for them (thesis 4.2.2), so those scans' angles are off"
         )
+
+
+def _load_input(path: Path, calibration: list[Path] | None, sweep_only: bool = False):
+    """A sweep (its pwm through the calibrations, if given) or a cloud, with the warnings."""
+    from .inputs import load_input, load_sweep
+
+    data, small_steps = (load_sweep if sweep_only else load_input)(path, calibration)
+    _warn_dead_band(path, data, small_steps)
     return data
-
-
-def _load_sweep(path: Path, calibration: list[Path] | None):
-    if path.suffix.lower() != ".npz" and not path.is_dir():
-        raise InputError(path, "not a sweep .npz (assemble turns a sweep into a cloud)")
-    return _load_input(path, calibration)
 
 
 _OUTPUT_FILES = (

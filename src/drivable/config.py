@@ -272,6 +272,26 @@ class Config(_Model):
             raise ValueError("gravity is the zero vector")
         return self
 
+    def with_overrides(
+        self, *, sensor_height: float | None = None, sensor=None, gravity=None
+    ) -> Config:
+        """This configuration with what a command line or a robot file sets on top of it:
+        the sensor's height above the ground (m), its position and the direction of gravity
+        (each None: left as it is). Checked like the file's own values."""
+        update: dict = {}
+        if sensor_height is not None:
+            update["robot"] = self.robot.model_copy(update={"sensor_height": sensor_height})
+        if sensor is not None:
+            update["sensor"] = tuple(float(v) for v in sensor)
+        if gravity is not None:
+            update["gravity"] = tuple(float(v) for v in gravity)
+        if not update:
+            return self
+        try:
+            return Config.model_validate({**self.model_dump(), **_dumped(update)})
+        except ValidationError as exc:
+            raise InputError("settings", validation_message(exc)) from None
+
 
 PROFILES: dict[str, dict] = {
     "tilting-laser": {},
@@ -301,6 +321,10 @@ PROFILES: dict[str, dict] = {
         },
     },
 }
+
+
+def _dumped(update: dict) -> dict:
+    return {k: v.model_dump() if isinstance(v, BaseModel) else v for k, v in update.items()}
 
 
 def _merge(base: dict, over: dict) -> dict:

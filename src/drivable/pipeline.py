@@ -250,29 +250,6 @@ def default_profile(data) -> str:
     return "tilting-laser" if isinstance(data, Sweep) else "lidar"
 
 
-def load_input(path, calibrations=None):
-    """A sweep ``.npz`` (with joint angles: its own, or its pwm through ``calibrations``, one
-    file per joint) or a point-cloud file. Returns the data and, for a calibrated sweep, the
-    joints whose scan plan steps by less than their dead band."""
-    from pathlib import Path
-
-    from .calibration import load_calibrated_sweep
-    from .io import CLOUD_SUFFIXES, read_cloud
-
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(path, "is a folder; give a sweep .npz or a point-cloud file")
-    if path.suffix.lower() == ".npz":
-        return load_calibrated_sweep(path, calibrations)
-    if path.suffix.lower() in CLOUD_SUFFIXES:
-        return read_cloud(path), []
-    raise InputError(
-        path,
-        f"unknown input type '{path.suffix}' (a sweep .npz or a cloud: "
-        f"{', '.join(CLOUD_SUFFIXES)})",
-    )
-
-
 def far_outside(points: np.ndarray, max_range: float) -> bool:
     """Whether the origin lies farther than ``max_range`` from every point's xy box (a
     georeferenced cloud: UTM-like coordinates, the sensor somewhere inside). A sample of a

@@ -1,0 +1,114 @@
+"""The jobs every caller runs the same way (the command line, a batch's workers, the bag
+pipeline): load -> configure -> classify -> write. Each job takes paths and plain settings,
+and writes its output folder whole or not at all."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from .errors import InputError
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What a user sets over a profile: a config file, the profile's name, and the
+    overrides of :meth:`~drivable.config.Config.with_overrides` (None: not set)."""
+
+    config: Path | None = None
+    profile: str | None = None
+    sensor_height: float | None = None
+    sensor: tuple[float, float, float] | None = None
+    gravity: tuple[float, float, float] | None = None
+
+    def resolve(self, default_profile: str):
+        """The :class:`~drivable.config.Config`: the file over the profile (the input's
+        default where none is named), the overrides on top."""
+        from .config import load_config
+
+        cfg = load_config(self.config, self.profile, default_profile=default_profile)
+        return cfg.with_overrides(
+            sensor_height=self.sensor_height, sensor=self.sensor, gravity=self.gravity
+        )
+
+    def as_dict(self) -> dict:
+        """Plain values, to send to a batch's workers."""
+        return {
+            "config": None if self.config is None else str(self.config),
+            "profile": self.profile,
+            "sensor_height": self.sensor_height,
+            "sensor": self.sensor,
+            "gravity": self.gravity,
+        }
+
+    @classmethod
+    def from_dict(cls, values: dict) -> Settings:
+        config = values.get("config")
+        return cls(
+            config=None if config is None else Path(config),
+            profile=values.get("profile"),
+            sensor_height=values.get("sensor_height"),
+            sensor=values.get("sensor"),
+            gravity=values.get("gravity"),
+        )
+
+
+def classify_input(
+    path: Path,
+    out: Path,
+    *,
+    method: str = "fused",
+    settings: Settings = Settings(),
+    calibrations=None,
+    pictures: str = "all",
+    on_data=None,
+):
+    """``drivable classify`` of one sweep or cloud: its output folder (see
+    :func:`~drivable.outputs.write_result`). ``on_data(data, small_steps)`` is told what was
+    loaded (for warnings) before the classification. Returns the summary and the result."""
+    from .inputs import load_input
+    from .io._atomic import atomic_output_dir
+    from .outputs import write_result
+    from .pipeline import classify, default_profile
+
+    data, small_steps = load_input(path, calibrations)
+    if on_data is not None:
+        on_data(data, small_steps)
+    result = classify(data, method=method, config=settings.resolve(default_profile(data)))
+    with atomic_output_dir(out) as tmp:
+        summary = write_result(result, tmp, source=str(path), pictures=pictures)
+    return summary, result
+
+
+def classify_bag_input(
+    bag: Path,
+    rig: Path | None,
+    out: Path,
+    *,
+    method: str = "fused",
+    settings: Settings = Settings(),
+    pictures: str = "all",
+    resolution: float | None = None,
+) -> dict:
+    """``drivable classify BAG --rig RIG``: every sweep of the bag, a fused map over them
+    (``resolution`` metres a cell; default the configuration's cell size) and
+    ``results.mcap``. The sensor height, where set, is the rig's. Returns the summary."""
+    from .bag.pipeline import classify_bag
+    from .bag.rig import read_rig
+
+    if rig is None:
+        raise InputError(bag, "a bag needs --rig RIG.toml (which topics, the mount, the timing)")
+    the_rig = read_rig(rig)
+    if settings.sensor_height is not None:
+        the_rig = the_rig.model_copy(update={"sensor_height": settings.sensor_height})
+    # the height goes with the rig's mount (the sweeps say it), not over the profile
+    cfg = replace(settings, sensor_height=None).resolve("tilting-laser")
+    return classify_bag(
+        bag,
+        the_rig,
+        out,
+        method=method,
+        config=cfg,
+        pictures=pictures,
+        resolution=cfg.grid.cell_size if resolution is None else resolution,
+    )
