@@ -10,14 +10,29 @@ The Python API mirrors the command line::
     drivable.set_threads(1)                       # the kernels' threads (default: all cores)
 """
 
-from ._threads import set_threads, threads
-from .errors import InputError
-from .geometry import Joint, Mount, pan_tilt_mount, roll_tilt_mount
-from .io import read_cloud, write_cloud
-from .labels import Label
-from .pipeline import Result, classify
-from .sweep import Sweep, assemble, read_sweep, write_sweep
-from .types import Cloud
+import importlib
+
+# the public names and the module each lives in; loaded on first use, so that a driver or
+# ``drivable --help`` does not pay for numba, scipy and pydantic
+_WHERE = {
+    "Cloud": "types",
+    "InputError": "errors",
+    "Joint": "geometry",
+    "Label": "labels",
+    "Mount": "geometry",
+    "Result": "pipeline",
+    "Sweep": "sweep",
+    "assemble": "sweep",
+    "classify": "pipeline",
+    "pan_tilt_mount": "geometry",
+    "read_cloud": "io",
+    "read_sweep": "sweep",
+    "roll_tilt_mount": "geometry",
+    "set_threads": "_threads",
+    "threads": "_threads",
+    "write_cloud": "io",
+    "write_sweep": "sweep",
+}
 
 __version__ = "0.1.0"
 
@@ -40,3 +55,15 @@ __all__ = [
     "write_cloud",
     "write_sweep",
 ]
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted([*globals(), *_WHERE])

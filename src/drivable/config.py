@@ -27,6 +27,7 @@ from pydantic import (
 
 from .errors import InputError
 from .io.text import MAX_NUMBER_CHARS, loads_json, read_text_file
+from .names import PROFILE_NAMES
 from .types import MAX_COORDINATE
 
 
@@ -238,7 +239,7 @@ class FusedConfig(_Model):
 
 
 class Config(_Model):
-    profile: Literal["tilting-laser", "lidar"] = "tilting-laser"
+    profile: Literal[PROFILE_NAMES] = "tilting-laser"
     sensor: tuple[float, float, float] | None = Field(
         None,
         description="the sensor's x, y, z in the data's frame, m (None: the origin, or for a "
@@ -321,6 +322,9 @@ PROFILES: dict[str, dict] = {
         },
     },
 }
+
+if tuple(PROFILES) != PROFILE_NAMES:  # the command line offers drivable.names' list
+    raise ImportError(f"drivable.names.PROFILE_NAMES {PROFILE_NAMES} != {tuple(PROFILES)}")
 
 
 def _dumped(update: dict) -> dict:

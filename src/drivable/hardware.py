@@ -11,8 +11,22 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-# the laser's centre above the floor on the thesis' robot (its Fig. 4.1 mount), m
-THESIS_SENSOR_HEIGHT = 0.45
+from .names import PLAN_NAMES as PLANS
+from .names import THESIS_SENSOR_HEIGHT
+
+__all__ = [
+    "HOKUYO_URG04LX",
+    "PLANS",
+    "PWM_CLOCK_HZ",
+    "ROLL_SERVO",
+    "THESIS_SENSOR_HEIGHT",
+    "TICKS_PER_US",
+    "TILT_SERVO",
+    "LaserModel",
+    "ServoModel",
+    "pwm_to_seconds",
+    "scan_plan",
+]
 
 PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
 
@@ -137,5 +151,3 @@ def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
         return np.stack([np.linspace(-60.0, 60.0, n), np.full(n, 25.0)], axis=1)
     raise ValueError(f"unknown scan plan {kind!r} (nod, roll, roll90, pan)")
 
-
-PLANS = ("nod", "roll", "roll90", "pan")

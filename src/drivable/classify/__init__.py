@@ -10,6 +10,7 @@ functions on arrays; none opens a file. The protocols live in :mod:`.base`.
 
 from __future__ import annotations
 
+from ..names import DEFAULT_METHOD, METHOD_NAMES
 from .base import Features, Method, Scan, Stage, edge_counts, point_labels_from_cells
 from .depth_edges import DepthImageEdges, DepthStage
 from .fused import Fused
@@ -23,7 +24,8 @@ STAGES: dict[str, Stage] = {s.name: s for s in (VarianceStage(), PCAStage(), Dep
 METHODS: dict[str, Method] = {
     m.name: m for m in (HeightVariance(), HierarchicalPCA(), DepthImageEdges(), Fused())
 }
-DEFAULT_METHOD = "fused"
+if tuple(METHODS) != METHOD_NAMES:  # the command line offers drivable.names' list
+    raise ImportError(f"drivable.names.METHOD_NAMES {METHOD_NAMES} != {tuple(METHODS)}")
 
 __all__ = [
     "DEFAULT_METHOD",

@@ -1,0 +1,64 @@
+"""The ``drivable`` command line: each module parses one group of commands, calls one job
+and prints.
+
+Commands and groups: ``demo``, ``compile``, ``scan``, ``assemble``, ``classify``, ``run``,
+``map``, ``evaluate``, ``bench``, ``view``; ``simulate scene|calibration|drive|device``,
+``calibrate fit|repeatability``, ``bag info|sweeps|calibrate``. The short spellings work
+too: ``drivable simulate stepfield ...`` (the ``scene`` command), ``drivable calibrate LOG
+...`` (the ``fit`` command).
+
+Errors a user can act on are one line on stderr, ``error: FILE: problem``, and exit code 2:
+bad options (their allowed range in the message), bad files, and writes the disk refuses.
+``drivable run`` exits 3 when a device stayed away past ``--device-timeout``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+
+import typer
+from rich.markup import escape
+
+from ._app import app
+from ._common import err_console
+
+# each module registers its commands on the groups of _app, in the order --help lists them
+for _group in ("demo", "devices", "classify", "calibrate", "run", "maps", "evaluate"):
+    importlib.import_module(f".{_group}", __name__)
+importlib.import_module(".simulate", __name__)
+importlib.import_module(".bag", __name__)
+
+__all__ = ["app", "main"]
+
+
+def _terminate(signum, frame):
+    # SIGTERM unwinds like Ctrl-C: temporary outputs are removed on the way out
+    raise SystemExit(128 + signum)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The console script: usage errors become one line and exit code 2, as input errors."""
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        rc = app(args=argv, standalone_mode=False, prog_name="drivable")
+    except typer.Abort:
+        err_console.print("aborted")
+        sys.exit(130)
+    except typer.TyperException as exc:  # usage errors: a bad option, a missing argument
+        if type(exc).__name__ == "NoArgsIsHelpError":  # a bare group: its help, as asked
+            print(exc.format_message())
+            sys.exit(0)
+        ctx = getattr(exc, "ctx", None)
+        where = f"{ctx.command_path}: " if ctx is not None else ""
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        err_console.print(f"[bold red]error:[/] {escape(where + ' '.join(message.split()))}")
+        sys.exit(getattr(exc, "exit_code", 2))
+    except KeyboardInterrupt:
+        sys.exit(130)
+    sys.exit(rc if isinstance(rc, int) else 0)
+
+
+if __name__ == "__main__":
+    main()

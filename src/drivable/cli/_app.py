@@ -1,0 +1,92 @@
+"""The command groups and the options that hold for every command."""
+
+from __future__ import annotations
+
+import typer
+from typer.core import TyperGroup
+
+from ._common import _user_errors
+
+
+def _default_group(command: str, when_empty: bool):
+    """A command group whose first argument, when it names no subcommand, goes to
+    ``command`` (so that older spellings keep working)."""
+
+    class DefaultGroup(TyperGroup):
+        def parse_args(self, ctx, args):
+            if (
+                args
+                and args[0] not in self.commands
+                and args[0] not in ("--help", "-h")
+                or not args
+                and when_empty
+            ):
+                args.insert(0, command)
+            return super().parse_args(ctx, args)
+
+    return DefaultGroup
+
+
+_common = dict(add_completion=False, rich_markup_mode=None, pretty_exceptions_enable=False)
+
+
+app = typer.Typer(
+    no_args_is_help=True,
+    **_common,
+    help="Where can a mobile robot drive? Terrain classification from actuated "
+    "2-D laser sweeps and 3-D LiDAR scans. Start with: drivable demo",
+)
+
+
+simulate_app = typer.Typer(
+    cls=_default_group("scene", when_empty=True),
+    **_common,
+    help="Simulate the thesis' scanner: a scene's sweep, a calibration log, or a drive.",
+)
+
+
+calibrate_app = typer.Typer(
+    cls=_default_group("fit", when_empty=False),
+    no_args_is_help=True,
+    **_common,
+    help="Servo calibration with the laser (thesis 3.3, 4.2).",
+)
+
+
+bag_app = typer.Typer(
+    no_args_is_help=True,
+    **_common,
+    help="ROS 1 / ROS 2 bags (sqlite3, MCAP): what they hold, and their sweeps "
+    "(pip install 'drivable[bag]').",
+)
+
+
+@app.callback()
+def _everywhere(
+    threads: int = typer.Option(
+        None,
+        min=1,
+        max=4096,
+        help="Threads for the compiled kernels (default: all cores, or DRIVABLE_THREADS); "
+        "the results are the same with any number.",
+    ),
+    max_memory: str = typer.Option(
+        None,
+        help="Refuse work whose estimated peak exceeds this (4G, 512M; default: the memory "
+        "available less a margin, or DRIVABLE_MAX_MEMORY).",
+    ),
+):
+    from .._memory import budget, set_max_memory
+    from .._threads import set_threads
+    from .._threads import threads as threads_now
+
+    set_threads(threads)
+    with _user_errors():
+        threads_now()  # a bad DRIVABLE_THREADS: one line, before any work
+        set_max_memory(max_memory)
+        budget()  # a bad DRIVABLE_MAX_MEMORY likewise
+
+
+app.add_typer(simulate_app, name="simulate")
+app.add_typer(calibrate_app, name="calibrate")
+app.add_typer(bag_app, name="bag")

@@ -1,0 +1,215 @@
+"""``drivable run``: the robot's modules live, on a device, a simulated head or ROS 2."""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+import typer
+from rich.markup import escape
+
+from ..errors import InputError
+from ..names import (
+    DEFAULT_METHOD,
+)
+from ._app import app
+from ._common import (
+    Method,
+    Plan,
+    _fail,
+    _faults_option,
+    _laser_height_option,
+    _need_pyserial,
+    _number,
+    _user_errors,
+    console,
+    err_console,
+)
+
+
+@app.command(name="run")
+def run_command(
+    robot_file: Path = typer.Argument(
+        None,
+        metavar="[ROBOT.toml]",
+        help="The robot from a file (see the README): devices, "
+        "plan, classifier, map, outputs, transports.",
+    ),
+    simulate: str = typer.Option(
+        None, help="Run the robot against the simulated sensor head in this scene."
+    ),
+    ros2_in: bool = typer.Option(
+        False,
+        "--ros2-in",
+        help="Take the sweeps from a ROS 2 robot's own rt/scan and rt/joint_states (roll, "
+        "tilt) instead of driving the devices (pip install 'drivable[ros2]').",
+    ),
+    dds: bool = typer.Option(
+        False,
+        help="Publish on ROS 2's topics over DDS: rt/drivable/points, rt/drivable/obstacles, "
+        "rt/drivable/ground, rt/map, rt/tf (ROS_DOMAIN_ID; CYCLONEDDS_URI).",
+    ),
+    sensor_height: float = _laser_height_option(),
+    foxglove: bool = typer.Option(
+        False,
+        help="Serve the live view (cloud, map, pose) to the Foxglove app on 127.0.0.1 "
+        "(pip install 'drivable[live]').",
+    ),
+    foxglove_port: int = typer.Option(
+        8765, min=0, max=65535, help="The live view's port (0: any free one)."
+    ),
+    record: Path = typer.Option(None, help="Record the live view's channels to this .mcap."),
+    replace: bool = typer.Option(
+        False,
+        "--replace",
+        help="An existing --record file is replaced (whole, when the new recording ends) "
+        "instead of refused.",
+    ),
+    out: Path = typer.Option(None, "--out", "-o", help="Output folder: the map and the sweeps."),
+    sweeps: int = typer.Option(None, min=1, help="Stop after this many sweeps (default: Ctrl-C)."),
+    plan: Plan = typer.Option("nod", help="Scan plan of each directed scan."),
+    scans: int = typer.Option(None, min=2, max=10000, help="Scans a sweep (the plan's own)."),
+    method: Method = typer.Option(DEFAULT_METHOD, help="Classifier for each sweep."),
+    resolution: float = typer.Option(
+        0.1, callback=_number("--resolution", 0.005, 100), help="Map cell size, metres."
+    ),
+    laser_turn: float = typer.Option(
+        0.1,
+        callback=_number("--laser-turn", 0, 1, lo_open=True),
+        help="The simulated laser's turn, s (the URG-04LX: 0.1).",
+    ),  # fmt: skip
+    seed: int = typer.Option(0, min=0, help="Seed of the scene and the sensor noise."),
+    faults: str = _faults_option(),
+    device_timeout: float = typer.Option(
+        10.0,
+        callback=_number("--device-timeout", 0, 86400, lo_open=True),
+        help="A device down longer than this ends the run (exit code 3, the map written), s.",
+    ),
+):
+    """The robot live (thesis appendix A.1): the laser-scanner module takes directed scans,
+    obstacle detection classifies each sweep, the map module fuses them, the outputs module
+    writes the map; a dispatcher routes every message. A line per sweep: time per stage and
+    the map. Ctrl-C (or SIGTERM) stops within a second, the map written first.
+
+    Example: drivable run --simulate stepfield --sweeps 3 --out run
+    """
+    from ..geometry import roll_tilt_mount
+    from ..io._atomic import check_output_dir, refuse_inputs_as_outputs
+    from ..runtime import simulated_robot
+    from ..runtime.robot import ros2_robot
+    from ..sim import SCENES
+
+    def progress(line):
+        err_console.print(escape(line))
+
+    with _user_errors():
+        if robot_file is not None:
+            from ..runtime.config import read_robot_config, robot_from_config
+
+            if simulate is not None or ros2_in:
+                raise InputError(robot_file, "the file gives the source: no --simulate/--ros2-in")
+            cfg = read_robot_config(robot_file)
+            out = out or (robot_file.parent / cfg.output.dir)
+            base = robot_file.parent
+            refuse_inputs_as_outputs(
+                [out, cfg.foxglove.record and base / cfg.foxglove.record],
+                [robot_file, *(base / c for c in cfg.servo.calibration)]
+                + [cfg.classify.config and base / cfg.classify.config],
+            )
+            check_output_dir(out, "run")
+            if cfg.foxglove.record:
+                _check_recording(base / cfg.foxglove.record, replace or cfg.foxglove.replace)
+            out, robot = robot_from_config(
+                cfg, robot_file.parent, out=out, sweeps=sweeps, progress=progress, replace=replace
+            )
+            return _run_robot(robot, out)
+        if (simulate is None) == (not ros2_in):
+            raise InputError("drivable run", "give --simulate SCENE or --ros2-in (one of them)")
+        if out is None:
+            raise InputError("drivable run", "--out DIR: where the map and the sweeps go")
+        check_output_dir(out, "run")
+        if record is not None:
+            from ..io._atomic import check_file_target
+
+            refuse_inputs_as_outputs([record], [out])
+            check_file_target(record)
+            _check_recording(record, replace)
+        if ros2_in:
+            robot = ros2_robot(
+                out,
+                mount=roll_tilt_mount(sensor_height=sensor_height),
+                method=method.value,
+                resolution=resolution,
+                sweeps=sweeps,
+                progress=progress,
+                dds=dds,
+                foxglove_port=foxglove_port if foxglove else None,
+                record=record,
+                replace_record=replace,
+            )
+        else:
+            if simulate not in SCENES:
+                raise InputError(simulate, f"unknown scene (known: {', '.join(SCENES)})")
+            _need_pyserial("drivable run --simulate")
+            from ..sim.faults import parse_faults
+
+            robot = simulated_robot(
+                simulate,
+                out,
+                plan=plan.value,
+                scans=scans,
+                method=method.value,
+                resolution=resolution,
+                sweeps=sweeps,
+                seed=seed,
+                sensor_height=sensor_height,
+                laser_turn=laser_turn,
+                faults=parse_faults(faults) if faults else None,
+                device_timeout=device_timeout,
+                progress=progress,
+                dds=dds,
+                foxglove_port=foxglove_port if foxglove else None,
+                record=record,
+                replace_record=replace,
+            )
+    _run_robot(robot, out)
+
+
+def _check_recording(path: Path, replace: bool) -> None:
+    if path.exists() and not replace:
+        raise InputError(
+            path, "exists; give another path, or --replace to replace it when the new one ends"
+        )
+
+
+def _run_robot(robot, out: Path) -> None:
+    if robot.view is not None:
+        err_console.print(f"live view: ws://127.0.0.1:{robot.view.port} (the Foxglove app)")
+    sweeps = robot.detection.sweeps
+    try:
+        done = robot.run(sweeps)
+    except KeyboardInterrupt:  # Ctrl-C: the robot's normal stop (the map was written)
+        done = robot.map.sweeps
+    except SystemExit as exc:  # SIGTERM (see _terminate), as a service manager stops it
+        if exc.code != 128 + signal.SIGTERM:
+            raise
+        done = robot.map.sweeps
+    for failure in robot.dispatcher.failures:
+        err_console.print(f"[bold red]module failed:[/] {escape(failure)}")
+    outputs = robot.outputs
+    if not robot.saved:  # the disk said no: the files of the last good write stay
+        lost = len(outputs.pending) + outputs.lost
+        _fail(
+            f"{outputs.error or out}: {done} sweeps mapped but {lost} sweeps and the newest "
+            f"map not written; on disk: {outputs.written} sweeps and the map of "
+            f"{outputs.map_written}"
+        )
+    console.print(
+        f"{done} sweeps mapped -> {escape(str(out))}: {outputs.written} sweep files, the map "
+        f"of {outputs.map_written} sweeps",
+        soft_wrap=True,
+    )
+    if robot.stopped_by is not None:  # a device gone: the map so far is written, then this
+        _fail(robot.stopped_by, code=3)
+    if robot.dispatcher.failures:
+        raise typer.Exit(1)

@@ -1,0 +1,180 @@
+"""``drivable simulate scene|calibration|drive``: the simulator's files."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from ..errors import InputError
+from ._app import simulate_app
+from ._common import (
+    Axis,
+    LogKind,
+    Plan,
+    _laser_height_option,
+    _number,
+    _user_errors,
+    console,
+)
+
+
+@simulate_app.command("scene")
+def simulate_scene(
+    scene: str = typer.Argument(None, help="Scene name (see --list)."),
+    out: Path = typer.Option(None, "--out", "-o", help="Sweep .npz to write (truth beside it)."),
+    seed: int = typer.Option(0, min=0, help="Seed of the scene and of the sensor noise."),
+    plan: Plan = typer.Option("nod", help="Scan plan."),
+    sensor_height: float = _laser_height_option(),
+    list_scenes: bool = typer.Option(False, "--list", help="List the scenes and exit."),
+    bag: Path = typer.Option(
+        None,
+        help="Write a ROS 2 bag folder (MCAP) of a nod up and back "
+        "down instead: LaserScan, JointState, tf_static; the true latency, "
+        "a matching rig.toml and the sweep beside its storage.",
+    ),
+    latency: float = typer.Option(
+        0.05,
+        callback=_number("--latency", 0, 5),
+        help="With --bag: seconds the scans reach the bag late.",
+    ),
+    imu: bool = typer.Option(False, "--imu", help="With --bag: an IMU topic (/imu) too."),
+    pitch: float = typer.Option(
+        0.0, callback=_number("--pitch", -30, 30), help="With --bag: the robot pitched, deg."
+    ),
+    odometry: str = typer.Option(
+        None, help="With --bag: an odometry topic (/odom) with the pose X,Y,YAW (m, m, rad)."
+    ),
+):
+    """A scene's sweep and its truth (SWEEP.truth.npz beside it).
+
+    Examples: drivable simulate --list; drivable simulate stepfield --seed 3 --out sf.npz
+    """
+    from ..io._atomic import atomic_file
+    from ..sim import SCENES, build_scene, simulate_sweep, truth_path_for, write_truth
+    from ..sweep import write_sweep
+
+    if list_scenes or scene is None:
+        table = Table(title="scenes")
+        table.add_column("name")
+        table.add_column("what it holds")
+        for name in SCENES:
+            table.add_row(name, escape(build_scene(name).description))
+        table.add_row("calibration", "drivable simulate calibration: a calibration log")
+        table.add_row("drive", "drivable simulate drive: sweeps along the course, poses, truth")
+        console.print(table)
+        return
+    with _user_errors():
+        if scene not in SCENES:
+            raise InputError(
+                scene,
+                f"unknown scene (known: {', '.join(SCENES)}; and the commands calibration, drive)",
+            )
+        if bag is not None:
+            from ..bag.simulate import write_simulated_bag
+
+            pose = None
+            if odometry is not None:
+                try:
+                    pose = tuple(float(v) for v in odometry.split(","))
+                except ValueError:
+                    pose = ()
+                if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+                    raise InputError("--odometry", f"{odometry!r} is not X,Y,YAW")
+            meta = write_simulated_bag(
+                bag,
+                scene,
+                seed=seed,
+                latency=latency,
+                sensor_height=sensor_height,
+                pitch_deg=pitch,
+                pose=pose,
+                imu=imu,
+            )
+            console.print(
+                f"{scene}: a bag of {meta['scans']} scans (latency {latency:g} s) -> "
+                f"{escape(str(bag))} (rig.toml, sweep.npz, simulation.json inside)"
+            )
+            return
+        if out is None:
+            raise InputError(scene, "give --out FILE.npz (or --bag FOLDER)")
+        sweep, truth = simulate_sweep(
+            build_scene(scene, seed), plan=plan.value, seed=seed, sensor_height=sensor_height
+        )
+        tpath = truth_path_for(out)
+        # the sweep and its truth land together, or neither (nor is an older pair touched)
+        with atomic_file(out) as sweep_tmp, atomic_file(tpath) as truth_tmp:
+            write_sweep(sweep_tmp, sweep)
+            write_truth(truth_tmp, truth)
+    valid = int(sweep.valid_mask().sum())
+    console.print(
+        f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
+        f"readings -> {escape(str(out))} (truth: {escape(tpath.name)})"
+    )
+
+
+@simulate_app.command("calibration")
+def simulate_calibration(
+    out: Path = typer.Option(..., "--out", "-o", help="Calibration log .npz to write."),
+    axis: Axis = typer.Option("tilt", help="Servo axis."),
+    kind: LogKind = typer.Option(
+        "fit",
+        help="fit (a PWM sweep up and back down, then a slow one), coarse (steps of --step "
+        "ticks), thesis (every PWM value 3475-4375, thesis 4.2), or repeatability (4.2.3).",
+    ),
+    spoil: float = typer.Option(
+        0.0,
+        callback=_number("--spoil", 0, 1),
+        help="Share of PWM values with an object in front of the laser.",
+    ),
+    one_way: bool = typer.Option(False, "--one-way", help="Up only, not up and back down."),
+    step: int = typer.Option(15, min=1, max=900, help="For coarse: the PWM step, ticks."),
+    scans_per_command: int = typer.Option(
+        1, min=1, max=100, help="For repeatability: scans at each command (eq. 3.6 averages them)."
+    ),
+    seed: int = typer.Option(0, min=0, help="Seed of the sensor and servo noise."),
+):
+    """A simulated calibration log: the servo stepped over a flat floor, true values in it.
+
+    Example: drivable simulate calibration --out log.npz --spoil 0.1
+    """
+    from ..sim.datasets import calibration_log, write_calibration_log
+
+    with _user_errors():
+        log = calibration_log(
+            axis.value,
+            kind.value,
+            seed=seed,
+            spoil=spoil,
+            one_way=one_way,
+            step=step,
+            scans_per_command=scans_per_command,
+        )
+        write_calibration_log(out, log)
+    console.print(
+        f"calibration log ({log['axis']}, {kind.value}): {log['pwm'].size} commands, "
+        f"PWM {log['pwm'].min()}-{log['pwm'].max()} -> {escape(str(out))}"
+    )
+
+
+@simulate_app.command("drive")
+def simulate_drive(
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+    seed: int = typer.Option(0, min=0, help="Seed of the course and the sensor noise."),
+    sensor_height: float = _laser_height_option(),
+):
+    """Sweeps at six poses along a 10 m course, poses.txt and the world truth, for
+    `drivable map`.
+
+    Example: drivable simulate drive --out drive
+    """
+    from ..sim.datasets import write_drive_dataset
+
+    with _user_errors():
+        n = write_drive_dataset(out, seed=seed, sensor_height=sensor_height)
+    console.print(
+        f"drive through the course: {n} sweeps, poses.txt and world_truth.npz -> {escape(str(out))}"
+    )

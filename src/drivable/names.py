@@ -1,0 +1,20 @@
+"""The names a user types and the defaults the command line shows, in a module that imports
+nothing, so that ``drivable --help`` need not load the classifiers. Their owners take them
+from here: :data:`drivable.classify.METHODS` (which refuses to differ),
+:data:`drivable.config.PROFILES`, :data:`drivable.hardware.PLANS` and
+:data:`drivable.hardware.THESIS_SENSOR_HEIGHT`."""
+
+# the thesis' methods in its order (3.4.1-3.4.3), then the fused default
+METHOD_NAMES = ("variance", "pca", "depth", "fused")
+DEFAULT_METHOD = "fused"
+
+PROFILE_NAMES = ("tilting-laser", "lidar")
+
+# the scan plans of drivable.hardware.scan_plan (thesis Figs. 4.1, 4.2; pan: a pan-tilt mount)
+PLAN_NAMES = ("nod", "roll", "roll90", "pan")
+
+# the laser's centre above the floor on the thesis' robot (its Fig. 4.1 mount), m
+THESIS_SENSOR_HEIGHT = 0.45
+
+# the picture sets of drivable classify (all, the two drawn straight from arrays, none)
+PICTURE_SETS = ("all", "fast", "none")
