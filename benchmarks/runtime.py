@@ -63,10 +63,11 @@ class Probe(Module):
 
 
 def latency(n_sweeps: int) -> list[str]:
-    from drivable.runtime import simulated_robot
+    from drivable.runtime import RobotSpec, build_robot
 
     with tempfile.TemporaryDirectory() as tmp:
-        robot = simulated_robot("stepfield", Path(tmp) / "run", sweeps=n_sweeps, laser_turn=0.02)
+        spec = RobotSpec(Path(tmp) / "run", simulate="stepfield", sweeps=n_sweeps, laser_turn=0.02)
+        robot = build_robot(spec)
         probe = robot.dispatcher.add(Probe())
         robot.run(n_sweeps)
     above = []
@@ -103,6 +104,7 @@ class Replay(Module):
 
 
 def sustained(seconds: float, rate: float = 10.0) -> list[str]:
+    from drivable.runtime import RobotSpec
     from drivable.runtime.robot import assemble_robot
     from drivable.sim.scanner import simulate_sweep
     from drivable.sim.scenes import build_scene
@@ -115,7 +117,8 @@ def sustained(seconds: float, rate: float = 10.0) -> list[str]:
         os.environ.setdefault("ROS_DOMAIN_ID", "211")
     with tempfile.TemporaryDirectory() as tmp:
         replay = Replay(sweeps, rate)
-        robot = assemble_robot(Path(tmp) / "run", replay, plan_deg=_plan111(), dds=dds)
+        spec = RobotSpec(Path(tmp) / "run", dds=dds)
+        robot = assemble_robot(spec, replay, plan_deg=_plan111())
         robot.detection.on_start = lambda: None  # the replay, not a laser, sends the sweeps
         robot.detection.inbox.maxlen = 2  # sensor data: keep the newest two
         start_rss = rss_mib()

@@ -30,7 +30,7 @@ DEFAULT_FAULTS = "drop=0.02,delay=0.02:1.5,damage=0.02,busy=0.02,close=120:4,res
 def soak(minutes: float, faults: str, scene: str, laser_turn: float) -> dict:
     from runtime import rss_mib  # benchmarks/runtime.py, beside this script
 
-    from drivable.runtime import simulated_robot
+    from drivable.runtime import RobotSpec, build_robot
     from drivable.sim.faults import parse_faults
     from drivable.sweep import read_sweep
 
@@ -38,8 +38,8 @@ def soak(minutes: float, faults: str, scene: str, laser_turn: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         lines: list[str] = []
-        robot = simulated_robot(
-            scene, out, laser_turn=laser_turn, faults=spec, progress=lines.append
+        robot = build_robot(
+            RobotSpec(out, simulate=scene, laser_turn=laser_turn, faults=spec), lines.append
         )
         memory = {"first sweep": None}
 

@@ -125,7 +125,7 @@ def test_a_disk_that_refuses_some_writes_costs_no_sweep(tmp_path, monkeypatch):
     run says so in one line, keeps the first sweep's files whole, keeps mapping, and writes
     everything once the disk takes writes again."""
     from drivable.io._atomic import GrowingOutputDir
-    from drivable.runtime import simulated_robot
+    from drivable.runtime import RobotSpec, build_robot
 
     original = GrowingOutputDir.commit
     full = {"on": False, "refused": 0}
@@ -148,9 +148,8 @@ def test_a_disk_that_refuses_some_writes_costs_no_sweep(tmp_path, monkeypatch):
         if line.startswith("map: 3 sweeps"):
             full["on"] = False
 
-    robot = simulated_robot(
-        "floor", tmp_path / "run", sweeps=4, laser_turn=0.005, progress=progress, scans=30
-    )
+    spec = RobotSpec(tmp_path / "run", simulate="floor", sweeps=4, laser_turn=0.005, scans=30)
+    robot = build_robot(spec, progress)
     assert robot.run(4, timeout=300) == 4
     assert full["refused"] >= 2
     warnings = [ln for ln in lines if ln.startswith("warning:")]

@@ -77,12 +77,13 @@ def test_each_fault_kind_is_survived_and_counted(tmp_path, faults, counted):
 def test_sweeps_resume_after_the_laser_comes_back(tmp_path):
     """The port away for 1.5 s twice: after each outage the next scan is taken soon (within
     10 s here, a bound a loaded machine keeps), and every sweep offered reaches the map."""
-    from drivable.runtime import simulated_robot
+    from drivable.runtime import RobotSpec, build_robot
 
     faults = parse_faults("close=3:1.5")
-    robot = simulated_robot(
-        "floor", tmp_path / "run", sweeps=6, laser_turn=0.005, scans=30, faults=faults
+    spec = RobotSpec(
+        tmp_path / "run", simulate="floor", sweeps=6, laser_turn=0.005, scans=30, faults=faults
     )
+    robot = build_robot(spec)
     assert robot.run(6, timeout=300) == 6
     outages = robot.rig.schedule.outages
     assert outages, "no outage happened while the robot ran"

@@ -31,11 +31,14 @@ from .names import PROFILE_NAMES
 from .types import MAX_COORDINATE
 
 
-class _Model(BaseModel):
+class Model(BaseModel):
+    """The one base of drivable's settings (classifier, robot file, rig file): unknown keys
+    refused, values checked on assignment too, no NaN or infinity."""
+
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
-class GridConfig(_Model):
+class GridConfig(Model):
     cell_size: float = Field(
         0.10, ge=0.005, le=100.0, description="cell edge, m (thesis 3.4.1: 10 x 10 cm)"
     )
@@ -52,13 +55,13 @@ class GridConfig(_Model):
     )
 
 
-class PrefilterConfig(_Model):
+class PrefilterConfig(Model):
     median_3x3: bool = Field(
         True, description="3x3 median on the depth image (thesis 3.4.1 step 1)"
     )
 
 
-class VarianceConfig(_Model):
+class VarianceConfig(Model):
     trim_share: float = Field(
         0.1,
         ge=0,
@@ -75,7 +78,7 @@ class VarianceConfig(_Model):
     )
 
 
-class PCAConfig(_Model):
+class PCAConfig(Model):
     unevenness_threshold: float = Field(
         1.5e-4, gt=0, description="u (eq. 3.17) under this, m^2, is flat"
     )
@@ -115,7 +118,7 @@ class PCAConfig(_Model):
         return data
 
 
-class DepthEdgeConfig(_Model):
+class DepthEdgeConfig(Model):
     median_3x1: bool = Field(True, description="horizontal 3x1 median first (thesis 3.4.3)")
     threshold: float = Field(
         0.5,
@@ -155,7 +158,7 @@ class DepthEdgeConfig(_Model):
     )
 
 
-class RobotConfig(_Model):
+class RobotConfig(Model):
     max_step: float = Field(0.06, gt=0, le=10, description="highest step the robot climbs, m")
     max_slope_deg: float = Field(
         20.0,
@@ -183,7 +186,7 @@ class RobotConfig(_Model):
     )
 
 
-class FusedConfig(_Model):
+class FusedConfig(Model):
     point_obstacle_height: float = Field(
         0.05, gt=0, description="a point this far above its drivable cell's plane is an obstacle, m"
     )
@@ -238,7 +241,7 @@ class FusedConfig(_Model):
     )
 
 
-class Config(_Model):
+class Config(Model):
     profile: Literal[PROFILE_NAMES] = "tilting-laser"
     sensor: tuple[float, float, float] | None = Field(
         None,

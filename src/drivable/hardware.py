@@ -150,4 +150,3 @@ def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
         n = n_scans or 121
         return np.stack([np.linspace(-60.0, 60.0, n), np.full(n, 25.0)], axis=1)
     raise ValueError(f"unknown scan plan {kind!r} (nod, roll, roll90, pan)")
-

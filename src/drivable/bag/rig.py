@@ -23,17 +23,13 @@ import math
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from ..config import read_toml_model
+from ..config import Model, read_toml_model
 from ..geometry import Joint, Mount
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
-class RigJoint(_Model):
+class RigJoint(Model):
     name: str
     axis: Literal["x", "y", "z"]
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -49,7 +45,7 @@ class RigJoint(_Model):
         return a * (math.pi / 180.0) if self.unit == "deg" else a
 
 
-class RigTiming(_Model):
+class RigTiming(Model):
     stamp: Literal["receive", "header"] = "receive"
     latency: float | Literal["auto"] = Field(0.0, description="seconds the scan lags its stamp")
 
@@ -61,7 +57,7 @@ class RigTiming(_Model):
         return v
 
 
-class RigSweeps(_Model):
+class RigSweeps(Model):
     min_scans: int = Field(10, ge=2, description="shorter half-nods are dropped")
     min_span_deg: float = Field(
         10.0, ge=0, le=360, description="half-nods that move the joint less are dropped"
@@ -79,7 +75,7 @@ class RigSweeps(_Model):
         return self
 
 
-class Rig(_Model):
+class Rig(Model):
     """How a bag's topics become sweeps."""
 
     scan_topic: str

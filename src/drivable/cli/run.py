@@ -9,13 +9,11 @@ import typer
 from rich.markup import escape
 
 from ..errors import InputError
-from ..names import (
-    DEFAULT_METHOD,
-)
+from ..runtime.spec import ROBOT_PLANS, RobotSpec
 from ._app import app
 from ._common import (
     Method,
-    Plan,
+    _choice,
     _fail,
     _faults_option,
     _laser_height_option,
@@ -25,6 +23,9 @@ from ._common import (
     console,
     err_console,
 )
+
+RobotPlan = _choice("RobotPlan", ROBOT_PLANS)
+_DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
 
 
 @app.command(name="run")
@@ -67,21 +68,26 @@ def run_command(
     ),
     out: Path = typer.Option(None, "--out", "-o", help="Output folder: the map and the sweeps."),
     sweeps: int = typer.Option(None, min=1, help="Stop after this many sweeps (default: Ctrl-C)."),
-    plan: Plan = typer.Option("nod", help="Scan plan of each directed scan."),
+    plan: RobotPlan = typer.Option(_DEFAULT.plan, help="Scan plan of each directed scan."),
     scans: int = typer.Option(None, min=2, max=10000, help="Scans a sweep (the plan's own)."),
-    method: Method = typer.Option(DEFAULT_METHOD, help="Classifier for each sweep."),
+    method: Method = typer.Option(_DEFAULT.method, help="Classifier for each sweep."),
+    config: Path = typer.Option(
+        None, help="The classifier's TOML/YAML/JSON file over its profile (drivable classify's)."
+    ),
     resolution: float = typer.Option(
-        0.1, callback=_number("--resolution", 0.005, 100), help="Map cell size, metres."
+        _DEFAULT.resolution,
+        callback=_number("--resolution", 0.005, 100),
+        help="Map cell size, metres.",
     ),
     laser_turn: float = typer.Option(
-        0.1,
+        _DEFAULT.laser_turn,
         callback=_number("--laser-turn", 0, 1, lo_open=True),
         help="The simulated laser's turn, s (the URG-04LX: 0.1).",
     ),  # fmt: skip
-    seed: int = typer.Option(0, min=0, help="Seed of the scene and the sensor noise."),
+    seed: int = typer.Option(_DEFAULT.seed, min=0, help="Seed of the scene and the sensor noise."),
     faults: str = _faults_option(),
     device_timeout: float = typer.Option(
-        10.0,
+        _DEFAULT.device_timeout,
         callback=_number("--device-timeout", 0, 86400, lo_open=True),
         help="A device down longer than this ends the run (exit code 3, the map written), s.",
     ),
@@ -93,10 +99,8 @@ def run_command(
 
     Example: drivable run --simulate stepfield --sweeps 3 --out run
     """
-    from ..geometry import roll_tilt_mount
     from ..io._atomic import check_output_dir, refuse_inputs_as_outputs
-    from ..runtime import simulated_robot
-    from ..runtime.robot import ros2_robot
+    from ..runtime.robot import build_robot
     from ..sim import SCENES
 
     def progress(line):
@@ -104,29 +108,29 @@ def run_command(
 
     with _user_errors():
         if robot_file is not None:
-            from ..runtime.config import read_robot_config, robot_from_config
+            from ..runtime.config import read_robot_file, robot_spec
 
             if simulate is not None or ros2_in:
                 raise InputError(robot_file, "the file gives the source: no --simulate/--ros2-in")
-            cfg = read_robot_config(robot_file)
-            out = out or (robot_file.parent / cfg.output.dir)
+            if config is not None:
+                raise InputError(robot_file, "the file gives the classifier: [classify] config")
+            cfg = read_robot_file(robot_file)
             base = robot_file.parent
+            spec = robot_spec(cfg, base, out=out, sweeps=sweeps, replace=replace)
             refuse_inputs_as_outputs(
-                [out, cfg.foxglove.record and base / cfg.foxglove.record],
-                [robot_file, *(base / c for c in cfg.servo.calibration)]
+                [spec.out, spec.record],
+                [robot_file, *spec.calibrations]
                 + [cfg.classify.config and base / cfg.classify.config],
             )
-            check_output_dir(out, "run")
-            if cfg.foxglove.record:
-                _check_recording(base / cfg.foxglove.record, replace or cfg.foxglove.replace)
-            out, robot = robot_from_config(
-                cfg, robot_file.parent, out=out, sweeps=sweeps, progress=progress, replace=replace
-            )
-            return _run_robot(robot, out)
+            check_output_dir(spec.out, "run")
+            if spec.record is not None:
+                _check_recording(spec.record, spec.replace_record)
+            return _run_robot(build_robot(spec, progress), spec.out)
         if (simulate is None) == (not ros2_in):
             raise InputError("drivable run", "give --simulate SCENE or --ros2-in (one of them)")
         if out is None:
             raise InputError("drivable run", "--out DIR: where the map and the sweeps go")
+        refuse_inputs_as_outputs([out, record], [config])
         check_output_dir(out, "run")
         if record is not None:
             from ..io._atomic import check_file_target
@@ -134,44 +138,35 @@ def run_command(
             refuse_inputs_as_outputs([record], [out])
             check_file_target(record)
             _check_recording(record, replace)
-        if ros2_in:
-            robot = ros2_robot(
-                out,
-                mount=roll_tilt_mount(sensor_height=sensor_height),
-                method=method.value,
-                resolution=resolution,
-                sweeps=sweeps,
-                progress=progress,
-                dds=dds,
-                foxglove_port=foxglove_port if foxglove else None,
-                record=record,
-                replace_record=replace,
-            )
-        else:
+        if simulate is not None:
             if simulate not in SCENES:
                 raise InputError(simulate, f"unknown scene (known: {', '.join(SCENES)})")
             _need_pyserial("drivable run --simulate")
-            from ..sim.faults import parse_faults
+        from ..config import load_config
+        from ..runtime.spec import RobotSpec
+        from ..sim.faults import parse_faults
 
-            robot = simulated_robot(
-                simulate,
-                out,
-                plan=plan.value,
-                scans=scans,
-                method=method.value,
-                resolution=resolution,
-                sweeps=sweeps,
-                seed=seed,
-                sensor_height=sensor_height,
-                laser_turn=laser_turn,
-                faults=parse_faults(faults) if faults else None,
-                device_timeout=device_timeout,
-                progress=progress,
-                dds=dds,
-                foxglove_port=foxglove_port if foxglove else None,
-                record=record,
-                replace_record=replace,
-            )
+        spec = RobotSpec(
+            out=out,
+            simulate=simulate,
+            ros2_in=ros2_in,
+            device_timeout=device_timeout,
+            seed=seed,
+            laser_turn=laser_turn,
+            faults=parse_faults(faults) if faults and simulate is not None else None,
+            sensor_height=sensor_height,
+            plan=plan.value,
+            scans=scans,
+            method=method.value,
+            config=None if config is None else load_config(config),
+            resolution=resolution,
+            sweeps=sweeps,
+            dds=dds,
+            foxglove_port=foxglove_port if foxglove else None,
+            record=record,
+            replace_record=replace,
+        )
+        robot = build_robot(spec, progress)
     _run_robot(robot, out)
 
 

@@ -1,8 +1,26 @@
 """The robot's runtime (thesis appendix A.1): a dispatcher routing typed messages between
 modules, each a thread with its own queue; the laser-scanner, obstacle-detection, map and
-output modules; :func:`simulated_robot` wires them to the simulated sensor head."""
+output modules; :class:`RobotSpec` says what makes a robot and :func:`build_robot` wires it
+(to the devices, the simulated sensor head or a ROS 2 robot). Names load on first use, so
+that :mod:`.spec` stays light."""
 
-from .bus import Dispatcher, Inbox, Module
-from .robot import Robot, simulated_robot
+import importlib
 
-__all__ = ["Dispatcher", "Inbox", "Module", "Robot", "simulated_robot"]
+_WHERE = {
+    "Dispatcher": "bus",
+    "Inbox": "bus",
+    "Module": "bus",
+    "Robot": "robot",
+    "RobotSpec": "spec",
+    "build_robot": "robot",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value

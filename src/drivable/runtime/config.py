@@ -10,7 +10,7 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     kind = "drivable"            # or "maestro"
     calibration = ["roll.json", "tilt.json"]
     [scan]
-    plan = "nod"                 # nod, roll, roll90
+    plan = "nod"                 # nod, roll, roll90 (the robot's mount is roll-tilt)
     scans = 86
     [robot]
     sensor_height = 0.45         # m
@@ -39,81 +39,86 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from ..classify import METHODS
-from ..config import read_toml_model
+from ..config import Model, read_toml_model
 from ..errors import InputError
-from ..hardware import THESIS_SENSOR_HEIGHT
+from ..names import METHOD_NAMES
+from .spec import ROBOT_PLANS, RobotSpec
+
+_DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
 
 
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-
-class LaserSection(_Section):
+class LaserSection(Model):
     port: str | None = Field(None, description="serial port of the URG-04LX")
     simulate: str | None = Field(None, description="a scene: the simulated sensor head")
-    baudrate: int = Field(115200, gt=0)
-    timeout: float = Field(1.0, gt=0, le=60, description="s a reply may take")
-    turn_s: float = Field(0.1, gt=0, le=1, description="the simulated laser's turn, s")
-    seed: int = Field(0, ge=0)
+    baudrate: int = Field(_DEFAULT.baudrate, gt=0)
+    timeout: float = Field(_DEFAULT.timeout, gt=0, le=60, description="s a reply may take")
+    turn_s: float = Field(
+        _DEFAULT.laser_turn, gt=0, le=1, description="the simulated laser's turn, s"
+    )
+    seed: int = Field(_DEFAULT.seed, ge=0)
     faults: str | None = Field(None, description="the simulated head's faults (--faults)")
     device_timeout: float = Field(
-        10.0, gt=0, le=86400, description="a device down longer ends the run (exit 3), s"
+        _DEFAULT.device_timeout,
+        gt=0,
+        le=86400,
+        description="a device down longer ends the run (exit 3), s",
     )
 
 
-class ServoSection(_Section):
+class ServoSection(Model):
     port: str | None = None
     kind: Literal["drivable", "maestro"] = "drivable"
     calibration: list[str] = Field(default_factory=list, description="calib.json per joint")
 
 
-class ScanSection(_Section):
-    plan: Literal["nod", "roll", "roll90"] = "nod"
+class ScanSection(Model):
+    plan: Literal[ROBOT_PLANS] = _DEFAULT.plan
     scans: int | None = Field(None, ge=2, le=10000)
 
 
-class RobotSection(_Section):
+class RobotSection(Model):
     sensor_height: float = Field(
-        THESIS_SENSOR_HEIGHT, gt=0, le=100, description="laser centre above floor, m"
+        _DEFAULT.sensor_height, gt=0, le=100, description="laser centre above floor, m"
     )
 
 
-class ClassifySection(_Section):
-    method: str = "fused"
+class ClassifySection(Model):
+    method: str = _DEFAULT.method
     profile: str | None = None
     config: str | None = None
 
 
-class MapSection(_Section):
-    resolution: float = Field(0.1, ge=0.005, le=100, description="cell size, m")
+class MapSection(Model):
+    resolution: float = Field(_DEFAULT.resolution, ge=0.005, le=100, description="cell size, m")
 
 
-class OutputSection(_Section):
+class OutputSection(Model):
     dir: str = "run"
     sweeps: int = Field(0, ge=0, description="0: until stopped")
     save_every: int = Field(
-        1, ge=0, description="sweeps between writes of the map (0: at the stop only)"
+        _DEFAULT.save_every,
+        ge=0,
+        description="sweeps between writes of the map (0: at the stop only)",
     )
     keep_sweeps: int = Field(
         0, ge=0, description="only the newest N sweep files stay on disk (0: all of them)"
     )
 
 
-class Ros2Section(_Section):
+class Ros2Section(Model):
     publish: bool = False
     subscribe: bool = False
 
 
-class FoxgloveSection(_Section):
+class FoxgloveSection(Model):
     port: int | None = Field(None, ge=0, le=65535)
     record: str | None = None
     replace: bool = Field(False, description="an existing recording is replaced, not refused")
 
 
-class RobotConfig(_Section):
+class RobotFile(Model):
     laser: LaserSection = LaserSection()
     servo: ServoSection = ServoSection()
     scan: ScanSection = ScanSection()
@@ -125,10 +130,10 @@ class RobotConfig(_Section):
     foxglove: FoxgloveSection = FoxgloveSection()
 
 
-def read_robot_config(path: Path) -> RobotConfig:
+def read_robot_file(path: Path) -> RobotFile:
     """The file, checked: a wrong key, type or value is one line naming it."""
-    cfg = read_toml_model(path, RobotConfig, "robot")
-    if cfg.classify.method not in METHODS:
+    cfg = read_toml_model(path, RobotFile, "robot")
+    if cfg.classify.method not in METHOD_NAMES:
         raise InputError(path, f"[classify] unknown method {cfg.classify.method!r}")
     sources = [cfg.laser.port is not None, cfg.laser.simulate is not None, cfg.ros2.subscribe]
     if sum(sources) != 1:
@@ -153,67 +158,49 @@ def read_robot_config(path: Path) -> RobotConfig:
     return cfg
 
 
-def robot_from_config(
-    cfg: RobotConfig, base: Path, *, out=None, sweeps=None, progress=None, replace=False
-):
-    """A :class:`~drivable.runtime.robot.Robot` as ``cfg`` says; ``out`` and ``sweeps``
-    override its output section."""
-    from ..config import load_config
-    from ..geometry import roll_tilt_mount
-    from .robot import device_robot, ros2_robot, simulated_robot
+def _rel(base: Path, p) -> Path | None:
+    return None if p is None else (Path(p) if Path(p).is_absolute() else base / p)
 
-    def rel(p):
-        return None if p is None else (base / p if not Path(p).is_absolute() else Path(p))
+
+def robot_spec(cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=False) -> RobotSpec:
+    """The :class:`~drivable.runtime.spec.RobotSpec` a robot file says (relative paths from
+    ``base``, its folder); ``out``, ``sweeps`` and ``replace`` are the command line's, over
+    the file's."""
+    from ..config import load_config
+    from ..sim.faults import parse_faults
 
     profile = cfg.classify.profile
-    common = dict(
+    servo = cfg.servo.port
+    if servo is not None and cfg.servo.kind == "maestro":
+        servo += ":maestro"
+    return RobotSpec(
+        out=Path(out) if out is not None else _rel(base, cfg.output.dir),
+        laser_port=cfg.laser.port,
+        servo_port=servo,
+        simulate=cfg.laser.simulate,
+        ros2_in=cfg.ros2.subscribe,
+        baudrate=cfg.laser.baudrate,
+        timeout=cfg.laser.timeout,
+        device_timeout=cfg.laser.device_timeout,
+        calibrations=tuple(_rel(base, c) for c in cfg.servo.calibration),
+        seed=cfg.laser.seed,
+        laser_turn=cfg.laser.turn_s,
+        faults=parse_faults(cfg.laser.faults) if cfg.laser.faults else None,
+        sensor_height=cfg.robot.sensor_height,
+        plan=cfg.scan.plan,
+        scans=cfg.scan.scans,
         method=cfg.classify.method,
-        resolution=cfg.map.resolution,
-        sweeps=sweeps if sweeps is not None else (cfg.output.sweeps or None),
-        progress=progress,
-        dds=cfg.ros2.publish,
-        foxglove_port=cfg.foxglove.port,
-        record=rel(cfg.foxglove.record),
-        replace_record=replace or cfg.foxglove.replace,
         config=(
-            load_config(rel(cfg.classify.config), profile)
+            load_config(_rel(base, cfg.classify.config), profile)
             if cfg.classify.config or profile
             else None
         ),
+        resolution=cfg.map.resolution,
+        sweeps=sweeps if sweeps is not None else (cfg.output.sweeps or None),
         save_every=cfg.output.save_every,
         keep_sweeps=cfg.output.keep_sweeps or None,
+        dds=cfg.ros2.publish,
+        foxglove_port=cfg.foxglove.port,
+        record=_rel(base, cfg.foxglove.record),
+        replace_record=replace or cfg.foxglove.replace,
     )
-    out = Path(out) if out is not None else rel(cfg.output.dir)
-    mount = roll_tilt_mount(sensor_height=cfg.robot.sensor_height)
-    if cfg.ros2.subscribe:
-        return out, ros2_robot(out, mount=mount, **common)
-    scan = dict(plan=cfg.scan.plan, scans=cfg.scan.scans)
-    if cfg.laser.simulate is not None:
-        from ..sim.faults import parse_faults
-
-        robot = simulated_robot(
-            cfg.laser.simulate,
-            out,
-            faults=parse_faults(cfg.laser.faults) if cfg.laser.faults else None,
-            device_timeout=cfg.laser.device_timeout,
-            seed=cfg.laser.seed,
-            sensor_height=cfg.robot.sensor_height,
-            laser_turn=cfg.laser.turn_s,
-            **scan,
-            **common,
-        )
-        return out, robot
-    servo = cfg.servo.port + (":maestro" if cfg.servo.kind == "maestro" else "")
-    robot = device_robot(
-        out,
-        cfg.laser.port,
-        servo,
-        mount=mount,
-        calibrations=[rel(c) for c in cfg.servo.calibration] or None,
-        timeout=cfg.laser.timeout,
-        baudrate=cfg.laser.baudrate,
-        device_timeout=cfg.laser.device_timeout,
-        **scan,
-        **common,
-    )
-    return out, robot

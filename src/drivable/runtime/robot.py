@@ -5,11 +5,9 @@ from __future__ import annotations
 import contextlib
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from ..hardware import THESIS_SENSOR_HEIGHT
 from .bus import Dispatcher
 from .modules import (
     HealthModule,
@@ -18,6 +16,7 @@ from .modules import (
     ObstacleDetectionModule,
     OutputModule,
 )
+from .spec import RobotSpec
 
 
 @dataclass
@@ -73,84 +72,72 @@ class Robot:
         return None
 
 
+def build_robot(spec: RobotSpec, progress=None) -> Robot:
+    """The robot ``spec`` describes, its devices opened (or the simulated head started, or
+    the ROS 2 input subscribed). ``progress(line)`` hears the status lines."""
+    if spec.source == "ros2":
+        return _ros2_robot(spec, progress)
+    if spec.source == "simulate":
+        return _simulated_robot(spec, progress)
+    return _device_robot(spec, spec.laser_port, spec.servo_port, spec.timeout, progress)
+
+
 def assemble_robot(
-    out: Path,
-    source,
-    *,
-    plan_deg,
-    method: str = "fused",
-    resolution: float = 0.1,
-    sweeps: int | None = None,
-    progress=None,
-    dds: bool = False,
-    foxglove_port: int | None = None,
-    record: Path | None = None,
-    replace_record: bool = False,
-    closers=(),
-    link=None,
-    config=None,
-    save_every: int = 1,
-    keep_sweeps: int | None = None,
+    spec: RobotSpec, source, *, plan_deg, progress=None, closers=(), link=None
 ) -> Robot:
     """The modules around a source of sweeps (the laser-scanner module, or the ROS 2 input):
     obstacle detection, the map, the outputs, and where asked ROS 2 out and the live view."""
     dispatcher = Dispatcher()
     dispatcher.add(source)
     detection = dispatcher.add(
-        ObstacleDetectionModule(plan_deg, method=method, config=config, sweeps=sweeps)
+        ObstacleDetectionModule(
+            plan_deg, method=spec.method, config=spec.config, sweeps=spec.sweeps
+        )
     )
-    world = dispatcher.add(MapModule(resolution))
-    outputs = dispatcher.add(OutputModule(out, world, progress, save_every, keep_sweeps))
+    world = dispatcher.add(MapModule(spec.resolution))
+    outputs = dispatcher.add(
+        OutputModule(spec.out, world, progress, spec.save_every, spec.keep_sweeps)
+    )
     robot = Robot(dispatcher, detection, world, outputs, list(closers))
     robot.health = dispatcher.add(HealthModule(progress))
-    if dds or link is not None:
+    if spec.dds or link is not None:
         from .ros2 import Ros2Link
         from .ros2_modules import Ros2PublisherModule
 
         # our own laser (not a ROS 2 robot's): its scans shared on rt/scan, rt/joint_states
         robot.link = link or Ros2Link(laser=isinstance(source, LaserScannerModule))
-        if dds:
+        if spec.dds:
             dispatcher.add(Ros2PublisherModule(robot.link))
-    if foxglove_port is not None or record is not None:
+    if spec.foxglove_port is not None or spec.record is not None:
         from .foxglove_view import FoxgloveModule
 
         robot.view = dispatcher.add(
             FoxgloveModule(
-                8765 if foxglove_port is None else foxglove_port,
-                mcap=record,
-                replace=replace_record,
+                8765 if spec.foxglove_port is None else spec.foxglove_port,
+                mcap=spec.record,
+                replace=spec.replace_record,
             )
         )
     return robot
 
 
-def simulated_robot(
-    scene: str,
-    out: Path,
-    *,
-    seed=0,
-    sensor_height=THESIS_SENSOR_HEIGHT,
-    laser_turn=0.1,
-    faults=None,
-    **kw,
-):
-    """The robot against the simulated sensor head in ``scene``: the drivers talk to it over
-    its ptys as they would to the hardware; ``faults``
+def _simulated_robot(spec: RobotSpec, progress) -> Robot:
+    """The robot against the simulated sensor head in ``spec.simulate``: the drivers talk to
+    it over its ptys as they would to the hardware, with ``spec.faults``
     (:class:`~drivable.sim.faults.Faults`) injected where given."""
     from ..sim.rig import simulated_rig
 
     rig = simulated_rig(
-        scene, seed=seed, sensor_height=sensor_height, scan_period=laser_turn, faults=faults
+        spec.simulate,
+        seed=spec.seed,
+        sensor_height=spec.sensor_height,
+        scan_period=spec.laser_turn,
+        faults=spec.faults,
     )
     try:
-        robot = device_robot(
-            out,
-            rig.laser.path,
-            rig.board.path,
-            mount=rig.mount,
-            timeout=max(1.0, 3 * laser_turn),
-            **kw,
-        )
+        # a reply may take three of the simulated laser's turns (at least the real 1 s)
+        timeout = max(1.0, 3 * spec.laser_turn)
+        robot = _device_robot(spec, rig.laser.path, rig.board.path, timeout, progress, rig.mount)
     except BaseException:
         rig.close()
         raise
@@ -159,37 +146,26 @@ def simulated_robot(
     return robot
 
 
-def device_robot(
-    out: Path,
-    laser: str,
-    servo: str,
-    *,
-    mount,
-    plan: str = "nod",
-    scans: int | None = None,
-    calibrations=None,
-    timeout: float = 1.0,
-    baudrate: int = 115200,
-    device_timeout: float = 10.0,
-    **kw,
-) -> Robot:
+def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mount=None):
     """The robot on a URG-04LX at ``laser`` and a servo controller ``servo`` (PORT[:KIND]),
     roll on channel 0 and tilt on 1, each joint through its ``calib.json`` where given."""
     from ..devices.scip import Urg
     from ..devices.servo import open_controller, roll_tilt_joints
+    from ..geometry import roll_tilt_mount
     from ..hardware import scan_plan
 
-    urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
+    mount = mount or roll_tilt_mount(sensor_height=spec.sensor_height)
+    urg = Urg.open(laser, baudrate=spec.baudrate, timeout=timeout)
     urg.late_s = timeout  # a scan's reply that comes late, but whole, is still used
     closers = [lambda: urg.close()]  # the port it holds then, after any reopening
     try:
         urg.start()
-        controller = open_controller(servo, baudrate=baudrate, timeout=timeout)
+        controller = open_controller(servo, baudrate=spec.baudrate, timeout=timeout)
         closers.append(lambda: controller.close())
-        source = LaserScannerModule(
-            urg, roll_tilt_joints(controller, calibrations), mount, device_timeout=device_timeout
-        )
-        return assemble_robot(out, source, plan_deg=scan_plan(plan, scans), closers=closers, **kw)
+        joints = roll_tilt_joints(controller, list(spec.calibrations) or None)
+        source = LaserScannerModule(urg, joints, mount, device_timeout=spec.device_timeout)
+        plan = scan_plan(spec.plan, spec.scans)
+        return assemble_robot(spec, source, plan_deg=plan, progress=progress, closers=closers)
     except BaseException:
         for close in closers:
             with contextlib.suppress(Exception):
@@ -197,14 +173,15 @@ def device_robot(
         raise
 
 
-def ros2_robot(out: Path, *, mount, gap_s: float = 0.5, dds: bool = True, **kw) -> Robot:
+def _ros2_robot(spec: RobotSpec, progress, gap_s: float = 0.5) -> Robot:
     """The robot on a ROS 2 robot's own laser: sweeps from ``rt/scan`` and
     ``rt/joint_states`` (see :class:`~drivable.runtime.ros2_modules.Ros2SweepSource`)."""
+    from ..geometry import roll_tilt_mount
     from .ros2 import Ros2Link
     from .ros2_modules import Ros2SweepSource
 
+    mount = roll_tilt_mount(sensor_height=spec.sensor_height)
     link = Ros2Link(subscribe=True)
     source = Ros2SweepSource(link, mount, gap_s=gap_s)
-    return assemble_robot(
-        out, source, plan_deg=np.zeros((2, mount.n_joints)), dds=dds, link=link, **kw
-    )
+    plan = np.zeros((2, mount.n_joints))
+    return assemble_robot(spec, source, plan_deg=plan, progress=progress, link=link)
