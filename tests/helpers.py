@@ -156,3 +156,14 @@ __all__ = [
     "write_good_inputs",
     "write_sweep_arrays",
 ]
+
+
+def needs(*modules: str, reason: str):
+    """A skip marker for a test that needs optional modules (a whole module that needs one
+    calls ``pytest.importorskip`` at its top instead)."""
+    import importlib.util
+
+    import pytest
+
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    return pytest.mark.skipif(bool(missing), reason=f"{', '.join(missing)}: {reason}")

@@ -15,7 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import one_error_line, run_cli, sweep_arrays, write_good_inputs, write_sweep_arrays
+from helpers import (
+    needs,
+    one_error_line,
+    run_cli,
+    sweep_arrays,
+    write_good_inputs,
+    write_sweep_arrays,
+)
 
 from drivable.io._atomic import MARKER, atomic_output_dir
 
@@ -142,7 +149,7 @@ def test_outputs_follow_the_umask(tmp_path, inputs, umask):
         out = tmp_path / "out"
         assert run_cli("classify", inputs / "sweep.npz", "--out", out, "--no-pictures")[0] == 0
         cal = tmp_path / "cal" / "c.json"
-        assert run_cli("calibrate", inputs / "log.npz", "--out", cal)[0] == 0
+        assert run_cli("calibrate", "fit", inputs / "log.npz", "--out", cal)[0] == 0
     finally:
         os.umask(old)
     assert (out.stat().st_mode & 0o777) == 0o777 & ~umask
@@ -171,7 +178,7 @@ def _damage_member(src: Path, dst: Path, member: str = "ranges.npy") -> Path:
 def test_damaged_compressed_npz_is_one_line_everywhere(tmp_path, inputs, command):
     if command == "calibrate":
         bad = _damage_member(inputs / "log.npz", tmp_path / "log.npz")
-        args = ["calibrate", bad, "--out", tmp_path / "c.json"]
+        args = ["calibrate", "fit", bad, "--out", tmp_path / "c.json"]
     elif command == "evaluate":
         out = tmp_path / "pred"
         assert run_cli("classify", inputs / "sweep.npz", "--out", out, "--no-pictures")[0] == 0
@@ -342,8 +349,10 @@ def test_lying_pcd_headers(tmp_path, inputs):
     _refused(tmp_path, "classify", odd, "--out", tmp_path / "o", says="TYPE Q", names=odd)
 
 
+@needs("laspy", reason="the test extra installs it")
 def test_las_claiming_billions_of_points(tmp_path):
-    laspy = pytest.importorskip("laspy")
+    import laspy
+
     las = laspy.LasData(laspy.LasHeader(point_format=3, version="1.2"))
     las.x = las.y = las.z = np.arange(5.0)
     p = tmp_path / "big.las"
@@ -414,7 +423,7 @@ def test_bad_calibration_logs(tmp_path, inputs, key, value, says):
     data[key] = value
     p = tmp_path / "log.npz"
     np.savez(p, **data)
-    _refused(tmp_path, "calibrate", p, "--out", tmp_path / "c.json", says=says, names=p)
+    _refused(tmp_path, "calibrate", "fit", p, "--out", tmp_path / "c.json", says=says, names=p)
 
 
 def test_bad_calibration_files_and_text_files(tmp_path, inputs):
@@ -513,6 +522,7 @@ def test_commands_given_the_wrong_thing(tmp_path, inputs):
     _refused(
         tmp_path,
         "calibrate",
+        "fit",
         inputs / "rep.npz",
         "--out",
         tmp_path / "c.json",
@@ -521,7 +531,9 @@ def test_commands_given_the_wrong_thing(tmp_path, inputs):
     )
     d = tmp_path / "exists"
     d.mkdir()
-    _refused(tmp_path, "calibrate", inputs / "log.npz", "--out", d, says="is a folder", names=d)
+    _refused(
+        tmp_path, "calibrate", "fit", inputs / "log.npz", "--out", d, says="is a folder", names=d
+    )
     dply = tmp_path / "dir.ply"
     dply.mkdir()
     _refused(
@@ -529,7 +541,9 @@ def test_commands_given_the_wrong_thing(tmp_path, inputs):
     )
     dnpz = tmp_path / "dir.npz"
     dnpz.mkdir()
-    _refused(tmp_path, "simulate", "stepfield", "--out", dnpz, says="is a folder", names=dnpz)
+    _refused(
+        tmp_path, "simulate", "scene", "stepfield", "--out", dnpz, says="is a folder", names=dnpz
+    )
     pred = tmp_path / "pred"
     assert run_cli("classify", inputs / "sweep.npz", "--out", pred, "--no-pictures")[0] == 0
     _refused(
@@ -589,6 +603,7 @@ def test_constant_pwm_log(tmp_path, inputs):
     _refused(
         tmp_path,
         "calibrate",
+        "fit",
         p,
         "--out",
         tmp_path / "c.json",
@@ -604,7 +619,7 @@ def test_constant_pwm_log(tmp_path, inputs):
         (["bench", "x.npy", "--runs", "-3"], "--runs"),
         (["bench", "--scenes", "--seeds", "0"], "--seeds"),
         (["demo", "--seed", "-1"], "--seed"),
-        (["simulate", "stepfield", "--seed", "-1", "--out", "s.npz"], "--seed"),
+        (["simulate", "scene", "stepfield", "--seed", "-1", "--out", "s.npz"], "--seed"),
         (["simulate", "calibration", "--spoil", "2", "--out", "l.npz"], "--spoil"),
         (["simulate", "calibration", "--spoil", "-1", "--out", "l.npz"], "--spoil"),
         (["simulate", "calibration", "--spoil", "nan", "--out", "l.npz"], "--spoil"),

@@ -110,7 +110,8 @@ def test_calibrated_pwm_sweep_assembles_like_angles(tmp_path):
     # fitted from a simulated log: the floor comes out where the angle sweep puts it
     write_npz_atomic(tmp_path / "tilt.npz", simulate_calibration("tilt", seed=3))
     res = runner.invoke(
-        app, ["calibrate", str(tmp_path / "tilt.npz"), "--out", str(tmp_path / "tilt_fit.json")]
+        app,
+        ["calibrate", "fit", str(tmp_path / "tilt.npz"), "--out", str(tmp_path / "tilt_fit.json")],
     )
     assert res.exit_code == 0, res.output
     assert (tmp_path / "tilt_fit_fit.png").exists() and (tmp_path / "tilt_fit_stairs.png").exists()

@@ -47,7 +47,7 @@ def _refused_and_untouched(folder: Path, *args, says: str) -> None:
 @pytest.mark.parametrize(
     "args",
     [
-        ("calibrate", "log.npz", "--out", "log.npz"),
+        ("calibrate", "fit", "log.npz", "--out", "log.npz"),
         ("calibrate", "fit", "log.npz", "--out", "./log.npz"),
         ("calibrate", "repeatability", "rep.npz", "--out", "rep.npz"),
         ("evaluate", "pred", "sweep.truth.npz", "--json", "sweep.truth.npz"),
@@ -73,7 +73,7 @@ def test_an_input_reached_through_a_symlink_is_still_an_input(files, monkeypatch
     monkeypatch.chdir(files)
     Path("alias.npz").symlink_to("log.npz")
     _refused_and_untouched(
-        files, "calibrate", "log.npz", "--out", "alias.npz", says="is also an input"
+        files, "calibrate", "fit", "log.npz", "--out", "alias.npz", says="is also an input"
     )
 
 
@@ -284,7 +284,7 @@ def test_an_out_symlink_stays_a_symlink(files):
     assert (target / "point_labels.npy").is_file()
     file_link = files / "tilt.json"
     file_link.symlink_to(files / "calibrations-tilt.json")  # not there yet
-    code, _, err = run_cli("calibrate", files / "log.npz", "--out", file_link)
+    code, _, err = run_cli("calibrate", "fit", files / "log.npz", "--out", file_link)
     assert code == 0, err
     assert file_link.is_symlink() and json.loads(file_link.read_text())["axis"] == "tilt"
 

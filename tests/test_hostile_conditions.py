@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import one_error_line, run_cli, write_good_inputs
+from helpers import needs, one_error_line, run_cli, write_good_inputs
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -55,7 +55,7 @@ WRITERS = {
     "classify": lambda g, f: ["classify", g / "sweep.npz", "--out", f / "out"],
     "simulate scene": lambda g, f: ["simulate", "scene", "floor", "--out", f / "s.npz"],
     "simulate drive": lambda g, f: ["simulate", "drive", "--out", f / "drive"],
-    "calibrate": lambda g, f: ["calibrate", g / "log.npz", "--out", f / "tilt.json"],
+    "calibrate": lambda g, f: ["calibrate", "fit", g / "log.npz", "--out", f / "tilt.json"],
     "batch classify": lambda g, f: [
         "classify",
         g / "cloud.pcd",
@@ -133,7 +133,7 @@ def read_only(tmp_path):
     [
         lambda g, ro: ["classify", g / "cloud.pcd", "--out", ro / "out"],
         lambda g, ro: ["simulate", "scene", "floor", "--out", ro / "x.npz"],
-        lambda g, ro: ["calibrate", g / "log.npz", "--out", ro / "c.json"],
+        lambda g, ro: ["calibrate", "fit", g / "log.npz", "--out", ro / "c.json"],
     ],
     ids=["classify", "simulate", "calibrate"],
 )
@@ -243,9 +243,8 @@ def test_a_robot_file_naming_no_scene_lists_the_scenes(tmp_path):
     assert "unknown scene 'nope'" in line and "stepfield" in line
 
 
+@needs("serial", "foxglove", reason="pip install 'drivable[devices,live]'")
 def test_an_existing_recording_is_refused_or_replaced_as_the_operator_says(tmp_path):
-    pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
-    pytest.importorskip("foxglove", reason="foxglove-sdk: pip install 'drivable[live]'")
     rec = tmp_path / "live.mcap"
     rec.write_bytes(b"an earlier recording")
     (tmp_path / "robot.toml").write_text(

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from helpers import needs
 
 from drivable.errors import InputError
 from drivable.io import read_cloud, write_cloud
@@ -77,8 +78,10 @@ def test_bad_files(tmp_path, points):
         read_cloud(tmp_path / "a.xyz")
 
 
+@needs("laspy", reason="the test extra installs it")
 def test_las_file(tmp_path, points):
-    laspy = pytest.importorskip("laspy")  # the test extra installs it
+    import laspy
+
     header = laspy.LasHeader(point_format=3, version="1.2")
     header.scales = np.array([0.001, 0.001, 0.001])
     header.offsets = np.zeros(3)

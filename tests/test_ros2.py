@@ -19,7 +19,7 @@ import pytest
 pytest.importorskip("cyclonedds", reason="ROS 2 over DDS: pip install 'drivable[ros2]'")
 rosbags = pytest.importorskip("rosbags", reason="rosbags: pip install 'drivable[bag]'")
 
-from helpers import LOOPBACK, offline_occupancy  # noqa: E402
+from helpers import LOOPBACK, needs, offline_occupancy  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from drivable.labels import Label  # noqa: E402
@@ -405,10 +405,10 @@ def test_diagnostics_bytes_equal_rosbags_cdr():
     assert ours == bytes(TS.serialize_cdr(theirs, "diagnostic_msgs/msg/DiagnosticArray"))
 
 
+@needs("serial", reason="pip install 'drivable[devices]'")
 def test_diagnostics_report_a_laser_that_goes_away(tmp_path, monkeypatch):
     """``drivable run --dds`` against a head whose laser goes away: a DDS reader of
     rt/diagnostics hears a status per module, and the laser WARN (recovering)."""
-    pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
     from cyclonedds.domain import DomainParticipant
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
@@ -442,12 +442,12 @@ def test_diagnostics_report_a_laser_that_goes_away(tmp_path, monkeypatch):
     assert {"drivable: laser scanner", "drivable: map", "drivable: outputs"} <= set(seen)
 
 
+@needs("serial", reason="pip install 'drivable[devices]'")
 def test_the_laser_is_shared_on_scan_and_joint_states(tmp_path, monkeypatch):
     """Thesis: one laser for mapping and for the terrain. In device mode every scan goes out
     on rt/scan (LaserScan, the laser's own frame and stamp) and the servo angles on
     rt/joint_states, as a robot's drivers publish them (best effort), so that a 2-D SLAM
     node can use the same laser."""
-    pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
     import time
 
     from cyclonedds.core import Policy, Qos

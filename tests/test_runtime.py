@@ -13,6 +13,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from helpers import needs
 
 from drivable.grid import GridSpec
 from drivable.labels import Label
@@ -222,9 +223,10 @@ def test_map_module_rolls_with_the_robot_and_keeps_what_it_saw():
     assert _label_at(moved, 2.3, 1.2) == Label.UNKNOWN  # rolled in, never seen
 
 
-pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
+needs_serial = needs("serial", reason="pip install 'drivable[devices]'")
 
 
+@needs_serial
 def test_drivable_run_simulate_ends_with_the_map_drivable_map_makes(tmp_path):
     run = subprocess.run(
         [sys.executable, "-m", "drivable", "run", "--simulate", "stepfield", "--sweeps", "3",
@@ -250,6 +252,7 @@ def test_drivable_run_simulate_ends_with_the_map_drivable_map_makes(tmp_path):
     assert (live["labels"] == Label.OBSTACLE).sum() > 50  # the stepfield's posts are there
 
 
+@needs_serial
 def test_drivable_run_stops_on_sigterm_within_a_second_and_saves_the_map(tmp_path):
     import signal
 
@@ -276,6 +279,7 @@ def test_drivable_run_stops_on_sigterm_within_a_second_and_saves_the_map(tmp_pat
     assert len(list(out.glob("sweep_*.npz"))) >= 1
 
 
+@needs_serial
 def test_drivable_run_from_a_robot_file(tmp_path):
     (tmp_path / "robot.toml").write_text(
         '[laser]\nsimulate = "stepfield"\nturn_s = 0.005\n'
@@ -306,6 +310,7 @@ def test_drivable_run_from_a_robot_file(tmp_path):
         ("[laser\n", "not TOML"),
     ],
 )
+@needs_serial
 def test_a_bad_robot_file_is_one_line_and_exit_2(tmp_path, text, message):
     (tmp_path / "robot.toml").write_text(text)
     run = subprocess.run(
@@ -317,6 +322,7 @@ def test_a_bad_robot_file_is_one_line_and_exit_2(tmp_path, text, message):
     assert "robot.toml" in run.stderr
 
 
+@needs_serial
 def test_laser_scanner_module_filters_the_attitude_sensor_into_gravity():
     from drivable.runtime.messages import Acceleration
     from drivable.runtime.modules import LaserScannerModule
@@ -329,6 +335,7 @@ def test_laser_scanner_module_filters_the_attitude_sensor_into_gravity():
     assert module.gravity == pytest.approx(-tilt / np.linalg.norm(tilt), abs=0.03)
 
 
+@needs_serial
 def test_outputs_save_every_n_sweeps_while_running(tmp_path):
     from drivable.runtime.modules import OutputModule
 
@@ -343,6 +350,7 @@ def test_outputs_save_every_n_sweeps_while_running(tmp_path):
         assert (tmp_path / "run" / "grid.npz").exists() == (k >= 1)
 
 
+@needs_serial
 def test_laser_scanner_module_levels_the_laser_on_request():
     """Thesis A.1.2: on a LevelLaser request the module turns the joints so that the laser's
     axis stands along the filtered attitude reading: through the mount's own chain, to whole
@@ -377,6 +385,7 @@ def test_laser_scanner_module_levels_the_laser_on_request():
     assert np.degrees(np.arccos(axis @ up / np.linalg.norm(up))) < 0.1
 
 
+@needs_serial
 def test_a_robot_file_with_every_section_maps_its_sweeps(tmp_path):
     """A [classify] section used to hand its Config to classify()'s profile slot: "0 sweeps
     mapped", exit 1. Every documented section at once, and the sweeps are mapped with the
@@ -405,6 +414,7 @@ def test_a_robot_file_with_every_section_maps_its_sweeps(tmp_path):
     assert (tmp_path / "live.mcap").stat().st_size > 0
 
 
+@needs_serial
 def test_classify_takes_its_settings_by_name_only():
     from drivable.config import make_config
     from drivable.pipeline import classify

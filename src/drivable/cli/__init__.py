@@ -3,9 +3,7 @@ and prints.
 
 Commands and groups: ``demo``, ``compile``, ``scan``, ``assemble``, ``classify``, ``run``,
 ``map``, ``evaluate``, ``bench``, ``view``; ``simulate scene|calibration|drive|device``,
-``calibrate fit|repeatability``, ``bag info|sweeps|calibrate``. The short spellings work
-too: ``drivable simulate stepfield ...`` (the ``scene`` command), ``drivable calibrate LOG
-...`` (the ``fit`` command).
+``calibrate fit|repeatability``, ``bag info|sweeps|calibrate``.
 
 Errors a user can act on are one line on stderr, ``error: FILE: problem``, and exit code 2:
 bad options (their allowed range in the message), bad files, and writes the disk refuses.

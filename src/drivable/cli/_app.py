@@ -3,29 +3,8 @@
 from __future__ import annotations
 
 import typer
-from typer.core import TyperGroup
 
 from ._common import _user_errors
-
-
-def _default_group(command: str, when_empty: bool):
-    """A command group whose first argument, when it names no subcommand, goes to
-    ``command`` (so that older spellings keep working)."""
-
-    class DefaultGroup(TyperGroup):
-        def parse_args(self, ctx, args):
-            if (
-                args
-                and args[0] not in self.commands
-                and args[0] not in ("--help", "-h")
-                or not args
-                and when_empty
-            ):
-                args.insert(0, command)
-            return super().parse_args(ctx, args)
-
-    return DefaultGroup
-
 
 _common = dict(add_completion=False, rich_markup_mode=None, pretty_exceptions_enable=False)
 
@@ -39,14 +18,13 @@ app = typer.Typer(
 
 
 simulate_app = typer.Typer(
-    cls=_default_group("scene", when_empty=True),
+    no_args_is_help=True,
     **_common,
     help="Simulate the thesis' scanner: a scene's sweep, a calibration log, or a drive.",
 )
 
 
 calibrate_app = typer.Typer(
-    cls=_default_group("fit", when_empty=False),
     no_args_is_help=True,
     **_common,
     help="Servo calibration with the laser (thesis 3.3, 4.2).",

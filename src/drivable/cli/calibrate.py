@@ -32,8 +32,7 @@ def calibrate_fit(
     """Calibrate a servo with the laser against a flat floor (thesis 3.3): ticks per degree,
     offset, residual, dead band.
 
-    Example: drivable calibrate fit log.npz --out tilt.json (or: drivable calibrate log.npz
-    --out tilt.json)
+    Example: drivable calibrate fit log.npz --out tilt.json
     """
     from ..calibration import calibrate, read_calibration_log, summary_rows, write_calibration
     from ..io._atomic import refuse_inputs_as_outputs

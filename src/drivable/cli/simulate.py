@@ -51,7 +51,8 @@ def simulate_scene(
 ):
     """A scene's sweep and its truth (SWEEP.truth.npz beside it).
 
-    Examples: drivable simulate --list; drivable simulate stepfield --seed 3 --out sf.npz
+    Examples: drivable simulate scene --list; drivable simulate scene stepfield --seed 3 --out
+    sf.npz
     """
     from ..io._atomic import atomic_file
     from ..sim import SCENES, build_scene, simulate_sweep, truth_path_for, write_truth
