@@ -32,7 +32,11 @@ PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
 
 
 def pwm_to_seconds(ticks) -> np.ndarray:
-    """Length of the PWM high phase, ``t = p / 1843200`` s (thesis eq. 4.1)."""
+    """Length of the PWM high phase, ``t = p / 1843200`` s (thesis eq. 4.1).
+
+    >>> float(pwm_to_seconds(3500)) * 1000  # the thesis' servo at 0 deg: 1.899 ms
+    1.8988715277777777
+    """
     return np.asarray(ticks, dtype=np.float64) / PWM_CLOCK_HZ
 
 
@@ -66,7 +70,11 @@ class ServoModel(BaseModel):
         return np.where(moves, delta / self.speed_deg_s + self.settle_s, 0.0)
 
     def ticks(self, angle_deg) -> np.ndarray:
-        """Command for an angle, ``p = m alpha + b`` (eq. 3.5), rounded and clipped to range."""
+        """Command for an angle, ``p = m alpha + b`` (eq. 3.5), rounded and clipped to range.
+
+        >>> TILT_SERVO.ticks([0.0, 10.0, 90.0]).tolist()  # 90 deg is past pwm_max
+        [3500, 3674, 4375]
+        """
         p = np.rint(self.ticks_per_degree * np.asarray(angle_deg, float) + self.offset_ticks)
         return np.clip(p, self.pwm_min, self.pwm_max).astype(np.int64)
 

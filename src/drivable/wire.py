@@ -33,7 +33,11 @@ FREE, OCCUPIED, UNKNOWN = 0, 100, -1
 
 def fields_of(dtype: np.dtype) -> list[tuple[str, int, str]]:
     """Each field of a layout as ``(name, byte offset, kind)``, kind as numpy spells it
-    without the byte order (``f4``, ``u1``)."""
+    without the byte order (``f4``, ``u1``).
+
+    >>> fields_of(LABELLED_POINT)
+    [('x', 0, 'f4'), ('y', 4, 'f4'), ('z', 8, 'f4'), ('label', 12, 'u1')]
+    """
     return [(name, off, dt.str[1:]) for name, (dt, off) in dtype.fields.items()]
 
 
@@ -61,7 +65,11 @@ def pack_coloured(layout: np.dtype, labels: np.ndarray, colours: np.ndarray, poi
 
 
 def occupancy_values(labels: np.ndarray) -> np.ndarray:
-    """Cell labels -> nav2's occupancy values (int8): drivable 0, obstacle 100, else -1."""
+    """Cell labels -> nav2's occupancy values (int8): drivable 0, obstacle 100, else -1.
+
+    >>> occupancy_values(np.array([0, 1, 2, 3], np.uint8)).tolist()
+    [-1, 0, 100, -1]
+    """
     out = np.full(labels.shape, UNKNOWN, np.int8)
     out[labels == Label.DRIVABLE] = FREE
     out[labels == Label.OBSTACLE] = OCCUPIED

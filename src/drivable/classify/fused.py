@@ -318,8 +318,8 @@ def fuse_cells(
     are obstacles only because an edge or a drop marks them (a plane the robot could drive).
 
     A cell is drivable when its region is a PCA plane (``pca_labels``) no steeper than
-    ``max_slope_deg`` (``is_steep``), it holds no step (``has_step``: variance obstacle with
-    a height range over ``max_step``) and no depth edge, and (``reachability``) the robot can
+    ``max_slope_deg`` (else it is ``steep``), it holds no ``step`` (a variance obstacle
+    with a height range over ``max_step``) and no depth edge, and (``reachability``) the robot can
     reach it from a ``seed`` cell through neighbours whose ground differs by at most
     ``max_step``, across unseen gaps up to ``bridge_cells`` wide. Empty cells take their
     region's plane only between observed cells at most ``fill_gap_cells`` apart.

@@ -31,7 +31,9 @@ CLOUD_SUFFIXES = tuple(READERS)
 
 
 def read_cloud(path: str | os.PathLike) -> Cloud:
-    """Read a point cloud file into a :class:`~drivable.types.Cloud`.
+    """Read a point-cloud file (KITTI ``.bin``, ``.npy``, ``.pcd``, ``.ply``, ``.las`` /
+    ``.laz``: the reader of :data:`READERS` its extension picks) into a
+    :class:`~drivable.types.Cloud`.
 
     Returns ``points [N, 3]`` float64 metres, ``index`` None (a plain cloud's points are its
     readings in order), and ``ring`` / ``intensity`` ``[N]`` where the file has them. Raises
