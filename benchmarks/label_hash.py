@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import drivable
-from drivable.classify import METHODS
+from drivable.classifiers import METHODS
 from drivable.sim import SCENES, build_scene, simulate_sweep
 from drivable.sim.lidar import simulate_lidar, street
 

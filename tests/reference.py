@@ -86,7 +86,7 @@ def hierarchical_pca(
 ):
     """The thesis' recursivePCA breadth-first, a whole level of regions per array operation.
     Returns labels, unevenness, normal and centroid per cell."""
-    from drivable.classify.pca import macro_regions
+    from drivable.classifiers.pca import macro_regions
 
     h, w = shape
     rough_sat = None
@@ -222,7 +222,7 @@ def drops_across_rows(
     max_gap: float = 0.5,
     echo_share: float = 0.9,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """numpy reference of :func:`drivable.classify.depth_edges.drops_across_rows` (its
+    """numpy reference of :func:`drivable.classifiers.depth_edges.drops_across_rows` (its
     docstring says what it finds), written with whole-array operations."""
     s, b = valid.shape
     order = np.argsort(-dirs[..., 2], axis=0, kind="stable")  # steepest (most negative) last

@@ -1,16 +1,16 @@
 import numpy as np
 import pytest
 
-from drivable.classify.depth_edges import (
+from drivable.classifiers.depth_edges import (
     mark_higher_points,
     remove_isolated,
     sobel_x,
     symmetric_difference,
     thin_runs,
 )
-from drivable.classify.fused import between_observed, reachable_ground
-from drivable.classify.pca import hierarchical_pca
-from drivable.classify.variance import classify_variance, erode_isolated, trimmed_height_variance
+from drivable.classifiers.fused import between_observed, reachable_ground
+from drivable.classifiers.pca import hierarchical_pca
+from drivable.classifiers.variance import classify_variance, erode_isolated, trimmed_height_variance
 from drivable.grid import GridSpec, cell_stats
 from drivable.labels import Label
 
@@ -147,7 +147,7 @@ def test_between_observed_fills_gaps_not_the_land_beyond():
 def test_fuse_cells_by_hand():
     """One row of cells seen from the left: a step up beyond max_step cuts the flood, a
     steep plane and a depth edge are obstacles, an empty cell between seen ones is not."""
-    from drivable.classify.fused import fuse_cells
+    from drivable.classifiers.fused import fuse_cells
 
     d, o, u = Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN
     pca = np.array([[d, d, d, d, d, d, d, o]], np.uint8)
@@ -187,7 +187,7 @@ def test_refine_points_by_hand():
     middle one not reachable: a reading 9 cm above a drivable cell's plane becomes an
     obstacle; one 2 cm above the reachable neighbours' plane in the middle cell becomes
     drivable; one 30 cm up stays; one outside the grid keeps its label."""
-    from drivable.classify.fused import PointPlanes, refine_points
+    from drivable.classifiers.fused import PointPlanes, refine_points
 
     d, o, u = Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN
     normal = np.zeros((1, 3, 3))
@@ -213,7 +213,7 @@ def test_drops_across_rows_marks_the_last_floor_point_before_a_cliff():
     row looking less steeply down. Rays past the edge return nothing; the last ray on the
     floor is the edge, and the ground ends on the segment toward where the next ray would
     have met it."""
-    from drivable.classify.depth_edges import drops_across_rows
+    from drivable.classifiers.depth_edges import drops_across_rows
 
     angles = np.radians(np.linspace(60, 15, 10))  # below the horizon, steepest first
     dirs = np.stack([np.cos(angles), np.zeros(10), -np.sin(angles)], -1)[:, None, :]
@@ -270,8 +270,8 @@ def test_ground_away_from_rim_by_hand():
     segment's second half are the floor before the rim and drivable again; those within it
     (the rim, the drop's own near end among them) and one 20 cm up (not ground) stay
     obstacles."""
-    from drivable.classify.depth_edges import DepthFeatures
-    from drivable.classify.fused import PointPlanes, ground_away_from_rim
+    from drivable.classifiers.depth_edges import DepthFeatures
+    from drivable.classifiers.fused import PointPlanes, ground_away_from_rim
     from drivable.grid import GridSpec
 
     normal, centroid = _flat_planes(6, [0.0] * 6)
@@ -302,7 +302,7 @@ def test_foot_of_a_steep_ramp_by_hand():
     In the floor cell, readings on the ramp at x = 0.08 and 0.09 (1.2 and 1.7 cm up) are on
     the slope; one on the ramp 0.6 cm up (within the noise), one on the floor and one 4 cm
     up but nearer the floor's plane than the ramp's are not."""
-    from drivable.classify.fused import PointPlanes, on_steep_neighbour
+    from drivable.classifiers.fused import PointPlanes, on_steep_neighbour
 
     tan30 = np.tan(np.radians(30.0))
     normal, centroid = _flat_planes(2, [0.0, 30.0])

@@ -166,3 +166,25 @@ def test_compile_fills_a_fresh_kernel_cache(tmp_path):
     ):
         assert kernel in cached, (kernel, sorted(cached))
     assert len(list(tmp_path.rglob("*.nbc"))) >= len(cached)
+
+
+@pytest.mark.parametrize(
+    "module, allowed",
+    [("drivable.cli", set()), ("drivable.devices.scip", {"numpy"})],
+    ids=["the command line", "the laser driver"],
+)
+def test_the_package_face_is_lazy(module, allowed):
+    """``drivable --help`` and a driver load none of the heavy libraries they do not use
+    (numba's compiler, scipy, pydantic; numpy only where the driver decodes into arrays)."""
+    heavy = ("numba", "scipy", "pydantic", "numpy", "matplotlib")
+    code = f"import sys, {module}; print(','.join(m for m in {heavy!r} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert set(filter(None, out.stdout.strip().split(","))) == allowed
+
+
+def test_the_classify_function_survives_its_subpackage_being_imported():
+    import drivable.classifiers  # noqa: F401
+    from drivable import classify
+
+    assert callable(classify) and classify.__module__ == "drivable.pipeline"

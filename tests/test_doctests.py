@@ -11,16 +11,14 @@ import drivable
 
 PACKAGE = Path(drivable.__file__).parent
 WITH_EXAMPLES = sorted(
-    ".".join(("drivable", *p.relative_to(PACKAGE).with_suffix("").parts)).removesuffix(
-        ".__init__"
-    )
+    ".".join(("drivable", *p.relative_to(PACKAGE).with_suffix("").parts)).removesuffix(".__init__")
     for p in PACKAGE.rglob("*.py")
     if ">>> " in p.read_text()
 )
 
 
 def test_the_examples_are_found():
-    assert {"drivable.hardware", "drivable.wire", "drivable.classify.depth_edges"} <= set(
+    assert {"drivable.hardware", "drivable.wire", "drivable.classifiers.depth_edges"} <= set(
         WITH_EXAMPLES
     )
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from drivable.classify.pca import plane_fit
+from drivable.classifiers.pca import plane_fit
 from drivable.grid import GridSpec, cell_stats, grid_around, mean_and_covariance, region_moments
 
 

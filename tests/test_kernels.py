@@ -5,7 +5,7 @@ import numpy as np
 import reference
 from scipy import ndimage
 
-from drivable.classify.fused import (
+from drivable.classifiers.fused import (
     PointPlanes,
     bridge_gaps,
     nearest_within,
@@ -15,7 +15,7 @@ from drivable.classify.fused import (
     reachable_ground,
     refine_points,
 )
-from drivable.classify.pca import hierarchical_pca, plane_fit
+from drivable.classifiers.pca import hierarchical_pca, plane_fit
 from drivable.geometry import chain_transforms, roll_tilt_mount
 from drivable.grid import GridSpec, cell_stats, range_masks
 from drivable.labels import Label
@@ -289,7 +289,7 @@ def test_drops_kernel_matches_reference():
     """The compiled drops across rows against the numpy reference, on the default arena's
     depth image (a cliff, a ramp's open sides, stepfield shadows): the same readings marked,
     the same segments (in another order)."""
-    from drivable.classify.depth_edges import drops_across_rows, look_mask
+    from drivable.classifiers.depth_edges import drops_across_rows, look_mask
     from drivable.config import make_config
     from drivable.pipeline import prefilter
     from drivable.range_image import sweep_range_image
@@ -312,7 +312,7 @@ def test_drops_kernel_matches_reference():
 
 
 def test_between_observed_matches_shifted_masks():
-    from drivable.classify.fused import between_observed
+    from drivable.classifiers.fused import between_observed
 
     rng = np.random.default_rng(5)
     for shape, gap in (((40, 57), 2), ((13, 9), 5), ((6, 6), 0), ((5, 30), 12)):
@@ -325,7 +325,7 @@ def test_between_observed_matches_shifted_masks():
 def test_cell_layers_match_numpy_exactly():
     """V_H, the planes' coefficients and the ground under each cell centre: the kernels do
     numpy's operations in numpy's order, so they agree bit for bit (NaN where numpy's is)."""
-    from drivable.classify.pca import pca_features, plane_coefficients
+    from drivable.classifiers.pca import pca_features, plane_coefficients
     from drivable.config import make_config
     from drivable.grid import grid_statistics
     from drivable.sim import build_scene, simulate_sweep
@@ -356,7 +356,7 @@ def test_cell_layers_match_numpy_exactly():
 
 
 def test_erosion_matches_the_convolution():
-    from drivable.classify.variance import erode_isolated
+    from drivable.classifiers.variance import erode_isolated
 
     rng = np.random.default_rng(9)
     for shape, share in (((31, 47), 0.1), ((5, 5), 0.5), ((1, 9), 0.4), ((60, 2), 0.2)):

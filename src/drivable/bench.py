@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .classify import METHODS
+from .classifiers import METHODS
 from .errors import InputError
 from .evaluate import cliff_edge_recall, kitti_ground_scores, read_kitti_labels, reading_scores
 from .io import CLOUD_SUFFIXES, read_cloud

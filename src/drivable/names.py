@@ -1,6 +1,6 @@
 """The names a user types and the defaults the command line shows, in a module that imports
 nothing, so that ``drivable --help`` need not load the classifiers. Their owners take them
-from here: :data:`drivable.classify.METHODS` (which refuses to differ),
+from here: :data:`drivable.classifiers.METHODS` (which refuses to differ),
 :data:`drivable.config.PROFILES`, :data:`drivable.hardware.PLANS` and
 :data:`drivable.hardware.THESIS_SENSOR_HEIGHT`."""
 

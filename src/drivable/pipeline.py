@@ -1,7 +1,7 @@
 """The one place that runs a classification: prefilter -> assembly -> cell statistics ->
 features -> method -> labels. :func:`classify` reads like that figure; every step is a pure
-function of :mod:`drivable.grid` or :mod:`drivable.classify`, and the method is looked up
-in the registry :data:`drivable.classify.METHODS`."""
+function of :mod:`drivable.grid` or :mod:`drivable.classifiers`, and the method is looked up
+in the registry :data:`drivable.classifiers.METHODS`."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import numpy as np
 
 from ._median_kernel import prefilter_kernel
 from ._workspace import reusing
-from .classify import DEFAULT_METHOD, METHODS, STAGES, Features, Scan
-from .classify.depth_edges import DepthEdges
+from .classifiers import DEFAULT_METHOD, METHODS, STAGES, Features, Scan
+from .classifiers.depth_edges import DepthEdges
 from .config import Config, make_config
 from .errors import InputError
 from .grid import GridSpec, grid_statistics
@@ -107,7 +107,7 @@ def classify(
     ----------
     data : a :class:`~drivable.sweep.Sweep`, a :class:`~drivable.types.Cloud`, or an
         ``(N, 3)`` / ``(N, 4)`` array of x, y, z (metres) and optional intensity.
-    method : a name in :data:`drivable.classify.METHODS`: ``fused`` (default),
+    method : a name in :data:`drivable.classifiers.METHODS`: ``fused`` (default),
         ``variance``, ``pca`` or ``depth``.
     profile : ``tilting-laser`` (default for a sweep) or ``lidar`` (default for a cloud).
     config : a whole :class:`~drivable.config.Config`, overriding ``profile``.

@@ -65,7 +65,7 @@ def estimate_sensor_height(
     Parameters
     ----------
     grid : the :class:`~drivable.grid.GridState`.
-    pca : the :class:`~drivable.classify.pca.PCAFeatures` (planes and their ground heights).
+    pca : the :class:`~drivable.classifiers.pca.PCAFeatures` (planes and their ground heights).
     sensor : (x, y, z) of the sensor, data frame.
     radius : metres around the sensor to look at.
     """

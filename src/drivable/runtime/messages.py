@@ -25,11 +25,18 @@ class DirectedScanRequest(Message):
 
 @dataclass(frozen=True)
 class DirectedScanResult(Message):
-    """``LaserscanDirectedM``: the angle tuples and their scans, as one sweep."""
+    """``LaserscanDirectedM``: the angle tuples and their scans, as one sweep; or a LiDAR's
+    cloud, placed in ``frame`` with the sensor at ``sensor`` and ``sensor_height`` above the
+    ground (each None where not known; ``frame`` None: our own laser's)."""
 
     request_id: int
-    sweep: object  # drivable.sweep.Sweep
+    sweep: object  # drivable.sweep.Sweep, or a drivable.types.Cloud
     pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    frame: str | None = None
+    stamp: float | None = None  # the data's own time (ROS time, s), where it has one
+    sensor: tuple[float, float, float] | None = None
+    sensor_height: float | None = None
+    received: float = 0.0  # time.monotonic() when it came in (the latency's start)
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,9 @@ class LabelledCloud(Message):
     timings: dict = field(default_factory=dict)  # seconds per stage
     seconds: float = 0.0  # the classification's wall time
     sensor_height: float | None = None  # the cloud frame's height above base_link, m
+    frame: str | None = None  # the cloud's frame (None: our own laser's, drivable_laser)
+    stamp: float | None = None  # the input's own time (ROS time, s)
+    received: float = 0.0  # time.monotonic() when the input came in
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..labels import Label
 from ..maps import LogOddsMap
+from ..sweep import Sweep
 from .bus import Module
 from .messages import (
     Acceleration,
@@ -279,6 +280,7 @@ class ObstacleDetectionModule(Module):
             self.publish(entry[1])
 
     def handle(self, message) -> None:
+        from ..config import make_config
         from ..pipeline import classify
 
         if isinstance(message, RequestFailed):
@@ -295,9 +297,17 @@ class ObstacleDetectionModule(Module):
         self.in_a_row = 0
         self._request()  # the next sweep is taken while this one is classified
         t0 = time.perf_counter()
-        result = classify(message.sweep, method=self.method, config=self.config)
+        config = self.config
+        if message.sensor_height is not None:  # a LiDAR's height, from tf
+            config = (config or make_config("lidar")).with_overrides(
+                sensor_height=message.sensor_height
+            )
+        result = classify(message.sweep, method=self.method, config=config, sensor=message.sensor)
         took = time.perf_counter() - t0
         self.done = message.request_id
+        height = message.sensor_height
+        if height is None:
+            height = getattr(getattr(message.sweep, "mount", None), "sensor_height", None)
         self.publish(
             LabelledCloud(
                 message.request_id,
@@ -305,7 +315,10 @@ class ObstacleDetectionModule(Module):
                 message.pose,
                 dict(result.seconds),
                 took,
-                getattr(message.sweep.mount, "sensor_height", None),
+                height,
+                frame=message.frame,
+                stamp=message.stamp,
+                received=message.received,
             )
         )
 
@@ -396,6 +409,7 @@ class OutputModule(Module):
         self.pending: collections.deque = collections.deque()  # (index, sweep, pose) to write
         self.on_disk: collections.deque = collections.deque()  # (index, pose) written
         self.received = 0  # sweeps handed to this module
+        self.clouds = 0  # LiDAR clouds seen (not written: 1-2 MB each at 10 a second)
         self.lost = 0  # sweeps dropped because the disk refused them too long
         self.map_written = 0  # sweeps in the map on disk
         self.error: str | None = None  # the last write's failure, None once one succeeds
@@ -413,6 +427,9 @@ class OutputModule(Module):
 
     def _handle(self, message) -> None:
         if isinstance(message, DirectedScanResult):
+            if not isinstance(message.sweep, Sweep):  # a LiDAR's cloud: the map is kept
+                self.clouds += 1
+                return
             self.pending.append((self.received, message.sweep, message.pose))
             self.received += 1
             while len(self.pending) > self.max_pending:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..tf import TransformBuffer
 from ..wire import POINT_FIELD_TYPES, fields_of, occupancy_values, pack_points
 
 
@@ -167,6 +168,36 @@ def joint_state_message(names, positions, stamp: float):
     )
 
 
+def take_clouds(reader, n: int = 10) -> list:
+    """Up to ``n`` PointCloud2 samples off ``reader``, their ``data`` as bytes: the CDR bytes
+    taken raw and read with :class:`~drivable.runtime._ros2_types.PointCloud2Bytes` (one
+    block, where the element-wise reader takes 100 ms for a 2 MB cloud)."""
+    from cyclonedds._clayer import ddspy_take
+    from cyclonedds.core import InstanceState, SampleState, ViewState
+
+    T = ros_types()
+    taken = ddspy_take(reader._ref, SampleState.Any | ViewState.Any | InstanceState.Any, n)
+    if isinstance(taken, int):
+        return []
+    return [T.PointCloud2Bytes.deserialize(data) for data, info in taken if info.valid_data]
+
+
+def add_transforms(buffer, message, *, static: bool) -> int:
+    """The transforms of a ``tf2_msgs/TFMessage`` into a :class:`~drivable.tf.TransformBuffer`;
+    returns how many."""
+    for ts in message.transforms:
+        tr, q = ts.transform.translation, ts.transform.rotation
+        buffer.add(
+            ts.header.frame_id,
+            ts.child_frame_id,
+            seconds_of(ts.header),
+            (tr.x, tr.y, tr.z),
+            (q.x, q.y, q.z, q.w),
+            static=static,
+        )
+    return len(message.transforms)
+
+
 def pose_of(odometry) -> tuple[float, float, float]:
     """x, y and yaw (rad) of a nav_msgs/Odometry: the robot in the odometry frame."""
     p, q = odometry.pose.pose.position, odometry.pose.pose.orientation
@@ -214,6 +245,18 @@ class Ros2Topics:
     scan: str = "scan"
     joint_states: str = "joint_states"
     odom: str = "odom"
+    tf_static: str = "tf_static"
+
+
+@dataclass(frozen=True)
+class Ros2Frames:
+    """The frames of REP 105 that drivable reads and writes: the map is published in
+    ``map`` where a ``map -> odom`` transform exists, else in ``odom``; a LiDAR cloud is
+    placed through ``base_link``, whose ground is the sensor height's zero."""
+
+    map: str = "map"
+    odom: str = "odom"
+    base: str = "base_link"
 
 
 class Ros2Link:
@@ -222,7 +265,12 @@ class Ros2Link:
     the rest reliable, volatile)."""
 
     def __init__(
-        self, topics: Ros2Topics = Ros2Topics(), *, subscribe: bool = False, laser: bool = False
+        self,
+        topics: Ros2Topics = Ros2Topics(),
+        *,
+        subscribe: bool = False,
+        laser: bool = False,
+        cloud_topic: str | None = None,
     ):
         _need_cyclonedds()
         from cyclonedds.core import Policy, Qos
@@ -255,7 +303,14 @@ class Ros2Link:
         self.map = writer(topics.map, T.OccupancyGrid, latched)
         self.tf = writer(topics.tf, T.TFMessage, Qos(reliable, Policy.History.KeepLast(100)))
         self.diagnostics = writer(topics.diagnostics, T.DiagnosticArray)
-        self.scan = self.joint_states = self.odom = None
+        self.tf_static = writer(
+            topics.tf_static, T.TFMessage, Qos(reliable, Policy.Durability.TransientLocal,
+                                                Policy.History.KeepLast(100))
+        )  # fmt: skip
+        self.transforms = TransformBuffer()  # what the robot's /tf and /tf_static say
+        self.scan = self.joint_states = self.odom = self.clouds = None
+        self.tf_in = self.tf_static_in = None
+        self.cloud_topic = cloud_topic
         self.scan_out = self.joints_out = None
         if laser and not subscribe:  # our own laser, shared: as a robot's drivers publish
             sensor = Qos(
@@ -279,15 +334,41 @@ class Ros2Link:
                 Topic(self.participant, f"rt/{topics.joint_states}", T.JointState),
                 deep,
             )
+        if subscribe or cloud_topic:
+            best_effort = Policy.Reliability.BestEffort
+            deep = Qos(best_effort, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
             self.odom = DataReader(
                 self.participant, Topic(self.participant, f"rt/{topics.odom}", T.Odometry), deep
+            )
+            # tf as tf2's listener takes it: /tf best effort (any writer matches), /tf_static
+            # reliable and transient local (the transforms sent before we joined)
+            self.tf_in = DataReader(
+                self.participant, Topic(self.participant, f"rt/{topics.tf}", T.TFMessage), deep
+            )
+            statics = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(100))
+            self.tf_static_in = DataReader(
+                self.participant,
+                Topic(self.participant, f"rt/{topics.tf_static}", T.TFMessage),
+                statics,
+            )
+        if cloud_topic:
+            # sensor data: best effort, a few deep, so that a hiccup of ours drops none
+            name = cloud_topic.lstrip("/")
+            clouds = Qos(
+                Policy.Reliability.BestEffort,
+                Policy.Durability.Volatile,
+                Policy.History.KeepLast(10),
+            )
+            self.clouds = DataReader(
+                self.participant, Topic(self.participant, f"rt/{name}", T.PointCloud2), clouds
             )
 
     def flush(self, timeout: float) -> None:
         """Until the subscribers have what was written (reliable), at most ``timeout`` s."""
         from cyclonedds.util import duration
 
-        for w in (self.points, self.obstacles, self.ground, self.map, self.tf, self.diagnostics):
+        writers = (self.points, self.obstacles, self.ground, self.map, self.tf, self.tf_static)
+        for w in (*writers, self.diagnostics):
             # a writer with no reader has nothing to wait for
             with contextlib.suppress(Exception):
                 w.wait_for_acks(duration(seconds=timeout))

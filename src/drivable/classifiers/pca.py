@@ -5,7 +5,7 @@ The thesis' ``recursivePCA(area)``: a region whose points are flat (unevenness `
 plane; otherwise it is split across its longest axis, down to single cells, which then are
 obstacles. Every region's covariance comes from the summed-area tables in O(1) (eq. 3.14),
 and the recursion runs compiled on an explicit stack, depth first
-(:mod:`drivable.classify._pca_kernel`).
+(:mod:`drivable.classifiers._pca_kernel`).
 
 This module owns the PCA stage, the plane fit of a covariance (eqs. 3.16-3.18) and the
 plane geometry the fused method looks up (heights of a plane at points).

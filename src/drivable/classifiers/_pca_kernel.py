@@ -124,7 +124,7 @@ def hierarchical_pca_kernel(
     normal,
     centroid,
 ):  # pragma: no cover
-    """The thesis' ``recursivePCA`` with an explicit stack (see :mod:`drivable.classify.pca`)
+    """The thesis' ``recursivePCA`` with an explicit stack (see :mod:`drivable.classifiers.pca`)
     over the first regions ``regions0``, writing the cells they cover in the output arrays
     (labels ... centroid); region ids count from 0. Returns how many regions it made."""
     # depth first, a split leaves one half waiting per level: the stack never holds more

@@ -1,11 +1,11 @@
 """What every stage and method shares: the features a scan's stages compute, the context they
 read, the stage and method protocols, and the helpers that turn cell labels into point
 labels. The stage modules (``variance``, ``pca``, ``depth_edges``, ``fused``) import from
-here and from nothing above them, so :mod:`drivable.classify` can import them all.
+here and from nothing above them, so :mod:`drivable.classifiers` can import them all.
 
 A new classifier is a :class:`Method` in a module of its own (the stages it asks for, and its
-decision), registered in :data:`drivable.classify.METHODS`; a new feature is a
-:class:`Stage` registered in :data:`drivable.classify.STAGES`."""
+decision), registered in :data:`drivable.classifiers.METHODS`; a new feature is a
+:class:`Stage` registered in :data:`drivable.classifiers.STAGES`."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Compiled kernel of the depth stage (numba, cached on disk): the drops found across the
-rows of the depth image (:func:`drivable.classify.depth_edges.drops_across_rows`)."""
+rows of the depth image (:func:`drivable.classifiers.depth_edges.drops_across_rows`)."""
 
 from __future__ import annotations
 
