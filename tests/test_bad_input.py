@@ -59,6 +59,7 @@ def _copy(src: Path, dst: Path) -> Path:
 # ----------------------------------------------------------------------------- data loss
 
 
+@pytest.mark.slow
 def test_folder_with_a_foreign_file_is_refused_and_kept(tmp_path, inputs):
     proj = tmp_path / "proj"
     proj.mkdir()

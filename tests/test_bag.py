@@ -52,6 +52,7 @@ def test_simulated_bag_gives_back_its_sweep(simbag):
     assert sum(s.shape[0] for s in sweeps) == original.shape[0]
 
 
+@pytest.mark.slow
 def test_latency_found_from_the_floor(simbag):
     rig = read_rig(simbag / "rig.toml")
     auto = rig.model_copy(update={"timing": rig.timing.model_copy(update={"latency": "auto"})})
@@ -271,6 +272,7 @@ def test_nan_angles_and_stamps_that_go_back(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_self_calibration_finds_the_zero_and_the_latency(simbag, tmp_path):
     """The simulated bag's rig with the tilt zero 1 deg off and the latency unknown: the
     fitted rig has the zero back within 0.1 deg and the latency within a scan period / 10,

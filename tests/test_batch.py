@@ -25,6 +25,8 @@ from drivable.pipeline import classify
 from drivable.sim import build_scene, simulate_sweep
 from drivable.sweep import write_sweep
 
+pytestmark = pytest.mark.slow  # a live robot or a cluster: the quick loop skips it
+
 N_SWEEPS = N_CLOUDS = 20
 
 

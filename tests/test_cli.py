@@ -143,6 +143,7 @@ def test_classify_writes_every_output_and_config_file_applies(tmp_path):
     assert res.exit_code == 2 and "robot.max_step" in res.output
 
 
+@pytest.mark.slow
 def test_compile_fills_a_fresh_kernel_cache(tmp_path):
     """`drivable compile` (the README's install step) compiles what the demo's and a LiDAR
     cloud's paths call into the cache, from an empty one."""

@@ -86,6 +86,7 @@ def _sweep_files(out: Path) -> list[str]:
     return sorted(p.name for p in out.glob("sweep_*.npz"))
 
 
+@pytest.mark.slow
 def test_run_writes_each_sweep_and_the_map_as_it_goes_and_a_stop_keeps_them(tmp_path):
     """The sweeps and the map are on disk while the robot runs (not only at the stop, when a
     killed writer thread used to leave nothing); Ctrl-C then leaves every finished sweep,
@@ -120,6 +121,7 @@ def test_run_writes_each_sweep_and_the_map_as_it_goes_and_a_stop_keeps_them(tmp_
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_a_disk_that_refuses_some_writes_costs_no_sweep(tmp_path, monkeypatch):
     """A fake filesystem refuses every write while the second and third sweeps come: the
     run says so in one line, keeps the first sweep's files whole, keeps mapping, and writes
@@ -183,6 +185,7 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(disk)], capture_output=True, timeout=30)
 
 
+@pytest.mark.slow
 def test_run_on_a_full_disk_exits_2_with_one_line_and_keeps_what_fitted(small_disk):
     out = small_disk / "run"
     done = subprocess.run(
@@ -344,6 +347,7 @@ print(json.dumps({"measured": peak - base, "estimated": grid_memory(result.grid.
 """
 
 
+@pytest.mark.slow
 def test_the_grid_memory_estimate_is_within_2x_of_the_measured_peak():
     """A grid of about 2M cells (0.02 m over 28 m): its peak RSS above the warmed-up
     process (the peak of compiling forgotten first), against the estimate the refusal

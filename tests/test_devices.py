@@ -207,6 +207,7 @@ def test_start_skips_a_stream_an_earlier_program_left_running(sim):
         urg.close()
 
 
+@pytest.mark.slow
 def test_a_scip1_sensor_is_switched_to_scip2():
     with SimulatedUrg(_ramp, scip1=True) as sim:
         urg = Urg.open(sim.path, timeout=2.0)
@@ -242,6 +243,7 @@ def test_faults_are_one_line_errors_without_a_hang(fault, message):
             urg.close()
 
 
+@pytest.mark.slow
 def test_the_24_bit_clock_unwraps():
     # the clock starts 1 s before its wrap at 2^24 ms (the start-up takes some of it); 60
     # scans 0.05 s apart pass it
@@ -257,6 +259,7 @@ def test_the_24_bit_clock_unwraps():
     assert np.all(np.diff(stamps) < 200)
 
 
+@pytest.mark.slow
 def test_the_clock_drift_is_followed():
     # a sensor clock 1 % fast (a crystal is off by ppm: exaggerated so that 3 s show it);
     # without the rate the last scan's host time would be 30 ms off

@@ -268,6 +268,7 @@ def _reading_truth(rig, sweep):
     return labels, (hit - rays.sensor).reshape(*sweep.shape, 3)
 
 
+@pytest.mark.slow
 def test_directed_scan_of_the_simulated_head_scores_like_the_simulator(tmp_path):
     """The whole chain: plan -> board -> servos (dead band, settling) -> laser cast at their
     real angles -> SCIP -> sweep file -> classification, scored against the scene's truth.
@@ -320,6 +321,7 @@ def test_directed_scan_waits_for_the_servos_to_stand():
         assert np.abs(real - plan[:, 1]).max() < 0.8  # never mid-turn (it is 15-20 deg long)
 
 
+@pytest.mark.slow
 def test_drivable_scan_directed_on_the_simulated_device(tmp_path):
     """`drivable simulate device` in one process, `drivable scan --servo --plan` in another."""
     sim = subprocess.Popen(

@@ -23,6 +23,8 @@ from drivable.errors import InputError
 from drivable.sim.faults import parse_faults
 from drivable.sweep import read_sweep
 
+pytestmark = pytest.mark.slow  # a live robot or a cluster: the quick loop skips it
+
 FAST = ["--laser-turn", "0.005", "--scans", "30"]
 
 

@@ -121,6 +121,7 @@ def test_committed_hex_builds_from_the_source(tmp_path):
         assert built == (FIRMWARE / f"servo-{mcu}.hex").read_text(), f"{mcu}: make prebuilt"
 
 
+@pytest.mark.slow
 def test_every_pulse_width_is_exact_on_both_channels(bench):
     """p = 3475..4375 on channel 0 upwards and on channel 1 downwards, each one sent: every
     pulse in between is the last command or the one before, never anything else."""

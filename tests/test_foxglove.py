@@ -30,6 +30,7 @@ def _live_view_url(proc) -> str:
     raise AssertionError("drivable run printed no live view address")
 
 
+@pytest.mark.slow
 def test_foxglove_client_sees_the_channels_and_receives_a_cloud(tmp_path):
     record = tmp_path / "live.mcap"
     proc = subprocess.Popen(

@@ -194,6 +194,7 @@ def test_a_sensor_or_a_pose_at_1e30_m_is_refused(good, tmp_path):
     offset=st.floats(allow_nan=False, allow_infinity=False, width=32),
     spread=st.floats(0.0, 1e7, allow_nan=False),
 )
+@pytest.mark.slow
 def test_coordinates_near_the_float32_limits_are_classified_or_refused(offset, spread):
     """Anywhere from the origin to the float32 limit: a result, or one InputError; never
     another exception (an empty picture, a negative dimension, an overflow)."""

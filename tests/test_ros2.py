@@ -260,6 +260,7 @@ PEER = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_a_ros2_peer_sends_a_sweep_and_receives_the_map_the_offline_pipeline_makes(tmp_path):
     from drivable.sim.scanner import simulate_sweep
     from drivable.sim.scenes import build_scene
@@ -405,6 +406,7 @@ def test_diagnostics_bytes_equal_rosbags_cdr():
     assert ours == bytes(TS.serialize_cdr(theirs, "diagnostic_msgs/msg/DiagnosticArray"))
 
 
+@pytest.mark.slow
 @needs("serial", reason="pip install 'drivable[devices]'")
 def test_diagnostics_report_a_laser_that_goes_away(tmp_path, monkeypatch):
     """``drivable run --dds`` against a head whose laser goes away: a DDS reader of
@@ -442,6 +444,7 @@ def test_diagnostics_report_a_laser_that_goes_away(tmp_path, monkeypatch):
     assert {"drivable: laser scanner", "drivable: map", "drivable: outputs"} <= set(seen)
 
 
+@pytest.mark.slow
 @needs("serial", reason="pip install 'drivable[devices]'")
 def test_the_laser_is_shared_on_scan_and_joint_states(tmp_path, monkeypatch):
     """Thesis: one laser for mapping and for the terrain. In device mode every scan goes out

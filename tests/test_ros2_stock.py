@@ -23,6 +23,8 @@ pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'"
 
 from helpers import LOOPBACK, offline_occupancy
 
+pytestmark = pytest.mark.slow  # a live robot or a cluster: the quick loop skips it
+
 LISTENER = r'''
 """A stock ROS 2 node: the map as nav2's map subscribers take it (reliable, transient
 local, depth 1), the clouds with the default QoS; the first of each, and when it came."""

@@ -226,6 +226,7 @@ def test_map_module_rolls_with_the_robot_and_keeps_what_it_saw():
 needs_serial = needs("serial", reason="pip install 'drivable[devices]'")
 
 
+@pytest.mark.slow
 @needs_serial
 def test_drivable_run_simulate_ends_with_the_map_drivable_map_makes(tmp_path):
     run = subprocess.run(
@@ -252,6 +253,7 @@ def test_drivable_run_simulate_ends_with_the_map_drivable_map_makes(tmp_path):
     assert (live["labels"] == Label.OBSTACLE).sum() > 50  # the stepfield's posts are there
 
 
+@pytest.mark.slow
 @needs_serial
 def test_drivable_run_stops_on_sigterm_within_a_second_and_saves_the_map(tmp_path):
     import signal
@@ -279,6 +281,7 @@ def test_drivable_run_stops_on_sigterm_within_a_second_and_saves_the_map(tmp_pat
     assert len(list(out.glob("sweep_*.npz"))) >= 1
 
 
+@pytest.mark.slow
 @needs_serial
 def test_drivable_run_from_a_robot_file(tmp_path):
     (tmp_path / "robot.toml").write_text(
@@ -385,6 +388,7 @@ def test_laser_scanner_module_levels_the_laser_on_request():
     assert np.degrees(np.arccos(axis @ up / np.linalg.norm(up))) < 0.1
 
 
+@pytest.mark.slow
 @needs_serial
 def test_a_robot_file_with_every_section_maps_its_sweeps(tmp_path):
     """A [classify] section used to hand its Config to classify()'s profile slot: "0 sweeps

@@ -77,6 +77,7 @@ def test_view_refuses_a_folder_that_is_not_ours(tmp_path):
     CHROMIUM is None and not os.environ.get("CI"),
     reason="Chromium is not installed (apt-get install chromium); CI installs it",
 )
+@pytest.mark.slow
 def test_page_draws_in_headless_chromium(demo_dir, tmp_path):
     assert CHROMIUM is not None, "CI must have Chromium (see .ci/run)"
     server, url = serve_in_thread(demo_dir)
