@@ -95,16 +95,18 @@ def test_scan_joint_state_and_tf_bytes_equal_rosbags_cdr():
         np.array([], float), np.array([], float),
     )  # fmt: skip
     assert ours == bytes(TS.serialize_cdr(theirs, "sensor_msgs/msg/JointState"))
-    ours = ros2.tf_message((1.0, -2.0, 0.5), 3.5, sensor_height=0.45).serialize()
+    ours = ros2.tf_message((1.0, -2.0, 0.5), 3.5).serialize()
     V, Q = _ros("geometry_msgs/msg/Vector3"), _ros("geometry_msgs/msg/Quaternion")
     TSd, Tr = _ros("geometry_msgs/msg/TransformStamped"), _ros("geometry_msgs/msg/Transform")
     theirs = _ros("tf2_msgs/msg/TFMessage")(
-        [
-            TSd(_header(3.5, "odom"), "base_link",
-                Tr(V(1.0, -2.0, 0.0), Q(0.0, 0.0, np.sin(0.25), np.cos(0.25)))),
-            TSd(_header(3.5, "base_link"), "drivable_laser",
-                Tr(V(0.0, 0.0, 0.45), Q(0.0, 0.0, 0.0, 1.0))),
-        ]
+        [TSd(_header(3.5, "odom"), "base_link",
+             Tr(V(1.0, -2.0, 0.0), Q(0.0, 0.0, np.sin(0.25), np.cos(0.25))))]
+    )  # fmt: skip
+    assert ours == bytes(TS.serialize_cdr(theirs, "tf2_msgs/msg/TFMessage"))
+    ours = ros2.static_tf_message(0.45, 3.5).serialize()
+    theirs = _ros("tf2_msgs/msg/TFMessage")(
+        [TSd(_header(3.5, "base_link"), "drivable_laser",
+             Tr(V(0.0, 0.0, 0.45), Q(0.0, 0.0, 0.0, 1.0)))]
     )  # fmt: skip
     assert ours == bytes(TS.serialize_cdr(theirs, "tf2_msgs/msg/TFMessage"))
 
@@ -485,3 +487,157 @@ def test_the_laser_is_shared_on_scan_and_joint_states(tmp_path, monkeypatch):
     assert list(got_joints[0].name) == ["roll", "tilt"]
     tilts = [j.position[1] for j in got_joints]
     assert max(tilts) - min(tilts) > np.radians(20)  # the nod, as it was commanded
+
+
+TF_PEER = PEER.split("\ndata = np.load")[0] + textwrap.dedent(
+    '''
+
+    @dataclass
+    @final
+    class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+        x: t.float64
+        y: t.float64
+        z: t.float64
+
+    @dataclass
+    @final
+    class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+        translation: Vector3
+        rotation: Quaternion
+
+    @dataclass
+    @final
+    class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+        header: Header
+        child_frame_id: str
+        transform: Transform
+
+    @dataclass
+    @final
+    class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+        transforms: t.sequence[TransformStamped]
+
+    """A LiDAR robot: /tf_static base_link <- lidar (1.73 m up, turned 90 deg), /tf odom <-
+    base_link and map <- odom; the organised cloud as big-endian float64 behind a time
+    stamp, the sixth without its x field; then what
+    drivable sends back."""
+    xyz = np.load(sys.argv[1])["xyz"]
+    rows, cols = xyz.shape[:2]
+    dp = DomainParticipant(int(sys.argv[3]))
+    rel = Policy.Reliability.Reliable(max_blocking_time=1_000_000_000)
+    best = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(10))
+    static_w = DataWriter(dp, Topic(dp, "rt/tf_static", TFMessage),
+                          Qos(rel, Policy.Durability.TransientLocal, Policy.History.KeepLast(10)))
+    tf_w = DataWriter(dp, Topic(dp, "rt/tf", TFMessage), Qos(rel, Policy.History.KeepLast(100)))
+    cloud_w = DataWriter(dp, Topic(dp, "rt/points", PointCloud2), best)
+    points_r = DataReader(dp, Topic(dp, "rt/drivable/points", PointCloud2),
+                          Qos(rel, Policy.History.KeepLast(10)))
+    map_r = DataReader(dp, Topic(dp, "rt/map", OccupancyGrid),
+                       Qos(rel, Policy.Durability.TransientLocal, Policy.History.KeepLast(1)))
+    def header(t, frame):
+        return Header(Time(int(t), int(round((t % 1) * 1e9))), frame)
+    def moved(t, parent, child, x, y, z, yaw):
+        q = Quaternion(0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2)))
+        return TransformStamped(header(t, parent), child, Transform(Vector3(x, y, z), q))
+    static_w.write(TFMessage([moved(0.0, "base_link", "lidar", 0.0, 0.0, 1.73, np.pi / 2)]))
+    deadline = time.monotonic() + 60
+    while not cloud_w.get_matched_subscriptions():
+        assert time.monotonic() < deadline, "drivable never subscribed"
+        time.sleep(0.05)
+    time.sleep(1.0)
+    rec = np.zeros((rows, cols), [("t", ">f8"), ("x", ">f8"), ("y", ">f8"), ("z", ">f8")])
+    rec["x"], rec["y"], rec["z"] = np.moveaxis(xyz.astype(np.float64), 2, 0)
+    good = [PointField("t", 0, 8, 1), PointField("x", 8, 8, 1), PointField("y", 16, 8, 1),
+            PointField("z", 24, 8, 1)]
+    got = {}
+    for k in range(200):
+        t = 300.0 + 0.1 * k
+        tf_w.write(TFMessage([moved(t - 0.05, "odom", "base_link", 2.0, 0.0, 0.0, 0.0),
+                              moved(t - 0.05, "map", "odom", 10.0, 0.0, 0.0, 0.0),
+                              moved(t + 0.05, "odom", "base_link", 2.0, 0.0, 0.0, 0.0),
+                              moved(t + 0.05, "map", "odom", 10.0, 0.0, 0.0, 0.0)]))
+        fields = [good[0], *good[2:]] if k == 5 else good  # the sixth: no x field
+        cloud_w.write(PointCloud2(header(t, "lidar"), rows, cols, fields, True, 32, 32 * cols,
+                                  list(rec.tobytes()), False))
+        time.sleep(0.1)
+        for m in points_r.take():
+            raw = np.frombuffer(bytes(m.data), np.uint8).reshape(-1, m.point_step)
+            got["points"] = {"frame": m.header.frame_id, "labels": raw[:, 12].tolist(),
+                             "xyz": np.frombuffer(raw[:, :12].tobytes(), "<f4").tolist()}
+        for m in map_r.take():
+            got["map"] = {"frame": m.header.frame_id, "x": m.info.origin.position.x,
+                          "width": m.info.width, "resolution": m.info.resolution}
+        if len(got) == 2 and k > 8:
+            break
+    with open(sys.argv[2], "w") as f:
+        json.dump(got, f)
+    '''
+)
+
+
+def test_a_lidar_placed_through_tf_and_the_map_in_the_map_frame(tmp_path):
+    """tf both ways: the cloud is placed through ``base_link <- lidar`` from /tf_static
+    (1.73 m up, turned 90 deg): its labels are the offline pipeline's for the cloud so
+    placed, with the sensor there and 1.73 m as its height; the map goes out in ``map``,
+    because the robot says ``map <- odom``. A cloud with no x field is counted and said in
+    one line, and the next ones are classified."""
+    from drivable.config import make_config
+    from drivable.pipeline import classify
+    from drivable.sim.lidar import simulate_lidar, street
+
+    rng = np.random.default_rng(5)
+    pts, ring, _ = simulate_lidar(street(rng, 1.73), 1.73, rings=16, azimuths=256, seed=5)
+    xyz = np.full((16, 256, 3), np.nan)
+    az = np.round((np.pi - np.arctan2(pts[:, 1], pts[:, 0])) / (2 * np.pi) * 256).astype(int)
+    # the lidar turned 90 deg on the robot: in its own frame (x, y) = (y, -x) of the robot's
+    xyz[ring, az % 256] = pts[:, [1, 0, 2]] * [1, -1, 1]
+    np.savez(tmp_path / "cloud.npz", xyz=xyz)
+    (tmp_path / "peer.py").write_text(TF_PEER)
+    domain = str(40 + (os.getpid() + 71) % 150)
+    env = {**os.environ, "CYCLONEDDS_URI": LOOPBACK, "ROS_DOMAIN_ID": domain}
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--cloud-topic", "/points",
+         "--dds", "--out", str(tmp_path / "run")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        peer = subprocess.run(
+            [sys.executable, str(tmp_path / "peer.py"), str(tmp_path / "cloud.npz"),
+             str(tmp_path / "got.json"), domain],
+            env=env, capture_output=True, text=True, timeout=180,
+        )  # fmt: skip
+    finally:
+        robot.send_signal(2)
+        _, err = robot.communicate(timeout=60)
+    assert peer.returncode == 0, peer.stderr[-2000:] + err[-2000:]
+    assert robot.returncode == 0, err[-2000:]
+    got = json.loads((tmp_path / "got.json").read_text())
+    assert set(got) == {"points", "map"}, err[-2000:]
+    sent = xyz.reshape(-1, 3)
+    finite = sent[np.isfinite(sent).all(axis=1)]
+    placed = finite[:, [1, 0, 2]] * [-1, 1, 1] + [0.0, 0.0, 1.73]  # turned back, lifted
+    config = make_config("lidar", {"robot": {"sensor_height": 1.73}})
+    expect = classify(placed, config=config, sensor=(0.0, 0.0, 1.73)).point_labels
+    assert got["points"]["frame"] == "base_link"
+    xyz_back = np.array(got["points"]["xyz"], np.float32).reshape(-1, 3)
+    assert np.allclose(xyz_back, placed, atol=1e-4)
+    assert np.array_equal(np.array(got["points"]["labels"], np.uint8), expect)
+    assert set(np.unique(expect)) >= {1, 2}
+    m = got["map"]
+    centre = m["x"] + m["width"] * m["resolution"] / 2  # the window is centred on the robot
+    assert m["frame"] == "map" and abs(centre - 12.0) < 1.0  # 2 m in odom, odom 10 m east
+    refused = [ln for ln in err.splitlines() if "clouds refused" in ln]
+    assert len(refused) == 1 and "no 'x' field" in refused[0], err[:3000]
+
+
+@pytest.mark.parametrize("version_2", [False, True], ids=["XCDR1", "XCDR2"])
+@pytest.mark.parametrize("n, labelled", [(0, True), (5, False), (1000, True)])
+def test_a_cloud_spliced_into_its_cdr_is_what_cyclone_serialises(version_2, n, labelled):
+    """The labelled cloud's bytes, its data spliced in after a serialisation without it, are
+    byte for byte Cyclone's own serialisation of the whole message (padded to 4)."""
+    rng = np.random.default_rng(n)
+    pts = rng.normal(size=(n, 3)).astype(np.float32)
+    labels = rng.integers(0, 4, n).astype(np.uint8) if labelled else None
+    msg = ros2.cloud_message(pts, labels, "a_frame_of_odd_length", 12.25)
+    whole = msg.serialize(use_version_2=version_2)
+    assert ros2.cloud_bytes(msg, version_2) == whole.ljust((len(whole) + 3) & ~3, b"\0")

@@ -214,3 +214,119 @@ def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
     received = np.array(got["data"], np.int8).reshape(world.shape)
     assert np.array_equal(received, expect)  # cell for cell
     assert (received == 100).sum() > 50
+
+
+LIDAR = r'''
+"""A stock ROS 2 LiDAR driver: an organised PointCloud2 (x y z float32, intensity, ring,
+NaN where no return came) with ROS 2's sensor-data QoS, and odometry; then what drivable
+sends back: the labelled cloud and the map."""
+import json, sys, time
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import OccupancyGrid, Odometry
+from sensor_msgs.msg import PointCloud2, PointField
+from std_msgs.msg import Header
+
+rclpy.init()
+node = Node("stock_lidar")
+data = np.load(sys.argv[1])
+rings, cols = data["xyz"].shape[:2]
+rec = np.zeros((rings, cols), [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("pad", "V4"),
+                               ("intensity", "<f4"), ("ring", "<u2"), ("pad2", "V10")])
+rec["x"], rec["y"], rec["z"] = np.moveaxis(data["xyz"], 2, 0)
+rec["intensity"] = 7.0
+rec["ring"] = np.arange(rings)[:, None]
+fields = [PointField(name="x", offset=0, datatype=7, count=1),
+          PointField(name="y", offset=4, datatype=7, count=1),
+          PointField(name="z", offset=8, datatype=7, count=1),
+          PointField(name="intensity", offset=16, datatype=7, count=1),
+          PointField(name="ring", offset=20, datatype=4, count=1)]
+cloud_pub = node.create_publisher(PointCloud2, "/points", qos_profile_sensor_data)
+odom_pub = node.create_publisher(Odometry, "/odom", qos_profile_sensor_data)
+got = {}
+
+def on_points(m):
+    raw = np.frombuffer(bytes(m.data), np.uint8).reshape(-1, m.point_step)
+    got["points"] = {"frame": m.header.frame_id, "fields": [f.name for f in m.fields],
+                     "stamp": m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                     "labels": raw[:, 12].tolist(),
+                     "xyz": np.frombuffer(raw[:, :12].tobytes(), "<f4").reshape(-1, 3).tolist()}
+
+def on_map(m):
+    got["map"] = {"width": m.info.width, "height": m.info.height, "frame": m.header.frame_id,
+                  "values": sorted(set(m.data))}
+
+node.create_subscription(PointCloud2, "/drivable/points", on_points, 10)
+node.create_subscription(OccupancyGrid, "/map", on_map, QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+deadline = time.time() + 120
+while cloud_pub.get_subscription_count() == 0:
+    assert time.time() < deadline, "drivable never subscribed"
+    rclpy.spin_once(node, timeout_sec=0.05)
+time.sleep(3.0)  # drivable's side learns of this writer a little after this side matched
+k = 0
+while ("points" not in got or "map" not in got) and time.time() < deadline:
+    h = Header(stamp=Time(sec=200 + k, nanosec=500_000_000), frame_id="lidar")
+    cloud_pub.publish(PointCloud2(header=h, height=rings, width=cols, fields=fields,
+                                  is_bigendian=False, point_step=32, row_step=32 * cols,
+                                  data=rec.tobytes(), is_dense=False))
+    odom = Odometry(header=h, child_frame_id="base_link")
+    odom.pose.pose.orientation.w = 1.0
+    odom_pub.publish(odom)
+    k += 1
+    end = time.time() + 0.1  # 10 Hz, as a LiDAR turns
+    while time.time() < end:
+        rclpy.spin_once(node, timeout_sec=0.01)
+open(sys.argv[2], "w").write(json.dumps(got))
+'''
+
+
+def test_drivable_classifies_a_stock_lidar_stream_live(tmp_path):
+    """``drivable run --ros2-in --cloud-topic /points --dds`` on a stock LiDAR node's
+    organised cloud (intensity and ring beside x y z, NaN where no return came): the node
+    receives every finite point with the label the offline pipeline gives the same cloud,
+    in the cloud's own frame and stamp, and a map."""
+    import numpy as np
+
+    from drivable.pipeline import classify
+    from drivable.sim.lidar import simulate_lidar, street
+
+    rng = np.random.default_rng(3)
+    pts, ring, _ = simulate_lidar(street(rng, 1.73), 1.73, rings=16, azimuths=512, seed=3)
+    xyz = np.full((16, 512, 3), np.nan, np.float32)  # organised: a NaN where nothing came
+    az = np.round((np.pi - np.arctan2(pts[:, 1], pts[:, 0])) / (2 * np.pi) * 512).astype(int)
+    xyz[ring, az % 512] = pts
+    np.savez(tmp_path / "cloud.npz", xyz=xyz)
+    (tmp_path / "lidar.py").write_text(LIDAR)
+    env = _environment(47)
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--cloud-topic", "/points",
+         "--dds", "--out", str(tmp_path / "run")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        peer = subprocess.run(
+            [sys.executable, str(tmp_path / "lidar.py"), str(tmp_path / "cloud.npz"),
+             str(tmp_path / "got.json")],
+            env=env, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+    finally:
+        robot.send_signal(signal.SIGINT)
+        _, err = robot.communicate(timeout=120)
+    assert peer.returncode == 0, peer.stderr[-2000:] + err[-3000:]
+    assert robot.returncode == 0, err[-2000:]
+    got = json.loads((tmp_path / "got.json").read_text())
+    assert set(got) == {"points", "map"}, err[-2000:]
+    sent = xyz.reshape(-1, 3)
+    finite = sent[np.isfinite(sent).all(axis=1)]
+    expect = classify(finite.astype(np.float64)).point_labels
+    points = got["points"]
+    assert points["frame"] == "lidar" and points["fields"] == ["x", "y", "z", "label"]
+    assert points["stamp"] % 1 == 0.5  # the cloud's own stamp, not the time it was sent back
+    assert np.array_equal(np.array(points["xyz"], np.float32), finite)
+    assert np.array_equal(np.array(points["labels"], np.uint8), expect)  # point for point
+    assert set(np.unique(expect)) >= {1, 2}
+    assert got["map"]["frame"] == "odom" and {0, 100} <= set(got["map"]["values"])

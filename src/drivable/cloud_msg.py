@@ -58,25 +58,36 @@ def decode_cloud(msg, source: str = "cloud") -> Cloud:
     if size < need:
         raise CloudRejected(f"data holds {size} bytes, the header says {need}")
     order = ">" if msg.is_bigendian else "<"
-    raw = np.frombuffer(buffer, np.uint8, count=need) if n else np.zeros(0, np.uint8)
+    wanted = [name for name in ("x", "y", "z", "ring", "intensity") if name in fields]
+    # one view of the message as records of point_step bytes, rows row_step apart: each
+    # field read where it lies, with no copy until the cast
+    layout = np.dtype(
+        {
+            "names": wanted,
+            "formats": [order + fields[name][1] for name in wanted],
+            "offsets": [fields[name][0] for name in wanted],
+            "itemsize": step,
+        }
+    )
+    records = (
+        np.ndarray((height, width), layout, buffer, 0, (row_step, step))
+        if n
+        else np.zeros((0, 0), layout)
+    )
 
     def column(name: str) -> np.ndarray:
-        offset, kind, _ = fields[name]
-        dt = np.dtype(order + kind)
-        # one strided view of the field in every row and point: no copy until the cast
-        view = np.lib.stride_tricks.as_strided(
-            raw[offset:].view(np.uint8),
-            shape=(height, width, dt.itemsize),
-            strides=(row_step, step, 1),
-        )
-        return np.ascontiguousarray(view).view(dt).reshape(n)
+        return records[name].reshape(n)
 
-    points = np.stack([column(a).astype(np.float64, copy=False) for a in "xyz"], axis=1)
-    finite = np.isfinite(points).all(axis=1)
-    keep = None if finite.all() else np.flatnonzero(finite)
-    if keep is not None:
+    points = np.empty((n, 3), np.float64)
+    for k, axis in enumerate("xyz"):
+        points[:, k] = column(axis)
+    keep = None
+    # min and max are NaN or infinite exactly where some coordinate is: a dense cloud
+    # (the usual) needs no N x 3 mask
+    if n and not (np.isfinite(points.min()) and np.isfinite(points.max())):
+        keep = np.flatnonzero(np.isfinite(points).all(axis=1))  # no return: no point
         points = points[keep]
-    if len(points) and np.abs(points).max() > MAX_COORDINATE:
+    if len(points) and max(-points.min(), points.max()) > MAX_COORDINATE:
         raise CloudRejected(f"a coordinate beyond {MAX_COORDINATE:g} m")
     ring = intensity = None
     if "ring" in fields and fields["ring"][1][0] in "iu":

@@ -44,11 +44,15 @@ def fields_of(dtype: np.dtype) -> list[tuple[str, int, str]]:
 def pack_points(points: np.ndarray, labels: np.ndarray | None = None) -> np.ndarray:
     """``points [N, 3]`` (and ``labels [N]``) as records of :data:`LABELLED_POINT` (or
     :data:`XYZ_POINT` without labels)."""
-    rec = np.empty(len(points), XYZ_POINT if labels is None else LABELLED_POINT)
-    rec["x"], rec["y"], rec["z"] = points[:, 0], points[:, 1], points[:, 2]
-    if labels is not None:
-        rec["label"] = labels
-    return rec
+    xyz = np.ascontiguousarray(points, "<f4")
+    if labels is None:
+        return xyz.view(XYZ_POINT).reshape(len(xyz))
+    # the 12 bytes of x y z as one element a record: 0.4 ms for 120k points, where field by
+    # field into 13-byte records took 1.2 ms
+    rec = np.empty(len(xyz), [("xyz", "V12"), ("label", "u1")])
+    rec["xyz"] = xyz.view("V12").reshape(len(xyz))
+    rec["label"] = labels
+    return rec.view(LABELLED_POINT)
 
 
 def pack_coloured(layout: np.dtype, labels: np.ndarray, colours: np.ndarray, points=None):

@@ -45,6 +45,19 @@ def run_command(
         help="Take the sweeps from a ROS 2 robot's own rt/scan and rt/joint_states (roll, "
         "tilt) instead of driving the devices (pip install 'drivable[ros2]').",
     ),
+    cloud_topic: str = typer.Option(
+        None,
+        help="With --ros2-in: a LiDAR's sensor_msgs/PointCloud2 topic (e.g. /points) instead "
+        "of the laser's scans; each cloud classified with the lidar profile, placed through "
+        "/tf and /tf_static where the robot publishes them.",
+    ),
+    ros2_name: list[str] = typer.Option(
+        None,
+        "--ros2-name",
+        help="Remap a ROS 2 name, KEY=NAME (repeatable): the topics points, obstacles, "
+        "ground, map, tf, tf_static, diagnostics, scan, joint_states, odom, cloud and the "
+        "frames map_frame, odom_frame, base_frame.",
+    ),
     dds: bool = typer.Option(
         False,
         help="Publish on ROS 2's topics over DDS: rt/drivable/points, rt/drivable/obstacles, "
@@ -76,8 +89,9 @@ def run_command(
     ),
     resolution: float = typer.Option(
         _DEFAULT.resolution,
-        callback=_number("--resolution", 0.005, 100),
-        help="Map cell size, metres.",
+        callback=_number("--resolution", 0.005, 100, optional=True),
+        help="Map cell size, metres (default: the classifier's cell, 0.1 m for the tilting "
+        "laser, 0.4 m for a LiDAR).",
     ),
     laser_turn: float = typer.Option(
         _DEFAULT.laser_turn,
@@ -114,6 +128,8 @@ def run_command(
                 raise InputError(robot_file, "the file gives the source: no --simulate/--ros2-in")
             if config is not None:
                 raise InputError(robot_file, "the file gives the classifier: [classify] config")
+            if cloud_topic is not None or ros2_name:
+                raise InputError(robot_file, "the file gives the ROS 2 names: its [ros2] section")
             cfg = read_robot_file(robot_file)
             base = robot_file.parent
             spec = robot_spec(cfg, base, out=out, sweeps=sweeps, replace=replace)
@@ -128,6 +144,9 @@ def run_command(
             return _run_robot(build_robot(spec, progress), spec.out)
         if (simulate is None) == (not ros2_in):
             raise InputError("drivable run", "give --simulate SCENE or --ros2-in (one of them)")
+        names = _ros2_names(ros2_name, cloud_topic)
+        if names.cloud is not None and not ros2_in:
+            raise InputError("--cloud-topic", "takes a ROS 2 robot's clouds: give --ros2-in")
         if out is None:
             raise InputError("drivable run", "--out DIR: where the map and the sweeps go")
         refuse_inputs_as_outputs([out, record], [config])
@@ -165,9 +184,27 @@ def run_command(
             foxglove_port=foxglove_port if foxglove else None,
             record=record,
             replace_record=replace,
+            ros2=names,
         )
         robot = build_robot(spec, progress)
     _run_robot(robot, out)
+
+
+def _ros2_names(pairs: list[str] | None, cloud_topic: str | None):
+    from ..runtime.spec import Ros2Names
+
+    given = []
+    for pair in pairs or []:
+        key, sep, name = pair.partition("=")
+        if not sep:
+            raise InputError("--ros2-name", f"{pair!r} is not KEY=NAME")
+        given.append((key.strip(), name))
+    if cloud_topic is not None:
+        given.append(("cloud", cloud_topic))
+    try:
+        return Ros2Names().with_names(given)
+    except ValueError as exc:
+        raise InputError("--ros2-name", str(exc)) from None
 
 
 def _check_recording(path: Path, replace: bool) -> None:

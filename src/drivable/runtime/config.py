@@ -19,15 +19,18 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     profile = "tilting-laser"
     config = "classifier.toml"   # drivable classify --config's file
     [map]
-    resolution = 0.1             # m
+    resolution = 0.1             # m; left out: the classifier's cell (0.1 m, a LiDAR's 0.4 m)
     [output]
     dir = "run"
     sweeps = 0                   # 0: until Ctrl-C / SIGTERM
     save_every = 1               # write the map every N sweeps (0: at the stop only)
     keep_sweeps = 0              # only the newest N sweep files on disk (0: all)
     [ros2]
-    publish = false              # rt/drivable/*, rt/map, rt/tf
-    subscribe = false            # sweeps from rt/scan + rt/joint_states instead of the devices
+    publish = false              # /drivable/*, /map, /tf, /tf_static, /diagnostics
+    subscribe = false            # sweeps from /scan + /joint_states instead of the devices
+    cloud = "/points"            # with subscribe: a LiDAR's PointCloud2 instead of scans
+    map = "/map"                 # any topic or frame renamed (drivable run --ros2-name)
+    base_frame = "base_link"
     [foxglove]
     port = 8765                  # the live view; left out: none
     record = "live.mcap"
@@ -44,7 +47,7 @@ from pydantic import Field
 from ..config import Model, read_toml_model
 from ..errors import InputError
 from ..names import METHOD_NAMES
-from .spec import ROBOT_PLANS, RobotSpec
+from .spec import ROBOT_PLANS, RobotSpec, Ros2Names
 
 _DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
 
@@ -91,7 +94,9 @@ class ClassifySection(Model):
 
 
 class MapSection(Model):
-    resolution: float = Field(_DEFAULT.resolution, ge=0.005, le=100, description="cell size, m")
+    resolution: float | None = Field(
+        _DEFAULT.resolution, ge=0.005, le=100, description="cell size, m (the classifier's)"
+    )
 
 
 class OutputSection(Model):
@@ -110,6 +115,28 @@ class OutputSection(Model):
 class Ros2Section(Model):
     publish: bool = False
     subscribe: bool = False
+    # the names of spec.Ros2Names, each left out: its default
+    points: str | None = None
+    obstacles: str | None = None
+    ground: str | None = None
+    map: str | None = None
+    tf: str | None = None
+    tf_static: str | None = None
+    diagnostics: str | None = None
+    scan: str | None = None
+    joint_states: str | None = None
+    odom: str | None = None
+    cloud: str | None = Field(None, description="a LiDAR's PointCloud2 topic, with subscribe")
+    map_frame: str | None = None
+    odom_frame: str | None = None
+    base_frame: str | None = None
+
+    def names(self, source) -> Ros2Names:
+        given = [(k, v) for k, v in self.model_dump().items() if k not in ("publish", "subscribe")]
+        try:
+            return Ros2Names().with_names([(k, v) for k, v in given if v is not None])
+        except ValueError as exc:
+            raise InputError(source, f"[ros2] {exc}") from None
 
 
 class FoxgloveSection(Model):
@@ -153,6 +180,9 @@ def read_robot_file(path: Path) -> RobotFile:
         from ..sim.faults import parse_faults
 
         parse_faults(cfg.laser.faults, f"{path}: [laser] faults")
+    cfg.ros2.names(path)  # a bad name: one line now
+    if cfg.ros2.cloud is not None and not cfg.ros2.subscribe:
+        raise InputError(path, "[ros2] cloud: a LiDAR's clouds come with subscribe = true")
     if cfg.laser.port is not None and cfg.servo.port is None:
         raise InputError(path, "[servo] port: a directed scan needs the servo controller")
     return cfg
@@ -203,4 +233,5 @@ def robot_spec(cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=Fal
         foxglove_port=cfg.foxglove.port,
         record=_rel(base, cfg.foxglove.record),
         replace_record=replace or cfg.foxglove.replace,
+        ros2=cfg.ros2.names(base),
     )

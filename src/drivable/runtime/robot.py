@@ -77,6 +77,8 @@ def build_robot(spec: RobotSpec, progress=None) -> Robot:
     the ROS 2 input subscribed). ``progress(line)`` hears the status lines."""
     if spec.source == "ros2":
         return _ros2_robot(spec, progress)
+    if spec.source == "lidar":
+        return _lidar_robot(spec, progress)
     if spec.source == "simulate":
         return _simulated_robot(spec, progress)
     return _device_robot(spec, spec.laser_port, spec.servo_port, spec.timeout, progress)
@@ -94,7 +96,12 @@ def assemble_robot(
             plan_deg, method=spec.method, config=spec.config, sweeps=spec.sweeps
         )
     )
-    world = dispatcher.add(MapModule(spec.resolution))
+    resolution = spec.resolution
+    if resolution is None:  # the classifier's cell: the map is no finer than what it fuses
+        from ..config import make_config
+
+        resolution = (spec.config or make_config("tilting-laser")).grid.cell_size
+    world = dispatcher.add(MapModule(resolution))
     outputs = dispatcher.add(
         OutputModule(spec.out, world, progress, spec.save_every, spec.keep_sweeps)
     )
@@ -105,7 +112,7 @@ def assemble_robot(
         from .ros2_modules import Ros2PublisherModule
 
         # our own laser (not a ROS 2 robot's): its scans shared on rt/scan, rt/joint_states
-        robot.link = link or Ros2Link(laser=isinstance(source, LaserScannerModule))
+        robot.link = link or Ros2Link(spec.ros2, laser=isinstance(source, LaserScannerModule))
         if spec.dds:
             dispatcher.add(Ros2PublisherModule(robot.link))
     if spec.foxglove_port is not None or spec.record is not None:
@@ -181,7 +188,24 @@ def _ros2_robot(spec: RobotSpec, progress, gap_s: float = 0.5) -> Robot:
     from .ros2_modules import Ros2SweepSource
 
     mount = roll_tilt_mount(sensor_height=spec.sensor_height)
-    link = Ros2Link(subscribe=True)
+    link = Ros2Link(spec.ros2, subscribe=True)
     source = Ros2SweepSource(link, mount, gap_s=gap_s)
     plan = np.zeros((2, mount.n_joints))
+    return assemble_robot(spec, source, plan_deg=plan, progress=progress, link=link)
+
+
+def _lidar_robot(spec: RobotSpec, progress) -> Robot:
+    """The robot on a LiDAR's clouds (``spec.cloud_topic``): each classified with the lidar
+    profile (or ``spec.config``), placed through tf where the robot publishes it (see
+    :class:`~drivable.runtime.ros2_modules.Ros2CloudSource`)."""
+    from dataclasses import replace
+
+    from ..config import make_config
+    from .ros2 import Ros2Link
+    from .ros2_modules import Ros2CloudSource
+
+    link = Ros2Link(spec.ros2)
+    source = Ros2CloudSource(link)
+    spec = replace(spec, config=spec.config or make_config("lidar"))
+    plan = np.zeros((2, 2))  # no directed scans: the LiDAR turns on its own
     return assemble_robot(spec, source, plan_deg=plan, progress=progress, link=link)

@@ -11,11 +11,14 @@ domain is ``ROS_DOMAIN_ID`` (default 0); Cyclone reads its own configuration fro
 Published (REP 105 frames): ``rt/drivable/points`` (PointCloud2: x y z float32 and a uint8
 ``label``), ``rt/drivable/obstacles`` and ``rt/drivable/ground`` (x y z: nav2's
 ``obstacle_layer`` marks with the one and clears with the other), ``rt/map`` (OccupancyGrid,
-reliable and transient local as nav2's ``map_server``: 0 free, 100 occupied, -1 unknown) and
-``rt/tf`` (``odom`` -> ``base_link`` -> ``drivable_laser``, the clouds' frame: the laser's
-centre at rest, the robot's axes, the sensor's height above ``base_link``). Subscribed, where
+reliable and transient local as nav2's ``map_server``: 0 free, 100 occupied, -1 unknown; in
+``map`` where a ``map -> odom`` transform exists, else ``odom``), and, for our own laser,
+``rt/tf`` (``odom`` -> ``base_link``) and ``rt/tf_static`` (``base_link`` ->
+``drivable_laser``, the clouds' frame: the laser's centre at rest, the robot's axes, the
+laser's height above ``base_link``), ``rt/scan`` and ``rt/joint_states``. Subscribed, where
 the robot drives its own laser: ``rt/scan`` (LaserScan), ``rt/joint_states`` (JointState) and
-``rt/odom`` (Odometry, the robot's pose).
+``rt/odom`` (Odometry, the robot's pose); for a LiDAR, its PointCloud2 topic, ``rt/tf`` and
+``rt/tf_static``. Every name is remappable (:class:`~drivable.runtime.spec.Ros2Names`).
 """
 
 from __future__ import annotations
@@ -23,13 +26,13 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
 from ..tf import TransformBuffer
 from ..wire import POINT_FIELD_TYPES, fields_of, occupancy_values, pack_points
+from .spec import Ros2Names
 
 
 def _need_cyclonedds():
@@ -74,24 +77,45 @@ def cloud_message(points: np.ndarray, labels: np.ndarray | None, frame: str, sta
     )
 
 
+def cloud_bytes(cloud, use_version_2: bool) -> bytes:
+    """The CDR bytes of a :func:`cloud_message`, padded to 4 bytes. The message is
+    serialised with no data (a few hundred bytes), and the data spliced in where its empty
+    sequence stands: ``uint8[]`` is a 4-byte length and the bytes, then ``is_dense`` (one
+    byte, no padding before it), in XCDR1 and XCDR2 alike. Serialising the whole took 2 ms
+    for 1.5 MB; this takes a copy."""
+    from dataclasses import replace
+
+    data = bytes(cloud.data)
+    head = replace(cloud, data=b"").serialize(use_version_2=use_version_2)
+    if head[-5:-1] != b"\0\0\0\0":  # not the layout above: serialise the whole
+        whole = cloud.serialize(use_version_2=use_version_2)
+        return whole.ljust((len(whole) + 3) & ~3, b"\0")
+    little = head[1] & 1  # the encapsulation's byte order (0x0001, 0x0007: little-endian)
+    length = len(data).to_bytes(4, "little" if little else "big")
+    out = b"".join((head[:-5], length, data, head[-1:]))
+    return out.ljust((len(out) + 3) & ~3, b"\0")
+
+
 def write_cloud(writer, cloud) -> None:
-    """Write a :func:`cloud_message` on a PointCloud2 topic: its CDR bytes in one block, as
-    Cyclone's own ``write`` does after serialising (padded to 4 bytes)."""
+    """Write a :func:`cloud_message` on a PointCloud2 topic: its CDR bytes in one block
+    (:func:`cloud_bytes`), as Cyclone's own ``write`` does after serialising."""
     from cyclonedds._clayer import ddspy_write
 
-    ser = cloud.serialize(use_version_2=writer._use_version_2)
-    ser = ser.ljust((len(ser) + 3) & ~3, b"\0")
-    if ddspy_write(writer._ref, ser) < 0:
+    if ddspy_write(writer._ref, cloud_bytes(cloud, writer._use_version_2)) < 0:
         raise InputError("rt/drivable/points", "DDS refused the cloud")
 
 
-def grid_message(labels: np.ndarray, origin, resolution: float, frame: str, stamp: float):
+def grid_message(
+    labels: np.ndarray, origin, resolution: float, frame: str, stamp: float, yaw: float = 0.0
+):
     """An OccupancyGrid with nav2's values: 0 drivable, 100 obstacle, -1 unknown; row-major
-    from the cell at ``origin`` (rows along y, as the grid's)."""
+    from the cell at ``origin`` (rows along y, as the grid's), the grid turned by ``yaw``
+    in ``frame``."""
     T = ros_types()
     values = occupancy_values(labels)
     h, w = labels.shape
-    pose = T.Pose(T.Point(float(origin[0]), float(origin[1]), 0.0), T.Quaternion(0, 0, 0, 1.0))
+    turn = T.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+    pose = T.Pose(T.Point(float(origin[0]), float(origin[1]), 0.0), turn)
     info = T.MapMetaData(ros_time(stamp), float(resolution), w, h, pose)
     return T.OccupancyGrid(T.Header(ros_time(stamp), frame), info, values.reshape(-1).tolist())
 
@@ -99,21 +123,22 @@ def grid_message(labels: np.ndarray, origin, resolution: float, frame: str, stam
 CLOUD_FRAME = "drivable_laser"  # the laser's centre at rest, the robot's axes
 
 
-def tf_message(pose, stamp: float, sensor_height: float | None = None):
-    """``odom`` -> ``base_link`` at the robot's pose, and ``base_link`` -> ``drivable_laser``
-    (the clouds' frame: the laser's centre at rest) ``sensor_height`` above it, where known."""
+def tf_message(pose, stamp: float):
+    """``odom`` -> ``base_link`` at the robot's pose (x, y, yaw), for ``/tf``."""
     T = ros_types()
     x, y, yaw = pose
     q = T.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
     tr = T.Transform(T.Vector3(float(x), float(y), 0.0), q)
-    header = T.Header(ros_time(stamp), "odom")
-    transforms = [T.TransformStamped(header, "base_link", tr)]
-    if sensor_height is not None:
-        up = T.Transform(T.Vector3(0.0, 0.0, float(sensor_height)), T.Quaternion(0, 0, 0, 1.0))
-        transforms.append(
-            T.TransformStamped(T.Header(ros_time(stamp), "base_link"), CLOUD_FRAME, up)
-        )
-    return T.TFMessage(transforms)
+    return T.TFMessage([T.TransformStamped(T.Header(ros_time(stamp), "odom"), "base_link", tr)])
+
+
+def static_tf_message(sensor_height: float, stamp: float):
+    """``base_link`` -> ``drivable_laser`` (the clouds' frame: the laser's centre at rest)
+    ``sensor_height`` above it, for ``/tf_static`` (sent once, kept by the late-joining)."""
+    T = ros_types()
+    up = T.Transform(T.Vector3(0.0, 0.0, float(sensor_height)), T.Quaternion(0, 0, 0, 1.0))
+    header = T.Header(ros_time(stamp), "base_link")
+    return T.TFMessage([T.TransformStamped(header, CLOUD_FRAME, up)])
 
 
 DIAGNOSTIC_LEVEL = {"ok": 0, "warn": 1, "error": 2, "stale": 3}
@@ -217,9 +242,15 @@ def seconds_of(header) -> float:
 # heard none of our messages. For eProsima's participants (vendor id 1.15) Cyclone then
 # matches by type name, as ROS 2's own rmw_cyclonedds does in effect. A plain std_msgs/String
 # flowed without it; an OccupancyGrid or a PointCloud2 did not.
+#
+# A LiDAR's clouds are 1-4 MB each, ten a second, best effort: with the kernel's default
+# receive buffer (208 KiB here) a burst of fragments overflows it and the cloud is lost (44
+# of 100 clouds of 120k points in benchmarks/lidar_live.py). Cyclone asks for 8 MB (the
+# kernel gives at most net.core.rmem_max).
 INTEROP = (
     '<CycloneDDS><Domain id="any"><Compatibility><IgnoreTypeInformation>1.15'
-    "</IgnoreTypeInformation></Compatibility></Domain></CycloneDDS>"
+    "</IgnoreTypeInformation></Compatibility><Internal><SocketReceiveBufferSize "
+    'max="8MB"/></Internal></Domain></CycloneDDS>'
 )
 
 
@@ -232,45 +263,18 @@ def cyclone_uri(user: str | None) -> str:
     return f"{INTEROP},{user}" if user else INTEROP
 
 
-@dataclass(frozen=True)
-class Ros2Topics:
-    """Topic names (without ``rt/``), for remapping."""
-
-    points: str = "drivable/points"
-    obstacles: str = "drivable/obstacles"
-    ground: str = "drivable/ground"
-    map: str = "map"
-    tf: str = "tf"
-    diagnostics: str = "diagnostics"
-    scan: str = "scan"
-    joint_states: str = "joint_states"
-    odom: str = "odom"
-    tf_static: str = "tf_static"
-
-
-@dataclass(frozen=True)
-class Ros2Frames:
-    """The frames of REP 105 that drivable reads and writes: the map is published in
-    ``map`` where a ``map -> odom`` transform exists, else in ``odom``; a LiDAR cloud is
-    placed through ``base_link``, whose ground is the sensor height's zero."""
-
-    map: str = "map"
-    odom: str = "odom"
-    base: str = "base_link"
-
-
 class Ros2Link:
-    """One DDS participant in ``ROS_DOMAIN_ID``'s domain with the writers and readers of
-    :class:`Ros2Topics`; QoS as ROS 2 sets them (the map reliable and transient local, depth 1;
-    the rest reliable, volatile)."""
+    """One DDS participant in ``ROS_DOMAIN_ID``'s domain with the writers and readers of the
+    topics :class:`~drivable.runtime.spec.Ros2Names` names; QoS as ROS 2 sets them (the map
+    and ``/tf_static`` reliable and transient local; sensor data best effort; the rest
+    reliable, volatile)."""
 
     def __init__(
         self,
-        topics: Ros2Topics = Ros2Topics(),
+        names: Ros2Names | None = None,
         *,
         subscribe: bool = False,
         laser: bool = False,
-        cloud_topic: str | None = None,
     ):
         _need_cyclonedds()
         from cyclonedds.core import Policy, Qos
@@ -281,6 +285,8 @@ class Ros2Link:
         from cyclonedds.util import duration
 
         T = ros_types()
+        names = names or Ros2Names()
+        self.names = names
         domain = os.environ.get("ROS_DOMAIN_ID", "0").strip() or "0"
         if not domain.isdigit() or int(domain) > 232:
             raise InputError("ROS_DOMAIN_ID", f"{domain!r} is not a domain id (0-232)")
@@ -294,23 +300,24 @@ class Ros2Link:
         stream = Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10))
         latched = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
 
-        def writer(name, kind, qos=stream):
-            return DataWriter(self.participant, Topic(self.participant, f"rt/{name}", kind), qos)
+        def writer(key, kind, qos=stream):
+            topic = Topic(self.participant, names.wire(key), kind)
+            return DataWriter(self.participant, topic, qos)
 
-        self.points = writer(topics.points, T.PointCloud2)
-        self.obstacles = writer(topics.obstacles, T.PointCloud2)
-        self.ground = writer(topics.ground, T.PointCloud2)
-        self.map = writer(topics.map, T.OccupancyGrid, latched)
-        self.tf = writer(topics.tf, T.TFMessage, Qos(reliable, Policy.History.KeepLast(100)))
-        self.diagnostics = writer(topics.diagnostics, T.DiagnosticArray)
+        self.points = writer("points", T.PointCloud2)
+        self.obstacles = writer("obstacles", T.PointCloud2)
+        self.ground = writer("ground", T.PointCloud2)
+        self.map = writer("map", T.OccupancyGrid, latched)
+        self.tf = writer("tf", T.TFMessage, Qos(reliable, Policy.History.KeepLast(100)))
+        self.diagnostics = writer("diagnostics", T.DiagnosticArray)
         self.tf_static = writer(
-            topics.tf_static, T.TFMessage, Qos(reliable, Policy.Durability.TransientLocal,
+            "tf_static", T.TFMessage, Qos(reliable, Policy.Durability.TransientLocal,
                                                 Policy.History.KeepLast(100))
         )  # fmt: skip
         self.transforms = TransformBuffer()  # what the robot's /tf and /tf_static say
         self.scan = self.joint_states = self.odom = self.clouds = None
         self.tf_in = self.tf_static_in = None
-        self.cloud_topic = cloud_topic
+        cloud_topic = names.cloud
         self.scan_out = self.joints_out = None
         if laser and not subscribe:  # our own laser, shared: as a robot's drivers publish
             sensor = Qos(
@@ -318,8 +325,8 @@ class Ros2Link:
                 Policy.Durability.Volatile,
                 Policy.History.KeepLast(5),
             )
-            self.scan_out = writer(topics.scan, T.LaserScan, sensor)
-            self.joints_out = writer(topics.joint_states, T.JointState, sensor)
+            self.scan_out = writer("scan", T.LaserScan, sensor)
+            self.joints_out = writer("joint_states", T.JointState, sensor)
         if subscribe:
             # best effort: it matches a robot's sensor-data QoS (best effort, as ROS 2's
             # qos_profile_sensor_data and its drivers publish) and a reliable writer alike;
@@ -327,40 +334,41 @@ class Ros2Link:
             best_effort = Policy.Reliability.BestEffort
             deep = Qos(best_effort, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
             self.scan = DataReader(
-                self.participant, Topic(self.participant, f"rt/{topics.scan}", T.LaserScan), deep
+                self.participant, Topic(self.participant, names.wire("scan"), T.LaserScan), deep
             )
             self.joint_states = DataReader(
                 self.participant,
-                Topic(self.participant, f"rt/{topics.joint_states}", T.JointState),
+                Topic(self.participant, names.wire("joint_states"), T.JointState),
                 deep,
             )
         if subscribe or cloud_topic:
             best_effort = Policy.Reliability.BestEffort
             deep = Qos(best_effort, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
             self.odom = DataReader(
-                self.participant, Topic(self.participant, f"rt/{topics.odom}", T.Odometry), deep
+                self.participant, Topic(self.participant, names.wire("odom"), T.Odometry), deep
             )
             # tf as tf2's listener takes it: /tf best effort (any writer matches), /tf_static
             # reliable and transient local (the transforms sent before we joined)
             self.tf_in = DataReader(
-                self.participant, Topic(self.participant, f"rt/{topics.tf}", T.TFMessage), deep
+                self.participant, Topic(self.participant, names.wire("tf"), T.TFMessage), deep
             )
             statics = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(100))
             self.tf_static_in = DataReader(
                 self.participant,
-                Topic(self.participant, f"rt/{topics.tf_static}", T.TFMessage),
+                Topic(self.participant, names.wire("tf_static"), T.TFMessage),
                 statics,
             )
         if cloud_topic:
             # sensor data: best effort, a few deep, so that a hiccup of ours drops none
-            name = cloud_topic.lstrip("/")
             clouds = Qos(
                 Policy.Reliability.BestEffort,
                 Policy.Durability.Volatile,
                 Policy.History.KeepLast(10),
             )
             self.clouds = DataReader(
-                self.participant, Topic(self.participant, f"rt/{name}", T.PointCloud2), clouds
+                self.participant,
+                Topic(self.participant, names.wire("cloud"), T.PointCloud2),
+                clouds,
             )
 
     def flush(self, timeout: float) -> None:

@@ -4,7 +4,9 @@ sweeps, the alternative to driving the devices ourselves."""
 
 from __future__ import annotations
 
+import collections
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -22,6 +24,7 @@ from .messages import (
 from .ros2 import (
     CLOUD_FRAME,
     Ros2Link,
+    add_transforms,
     cloud_message,
     diagnostics_message,
     grid_message,
@@ -29,6 +32,8 @@ from .ros2 import (
     pose_of,
     scan_message,
     seconds_of,
+    static_tf_message,
+    take_clouds,
     tf_message,
     write_cloud,
 )
@@ -44,10 +49,15 @@ class Ros2PublisherModule(Module):
     tick_s = 1.0
     queue_size = 64  # the laser's scans come at 10 a second
 
-    def __init__(self, link: Ros2Link, *, map_frame: str = "odom", joints=("roll", "tilt")):
+    def __init__(self, link: Ros2Link, *, joints=("roll", "tilt")):
         super().__init__("ros2 out")
-        self.link, self.map_frame, self.joint_names = link, map_frame, joints
+        self.link, self.joint_names = link, joints
         self.devices: dict[str, DeviceStatus] = {}
+        self.static_sent = None  # the laser's height last sent on /tf_static
+        self.published = 0  # labelled clouds written
+        # per labelled cloud of an input that came in: the seconds from its arrival to its
+        # writing less the classifier's own, and the classifier's; the newest thousand
+        self.timings: collections.deque = collections.deque(maxlen=1000)
         # the host's monotonic clock (the scans' stamps) to ROS time (the wall clock)
         self.wall_offset = time.time() - time.monotonic()
 
@@ -97,29 +107,46 @@ class Ros2PublisherModule(Module):
                 )
             return
         if isinstance(message, OccupancyGrid):
+            # in map where the robot's localisation gives map -> odom (REP 105), else odom
+            names = self.link.names
+            to_map = self.link.transforms.lookup(names.map_frame, names.odom_frame)
+            frame, origin, yaw = names.odom_frame, message.origin, 0.0
+            if to_map is not None:
+                corner = to_map.apply([[message.origin[0], message.origin[1], 0.0]])[0]
+                frame, origin, yaw = names.map_frame, (corner[0], corner[1]), to_map.yaw
             self.link.map.write(
-                grid_message(
-                    message.labels, message.origin, message.resolution, self.map_frame, now
-                )
+                grid_message(message.labels, origin, message.resolution, frame, now, yaw=yaw)
             )
             return
         result = message.result
         cloud = result.cloud
         labels = cloud.per_point(result.point_labels)
         pts = np.asarray(cloud.points, np.float32)
-        write_cloud(self.link.points, cloud_message(pts, labels, CLOUD_FRAME, now))
+        frame = message.frame or CLOUD_FRAME
+        stamp = now if message.stamp is None else message.stamp  # the input's own time
+        write_cloud(self.link.points, cloud_message(pts, labels, frame, stamp))
+        self.published += 1
+        if message.received:
+            took = time.monotonic() - message.received
+            self.timings.append((took - message.seconds, message.seconds))
         for writer, keep in (
             (self.link.obstacles, Label.OBSTACLE),
             (self.link.ground, Label.DRIVABLE),
         ):
-            write_cloud(writer, cloud_message(pts[labels == keep], None, CLOUD_FRAME, now))
-        self.link.tf.write(tf_message(message.pose, now, message.sensor_height))
+            write_cloud(writer, cloud_message(pts[labels == keep], None, frame, stamp))
+        if message.frame is None:  # our own laser: where it is, on /tf and /tf_static
+            self.link.tf.write(tf_message(message.pose, now))
+            if message.sensor_height is not None and message.sensor_height != self.static_sent:
+                self.link.tf_static.write(static_tf_message(message.sensor_height, now))
+                self.static_sent = message.sensor_height
 
 
 def _valid(samples) -> list:
     """The samples that carry data: a writer that goes away (a robot's node stopped, a
     liveliness lost) arrives as an invalid sample, a key and a state without the message."""
-    return [s for s in samples if hasattr(s, "header")]
+    from cyclonedds.sub import InvalidSample
+
+    return [s for s in samples if not isinstance(s, InvalidSample)]
 
 
 class Ros2SweepSource(Module):
@@ -209,3 +236,87 @@ class Ros2SweepSource(Module):
         )
         self.count += 1
         self.publish(DirectedScanResult(self.count, sweep, self.pose))
+
+
+class Ros2CloudSource(Module):
+    """A LiDAR's ``sensor_msgs/PointCloud2`` from the link's cloud topic, each cloud a
+    :class:`DirectedScanResult` for obstacle detection, as Patchwork++'s ROS 2 node takes
+    clouds for ground.
+
+    Where tf gives ``base <- cloud frame`` (``/tf``, ``/tf_static``), the cloud is placed in
+    the base frame with the sensor where tf says and its height above the base frame's
+    ground as the sensor height; else it is classified in its own frame, the height
+    estimated from the data. The pose is ``odom <- base`` from tf at the cloud's stamp, else
+    the newest ``rt/odom``. A cloud that cannot be read is counted and said once per
+    ``warn_every_s`` (rate-limited), never raised."""
+
+    tick_s = 0.002  # a cloud waits at most this long before it is taken
+
+    def __init__(self, link: Ros2Link, *, warn_every_s: float = 10.0):
+        super().__init__("ros2 clouds in")
+        self.link, self.names, self.warn_every_s = link, link.names, warn_every_s
+        self.count = 0  # clouds handed on
+        self.rejected: dict[str, int] = {}  # reason -> clouds refused
+        self.empty = 0  # clouds with no finite point
+        self.warned_at = -np.inf
+        self.pose = (0.0, 0.0, 0.0)  # the newest rt/odom, where tf has no odom -> base
+
+    def tick(self) -> None:
+        link = self.link
+        for reader, static in ((link.tf_static_in, True), (link.tf_in, False)):
+            if reader is not None:
+                for message in _valid(reader.take(N=1000)):
+                    add_transforms(link.transforms, message, static=static)
+        if link.odom is not None:
+            for odometry in _valid(link.odom.take(N=1000)):
+                self.pose = pose_of(odometry)
+        for msg in take_clouds(link.clouds, 10):
+            self._hand_on(msg, time.monotonic())
+
+    def _hand_on(self, msg, received: float) -> None:
+        from ..cloud_msg import CloudRejected, decode_cloud
+
+        topic = self.names.cloud
+        try:
+            cloud = decode_cloud(msg, source=topic)
+        except CloudRejected as exc:
+            self._refused(topic, str(exc))
+            return
+        if len(cloud) == 0:
+            self.empty += 1
+            return
+        stamp = seconds_of(msg.header)
+        frame = msg.header.frame_id or self.names.base_frame
+        base = self.link.transforms.lookup(self.names.base_frame, frame, stamp)
+        sensor = height = None
+        if base is not None:  # placed in the base frame: the sensor where tf says
+            cloud = replace(cloud, points=base.apply(cloud.points))
+            sensor = tuple(float(v) for v in base.translation)
+            height, frame = sensor[2], self.names.base_frame
+        odom = self.link.transforms.lookup(self.names.odom_frame, self.names.base_frame, stamp)
+        pose = self.pose if odom is None else (*odom.translation[:2], odom.yaw)
+        self.count += 1
+        self.publish(
+            DirectedScanResult(
+                self.count,
+                cloud,
+                tuple(float(v) for v in pose),
+                frame=frame,
+                stamp=stamp,
+                sensor=sensor,
+                sensor_height=height,
+                received=received,
+            )
+        )
+
+    def _refused(self, topic: str, reason: str) -> None:
+        import logging
+
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        now = time.monotonic()
+        if now - self.warned_at >= self.warn_every_s:
+            self.warned_at = now
+            total = sum(self.rejected.values())
+            logging.getLogger("drivable.runtime").warning(
+                "%s: %d clouds refused so far, the last: %s", topic, total, reason
+            )

@@ -15,6 +15,50 @@ ROBOT_PLANS = tuple(p for p in PLAN_NAMES if p != "pan")
 
 
 @dataclass(frozen=True)
+class Ros2Names:
+    """The ROS 2 names drivable uses, each remappable (``drivable run --ros2-name KEY=NAME``,
+    the robot file's ``[ros2]``): topics as ROS 2 spells them (``/map``; on the wire
+    ``rt/map``), and the frames of REP 105. The map goes out in ``map_frame`` where a
+    ``map -> odom`` transform exists, else in ``odom_frame``; a LiDAR's cloud is placed
+    through ``base_frame``, whose ground is the sensor height's zero."""
+
+    points: str = "/drivable/points"
+    obstacles: str = "/drivable/obstacles"
+    ground: str = "/drivable/ground"
+    map: str = "/map"
+    tf: str = "/tf"
+    tf_static: str = "/tf_static"
+    diagnostics: str = "/diagnostics"
+    scan: str = "/scan"
+    joint_states: str = "/joint_states"
+    odom: str = "/odom"
+    cloud: str | None = None  # a LiDAR's PointCloud2 in (e.g. /points); None: none
+    map_frame: str = "map"
+    odom_frame: str = "odom"
+    base_frame: str = "base_link"
+
+    def wire(self, key: str) -> str:
+        """The DDS topic of a ROS 2 topic name: ``/map`` -> ``rt/map``."""
+        return "rt/" + getattr(self, key).lstrip("/")
+
+    def with_names(self, pairs) -> Ros2Names:
+        """These names with ``pairs`` (``(key, name)``) over them; an unknown key or an
+        empty name is refused (ValueError, naming it)."""
+        from dataclasses import fields, replace
+
+        known = {f.name for f in fields(self)}
+        update = {}
+        for key, name in pairs:
+            if key not in known:
+                raise ValueError(f"unknown ROS 2 name {key!r} (known: {', '.join(sorted(known))})")
+            name = str(name).strip()
+            if not name or any(ch.isspace() for ch in name):
+                raise ValueError(f"{key}: {name!r} is not a ROS 2 name")
+            update[key] = name
+        return replace(self, **update)
+
+
+@dataclass(frozen=True)
 class RobotSpec:
     """One robot: where its sweeps come from (``laser_port`` + ``servo_port``, a scene to
     ``simulate``, or ``ros2_in``), how they are taken, classified and mapped, and where the
@@ -35,14 +79,15 @@ class RobotSpec:
     seed: int = 0
     laser_turn: float = 0.1  # s: the URG-04LX's 100 ms a turn (its datasheet)
     faults: object = None  # drivable.sim.faults.Faults
-    # the mount and the scan plan
+    # the mount and the scan plan; a LiDAR's height comes from tf, else from its clouds
     sensor_height: float = THESIS_SENSOR_HEIGHT
     plan: str = "nod"
     scans: int | None = None
-    # classification and the map (0.1 m: the thesis' cell, 3.4.1)
+    # classification and the map
     method: str = DEFAULT_METHOD
     config: object = None  # drivable.config.Config; None: the profile's
-    resolution: float = 0.1
+    resolution: float | None = None  # the map's cell, m; None: the classifier's cell size
+    # (0.1 m for the tilting laser, the thesis' cell of 3.4.1; 0.4 m for a LiDAR)
     # the outputs and the transports
     sweeps: int | None = None  # None: until Ctrl-C / SIGTERM
     save_every: int = 1
@@ -51,10 +96,11 @@ class RobotSpec:
     foxglove_port: int | None = None
     record: Path | None = None
     replace_record: bool = False
+    ros2: Ros2Names = Ros2Names()  # with ros2_in and ros2.cloud: a LiDAR's clouds in
 
     @property
     def source(self) -> str:
-        """``devices``, ``simulate`` or ``ros2``."""
+        """``devices``, ``simulate``, ``ros2`` (scans and joint states) or ``lidar`` (clouds)."""
         if self.ros2_in:
-            return "ros2"
+            return "lidar" if self.ros2.cloud else "ros2"
         return "simulate" if self.simulate is not None else "devices"
