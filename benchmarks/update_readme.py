@@ -31,6 +31,13 @@ def commands(data: Path) -> dict[str, list[str]]:
         "directed": ["directed.py", "--runs", "2"],
         "runtime": ["runtime.py", "--sweeps", "8", "--seconds", "600"],
         "soak": ["soak.py", "--minutes", "30", "--markdown"],
+        "lidar_live": [
+            "lidar_live.py",
+            str(data / "semantickitti_squeezesegv3" / "000000.bin"),
+            "--seconds",
+            "60",
+            "--markdown",
+        ],
     }
 
 

@@ -229,8 +229,10 @@ def _run_robot(robot, out: Path) -> None:
     for failure in robot.dispatcher.failures:
         err_console.print(f"[bold red]module failed:[/] {escape(failure)}")
     outputs = robot.outputs
-    if not robot.saved:  # the disk said no: the files of the last good write stay
-        lost = len(outputs.pending) + outputs.lost
+    lost = len(outputs.pending) + outputs.lost
+    # the disk said no (or a second Ctrl-C cut the last write short): where anything is not
+    # on disk, say what is; the files of the last good write stay
+    if not robot.saved and (lost or outputs.map_written < done):
         _fail(
             f"{outputs.error or out}: {done} sweeps mapped but {lost} sweeps and the newest "
             f"map not written; on disk: {outputs.written} sweeps and the map of "
