@@ -10,7 +10,7 @@ The Python API mirrors the command line::
     drivable.set_threads(1)                       # the kernels' threads (default: all cores)
 """
 
-import importlib
+from ._lazy import lazy_names
 
 # the public names and the module each lives in; loaded on first use, so that a driver or
 # ``drivable --help`` does not pay for numba, scipy and pydantic
@@ -56,14 +56,4 @@ __all__ = [
     "write_sweep",
 ]
 
-
-def __getattr__(name: str):
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted([*globals(), *_WHERE])
+__getattr__, __dir__ = lazy_names(__name__, _WHERE)

@@ -141,20 +141,18 @@ class TransformBuffer:
         common = next((f for f in up_source if f in set(up_target)), None)
         if common is None:
             return None
-        root_from_source = Transform.identity()
-        for child in up_source[: up_source.index(common)]:
-            link = self._link(child, stamp)
-            if link is None:
-                return None
-            root_from_source = link @ root_from_source
-        root_from_target = Transform.identity()
-        for child in up_target[: up_target.index(common)]:
-            link = self._link(child, stamp)
-            if link is None:
-                return None
-            root_from_target = link @ root_from_target
-        return root_from_target.inverse() @ root_from_source
+        common_from_source = self._up_to(up_source, common, stamp)
+        common_from_target = self._up_to(up_target, common, stamp)
+        if common_from_source is None or common_from_target is None:
+            return None
+        return common_from_target.inverse() @ common_from_source
 
-    def knows(self, frame: str) -> bool:
-        frame = frame.lstrip("/")
-        return frame in self.parent or frame in self.parent.values()
+    def _up_to(self, chain: list[str], ancestor: str, stamp) -> Transform | None:
+        """``ancestor <- chain[0]`` through the links of ``chain`` (a frame and its parents)."""
+        out = Transform.identity()
+        for child in chain[: chain.index(ancestor)]:
+            link = self._link(child, stamp)
+            if link is None:
+                return None
+            out = link @ out
+        return out

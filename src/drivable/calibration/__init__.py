@@ -15,7 +15,7 @@ does not import the fitter (scipy) or matplotlib.
 
 from __future__ import annotations
 
-import importlib
+from .._lazy import lazy_names
 
 _WHERE = {
     "CalibrationLog": "log",
@@ -45,14 +45,4 @@ _WHERE = {
 
 __all__ = sorted(_WHERE)
 
-
-def __getattr__(name: str):
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_names(__name__, _WHERE)

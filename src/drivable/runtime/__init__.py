@@ -4,7 +4,7 @@ output modules; :class:`RobotSpec` says what makes a robot and :func:`build_robo
 (to the devices, the simulated sensor head or a ROS 2 robot). Names load on first use, so
 that :mod:`.spec` stays light."""
 
-import importlib
+from .._lazy import lazy_names
 
 _WHERE = {
     "Dispatcher": "bus",
@@ -17,10 +17,4 @@ _WHERE = {
 
 __all__ = sorted(_WHERE)
 
-
-def __getattr__(name: str):
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_names(__name__, _WHERE)
