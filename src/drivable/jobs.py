@@ -112,3 +112,44 @@ def classify_bag_input(
         pictures=pictures,
         resolution=cfg.grid.cell_size if resolution is None else resolution,
     )
+
+
+def map_inputs(
+    inputs: list[Path],
+    poses: Path,
+    out: Path,
+    *,
+    method: str = "fused",
+    resolution: float = 0.1,
+    calibrations=None,
+    on_data=None,
+):
+    """``drivable map``: each sweep or cloud classified, fused with log-odds at its pose
+    (one row of ``poses`` each) into ``out`` (the nav2 map, ``grid.npz``, ``classes.png``,
+    ``summary.json``). Returns the world map and its cell counts."""
+    from .inputs import load_input
+    from .io._atomic import atomic_output_dir, write_json_atomic
+    from .maps import fuse_results, read_poses, write_map_folder
+    from .pipeline import classify
+
+    pose_arr = read_poses(poses)
+    if len(pose_arr) != len(inputs):
+        raise InputError(poses, f"{len(pose_arr)} poses for {len(inputs)} sweeps")
+    results = []
+    for path in inputs:
+        data, small_steps = load_input(path, calibrations)
+        if on_data is not None:
+            on_data(path, data, small_steps)
+        results.append(classify(data, method=method))
+    world = fuse_results(results, pose_arr, resolution, source=poses)
+    with atomic_output_dir(out, kind="map") as tmp:
+        counts = write_map_folder(tmp, world, pose_arr, title=f"{len(inputs)} sweeps fused")
+        summary = {
+            "sweeps": [str(p) for p in inputs],
+            "poses": pose_arr,
+            "method": method,
+            "resolution": resolution,
+            "cell_labels": counts,
+        }
+        write_json_atomic(tmp / "summary.json", summary)
+    return world, counts

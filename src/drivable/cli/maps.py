@@ -14,9 +14,9 @@ from ..names import (
 from ._app import app
 from ._common import (
     Method,
-    _load_input,
     _number,
     _user_errors,
+    _warn_dead_band,
     console,
 )
 
@@ -41,32 +41,23 @@ def map_command(
     Example: drivable simulate drive --out drive; drivable map drive/sweep_*.npz --poses
     drive/poses.txt --out drive_map
     """
-    from ..io._atomic import atomic_output_dir, refuse_inputs_as_outputs, write_json_atomic
-    from ..maps import fuse_results, read_poses, write_map_folder
-    from ..pipeline import classify as run
+    from ..io._atomic import refuse_inputs_as_outputs
+    from ..jobs import map_inputs
 
     inputs = [p for p in sweeps if not p.name.endswith(".truth.npz")]
     with _user_errors():
         if not inputs:
             raise InputError(sweeps[0], "only .truth.npz files given; give the sweeps")
         refuse_inputs_as_outputs([out], [*sweeps, poses, *(calibration or [])])
-        pose_arr = read_poses(poses)
-        if len(pose_arr) != len(inputs):
-            raise InputError(poses, f"{len(pose_arr)} poses for {len(inputs)} sweeps")
-        results = [run(_load_input(p, calibration), method=method.value) for p in inputs]
-        world = fuse_results(results, pose_arr, resolution, source=poses)
-        with atomic_output_dir(out, kind="map") as tmp:
-            counts = write_map_folder(tmp, world, pose_arr, title=f"{len(inputs)} sweeps fused")
-            write_json_atomic(
-                tmp / "summary.json",
-                {
-                    "sweeps": [str(p) for p in inputs],
-                    "poses": pose_arr,
-                    "method": method.value,
-                    "resolution": resolution,
-                    "cell_labels": counts,
-                },
-            )
+        world, counts = map_inputs(
+            inputs,
+            poses,
+            out,
+            method=method.value,
+            resolution=resolution,
+            calibrations=calibration,
+            on_data=_warn_dead_band,
+        )
     h, w = world.shape
     console.print(
         f"{len(inputs)} sweeps fused into {h} x {w} cells: {counts['drivable']} "
