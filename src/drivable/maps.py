@@ -237,24 +237,21 @@ class LogOddsMap:
         return out
 
 
-def fuse(
-    grids: list, poses: np.ndarray, resolution: float, reach: float, source="poses"
-) -> LogOddsMap:
-    """One log-odds map from labelled grids (``(labels, spec)`` pairs, each in the robot's
-    frame) at their ``poses [K, 3]`` (x, y, yaw)."""
-    world = LogOddsMap.covering(poses, reach, resolution, source=source)
-    for (labels, spec), pose in zip(grids, poses):
-        world.update(labels, spec, pose)
-    return world
+def grid_pose(result, pose) -> tuple[float, float, float]:
+    """The pose to fuse a result's grid at: the robot's ``(x, y, yaw)`` for a grid in its own
+    frame, the odometry frame's origin for a placed sweep's (its readings at their poses)."""
+    return (0.0, 0.0, 0.0) if getattr(result, "placed", False) else tuple(map(float, pose))
 
 
 def fuse_results(results: list, poses: np.ndarray, resolution: float, source="poses") -> LogOddsMap:
     """One log-odds map from classification results (:class:`~drivable.pipeline.Result`) at
-    their poses, covering each one's range (half a metre more, for the cells' corners)."""
+    their poses (a sweep's poses where it carried them), covering each one's range (half a
+    metre more, for the cells' corners)."""
     reach = max(r.config.grid.max_range for r in results) + 0.5
-    return fuse(
-        [(r.grid.labels, r.grid.spec) for r in results], poses, resolution, reach, source=source
-    )
+    world = LogOddsMap.covering(poses, reach, resolution, source=source)
+    for result, pose in zip(results, poses):  # a placed sweep's grid lies in odom already
+        world.update(result.grid.labels, result.grid.spec, grid_pose(result, pose))
+    return world
 
 
 def write_map_folder(

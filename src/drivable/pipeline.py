@@ -21,7 +21,14 @@ from .errors import InputError
 from .grid import GridSpec, grid_statistics
 from .labels import Label
 from .sensor_height import HeightEstimate
-from .sweep import ERROR_CODE_MAX, Sweep, assemble, leveled_transforms, leveling_rotation
+from .sweep import (
+    ERROR_CODE_MAX,
+    Sweep,
+    assemble,
+    leveling_rotation,
+    placed_transforms,
+    sweep_sensor,
+)
 from .types import MAX_COORDINATE, Cloud, first_beyond
 
 
@@ -57,6 +64,7 @@ class Result:
     seconds : seconds per stage (read-only).
     sensor : the sensor's (x, y, z) in the data frame, and ``sensor_source``: ``given``, the
         ``origin``, or ``guessed`` (a georeferenced cloud whose origin lies far outside it).
+    placed : the sweep carried poses: the cloud and the grid lie in the odometry frame.
     depth : the depth-image chain (Fig. 4.8), where the depth stage ran.
     depth_image_shape : ``(S, B)`` of a sweep's depth image.
     sensor_height : the sensor's height used and where it came from (given, the mount, or
@@ -74,6 +82,7 @@ class Result:
     depth_image_shape: tuple | None = None
     sensor_height: HeightEstimate | None = None
     sensor_source: str = "given"
+    placed: bool = False  # in the odometry frame, each reading at its scan's pose
 
     def counts(self) -> dict:
         # four counts, not bincount: that would widen every uint8 label to 8 bytes first
@@ -138,6 +147,8 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
     sensor_source = "given"
     if sensor is None and config.sensor is not None:
         sensor = config.sensor
+    if sensor is None and is_sweep and data.poses is not None:
+        sensor = sweep_sensor(data)  # placed in odom: the laser where it stood mid-sweep
     if sensor is None:
         sensor, sensor_source = np.zeros(3), "origin"
     sensor = np.asarray(sensor, dtype=np.float64)
@@ -149,7 +160,8 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         with timer("prefilter"):
             ranges = prefilter(data, config)
         with timer("assembly"):
-            transforms = leveled_transforms(data)  # levelled against gravity where known
+            # levelled against gravity where known; each scan at its pose where known
+            transforms = placed_transforms(data)
             cloud = assemble(data, ranges, transforms)
     else:
         cloud = as_cloud(data)
@@ -196,6 +208,7 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         depth_image_shape=data.shape if is_sweep else None,
         sensor_height=features.height_estimate,
         sensor_source=sensor_source,
+        placed=is_sweep and data.poses is not None,
     )
 
 

@@ -4,7 +4,9 @@ and its assembly into one 3-D cloud (thesis 3.2).
 File format (the README's "Formats"): an ``.npz`` with ``ranges [S, B]`` float32 (metres),
 ``angle_min``/``angle_increment`` (radians), optional ``range_min``/``range_max``, ``joints
 [S, J]`` float64 (radians, chain order) or ``pwm [S, J]`` int (raw servo commands, used with a
-calibration), ``mount`` (JSON) and optional ``stamps [S]`` (seconds).
+calibration), ``mount`` (JSON), optional ``stamps [S]`` (seconds), ``gravity [3]`` and
+``poses [S, 7]`` or ``[S, B, 7]`` (the robot's base in the odometry frame at each scan or
+beam: x y z qx qy qz qw; a sweep with poses assembles into the odometry frame).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ class Sweep:
     stamps: np.ndarray | None = None
     source: str = field(default="sweep", compare=False)
     gravity: np.ndarray | None = None
+    poses: np.ndarray | None = None  # [S, 7] or [S, B, 7]: the base in odom at each scan
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -75,19 +78,9 @@ class Sweep:
 
     def with_joints(self, joints: np.ndarray) -> Sweep:
         """A copy with joint angles filled in (e.g. from a PWM calibration)."""
-        return Sweep(
-            self.ranges,
-            self.angle_min,
-            self.angle_increment,
-            self.mount,
-            np.asarray(joints, dtype=np.float64),
-            self.pwm,
-            self.range_min,
-            self.range_max,
-            self.stamps,
-            self.source,
-            self.gravity,
-        )
+        from dataclasses import replace
+
+        return replace(self, joints=np.asarray(joints, dtype=np.float64))
 
     def __repr__(self) -> str:
         s, b = self.shape
@@ -135,6 +128,50 @@ def leveled_transforms(sweep: Sweep, transforms=None):
     return r @ rot, trans @ r.T
 
 
+def base_height(sweep: Sweep) -> float:
+    """The laser's centre at rest above the robot's base (the mount's sensor height; 0 where
+    the mount does not say, the poses then being the laser's own)."""
+    h = sweep.mount.sensor_height
+    return 0.0 if h is None else float(h)
+
+
+def placed_transforms(sweep: Sweep, transforms=None):
+    """The scans' transforms into the frame the sweep is classified in: the laser's centre
+    at rest, levelled where the sweep records gravity (:func:`leveled_transforms`); and
+    where it records ``poses``, each scan (or beam) at its own pose in the odometry frame:
+    ``p_odom = R_pose (p + (0, 0, h)) + t_pose``, ``h`` the laser above the base."""
+    from .trajectory import rotation_matrices
+
+    rot, trans = leveled_transforms(sweep, transforms)
+    if sweep.poses is None:
+        return rot, trans
+    poses = sweep.poses
+    r_pose, t_pose = rotation_matrices(poses[..., 3:]), poses[..., :3]
+    if poses.ndim == 3 and rot.ndim == 3:  # a pose a beam, the chain a scan
+        b = poses.shape[1]
+        rot = np.broadcast_to(rot[:, None], (rot.shape[0], b, 3, 3))
+        trans = np.broadcast_to(trans[:, None], (trans.shape[0], b, 3))
+    elif poses.ndim == 2 and rot.ndim == 4:  # a pose a scan, the chain a beam
+        r_pose, t_pose = r_pose[:, None], t_pose[:, None]
+    lifted = trans + np.array([0.0, 0.0, base_height(sweep)])
+    rot_out = np.einsum("...ij,...jk->...ik", r_pose, rot)
+    trans_out = np.einsum("...ij,...j->...i", r_pose, lifted) + t_pose
+    return np.ascontiguousarray(rot_out), np.ascontiguousarray(trans_out)
+
+
+def sweep_sensor(sweep: Sweep) -> np.ndarray | None:
+    """Where the laser's centre stood at the sweep's middle scan, in the odometry frame
+    (None for a sweep without poses: the origin of its own frame)."""
+    if sweep.poses is None:
+        return None
+    from .trajectory import rotation_matrices
+
+    mid = sweep.poses[sweep.poses.shape[0] // 2]
+    if mid.ndim == 2:
+        mid = mid[mid.shape[0] // 2]
+    return rotation_matrices(mid[3:]) @ np.array([0.0, 0.0, base_height(sweep)]) + mid[:3]
+
+
 def assemble(sweep: Sweep, ranges: np.ndarray | None = None, transforms=None) -> Cloud:
     """Turn a sweep into one 3-D cloud (thesis 3.2).
 
@@ -150,11 +187,12 @@ def assemble(sweep: Sweep, ranges: np.ndarray | None = None, transforms=None) ->
     -------
     Cloud
         In the frame of the laser centre at rest (x forward, y left, z up), levelled where
-        the sweep records gravity (z then points up against it); its ``index`` maps each
-        point to its reading ``(s, b)`` as ``s * B + b``.
+        the sweep records gravity (z then points up against it); in the odometry frame,
+        each reading at its own pose, where the sweep records ``poses``. Its ``index`` maps
+        each point to its reading ``(s, b)`` as ``s * B + b``.
     """
     r = sweep.ranges if ranges is None else ranges
-    rot, trans = leveled_transforms(sweep) if transforms is None else transforms
+    rot, trans = placed_transforms(sweep) if transforms is None else transforms
     # valid (as valid_mask): d > 0.02 m (error codes), d >= range_min, d <= range_max
     lo = max(ERROR_CODE_MAX, float(np.nextafter(sweep.range_min, -np.inf)))
     points, index = assemble_points(r, sweep.beam_angles, rot, trans, limits=(lo, sweep.range_max))
@@ -291,6 +329,11 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         if np.linalg.norm(gravity) < 1e-6:
             raise InputError(source, "'gravity' is the zero vector")
         gravity = gravity.astype(np.float64) / np.linalg.norm(gravity)
+    poses = None
+    if "poses" in data:
+        from .trajectory import check_poses
+
+        poses = check_poses(data["poses"], source, n_scans, ranges.shape[1])
     return Sweep(
         ranges,
         angle_min,
@@ -303,6 +346,7 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         stamps,
         source,
         gravity,
+        poses,
     )
 
 
@@ -325,5 +369,7 @@ def write_sweep(path: str | os.PathLike, sweep: Sweep) -> Path:
         arrays["stamps"] = np.asarray(sweep.stamps, dtype=np.float64)
     if sweep.gravity is not None:
         arrays["gravity"] = np.asarray(sweep.gravity, dtype=np.float64)
+    if sweep.poses is not None:
+        arrays["poses"] = np.asarray(sweep.poses, dtype=np.float64)
     write_npz_atomic(path, arrays)
     return path

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..labels import Label
-from ..maps import LogOddsMap
+from ..maps import LogOddsMap, grid_pose
 from ..sweep import Sweep
 from .bus import Module
 from .messages import (
@@ -364,7 +364,7 @@ class MapModule(Module):
             self.reach = reach
             self.map = LogOddsMap.covering(pose[None, :], reach, self.resolution)
         self.map.roll_to(pose, self.reach)
-        self.map.update(result.grid.labels, result.grid.spec, pose)
+        self.map.update(result.grid.labels, result.grid.spec, grid_pose(result, pose))
         self.sweeps += 1
         self.poses.append(pose)
         return OccupancyGrid(self.map.labels(), self.map.origin, self.map.resolution, self.sweeps)

@@ -223,6 +223,15 @@ def add_transforms(buffer, message, *, static: bool) -> int:
     return len(message.transforms)
 
 
+def full_pose_of(odometry) -> np.ndarray:
+    """x, y, z, qx, qy, qz, qw of a nav_msgs/Odometry (a sweep's ``poses`` row)."""
+    p, q = odometry.pose.pose.position, odometry.pose.pose.orientation
+    pose = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], np.float64)
+    norm = np.linalg.norm(pose[3:])
+    pose[3:] = pose[3:] / norm if norm > 0 else (0.0, 0.0, 0.0, 1.0)
+    return pose
+
+
 def pose_of(odometry) -> tuple[float, float, float]:
     """x, y and yaw (rad) of a nav_msgs/Odometry: the robot in the odometry frame."""
     p, q = odometry.pose.pose.position, odometry.pose.pose.orientation

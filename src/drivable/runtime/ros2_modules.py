@@ -27,6 +27,7 @@ from .ros2 import (
     add_transforms,
     cloud_message,
     diagnostics_message,
+    full_pose_of,
     grid_message,
     joint_state_message,
     pose_of,
@@ -152,8 +153,10 @@ def _valid(samples) -> list:
 class Ros2SweepSource(Module):
     """Sweeps from ``rt/scan`` and ``rt/joint_states``: each scan takes the joint angles of the
     latest joint state at or before its stamp (by the joints' names, else their order); a
-    sweep ends where the last joint turns back or after ``gap_s`` with no scan, and carries
-    the newest pose from ``rt/odom`` (the origin where none came).
+    sweep ends where the last joint turns back or after ``gap_s`` with no scan. Where
+    ``rt/odom`` covers the sweep's scans, each scan carries the robot's pose at its stamp
+    (interpolated: a moving robot's sweep is placed scan by scan); else the sweep is mapped
+    at the newest pose (the origin where none came).
 
     The two topics arrive independently (a lost packet is sent again later), so a scan
     waits until a joint state stamped at or after it has come, which fixes the latest one
@@ -171,11 +174,16 @@ class Ros2SweepSource(Module):
         self.last_arrival = 0.0
         self.count = 0
         self.pose = (0.0, 0.0, 0.0)  # from rt/odom, where the robot publishes it
+        self.odometry: list[tuple[float, np.ndarray]] = []  # (stamp, pose [7]), the last 30 s
 
     def tick(self) -> None:
         if self.link.odom is not None:
             for odometry in _valid(self.link.odom.take(N=4000)):
                 self.pose = pose_of(odometry)  # the newest: where the robot is now
+                self.odometry.append((seconds_of(odometry.header), full_pose_of(odometry)))
+            if self.odometry:
+                newest = self.odometry[-1][0]
+                self.odometry = [o for o in self.odometry if o[0] >= newest - 30.0]
         for js in _valid(self.link.joint_states.take(N=4000)):
             self.joints.append((seconds_of(js.header), self._positions(js)))
         now = time.monotonic()
@@ -233,9 +241,24 @@ class Ros2SweepSource(Module):
             range_max=float(rmax),
             stamps=np.array([t for t, _, _ in scans]),
             source="rt/scan",
+            poses=self._poses_at(np.array([t for t, _, _ in scans])),
         )
         self.count += 1
         self.publish(DirectedScanResult(self.count, sweep, self.pose))
+
+    def _poses_at(self, stamps: np.ndarray):
+        """The robot's pose at each scan, where the odometry covers them (50 ms either side
+        allowed: odometry at 20 Hz or faster); None where it does not."""
+        from ..trajectory import Trajectory
+
+        if len(self.odometry) < 2:
+            return None
+        trajectory = Trajectory(
+            [t for t, _ in self.odometry], [p for _, p in self.odometry], slack=0.05
+        )
+        if not trajectory.covers(stamps).all():
+            return None
+        return trajectory.at(stamps)
 
 
 class Ros2CloudSource(Module):

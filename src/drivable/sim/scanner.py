@@ -93,12 +93,17 @@ def simulate_sweep(
     servos: tuple[ServoModel, ServoModel] | None = None,
     max_slope_deg: float = 20.0,
     seed: int = 0,
-    robot_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    robot_pose=(0.0, 0.0, 0.0),
+    odometry=None,
 ) -> tuple[Sweep, Truth]:
     """Scan ``scene`` once and return the sweep (what the robot records) and its truth.
 
     ``plan`` is a preset name (see :func:`scan_plan`) or ``[S, J]`` joint angles in degrees.
-    ``robot_pose`` ``(x, y, yaw)`` places the robot in the scene (metres, radians).
+    ``robot_pose`` ``(x, y, yaw)`` places the robot in the scene (metres, radians), or
+    ``[S, 3]`` one pose a scan: the robot drives while it nods. ``odometry`` ``[S, 3]``
+    (what the robot believes, e.g. :func:`wheel_odometry` of the true poses; default: the
+    true poses of a driving robot, none for a standing one) goes into the sweep's
+    ``poses``. The truth's frame is the laser at rest at the middle scan.
     """
     rng = np.random.default_rng(seed)
     if mount is None:
@@ -149,6 +154,7 @@ def simulate_sweep(
         source=f"simulated {scene.name}",
         # a tilted robot's IMU: gravity in the robot's frame
         gravity=world_rot.T @ np.array([0.0, 0.0, -1.0]) if any(scene.robot_tilt) else None,
+        poses=_sweep_poses(robot_pose, odometry),
     )
     truth = Truth(
         labels=labels.astype(np.uint8),
@@ -170,6 +176,54 @@ def simulate_sweep(
     return sweep, truth
 
 
+def _sweep_poses(robot_pose, odometry):
+    from ..trajectory import planar_poses
+
+    if odometry is not None:
+        return planar_poses(odometry)
+    if np.asarray(robot_pose).ndim == 2:
+        return planar_poses(robot_pose)
+    return None
+
+
+def drive_along(start, speed: float, seconds, yaw_rate: float = 0.0) -> np.ndarray:
+    """``[N, 3]`` (x, y, yaw) of a robot that leaves ``start`` (x, y, yaw) at ``speed`` m/s
+    turning at ``yaw_rate`` rad/s, at the ``seconds`` [N] since it left."""
+    t = np.asarray(seconds, float)
+    x0, y0, yaw0 = start
+    yaw = yaw0 + yaw_rate * t
+    if abs(yaw_rate) < 1e-12:
+        return np.column_stack([x0 + speed * t * np.cos(yaw0), y0 + speed * t * np.sin(yaw0), yaw])
+    r = speed / yaw_rate
+    x = x0 + r * (np.sin(yaw) - np.sin(yaw0))
+    y = y0 - r * (np.cos(yaw) - np.cos(yaw0))
+    return np.column_stack([x, y, yaw])
+
+
+def wheel_odometry(
+    true_poses, rng, *, distance_error: float = 0.01, yaw_deg_per_m: float = 0.5
+) -> np.ndarray:
+    """What wheel odometry makes of a drive ``[N, 3]`` (x, y, yaw): each step's distance off
+    by ``distance_error`` of it (one scale error for the drive, drawn once, as a worn wheel
+    gives) and a heading drift of ``yaw_deg_per_m`` degrees per metre driven (its sign drawn
+    once); integrated from the first pose, so that the error grows with the distance."""
+    p = np.asarray(true_poses, float)
+    step = np.diff(p[:, :2], axis=0)
+    dist = np.hypot(step[:, 0], step[:, 1])
+    scale = 1.0 + distance_error * rng.choice([-1.0, 1.0])
+    drift = np.radians(yaw_deg_per_m) * rng.choice([-1.0, 1.0])
+    dyaw = np.diff(p[:, 2]) + drift * dist
+    out = np.empty_like(p)
+    out[0] = p[0]
+    heading = np.arctan2(step[:, 1], step[:, 0]) - p[:-1, 2]  # the step's angle to the heading
+    for k in range(len(step)):
+        yaw = out[k, 2]
+        out[k + 1, 0] = out[k, 0] + scale * dist[k] * np.cos(yaw + heading[k])
+        out[k + 1, 1] = out[k, 1] + scale * dist[k] * np.sin(yaw + heading[k])
+        out[k + 1, 2] = yaw + dyaw[k]
+    return out
+
+
 @dataclass
 class _Rays:
     t: np.ndarray  # [S * B] distance to the first surface, inf where none
@@ -185,11 +239,17 @@ def _cast_rays(scene, mount, real_deg, sensor_height, laser, robot_pose) -> _Ray
     """The beams of the real mechanism at joint angles ``real_deg`` [S, J], cast into the
     scene (world frame)."""
     rot, trans = chain_transforms(mount, np.radians(real_deg))
-    x, y, yaw = robot_pose
-    world_rot = scene.robot_rotation(yaw)
-    sensor = np.array([x, y, 0.0]) + world_rot[:, 2] * sensor_height
-    rot_w = world_rot @ rot
-    origins_s = trans @ world_rot.T + sensor
+    poses = np.asarray(robot_pose, float)
+    if poses.ndim == 1:  # one pose for the whole sweep: the robot stands
+        poses = np.broadcast_to(poses, (rot.shape[0], 3))
+    # each scan from where the robot is when it takes it (a driving robot)
+    rots = np.stack([scene.robot_rotation(yaw) for yaw in poses[:, 2]])
+    sensors = np.column_stack([poses[:, :2], np.zeros(len(poses))])
+    sensors = sensors + rots[:, :, 2] * sensor_height
+    rot_w = rots @ rot
+    origins_s = np.einsum("sij,sj->si", rots, trans) + sensors
+    mid = len(poses) // 2  # the sweep's own frame: the laser at rest at the middle scan
+    world_rot, sensor = rots[mid], sensors[mid]
     dirs = beam_directions(rot_w, laser.beam_angles).reshape(-1, 3)
     origins = np.repeat(origins_s, laser.n_beams, axis=0)
     t, box, normal = cast(

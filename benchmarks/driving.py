@@ -1,0 +1,163 @@
+"""A nodding laser on a moving robot (issue #26): the course scene driven along its lane,
+each 2 s nod (20 scans, 0.1 s apart) taken while the robot moves; the sweeps fused into one
+log-odds map; the map's cell F1 (drivable and obstacle, mean) against the world's truth.
+
+- standing: the robot stops for each nod, at the pose of its middle scan;
+- driving with the per-scan poses (exact odometry, or wheel odometry with 1 % of distance
+  and 0.5 deg per metre of drift): every reading at the pose of its own scan;
+- driving without them (the behaviour before): the whole sweep at the newest pose, its end.
+
+Also the floor's height spread (std of the floor readings' z, m) within a sweep.
+
+    python benchmarks/driving.py [--seeds 0,1,2] [--speeds 0.3,0.6] [--markdown]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+import numpy as np
+
+from drivable.bench import machine, markdown_table, today
+from drivable.grid import GridSpec
+from drivable.hardware import scan_plan
+from drivable.labels import Label
+from drivable.maps import LogOddsMap
+from drivable.pipeline import classify
+from drivable.sim import build_scene, simulate_sweep
+from drivable.sim.datasets import DRIVE_TRUTH_CELLS, DRIVE_TRUTH_ORIGIN
+from drivable.sim.scanner import drive_along, wheel_odometry
+from drivable.sim.truth import CELL, world_cell_truth
+
+SCANS, SCAN_S = 20, 0.1  # a 2 s nod: the issue's example
+LENGTH = 8.0  # metres of the lane driven
+
+
+def cell_f1(labels: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    """Drivable and obstacle F1 of the map's cells against the truth's (cells with a truth)."""
+    ev = truth > 0
+    scores = []
+    for cls in (Label.DRIVABLE, Label.OBSTACLE):
+        tp = np.sum(ev & (labels == cls) & (truth == cls))
+        fp = np.sum(ev & (labels == cls) & (truth != cls))
+        fn = np.sum(ev & (labels != cls) & (truth == cls))
+        scores.append(float(2 * tp / max(2 * tp + fp + fn, 1)))
+    return scores[0], scores[1]
+
+
+def floor_spread(result, truth) -> float:
+    """The std of z of the readings that hit the floor (by the truth's surface)."""
+    floor = [k for k, name in enumerate(truth.surface_names) if name == "floor"]
+    hit = np.isin(truth.surface, floor).reshape(-1)
+    cloud = result.cloud
+    z = np.full(cloud.n_readings, np.nan)
+    z[cloud.index] = cloud.points[:, 2]
+    z = z[hit]
+    return float(np.nanstd(z))
+
+
+def drive(scene, speed: float, seed: int, mode: str) -> dict:
+    """One drive in ``mode`` (standing, exact, noisy, or none: driving without per-scan
+    poses): the map's cell F1s, the readings' obstacle F1 within 3.5 m of the laser (against
+    each reading's truth), and the floor's height spread."""
+    from drivable.evaluate import reading_scores
+
+    plan = scan_plan("nod", SCANS)
+    sweep_s = SCANS * SCAN_S
+    n_sweeps = max(int(LENGTH / (speed * sweep_s)), 1)
+    spec = GridSpec(DRIVE_TRUTH_ORIGIN, CELL, (DRIVE_TRUTH_CELLS, DRIVE_TRUTH_CELLS))
+    world = LogOddsMap(spec)
+    rng = np.random.default_rng(seed + 100)
+    times = np.arange(n_sweeps * SCANS) * SCAN_S
+    true = drive_along((0.0, 0.0, 0.0), speed, times)
+    believed = wheel_odometry(true, rng) if mode == "noisy" else true
+    spreads, reading_f1 = [], []
+    for k in range(n_sweeps):
+        rows = slice(k * SCANS, (k + 1) * SCANS)
+        mid = k * SCANS + SCANS // 2
+        if mode == "standing":
+            sweep, truth = simulate_sweep(scene, plan=plan, seed=seed + k, robot_pose=true[mid])
+        else:
+            sweep, truth = simulate_sweep(
+                scene, plan=plan, seed=seed + k, robot_pose=true[rows], odometry=believed[rows]
+            )
+        if mode == "none":  # the sweep at its end's pose, as before
+            sweep = dataclasses.replace(sweep, poses=None)
+        result = classify(sweep)
+        spreads.append(floor_spread(result, truth))
+        near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
+        reading_f1.append(reading_scores(result.point_labels, truth.labels, near)["obstacle"]["f1"])
+        if sweep.poses is not None:
+            world.update(result.grid.labels, result.grid.spec, (0.0, 0.0, 0.0))  # in odom
+        else:
+            at = true[mid] if mode == "standing" else believed[rows][-1]
+            world.update(result.grid.labels, result.grid.spec, tuple(at))
+    truth_cells = world_cell_truth(scene, np.array(DRIVE_TRUTH_ORIGIN), DRIVE_TRUTH_CELLS)
+    drivable, obstacle = cell_f1(world.labels(), truth_cells)
+    return {
+        "map_drivable_f1": drivable,
+        "map_obstacle_f1": obstacle,
+        "reading_obstacle_f1": float(np.mean(reading_f1)),
+        "floor_spread_m": float(np.mean(spreads)),
+    }
+
+
+def run(seeds, speeds) -> list[dict]:
+    rows = []
+    for speed in speeds:
+        for mode in ("standing", "exact", "noisy", "none"):
+            runs = [drive(build_scene("course", seed), speed, seed, mode) for seed in seeds]
+            means = {k: float(np.mean([r[k] for r in runs])) for k in runs[0]}
+            rows.append({"speed": speed, "mode": mode, **means})
+    return rows
+
+
+NAMES = {
+    "standing": "standing for each nod",
+    "exact": "driving, per-scan poses, exact odometry",
+    "noisy": "driving, per-scan poses, wheel odometry (1 %, 0.5 deg/m)",
+    "none": "driving, the whole sweep at its end's pose (before)",
+}
+
+
+def markdown(rows: list[dict], seeds) -> str:
+    table = [
+        [
+            f"{r['speed']:g} m/s",
+            NAMES[r["mode"]],
+            f"{r['reading_obstacle_f1']:.3f}",
+            f"{r['map_drivable_f1']:.3f} / {r['map_obstacle_f1']:.3f}",
+            f"{100 * r['floor_spread_m']:.1f}",
+        ]
+        for r in rows
+    ]
+    head = (
+        f"course scene, {LENGTH:g} m of its lane, nods of {SCANS} scans ({SCANS * SCAN_S:g} s), "
+        f"seeds {','.join(map(str, seeds))}, {today()}, {machine()}\n\n"
+    )
+    header = ["speed", "drive", "obstacle F1, readings", "map F1 drivable / obstacle"]
+    return head + markdown_table([*header, "floor spread (cm)"], table)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--speeds", default="0.3,0.6")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--markdown", action="store_true")
+    args = ap.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    speeds = [float(s) for s in args.speeds.split(",")]
+    rows = run(seeds, speeds)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+    print(markdown(rows, seeds) if args.markdown else json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
