@@ -101,3 +101,15 @@ def test_the_ros2_input_places_each_scan_at_the_odometry_of_its_stamp():
     poses = source._poses_at(np.array([0.25, 1.0, 1.93]))
     assert np.allclose(poses[:, 0], [0.25, 1.0, 1.93]) and np.allclose(poses[:, 6], 1.0)
     assert source._poses_at(np.array([1.9, 2.3])) is None  # past the odometry: not placed
+
+
+def test_classify_refuses_a_sweep_with_bad_poses_in_one_line(tmp_path):
+    from helpers import one_error_line, run_cli
+
+    sweep, _ = simulate_sweep(build_scene("floor", 0), plan=scan_plan("nod", 10), seed=0)
+    path = write_sweep(tmp_path / "s.npz", sweep)
+    arrays = dict(np.load(path).items())
+    np.savez(tmp_path / "bad.npz", **arrays, poses=np.zeros((10, 7)))  # qw 0: no rotation
+    code, _, err = run_cli("classify", tmp_path / "bad.npz", "--out", tmp_path / "out")
+    assert code == 2 and "the quaternion of scan 0 has norm 0" in one_error_line(err)
+    assert not (tmp_path / "out").exists()

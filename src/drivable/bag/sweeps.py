@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..sweep import Sweep, assemble
+from ..trajectory import Trajectory, planar_poses
 from .reader import messages, open_bag
 from .rig import Rig
 
@@ -326,12 +327,18 @@ def build_sweeps(
         gravity = None
         if extras is not None and extras.imu_acc is not None:
             gravity = _gravity(extras, *t_span, source, rig.imu_topic)
+        beam_poses = None
         if extras is not None and extras.odom_pose is not None:
+            # every beam at the robot's pose of its own time: a moving robot's sweep placed
+            # reading by reading in the odometry frame
+            trajectory = Trajectory(
+                extras.odom_times,
+                planar_poses(extras.odom_pose),
+                source=f"{source}: topic {rig.odometry_topic}",
+                slack=0.05,
+            )
+            beam_poses = trajectory.at(beam_t[seg])
             t_mid = 0.5 * (t_span[0] + t_span[1])
-            if not extras.odom_times[0] <= t_mid <= extras.odom_times[-1]:
-                raise InputError(
-                    source, f"topic {rig.odometry_topic} has no pose around {t_mid:.2f} s"
-                )
             poses.append(
                 [
                     float(np.interp(t_mid, extras.odom_times, extras.odom_pose[:, k]))
@@ -351,6 +358,7 @@ def build_sweeps(
                 scans.stamps[scan_ids] + scans.t0_ns / 1e9,
                 source=f"{source} scans {scan_ids[0]}-{scan_ids[-1]}",
                 gravity=gravity,
+                poses=beam_poses,
             )
         )
         report.half_nods.append([int(scan_ids[0]), int(scan_ids[-1])])
