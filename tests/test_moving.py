@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import needs
 
 from drivable.errors import InputError
 from drivable.evaluate import reading_scores
@@ -113,3 +114,48 @@ def test_classify_refuses_a_sweep_with_bad_poses_in_one_line(tmp_path):
     code, _, err = run_cli("classify", tmp_path / "bad.npz", "--out", tmp_path / "out")
     assert code == 2 and "the quaternion of scan 0 has norm 0" in one_error_line(err)
     assert not (tmp_path / "out").exists()
+
+
+@needs("serial", reason="pip install 'drivable[devices]'")
+@pytest.mark.slow
+def test_a_simulated_robot_driving_while_it_scans_places_each_scan_by_its_odometry(tmp_path):
+    """``drivable run --simulate course --drive 0.5``'s robot: the wheel odometry on its pty
+    (``O t x y yaw`` lines, another clock than the host's) places each scan; each pose lies
+    within the odometry's own error of where the robot truly was at that scan (1 % of the
+    distance driven, plus 2.5 cm: the 20 Hz odometry and the scan's time stamp)."""
+    from drivable.runtime import RobotSpec, build_robot
+
+    spec = RobotSpec(
+        tmp_path / "run", simulate="course", sweeps=3, laser_turn=0.02, scans=20, drive=(0.5, 0.0)
+    )
+    robot = build_robot(spec)
+    assert robot.run(3, timeout=300) == 3
+    drive = robot.rig.drive
+    placed = 0
+    for path in sorted((tmp_path / "run").glob("sweep_*.npz")):
+        sweep = read_sweep(path)
+        if sweep.poses is None:
+            continue
+        placed += 1
+        true = np.array([drive.true_pose(t) for t in sweep.stamps])
+        driven = np.hypot(*true[:, :2].T)
+        err = np.hypot(*(sweep.poses[:, :2] - true[:, :2]).T)
+        assert np.all(err <= 0.01 * driven + 0.025), (err, driven)
+        assert true[-1, 0] > true[0, 0] + 0.1  # it moved during the sweep
+    assert placed >= 2
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["--ros2-in", "--drive", "0.3"], "give --simulate SCENE"),
+        (["--simulate", "course", "--drive", "fast"], "is not SPEED[,TURN]"),
+        (["--simulate", "course", "--drive", "9"], "SPEED 0-5 m/s"),
+    ],
+)
+def test_a_bad_drive_is_one_line(tmp_path, args, says):
+    from helpers import one_error_line, run_cli
+
+    code, _, err = run_cli("run", *args, "--out", tmp_path / "run")
+    assert code == 2 and says in one_error_line(err)
+    assert not (tmp_path / "run").exists()

@@ -98,6 +98,16 @@ def run_command(
         callback=_number("--laser-turn", 0, 1, lo_open=True),
         help="The simulated laser's turn, s (the URG-04LX: 0.1).",
     ),  # fmt: skip
+    drive: str = typer.Option(
+        None,
+        help="With --simulate: the robot drives while it scans, SPEED[,TURN] (m/s, rad/s); "
+        "its wheel odometry (1 percent of distance, 0.5 deg/m of drift) places each scan.",
+    ),
+    odometry: str = typer.Option(
+        None,
+        help="A robot's wheel odometry port (lines 'O t x y yaw'): each scan placed at its "
+        "pose (see the README).",
+    ),
     seed: int = typer.Option(_DEFAULT.seed, min=0, help="Seed of the scene and the sensor noise."),
     faults: str = _faults_option(),
     device_timeout: float = typer.Option(
@@ -168,6 +178,8 @@ def run_command(
         spec = RobotSpec(
             out=out,
             simulate=simulate,
+            drive=_drive(drive, simulate),
+            odometry_port=odometry,
             ros2_in=ros2_in,
             device_timeout=device_timeout,
             seed=seed,
@@ -188,6 +200,29 @@ def run_command(
         )
         robot = build_robot(spec, progress)
     _run_robot(robot, out)
+
+
+def _drive(text: str | None, simulate: str | None):
+    if text is None:
+        return None
+    if simulate is None:
+        raise InputError("--drive", "drives the simulated head: give --simulate SCENE")
+    values = _numbers(text, "--drive", "SPEED[,TURN] (m/s, rad/s)")
+    if len(values) not in (1, 2) or not 0 <= values[0] <= 5 or abs(values[-1]) > 2:
+        raise InputError("--drive", f"{text!r}: SPEED 0-5 m/s[,TURN within +-2 rad/s]")
+    return (values[0], values[1] if len(values) == 2 else 0.0)
+
+
+def _numbers(text: str, option: str, what: str) -> tuple[float, ...]:
+    import math
+
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(option, f"{text!r} is not {what}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise InputError(option, f"{text!r} is not {what}")
+    return values
 
 
 def _ros2_names(pairs: list[str] | None, cloud_topic: str | None):

@@ -5,6 +5,9 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     port = "/dev/ttyACM0"
     device_timeout = 10          # s: a device down longer ends the run (exit code 3)
     faults = "drop=0.05"         # the simulated head only: see drivable run --help
+    drive = [0.3, 0.0]           # the simulated head drives (m/s, rad/s) while it scans
+    [odometry]
+    port = "/dev/ttyUSB1"        # wheel odometry, lines "O t x y yaw": each scan at its pose
     [servo]
     port = "/dev/ttyUSB0"
     kind = "drivable"            # or "maestro"
@@ -62,12 +65,19 @@ class LaserSection(Model):
     )
     seed: int = Field(_DEFAULT.seed, ge=0)
     faults: str | None = Field(None, description="the simulated head's faults (--faults)")
+    drive: tuple[float, float] | None = Field(
+        None, description="the simulated head drives: speed m/s, turn rad/s (--drive)"
+    )
     device_timeout: float = Field(
         _DEFAULT.device_timeout,
         gt=0,
         le=86400,
         description="a device down longer ends the run (exit 3), s",
     )
+
+
+class OdometrySection(Model):
+    port: str | None = Field(None, description="wheel odometry, lines 'O t x y yaw'")
 
 
 class ServoSection(Model):
@@ -148,6 +158,7 @@ class FoxgloveSection(Model):
 class RobotFile(Model):
     laser: LaserSection = LaserSection()
     servo: ServoSection = ServoSection()
+    odometry: OdometrySection = OdometrySection()
     scan: ScanSection = ScanSection()
     robot: RobotSection = RobotSection()
     classify: ClassifySection = ClassifySection()
@@ -183,6 +194,8 @@ def read_robot_file(path: Path) -> RobotFile:
     cfg.ros2.names(path)  # a bad name: one line now
     if cfg.ros2.cloud is not None and not cfg.ros2.subscribe:
         raise InputError(path, "[ros2] cloud: a LiDAR's clouds come with subscribe = true")
+    if cfg.laser.drive is not None and cfg.laser.simulate is None:
+        raise InputError(path, "[laser] drive: drives the simulated head (simulate = SCENE)")
     if cfg.laser.port is not None and cfg.servo.port is None:
         raise InputError(path, "[servo] port: a directed scan needs the servo controller")
     return cfg
@@ -214,6 +227,8 @@ def robot_spec(cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=Fal
         device_timeout=cfg.laser.device_timeout,
         calibrations=tuple(_rel(base, c) for c in cfg.servo.calibration),
         seed=cfg.laser.seed,
+        drive=cfg.laser.drive,
+        odometry_port=cfg.odometry.port,
         laser_turn=cfg.laser.turn_s,
         faults=parse_faults(cfg.laser.faults) if cfg.laser.faults else None,
         sensor_height=cfg.robot.sensor_height,

@@ -66,11 +66,13 @@ class LaserScannerModule(Module):
         gravity=None,
         device_timeout: float = 10.0,
         clock=time.monotonic,
+        odometry=None,
     ):
         from ..devices.directed import GravityFilter
 
         super().__init__("laser scanner")
         self.urg, self.joints, self.mount = urg, joints, mount
+        self.odometry = odometry  # a devices.odometry.OdometryReader: each scan at its pose
         self.policy, self.gravity = policy, gravity
         self.pose = (0.0, 0.0, 0.0)
         self.attitude = GravityFilter()
@@ -136,6 +138,18 @@ class LaserScannerModule(Module):
                 )
             self._told = counts
         self.down_since = None
+        if self.odometry is not None:  # a moving robot: each scan at its host time's pose
+            from dataclasses import replace
+
+            # the odometry of the last scans may still be on its way (20 Hz, a serial line)
+            deadline = self.clock() + 0.3
+            placed = self.odometry.poses_at(sweep.stamps)
+            while placed is None and self.clock() < deadline and not self.stopping:
+                time.sleep(0.02)
+                placed = self.odometry.poses_at(sweep.stamps)
+            if placed is not None:
+                sweep = replace(sweep, poses=placed)
+            pose = self.odometry.newest() or pose
         self.publish(DirectedScanResult(message.request_id, sweep, pose))
 
     def _share(self, scan, angles_deg) -> None:

@@ -140,7 +140,12 @@ def _simulated_robot(spec: RobotSpec, progress) -> Robot:
         sensor_height=spec.sensor_height,
         scan_period=spec.laser_turn,
         faults=spec.faults,
+        drive=spec.drive,
     )
+    if rig.odometry is not None:  # the drivers read its odometry as a robot's
+        from dataclasses import replace
+
+        spec = replace(spec, odometry_port=rig.odometry.path)
     try:
         # a reply may take three of the simulated laser's turns (at least the real 1 s)
         timeout = max(1.0, 3 * spec.laser_turn)
@@ -170,7 +175,15 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
         controller = open_controller(servo, baudrate=spec.baudrate, timeout=timeout)
         closers.append(lambda: controller.close())
         joints = roll_tilt_joints(controller, list(spec.calibrations) or None)
-        source = LaserScannerModule(urg, joints, mount, device_timeout=spec.device_timeout)
+        odometry = None
+        if spec.odometry_port is not None:
+            from ..devices.odometry import OdometryReader
+
+            odometry = OdometryReader.open(spec.odometry_port)
+            closers.append(odometry.close)
+        source = LaserScannerModule(
+            urg, joints, mount, device_timeout=spec.device_timeout, odometry=odometry
+        )
         plan = scan_plan(spec.plan, spec.scans)
         return assemble_robot(spec, source, plan_deg=plan, progress=progress, closers=closers)
     except BaseException:

@@ -75,7 +75,9 @@ class RobotSpec:
     timeout: float = 1.0
     device_timeout: float = 10.0  # s a device may stay away before the run ends (exit 3)
     calibrations: tuple[Path, ...] = ()
+    odometry_port: str | None = None  # wheel odometry, O t x y yaw lines (devices.odometry)
     # the simulated head
+    drive: tuple[float, float] | None = None  # it drives (m/s, rad/s), its odometry served
     seed: int = 0
     laser_turn: float = 0.1  # s: the URG-04LX's 100 ms a turn (its datasheet)
     faults: object = None  # drivable.sim.faults.Faults

@@ -41,12 +41,16 @@ class SimulatedRig:
     sensor_height: float
     real_deg: list
     schedule: object = None  # the scheduled faults, where asked (faults.FaultSchedule)
+    drive: object = None  # the robot driving through the scene (odometry.Drive), where asked
+    odometry: object = None  # its wheel odometry on a pty (odometry.SimulatedOdometry)
 
     def close(self) -> None:
         if self.schedule is not None:
             self.schedule.stop()
         self.laser.close()
         self.board.close()
+        if self.odometry is not None:
+            self.odometry.close()
 
     def __enter__(self):
         return self
@@ -63,24 +67,36 @@ def simulated_rig(
     start_deg: tuple[float, float] = (0.0, 0.0),
     scan_period: float = 0.1,
     faults=None,
+    drive: tuple[float, float] | None = None,
 ) -> SimulatedRig:
     """A :class:`SimulatedRig` in ``scene_name`` (roll-tilt mount, the thesis' servos), with
-    ``faults`` (:class:`~drivable.sim.faults.Faults`) where given."""
+    ``faults`` (:class:`~drivable.sim.faults.Faults`) where given; with ``drive`` (speed
+    m/s, turn rad/s) the robot drives from the origin while it scans, each scan cast from
+    where it is then, and its wheel odometry is served on a third pty."""
+    from .odometry import Drive, SimulatedOdometry
+
     scene = build_scene(scene_name, seed)
     mount = roll_tilt_mount(sensor_height=sensor_height)
     servos = SimulatedServos(seed=seed, start_deg=start_deg)
     rng = np.random.default_rng(seed + 1)
     real_deg: list = []
 
+    moving = None if drive is None else Drive(*drive, seed=seed)
+
     def ranges_mm():
         real = servos.angles_deg()
         real_deg.append(real)
-        ranges = laser_readings(scene, real, mount=mount, sensor_height=sensor_height, rng=rng)
+        pose = (0.0, 0.0, 0.0) if moving is None else tuple(moving.true_pose())
+        ranges = laser_readings(
+            scene, real, mount=mount, sensor_height=sensor_height, rng=rng, robot_pose=pose
+        )
         return _steps_mm(ranges)[0]
 
     laser = SimulatedUrg(ranges_mm, scan_period=scan_period, faults=faults)
     board = SimulatedBoard(servos)
     rig = SimulatedRig(laser, board, servos, scene, mount, sensor_height, real_deg)
+    if moving is not None:
+        rig.drive, rig.odometry = moving, SimulatedOdometry(moving)
     if faults is not None and (faults.close_every or faults.reset_every):
         from .faults import FaultSchedule
 
