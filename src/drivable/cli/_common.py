@@ -228,3 +228,27 @@ def _print_summary(summary: dict, out: Path, scores: dict | None = None) -> None
     console.print(table)
     files = list(_OUTPUT_FILES) + sorted(p.name for p in out.glob("*.png"))
     console.print(f"outputs in [bold]{escape(str(out))}[/]: {', '.join(files)}")
+
+
+def _parse_drive(text: str | None, simulate: str | None):
+    """``--drive SPEED[,TURN]``: the simulated head drives (m/s, rad/s)."""
+    if text is None:
+        return None
+    if simulate is None:
+        raise InputError("--drive", "drives the simulated head: give --simulate SCENE")
+    values = _numbers(text, "--drive", "SPEED[,TURN] (m/s, rad/s)")
+    if len(values) not in (1, 2) or not 0 <= values[0] <= 5 or abs(values[-1]) > 2:
+        raise InputError("--drive", f"{text!r}: SPEED 0-5 m/s[,TURN within +-2 rad/s]")
+    return (values[0], values[1] if len(values) == 2 else 0.0)
+
+
+def _numbers(text: str, option: str, what: str) -> tuple[float, ...]:
+    import math
+
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(option, f"{text!r} is not {what}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise InputError(option, f"{text!r} is not {what}")
+    return values

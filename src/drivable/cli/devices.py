@@ -20,6 +20,7 @@ from ._common import (
     _laser_height_option,
     _need_pyserial,
     _number,
+    _parse_drive,
     _progress_bar,
     _user_errors,
     _xyz,
@@ -43,11 +44,17 @@ def simulate_device(
         0.0, callback=_number("--seconds", 0, 1e6), help="Serve this long (0: until Ctrl-C)."
     ),
     faults: str = _faults_option(),
+    drive: str = typer.Option(
+        None,
+        help="The robot drives while it scans, SPEED[,TURN] (m/s, rad/s): each scan cast "
+        "from where it is then, its wheel odometry ('O t x y yaw' lines, 20 Hz, drifting) "
+        "served on a third pty, printed third.",
+    ),
 ):
     """The thesis' sensor head simulated on two pseudo-terminals: a URG-04LX speaking SCIP 2.0
     and the servo board speaking the firmware's protocol. Every scan is cast at the servos'
     real angles of that moment (dead band, settling, jitter). Prints the laser's port, then
-    the board's; serves until Ctrl-C.
+    the board's (then, with --drive, the odometry's); serves until Ctrl-C.
 
     Example: drivable simulate device stepfield, then in another shell
     drivable scan --laser LASER --servo BOARD --plan nod --out sweep.npz
@@ -71,10 +78,13 @@ def simulate_device(
             sensor_height=sensor_height,
             start_deg=(0.0, tilt),
             faults=parse_faults(faults) if faults else None,
+            drive=_parse_drive(drive, scene),
         )
     with rig:
         print(rig.laser.path, flush=True)
         print(rig.board.path, flush=True)
+        if rig.odometry is not None:
+            print(rig.odometry.path, flush=True)
         err_console.print(
             f"a simulated URG-04LX in {scene!r} on {rig.laser.path}, its servo board (roll 0, "
             f"tilt {tilt:g} deg) on {rig.board.path}: drivable scan --laser {rig.laser.path} "

@@ -19,6 +19,7 @@ from ._common import (
     _laser_height_option,
     _need_pyserial,
     _number,
+    _parse_drive,
     _user_errors,
     console,
     err_console,
@@ -178,7 +179,7 @@ def run_command(
         spec = RobotSpec(
             out=out,
             simulate=simulate,
-            drive=_drive(drive, simulate),
+            drive=_parse_drive(drive, simulate),
             odometry_port=odometry,
             ros2_in=ros2_in,
             device_timeout=device_timeout,
@@ -200,29 +201,6 @@ def run_command(
         )
         robot = build_robot(spec, progress)
     _run_robot(robot, out)
-
-
-def _drive(text: str | None, simulate: str | None):
-    if text is None:
-        return None
-    if simulate is None:
-        raise InputError("--drive", "drives the simulated head: give --simulate SCENE")
-    values = _numbers(text, "--drive", "SPEED[,TURN] (m/s, rad/s)")
-    if len(values) not in (1, 2) or not 0 <= values[0] <= 5 or abs(values[-1]) > 2:
-        raise InputError("--drive", f"{text!r}: SPEED 0-5 m/s[,TURN within +-2 rad/s]")
-    return (values[0], values[1] if len(values) == 2 else 0.0)
-
-
-def _numbers(text: str, option: str, what: str) -> tuple[float, ...]:
-    import math
-
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise InputError(option, f"{text!r} is not {what}") from None
-    if not all(math.isfinite(v) for v in values):
-        raise InputError(option, f"{text!r} is not {what}")
-    return values
 
 
 def _ros2_names(pairs: list[str] | None, cloud_topic: str | None):
