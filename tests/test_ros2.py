@@ -534,6 +534,8 @@ TF_PEER = PEER.split("\ndata = np.load")[0] + textwrap.dedent(
                           Qos(rel, Policy.History.KeepLast(10)))
     map_r = DataReader(dp, Topic(dp, "rt/map", OccupancyGrid),
                        Qos(rel, Policy.Durability.TransientLocal, Policy.History.KeepLast(1)))
+    local_r = DataReader(dp, Topic(dp, "rt/drivable/local_grid", OccupancyGrid),
+                         Qos(rel, Policy.History.KeepLast(1)))
     def header(t, frame):
         return Header(Time(int(t), int(round((t % 1) * 1e9))), frame)
     def moved(t, parent, child, x, y, z, yaw):
@@ -567,7 +569,11 @@ TF_PEER = PEER.split("\ndata = np.load")[0] + textwrap.dedent(
         for m in map_r.take():
             got["map"] = {"frame": m.header.frame_id, "x": m.info.origin.position.x,
                           "width": m.info.width, "resolution": m.info.resolution}
-        if len(got) == 2 and k > 8:
+        for m in local_r.take():
+            got["local"] = {"frame": m.header.frame_id, "x": m.info.origin.position.x,
+                            "width": m.info.width, "resolution": m.info.resolution,
+                            "values": sorted(set(m.data))}
+        if len(got) == 3 and k > 8:
             break
     with open(sys.argv[2], "w") as f:
         json.dump(got, f)
@@ -580,7 +586,8 @@ def test_a_lidar_placed_through_tf_and_the_map_in_the_map_frame(tmp_path):
     (1.73 m up, turned 90 deg): its labels are the offline pipeline's for the cloud so
     placed, with the sensor there and 1.73 m as its height; the map goes out in ``map``,
     because the robot says ``map <- odom``. A cloud with no x field is counted and said in
-    one line, and the next ones are classified."""
+    one line, and the next ones are classified. The map's window round the robot goes out
+    on /drivable/local_grid in odom."""
     from drivable.config import make_config
     from drivable.pipeline import classify
     from drivable.sim.lidar import simulate_lidar, street
@@ -612,7 +619,7 @@ def test_a_lidar_placed_through_tf_and_the_map_in_the_map_frame(tmp_path):
     assert peer.returncode == 0, peer.stderr[-2000:] + err[-2000:]
     assert robot.returncode == 0, err[-2000:]
     got = json.loads((tmp_path / "got.json").read_text())
-    assert set(got) == {"points", "map"}, err[-2000:]
+    assert set(got) == {"points", "map", "local"}, err[-2000:]
     sent = xyz.reshape(-1, 3)
     finite = sent[np.isfinite(sent).all(axis=1)]
     placed = finite[:, [1, 0, 2]] * [-1, 1, 1] + [0.0, 0.0, 1.73]  # turned back, lifted
@@ -626,6 +633,9 @@ def test_a_lidar_placed_through_tf_and_the_map_in_the_map_frame(tmp_path):
     m = got["map"]
     centre = m["x"] + m["width"] * m["resolution"] / 2  # the window is centred on the robot
     assert m["frame"] == "map" and abs(centre - 12.0) < 1.0  # 2 m in odom, odom 10 m east
+    local = got["local"]  # the same window, in odom, for a local costmap
+    centre = local["x"] + local["width"] * local["resolution"] / 2
+    assert local["frame"] == "odom" and abs(centre - 2.0) < 1.0 and {0, 100} <= set(local["values"])
     refused = [ln for ln in err.splitlines() if "clouds refused" in ln]
     assert len(refused) == 1 and "no 'x' field" in refused[0], err[:3000]
 

@@ -56,7 +56,8 @@ def run_command(
         None,
         "--ros2-name",
         help="Remap a ROS 2 name, KEY=NAME (repeatable): the topics points, obstacles, "
-        "ground, map, tf, tf_static, diagnostics, scan, joint_states, odom, cloud and the "
+        "ground, map, local_grid, tf, tf_static, diagnostics, scan, joint_states, odom, cloud "
+        "and the "
         "frames map_frame, odom_frame, base_frame.",
     ),
     dds: bool = typer.Option(

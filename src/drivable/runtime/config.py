@@ -130,6 +130,7 @@ class Ros2Section(Model):
     obstacles: str | None = None
     ground: str | None = None
     map: str | None = None
+    local_grid: str | None = None
     tf: str | None = None
     tf_static: str | None = None
     diagnostics: str | None = None

@@ -319,6 +319,9 @@ class Ros2Link:
         self.map = writer("map", T.OccupancyGrid, latched)
         self.tf = writer("tf", T.TFMessage, Qos(reliable, Policy.History.KeepLast(100)))
         self.diagnostics = writer("diagnostics", T.DiagnosticArray)
+        self.local_grid = writer(
+            "local_grid", T.OccupancyGrid, Qos(reliable, Policy.History.KeepLast(1))
+        )
         self.tf_static = writer(
             "tf_static", T.TFMessage, Qos(reliable, Policy.Durability.TransientLocal,
                                                 Policy.History.KeepLast(100))

@@ -41,13 +41,15 @@ from .ros2 import (
 
 
 class Ros2PublisherModule(Module):
-    """The labelled clouds, the map and the pose on ROS 2's topics; and once a second
-    ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``): a status per module (OK, WARN
-    after a restart, ERROR once stopped) and per device (OK, WARN while it recovers, ERROR
-    once gone), as ``rqt_robot_monitor`` and the diagnostic aggregator read them."""
+    """The labelled clouds, the map and the pose on ROS 2's topics; twice a second the map's
+    window round the robot on ``/drivable/local_grid`` (``odom``, for nav2's local costmap,
+    stamped now); and once a second ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``):
+    a status per module (OK, WARN after a restart, ERROR once stopped) and per device (OK,
+    WARN while it recovers, ERROR once gone), as ``rqt_robot_monitor`` and the diagnostic
+    aggregator read them."""
 
     subscriptions = (LabelledCloud, OccupancyGrid, DeviceStatus, LaserScan, JointState)
-    tick_s = 1.0
+    tick_s = 0.5  # the local grid's period; the diagnostics every other tick
     queue_size = 64  # the laser's scans come at 10 a second
 
     def __init__(self, link: Ros2Link, *, joints=("roll", "tilt")):
@@ -55,6 +57,8 @@ class Ros2PublisherModule(Module):
         self.link, self.joint_names = link, joints
         self.devices: dict[str, DeviceStatus] = {}
         self.static_sent = None  # the laser's height last sent on /tf_static
+        self.window = None  # the newest map window (labels, origin, resolution), odom
+        self.ticks = 0
         self.published = 0  # labelled clouds written
         # per labelled cloud of an input that came in: the seconds from its arrival to its
         # writing less the classifier's own, and the classifier's; the newest thousand
@@ -86,7 +90,15 @@ class Ros2PublisherModule(Module):
         return out
 
     def tick(self) -> None:
-        self.link.diagnostics.write(diagnostics_message(self.statuses(), time.time()))
+        now = time.time()
+        if self.window is not None:
+            labels, origin, resolution = self.window
+            self.link.local_grid.write(
+                grid_message(labels, origin, resolution, self.link.names.odom_frame, now)
+            )
+        self.ticks += 1
+        if self.ticks % 2 == 1:
+            self.link.diagnostics.write(diagnostics_message(self.statuses(), now))
 
     def handle(self, message) -> None:
         now = time.time()
@@ -108,6 +120,7 @@ class Ros2PublisherModule(Module):
                 )
             return
         if isinstance(message, OccupancyGrid):
+            self.window = (message.labels, message.origin, message.resolution)
             # in map where the robot's localisation gives map -> odom (REP 105), else odom
             names = self.link.names
             to_map = self.link.transforms.lookup(names.map_frame, names.odom_frame)

@@ -26,6 +26,7 @@ class Ros2Names:
     obstacles: str = "/drivable/obstacles"
     ground: str = "/drivable/ground"
     map: str = "/map"
+    local_grid: str = "/drivable/local_grid"  # the map's window round the robot, 2 Hz, odom
     tf: str = "/tf"
     tf_static: str = "/tf_static"
     diagnostics: str = "/diagnostics"
