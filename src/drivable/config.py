@@ -27,7 +27,7 @@ from pydantic import (
 
 from .errors import InputError
 from .io.text import MAX_NUMBER_CHARS, loads_json, read_text_file
-from .names import PROFILE_NAMES
+from .names import PROFILE_NAMES, THESIS_CELL
 from .types import MAX_COORDINATE
 
 
@@ -40,7 +40,7 @@ class Model(BaseModel):
 
 class GridConfig(Model):
     cell_size: float = Field(
-        0.10, ge=0.005, le=100.0, description="cell edge, m (thesis 3.4.1: 10 x 10 cm)"
+        THESIS_CELL, ge=0.005, le=100.0, description="cell edge, m (thesis 3.4.1: 10 x 10 cm)"
     )
     min_points: int = Field(3, ge=1, le=1_000_000, description="fewer points in a cell -> unknown")
     max_range: float = Field(

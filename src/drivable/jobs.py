@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import InputError
+from .names import THESIS_CELL
 
 
 @dataclass(frozen=True)
@@ -120,7 +121,7 @@ def map_inputs(
     out: Path,
     *,
     method: str = "fused",
-    resolution: float = 0.1,
+    resolution: float = THESIS_CELL,
     calibrations=None,
     on_data=None,
 ):

@@ -16,5 +16,8 @@ PLAN_NAMES = ("nod", "roll", "roll90", "pan")
 # the laser's centre above the floor on the thesis' robot (its Fig. 4.1 mount), m
 THESIS_SENSOR_HEIGHT = 0.45
 
+# the grid's cell, 10 x 10 cm (thesis 3.4.1): the classifier's and the maps' default, m
+THESIS_CELL = 0.10
+
 # the picture sets of drivable classify (all, the two drawn straight from arrays, none)
 PICTURE_SETS = ("all", "fast", "none")

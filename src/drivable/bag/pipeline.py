@@ -9,6 +9,7 @@ import numpy as np
 
 from ..io._atomic import atomic_output_dir, write_json_atomic
 from ..maps import fuse_results, write_map_folder
+from ..names import THESIS_CELL
 from ..outputs import write_result
 from ..pipeline import classify
 from ..sweep import write_sweep
@@ -38,7 +39,7 @@ def classify_bag(
     method: str = "fused",
     config=None,
     pictures: bool = True,
-    resolution: float = 0.1,
+    resolution: float = THESIS_CELL,
 ):
     """Every sweep of a bag classified (one folder each), a fused map over all of them (the
     rig standing still) and ``results.mcap``. Returns the summary."""

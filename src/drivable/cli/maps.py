@@ -10,6 +10,7 @@ from rich.markup import escape
 from ..errors import InputError
 from ..names import (
     DEFAULT_METHOD,
+    THESIS_CELL,
 )
 from ._app import app
 from ._common import (
@@ -29,7 +30,9 @@ def map_command(
     poses: Path = typer.Option(..., help="Text file: x y yaw per sweep, or KITTI 3x4 rows."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
     resolution: float = typer.Option(
-        0.1, callback=_number("--resolution", 0.005, 100), help="World cell size, metres."
+        THESIS_CELL,
+        callback=_number("--resolution", 0.005, 100),
+        help="World cell size, metres (the thesis' 10 cm).",
     ),
     method: Method = typer.Option(DEFAULT_METHOD, help="Classifier for each sweep."),
     calibration: list[Path] = typer.Option(None, help="Servo calibrations for pwm sweeps."),

@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..labels import Label
 from ..maps import LogOddsMap, grid_pose
+from ..names import THESIS_CELL
 from ..sweep import Sweep
 from .bus import Module
 from .messages import (
@@ -344,7 +345,7 @@ class MapModule(Module):
 
     subscriptions = (LabelledCloud,)
 
-    def __init__(self, resolution: float = 0.1, reach: float | None = None):
+    def __init__(self, resolution: float = THESIS_CELL, reach: float | None = None):
         import threading
 
         super().__init__("map")

@@ -18,12 +18,13 @@ from ..errors import InputError
 from ..io._atomic import write_npz_atomic
 from ..io.npz import read_npz
 from ..labels import Label
+from ..names import THESIS_CELL
 from .raycast import cast
 from .scene import GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Scene
 
 AMBIGUOUS_BAND = 0.10  # m around obstacle footprints where truth is left out
 EDGE_BAND = 0.10  # m of floor before a drop that count as its edge (obstacle)
-CELL = 0.10  # m, truth grid resolution (thesis 3.4.1)
+CELL = THESIS_CELL  # m, the truth grid's cell (thesis 3.4.1)
 CELL_SAMPLES = 4  # per cell and axis
 TRUTH_EXTENT = 4.0  # m around the sensor
 
