@@ -22,9 +22,9 @@ import sys
 import numpy as np
 
 from drivable.bench import machine, markdown_table, today
+from drivable.evaluate import cell_f1
 from drivable.grid import GridSpec
 from drivable.hardware import scan_plan
-from drivable.labels import Label
 from drivable.maps import LogOddsMap
 from drivable.pipeline import classify
 from drivable.sim import build_scene, simulate_sweep
@@ -34,18 +34,6 @@ from drivable.sim.truth import CELL, world_cell_truth
 
 SCANS, SCAN_S = 20, 0.1  # a 2 s nod: the issue's example
 LENGTH = 8.0  # metres of the lane driven
-
-
-def cell_f1(labels: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
-    """Drivable and obstacle F1 of the map's cells against the truth's (cells with a truth)."""
-    ev = truth > 0
-    scores = []
-    for cls in (Label.DRIVABLE, Label.OBSTACLE):
-        tp = np.sum(ev & (labels == cls) & (truth == cls))
-        fp = np.sum(ev & (labels == cls) & (truth != cls))
-        fn = np.sum(ev & (labels != cls) & (truth == cls))
-        scores.append(float(2 * tp / max(2 * tp + fp + fn, 1)))
-    return scores[0], scores[1]
 
 
 def floor_spread(result, truth) -> float:

@@ -148,6 +148,7 @@ def one_error_line(stderr: str) -> str:
 __all__ = [
     "BAD_SWEEPS",
     "LOOPBACK",
+    "robot_beside_a_peer",
     "json",
     "offline_occupancy",
     "one_error_line",
@@ -167,3 +168,26 @@ def needs(*modules: str, reason: str):
 
     missing = [m for m in modules if importlib.util.find_spec(m) is None]
     return pytest.mark.skipif(bool(missing), reason=f"{', '.join(missing)}: {reason}")
+
+
+def robot_beside_a_peer(run_args, peer_args, env, *, timeout=300):
+    """``drivable run RUN_ARGS`` in a process of its own, and ``python PEER_ARGS`` beside it
+    until the peer ends; then the robot is stopped as Ctrl-C stops it. Returns the peer's
+    completed process, the robot's exit code and its stderr."""
+    import signal
+    import subprocess
+    import sys
+
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", *map(str, run_args)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        peer = subprocess.run(
+            [sys.executable, *map(str, peer_args)],
+            env=env, capture_output=True, text=True, timeout=timeout,
+        )  # fmt: skip
+    finally:
+        robot.send_signal(signal.SIGINT)
+        _, err = robot.communicate(timeout=120)
+    return peer, robot.returncode, err

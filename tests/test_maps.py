@@ -4,6 +4,7 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from drivable.cli import app
+from drivable.evaluate import cell_f1
 from drivable.grid import GridSpec
 from drivable.labels import LABEL_COLOURS, Label
 from drivable.maps import (
@@ -119,14 +120,7 @@ def test_poses_file_formats(tmp_path):
 
 
 def _cell_f1(labels, truth):
-    ev = truth > 0
-    scores = []
-    for cls in (Label.DRIVABLE, Label.OBSTACLE):
-        tp = np.sum(ev & (labels == cls) & (truth == cls))
-        fp = np.sum(ev & (labels == cls) & (truth != cls))
-        fn = np.sum(ev & (labels != cls) & (truth == cls))
-        scores.append(2 * tp / (2 * tp + fp + fn))
-    return np.mean(scores)
+    return float(np.mean(cell_f1(labels, truth)))
 
 
 def test_fused_drive_beats_every_single_sweep(tmp_path):

@@ -19,7 +19,7 @@ import pytest
 pytest.importorskip("cyclonedds", reason="ROS 2 over DDS: pip install 'drivable[ros2]'")
 rosbags = pytest.importorskip("rosbags", reason="rosbags: pip install 'drivable[bag]'")
 
-from helpers import LOOPBACK, needs, offline_occupancy  # noqa: E402
+from helpers import LOOPBACK, needs, offline_occupancy, robot_beside_a_peer  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from drivable.labels import Label  # noqa: E402
@@ -602,22 +602,14 @@ def test_a_lidar_placed_through_tf_and_the_map_in_the_map_frame(tmp_path):
     (tmp_path / "peer.py").write_text(TF_PEER)
     domain = str(40 + (os.getpid() + 71) % 150)
     env = {**os.environ, "CYCLONEDDS_URI": LOOPBACK, "ROS_DOMAIN_ID": domain}
-    robot = subprocess.Popen(
-        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--cloud-topic", "/points",
-         "--dds", "--out", str(tmp_path / "run")],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
-        peer = subprocess.run(
-            [sys.executable, str(tmp_path / "peer.py"), str(tmp_path / "cloud.npz"),
-             str(tmp_path / "got.json"), domain],
-            env=env, capture_output=True, text=True, timeout=180,
-        )  # fmt: skip
-    finally:
-        robot.send_signal(2)
-        _, err = robot.communicate(timeout=60)
+    peer, code, err = robot_beside_a_peer(
+        ["--ros2-in", "--cloud-topic", "/points", "--dds", "--out", tmp_path / "run"],
+        [tmp_path / "peer.py", tmp_path / "cloud.npz", tmp_path / "got.json", domain],
+        env,
+        timeout=180,
+    )
     assert peer.returncode == 0, peer.stderr[-2000:] + err[-2000:]
-    assert robot.returncode == 0, err[-2000:]
+    assert code == 0, err[-2000:]
     got = json.loads((tmp_path / "got.json").read_text())
     assert set(got) == {"points", "map", "local"}, err[-2000:]
     sent = xyz.reshape(-1, 3)

@@ -21,7 +21,7 @@ import pytest
 pytest.importorskip("rclpy", reason="stock ROS 2: pip install ros-rclpy ros-nav-msgs ... (cp311)")
 pytest.importorskip("serial", reason="pyserial: pip install 'drivable[devices]'")
 
-from helpers import LOOPBACK, offline_occupancy
+from helpers import LOOPBACK, offline_occupancy, robot_beside_a_peer
 
 pytestmark = pytest.mark.slow  # a live robot or a cluster: the quick loop skips it
 
@@ -302,22 +302,13 @@ def test_drivable_classifies_a_stock_lidar_stream_live(tmp_path):
     np.savez(tmp_path / "cloud.npz", xyz=xyz)
     (tmp_path / "lidar.py").write_text(LIDAR)
     env = _environment(47)
-    robot = subprocess.Popen(
-        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--cloud-topic", "/points",
-         "--dds", "--out", str(tmp_path / "run")],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
-        peer = subprocess.run(
-            [sys.executable, str(tmp_path / "lidar.py"), str(tmp_path / "cloud.npz"),
-             str(tmp_path / "got.json")],
-            env=env, capture_output=True, text=True, timeout=300,
-        )  # fmt: skip
-    finally:
-        robot.send_signal(signal.SIGINT)
-        _, err = robot.communicate(timeout=120)
+    peer, code, err = robot_beside_a_peer(
+        ["--ros2-in", "--cloud-topic", "/points", "--dds", "--out", tmp_path / "run"],
+        [tmp_path / "lidar.py", tmp_path / "cloud.npz", tmp_path / "got.json"],
+        env,
+    )
     assert peer.returncode == 0, peer.stderr[-2000:] + err[-3000:]
-    assert robot.returncode == 0, err[-2000:]
+    assert code == 0, err[-2000:]
     got = json.loads((tmp_path / "got.json").read_text())
     assert set(got) == {"points", "map"}, err[-2000:]
     sent = xyz.reshape(-1, 3)

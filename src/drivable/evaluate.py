@@ -457,3 +457,16 @@ def _nanmean(values) -> float:
     v = np.asarray(values, float)
     v = v[np.isfinite(v)]
     return float(v.mean()) if v.size else float("nan")
+
+
+def cell_f1(labels: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    """Drivable and obstacle F1 of a map's cells against the truth's cells (of the same
+    grid), over the cells the truth labels."""
+    ev = truth > 0
+    scores = []
+    for cls in (Label.DRIVABLE, Label.OBSTACLE):
+        tp = np.sum(ev & (labels == cls) & (truth == cls))
+        fp = np.sum(ev & (labels == cls) & (truth != cls))
+        fn = np.sum(ev & (labels != cls) & (truth == cls))
+        scores.append(float(2 * tp / max(2 * tp + fp + fn, 1)))
+    return scores[0], scores[1]
