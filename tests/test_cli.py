@@ -189,3 +189,17 @@ def test_the_classify_function_survives_its_subpackage_being_imported():
     from drivable import classify
 
     assert callable(classify) and classify.__module__ == "drivable.pipeline"
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["simulate", "stepfield"], "drivable simulate scene NAME"),
+        (["calibrate", "log.npz"], "drivable calibrate fit LOG"),
+    ],
+)
+def test_a_short_spelling_of_0_1_is_answered_with_the_command_to_give(args, says):
+    from helpers import one_error_line, run_cli
+
+    code, _, err = run_cli(*args)
+    assert code == 2 and says in one_error_line(err)

@@ -36,6 +36,13 @@ def _terminate(signum, frame):
     raise SystemExit(128 + signum)
 
 
+# what a command group's first word was before its subcommand had to be named
+_SPELLINGS = {
+    "drivable simulate": "a scene is drivable simulate scene NAME (--list: the scenes)",
+    "drivable calibrate": "a log is drivable calibrate fit LOG --out calib.json",
+}
+
+
 def main(argv: list[str] | None = None) -> None:
     """The console script: usage errors become one line and exit code 2, as input errors."""
     signal.signal(signal.SIGTERM, _terminate)
@@ -51,6 +58,9 @@ def main(argv: list[str] | None = None) -> None:
         ctx = getattr(exc, "ctx", None)
         where = f"{ctx.command_path}: " if ctx is not None else ""
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        hint = _SPELLINGS.get(ctx.command_path if ctx is not None else "")
+        if hint and message.startswith("No such command"):  # the short spellings of 0.1
+            message = f"{message.rstrip('.')}; {hint}"
         err_console.print(f"[bold red]error:[/] {escape(where + ' '.join(message.split()))}")
         sys.exit(getattr(exc, "exit_code", 2))
     except KeyboardInterrupt:

@@ -213,12 +213,16 @@ def _ros2_names(pairs: list[str] | None, cloud_topic: str | None):
         if not sep:
             raise InputError("--ros2-name", f"{pair!r} is not KEY=NAME")
         given.append((key.strip(), name))
-    if cloud_topic is not None:
-        given.append(("cloud", cloud_topic))
     try:
-        return Ros2Names().with_names(given)
+        names = Ros2Names().with_names(given)
     except ValueError as exc:
         raise InputError("--ros2-name", str(exc)) from None
+    if cloud_topic is None:
+        return names
+    try:
+        return names.with_names([("cloud", cloud_topic)])
+    except ValueError:
+        raise InputError("--cloud-topic", f"{cloud_topic!r} is not a ROS 2 topic") from None
 
 
 def _check_recording(path: Path, replace: bool) -> None:
