@@ -159,3 +159,26 @@ def test_a_bad_drive_is_one_line(tmp_path, args, says):
     code, _, err = run_cli("run", *args, "--out", tmp_path / "run")
     assert code == 2 and says in one_error_line(err)
     assert not (tmp_path / "run").exists()
+
+
+def test_simulate_drive_at_a_speed_writes_sweeps_placed_by_their_scans(tmp_path):
+    """``drivable simulate drive --speed 1``: 8 m of the lane in 2 s nods, each sweep with
+    the exact pose of every scan (1 m/s: 0.1 m a scan); ``poses.txt`` holds each sweep's end,
+    and ``drivable map`` fuses the sweeps where their scans were."""
+    from helpers import run_cli
+
+    assert run_cli("simulate", "drive", "--speed", "1", "--out", tmp_path / "d")[0] == 0
+    files = sorted((tmp_path / "d").glob("sweep_???.npz"))
+    assert len(files) == 4
+    sweeps = [read_sweep(p) for p in files]
+    x = np.concatenate([s.poses[:, 0] for s in sweeps])
+    assert np.allclose(x, np.arange(80) * 0.1)
+    ends = np.loadtxt(tmp_path / "d" / "poses.txt")
+    assert np.allclose(ends[:, 0], [1.9, 3.9, 5.9, 7.9])
+    code, out, err = run_cli(
+        "map", *files, "--poses", tmp_path / "d" / "poses.txt", "--out", tmp_path / "m"
+    )
+    assert code == 0, err
+    with np.load(tmp_path / "m" / "grid.npz") as z:
+        origin, shape = z["origin"], z["labels"].shape
+    assert origin[0] + shape[1] * 0.1 > 7.9  # the map reaches the last sweep's end

@@ -15,6 +15,7 @@ from ._common import (
     Axis,
     LogKind,
     Plan,
+    _choice,
     _laser_height_option,
     _number,
     _user_errors,
@@ -161,21 +162,41 @@ def simulate_calibration(
     )
 
 
+OdometryKind = _choice("OdometryKind", ("exact", "wheel"))
+
+
 @simulate_app.command("drive")
 def simulate_drive(
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
     seed: int = typer.Option(0, min=0, help="Seed of the course and the sensor noise."),
     sensor_height: float = _laser_height_option(),
+    speed: float = typer.Option(
+        None,
+        callback=_number("--speed", 0, 5, lo_open=True, optional=True),
+        help="Drive at this speed (m/s) while nodding, 8 m along the lane: each sweep with "
+        "its scans' poses (default: stand for each sweep at six poses).",
+    ),
+    scans: int = typer.Option(20, min=2, max=1000, help="With --speed: scans a nod (0.1 s)."),
+    odometry: OdometryKind = typer.Option(
+        "exact", help="With --speed: exact poses, or wheel odometry (1 percent, 0.5 deg/m)."
+    ),
 ):
-    """Sweeps at six poses along a 10 m course, poses.txt and the world truth, for
-    `drivable map`.
+    """Sweeps along a 10 m course (standing at six poses, or --speed: driving while nodding),
+    poses.txt and the world truth, for `drivable map`.
 
-    Example: drivable simulate drive --out drive
+    Example: drivable simulate drive --out drive; drivable simulate drive --speed 0.5 --out d
     """
     from ..sim.datasets import write_drive_dataset
 
     with _user_errors():
-        n = write_drive_dataset(out, seed=seed, sensor_height=sensor_height)
+        n = write_drive_dataset(
+            out,
+            seed=seed,
+            sensor_height=sensor_height,
+            speed=speed,
+            scans=scans,
+            odometry=odometry.value,
+        )
     console.print(
         f"drive through the course: {n} sweeps, poses.txt and world_truth.npz -> {escape(str(out))}"
     )

@@ -56,14 +56,52 @@ def sweep_files(folder: Path) -> list[Path]:
 
 
 def write_drive_dataset(
-    out: Path, *, seed: int = 0, sensor_height: float = THESIS_SENSOR_HEIGHT
+    out: Path,
+    *,
+    seed: int = 0,
+    sensor_height: float = THESIS_SENSOR_HEIGHT,
+    speed: float | None = None,
+    scans: int = 20,
+    length: float = 8.0,
+    odometry: str = "exact",
 ) -> int:
-    """Sweeps at the poses of :func:`~drivable.sim.scanner.drive_poses` through the
-    ``course`` scene: ``sweep_NNN.npz`` with their truth, ``poses.txt`` (x y yaw) and
-    ``world_truth.npz`` (cell labels in the scene's frame). Returns the number of sweeps."""
+    """A drive through the ``course`` scene: ``sweep_NNN.npz`` with their truth, ``poses.txt``
+    (x y yaw, one row a sweep) and ``world_truth.npz`` (cell labels in the scene's frame).
+    Returns the number of sweeps.
+
+    Without ``speed``: the robot stands for each sweep at the poses of
+    :func:`~drivable.sim.scanner.drive_poses`. With it (m/s): the robot drives ``length``
+    metres along the lane while it nods (``scans`` a sweep, 0.1 s apart), each sweep with
+    the poses of its scans (``odometry``: ``exact``, or ``wheel``: 1 % of distance and 0.5
+    deg per metre of drift), and ``poses.txt`` the pose at each sweep's end."""
+    from ..hardware import scan_plan
+    from ..trajectory import yaw_of
+    from .scanner import drive_along, simulate_sweep, wheel_odometry
+
     scene = build_scene("course", seed)
-    poses = drive_poses()
-    runs = simulate_drive(scene, poses, seed=seed, sensor_height=sensor_height)
+    if speed is None:
+        poses = drive_poses()
+        runs = simulate_drive(scene, poses, seed=seed, sensor_height=sensor_height)
+    else:
+        plan = scan_plan("nod", scans)
+        n = max(int(length / (speed * scans * 0.1)), 1)
+        true = drive_along((0.0, 0.0, 0.0), speed, np.arange(n * scans) * 0.1)
+        believed = (
+            wheel_odometry(true, np.random.default_rng(seed + 100)) if odometry == "wheel" else true
+        )
+        runs = [
+            simulate_sweep(
+                scene,
+                plan=plan,
+                seed=seed + k,
+                sensor_height=sensor_height,
+                robot_pose=true[k * scans : (k + 1) * scans],
+                odometry=believed[k * scans : (k + 1) * scans],
+            )
+            for k in range(n)
+        ]
+        ends = np.array([sweep.poses[-1] for sweep, _ in runs])
+        poses = np.column_stack([ends[:, 0], ends[:, 1], yaw_of(ends)])
     origin = np.array(DRIVE_TRUTH_ORIGIN)
     with atomic_output_dir(out, kind="simulated drive") as tmp:
         for i, (sweep, truth) in enumerate(runs):
@@ -78,7 +116,8 @@ def write_drive_dataset(
                 "resolution": np.float64(CELL),
             },
         )
-        write_json_atomic(
-            tmp / "summary.json", {"kind": "simulated drive", "seed": seed, "sweeps": len(runs)}
-        )
+        summary = {"kind": "simulated drive", "seed": seed, "sweeps": len(runs)}
+        if speed is not None:
+            summary |= {"speed_m_s": speed, "scans": scans, "odometry": odometry}
+        write_json_atomic(tmp / "summary.json", summary)
     return len(runs)
