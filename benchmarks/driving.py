@@ -47,6 +47,23 @@ def floor_spread(result, truth) -> float:
     return float(np.nanstd(z))
 
 
+def _hit_cells(truth, pose, spec) -> np.ndarray:
+    """The world cells the sweep's readings truly hit (the truth's points are in the laser's
+    frame at the middle scan, the robot at ``pose`` then; the course's robot stands level)."""
+    pts = truth.points.reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    x, y, yaw = pose
+    c, s_ = np.cos(yaw), np.sin(yaw)
+    wx = x + c * pts[:, 0] - s_ * pts[:, 1]
+    wy = y + s_ * pts[:, 0] + c * pts[:, 1]
+    col = np.floor((wx - spec.origin[0]) / spec.resolution).astype(int)
+    row = np.floor((wy - spec.origin[1]) / spec.resolution).astype(int)
+    inside = (row >= 0) & (row < spec.shape[0]) & (col >= 0) & (col < spec.shape[1])
+    out = np.zeros(spec.shape, bool)
+    out[row[inside], col[inside]] = True
+    return out
+
+
 def drive(scene, speed: float, seed: int, mode: str) -> dict:
     """One drive in ``mode`` (standing, exact, noisy, or none: driving without per-scan
     poses): the map's cell F1s, the readings' obstacle F1 within 3.5 m of the laser (against
@@ -63,6 +80,7 @@ def drive(scene, speed: float, seed: int, mode: str) -> dict:
     true = drive_along((0.0, 0.0, 0.0), speed, times)
     believed = wheel_odometry(true, rng) if mode == "noisy" else true
     spreads, reading_f1 = [], []
+    seen = np.zeros(spec.shape, bool)  # cells a reading truly hit: what any drive could know
     for k in range(n_sweeps):
         rows = slice(k * SCANS, (k + 1) * SCANS)
         mid = k * SCANS + SCANS // 2
@@ -76,6 +94,7 @@ def drive(scene, speed: float, seed: int, mode: str) -> dict:
             sweep = dataclasses.replace(sweep, poses=None)
         result = classify(sweep)
         spreads.append(floor_spread(result, truth))
+        seen |= _hit_cells(truth, true[mid], spec)
         near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
         reading_f1.append(reading_scores(result.point_labels, truth.labels, near)["obstacle"]["f1"])
         if sweep.poses is not None:
@@ -85,9 +104,12 @@ def drive(scene, speed: float, seed: int, mode: str) -> dict:
             world.update(result.grid.labels, result.grid.spec, tuple(at))
     truth_cells = world_cell_truth(scene, np.array(DRIVE_TRUTH_ORIGIN), DRIVE_TRUTH_CELLS)
     drivable, obstacle = cell_f1(world.labels(), truth_cells)
+    seen_drivable, seen_obstacle = cell_f1(world.labels(), np.where(seen, truth_cells, 0))
     return {
         "map_drivable_f1": drivable,
         "map_obstacle_f1": obstacle,
+        "seen_drivable_f1": seen_drivable,
+        "seen_obstacle_f1": seen_obstacle,
         "reading_obstacle_f1": float(np.mean(reading_f1)),
         "floor_spread_m": float(np.mean(spreads)),
     }
@@ -118,6 +140,7 @@ def markdown(rows: list[dict], seeds) -> str:
             NAMES[r["mode"]],
             f"{r['reading_obstacle_f1']:.3f}",
             f"{r['map_drivable_f1']:.3f} / {r['map_obstacle_f1']:.3f}",
+            f"{r['seen_drivable_f1']:.3f} / {r['seen_obstacle_f1']:.3f}",
             f"{100 * r['floor_spread_m']:.1f}",
         ]
         for r in rows
@@ -127,6 +150,7 @@ def markdown(rows: list[dict], seeds) -> str:
         f"seeds {','.join(map(str, seeds))}, {today()}, {machine()}\n\n"
     )
     header = ["speed", "drive", "obstacle F1, readings", "map F1 drivable / obstacle"]
+    header += ["the same, seen cells"]
     return head + markdown_table([*header, "floor spread (cm)"], table)
 
 
