@@ -64,13 +64,13 @@ def _hit_cells(truth, pose, spec) -> np.ndarray:
     return out
 
 
-def drive(scene, speed: float, seed: int, mode: str) -> dict:
+def drive(scene, speed: float, seed: int, mode: str, both_ways: bool = False) -> dict:
     """One drive in ``mode`` (standing, exact, noisy, or none: driving without per-scan
     poses): the map's cell F1s, the readings' obstacle F1 within 3.5 m of the laser (against
     each reading's truth), and the floor's height spread."""
     from drivable.evaluate import reading_scores
 
-    plan = scan_plan("nod", SCANS)
+    nod = scan_plan("nod", SCANS)
     sweep_s = SCANS * SCAN_S
     n_sweeps = max(int(LENGTH / (speed * sweep_s)), 1)
     spec = GridSpec(DRIVE_TRUTH_ORIGIN, CELL, (DRIVE_TRUTH_CELLS, DRIVE_TRUTH_CELLS))
@@ -84,6 +84,9 @@ def drive(scene, speed: float, seed: int, mode: str) -> dict:
     for k in range(n_sweeps):
         rows = slice(k * SCANS, (k + 1) * SCANS)
         mid = k * SCANS + SCANS // 2
+        # --both-ways: the laser nods down and back up without pause (a ROS robot's nodding
+        # laser); else every sweep the same way, as drivable's directed scans take them
+        plan = nod[::-1] if both_ways and k % 2 else nod
         if mode == "standing":
             sweep, truth = simulate_sweep(scene, plan=plan, seed=seed + k, robot_pose=true[mid])
         else:
@@ -115,11 +118,13 @@ def drive(scene, speed: float, seed: int, mode: str) -> dict:
     }
 
 
-def run(seeds, speeds) -> list[dict]:
+def run(seeds, speeds, both_ways: bool = False) -> list[dict]:
     rows = []
     for speed in speeds:
         for mode in ("standing", "exact", "noisy", "none"):
-            runs = [drive(build_scene("course", seed), speed, seed, mode) for seed in seeds]
+            runs = [
+                drive(build_scene("course", seed), speed, seed, mode, both_ways) for seed in seeds
+            ]
             means = {k: float(np.mean([r[k] for r in runs])) for k in runs[0]}
             rows.append({"speed": speed, "mode": mode, **means})
     return rows
@@ -133,7 +138,7 @@ NAMES = {
 }
 
 
-def markdown(rows: list[dict], seeds) -> str:
+def markdown(rows: list[dict], seeds, both_ways: bool = False) -> str:
     table = [
         [
             f"{r['speed']:g} m/s",
@@ -146,7 +151,8 @@ def markdown(rows: list[dict], seeds) -> str:
         for r in rows
     ]
     head = (
-        f"course scene, {LENGTH:g} m of its lane, nods of {SCANS} scans ({SCANS * SCAN_S:g} s), "
+        f"course scene, {LENGTH:g} m of its lane, nods of {SCANS} scans ({SCANS * SCAN_S:g} s"
+        f"{', down and back up' if both_ways else ', each the same way'}), "
         f"seeds {','.join(map(str, seeds))}, {today()}, {machine()}\n\n"
     )
     header = ["speed", "drive", "obstacle F1, readings", "map F1 drivable / obstacle"]
@@ -160,14 +166,17 @@ def main() -> int:
     ap.add_argument("--speeds", default="0.3,0.6")
     ap.add_argument("--json", default=None)
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument(
+        "--both-ways", action="store_true", help="nods down and back up (default: one way)"
+    )
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     speeds = [float(s) for s in args.speeds.split(",")]
-    rows = run(seeds, speeds)
+    rows = run(seeds, speeds, args.both_ways)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
-    print(markdown(rows, seeds) if args.markdown else json.dumps(rows, indent=1))
+    print(markdown(rows, seeds, args.both_ways) if args.markdown else json.dumps(rows, indent=1))
     return 0
 
 

@@ -32,6 +32,10 @@ def commands(data: Path) -> dict[str, list[str]]:
         "runtime": ["runtime.py", "--sweeps", "8", "--seconds", "600"],
         "soak": ["soak.py", "--minutes", "30", "--markdown"],
         "driving": ["driving.py", "--seeds", "0,1,2", "--speeds", "0.3,0.6", "--markdown"],
+        "driving_both": [
+            "driving.py",
+            *("--seeds", "0,1,2", "--speeds", "0.3,0.6", "--both-ways", "--markdown"),
+        ],
         "lidar_live": [
             "lidar_live.py",
             str(data / "semantickitti_squeezesegv3" / "000000.bin"),
