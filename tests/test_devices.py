@@ -372,3 +372,22 @@ def test_simulate_device_refuses_two_different_scenes(tmp_path):
     assert code == 2 and "differ" in one_error_line(err)
     code, _, err = run_cli("simulate", "device", "--scene", "moon")
     assert code == 2 and "unknown scene" in one_error_line(err)
+
+
+def test_a_scan_is_stamped_at_its_middle_beam(sim):
+    """SCIP 2.0's time stamp is that of step 0 (C-42-03320B p. 12); a turn of 1024 steps
+    takes 60 / SCAN s (the simulated URG turns in 0.02 s: SCAN 3000 rpm). A scan of steps
+    44-725 is stamped 384.5 steps later, the time of its middle beam."""
+    from drivable.devices.record import sweep_of_scans
+    from drivable.geometry import roll_tilt_mount
+
+    urg = Urg.open(sim.path, timeout=10.0)
+    try:
+        urg.start()
+        assert urg.parameters["SCAN"] == "3000"
+        assert urg.step_time == pytest.approx(0.02 / 1024)
+        scan = urg.scan(44, 725)
+        sweep = sweep_of_scans(urg, [scan], np.zeros((1, 2)), roll_tilt_mount())
+    finally:
+        urg.close()
+    assert sweep.stamps[0] == pytest.approx(scan.host_time + 384.5 * 0.02 / 1024)

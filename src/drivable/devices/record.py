@@ -34,7 +34,8 @@ def record_sweep(
 
 def sweep_of_scans(urg: Urg, scans, joints_rad, mount: Mount, *, pwm=None, gravity=None) -> Sweep:
     """A sweep of the laser's scans (:class:`~drivable.devices.scip.Scan`, one per row of
-    ``joints_rad``): the laser's own steps and range limits (``PP``), each scan's host time,
+    ``joints_rad``): the laser's own steps and range limits (``PP``), each scan's host time
+    (that of its middle beam),
     the commands ``pwm`` and ``gravity`` (cloud frame) where given."""
     p = urg.parameters
     return Sweep(
@@ -46,7 +47,8 @@ def sweep_of_scans(urg: Urg, scans, joints_rad, mount: Mount, *, pwm=None, gravi
         pwm=pwm,
         range_min=int(p["DMIN"]) / 1000.0,
         range_max=int(p["DMAX"]) / 1000.0,
-        stamps=np.array([s.host_time for s in scans]),
+        # each scan at the time of its middle beam: where a moving robot's pose is taken
+        stamps=np.array([urg.beam_time(s, (s.first_step + s.last_step) / 2) for s in scans]),
         source=urg.name,
         gravity=None if gravity is None else np.asarray(gravity, np.float64),
     )

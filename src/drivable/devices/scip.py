@@ -284,6 +284,17 @@ class Urg:
     def angle_increment(self) -> float:
         return 2 * np.pi / int(self.parameters["ARES"])
 
+    @property
+    def step_time(self) -> float:
+        """Seconds from one step to the next: a turn (``60 / SCAN`` rpm) over ``ARES`` steps
+        (the URG-04LX: 0.1 s / 1024)."""
+        return 60.0 / int(self.parameters["SCAN"]) / int(self.parameters["ARES"])
+
+    def beam_time(self, scan, step) -> float:
+        """The host time a step of ``scan`` was measured: its time stamp is that of step 0
+        (SCIP 2.0, C-42-03320B p. 12), each step ``step_time`` later."""
+        return scan.host_time + float(step) * self.step_time
+
     def step_angle(self, step) -> np.ndarray:
         """Beam angle (rad, counter-clockwise, 0 ahead) of a step."""
         return (np.asarray(step, np.float64) - int(self.parameters["AFRT"])) * self.angle_increment

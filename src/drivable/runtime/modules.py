@@ -158,8 +158,9 @@ class LaserScannerModule(Module):
         for mapping and for the terrain; a 2-D SLAM node takes ``/scan``)."""
         angle_min = float(self.urg.step_angle(scan.first_step))
         increment = float(self.urg.angle_increment) * scan.cluster
-        self.publish(LaserScan(scan.ranges, angle_min, increment, scan.host_time))
-        self.publish(JointState(np.radians(np.asarray(angles_deg, float)), scan.host_time))
+        first = self.urg.beam_time(scan, scan.first_step)  # a LaserScan's stamp: its first ray
+        self.publish(LaserScan(scan.ranges, angle_min, increment, first))
+        self.publish(JointState(np.radians(np.asarray(angles_deg, float)), first))
 
     def _scan(self):
         """One scan; one that fails (dropped, damaged, late past its grace, a busy status)

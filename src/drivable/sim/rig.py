@@ -13,7 +13,7 @@ from ..hardware import THESIS_SENSOR_HEIGHT
 from .board import SimulatedBoard, SimulatedServos
 from .scanner import laser_readings
 from .scenes import build_scene
-from .urg import STEPS, SimulatedUrg
+from .urg import PARAMETERS, STEPS, SimulatedUrg
 
 
 def _steps_mm(ranges: np.ndarray) -> np.ndarray:
@@ -86,7 +86,11 @@ def simulated_rig(
     def ranges_mm():
         real = servos.angles_deg()
         real_deg.append(real)
-        pose = (0.0, 0.0, 0.0) if moving is None else tuple(moving.true_pose())
+        pose = (0.0, 0.0, 0.0)
+        if moving is not None:  # cast where the robot is at the scan's middle beam
+            first, last = laser.scanning
+            middle = (first + last) / 2 * scan_period / int(PARAMETERS["ARES"])  # step 0: now
+            pose = tuple(moving.true_pose(moving.clock() + middle))
         ranges = laser_readings(
             scene, real, mount=mount, sensor_height=sensor_height, rng=rng, robot_pose=pose
         )

@@ -55,6 +55,7 @@ class SimulatedUrg(PtyPeer):
         faults=None,
     ):
         self.ranges_mm = ranges_mm
+        self.scanning = (0, STEPS - 1)
         self.faults = faults  # drivable.sim.faults.Faults: drawn for every GD/GS
         self.scan_period = scan_period
         self.scip2 = not scip1
@@ -97,7 +98,9 @@ class SimulatedUrg(PtyPeer):
             stamp = encode([self._clock()], 4)
             self._write(self._ok(cmd, lines=[stamp + bytes([checksum(stamp)])]))
         elif cmd in (b"VV", b"PP"):
-            table = VERSION if cmd == b"VV" else PARAMETERS
+            # its motor speed is the simulated turn's (a test's fast laser turns faster)
+            rpm = str(int(round(60.0 / self.scan_period)))
+            table = VERSION if cmd == b"VV" else {**PARAMETERS, "SCAN": rpm}
             lines = []
             for k, v in table.items():
                 body = f"{k}:{v}".encode()
@@ -154,6 +157,7 @@ class SimulatedUrg(PtyPeer):
 
     def _scan(self, first: int, last: int, cluster: int, chars: int, head: bytes) -> bytes:
         """A scan's reply after its ``head`` (echo and status), faults applied."""
+        self.scanning = (first, last)  # the steps asked for: a moving scene reads their time
         mm = np.asarray(self.ranges_mm(), np.int64)
         self.served.append(mm)
         group = [mm[s : min(s + cluster, last + 1)].min() for s in range(first, last + 1, cluster)]
