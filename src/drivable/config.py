@@ -38,6 +38,44 @@ class Model(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
+PROVENANCE_KINDS = ("thesis §", "datasheet: ", "ours: ")
+TUNED = "ours: chosen on the simulator's scenes (the thesis gives no value)"
+
+
+def sourced(provenance: dict[str, str]):
+    """A class decorator: each field's default says where it comes from (the JSON schema's
+    ``provenance``): ``thesis §x.y`` (the section that gives it), ``datasheet: ...`` or
+    ``ours: ...`` (what it was chosen or tuned on). A field left out, or a source of another
+    kind, is refused when the class is made."""
+
+    def attach(cls):
+        missing = set(cls.model_fields) - set(provenance)
+        unknown = set(provenance) - set(cls.model_fields)
+        if missing or unknown:
+            raise TypeError(f"{cls.__name__}: no provenance for {missing or unknown}")
+        for name, source in provenance.items():
+            if not source.startswith(PROVENANCE_KINDS):
+                raise TypeError(f"{cls.__name__}.{name}: provenance {source!r} of no kind")
+            field = cls.model_fields[name]
+            extra = dict(field.json_schema_extra or {})
+            extra["provenance"] = source
+            field.json_schema_extra = extra
+        cls.model_rebuild(force=True)
+        return cls
+
+    return attach
+
+
+@sourced(
+    {
+        "cell_size": "thesis §3.4.1 (cells of 10 x 10 cm)",
+        "min_points": TUNED,
+        "max_range": "ours: where the simulated URG-04LX's nod samples the floor densely; "
+        "the thesis gives no range",
+        "min_range": "ours: the robot's own body (not tuned)",
+        "max_cells": "ours: a memory guard (300 B a cell, measured in tests/test_data_safety.py)",
+    }
+)
 class GridConfig(Model):
     cell_size: float = Field(
         THESIS_CELL, ge=0.005, le=100.0, description="cell edge, m (thesis 3.4.1: 10 x 10 cm)"
@@ -55,12 +93,22 @@ class GridConfig(Model):
     )
 
 
+@sourced({"median_3x3": "thesis §3.4.1 (a 3x3 median of the depth image)"})
 class PrefilterConfig(Model):
     median_3x3: bool = Field(
         True, description="3x3 median on the depth image (thesis 3.4.1 step 1)"
     )
 
 
+@sourced(
+    {
+        "trim_share": "ours: the thesis trims a share of the highest and lowest points "
+        "(§3.4.1) but gives none; 0.1 chosen on the simulator's scenes",
+        "variance_threshold": TUNED,
+        "height_diff_threshold": TUNED,
+        "erode_isolated": TUNED,
+    }
+)
 class VarianceConfig(Model):
     trim_share: float = Field(
         0.1,
@@ -78,6 +126,15 @@ class VarianceConfig(Model):
     )
 
 
+@sourced(
+    {
+        "unevenness_threshold": TUNED,
+        "macro_cells": TUNED,
+        "min_points": "ours: three points make a plane, five leave one to spare (not tuned)",
+        "split_step_factor": TUNED,
+        "line_ratio": TUNED,
+    }
+)
 class PCAConfig(Model):
     unevenness_threshold: float = Field(
         1.5e-4, gt=0, description="u (eq. 3.17) under this, m^2, is flat"
@@ -118,6 +175,20 @@ class PCAConfig(Model):
         return data
 
 
+@sourced(
+    {
+        "median_3x1": "thesis §3.4.3 (a horizontal 3x1 median first)",
+        "threshold": TUNED,
+        "relative_threshold": "ours: above the URG-04LX's range noise (1 % of the range, its "
+        "datasheet)",
+        "forward_only": "ours: a nodding laser looks ahead; behind lies the robot",
+        "drop_max_gap": TUNED,
+        "drop_echo_share": TUNED,
+        "range_image_columns": "ours: about the azimuth steps of a 64-beam LiDAR's turn "
+        "(KITTI's HDL-64: about 2000)",
+        "ring_bins": "ours: the beams of KITTI's HDL-64",
+    }
+)
 class DepthEdgeConfig(Model):
     median_3x1: bool = Field(True, description="horizontal 3x1 median first (thesis 3.4.3)")
     threshold: float = Field(
@@ -158,6 +229,16 @@ class DepthEdgeConfig(Model):
     )
 
 
+@sourced(
+    {
+        "max_step": "ours: the simulated robot's climb (the thesis gives none for Robbie)",
+        "max_slope_deg": "ours: the simulator's drivable slope, whose truth it defines (the "
+        "thesis gives none)",
+        "seed_radius": TUNED,
+        "height_search_radius": "ours: LiDAR scans' ground lies within 20 m (not tuned)",
+        "sensor_height": "ours: none (given by the user, a sweep's mount, or found in the data)",
+    }
+)
 class RobotConfig(Model):
     max_step: float = Field(0.06, gt=0, le=10, description="highest step the robot climbs, m")
     max_slope_deg: float = Field(
@@ -186,6 +267,20 @@ class RobotConfig(Model):
     )
 
 
+@sourced(
+    {
+        "point_obstacle_height": TUNED,
+        "ground_tolerance": TUNED,
+        "ground_reference_cells": TUNED,
+        "fill_gap_cells": TUNED,
+        "bridge_gap_cells": TUNED,
+        "rim_width": TUNED,
+        "steep_foot_height": "ours: about the URG-04LX's range noise (its datasheet: 10 mm)",
+        "depth_edges": "ours: the fused method uses every stage of the thesis (§3.4.3)",
+        "drop_detection": TUNED,
+        "reachability": TUNED,
+    }
+)
 class FusedConfig(Model):
     point_obstacle_height: float = Field(
         0.05, gt=0, description="a point this far above its drivable cell's plane is an obstacle, m"
@@ -241,6 +336,20 @@ class FusedConfig(Model):
     )
 
 
+@sourced(
+    {
+        "profile": "ours: the tilting laser of the thesis by default",
+        "sensor": "ours: the origin (a sweep's frame has the laser there)",
+        "gravity": "ours: a sweep's own, else the frame's -z",
+        "grid": "ours: see GridConfig",
+        "prefilter": "ours: see PrefilterConfig",
+        "variance": "ours: see VarianceConfig",
+        "pca": "ours: see PCAConfig",
+        "depth": "ours: see DepthEdgeConfig",
+        "robot": "ours: see RobotConfig",
+        "fused": "ours: see FusedConfig",
+    }
+)
 class Config(Model):
     profile: Literal[PROFILE_NAMES] = "tilting-laser"
     sensor: tuple[float, float, float] | None = Field(
@@ -296,6 +405,13 @@ class Config(Model):
         except ValidationError as exc:
             raise InputError("settings", validation_message(exc)) from None
 
+
+# where each profile's values over the defaults come from
+PROFILE_PROVENANCE = {
+    "tilting-laser": "the defaults (see each field)",
+    "lidar": "ours: chosen on the three SemanticKITTI scans (000000-000002) of the real data "
+    "and on simulated streets; no other labelled LiDAR scan was at hand",
+}
 
 PROFILES: dict[str, dict] = {
     "tilting-laser": {},

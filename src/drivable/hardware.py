@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from .config import sourced
 from .names import PLAN_NAMES as PLANS
 from .names import THESIS_SENSOR_HEIGHT
 
@@ -43,6 +44,22 @@ def pwm_to_seconds(ticks) -> np.ndarray:
 TICKS_PER_US = PWM_CLOCK_HZ / 1e6  # 1.8432
 
 
+@sourced(
+    {
+        "ticks_per_degree": "thesis §4.2.2 (17.3913 ticks a degree, from its Fig. 4.3)",
+        "offset_ticks": "ours: the simulated servo's zero, inside the thesis' 3475-4375 (§4.2)",
+        "pwm_min": "thesis §4.2 (the PWM commands 3475-4375)",
+        "pwm_max": "thesis §4.2 (the PWM commands 3475-4375)",
+        "deadband_ticks": "thesis §4.2.2 (the servo moves for a change of 7-8 ticks)",
+        "settle_bias_deg": "ours: chosen so that the simulated laser measures the table of "
+        "thesis §4.2.3 (an input, so that table is a check of the estimator, not a result)",
+        "settle_std_deg": "ours: chosen with settle_bias_deg, as it",
+        "jitter_std_deg": "ours: chosen with settle_bias_deg, as it",
+        "speed_deg_s": "datasheet: a typical hobby servo, 0.16 s per 60 deg (the thesis gives "
+        "no speed)",
+        "settle_s": "ours: a guess of a hobby servo's settling (not measured)",
+    }
+)
 class ServoModel(BaseModel):
     """One servo. Angles in degrees at this interface, ticks of the 1.8432 MHz PWM timer."""
 
@@ -113,6 +130,23 @@ TILT_SERVO = ServoModel()
 ROLL_SERVO = ServoModel(offset_ticks=3925.0)
 
 
+_PP = "datasheet: URG-04LX, as its SCIP 2.0 PP reports (steps 44-725, front 384, 1024 a turn)"
+
+
+@sourced(
+    {
+        "n_beams": _PP,
+        "angle_min": _PP,
+        "angle_increment": _PP,
+        "range_min": "datasheet: URG-04LX, 20 mm (PP's DMIN)",
+        "range_max": "datasheet: URG-04LX, 5600 mm (PP's DMAX)",
+        "noise_near": "datasheet: URG-04LX, +-10 mm up to 1 m",
+        "noise_rel": "datasheet: URG-04LX, 1 % of the range beyond 1 m",
+        "mixed_pixel_jump": "ours: a range jump that mixes two surfaces (not measured)",
+        "mixed_pixel_rate": "ours: how often a jump's beam reads a mix (not measured)",
+        "outlier_rate": "ours: rare wild readings (not measured)",
+    }
+)
 class LaserModel(BaseModel):
     """A 2-D laser scanner. Defaults: Hokuyo URG-04LX (SCIP 2.0 ``PP``: steps 44-725, front
     step 384, 1024 steps per turn, 20-5600 mm)."""
