@@ -1,4 +1,5 @@
-"""A directed nod (thesis Fig. 4.1: 86 scans, tilt 0 -> 44 deg) against the simulated sensor
+"""A directed nod (the default: 86 scans, tilt 0 -> 44 deg, our choice; the thesis' Fig. 4.1
+shows a nod but gives neither) against the simulated sensor
 head: the SCIP driver and the board's driver over ptys, the servos' own settle times (the
 turn at their speed, then their settling), the laser's 0.1 s turn per scan. The wall time is
 set against what the devices themselves need, the servo model's settle times plus one turn

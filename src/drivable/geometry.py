@@ -19,7 +19,7 @@ import numpy as np
 
 from ._assembly_kernel import assemble_beams_kernel, assemble_kernel, beam_directions_kernel
 from .errors import InputError
-from .hardware import THESIS_SENSOR_HEIGHT
+from .hardware import ROBOT_SENSOR_HEIGHT
 
 AXES = ("x", "y", "z")
 
@@ -101,7 +101,7 @@ class Mount:
 
 
 def roll_tilt_mount(
-    r_x: float = 0.06, r_y: float = 0.04, sensor_height: float | None = THESIS_SENSOR_HEIGHT
+    r_x: float = 0.06, r_y: float = 0.04, sensor_height: float | None = ROBOT_SENSOR_HEIGHT
 ) -> Mount:
     """The thesis' roll-tilt unit (Fig. 3.1): roll about x through ``(0,0,-r_X)``, then tilt
     about y through ``(0,0,-r_Y)``; p = S_rRoll S_rTilt p_L (eqs. 3.2, 3.3)."""
@@ -113,7 +113,7 @@ def roll_tilt_mount(
 
 
 def pan_tilt_mount(
-    r_z: float = 0.03, r_y: float = 0.04, sensor_height: float | None = THESIS_SENSOR_HEIGHT
+    r_z: float = 0.03, r_y: float = 0.04, sensor_height: float | None = ROBOT_SENSOR_HEIGHT
 ) -> Mount:
     """The thesis' pan-tilt unit (Fig. 3.2): pan about z through ``(0,r_Z,0)``, then tilt about
     y through ``(0,0,-r_Y)``; p = S_rPan S_rTilt p_L (eqs. 3.4, 3.3)."""

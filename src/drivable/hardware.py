@@ -13,14 +13,14 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .config import sourced
 from .names import PLAN_NAMES as PLANS
-from .names import THESIS_SENSOR_HEIGHT
+from .names import ROBOT_SENSOR_HEIGHT
 
 __all__ = [
     "HOKUYO_URG04LX",
     "PLANS",
     "PWM_CLOCK_HZ",
     "ROLL_SERVO",
-    "THESIS_SENSOR_HEIGHT",
+    "ROBOT_SENSOR_HEIGHT",
     "TICKS_PER_US",
     "TILT_SERVO",
     "LaserModel",
@@ -175,7 +175,8 @@ HOKUYO_URG04LX = LaserModel()
 def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
     """Joint angles ``[S, 2]`` in degrees, chain order (roll, tilt) or (pan, tilt).
 
-    ``nod``: tilt 0 -> 44 deg, roll 0 (the default, thesis Fig. 4.1); ``roll``: roll -25 ->
+    ``nod``: tilt 0 -> 44 deg, roll 0 (the default; the thesis' Fig. 4.1 shows a nod but gives
+    neither its range nor its scans: ours); ``roll``: roll -25 ->
     +25 deg at 30 deg tilt (Fig. 4.2 left); ``roll90``: roll at +90 deg, tilt swept -7 ->
     +44 deg (Fig. 4.2 right); ``pan``: pan -60 -> +60 deg at 25 deg tilt (pan-tilt mount).
     """

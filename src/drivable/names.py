@@ -2,7 +2,7 @@
 nothing, so that ``drivable --help`` need not load the classifiers. Their owners take them
 from here: :data:`drivable.classifiers.METHODS` (which refuses to differ),
 :data:`drivable.config.PROFILES`, :data:`drivable.hardware.PLANS` and
-:data:`drivable.hardware.THESIS_SENSOR_HEIGHT`."""
+:data:`drivable.hardware.ROBOT_SENSOR_HEIGHT`."""
 
 # the thesis' methods in its order (3.4.1-3.4.3), then the fused default
 METHOD_NAMES = ("variance", "pca", "depth", "fused")
@@ -13,8 +13,8 @@ PROFILE_NAMES = ("tilting-laser", "lidar")
 # the scan plans of drivable.hardware.scan_plan (thesis Figs. 4.1, 4.2; pan: a pan-tilt mount)
 PLAN_NAMES = ("nod", "roll", "roll90", "pan")
 
-# the laser's centre above the floor on the thesis' robot (its Fig. 4.1 mount), m
-THESIS_SENSOR_HEIGHT = 0.45
+# ours: the simulated robot's laser centre above the floor, m (the thesis gives no height)
+ROBOT_SENSOR_HEIGHT = 0.45
 
 # the grid's cell, 10 x 10 cm (thesis 3.4.1): the classifier's and the maps' default, m
 THESIS_CELL = 0.10

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import Joint, Mount, axis_rotation, roll_tilt_mount
-from ..hardware import ROLL_SERVO, THESIS_SENSOR_HEIGHT, TILT_SERVO
+from ..hardware import ROBOT_SENSOR_HEIGHT, ROLL_SERVO, TILT_SERVO
 from ..sim import build_scene, simulate_sweep, write_truth
 from ..sweep import Sweep, write_sweep
 from . import require_rosbags
@@ -74,7 +74,7 @@ def write_simulated_bag(
     *,
     seed: int = 0,
     latency: float = 0.05,
-    sensor_height: float = THESIS_SENSOR_HEIGHT,
+    sensor_height: float = ROBOT_SENSOR_HEIGHT,
     storage: str = "mcap",
     pitch_deg: float = 0.0,
     pose=None,

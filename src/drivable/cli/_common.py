@@ -19,7 +19,7 @@ from ..names import (
     PICTURE_SETS,
     PLAN_NAMES,
     PROFILE_NAMES,
-    THESIS_SENSOR_HEIGHT,
+    ROBOT_SENSOR_HEIGHT,
 )
 
 console = Console(highlight=False)
@@ -104,9 +104,9 @@ _METHODS_HELP = ", ".join(METHOD_NAMES)
 
 
 def _laser_height_option():
-    """``--sensor-height`` of a simulated or held laser: the thesis robot's 0.45 m."""
+    """``--sensor-height`` of a simulated or held laser: 0.45 m, our robot's (not the thesis')."""
     return typer.Option(
-        THESIS_SENSOR_HEIGHT,
+        ROBOT_SENSOR_HEIGHT,
         callback=_number("--sensor-height", 0, 100, lo_open=True),
         help="Laser centre above the floor, metres.",
     )

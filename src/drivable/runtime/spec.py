@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..names import DEFAULT_METHOD, PLAN_NAMES, THESIS_SENSOR_HEIGHT
+from ..names import DEFAULT_METHOD, PLAN_NAMES, ROBOT_SENSOR_HEIGHT
 
 # the robot's mount is roll-tilt (thesis Fig. 4.1): every plan but the pan-tilt mount's
 ROBOT_PLANS = tuple(p for p in PLAN_NAMES if p != "pan")
@@ -83,7 +83,7 @@ class RobotSpec:
     laser_turn: float = 0.1  # s: the URG-04LX's 100 ms a turn (its datasheet)
     faults: object = None  # drivable.sim.faults.Faults
     # the mount and the scan plan; a LiDAR's height comes from tf, else from its clouds
-    sensor_height: float = THESIS_SENSOR_HEIGHT
+    sensor_height: float = ROBOT_SENSOR_HEIGHT
     plan: str = "nod"
     scans: int | None = None
     # classification and the map

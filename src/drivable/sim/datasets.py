@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..hardware import THESIS_SENSOR_HEIGHT
+from ..hardware import ROBOT_SENSOR_HEIGHT
 from ..io._atomic import atomic_output_dir, write_json_atomic, write_npz_atomic
 from ..sweep import write_sweep
 from .scanner import drive_poses, simulate_calibration, simulate_drive, simulate_repeatability
@@ -59,7 +59,7 @@ def write_drive_dataset(
     out: Path,
     *,
     seed: int = 0,
-    sensor_height: float = THESIS_SENSOR_HEIGHT,
+    sensor_height: float = ROBOT_SENSOR_HEIGHT,
     speed: float | None = None,
     scans: int = 20,
     length: float = 8.0,

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import Mount, roll_tilt_mount
-from ..hardware import THESIS_SENSOR_HEIGHT
+from ..hardware import ROBOT_SENSOR_HEIGHT
 from .board import SimulatedBoard, SimulatedServos
 from .scanner import laser_readings
 from .scenes import build_scene
@@ -63,7 +63,7 @@ def simulated_rig(
     scene_name: str,
     *,
     seed: int = 0,
-    sensor_height: float = THESIS_SENSOR_HEIGHT,
+    sensor_height: float = ROBOT_SENSOR_HEIGHT,
     start_deg: tuple[float, float] = (0.0, 0.0),
     scan_period: float = 0.1,
     faults=None,

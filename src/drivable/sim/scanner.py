@@ -21,8 +21,8 @@ from ..geometry import (
 )
 from ..hardware import (
     HOKUYO_URG04LX,
+    ROBOT_SENSOR_HEIGHT,
     ROLL_SERVO,
-    THESIS_SENSOR_HEIGHT,
     TILT_SERVO,
     LaserModel,
     ServoModel,
@@ -88,7 +88,7 @@ def simulate_sweep(
     *,
     plan: str | np.ndarray = "nod",
     mount: Mount | None = None,
-    sensor_height: float = THESIS_SENSOR_HEIGHT,
+    sensor_height: float = ROBOT_SENSOR_HEIGHT,
     laser: LaserModel = HOKUYO_URG04LX,
     servos: tuple[ServoModel, ServoModel] | None = None,
     max_slope_deg: float = 20.0,
