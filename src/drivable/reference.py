@@ -24,7 +24,7 @@ def _rows(model, prefix: str, values, lidar: dict | None = None) -> list[str]:
         cells = [f"`{prefix}{name}`", f"`{default!r}`"]
         if lidar is not None:
             cells.append(f"`{other}`" if other else "")
-        cells += [(field.description or "").replace("|", "/"), extra.get("provenance", "")]
+        cells += [(field.description or "").replace("|", "\\|"), extra.get("provenance", "")]
         rows.append("| " + " | ".join(cells) + " |")
     return rows
 
