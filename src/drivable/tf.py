@@ -15,31 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def quaternion_matrix(q) -> np.ndarray:
-    """The rotation of a unit quaternion ``(x, y, z, w)`` (normalised first)."""
-    x, y, z, w = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def slerp(q0, q1, share: float) -> np.ndarray:
-    """The rotation ``share`` (0..1) of the way from ``q0`` to ``q1``, the short way round."""
-    q0 = np.asarray(q0, float) / np.linalg.norm(q0)
-    q1 = np.asarray(q1, float) / np.linalg.norm(q1)
-    dot = float(q0 @ q1)
-    if dot < 0:  # q and -q are one rotation: take the nearer
-        q1, dot = -q1, -dot
-    if dot > 0.9995:  # nearly one rotation: linear, normalised
-        q = q0 + share * (q1 - q0)
-        return q / np.linalg.norm(q)
-    theta = np.arccos(dot)
-    return (np.sin((1 - share) * theta) * q0 + np.sin(share * theta) * q1) / np.sin(theta)
+from .trajectory import rotation_matrices, slerp
 
 
 @dataclass(frozen=True)
@@ -104,7 +80,7 @@ class TransformBuffer:
     def _link(self, child: str, stamp: float | None) -> Transform | None:
         if child in self.static:
             t, q = self.static[child]
-            return Transform(quaternion_matrix(q), t)
+            return Transform(rotation_matrices(q), t)
         history = self.dynamic.get(child)
         if not history:
             return None
@@ -113,13 +89,13 @@ class TransformBuffer:
             if stamp is not None and stamp - history[-1][0] > 0.5:
                 return None
             _, t, q = history[-1]
-            return Transform(quaternion_matrix(q), t)
+            return Transform(rotation_matrices(q), t)
         if stamp < history[0][0]:
             return None
         k = bisect.bisect([h[0] for h in history], stamp)
         (t0, a, qa), (t1, b, qb) = history[k - 1], history[k]
         share = 0.0 if t1 <= t0 else (stamp - t0) / (t1 - t0)
-        return Transform(quaternion_matrix(slerp(qa, qb, share)), a + share * (b - a))
+        return Transform(rotation_matrices(slerp(qa, qb, share)), a + share * (b - a))
 
     def _to_root(self, frame: str) -> list[str]:
         chain, seen = [frame], {frame}

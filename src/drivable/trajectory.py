@@ -111,12 +111,15 @@ class Trajectory:
         share = np.where(t1 > t0, (flat - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0)
         a, b = self.poses[k], self.poses[k + 1]
         xyz = a[:, :3] + share[:, None] * (b[:, :3] - a[:, :3])
-        quat = _slerp(a[:, 3:], b[:, 3:], share)
+        quat = slerp(a[:, 3:], b[:, 3:], share)
         return np.column_stack([xyz, quat]).reshape(*t.shape, 7)
 
 
-def _slerp(q0: np.ndarray, q1: np.ndarray, share: np.ndarray) -> np.ndarray:
-    """Row-wise slerp of unit quaternions ``[N, 4]``, the short way round."""
+def slerp(q0, q1, share) -> np.ndarray:
+    """The rotation ``share`` (0..1) of the way from ``q0`` to ``q1`` (quaternions x y z w,
+    ``[4]`` or row-wise ``[N, 4]``), the short way round."""
+    if np.ndim(q0) == 1:
+        return slerp(np.atleast_2d(q0), np.atleast_2d(q1), np.atleast_1d(share))[0]
     q0 = q0 / np.linalg.norm(q0, axis=1, keepdims=True)
     q1 = q1 / np.linalg.norm(q1, axis=1, keepdims=True)
     dot = np.sum(q0 * q1, axis=1)

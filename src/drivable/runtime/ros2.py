@@ -234,9 +234,10 @@ def full_pose_of(odometry) -> np.ndarray:
 
 def pose_of(odometry) -> tuple[float, float, float]:
     """x, y and yaw (rad) of a nav_msgs/Odometry: the robot in the odometry frame."""
-    p, q = odometry.pose.pose.position, odometry.pose.pose.orientation
-    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-    return float(p.x), float(p.y), yaw
+    from ..trajectory import yaw_of
+
+    pose = full_pose_of(odometry)
+    return float(pose[0]), float(pose[1]), float(yaw_of(pose))
 
 
 def seconds_of(header) -> float:
