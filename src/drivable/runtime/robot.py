@@ -75,6 +75,10 @@ class Robot:
 def build_robot(spec: RobotSpec, progress=None) -> Robot:
     """The robot ``spec`` describes, its devices opened (or the simulated head started, or
     the ROS 2 input subscribed). ``progress(line)`` hears the status lines."""
+    # the classifier loaded before any device starts: its imports (numba, scipy; seconds on
+    # a busy machine) would otherwise come out of the first sweep, and a device's timeout
+    from .. import pipeline  # noqa: F401
+
     if spec.source == "ros2":
         return _ros2_robot(spec, progress)
     if spec.source == "lidar":
