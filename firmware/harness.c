@@ -8,7 +8,10 @@
  *   UART /dev/pts/N              the port to open, first
  *   PULSE c cycles               a pulse ended on channel c; cycles of the CPU clock it was high
  * The simulation runs at SPEED times the wall clock (1 by default, so that serial timeouts mean
- * what they say; a test takes 10 to be quick). It ends when stdin closes.
+ * what they say; a test takes 10 to be quick). It ends when stdin closes. Lines on stdin set
+ * the analog inputs:
+ *   ADC c mV                     the voltage on ADCc (0-7), millivolts, from now on
+ * AREF is 3000 mV (the pin wired to an ADXL335's 3 V supply), AVCC 5000 mV.
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -22,6 +25,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <simavr/avr_adc.h>
 #include <simavr/avr_ioport.h>
 #include <simavr/avr_timer.h>
 #include <simavr/avr_uart.h>
@@ -29,6 +33,8 @@
 #include <simavr/sim_hex.h>
 
 #define CPU_HZ 14745600u
+#define AREF_MV 3000u
+#define VCC_MV 5000u
 
 static int master_fd = -1;
 static int uart_ready = 1; /* the UART's input FIFO has room (XON) */
@@ -81,6 +87,26 @@ static void fix_timer1_mode14(avr_t *avr) {
     }
 }
 
+/* "ADC c mV" lines from stdin, pieces of a line kept until its line feed */
+static void stdin_lines(const char *data, size_t n) {
+    static char line[128];
+    static size_t length;
+    for (size_t i = 0; i < n; ++i) {
+        if (data[i] != '\n') {
+            if (length < sizeof line - 1) line[length++] = data[i];
+            continue;
+        }
+        line[length] = 0;
+        length = 0;
+        unsigned channel, mv;
+        if (sscanf(line, "ADC %u %u", &channel, &mv) == 2 && channel < 8) {
+            avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + channel), mv);
+        } else if (line[0]) {
+            fprintf(stderr, "harness: not understood on stdin: %s\n", line);
+        }
+    }
+}
+
 static double wall_seconds(void) {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -112,6 +138,8 @@ int main(int argc, char **argv) {
     }
     avr_init(avr);
     avr->frequency = CPU_HZ;
+    avr->aref = AREF_MV;
+    avr->vcc = avr->avcc = VCC_MV;
     avr->log = LOG_ERROR;
     for (int i = 0; i < n_chunks; ++i) {
         if (chunks[i].baseaddr < 0x800000) /* flash; the EEPROM's chunk starts at 0x810000 */
@@ -165,8 +193,11 @@ int main(int argc, char **argv) {
         }
         struct pollfd in = {.fd = 0, .events = POLLIN};
         if (poll(&in, 1, 0) > 0) {
-            char buf[64];
-            if (read(0, buf, sizeof buf) <= 0) return 0; /* stdin closed: the test is done */
+            char buf[256];
+            ssize_t got = read(0, buf, sizeof buf - 1);
+            if (got <= 0) return 0; /* stdin closed: the test is done */
+            buf[got] = 0;
+            stdin_lines(buf, (size_t)got);
         }
         double ahead = (double)avr->cycle / CPU_HZ / speed - (wall_seconds() - start);
         if (ahead > 0.001) usleep((useconds_t)(ahead * 1e6));

@@ -17,6 +17,8 @@
  *   G c          -> G c p         the pulse channel c sends (0: none yet)
  *   L c          -> L c lo hi     the channel's limits in ticks
  *   L c lo hi    -> L c lo hi     set them (within 1843..4608, 1.0-2.5 ms)
+ *   A            -> A x y z       the accelerometer on ADC0-2 (thesis A.1.2, the attitude
+ *                                 sensor): each axis the sum of 16 conversions, 0..16368
  *   errors       -> E n           1 checksum, 2 unknown command, 3 bad arguments,
  *                                 4 outside the limits, 5 line too long
  * A channel sends no pulse until its first S: the servo is not pulled anywhere at power-up.
@@ -31,7 +33,8 @@
 #define HARD_MIN 1843u                                   /* 1.0 ms */
 #define HARD_MAX 4608u                                   /* 2.5 ms */
 #define LINE_MAX 32
-#define VERSION_TEXT "V 1 drivable-servo " MCU_NAME
+#define VERSION_TEXT "V 2 drivable-servo " MCU_NAME /* 2: the A command */
+#define ACCEL_SAMPLES 16u /* conversions summed per axis: 2 more bits, less noise */
 
 #if defined(__AVR_ATmega328P__)
 #define MCU_NAME "atmega328p"
@@ -70,6 +73,26 @@ static void timer_init(void) {
     ICR1 = FRAME_TICKS - 1;
     TCCR1A = (1 << WGM11);
     TCCR1B = (1 << WGM13) | (1 << WGM12) | (1 << CS11);
+}
+
+static void adc_init(void) {
+    /* reference: the AREF pin, wired to the accelerometer's supply, so that a reading is a
+     * share of that supply as the ADXL335's output is (ratiometric); ADC clock clk/128,
+     * 115.2 kHz, inside the 50-200 kHz both datasheets ask for full resolution */
+    ADMUX = 0;
+    ADCSRA = (1 << ADEN) | (1 << ADPS2) | (1 << ADPS1) | (1 << ADPS0);
+}
+
+static uint16_t adc_sum(uint8_t channel) {
+    ADMUX = channel; /* AREF, right-adjusted, single-ended ADCn */
+    uint16_t sum = 0;
+    for (uint8_t i = 0; i < ACCEL_SAMPLES; ++i) {
+        ADCSRA |= (1 << ADSC);
+        while (ADCSRA & (1 << ADSC)) {
+        }
+        sum += ADC;
+    }
+    return sum;
 }
 
 #define SAFE_FROM (HARD_MAX + 32u)      /* every pulse has ended by this count */
@@ -214,6 +237,11 @@ static void handle(char *line, uint8_t length) {
         v[1] = pulse[v[0]];
         reply_numbers('G', 2, v);
         return;
+    case 'A':
+        if (n != 0) break;
+        for (uint8_t c = 0; c < 3; ++c) v[c] = adc_sum(c);
+        reply_numbers('A', 3, v);
+        return;
     case 'L':
         if ((n != 1 && n != 3) || v[0] > 1) break;
         if (n == 3) {
@@ -242,6 +270,7 @@ int main(void) {
     uint8_t length = 0, overflow = 0;
     timer_init();
     uart_init();
+    adc_init();
     for (;;) {
         if (!(UART_STATUS & UART_RX_READY)) continue;
         char c = (char)UART_DATA;

@@ -75,7 +75,7 @@ def test_board_driver_against_the_simulated_board():
     with SimulatedBoard(servos) as sim:
         board = DrivableBoard.open(sim.path, timeout=1.0)
         try:
-            assert board.firmware == "V 1 drivable-servo atmega8"
+            assert board.firmware == "V 2 drivable-servo atmega8"
             assert board.get_ticks(1) == 0  # no pulse before the first command
             board.set_ticks(1, 4000)
             board.set_us(0, 2000.0)  # 2 ms = 3686.4 ticks
@@ -98,7 +98,7 @@ def test_board_driver_refuses_a_reply_with_a_bad_checksum_and_a_silent_port():
     port = serial.Serial(os.ttyname(slave), timeout=0.3)
     try:
         board = DrivableBoard(port, name="fake")
-        os.write(master, b"V 1 drivable-servo atmega8*00\n")
+        os.write(master, b"V 2 drivable-servo atmega8*00\n")
         with pytest.raises(ServoError, match="bad checksum"):
             board._request("V", "V")
         with pytest.raises(ServoError, match="no answer"):

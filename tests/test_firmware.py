@@ -126,7 +126,7 @@ def test_every_pulse_width_is_exact_on_both_channels(bench):
     """p = 3475..4375 on channel 0 upwards and on channel 1 downwards, each one sent: every
     pulse in between is the last command or the one before, never anything else."""
     board = bench.board
-    assert board.start().startswith("V 1 drivable-servo")
+    assert board.start().startswith("V 2 drivable-servo")
     assert board.limits(0) == (3475, 4375) and board.limits(1) == (3475, 4375)
     values = range(3475, 4376) if bench.board.name == "atmega8" else range(3475, 4376, 7)
     previous = {0: None, 1: None}
@@ -200,3 +200,33 @@ def test_firmware_refuses_malformed_lines(bench):
         assert board.port.readline().split(b"*")[0] == code, line
     assert board.get_ticks(0) == 0  # nothing was set: no pulse is sent
     assert bench.pulses.empty()
+
+
+AREF_MV = 3000  # the harness' AREF: the pin wired to an ADXL335's 3 V supply
+
+
+def test_accelerometer_command_reads_adc0_to_2_at_the_datasheets_scale(bench):
+    """``A`` (thesis A.1.2, the attitude sensor): voltages injected on ADC0-2 come back as
+    16 conversions summed, each the datasheet's ADC = Vin 1024 / Vref to within the count
+    its truncation takes (simavr scales by 1023, up to a count lower); the driver
+    turns them into g at the ADXL335's scale (0 g at half the supply, a tenth of it a g)."""
+    from drivable.hardware import ADXL335
+
+    board = bench.board
+    assert board.start().startswith("V 2 drivable-servo")
+    rng = random.Random(7)
+    cases = [(1500, 1500, 1800), (0, 3000, 1200), (1650, 1350, 1500)]
+    cases += [tuple(rng.randint(0, AREF_MV) for _ in range(3)) for _ in range(4)]
+    for volts in cases:
+        for channel, mv in enumerate(volts):
+            bench.proc.stdin.write(f"ADC {channel} {mv}\n")
+        bench.proc.stdin.flush()
+        time.sleep(0.05)  # the harness polls stdin every 0.1 ms of simulated time
+        sums = board.accel_sums()
+        for mv, total in zip(volts, sums):
+            datasheet = min(mv * 1024 / AREF_MV, 1023)
+            assert int(datasheet) - 1 <= total / 16 <= datasheet, (volts, sums)
+        g = board.acceleration()
+        want = [(mv / AREF_MV - 0.5) / 0.1 for mv in volts]
+        assert all(abs(a - w) < 2 / 1024 / 0.1 for a, w in zip(g, want)), (g, want)
+        assert ADXL335.to_g(sums).tolist() == list(g)

@@ -16,6 +16,7 @@ from .names import PLAN_NAMES as PLANS
 from .names import ROBOT_SENSOR_HEIGHT
 
 __all__ = [
+    "ADXL335",
     "HOKUYO_URG04LX",
     "PLANS",
     "PWM_CLOCK_HZ",
@@ -23,6 +24,7 @@ __all__ = [
     "ROBOT_SENSOR_HEIGHT",
     "TICKS_PER_US",
     "TILT_SERVO",
+    "AccelerometerModel",
     "LaserModel",
     "ServoModel",
     "pwm_to_seconds",
@@ -170,6 +172,53 @@ class LaserModel(BaseModel):
 
 
 HOKUYO_URG04LX = LaserModel()
+
+
+_ADXL = "datasheet: ADXL335 (ratiometric: "
+
+
+@sourced(
+    {
+        "zero_g": _ADXL + "0 g at half the supply, 1.5 V of 3 V, typ.)",
+        "per_g": _ADXL + "300 mV/g at 3 V, a tenth of the supply a g, typ.)",
+        "adc_counts": "datasheet: ATmega8 / ATmega328P ADC, ADC = Vin 1024 / Vref (10 bits)",
+        "samples": "ours: the firmware sums 16 conversions an axis (firmware/servo.c)",
+        "noise_g": "ours: the simulated reading's spread a conversion (the datasheet's "
+        "300 ug/sqrt(Hz) over its 50 Hz filter, and a count of the ADC's)",
+    }
+)
+class AccelerometerModel(BaseModel):
+    """The attitude sensor of thesis A.1.2 as the board's firmware reads it: a 3-axis analog
+    accelerometer (an ADXL335-class part, its supply on AREF) on ADC0-2, each axis the sum of
+    ``samples`` conversions. Mounted with its x forward, y left and z up (the robot's frame):
+    at rest it reads +1 g up, the reaction to gravity."""
+
+    model_config = ConfigDict(frozen=True)
+
+    zero_g: float = Field(0.5, description="output at 0 g, share of the supply")
+    per_g: float = Field(0.1, description="sensitivity, share of the supply per g")
+    adc_counts: int = Field(1024, description="ADC steps over the reference")
+    samples: int = Field(16, ge=1, description="conversions summed per axis")
+    noise_g: float = Field(0.004, ge=0, description="spread of one conversion, g")
+
+    def to_g(self, sums) -> np.ndarray:
+        """The firmware's ``A x y z`` sums as accelerations (g, robot frame)."""
+        share = np.asarray(sums, np.float64) / self.samples / self.adc_counts
+        return (share - self.zero_g) / self.per_g
+
+    def to_sums(self, accel_g, rng: np.random.Generator | None = None) -> np.ndarray:
+        """What the firmware answers for an acceleration (g): each conversion
+        ``floor(Vin 1024 / Vref)`` of the sensor's output, noise where ``rng`` is given,
+        clipped to the ADC's range, summed."""
+        a = np.asarray(accel_g, np.float64)
+        share = self.zero_g + self.per_g * np.repeat(a[..., None], self.samples, axis=-1)
+        if rng is not None:
+            share = share + self.per_g * self.noise_g * rng.standard_normal(share.shape)
+        counts = np.clip(np.floor(share * self.adc_counts), 0, self.adc_counts - 1)
+        return counts.sum(axis=-1).astype(np.int64)
+
+
+ADXL335 = AccelerometerModel()
 
 
 def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:

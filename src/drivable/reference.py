@@ -10,7 +10,7 @@ from __future__ import annotations
 from pydantic import BaseModel
 
 from .config import PROFILE_PROVENANCE, PROFILES, Config
-from .hardware import HOKUYO_URG04LX, TILT_SERVO
+from .hardware import ADXL335, HOKUYO_URG04LX, TILT_SERVO
 
 
 def _rows(model, prefix: str, values, lidar: dict | None = None) -> list[str]:
@@ -65,7 +65,11 @@ def configuration_reference() -> str:
             ]
     lines += ["## The hardware (`drivable.hardware`)", ""]
     head = "| constant | value | meaning | provenance |"
-    for title, model in (("the servo (`TILT_SERVO`)", TILT_SERVO), ("the laser", HOKUYO_URG04LX)):
+    for title, model in (
+        ("the servo (`TILT_SERVO`)", TILT_SERVO),
+        ("the laser", HOKUYO_URG04LX),
+        ("the attitude sensor (`ADXL335`)", ADXL335),
+    ):
         lines += [f"### {title}", "", head, "|---|---|---|---|", *_rows(model, "", model), ""]
     return "\n".join(lines).rstrip() + "\n"
 

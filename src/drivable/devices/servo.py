@@ -17,7 +17,7 @@ import contextlib
 import time
 
 from ..errors import InputError
-from ..hardware import ROLL_SERVO, TICKS_PER_US, TILT_SERVO, ServoModel
+from ..hardware import ADXL335, ROLL_SERVO, TICKS_PER_US, TILT_SERVO, AccelerometerModel, ServoModel
 
 KINDS = ("drivable", "maestro")
 
@@ -199,6 +199,24 @@ class DrivableBoard(ServoController):
     def set_limits(self, channel: int, lo: int, hi: int) -> None:
         self._check_channel(channel)
         self._numbers(f"L {channel} {int(lo)} {int(hi)}", "L", 3)
+
+    def accel_sums(self) -> list[int]:
+        """``A``: the accelerometer on ADC0-2, each axis the sum of the firmware's
+        conversions (protocol 2; a board flashed before it answers ``E 2``)."""
+        try:
+            return self._numbers("A", "A", 3)
+        except ServoError as exc:
+            if BOARD_ERRORS["2"] not in str(exc):
+                raise
+            raise ServoError(
+                self.name,
+                f"the board's firmware has no accelerometer command ({self.firmware or 'old'}): "
+                "flash firmware/ of this drivable",
+            ) from None
+
+    def acceleration(self, model: AccelerometerModel = ADXL335):
+        """The accelerometer's reading in g (robot frame; at rest it points up)."""
+        return model.to_g(self.accel_sums())
 
 
 class Maestro(ServoController):

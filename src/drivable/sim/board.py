@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from ..devices.servo import ServoController, ServoError, frame
-from ..hardware import ROLL_SERVO, TILT_SERVO, ServoModel
+from ..hardware import ADXL335, ROLL_SERVO, TILT_SERVO, AccelerometerModel, ServoModel
 from .pty import PtyPeer
 from .servo import LiveServo
 
@@ -64,11 +64,24 @@ HARD_MIN, HARD_MAX = 1843, 4608  # 1.0-2.5 ms, as the firmware allows
 
 class SimulatedBoard(PtyPeer):
     """Serves the board's protocol for ``servos`` (channel 0 roll, 1 tilt) until
-    :meth:`close`; the firmware's limits 3475-4375 ticks."""
+    :meth:`close`; the firmware's limits 3475-4375 ticks. Its accelerometer (``A``) reads
+    ``up()``, the reaction to gravity in the robot's frame (g; level: 0 0 1), through
+    ``accelerometer``'s scale and noise."""
 
-    def __init__(self, servos: SimulatedServos, *, mcu: str = "atmega8"):
+    def __init__(
+        self,
+        servos: SimulatedServos,
+        *,
+        mcu: str = "atmega8",
+        up=None,
+        accelerometer: AccelerometerModel = ADXL335,
+        seed: int = 0,
+    ):
         self.servos = servos
         self.mcu = mcu
+        self.up = up if up is not None else (lambda: np.array([0.0, 0.0, 1.0]))
+        self.accelerometer = accelerometer
+        self.accel_rng = np.random.default_rng(seed + 7)
         self.limits = [[3475, 4375] for _ in range(servos.channels)]
         self.pulse = [0] * servos.channels  # 0: no pulse sent yet
         super().__init__()
@@ -97,7 +110,10 @@ class SimulatedBoard(PtyPeer):
             return self._reply("E 3")
         v = [int(a) for a in args]
         if cmd == "V" and not v:
-            return self._reply(f"V 1 drivable-servo {self.mcu}")
+            return self._reply(f"V 2 drivable-servo {self.mcu}")
+        if cmd == "A" and not v:
+            x, y, z = self.accelerometer.to_sums(self.up(), self.accel_rng)
+            return self._reply(f"A {x} {y} {z}")
         if cmd not in "SGL" or not cmd:
             return self._reply("E 2")
         if not v or v[0] >= self.servos.channels:
