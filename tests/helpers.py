@@ -95,7 +95,7 @@ def write_good_inputs(d):
     return d
 
 
-def offline_occupancy(sweep, stamps) -> np.ndarray:
+def offline_occupancy(sweep, stamps, gravity=None) -> np.ndarray:
     """nav2's occupancy values (0 free, 100 occupied, -1 unknown) of the map the offline
     pipeline makes of ``sweep`` as it travels over ROS 2 (float32 angles and ranges, the
     LaserScan's range limits 0.02-5.6 m), at the origin."""
@@ -113,6 +113,7 @@ def offline_occupancy(sweep, stamps) -> np.ndarray:
         range_min=float(np.float32(0.02)),
         range_max=float(np.float32(5.6)),
         stamps=stamps,
+        gravity=gravity,
     )
     world = fuse_results([classify(sent)], np.zeros((1, 3)), 0.1)
     expect = np.full(world.shape, -1, np.int8)

@@ -209,6 +209,7 @@ def test_planner_merges_steps_under_the_dead_band_and_refuses_on_request():
     assert len(commands.pwm) + commands.dropped == 200
     assert commands.pwm[0, 1] == TILT_SERVO.ticks(0.0)
     assert "merged" in commands.summary()
+    assert commands.scan_of.min() == 0 and len(commands.notes) == commands.dropped
     with pytest.raises(InputError, match="under its dead band of 7.5"):
         plan_commands(plan, _joints(), policy="refuse")
 

@@ -227,6 +227,6 @@ def test_accelerometer_command_reads_adc0_to_2_at_the_datasheets_scale(bench):
             datasheet = min(mv * 1024 / AREF_MV, 1023)
             assert int(datasheet) - 1 <= total / 16 <= datasheet, (volts, sums)
         g = board.acceleration()
-        want = [(mv / AREF_MV - 0.5) / 0.1 for mv in volts]
+        want = [(mv / AREF_MV - 0.5) / 0.1 for mv in volts]  # up to 2 counts low: simavr
         assert all(abs(a - w) < 2 / 1024 / 0.1 for a, w in zip(g, want)), (g, want)
         assert ADXL335.to_g(sums).tolist() == list(g)

@@ -126,7 +126,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid, Odometry
-from sensor_msgs.msg import JointState, LaserScan
+from sensor_msgs.msg import Imu, JointState, LaserScan
 from std_msgs.msg import Header
 
 rclpy.init()
@@ -135,6 +135,7 @@ data = np.load(sys.argv[1])
 scan_pub = node.create_publisher(LaserScan, "/scan", qos_profile_sensor_data)
 joint_pub = node.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
 odom_pub = node.create_publisher(Odometry, "/odom", qos_profile_sensor_data)
+imu_pub = node.create_publisher(Imu, "/imu", qos_profile_sensor_data)
 got = {}
 
 def on_map(m):
@@ -165,6 +166,11 @@ for k in range(len(ranges)):
     odom = Odometry(header=h, child_frame_id="base_link")
     odom.pose.pose.orientation.w = 1.0
     odom_pub.publish(odom)
+    if "imu" in data:  # an IMU at rest in base_link: it reads the reaction to gravity, up
+        imu = Imu(header=Header(stamp=h.stamp, frame_id="base_link"))
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = (
+            float(v) for v in data["imu"])
+        imu_pub.publish(imu)
     rclpy.spin_once(node, timeout_sec=0.003)
 while "map" not in got:
     assert time.time() < deadline, "no map from drivable"
@@ -214,6 +220,58 @@ def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
     received = np.array(got["data"], np.int8).reshape(world.shape)
     assert np.array_equal(received, expect)  # cell for cell
     assert (received == 100).sum() > 50
+
+
+def test_drivable_judges_slopes_against_a_stock_ros2_imu(tmp_path):
+    """A robot standing pitched 8 deg and rolled 3 deg on a flat floor, its IMU on /imu
+    (sensor_msgs/Imu, sensor-data QoS) beside the laser: ``--attitude imu`` records the
+    gravity it gives in the sweep, and the map is the offline pipeline's of the sweep with
+    that gravity, cell for cell."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from drivable.sim.scanner import simulate_sweep
+    from drivable.sim.scenes import build_scene
+    from drivable.sweep import read_sweep
+
+    scene = replace(build_scene("floor", 0), robot_tilt=(3.0, 8.0))
+    sweep, _ = simulate_sweep(scene, plan="nod", seed=0)
+    stamps = 100.0 + np.arange(sweep.shape[0]) * 0.1
+    np.savez(tmp_path / "sweep.npz", ranges=sweep.ranges.astype(np.float32),
+             joints=sweep.joints, stamps=stamps, angle_min=np.float32(sweep.angle_min),
+             angle_increment=np.float32(sweep.angle_increment),
+             imu=-9.81 * sweep.gravity)  # fmt: skip
+    (tmp_path / "publisher.py").write_text(PUBLISHER)
+    env = _environment(31)
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", "--attitude", "imu",
+         "--sweeps", "1", "--out", str(tmp_path / "run")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        peer = subprocess.run(
+            [sys.executable, str(tmp_path / "publisher.py"), str(tmp_path / "sweep.npz"),
+             str(tmp_path / "got.json")],
+            env=env, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        if peer.returncode != 0:
+            robot.send_signal(signal.SIGINT)
+        _, err = robot.communicate(timeout=120)
+        assert peer.returncode == 0, peer.stderr[-2000:] + err[-3000:]
+        assert robot.returncode == 0, err[-2000:]
+    finally:
+        robot.kill()
+    recorded = read_sweep(tmp_path / "run" / "sweep_000.npz").gravity
+    assert recorded is not None
+    angle = np.degrees(np.arccos(np.clip(recorded @ sweep.gravity, -1, 1)))
+    assert angle < 0.05, angle
+    got = json.loads((tmp_path / "got.json").read_text())
+    expect, world = offline_occupancy(sweep, stamps, gravity=recorded)
+    received = np.array(got["data"], np.int8).reshape(world.shape)
+    assert np.array_equal(received, expect)
+    # judged against gravity, the tilted floor is drivable (0), hardly ever an obstacle
+    assert (received == 0).sum() > 20 * max((received == 100).sum(), 1)
 
 
 LIDAR = r'''

@@ -202,8 +202,10 @@ class AccelerometerModel(BaseModel):
     noise_g: float = Field(0.004, ge=0, description="spread of one conversion, g")
 
     def to_g(self, sums) -> np.ndarray:
-        """The firmware's ``A x y z`` sums as accelerations (g, robot frame)."""
-        share = np.asarray(sums, np.float64) / self.samples / self.adc_counts
+        """The firmware's ``A x y z`` sums as accelerations (g, robot frame). A conversion
+        reads k for inputs from k to k + 1 steps (the datasheet's transfer): half a step is
+        added back, else the three axes' bias turns gravity by 0.4 deg."""
+        share = (np.asarray(sums, np.float64) / self.samples + 0.5) / self.adc_counts
         return (share - self.zero_g) / self.per_g
 
     def to_sums(self, accel_g, rng: np.random.Generator | None = None) -> np.ndarray:

@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 
 from ..errors import InputError
-from ..runtime.spec import ROBOT_PLANS, RobotSpec
+from ..runtime.spec import ATTITUDES, LEVELLING, ROBOT_PLANS, RobotSpec
 from ._app import app
 from ._common import (
     Method,
@@ -26,6 +26,8 @@ from ._common import (
 )
 
 RobotPlan = _choice("RobotPlan", ROBOT_PLANS)
+Levelling = _choice("Levelling", LEVELLING)
+Attitude = _choice("Attitude", ATTITUDES)
 _DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
 
 
@@ -110,6 +112,23 @@ def run_command(
         help="A robot's wheel odometry port (lines 'O t x y yaw'): each scan placed at its "
         "pose (see the README).",
     ),
+    levelling: Levelling = typer.Option(
+        _DEFAULT.levelling,
+        help="before-sweep: read the attitude sensor (the board's accelerometer, its A) "
+        "before each sweep and turn the plan so that the scan plane stands level (thesis "
+        "A.1.2); every sweep records gravity either way, where there is a sensor.",
+    ),
+    attitude: Attitude = typer.Option(
+        None,
+        help="The attitude sensor: board (its accelerometer, firmware/), or imu "
+        "(sensor_msgs/Imu on /imu, with --ros2-in); --levelling before-sweep reads the "
+        "board's unless told.",
+    ),
+    robot_tilt: str = typer.Option(
+        None,
+        help="With --simulate: the robot stands tilted, ROLL,PITCH (deg, pitch nose up), "
+        "as on a slope; its board's accelerometer reads it.",
+    ),
     seed: int = typer.Option(_DEFAULT.seed, min=0, help="Seed of the scene and the sensor noise."),
     faults: str = _faults_option(),
     device_timeout: float = typer.Option(
@@ -190,6 +209,9 @@ def run_command(
             sensor_height=sensor_height,
             plan=plan.value,
             scans=scans,
+            attitude=None if attitude is None else attitude.value,
+            levelling=levelling.value,
+            robot_tilt=_robot_tilt(robot_tilt, simulate),
             method=method.value,
             config=None if config is None else load_config(config),
             resolution=resolution,
@@ -202,6 +224,21 @@ def run_command(
         )
         robot = build_robot(spec, progress)
     _run_robot(robot, out)
+
+
+def _robot_tilt(text: str | None, simulate: str | None) -> tuple[float, float]:
+    if text is None:
+        return (0.0, 0.0)
+    if simulate is None:
+        raise InputError("--robot-tilt", "tilts the simulated robot: give --simulate SCENE")
+    parts = text.split(",")
+    try:
+        roll, pitch = (float(v) for v in parts)
+    except ValueError:
+        raise InputError("--robot-tilt", f"{text!r} is not ROLL,PITCH (degrees)") from None
+    if not (abs(roll) <= 45 and abs(pitch) <= 45):
+        raise InputError("--robot-tilt", f"{text!r}: each within +-45 deg")
+    return (roll, pitch)
 
 
 def _ros2_names(pairs: list[str] | None, cloud_topic: str | None):

@@ -32,56 +32,107 @@ POLICIES = ("merge", "refuse")
 class PlanCommands:
     """A plan turned into servo commands: ``pwm [K, J]`` for the scans kept, ``held`` the
     joint steps held back as under the dead band, ``dropped`` the scans that then repeated the
-    one before, out of ``requested``."""
+    one before, out of ``requested``. Every tuple of the plan is accounted for (thesis
+    A.1.3: one scan per tuple): ``scan_of [S]`` is the scan that answers tuple i (-1: none),
+    and ``notes`` names each tuple that did not get a scan of its own, and why."""
 
     pwm: np.ndarray
     held: int
     dropped: int
     requested: int
     deadband_ticks: tuple[float, ...]
+    scan_of: np.ndarray | None = None
+    notes: tuple[tuple[int, str], ...] = ()
+
+    @property
+    def skipped(self) -> int:
+        """Tuples without any scan: out of a joint's reach."""
+        return 0 if self.scan_of is None else int(np.sum(self.scan_of < 0))
 
     def summary(self) -> str:
-        if not self.held:
+        parts = []
+        if self.held:
+            band = "/".join(f"{b:g}" for b in self.deadband_ticks)
+            parts.append(
+                f"{self.held} joint steps under the dead band ({band} ticks) held until they "
+                f"add up; {self.dropped} of {self.requested} scans merged into the one before"
+            )
+        if self.skipped:
+            first = next(why for _, why in self.notes if why.startswith("skipped"))
+            parts.append(f"{self.skipped} of {self.requested} tuples skipped ({first})")
+        if not parts:
             return f"{self.requested} scans, every step at least the servos' dead band"
-        band = "/".join(f"{b:g}" for b in self.deadband_ticks)
-        return (
-            f"{self.held} joint steps under the dead band ({band} ticks) held until they add "
-            f"up; {self.dropped} of {self.requested} scans merged into the next, "
-            f"{len(self.pwm)} taken"
-        )
+        return "; ".join(parts) + f"; {len(self.pwm)} taken"
 
 
-def plan_commands(plan_deg, joints: list[ServoJoint], policy: str = "merge") -> PlanCommands:
+def plan_commands(
+    plan_deg, joints: list[ServoJoint], policy: str = "merge", names=None
+) -> PlanCommands:
     """PWM commands for a plan ``[S, J]`` (deg, chain order), dead band observed (see the
-    module's text). ``policy`` ``refuse`` raises instead of merging."""
+    module's text); a tuple a joint cannot reach (its command outside the servo's PWM range)
+    is skipped, and named. ``policy`` ``refuse`` raises instead of merging or skipping.
+    ``names``: the joints' names for the notes (default ``joint k``)."""
     plan = np.atleast_2d(np.asarray(plan_deg, float))
     if plan.shape[1] != len(joints):
         raise InputError("plan", f"{plan.shape[1]} angles a scan for {len(joints)} joints")
     if policy not in POLICIES:
         raise InputError("plan", f"unknown dead-band policy {policy!r} ({', '.join(POLICIES)})")
-    ticks = np.column_stack([[j.ticks(a) for a in plan[:, k]] for k, j in enumerate(joints)])
-    band = np.array([j.model.deadband_ticks for j in joints])
+    names = list(names or [f"joint {k}" for k in range(len(joints))])
+    models = [j.model for j in joints]
+    # eq. 3.5 unclipped: a command past the range is out of reach, not the range's end
+    raw = np.column_stack(
+        [np.rint(m.ticks_per_degree * plan[:, k] + m.offset_ticks) for k, m in enumerate(models)]
+    )
+    lo = np.array([m.pwm_min for m in models])
+    hi = np.array([m.pwm_max for m in models])
+    band = np.array([m.deadband_ticks for m in models])
     held = dropped = 0
-    last = ticks[0].copy()
-    kept = [last]
-    for i in range(1, len(ticks)):
-        step = np.abs(ticks[i] - last)
+    scan_of = np.full(len(plan), -1, np.int64)
+    notes: list[tuple[int, str]] = []
+    kept: list[np.ndarray] = []
+    for i, row in enumerate(raw):
+        out = np.flatnonzero(~np.isfinite(row) | (row < lo) | (row > hi))
+        if out.size:
+            k = int(out[0])
+            why = (
+                f"skipped: {names[k]} at {plan[i, k]:g} deg needs {row[k]:.0f} ticks, outside "
+                f"its reach of {lo[k]:.0f}-{hi[k]:.0f}"
+            )
+            if policy == "refuse":
+                raise InputError("plan", f"tuple {i}: {why[9:]}")
+            notes.append((i, why))
+            continue
+        ticks = row.astype(np.int64)
+        if not kept:
+            kept.append(ticks)
+            scan_of[i] = 0
+            continue
+        last = kept[-1]
+        step = np.abs(ticks - last)
         small = (step > 0) & (step < band)
         if small.any() and policy == "refuse":
             k = int(np.flatnonzero(small)[0])
             raise InputError(
                 "plan",
-                f"scan {i} moves joint {k} by {int(step[k])} ticks, under its dead band of "
+                f"scan {i} moves {names[k]} by {int(step[k])} ticks, under its dead band of "
                 f"{band[k]:g}: the servo would not move (use the merge policy, or fewer scans)",
             )
         held += int(small.sum())
-        new = np.where(step >= band, ticks[i], last)
+        new = np.where(step >= band, ticks, last)
         if (new == last).all():
             dropped += 1
+            scan_of[i] = len(kept) - 1
+            notes.append(
+                (i, f"merged: under the dead band, the command of scan {len(kept) - 1} again")
+            )
             continue
-        last = new
         kept.append(new)
-    return PlanCommands(np.array(kept, np.int64), held, dropped, len(ticks), tuple(band))
+        scan_of[i] = len(kept) - 1
+    if not kept:
+        raise InputError("plan", f"no tuple within the joints' reach ({notes[0][1][9:]})")
+    return PlanCommands(
+        np.array(kept, np.int64), held, dropped, len(plan), tuple(band), scan_of, tuple(notes)
+    )
 
 
 def directed_sweep(
@@ -106,7 +157,7 @@ def directed_sweep(
     mount = roll_tilt_mount() if mount is None else mount
     if mount.n_joints != len(joints):
         raise InputError("plan", f"the mount has {mount.n_joints} joints, {len(joints)} servos")
-    commands = plan_commands(plan_deg, joints, policy)
+    commands = plan_commands(plan_deg, joints, policy, [j.name for j in mount.joints])
     last = [None] * len(joints)
     scans = []
     for k, row in enumerate(commands.pwm):

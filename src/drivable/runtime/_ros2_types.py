@@ -193,6 +193,18 @@ class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
 
 @dataclass
 @final
+class Imu(IdlStruct, typename="sensor_msgs::msg::dds_::Imu_"):
+    header: Header
+    orientation: Quaternion
+    orientation_covariance: t.array[t.float64, 9]
+    angular_velocity: Vector3
+    angular_velocity_covariance: t.array[t.float64, 9]
+    linear_acceleration: Vector3
+    linear_acceleration_covariance: t.array[t.float64, 9]
+
+
+@dataclass
+@final
 class KeyValue(IdlStruct, typename="diagnostic_msgs::msg::dds_::KeyValue_"):
     key: str
     value: str

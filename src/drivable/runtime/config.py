@@ -6,6 +6,7 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     device_timeout = 10          # s: a device down longer ends the run (exit code 3)
     faults = "drop=0.05"         # the simulated head only: see drivable run --help
     drive = [0.3, 0.0]           # the simulated head drives (m/s, rad/s) while it scans
+    robot_tilt = [5.0, 4.0]      # the simulated robot stands tilted (roll, pitch; deg)
     [odometry]
     port = "/dev/ttyUSB1"        # wheel odometry, lines "O t x y yaw": each scan at its pose
     [servo]
@@ -15,6 +16,9 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     [scan]
     plan = "nod"                 # nod, roll, roll90 (the robot's mount is roll-tilt)
     scans = 86
+    levelling = "before-sweep"   # the scan plane levelled before each sweep (thesis A.1.2)
+    [attitude]
+    source = "board"             # the board's accelerometer (firmware/, A); "imu" with [ros2]
     [robot]
     sensor_height = 0.45         # m
     [classify]
@@ -50,7 +54,7 @@ from pydantic import Field
 from ..config import Model, read_toml_model
 from ..errors import InputError
 from ..names import METHOD_NAMES
-from .spec import ROBOT_PLANS, RobotSpec, Ros2Names
+from .spec import ATTITUDES, LEVELLING, ROBOT_PLANS, RobotSpec, Ros2Names
 
 _DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
 
@@ -67,6 +71,9 @@ class LaserSection(Model):
     faults: str | None = Field(None, description="the simulated head's faults (--faults)")
     drive: tuple[float, float] | None = Field(
         None, description="the simulated head drives: speed m/s, turn rad/s (--drive)"
+    )
+    robot_tilt: tuple[float, float] | None = Field(
+        None, description="the simulated robot stands tilted: roll, pitch, deg (--robot-tilt)"
     )
     device_timeout: float = Field(
         _DEFAULT.device_timeout,
@@ -89,6 +96,15 @@ class ServoSection(Model):
 class ScanSection(Model):
     plan: Literal[ROBOT_PLANS] = _DEFAULT.plan
     scans: int | None = Field(None, ge=2, le=10000)
+    levelling: Literal[LEVELLING] = Field(
+        _DEFAULT.levelling, description="before-sweep: the scan plane levelled first"
+    )
+
+
+class AttitudeSection(Model):
+    source: Literal[ATTITUDES] | None = Field(
+        None, description="board (its accelerometer) or imu (sensor_msgs/Imu, ROS 2)"
+    )
 
 
 class RobotSection(Model):
@@ -161,6 +177,7 @@ class RobotFile(Model):
     servo: ServoSection = ServoSection()
     odometry: OdometrySection = OdometrySection()
     scan: ScanSection = ScanSection()
+    attitude: AttitudeSection = AttitudeSection()
     robot: RobotSection = RobotSection()
     classify: ClassifySection = ClassifySection()
     map: MapSection = MapSection()
@@ -195,6 +212,19 @@ def read_robot_file(path: Path) -> RobotFile:
     cfg.ros2.names(path)  # a bad name: one line now
     if cfg.ros2.cloud is not None and not cfg.ros2.subscribe:
         raise InputError(path, "[ros2] cloud: a LiDAR's clouds come with subscribe = true")
+    if cfg.laser.robot_tilt is not None and cfg.laser.simulate is None:
+        raise InputError(path, "[laser] robot_tilt: tilts the simulated head (simulate = SCENE)")
+    if cfg.laser.robot_tilt is not None and max(map(abs, cfg.laser.robot_tilt)) > 45:
+        raise InputError(path, "[laser] robot_tilt: each within +-45 deg")
+    ours = not cfg.ros2.subscribe
+    if cfg.scan.levelling != "off" and not ours:
+        raise InputError(path, "[scan] levelling: levels our own servos, not a ROS 2 robot's")
+    if cfg.attitude.source == "imu" and (ours or cfg.ros2.cloud is not None):
+        raise InputError(
+            path, "[attitude] source = imu: a ROS 2 robot's IMU, with [ros2] subscribe"
+        )
+    if cfg.attitude.source == "board" and not ours:
+        raise InputError(path, "[attitude] source = board: the drivable board, not on ROS 2")
     if cfg.laser.drive is not None and cfg.laser.simulate is None:
         raise InputError(path, "[laser] drive: drives the simulated head (simulate = SCENE)")
     if cfg.laser.port is not None and cfg.servo.port is None:
@@ -235,6 +265,9 @@ def robot_spec(cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=Fal
         sensor_height=cfg.robot.sensor_height,
         plan=cfg.scan.plan,
         scans=cfg.scan.scans,
+        levelling=cfg.scan.levelling,
+        attitude=cfg.attitude.source,
+        robot_tilt=cfg.laser.robot_tilt or (0.0, 0.0),
         method=cfg.classify.method,
         config=(
             load_config(_rel(base, cfg.classify.config), profile)

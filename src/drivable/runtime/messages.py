@@ -27,7 +27,12 @@ class DirectedScanRequest(Message):
 class DirectedScanResult(Message):
     """``LaserscanDirectedM``: the angle tuples and their scans, as one sweep; or a LiDAR's
     cloud, placed in ``frame`` with the sensor at ``sensor`` and ``sensor_height`` above the
-    ground (each None where not known; ``frame`` None: our own laser's)."""
+    ground (each None where not known; ``frame`` None: our own laser's).
+
+    Every tuple of the request is answered: ``scan_of[i]`` is the sweep's scan for tuple i
+    (-1: none), and ``notes`` names each tuple merged (under the servos' dead band) or
+    skipped (out of a joint's reach), and why. ``levelled_deg``: the joint angles the plan
+    was turned by to level the scan plane first (thesis A.1.2), where it was."""
 
     request_id: int
     sweep: object  # drivable.sweep.Sweep, or a drivable.types.Cloud
@@ -37,6 +42,9 @@ class DirectedScanResult(Message):
     sensor: tuple[float, float, float] | None = None
     sensor_height: float | None = None
     received: float = 0.0  # time.monotonic() when it came in (the latency's start)
+    scan_of: np.ndarray | None = None
+    notes: tuple[tuple[int, str], ...] = ()
+    levelled_deg: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -74,7 +82,8 @@ class JointState(Message):
 
 @dataclass(frozen=True)
 class Acceleration(Message):
-    """The attitude sensor: an accelerometer reading in the robot's frame (m/s^2)."""
+    """The attitude sensor: an accelerometer reading in the robot's frame (any unit: its
+    direction is what counts; at rest it points up)."""
 
     accel: tuple[float, float, float]
     stamp: float = 0.0

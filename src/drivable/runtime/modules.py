@@ -38,6 +38,7 @@ from .messages import (
     RequestFailed,
     SaveMap,
 )
+from .spec import LEVELLING
 
 
 class Stopped(Exception):
@@ -48,6 +49,12 @@ class LaserScannerModule(Module):
     """Answers directed-scan requests; the attitude sensor's readings (:class:`Acceleration`)
     are filtered (thesis A.1.2) and each sweep records the gravity they give; a
     :class:`LevelLaser` request turns the joints so that the scan plane is level.
+
+    ``attitude()``, where given (the board's accelerometer: ``DrivableBoard.acceleration``),
+    is read ``attitude_reads`` times before each sweep, and the sweep records the gravity
+    of their mean. With ``levelling`` ``before-sweep`` the plan is turned by the joint
+    angles that level the scan plane (:func:`~drivable.devices.directed.level_joints`):
+    its (0, 0) tuple scans level, and the nod is taken about gravity's horizontal.
 
     A device that fails (a timeout, a damaged reply, a port gone, a board that reset during
     the sweep) costs only that request: it is answered with :class:`RequestFailed`, the
@@ -68,10 +75,20 @@ class LaserScannerModule(Module):
         device_timeout: float = 10.0,
         clock=time.monotonic,
         odometry=None,
+        attitude=None,
+        levelling: str = "off",
+        attitude_reads: int = 8,
     ):
         from ..devices.directed import GravityFilter
 
+        if levelling not in LEVELLING:
+            raise ValueError(f"levelling {levelling!r}: one of {', '.join(LEVELLING)}")
+        if levelling != "off" and attitude is None:
+            raise ValueError("levelling needs an attitude sensor (the board's accelerometer)")
         super().__init__("laser scanner")
+        self.read_attitude, self.levelling = attitude, levelling
+        self.attitude_reads = attitude_reads
+        self.levelled: tuple[float, ...] | None = None  # the last sweep's levelling angles
         self.urg, self.joints, self.mount = urg, joints, mount
         self.odometry = odometry  # a devices.odometry.OdometryReader: each scan at its pose
         self.policy, self.gravity = policy, gravity
@@ -112,13 +129,14 @@ class LaserScannerModule(Module):
         pose = self.pose
         try:
             self._reopen_broken()
-            sweep, _ = directed_sweep(
+            plan, gravity, level = self._levelled_plan(message)
+            sweep, commands = directed_sweep(
                 self.urg,
                 self.joints,
-                message.angles_deg,
+                plan,
                 mount=self.mount,
                 policy=self.policy,
-                gravity=self.gravity,
+                gravity=gravity,
                 progress=progress,
                 scan=self._scan,
                 on_scan=self._share,
@@ -151,7 +169,39 @@ class LaserScannerModule(Module):
             if placed is not None:
                 sweep = replace(sweep, poses=placed)
             pose = self.odometry.newest() or pose
-        self.publish(DirectedScanResult(message.request_id, sweep, pose))
+        self.publish(
+            DirectedScanResult(
+                message.request_id,
+                sweep,
+                pose,
+                scan_of=commands.scan_of,
+                notes=commands.notes,
+                levelled_deg=level,
+            )
+        )
+
+    def _levelled_plan(self, message):
+        """The request's plan, turned to level the scan plane where asked, and the gravity
+        the sweep records: from the attitude sensor read now, where there is one. A robot
+        standing too steep for the joints is scanned unlevelled (the reason published)."""
+        from ..devices.directed import gravity_of, level_joints
+
+        plan = np.asarray(message.angles_deg, float)
+        if self.read_attitude is None:
+            return plan, self.gravity, None
+        reads = [np.asarray(self.read_attitude(), float) for _ in range(self.attitude_reads)]
+        accel = np.mean(reads, axis=0)
+        self.attitude.value = accel.copy()  # a LevelLaser request levels to the same
+        self.gravity = gravity_of(accel)
+        if self.levelling != "before-sweep":
+            return plan, self.gravity, None
+        try:
+            level = level_joints(accel, self.mount)
+        except InputError as exc:
+            self.publish(LaserLevelled(message.request_id, None, str(exc)))
+            return plan, self.gravity, None
+        self.levelled = tuple(float(a) for a in level)
+        return plan + level[None, :], self.gravity, self.levelled
 
     def _share(self, scan, angles_deg) -> None:
         """Each scan and the joints' angles, for whoever shares the laser (thesis: one laser

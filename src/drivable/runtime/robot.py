@@ -79,6 +79,7 @@ def build_robot(spec: RobotSpec, progress=None) -> Robot:
     # a busy machine) would otherwise come out of the first sweep, and a device's timeout
     from .. import pipeline  # noqa: F401
 
+    _check_attitude(spec)
     if spec.source == "ros2":
         return _ros2_robot(spec, progress)
     if spec.source == "lidar":
@@ -145,6 +146,7 @@ def _simulated_robot(spec: RobotSpec, progress) -> Robot:
         scan_period=spec.laser_turn,
         faults=spec.faults,
         drive=spec.drive,
+        robot_tilt=spec.robot_tilt,
     )
     if rig.odometry is not None:  # the drivers read its odometry as a robot's
         from dataclasses import replace
@@ -186,7 +188,15 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
             odometry = OdometryReader.open(spec.odometry_port)
             closers.append(odometry.close)
         source = LaserScannerModule(
-            urg, joints, mount, device_timeout=spec.device_timeout, odometry=odometry
+            urg,
+            joints,
+            mount,
+            device_timeout=spec.device_timeout,
+            odometry=odometry,
+            attitude=_board_attitude(controller, servo)
+            if spec.attitude_source == "board"
+            else None,
+            levelling=spec.levelling,
         )
         plan = scan_plan(spec.plan, spec.scans)
         return assemble_robot(spec, source, plan_deg=plan, progress=progress, closers=closers)
@@ -197,6 +207,41 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
         raise
 
 
+def _check_attitude(spec: RobotSpec) -> None:
+    from ..errors import InputError
+
+    ours = spec.source in ("devices", "simulate")
+    if spec.levelling != "off" and not ours:
+        raise InputError(
+            "--levelling", "levels our own servos: a ROS 2 robot's joints are not ours to turn"
+        )
+    if spec.attitude == "imu" and spec.source != "ros2":
+        raise InputError("--attitude", "imu: a ROS 2 robot's sensor_msgs/Imu, with --ros2-in")
+    if spec.attitude == "board" and not ours:
+        raise InputError("--attitude", "board: the drivable board's accelerometer, not on ROS 2")
+    if any(spec.robot_tilt) and spec.source != "simulate":
+        raise InputError("--robot-tilt", "tilts the simulated robot: with a scene to simulate")
+
+
+def _board_attitude(controller, port: str):
+    """The board's accelerometer (``A``), checked once: a board without it (another kind,
+    or flashed before protocol 2) or a reading far from 1 g (none connected, or the robot
+    not at rest) is one line naming the port."""
+    from ..errors import InputError
+
+    read = getattr(controller, "acceleration", None)
+    if read is None:
+        raise InputError(port, "the attitude sensor is read by the drivable board (its A)")
+    g = float(np.linalg.norm(read()))
+    if not 0.7 <= g <= 1.3:
+        raise InputError(
+            port,
+            f"the board's accelerometer reads {g:.2f} g, not about 1 g (none connected, or "
+            "the robot not at rest?)",
+        )
+    return read
+
+
 def _ros2_robot(spec: RobotSpec, progress, gap_s: float = 0.5) -> Robot:
     """The robot on a ROS 2 robot's own laser: sweeps from ``rt/scan`` and
     ``rt/joint_states`` (see :class:`~drivable.runtime.ros2_modules.Ros2SweepSource`)."""
@@ -205,7 +250,7 @@ def _ros2_robot(spec: RobotSpec, progress, gap_s: float = 0.5) -> Robot:
     from .ros2_modules import Ros2SweepSource
 
     mount = roll_tilt_mount(sensor_height=spec.sensor_height)
-    link = Ros2Link(spec.ros2, subscribe=True)
+    link = Ros2Link(spec.ros2, subscribe=True, imu=spec.attitude == "imu")
     source = Ros2SweepSource(link, mount, gap_s=gap_s)
     plan = np.zeros((2, mount.n_joints))
     return assemble_robot(spec, source, plan_deg=plan, progress=progress, link=link)

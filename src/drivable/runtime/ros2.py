@@ -285,6 +285,7 @@ class Ros2Link:
         *,
         subscribe: bool = False,
         laser: bool = False,
+        imu: bool = False,
     ):
         _need_cyclonedds()
         from cyclonedds.core import Policy, Qos
@@ -328,7 +329,7 @@ class Ros2Link:
                                                 Policy.History.KeepLast(100))
         )  # fmt: skip
         self.transforms = TransformBuffer()  # what the robot's /tf and /tf_static say
-        self.scan = self.joint_states = self.odom = self.clouds = None
+        self.scan = self.joint_states = self.odom = self.clouds = self.imu = None
         self.tf_in = self.tf_static_in = None
         cloud_topic = names.cloud
         self.scan_out = self.joints_out = None
@@ -353,6 +354,15 @@ class Ros2Link:
                 self.participant,
                 Topic(self.participant, names.wire("joint_states"), T.JointState),
                 deep,
+            )
+        if imu:  # sensor data, as an IMU's driver publishes it (100-400 Hz)
+            deep = Qos(
+                Policy.Reliability.BestEffort,
+                Policy.Durability.Volatile,
+                Policy.History.KeepLast(4000),
+            )
+            self.imu = DataReader(
+                self.participant, Topic(self.participant, names.wire("imu"), T.Imu), deep
             )
         if subscribe or cloud_topic:
             best_effort = Policy.Reliability.BestEffort

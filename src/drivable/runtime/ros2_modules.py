@@ -163,6 +163,14 @@ def _valid(samples) -> list:
     return [s for s in samples if not isinstance(s, InvalidSample)]
 
 
+def _take_tf(link) -> None:
+    """What ``/tf_static`` and ``/tf`` sent since, into the link's tf tree."""
+    for reader, static in ((link.tf_static_in, True), (link.tf_in, False)):
+        if reader is not None:
+            for message in _valid(reader.take(N=1000)):
+                add_transforms(link.transforms, message, static=static)
+
+
 class Ros2SweepSource(Module):
     """Sweeps from ``rt/scan`` and ``rt/joint_states``: each scan takes the joint angles of the
     latest joint state at or before its stamp (by the joints' names, else their order); a
@@ -173,12 +181,21 @@ class Ros2SweepSource(Module):
 
     The two topics arrive independently (a lost packet is sent again later), so a scan
     waits until a joint state stamped at or after it has come, which fixes the latest one
-    before it; after ``gap_s`` without one it takes what there is."""
+    before it; after ``gap_s`` without one it takes what there is.
+
+    Where the link reads ``sensor_msgs/Imu`` (``attitude = "imu"``), its linear
+    acceleration is low-pass filtered (thesis A.1.2, :class:`GravityFilter`) and each sweep
+    records the gravity it gives, turned into the base frame through tf where the IMU's
+    frame is another, so that slopes are judged against gravity."""
 
     tick_s = 0.01
 
     def __init__(self, link: Ros2Link, mount, *, joint_names=("roll", "tilt"), gap_s=0.5):
+        from ..devices.directed import GravityFilter
+
         super().__init__("ros2 in")
+        self.attitude = GravityFilter(rate=100.0)  # an IMU's usual rate
+        self.gravity: np.ndarray | None = None
         self.link, self.mount, self.joint_names, self.gap_s = link, mount, joint_names, gap_s
         self.joints: list[tuple[float, np.ndarray]] = []  # (stamp, positions)
         self.scans: list = []  # (stamp, ranges, joints)
@@ -189,7 +206,26 @@ class Ros2SweepSource(Module):
         self.pose = (0.0, 0.0, 0.0)  # from rt/odom, where the robot publishes it
         self.odometry: list[tuple[float, np.ndarray]] = []  # (stamp, pose [7]), the last 30 s
 
+    def _take_imu(self) -> None:
+        from ..devices.directed import gravity_of
+
+        for imu in _valid(self.link.imu.take(N=4000)):
+            a = imu.linear_acceleration
+            accel = np.array([a.x, a.y, a.z], np.float64)
+            if not np.isfinite(accel).all() or np.linalg.norm(accel) < 1e-6:
+                continue
+            frame, base = imu.header.frame_id, self.link.names.base_frame
+            if frame and frame != base:  # an IMU mounted turned: through tf, where known
+                _take_tf(self.link)
+                placed = self.link.transforms.lookup(base, frame, seconds_of(imu.header))
+                if placed is None:
+                    continue
+                accel = placed.rotation @ accel
+            self.gravity = gravity_of(self.attitude.update(accel))
+
     def tick(self) -> None:
+        if getattr(self.link, "imu", None) is not None:  # a test's link may have none
+            self._take_imu()
         if self.link.odom is not None:
             for odometry in _valid(self.link.odom.take(N=4000)):
                 self.pose = pose_of(odometry)  # the newest: where the robot is now
@@ -255,6 +291,7 @@ class Ros2SweepSource(Module):
             stamps=np.array([t for t, _, _ in scans]),
             source="rt/scan",
             poses=self._poses_at(np.array([t for t, _, _ in scans])),
+            gravity=self.gravity,
         )
         self.count += 1
         self.publish(DirectedScanResult(self.count, sweep, self.pose))
@@ -299,10 +336,7 @@ class Ros2CloudSource(Module):
 
     def tick(self) -> None:
         link = self.link
-        for reader, static in ((link.tf_static_in, True), (link.tf_in, False)):
-            if reader is not None:
-                for message in _valid(reader.take(N=1000)):
-                    add_transforms(link.transforms, message, static=static)
+        _take_tf(link)
         if link.odom is not None:
             for odometry in _valid(link.odom.take(N=1000)):
                 self.pose = pose_of(odometry)

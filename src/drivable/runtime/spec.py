@@ -10,6 +10,9 @@ from pathlib import Path
 
 from ..names import DEFAULT_METHOD, PLAN_NAMES, ROBOT_SENSOR_HEIGHT
 
+LEVELLING = ("off", "before-sweep")  # thesis A.1.2: the scan plane levelled before each sweep
+ATTITUDES = ("board", "imu")  # the board's accelerometer, or a ROS 2 robot's IMU
+
 # the robot's mount is roll-tilt (thesis Fig. 4.1): every plan but the pan-tilt mount's
 ROBOT_PLANS = tuple(p for p in PLAN_NAMES if p != "pan")
 
@@ -33,6 +36,7 @@ class Ros2Names:
     scan: str = "/scan"
     joint_states: str = "/joint_states"
     odom: str = "/odom"
+    imu: str = "/imu"  # sensor_msgs/Imu, with attitude = "imu"
     cloud: str | None = None  # a LiDAR's PointCloud2 in (e.g. /points); None: none
     map_frame: str = "map"
     odom_frame: str = "odom"
@@ -86,6 +90,12 @@ class RobotSpec:
     sensor_height: float = ROBOT_SENSOR_HEIGHT
     plan: str = "nod"
     scans: int | None = None
+    # the attitude sensor (thesis A.1.2): "board" (its accelerometer, firmware protocol 2)
+    # or "imu" (sensor_msgs/Imu on ros2.imu); levelling "before-sweep" turns each plan so
+    # that the scan plane is level (with our own servos: the board's accelerometer)
+    attitude: str | None = None
+    levelling: str = "off"
+    robot_tilt: tuple[float, float] = (0.0, 0.0)  # the simulated robot stands tilted, deg
     # classification and the map
     method: str = DEFAULT_METHOD
     config: object = None  # drivable.config.Config; None: the profile's
@@ -100,6 +110,14 @@ class RobotSpec:
     record: Path | None = None
     replace_record: bool = False
     ros2: Ros2Names = Ros2Names()  # with ros2_in and ros2.cloud: a LiDAR's clouds in
+
+    @property
+    def attitude_source(self) -> str | None:
+        """Where gravity comes from: levelling our own servos reads the board's
+        accelerometer unless told otherwise."""
+        if self.attitude is None and self.levelling != "off":
+            return "board"
+        return self.attitude
 
     @property
     def source(self) -> str:

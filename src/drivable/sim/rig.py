@@ -68,14 +68,22 @@ def simulated_rig(
     scan_period: float = 0.1,
     faults=None,
     drive: tuple[float, float] | None = None,
+    robot_tilt: tuple[float, float] = (0.0, 0.0),
 ) -> SimulatedRig:
     """A :class:`SimulatedRig` in ``scene_name`` (roll-tilt mount, the thesis' servos), with
     ``faults`` (:class:`~drivable.sim.faults.Faults`) where given; with ``drive`` (speed
     m/s, turn rad/s) the robot drives from the origin while it scans, each scan cast from
-    where it is then, and its wheel odometry is served on a third pty."""
+    where it is then, and its wheel odometry is served on a third pty. ``robot_tilt``
+    (roll, pitch; deg, pitch nose up) has the robot stand tilted, as on a slope: the scans
+    are cast through its tilted body, and the board's accelerometer reads gravity so."""
+    from dataclasses import replace
+
     from .odometry import Drive, SimulatedOdometry
 
     scene = build_scene(scene_name, seed)
+    if any(robot_tilt):
+        scene = replace(scene, robot_tilt=tuple(float(a) for a in robot_tilt))
+    up = scene.robot_rotation(0.0).T @ np.array([0.0, 0.0, 1.0])  # at rest: the reaction
     mount = roll_tilt_mount(sensor_height=sensor_height)
     servos = SimulatedServos(seed=seed, start_deg=start_deg)
     rng = np.random.default_rng(seed + 1)
@@ -97,7 +105,7 @@ def simulated_rig(
         return _steps_mm(ranges)[0]
 
     laser = SimulatedUrg(ranges_mm, scan_period=scan_period, faults=faults)
-    board = SimulatedBoard(servos)
+    board = SimulatedBoard(servos, up=lambda: up, seed=seed)
     rig = SimulatedRig(laser, board, servos, scene, mount, sensor_height, real_deg)
     if moving is not None:
         rig.drive, rig.odometry = moving, SimulatedOdometry(moving)
