@@ -1,4 +1,5 @@
-"""``drivable calibrate fit|repeatability``: servo calibration with the laser (thesis 3.3, 4.2)."""
+"""``drivable calibrate record|fit|repeatability``: servo calibration with the laser (thesis 3.3,
+4.2)."""
 
 from __future__ import annotations
 
@@ -8,12 +9,22 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
+from ..calibration.protocols import PROTOCOLS
 from ._app import calibrate_app
 from ._common import (
+    _choice,
+    _laser_height_option,
+    _need_pyserial,
+    _number,
+    _progress_bar,
     _table,
     _user_errors,
     console,
+    err_console,
 )
+
+CalibrationAxis = _choice("CalibrationAxis", ("tilt", "roll"))
+CalibrationProtocol = _choice("CalibrationProtocol", PROTOCOLS)
 
 
 @calibrate_app.command("fit")
@@ -82,3 +93,120 @@ def calibrate_repeatability(
             escape(r["series"]), str(r["scans"]), f"{r['mean_deg']:.3f}", f"{r['std_deg']:.4f}"
         )
     console.print(table)
+
+
+@calibrate_app.command("record")
+def calibrate_record(
+    laser: str = typer.Option(..., help="The URG-04LX's serial port."),
+    servo: str = typer.Option(..., help="The servo controller, PORT or PORT:KIND."),
+    axis: CalibrationAxis = typer.Option("tilt", help="The joint to calibrate."),
+    out: Path = typer.Option(..., "--out", "-o", help="The calibration log .npz to write."),
+    protocol: CalibrationProtocol = typer.Option(
+        "thesis",
+        help="thesis: every PWM value of the range, up and back down (4.2); fit: 60 steps "
+        "both ways and a slow one-tick sweep (the stairs); coarse: steps of --step ticks; "
+        "repeatability: the three series of 4.2.3 at --target.",
+    ),
+    scans_per_command: int = typer.Option(
+        3,
+        min=1,
+        max=100,
+        help="Scans at each command, once the servo stands (eq. 3.6 averages them: the "
+        "servo jitters).",
+    ),
+    step: int = typer.Option(15, min=1, max=900, help="coarse: ticks a step."),
+    target: float = typer.Option(
+        None, help="repeatability: the set-point, deg (default 45 for tilt, 20 for roll)."
+    ),
+    resume: bool = typer.Option(
+        False, "--resume", help="Go on with an interrupted recording in --out."
+    ),
+    sensor_height: float = _laser_height_option(),
+    axis_height: float = typer.Option(
+        None,
+        callback=_number("--axis-height", 0, 100, lo_open=True, optional=True),
+        help="The axis above the floor, m (default: the roll-tilt mount's at --sensor-height).",
+    ),
+    radius: float = typer.Option(
+        None,
+        callback=_number("--radius", 0, 10, optional=True),
+        help="The laser's centre from the axis, m (default: the roll-tilt mount's).",
+    ),
+    timeout: float = typer.Option(
+        1.0, callback=_number("--timeout", 0, 60, lo_open=True), help="Seconds a reply may take."
+    ),
+):
+    """Record a calibration log on the robot (thesis 3.3, 4.2): the servo stepped through
+    the protocol while the laser looks at a flat floor, the other joint at its zero. The log
+    is written as it grows: an interruption keeps what it has (calibrate fit takes it), and
+    --resume goes on from there.
+
+    Example: drivable calibrate record --laser /dev/ttyACM0 --servo /dev/ttyUSB0 --axis tilt
+    --out tilt_log.npz, then drivable calibrate fit tilt_log.npz --out tilt.json
+    """
+    import contextlib
+
+    from ..errors import InputError
+    from ..io._atomic import check_file_target
+
+    with _user_errors():
+        _need_pyserial("drivable calibrate record")
+        from ..calibration.record import axis_geometry, calibration_plan, record_calibration
+        from ..devices.scip import Urg
+        from ..devices.servo import open_controller, roll_tilt_joints
+        from ..geometry import roll_tilt_mount
+
+        if out.suffix != ".npz":
+            raise InputError(out, "a calibration log is a .npz")
+        if out.exists() and not resume:
+            raise InputError(out, "exists: --resume to go on with it, or another --out")
+        if resume and not out.exists():
+            raise InputError(out, "nothing to resume: no such log")
+        check_file_target(out)
+        h, r = axis_geometry(axis.value, roll_tilt_mount(sensor_height=sensor_height))
+        h = h if axis_height is None else axis_height
+        r = r if radius is None else radius
+        with contextlib.ExitStack() as stack:
+            controller = open_controller(servo, timeout=timeout)
+            stack.callback(controller.close)
+            joints = roll_tilt_joints(controller)
+            model = joints[0 if axis.value == "roll" else 1].model
+            if target is None:
+                target = 45.0 if axis.value == "tilt" else 20.0
+            plan = calibration_plan(model, protocol.value, step=step, target_deg=target)
+            urg = Urg.open(laser, timeout=timeout)
+            stack.callback(urg.close)
+            urg.start()
+            done = [0]
+
+            def progress(k, total):
+                done[0] = k
+                bar(k, total)
+
+            try:
+                with _progress_bar(f"{axis.value}: {protocol.value}") as bar:
+                    log = record_calibration(
+                        urg, joints, axis.value, plan, out,
+                        scans_per_command=scans_per_command, axis_height=h, radius=r,
+                        resume=resume, progress=progress,
+                    )  # fmt: skip
+            except KeyboardInterrupt:
+                err_console.print(
+                    f"interrupted: {done[0]} of {plan.pwm.size} commands in {escape(str(out))}; "
+                    "--resume goes on"
+                )
+                raise typer.Exit(130) from None
+            except InputError as exc:  # a device failed: what was recorded is on disk
+                if not out.exists() or exc.source == str(out):
+                    raise
+                raise InputError(
+                    exc.source, f"{exc.problem}; {out} keeps what was recorded: --resume goes on"
+                ) from None
+    console.print(
+        f"{axis.value} calibration log: {log['pwm'].size} commands x {scans_per_command} scans "
+        f"({protocol.value}, axis {h:.3f} m above the floor, radius {r:.3f} m) -> "
+        f"{escape(str(out))}; next: drivable calibrate "
+        f"{'repeatability' if protocol.value == 'repeatability' else 'fit'} {escape(str(out))}"
+        + ("" if protocol.value == "repeatability" else " --out calib.json"),
+        soft_wrap=True,
+    )

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..calibration.protocols import SERIES, calibration_commands
 from ..geometry import (
     Joint,
     Mount,
@@ -342,38 +343,6 @@ def _log_arrays(pwm, ranges, laser: LaserModel, axis: str, axis_height: float, r
     }
 
 
-def calibration_commands(
-    servo: ServoModel,
-    protocol: str = "default",
-    *,
-    n_pwm: int = 60,
-    slow_ticks: int = 120,
-    step: int = 15,
-    both: bool = True,
-    lo_deg: float = 6.0,
-) -> np.ndarray:
-    """The PWM commands of a calibration log.
-
-    ``default``: ``n_pwm`` values over the range up and (every other one) back down, then a
-    slow sweep of ``slow_ticks`` one-tick commands (the stairs of Fig. 4.4). ``coarse``: steps
-    of ``step`` ticks over the whole range. ``thesis``: every value from ``pwm_min`` to
-    ``pwm_max`` (thesis 4.2). ``coarse`` and ``thesis`` run up and back down where ``both``.
-    """
-    lo = int(servo.ticks(lo_deg))
-    if protocol == "default":
-        up = np.unique(servo.ticks(np.linspace(lo_deg, servo.angle_deg(servo.pwm_max), n_pwm)))
-        coarse = np.concatenate([up, up[::-1][1::2]]) if both else up
-        start = int(servo.ticks(lo_deg + 5.0))
-        return np.concatenate([coarse, np.arange(start, min(start + slow_ticks, servo.pwm_max))])
-    if protocol == "coarse":
-        up = np.arange(lo, servo.pwm_max + 1, step)
-    elif protocol == "thesis":
-        up = np.arange(servo.pwm_min, servo.pwm_max + 1)
-    else:
-        raise ValueError(f"unknown calibration protocol {protocol!r} (default, coarse, thesis)")
-    return np.concatenate([up, up[::-1][1:]]) if both else up
-
-
 def simulate_calibration(
     axis: str = "tilt",
     *,
@@ -460,7 +429,11 @@ def simulate_repeatability(
         extra = rng.normal(0.0, servo.jitter_std_deg, per_scan.size)
         per_scan = per_scan + np.where(np.arange(per_scan.size) % m == 0, 0.0, extra)
     ranges = _floor_scans(per_scan, axis, axis_height, radius, laser, rng).reshape(real.size, m, -1)
-    names = ["still", f"from {target_deg - 10:g} deg", f"from random {target_deg:g} +- 5 deg"]
+    names = [
+        SERIES[0],
+        SERIES[1].format(low=target_deg - 10),
+        SERIES[2].format(target=target_deg),
+    ]
     return {
         **_log_arrays(np.full(real.size, target), ranges, laser, axis, axis_height, radius),
         "series": np.repeat(np.array(names), scans),
