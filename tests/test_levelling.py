@@ -102,3 +102,27 @@ def test_a_plan_the_joints_cannot_reach_names_each_tuple_it_skipped(tmp_path):
     assert skipped == np.flatnonzero(~reach).tolist()
     assert all("tilt" in why and "outside its reach of 3475-4375" in why for _, why in result.notes)
     assert len(result.sweep.ranges) == reach.sum()
+
+
+@needs_serial
+def test_drivable_scan_levels_by_the_boards_accelerometer(tmp_path):
+    """``drivable scan --accel board``: the held laser levelled by the board's own
+    accelerometer, the sweep recording its gravity."""
+    from helpers import run_cli
+
+    from drivable.devices.directed import level_joints
+    from drivable.sim.rig import simulated_rig
+    from drivable.sweep import read_sweep
+
+    with simulated_rig("floor", robot_tilt=TILT) as rig:
+        code, _, err = run_cli("scan", "--laser", rig.laser.path, "--servo", rig.board.path,
+                               "--accel", "board", "--count", "3",
+                               "--out", str(tmp_path / "held.npz"))  # fmt: skip
+    assert code == 0, err
+    sweep = read_sweep(tmp_path / "held.npz")
+    up = _true_up(TILT)
+    assert np.degrees(np.arccos(np.clip(-sweep.gravity @ up, -1, 1))) < 0.2
+    np.testing.assert_allclose(np.degrees(sweep.joints[0]), level_joints(up, rig.mount), atol=0.1)
+    code, _, err = run_cli("scan", "--laser", "/dev/null", "--accel", "board",
+                           "--out", str(tmp_path / "x.npz"))  # fmt: skip
+    assert code == 2 and "needs --servo" in err

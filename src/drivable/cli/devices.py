@@ -8,6 +8,7 @@ import math
 import time
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.markup import escape
 
@@ -134,8 +135,9 @@ def scan(
     ),
     accel: str = typer.Option(
         None,
-        help="The accelerometer at rest, X,Y,Z in the robot's frame (m/s^2): the laser is "
-        "levelled (held scans) and gravity recorded for the classification.",
+        help="The accelerometer at rest, X,Y,Z in the robot's frame (m/s^2), or 'board': the "
+        "drivable board's own (its A, thesis A.1.2): the laser is levelled (held scans, and a "
+        "plan's (0, 0) tuple) and gravity recorded for the classification.",
     ),
     count: int = typer.Option(10, min=1, max=100000, help="Scans to record where it stands."),
     tilt: float = typer.Option(
@@ -174,13 +176,23 @@ def scan(
         refuse_inputs_as_outputs([out], calibration or [])
         check_file_target(out)  # before the laser runs: a bad target loses no recording
         mount = roll_tilt_mount(sensor_height=sensor_height)
-        acc = _xyz(accel, "--accel", "m/s^2") if accel else None
-        gravity = gravity_of(acc) if acc else None
-        angles = (roll, tilt)
-        if acc is not None:
-            angles = tuple(level_joints(acc, mount))
+        from_board = accel == "board"
+        if from_board and servo is None:
+            raise InputError("--accel", "board: the servo board's accelerometer needs --servo")
+        acc = _xyz(accel, "--accel", "m/s^2") if accel and not from_board else None
         with contextlib.ExitStack() as stack:
             joints = _servo_joints(servo, calibration, baudrate, timeout, stack) if servo else []
+            if from_board:
+                from ..devices.servo import board_attitude
+
+                read = board_attitude(joints[0].controller, servo)
+                acc = np.mean([read() for _ in range(8)], axis=0)
+            gravity = gravity_of(acc) if acc is not None else None
+            angles = (roll, tilt)
+            level = None
+            if acc is not None:
+                level = level_joints(acc, mount)
+                angles = tuple(level)
             urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
             stack.callback(urg.close)
             urg.start()
@@ -188,10 +200,11 @@ def scan(
                 from ..hardware import scan_plan
 
                 with _progress_bar("scanning") as progress:
+                    planned = scan_plan(plan.value, scans)
                     sweep, commands = directed_sweep(
                         urg,
                         joints,
-                        scan_plan(plan.value, scans),
+                        planned if level is None else planned + level[None, :],
                         mount=mount,
                         policy=dead_band.value,
                         readback=readback,

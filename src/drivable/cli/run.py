@@ -77,6 +77,15 @@ def run_command(
         8765, min=0, max=65535, help="The live view's port (0: any free one)."
     ),
     record: Path = typer.Option(None, help="Record the live view's channels to this .mcap."),
+    view: bool = typer.Option(
+        False,
+        help="Serve the live map view to a browser on 127.0.0.1 (drivable view's page, over a "
+        "websocket): the map as it grows, the newest sweep, the current 2-D scan and the "
+        "robot (pip install 'drivable[live]').",
+    ),
+    view_port: int = typer.Option(
+        8000, min=0, max=65535, help="The browser view's port (0: any free one)."
+    ),
     replace: bool = typer.Option(
         False,
         "--replace",
@@ -218,6 +227,7 @@ def run_command(
             sweeps=sweeps,
             dds=dds,
             foxglove_port=foxglove_port if foxglove else None,
+            view_port=view_port if view else None,
             record=record,
             replace_record=replace,
             ros2=names,
@@ -272,6 +282,8 @@ def _check_recording(path: Path, replace: bool) -> None:
 def _run_robot(robot, out: Path) -> None:
     if robot.view is not None:
         err_console.print(f"live view: ws://127.0.0.1:{robot.view.port} (the Foxglove app)")
+    if robot.live_view is not None:
+        err_console.print(f"live view: {robot.live_view.url} (a browser)")
     sweeps = robot.detection.sweeps
     try:
         done = robot.run(sweeps)

@@ -16,6 +16,8 @@ from __future__ import annotations
 import contextlib
 import time
 
+import numpy as np
+
 from ..errors import InputError
 from ..hardware import ADXL335, ROLL_SERVO, TICKS_PER_US, TILT_SERVO, AccelerometerModel, ServoModel
 
@@ -343,3 +345,20 @@ def open_controller(spec: str, *, baudrate: int = 115200, timeout: float = 1.0):
     if kind == "maestro":
         return Maestro.open(path, baudrate=baudrate, timeout=timeout)
     return DrivableBoard.open(path, baudrate=baudrate, timeout=timeout)
+
+
+def board_attitude(controller, port: str):
+    """The board's accelerometer (``A``), checked once: a board without it (another kind,
+    or flashed before protocol 2) or a reading far from 1 g (none connected, or the robot
+    not at rest) is one line naming the port."""
+    read = getattr(controller, "acceleration", None)
+    if read is None:
+        raise InputError(port, "the attitude sensor is read by the drivable board (its A)")
+    g = float(np.linalg.norm(read()))
+    if not 0.7 <= g <= 1.3:
+        raise InputError(
+            port,
+            f"the board's accelerometer reads {g:.2f} g, not about 1 g (none connected, or "
+            "the robot not at rest?)",
+        )
+    return read

@@ -38,6 +38,8 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     cloud = "/points"            # with subscribe: a LiDAR's PointCloud2 instead of scans
     map = "/map"                 # any topic or frame renamed (drivable run --ros2-name)
     base_frame = "base_link"
+    [view]
+    port = 8000                  # the browser's live view (drivable run --view); left out: none
     [foxglove]
     port = 8765                  # the live view; left out: none
     record = "live.mcap"
@@ -166,6 +168,10 @@ class Ros2Section(Model):
             raise InputError(source, f"[ros2] {exc}") from None
 
 
+class ViewSection(Model):
+    port: int | None = Field(None, ge=0, le=65535, description="the browser's live view")
+
+
 class FoxgloveSection(Model):
     port: int | None = Field(None, ge=0, le=65535)
     record: str | None = None
@@ -183,6 +189,7 @@ class RobotFile(Model):
     map: MapSection = MapSection()
     output: OutputSection = OutputSection()
     ros2: Ros2Section = Ros2Section()
+    view: ViewSection = ViewSection()
     foxglove: FoxgloveSection = FoxgloveSection()
 
 
@@ -280,6 +287,7 @@ def robot_spec(cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=Fal
         keep_sweeps=cfg.output.keep_sweeps or None,
         dds=cfg.ros2.publish,
         foxglove_port=cfg.foxglove.port,
+        view_port=cfg.view.port,
         record=_rel(base, cfg.foxglove.record),
         replace_record=replace or cfg.foxglove.replace,
         ros2=cfg.ros2.names(base),

@@ -28,6 +28,7 @@ class Robot:
     closers: list = field(default_factory=list)
     link: object = None  # the ROS 2 link, where there is one
     view: object = None  # the Foxglove server, where there is one
+    live_view: object = None  # the browser's live view (--view), where there is one
     saved: bool = False  # every sweep and the map on disk at the stop
     health: HealthModule | None = None
     rig: object = None  # the simulated head, where the robot runs against it
@@ -130,6 +131,13 @@ def assemble_robot(
                 replace=spec.replace_record,
             )
         )
+    if spec.view_port is not None:
+        from .live_view import LiveViewModule
+
+        robot.live_view = dispatcher.add(
+            LiveViewModule(spec.view_port, mount=getattr(source, "mount", None))
+        )
+        robot.closers.append(robot.live_view.server.shutdown)
     return robot
 
 
@@ -168,7 +176,7 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
     """The robot on a URG-04LX at ``laser`` and a servo controller ``servo`` (PORT[:KIND]),
     roll on channel 0 and tilt on 1, each joint through its ``calib.json`` where given."""
     from ..devices.scip import Urg
-    from ..devices.servo import open_controller, roll_tilt_joints
+    from ..devices.servo import board_attitude, open_controller, roll_tilt_joints
     from ..geometry import roll_tilt_mount
     from ..hardware import scan_plan
 
@@ -193,9 +201,7 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
             mount,
             device_timeout=spec.device_timeout,
             odometry=odometry,
-            attitude=_board_attitude(controller, servo)
-            if spec.attitude_source == "board"
-            else None,
+            attitude=board_attitude(controller, servo) if spec.attitude_source == "board" else None,
             levelling=spec.levelling,
         )
         plan = scan_plan(spec.plan, spec.scans)
@@ -221,25 +227,6 @@ def _check_attitude(spec: RobotSpec) -> None:
         raise InputError("--attitude", "board: the drivable board's accelerometer, not on ROS 2")
     if any(spec.robot_tilt) and spec.source != "simulate":
         raise InputError("--robot-tilt", "tilts the simulated robot: with a scene to simulate")
-
-
-def _board_attitude(controller, port: str):
-    """The board's accelerometer (``A``), checked once: a board without it (another kind,
-    or flashed before protocol 2) or a reading far from 1 g (none connected, or the robot
-    not at rest) is one line naming the port."""
-    from ..errors import InputError
-
-    read = getattr(controller, "acceleration", None)
-    if read is None:
-        raise InputError(port, "the attitude sensor is read by the drivable board (its A)")
-    g = float(np.linalg.norm(read()))
-    if not 0.7 <= g <= 1.3:
-        raise InputError(
-            port,
-            f"the board's accelerometer reads {g:.2f} g, not about 1 g (none connected, or "
-            "the robot not at rest?)",
-        )
-    return read
 
 
 def _ros2_robot(spec: RobotSpec, progress, gap_s: float = 0.5) -> Robot:

@@ -107,6 +107,7 @@ class RobotSpec:
     keep_sweeps: int | None = None
     dds: bool = False
     foxglove_port: int | None = None
+    view_port: int | None = None  # the browser's live view (drivable run --view); None: none
     record: Path | None = None
     replace_record: bool = False
     ros2: Ros2Names = Ros2Names()  # with ros2_in and ros2.cloud: a LiDAR's clouds in
