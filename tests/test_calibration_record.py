@@ -76,3 +76,33 @@ def test_record_refuses_an_existing_log_without_resume_and_a_missing_one_with_it
     code, _, err = run_cli("calibrate", "record", "--laser", "/dev/null", "--servo",
                            "/dev/null", "--out", str(tmp_path / "new.npz"), "--resume")  # fmt: skip
     assert code == 2 and "nothing to resume" in err
+
+
+@pytest.mark.slow
+def test_a_recorded_repeatability_log_gives_the_three_series(tmp_path):
+    """Thesis 4.2.3's three series recorded on the simulated head: standing, from 10 deg
+    below, from a random angle near; ``calibrate repeatability`` reads the log as it is, and
+    standing still spreads least (only the jitter; an approach adds where it stops)."""
+    from drivable.calibration import read_calibration_log, repeatability
+    from drivable.calibration.record import axis_geometry, calibration_plan, record_calibration
+    from drivable.devices.scip import Urg
+    from drivable.devices.servo import DrivableBoard, roll_tilt_joints
+    from drivable.sim.rig import simulated_rig
+
+    out = tmp_path / "rep.npz"
+    with simulated_rig("floor", seed=5, scan_period=0.025) as rig:
+        urg = Urg.open(rig.laser.path, timeout=1.0)
+        urg.start()
+        board = DrivableBoard.open(rig.board.path)
+        joints = roll_tilt_joints(board)
+        plan = calibration_plan(joints[1].model, "repeatability", approaches=25)
+        h, r = axis_geometry("tilt", rig.mount)
+        record_calibration(urg, joints, "tilt", plan, out, axis_height=h, radius=r,
+                           scans_per_command=1)  # fmt: skip
+        board.close()
+        urg.close()
+    rows = {row["series"]: row for row in repeatability(read_calibration_log(out))}
+    assert set(rows) == {"still", "from 35 deg", "from random 45 +- 5 deg"}
+    assert all(row["scans"] == 25 for row in rows.values())
+    assert all(abs(row["mean_deg"] - 45.0) < 1.0 for row in rows.values())
+    assert rows["still"]["std_deg"] < rows["from random 45 +- 5 deg"]["std_deg"]

@@ -37,12 +37,20 @@ class CalibrationPlan:
 
 
 def calibration_plan(
-    servo, protocol: str, *, step: int = 15, target_deg: float | None = None, seed: int = 0
+    servo,
+    protocol: str,
+    *,
+    step: int = 15,
+    target_deg: float | None = None,
+    approaches: int = 200,
+    seed: int = 0,
 ) -> CalibrationPlan:
-    """The PWM commands of ``protocol`` (``thesis``, ``fit``, ``coarse``, ``repeatability``)
-    for ``servo`` (a :class:`~drivable.hardware.ServoModel`: its range and line)."""
+    """The PWM commands of ``protocol`` (``thesis``, ``fit``, ``coarse``, ``repeatability``:
+    ``approaches`` a series) for ``servo`` (a :class:`~drivable.hardware.ServoModel`: its
+    range and line)."""
     if protocol == "repeatability":
-        plan = repeatability_plan(servo, 45.0 if target_deg is None else target_deg, seed=seed)
+        target = 45.0 if target_deg is None else target_deg
+        plan = repeatability_plan(servo, target, scans=approaches, seed=seed)
         return CalibrationPlan(protocol, np.full(plan.before.size, plan.target), plan.before,
                                plan.series)  # fmt: skip
     pwm = calibration_commands(servo, protocol, step=step).astype(np.int64)

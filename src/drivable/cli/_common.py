@@ -252,3 +252,18 @@ def _numbers(text: str, option: str, what: str) -> tuple[float, ...]:
     if not all(math.isfinite(v) for v in values):
         raise InputError(option, f"{text!r} is not {what}")
     return values
+
+
+def _robot_tilt(text: str | None, simulate: str | None) -> tuple[float, float]:
+    if text is None:
+        return (0.0, 0.0)
+    if simulate is None:
+        raise InputError("--robot-tilt", "tilts the simulated robot: give --simulate SCENE")
+    parts = text.split(",")
+    try:
+        roll, pitch = (float(v) for v in parts)
+    except ValueError:
+        raise InputError("--robot-tilt", f"{text!r} is not ROLL,PITCH (degrees)") from None
+    if not (abs(roll) <= 45 and abs(pitch) <= 45):
+        raise InputError("--robot-tilt", f"{text!r}: each within +-45 deg")
+    return (roll, pitch)

@@ -23,6 +23,7 @@ from ._common import (
     _number,
     _parse_drive,
     _progress_bar,
+    _robot_tilt,
     _user_errors,
     _xyz,
     console,
@@ -50,6 +51,11 @@ def simulate_device(
         help="The robot drives while it scans, SPEED[,TURN] (m/s, rad/s): each scan cast "
         "from where it is then, its wheel odometry ('O t x y yaw' lines, 20 Hz, drifting) "
         "served on a third pty, printed third.",
+    ),
+    robot_tilt: str = typer.Option(
+        None,
+        help="The robot stands tilted, ROLL,PITCH (deg, pitch nose up): the scans are cast "
+        "through its tilted body and the board's accelerometer (A) reads it.",
     ),
 ):
     """The thesis' sensor head simulated on two pseudo-terminals: a URG-04LX speaking SCIP 2.0
@@ -80,6 +86,7 @@ def simulate_device(
             start_deg=(0.0, tilt),
             faults=parse_faults(faults) if faults else None,
             drive=_parse_drive(drive, scene),
+            robot_tilt=_robot_tilt(robot_tilt, scene),
         )
     with rig:
         print(rig.laser.path, flush=True)

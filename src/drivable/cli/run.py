@@ -20,6 +20,7 @@ from ._common import (
     _need_pyserial,
     _number,
     _parse_drive,
+    _robot_tilt,
     _user_errors,
     console,
     err_console,
@@ -234,21 +235,6 @@ def run_command(
         )
         robot = build_robot(spec, progress)
     _run_robot(robot, out)
-
-
-def _robot_tilt(text: str | None, simulate: str | None) -> tuple[float, float]:
-    if text is None:
-        return (0.0, 0.0)
-    if simulate is None:
-        raise InputError("--robot-tilt", "tilts the simulated robot: give --simulate SCENE")
-    parts = text.split(",")
-    try:
-        roll, pitch = (float(v) for v in parts)
-    except ValueError:
-        raise InputError("--robot-tilt", f"{text!r} is not ROLL,PITCH (degrees)") from None
-    if not (abs(roll) <= 45 and abs(pitch) <= 45):
-        raise InputError("--robot-tilt", f"{text!r}: each within +-45 deg")
-    return (roll, pitch)
 
 
 def _ros2_names(pairs: list[str] | None, cloud_topic: str | None):
