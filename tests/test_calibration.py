@@ -284,3 +284,26 @@ def test_calibration_with_both_directions_corrects_a_nod_up_and_down(tmp_path):
     directed = np.degrees(pwm_to_radians(pwm, cal, direction_of_motion(pwm)))
     err_plain, err_dir = np.abs(plain - true).mean(), np.abs(directed - true).mean()
     assert err_dir < 0.5 * err_plain and err_dir < 0.05, (err_plain, err_dir)
+
+
+@pytest.mark.parametrize("seed", [2000, 2001, 2002, 2003])
+def test_dead_band_from_the_stairs_holds_under_per_scan_noise(seed, tmp_path):
+    """The thesis' protocol (every PWM value up and back down) on a servo with a dead band of
+    4-12 ticks and a per-scan angle noise of 0.03-0.12 deg (drawn by the seed; these seeds
+    were not used to choose the estimator), 5 % of the commands with an object in view: the
+    dead band comes back as the stair the servo
+    makes, ceil(dead band) ticks, within a tick (thesis 4.2.2)."""
+    import math
+
+    from drivable.hardware import TILT_SERVO
+    from drivable.io._atomic import write_npz_atomic
+    from drivable.sim.scanner import simulate_calibration
+
+    rng = np.random.default_rng(seed)
+    band, noise = rng.uniform(4.0, 12.0), rng.uniform(0.03, 0.12)
+    servo = TILT_SERVO.model_copy(update={"deadband_ticks": band, "jitter_std_deg": noise})
+    write_npz_atomic(tmp_path / "log.npz",
+                     simulate_calibration("tilt", protocol="thesis", servo=servo, seed=seed,
+                                          spoil_share=0.05))  # fmt: skip
+    result = calibrate(read_calibration_log(tmp_path / "log.npz"))
+    assert abs(result["deadband_ticks"] - math.ceil(band)) <= 1.0, (band, noise, result)

@@ -21,3 +21,7 @@ THESIS_CELL = 0.10
 
 # the picture sets of drivable classify (all, the two drawn straight from arrays, none)
 PICTURE_SETS = ("all", "fast", "none")
+
+# the calibration protocols of drivable calibrate record (drivable.calibration.protocols):
+# thesis, every PWM value (4.2); fit, ours, coarse steps both ways and a slow sweep
+CALIBRATION_PROTOCOLS = ("thesis", "fit", "coarse", "repeatability")

@@ -119,26 +119,58 @@ def slow_segment(pwm: np.ndarray, max_step: int = 2, min_len: int = 20) -> np.nd
     return mask
 
 
+MAX_STAIR = 40  # ticks: the widest dead band looked for (ours; the thesis' is 7-8, 4.2.2)
+KEEP = 0.8  # the share of samples a staircase is judged on (ours): a foot or a cable in view
+
+
+def _trimmed_fit(design: np.ndarray, a: np.ndarray, keep: float = KEEP) -> tuple[float, np.ndarray]:
+    """Least trimmed squares (two concentration steps): the line that fits the best ``keep``
+    share of the samples, and the sum of their squared residuals. Readings spoilt by an
+    object in view (a few percent of a log) then cannot pull the staircase."""
+    coef = np.linalg.lstsq(design, a, rcond=None)[0]
+    n = max(int(keep * a.size), 3)
+    for _ in range(2):
+        r2 = (a - design @ coef) ** 2
+        best = np.argpartition(r2, n - 1)[:n]
+        coef = np.linalg.lstsq(design[best], a[best], rcond=None)[0]
+    r2 = (a - design @ coef) ** 2
+    return float(np.partition(r2, n - 1)[:n].sum()), coef
+
+
 def dead_band(pwm: np.ndarray, angle_deg: np.ndarray, direction: int | None = None) -> dict | None:
-    """Stair step of a slow sweep one way (Fig. 4.4): most command changes leave the servo
-    where it is, so the spread of the angle differences between neighbouring commands is the
-    noise; where the difference stands out of it by three times, the way the servo moves,
-    it moved. The step is the median distance between moves, in ticks."""
+    """Stair step of a slow one-tick sweep one way (Fig. 4.4). The servo moves once the
+    commands have gone its dead band D from where it last moved to, so a slow sweep's angles
+    follow a regular staircase: the servo stands at the command ``r(p) = phi + D
+    floor((p - phi) / D)`` it last moved to, ``alpha = (r(p) - b) / m`` (eq. 3.5). For each
+    whole step D and phase phi the line of the angles on ``r(p)`` is fitted (least trimmed
+    squares, :func:`_trimmed_fit`); the step whose staircase leaves the least residual is the
+    dead band. All of the sweep's samples vote on one lattice of steps, so per-scan noise
+    that hides single stairs (0.1 deg against stairs of 0.3-0.7 deg) does not bias it, as
+    counting the jumps that stood out of the noise did."""
     ok = np.isfinite(angle_deg)
-    p, a = np.asarray(pwm)[ok], np.asarray(angle_deg)[ok]
+    p, a = np.asarray(pwm, np.float64)[ok], np.asarray(angle_deg, np.float64)[ok]
     if p.size < 10:
         return None
-    diff = np.diff(a)
-    noise = 1.4826 * np.median(np.abs(diff - np.median(diff)))
-    big = np.abs(diff) > max(3 * noise, 1e-6)
-    if direction is not None:
-        big &= np.sign(diff) == np.sign(direction)  # angles grow with the ticks (m > 0)
-    jumps = np.flatnonzero(big) + 1
-    if jumps.size < 3:
+    sign = float(direction) if direction else float(np.sign(p[-1] - p[0]) or 1.0)
+    q = sign * p  # a sweep down is a sweep up of -p
+    span = float(np.ptp(q))
+    best = (np.inf, None, 0.0)
+    for step in range(2, min(MAX_STAIR, int(span // 3)) + 1):  # 3 stairs or more
+        for phase in range(step):
+            stood = phase + step * np.floor((q - phase) / step)
+            if np.unique(stood).size < 2:
+                continue
+            cost, coef = _trimmed_fit(np.column_stack([stood, np.ones_like(stood)]), a)
+            if cost < best[0]:
+                best = (cost, step, float(coef[0]))
+    cost, step, slope = best
+    if step is None or slope * sign <= 0:  # no staircase rising the way the servo moves
         return None
-    step_ticks = float(np.median(np.abs(np.diff(p[jumps]))))
-    step_deg = float(np.median(np.abs(diff)[jumps - 1]))
-    return {"ticks": step_ticks, "degrees": step_deg, "moves": int(jumps.size)}
+    # the line alone (no stairs) must fit worse than the staircase: else none is seen
+    line_cost, _ = _trimmed_fit(np.column_stack([q, np.ones_like(q)]), a)
+    if line_cost <= cost:
+        return None
+    return {"ticks": float(step), "degrees": abs(slope) * step, "moves": int(span // step)}
 
 
 def fit_line(angle_deg: np.ndarray, pwm: np.ndarray, direction: np.ndarray | None = None) -> dict:

@@ -9,9 +9,6 @@ import numpy as np
 
 from ..hardware import ServoModel
 
-# fit: ours, coarse steps both ways and a slow sweep; thesis: every PWM value (4.2)
-PROTOCOLS = ("thesis", "fit", "coarse", "repeatability")
-
 
 def calibration_commands(
     servo: ServoModel,

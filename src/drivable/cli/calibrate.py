@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from ..calibration.protocols import PROTOCOLS
+from ..names import CALIBRATION_PROTOCOLS as PROTOCOLS
 from ._app import calibrate_app
 from ._common import (
     _choice,

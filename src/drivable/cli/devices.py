@@ -8,7 +8,6 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
 import typer
 from rich.markup import escape
 
@@ -190,6 +189,8 @@ def scan(
         with contextlib.ExitStack() as stack:
             joints = _servo_joints(servo, calibration, baudrate, timeout, stack) if servo else []
             if from_board:
+                import numpy as np
+
                 from ..devices.servo import board_attitude
 
                 read = board_attitude(joints[0].controller, servo)
