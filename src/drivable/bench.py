@@ -18,6 +18,7 @@ from .errors import InputError
 from .evaluate import cliff_edge_recall, kitti_ground_scores, read_kitti_labels, reading_scores
 from .io import CLOUD_SUFFIXES, read_cloud
 from .labels import Label
+from .names import DEFAULT_METHOD
 from .pipeline import classify
 
 PEER = "Patchwork++"
@@ -467,3 +468,102 @@ def run_scenes(seeds: int = 5) -> tuple[str, dict]:
     return f"Simulated scenes, {seeds} seeds, {today()}, {machine()}\n\n" + thesis_markdown(
         res
     ), res
+
+
+# ---------------------------------------------------------------------------- random arenas
+# targets of issue #30, on the report seeds 1000-1099 (tuning only on seeds 0-49)
+def _f1_met(v) -> bool:
+    return bool(np.median(v) >= 0.98 and np.percentile(v, 10) >= 0.95)
+
+
+def _false_met(v) -> bool:
+    return bool(np.median(v) <= 0.5 and np.percentile(v, 90) <= 1.0)
+
+
+def _edge_met(v) -> bool:
+    return bool(np.median(v) >= 0.97)
+
+
+RANDOM_TARGETS = {
+    "obstacle_f1": ("median >= 0.98, 10th percentile >= 0.95", _f1_met),
+    "false_obstacle_pct": ("median <= 0.5 %, 90th percentile <= 1 %", _false_met),
+    "edge_recall_seen": ("median >= 0.97", _edge_met),
+    "coverage": ("reported", lambda v: True),
+}
+
+
+def random_arenas(seeds, method: str = DEFAULT_METHOD, max_range: float = 3.5) -> list[dict]:
+    """Per random arena (:mod:`drivable.sim.random_arena`): obstacle F1 per reading (None
+    where it holds no obstacle), false obstacles (% of drivable readings), the edge recall
+    of the pieces whose near side was seen (None where it has no edge), coverage, within
+    ``max_range`` of the laser."""
+    from .sim.random_arena import simulate_random
+
+    rows = []
+    for seed in seeds:
+        sweep, truth, arena = simulate_random(seed)
+        r = classify(sweep, method=method)
+        near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= max_range
+        sc = reading_scores(r.point_labels, truth.labels, near)
+        grid = (r.grid.labels, r.grid.origin, r.grid.resolution)
+        seen, pieces = cliff_edge_recall(
+            *grid, truth.cliff_edges, truth.cliff_normals, max_range=max_range, observed_only=True
+        )
+        has_obstacle = bool(np.any(truth.labels[near] == 2))
+        rows.append(
+            {
+                "seed": seed,
+                "arena": arena.describe(),
+                "obstacle_f1": sc["obstacle"]["f1"] if has_obstacle else None,
+                "false_obstacle_pct": 100.0 * sc["false_obstacle_rate"],
+                "edge_recall_seen": seen if pieces else None,
+                "coverage": sc["coverage"],
+            }
+        )
+    return rows
+
+
+def random_markdown(rows: list[dict]) -> str:
+    """The distribution over the arenas: median, 10th and 90th percentile, the worst and its
+    seed, and the target where there is one."""
+    table = []
+    for key, (target, met) in RANDOM_TARGETS.items():
+        got = [(r[key], r["seed"]) for r in rows if r[key] is not None]
+        if not got:
+            continue
+        v = np.array([g[0] for g in got], float)
+        low_is_bad = key != "false_obstacle_pct"
+        worst = min(got) if low_is_bad else max(got)
+        fmt = "{:.2f}" if key == "false_obstacle_pct" else "{:.3f}"
+        table.append(
+            [
+                key.replace("_", " ") + (" (%)" if key == "false_obstacle_pct" else ""),
+                len(v),
+                fmt.format(np.median(v)),
+                fmt.format(np.percentile(v, 10)),
+                fmt.format(np.percentile(v, 90)),
+                f"{fmt.format(worst[0])} (seed {worst[1]})",
+                target + ("" if target == "reported" else (": met" if met(v) else ": missed")),
+            ]
+        )
+    head = ["measure", "arenas", "median", "10th pct", "90th pct", "worst", "target"]
+    return markdown_table(head, table)
+
+
+def run_random(count: int, first_seed: int = 1000, method: str = DEFAULT_METHOD):
+    """``drivable bench --random N``: the distribution over N random arenas from
+    ``first_seed``, and the worst arenas named."""
+    rows = random_arenas(range(first_seed, first_seed + count), method)
+    worst = sorted(
+        (r for r in rows if r["obstacle_f1"] is not None), key=lambda r: r["obstacle_f1"]
+    )[:5]
+    lines = [
+        f"Random arenas, seeds {first_seed}-{first_seed + count - 1}, {method}, {today()}, "
+        f"{machine()}",
+        "",
+        random_markdown(rows),
+        "",
+        "Worst obstacle F1: "
+        + "; ".join(f"seed {r['seed']} ({r['arena']}) {r['obstacle_f1']:.3f}" for r in worst),
+    ]
+    return "\n".join(lines), {"rows": rows}

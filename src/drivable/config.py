@@ -279,6 +279,8 @@ class RobotConfig(Model):
         "depth_edges": "ours: the fused method uses every stage of the thesis (§3.4.3)",
         "drop_detection": TUNED,
         "reachability": TUNED,
+        "blind_zone": "ours: the robot stands in its scan's near field (chosen on random "
+        "arenas 0-49, checked on 1000-1099)",
     }
 )
 class FusedConfig(Model):
@@ -333,6 +335,11 @@ class FusedConfig(Model):
     drop_detection: bool = Field(True, description="find drops across depth-image rows too")
     reachability: bool = Field(
         True, description="ground not reachable from the robot within max_step is an obstacle"
+    )
+    blind_zone: bool = Field(
+        True,
+        description="the unseen cells round the robot pass at its ground level: ground "
+        "beyond them is reached across them",
     )
 
 

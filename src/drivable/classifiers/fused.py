@@ -313,6 +313,7 @@ def fuse_cells(
     reachability=True,
     bridge_cells: float = 0.0,
     fill_gap_cells: int = 2,
+    blind=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cell labels of the fused method (before range limits), and the mask of the cells that
     are obstacles only because an edge or a drop marks them (a plane the robot could drive).
@@ -322,7 +323,12 @@ def fuse_cells(
     with a height range over ``max_step``) and no depth edge, and (``reachability``) the robot can
     reach it from a ``seed`` cell through neighbours whose ground differs by at most
     ``max_step``, across unseen gaps up to ``bridge_cells`` wide. Empty cells take their
-    region's plane only between observed cells at most ``fill_gap_cells`` apart.
+    region's plane only between observed cells at most ``fill_gap_cells`` apart. ``blind``
+    (where given): the unseen cells round the robot, which its scan cannot see (a nod's
+    near field, :func:`blind_zone`): the robot stands there, so the reach crosses them,
+    each at the ground of the nearest drivable cell (as :func:`bridge_gaps` crosses a gap,
+    however wide): regions on either side join where their heights differ by at most
+    ``max_step``. They stay unknown.
     """
     contiguous = np.ascontiguousarray
     steep, step, any_plane, drivable, crossable = cell_verdict_masks(
@@ -342,10 +348,18 @@ def fuse_cells(
         np.uint8(Label.UNKNOWN),
     )
     if reachability:
+        ground_r, drivable_r = ground, drivable
+        if blind is not None and (blind & ~drivable).any():
+            depth = blind_depth_cells(blind)
+            near = nearest_within(drivable, blind & ~drivable, depth)
+            ground_r, drivable_r = bridged_ground_kernel(
+                np.ascontiguousarray(ground, np.float64), np.ascontiguousarray(drivable), near
+            )
         # reachable from a seed, across unseen gaps up to bridge_cells wide
         reach = bridge_gaps(
-            ground, drivable, crossable, seed, max_step=max_step, max_cells=bridge_cells
+            ground_r, drivable_r, crossable, seed, max_step=max_step, max_cells=bridge_cells
         )
+        reach &= drivable
     else:
         reach = drivable
     codes = np.array([Label.UNKNOWN, Label.DRIVABLE, Label.OBSTACLE], np.uint8)
@@ -365,6 +379,36 @@ def fuse_cells(
         float(min_points),
         codes,
     )
+
+
+BLIND_SECTORS = 72  # 5 deg each (ours): the near field's edge, direction by direction
+
+
+def blind_zone(spec, count: np.ndarray, sensor_xy) -> np.ndarray:
+    """The unseen cells round the sensor nearer than the first observed cell in their
+    direction (5 deg sectors), and one cell more: the near field a nod does not see (the
+    URG-04LX's lowest scan line meets the floor 0.7-1.2 m out, a straight line, farther to
+    the sides), where the robot itself stands. A sector with no observed cell (behind the
+    robot) reaches as far as the farthest sector that has one."""
+    xs, ys = spec.axis_centers()
+    dx, dy = xs[None, :] - sensor_xy[0], ys[:, None] - sensor_xy[1]
+    dist = np.hypot(dx, dy)
+    sector = ((np.arctan2(dy, dx) + np.pi) / (2 * np.pi) * BLIND_SECTORS).astype(np.int64)
+    sector = np.minimum(sector, BLIND_SECTORS - 1)
+    seen = count > 0
+    if not seen.any():
+        return np.zeros(spec.shape, bool)
+    first = np.full(BLIND_SECTORS, np.inf)
+    np.minimum.at(first, sector[seen], dist[seen])
+    first[~np.isfinite(first)] = first[np.isfinite(first)].max()
+    return ~seen & (dist <= first[sector] + spec.resolution)
+
+
+def blind_depth_cells(blind: np.ndarray) -> float:
+    """How far a blind cell may look for the ground it takes: the zone's own extent (its
+    bounding box's longer side, cells), so that its middle reaches either side."""
+    rows, cols = np.nonzero(blind)
+    return float(max(np.ptp(rows), np.ptp(cols)) + 1) if rows.size else 0.0
 
 
 class Fused:
@@ -392,6 +436,7 @@ class Fused:
             with np.errstate(invalid="ignore"):
                 level = np.abs(ground.reshape(-1)[near] - (sensor[2] - features.sensor_height))
             seed.reshape(-1)[near] = level <= r.max_step
+        blind = blind_zone(spec, st.count, sensor[:2]) if config.fused.blind_zone else None
         edge_cells = edge_counts(features, with_drops=True) > 0
         cells, edge_only = fuse_cells(
             pca_labels=res.labels,
@@ -408,6 +453,7 @@ class Fused:
             reachability=config.fused.reachability,
             bridge_cells=config.fused.bridge_gap_cells,
             fill_gap_cells=config.fused.fill_gap_cells,
+            blind=blind,
         )
         # points more than a step above the reachable ground nearby (a post top too small
         # for a plane, a box) make their cell an obstacle

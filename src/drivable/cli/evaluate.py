@@ -141,6 +141,16 @@ def bench(
         False, "--scenes", help="The thesis' comparison (4.3.4) on the simulator's scenes instead."
     ),
     seeds: int = typer.Option(5, min=1, max=1000, help="Seeds per scene for --scenes."),
+    random: int = typer.Option(
+        None,
+        "--random",
+        min=1,
+        max=100000,
+        help="The distribution over this many random arenas (drivable simulate random) instead.",
+    ),
+    first_seed: int = typer.Option(
+        1000, min=0, help="--random: the first arena's seed (the README reports 1000-1099)."
+    ),
     sensor_height: float = typer.Option(
         None,
         callback=_number("--sensor-height", 0, 100, lo_open=True, optional=True),
@@ -149,9 +159,10 @@ def bench(
 ):
     """Time our methods and, when installed (pip install 'drivable[bench]'), Patchwork++ on
     the same scans in one process; per-stage times on sweeps; or --scenes for the thesis'
-    comparison table.
+    comparison table; or --random N for the distribution over N random arenas.
 
-    Examples: drivable bench data/kitti --runs 10 --out bench; drivable bench --scenes
+    Examples: drivable bench data/kitti --runs 10 --out bench; drivable bench --scenes;
+    drivable bench --random 100
     """
     from .. import bench as b
     from ..io._atomic import atomic_output_dir, json_text, refuse_inputs_as_outputs
@@ -160,7 +171,10 @@ def bench(
         if out is not None and out.exists() and not out.is_dir():
             raise InputError(out, "exists and is not a folder; --out names a folder")
         refuse_inputs_as_outputs([out], data or [])
-        if scenes:
+        if random is not None:
+            method = methods.split(",")[0].strip() or DEFAULT_METHOD
+            text, res = b.run_random(random, first_seed, method)
+        elif scenes:
             text, res = b.run_scenes(seeds)
         else:
             if not data:

@@ -200,3 +200,31 @@ def simulate_drive(
     console.print(
         f"drive through the course: {n} sweeps, poses.txt and world_truth.npz -> {escape(str(out))}"
     )
+
+
+@simulate_app.command("random")
+def simulate_random_arena(
+    seed: int = typer.Option(..., min=0, help="The arena's seed: the same seed, the same arena."),
+    out: Path = typer.Option(..., "--out", "-o", help="The sweep .npz (its truth beside it)."),
+):
+    """A random arena from the grammar (see the README, "Random arenas"): a floor (plain,
+    slotted, a hole, a drop or stairs), one to three things on it, the laser's height, the
+    servos and the laser's noise, all drawn by the seed; scanned once, with its truth.
+
+    Example: drivable simulate random --seed 1000 --out arena.npz
+    """
+    from ..io._atomic import atomic_file
+    from ..sim.random_arena import simulate_random
+    from ..sim.truth import truth_path_for, write_truth
+    from ..sweep import write_sweep
+
+    with _user_errors():
+        sweep, truth, arena = simulate_random(seed)
+        tpath = truth_path_for(out)
+        with atomic_file(out) as sweep_tmp, atomic_file(tpath) as truth_tmp:
+            write_sweep(sweep_tmp, sweep)
+            write_truth(truth_tmp, truth)
+    console.print(
+        f"random arena {seed}: {escape(arena.describe())} -> {escape(str(out))} "
+        f"(truth: {escape(tpath.name)})"
+    )
