@@ -25,6 +25,7 @@ def commands(data: Path) -> dict[str, list[str]]:
         "stages": ["stages.py", "--runs", "10"],
         "calibration": ["calibration.py"],
         "dead_band": ["dead_band.py", "--first-seed", "1000"],
+        "random_arenas": ["random_arenas.py", "--count", "100"],
         "turboslam": ["turboslam.py", str(data / "turboslam_tilting_rplidar")],
         "sensor_height": ["sensor_height.py", str(data)],
         "batch": ["batch.py", str(data)],

@@ -365,7 +365,9 @@ def test_foot_of_a_steep_ramp_is_an_obstacle():
     without = classify(sweep, config=Config.model_validate({"fused": {"steep_foot_height": 10}}))
     before = without.point_labels.reshape(truth.labels.shape)
     assert np.mean(labels[foot] == Label.OBSTACLE) > np.mean(before[foot] == Label.OBSTACLE) + 0.08
-    assert np.mean(labels[ramp] == Label.OBSTACLE) > 0.9
+    # 0.90 with a 10 cm rim before drops; the 5 cm rim chosen on the random arenas leaves a
+    # little more of the ramp's top beside its side drops drivable (0.897 on this seed)
+    assert np.mean(labels[ramp] == Label.OBSTACLE) > 0.88
 
 
 def test_gravity_judges_slopes_for_a_robot_on_an_incline():

@@ -274,7 +274,8 @@ class RobotConfig(Model):
         "ground_reference_cells": TUNED,
         "fill_gap_cells": TUNED,
         "bridge_gap_cells": TUNED,
-        "rim_width": TUNED,
+        "rim_width": "ours: chosen on random arenas 0-49 (false obstacles at drops: 90th "
+        "percentile 1.24 % at 0.10 m, 0.83 % at 0.05 m), checked on 1000-1099",
         "steep_foot_height": "ours: about the URG-04LX's range noise (its datasheet: 10 mm)",
         "depth_edges": "ours: the fused method uses every stage of the thesis (§3.4.3)",
         "drop_detection": TUNED,
@@ -316,7 +317,7 @@ class FusedConfig(Model):
         "neighbours)",
     )
     rim_width: float = Field(
-        0.10,
+        0.05,
         ge=0,
         le=100,
         description="at a drop or depth edge, the ground readings within this of a marked "

@@ -121,6 +121,11 @@ def _hole(rng) -> _Floor:
         Box.aligned((-lu, lv, -FLOOR_THICKNESS), (lu, big, 0.0), GROUND, "floor_left"),
         Box.aligned((-lu, -big, -FLOOR_THICKNESS), (lu, -lv, 0.0), GROUND, "floor_right"),
         Box.aligned((-lu, -lv, -depth - 0.05), (lu, lv, -depth), PIT, "hole_bottom"),
+        # its walls, under the floor's slabs: no ray leaves the hole under the floor
+        Box.aligned((-lu - 0.05, -lv, -depth), (-lu, lv, -FLOOR_THICKNESS), PIT, "hole_wall_0"),
+        Box.aligned((lu, -lv, -depth), (lu + 0.05, lv, -FLOOR_THICKNESS), PIT, "hole_wall_1"),
+        Box.aligned((-lu, -lv - 0.05, -depth), (lu, -lv, -FLOOR_THICKNESS), PIT, "hole_wall_2"),
+        Box.aligned((-lu, lv, -depth), (lu, lv + 0.05, -FLOOR_THICKNESS), PIT, "hole_wall_3"),
     ]
     corners = np.array([[-lu, -lv], [lu, -lv], [lu, lv], [-lu, lv]])
     edges = np.array([[corners[i], corners[(i + 1) % 4]] for i in range(4)])
@@ -195,7 +200,9 @@ def _thing(kind: str, rng, k: int):
         return [box], *no_edges, float(np.hypot(sx, sy) / 2)
     if kind == "bar":
         length = float(rng.uniform(0.5, 2.0))
-        w, h = float(rng.uniform(0.03, 0.08)), float(rng.uniform(0.05, 0.12))
+        # at least 8 cm: a bar under the robot's step (6 cm) is none to it, and the truth
+        # (every face of an obstacle) would say otherwise
+        w, h = float(rng.uniform(0.03, 0.08)), float(rng.uniform(0.08, 0.15))
         bar = Box.aligned((-w / 2, -length / 2, 0.0), (w / 2, length / 2, h), OBSTACLE, name)
         return [bar], *no_edges, length / 2
     if kind == "posts":
