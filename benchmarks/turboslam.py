@@ -131,9 +131,23 @@ def main() -> int:
     print(
         f"- self-calibration (`drivable bag calibrate`): scan latency {cal.latency:.3f} s "
         f"({lo_iv:.3f}-{hi_iv:.3f}); the servo's zero {j.zero:.2f} deg instead of "
-        f"{rig.joints[0].zero:g} ({z_lo:+.2f} to {z_hi:+.2f}); the axis offset's height is not "
-        f"decided by the data ({dz_lo:+.0f} to {dz_hi:+.0f} mm all fit within 5 %): kept"
+        f"{rig.joints[0].zero:g} ({z_lo:+.2f} to {z_hi:+.2f}); "
+        + (
+            f"the axis offset's height {1000 * cal.offset_dz:+.0f} mm ({dz_lo:+.0f} to "
+            f"{dz_hi:+.0f})"
+            if cal.dz_determined
+            else f"the axis offset's height is not decided by the data ({dz_lo:+.0f} to "
+            f"{dz_hi:+.0f} mm all fit within 5 %): kept"
+        )
     )
+    if cal.held_out is not None:
+        print(
+            f"- held out (the fit on one half of the bag, measured on the other, both ways): "
+            f"the half-nods' floor heights spread by {cal.held_out.heights_std_mm:.1f} mm, "
+            f"{cal.after.heights_std_mm:.1f} mm on the whole bag the fit saw; the floor spread "
+            f"per half-nod {cal.held_out.spread_median_mm:.1f} mm (median), "
+            f"{cal.after.spread_median_mm:.1f} mm seen"
+        )
     print(
         f"- the half-nods' floor heights (within 1.5 m) spread by "
         f"{1000 * np.std(heights(raw)):.1f} mm (std) at the bag's times as they are, "

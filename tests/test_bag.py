@@ -294,6 +294,20 @@ def test_self_calibration_finds_the_zero_and_the_latency(simbag, tmp_path):
     period = json.loads((simbag / "simulation.json").read_text())["scan_period"]
     assert abs(back.timing.latency - LATENCY) <= period / 10
     assert "floor heights std, after" in out
+    # the report describes the sweeps that the fitted rig makes: bag sweeps with it, measured
+    # as the report measures (the floor within 1.5 m, per half-nod), says the same
+    from drivable.bag.calibrate import self_calibrate
+    from drivable.bag.pipeline import write_bag_sweeps
+    from drivable.bag.sweeps import floor_height
+    from drivable.sweep import assemble
+
+    _, report = self_calibrate(simbag, read_rig(rig))
+    sweeps, _ = write_bag_sweeps(simbag, back, tmp_path / "sweeps")
+    heights = []
+    for sweep in sweeps:
+        pts = assemble(sweep).points
+        heights.append(floor_height(pts[np.hypot(pts[:, 0], pts[:, 1]) < 1.5])[0])
+    assert 1000 * np.std(heights) == pytest.approx(report.after.heights_std_mm, abs=0.2)
 
 
 def test_ros1_bag(tmp_path):

@@ -128,17 +128,19 @@ def axis_rotation(axis: str, theta) -> np.ndarray:
     """Rotations ``[..., 3, 3]`` about the ``x``, ``y`` or ``z`` axis by ``theta`` (radians,
     any shape), right-hand rule: the 3x3 parts of ``R_X``, ``R_Y``, ``R_Z`` (thesis 3.2.1)."""
     theta = np.asarray(theta, dtype=np.float64)
-    c, s = np.cos(theta), np.sin(theta)
-    one, zero = np.ones_like(theta), np.zeros_like(theta)
-    if axis == "x":
-        rows = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
-    elif axis == "y":
-        rows = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
-    elif axis == "z":
-        rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
-    else:
+    if axis not in ("x", "y", "z"):
         raise ValueError(f"axis must be x, y or z, not {axis!r}")
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    c, s = np.cos(theta), np.sin(theta)
+    # written in place: stacking nested lists cost most of a bag's assembly
+    out = np.zeros((*theta.shape, 3, 3))
+    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]  # the plane it turns
+    k = 3 - i - j  # the axis itself
+    out[..., k, k] = 1.0
+    out[..., i, i] = c
+    out[..., j, j] = c
+    out[..., i, j] = -s
+    out[..., j, i] = s
+    return out
 
 
 def chain_transforms(mount: Mount, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -156,6 +158,9 @@ def chain_transforms(mount: Mount, joints: np.ndarray) -> tuple[np.ndarray, np.n
         r_i = axis_rotation(joint.axis, joints[:, i])
         c = np.asarray(joint.offset, dtype=np.float64)
         t_i = c - r_i @ c
+        if i == 0:  # [I|0] [R_i|t_i]: the same numbers, without the products
+            rot, trans = r_i, t_i
+            continue
         # [R|t] [R_i|t_i] = [R R_i | R t_i + t]
         trans = np.einsum("sij,sj->si", rot, t_i) + trans
         rot = rot @ r_i

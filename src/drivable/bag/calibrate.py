@@ -23,6 +23,7 @@ from .reader import open_bag
 from .rig import Rig
 from .sweeps import (
     JointStream,
+    Scans,
     build_sweeps,
     estimate_latency,
     floor_height,
@@ -58,6 +59,8 @@ class CalibrationReport:
     after: FloorStats
     joint: str
     tried: dict = field(default_factory=dict)
+    dz_determined: bool = True
+    held_out: FloorStats | None = None  # fit on one half of the log, measured on the other
 
 
 def floor_stats(scans, joints, rig: Rig, latency: float, source) -> FloorStats:
@@ -106,8 +109,104 @@ def _search(values, cost):
     return best, (min(near), max(near)), table
 
 
+DZ_RANGE = (-0.05, 0.05)  # m: the axis height's search (ours)
+UNDETERMINED = 0.8  # an interval this share of its search or wider: the data do not decide
+
+
+@dataclass
+class _Fit:
+    shift_deg: float
+    zero_interval: tuple
+    dz: float
+    dz_interval: tuple
+    dz_determined: bool
+    latency: float
+    latency_interval: tuple
+    tables: dict
+
+
+def _fit(scans, joints, rig: Rig, lead: int, source) -> _Fit:
+    """The nodding joint's zero, its axis height and the latency, one after the other, for
+    the least J (the module's text). The axis height is kept where the data do not decide
+    it (its 5 % interval spans most of the search): a value the floor cannot tell apart
+    would fit the noise of this log and carry it to the next."""
+    latency, _ = estimate_latency(scans, joints, rig, source)
+    period = float(np.median(np.diff(scans.stamps))) if len(scans.stamps) > 1 else 0.1
+
+    def cost_zero(shift_deg):
+        return floor_stats(
+            scans, _shifted(joints, lead, np.radians(shift_deg)), rig, latency, source
+        ).objective
+
+    shift, _, t1 = _search(np.arange(-5.0, 5.0001, 0.25), cost_zero)
+    shift, zero_iv, t2 = _search(np.arange(shift - 0.25, shift + 0.2501, 0.05), cost_zero)
+    shifted = _shifted(joints, lead, np.radians(shift))
+
+    def cost_dz(dz):
+        return floor_stats(scans, shifted, _with_offset(rig, lead, dz), latency, source).objective
+
+    dz, dz_iv, t3 = _search(np.arange(DZ_RANGE[0], DZ_RANGE[1] + 1e-9, 0.005), cost_dz)
+    span = DZ_RANGE[1] - DZ_RANGE[0]
+    determined = bool(np.isfinite(dz_iv[0]) and (dz_iv[1] - dz_iv[0]) < UNDETERMINED * span)
+    if not determined:
+        dz = 0.0
+    fitted_rig = _with_offset(rig, lead, dz)
+
+    def cost_latency(lat):
+        return floor_stats(scans, shifted, fitted_rig, lat, source).objective
+
+    latency, lat_iv, t4 = _search(
+        np.arange(latency - period / 4, latency + period / 4 + 1e-9, period / 40), cost_latency
+    )
+    tables = {"zero_deg": {**t1, **t2}, "offset_dz": t3, "latency": t4}
+    return _Fit(float(shift), zero_iv, float(dz), dz_iv, determined, float(latency), lat_iv, tables)
+
+
+def _apply(fit: _Fit, scans, joints, rig: Rig, lead: int, source) -> FloorStats:
+    """The floor of ``scans`` with ``fit``'s values: what the fitted rig's sweeps show."""
+    shifted = _shifted(joints, lead, np.radians(fit.shift_deg))
+    return floor_stats(scans, shifted, _with_offset(rig, lead, fit.dz), fit.latency, source)
+
+
+def _part(scans: Scans, keep: np.ndarray) -> Scans:
+    return Scans(
+        scans.t0_ns,
+        scans.stamps[keep],
+        scans.angle_min[keep],
+        scans.angle_increment[keep],
+        scans.beam_dt[keep],
+        scans.range_min[keep],
+        scans.range_max[keep],
+        [r for r, k in zip(scans.ranges, keep) if k],
+    )
+
+
+def held_out(scans, joints, rig: Rig, lead: int, source) -> FloorStats | None:
+    """Fit on the log's first half and measure its second with those values, and the other
+    way round: what the fit gives on data it did not see (the mean of the two). None where a
+    half holds fewer than two half-nods."""
+    middle = float(np.median(scans.stamps))
+    results = []
+    for first in (True, False):
+        fit_on = scans.stamps < middle if first else scans.stamps >= middle
+        parts = _part(scans, fit_on), _part(scans, ~fit_on)
+        if min(floor_stats(p, joints, rig, 0.0, source).half_nods for p in parts) < 2:
+            return None
+        fit = _fit(parts[0], joints, rig, lead, source)
+        results.append(_apply(fit, parts[1], joints, rig, lead, source))
+    return FloorStats(
+        float(np.mean([r.heights_std_mm for r in results])),
+        float(np.mean([r.spread_median_mm for r in results])),
+        float(np.max([r.spread_max_mm for r in results])),
+        int(sum(r.half_nods for r in results)),
+    )
+
+
 def self_calibrate(path, rig: Rig) -> tuple[Rig, CalibrationReport]:
-    """The rig with the latency, the nodding joint's zero and its axis height fitted."""
+    """The rig with the latency, the nodding joint's zero and (where the data decide it) its
+    axis height fitted; the report says what the fitted rig's sweeps show on this log
+    (``after``, what the fit minimised) and on data the fit did not see (``held_out``: fit
+    on one half of the log, measured on the other)."""
     with open_bag(path) as reader:
         scans = read_scans(reader, rig, path)
         joints = [read_joint(reader, j, rig, scans.t0_ns, path) for j in rig.joints]
@@ -120,36 +219,13 @@ def self_calibrate(path, rig: Rig) -> tuple[Rig, CalibrationReport]:
         raise InputError(
             path, "self-calibration needs at least two half-nods that see a floor within 1.5 m"
         )
-    latency, _ = estimate_latency(scans, joints, rig, source)
-    period = float(np.median(np.diff(scans.stamps))) if len(scans.stamps) > 1 else 0.1
-
-    def cost_zero(shift_deg):
-        return floor_stats(
-            scans, _shifted(joints, lead, np.radians(shift_deg)), rig, latency, source
-        ).objective
-
-    coarse = np.arange(-5.0, 5.0001, 0.25)
-    shift, _, t1 = _search(coarse, cost_zero)
-    shift, zero_iv, t2 = _search(np.arange(shift - 0.25, shift + 0.2501, 0.05), cost_zero)
-    shifted = _shifted(joints, lead, np.radians(shift))
-
-    def cost_dz(dz):
-        return floor_stats(scans, shifted, _with_offset(rig, lead, dz), latency, source).objective
-
-    dz, dz_iv, t3 = _search(np.arange(-0.05, 0.05001, 0.005), cost_dz)
-    fitted_rig = _with_offset(rig, lead, dz)
-
-    def cost_latency(lat):
-        return floor_stats(scans, shifted, fitted_rig, lat, source).objective
-
-    latency, lat_iv, t4 = _search(
-        np.arange(latency - period / 4, latency + period / 4 + 1e-9, period / 40), cost_latency
-    )
-    after = floor_stats(scans, shifted, fitted_rig, latency, source)
+    fit = _fit(scans, joints, rig, lead, source)
+    fitted_rig = _with_offset(rig, lead, fit.dz)
+    after = _apply(fit, scans, joints, rig, lead, source)
     j = fitted_rig.joints[lead]
     # joint angle = scale * (value - zero) [unit]: a shift s moves zero by -s / scale
     per_unit = 1.0 if j.unit == "deg" else np.pi / 180.0
-    new_zero = j.zero - shift * per_unit / j.scale
+    new_zero = j.zero - fit.shift_deg * per_unit / j.scale
     joints_out = [
         x if i != lead else j.model_copy(update={"zero": float(new_zero)})
         for i, x in enumerate(fitted_rig.joints)
@@ -157,20 +233,22 @@ def self_calibrate(path, rig: Rig) -> tuple[Rig, CalibrationReport]:
     out = fitted_rig.model_copy(
         update={
             "joints": joints_out,
-            "timing": fitted_rig.timing.model_copy(update={"latency": round(float(latency), 5)}),
+            "timing": fitted_rig.timing.model_copy(update={"latency": round(fit.latency, 5)}),
         }
     )
     report = CalibrationReport(
-        float(latency),
-        lat_iv,
-        float(shift),
-        zero_iv,
-        float(dz),
-        dz_iv,
+        fit.latency,
+        fit.latency_interval,
+        fit.shift_deg,
+        fit.zero_interval,
+        fit.dz,
+        fit.dz_interval,
         before,
         after,
         j.name,
-        {"zero_deg": {**t1, **t2}, "offset_dz": t3, "latency": t4},
+        fit.tables,
+        dz_determined=fit.dz_determined,
+        held_out=held_out(scans, joints, rig, lead, source),
     )
     return out, report
 

@@ -75,7 +75,8 @@ def bag_calibrate(
     out: Path = typer.Option(..., "--out", "-o", help="The fitted rig file (TOML) to write."),
 ):
     """Fit the scan latency, the nodding joint's zero and its axis height so that the floor
-    seen by the up- and down-going half-nods comes out at one height and flat.
+    seen by the up- and down-going half-nods comes out at one height and flat; the report
+    shows the floor on this log and on half-logs the fit did not see.
 
     Example: drivable bag calibrate lidarServo/ --rig turboslam.toml --out fitted.toml
     """
@@ -99,15 +100,22 @@ def bag_calibrate(
         f"{rep.zero_shift_deg:+.2f}",
         f"deg ({interval(rep.zero_interval_deg, fmt='+.2f')})",
     )
+    kept = "" if rep.dz_determined else "; not decided by this log: kept"
     table.add_row(
         "axis offset z shift",
         f"{1000 * rep.offset_dz:+.0f}",
-        f"mm ({interval(rep.offset_interval, 1000, '+.0f')})",
+        f"mm ({interval(rep.offset_interval, 1000, '+.0f')}{kept})",
     )
-    for name, st in (("before", rep.before), ("after", rep.after)):
+    rows = [("before", rep.before), ("after (this log)", rep.after)]
+    if rep.held_out is not None:
+        rows.append(("held out", rep.held_out))
+    for name, st in rows:
         table.add_row(f"floor heights std, {name}", f"{st.heights_std_mm:.1f}", "mm")
         table.add_row(f"floor spread median, {name}", f"{st.spread_median_mm:.1f}", "mm")
     console.print(table)
     console.print(
-        f"(the intervals hold the values within 5 % of the best fit) -> {escape(str(out))}"
+        "(the intervals hold the values within 5 % of the best fit; 'after' is what the fitted "
+        "rig's sweeps of this log show, as bag sweeps writes them; 'held out' fits one half of "
+        f"the log and measures the other, both ways) -> {escape(str(out))}",
+        soft_wrap=True,
     )
