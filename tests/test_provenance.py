@@ -21,8 +21,21 @@ def _fields():
         yield from ((model.__name__, name, f) for name, f in model.model_fields.items())
 
 
+def _file_fields():
+    """The robot file's and the rig file's keys (the user's required ones have no default)."""
+    from drivable.bag.rig import Rig, RigJoint, RigSweeps, RigTiming
+    from drivable.runtime.config import RobotFile
+
+    models = [RobotFile, Rig, RigJoint, RigSweeps, RigTiming]
+    models += [type(v) for _, v in RobotFile()]
+    for model in models:
+        for name, field in model.model_fields.items():
+            if not field.is_required():
+                yield model.__name__, name, field
+
+
 def test_every_default_has_a_source_of_one_of_three_kinds():
-    for section, name, field in _fields():
+    for section, name, field in (*_fields(), *_file_fields()):
         source = (field.json_schema_extra or {}).get("provenance", "")
         assert source.startswith(PROVENANCE_KINDS), (section, name, source)
 

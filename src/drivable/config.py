@@ -39,17 +39,22 @@ class Model(BaseModel):
 
 
 PROVENANCE_KINDS = ("thesis §", "datasheet: ", "ours: ")
-TUNED = "ours: chosen on the simulator's scenes (the thesis gives no value)"
+TUNED = (
+    "ours: chosen on the simulator's named scenes (the thesis gives no value); checked, all "
+    "together, on the random arenas 1000-1099"
+)
 
 
 def sourced(provenance: dict[str, str]):
     """A class decorator: each field's default says where it comes from (the JSON schema's
     ``provenance``): ``thesis §x.y`` (the section that gives it), ``datasheet: ...`` or
-    ``ours: ...`` (what it was chosen or tuned on). A field left out, or a source of another
-    kind, is refused when the class is made."""
+    ``ours: ...`` (what it was chosen or tuned on). A field with a default left out, or a
+    source of another kind, is refused when the class is made."""
 
     def attach(cls):
-        missing = set(cls.model_fields) - set(provenance)
+        # a field the user must give has no default to source
+        defaults = {n for n, f in cls.model_fields.items() if not f.is_required()}
+        missing = defaults - set(provenance)
         unknown = set(provenance) - set(cls.model_fields)
         if missing or unknown:
             raise TypeError(f"{cls.__name__}: no provenance for {missing or unknown}")

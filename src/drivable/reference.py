@@ -71,7 +71,69 @@ def configuration_reference() -> str:
         ("the attitude sensor (`ADXL335`)", ADXL335),
     ):
         lines += [f"### {title}", "", head, "|---|---|---|---|", *_rows(model, "", model), ""]
+    lines += _file_reference(
+        "The robot file (`drivable run ROBOT.toml`)",
+        "Every section optional; what is left out takes these defaults.",
+        _robot_file(),
+    )
+    lines += _file_reference(
+        "The rig file (`drivable bag sweeps|calibrate|classify BAG --rig RIG.toml`)",
+        "`scan_topic` and each joint's `name`, `axis` and `topic` are the user's, required.",
+        _rig_file(),
+    )
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _robot_file():
+    from .runtime.config import RobotFile
+
+    return RobotFile
+
+
+def _rig_file():
+    from .bag.rig import Rig, RigJoint
+
+    return Rig, RigJoint
+
+
+def _file_reference(title: str, intro: str, models) -> list[str]:
+    """A file's keys by section: default, meaning, provenance."""
+    models = models if isinstance(models, tuple) else (models,)
+    lines = [f"## {title}", "", intro, ""]
+    head = "| key | default | meaning | provenance |"
+    for top in models:
+        sections = [("", top)]
+        for name, field in top.model_fields.items():
+            kind = field.annotation
+            if isinstance(kind, type) and issubclass(kind, BaseModel):
+                sections.append((name, kind))
+        if top.__name__ == "RigJoint":
+            sections = [("[[joints]]", top)]
+        for section, model in sections:
+            rows = []
+            for name, field in model.model_fields.items():
+                kind = field.annotation
+                if section == "" and isinstance(kind, type) and issubclass(kind, BaseModel):
+                    continue
+                if field.is_required():
+                    default = "required"
+                else:
+                    value = field.get_default(call_default_factory=True)
+                    default = f"`{value!r}`"
+                extra = field.json_schema_extra or {}
+                cells = [f"`{name}`", default, (field.description or "").replace("|", "\\|"),
+                         extra.get("provenance", "")]  # fmt: skip
+                rows.append("| " + " | ".join(cells) + " |")
+            if rows:
+                label = (
+                    section
+                    if section.startswith("[")
+                    else f"[{section}]"
+                    if section
+                    else "top level"
+                )
+                lines += [f"### `{label}`", "", head, "|---|---|---|---|", *rows, ""]
+    return lines
 
 
 if __name__ == "__main__":

@@ -25,10 +25,19 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ..config import Model, read_toml_model
+from ..config import Model, read_toml_model, sourced
 from ..geometry import Joint, Mount
 
 
+@sourced(
+    {
+        "offset": "ours: the axis through the laser (give the mount's)",
+        "field": "ours: std_msgs' data field",
+        "unit": "ours: ROS' radians (REP 103)",
+        "scale": "ours: the angle as recorded",
+        "zero": "ours: the angle as recorded",
+    }
+)
 class RigJoint(Model):
     name: str
     axis: Literal["x", "y", "z"]
@@ -45,6 +54,12 @@ class RigJoint(Model):
         return a * (math.pi / 180.0) if self.unit == "deg" else a
 
 
+@sourced(
+    {
+        "stamp": "ours: the bag's receive time (every bag has it)",
+        "latency": "ours: none ('auto' estimates it from the floor)",
+    }
+)
 class RigTiming(Model):
     stamp: Literal["receive", "header"] = "receive"
     latency: float | Literal["auto"] = Field(0.0, description="seconds the scan lags its stamp")
@@ -57,6 +72,14 @@ class RigTiming(Model):
         return v
 
 
+@sourced(
+    {
+        "min_scans": "ours: chosen on the TurboSLAM bag (its half-nods have 18-40 scans)",
+        "min_span_deg": "ours: chosen on the TurboSLAM bag",
+        "range_max": "ours: the scans' own range_max",
+        "range_min": "ours: the scans' own range_min",
+    }
+)
 class RigSweeps(Model):
     min_scans: int = Field(10, ge=2, description="shorter half-nods are dropped")
     min_span_deg: float = Field(
@@ -75,6 +98,16 @@ class RigSweeps(Model):
         return self
 
 
+@sourced(
+    {
+        "timing": "ours: RigTiming's defaults",
+        "sweeps": "ours: RigSweeps' defaults",
+        "sensor_height": "ours: none: from the floor, where found",
+        "odometry_topic": "ours: none unless given",
+        "imu_topic": "ours: none unless given",
+        "name": "ours: a plain name",
+    }
+)
 class Rig(Model):
     """How a bag's topics become sweeps."""
 

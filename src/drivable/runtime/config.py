@@ -53,7 +53,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from ..config import Model, read_toml_model
+from ..config import Model, read_toml_model, sourced
 from ..errors import InputError
 from ..names import METHOD_NAMES
 from .spec import ATTITUDES, LEVELLING, ROBOT_PLANS, RobotSpec, Ros2Names
@@ -61,6 +61,20 @@ from .spec import ATTITUDES, LEVELLING, ROBOT_PLANS, RobotSpec, Ros2Names
 _DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
 
 
+@sourced(
+    {
+        "port": "ours: none unless given",
+        "simulate": "ours: none unless given",
+        "baudrate": "datasheet: URG-04LX, 115200 bit/s (USB: any)",
+        "timeout": "ours: a reply within 1 s (the URG-04LX answers in 100 ms a turn)",
+        "turn_s": "datasheet: URG-04LX, 100 ms a turn",
+        "seed": "ours: the first seed",
+        "faults": "ours: none unless given",
+        "drive": "ours: none unless given",
+        "robot_tilt": "ours: none unless given",
+        "device_timeout": "ours: long enough for a USB laser unplugged and plugged in again",
+    }
+)
 class LaserSection(Model):
     port: str | None = Field(None, description="serial port of the URG-04LX")
     simulate: str | None = Field(None, description="a scene: the simulated sensor head")
@@ -85,16 +99,35 @@ class LaserSection(Model):
     )
 
 
+@sourced(
+    {
+        "port": "ours: none unless given",
+    }
+)
 class OdometrySection(Model):
     port: str | None = Field(None, description="wheel odometry, lines 'O t x y yaw'")
 
 
+@sourced(
+    {
+        "port": "ours: none unless given",
+        "kind": "ours: the thesis' own board (firmware/)",
+        "calibration": "ours: none: the thesis' servo line (its §4.2.2)",
+    }
+)
 class ServoSection(Model):
     port: str | None = None
     kind: Literal["drivable", "maestro"] = "drivable"
     calibration: list[str] = Field(default_factory=list, description="calib.json per joint")
 
 
+@sourced(
+    {
+        "plan": "ours: a nod 0-44 deg (the thesis' Fig. 4.1 shows a nod, no range)",
+        "scans": "ours: the plan's own (86 for the nod: steps above the dead band)",
+        "levelling": "ours: off unless asked",
+    }
+)
 class ScanSection(Model):
     plan: Literal[ROBOT_PLANS] = _DEFAULT.plan
     scans: int | None = Field(None, ge=2, le=10000)
@@ -103,30 +136,60 @@ class ScanSection(Model):
     )
 
 
+@sourced(
+    {
+        "source": "ours: none unless given",
+    }
+)
 class AttitudeSection(Model):
     source: Literal[ATTITUDES] | None = Field(
         None, description="board (its accelerometer) or imu (sensor_msgs/Imu, ROS 2)"
     )
 
 
+@sourced(
+    {
+        "sensor_height": "ours: our robot's 0.45 m (the thesis gives none)",
+    }
+)
 class RobotSection(Model):
     sensor_height: float = Field(
         _DEFAULT.sensor_height, gt=0, le=100, description="laser centre above floor, m"
     )
 
 
+@sourced(
+    {
+        "method": "ours: the fused method (beats each of the thesis' three)",
+        "profile": "ours: none unless given",
+        "config": "ours: none unless given",
+    }
+)
 class ClassifySection(Model):
     method: str = _DEFAULT.method
     profile: str | None = None
     config: str | None = None
 
 
+@sourced(
+    {
+        "resolution": "ours: the classifier's cell (the thesis' 10 cm, its §3.4.1)",
+    }
+)
 class MapSection(Model):
     resolution: float | None = Field(
         _DEFAULT.resolution, ge=0.005, le=100, description="cell size, m (the classifier's)"
     )
 
 
+@sourced(
+    {
+        "dir": "ours: a folder run/ beside the file",
+        "sweeps": "ours: until stopped",
+        "save_every": "ours: after every sweep (at most once a second)",
+        "keep_sweeps": "ours: all of them",
+    }
+)
 class OutputSection(Model):
     dir: str = "run"
     sweeps: int = Field(0, ge=0, description="0: until stopped")
@@ -140,6 +203,27 @@ class OutputSection(Model):
     )
 
 
+@sourced(
+    {
+        "publish": "ours: off unless asked",
+        "subscribe": "ours: off unless asked",
+        "points": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "obstacles": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "ground": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "map": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "local_grid": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "tf": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "tf_static": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "diagnostics": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "scan": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "joint_states": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "odom": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "cloud": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "map_frame": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "odom_frame": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+        "base_frame": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
+    }
+)
 class Ros2Section(Model):
     publish: bool = False
     subscribe: bool = False
@@ -168,16 +252,44 @@ class Ros2Section(Model):
             raise InputError(source, f"[ros2] {exc}") from None
 
 
+@sourced(
+    {
+        "port": "ours: none unless given",
+    }
+)
 class ViewSection(Model):
     port: int | None = Field(None, ge=0, le=65535, description="the browser's live view")
 
 
+@sourced(
+    {
+        "port": "ours: none unless given",
+        "record": "ours: none unless given",
+        "replace": "ours: an existing recording is refused (nothing lost)",
+    }
+)
 class FoxgloveSection(Model):
     port: int | None = Field(None, ge=0, le=65535)
     record: str | None = None
     replace: bool = Field(False, description="an existing recording is replaced, not refused")
 
 
+@sourced(
+    {
+        "laser": "ours: each section's own defaults",
+        "servo": "ours: each section's own defaults",
+        "odometry": "ours: each section's own defaults",
+        "scan": "ours: each section's own defaults",
+        "attitude": "ours: each section's own defaults",
+        "robot": "ours: each section's own defaults",
+        "classify": "ours: each section's own defaults",
+        "map": "ours: each section's own defaults",
+        "output": "ours: each section's own defaults",
+        "ros2": "ours: each section's own defaults",
+        "view": "ours: each section's own defaults",
+        "foxglove": "ours: each section's own defaults",
+    }
+)
 class RobotFile(Model):
     laser: LaserSection = LaserSection()
     servo: ServoSection = ServoSection()
