@@ -5,7 +5,10 @@ log-odds map; the map's cell F1 (drivable and obstacle, mean) against the world'
 - standing: the robot stops for each nod, at the pose of its middle scan;
 - driving with the per-scan poses (exact odometry, or wheel odometry with 1 % of distance
   and 0.5 deg per metre of drift): every reading at the pose of its own scan;
-- driving without them (the behaviour before): the whole sweep at the newest pose, its end.
+- driving without them (the behaviour before): the whole sweep at the newest pose, its end;
+- driving, each nod taken from near to far, as drivable's laser scanner takes a nod while the
+  odometry says the robot drives forward (the rows without "far to near"); a standing robot
+  and the "far to near" rows take it from far to near, the plan's own order.
 
 Also the floor's height spread (std of the floor readings' z, m) within a sweep.
 
@@ -79,6 +82,10 @@ def drive(scene, speed: float, seed: int, mode: str, both_ways: bool = False) ->
     times = np.arange(n_sweeps * SCANS) * SCAN_S
     true = drive_along((0.0, 0.0, 0.0), speed, times)
     believed = wheel_odometry(true, rng) if mode == "noisy" else true
+    # driving forward, drivable's laser scanner takes the nod from near to far (modules.py);
+    # a ROS robot's own nodding laser (both ways) nods as it nods
+    if mode not in ("standing", "exact_far") and not both_ways:
+        nod = nod[::-1]
     spreads, reading_f1 = [], []
     seen = np.zeros(spec.shape, bool)  # cells a reading truly hit: what any drive could know
     for k in range(n_sweeps):
@@ -121,7 +128,8 @@ def drive(scene, speed: float, seed: int, mode: str, both_ways: bool = False) ->
 def run(seeds, speeds, both_ways: bool = False) -> list[dict]:
     rows = []
     for speed in speeds:
-        for mode in ("standing", "exact", "noisy", "none"):
+        modes = ("standing", "exact", "noisy", "none") + (() if both_ways else ("exact_far",))
+        for mode in modes:
             runs = [
                 drive(build_scene("course", seed), speed, seed, mode, both_ways) for seed in seeds
             ]
@@ -135,6 +143,7 @@ NAMES = {
     "exact": "driving, per-scan poses, exact odometry",
     "noisy": "driving, per-scan poses, wheel odometry (1 %, 0.5 deg/m)",
     "none": "driving, the whole sweep at its end's pose (before)",
+    "exact_far": "driving, per-scan poses, exact odometry, each nod far to near (before)",
 }
 
 

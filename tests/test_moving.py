@@ -122,7 +122,8 @@ def test_a_simulated_robot_driving_while_it_scans_places_each_scan_by_its_odomet
     """``drivable run --simulate course --drive 0.5``'s robot: the wheel odometry on its pty
     (``O t x y yaw`` lines, another clock than the host's) places each scan; each pose lies
     within the odometry's own error of where the robot truly was at that scan (1 % of the
-    distance driven, plus 2.5 cm: the 20 Hz odometry and the scan's time stamp)."""
+    distance driven, plus 2.5 cm: the 20 Hz odometry and the scan's time stamp). Driving
+    forward, the nod is taken from near to far: its tilt falls through the sweep."""
     from drivable.runtime import RobotSpec, build_robot
 
     spec = RobotSpec(
@@ -131,7 +132,7 @@ def test_a_simulated_robot_driving_while_it_scans_places_each_scan_by_its_odomet
     robot = build_robot(spec)
     assert robot.run(3, timeout=300) == 3
     drive = robot.rig.drive
-    placed = 0
+    placed = near_to_far = 0
     for path in sorted((tmp_path / "run").glob("sweep_*.npz")):
         sweep = read_sweep(path)
         if sweep.poses is None:
@@ -142,7 +143,8 @@ def test_a_simulated_robot_driving_while_it_scans_places_each_scan_by_its_odomet
         err = np.hypot(*(sweep.poses[:, :2] - true[:, :2]).T)
         assert np.all(err <= 0.01 * driven + 0.025), (err, driven)
         assert true[-1, 0] > true[0, 0] + 0.1  # it moved during the sweep
-    assert placed >= 2
+        near_to_far += bool(np.all(np.diff(sweep.joints[:, 1]) < 0))
+    assert placed >= 2 and near_to_far >= 2
 
 
 @pytest.mark.parametrize(
@@ -182,3 +184,36 @@ def test_simulate_drive_at_a_speed_writes_sweeps_placed_by_their_scans(tmp_path)
     with np.load(tmp_path / "m" / "grid.npz") as z:
         origin, shape = z["origin"], z["labels"].shape
     assert origin[0] + shape[1] * 0.1 > 7.9  # the map reaches the last sweep's end
+
+
+def test_the_odometry_reader_tells_the_forward_speed():
+    """From the poses of the last half second: along the heading, backwards negative."""
+    from drivable.devices.odometry import OdometryReader
+
+    class Silent:
+        def read(self, n):
+            import time
+
+            time.sleep(0.01)
+            return b""
+
+        def close(self):
+            pass
+
+    reader = OdometryReader(Silent(), "test")
+    try:
+        assert reader.forward_speed() == 0.0
+        heading = 0.7
+        for k in range(21):  # 1 s at 20 Hz, 0.4 m/s along the heading
+            t = 0.05 * k
+            d = 0.4 * t
+            reader.samples.append((t, d * math.cos(heading), d * math.sin(heading), heading))
+        assert reader.forward_speed() == pytest.approx(0.4)
+        reader.samples.clear()
+        for k in range(21):  # reversing
+            t = 0.05 * k
+            reader.samples.append((t, -0.2 * t * math.cos(heading), -0.2 * t * math.sin(heading),
+                                   heading))  # fmt: skip
+        assert reader.forward_speed() == pytest.approx(-0.2)
+    finally:
+        reader.close()

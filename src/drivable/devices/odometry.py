@@ -92,6 +92,20 @@ class OdometryReader:
         with self._lock:
             return None if not self.samples else tuple(self.samples[-1][1:])
 
+    def forward_speed(self, window_s: float = 0.5) -> float:
+        """The robot's speed along its heading over the last ``window_s`` (m/s; backwards
+        negative; 0 with fewer than two poses in it)."""
+        with self._lock:
+            if len(self.samples) < 2:
+                return 0.0
+            arr = np.array(self.samples)
+        recent = arr[arr[:, 0] >= arr[-1, 0] - window_s]
+        if len(recent) < 2 or recent[-1, 0] <= recent[0, 0]:
+            return 0.0
+        step = recent[-1, 1:3] - recent[0, 1:3]
+        heading = np.array([np.cos(recent[-1, 3]), np.sin(recent[-1, 3])])
+        return float(step @ heading / (recent[-1, 0] - recent[0, 0]))
+
     def poses_at(self, host_times) -> np.ndarray | None:
         from ..trajectory import Trajectory, planar_poses
 

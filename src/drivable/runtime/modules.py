@@ -56,6 +56,11 @@ class LaserScannerModule(Module):
     angles that level the scan plane (:func:`~drivable.devices.directed.level_joints`):
     its (0, 0) tuple scans level, and the nod is taken about gravity's horizontal.
 
+    While the odometry says the robot drives forward (over ``FORWARD_SPEED``), a nod is
+    taken from near to far (its tilt decreasing): the scan line then runs ahead with the
+    robot and covers a wider band of ground than one that runs back against it, from far
+    to near, whose successive sweeps leave stripes unseen (``benchmarks/driving.py``).
+
     A device that fails (a timeout, a damaged reply, a port gone, a board that reset during
     the sweep) costs only that request: it is answered with :class:`RequestFailed`, the
     device is reopened before the next one (its handshake repeated), and
@@ -63,6 +68,7 @@ class LaserScannerModule(Module):
     is ``gone`` and the robot stops."""
 
     subscriptions = (DirectedScanRequest, Pose, Acceleration, LevelLaser)
+    FORWARD_SPEED = 0.05  # m/s: moving forward (ours: above wheel odometry's standing jitter)
 
     def __init__(
         self,
@@ -89,6 +95,7 @@ class LaserScannerModule(Module):
         self.read_attitude, self.levelling = attitude, levelling
         self.attitude_reads = attitude_reads
         self.levelled: tuple[float, ...] | None = None  # the last sweep's levelling angles
+        self.order = np.zeros(0, np.int64)  # the request's index of each tuple taken
         self.urg, self.joints, self.mount = urg, joints, mount
         self.odometry = odometry  # a devices.odometry.OdometryReader: each scan at its pose
         self.policy, self.gravity = policy, gravity
@@ -169,13 +176,17 @@ class LaserScannerModule(Module):
             if placed is not None:
                 sweep = replace(sweep, poses=placed)
             pose = self.odometry.newest() or pose
+        # the request's own tuple order, whatever order they were taken in
+        scan_of = np.empty_like(commands.scan_of)
+        scan_of[self.order] = commands.scan_of
+        notes = tuple(sorted((int(self.order[i]), why) for i, why in commands.notes))
         self.publish(
             DirectedScanResult(
                 message.request_id,
                 sweep,
                 pose,
-                scan_of=commands.scan_of,
-                notes=commands.notes,
+                scan_of=scan_of,
+                notes=notes,
                 levelled_deg=level,
             )
         )
@@ -186,7 +197,7 @@ class LaserScannerModule(Module):
         standing too steep for the joints is scanned unlevelled (the reason published)."""
         from ..devices.directed import gravity_of, level_joints
 
-        plan = np.asarray(message.angles_deg, float)
+        plan = self._directed(np.asarray(message.angles_deg, float))
         if self.read_attitude is None:
             return plan, self.gravity, None
         reads = [np.asarray(self.read_attitude(), float) for _ in range(self.attitude_reads)]
@@ -202,6 +213,18 @@ class LaserScannerModule(Module):
             return plan, self.gravity, None
         self.levelled = tuple(float(a) for a in level)
         return plan + level[None, :], self.gravity, self.levelled
+
+    def _directed(self, plan: np.ndarray) -> np.ndarray:
+        """The plan in the order to take it: a nod whose tilt rises (far to near) reversed
+        while the robot drives forward (see the class's text). ``self.order`` keeps the
+        request's index of each tuple taken."""
+        self.order = np.arange(len(plan))
+        if self.odometry is None or len(plan) < 2 or plan[-1, -1] <= plan[0, -1]:
+            return plan
+        if self.odometry.forward_speed() > self.FORWARD_SPEED:
+            self.order = self.order[::-1].copy()
+            return plan[::-1].copy()
+        return plan
 
     def _share(self, scan, angles_deg) -> None:
         """Each scan and the joints' angles, for whoever shares the laser (thesis: one laser
