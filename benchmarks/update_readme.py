@@ -1,6 +1,7 @@
-"""Regenerate the README's results from the benchmark scripts: each block between
-``<!-- results:NAME -->`` and ``<!-- /results:NAME -->`` is replaced by what
-``benchmarks/NAME.py`` prints (its first line, the date and machine, kept as a caption).
+"""Regenerate the results in the docs from the benchmark scripts: each block between
+``<!-- results:NAME -->`` and ``<!-- /results:NAME -->`` (in ``docs/results.md``,
+``docs/demo.md`` or the README) is replaced by what ``benchmarks/NAME.py`` prints (its first
+line, the date and machine, kept as a caption).
 
     python benchmarks/update_readme.py --data ../shared/data/real [--only kitti,assembly]
 """
@@ -14,7 +15,8 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-README = HERE.parent / "README.md"
+ROOT = HERE.parent
+PAGES = [ROOT / "docs" / "results.md", ROOT / "docs" / "demo.md", ROOT / "README.md"]
 
 
 def commands(data: Path) -> dict[str, list[str]]:
@@ -80,23 +82,27 @@ def block(output: str) -> str:
     return "\n".join(lines[1:]).strip() + f"\n\n({caption})"
 
 
+def _replace(texts: dict, name: str, body: str) -> bool:
+    """The block ``name`` replaced by ``body`` in whichever page holds it."""
+    pattern = re.compile(rf"(<!-- results:{name} -->\n)(.*?\n)?(<!-- /results:{name} -->)", re.S)
+    for page, text in texts.items():
+        if pattern.search(text):
+            texts[page] = pattern.sub(lambda m: m.group(1) + body + "\n" + m.group(3), text)
+            return True
+    return False
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, required=True)
     ap.add_argument("--only", default=None)
     args = ap.parse_args()
-    text = README.read_text()
+    texts = {page: page.read_text() for page in PAGES}
     wanted = commands(args.data)
     if args.only:
         wanted = {k: v for k, v in wanted.items() if k in args.only.split(",")}
     if not args.only or "demo" in args.only.split(","):
-        text = re.sub(
-            r"(<!-- results:demo -->\n)(.*?\n)?(<!-- /results:demo -->)",
-            lambda m: m.group(1) + demo_block() + "\n" + m.group(3),
-            text,
-            flags=re.S,
-        )
-        print("demo: updated")
+        print("demo: " + ("updated" if _replace(texts, "demo", demo_block()) else "no block"))
     for name, cmd in wanted.items():
         out = subprocess.run(
             [sys.executable, str(HERE / cmd[0]), *cmd[1:]],
@@ -107,15 +113,10 @@ def main() -> int:
         if out.startswith("skipped"):
             print(f"{name}: {out.strip()}")
             continue
-        pattern = re.compile(
-            rf"(<!-- results:{name} -->\n)(.*?\n)?(<!-- /results:{name} -->)", re.S
-        )
-        if not pattern.search(text):
-            print(f"{name}: no block in README.md")
-            continue
-        text = pattern.sub(lambda m, out=out: m.group(1) + block(out) + "\n" + m.group(3), text)
-        print(f"{name}: updated")
-    README.write_text(text)
+        print(f"{name}: " + ("updated" if _replace(texts, name, block(out)) else "no block"))
+    for page, text in texts.items():
+        if text != page.read_text():
+            page.write_text(text)
     return 0
 
 

@@ -1,7 +1,7 @@
 """The sweep: a depth image of 2-D scans with the mount's joint angles per scan; its file,
 and its assembly into one 3-D cloud (thesis 3.2).
 
-File format (the README's "Formats"): an ``.npz`` with ``ranges [S, B]`` float32 (metres),
+File format (the docs' "File formats"): an ``.npz`` with ``ranges [S, B]`` float32 (metres),
 ``angle_min``/``angle_increment`` (radians), optional ``range_min``/``range_max``, ``joints
 [S, J]`` float64 (radians, chain order) or ``pwm [S, J]`` int (raw servo commands, used with a
 calibration), ``mount`` (JSON), optional ``stamps [S]`` (seconds), ``gravity [3]`` and
@@ -213,7 +213,7 @@ def scalar_value(data, key: str, source) -> float:
 
 
 def read_sweep(path: str | os.PathLike) -> Sweep:
-    """Read and validate a sweep ``.npz`` (the README, "Formats").
+    """Read and validate a sweep ``.npz`` (the docs, "File formats").
 
     Raises :class:`InputError` with a one-line message naming the file and the problem for a
     missing key, a wrong dtype or shape, mismatched scan counts, an invalid mount, non-finite

@@ -29,7 +29,7 @@ CalibrationProtocol = _choice("CalibrationProtocol", PROTOCOLS)
 
 @calibrate_app.command("fit")
 def calibrate_fit(
-    log: Path = typer.Argument(..., help="Calibration log .npz (see the README, Formats)."),
+    log: Path = typer.Argument(..., help="Calibration log .npz (see the docs, File formats)."),
     out: Path = typer.Option(
         ...,
         "--out",

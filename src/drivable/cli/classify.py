@@ -32,7 +32,7 @@ from ._common import (
 
 @app.command()
 def assemble(
-    sweep: Path = typer.Argument(..., help="Sweep .npz (see the README, Formats)."),
+    sweep: Path = typer.Argument(..., help="Sweep .npz (see the docs, File formats)."),
     out: Path = typer.Option(..., "--out", "-o", help="Cloud to write: .npy, .ply or .pcd."),
     calibration: list[Path] = typer.Option(
         None,

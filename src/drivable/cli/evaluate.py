@@ -149,7 +149,7 @@ def bench(
         help="The distribution over this many random arenas (drivable simulate random) instead.",
     ),
     first_seed: int = typer.Option(
-        1000, min=0, help="--random: the first arena's seed (the README reports 1000-1099)."
+        1000, min=0, help="--random: the first arena's seed (the results page reports 1000-1099)."
     ),
     sensor_height: float = typer.Option(
         None,

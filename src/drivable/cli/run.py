@@ -37,7 +37,7 @@ def run_command(
     robot_file: Path = typer.Argument(
         None,
         metavar="[ROBOT.toml]",
-        help="The robot from a file (see the README): devices, "
+        help="The robot from a file (see the docs, The robot, live): devices, "
         "plan, classifier, map, outputs, transports.",
     ),
     simulate: str = typer.Option(
@@ -120,7 +120,7 @@ def run_command(
     odometry: str = typer.Option(
         None,
         help="A robot's wheel odometry port (lines 'O t x y yaw'): each scan placed at its "
-        "pose (see the README).",
+        "pose (see the docs, A moving robot).",
     ),
     levelling: Levelling = typer.Option(
         _DEFAULT.levelling,

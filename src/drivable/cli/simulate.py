@@ -207,7 +207,7 @@ def simulate_random_arena(
     seed: int = typer.Option(..., min=0, help="The arena's seed: the same seed, the same arena."),
     out: Path = typer.Option(..., "--out", "-o", help="The sweep .npz (its truth beside it)."),
 ):
-    """A random arena from the grammar (see the README, "Random arenas"): a floor (plain,
+    """A random arena from the grammar (see the docs, "Random arenas"): a floor (plain,
     slotted, a hole, a drop or stairs), one to three things on it, the laser's height, the
     servos and the laser's noise, all drawn by the seed; scanned once, with its truth.
 

@@ -331,7 +331,7 @@ def _floor_scans(
 
 
 def _log_arrays(pwm, ranges, laser: LaserModel, axis: str, axis_height: float, radius: float):
-    """The keys every calibration log has (the README, "Calibration log")."""
+    """The keys every calibration log has (the docs, "File formats": the calibration log)."""
     return {
         "pwm": np.asarray(pwm, np.int64),
         "ranges": np.asarray(ranges, np.float32),
@@ -359,7 +359,7 @@ def simulate_calibration(
     spoil_share: float = 0.0,
     seed: int = 0,
 ) -> dict:
-    """A calibration log (the README's "Calibration log"): the servo is stepped through the
+    """A calibration log (the docs' calibration log format): the servo is stepped through the
     PWM commands of ``protocol`` (see :func:`calibration_commands`) over a flat floor with
     ``repeats`` scans at each. ``spoil_share`` of the commands see an object 0.3-0.6 m away
     (a foot, a cable) over a dozen beams near the centre beam. The truth goes into the log as
