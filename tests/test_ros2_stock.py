@@ -179,24 +179,20 @@ open(sys.argv[2], "w").write(json.dumps(got["map"]))
 '''
 
 
-def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
-    """The other way: a stock node publishes a sweep as its drivers do (best effort);
-    ``drivable run --ros2-in --dds`` maps it, and the node receives the map that the
-    offline pipeline makes of the same data, cell for cell."""
+def _publish_and_map(tmp_path, sweep, *, salt: int, args=(), **extra):
+    """A stock node publishes ``sweep`` (PUBLISHER, with ``extra`` arrays: ``imu``) while
+    ``drivable run --ros2-in --dds ARGS --sweeps 1`` maps it; the node's ``got.json`` holds
+    what it received. Returns the scans' stamps."""
     import numpy as np
 
-    from drivable.sim.scanner import simulate_sweep
-    from drivable.sim.scenes import build_scene
-
-    sweep, _ = simulate_sweep(build_scene("stepfield", 0), plan="nod", seed=0)
     stamps = 100.0 + np.arange(sweep.shape[0]) * 0.1
     np.savez(tmp_path / "sweep.npz", ranges=sweep.ranges.astype(np.float32),
              joints=sweep.joints, stamps=stamps, angle_min=np.float32(sweep.angle_min),
-             angle_increment=np.float32(sweep.angle_increment))  # fmt: skip
+             angle_increment=np.float32(sweep.angle_increment), **extra)  # fmt: skip
     (tmp_path / "publisher.py").write_text(PUBLISHER)
-    env = _environment(29)
+    env = _environment(salt)
     robot = subprocess.Popen(
-        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", "--sweeps", "1",
+        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", *args, "--sweeps", "1",
          "--out", str(tmp_path / "run")],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -213,6 +209,20 @@ def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
         assert robot.returncode == 0, err[-2000:]
     finally:
         robot.kill()
+    return stamps
+
+
+def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
+    """The other way: a stock node publishes a sweep as its drivers do (best effort);
+    ``drivable run --ros2-in --dds`` maps it, and the node receives the map that the
+    offline pipeline makes of the same data, cell for cell."""
+    import numpy as np
+
+    from drivable.sim.scanner import simulate_sweep
+    from drivable.sim.scenes import build_scene
+
+    sweep, _ = simulate_sweep(build_scene("stepfield", 0), plan="nod", seed=0)
+    stamps = _publish_and_map(tmp_path, sweep, salt=29)
     got = json.loads((tmp_path / "got.json").read_text())
     assert got["frame"] == "odom"
     expect, world = offline_occupancy(sweep, stamps)
@@ -237,31 +247,9 @@ def test_drivable_judges_slopes_against_a_stock_ros2_imu(tmp_path):
 
     scene = replace(build_scene("floor", 0), robot_tilt=(3.0, 8.0))
     sweep, _ = simulate_sweep(scene, plan="nod", seed=0)
-    stamps = 100.0 + np.arange(sweep.shape[0]) * 0.1
-    np.savez(tmp_path / "sweep.npz", ranges=sweep.ranges.astype(np.float32),
-             joints=sweep.joints, stamps=stamps, angle_min=np.float32(sweep.angle_min),
-             angle_increment=np.float32(sweep.angle_increment),
-             imu=-9.81 * sweep.gravity)  # fmt: skip
-    (tmp_path / "publisher.py").write_text(PUBLISHER)
-    env = _environment(31)
-    robot = subprocess.Popen(
-        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", "--attitude", "imu",
-         "--sweeps", "1", "--out", str(tmp_path / "run")],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
-        peer = subprocess.run(
-            [sys.executable, str(tmp_path / "publisher.py"), str(tmp_path / "sweep.npz"),
-             str(tmp_path / "got.json")],
-            env=env, capture_output=True, text=True, timeout=300,
-        )  # fmt: skip
-        if peer.returncode != 0:
-            robot.send_signal(signal.SIGINT)
-        _, err = robot.communicate(timeout=120)
-        assert peer.returncode == 0, peer.stderr[-2000:] + err[-3000:]
-        assert robot.returncode == 0, err[-2000:]
-    finally:
-        robot.kill()
+    stamps = _publish_and_map(
+        tmp_path, sweep, salt=31, args=("--attitude", "imu"), imu=-9.81 * sweep.gravity
+    )
     recorded = read_sweep(tmp_path / "run" / "sweep_000.npz").gravity
     assert recorded is not None
     angle = np.degrees(np.arccos(np.clip(recorded @ sweep.gravity, -1, 1)))

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cdp import FLAGS as CDP_FLAGS
 from typer.testing import CliRunner
 
 from drivable.cli import app
@@ -17,20 +18,7 @@ from drivable.view import serve_in_thread, view_data
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ARTIFACTS = Path(os.environ.get("DRIVABLE_ARTIFACTS", "test-artifacts"))
-FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--window-size=1200,800",
-    "--virtual-time-budget=20000",
-]
+FLAGS = [*CDP_FLAGS, "--virtual-time-budget=20000"]  # one load, its scripts run
 
 
 def _dump_dom(url: str, tmp_path) -> str:

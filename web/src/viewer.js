@@ -55,18 +55,9 @@ async function main() {
   const xyz = new Float32Array(xyzBuf), labels = new Uint8Array(labBuf);
   const cells = new Uint8Array(cellBuf);  // one label per grid cell, row by row
 
-  const view = document.getElementById("view");
-  const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
-  renderer.setPixelRatio(window.devicePixelRatio);
-  renderer.setSize(view.clientWidth, view.clientHeight);
-  renderer.setClearColor(0x202020);
-  view.appendChild(renderer.domElement);
-  const scene = new THREE.Scene();
-  const camera = new THREE.PerspectiveCamera(60, view.clientWidth / view.clientHeight, 0.01, 1000);
-  camera.up.set(0, 0, 1);  // REP 103: z up
+  const { renderer, scene, camera, controls } = setup();
   const span = grid.resolution * Math.max(...grid.shape);
   camera.position.set(-0.4 * span, -0.5 * span, 0.45 * span);
-  const controls = new OrbitControls(camera, renderer.domElement);
   controls.target.set(grid.origin[0] + span / 2, grid.origin[1] + span / 2, grid.z);
   controls.update();
 
@@ -74,7 +65,6 @@ async function main() {
   layers.forEach((p) => scene.add(p));
   const mesh = gridMesh(grid, cells);
   scene.add(mesh);
-  scene.add(new THREE.AxesHelper(0.5));
 
   const toggles = document.getElementById("toggles");
   const drawn = document.getElementById("drawn");
@@ -111,12 +101,7 @@ async function main() {
     tr.insertCell().textContent = String(v);
   }
   controls.addEventListener("change", render);
-  window.addEventListener("resize", () => {
-    camera.aspect = view.clientWidth / view.clientHeight;
-    camera.updateProjectionMatrix();
-    renderer.setSize(view.clientWidth, view.clientHeight);
-    render();
-  });
+  window.addEventListener("resize", render);  // setup() resizes the renderer first
   render();
   status.textContent = "drawn";
   document.body.dataset.ready = "1";
@@ -140,7 +125,7 @@ function setup() {
   view.appendChild(renderer.domElement);
   const scene = new THREE.Scene();
   const camera = new THREE.PerspectiveCamera(60, view.clientWidth / view.clientHeight, 0.01, 1000);
-  camera.up.set(0, 0, 1);
+  camera.up.set(0, 0, 1);  // REP 103: z up
   const controls = new OrbitControls(camera, renderer.domElement);
   scene.add(new THREE.AxesHelper(0.5));
   window.addEventListener("resize", () => {
