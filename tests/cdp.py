@@ -6,6 +6,7 @@ live view's test needs a page that stays open while the robot runs, which --dump
 from __future__ import annotations
 
 import base64
+import contextlib
 import itertools
 import json
 import re
@@ -47,7 +48,8 @@ class Browser:
                 raise RuntimeError("Chromium did not start its DevTools endpoint")
             found = re.search(r"DevTools listening on (ws://\S+)", line)
             url = found.group(1) if found else None
-        self.ws = connect(url, max_size=None, open_timeout=timeout)
+        self.stack = contextlib.ExitStack()
+        self.ws = self.stack.enter_context(connect(url, max_size=None, open_timeout=timeout))
         self.ids = itertools.count(1)
 
     def call(self, method: str, params: dict | None = None, session: str | None = None):
@@ -93,7 +95,7 @@ class Browser:
 
     def close(self) -> None:
         try:
-            self.ws.close()
+            self.stack.close()
         finally:
             self.proc.kill()
             self.proc.wait(timeout=30)

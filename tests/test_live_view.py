@@ -54,7 +54,8 @@ def test_the_live_view_follows_the_robot_in_a_real_browser(tmp_path):
     )
     from websockets.sync.client import connect
 
-    connect(f"ws://127.0.0.1:{view.port}/ws").close()
+    with connect(f"ws://127.0.0.1:{view.port}/ws"):
+        pass  # and gone
     browser = Browser(tmp_path / "profile")
     try:
         page = browser.open(view.url)
