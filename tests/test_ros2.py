@@ -342,6 +342,7 @@ def test_sweep_source_pairs_scans_with_joints_splits_at_the_turn_and_takes_the_o
     odom = T.Odometry(T.Header(ros2.ros_time(10.0), "odom"), "base_link", pose, still)
     link = type("Link", (), {})()
     link.scan, link.joint_states, link.odom = _Reader(scans), _Reader(joints), _Reader([odom])
+    link.imu = None
     source = Ros2SweepSource(link, roll_tilt_mount(), gap_s=0.0)
     sent = []
     source.publish = sent.append
@@ -378,7 +379,7 @@ def test_a_scan_waits_for_its_joint_state_when_the_topics_arrive_out_of_order():
         _Reader([scan(0), scan(1), scan(2)]),
         _Reader([joint(0), joint(1)]),
     )
-    link.odom = None
+    link.odom = link.imu = None
     source = Ros2SweepSource(link, roll_tilt_mount(), gap_s=30.0)
     sent = []
     source.publish = sent.append

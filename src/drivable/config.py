@@ -451,6 +451,9 @@ PROFILES: dict[str, dict] = {
             "depth_edges": False,
             "drop_detection": False,
             "reachability": True,
+            # its seeds lie within 10 m of the sensor: the near field changes no label on the
+            # KITTI scans, and its search over the 0.4 m grid cost a fifth of a scan's time
+            "blind_zone": False,
         },
     },
 }

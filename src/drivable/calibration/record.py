@@ -108,8 +108,12 @@ def record_calibration(
         old = _resumed(out, plan, axis, scans_per_command)
         done_pwm = [int(p) for p in old["pwm"]]
         ranges = list(np.asarray(old["ranges"], np.float32))
-    if len(done_pwm) >= plan.pwm.size:
+
+    def arrays() -> dict:
         return _arrays(urg, axis, plan, done_pwm, ranges, scans_per_command, axis_height, radius)
+
+    if len(done_pwm) >= plan.pwm.size:
+        return arrays()
     # the other joint at its zero; this one from the far end of its range: the first wait
     # is the longest turn
     for k, other in enumerate(joints):
@@ -128,13 +132,13 @@ def record_calibration(
             if progress is not None:
                 progress(len(done_pwm), plan.pwm.size)
             if time.monotonic() - written > checkpoint_s:
-                _write(out, urg, axis, plan, done_pwm, ranges, scans_per_command, axis_height,
-                       radius)  # fmt: skip
+                write_npz_atomic(out, arrays())
                 written = time.monotonic()
     finally:
         if done_pwm:  # whatever stopped it, what was recorded is on disk
-            _write(out, urg, axis, plan, done_pwm, ranges, scans_per_command, axis_height, radius)
-    return _arrays(urg, axis, plan, done_pwm, ranges, scans_per_command, axis_height, radius)
+            log = arrays()
+            write_npz_atomic(out, log)
+    return log
 
 
 def _move(joint, ticks: int, last: int | None) -> int:
@@ -172,7 +176,3 @@ def _arrays(urg, axis, plan, pwm, ranges, scans, axis_height, radius) -> dict:
     if plan.series is not None:
         arrays["series"] = plan.series[:k]
     return arrays
-
-
-def _write(out, urg, axis, plan, pwm, ranges, scans, axis_height, radius) -> None:
-    write_npz_atomic(out, _arrays(urg, axis, plan, pwm, ranges, scans, axis_height, radius))

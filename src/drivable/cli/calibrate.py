@@ -151,7 +151,12 @@ def calibrate_record(
 
     with _user_errors():
         _need_pyserial("drivable calibrate record")
-        from ..calibration.record import axis_geometry, calibration_plan, record_calibration
+        from ..calibration.record import (
+            AXES,
+            axis_geometry,
+            calibration_plan,
+            record_calibration,
+        )
         from ..devices.scip import Urg
         from ..devices.servo import open_controller, roll_tilt_joints
         from ..geometry import roll_tilt_mount
@@ -170,7 +175,7 @@ def calibrate_record(
             controller = open_controller(servo, timeout=timeout)
             stack.callback(controller.close)
             joints = roll_tilt_joints(controller)
-            model = joints[0 if axis.value == "roll" else 1].model
+            model = joints[AXES[axis.value]].model
             if target is None:
                 target = 45.0 if axis.value == "tilt" else 20.0
             plan = calibration_plan(model, protocol.value, step=step, target_deg=target)

@@ -44,6 +44,15 @@ def unpack(message: bytes) -> tuple[dict, bytes]:
     return json.loads(message[4 : 4 + n]), message[4 + n :]
 
 
+def _placed(points: np.ndarray, pose, lift: float) -> np.ndarray:
+    """Points of the robot's frame (lifted by ``lift`` to the ground's zero) at ``pose``
+    (x, y, yaw) in the odometry frame."""
+    x, y, yaw = pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # R(yaw)^T, rows of points
+    return points @ turn + np.array([x, y, lift])
+
+
 def _odom_points(message: LabelledCloud, base_height: float) -> tuple[np.ndarray, np.ndarray]:
     """The result's points and labels in the odometry frame, z from the ground: a placed
     sweep's are there already; a standing one's are turned and moved to its pose and lifted
@@ -53,10 +62,7 @@ def _odom_points(message: LabelledCloud, base_height: float) -> tuple[np.ndarray
     points = np.asarray(cloud.points, np.float64)
     labels = cloud.per_point(result.point_labels)
     if not getattr(result, "placed", False):
-        x, y, yaw = message.pose
-        c, s = np.cos(yaw), np.sin(yaw)
-        points = points @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        points = points + np.array([x, y, base_height])
+        points = _placed(points, message.pose, base_height)
     if len(points) > MAX_POINTS:
         keep = slice(None, None, -(-len(points) // MAX_POINTS))
         points, labels = points[keep], labels[keep]
@@ -141,11 +147,9 @@ class LiveViewModule(Module):
         rot, trans = chain_transforms(self.mount, np.asarray(joints_rad, float)[None, :])
         dirs = beam_directions(rot, angles)[0]
         ok = np.isfinite(ranges) & (ranges > 0.02)
-        local = trans[0] + dirs[ok] * ranges[ok, None] + np.array([0.0, 0.0, self.base_height])
-        x, y, yaw = self.pose
-        c, s = np.cos(yaw), np.sin(yaw)
-        world = local @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + [x, y, 0.0]
-        return pack("scan", {"pose": [x, y, yaw]}, world.astype(np.float32).tobytes())
+        world = _placed(trans[0] + dirs[ok] * ranges[ok, None], self.pose, self.base_height)
+        header = {"pose": [float(v) for v in self.pose]}
+        return pack("scan", header, world.astype(np.float32).tobytes())
 
     def on_stop(self) -> None:
         with self.changed:

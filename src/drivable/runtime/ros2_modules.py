@@ -209,14 +209,16 @@ class Ros2SweepSource(Module):
     def _take_imu(self) -> None:
         from ..devices.directed import gravity_of
 
-        for imu in _valid(self.link.imu.take(N=4000)):
+        readings = _valid(self.link.imu.take(N=4000))
+        if readings:  # an IMU mounted turned is placed through tf: its newest first
+            _take_tf(self.link)
+        for imu in readings:
             a = imu.linear_acceleration
             accel = np.array([a.x, a.y, a.z], np.float64)
             if not np.isfinite(accel).all() or np.linalg.norm(accel) < 1e-6:
                 continue
             frame, base = imu.header.frame_id, self.link.names.base_frame
-            if frame and frame != base:  # an IMU mounted turned: through tf, where known
-                _take_tf(self.link)
+            if frame and frame != base:  # through tf, where it is known
                 placed = self.link.transforms.lookup(base, frame, seconds_of(imu.header))
                 if placed is None:
                     continue
@@ -224,7 +226,7 @@ class Ros2SweepSource(Module):
             self.gravity = gravity_of(self.attitude.update(accel))
 
     def tick(self) -> None:
-        if getattr(self.link, "imu", None) is not None:  # a test's link may have none
+        if self.link.imu is not None:
             self._take_imu()
         if self.link.odom is not None:
             for odometry in _valid(self.link.odom.take(N=4000)):
