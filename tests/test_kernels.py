@@ -392,3 +392,36 @@ def test_grid_tables_match_numpy_exactly():
     for xy, radius in (((0.6, 1.3), 1.0), ((-3.5, -2.4), 0.7), ((40.0, 0.0), 1.0)):
         expect = np.hypot(cx - xy[0], cy - xy[1]) <= radius
         np.testing.assert_array_equal(cells_within(spec, xy, radius), expect)
+
+
+def test_sensor_height_kernels_match_the_numpy_composition():
+    from drivable._sensor_height_kernel import flat_cells_kernel, plane_votes_kernel
+
+    rng = np.random.default_rng(11)
+    spec = GridSpec((-13.2, -7.6), 0.4, (70, 90))
+    labels = rng.integers(0, 3, spec.shape).astype(np.uint8)
+    ground = rng.normal(-1.7, 0.05, spec.shape)
+    ground[rng.random(spec.shape) < 0.1] = np.nan
+    slope = rng.uniform(0, 40, spec.shape)
+    slope[rng.random(spec.shape) < 0.05] = np.nan
+    sensor, radius = (1.3, 2.1), 9.5
+    got = flat_cells_kernel(
+        labels, ground, slope, *spec.origin, spec.resolution, *sensor, radius, 25.0, np.uint8(1)
+    )
+    cx, cy = spec.centers()  # the whole grid, as the estimate once read it
+    with np.errstate(invalid="ignore"):
+        flat = (
+            (labels == 1)
+            & np.isfinite(ground)
+            & (slope < 25.0)
+            & (np.hypot(cx - sensor[0], cy - sensor[1]) <= radius)
+        )
+    want = np.column_stack([cx[flat] - sensor[0], cy[flat] - sensor[1], ground[flat]])
+    assert 100 < len(want) < flat.size // 4  # the circle lies inside the grid: a real crop
+    np.testing.assert_array_equal(got, want)
+
+    coefs = np.column_stack([rng.normal(0, 0.05, (50, 2)), rng.normal(-1.7, 0.05, 50)])
+    x, y, z = (np.ascontiguousarray(want[:, i]) for i in range(3))
+    votes = plane_votes_kernel(x, y, z, coefs, 0.1)
+    residual = np.abs(want[:, :2] @ coefs[:, :2].T + coefs[:, 2] - want[:, 2:3])
+    np.testing.assert_array_equal(votes, (residual < 0.1).sum(axis=0))

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._sensor_height_kernel import flat_cells_kernel, plane_votes_kernel
 from .labels import Label
 
 MIN_CONFIDENCE = 0.2  # the winning height's share of the flat area, to be trusted
@@ -69,20 +70,24 @@ def estimate_sensor_height(
     sensor : (x, y, z) of the sensor, data frame.
     radius : metres around the sensor to look at.
     """
-    cx, cy = grid.centres
-    r = np.hypot(cx - sensor[0], cy - sensor[1])
     res = pca.result
-    with np.errstate(invalid="ignore"):
-        flat = (
-            (res.labels == Label.DRIVABLE)
-            & np.isfinite(pca.ground)
-            & (res.slope_deg < max_slope_deg)
-            & (r <= radius)
-        )
-    n = int(flat.sum())
+    spec = grid.spec
+    xyz = flat_cells_kernel(  # only the square around the search circle is read
+        res.labels,
+        np.ascontiguousarray(pca.ground, np.float64),
+        np.ascontiguousarray(res.slope_deg, np.float64),
+        float(spec.origin[0]),
+        float(spec.origin[1]),
+        float(spec.resolution),
+        float(sensor[0]),
+        float(sensor[1]),
+        float(radius),
+        float(max_slope_deg),
+        np.uint8(Label.DRIVABLE),
+    )
+    n = len(xyz)
     if n < MIN_CELLS:
         return HeightEstimate(None, 0.0, n, "none")
-    xyz = np.column_stack([cx[flat] - sensor[0], cy[flat] - sensor[1], pca.ground[flat]])
     design = np.column_stack([xyz[:, 0], xyz[:, 1], np.ones(n)])
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, n, (trials, 3))
@@ -99,12 +104,15 @@ def estimate_sensor_height(
         return HeightEstimate(None, 0.0, n, "none")
     # the votes of at most VOTERS cells (a fixed sample): enough to tell the planes apart
     voters = rng.choice(n, VOTERS, replace=False) if n > VOTERS else np.arange(n)
-    counts = (np.abs(design[voters] @ coefs.T - xyz[voters, 2:3]) < tolerance).sum(axis=0)
+    vx, vy, vz = (np.ascontiguousarray(xyz[voters, i]) for i in range(3))
+    counts = plane_votes_kernel(vx, vy, vz, np.ascontiguousarray(coefs), float(tolerance))
     # of planes as well supported, the lower: the ground under a table, not its top
     top = np.flatnonzero(counts == counts.max())
     best = coefs[top[np.argmin(coefs[top, 2])]]
     inliers = np.abs(design @ best - xyz[:, 2]) < tolerance
-    coef, *_ = np.linalg.lstsq(design[inliers], xyz[inliers, 2], rcond=None)
+    # least squares by the normal equations: three unknowns, cell centres within the radius
+    fit = design[inliers]
+    coef = np.linalg.solve(fit.T @ fit, fit.T @ xyz[inliers, 2])
     confidence = float(inliers.sum() / n)
     height = float(sensor[2] - coef[2])  # the plane straight below the sensor
     if confidence < MIN_CONFIDENCE or height <= 0:
