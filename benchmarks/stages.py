@@ -13,7 +13,13 @@ import tracemalloc
 import numpy as np
 
 from drivable import set_threads
-from drivable.bench import machine, markdown_table, thread_speedup, today
+from drivable.bench import (
+    machine,
+    markdown_table,
+    synthetic_ground_cloud,
+    thread_speedup,
+    today,
+)
 from drivable.pipeline import classify
 from drivable.sim import build_scene, simulate_sweep
 
@@ -65,17 +71,8 @@ def main() -> None:
     )
 
     if args.big:
-        rng = np.random.default_rng(0)
         n = args.big
-        pts = np.column_stack(
-            [rng.uniform(-70, 70, n), rng.uniform(-70, 70, n), rng.normal(-1.73, 0.03, n)]
-        )
-        # 5 % of the points on 60 boxes of 2 x 2 m standing on the ground
-        box = rng.random(n) < 0.05
-        centres = rng.uniform(-60, 60, size=(60, 2))
-        which = rng.integers(0, 60, box.sum())
-        pts[box, :2] = centres[which] + rng.uniform(-1, 1, (box.sum(), 2))
-        pts[box, 2] = rng.uniform(-1.7, 0.3, box.sum())
+        pts = synthetic_ground_cloud(n)
         tracemalloc.start()
         t0 = time.perf_counter()
         res = classify(pts)

@@ -323,3 +323,26 @@ def erode_isolated(obstacle):
 
     n = ndimage.convolve(obstacle.astype(np.int32), np.ones((3, 3), np.int32), mode="constant")
     return obstacle & (n - obstacle > 0)
+
+
+def ground_plane(xyz, picks, voters, max_tan, tolerance):
+    """RANSAC's ground plane by LAPACK (det, solve, lstsq) and a residual table: the
+    sensor-height estimate as it was written in numpy. Returns (status, coef, inliers)."""
+    design = np.column_stack([xyz[:, 0], xyz[:, 1], np.ones(len(xyz))])
+    picks = picks[
+        (picks[:, 0] != picks[:, 1]) & (picks[:, 0] != picks[:, 2]) & (picks[:, 1] != picks[:, 2])
+    ]
+    a, z = design[picks], xyz[picks, 2]
+    ok = np.abs(np.linalg.det(a)) > 1e-9
+    if not ok.any():
+        return 1, None, 0
+    coefs = np.linalg.solve(a[ok], z[ok][..., None])[..., 0]
+    coefs = coefs[np.hypot(coefs[:, 0], coefs[:, 1]) <= max_tan]
+    if not len(coefs):
+        return 2, None, 0
+    counts = (np.abs(design[voters] @ coefs.T - xyz[voters, 2:3]) < tolerance).sum(axis=0)
+    top = np.flatnonzero(counts == counts.max())
+    best = coefs[top[np.argmin(coefs[top, 2])]]
+    inliers = np.abs(design @ best - xyz[:, 2]) < tolerance
+    coef, *_ = np.linalg.lstsq(design[inliers], xyz[inliers, 2], rcond=None)
+    return 0, coef, int(inliers.sum())

@@ -425,3 +425,35 @@ def test_sensor_height_kernels_match_the_numpy_composition():
     votes = plane_votes_kernel(x, y, z, coefs, 0.1)
     residual = np.abs(want[:, :2] @ coefs[:, :2].T + coefs[:, 2] - want[:, 2:3])
     np.testing.assert_array_equal(votes, (residual < 0.1).sum(axis=0))
+
+
+def test_ground_plane_kernel_matches_lapack():
+    from drivable._sensor_height_kernel import ground_plane_kernel
+
+    rng = np.random.default_rng(12)
+    max_tan = np.tan(np.radians(25.0))
+    for trial in range(20):
+        n = int(rng.integers(20, 3000))
+        xy = rng.uniform(-20, 20, (n, 2))
+        tilt = rng.normal(0, 0.05, 2)
+        z = xy @ tilt - 1.7 + rng.normal(0, 0.02, n)
+        roof = rng.random(n) < rng.uniform(0, 0.4)  # a second, higher plane: a car's roof
+        z[roof] += rng.uniform(0.5, 1.5)
+        xyz = np.column_stack([xy, z])
+        picks = rng.integers(0, n, (300, 3))
+        voters = rng.choice(n, 800, replace=False) if n > 800 else np.arange(n)
+        status, c0, c1, c2, inliers = ground_plane_kernel(xyz, picks, voters, max_tan, 0.1)
+        want_status, coef, want_inliers = reference.ground_plane(xyz, picks, voters, max_tan, 0.1)
+        assert (status, inliers) == (want_status, want_inliers), trial
+        # the same plane; the arithmetic (elimination against LAPACK) differs in rounding
+        np.testing.assert_allclose([c0, c1, c2], coef, rtol=0, atol=1e-9)
+    # three cells on a line: no plane through them
+    line = np.column_stack([np.arange(5.0), np.arange(5.0), np.zeros(5)])
+    picks = np.array([[0, 1, 2], [1, 2, 3]])
+    assert ground_plane_kernel(line, picks, np.arange(5), max_tan, 0.1)[0] == 1
+    # a wall: every plane too steep
+    wall = np.column_stack([rng.uniform(0, 1, 6), np.zeros(6), rng.uniform(0, 2, 6)])
+    wall[:, 1] = wall[:, 0] * 1e-3 + rng.normal(0, 1e-2, 6)
+    steep = np.array([[0, 1, 2], [3, 4, 5]])
+    assert reference.ground_plane(wall, steep, np.arange(6), max_tan, 0.1)[0] == 2
+    assert ground_plane_kernel(wall, steep, np.arange(6), max_tan, 0.1)[0] == 2

@@ -48,15 +48,18 @@ def markdown_table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
-def load_peer():
+def load_peer(sensor_height: float | None = None):
     """Patchwork++ (``pip install 'drivable[bench]'``) as a function points -> ground mask,
-    or None where it is not installed."""
+    or None where it is not installed. ``sensor_height`` (m): its parameter of that name
+    (default its own, 1.723 m, KITTI's)."""
     try:
         import pypatchworkpp
     except ImportError:
         return None
     params = pypatchworkpp.Parameters()
     params.verbose = False
+    if sensor_height is not None:
+        params.sensor_height = float(sensor_height)
     peer = pypatchworkpp.patchworkpp(params)
 
     def ground(points4: np.ndarray) -> np.ndarray:
@@ -66,6 +69,23 @@ def load_peer():
         return mask
 
     return ground
+
+
+def synthetic_ground_cloud(n: int, half_extent: float = 70.0, seed: int = 0) -> np.ndarray:
+    """``n`` points ``[n, 3]`` of a flat ground 1.73 m below the sensor (3 cm noise) over a
+    square of ``half_extent`` metres about it, 5 % of them on 60 boxes of 2 x 2 m standing
+    on it (up to 2 m high): a cloud of any size for speed and memory, seeded."""
+    rng = np.random.default_rng(seed)
+    h = float(half_extent)
+    pts = np.column_stack(
+        [rng.uniform(-h, h, n), rng.uniform(-h, h, n), rng.normal(-1.73, 0.03, n)]
+    )
+    box = rng.random(n) < 0.05
+    centres = rng.uniform(-h * 6 / 7, h * 6 / 7, size=(60, 2))  # 60 m of 70
+    which = rng.integers(0, 60, box.sum())
+    pts[box, :2] = centres[which] + rng.uniform(-1, 1, (box.sum(), 2))
+    pts[box, 2] = rng.uniform(-1.7, 0.3, box.sum())
+    return pts
 
 
 def time_alternating(methods: dict, runs: int) -> dict:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._sensor_height_kernel import flat_cells_kernel, plane_votes_kernel
+from ._sensor_height_kernel import flat_cells_kernel, ground_plane_kernel
 from .labels import Label
 
 MIN_CONFIDENCE = 0.2  # the winning height's share of the flat area, to be trusted
@@ -88,33 +88,17 @@ def estimate_sensor_height(
     n = len(xyz)
     if n < MIN_CELLS:
         return HeightEstimate(None, 0.0, n, "none")
-    design = np.column_stack([xyz[:, 0], xyz[:, 1], np.ones(n)])
     rng = np.random.default_rng(seed)
     picks = rng.integers(0, n, (trials, 3))
-    picks = picks[
-        (picks[:, 0] != picks[:, 1]) & (picks[:, 0] != picks[:, 2]) & (picks[:, 1] != picks[:, 2])
-    ]
-    a, z = design[picks], xyz[picks, 2]  # [T, 3, 3], [T, 3]
-    ok = np.abs(np.linalg.det(a)) > 1e-9
-    if not ok.any():
-        return HeightEstimate(None, 0.0, n, "none")
-    coefs = np.linalg.solve(a[ok], z[ok][..., None])[..., 0]  # [T', 3]: z = c0 x + c1 y + c2
-    coefs = coefs[np.hypot(coefs[:, 0], coefs[:, 1]) <= np.tan(np.radians(max_slope_deg))]
-    if not len(coefs):
-        return HeightEstimate(None, 0.0, n, "none")
     # the votes of at most VOTERS cells (a fixed sample): enough to tell the planes apart
     voters = rng.choice(n, VOTERS, replace=False) if n > VOTERS else np.arange(n)
-    vx, vy, vz = (np.ascontiguousarray(xyz[voters, i]) for i in range(3))
-    counts = plane_votes_kernel(vx, vy, vz, np.ascontiguousarray(coefs), float(tolerance))
-    # of planes as well supported, the lower: the ground under a table, not its top
-    top = np.flatnonzero(counts == counts.max())
-    best = coefs[top[np.argmin(coefs[top, 2])]]
-    inliers = np.abs(design @ best - xyz[:, 2]) < tolerance
-    # least squares by the normal equations: three unknowns, cell centres within the radius
-    fit = design[inliers]
-    coef = np.linalg.solve(fit.T @ fit, fit.T @ xyz[inliers, 2])
-    confidence = float(inliers.sum() / n)
-    height = float(sensor[2] - coef[2])  # the plane straight below the sensor
+    status, _, _, c, inliers = ground_plane_kernel(
+        xyz, picks, voters, float(np.tan(np.radians(max_slope_deg))), float(tolerance)
+    )
+    if status:
+        return HeightEstimate(None, 0.0, n, "none")
+    confidence = float(inliers / n)
+    height = float(sensor[2] - c)  # the plane straight below the sensor
     if confidence < MIN_CONFIDENCE or height <= 0:
         return HeightEstimate(None, confidence, n, "none")
     return HeightEstimate(height, confidence, n, "estimated")

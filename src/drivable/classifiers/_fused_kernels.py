@@ -28,6 +28,33 @@ def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out):  # p
 
 
 @njit(cache=True, nogil=True)
+def neighbour_masks_kernel(occupied, reach, normal, steep, with_steep, out):  # pragma: no cover
+    """For each ``occupied`` cell (flat), which of its 3x3 neighbours (bit ``3 (dr + 1) +
+    (dc + 1)``, the row-major order of the per-point loops) the per-point pass will read:
+    bits 0-8, of a cell not in ``reach``, the reachable neighbours with a plane (``n_z`` not
+    0); bits 16-24, of a cell in ``reach`` and ``with_steep``, the ``steep`` neighbours.
+    Computed once per occupied cell, so the pass over the points visits only those."""
+    h, w = reach.shape
+    for k in range(occupied.shape[0]):
+        if not occupied[k]:
+            continue
+        r0, c0 = k // w, k % w
+        bits = 0
+        if not reach[r0, c0]:
+            for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
+                for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
+                    if reach[rr, cc] and normal[rr, cc, 2] != 0.0:
+                        bits |= 1 << (3 * (rr - r0 + 1) + (cc - c0 + 1))
+        elif with_steep:
+            for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
+                for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
+                    if steep[rr, cc]:
+                        bits |= 1 << (16 + 3 * (rr - r0 + 1) + (cc - c0 + 1))
+        out[k] = bits
+    return out
+
+
+@njit(cache=True, nogil=True)
 def point_verdicts_kernel(
     points,
     cell,
@@ -43,7 +70,7 @@ def point_verdicts_kernel(
     reach,
     normal,
     centroid,
-    steep,
+    neighbours,
     lift,
     tol,
     foot_lift,
@@ -57,9 +84,10 @@ def point_verdicts_kernel(
     ``tol`` of the closest reachable plane around it (starting from the nearest reachable
     cell's) -> drivable — and with ``judge_all`` then drivable where ``away``, and an
     obstacle where ``high`` or at a steep foot: a reading of a ``reach`` cell more than
-    ``foot_lift`` above its own plane and closer to the plane of a ``steep`` 8-neighbour.
-    ``codes``: drivable, obstacle, unknown. One pass; the rules are written out here, not
-    called: numba keeps them fast only in the loop itself."""
+    ``foot_lift`` above its own plane and closer to the plane of a steep 8-neighbour.
+    ``neighbours``: per cell, the neighbours each rule reads (:func:`neighbour_masks_kernel`),
+    in the rules' row-major order. ``codes``: drivable, obstacle, unknown. One pass; the
+    rules are written out here, not called: numba keeps them fast only in the loop itself."""
     drivable, obstacle, unknown = codes[0], codes[1], codes[2]
     h, w = reach.shape
     for i in range(cell.shape[0]):
@@ -71,6 +99,8 @@ def point_verdicts_kernel(
         px, py, pz = points[i, 0] - lo[0], points[i, 1] - lo[1], points[i, 2] - lo[2]
         z = points[i, 2]
         label = cell_labels[k] if from_cells else labels[i]
+        bits = neighbours[k]
+        r0, c0 = k // w, k % w
         if label == drivable:
             own = a[k] * px + b[k] * py + c[k]
             if z - (own + lo[2]) > lift:
@@ -78,19 +108,18 @@ def point_verdicts_kernel(
         elif label in (obstacle, unknown):
             m = nearest[k]
             best = a[m] * px + b[m] * py + c[m] if m >= 0 else np.nan
-            r0, c0 = k // w, k % w
-            if not reach[r0, c0]:  # a reachable cell's points keep their own plane
-                # of the reachable cells around, the plane height closest to the reading
-                for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
-                    for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
-                        nz = normal[rr, cc, 2]
-                        if not reach[rr, cc] or nz == 0.0:
-                            continue
-                        dx, dy = px - centroid[rr, cc, 0], py - centroid[rr, cc, 1]
-                        across = normal[rr, cc, 0] * dx + normal[rr, cc, 1] * dy
-                        hgt = centroid[rr, cc, 2] - across / nz
-                        if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
-                            best = hgt
+            # a reachable cell's points keep their own plane (no bits 0-8); of the
+            # reachable cells around, the plane height closest to the reading
+            for j in range(9):
+                if not (bits >> j) & 1:
+                    continue
+                rr, cc = r0 + j // 3 - 1, c0 + j % 3 - 1
+                nz = normal[rr, cc, 2]
+                dx, dy = px - centroid[rr, cc, 0], py - centroid[rr, cc, 1]
+                across = normal[rr, cc, 0] * dx + normal[rr, cc, 1] * dy
+                hgt = centroid[rr, cc, 2] - across / nz
+                if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
+                    best = hgt
             if abs(z - (best + lo[2])) <= tol:
                 label = drivable
         if judge_all:
@@ -98,16 +127,16 @@ def point_verdicts_kernel(
                 label = drivable
             if high[i]:
                 label = obstacle
-            elif reach[k // w, k % w]:  # at the foot of a steep plane?
+            elif reach[r0, c0] and bits >> 16:  # at the foot of a steep plane?
                 own = pz - (a[k] * px + b[k] * py + c[k])
                 if own > foot_lift:
-                    r0, c0 = k // w, k % w
-                    for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
-                        for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
-                            m = rr * w + cc
-                            there = pz - (a[m] * px + b[m] * py + c[m])
-                            if steep[rr, cc] and abs(there) < abs(own):
-                                label = obstacle
+                    for j in range(9):
+                        if not (bits >> (16 + j)) & 1:
+                            continue
+                        m = (r0 + j // 3 - 1) * w + (c0 + j % 3 - 1)
+                        there = pz - (a[m] * px + b[m] * py + c[m])
+                        if abs(there) < abs(own):
+                            label = obstacle
         labels[i] = label
 
 

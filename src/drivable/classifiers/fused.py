@@ -26,6 +26,7 @@ from ._fused_kernels import (
     cell_verdict_masks,
     flood_kernel,
     nearest_within_kernel,
+    neighbour_masks_kernel,
     point_verdicts_kernel,
     points_above_kernel,
 )
@@ -121,9 +122,9 @@ class PointPlanes:
         f64 = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
         self.normal, self.centroid = f64(normal), f64(centroid)
         self.nearest = scratch("nearest reachable", reach.size, np.int64)
+        self.occupied = occupied_cells(cell_of_point, shape)
         if reach.any():
-            occupied = occupied_cells(cell_of_point, shape)
-            nearest_within(reach, occupied, max_cells, out=self.nearest)
+            nearest_within(reach, self.occupied, max_cells, out=self.nearest)
         else:
             self.nearest.fill(-1)
 
@@ -183,8 +184,16 @@ def _point_verdicts(out, points, local_origin, cell_of_point, planes, reach, mas
     codes = np.array([Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN], np.uint8)
     pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
     high, away, cell_labels, steep = (np.ascontiguousarray(m) for m in masks)
+    reach = np.ascontiguousarray(reach)
+    # which neighbours each occupied cell's readings compare with: once per cell, not per
+    # reading (bits 0-8 the reachable planes around, 16-24 the steep ones)
+    neighbours = scratch("neighbour masks", reach.size, np.uint32)
+    judge_all = bool(how[1])
+    neighbour_masks_kernel(
+        planes.occupied.reshape(-1), reach, planes.normal, steep, judge_all, neighbours
+    )
     shared = (lo, cell_labels, planes.a, planes.b, planes.c, planes.nearest)
-    shared += (np.ascontiguousarray(reach), planes.normal, planes.centroid, steep)
+    shared += (reach, planes.normal, planes.centroid, neighbours)
     shared += (*(float(h) for h in heights), codes, *(bool(f) for f in how))
     per_point(point_verdicts_kernel, len(cell), (pts, cell, high, away, out), shared)
     return out
