@@ -14,6 +14,7 @@ import re
 from .errors import InputError
 
 _limit: int | None = None
+MIN_BUDGET = 64 * 2**20  # the budget is never less than this (a machine nearly full)
 _UNITS = {"": 1, "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
 
 
@@ -52,7 +53,7 @@ def budget() -> int:
     info = _meminfo()
     total = info.get("MemTotal") or os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     available = info.get("MemAvailable", total)
-    return max(available - max(total // 10, 256 * 2**20), 64 * 2**20)
+    return max(available - max(total // 10, 256 * 2**20), MIN_BUDGET)
 
 
 def gib(n: float) -> str:
@@ -61,6 +62,8 @@ def gib(n: float) -> str:
 
 def check_memory(estimate: float, source: object, what: str, hint: str) -> None:
     """Refuse ``what`` (``estimate`` bytes) where it exceeds the budget, in one line."""
+    if estimate <= MIN_BUDGET and _limit is None and not os.environ.get("DRIVABLE_MAX_MEMORY"):
+        return  # within the least budget there is: no need to read /proc/meminfo (0.3 ms)
     allowed = budget()
     if estimate > allowed:
         raise InputError(

@@ -29,7 +29,7 @@ from .sweep import (
     placed_transforms,
     sweep_sensor,
 )
-from .types import MAX_COORDINATE, Cloud, first_beyond
+from .types import MAX_COORDINATE, Cloud, coordinate_faults
 
 
 @dataclass(frozen=True, eq=False)
@@ -243,11 +243,9 @@ def as_cloud(data) -> Cloud:
         )
     # float64 x, y, z as given are used as they are (the stages never write into them)
     pts = np.ascontiguousarray(arr[:, :3], np.float64)
-    # min and max are NaN or infinite exactly where some coordinate is: no N x 3 mask
-    if len(pts) and not (np.isfinite(pts.min()) and np.isfinite(pts.max())):
-        bad = int((~np.isfinite(pts).all(axis=1)).sum())
+    bad, _, beyond = coordinate_faults(pts)  # one pass, no N x 3 mask
+    if bad:
         raise InputError("input", f"{bad} points have NaN or infinite coordinates")
-    beyond = first_beyond(pts)
     if beyond is not None:
         raise InputError(
             "input",

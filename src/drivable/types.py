@@ -13,15 +13,18 @@ import numpy as np
 MAX_COORDINATE = 2e7
 
 
-def first_beyond(points: np.ndarray, limit: float = MAX_COORDINATE) -> tuple[int, float] | None:
-    """The index and value of the first coordinate beyond ``limit`` metres, or None (two
-    reductions, no N x 3 mask, in the common case)."""
-    if not len(points) or (points.max() <= limit and points.min() >= -limit):
-        return None
-    flat = np.flatnonzero(np.abs(np.asarray(points)).max(axis=-1) > limit)
-    row = int(flat[0])
-    value = np.asarray(points)[row]
-    return row, float(value[np.argmax(np.abs(value))])
+def coordinate_faults(points: np.ndarray) -> tuple[int, int, tuple[int, float] | None]:
+    """Of ``points [N, 3]``, in one compiled pass: how many rows hold a NaN or infinite
+    coordinate, the first of them (-1: none), and the index and value of the first
+    coordinate beyond :data:`MAX_COORDINATE` metres in a finite row (None: none)."""
+    from ._coordinates_kernel import coordinate_faults_kernel
+
+    pts = np.ascontiguousarray(points, np.float64)
+    n_bad, first_bad, row = coordinate_faults_kernel(pts, float(MAX_COORDINATE))
+    if row < 0:
+        return int(n_bad), int(first_bad), None
+    value = pts[row]
+    return int(n_bad), int(first_bad), (int(row), float(value[np.argmax(np.abs(value))]))
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,6 +28,15 @@ def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out):  # p
 
 
 @njit(cache=True, nogil=True)
+def mark_cells_kernel(cell, mask, cells, code):  # pragma: no cover - compiled
+    """``cells[cell[i]] = code`` (flat) for each point ``i`` where ``mask``: no index array
+    of the marked points."""
+    for i in range(cell.shape[0]):
+        if mask[i]:
+            cells[cell[i]] = code
+
+
+@njit(cache=True, nogil=True)
 def neighbour_masks_kernel(occupied, reach, normal, steep, with_steep, out):  # pragma: no cover
     """For each ``occupied`` cell (flat), which of its 3x3 neighbours (bit ``3 (dr + 1) +
     (dc + 1)``, the row-major order of the per-point loops) the per-point pass will read:

@@ -25,6 +25,7 @@ from ._fused_kernels import (
     cell_verdict_labels,
     cell_verdict_masks,
     flood_kernel,
+    mark_cells_kernel,
     nearest_within_kernel,
     neighbour_masks_kernel,
     point_verdicts_kernel,
@@ -475,7 +476,8 @@ class Fused:
             config.fused.ground_reference_cells,
         )
         high = points_above_ground(points, lo, st.cell, planes, r.max_step)
-        cells.reshape(-1)[st.cell[high]] = Label.OBSTACLE  # a high point is in the grid
+        # a high point is in the grid: its cell an obstacle
+        mark_cells_kernel(st.cell, high, cells.reshape(-1), np.uint8(Label.OBSTACLE))
         reach = (cells == Label.DRIVABLE) & ~g.out_of_range
         cells[g.out_of_range] = Label.OUT_OF_RANGE
         away = np.zeros(st.cell.shape[0], bool)

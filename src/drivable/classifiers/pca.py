@@ -13,6 +13,7 @@ plane geometry the fused method looks up (heights of a plane at points).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,13 +45,15 @@ class PCAResult:
     centroid: np.ndarray
 
 
+@functools.lru_cache(maxsize=8)
 def macro_regions(shape: tuple[int, int], macro_cells: int) -> np.ndarray:
-    """The first macro-regions ``[R, 4]`` (r0, c0, r1, c1; half-open) that tile the grid."""
+    """The first macro-regions ``[R, 4]`` (r0, c0, r1, c1; half-open; int64, read-only)
+    that tile the grid: the same for every scan of a sensor, so kept."""
     h, w = shape
     r0 = np.arange(0, h, macro_cells)
     c0 = np.arange(0, w, macro_cells)
     rr, cc = np.meshgrid(r0, c0, indexing="ij")
-    return np.stack(
+    out = np.stack(
         [
             rr.ravel(),
             cc.ravel(),
@@ -58,7 +61,9 @@ def macro_regions(shape: tuple[int, int], macro_cells: int) -> np.ndarray:
             np.minimum(cc.ravel() + macro_cells, w),
         ],
         axis=1,
-    )
+    ).astype(np.int64)
+    out.setflags(write=False)
+    return out
 
 
 def hierarchical_pca(
@@ -113,7 +118,7 @@ def hierarchical_pca(
     )
     out[4].fill(np.nan)
     out[5].fill(np.nan)
-    regions0 = np.ascontiguousarray(macro_regions(shape, macro_cells), np.int64)
+    regions0 = macro_regions((int(shape[0]), int(shape[1])), int(macro_cells))
     per_row = -(-w // macro_cells)  # macro-regions in a row of them
 
     def rows_of_macro_regions(m0, m1):

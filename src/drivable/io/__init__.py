@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..types import MAX_COORDINATE, Cloud, first_beyond
+from ..types import MAX_COORDINATE, Cloud, coordinate_faults
 from . import kitti, las, npy, pcd, ply
 from ._atomic import atomic_file
 from .npz import check_is_file
@@ -64,14 +64,11 @@ def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
         points = _numeric(path, "x, y, z", fields["points"]).astype(np.float64, copy=False)
     if points.ndim != 2 or points.shape[1] != 3:
         raise InputError(path, f"points must be N x 3, got shape {points.shape}")
-    bad = ~np.isfinite(points).all(axis=1)
-    if bad.any():
-        first = int(np.flatnonzero(bad)[0])
+    bad, first, beyond = coordinate_faults(points)  # one pass, no N x 3 mask
+    if bad:
         raise InputError(
-            path,
-            f"{int(bad.sum())} points have NaN or infinite coordinates (first at index {first})",
+            path, f"{bad} points have NaN or infinite coordinates (first at index {first})"
         )
-    beyond = first_beyond(points)
     if beyond is not None:
         raise InputError(
             path,
