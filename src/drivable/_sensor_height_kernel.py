@@ -100,7 +100,7 @@ def ground_plane_kernel(xyz, picks, voters, max_tan, tolerance):  # pragma: no c
     n_ok, n_planes = 0, 0
     for t in range(picks.shape[0]):
         i, j, k = picks[t, 0], picks[t, 1], picks[t, 2]
-        if i == j or i == k or j == k:
+        if i in (j, k) or j == k:
             continue
         for r, q in enumerate((i, j, k)):
             m[r, 0], m[r, 1], m[r, 2], v[r] = xyz[q, 0], xyz[q, 1], 1.0, xyz[q, 2]
