@@ -98,7 +98,12 @@ def point_verdicts_kernel(
     in the rules' row-major order. ``codes``: drivable, obstacle, unknown. One pass; the
     rules are written out here, not called: numba keeps them fast only in the loop itself."""
     drivable, obstacle, unknown = codes[0], codes[1], codes[2]
-    h, w = reach.shape
+    w = reach.shape[1]
+    # flat views: a neighbour is k + w dr + dc, no integer division per reading (its bits
+    # are set only where the neighbour lies in the grid)
+    reach_f = reach.reshape(-1)
+    normal_f = normal.reshape(-1, 3)
+    centroid_f = centroid.reshape(-1, 3)
     for i in range(cell.shape[0]):
         k = cell[i]
         if k < 0:
@@ -109,7 +114,6 @@ def point_verdicts_kernel(
         z = points[i, 2]
         label = cell_labels[k] if from_cells else labels[i]
         bits = neighbours[k]
-        r0, c0 = k // w, k % w
         if label == drivable:
             own = a[k] * px + b[k] * py + c[k]
             if z - (own + lo[2]) > lift:
@@ -122,11 +126,11 @@ def point_verdicts_kernel(
             for j in range(9):
                 if not (bits >> j) & 1:
                     continue
-                rr, cc = r0 + j // 3 - 1, c0 + j % 3 - 1
-                nz = normal[rr, cc, 2]
-                dx, dy = px - centroid[rr, cc, 0], py - centroid[rr, cc, 1]
-                across = normal[rr, cc, 0] * dx + normal[rr, cc, 1] * dy
-                hgt = centroid[rr, cc, 2] - across / nz
+                q = k + (j // 3 - 1) * w + (j % 3 - 1)
+                nz = normal_f[q, 2]
+                dx, dy = px - centroid_f[q, 0], py - centroid_f[q, 1]
+                across = normal_f[q, 0] * dx + normal_f[q, 1] * dy
+                hgt = centroid_f[q, 2] - across / nz
                 if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
                     best = hgt
             if abs(z - (best + lo[2])) <= tol:
@@ -136,13 +140,13 @@ def point_verdicts_kernel(
                 label = drivable
             if high[i]:
                 label = obstacle
-            elif reach[r0, c0] and bits >> 16:  # at the foot of a steep plane?
+            elif reach_f[k] and bits >> 16:  # at the foot of a steep plane?
                 own = pz - (a[k] * px + b[k] * py + c[k])
                 if own > foot_lift:
                     for j in range(9):
                         if not (bits >> (16 + j)) & 1:
                             continue
-                        m = (r0 + j // 3 - 1) * w + (c0 + j % 3 - 1)
+                        m = k + (j // 3 - 1) * w + (j % 3 - 1)
                         there = pz - (a[m] * px + b[m] * py + c[m])
                         if abs(there) < abs(own):
                             label = obstacle
