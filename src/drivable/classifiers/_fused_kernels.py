@@ -47,7 +47,8 @@ def neighbour_masks_kernel(occupied, reach, normal, steep, with_steep, out):  # 
     for k in range(occupied.shape[0]):
         if not occupied[k]:
             continue
-        r0, c0 = k // w, k % w
+        r0 = k // w
+        c0 = k - r0 * w
         bits = 0
         if not reach[r0, c0]:
             for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
@@ -160,13 +161,14 @@ def flood_kernel(ground, passable, seed, max_step):  # pragma: no cover - compil
     h, w = ground.shape
     label = np.full(h * w, -1, np.int32)  # a grid stays below 2^31 cells
     stack = np.empty(h * w, np.int32)
-    sizes = np.zeros(h * w + 1, np.int64)
     n_labels = 0
     any_seed = False
     for i in range(h * w):
         if seed.flat[i] and passable.flat[i]:
             any_seed = True
             break
+    # the size of each component, where the largest is wanted (no seed)
+    sizes = np.zeros(1 if any_seed else h * w + 1, np.int64)
     # with seeds: one flood from all of them (label 0); else label every component
     if any_seed:
         top = 0
@@ -189,7 +191,8 @@ def flood_kernel(ground, passable, seed, max_step):  # pragma: no cover - compil
             top -= 1
             i = stack[top]
             sizes[lab] += 1
-            r, c = i // w, i % w
+            r = i // w
+            c = i - r * w  # one division, not two
             gi = ground.flat[i]
             for k in range(4):
                 rr = r + (1 if k == 0 else -1 if k == 1 else 0)
@@ -355,6 +358,7 @@ def bridged_ground_kernel(ground, drivable, near):  # pragma: no cover - compile
     it: flat index, -1 none) at its nearest drivable cell's height (NaN where neither), and
     the cells passable for the flood (drivable or bridged)."""
     h, w = ground.shape
+    ground_f = ground.reshape(-1)
     filled = np.empty((h, w))
     passable = np.empty((h, w), np.bool_)
     for r in range(h):
@@ -363,7 +367,7 @@ def bridged_ground_kernel(ground, drivable, near):  # pragma: no cover - compile
             if drivable[r, c]:
                 filled[r, c], passable[r, c] = ground[r, c], True
             elif near[k] >= 0:
-                filled[r, c], passable[r, c] = ground[near[k] // w, near[k] % w], True
+                filled[r, c], passable[r, c] = ground_f[near[k]], True
             else:
                 filled[r, c], passable[r, c] = np.nan, False
     return filled, passable
