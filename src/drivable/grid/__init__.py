@@ -23,6 +23,7 @@ from ._binning import (
     cell_values_kernel,
     column_prefix_kernel,
     count_table_kernel,
+    finish_and_sum_kernel,
     finish_cells_kernel,
     occupied_kernel,
     out_of_range_kernel,
@@ -259,8 +260,12 @@ def cell_stats(
         per_point(cell_index_kernel, points.shape[0], (points, use_mask, cell), (*grid_args, h, w))
         # each band of grid rows sums its own cells, in the points' order
         run_pieces(lambda r0, r1: bin_points_kernel(*sums, r0 * w, r1 * w, True), bands)
-    count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
-    sum_in_place(table)
+    if len(ranges(h, 256)) == 1 and len(ranges(w, 256)) == 1:
+        # one thread: each cell finished and summed in in one pass over the table
+        count, v_h = finish_and_sum_kernel(table, z_min, z_max, float(z_origin))
+    else:
+        count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
+        sum_in_place(table)
     return CellStats(
         spec,
         local_origin,

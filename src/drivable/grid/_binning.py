@@ -136,6 +136,37 @@ def finish_cells_kernel(table, z_min, z_max, z_origin):  # pragma: no cover - co
 
 
 @njit(cache=True, nogil=True)
+def finish_and_sum_kernel(table, z_min, z_max, z_origin):  # pragma: no cover - compiled
+    """:func:`finish_cells_kernel` and :func:`summed_area_kernel` in one pass over the table
+    (one thread): each cell finished from its own moments, then summed in, the same values
+    as the two passes one after the other."""
+    h, w, k = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
+    count = np.empty((h, w))
+    v_h = np.empty((h, w))
+    run = np.zeros(k)
+    for r in range(1, h + 1):
+        run[:] = 0.0
+        for cc in range(1, w + 1):
+            m = table[r, cc]
+            n = m[0]
+            count[r - 1, cc - 1] = n
+            if n >= 2:
+                v_h[r - 1, cc - 1] = max((m[9] - m[3] * m[3] / n) / (n - 1), 0.0)
+            else:
+                v_h[r - 1, cc - 1] = np.nan
+            c = (r - 1) * w + (cc - 1)
+            if n == 0:
+                z_min[c], z_max[c] = np.nan, np.nan
+            else:
+                z_min[c] += z_origin
+                z_max[c] += z_origin
+            for j in range(k):
+                run[j] += m[j]
+                m[j] = table[r - 1, cc, j] + run[j]
+    return count, v_h
+
+
+@njit(cache=True, nogil=True)
 def summed_area_kernel(table):  # pragma: no cover - compiled
     """The layers in ``table[1:, 1:]`` (``[H + 1, W + 1, K]``, zero first row and column)
     summed in place in one pass: each entry the one above plus the running sum along its
