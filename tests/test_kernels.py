@@ -457,3 +457,31 @@ def test_ground_plane_kernel_matches_lapack():
     steep = np.array([[0, 1, 2], [3, 4, 5]])
     assert reference.ground_plane(wall, steep, np.arange(6), max_tan, 0.1)[0] == 2
     assert ground_plane_kernel(wall, steep, np.arange(6), max_tan, 0.1)[0] == 2
+
+
+def test_sym3_eigen_closed_form_and_its_fallback_match_lapack():
+    """The closed form on well-separated eigenvalues, Jacobi where two (nearly) coincide:
+    eigenvalues as LAPACK's to 1e-12, each column an eigenvector (residual under 1e-10),
+    the distinct one's direction as LAPACK's."""
+    from drivable.classifiers._pca_kernel import sym3_eigen
+
+    rng = np.random.default_rng(13)
+    spectra = [(0.01, 0.5, 1.0), (1e-6, 0.3, 2.0), (0.01, 1.0, 1.0), (0.01, 0.01, 1.0)]
+    spectra += [(0.2, 0.2 * (1 + 1e-6), 1.0), (3e-4, 2.0, 2.0 + 1e-9)]
+    for spectrum in spectra:
+        for _ in range(50):
+            q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            cov = q @ np.diag(spectrum) @ q.T
+            vals, vecs = np.empty(3), np.empty((3, 3))
+            sym3_eigen(cov.copy(), vals, vecs)
+            want_vals, want_vecs = np.linalg.eigh(cov)
+            np.testing.assert_allclose(vals, want_vals, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(cov @ vecs - vecs * vals, 0.0, atol=1e-10)
+            np.testing.assert_allclose(np.abs(vecs.T @ vecs), np.eye(3), atol=1e-10)
+            distinct = [
+                k
+                for k in range(3)
+                if all(abs(want_vals[k] - want_vals[j]) > 1e-3 for j in range(3) if j != k)
+            ]
+            for k in distinct:
+                assert abs(vecs[:, k] @ want_vecs[:, k]) > 1 - 1e-10
