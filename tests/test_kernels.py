@@ -485,3 +485,26 @@ def test_sym3_eigen_closed_form_and_its_fallback_match_lapack():
             ]
             for k in distinct:
                 assert abs(vecs[:, k] @ want_vecs[:, k]) > 1 - 1e-10
+
+
+def test_variance_labels_match_the_numpy_composition():
+    from drivable.classifiers.variance import classify_variance, erode_isolated
+
+    rng = np.random.default_rng(14)
+    v = rng.uniform(0, 2e-3, (40, 50))
+    d = rng.uniform(0, 0.2, (40, 50))
+    v[rng.random(v.shape) < 0.1] = np.nan
+    count = rng.integers(0, 6, (40, 50)).astype(np.float64)
+    for erode in (False, True):
+        got = classify_variance(
+            v, d, count, variance_threshold=1e-3, height_diff_threshold=0.1, min_points=2,
+            erode=erode,
+        )  # fmt: skip
+        known = count >= 2
+        with np.errstate(invalid="ignore"):
+            obstacle = known & (v > 1e-3) & (d > 0.1)
+        if erode:
+            obstacle = erode_isolated(obstacle)
+        want = np.where(obstacle, Label.OBSTACLE, np.where(known, Label.DRIVABLE, Label.UNKNOWN))
+        np.testing.assert_array_equal(got, want.astype(np.uint8))
+        assert (got == Label.OBSTACLE).sum() > 20

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..labels import Label
-from ._variance_kernel import erode_isolated_kernel
+from ._variance_kernel import erode_isolated_kernel, variance_labels_kernel
 from .base import Features, Scan, point_labels_from_cells
 
 
@@ -72,16 +72,20 @@ def classify_variance(
     min_points: int,
     erode: bool = True,
 ) -> np.ndarray:
-    """Cell labels ``[H, W]`` from ``V_H``, ``D_H`` and point counts (steps 5 and 6 of 3.4.1)."""
-    known = count >= min_points
-    with np.errstate(invalid="ignore"):
-        obstacle = known & (v_h > variance_threshold) & (d_h > height_diff_threshold)
-    if erode:
-        obstacle = erode_isolated(obstacle)
-    labels = np.full(count.shape, Label.UNKNOWN, np.uint8)
-    labels[known] = Label.DRIVABLE
-    labels[obstacle] = Label.OBSTACLE
-    return labels
+    """Cell labels ``[H, W]`` from ``V_H``, ``D_H`` and point counts (steps 5 and 6 of 3.4.1),
+    in one compiled pass and the erosion's."""
+    f64 = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
+    codes = np.array([Label.UNKNOWN, Label.DRIVABLE, Label.OBSTACLE], np.uint8)
+    return variance_labels_kernel(
+        f64(v_h),
+        f64(d_h),
+        f64(count),
+        float(variance_threshold),
+        float(height_diff_threshold),
+        float(min_points),
+        bool(erode),
+        codes,
+    )
 
 
 @dataclass(frozen=True, eq=False)
