@@ -24,7 +24,7 @@ def coordinate_faults(points: np.ndarray) -> tuple[int, int, tuple[int, float] |
     if not len(pts):
         return 0, -1, None
     lo, hi = pts.min(), pts.max()  # NaN where any coordinate is NaN; two vector reductions
-    if np.isfinite(lo) and np.isfinite(hi) and -MAX_COORDINATE <= lo and hi <= MAX_COORDINATE:
+    if np.isfinite(lo) and np.isfinite(hi) and lo >= -MAX_COORDINATE and hi <= MAX_COORDINATE:
         return 0, -1, None  # the usual case, without the point-by-point pass
     n_bad, first_bad, row = coordinate_faults_kernel(pts, float(MAX_COORDINATE))
     if row < 0:
