@@ -11,6 +11,7 @@ sees no ground (a wall ahead) gives a low one, and the estimate is not used.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,23 @@ from .labels import Label
 MIN_CONFIDENCE = 0.2  # the winning height's share of the flat area, to be trusted
 MIN_CELLS = 8
 VOTERS = 800
+
+
+_generators = threading.local()  # per thread: a pipeline may run in several at once
+
+
+def _seeded(seed: int) -> np.random.Generator:
+    """``np.random.default_rng(seed)``, the same draws, from a generator kept per thread and
+    set back to its first state (a tenth of the time of making one: this runs every scan)."""
+    kept = getattr(_generators, "by_seed", None)
+    if kept is None:
+        kept = _generators.by_seed = {}
+    if seed not in kept:
+        rng = np.random.default_rng(seed)
+        kept[seed] = (rng, rng.bit_generator.state)
+    rng, state = kept[seed]
+    rng.bit_generator.state = state
+    return rng
 
 
 @dataclass(frozen=True)
@@ -88,7 +106,7 @@ def estimate_sensor_height(
     n = len(xyz)
     if n < MIN_CELLS:
         return HeightEstimate(None, 0.0, n, "none")
-    rng = np.random.default_rng(seed)
+    rng = _seeded(seed)
     picks = rng.integers(0, n, (trials, 3))
     # the votes of at most VOTERS cells (a fixed sample): enough to tell the planes apart
     voters = rng.choice(n, VOTERS, replace=False) if n > VOTERS else np.arange(n)
