@@ -310,7 +310,7 @@ def main() -> int:
         print(scaling_markdown(sc))
         if args.plot:
             plot(sc, args.plot)
-            print(f"\nplot: {args.plot}")
+            print(f"\nthe log-log picture: {args.plot.name}")
     set_threads(None)
     if args.rss:
         sys.path.insert(0, str(Path(__file__).parent))

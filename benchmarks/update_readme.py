@@ -23,6 +23,13 @@ def commands(data: Path) -> dict[str, list[str]]:
     return {
         "sim_scenes": ["sim_scenes.py", "--seeds", "5"],
         "kitti": ["kitti.py", str(data / "semantickitti_squeezesegv3"), "--runs", "10"],
+        "speed": [
+            "speed.py",
+            str(data / "semantickitti_squeezesegv3"),
+            str(data / "patchwork_128beam" / "000000.pcd") + ":1.5",
+            *("--runs", "10", "--rounds", "3", "--scaling", "--rss"),
+            *("--plot", str(ROOT / "docs" / "speed_scaling.png")),
+        ],
         "assembly": ["assembly.py"],
         "stages": ["stages.py", "--runs", "10"],
         "calibration": ["calibration.py"],

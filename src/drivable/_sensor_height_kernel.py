@@ -120,8 +120,10 @@ def ground_plane_kernel(xyz, picks, voters, max_tan, tolerance):  # pragma: no c
     counts = plane_votes_kernel(x, y, z, coefs[:n_planes], tolerance)
     best = -1
     for t in range(n_planes):  # the most votes; of as many, the lowest plane
-        if best < 0 or counts[t] > counts[best] or (
-            counts[t] == counts[best] and coefs[t, 2] < coefs[best, 2]
+        if (
+            best < 0
+            or counts[t] > counts[best]
+            or (counts[t] == counts[best] and coefs[t, 2] < coefs[best, 2])
         ):
             best = t
     a, b, c = coefs[best, 0], coefs[best, 1], coefs[best, 2]
