@@ -14,7 +14,8 @@ repository configures 1.5). A simulated nuScenes-like 32-beam scan (an HDL-32E's
 Patchwork++ comes from ``pip install 'drivable[bench]'``; without it ours are timed alone.
 
 Every ratio is the median over ``--rounds`` rounds (each round: the median of ``--runs``
-alternating calls), with the lowest and highest round beside it.
+calls of each, the three in a new seeded order every time), with the lowest and highest
+round beside it.
 """
 
 from __future__ import annotations
@@ -104,10 +105,15 @@ def compare(scan: dict, runs: int, rounds: int) -> dict:
     for fn in fns.values():  # warm-up: compiled kernels loaded, buffers sized
         fn()
     per_round, stages = [], {k: {s: [] for s in STAGES} for k in ("default", "told")}
+    # a new order each call round (seeded): in a fixed one, the path after Patchwork++ would
+    # always find the caches cold and the one after the other path warm
+    order = np.random.default_rng(0)
+    names = list(fns)
     for _ in range(rounds):
         times = {k: [] for k in fns}
         for _ in range(runs):
-            for k, fn in fns.items():
+            for k in order.permutation(names):
+                fn = fns[k]
                 t0 = time.perf_counter()
                 r = fn()
                 times[k].append(time.perf_counter() - t0)

@@ -121,6 +121,9 @@ def main() -> int:
             print(f"{name}: {out.strip()}")
             continue
         print(f"{name}: " + ("updated" if _replace(texts, name, block(out)) else "no block"))
+        if name == "speed":  # the README shows its first table, the comparison, alone
+            first, caption = block(out).split("\n\nper stage")[0], block(out).splitlines()[-1]
+            _replace(texts, "speed_readme", f"{first}\n\n{caption}")
     for page, text in texts.items():
         if text != page.read_text():
             page.write_text(text)
