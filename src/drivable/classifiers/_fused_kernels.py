@@ -28,6 +28,28 @@ def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out):  # p
 
 
 @njit(cache=True, nogil=True)
+def final_cells_kernel(
+    cells, out_of_range, slope, count, d_h, max_slope_deg, max_step, drivable, beyond
+):  # pragma: no cover - compiled
+    """In one pass over the cells: the reachable ones (``cells == drivable`` and in range),
+    the out-of-range ones set to ``beyond`` in ``cells`` (in place), and the steep surfaces
+    (a plane steeper than ``max_slope_deg`` in a cell with points whose height range is at
+    most ``max_step``: a post's side, a drop's wall, not a step)."""
+    h, w = cells.shape
+    reach = np.empty((h, w), np.bool_)
+    steep = np.empty((h, w), np.bool_)
+    for r in range(h):
+        for c in range(w):
+            oor = out_of_range[r, c]
+            reach[r, c] = cells[r, c] == drivable and not oor
+            if oor:
+                cells[r, c] = beyond
+            # NaN compares false, as numpy's comparisons do
+            steep[r, c] = slope[r, c] > max_slope_deg and count[r, c] > 0 and d_h[r, c] <= max_step
+    return reach, steep
+
+
+@njit(cache=True, nogil=True)
 def mark_cells_kernel(cell, mask, cells, code):  # pragma: no cover - compiled
     """``cells[cell[i]] = code`` (flat) for each point ``i`` where ``mask``: no index array
     of the marked points."""

@@ -24,6 +24,7 @@ from ._fused_kernels import (
     bridged_ground_kernel,
     cell_verdict_labels,
     cell_verdict_masks,
+    final_cells_kernel,
     flood_kernel,
     mark_cells_kernel,
     nearest_within_kernel,
@@ -115,7 +116,7 @@ class PointPlanes:
     3.15's plane through the centroid, local frame), the normals and centroids, and for
     each cell with points the nearest reachable cell (-1: none within reach)."""
 
-    def __init__(self, normal, centroid, reach, cell_of_point, max_cells):
+    def __init__(self, normal, centroid, reach, cell_of_point, max_cells, occupied=None):
         shape = reach.shape
         out = tuple(scratch(f"plane {k}", shape) for k in "abc")
         a, b, c = plane_coefficients(normal, centroid, out=out)
@@ -123,7 +124,12 @@ class PointPlanes:
         f64 = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
         self.normal, self.centroid = f64(normal), f64(centroid)
         self.nearest = scratch("nearest reachable", reach.size, np.int64)
-        self.occupied = occupied_cells(cell_of_point, shape)
+        # the cells holding a point: given (the grid's count > 0), or from the points
+        self.occupied = (
+            occupied_cells(cell_of_point, shape)
+            if occupied is None
+            else np.ascontiguousarray(occupied, np.bool_)
+        )
         if reach.any():
             nearest_within(reach, self.occupied, max_cells, out=self.nearest)
         else:
@@ -447,7 +453,11 @@ class Fused:
                 level = np.abs(ground.reshape(-1)[near] - (sensor[2] - features.sensor_height))
             seed.reshape(-1)[near] = level <= r.max_step
         blind = blind_zone(spec, st.count, sensor[:2]) if config.fused.blind_zone else None
-        edge_cells = edge_counts(features, with_drops=True) > 0
+        edge_cells = (
+            edge_counts(features, with_drops=True) > 0
+            if features.depth is not None
+            else np.zeros(spec.shape, np.bool_)  # no depth stage (the lidar profile): none
+        )
         cells, edge_only = fuse_cells(
             pca_labels=res.labels,
             pca_slope=res.slope_deg,
@@ -474,12 +484,24 @@ class Fused:
             cells == Label.DRIVABLE,
             st.cell,
             config.fused.ground_reference_cells,
+            occupied=st.count > 0,  # the cells the points fell in, without a pass over them
         )
         high = points_above_ground(points, lo, st.cell, planes, r.max_step)
         # a high point is in the grid: its cell an obstacle
         mark_cells_kernel(st.cell, high, cells.reshape(-1), np.uint8(Label.OBSTACLE))
-        reach = (cells == Label.DRIVABLE) & ~g.out_of_range
-        cells[g.out_of_range] = Label.OUT_OF_RANGE
+        # the reachable cells, the out-of-range ones marked, and the steep surfaces (a post's
+        # side, a drop's wall: steeper than the robot's limit, not a step), in one pass
+        reach, steep = final_cells_kernel(
+            cells,
+            np.ascontiguousarray(g.out_of_range),
+            np.ascontiguousarray(res.slope_deg, np.float64),
+            np.ascontiguousarray(st.count, np.float64),
+            np.ascontiguousarray(var.height_range, np.float64),
+            float(r.max_slope_deg),
+            float(r.max_step),
+            np.uint8(Label.DRIVABLE),
+            np.uint8(Label.OUT_OF_RANGE),
+        )
         away = np.zeros(st.cell.shape[0], bool)
         if features.depth is not None and config.fused.rim_width > 0:
             away = ground_away_from_rim(
@@ -493,13 +515,6 @@ class Fused:
                 features.depth,
                 rim_width=config.fused.rim_width,
                 tolerance=config.fused.point_obstacle_height,
-            )
-        with np.errstate(invalid="ignore"):
-            # a steep surface, not a cell that holds a step (a post's side, a drop's wall)
-            steep = (
-                (res.slope_deg > r.max_slope_deg)
-                & (st.count > 0)
-                & (var.height_range <= r.max_step)
             )
         # each reading: its cell's label, refined against the planes, the ground away from
         # a rim drivable, the foot of a steep plane and the readings high above the ground
