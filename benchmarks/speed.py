@@ -304,8 +304,9 @@ def main() -> int:
     results = {scan["name"]: compare(scan, args.runs, args.rounds) for scan in inputs(specs)}
     command = " ".join(["python benchmarks/speed.py", *args.data])
     print(
-        f"One thread, {args.runs} alternating calls a round, {args.rounds} rounds, {today()}, "
-        f"{machine()}\ncommand: {command} --runs {args.runs} --rounds {args.rounds}\n"
+        f"One thread, {args.runs} calls of each a round in a new order each time, "
+        f"{args.rounds} rounds, {today()}, {machine()}\n"
+        f"command: {command} --runs {args.runs} --rounds {args.rounds}\n"
     )
     print(comparison_markdown(results))
     out = {"date": today(), "machine": machine(), "scans": results}
