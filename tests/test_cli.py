@@ -159,7 +159,7 @@ def test_compile_fills_a_fresh_kernel_cache(tmp_path):
     for kernel in (
         "_median_kernel.prefilter_kernel",
         "_assembly_kernel.assemble_kernel",
-        "_binning.bin_points_kernel",
+        "_binning.sum_points_kernel",
         "_pca_kernel.hierarchical_pca_kernel",
         "_depth_kernels.drops_kernel",
         "_fused_kernels.point_verdicts_kernel",

@@ -29,7 +29,9 @@ from ._binning import (
     out_of_range_kernel,
     range_masks_kernel,
     row_prefix_kernel,
+    sum_points_kernel,
     summed_area_kernel,
+    table_cells_kernel,
 )
 
 # moment layers: count, first moments, second moments (upper triangle of x x^T)
@@ -253,13 +255,16 @@ def cell_stats(
     z_max.fill(-np.inf)
     grid_args = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution))
     bands = ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)]
-    sums = (points, use_mask, cell, local_origin, table, z_min, z_max, *grid_args, h, w)
-    if len(bands) == 1:  # one thread: cells and sums in one pass over the points
-        bin_points_kernel(*sums, 0, h * w, False)
+    if len(bands) == 1:  # one thread: each point's cell, then the sums in the points' order
+        tcell = scratch("table cells", points.shape[0], np.int32)
+        table_cells_kernel(points, use_mask, cell, tcell, *grid_args, h, w)
+        flat = table.reshape(-1, N_MOMENTS)
+        sum_points_kernel(points, cell, tcell, local_origin, flat, z_min, z_max)
     else:
         per_point(cell_index_kernel, points.shape[0], (points, use_mask, cell), (*grid_args, h, w))
         # each band of grid rows sums its own cells, in the points' order
-        run_pieces(lambda r0, r1: bin_points_kernel(*sums, r0 * w, r1 * w, True), bands)
+        sums = (points, cell, local_origin, table, z_min, z_max, *grid_args)
+        run_pieces(lambda r0, r1: bin_points_kernel(*sums, r0 * w, r1 * w), bands)
     if len(ranges(h, 256)) == 1 and len(ranges(w, 256)) == 1:
         # one thread: each cell finished and summed in in one pass over the table
         count, v_h = finish_and_sum_kernel(table, z_min, z_max, float(z_origin))

@@ -41,32 +41,65 @@ def cell_index_kernel(points, use, cell, x0, y0, res, h, w):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def bin_points_kernel(
-    points, use, cell, origin, table, z_min, z_max, x0, y0, res, h, w, c_start, c_stop, indexed
-):  # pragma: no cover - compiled
-    """Add the moments about ``origin`` (count, sums of x, y, z and of their products) of the
-    points into ``table[row + 1, col + 1]`` (``[H + 1, W + 1, 10]``, the summed-area table
-    to be), and their height range into ``z_min`` / ``z_max`` (flat), in the points' order.
-    Not ``indexed``: each point's cell found and written into ``cell`` on the way, as
-    :func:`cell_index_kernel` finds it (one pass, one thread). ``indexed``: the cells given
-    in ``cell``, only those in ``[c_start, c_stop)`` summed (a band of them, summed exactly
-    as one pass over all would sum it); row and column found again from the point (two
-    divisions cost less than one integer division of the flat index)."""
+def table_cells_kernel(points, use, cell, tcell, x0, y0, res, h, w):  # pragma: no cover
+    """Each point's flat cell index into ``cell``, as :func:`cell_index_kernel` finds it,
+    and its row in the flattened moment table ``[(H + 1) (W + 1)]`` into ``tcell`` (-1 for
+    both: not used, or outside the grid). Apart from the sums: two short passes run faster
+    than one that finds the cell and adds into it."""
     for i in range(points.shape[0]):
-        if indexed:
-            c = cell[i]
-            if c < c_start or c >= c_stop:
-                continue
-            col = int(np.floor((points[i, 0] - x0) / res))
-            row = int(np.floor((points[i, 1] - y0) / res))
-        else:
-            col = int(np.floor((points[i, 0] - x0) / res))
-            row = int(np.floor((points[i, 1] - y0) / res))
-            if not use[i] or row < 0 or row >= h or col < 0 or col >= w:
-                cell[i] = -1
-                continue
-            c = row * w + col
-            cell[i] = c
+        col = int(np.floor((points[i, 0] - x0) / res))
+        row = int(np.floor((points[i, 1] - y0) / res))
+        if not use[i] or row < 0 or row >= h or col < 0 or col >= w:
+            cell[i] = -1
+            tcell[i] = -1
+            continue
+        cell[i] = row * w + col
+        tcell[i] = (row + 1) * (w + 1) + col + 1
+
+
+@njit(cache=True, nogil=True)
+def sum_points_kernel(points, cell, tcell, origin, table, z_min, z_max):  # pragma: no cover
+    """Add the moments about ``origin`` (count, sums of x, y, z and of their products) of each
+    point with a cell into its row ``tcell`` of ``table`` (``[(H + 1) (W + 1), 10]``, the
+    summed-area table to be, flattened), and its height into the range ``z_min`` /
+    ``z_max`` of its cell (flat), in the points' order."""
+    for i in range(points.shape[0]):
+        t = tcell[i]
+        if t < 0:
+            continue
+        c = cell[i]
+        xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
+        m = table[t]
+        m[0] += 1.0
+        m[1] += xi
+        m[2] += yi
+        m[3] += zi
+        m[4] += xi * xi
+        m[5] += xi * yi
+        m[6] += xi * zi
+        m[7] += yi * yi
+        m[8] += yi * zi
+        m[9] += zi * zi
+        z_min[c] = min(z_min[c], zi)
+        z_max[c] = max(z_max[c], zi)
+
+
+@njit(cache=True, nogil=True)
+def bin_points_kernel(
+    points, cell, origin, table, z_min, z_max, x0, y0, res, c_start, c_stop
+):  # pragma: no cover - compiled
+    """A band of cells' sums, for one thread of several: the moments of the points whose
+    cell (given in ``cell``, :func:`cell_index_kernel`) lies in ``[c_start, c_stop)`` added
+    into ``table[row + 1, col + 1]`` (``[H + 1, W + 1, 10]``) and their heights into
+    ``z_min`` / ``z_max``, in the points' order: the band summed exactly as one pass over
+    all would sum it. Row and column are found again from the point (two divisions cost
+    less than one integer division of the flat index)."""
+    for i in range(points.shape[0]):
+        c = cell[i]
+        if c < c_start or c >= c_stop:
+            continue
+        col = int(np.floor((points[i, 0] - x0) / res))
+        row = int(np.floor((points[i, 1] - y0) / res))
         row, col = row + 1, col + 1
         xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
         table[row, col, 0] += 1.0
