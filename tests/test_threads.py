@@ -77,3 +77,25 @@ def test_callers_in_several_threads_at_once_get_their_own_results():
         t.join()
     for a, b in zip(alone, got):
         np.testing.assert_array_equal(a, b)
+
+
+def test_grid_tables_the_same_on_a_tall_grid_whatever_the_threads():
+    """Few points on a grid tall enough that the summed-area pass is cut into bands while
+    the binning runs on one thread (its cells set to zero when first met, the others as
+    filling leaves them): the same tables, heights and counts as one thread's single pass."""
+    from drivable.grid import GridSpec, cell_stats
+
+    rng = np.random.default_rng(5)
+    pts = np.column_stack(
+        [rng.uniform(0, 8, 3000), rng.uniform(0, 120, 3000), rng.normal(0.0, 0.1, 3000)]
+    )
+    spec = GridSpec((0.0, 0.0), 0.2, (600, 40))
+    set_threads(1)
+    one = cell_stats(pts, spec)
+    fields = ("sat", "z_min", "z_max", "count", "height_variance", "cell")
+    assert 0.05 < (one.count > 0).mean() < 0.5  # cells with points, and many without
+    for n in (2, 3):
+        set_threads(n)
+        other = cell_stats(pts, spec)
+        for name in fields:
+            np.testing.assert_array_equal(getattr(one, name), getattr(other, name), err_msg=name)

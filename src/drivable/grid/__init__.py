@@ -32,6 +32,7 @@ from ._binning import (
     sum_points_kernel,
     summed_area_kernel,
     table_cells_kernel,
+    zero_unseen_kernel,
 )
 
 # moment layers: count, first moments, second moments (upper triangle of x x^T)
@@ -249,26 +250,35 @@ def cell_stats(
     cell = np.empty(points.shape[0], np.int32)  # 4 B a point; grids stay below 2^31 cells
     # the moments go straight into the table that becomes their summed-area table
     table = scratch("moment tables", (h + 1, w + 1, N_MOMENTS))
-    table.fill(0.0)
     z_min, z_max = scratch("z_min", h * w), scratch("z_max", h * w)
-    z_min.fill(np.inf)
-    z_max.fill(-np.inf)
     grid_args = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution))
     bands = ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)]
-    if len(bands) == 1:  # one thread: each point's cell, then the sums in the points' order
+    one_finish = len(ranges(h, 256)) == 1 and len(ranges(w, 256)) == 1
+    if len(bands) == 1:
+        # one thread: each point's cell (a cell's sums set to zero when first met: no
+        # filling of the whole table), then the sums in the points' order
+        seen = scratch("seen cells", h * w, np.bool_)
+        seen.fill(False)
         tcell = scratch("table cells", points.shape[0], np.int32)
-        table_cells_kernel(points, use_mask, cell, tcell, *grid_args, h, w)
         flat = table.reshape(-1, N_MOMENTS)
+        table_cells_kernel(
+            points, use_mask, cell, tcell, seen, flat, z_min, z_max, *grid_args, h, w
+        )
         sum_points_kernel(points, cell, tcell, local_origin, flat, z_min, z_max)
+        if one_finish:  # each cell finished and summed in in one pass over the table
+            count, v_h = finish_and_sum_kernel(table, seen, z_min, z_max, float(z_origin))
+        else:  # the threaded passes read every entry: the unseen ones as filling leaves them
+            zero_unseen_kernel(table, seen, z_min, z_max)
+            count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
+            sum_in_place(table)
     else:
+        table.fill(0.0)
+        z_min.fill(np.inf)
+        z_max.fill(-np.inf)
         per_point(cell_index_kernel, points.shape[0], (points, use_mask, cell), (*grid_args, h, w))
         # each band of grid rows sums its own cells, in the points' order
         sums = (points, cell, local_origin, table, z_min, z_max, *grid_args)
         run_pieces(lambda r0, r1: bin_points_kernel(*sums, r0 * w, r1 * w), bands)
-    if len(ranges(h, 256)) == 1 and len(ranges(w, 256)) == 1:
-        # one thread: each cell finished and summed in in one pass over the table
-        count, v_h = finish_and_sum_kernel(table, z_min, z_max, float(z_origin))
-    else:
         count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
         sum_in_place(table)
     return CellStats(

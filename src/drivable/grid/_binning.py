@@ -41,11 +41,15 @@ def cell_index_kernel(points, use, cell, x0, y0, res, h, w):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def table_cells_kernel(points, use, cell, tcell, x0, y0, res, h, w):  # pragma: no cover
+def table_cells_kernel(
+    points, use, cell, tcell, seen, table, z_min, z_max, x0, y0, res, h, w
+):  # pragma: no cover - compiled
     """Each point's flat cell index into ``cell``, as :func:`cell_index_kernel` finds it,
-    and its row in the flattened moment table ``[(H + 1) (W + 1)]`` into ``tcell`` (-1 for
-    both: not used, or outside the grid). Apart from the sums: two short passes run faster
-    than one that finds the cell and adds into it."""
+    and its row in the flattened moment table ``[(H + 1) (W + 1), 10]`` into ``tcell`` (-1
+    for both: not used, or outside the grid). A cell met for the first time is marked in
+    ``seen`` and its moments and height range are set to their start there, so the table
+    needs no filling (:func:`finish_and_sum_kernel` reads only the cells seen). Apart from
+    the sums: two short passes run faster than one that finds the cell and adds into it."""
     for i in range(points.shape[0]):
         col = int(np.floor((points[i, 0] - x0) / res))
         row = int(np.floor((points[i, 1] - y0) / res))
@@ -53,8 +57,16 @@ def table_cells_kernel(points, use, cell, tcell, x0, y0, res, h, w):  # pragma: 
             cell[i] = -1
             tcell[i] = -1
             continue
-        cell[i] = row * w + col
-        tcell[i] = (row + 1) * (w + 1) + col + 1
+        c = row * w + col
+        t = (row + 1) * (w + 1) + col + 1
+        cell[i] = c
+        tcell[i] = t
+        if not seen[c]:
+            seen[c] = True
+            for j in range(table.shape[1]):
+                table[t, j] = 0.0
+            z_min[c] = np.inf
+            z_max[c] = -np.inf
 
 
 @njit(cache=True, nogil=True)
@@ -169,34 +181,77 @@ def finish_cells_kernel(table, z_min, z_max, z_origin):  # pragma: no cover - co
 
 
 @njit(cache=True, nogil=True)
-def finish_and_sum_kernel(table, z_min, z_max, z_origin):  # pragma: no cover - compiled
+def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin):  # pragma: no cover - compiled
     """:func:`finish_cells_kernel` and :func:`summed_area_kernel` in one pass over the table
-    (one thread): each cell finished from its own moments, then summed in, the same values
-    as the two passes one after the other."""
-    h, w, k = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
+    (one thread): each cell finished from its own moments (zero where not ``seen``: those
+    entries are never read, the table was not filled), then summed in; the first row and
+    column set to zero. The same values as filling, finishing and summing one after the
+    other. The running sums of a row are kept in ten registers."""
+    h, w = table.shape[0] - 1, table.shape[1] - 1
     count = np.empty((h, w))
     v_h = np.empty((h, w))
-    run = np.zeros(k)
+    for cc in range(w + 1):
+        for j in range(10):
+            table[0, cc, j] = 0.0
     for r in range(1, h + 1):
-        run[:] = 0.0
+        for j in range(10):
+            table[r, 0, j] = 0.0
+        s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = s9 = 0.0
         for cc in range(1, w + 1):
-            m = table[r, cc]
-            n = m[0]
-            count[r - 1, cc - 1] = n
-            if n >= 2:
-                v_h[r - 1, cc - 1] = max((m[9] - m[3] * m[3] / n) / (n - 1), 0.0)
-            else:
-                v_h[r - 1, cc - 1] = np.nan
             c = (r - 1) * w + (cc - 1)
-            if n == 0:
-                z_min[c], z_max[c] = np.nan, np.nan
-            else:
+            m = table[r, cc]
+            if seen[c]:
+                n = m[0]
+                count[r - 1, cc - 1] = n
+                if n >= 2:
+                    v_h[r - 1, cc - 1] = max((m[9] - m[3] * m[3] / n) / (n - 1), 0.0)
+                else:
+                    v_h[r - 1, cc - 1] = np.nan
                 z_min[c] += z_origin
                 z_max[c] += z_origin
-            for j in range(k):
-                run[j] += m[j]
-                m[j] = table[r - 1, cc, j] + run[j]
+                m0, m1, m2, m3, m4 = m[0], m[1], m[2], m[3], m[4]
+                m5, m6, m7, m8, m9 = m[5], m[6], m[7], m[8], m[9]
+            else:
+                count[r - 1, cc - 1] = 0.0
+                v_h[r - 1, cc - 1] = np.nan
+                z_min[c], z_max[c] = np.nan, np.nan
+                m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = m9 = 0.0
+            # the same additions as summing a filled table: an empty cell adds its zeros
+            s0 += m0
+            s1 += m1
+            s2 += m2
+            s3 += m3
+            s4 += m4
+            s5 += m5
+            s6 += m6
+            s7 += m7
+            s8 += m8
+            s9 += m9
+            a = table[r - 1, cc]
+            m[0], m[1], m[2], m[3], m[4] = a[0] + s0, a[1] + s1, a[2] + s2, a[3] + s3, a[4] + s4
+            m[5], m[6], m[7], m[8], m[9] = a[5] + s5, a[6] + s6, a[7] + s7, a[8] + s8, a[9] + s9
     return count, v_h
+
+
+@njit(cache=True, nogil=True)
+def zero_unseen_kernel(table, seen, z_min, z_max):  # pragma: no cover - compiled
+    """The table as filling would have left it where a cell was not ``seen`` (its moments
+    zero, its height range empty), and its first row and column zero: for the passes that
+    read every entry (:func:`finish_cells_kernel`, the banded sums)."""
+    h, w = table.shape[0] - 1, table.shape[1] - 1
+    for cc in range(w + 1):
+        for j in range(10):
+            table[0, cc, j] = 0.0
+    for r in range(1, h + 1):
+        for j in range(10):
+            table[r, 0, j] = 0.0
+        for cc in range(1, w + 1):
+            c = (r - 1) * w + (cc - 1)
+            if not seen[c]:
+                for j in range(10):
+                    table[r, cc, j] = 0.0
+                z_min[c] = np.inf
+                z_max[c] = -np.inf
 
 
 @njit(cache=True, nogil=True)
