@@ -52,7 +52,7 @@ def test_bad_files(tmp_path, points):
     bad[7, 1] = np.nan
     np.save(p, bad)
     with pytest.raises(
-        InputError, match="1 points have NaN or infinite coordinates .first at index 7"
+        InputError, match="1 point has NaN or infinite coordinates .first at index 7"
     ):
         read_cloud(p)
     p = tmp_path / "five.npy"

@@ -245,7 +245,8 @@ def as_cloud(data) -> Cloud:
     pts = np.ascontiguousarray(arr[:, :3], np.float64)
     bad, _, beyond = coordinate_faults(pts)  # one pass, no N x 3 mask
     if bad:
-        raise InputError("input", f"{bad} points have NaN or infinite coordinates")
+        have = "points have" if bad > 1 else "point has"
+        raise InputError("input", f"{bad} {have} NaN or infinite coordinates")
     if beyond is not None:
         raise InputError(
             "input",

@@ -66,9 +66,8 @@ def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
         raise InputError(path, f"points must be N x 3, got shape {points.shape}")
     bad, first, beyond = coordinate_faults(points)  # one pass, no N x 3 mask
     if bad:
-        raise InputError(
-            path, f"{bad} points have NaN or infinite coordinates (first at index {first})"
-        )
+        have = "points have" if bad > 1 else "point has"
+        raise InputError(path, f"{bad} {have} NaN or infinite coordinates (first at index {first})")
     if beyond is not None:
         raise InputError(
             path,
