@@ -174,7 +174,9 @@ def closest_ground(reach, normal, centroid, cell, x, y, z, nearest):
                 if not reach[rr, cc] or normal[rr, cc, 2] == 0:
                     continue
                 n, m = normal[rr, cc], centroid[rr, cc]
-                hgt = m[2] - (n[0] * (x[i] - m[0]) + n[1] * (y[i] - m[1])) / n[2]
+                # the plane as z = a x + b y + c (eq. 3.15 through the centroid)
+                a, b = -n[0] / n[2], -n[1] / n[2]
+                hgt = a * x[i] + b * y[i] + (m[2] - a * m[0] - b * m[1])
                 if not abs(z[i] - best[i]) <= abs(z[i] - hgt):
                     best[i] = hgt
     return best

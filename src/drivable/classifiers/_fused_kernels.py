@@ -100,8 +100,6 @@ def point_verdicts_kernel(
     c,
     nearest,
     reach,
-    normal,
-    centroid,
     neighbours,
     lift,
     tol,
@@ -122,11 +120,9 @@ def point_verdicts_kernel(
     rules are written out here, not called: numba keeps them fast only in the loop itself."""
     drivable, obstacle, unknown = codes[0], codes[1], codes[2]
     w = reach.shape[1]
-    # flat views: a neighbour is k + w dr + dc, no integer division per reading (its bits
-    # are set only where the neighbour lies in the grid)
+    # flat: a neighbour is k + w dr + dc, no integer division per reading (its bits are set
+    # only where the neighbour lies in the grid)
     reach_f = reach.reshape(-1)
-    normal_f = normal.reshape(-1, 3)
-    centroid_f = centroid.reshape(-1, 3)
     for i in range(cell.shape[0]):
         k = cell[i]
         if k < 0:
@@ -150,10 +146,7 @@ def point_verdicts_kernel(
                 if not (bits >> j) & 1:
                     continue
                 q = k + (j // 3 - 1) * w + (j % 3 - 1)
-                nz = normal_f[q, 2]
-                dx, dy = px - centroid_f[q, 0], py - centroid_f[q, 1]
-                across = normal_f[q, 0] * dx + normal_f[q, 1] * dy
-                hgt = centroid_f[q, 2] - across / nz
+                hgt = a[q] * px + b[q] * py + c[q]  # its plane, eq. 3.15, as z = a x + b y + c
                 if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
                     best = hgt
             if abs(z - (best + lo[2])) <= tol:

@@ -200,7 +200,7 @@ def _point_verdicts(out, points, local_origin, cell_of_point, planes, reach, mas
         planes.occupied.reshape(-1), reach, planes.normal, steep, judge_all, neighbours
     )
     shared = (lo, cell_labels, planes.a, planes.b, planes.c, planes.nearest)
-    shared += (reach, planes.normal, planes.centroid, neighbours)
+    shared += (reach, neighbours)
     shared += (*(float(h) for h in heights), codes, *(bool(f) for f in how))
     per_point(point_verdicts_kernel, len(cell), (pts, cell, high, away, out), shared)
     return out
