@@ -190,12 +190,8 @@ def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin):  # pragma: no co
     h, w = table.shape[0] - 1, table.shape[1] - 1
     count = np.empty((h, w))
     v_h = np.empty((h, w))
-    for cc in range(w + 1):
-        for j in range(10):
-            table[0, cc, j] = 0.0
+    _zero_border(table)
     for r in range(1, h + 1):
-        for j in range(10):
-            table[r, 0, j] = 0.0
         s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = s9 = 0.0
         for cc in range(1, w + 1):
             c = (r - 1) * w + (cc - 1)
@@ -234,17 +230,25 @@ def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin):  # pragma: no co
 
 
 @njit(cache=True, nogil=True)
+def _zero_border(table):  # pragma: no cover - compiled
+    # the summed-area table's first row and column: the zeros its look-ups start from
+    h, w = table.shape[0] - 1, table.shape[1] - 1
+    for cc in range(w + 1):
+        for j in range(table.shape[2]):
+            table[0, cc, j] = 0.0
+    for r in range(1, h + 1):
+        for j in range(table.shape[2]):
+            table[r, 0, j] = 0.0
+
+
+@njit(cache=True, nogil=True)
 def zero_unseen_kernel(table, seen, z_min, z_max):  # pragma: no cover - compiled
     """The table as filling would have left it where a cell was not ``seen`` (its moments
     zero, its height range empty), and its first row and column zero: for the passes that
     read every entry (:func:`finish_cells_kernel`, the banded sums)."""
     h, w = table.shape[0] - 1, table.shape[1] - 1
-    for cc in range(w + 1):
-        for j in range(10):
-            table[0, cc, j] = 0.0
+    _zero_border(table)
     for r in range(1, h + 1):
-        for j in range(10):
-            table[r, 0, j] = 0.0
         for cc in range(1, w + 1):
             c = (r - 1) * w + (cc - 1)
             if not seen[c]:
