@@ -60,8 +60,6 @@ def inputs(specs: list[str]) -> list[dict]:
         p = Path(path)
         files = sorted(q for q in p.iterdir() if q.suffix in CLOUD_SUFFIXES) if p.is_dir() else [p]
         for f in files:
-            if f.suffix == ".label":
-                continue
             cloud = read_cloud(f)
             out.append(
                 {

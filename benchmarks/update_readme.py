@@ -120,9 +120,10 @@ def main() -> int:
         if out.startswith("skipped"):
             print(f"{name}: {out.strip()}")
             continue
-        print(f"{name}: " + ("updated" if _replace(texts, name, block(out)) else "no block"))
+        body = block(out)
+        print(f"{name}: " + ("updated" if _replace(texts, name, body) else "no block"))
         if name == "speed":  # the README shows its first table, the comparison, alone
-            first, caption = block(out).split("\n\nper stage")[0], block(out).splitlines()[-1]
+            first, caption = body.split("\n\nper stage")[0], body.splitlines()[-1]
             _replace(texts, "speed_readme", f"{first}\n\n{caption}")
     for page, text in texts.items():
         if text != page.read_text():

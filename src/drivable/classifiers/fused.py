@@ -114,7 +114,8 @@ def bridge_gaps(
 class PointPlanes:
     """What the per-point passes look up, per cell: the planes ``z = a x + b y + c`` (eq.
     3.15's plane through the centroid, local frame), the normals and centroids, and for
-    each cell with points the nearest reachable cell (-1: none within reach)."""
+    each cell with points (``occupied``, the grid's ``count > 0``, or found from
+    ``cell_of_point``) the nearest reachable cell (-1: none within reach)."""
 
     def __init__(self, normal, centroid, reach, cell_of_point, max_cells, occupied=None):
         shape = reach.shape

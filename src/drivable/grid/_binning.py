@@ -40,6 +40,31 @@ def cell_index_kernel(points, use, cell, x0, y0, res, h, w):  # pragma: no cover
             cell[i] = row * w + col
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _add_point(m, xi, yi, zi, z_min, z_max, c):  # pragma: no cover - compiled
+    # one point's moments (count, sums of x, y, z and of their products) into its cell's
+    # row ``m`` of the table, its height into the cell's range
+    m[0] += 1.0
+    m[1] += xi
+    m[2] += yi
+    m[3] += zi
+    m[4] += xi * xi
+    m[5] += xi * yi
+    m[6] += xi * zi
+    m[7] += yi * yi
+    m[8] += yi * zi
+    m[9] += zi * zi
+    z_min[c] = min(z_min[c], zi)
+    z_max[c] = max(z_max[c], zi)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _height_variance(m):  # pragma: no cover - compiled
+    # V_H (eq. 3.11) from a cell's moments by the shifting theorem, at least 0; NaN under two
+    n = m[0]
+    return max((m[9] - m[3] * m[3] / n) / (n - 1), 0.0) if n >= 2 else np.nan
+
+
 @njit(cache=True, nogil=True)
 def table_cells_kernel(
     points, use, cell, tcell, seen, table, z_min, z_max, x0, y0, res, h, w
@@ -81,19 +106,7 @@ def sum_points_kernel(points, cell, tcell, origin, table, z_min, z_max):  # prag
             continue
         c = cell[i]
         xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
-        m = table[t]
-        m[0] += 1.0
-        m[1] += xi
-        m[2] += yi
-        m[3] += zi
-        m[4] += xi * xi
-        m[5] += xi * yi
-        m[6] += xi * zi
-        m[7] += yi * yi
-        m[8] += yi * zi
-        m[9] += zi * zi
-        z_min[c] = min(z_min[c], zi)
-        z_max[c] = max(z_max[c], zi)
+        _add_point(table[t], xi, yi, zi, z_min, z_max, c)
 
 
 @njit(cache=True, nogil=True)
@@ -114,18 +127,7 @@ def bin_points_kernel(
         row = int(np.floor((points[i, 1] - y0) / res))
         row, col = row + 1, col + 1
         xi, yi, zi = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
-        table[row, col, 0] += 1.0
-        table[row, col, 1] += xi
-        table[row, col, 2] += yi
-        table[row, col, 3] += zi
-        table[row, col, 4] += xi * xi
-        table[row, col, 5] += xi * yi
-        table[row, col, 6] += xi * zi
-        table[row, col, 7] += yi * yi
-        table[row, col, 8] += yi * zi
-        table[row, col, 9] += zi * zi
-        z_min[c] = min(z_min[c], zi)
-        z_max[c] = max(z_max[c], zi)
+        _add_point(table[row, col], xi, yi, zi, z_min, z_max, c)
 
 
 @njit(cache=True, nogil=True)
@@ -167,10 +169,7 @@ def finish_cells_kernel(table, z_min, z_max, z_origin):  # pragma: no cover - co
             m = table[r + 1, cc + 1]
             n = m[0]
             count[r, cc] = n
-            if n >= 2:
-                v_h[r, cc] = max((m[9] - m[3] * m[3] / n) / (n - 1), 0.0)
-            else:
-                v_h[r, cc] = np.nan
+            v_h[r, cc] = _height_variance(m)
             c = r * w + cc
             if n == 0:
                 z_min[c], z_max[c] = np.nan, np.nan
@@ -199,10 +198,7 @@ def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin):  # pragma: no co
             if seen[c]:
                 n = m[0]
                 count[r - 1, cc - 1] = n
-                if n >= 2:
-                    v_h[r - 1, cc - 1] = max((m[9] - m[3] * m[3] / n) / (n - 1), 0.0)
-                else:
-                    v_h[r - 1, cc - 1] = np.nan
+                v_h[r - 1, cc - 1] = _height_variance(m)
                 z_min[c] += z_origin
                 z_max[c] += z_origin
                 m0, m1, m2, m3, m4 = m[0], m[1], m[2], m[3], m[4]
