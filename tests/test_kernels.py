@@ -343,11 +343,14 @@ def test_cell_layers_match_numpy_exactly():
     )
     pca = pca_features(grid, config)
     res = pca.result
-    for got, want in zip(
-        plane_coefficients(res.normal, res.centroid),
-        reference.plane_layers(res.normal, res.centroid),
+    for j, (got, want) in enumerate(
+        zip(
+            plane_coefficients(res.normal, res.centroid),
+            reference.plane_layers(res.normal, res.centroid),
+        )
     ):
         np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(res.plane[..., j], want)  # as the PCA paints them
     want = reference.ground_heights(
         res.normal, res.centroid, res.labels, grid.spec, st.local_origin
     )

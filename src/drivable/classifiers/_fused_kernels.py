@@ -11,9 +11,9 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out):  # pragma: no cover
-    """Points more than ``max_step`` above the plane of the nearest reachable cell of their
-    cell (``nearest[cell]``, -1: none), into ``out``."""
+def points_above_kernel(points, lo, cell, abc, nearest, max_step, out):  # pragma: no cover
+    """Points more than ``max_step`` above the plane (``abc [H * W, 3]``: z = a x + b y + c)
+    of the nearest reachable cell of their cell (``nearest[cell]``, -1: none), into ``out``."""
     for i in range(cell.shape[0]):
         k = cell[i]
         out[i] = False
@@ -23,7 +23,7 @@ def points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out):  # p
         if m < 0:
             continue
         px, py, pz = points[i, 0] - lo[0], points[i, 1] - lo[1], points[i, 2] - lo[2]
-        out[i] = pz - (a[m] * px + b[m] * py + c[m]) > max_step
+        out[i] = pz - (abc[m, 0] * px + abc[m, 1] * py + abc[m, 2]) > max_step
     return out
 
 
@@ -59,30 +59,45 @@ def mark_cells_kernel(cell, mask, cells, code):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def neighbour_masks_kernel(occupied, reach, normal, steep, with_steep, out):  # pragma: no cover
+def neighbour_masks_kernel(
+    occupied, reach, region, region_nz, steep, with_steep, out
+):  # pragma: no cover - compiled
     """For each ``occupied`` cell (flat), which of its 3x3 neighbours (bit ``3 (dr + 1) +
     (dc + 1)``, the row-major order of the per-point loops) the per-point pass will read:
-    bits 0-8, of a cell not in ``reach``, the reachable neighbours with a plane (``n_z`` not
-    0); bits 16-24, of a cell in ``reach`` and ``with_steep``, the ``steep`` neighbours.
-    Computed once per occupied cell, so the pass over the points visits only those."""
+    bits 0-8, of a cell not in ``reach``, the reachable neighbours with a plane (``n_z`` of
+    its region, ``region_nz[region]``, not 0; no region: NaN, which is not 0); bits 16-24, of a cell in ``reach`` and ``with_steep``, the ``steep`` neighbours.
+    Computed once per occupied cell, so the pass over the points visits only those. Both
+    masks are first laid into one grid with a border of zeros (bit 0 and bit 1 of a byte):
+    then a cell's nine bits are nine reads, with no bounds to test."""
     h, w = reach.shape
-    for k in range(occupied.shape[0]):
-        if not occupied[k]:
-            continue
-        r0 = k // w
-        c0 = k - r0 * w
-        bits = 0
-        if not reach[r0, c0]:
-            for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
-                for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
-                    if reach[rr, cc] and normal[rr, cc, 2] != 0.0:
-                        bits |= 1 << (3 * (rr - r0 + 1) + (cc - c0 + 1))
-        elif with_steep:
-            for rr in range(max(r0 - 1, 0), min(r0 + 2, h)):
-                for cc in range(max(c0 - 1, 0), min(c0 + 2, w)):
-                    if steep[rr, cc]:
-                        bits |= 1 << (16 + 3 * (rr - r0 + 1) + (cc - c0 + 1))
-        out[k] = bits
+    marks = np.zeros((h + 2, w + 2), np.uint8)
+    for r in range(h):
+        for c in range(w):
+            g = region[r * w + c]
+            plane = reach[r, c] and (g < 0 or region_nz[g] != 0.0)
+            marks[r + 1, c + 1] = plane | ((with_steep and steep[r, c]) << 1)
+    for r in range(h):
+        for c in range(w):
+            k = r * w + c
+            if not occupied[k]:
+                continue
+            if not reach[r, c]:
+                out[k] = _nine_bits(marks, r, c, 0)
+            elif with_steep:
+                out[k] = _nine_bits(marks, r, c, 1) << 16
+            else:
+                out[k] = 0
+    return out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _nine_bits(marks, r, c, bit):  # pragma: no cover - compiled
+    # bit ``bit`` of the 3x3 neighbours of cell (r, c) in a grid bordered by one zero cell,
+    # in row-major order
+    out = 0
+    for dr in range(3):
+        for dc in range(3):
+            out |= ((np.uint32(marks[r + dr, c + dc]) >> bit) & 1) << (3 * dr + dc)
     return out
 
 
@@ -95,9 +110,7 @@ def point_verdicts_kernel(
     labels,
     lo,
     cell_labels,
-    a,
-    b,
-    c,
+    abc,
     nearest,
     reach,
     neighbours,
@@ -116,7 +129,8 @@ def point_verdicts_kernel(
     obstacle where ``high`` or at a steep foot: a reading of a ``reach`` cell more than
     ``foot_lift`` above its own plane and closer to the plane of a steep 8-neighbour.
     ``neighbours``: per cell, the neighbours each rule reads (:func:`neighbour_masks_kernel`),
-    in the rules' row-major order. ``codes``: drivable, obstacle, unknown. One pass; the
+    in the rules' row-major order. ``abc [H * W, 3]``: each cell's plane z = a x + b y + c,
+    side by side (one cache line a cell, not three). ``codes``: drivable, obstacle, unknown. One pass; the
     rules are written out here, not called: numba keeps them fast only in the loop itself."""
     drivable, obstacle, unknown = codes[0], codes[1], codes[2]
     w = reach.shape[1]
@@ -134,19 +148,19 @@ def point_verdicts_kernel(
         label = cell_labels[k] if from_cells else labels[i]
         bits = neighbours[k]
         if label == drivable:
-            own = a[k] * px + b[k] * py + c[k]
+            own = abc[k, 0] * px + abc[k, 1] * py + abc[k, 2]
             if z - (own + lo[2]) > lift:
                 label = obstacle
         elif label in (obstacle, unknown):
             m = nearest[k]
-            best = a[m] * px + b[m] * py + c[m] if m >= 0 else np.nan
+            best = abc[m, 0] * px + abc[m, 1] * py + abc[m, 2] if m >= 0 else np.nan
             # a reachable cell's points keep their own plane (no bits 0-8); of the
             # reachable cells around, the plane height closest to the reading
             for j in range(9):
                 if not (bits >> j) & 1:
                     continue
                 q = k + (j // 3 - 1) * w + (j % 3 - 1)
-                hgt = a[q] * px + b[q] * py + c[q]  # its plane, eq. 3.15, as z = a x + b y + c
+                hgt = abc[q, 0] * px + abc[q, 1] * py + abc[q, 2]  # its plane, eq. 3.15, as z = a x + b y + c
                 if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
                     best = hgt
             if abs(z - (best + lo[2])) <= tol:
@@ -157,13 +171,13 @@ def point_verdicts_kernel(
             if high[i]:
                 label = obstacle
             elif reach_f[k] and bits >> 16:  # at the foot of a steep plane?
-                own = pz - (a[k] * px + b[k] * py + c[k])
+                own = pz - (abc[k, 0] * px + abc[k, 1] * py + abc[k, 2])
                 if own > foot_lift:
                     for j in range(9):
                         if not (bits >> (16 + j)) & 1:
                             continue
                         m = k + (j // 3 - 1) * w + (j % 3 - 1)
-                        there = pz - (a[m] * px + b[m] * py + c[m])
+                        there = pz - (abc[m, 0] * px + abc[m, 1] * py + abc[m, 2])
                         if abs(there) < abs(own):
                             label = obstacle
         labels[i] = label

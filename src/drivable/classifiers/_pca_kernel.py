@@ -178,12 +178,15 @@ def hierarchical_pca_kernel(
     unevenness,
     slope_deg,
     region,
-    normal,
-    centroid,
+    plane_abc,
+    planes,
 ):  # pragma: no cover
     """The thesis' ``recursivePCA`` with an explicit stack (see :mod:`drivable.classifiers.pca`)
     over the first regions ``regions0``, writing the cells they cover in the output arrays
-    (labels ... centroid); region ids count from 0. Returns how many regions it made."""
+    (labels ... region, and each region's plane ``z = a x + b y + c`` into ``plane_abc [H,
+    W, 3]`` as :func:`plane_layers_kernel` makes it from the normal and centroid: no pass
+    over the grid for it), and each region's normal and centroid once, into its row of
+    ``planes [cells, 6]``; region ids count from 0. Returns how many regions it made."""
     # depth first, a split leaves one half waiting per level: the stack never holds more
     # than the first regions and one region per halving (under 128 for any int64 size)
     stack = np.empty((regions0.shape[0] + 128, 4), np.int64)
@@ -232,14 +235,18 @@ def hierarchical_pca_kernel(
         obstacle = single and not plane and n >= cell_min_points
         if plane or obstacle:
             lab = np.uint8(1) if plane else np.uint8(2)
+            pa = -nx / nz if nz != 0.0 else _div0(-nx)
+            pb = -ny / nz if nz != 0.0 else _div0(-ny)
+            pc = mz - pa * mx - pb * my
             for rr in range(r0, r1):
                 for cc in range(c0, c1):
                     labels[rr, cc] = lab
                     unevenness[rr, cc] = uu
                     slope_deg[rr, cc] = sl
                     region[rr, cc] = next_id
-                    normal[rr, cc, 0], normal[rr, cc, 1], normal[rr, cc, 2] = nx, ny, nz
-                    centroid[rr, cc, 0], centroid[rr, cc, 1], centroid[rr, cc, 2] = mx, my, mz
+                    plane_abc[rr, cc, 0], plane_abc[rr, cc, 1], plane_abc[rr, cc, 2] = pa, pb, pc
+            planes[next_id, 0], planes[next_id, 1], planes[next_id, 2] = nx, ny, nz
+            planes[next_id, 3], planes[next_id, 4], planes[next_id, 5] = mx, my, mz
             next_id += 1
             continue
         if single or not has_points:
@@ -290,10 +297,11 @@ def _div0(x):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def ground_height_kernel(normal, centroid, labels, x0, y0, res, lo):  # pragma: no cover
-    """The height of each drivable cell's plane (``labels`` 1) at its centre, data frame;
-    NaN elsewhere: ``c_z - (n_x (x - c_x) + n_y (y - c_y)) / n_z + lo_z`` with the centre
-    ``x = x0 + (col + 0.5) res - lo_x`` (and y), as the numpy composition computes it."""
+def ground_height_kernel(region, planes, labels, x0, y0, res, lo):  # pragma: no cover
+    """The height of each drivable cell's plane (``labels`` 1; its region's normal and
+    centroid in ``planes [R, 6]``) at its centre, data frame; NaN elsewhere: ``c_z - (n_x
+    (x - c_x) + n_y (y - c_y)) / n_z + lo_z`` with the centre ``x = x0 + (col + 0.5) res -
+    lo_x`` (and y), as the numpy composition computes it."""
     h, w = labels.shape
     out = np.full((h, w), np.nan)
     for r in range(h):
@@ -301,10 +309,9 @@ def ground_height_kernel(normal, centroid, labels, x0, y0, res, lo):  # pragma: 
         for k in range(w):
             if labels[r, k] != 1:
                 continue
+            p = planes[region[r, k]]
             x = (x0 + (k + 0.5) * res) - lo[0]
-            nz = normal[r, k, 2]
-            num = normal[r, k, 0] * (x - centroid[r, k, 0]) + normal[r, k, 1] * (
-                y - centroid[r, k, 1]
-            )
-            out[r, k] = (centroid[r, k, 2] - (num / nz if nz != 0.0 else _div0(num))) + lo[2]
+            nz = p[2]
+            num = p[0] * (x - p[3]) + p[1] * (y - p[4])
+            out[r, k] = (p[5] - (num / nz if nz != 0.0 else _div0(num))) + lo[2]
     return out

@@ -113,21 +113,39 @@ def bridge_gaps(
 
 class PointPlanes:
     """What the per-point passes look up, per cell: the planes ``z = a x + b y + c`` (eq.
-    3.15's plane through the centroid, local frame), the normals and centroids, and for
-    each cell with points (``occupied``, the grid's ``count > 0``, or found from
-    ``cell_of_point``) the nearest reachable cell (-1: none within reach)."""
+    3.15's plane through the centroid, local frame; ``abc [H * W, 3]``, a cell's three side
+    by side), each cell's region (``region [H * W]``, -1: none) and the regions' ``n_z``,
+    and for each cell with points (``occupied``, the grid's ``count > 0``, or found from
+    ``cell_of_point``) the nearest reachable cell (-1: none within reach). Made from each
+    cell's ``normal`` and ``centroid`` ``[H, W, 3]``, or with :meth:`of_pca` from the PCA's
+    own planes."""
 
     def __init__(self, normal, centroid, reach, cell_of_point, max_cells, occupied=None):
-        shape = reach.shape
-        out = tuple(scratch(f"plane {k}", shape) for k in "abc")
-        a, b, c = plane_coefficients(normal, centroid, out=out)
-        self.a, self.b, self.c = (v.reshape(-1) for v in (a, b, c))
-        f64 = lambda v: np.ascontiguousarray(v, np.float64)  # noqa: E731
-        self.normal, self.centroid = f64(normal), f64(centroid)
+        plane = np.empty((*reach.shape, 3))
+        a, b, c = plane_coefficients(normal, centroid)
+        plane[..., 0], plane[..., 1], plane[..., 2] = a, b, c
+        region = np.arange(reach.size)  # each cell a region of its own
+        nz = np.ascontiguousarray(np.asarray(normal, np.float64)[..., 2]).reshape(-1)
+        self._set(plane, region, nz, reach, cell_of_point, max_cells, occupied)
+
+    @classmethod
+    def of_pca(cls, pca_result, reach, cell_of_point, max_cells, occupied=None):
+        """From a :class:`~drivable.classifiers.pca.PCAResult`: its planes as they are."""
+        self = cls.__new__(cls)
+        nz = np.ascontiguousarray(pca_result.planes[:, 2])
+        self._set(
+            pca_result.plane, pca_result.region, nz, reach, cell_of_point, max_cells, occupied
+        )
+        return self
+
+    def _set(self, plane, region, region_nz, reach, cell_of_point, max_cells, occupied):
+        self.abc = np.ascontiguousarray(plane, np.float64).reshape(-1, 3)
+        self.region = np.ascontiguousarray(region, np.int64).reshape(-1)
+        self.region_nz = region_nz
         self.nearest = scratch("nearest reachable", reach.size, np.int64)
         # the cells holding a point: given (the grid's count > 0), or from the points
         self.occupied = (
-            occupied_cells(cell_of_point, shape)
+            occupied_cells(cell_of_point, reach.shape)
             if occupied is None
             else np.ascontiguousarray(occupied, np.bool_)
         )
@@ -142,13 +160,13 @@ def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes
     cell (:class:`PointPlanes`), in one pass over the points."""
     pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
     out = np.empty(len(cell), np.bool_)
-    shared = (lo, planes.a, planes.b, planes.c, planes.nearest, float(max_step))
+    shared = (lo, planes.abc, planes.nearest, float(max_step))
     per_point(_points_above, len(cell), (pts, cell, out), shared)
     return out
 
 
-def _points_above(points, cell, out, lo, a, b, c, nearest, max_step):
-    points_above_kernel(points, lo, cell, a, b, c, nearest, max_step, out)
+def _points_above(points, cell, out, lo, abc, nearest, max_step):
+    points_above_kernel(points, lo, cell, abc, nearest, max_step, out)
 
 
 def _per_point_arrays(points, local_origin, cell_of_point) -> tuple:
@@ -198,9 +216,15 @@ def _point_verdicts(out, points, local_origin, cell_of_point, planes, reach, mas
     neighbours = scratch("neighbour masks", reach.size, np.uint32)
     judge_all = bool(how[1])
     neighbour_masks_kernel(
-        planes.occupied.reshape(-1), reach, planes.normal, steep, judge_all, neighbours
+        planes.occupied.reshape(-1),
+        reach,
+        planes.region,
+        planes.region_nz,
+        steep,
+        judge_all,
+        neighbours,
     )
-    shared = (lo, cell_labels, planes.a, planes.b, planes.c, planes.nearest)
+    shared = (lo, cell_labels, planes.abc, planes.nearest)
     shared += (reach, neighbours)
     shared += (*(float(h) for h in heights), codes, *(bool(f) for f in how))
     per_point(point_verdicts_kernel, len(cell), (pts, cell, high, away, out), shared)
@@ -479,9 +503,8 @@ class Fused:
         # points more than a step above the reachable ground nearby (a post top too small
         # for a plane, a box) make their cell an obstacle
         lo, points = st.local_origin, features.points
-        planes = PointPlanes(
-            res.normal,
-            res.centroid,
+        planes = PointPlanes.of_pca(
+            res,
             cells == Label.DRIVABLE,
             st.cell,
             config.fused.ground_reference_cells,

@@ -34,15 +34,33 @@ from .base import Features, Scan, point_labels_from_cells
 @dataclass(frozen=True, eq=False)
 class PCAResult:
     """Per cell: ``labels``, the unevenness ``u`` and slope (deg) of the region that decided
-    it, that region's id, and its plane (``normal [H, W, 3]`` and ``centroid [H, W, 3]`` in the
-    grid's local frame). NaN where no plane was assigned."""
+    it, that region's id (-1: none) and its plane ``z = a x + b y + c`` (``plane [H, W, 3]``,
+    the grid's local frame); per region (by id), its normal and centroid (``planes [R, 6]``:
+    n_x, n_y, n_z, c_x, c_y, c_z, local frame), kept once rather than painted into every
+    cell. NaN where no plane was assigned."""
 
     labels: np.ndarray
     unevenness: np.ndarray
     slope_deg: np.ndarray
     region: np.ndarray
-    normal: np.ndarray
-    centroid: np.ndarray
+    plane: np.ndarray
+    planes: np.ndarray
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Each cell's unit normal ``[H, W, 3]`` (its region's; NaN where none)."""
+        return self._per_cell(slice(0, 3))
+
+    @property
+    def centroid(self) -> np.ndarray:
+        """Each cell's region centroid ``[H, W, 3]`` (NaN where none)."""
+        return self._per_cell(slice(3, 6))
+
+    def _per_cell(self, columns: slice) -> np.ndarray:
+        out = np.full((*self.region.shape, 3), np.nan)
+        has = self.region >= 0
+        out[has] = self.planes[self.region[has], columns]
+        return out
 
 
 @functools.lru_cache(maxsize=8)
@@ -113,15 +131,19 @@ def hierarchical_pca(
         np.full((h, w), np.nan),  # unevenness
         np.full((h, w), np.nan),  # slope
         np.full((h, w), -1, np.int64),  # region
-        scratch("pca normal", (h, w, 3)),  # normal
-        scratch("pca centroid", (h, w, 3)),  # centroid
+        scratch("pca plane", (h, w, 3)),  # plane
     )
     out[4].fill(np.nan)
-    out[5].fill(np.nan)
     regions0 = macro_regions((int(shape[0]), int(shape[1])), int(macro_cells))
     per_row = -(-w // macro_cells)  # macro-regions in a row of them
+    bands = ranges(-(-h // macro_cells), 16)
+    # each band's regions' normals and centroids (a region covers a cell at least)
+    tables = [
+        scratch(f"pca planes {j}", (min(m1 * macro_cells, h) * w - m0 * macro_cells * w, 6))
+        for j, (m0, m1) in enumerate(bands)
+    ]
 
-    def rows_of_macro_regions(m0, m1):
+    def rows_of_macro_regions(m0, m1, table):
         # the macro-regions of macro rows [m0, m1): a band of grid rows of its own
         return hierarchical_pca_kernel(
             sat_hwk,
@@ -133,10 +155,12 @@ def hierarchical_pca(
             float(cell_min_points),
             float(line_ratio),
             *out,
+            table,
         )
 
-    bands = ranges(-(-h // macro_cells), 16)
-    made = run_pieces(rows_of_macro_regions, bands)
+    made = run_pieces(
+        lambda m0, m1: rows_of_macro_regions(m0, m1, tables[bands.index((m0, m1))]), bands
+    )
     # one thread takes the macro-regions last to first (a stack), so a band's ids follow
     # those of every band after it: the same ids as one pass over all of them
     region = out[3]
@@ -145,7 +169,13 @@ def hierarchical_pca(
         if offset:
             band = region[m0 * macro_cells : m1 * macro_cells]
             band[band >= 0] += offset
-    return PCAResult(*out)
+    # the ids run through the bands last to first: their tables in that order
+    planes = (
+        tables[0][: made[0]]
+        if len(bands) == 1
+        else np.concatenate([t[:n] for t, n in zip(tables[::-1], made[::-1])])
+    )
+    return PCAResult(*out, planes)
 
 
 def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3):
@@ -167,13 +197,11 @@ def plane_fit(cov: np.ndarray, line_ratio: float = 1e-3):
     return plane_fit_kernel(np.ascontiguousarray(cov, np.float64), float(line_ratio))
 
 
-def plane_coefficients(normal: np.ndarray, centroid: np.ndarray, out=None):
+def plane_coefficients(normal: np.ndarray, centroid: np.ndarray):
     """Planes as ``z = a x + b y + c`` per cell (three ``[H, W]`` arrays; NaN where none):
-    three numbers to look up per point instead of two vectors. ``out``: three ``[H, W]``
-    float64 arrays to write them into (a grid of planes)."""
+    three numbers to look up per point instead of two vectors."""
     if normal.ndim == 3:  # a grid of planes: one compiled pass
-        if out is None:
-            out = tuple(np.empty(normal.shape[:2]) for _ in range(3))
+        out = tuple(np.empty(normal.shape[:2]) for _ in range(3))
         f64 = np.ascontiguousarray
         plane_layers_kernel(f64(normal, np.float64), f64(centroid, np.float64), *out)
         return out
@@ -215,8 +243,8 @@ def pca_features(grid, config) -> PCAFeatures:
     lo = st.local_origin
     spec = grid.spec
     ground = ground_height_kernel(
-        res.normal,
-        res.centroid,
+        res.region,
+        res.planes,
         res.labels,
         float(spec.origin[0]),
         float(spec.origin[1]),
