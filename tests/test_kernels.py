@@ -511,3 +511,51 @@ def test_variance_labels_match_the_numpy_composition():
         want = np.where(obstacle, Label.OBSTACLE, np.where(known, Label.DRIVABLE, Label.UNKNOWN))
         np.testing.assert_array_equal(got, want.astype(np.uint8))
         assert (got == Label.OBSTACLE).sum() > 20
+
+
+def test_bridged_flood_searches_lazily_for_the_same_cells():
+    """The flood that searches an unseen cell's nearest drivable one only when it reaches
+    the cell against the eager composition (every unseen cell's bridge, then the flood):
+    the same cells on random grids, and without a passable seed the largest component."""
+    from drivable.classifiers.fused import bridged_ground_kernel, nearest_within
+
+    rng = np.random.default_rng(12)
+    bridged = 0
+    for trial in range(40):
+        h, w = (int(v) for v in rng.integers(3, 40, 2))
+        ground = np.round(rng.normal(0, 0.05, (h, w)), 2)
+        drivable = rng.random((h, w)) < rng.uniform(0.2, 0.8)
+        unseen = ~drivable & (rng.random((h, w)) < 0.7)
+        seed = np.zeros((h, w), bool)
+        if trial % 4:  # a few seeds; else none: the largest component
+            seed.flat[rng.integers(0, h * w, 3)] = True
+        max_cells = float(rng.choice([1.0, 3.0, 6.0]))
+        near = nearest_within(drivable, unseen & ~drivable, max_cells / 2 + 0.5)
+        filled, passable = bridged_ground_kernel(ground, drivable, near)
+        want = reachable_ground(filled, passable, seed, max_step=0.06) & drivable
+        got = bridge_gaps(ground, drivable, unseen, seed, max_step=0.06, max_cells=max_cells)
+        np.testing.assert_array_equal(got, want)
+        bridged += (got & ~reachable_ground(ground, drivable, seed, max_step=0.06)).any()
+    assert bridged >= 10  # the bridges joined regions in many of the grids
+
+
+def test_cell_masks_judge_the_gaps_between_scan_lines_as_between_observed():
+    """The cell masks decide a plane cell's gap between observed cells for that cell alone:
+    the same as ``between_observed`` over the whole grid, on random grids and gaps."""
+    from drivable.classifiers._fused_kernels import cell_verdict_masks
+    from drivable.classifiers.fused import between_observed
+
+    rng = np.random.default_rng(13)
+    for _ in range(30):
+        h, w = (int(v) for v in rng.integers(1, 30, 2))
+        count = np.where(rng.random((h, w)) < rng.uniform(0.05, 0.6), 3.0, 0.0)
+        pca = rng.integers(0, 3, (h, w)).astype(np.uint8)
+        ground = np.where(rng.random((h, w)) < 0.9, 0.0, np.nan)
+        gap = int(rng.integers(0, 6))
+        none = np.zeros((h, w), bool)
+        nan = np.full((h, w), np.nan)
+        _, _, any_plane, _, _ = cell_verdict_masks(
+            pca, nan, ground, none, nan, count, none, gap, 2.0, 0.2, 20.0, np.uint8(1), np.uint8(0)
+        )
+        want = (pca == 1) & np.isfinite(ground) & between_observed(count, gap)
+        np.testing.assert_array_equal(any_plane, want)

@@ -249,6 +249,105 @@ def flood_kernel(ground, passable, seed, max_step):  # pragma: no cover - compil
 
 
 @njit(cache=True, nogil=True)
+def bridged_flood_kernel(
+    ground, drivable, unseen, seed, max_step, offsets, near, searched
+):  # pragma: no cover - compiled
+    """The flood of :func:`flood_kernel` from the seeds over the ground that
+    :func:`bridged_ground_kernel` makes with the nearest drivable cell along ``offsets``
+    (:func:`nearest_within_kernel`'s search) for each ``unseen`` cell that is not drivable;
+    but each such cell's search made only when the flood reaches its side (``near``,
+    ``searched``: flat scratch, the latter all False on entry), not for the whole grid.
+    The same cells come out: a flood from seeds reaches the same set in any order. Returns
+    whether a seed was passable (else nothing was flooded: the largest component is wanted,
+    which needs every cell) and the reached drivable cells ``[H, W]``."""
+    h, w = ground.shape
+    n = h * w
+    # the drivable cells with a border as wide as the search: no bounds to test in it
+    pad = 0
+    for j in range(offsets.shape[0]):
+        pad = max(pad, abs(offsets[j, 0]), abs(offsets[j, 1]))
+    wp = w + 2 * pad
+    bordered = np.zeros((h + 2 * pad) * wp, np.bool_)
+    for r in range(h):
+        for c in range(w):
+            bordered[(r + pad) * wp + c + pad] = drivable[r, c]
+    steps = np.empty(offsets.shape[0], np.int64)  # the offsets in the bordered grid
+    for j in range(offsets.shape[0]):
+        steps[j] = offsets[j, 0] * wp + offsets[j, 1]
+    # flat views: .flat[i] on a 2-D array costs an index computation a read
+    ground, drivable, unseen, seed = (
+        ground.reshape(-1),
+        drivable.reshape(-1),
+        unseen.reshape(-1),
+        seed.reshape(-1),
+    )
+    reached = np.zeros(n, np.bool_)
+    stack = np.empty(n, np.int32)  # a grid stays below 2^31 cells
+    top = 0
+    for i in range(n):
+        if not seed[i]:
+            continue
+        if not drivable[i]:
+            if not unseen[i]:
+                continue
+            if not searched[i]:
+                _bridge_search(i, bordered, steps, offsets, near, searched, w, wp, pad)
+            if near[i] < 0:
+                continue
+        reached[i] = True
+        stack[top] = i
+        top += 1
+    out = np.zeros((h, w), np.bool_)
+    if top == 0:
+        return False, out
+    while top > 0:
+        top -= 1
+        i = stack[top]
+        r = i // w
+        c = i - r * w  # one division, not two
+        gi = ground[i] if drivable[i] else ground[near[i]]
+        for k in range(4):
+            rr = r + (1 if k == 0 else -1 if k == 1 else 0)
+            cc = c + (1 if k == 2 else -1 if k == 3 else 0)
+            if rr < 0 or rr >= h or cc < 0 or cc >= w:
+                continue
+            j = rr * w + cc
+            if reached[j]:
+                continue
+            if not drivable[j]:  # passable only across a bridge: searched once, here
+                if not unseen[j]:
+                    continue
+                if not searched[j]:
+                    _bridge_search(j, bordered, steps, offsets, near, searched, w, wp, pad)
+                if near[j] < 0:
+                    continue
+            gj = ground[j] if drivable[j] else ground[near[j]]
+            if abs(gj - gi) <= max_step:  # NaN never passes
+                reached[j] = True
+                stack[top] = j
+                top += 1
+    out_f = out.reshape(-1)
+    for i in range(n):
+        out_f[i] = reached[i] and drivable[i]
+    return True, out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _bridge_search(i, bordered, steps, offsets, near, searched, w, wp, pad):  # pragma: no cover
+    # the first drivable cell along the offsets from cell i (flat), as nearest_within_kernel
+    # finds it, into near[i] (-1: none)
+    searched[i] = True
+    near[i] = -1
+    r = i // w
+    c = i - r * w
+    base = (r + pad) * wp + c + pad
+    for j in range(steps.shape[0]):
+        if bordered[base + steps[j]]:
+            near[i] = (r + offsets[j, 0]) * w + c + offsets[j, 1]
+            break
+
+
+@njit(cache=True, nogil=True)
 def nearest_within_kernel(known, query, offsets, out, r_start, r_stop, counts, reach):
     """For each query cell of rows ``[r_start, r_stop)``, the flat index of the first known
     cell along ``offsets`` ``[M, 2]`` (row, column steps sorted by distance, then row-major:
@@ -304,6 +403,36 @@ def between_observed_kernel(seen, gap):  # pragma: no cover - compiled
     return out
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _between_observed_at(count, r, c, gap):  # pragma: no cover - compiled
+    # between_observed_kernel's answer for one cell: it has points, or a cell with points
+    # within gap on both sides along its row, or on both sides along its column
+    h, w = count.shape
+    if count[r, c] > 0:
+        return True
+    for step_r, step_c in ((0, 1), (1, 0)):
+        before = after = False
+        for d in range(1, gap + 1):
+            rr, cc = r - d * step_r, c - d * step_c
+            if rr < 0 or cc < 0:
+                break
+            if count[rr, cc] > 0:
+                before = True
+                break
+        if not before:
+            continue
+        for d in range(1, gap + 1):
+            rr, cc = r + d * step_r, c + d * step_c
+            if rr >= h or cc >= w:
+                break
+            if count[rr, cc] > 0:
+                after = True
+                break
+        if after:
+            return True
+    return False
+
+
 @njit(cache=True, nogil=True)
 def cell_verdict_masks(
     pca_labels,
@@ -313,7 +442,7 @@ def cell_verdict_masks(
     d_h,
     count,
     edge,
-    filled,
+    fill_gap,
     min_points,
     max_step,
     max_slope_deg,
@@ -321,7 +450,9 @@ def cell_verdict_masks(
     unknown_code,
 ):  # pragma: no cover - compiled
     """The fused method's cell masks before reachability (see ``fuse_cells``): steep,
-    step, any plane, a drivable plane, and the cells a bridge may cross."""
+    step, any plane, a drivable plane, and the cells a bridge may cross. A plane cell
+    counts only where :func:`between_observed_kernel` (``fill_gap``) would keep it, judged
+    here for the plane cells alone (:func:`_between_observed_at`), not for the grid."""
     h, w = pca_labels.shape
     steep = np.zeros((h, w), np.bool_)
     step = np.zeros((h, w), np.bool_)
@@ -332,7 +463,11 @@ def cell_verdict_masks(
         for c in range(w):
             st = slope[r, c] > max_slope_deg  # NaN: False, as numpy
             sp = variance_obstacle[r, c] and d_h[r, c] > max_step
-            ap = pca_labels[r, c] == drivable_code and np.isfinite(ground[r, c]) and filled[r, c]
+            ap = (
+                pca_labels[r, c] == drivable_code
+                and np.isfinite(ground[r, c])
+                and _between_observed_at(count, r, c, fill_gap)
+            )
             steep[r, c], step[r, c], any_plane[r, c] = st, sp, ap
             drivable[r, c] = ap and not st and not sp and not edge[r, c]
             n = count[r, c]

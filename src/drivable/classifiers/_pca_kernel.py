@@ -229,6 +229,10 @@ def hierarchical_pca_kernel(
         a[1, 1] = m[7] / n - my * my
         a[1, 2] = a[2, 1] = m[8] / n - my * mz
         a[2, 2] = m[9] / n - mz * mz
+        if not single and _surely_uneven(a, unevenness_threshold):
+            _push_halves(stack, top, r0, c0, r1, c1)  # no plane: split, no eigenvalues
+            top += 2
+            continue
         uu, sl, nx, ny, nz = plane_of(a, vals, vecs, line_ratio)
         flat = has_points and uu < unevenness_threshold
         plane = flat and not (sl >= max_slope_deg)
@@ -254,6 +258,20 @@ def hierarchical_pca_kernel(
         _push_halves(stack, top, r0, c0, r1, c1)
         top += 2
     return next_id
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _surely_uneven(a, threshold):  # pragma: no cover - compiled
+    # whether every eigenvalue of the covariance a lies far above the threshold, so that
+    # u (eq. 3.17, one of them) does whatever the eigen-solver's rounding: the smallest is
+    # det / (product of the other two), and that product is at most (trace / 2)^2. The
+    # margin (twice the threshold, and 1e-9 of the trace against det's own rounding)
+    # leaves every close case to the eigen-decomposition
+    tr = a[0, 0] + a[1, 1] + a[2, 2]
+    det = a[0, 0] * (a[1, 1] * a[2, 2] - a[1, 2] * a[1, 2])
+    det -= a[0, 1] * (a[0, 1] * a[2, 2] - a[1, 2] * a[0, 2])
+    det += a[0, 2] * (a[0, 1] * a[1, 2] - a[1, 1] * a[0, 2])
+    return tr > 0.0 and 4.0 * det > (2.0 * threshold + 1e-9 * tr) * tr * tr
 
 
 @njit(cache=True, nogil=True)

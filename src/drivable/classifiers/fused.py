@@ -21,6 +21,7 @@ from ..grid import cell_values, cells_within, count_table, occupied_cells, segme
 from ..labels import Label
 from ._fused_kernels import (
     between_observed_kernel,
+    bridged_flood_kernel,
     bridged_ground_kernel,
     cell_verdict_labels,
     cell_verdict_masks,
@@ -98,15 +99,33 @@ def bridge_gaps(
     their heights differ by more than ``max_step``."""
     if max_cells <= 0:
         return reachable_ground(ground, drivable, seed, max_step=max_step)
+    ground = np.ascontiguousarray(ground, np.float64)
+    drivable, unseen = np.ascontiguousarray(drivable), np.ascontiguousarray(unseen)
+    seed = np.ascontiguousarray(seed)
+    # from the seeds, each unseen cell's nearest drivable one found only where the flood
+    # reaches it (most of a LiDAR's grid is unseen land no flood comes near)
+    searched = scratch("bridge searched", drivable.size, np.bool_)
+    searched.fill(False)
+    found, reach = bridged_flood_kernel(
+        ground,
+        drivable,
+        unseen,
+        seed,
+        float(max_step),
+        search_offsets(max_cells / 2 + 0.5),
+        scratch("bridges", drivable.size, np.int64),
+        searched,
+    )
+    if found:
+        return reach
+    # no seed: the largest component, which needs every unseen cell's bridge
     near = nearest_within(
         drivable,
         unseen & ~drivable,
         max_cells / 2 + 0.5,
         scratch("bridges", drivable.size, np.int64),
     )
-    filled, passable = bridged_ground_kernel(
-        np.ascontiguousarray(ground, np.float64), np.ascontiguousarray(drivable), near
-    )
+    filled, passable = bridged_ground_kernel(ground, drivable, near)
     reach = reachable_ground(filled, passable, seed, max_step=max_step)
     return reach & drivable
 
@@ -381,7 +400,8 @@ def fuse_cells(
         contiguous(count, np.float64),
         contiguous(edge_cells, np.bool_),
         # a PCA plane the robot may be on: a gap between scan lines keeps its region's plane
-        between_observed(count, fill_gap_cells),
+        # (between_observed, judged for the plane cells alone)
+        int(max(fill_gap_cells, 0)),
         float(min_points),
         float(max_step),
         float(max_slope_deg),
