@@ -392,7 +392,12 @@ def test_grid_tables_match_numpy_exactly():
         np.maximum(np.abs(cx - sensor[0]) - 0.125, 0), np.maximum(np.abs(cy - sensor[1]) - 0.125, 0)
     )
     np.testing.assert_array_equal(cells_beyond(spec, sensor, 2.0), gap > 2.0)
-    for xy, radius in (((0.6, 1.3), 1.0), ((-3.5, -2.4), 0.7), ((40.0, 0.0), 1.0)):
+    # a disc centred on a cell centre: cells exactly on its rim (whole cells away along the
+    # axes; hypot(2, 1) cells on the diagonal) decide by hypot as numpy's
+    on_centre = (-1.875, -1.125)
+    cases = [((0.6, 1.3), 1.0), ((-3.5, -2.4), 0.7), ((40.0, 0.0), 1.0)]
+    cases += [(on_centre, 0.5), (on_centre, float(np.hypot(0.5, 0.25)))]
+    for xy, radius in cases:
         expect = np.hypot(cx - xy[0], cy - xy[1]) <= radius
         np.testing.assert_array_equal(cells_within(spec, xy, radius), expect)
 

@@ -1,5 +1,6 @@
-"""Compiled kernel of the input checks (numba, cached on disk): a cloud's non-finite and
-out-of-bounds coordinates found in one pass, with no N x 3 mask."""
+"""Compiled kernels of the input checks (numba, cached on disk): whether a cloud's
+coordinates are all finite and within bounds, and which are not, each in one pass with no
+N x 3 mask."""
 
 from __future__ import annotations
 
@@ -28,3 +29,13 @@ def coordinate_faults_kernel(points, limit):  # pragma: no cover - compiled
         elif beyond and first_beyond < 0:
             first_beyond = i
     return n_bad, first_bad, first_beyond
+
+
+@njit(cache=True, nogil=True)
+def all_within_kernel(values, limit):  # pragma: no cover - compiled
+    """Whether every value of ``values [M]`` is within +-``limit`` (NaN is not): one
+    comparison a value and no early exit, so that the loop runs in vector registers."""
+    ok = True
+    for i in range(values.shape[0]):
+        ok &= abs(values[i]) <= limit
+    return ok

@@ -11,6 +11,7 @@ array. A scratch array must not outlive the call: nothing in a ``Result`` is one
 
 from __future__ import annotations
 
+import math
 import threading
 from contextlib import contextmanager
 
@@ -39,7 +40,7 @@ def scratch(name: str, shape, dtype=np.float64) -> np.ndarray:
     dtype = np.dtype(dtype)
     if not getattr(_local, "active", False):
         return np.empty(shape, dtype)
-    size = int(np.prod(shape, dtype=np.int64))
+    size = int(shape) if isinstance(shape, (int, np.integer)) else math.prod(shape)
     buffers = _local.__dict__.setdefault("buffers", {})
     buf = buffers.get((name, dtype))
     if buf is None or buf.size < size:

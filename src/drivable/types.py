@@ -16,15 +16,14 @@ MAX_COORDINATE = 2e7
 def coordinate_faults(points: np.ndarray) -> tuple[int, int, tuple[int, float] | None]:
     """Of ``points [N, 3]``: how many rows hold a NaN or infinite coordinate, the first of
     them (-1: none), and the index and value of the first coordinate beyond
-    :data:`MAX_COORDINATE` metres in a finite row (None: none). The cloud's minimum and
-    maximum answer the usual case; a compiled pass finds the faults (no N x 3 mask)."""
-    from ._coordinates_kernel import coordinate_faults_kernel
+    :data:`MAX_COORDINATE` metres in a finite row (None: none). The usual case (all within)
+    takes one vectorised pass; a second finds the faults (no N x 3 mask)."""
+    from ._coordinates_kernel import all_within_kernel, coordinate_faults_kernel
 
     pts = np.ascontiguousarray(points, np.float64)
     if not len(pts):
         return 0, -1, None
-    lo, hi = pts.min(), pts.max()  # NaN where any coordinate is NaN; two vector reductions
-    if np.isfinite(lo) and np.isfinite(hi) and lo >= -MAX_COORDINATE and hi <= MAX_COORDINATE:
+    if all_within_kernel(pts.reshape(-1), float(MAX_COORDINATE)):
         return 0, -1, None  # the usual case, without the point-by-point pass
     n_bad, first_bad, row = coordinate_faults_kernel(pts, float(MAX_COORDINATE))
     if row < 0:

@@ -59,7 +59,7 @@ def nearest_within(known: np.ndarray, query: np.ndarray, max_cells: float, out=N
     out = np.empty(known.size, np.int64) if out is None else out
     out.fill(-1)
     counts = count_table(known)
-    reach = int(np.abs(offsets).max()) if len(offsets) else 0
+    reach = max(int(np.floor(max_cells)), 0)  # the farthest step: (floor(max_cells), 0)
     # by bands of rows at once, each band writing its own rows
     run_pieces(
         lambda r0, r1: nearest_within_kernel(known, query, offsets, out, r0, r1, counts, reach),

@@ -164,7 +164,7 @@ def hierarchical_pca(
     # one thread takes the macro-regions last to first (a stack), so a band's ids follow
     # those of every band after it: the same ids as one pass over all of them
     region = out[3]
-    after = np.cumsum([0] + made[::-1])[:-1][::-1]
+    after = np.cumsum([0] + made[::-1])[:-1][::-1] if len(bands) > 1 else [0]
     for (m0, m1), offset in zip(bands, after):
         if offset:
             band = region[m0 * macro_cells : m1 * macro_cells]

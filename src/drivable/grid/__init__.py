@@ -23,6 +23,7 @@ from ._binning import (
     cell_values_kernel,
     column_prefix_kernel,
     count_table_kernel,
+    disc_kernel,
     finish_and_sum_kernel,
     finish_cells_kernel,
     occupied_kernel,
@@ -344,9 +345,9 @@ def cells_within(spec: GridSpec, xy, radius: float) -> np.ndarray:
     r1 = min(int(np.ceil((xy[1] + radius - spec.origin[1]) / spec.resolution)) + 1, h)
     if r0 >= r1 or c0 >= c1:
         return out
-    xs, ys = spec.axis_centers()
-    xs, ys = xs[c0:c1], ys[r0:r1]
-    out[r0:r1, c0:c1] = np.hypot(xs[None, :] - xy[0], ys[:, None] - xy[1]) <= radius
+    # the square's cells alone (a compiled pass: numpy's hypot costs 10 ns a cell)
+    grid = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution))
+    disc_kernel(out, r0, r1, c0, c1, *grid, float(xy[0]), float(xy[1]), float(radius))
     return out
 
 

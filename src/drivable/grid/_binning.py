@@ -293,6 +293,25 @@ def out_of_range_kernel(gap_x, gap_y, max_range):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def disc_kernel(out, r0, r1, c0, c1, x0, y0, res, x, y, radius):  # pragma: no cover
+    """``out[r, c]`` set, in rows ``[r0, r1)`` and columns ``[c0, c1)``, where the cell's
+    centre (``x0 + (c + 0.5) res``, as :meth:`GridSpec.axis_centers` computes it) lies
+    within ``radius`` of ``(x, y)`` by ``hypot``, which is computed only where the squared
+    distance does not decide alone (relative margin 1e-9)."""
+    inside2 = (radius * (1 - 1e-9)) ** 2
+    outside2 = (radius * (1 + 1e-9)) ** 2
+    for r in range(r0, r1):
+        dy = (y0 + (r + 0.5) * res) - y
+        for c in range(c0, c1):
+            dx = (x0 + (c + 0.5) * res) - x
+            d2 = dx * dx + dy * dy
+            if d2 < inside2:
+                out[r, c] = True
+            elif d2 <= outside2:
+                out[r, c] = np.hypot(dx, dy) <= radius
+
+
+@njit(cache=True, nogil=True)
 def count_table_kernel(mask):  # pragma: no cover - compiled
     """The summed-area table ``[H + 1, W + 1]`` (int32) of a mask ``[H, W]``: how many cells
     of any rectangle are set, in four look-ups."""
