@@ -564,3 +564,32 @@ def test_cell_masks_judge_the_gaps_between_scan_lines_as_between_observed():
         )
         want = (pca == 1) & np.isfinite(ground) & between_observed(count, gap)
         np.testing.assert_array_equal(any_plane, want)
+
+
+def test_the_grid_stage_makes_the_variance_test_as_the_variance_stage_would():
+    """The variance test made per cell while the grid stage finishes it, against the test
+    made afterwards from the layers (classify_variance), and D_H against z_max - z_min,
+    exactly: the fused method's variance labels do not depend on which made them."""
+    from drivable.classifiers.variance import classify_variance, variance_labels
+    from drivable.config import make_config
+    from drivable.grid import grid_statistics
+    from drivable.sim import build_scene, simulate_sweep
+
+    config = make_config("tilting-laser")
+    for scene in ("stairs", "cliff", "slotted_box"):
+        sweep, _ = simulate_sweep(build_scene(scene, 4), seed=4)
+        grid = grid_statistics(
+            assemble(sweep).points, np.zeros(3), config.grid, variance=config.variance
+        )
+        st, v = grid.stats, config.variance
+        np.testing.assert_array_equal(st.height_range, st.z_max - st.z_min)
+        want = classify_variance(
+            st.height_variance,
+            st.z_max - st.z_min,
+            st.count,
+            variance_threshold=v.variance_threshold,
+            height_diff_threshold=v.height_diff_threshold,
+            min_points=config.grid.min_points,
+        )
+        np.testing.assert_array_equal(variance_labels(st.variance_cells), want)
+        assert (want == Label.OBSTACLE).sum() > 10 and (want == Label.DRIVABLE).sum() > 100

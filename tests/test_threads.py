@@ -91,11 +91,14 @@ def test_grid_tables_the_same_on_a_tall_grid_whatever_the_threads():
     )
     spec = GridSpec((0.0, 0.0), 0.2, (600, 40))
     set_threads(1)
-    one = cell_stats(pts, spec)
+    test = (2, 0.003, 0.1)  # some cells pass the variance test, most do not
+    one = cell_stats(pts, spec, variance_test=test)
     fields = ("sat", "z_min", "z_max", "count", "height_variance", "cell")
+    fields += ("height_range", "variance_cells")
     assert 0.05 < (one.count > 0).mean() < 0.5  # cells with points, and many without
+    assert 0 < (one.variance_cells == 3).sum() < (one.variance_cells == 1).sum()
     for n in (2, 3):
         set_threads(n)
-        other = cell_stats(pts, spec)
+        other = cell_stats(pts, spec, variance_test=test)
         for name in fields:
             np.testing.assert_array_equal(getattr(one, name), getattr(other, name), err_msg=name)

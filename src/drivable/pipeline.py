@@ -176,7 +176,9 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
     ):
         sensor, sensor_source = guess_sensor(cloud.points), "guessed"
     with timer("grid"):
-        grid = grid_statistics(cloud.points, sensor, config.grid, source=cloud.source)
+        grid = grid_statistics(
+            cloud.points, sensor, config.grid, source=cloud.source, variance=config.variance
+        )
     height = config.robot.sensor_height
     height_info = HeightEstimate(height, 1.0, 0, "given") if height is not None else None
     if height is None and is_sweep and data.mount.sensor_height is not None:

@@ -65,10 +65,11 @@ def neighbour_masks_kernel(
     """For each ``occupied`` cell (flat), which of its 3x3 neighbours (bit ``3 (dr + 1) +
     (dc + 1)``, the row-major order of the per-point loops) the per-point pass will read:
     bits 0-8, of a cell not in ``reach``, the reachable neighbours with a plane (``n_z`` of
-    its region, ``region_nz[region]``, not 0; no region: NaN, which is not 0); bits 16-24, of a cell in ``reach`` and ``with_steep``, the ``steep`` neighbours.
-    Computed once per occupied cell, so the pass over the points visits only those. Both
-    masks are first laid into one grid with a border of zeros (bit 0 and bit 1 of a byte):
-    then a cell's nine bits are nine reads, with no bounds to test."""
+    its region, ``region_nz[region]``, not 0; no region: NaN, which is not 0); bits 16-24,
+    of a cell in ``reach`` and ``with_steep``, the ``steep`` neighbours. Computed once per
+    occupied cell, so the pass over the points visits only those. Both masks are first laid
+    into one grid with a border of zeros (bit 0 and bit 1 of a byte): then a cell's nine
+    bits are nine reads, with no bounds to test."""
     h, w = reach.shape
     marks = np.zeros((h + 2, w + 2), np.uint8)
     for r in range(h):
@@ -130,8 +131,9 @@ def point_verdicts_kernel(
     ``foot_lift`` above its own plane and closer to the plane of a steep 8-neighbour.
     ``neighbours``: per cell, the neighbours each rule reads (:func:`neighbour_masks_kernel`),
     in the rules' row-major order. ``abc [H * W, 3]``: each cell's plane z = a x + b y + c,
-    side by side (one cache line a cell, not three). ``codes``: drivable, obstacle, unknown. One pass; the
-    rules are written out here, not called: numba keeps them fast only in the loop itself."""
+    side by side (one cache line a cell, not three). ``codes``: drivable, obstacle,
+    unknown. One pass; the rules are written out here, not called: numba keeps them fast
+    only in the loop itself."""
     drivable, obstacle, unknown = codes[0], codes[1], codes[2]
     w = reach.shape[1]
     # flat: a neighbour is k + w dr + dc, no integer division per reading (its bits are set
@@ -160,7 +162,8 @@ def point_verdicts_kernel(
                 if not (bits >> j) & 1:
                     continue
                 q = k + (j // 3 - 1) * w + (j % 3 - 1)
-                hgt = abc[q, 0] * px + abc[q, 1] * py + abc[q, 2]  # its plane, eq. 3.15, as z = a x + b y + c
+                # its plane, eq. 3.15, as z = a x + b y + c
+                hgt = abc[q, 0] * px + abc[q, 1] * py + abc[q, 2]
                 if not (abs(pz - best) <= abs(pz - hgt)):  # NaN best: take hgt
                     best = hgt
             if abs(z - (best + lo[2])) <= tol:

@@ -228,7 +228,7 @@ def pca_features(grid, config) -> PCAFeatures:
     robot's step splits its region."""
     p, st = config.pca, grid.stats
     with np.errstate(invalid="ignore"):
-        rough = (st.z_max - st.z_min) > p.split_step_factor * config.robot.max_step
+        rough = st.height_range > p.split_step_factor * config.robot.max_step
     res = hierarchical_pca(
         st.sat,
         grid.spec.shape,

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..labels import Label
-from ._variance_kernel import erode_isolated_kernel, variance_labels_kernel
+from ._variance_kernel import erode_isolated_kernel, variance_test_kernel, verdict_labels_kernel
 from .base import Features, Scan, point_labels_from_cells
 
 
@@ -73,19 +73,17 @@ def classify_variance(
     erode: bool = True,
 ) -> np.ndarray:
     """Cell labels ``[H, W]`` from ``V_H``, ``D_H`` and point counts (steps 5 and 6 of 3.4.1),
-    in one compiled pass and the erosion's."""
+    in one compiled pass for the test and one for the labels and the erosion."""
     f64 = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
+    test = np.array([min_points, variance_threshold, height_diff_threshold], np.float64)
+    return variance_labels(variance_test_kernel(f64(v_h), f64(d_h), f64(count), test), erode)
+
+
+def variance_labels(verdict: np.ndarray, erode: bool = True) -> np.ndarray:
+    """Cell labels ``[H, W]`` from each cell's variance test (bit 0 known, bit 1 an
+    obstacle; :attr:`~drivable.grid.CellStats.variance_cells`)."""
     codes = np.array([Label.UNKNOWN, Label.DRIVABLE, Label.OBSTACLE], np.uint8)
-    return variance_labels_kernel(
-        f64(v_h),
-        f64(d_h),
-        f64(count),
-        float(variance_threshold),
-        float(height_diff_threshold),
-        float(min_points),
-        bool(erode),
-        codes,
-    )
+    return verdict_labels_kernel(np.ascontiguousarray(verdict, np.uint8), bool(erode), codes)
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,23 +100,27 @@ def variance_features(points: np.ndarray, grid, config, *, trimmed: bool) -> Var
     """Thesis 3.4.1 on a :class:`~drivable.grid.GridState`: ``V_H`` (eq. 3.11; trimmed where
     ``trimmed``, else straight from the moments) and ``D_H`` (eq. 3.13) of each cell's points
     (eqs. 3.10, 3.12)."""
-    st, spec = grid.stats, grid.spec
-    if trimmed:
-        v_h = trimmed_height_variance(
-            points[:, 2], st.cell, spec.n_cells, trim_share=config.variance.trim_share
-        ).reshape(spec.shape)
+    st, spec, v = grid.stats, grid.spec, config.variance
+    d_h = st.height_range  # eq. 3.13, the grid stage's
+    test = (float(config.grid.min_points), float(v.variance_threshold))
+    test += (float(v.height_diff_threshold),)
+    v_h = st.height_variance  # eq. 3.11 straight from the moments (the grid stage's)
+    if not trimmed and st.variance_test == test:  # the grid stage made this test per cell
+        labels = variance_labels(st.variance_cells, v.erode_isolated)
     else:
-        v_h = st.height_variance  # eq. 3.11 from the moments (the grid stage's)
-    d_h = st.z_max - st.z_min  # eq. 3.13
-    labels = classify_variance(
-        v_h,
-        d_h,
-        st.count,
-        variance_threshold=config.variance.variance_threshold,
-        height_diff_threshold=config.variance.height_diff_threshold,
-        min_points=config.grid.min_points,
-        erode=config.variance.erode_isolated,
-    )
+        if trimmed:
+            v_h = trimmed_height_variance(
+                points[:, 2], st.cell, spec.n_cells, trim_share=v.trim_share
+            ).reshape(spec.shape)
+        labels = classify_variance(
+            v_h,
+            d_h,
+            st.count,
+            variance_threshold=v.variance_threshold,
+            height_diff_threshold=v.height_diff_threshold,
+            min_points=config.grid.min_points,
+            erode=v.erode_isolated,
+        )
     return VarianceFeatures(labels, d_h, {"height_variance": v_h, "height_range": d_h})
 
 

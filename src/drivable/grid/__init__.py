@@ -214,7 +214,12 @@ class CellStats:
     ``z_min``/``z_max`` (NaN where empty), each point's flat cell index ``cell [N]`` (-1
     for points outside the grid or not used), the points per cell ``count [H, W]``, and
     each cell's untrimmed height variance ``height_variance [H, W]`` (eq. 3.11, from its
-    moments before they were summed; NaN under two points)."""
+    moments before they were summed; NaN under two points), its height range
+    ``height_range [H, W]`` (``D_H``, eq. 3.13: ``z_max - z_min``) and the thesis'
+    variance test on those (``variance_cells [H, W]``: bit 0 at least ``min_points``,
+    bit 1 also ``V_H`` and ``D_H`` over their thresholds; ``variance_test`` says which
+    ``(min_points, V_H threshold, D_H threshold)``): made while each cell's numbers were
+    at hand, so that the variance stage reads one byte a cell."""
 
     spec: GridSpec
     local_origin: np.ndarray
@@ -224,6 +229,9 @@ class CellStats:
     cell: np.ndarray
     count: np.ndarray
     height_variance: np.ndarray
+    height_range: np.ndarray
+    variance_cells: np.ndarray
+    variance_test: tuple
 
     @property
     def moments(self) -> np.ndarray:
@@ -233,10 +241,15 @@ class CellStats:
 
 
 def cell_stats(
-    points: np.ndarray, spec: GridSpec, use: np.ndarray | None = None, z_origin: float = 0.0
+    points: np.ndarray,
+    spec: GridSpec,
+    use: np.ndarray | None = None,
+    z_origin: float = 0.0,
+    variance_test: tuple = (2, np.inf, np.inf),
 ) -> CellStats:
     """Bin ``points [N, 3]`` (those where ``use``) into ``spec`` and accumulate their moments
-    (the sums of eqs. 3.11 and 3.14) in one compiled pass."""
+    (the sums of eqs. 3.11 and 3.14) in one compiled pass; ``variance_test``: ``(min_points,
+    V_H threshold, D_H threshold)`` of the variance test made per cell on the way."""
     h, w = spec.shape
     local_origin = np.array(
         [
@@ -253,6 +266,7 @@ def cell_stats(
     table = scratch("moment tables", (h + 1, w + 1, N_MOMENTS))
     z_min, z_max = scratch("z_min", h * w), scratch("z_max", h * w)
     grid_args = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution))
+    test = np.array(variance_test, np.float64)
     bands = ranges(h, 8) if points.shape[0] >= 500_000 else [(0, h)]
     one_finish = len(ranges(h, 256)) == 1 and len(ranges(w, 256)) == 1
     if len(bands) == 1:
@@ -267,10 +281,10 @@ def cell_stats(
         )
         sum_points_kernel(points, cell, tcell, local_origin, flat, z_min, z_max)
         if one_finish:  # each cell finished and summed in in one pass over the table
-            count, v_h = finish_and_sum_kernel(table, seen, z_min, z_max, float(z_origin))
+            finished = finish_and_sum_kernel(table, seen, z_min, z_max, float(z_origin), test)
         else:  # the threaded passes read every entry: the unseen ones as filling leaves them
             zero_unseen_kernel(table, seen, z_min, z_max)
-            count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
+            finished = finish_cells_kernel(table, z_min, z_max, float(z_origin), test)
             sum_in_place(table)
     else:
         table.fill(0.0)
@@ -280,7 +294,7 @@ def cell_stats(
         # each band of grid rows sums its own cells, in the points' order
         sums = (points, cell, local_origin, table, z_min, z_max, *grid_args)
         run_pieces(lambda r0, r1: bin_points_kernel(*sums, r0 * w, r1 * w), bands)
-        count, v_h = finish_cells_kernel(table, z_min, z_max, float(z_origin))
+        finished = finish_cells_kernel(table, z_min, z_max, float(z_origin), test)
         sum_in_place(table)
     return CellStats(
         spec,
@@ -289,8 +303,8 @@ def cell_stats(
         z_min.reshape(h, w),
         z_max.reshape(h, w),
         cell,
-        count,
-        v_h,
+        *finished,  # count, V_H, D_H, the variance test
+        tuple(float(v) for v in variance_test),
     )
 
 
@@ -312,14 +326,18 @@ class GridState:
 
 
 def grid_statistics(
-    points: np.ndarray, sensor: np.ndarray, config, source: object = "input"
+    points: np.ndarray, sensor: np.ndarray, config, source: object = "input", variance=None
 ) -> GridState:
     """The grid stage: range masks, a grid around the sensor cropped to the data, and the
-    cell statistics. ``config`` is a :class:`~drivable.config.GridConfig`."""
+    cell statistics. ``config`` is a :class:`~drivable.config.GridConfig`; ``variance``
+    (a :class:`~drivable.config.VarianceConfig`): its test is made per cell on the way."""
     in_range, use, extent = range_masks(points, sensor, config.max_range, config.min_range)
     spec = grid_around(sensor[:2], config.max_range, config.cell_size, extent)
     check_grid_size(spec.shape, source, config.max_cells, len(points))
-    stats = cell_stats(points, spec, use, z_origin=float(sensor[2]))
+    test = (config.min_points, np.inf, np.inf)
+    if variance is not None:
+        test = (config.min_points, variance.variance_threshold, variance.height_diff_threshold)
+    stats = cell_stats(points, spec, use, z_origin=float(sensor[2]), variance_test=test)
     # out of range only where the whole cell is: points in range always get a verdict
     return GridState(spec, stats, in_range, cells_beyond(spec, sensor, config.max_range))
 

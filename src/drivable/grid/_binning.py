@@ -156,14 +156,18 @@ def column_prefix_kernel(sat, c_start, c_stop):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def finish_cells_kernel(table, z_min, z_max, z_origin):  # pragma: no cover - compiled
+def finish_cells_kernel(table, z_min, z_max, z_origin, test):  # pragma: no cover - compiled
     """From the cell moments in ``table[1:, 1:]`` (before they are summed): the count layer
     ``[H, W]`` as an array of its own, the untrimmed ``V_H`` (eq. 3.11) by the shifting
-    theorem, ``(S_zz - S_z^2 / n) / (n - 1)``, at least 0 (NaN under two points); and the
-    height range ``[H * W]`` into the data frame (NaN where a cell is empty)."""
+    theorem, ``(S_zz - S_z^2 / n) / (n - 1)``, at least 0 (NaN under two points); the
+    height range ``[H * W]`` into the data frame (NaN where a cell is empty), ``D_H`` (eq.
+    3.13) from it, and the thesis' variance test of each cell (:func:`_variance_test`)."""
     h, w = table.shape[0] - 1, table.shape[1] - 1
     count = np.empty((h, w))
     v_h = np.empty((h, w))
+    d_h = np.empty((h, w))
+    verdict = np.empty((h, w), np.uint8)
+    t0, t1, t2 = test[0], test[1], test[2]  # in registers, not read again for every cell
     for r in range(h):
         for cc in range(w):
             m = table[r + 1, cc + 1]
@@ -176,19 +180,36 @@ def finish_cells_kernel(table, z_min, z_max, z_origin):  # pragma: no cover - co
             else:
                 z_min[c] += z_origin
                 z_max[c] += z_origin
-    return count, v_h
+            d_h[r, cc] = z_max[c] - z_min[c]
+            verdict[r, cc] = _variance_test(n, v_h[r, cc], d_h[r, cc], t0, t1, t2)
+    return count, v_h, d_h, verdict
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _variance_test(n, v_h, d_h, min_points, v_max, d_max):  # pragma: no cover - compiled
+    # steps 5 and 6 of thesis 3.4.1 for one cell: bit 0 known (n >= min_points), bit 1 also
+    # an obstacle (V_H over v_max and D_H over d_max; NaN never is); made while the cell's
+    # numbers are at hand
+    known = n >= min_points
+    obstacle = known and v_h > v_max and d_h > d_max
+    return np.uint8(known) | (np.uint8(obstacle) << 1)
 
 
 @njit(cache=True, nogil=True)
-def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin):  # pragma: no cover - compiled
+def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin, test):  # pragma: no cover
     """:func:`finish_cells_kernel` and :func:`summed_area_kernel` in one pass over the table
-    (one thread): each cell finished from its own moments (zero where not ``seen``: those
-    entries are never read, the table was not filled), then summed in; the first row and
+    (one thread): each cell finished from its own moments, with its ``D_H`` and variance
+    test (zero where not ``seen``: those entries are never read, the table was not
+    filled), then summed in; the first row and
     column set to zero. The same values as filling, finishing and summing one after the
     other. The running sums of a row are kept in ten registers."""
     h, w = table.shape[0] - 1, table.shape[1] - 1
     count = np.empty((h, w))
     v_h = np.empty((h, w))
+    d_h = np.empty((h, w))
+    verdict = np.empty((h, w), np.uint8)
+    t0, t1, t2 = test[0], test[1], test[2]  # in registers, not read again for every cell
+    empty = _variance_test(0.0, np.nan, np.nan, t0, t1, t2)
     _zero_border(table)
     for r in range(1, h + 1):
         s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = s8 = s9 = 0.0
@@ -198,15 +219,21 @@ def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin):  # pragma: no co
             if seen[c]:
                 n = m[0]
                 count[r - 1, cc - 1] = n
-                v_h[r - 1, cc - 1] = _height_variance(m)
+                v = _height_variance(m)
+                v_h[r - 1, cc - 1] = v
                 z_min[c] += z_origin
                 z_max[c] += z_origin
+                d = z_max[c] - z_min[c]
+                d_h[r - 1, cc - 1] = d
+                verdict[r - 1, cc - 1] = _variance_test(n, v, d, t0, t1, t2)
                 m0, m1, m2, m3, m4 = m[0], m[1], m[2], m[3], m[4]
                 m5, m6, m7, m8, m9 = m[5], m[6], m[7], m[8], m[9]
             else:
                 count[r - 1, cc - 1] = 0.0
                 v_h[r - 1, cc - 1] = np.nan
                 z_min[c], z_max[c] = np.nan, np.nan
+                d_h[r - 1, cc - 1] = np.nan
+                verdict[r - 1, cc - 1] = empty
                 m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = m9 = 0.0
             # the same additions as summing a filled table: an empty cell adds its zeros
             s0 += m0
@@ -222,7 +249,7 @@ def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin):  # pragma: no co
             a = table[r - 1, cc]
             m[0], m[1], m[2], m[3], m[4] = a[0] + s0, a[1] + s1, a[2] + s2, a[3] + s3, a[4] + s4
             m[5], m[6], m[7], m[8], m[9] = a[5] + s5, a[6] + s6, a[7] + s7, a[8] + s8, a[9] + s9
-    return count, v_h
+    return count, v_h, d_h, verdict
 
 
 @njit(cache=True, nogil=True)
