@@ -465,6 +465,15 @@ def cell_verdict_masks(
     for r in range(h):
         for c in range(w):
             st = slope[r, c] > max_slope_deg  # NaN: False, as numpy
+            n = count[r, c]
+            if n == 0 and pca_labels[r, c] == unknown_code and not (
+                edge[r, c] or variance_obstacle[r, c]
+            ):
+                # unseen land no region covers (most of a LiDAR's grid): crossable, and no
+                # plane, step or drivable cell; the masks start as False
+                steep[r, c] = st
+                crossable[r, c] = True
+                continue
             sp = variance_obstacle[r, c] and d_h[r, c] > max_step
             ap = (
                 pca_labels[r, c] == drivable_code
@@ -473,7 +482,6 @@ def cell_verdict_masks(
             )
             steep[r, c], step[r, c], any_plane[r, c] = st, sp, ap
             drivable[r, c] = ap and not st and not sp and not edge[r, c]
-            n = count[r, c]
             crossable[r, c] = (n == 0 and pca_labels[r, c] == unknown_code) or (
                 n < min_points and not edge[r, c]
             )
