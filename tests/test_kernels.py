@@ -593,3 +593,45 @@ def test_the_grid_stage_makes_the_variance_test_as_the_variance_stage_would():
         )
         np.testing.assert_array_equal(variance_labels(st.variance_cells), want)
         assert (want == Label.OBSTACLE).sum() > 10 and (want == Label.DRIVABLE).sum() > 100
+
+
+def test_bounding_the_planes_over_a_cell_changes_no_reading():
+    """The per-point pass skips comparing a reading plane by plane where it lies more than
+    the tolerance outside the lowest and highest its cell's planes reach over the cell: the
+    same labels as comparing every reading, on random planes and readings (some on cell
+    edges), with the refinement alone and with every rule."""
+    rng = np.random.default_rng(15)
+    spec = GridSpec((-1.0, -2.0), 0.4, (9, 11))
+    h, w = spec.shape
+    lo = np.array([0.3, -0.2, 0.5])
+    reach = rng.random((h, w)) < 0.5
+    normal = np.column_stack(
+        [rng.normal(0, 0.3, h * w), rng.normal(0, 0.3, h * w), np.ones(h * w)]
+    ).reshape(h, w, 3)
+    normal /= np.linalg.norm(normal, axis=2, keepdims=True)
+    cx, cy = spec.centers()
+    centroid = np.stack([cx - lo[0], cy - lo[1], rng.normal(0, 0.2, (h, w))], axis=2)
+    n = 6000
+    xy = rng.uniform([-1.0, -2.0], [-1.0 + 0.4 * w, -2.0 + 0.4 * h], (n, 2))
+    xy[:300, 0] = -1.0 + 0.4 * rng.integers(0, w, 300)  # on the cells' edges
+    points = np.column_stack([xy, lo[2] + rng.normal(0, 0.4, n)])
+    row, col, inside = spec.cell_index(points[:, :2])
+    cell = np.where(inside, row * w + col, -1).astype(np.int32)
+    plain = PointPlanes(normal, centroid, reach, cell, max_cells=2.0)
+    bounded = PointPlanes(normal, centroid, reach, cell, max_cells=2.0)
+    bounded.corner = np.asarray(spec.origin) - lo[:2]
+    bounded.resolution = spec.resolution
+    labels = rng.integers(0, 3, n).astype(np.uint8)
+    kw = dict(point_obstacle_height=0.05, ground_tolerance=0.08)
+    want = refine_points(labels, points, lo, cell, plain, reach, **kw)
+    got = refine_points(labels, points, lo, cell, bounded, reach, **kw)
+    np.testing.assert_array_equal(got, want)
+    assert (want != labels).sum() > 100
+    cells = rng.integers(0, 4, (h, w)).astype(np.uint8)
+    steep = rng.random((h, w)) < 0.3
+    no = np.zeros(n, bool)
+    args = (cells, points, lo, cell)
+    rest = (reach, steep, no, no)
+    want = point_verdicts(*args, plain, *rest, steep_foot_height=0.02, **kw)
+    got = point_verdicts(*args, bounded, *rest, steep_foot_height=0.02, **kw)
+    np.testing.assert_array_equal(got, want)

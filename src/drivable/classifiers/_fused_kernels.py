@@ -60,7 +60,7 @@ def mark_cells_kernel(cell, mask, cells, code):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def neighbour_masks_kernel(
-    occupied, reach, region, region_nz, steep, with_steep, out
+    occupied, reach, region, region_nz, steep, with_steep, out, nearest, abc, corner, res, bounds
 ):  # pragma: no cover - compiled
     """For each ``occupied`` cell (flat), which of its 3x3 neighbours (bit ``3 (dr + 1) +
     (dc + 1)``, the row-major order of the per-point loops) the per-point pass will read:
@@ -69,8 +69,12 @@ def neighbour_masks_kernel(
     of a cell in ``reach`` and ``with_steep``, the ``steep`` neighbours. Computed once per
     occupied cell, so the pass over the points visits only those. Both masks are first laid
     into one grid with a border of zeros (bit 0 and bit 1 of a byte): then a cell's nine
-    bits are nine reads, with no bounds to test."""
+    bits are nine reads, with no bounds to test. Where ``bounds [H * W, 2]`` is given (not
+    empty), also each occupied cell's planes' lowest and highest height over the cell
+    (:func:`_plane_bounds`; ``nearest``, the planes ``abc``, the corner of cell [0, 0] and
+    the cell size ``res`` in the local frame)."""
     h, w = reach.shape
+    with_bounds = bounds.shape[0] > 0
     marks = np.zeros((h + 2, w + 2), np.uint8)
     for r in range(h):
         for c in range(w):
@@ -88,6 +92,8 @@ def neighbour_masks_kernel(
                 out[k] = _nine_bits(marks, r, c, 1) << 16
             else:
                 out[k] = 0
+            if with_bounds:
+                _plane_bounds(k, r, c, out[k], nearest, abc, corner, res, w, bounds)
     return out
 
 
@@ -100,6 +106,37 @@ def _nine_bits(marks, r, c, bit):  # pragma: no cover - compiled
         for dc in range(3):
             out |= ((np.uint32(marks[r + dr, c + dc]) >> bit) & 1) << (3 * dr + dc)
     return out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _plane_bounds(k, r, c, bits, nearest, abc, corner, res, w, out):  # pragma: no cover
+    # the lowest and highest height (out[k]) that the planes the refinement compares cell
+    # k's readings with reach over the cell: the nearest reachable cell's and those of the
+    # reachable neighbours in bits 0-8; +inf, -inf where none has finite coefficients (such
+    # a plane gives no finite height). A plane is linear: its extremes lie at the cell's
+    # corners, corner + (c, r) res to one res more (local frame), widened by 1e-6 m for
+    # the rounding of a reading's cell
+    pad = 1e-6
+    xa = corner[0] + c * res - pad
+    xb = corner[0] + (c + 1) * res + pad
+    ya = corner[1] + r * res - pad
+    yb = corner[1] + (r + 1) * res + pad
+    low, high = np.inf, -np.inf
+    for j in range(10):  # the nearest reachable cell, then the nine neighbours
+        if j == 0:
+            q = nearest[k]
+            if q < 0:
+                continue
+        else:
+            if not (bits >> (j - 1)) & 1:
+                continue
+            q = k + ((j - 1) // 3 - 1) * w + ((j - 1) % 3 - 1)
+        a, b, z0 = abc[q, 0], abc[q, 1], abc[q, 2]
+        if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(z0)):
+            continue
+        high = max(high, z0 + max(a * xa, a * xb) + max(b * ya, b * yb))
+        low = min(low, z0 + min(a * xa, a * xb) + min(b * ya, b * yb))
+    out[k, 0], out[k, 1] = low, high
 
 
 @njit(cache=True, nogil=True)
@@ -115,6 +152,7 @@ def point_verdicts_kernel(
     nearest,
     reach,
     neighbours,
+    bounds,
     lift,
     tol,
     foot_lift,
@@ -132,13 +170,18 @@ def point_verdicts_kernel(
     ``neighbours``: per cell, the neighbours each rule reads (:func:`neighbour_masks_kernel`),
     in the rules' row-major order. ``abc [H * W, 3]``: each cell's plane z = a x + b y + c,
     side by side (one cache line a cell, not three). ``codes``: drivable, obstacle,
-    unknown. One pass; the rules are written out here, not called: numba keeps them fast
-    only in the loop itself."""
+    unknown. ``bounds [H * W, 2]`` (or none): per cell, the lowest and highest those
+    planes reach over the cell (:func:`_plane_bounds`): a reading farther than
+    ``tol`` outside them cannot be ground, and is not compared plane by plane. One pass;
+    the rules are written out here, not called: numba keeps them fast only in the loop
+    itself."""
     drivable, obstacle, unknown = codes[0], codes[1], codes[2]
     w = reach.shape[1]
     # flat: a neighbour is k + w dr + dc, no integer division per reading (its bits are set
     # only where the neighbour lies in the grid)
     reach_f = reach.reshape(-1)
+    has_bounds = bounds.shape[0] > 0
+    outside = tol + 1e-6  # m: far beyond the rounding of a plane's height or of z - lo_z
     for i in range(cell.shape[0]):
         k = cell[i]
         if k < 0:
@@ -153,7 +196,9 @@ def point_verdicts_kernel(
             own = abc[k, 0] * px + abc[k, 1] * py + abc[k, 2]
             if z - (own + lo[2]) > lift:
                 label = obstacle
-        elif label in (obstacle, unknown):
+        elif label in (obstacle, unknown) and not (
+            has_bounds and (pz - bounds[k, 1] > outside or bounds[k, 0] - pz > outside)
+        ):
             m = nearest[k]
             best = abc[m, 0] * px + abc[m, 1] * py + abc[m, 2] if m >= 0 else np.nan
             # a reachable cell's points keep their own plane (no bits 0-8); of the
@@ -466,8 +511,10 @@ def cell_verdict_masks(
         for c in range(w):
             st = slope[r, c] > max_slope_deg  # NaN: False, as numpy
             n = count[r, c]
-            if n == 0 and pca_labels[r, c] == unknown_code and not (
-                edge[r, c] or variance_obstacle[r, c]
+            if (
+                n == 0
+                and pca_labels[r, c] == unknown_code
+                and not (edge[r, c] or variance_obstacle[r, c])
             ):
                 # unseen land no region covers (most of a LiDAR's grid): crossable, and no
                 # plane, step or drivable cell; the masks start as False

@@ -148,16 +148,32 @@ class PointPlanes:
         self._set(plane, region, nz, reach, cell_of_point, max_cells, occupied)
 
     @classmethod
-    def of_pca(cls, pca_result, reach, cell_of_point, max_cells, occupied=None):
-        """From a :class:`~drivable.classifiers.pca.PCAResult`: its planes as they are."""
+    def of_pca(
+        cls,
+        pca_result,
+        reach,
+        cell_of_point,
+        max_cells,
+        occupied=None,
+        spec=None,
+        local_origin=None,
+    ):
+        """From a :class:`~drivable.classifiers.pca.PCAResult`: its planes as they are. With
+        the grid (``spec`` and ``local_origin``), the per-point pass bounds each cell's
+        planes over the cell first."""
         self = cls.__new__(cls)
         nz = np.ascontiguousarray(pca_result.planes[:, 2])
         self._set(
             pca_result.plane, pca_result.region, nz, reach, cell_of_point, max_cells, occupied
         )
+        if spec is not None:
+            # the lower-left corner of cell [0, 0] in the local frame, as the points are
+            self.corner = np.asarray(spec.origin, np.float64) - np.asarray(local_origin)[:2]
+            self.resolution = float(spec.resolution)
         return self
 
     def _set(self, plane, region, region_nz, reach, cell_of_point, max_cells, occupied):
+        self.corner, self.resolution = None, None  # the grid, where known (of_pca)
         self.abc = np.ascontiguousarray(plane, np.float64).reshape(-1, 3)
         self.region = np.ascontiguousarray(region, np.int64).reshape(-1)
         self.region_nz = region_nz
@@ -234,6 +250,12 @@ def _point_verdicts(out, points, local_origin, cell_of_point, planes, reach, mas
     # reading (bits 0-8 the reachable planes around, 16-24 the steep ones)
     neighbours = scratch("neighbour masks", reach.size, np.uint32)
     judge_all = bool(how[1])
+    # where the grid is known, also each cell's planes' heights bounded over the cell: a
+    # reading far outside them is not compared plane by plane
+    bounds, corner, res = np.zeros((0, 2)), np.zeros(2), 0.0
+    if planes.corner is not None:
+        bounds = scratch("plane bounds", (reach.size, 2))
+        corner, res = planes.corner, planes.resolution
     neighbour_masks_kernel(
         planes.occupied.reshape(-1),
         reach,
@@ -242,9 +264,14 @@ def _point_verdicts(out, points, local_origin, cell_of_point, planes, reach, mas
         steep,
         judge_all,
         neighbours,
+        planes.nearest,
+        planes.abc,
+        corner,
+        float(res),
+        bounds,
     )
     shared = (lo, cell_labels, planes.abc, planes.nearest)
-    shared += (reach, neighbours)
+    shared += (reach, neighbours, bounds)
     shared += (*(float(h) for h in heights), codes, *(bool(f) for f in how))
     per_point(point_verdicts_kernel, len(cell), (pts, cell, high, away, out), shared)
     return out
@@ -529,6 +556,8 @@ class Fused:
             st.cell,
             config.fused.ground_reference_cells,
             occupied=st.count > 0,  # the cells the points fell in, without a pass over them
+            spec=spec,
+            local_origin=st.local_origin,
         )
         high = points_above_ground(points, lo, st.cell, planes, r.max_step)
         # a high point is in the grid: its cell an obstacle
