@@ -125,7 +125,7 @@ def hierarchical_pca(
     rough = np.zeros((1, 1), np.int32)
     if rough_cells is not None:
         rough = count_table(rough_cells)
-    sat_hwk = np.ascontiguousarray(np.moveaxis(sat, 0, -1), np.float64)  # layers innermost
+    sat_hwk = np.ascontiguousarray(sat.transpose(1, 2, 0), np.float64)  # layers innermost
     out = (
         np.zeros((h, w), np.uint8),  # labels
         np.full((h, w), np.nan),  # unevenness

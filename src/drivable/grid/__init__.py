@@ -299,7 +299,7 @@ def cell_stats(
     return CellStats(
         spec,
         local_origin,
-        np.moveaxis(table, -1, 0),  # [10, H + 1, W + 1] view: layers innermost, as kernels read
+        table.transpose(2, 0, 1),  # [10, H + 1, W + 1] view: layers innermost, as kernels read
         z_min.reshape(h, w),
         z_max.reshape(h, w),
         cell,
