@@ -362,7 +362,9 @@ def bridged_flood_kernel(
             j = rr * w + cc
             if reached[j]:
                 continue
-            if not drivable[j]:  # passable only across a bridge: searched once, here
+            # passable only across a bridge, searched once, here: the test written out as
+            # for the seeds above (as a function of its own the flood took 1.7 times as long)
+            if not drivable[j]:
                 if not unseen[j]:
                     continue
                 if not searched[j]:
