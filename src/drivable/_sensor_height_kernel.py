@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .grid._binning import radius_margins, within_radius
+
 
 @njit(cache=True, nogil=True)
 def flat_cells_kernel(
@@ -23,8 +25,7 @@ def flat_cells_kernel(
     c1 = min(int(np.ceil((sx + radius - x0) / res)) + 1, w)
     out = np.empty((max(r1 - r0, 0) * max(c1 - c0, 0), 3))
     n = 0
-    # squared distances this far from radius^2 decide alone; hypot only near the rim
-    inside2, outside2 = (radius * (1 - 1e-9)) ** 2, (radius * (1 + 1e-9)) ** 2
+    inside2, outside2 = radius_margins(radius)  # hypot only near the rim
     for r in range(r0, r1):
         dy = (y0 + (r + 0.5) * res) - sy
         for k in range(c0, c1):
@@ -34,8 +35,7 @@ def flat_cells_kernel(
             if not np.isfinite(g) or not slope[r, k] < max_slope:
                 continue
             dx = (x0 + (k + 0.5) * res) - sx
-            d2 = dx * dx + dy * dy
-            if d2 < inside2 or (d2 <= outside2 and np.hypot(dx, dy) <= radius):
+            if within_radius(dx, dy, radius, inside2, outside2):
                 out[n, 0], out[n, 1], out[n, 2] = dx, dy, g
                 n += 1
     return out[:n]

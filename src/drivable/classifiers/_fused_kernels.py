@@ -425,38 +425,22 @@ def nearest_within_kernel(known, query, offsets, out, r_start, r_stop, counts, r
 
 
 @njit(cache=True, nogil=True)
-def _seen_on_both_sides(seen, gap, out):  # pragma: no cover - compiled
-    # along each row: a seen cell within gap before and one within gap after -> out True
-    h, w = seen.shape
-    near_before = np.zeros(w, np.bool_)
+def between_observed_kernel(count, gap):  # pragma: no cover - compiled
+    """Cells with points (``count > 0``), or with such a cell within ``gap`` cells on both
+    sides along their row, or on both sides along their column
+    (:func:`_between_observed_at`, cell by cell)."""
+    h, w = count.shape
+    out = np.empty((h, w), np.bool_)
     for r in range(h):
-        last = -(gap + 1)  # the nearest seen column before, so far
         for c in range(w):
-            near_before[c] = c - last <= gap
-            if seen[r, c]:
-                last = c
-        last = w + gap + 1
-        for c in range(w - 1, -1, -1):
-            if near_before[c] and last - c <= gap:
-                out[r, c] = True
-            if seen[r, c]:
-                last = c
-
-
-@njit(cache=True, nogil=True)
-def between_observed_kernel(seen, gap):  # pragma: no cover - compiled
-    """Cells that are ``seen``, or have a seen cell within ``gap`` cells on both sides along
-    their row, or on both sides along their column."""
-    out = seen.copy()
-    _seen_on_both_sides(seen, gap, out)
-    _seen_on_both_sides(seen.T, gap, out.T)  # the columns, as rows of the transpose
+            out[r, c] = _between_observed_at(count, r, c, gap)
     return out
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _between_observed_at(count, r, c, gap):  # pragma: no cover - compiled
-    # between_observed_kernel's answer for one cell: it has points, or a cell with points
-    # within gap on both sides along its row, or on both sides along its column
+    # one cell has points, or a cell with points within gap on both sides along its row,
+    # or on both sides along its column: the gaps between scan lines, not the land beyond
     h, w = count.shape
     if count[r, c] > 0:
         return True
@@ -501,8 +485,8 @@ def cell_verdict_masks(
 ):  # pragma: no cover - compiled
     """The fused method's cell masks before reachability (see ``fuse_cells``): steep,
     step, any plane, a drivable plane, and the cells a bridge may cross. A plane cell
-    counts only where :func:`between_observed_kernel` (``fill_gap``) would keep it, judged
-    here for the plane cells alone (:func:`_between_observed_at`), not for the grid."""
+    counts only between observed cells (:func:`_between_observed_at`, ``fill_gap``), judged
+    for the plane cells alone, not for the grid."""
     h, w = pca_labels.shape
     steep = np.zeros((h, w), np.bool_)
     step = np.zeros((h, w), np.bool_)

@@ -380,8 +380,9 @@ def point_verdicts(
 def between_observed(count: np.ndarray, gap: int = 2) -> np.ndarray:
     """Cells with points, or with points on both sides (left and right, or below and above)
     within ``gap`` cells: the gaps between scan lines, not the unseen land beyond the last one
-    (where a cliff may be). One compiled pass along the rows and one along the columns."""
-    return between_observed_kernel(np.ascontiguousarray(count > 0), int(max(gap, 0)))
+    (where a cliff may be). One compiled pass, each cell judged as the fused cell masks
+    judge a plane cell."""
+    return between_observed_kernel(np.ascontiguousarray(count, np.float64), int(max(gap, 0)))
 
 
 def fuse_cells(

@@ -102,8 +102,8 @@ def variance_features(points: np.ndarray, grid, config, *, trimmed: bool) -> Var
     (eqs. 3.10, 3.12)."""
     st, spec, v = grid.stats, grid.spec, config.variance
     d_h = st.height_range  # eq. 3.13, the grid stage's
-    test = (float(config.grid.min_points), float(v.variance_threshold))
-    test += (float(v.height_diff_threshold),)
+    thresholds = (config.grid.min_points, v.variance_threshold, v.height_diff_threshold)
+    test = tuple(float(t) for t in thresholds)
     v_h = st.height_variance  # eq. 3.11 straight from the moments (the grid stage's)
     if not trimmed and st.variance_test == test:  # the grid stage made this test per cell
         labels = variance_labels(st.variance_cells, v.erode_isolated)

@@ -163,10 +163,7 @@ def finish_cells_kernel(table, z_min, z_max, z_origin, test):  # pragma: no cove
     height range ``[H * W]`` into the data frame (NaN where a cell is empty), ``D_H`` (eq.
     3.13) from it, and the thesis' variance test of each cell (:func:`_variance_test`)."""
     h, w = table.shape[0] - 1, table.shape[1] - 1
-    count = np.empty((h, w))
-    v_h = np.empty((h, w))
-    d_h = np.empty((h, w))
-    verdict = np.empty((h, w), np.uint8)
+    count, v_h, d_h, verdict = _finished_layers(h, w)
     t0, t1, t2 = test[0], test[1], test[2]  # in registers, not read again for every cell
     for r in range(h):
         for cc in range(w):
@@ -185,6 +182,12 @@ def finish_cells_kernel(table, z_min, z_max, z_origin, test):  # pragma: no cove
     return count, v_h, d_h, verdict
 
 
+@njit(cache=True, nogil=True)
+def _finished_layers(h, w):  # pragma: no cover - compiled
+    # what finishing a cell writes: its count, V_H, D_H and variance test, [H, W] each
+    return np.empty((h, w)), np.empty((h, w)), np.empty((h, w)), np.empty((h, w), np.uint8)
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _variance_test(n, v_h, d_h, min_points, v_max, d_max):  # pragma: no cover - compiled
     # steps 5 and 6 of thesis 3.4.1 for one cell: bit 0 known (n >= min_points), bit 1 also
@@ -200,14 +203,11 @@ def finish_and_sum_kernel(table, seen, z_min, z_max, z_origin, test):  # pragma:
     """:func:`finish_cells_kernel` and :func:`summed_area_kernel` in one pass over the table
     (one thread): each cell finished from its own moments, with its ``D_H`` and variance
     test (zero where not ``seen``: those entries are never read, the table was not
-    filled), then summed in; the first row and
-    column set to zero. The same values as filling, finishing and summing one after the
-    other. The running sums of a row are kept in ten registers."""
+    filled), then summed in; the first row and column set to zero. The same values as
+    filling, finishing and summing one after the other. The running sums of a row are kept
+    in ten registers."""
     h, w = table.shape[0] - 1, table.shape[1] - 1
-    count = np.empty((h, w))
-    v_h = np.empty((h, w))
-    d_h = np.empty((h, w))
-    verdict = np.empty((h, w), np.uint8)
+    count, v_h, d_h, verdict = _finished_layers(h, w)
     t0, t1, t2 = test[0], test[1], test[2]  # in registers, not read again for every cell
     empty = _variance_test(0.0, np.nan, np.nan, t0, t1, t2)
     _zero_border(table)
@@ -300,42 +300,41 @@ def summed_area_kernel(table):  # pragma: no cover - compiled
 @njit(cache=True, nogil=True)
 def out_of_range_kernel(gap_x, gap_y, max_range):  # pragma: no cover - compiled
     """Cells ``[H, W]`` whose gaps to the sensor (per column ``gap_x``, per row ``gap_y``)
-    make a distance beyond ``max_range``."""
+    make a distance beyond ``max_range`` (by :func:`within_radius`)."""
     out = np.empty((gap_y.shape[0], gap_x.shape[0]), np.bool_)
-    # squared distances this far from max_range^2 decide alone (relative margin 1e-9)
-    inside2 = (max_range * (1 - 1e-9)) ** 2
-    outside2 = (max_range * (1 + 1e-9)) ** 2
+    inside2, outside2 = radius_margins(max_range)
     for r in range(gap_y.shape[0]):
         gy = gap_y[r]
         for c in range(gap_x.shape[0]):
-            gx = gap_x[c]
-            d2 = gx * gx + gy * gy
-            if d2 < inside2:
-                out[r, c] = False  # clearly within: hypot could not round past max_range
-            elif d2 > outside2:
-                out[r, c] = True
-            else:
-                out[r, c] = np.hypot(gx, gy) > max_range
+            out[r, c] = not within_radius(gap_x[c], gy, max_range, inside2, outside2)
     return out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def radius_margins(radius):  # pragma: no cover - compiled
+    # the squared distances this far from radius^2 (relative margin 1e-9) decide alone
+    return (radius * (1 - 1e-9)) ** 2, (radius * (1 + 1e-9)) ** 2
+
+
+@njit(cache=True, nogil=True, inline="always")
+def within_radius(dx, dy, radius, inside2, outside2):  # pragma: no cover - compiled
+    # hypot(dx, dy) <= radius, with hypot computed only near the rim (radius_margins):
+    # elsewhere the squared distance could not round past the radius
+    d2 = dx * dx + dy * dy
+    return d2 < inside2 or (d2 <= outside2 and np.hypot(dx, dy) <= radius)
 
 
 @njit(cache=True, nogil=True)
 def disc_kernel(out, r0, r1, c0, c1, x0, y0, res, x, y, radius):  # pragma: no cover
     """``out[r, c]`` set, in rows ``[r0, r1)`` and columns ``[c0, c1)``, where the cell's
     centre (``x0 + (c + 0.5) res``, as :meth:`GridSpec.axis_centers` computes it) lies
-    within ``radius`` of ``(x, y)`` by ``hypot``, which is computed only where the squared
-    distance does not decide alone (relative margin 1e-9)."""
-    inside2 = (radius * (1 - 1e-9)) ** 2
-    outside2 = (radius * (1 + 1e-9)) ** 2
+    within ``radius`` of ``(x, y)`` (:func:`within_radius`)."""
+    inside2, outside2 = radius_margins(radius)
     for r in range(r0, r1):
         dy = (y0 + (r + 0.5) * res) - y
         for c in range(c0, c1):
-            dx = (x0 + (c + 0.5) * res) - x
-            d2 = dx * dx + dy * dy
-            if d2 < inside2:
+            if within_radius((x0 + (c + 0.5) * res) - x, dy, radius, inside2, outside2):
                 out[r, c] = True
-            elif d2 <= outside2:
-                out[r, c] = np.hypot(dx, dy) <= radius
 
 
 @njit(cache=True, nogil=True)
