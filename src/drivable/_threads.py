@@ -62,6 +62,8 @@ def ranges(n: int, min_piece: int) -> list[tuple[int, int]]:
     """``[0, n)`` cut into at most :func:`threads` contiguous pieces of at least
     ``min_piece`` (fewer where ``n`` is small: a piece must pay for its hand-over)."""
     pieces = max(1, min(threads(), n // max(min_piece, 1)))
+    if pieces == 1:  # most calls on a small scan: no bounds to work out
+        return [(0, n)]
     bounds = [n * k // pieces for k in range(pieces + 1)]
     return [(bounds[k], bounds[k + 1]) for k in range(pieces)]
 
@@ -69,8 +71,10 @@ def ranges(n: int, min_piece: int) -> list[tuple[int, int]]:
 def run_pieces(fn: Callable[[int, int], object], pieces: list[tuple[int, int]]) -> list:
     """``fn(start, stop)`` for every piece, the first in the calling thread and the others on
     the pool at once; the results in the pieces' order."""
-    if len(pieces) <= 1:
-        return [fn(*p) for p in pieces]
+    if len(pieces) == 1:
+        return [fn(*pieces[0])]
+    if not pieces:
+        return []
     pool = _get_pool(len(pieces) - 1)
     futures = [pool.submit(fn, *p) for p in pieces[1:]]
     first = fn(*pieces[0])

@@ -37,18 +37,19 @@ def reusing():
 def scratch(name: str, shape, dtype=np.float64) -> np.ndarray:
     """An uninitialised C-contiguous array for the current call: in :func:`reusing`, a view
     into this thread's buffer ``name`` (each name for one array at a time); else new."""
-    dtype = np.dtype(dtype)
     if not getattr(_local, "active", False):
         return np.empty(shape, dtype)
     size = int(shape) if isinstance(shape, (int, np.integer)) else math.prod(shape)
     buffers = _local.__dict__.setdefault("buffers", {})
-    buf = buffers.get((name, dtype))
+    key = (name, dtype)  # float64 is both np.float64 and np.dtype("f8"): two keys at most
+    buf = buffers.get(key)
     if buf is None or buf.size < size:
+        dtype = np.dtype(dtype)
         buf = np.empty(size, dtype)
         if buf.nbytes <= MAX_KEPT_BYTES:
-            buffers[(name, dtype)] = buf
+            buffers[key] = buf
         else:
-            buffers.pop((name, dtype), None)
+            buffers.pop(key, None)
     return buf[:size].reshape(shape)
 
 

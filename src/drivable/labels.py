@@ -5,12 +5,25 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+import numpy as np
+
 
 class Label(IntEnum):
     UNKNOWN = 0  # too few points, not seen
     DRIVABLE = 1
     OBSTACLE = 2
     OUT_OF_RANGE = 3
+
+
+class Code:
+    """Each :class:`Label` as a numpy ``uint8``: what the compiled kernels take, and what
+    the per-scan passes compare arrays with (numpy compares an array with an ``IntEnum``
+    member by a slow path: 8.5 us against 1.8 us on a 16 x 16 grid here)."""
+
+    UNKNOWN = np.uint8(Label.UNKNOWN)
+    DRIVABLE = np.uint8(Label.DRIVABLE)
+    OBSTACLE = np.uint8(Label.OBSTACLE)
+    OUT_OF_RANGE = np.uint8(Label.OUT_OF_RANGE)
 
 
 # The thesis' GUI colours (Fig. 4.5), RGB 0-255.

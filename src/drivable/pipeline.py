@@ -6,7 +6,6 @@ in the registry :data:`drivable.classifiers.METHODS`."""
 from __future__ import annotations
 
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 
@@ -92,14 +91,23 @@ class Result:
 
 
 class _Timer:
+    """``with timer("grid"):`` adds the block's seconds to ``seconds["grid"]`` (a plain
+    context manager: a generator-based one costs several times as much, five times a scan)."""
+
     def __init__(self):
         self.seconds: dict[str, float] = {}
+        self._stage, self._t0 = "", 0.0
 
-    @contextmanager
-    def __call__(self, stage: str):
-        t0 = time.perf_counter()
-        yield
-        self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - t0
+    def __call__(self, stage: str) -> _Timer:
+        self._stage = stage
+        return self
+
+    def __enter__(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def __exit__(self, *exc) -> None:
+        elapsed = time.perf_counter() - self._t0
+        self.seconds[self._stage] = self.seconds.get(self._stage, 0.0) + elapsed
 
 
 def classify(
@@ -267,7 +275,10 @@ def default_profile(data) -> str:
 def far_outside(points: np.ndarray, max_range: float) -> bool:
     """Whether the origin lies farther than ``max_range`` from every point's xy box (a
     georeferenced cloud: UTM-like coordinates, the sensor somewhere inside). A sample of a
-    thousand points answers the usual case (points around the origin) at once."""
+    thousand points answers the usual case (points around the origin) at once; its first
+    point, most often, alone."""
+    if np.hypot(points[0, 0], points[0, 1]) <= max_range:  # the sample's first point
+        return False
     sample = points[:: max(len(points) // 1000, 1), :2]
     if (np.hypot(sample[:, 0], sample[:, 1]) <= max_range).any():
         return False

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._sensor_height_kernel import flat_cells_kernel, ground_plane_kernel
-from .labels import Label
+from .labels import Code
 
 MIN_CONFIDENCE = 0.2  # the winning height's share of the flat area, to be trusted
 MIN_CELLS = 8
@@ -101,7 +101,7 @@ def estimate_sensor_height(
         float(sensor[1]),
         float(radius),
         float(max_slope_deg),
-        np.uint8(Label.DRIVABLE),
+        Code.DRIVABLE,
     )
     n = len(xyz)
     if n < MIN_CELLS:

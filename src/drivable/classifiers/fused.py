@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 from .._threads import per_point, ranges, run_pieces
 from .._workspace import scratch
 from ..grid import cell_values, cells_within, count_table, occupied_cells, segment_samples
-from ..labels import Label
+from ..labels import Code
 from ._fused_kernels import (
     between_observed_kernel,
     bridged_flood_kernel,
@@ -35,6 +35,10 @@ from ._fused_kernels import (
 )
 from .base import edge_counts
 from .pca import plane_coefficients
+
+# the label codes the cell and reading kernels take, in their order (made once: never written)
+_CELL_CODES = np.array([Code.UNKNOWN, Code.DRIVABLE, Code.OBSTACLE], np.uint8)
+_VERDICT_CODES = np.array([Code.DRIVABLE, Code.OBSTACLE, Code.UNKNOWN], np.uint8)
 
 
 def reachable_ground(
@@ -242,7 +246,7 @@ def refine_points(
 def _point_verdicts(out, points, local_origin, cell_of_point, planes, reach, masks, heights, *how):
     # point_verdicts_kernel over pieces of the points. masks: high, away, the cell labels,
     # steep; heights: lift, tolerance, foot lift; how: from_cells, judge_all
-    codes = np.array([Label.DRIVABLE, Label.OBSTACLE, Label.UNKNOWN], np.uint8)
+    codes = _VERDICT_CODES
     pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
     high, away, cell_labels, steep = (np.ascontiguousarray(m) for m in masks)
     reach = np.ascontiguousarray(reach)
@@ -320,7 +324,7 @@ def ground_away_from_rim(
         )
         cand = cand[~np.isfinite(dist)]
     on_ground = refine_points(
-        np.full(cand.size, Label.OBSTACLE, np.uint8),
+        np.full(cand.size, Code.OBSTACLE, np.uint8),
         points[cand],
         local_origin,
         cell_of_point[cand],
@@ -329,7 +333,7 @@ def ground_away_from_rim(
         point_obstacle_height=np.inf,
         ground_tolerance=tolerance,
     )
-    away[cand[on_ground == Label.DRIVABLE]] = True
+    away[cand[on_ground == Code.DRIVABLE]] = True
     return away
 
 
@@ -340,13 +344,13 @@ def on_steep_neighbour(points, local_origin, cell_of_point, planes, drivable, st
     slope the robot cannot climb (eq. 3.18's slope, judged per reading). One pass: the
     steep-foot rule of :func:`point_verdicts` alone (cells of a label no rule changes)."""
     n = len(cell_of_point)
-    beyond = np.full(np.shape(drivable), Label.OUT_OF_RANGE, np.uint8)
+    beyond = np.full(np.shape(drivable), Code.OUT_OF_RANGE, np.uint8)
     no = np.zeros(n, np.bool_)
     labels = point_verdicts(
         beyond, points, local_origin, cell_of_point, planes, drivable, steep, no, no,
         point_obstacle_height=np.inf, ground_tolerance=0.0, steep_foot_height=lift,
     )  # fmt: skip
-    return labels == Label.OBSTACLE
+    return labels == Code.OBSTACLE
 
 
 def point_verdicts(
@@ -433,8 +437,8 @@ def fuse_cells(
         float(min_points),
         float(max_step),
         float(max_slope_deg),
-        np.uint8(Label.DRIVABLE),
-        np.uint8(Label.UNKNOWN),
+        Code.DRIVABLE,
+        Code.UNKNOWN,
     )
     if reachability:
         ground_r, drivable_r = ground, drivable
@@ -451,7 +455,7 @@ def fuse_cells(
         reach &= drivable
     else:
         reach = drivable
-    codes = np.array([Label.UNKNOWN, Label.DRIVABLE, Label.OBSTACLE], np.uint8)
+    codes = _CELL_CODES
     # a plane steeper than the robot's limit, a step, an edge or an unreachable plane is an
     # obstacle (where observed); the cells that are obstacles only for an edge or drop mark
     # in them have their ground readings away from the marks judged one by one
@@ -535,7 +539,7 @@ class Fused:
             pca_labels=res.labels,
             pca_slope=res.slope_deg,
             ground=ground,
-            variance_obstacle=var.labels == Label.OBSTACLE,
+            variance_obstacle=var.labels == Code.OBSTACLE,
             d_h=var.height_range,
             count=st.count,
             edge_cells=edge_cells,
@@ -553,7 +557,7 @@ class Fused:
         lo, points = st.local_origin, features.points
         planes = PointPlanes.of_pca(
             res,
-            cells == Label.DRIVABLE,
+            cells == Code.DRIVABLE,
             st.cell,
             config.fused.ground_reference_cells,
             occupied=st.count > 0,  # the cells the points fell in, without a pass over them
@@ -562,7 +566,7 @@ class Fused:
         )
         high = points_above_ground(points, lo, st.cell, planes, r.max_step)
         # a high point is in the grid: its cell an obstacle
-        mark_cells_kernel(st.cell, high, cells.reshape(-1), np.uint8(Label.OBSTACLE))
+        mark_cells_kernel(st.cell, high, cells.reshape(-1), Code.OBSTACLE)
         # the reachable cells, the out-of-range ones marked, and the steep surfaces (a post's
         # side, a drop's wall: steeper than the robot's limit, not a step), in one pass
         reach, steep = final_cells_kernel(
@@ -573,8 +577,8 @@ class Fused:
             np.ascontiguousarray(var.height_range, np.float64),
             float(r.max_slope_deg),
             float(r.max_step),
-            np.uint8(Label.DRIVABLE),
-            np.uint8(Label.OUT_OF_RANGE),
+            Code.DRIVABLE,
+            Code.OUT_OF_RANGE,
         )
         away = np.zeros(st.cell.shape[0], bool)
         if features.depth is not None and config.fused.rim_width > 0:
@@ -585,7 +589,7 @@ class Fused:
                 st.cell,
                 planes,
                 reach,
-                edge_only & (cells == Label.OBSTACLE),
+                edge_only & (cells == Code.OBSTACLE),
                 features.depth,
                 rim_width=config.fused.rim_width,
                 tolerance=config.fused.point_obstacle_height,
@@ -608,5 +612,5 @@ class Fused:
             steep_foot_height=config.fused.steep_foot_height,
         )
         if features.depth is not None:
-            labels[(st.cell >= 0) & features.depth.obstacle & ~away] = Label.OBSTACLE
+            labels[(st.cell >= 0) & features.depth.obstacle & ~away] = Code.OBSTACLE
         return cells, labels

@@ -274,16 +274,14 @@ class PCAStage:
         from ..sensor_height import estimate_sensor_height
 
         config = scan.config
-        features = features.with_(pca=pca_features(features.grid, config))
-        if features.height_estimate is None:  # nobody said: the data do
-            estimate = estimate_sensor_height(
-                features.grid,
-                features.pca,
-                features.sensor,
-                radius=config.robot.height_search_radius,
-            )
-            features = features.with_(sensor_height=estimate.height, height_estimate=estimate)
-        return features
+        pca = pca_features(features.grid, config)
+        if features.height_estimate is not None:
+            return features.with_(pca=pca)
+        # nobody said: the data do
+        estimate = estimate_sensor_height(
+            features.grid, pca, features.sensor, radius=config.robot.height_search_radius
+        )
+        return features.with_(pca=pca, sensor_height=estimate.height, height_estimate=estimate)
 
 
 class HierarchicalPCA:

@@ -12,9 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..labels import Label
+from ..labels import Code, Label
 from ._variance_kernel import erode_isolated_kernel, variance_test_kernel, verdict_labels_kernel
 from .base import Features, Scan, point_labels_from_cells
+
+# the labels of a cell's test (unknown, drivable, obstacle), made once: never written
+_CODES = np.array([Code.UNKNOWN, Code.DRIVABLE, Code.OBSTACLE], np.uint8)
 
 
 def trimmed_height_variance(
@@ -82,8 +85,7 @@ def classify_variance(
 def variance_labels(verdict: np.ndarray, erode: bool = True) -> np.ndarray:
     """Cell labels ``[H, W]`` from each cell's variance test (bit 0 known, bit 1 an
     obstacle; :attr:`~drivable.grid.CellStats.variance_cells`)."""
-    codes = np.array([Label.UNKNOWN, Label.DRIVABLE, Label.OBSTACLE], np.uint8)
-    return verdict_labels_kernel(np.ascontiguousarray(verdict, np.uint8), bool(erode), codes)
+    return verdict_labels_kernel(np.ascontiguousarray(verdict, np.uint8), bool(erode), _CODES)
 
 
 @dataclass(frozen=True, eq=False)

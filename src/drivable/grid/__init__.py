@@ -345,11 +345,9 @@ def grid_statistics(
 def cells_beyond(spec: GridSpec, sensor, max_range: float) -> np.ndarray:
     """Cells ``[H, W]`` whose nearest point lies farther than ``max_range`` (horizontal)
     from the sensor."""
-    xs, ys = spec.axis_centers()
-    half = spec.resolution / 2
-    gap_x = np.maximum(np.abs(xs - sensor[0]) - half, 0.0)  # per column
-    gap_y = np.maximum(np.abs(ys - sensor[1]) - half, 0.0)  # per row
-    return out_of_range_kernel(gap_x, gap_y, float(max_range))
+    h, w = spec.shape
+    grid = (float(spec.origin[0]), float(spec.origin[1]), float(spec.resolution), h, w)
+    return out_of_range_kernel(*grid, float(sensor[0]), float(sensor[1]), float(max_range))
 
 
 def cells_within(spec: GridSpec, xy, radius: float) -> np.ndarray:

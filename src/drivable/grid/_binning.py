@@ -298,14 +298,20 @@ def summed_area_kernel(table):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def out_of_range_kernel(gap_x, gap_y, max_range):  # pragma: no cover - compiled
-    """Cells ``[H, W]`` whose gaps to the sensor (per column ``gap_x``, per row ``gap_y``)
-    make a distance beyond ``max_range`` (by :func:`within_radius`)."""
-    out = np.empty((gap_y.shape[0], gap_x.shape[0]), np.bool_)
+def out_of_range_kernel(x0, y0, res, h, w, sx, sy, max_range):  # pragma: no cover - compiled
+    """Cells ``[H, W]`` of the grid at ``(x0, y0)`` (cell edge ``res``) whose gap to the
+    sensor ``(sx, sy)`` (from its centre, :meth:`~drivable.grid.GridSpec.axis_centers`'
+    arithmetic, less half a cell, at least 0; per column and per row) makes a distance
+    beyond ``max_range`` (by :func:`within_radius`)."""
+    out = np.empty((h, w), np.bool_)
+    half = res / 2
+    gap_x = np.empty(w)
+    for c in range(w):
+        gap_x[c] = max(abs((x0 + (c + 0.5) * res) - sx) - half, 0.0)
     inside2, outside2 = radius_margins(max_range)
-    for r in range(gap_y.shape[0]):
-        gy = gap_y[r]
-        for c in range(gap_x.shape[0]):
+    for r in range(h):
+        gy = max(abs((y0 + (r + 0.5) * res) - sy) - half, 0.0)
+        for c in range(w):
             out[r, c] = not within_radius(gap_x[c], gy, max_range, inside2, outside2)
     return out
 
