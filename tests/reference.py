@@ -327,24 +327,45 @@ def erode_isolated(obstacle):
     return obstacle & (n - obstacle > 0)
 
 
-def ground_plane(xyz, picks, voters, max_tan, tolerance):
-    """RANSAC's ground plane by LAPACK (det, solve, lstsq) and a residual table: the
-    sensor-height estimate as it was written in numpy. Returns (status, coef, inliers)."""
+def ground_plane(xyz, picks, voters, max_tan, tolerance, miss, refits):
+    """RANSAC's ground plane by LAPACK (det, solve, lstsq), one row of ``picks`` after
+    another: the most voted plane so far wins (of as many, the lowest), and its share ``w``
+    of the voters stops the draws after ``log(miss) / log(1 - w^3)`` rows (Hartley and
+    Zisserman's adaptive count); then least squares over its inliers, again over the fit's
+    own up to ``refits`` times while they grow. Returns (status, coef, inliers, rows)."""
     design = np.column_stack([xyz[:, 0], xyz[:, 1], np.ones(len(xyz))])
-    picks = picks[
-        (picks[:, 0] != picks[:, 1]) & (picks[:, 0] != picks[:, 2]) & (picks[:, 1] != picks[:, 2])
-    ]
-    a, z = design[picks], xyz[picks, 2]
-    ok = np.abs(np.linalg.det(a)) > 1e-9
-    if not ok.any():
-        return 1, None, 0
-    coefs = np.linalg.solve(a[ok], z[ok][..., None])[..., 0]
-    coefs = coefs[np.hypot(coefs[:, 0], coefs[:, 1]) <= max_tan]
-    if not len(coefs):
-        return 2, None, 0
-    counts = (np.abs(design[voters] @ coefs.T - xyz[voters, 2:3]) < tolerance).sum(axis=0)
-    top = np.flatnonzero(counts == counts.max())
-    best = coefs[top[np.argmin(coefs[top, 2])]]
-    inliers = np.abs(design @ best - xyz[:, 2]) < tolerance
-    coef, *_ = np.linalg.lstsq(design[inliers], xyz[inliers, 2], rcond=None)
-    return 0, coef, int(inliers.sum())
+    n_ok = n_planes = 0
+    best, best_coef = -1, None
+    needed, t = len(picks), 0
+    while t < needed:
+        row = picks[t]
+        t += 1
+        if len(set(row.tolist())) < 3:
+            continue
+        if not abs(np.linalg.det(design[row])) > 1e-9:
+            continue
+        n_ok += 1
+        coef = np.linalg.solve(design[row], xyz[row, 2])
+        if not np.hypot(coef[0], coef[1]) <= max_tan:
+            continue
+        n_planes += 1
+        votes = int((np.abs(design[voters] @ coef - xyz[voters, 2]) < tolerance).sum())
+        if votes > best or (votes == best and coef[2] < best_coef[2]):
+            best, best_coef = votes, coef
+            w3 = (votes / len(voters)) ** 3
+            if w3 >= 1.0:
+                needed = t
+            elif w3 > 0.0:
+                needed = min(needed, int(np.ceil(np.log(miss) / np.log(1.0 - w3))))
+    if n_ok == 0:
+        return 1, None, 0, t
+    if n_planes == 0:
+        return 2, None, 0, t
+    coef, count = best_coef, -1
+    for _ in range(refits + 1):
+        inliers = np.abs(design @ coef - xyz[:, 2]) < tolerance
+        if inliers.sum() <= count:
+            break
+        count = int(inliers.sum())
+        coef, *_ = np.linalg.lstsq(design[inliers], xyz[inliers, 2], rcond=None)
+    return 0, coef, count, t

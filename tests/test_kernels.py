@@ -403,7 +403,7 @@ def test_grid_tables_match_numpy_exactly():
 
 
 def test_sensor_height_kernels_match_the_numpy_composition():
-    from drivable._sensor_height_kernel import flat_cells_kernel, plane_votes_kernel
+    from drivable._sensor_height_kernel import _votes, flat_cells_kernel
 
     rng = np.random.default_rng(11)
     spec = GridSpec((-13.2, -7.6), 0.4, (70, 90))
@@ -430,41 +430,88 @@ def test_sensor_height_kernels_match_the_numpy_composition():
 
     coefs = np.column_stack([rng.normal(0, 0.05, (50, 2)), rng.normal(-1.7, 0.05, 50)])
     x, y, z = (np.ascontiguousarray(want[:, i]) for i in range(3))
-    votes = plane_votes_kernel(x, y, z, coefs, 0.1)
+    votes = [_votes(x, y, z, *coef, 0.1) for coef in coefs]
     residual = np.abs(want[:, :2] @ coefs[:, :2].T + coefs[:, 2] - want[:, 2:3])
     np.testing.assert_array_equal(votes, (residual < 0.1).sum(axis=0))
 
 
+def _splitmix64(seed):
+    # SplitMix64 as published (Steele, Lea and Flood 2014; Vigna's splitmix64.c), in
+    # Python's integers
+    state, mask = seed, 2**64 - 1
+    while True:
+        state = (state + 0x9E3779B97F4A7C15) & mask
+        z = state
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        yield z ^ (z >> 31)
+
+
+def test_cell_triples_are_splitmix64_scaled_to_the_cells():
+    from drivable._sensor_height_kernel import cell_triples
+
+    draws = _splitmix64(0)
+    # the published first outputs from seed 0
+    assert [next(draws) for _ in range(3)] == [
+        0xE220A8397B1DCDAF,
+        0x6E789E6AA1B965F4,
+        0x06C45D188009454F,
+    ]
+    for n, seed in ((3852, 0), (7, 5), (1, 3), (2**31 + 11, 2**40)):
+        draws = _splitmix64(seed)
+        want = [((next(draws) >> 32) * n) >> 32 for _ in range(300)]
+        got = cell_triples(n, 100, seed)
+        assert got.shape == (100, 3) and got.dtype == np.int64
+        assert got.reshape(-1).tolist() == want
+        assert got.min() >= 0 and got.max() < n
+    np.testing.assert_array_equal(cell_triples(3852, 50, 0), cell_triples(3852, 50, 0))
+    # spread over the cells: each tenth of 1000 cells drawn about as often (3000 draws)
+    tenths = np.bincount(cell_triples(1000, 1000, 9).reshape(-1) // 100, minlength=10)
+    assert tenths.min() > 240 and tenths.max() < 360
+
+
 def test_ground_plane_kernel_matches_lapack():
-    from drivable._sensor_height_kernel import ground_plane_kernel
+    from drivable._sensor_height_kernel import cell_triples, ground_plane_kernel
 
     rng = np.random.default_rng(12)
     max_tan = np.tan(np.radians(25.0))
-    for trial in range(20):
+    rows_seen = set()
+    for trial in range(24):
         n = int(rng.integers(20, 3000))
         xy = rng.uniform(-20, 20, (n, 2))
         tilt = rng.normal(0, 0.05, 2)
         z = xy @ tilt - 1.7 + rng.normal(0, 0.02, n)
-        roof = rng.random(n) < rng.uniform(0, 0.4)  # a second, higher plane: a car's roof
+        roof = rng.random(n) < rng.uniform(0, 0.6)  # a second, higher plane: a car's roof
         z[roof] += rng.uniform(0.5, 1.5)
         xyz = np.column_stack([xy, z])
-        picks = rng.integers(0, n, (300, 3))
-        voters = rng.choice(n, 800, replace=False) if n > 800 else np.arange(n)
-        status, c0, c1, c2, inliers = ground_plane_kernel(xyz, picks, voters, max_tan, 0.1)
-        want_status, coef, want_inliers = reference.ground_plane(xyz, picks, voters, max_tan, 0.1)
-        assert (status, inliers) == (want_status, want_inliers), trial
+        picks = cell_triples(n, 300, trial)
+        voters = np.arange(n) if n <= 800 else np.arange(800) * n // 800
+        miss, refits = (1e-6, 2) if trial % 2 else (1e-2, 0)
+        status, c0, c1, c2, inliers, rows = ground_plane_kernel(
+            xyz, picks, voters, max_tan, 0.1, miss, refits
+        )
+        want = reference.ground_plane(xyz, picks, voters, max_tan, 0.1, miss, refits)
+        assert (status, inliers, rows) == (want[0], want[2], want[3]), trial
         # the same plane; the arithmetic (elimination against LAPACK) differs in rounding
-        np.testing.assert_allclose([c0, c1, c2], coef, rtol=0, atol=1e-9)
+        np.testing.assert_allclose([c0, c1, c2], want[1], rtol=0, atol=1e-9)
+        rows_seen.add(rows)
+    assert min(rows_seen) < 30 and max(rows_seen) > 60  # the ground share sets the count
+    # every cell on one plane: the first flat triple has every vote, and the draws stop
+    flat = np.column_stack([xy, xy @ [0.02, -0.01] - 1.7])
+    picks = np.array([[0, 0, 1], [0, 1, 2], [3, 4, 5], [6, 7, 8]])
+    got = ground_plane_kernel(flat, picks, np.arange(len(flat)), max_tan, 0.1, 1e-6, 2)
+    assert (got[0], got[4], got[5]) == (0, len(flat), 2)
+    np.testing.assert_allclose(got[1:4], [0.02, -0.01, -1.7], atol=1e-9)
     # three cells on a line: no plane through them
     line = np.column_stack([np.arange(5.0), np.arange(5.0), np.zeros(5)])
     picks = np.array([[0, 1, 2], [1, 2, 3]])
-    assert ground_plane_kernel(line, picks, np.arange(5), max_tan, 0.1)[0] == 1
+    assert ground_plane_kernel(line, picks, np.arange(5), max_tan, 0.1, 1e-6, 2)[0] == 1
     # a wall: every plane too steep
     wall = np.column_stack([rng.uniform(0, 1, 6), np.zeros(6), rng.uniform(0, 2, 6)])
     wall[:, 1] = wall[:, 0] * 1e-3 + rng.normal(0, 1e-2, 6)
     steep = np.array([[0, 1, 2], [3, 4, 5]])
-    assert reference.ground_plane(wall, steep, np.arange(6), max_tan, 0.1)[0] == 2
-    assert ground_plane_kernel(wall, steep, np.arange(6), max_tan, 0.1)[0] == 2
+    assert reference.ground_plane(wall, steep, np.arange(6), max_tan, 0.1, 1e-6, 2)[0] == 2
+    assert ground_plane_kernel(wall, steep, np.arange(6), max_tan, 0.1, 1e-6, 2)[0] == 2
 
 
 def test_sym3_eigen_closed_form_and_its_fallback_match_lapack():

@@ -62,14 +62,3 @@ def test_summary_says_where_the_height_came_from(tmp_path):
     )
     given = json.loads((tmp_path / "b" / "summary.json").read_text())["sensor_height"]
     assert given == {"value": 1.73, "confidence": 1.0, "cells": 0, "source": "given"}
-
-
-def test_the_kept_generator_draws_as_a_fresh_one():
-    from drivable.sensor_height import _seeded
-
-    for _ in range(3):  # each call starts again from the seed's first state
-        rng = _seeded(0)
-        picks, voters = rng.integers(0, 500, (300, 3)), rng.choice(500, 80, replace=False)
-        fresh = np.random.default_rng(0)
-        np.testing.assert_array_equal(picks, fresh.integers(0, 500, (300, 3)))
-        np.testing.assert_array_equal(voters, fresh.choice(500, 80, replace=False))

@@ -1,5 +1,6 @@
-"""Compiled kernel of the sensor-height estimate (numba, cached on disk): the flat cells
-around the sensor, visited only in the square that holds the search circle."""
+"""Compiled kernels of the sensor-height estimate (numba, cached on disk): the flat cells
+around the sensor (visited only in the square that holds the search circle), the cell
+triples RANSAC draws, and RANSAC itself."""
 
 from __future__ import annotations
 
@@ -42,22 +43,6 @@ def flat_cells_kernel(
 
 
 @njit(cache=True, nogil=True)
-def plane_votes_kernel(x, y, z, coefs, tolerance):  # pragma: no cover - compiled
-    """For each plane ``z = c0 x + c1 y + c2`` of ``coefs [T, 3]``, how many of the cells
-    (``x``, ``y``, ``z``: the voters' coordinates) lie within ``tolerance`` of it (RANSAC's
-    votes): one pass per plane over contiguous arrays, without the ``[V, T]`` table of
-    residuals."""
-    counts = np.zeros(coefs.shape[0], np.int64)
-    for t in range(coefs.shape[0]):
-        a, b, c = coefs[t, 0], coefs[t, 1], coefs[t, 2]
-        n = 0
-        for v in range(x.shape[0]):
-            n += abs(x[v] * a + y[v] * b + c - z[v]) < tolerance
-        counts[t] = n
-    return counts
-
-
-@njit(cache=True, nogil=True)
 def _solve3(m, v, out):  # pragma: no cover - compiled
     """``m x = v`` for one 3x3 system by Gaussian elimination with partial pivoting (as
     LAPACK's getrf/getrs order it), in place of ``m`` and ``v``; ``x`` into ``out``. Returns
@@ -90,58 +75,112 @@ def _solve3(m, v, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def ground_plane_kernel(xyz, picks, voters, max_tan, tolerance):  # pragma: no cover
-    """RANSAC for the ground plane ``z = c0 x + c1 y + c2`` of the cells ``xyz [n, 3]``:
-    the planes through the three distinct cells of each row of ``picks`` (not degenerate:
-    ``|det| > 1e-9``; no steeper than ``max_tan``), voted for by the cells ``voters``
-    within ``tolerance``; of the best supported, the lowest; then least squares (normal
-    equations) over all cells within ``tolerance`` of it. Returns ``(status, c0, c1, c2,
-    inliers)``: status 0, or 1 with no plane through three cells, 2 with none flat enough."""
+def cell_triples(n, count, seed):  # pragma: no cover - compiled
+    """``count`` rows of three cell indices in ``[0, n)`` (``n < 2**32``), drawn by
+    SplitMix64 (Steele, Lea and Flood 2014; Vigna's constants) from ``seed``: the same
+    draws on every machine and every call, made in a microsecond (a numpy generator's set-up
+    and draw took 35 us a scan). Each index is the top 32 bits of a draw scaled to ``n``
+    (multiply and shift: a bias under ``n / 2**32``)."""
+    out = np.empty((count, 3), np.int64)
+    state = np.uint64(seed)
+    for t in range(count):
+        for k in range(3):
+            state += np.uint64(0x9E3779B97F4A7C15)
+            z = state
+            z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+            z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+            z = z ^ (z >> np.uint64(31))
+            out[t, k] = np.int64(((z >> np.uint64(32)) * np.uint64(n)) >> np.uint64(32))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def ground_plane_kernel(xyz, picks, voters, max_tan, tolerance, miss, refits):  # pragma: no cover
+    """RANSAC for the ground plane ``z = c0 x + c1 y + c2`` of the cells ``xyz [n, 3]``,
+    with the adaptive number of samples (Hartley and Zisserman, 2nd ed., 4.7.1) and an
+    iterated refit (as LO-RANSAC's, Chum, Matas and Kittler 2003, in its simplest form).
+
+    The rows of ``picks`` are drawn in order: the plane through each row's three distinct
+    cells (not degenerate: ``|det| > 1e-9``; no steeper than ``max_tan``) gets the votes of
+    the cells ``voters`` within ``tolerance``. The most voted so far wins (of as many, the
+    lowest); its share ``w`` of the voters sets how many rows are enough, ``log(miss) /
+    log(1 - w^3)``: after them, a triple of ground cells was drawn but with a chance
+    ``miss``. Then least squares (normal equations) over all cells within ``tolerance`` of
+    the winner, and up to ``refits`` times again over those of the fit while that holds
+    more cells. Returns ``(status, c0, c1, c2, inliers, rows)``: status 0, or 1 with no
+    plane through three cells, 2 with none flat enough; ``rows`` the rows drawn."""
     m = np.empty((3, 3))
     v = np.empty(3)
-    coefs = np.empty((picks.shape[0], 3))
-    n_ok, n_planes = 0, 0
-    for t in range(picks.shape[0]):
+    coef = np.empty(3)
+    x = np.ascontiguousarray(xyz[voters, 0])
+    y = np.ascontiguousarray(xyz[voters, 1])
+    z = np.ascontiguousarray(xyz[voters, 2])
+    log_miss = np.log(miss)
+    n_ok, n_planes, best = 0, 0, -1
+    a = b = c = 0.0
+    needed, t = picks.shape[0], 0
+    while t < needed:
         i, j, k = picks[t, 0], picks[t, 1], picks[t, 2]
+        t += 1
         if i in (j, k) or j == k:
             continue
         for r, q in enumerate((i, j, k)):
             m[r, 0], m[r, 1], m[r, 2], v[r] = xyz[q, 0], xyz[q, 1], 1.0, xyz[q, 2]
-        det = _solve3(m, v, coefs[n_planes])
+        det = _solve3(m, v, coef)
         if not abs(det) > 1e-9:
             continue
         n_ok += 1
-        if np.hypot(coefs[n_planes, 0], coefs[n_planes, 1]) <= max_tan:
-            n_planes += 1
+        if not np.hypot(coef[0], coef[1]) <= max_tan:
+            continue
+        n_planes += 1
+        votes = _votes(x, y, z, coef[0], coef[1], coef[2], tolerance)
+        if votes > best or (votes == best and coef[2] < c):
+            best, a, b, c = votes, coef[0], coef[1], coef[2]
+            w3 = (votes / x.shape[0]) ** 3
+            if w3 >= 1.0:  # every voter on it: no better plane to find
+                needed = t
+            elif w3 > 0.0:
+                needed = min(needed, int(np.ceil(log_miss / np.log(1.0 - w3))))
     if n_ok == 0:
-        return 1, 0.0, 0.0, 0.0, 0
+        return 1, 0.0, 0.0, 0.0, 0, t
     if n_planes == 0:
-        return 2, 0.0, 0.0, 0.0, 0
-    x = np.ascontiguousarray(xyz[voters, 0])
-    y = np.ascontiguousarray(xyz[voters, 1])
-    z = np.ascontiguousarray(xyz[voters, 2])
-    counts = plane_votes_kernel(x, y, z, coefs[:n_planes], tolerance)
-    best = -1
-    for t in range(n_planes):  # the most votes; of as many, the lowest plane
-        if (
-            best < 0
-            or counts[t] > counts[best]
-            or (counts[t] == counts[best] and coefs[t, 2] < coefs[best, 2])
-        ):
-            best = t
-    a, b, c = coefs[best, 0], coefs[best, 1], coefs[best, 2]
-    ata = np.zeros((3, 3))
-    atz = np.zeros(3)
-    inliers = 0
+        return 2, 0.0, 0.0, 0.0, 0, t
+    inliers = -1
+    ata = np.empty((3, 3))
+    atz = np.empty(3)
+    for _ in range(refits + 1):
+        count = _normal_equations(xyz, a, b, c, tolerance, ata, atz)
+        if count <= inliers:  # the fit holds no more cells than the plane it came from
+            break
+        inliers = count
+        _solve3(ata, atz, coef)
+        a, b, c = coef[0], coef[1], coef[2]
+    return 0, a, b, c, inliers, t
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _votes(x, y, z, a, b, c, tolerance):  # pragma: no cover - compiled
+    # how many of the voters (x, y, z) lie within tolerance of z = a x + b y + c
+    n = 0
+    for q in range(x.shape[0]):
+        n += abs(x[q] * a + y[q] * b + c - z[q]) < tolerance
+    return n
+
+
+@njit(cache=True, nogil=True)
+def _normal_equations(xyz, a, b, c, tolerance, ata, atz):  # pragma: no cover - compiled
+    # the least-squares system (A^T A, A^T z) of the cells within tolerance of the plane
+    # z = a x + b y + c, rows (x, y, 1), into ata and atz; returns how many cells
+    ata[:] = 0.0
+    atz[:] = 0.0
+    count = 0
     for q in range(xyz.shape[0]):
         px, py, pz = xyz[q, 0], xyz[q, 1], xyz[q, 2]
         if abs(px * a + py * b + c - pz) < tolerance:
-            inliers += 1
+            count += 1
             row = (px, py, 1.0)
             for r in range(3):
                 atz[r] += row[r] * pz
                 for s in range(3):
                     ata[r, s] += row[r] * row[s]
-    out = np.empty(3)
-    _solve3(ata, atz, out)
-    return 0, out[0], out[1], out[2], inliers
+    return count

@@ -11,34 +11,20 @@ sees no ground (a wall ahead) gives a low one, and the estimate is not used.
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from ._sensor_height_kernel import flat_cells_kernel, ground_plane_kernel
+from ._sensor_height_kernel import cell_triples, flat_cells_kernel, ground_plane_kernel
 from .labels import Code
 
 MIN_CONFIDENCE = 0.2  # the winning height's share of the flat area, to be trusted
 MIN_CELLS = 8
-VOTERS = 800
-
-
-_generators = threading.local()  # per thread: a pipeline may run in several at once
-
-
-def _seeded(seed: int) -> np.random.Generator:
-    """``np.random.default_rng(seed)``, the same draws, from a generator kept per thread and
-    set back to its first state (a tenth of the time of making one: this runs every scan)."""
-    kept = getattr(_generators, "by_seed", None)
-    if kept is None:
-        kept = _generators.by_seed = {}
-    if seed not in kept:
-        rng = np.random.default_rng(seed)
-        kept[seed] = (rng, rng.bit_generator.state)
-    rng, state = kept[seed]
-    rng.bit_generator.state = state
-    return rng
+VOTERS = 800  # ours: enough cells' votes to tell two planes apart, at most
+# ours: RANSAC stops once the chance that it drew no triple of ground cells is under this
+# (with a 90 % ground share, after 11 triples; with 50 %, 104; with 30 %, 505: ``trials`` caps it)
+MISSED_GROUND = 1e-6
+REFITS = 2  # ours: least squares again over the fit's own inliers, while they grow
 
 
 @dataclass(frozen=True)
@@ -76,10 +62,13 @@ def estimate_sensor_height(
 
     The drivable PCA cells within ``radius`` of the sensor, no steeper than
     ``max_slope_deg`` (eq. 3.18's delta), each give a point: its centre at its plane's
-    height. Of the planes through three of them (``trials`` drawn, seeded), the one that
-    most cells lie within ``tolerance`` of wins (RANSAC), then a least-squares fit to those.
-    The sensor's height is its height above that plane, straight below it: so a sensor
-    pitched or rolled by a few degrees still finds the ground it stands on.
+    height. Of the planes through three of them (drawn from ``seed``, as many as the ground
+    share found so far needs, at most ``trials``: :data:`MISSED_GROUND`), the one that the
+    most of :data:`VOTERS` cells, spread evenly over the circle, lie within ``tolerance`` of
+    wins (RANSAC), then a least-squares fit to all the cells near it, refitted to its own
+    while they grow (:data:`REFITS`). The sensor's height is its height above that plane,
+    straight below it: so a sensor pitched or rolled by a few degrees still finds the
+    ground it stands on.
 
     Parameters
     ----------
@@ -106,12 +95,13 @@ def estimate_sensor_height(
     n = len(xyz)
     if n < MIN_CELLS:
         return HeightEstimate(None, 0.0, n, "none")
-    rng = _seeded(seed)
-    picks = rng.integers(0, n, (trials, 3))
-    # the votes of at most VOTERS cells (a fixed sample): enough to tell the planes apart
-    voters = rng.choice(n, VOTERS, replace=False) if n > VOTERS else np.arange(n)
-    status, _, _, c, inliers = ground_plane_kernel(
-        xyz, picks, voters, float(np.tan(np.radians(max_slope_deg))), float(tolerance)
+    picks = cell_triples(n, int(trials), int(seed))
+    # the votes of at most VOTERS cells, every (n / VOTERS)-th in the grid's order: spread
+    # over the circle as the area it votes for is
+    voters = np.arange(n) if n <= VOTERS else np.arange(VOTERS) * n // VOTERS
+    max_tan = float(np.tan(np.radians(max_slope_deg)))
+    status, _, _, c, inliers, _ = ground_plane_kernel(
+        xyz, picks, voters, max_tan, float(tolerance), MISSED_GROUND, REFITS
     )
     if status:
         return HeightEstimate(None, 0.0, n, "none")
