@@ -18,7 +18,8 @@ from .classifiers.depth_edges import DepthEdges
 from .config import Config, make_config
 from .errors import InputError
 from .grid import GridSpec, grid_statistics
-from .labels import Label
+from .grid._binning import label_outside_kernel
+from .labels import Code, Label
 from .sensor_height import HeightEstimate
 from .sweep import (
     ERROR_CODE_MAX,
@@ -201,7 +202,7 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
                 features = stage.run(features, scan, **wanted[name])
     with timer("fusion"):
         cell_labels, labels = chosen.decide(features, config)
-        labels[~grid.in_range] = Label.OUT_OF_RANGE
+        label_outside_kernel(labels, grid.in_range, Code.OUT_OF_RANGE)
 
     layers = {"count": grid.stats.count}
     for name in STAGES:  # each stage that ran adds its named layers (the depth stage none)

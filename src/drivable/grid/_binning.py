@@ -29,6 +29,15 @@ def range_masks_kernel(points, sx, sy, sz, max_range, min_range, in_range, use):
 
 
 @njit(cache=True, nogil=True)
+def label_outside_kernel(labels, in_range, code):  # pragma: no cover - compiled
+    """``labels[i] = code`` for each reading ``i`` not ``in_range``: one pass, no inverted
+    mask of the readings."""
+    for i in range(labels.shape[0]):
+        if not in_range[i]:
+            labels[i] = code
+
+
+@njit(cache=True, nogil=True)
 def cell_index_kernel(points, use, cell, x0, y0, res, h, w):  # pragma: no cover - compiled
     """Each point's flat cell index into ``cell`` (-1: not used, or outside the grid)."""
     for i in range(points.shape[0]):
