@@ -19,6 +19,8 @@ def test_round_trip(tmp_path, points, suffix):
     np.testing.assert_array_equal(cloud.points, points)
     np.testing.assert_array_equal(cloud.intensity, np.arange(1000))
     assert cloud.index is None and cloud.n_readings == 1000  # the points are the readings
+    # row by row, as the stages read them (a PCD's fields come as columns): no stage copies
+    assert cloud.points.dtype == np.float64 and cloud.points.flags.c_contiguous
 
 
 def test_kitti_bin(tmp_path, points):

@@ -127,6 +127,18 @@ def test_lidar_cloud_ground_and_box():
     assert np.mean(lab[~ground] == Label.OBSTACLE) > 0.95
 
 
+def test_a_cloud_of_columns_is_classified_as_one_of_rows():
+    from drivable.types import Cloud
+
+    pts = _plane_cloud()
+    by_columns = Cloud(np.asfortranarray(pts), None, len(pts))  # as a PCD's fields stack
+    res = classify(by_columns)
+    np.testing.assert_array_equal(res.point_labels, classify(pts).point_labels)
+    # made row by row once, for every stage: the result's cloud is that copy
+    assert res.cloud.points.flags.c_contiguous
+    np.testing.assert_array_equal(res.cloud.points, pts)
+
+
 def test_gravity_levels_a_cloud_from_a_tilted_sensor():
     """The ground and the box as a sensor pitched 25 deg records them: in its frame the
     ground is a 25 deg slope, too steep. Given gravity (what its IMU reads), the ground is

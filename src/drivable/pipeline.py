@@ -246,7 +246,10 @@ def prefilter(sweep: Sweep, config: Config) -> np.ndarray:
 def as_cloud(data) -> Cloud:
     """A :class:`~drivable.types.Cloud` from a cloud or an ``(N, 3)`` / ``(N, 4)`` array."""
     if isinstance(data, Cloud):
-        return data
+        if data.points.dtype == np.float64 and data.points.flags.c_contiguous:
+            return data
+        # once here, not in every stage that reads them
+        return replace(data, points=np.ascontiguousarray(data.points, np.float64))
     arr = np.asarray(data)
     if arr.ndim != 2 or arr.shape[1] not in (3, 4) or arr.dtype.kind not in "biuf":
         raise InputError(

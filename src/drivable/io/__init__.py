@@ -61,7 +61,9 @@ def _numeric(path: Path, name: str, values) -> np.ndarray:
 
 def _cloud_from_fields(path: Path, fields: dict) -> Cloud:
     with np.errstate(invalid="ignore", over="ignore"):  # NaN are reported below, not warned
-        points = _numeric(path, "x, y, z", fields["points"]).astype(np.float64, copy=False)
+        # row by row (C order), as every stage reads them: a reader's columns stacked side by
+        # side (PCD, NPY fields) would be copied again by each of them
+        points = np.ascontiguousarray(_numeric(path, "x, y, z", fields["points"]), np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise InputError(path, f"points must be N x 3, got shape {points.shape}")
     bad, first, beyond = coordinate_faults(points)  # one pass, no N x 3 mask
