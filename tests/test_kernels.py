@@ -112,6 +112,13 @@ def test_per_point_passes_match_the_numpy_composition():
     got_high = points_above_ground(points, lo, cell, planes, 0.06)
     np.testing.assert_array_equal(got_high, want_high)
     assert 0 < want_high.sum() < len(cell)
+    # the cells of the high readings marked in the same pass, the others left as they were
+    cells = rng.integers(0, 2, reach.shape).astype(np.uint8)
+    want_cells = cells.copy()
+    want_cells.reshape(-1)[cell[want_high]] = 7
+    marked = points_above_ground(points, lo, cell, planes, 0.06, mark=(cells, np.uint8(7)))
+    np.testing.assert_array_equal(marked, want_high)
+    np.testing.assert_array_equal(cells, want_cells)
 
     labels = rng.integers(0, 4, len(cell)).astype(np.uint8)
     given = labels.copy()

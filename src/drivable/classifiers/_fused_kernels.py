@@ -11,9 +11,14 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def points_above_kernel(points, lo, cell, abc, nearest, max_step, out):  # pragma: no cover
+def points_above_kernel(
+    points, lo, cell, abc, nearest, max_step, out, cells, code
+):  # pragma: no cover - compiled
     """Points more than ``max_step`` above the plane (``abc [H * W, 3]``: z = a x + b y + c)
-    of the nearest reachable cell of their cell (``nearest[cell]``, -1: none), into ``out``."""
+    of the nearest reachable cell of their cell (``nearest[cell]``, -1: none), into ``out``;
+    each such point's cell set to ``code`` in ``cells`` (flat; an empty one: none), in the
+    same pass."""
+    mark = cells.shape[0] > 0
     for i in range(cell.shape[0]):
         k = cell[i]
         out[i] = False
@@ -23,7 +28,10 @@ def points_above_kernel(points, lo, cell, abc, nearest, max_step, out):  # pragm
         if m < 0:
             continue
         px, py, pz = points[i, 0] - lo[0], points[i, 1] - lo[1], points[i, 2] - lo[2]
-        out[i] = pz - (abc[m, 0] * px + abc[m, 1] * py + abc[m, 2]) > max_step
+        high = pz - (abc[m, 0] * px + abc[m, 1] * py + abc[m, 2]) > max_step
+        out[i] = high
+        if high and mark:
+            cells[k] = code
     return out
 
 
@@ -47,15 +55,6 @@ def final_cells_kernel(
             # NaN compares false, as numpy's comparisons do
             steep[r, c] = slope[r, c] > max_slope_deg and count[r, c] > 0 and d_h[r, c] <= max_step
     return reach, steep
-
-
-@njit(cache=True, nogil=True)
-def mark_cells_kernel(cell, mask, cells, code):  # pragma: no cover - compiled
-    """``cells[cell[i]] = code`` (flat) for each point ``i`` where ``mask``: no index array
-    of the marked points."""
-    for i in range(cell.shape[0]):
-        if mask[i]:
-            cells[cell[i]] = code
 
 
 @njit(cache=True, nogil=True)

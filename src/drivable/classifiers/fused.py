@@ -27,7 +27,6 @@ from ._fused_kernels import (
     cell_verdict_masks,
     final_cells_kernel,
     flood_kernel,
-    mark_cells_kernel,
     nearest_within_kernel,
     neighbour_masks_kernel,
     point_verdicts_kernel,
@@ -39,6 +38,7 @@ from .pca import plane_coefficients
 # the label codes the cell and reading kernels take, in their order (made once: never written)
 _CELL_CODES = np.array([Code.UNKNOWN, Code.DRIVABLE, Code.OBSTACLE], np.uint8)
 _VERDICT_CODES = np.array([Code.DRIVABLE, Code.OBSTACLE, Code.UNKNOWN], np.uint8)
+_NO_CELLS = np.zeros(0, np.uint8)  # no cell labels to mark
 
 
 def reachable_ground(
@@ -194,18 +194,23 @@ class PointPlanes:
             self.nearest.fill(-1)
 
 
-def points_above_ground(points, local_origin, cell_of_point, planes: PointPlanes, max_step):
+def points_above_ground(
+    points, local_origin, cell_of_point, planes: PointPlanes, max_step, mark=None
+):
     """Readings more than ``max_step`` above the plane of their cell's nearest reachable
-    cell (:class:`PointPlanes`), in one pass over the points."""
+    cell (:class:`PointPlanes`), in one pass over the points. ``mark``: ``(cells, code)``,
+    the cell labels ``[H, W]`` whose cells holding such a reading are set to ``code`` in
+    the same pass (in place; the same byte from every thread that writes it)."""
     pts, lo, cell = _per_point_arrays(points, local_origin, cell_of_point)
     out = np.empty(len(cell), np.bool_)
-    shared = (lo, planes.abc, planes.nearest, float(max_step))
+    cells, code = (_NO_CELLS, Code.OBSTACLE) if mark is None else mark
+    shared = (lo, planes.abc, planes.nearest, float(max_step), cells.reshape(-1), code)
     per_point(_points_above, len(cell), (pts, cell, out), shared)
     return out
 
 
-def _points_above(points, cell, out, lo, abc, nearest, max_step):
-    points_above_kernel(points, lo, cell, abc, nearest, max_step, out)
+def _points_above(points, cell, out, lo, abc, nearest, max_step, cells, code):
+    points_above_kernel(points, lo, cell, abc, nearest, max_step, out, cells, code)
 
 
 def _per_point_arrays(points, local_origin, cell_of_point) -> tuple:
@@ -564,9 +569,10 @@ class Fused:
             spec=spec,
             local_origin=st.local_origin,
         )
-        high = points_above_ground(points, lo, st.cell, planes, r.max_step)
-        # a high point is in the grid: its cell an obstacle
-        mark_cells_kernel(st.cell, high, cells.reshape(-1), Code.OBSTACLE)
+        # a high point is in the grid: its cell an obstacle (marked in the same pass)
+        high = points_above_ground(
+            points, lo, st.cell, planes, r.max_step, mark=(cells, Code.OBSTACLE)
+        )
         # the reachable cells, the out-of-range ones marked, and the steep surfaces (a post's
         # side, a drop's wall: steeper than the robot's limit, not a step), in one pass
         reach, steep = final_cells_kernel(
