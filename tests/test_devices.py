@@ -3,6 +3,7 @@ byte-level responder, and the simulated sensor on a real pseudo-terminal through
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -70,6 +71,7 @@ HAND_REPLIES = {
     b"TM0": b"TM0\n00P\n\n",
     b"TM1": b"TM1\n00P\n00011\n\n",  # the clock at 1 ms: "0001" and its checksum "1"
     b"TM2": b"TM2\n00P\n\n",
+    b"BM": b"BM\n00P\n\n",  # the laser on (C-42-03320B §8.3)
     # three readings of 5432 mm ("1Dh", checksum of "1Dh1Dh1Dh" is "G") at 1 ms
     b"GD0044004601": b"GD0044004601\n00P\n00011\n1Dh1Dh1DhG\n\n",
 }
@@ -104,6 +106,9 @@ def test_driver_reads_a_hand_written_reply():
     assert urg.step_angle(384) == 0.0
     assert np.isclose(urg.step_angle(384 + 256), np.pi / 2)
     assert port.sent[0] == b"QT\n"
+    # the laser switched on after the time sync (TM0 switches it off, §8.6), before GD
+    assert port.sent.index(b"BM\n") > port.sent.index(b"TM2\n")
+    assert port.sent.index(b"BM\n") < port.sent.index(b"GD0044004601\n")
 
 
 def test_driver_rejects_a_wrong_checksum_by_hand():
@@ -122,6 +127,108 @@ def test_driver_says_when_nothing_answers():
 
 
 # -------------------------------------------------------------- the simulated sensor
+
+
+class RawClient:
+    """Bytes to and from the simulated sensor's pty, with no driver between."""
+
+    def __init__(self, path):
+        import serial
+
+        self.port = serial.Serial(path, timeout=2.0)
+
+    def ask(self, command: bytes) -> list[bytes]:
+        """The reply's lines up to its empty line (echo, status, data)."""
+        self.port.write(command + b"\n")
+        return self.read(command)
+
+    def read(self, command: bytes = b"") -> list[bytes]:
+        lines = []
+        while True:
+            line = self.port.readline()
+            assert line.endswith(b"\n"), f"no whole reply to {command!r}: {lines}"
+            if line == b"\n":
+                return lines
+            lines.append(line[:-1])
+
+    def status(self, command: bytes) -> str:
+        lines = self.ask(command)
+        assert lines[0] == command
+        assert lines[1][2:3] == bytes([checksum(lines[1][:2])])
+        return lines[1][:2].decode()
+
+
+def test_the_simulated_laser_follows_the_specification():
+    # C-42-03320B, section by section, asked with raw bytes (not the driver)
+    with SimulatedUrg(_ramp, scan_period=0.02) as sim:
+        raw = RawClient(sim.path)
+        try:
+            gd = b"GD0044072501"
+            assert raw.status(gd) == "10"  # §8.2: the laser is off at power-up (§8.3)
+            assert raw.status(b"BM") == "00" and raw.status(b"BM") == "02"  # on; already on
+            assert raw.status(gd) == "00"
+            assert raw.status(b"QT") == "00" and raw.status(gd) == "10"  # §8.4: QT: off
+            raw.ask(b"BM")
+            assert raw.status(b"TM1") == "04"  # §8.6: the time outside the adjust mode
+            assert raw.status(b"TM0") == "00" and raw.status(b"TM0") == "02"
+            assert raw.status(b"TM2") == "00" and raw.status(b"TM2") == "03"
+            assert raw.status(gd) == "10"  # the adjust mode switched the laser off
+            # §8.1: MD switches the laser on by itself, and off after its last scan
+            md = b"MD0044072501002"
+            assert raw.status(md) == "00"
+            for remaining in (b"01", b"00"):
+                lines = raw.read()
+                assert lines[0] == md[:13] + remaining  # the scans left, echoed
+                assert lines[1] == b"99b" and len(lines) > 3
+            assert raw.status(gd) == "10"
+            raw.ask(b"BM")
+            assert raw.status(b"RS") == "00" and raw.status(gd) == "10"  # §8.5: RS: off
+            assert raw.status(b"GD0044080001") == "04"  # §8.2: the end step out of range
+            assert raw.status(b"GD0100005001") == "05"  # the end before the start
+        finally:
+            raw.port.close()
+    with SimulatedUrg(_ramp, laser_malfunction=True) as sim:
+        raw = RawClient(sim.path)
+        try:
+            assert raw.status(b"BM") == "01"  # §8.3: a laser malfunction
+        finally:
+            raw.port.close()
+
+
+def test_the_driver_switches_the_laser_on_for_every_kind_of_scan():
+    # a laser that is off (power-up), switched off by QT, by RS and by the end of an MD
+    # stream: each scan after it measures, because the driver sends BM first
+    with SimulatedUrg(_ramp, scan_period=0.02) as sim:
+        urg = Urg.open(sim.path, timeout=2.0)
+        urg.scan_attempts = 1  # no recovery to hide a status '10'
+        try:
+            urg.start()
+            assert not sim.laser_on
+            want = _expected(_ramp(), 44, 725, 1)
+            np.testing.assert_array_equal(urg.scan().ranges, want)
+            urg.quiet()
+            np.testing.assert_array_equal(urg.scan().ranges, want)
+            urg.reset()
+            np.testing.assert_array_equal(urg.scan().ranges, want)
+            assert len(list(urg.stream(2))) == 2
+            np.testing.assert_array_equal(urg.scan().ranges, want)
+            sim.laser_on = False  # off behind the driver's back (a reset of its own)
+            np.testing.assert_array_equal(urg.scan().ranges, want)
+            assert sim.commands.count(b"BM") == 5
+        finally:
+            urg.close()
+
+
+def test_a_laser_that_cannot_be_switched_on_is_one_line():
+    with SimulatedUrg(_ramp, laser_malfunction=True) as sim:
+        urg = Urg.open(sim.path, timeout=1.0)
+        try:
+            urg.start()
+            with pytest.raises(ScipError, match="BM: status '01'.*malfunction") as info:
+                urg.scan()
+            assert "\n" not in str(info.value) and sim.path in str(info.value)
+        finally:
+            urg.close()
 
 
 def _ramp() -> np.ndarray:
@@ -233,12 +340,47 @@ def test_faults_are_one_line_errors_without_a_hang(fault, message):
         urg = Urg.open(sim.path, timeout=1.0)
         try:
             urg.start()
+            urg.scan_attempts = 1  # no recovery: the fault itself is the error
             sim.fault = fault
             t0 = time.monotonic()
             with pytest.raises(ScipError, match=message) as info:
                 urg.scan()
             assert time.monotonic() - t0 < 10.0  # the 1 s timeout (and its grace), not a hang
             assert "\n" not in str(info.value) and sim.path in str(info.value)
+        finally:
+            urg.close()
+
+
+@pytest.mark.parametrize("fault", ["checksum", "truncate", "garbage"])
+def test_the_driver_recovers_each_fault_itself(fault):
+    # a fault costs one scan taken again (after QT), whoever calls scan(): the driver counts it
+    with SimulatedUrg(_ramp) as sim:
+        urg = Urg.open(sim.path, timeout=1.0)
+        try:
+            urg.start()
+            sim.fault = fault
+            scan = urg.scan()
+            np.testing.assert_array_equal(scan.ranges, _expected(_ramp(), 44, 725, 1))
+            assert urg.retries >= 1 and urg.reconnects == 0
+        finally:
+            urg.close()
+
+
+def test_a_replugged_laser_is_reopened_and_switched_on_again():
+    # the cable pulled for 1.5 s: the port is reopened within the driver's patience, the
+    # handshake repeated, and the laser (off at power-up, §8.3) switched on again
+    with SimulatedUrg(_ramp) as sim:
+        urg = Urg.open(sim.path, timeout=0.5)
+        try:
+            urg.start()
+            urg.patience_s = 10.0
+            urg.scan()
+            sim.hang_up()
+            threading.Timer(1.5, sim.reopen).start()
+            scan = urg.scan()
+            np.testing.assert_array_equal(scan.ranges, _expected(_ramp(), 44, 725, 1))
+            assert urg.reconnects >= 1
+            assert sim.commands.count(b"BM") >= 2 and sim.laser_on  # before and after
         finally:
             urg.close()
 
@@ -319,18 +461,50 @@ def test_scan_records_what_the_laser_served(tmp_path):
     assert abs(np.nanmedian(sweep.ranges[:, 340]) - 0.9) < 0.15
 
 
-def test_scan_from_a_failing_laser_keeps_the_old_file(tmp_path):
+def test_scan_rides_out_a_damaged_scan(tmp_path):
     out = tmp_path / "scans.npz"
-    out.write_bytes(b"a good earlier file")
     with SimulatedUrg(_ramp, scan_period=0.01) as sim:
-        sim.fault = "truncate"
+        sim.fault = "truncate"  # the first scan streamed comes truncated
         code, _, err = run_cli(
             "scan", "--laser", sim.path, "--count", "3", "--out", out, "--timeout", "1.0"
         )
-    assert code == 2
-    assert sim.path in one_error_line(err) and "truncated" in err
+    assert code == 0, err
+    want = _expected(_ramp(), 44, 725, 1)
+    np.testing.assert_array_equal(read_sweep(out).ranges, np.tile(want, (3, 1)))
+
+
+def test_scan_rides_out_a_laser_that_stalls(tmp_path):
+    # silent for 3 s after every 5th scan (a stream pauses, commands are lost): the driver
+    # stops the stream, reopens the port where QT goes unanswered, and streams the rest
+    from drivable.sim.faults import parse_faults
+
+    out = tmp_path / "scans.npz"
+    with SimulatedUrg(_ramp, scan_period=0.01, faults=parse_faults("stall=5:3")) as sim:
+        code, _, err = run_cli("scan", "--laser", sim.path, "--count", "20", "--out", out)
+        stalls = sim.faults.injected.get("stall", 0)
+    assert code == 0, err
+    assert stalls >= 3
+    want = _expected(_ramp(), 44, 725, 1)
+    np.testing.assert_array_equal(read_sweep(out).ranges, np.tile(want, (20, 1)))
+
+
+def test_scan_from_a_laser_gone_exits_3_and_keeps_what_it_took(tmp_path):
+    from drivable.sim.faults import parse_faults
+
+    out = tmp_path / "scans.npz"
+    out.write_bytes(b"a good earlier file")
+    with SimulatedUrg(_ramp, scan_period=0.01, faults=parse_faults("stall=4:60")) as sim:
+        code, _, err = run_cli(
+            "scan", "--laser", sim.path, "--count", "10", "--out", out,
+            "--timeout", "0.5", "--device-timeout", "2",
+        )  # fmt: skip
+    assert code == 3, err
+    line = one_error_line(err)
+    assert sim.path in line and "scans.partial.npz" in line
     assert out.read_bytes() == b"a good earlier file"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["scans.npz"]
+    kept = read_sweep(tmp_path / "scans.partial.npz")
+    want = _expected(_ramp(), 44, 725, 1)
+    np.testing.assert_array_equal(kept.ranges, np.tile(want, (4, 1)))
 
 
 def test_scan_with_a_port_that_is_no_laser(tmp_path):

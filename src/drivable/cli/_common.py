@@ -121,12 +121,27 @@ def _need_pyserial(command: str) -> None:
         ) from None
 
 
+def _device_timeout_option():
+    return typer.Option(
+        10.0,
+        callback=_number("--device-timeout", 0, 3600),
+        help="A laser failing longer than this ends the command (exit code 3, what was "
+        "recorded kept); shorter faults are ridden out (retried, the port reopened), s.",
+    )
+
+
+def _device_gone(exc, kept: str = "") -> None:
+    """A device gone past ``--device-timeout``: one line, exit code 3."""
+    _fail(f"{exc}{'; ' + kept if kept else ''}", code=3)
+
+
 def _faults_option():
     return typer.Option(
         None,
         help="Faults of the simulated head, KIND=VALUE,...: drop=P, delay=P:SECONDS, "
-        "damage=P, busy=P (per scan), close=EVERY:FOR (the laser's port away), reset=EVERY "
-        "(the servo board), seed=N. E.g. drop=0.05,close=20:3",
+        "damage=P, busy=P (per scan), close=EVERY:FOR (the laser's port away), stall=N:FOR "
+        "(the laser silent after every N-th scan), reset=EVERY (the servo board), "
+        "seed=N. E.g. drop=0.05,close=20:3",
     )
 
 

@@ -13,6 +13,8 @@ from ..names import CALIBRATION_PROTOCOLS as PROTOCOLS
 from ._app import calibrate_app
 from ._common import (
     _choice,
+    _device_gone,
+    _device_timeout_option,
     _laser_height_option,
     _need_pyserial,
     _number,
@@ -135,6 +137,7 @@ def calibrate_record(
     timeout: float = typer.Option(
         1.0, callback=_number("--timeout", 0, 60, lo_open=True), help="Seconds a reply may take."
     ),
+    device_timeout: float = _device_timeout_option(),
 ):
     """Record a calibration log on the robot (thesis 3.3, 4.2): the servo stepped through
     the protocol while the laser looks at a flat floor, the other joint at its zero. The log
@@ -157,8 +160,9 @@ def calibrate_record(
             calibration_plan,
             record_calibration,
         )
-        from ..devices.scip import Urg
+        from ..devices.scip import open_laser
         from ..devices.servo import open_controller, roll_tilt_joints
+        from ..errors import DeviceError
         from ..geometry import roll_tilt_mount
 
         if out.suffix != ".npz":
@@ -179,9 +183,8 @@ def calibrate_record(
             if target is None:
                 target = 45.0 if axis.value == "tilt" else 20.0
             plan = calibration_plan(model, protocol.value, step=step, target_deg=target)
-            urg = Urg.open(laser, timeout=timeout)
+            urg = open_laser(laser, timeout=timeout, patience_s=device_timeout)
             stack.callback(urg.close)
-            urg.start()
             done = [0]
 
             def progress(k, total):
@@ -201,6 +204,9 @@ def calibrate_record(
                     "--resume goes on"
                 )
                 raise typer.Exit(130) from None
+            except DeviceError as exc:  # gone past --device-timeout: what was recorded is kept
+                kept = f"{out} keeps what was recorded: --resume goes on" if out.exists() else ""
+                _device_gone(exc, kept)
             except InputError as exc:  # a device failed: what was recorded is on disk
                 if not out.exists() or exc.source == str(out):
                     raise

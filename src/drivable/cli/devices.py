@@ -16,6 +16,8 @@ from ._app import app, simulate_app
 from ._common import (
     Plan,
     _choice,
+    _device_gone,
+    _device_timeout_option,
     _faults_option,
     _laser_height_option,
     _need_pyserial,
@@ -157,6 +159,7 @@ def scan(
     timeout: float = typer.Option(
         1.0, callback=_number("--timeout", 0, 60, lo_open=True), help="Seconds a reply may take."
     ),
+    device_timeout: float = _device_timeout_option(),
 ):
     """Record scans from a laser into a sweep file: with --servo and --plan a directed 3-D
     scan (thesis A.1.3: one scan per tuple of joint angles, each taken once the servos
@@ -171,9 +174,9 @@ def scan(
 
     with _user_errors():
         _need_pyserial("drivable scan")
-        from ..devices.directed import directed_sweep, gravity_of, level_joints
-        from ..devices.record import record_sweep
-        from ..devices.scip import Urg
+        from ..devices.directed import gravity_of, level_joints
+        from ..devices.scip import open_laser
+        from ..errors import DeviceGone
 
         if plan is not None and servo is None:
             raise InputError("--plan", "a directed scan needs the servo controller: --servo PORT")
@@ -201,44 +204,62 @@ def scan(
             if acc is not None:
                 level = level_joints(acc, mount)
                 angles = tuple(level)
-            urg = Urg.open(laser, baudrate=baudrate, timeout=timeout)
+            urg = open_laser(laser, baudrate=baudrate, timeout=timeout, patience_s=device_timeout)
             stack.callback(urg.close)
-            urg.start()
-            if plan is not None:
-                from ..hardware import scan_plan
-
-                with _progress_bar("scanning") as progress:
-                    planned = scan_plan(plan.value, scans)
-                    sweep, commands = directed_sweep(
-                        urg,
-                        joints,
-                        planned if level is None else planned + level[None, :],
-                        mount=mount,
-                        policy=dead_band.value,
-                        readback=readback,
-                        gravity=gravity,
-                        progress=progress,
-                    )
-                err_console.print(f"plan {plan.value}: {escape(commands.summary())}")
-            else:
-                for joint, angle in zip(joints, angles):
-                    joint.controller.set_ticks(joint.channel, joint.ticks(angle))
-                if joints:  # from wherever they were: the longest turn
-                    time.sleep(max(float(j.model.settle_time(90.0)) for j in joints))
-                    angles = tuple(j.angle_deg(j.ticks(a)) for j, a in zip(joints, angles))
-                sweep = record_sweep(
-                    urg,
-                    count,
-                    joints_rad=[math.radians(a) for a in angles],
-                    mount=mount,
-                    gravity=gravity,
-                )
+            try:
+                sweep = _record(urg, joints, plan, scans, level, mount, dead_band, readback,
+                                gravity, angles, count)  # fmt: skip
+            except DeviceGone as gone:
+                kept = ""
+                if gone.partial is not None:  # what was taken, beside (never over) --out
+                    partial = out.with_name(out.stem + ".partial.npz")
+                    refuse_inputs_as_outputs([partial], calibration or [])
+                    write_sweep(partial, gone.partial)
+                    kept = f"the {gone.partial.shape[0]} scans taken are in {partial}"
+                _device_gone(gone, kept)
         write_sweep(out, sweep)
     valid = int(sweep.valid_mask().sum())
     model = urg.parameters.get("MODL", "laser")
     console.print(
         f"{escape(model)} on {escape(laser)}: {sweep.shape[0]} scans x {sweep.shape[1]} "
         f"beams, {valid} valid readings -> {escape(str(out))}"
+    )
+
+
+def _record(urg, joints, plan, scans, level, mount, dead_band, readback, gravity, angles, count):
+    """The scan command's recording: a directed sweep along a plan, or ``count`` scans
+    where the laser stands."""
+    from ..devices.directed import directed_sweep
+    from ..devices.record import record_sweep
+
+    if plan is not None:
+        from ..hardware import scan_plan
+
+        with _progress_bar("scanning") as progress:
+            planned = scan_plan(plan.value, scans)
+            sweep, commands = directed_sweep(
+                urg,
+                joints,
+                planned if level is None else planned + level[None, :],
+                mount=mount,
+                policy=dead_band.value,
+                readback=readback,
+                gravity=gravity,
+                progress=progress,
+            )
+        err_console.print(f"plan {plan.value}: {escape(commands.summary())}")
+        return sweep
+    for joint, angle in zip(joints, angles):
+        joint.controller.set_ticks(joint.channel, joint.ticks(angle))
+    if joints:  # from wherever they were: the longest turn
+        time.sleep(max(float(j.model.settle_time(90.0)) for j in joints))
+        angles = tuple(j.angle_deg(j.ticks(a)) for j, a in zip(joints, angles))
+    return record_sweep(
+        urg,
+        count,
+        joints_rad=[math.radians(a) for a in angles],
+        mount=mount,
+        gravity=gravity,
     )
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..errors import InputError
+from ..errors import DeviceError, DeviceGone, InputError
 from ..geometry import Mount, chain_transforms, roll_tilt_mount
 from ..sweep import Sweep
 from .record import sweep_of_scans
@@ -178,16 +178,29 @@ def directed_sweep(
         if readback:
             _wait_readback(joints, row, t_cmd + max(wait, 1.0))
         time.sleep(max(0.0, t_cmd + wait - time.monotonic()))
-        scans.append(scan())
+        try:
+            scans.append(scan())
+        except DeviceError as exc:  # gone past the driver's patience: keep what was taken
+            partial = None
+            if scans:
+                done = _joint_angles(joints, commands.pwm[: len(scans)])
+                partial = sweep_of_scans(
+                    urg, scans, np.radians(done), mount, pwm=commands.pwm[: len(scans)],
+                    gravity=gravity,
+                )  # fmt: skip
+            raise DeviceGone(exc.source, exc.problem, partial) from None
         if on_scan is not None:
             on_scan(scans[-1], [j.angle_deg(int(p)) for j, p in zip(joints, row)])
         if progress is not None:
             progress(k + 1, len(commands.pwm))
-    angles = np.column_stack(
-        [[j.angle_deg(p) for p in commands.pwm[:, k]] for k, j in enumerate(joints)]
-    )
+    angles = _joint_angles(joints, commands.pwm)
     sweep = sweep_of_scans(urg, scans, np.radians(angles), mount, pwm=commands.pwm, gravity=gravity)
     return sweep, commands
+
+
+def _joint_angles(joints: list[ServoJoint], pwm) -> np.ndarray:
+    """The joint angles (deg) the commands ``pwm`` [S, J] stand for."""
+    return np.column_stack([[j.angle_deg(p) for p in pwm[:, k]] for k, j in enumerate(joints)])
 
 
 def _wait_readback(joints: list[ServoJoint], row, deadline: float) -> None:

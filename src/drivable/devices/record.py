@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import DeviceGone
 from ..geometry import Mount, roll_tilt_mount
 from ..sweep import Sweep
-from .scip import Urg
+from .scip import ScipError, Urg
 
 STREAM_MAX = 99  # MD/MS ask for at most 99 scans at a time
 
@@ -21,14 +22,30 @@ def record_sweep(
 ) -> Sweep:
     """``count`` scans streamed (``MD``) from a started laser, the laser's own steps and
     range limits (``PP``), host time stamps (``TM``), ``joints_rad`` for every scan;
-    ``gravity`` (cloud frame) where known."""
+    ``gravity`` (cloud frame) where known. A stream that fails is recovered by the driver
+    (:meth:`~drivable.devices.scip.Urg.after_failure`) and goes on for the scans still
+    missing; a laser away past its patience raises :class:`~drivable.errors.DeviceGone`
+    with the scans taken."""
     mount = roll_tilt_mount() if mount is None else mount
     joints = np.asarray(joints_rad, np.float64).reshape(-1)
     if joints.size != mount.n_joints:
         raise ValueError(f"{mount.n_joints} joint angles needed, got {joints.size}")
     scans = []
+    failing = None
     while len(scans) < count:
-        scans.extend(urg.stream(min(STREAM_MAX, count - len(scans))))
+        try:
+            for scan in urg.stream(min(STREAM_MAX, count - len(scans))):
+                scans.append(scan)
+                failing = None
+        except ScipError as exc:
+            try:
+                failing = urg.after_failure(exc, failing)
+            except ScipError as gone:
+                partial = None
+                if scans:
+                    rows = np.tile(joints, (len(scans), 1))
+                    partial = sweep_of_scans(urg, scans, rows, mount, gravity=gravity)
+                raise DeviceGone(gone.source, gone.problem, partial) from None
     return sweep_of_scans(urg, scans, np.tile(joints, (len(scans), 1)), mount, gravity=gravity)
 
 

@@ -8,6 +8,28 @@ checksum of a line is ``(sum of its characters & 0x3F) + 0x30``. Values are 6 bi
 character plus 0x30: 3 characters (18 bits) a reading for ``GD``/``MD``, 2 (12 bits) for
 ``GS``/``MS``, 4 for a timestamp; a value may be split across the end of a line, so the
 data lines are joined before decoding. Readings under 20 mm are error codes: invalid.
+
+Which section of Hokuyo's specification (C-42-03320B, "Communication Protocol Specification
+For SCIP2.0") each part follows:
+
+- §2 switching a SCIP 1.1 sensor to SCIP 2.0 (``SCIP2.0``): :meth:`Urg.quiet`;
+- §6 the 2-, 3- and 4-character encodings: :func:`encode`, :func:`decode`;
+- §7 the communication format (echo, status and sum, data blocks of 64 characters and a
+  sum, the empty line) and its checksum: :meth:`Urg._reply`, :func:`checksum`;
+- §8.1 ``MD``/``MS``: the laser switches on by itself and off after the last scan asked
+  for: :meth:`Urg.stream`;
+- §8.2 ``GD``/``GS``: measure only with the laser on (status ``10`` otherwise):
+  :meth:`Urg.scan` sends ``BM`` first where the laser is off, and again on a ``10``;
+- §8.3 ``BM``: ``00`` on, ``02`` already on, ``01`` a laser malfunction:
+  :meth:`Urg.switch_on`;
+- §8.4 ``QT`` and §8.5 ``RS`` switch the laser off (``RS`` resets the timer too):
+  :meth:`Urg.quiet`, :meth:`Urg.reset`;
+- §8.6 ``TM``: the adjust mode switches the laser off: :meth:`Urg.sync_time`;
+- §8.11 ``VV`` and §8.12 ``PP``: :meth:`Urg.start`;
+- §9 the statuses of an invalid command (``0A``-``0I``): a one-line :class:`ScipError`.
+
+A failed scan (a timeout, a damaged reply, a busy status, a port gone) is recovered here,
+in the driver, for every command that uses it (:meth:`Urg.after_failure`).
 """
 
 from __future__ import annotations
@@ -18,12 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import DeviceError, InputError
 
 ERROR_CODE_MM = 20  # readings under this are error codes (thesis 3.4.3)
+LASER_OFF = b"10"  # GD/GS: "Laser is off" (C-42-03320B §8.2)
 
 
-class ScipError(InputError):
+class ScipError(DeviceError):
     """The laser answered something a SCIP 2.0 sensor does not: one line naming the port."""
 
 
@@ -93,6 +116,15 @@ class Urg:
         self._buffer = bytearray()  # what the port gave beyond the last line
         self.late_s = 0.0  # a scan's reply may come this much after the timeout, and is used
         self.late = 0  # replies used although they came late
+        # off at power-up and after QT, RS and TM0 (C-42-03320B §8.3-8.6); GD/GS need it on
+        self.laser_on = False
+        # recovery (after_failure): a failed scan is taken again up to scan_attempts times,
+        # and for patience_s seconds more (a laser that stalls or is replugged comes back)
+        self.scan_attempts = 3
+        self.patience_s = 0.0
+        self.retries = 0  # scans (or streams) taken again after a failure
+        self.reconnects = 0  # ports reopened, the handshake repeated
+        self.give_up = lambda: False  # a caller stopping: no more retries
 
     @classmethod
     def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> Urg:
@@ -124,6 +156,7 @@ class Urg:
             self.port.close()
         fresh = Urg.open(*args)
         self.port, self._buffer = fresh.port, bytearray()
+        self.laser_on = False  # a replugged USB laser powered up again: off (§8.3)
         self.start()
 
     # ------------------------------------------------------------------ the wire
@@ -243,6 +276,7 @@ class Urg:
                     )
             status = self._line()
             if status == b"00" + bytes([checksum(b"00")]):
+                self.laser_on = False  # QT switches the laser off (§8.4)
                 while self._line():
                     pass
                 return
@@ -264,6 +298,26 @@ class Urg:
             if not line:
                 break
         self._buffer.clear()
+
+    def switch_on(self) -> None:
+        """Switch the laser on (``BM``, C-42-03320B §8.3): ``00`` on, ``02`` already on, ``01``
+        a laser that cannot be switched on (malfunction)."""
+        self._send(b"BM")
+        status, _ = self._reply(b"BM", ok=(b"00", b"01", b"02"))
+        if status == b"01":
+            raise ScipError(
+                self.name, "BM: status '01', the laser cannot be switched on (a laser malfunction)"
+            )
+        self.laser_on = True
+
+    def reset(self) -> None:
+        """``RS`` (§8.5): the sensor's settings back to its defaults, the laser off and its
+        timer reset; the clock is synchronised again and the laser switched on by the next
+        scan."""
+        self._send(b"RS")
+        self._reply(b"RS")
+        self.laser_on = False
+        self.sync_time()
 
     def _key_values(self, command: bytes) -> dict:
         self._send(command)
@@ -304,6 +358,7 @@ class Urg:
         round trip halved, the shortest kept), ``TM2``. Returns the offset (s)."""
         self._send(b"TM0")
         self._reply(b"TM0")
+        self.laser_on = False  # the adjust mode switches the laser off (§8.6)
         best = None
         for _ in range(rounds):
             t0 = time.monotonic()
@@ -388,14 +443,59 @@ class Urg:
         *,
         two_char: bool = False,
     ) -> Scan:
-        """One scan, ``GD`` (3 characters a reading) or ``GS`` (2: ranges under 4096 mm)."""
+        """One scan, ``GD`` (3 characters a reading) or ``GS`` (2: ranges under 4096 mm), the
+        laser switched on first where it is off. A scan that fails is taken again after
+        :meth:`after_failure`'s recovery."""
+        failing = None
+        while True:
+            try:
+                return self._scan_once(first, last, cluster, two_char)
+            except ScipError as exc:
+                failing = self.after_failure(exc, failing)
+
+    def _scan_once(self, first, last, cluster, two_char) -> Scan:
         first = int(self.parameters["AMIN"]) if first is None else first
         last = int(self.parameters["AMAX"]) if last is None else last
         code = b"GS" if two_char else b"GD"
         command = code + b"%04d%04d%02d" % (first, last, cluster)
+        if not self.laser_on:  # GD/GS measure only with the laser on (§8.2)
+            self.switch_on()
         self._send(command)
-        _, lines = self._reply(command, late_s=self.late_s)
+        status, lines = self._reply(command, ok=(b"00", LASER_OFF), late_s=self.late_s)
+        if status == LASER_OFF:  # off although we switched it on (reset by itself): once more
+            self.laser_on = False
+            self.switch_on()
+            self._send(command)
+            _, lines = self._reply(command, late_s=self.late_s)
         return self._scan_from(lines, 2 if two_char else 3, first, last, cluster)
+
+    def after_failure(
+        self, exc: ScipError, failing: tuple[float, int] | None = None
+    ) -> tuple[float, int]:
+        """After a scan or a stream failed with ``exc``: recover, or raise ``exc`` where the
+        laser has failed ``scan_attempts`` times in a row and for longer than ``patience_s``
+        (or the caller gives up). Recovery is a ``QT``, which skips what is left of the reply
+        and stops a stream; where even that gets no answer, the port is reopened and the
+        handshake repeated (:meth:`reopen`). ``failing``: what the last call returned (when
+        the failures began, how many) for the next one; ``None`` after a success."""
+        now = time.monotonic()
+        since, count = failing if failing is not None else (now, 0)
+        count += 1
+        out_of_patience = now - since >= self.patience_s
+        if (count >= self.scan_attempts and out_of_patience) or self.give_up():
+            raise exc
+        self.retries += 1
+        try:
+            self.quiet()
+        except ScipError:
+            try:
+                self.reopen()
+                self.reconnects += 1
+            except ScipError:
+                if out_of_patience:  # no patience left: the port gone is the error
+                    raise
+                time.sleep(min(self.timeout, 0.5))  # the port not back yet: wait, then again
+        return since, count
 
     def stream(
         self,
@@ -421,7 +521,30 @@ class Urg:
                 _, lines = self._reply(echo, ok=(b"99",))
                 yield self._scan_from(lines, 2 if two_char else 3, first, last, cluster)
             done = True
+            self.laser_on = False  # off again after the scans asked for (§8.1)
         finally:
             if not done:
                 with contextlib.suppress(ScipError):
                     self.quiet()  # stopped early: the sensor would go on streaming
+
+
+def open_laser(
+    path: str,
+    *,
+    baudrate: int = 115200,
+    timeout: float = 1.0,
+    patience_s: float = 0.0,
+    late_s: float = 0.0,
+) -> Urg:
+    """The laser at ``path``, started (``QT``, ``VV``, ``PP``, ``TM``): the one way every
+    command (``scan``, ``calibrate record``, ``run``) opens it. ``patience_s``: how long a
+    failing laser is recovered before its error ends the command (``--device-timeout``);
+    ``late_s``: how late a whole reply may come and still be used."""
+    urg = Urg.open(path, baudrate=baudrate, timeout=timeout)
+    urg.patience_s, urg.late_s = patience_s, late_s
+    try:
+        urg.start()
+    except BaseException:
+        urg.close()
+        raise
+    return urg

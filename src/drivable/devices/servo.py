@@ -18,13 +18,13 @@ import time
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import DeviceError, InputError
 from ..hardware import ADXL335, ROLL_SERVO, TICKS_PER_US, TILT_SERVO, AccelerometerModel, ServoModel
 
 KINDS = ("drivable", "maestro")
 
 
-class ServoError(InputError):
+class ServoError(DeviceError):
     """The servo controller failed or answered out of protocol: one line naming the port."""
 
 

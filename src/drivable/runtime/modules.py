@@ -104,10 +104,10 @@ class LaserScannerModule(Module):
         self.device_timeout, self.clock = device_timeout, clock
         self.broken: dict[str, str] = {}  # device -> its last error, until it works again
         self.down_since: float | None = None
-        self.reconnects = 0
+        self.reopened = 0  # devices reopened before a request, after one failed
         self.resets = 0  # board resets found after a sweep
-        self.scan_attempts = 3
-        self.scan_retries = 0  # scans taken again
+        if hasattr(urg, "give_up"):  # the driver retries a failed scan: not while stopping
+            urg.give_up = lambda: self.stopping
         self.scan_times: collections.deque = collections.deque(maxlen=100_000)  # good scans
         self._told = (0, 0)
 
@@ -236,27 +236,24 @@ class LaserScannerModule(Module):
         self.publish(JointState(np.radians(np.asarray(angles_deg, float)), first))
 
     def _scan(self):
-        """One scan; one that fails (dropped, damaged, late past its grace, a busy status)
-        is taken again, up to ``scan_attempts`` times, after a ``QT`` that skips whatever
-        is left of it (or a reopened port, where even that fails)."""
-        from ..devices.scip import ScipError
+        """One scan. One that fails (dropped, damaged, late past its grace, a busy status) is
+        taken again by the driver (:meth:`~drivable.devices.scip.Urg.after_failure`: a ``QT``
+        that skips what is left of it, or a reopened port where even that fails), up to its
+        ``scan_attempts`` times."""
+        scan = self.urg.scan()
+        self.down_since = None  # the laser answers: whatever failed, it is not gone
+        self.scan_times.append(time.monotonic())
+        return scan
 
-        for attempt in range(self.scan_attempts):
-            try:
-                scan = self.urg.scan()
-                self.down_since = None  # the laser answers: whatever failed, it is not gone
-                self.scan_times.append(time.monotonic())
-                return scan
-            except ScipError:
-                if attempt == self.scan_attempts - 1 or self.stopping:
-                    raise
-                self.scan_retries += 1
-                try:
-                    self.urg.quiet()
-                except ScipError:
-                    self.urg.reopen()
-                    self.reconnects += 1
-        raise AssertionError("unreachable")
+    @property
+    def reconnects(self) -> int:
+        """Ports reopened: before a request, and by the driver within one."""
+        return self.reopened + getattr(self.urg, "reconnects", 0)
+
+    @property
+    def scan_retries(self) -> int:
+        """Scans the driver took again (its counter: the health line's retries)."""
+        return getattr(self.urg, "retries", 0)
 
     def _device_of(self, exc) -> str:
         from ..devices.servo import ServoError
@@ -286,7 +283,7 @@ class LaserScannerModule(Module):
         for name in list(self.broken):
             devices.get(name, self.urg).reopen()
             del self.broken[name]
-            self.reconnects += 1
+            self.reopened += 1
 
     def _check_board(self) -> None:
         """A board that reset during the sweep sends no pulse on a channel the sweep did not

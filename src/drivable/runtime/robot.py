@@ -175,17 +175,17 @@ def _simulated_robot(spec: RobotSpec, progress) -> Robot:
 def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mount=None):
     """The robot on a URG-04LX at ``laser`` and a servo controller ``servo`` (PORT[:KIND]),
     roll on channel 0 and tilt on 1, each joint through its ``calib.json`` where given."""
-    from ..devices.scip import Urg
+    from ..devices.scip import open_laser
     from ..devices.servo import board_attitude, open_controller, roll_tilt_joints
     from ..geometry import roll_tilt_mount
     from ..hardware import scan_plan
 
     mount = mount or roll_tilt_mount(sensor_height=spec.sensor_height)
-    urg = Urg.open(laser, baudrate=spec.baudrate, timeout=timeout)
-    urg.late_s = timeout  # a scan's reply that comes late, but whole, is still used
+    # a scan's reply that comes late, but whole, is still used; the driver retries a failed
+    # scan, and the laser module rides out a longer absence request by request
+    urg = open_laser(laser, baudrate=spec.baudrate, timeout=timeout, late_s=timeout)
     closers = [lambda: urg.close()]  # the port it holds then, after any reopening
     try:
-        urg.start()
         controller = open_controller(servo, baudrate=spec.baudrate, timeout=timeout)
         closers.append(lambda: controller.close())
         joints = roll_tilt_joints(controller, list(spec.calibrations) or None)

@@ -11,6 +11,8 @@ and plugged in again, and a servo board that resets.
 - ``busy=P``: a scan is answered with status ``0E`` (not ``00``), probability ``P``;
 - ``close=T:D``: every ``T`` seconds the laser's port goes away for ``D`` seconds (the cable
   pulled, then plugged in again at the same path);
+- ``stall=N:D``: after every ``N``-th scan the laser answers nothing for ``D`` seconds
+  (a stream pauses), then goes on as before;
 - ``reset=T``: every ``T`` seconds the servo board resets (its channels send no pulse
   until their next ``S``, as the firmware does after power-up);
 - ``seed=N``: the random draws' seed.
@@ -39,6 +41,8 @@ class Faults:
     close_every: float | None = None
     close_for: float = 0.0
     reset_every: float | None = None
+    stall_after: int = 0
+    stall_s: float = 0.0
     seed: int = 0
     injected: dict = field(default_factory=dict)  # kind -> how many were injected
 
@@ -87,6 +91,9 @@ def parse_faults(text: str | None, source: object = "--faults") -> Faults:
         elif kind == "close" and len(parts) == 2:
             faults.close_every = _number(parts[0], source, kind, 0.1, 86400)
             faults.close_for = _number(parts[1], source, kind, 0, 3600)
+        elif kind == "stall" and len(parts) == 2:
+            faults.stall_after = int(_number(parts[0], source, kind, 1, 1e6))
+            faults.stall_s = _number(parts[1], source, kind, 0, 3600)
         elif kind == "reset" and len(parts) == 1:
             faults.reset_every = _number(parts[0], source, kind, 0.1, 86400)
         elif kind == "seed" and len(parts) == 1 and parts[0].isdigit():
@@ -95,7 +102,7 @@ def parse_faults(text: str | None, source: object = "--faults") -> Faults:
             raise InputError(
                 source,
                 f"unknown fault {item.strip()!r} (drop=P, delay=P:S, damage=P, busy=P, "
-                "close=EVERY:FOR, reset=EVERY, seed=N)",
+                "close=EVERY:FOR, stall=N:S, reset=EVERY, seed=N)",
             )
     faults.__post_init__()
     return faults
