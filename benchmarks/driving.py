@@ -13,6 +13,8 @@ log-odds map; the map's cell F1 (drivable and obstacle, mean) against the world'
 Also the floor's height spread (std of the floor readings' z, m) within a sweep.
 
     python benchmarks/driving.py [--seeds 0,1,2] [--speeds 0.3,0.6] [--markdown]
+    python benchmarks/driving.py --directions --seeds 3,4,5 --speeds 0.1,0.3,0.6 --markdown
+    python benchmarks/driving.py --long-nod --seeds 3,4 --speeds 0.1,0.3,0.6 --markdown
 """
 
 from __future__ import annotations
@@ -67,13 +69,16 @@ def _hit_cells(truth, pose, spec) -> np.ndarray:
     return out
 
 
-def drive(scene, speed: float, seed: int, mode: str, both_ways: bool = False) -> dict:
+def drive(
+    scene, speed: float, seed: int, mode: str, both_ways: bool = False, nod: str | None = None
+) -> dict:
     """One drive in ``mode`` (standing, exact, noisy, or none: driving without per-scan
-    poses): the map's cell F1s, the readings' obstacle F1 within 3.5 m of the laser (against
-    each reading's truth), and the floor's height spread."""
+    poses): the map's cell F1s, the readings' obstacle F1 and false obstacles within 3.5 m of
+    the laser (against each reading's truth), and the floor's height spread. ``nod`` (where
+    given) fixes the way each nod runs: far-to-near, near-to-far or both (in turn)."""
     from drivable.evaluate import reading_scores
 
-    nod = scan_plan("nod", SCANS)
+    way = nod
     sweep_s = SCANS * SCAN_S
     n_sweeps = max(int(LENGTH / (speed * sweep_s)), 1)
     spec = GridSpec(DRIVE_TRUTH_ORIGIN, CELL, (DRIVE_TRUTH_CELLS, DRIVE_TRUTH_CELLS))
@@ -84,9 +89,13 @@ def drive(scene, speed: float, seed: int, mode: str, both_ways: bool = False) ->
     believed = wheel_odometry(true, rng) if mode == "noisy" else true
     # driving forward, drivable's laser scanner takes the nod from near to far (modules.py);
     # a ROS robot's own nodding laser (both ways) nods as it nods
-    if mode not in ("standing", "exact_far") and not both_ways:
+    nod = scan_plan("nod", SCANS)
+    both_ways = both_ways or way == "both"
+    if way is None and mode not in ("standing", "exact_far") and not both_ways:
         nod = nod[::-1]
-    spreads, reading_f1 = [], []
+    if way == "near-to-far":
+        nod = nod[::-1]
+    spreads, reading_f1, false_obstacles = [], [], []
     seen = np.zeros(spec.shape, bool)  # cells a reading truly hit: what any drive could know
     for k in range(n_sweeps):
         rows = slice(k * SCANS, (k + 1) * SCANS)
@@ -106,7 +115,9 @@ def drive(scene, speed: float, seed: int, mode: str, both_ways: bool = False) ->
         spreads.append(floor_spread(result, truth))
         seen |= _hit_cells(truth, true[mid], spec)
         near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
-        reading_f1.append(reading_scores(result.point_labels, truth.labels, near)["obstacle"]["f1"])
+        scores = reading_scores(result.point_labels, truth.labels, near)
+        reading_f1.append(scores["obstacle"]["f1"])
+        false_obstacles.append(scores["false_obstacle_rate"])
         if sweep.poses is not None:
             world.update(result.grid.labels, result.grid.spec, (0.0, 0.0, 0.0))  # in odom
         else:
@@ -121,6 +132,7 @@ def drive(scene, speed: float, seed: int, mode: str, both_ways: bool = False) ->
         "seen_drivable_f1": seen_drivable,
         "seen_obstacle_f1": seen_obstacle,
         "reading_obstacle_f1": float(np.mean(reading_f1)),
+        "false_obstacle_rate": float(np.mean(false_obstacles)),
         "floor_spread_m": float(np.mean(spreads)),
     }
 
@@ -136,6 +148,98 @@ def run(seeds, speeds, both_ways: bool = False) -> list[dict]:
             means = {k: float(np.mean([r[k] for r in runs])) for k in runs[0]}
             rows.append({"speed": speed, "mode": mode, **means})
     return rows
+
+
+WAYS = ("far-to-near", "near-to-far", "both")
+
+
+def run_directions(seeds, speeds) -> list[dict]:
+    """Issue #43's table: each nod far to near, near to far and both ways, at each speed,
+    with exact per-scan poses, beside the robot standing for each nod."""
+    rows = []
+    for speed in speeds:
+        for way in ("standing", *WAYS):
+            mode = "standing" if way == "standing" else "exact"
+            runs = [
+                drive(build_scene("course", s), speed, s, mode, nod=None if way == "standing"
+                      else way)
+                for s in seeds
+            ]  # fmt: skip
+            means = {k: float(np.mean([r[k] for r in runs])) for k in runs[0]}
+            rows.append({"speed": speed, "nod": way, **means})
+    return rows
+
+
+def long_nod(seeds, speeds) -> list[dict]:
+    """Issue #43's own case: one long nod, -10 to 45 deg in 0.5 deg steps (111 scans, 10 a
+    second), taken while the robot drives along the course's lane (1.1 m at 0.1 m/s, 6.6 m
+    at 0.6 m/s), each way, against the same nod taken standing at the drive's middle pose:
+    every reading's obstacle F1, false obstacles and coverage against its truth."""
+    from drivable.evaluate import reading_scores
+
+    tilt = np.arange(-10.0, 45.01, 0.5)
+    ways = {"far-to-near": tilt, "near-to-far": tilt[::-1]}
+    rows = []
+    for speed in speeds:
+        for way in ("standing", *ways):
+            runs = []
+            for seed in seeds:
+                t = ways.get(way, tilt)
+                plan = np.column_stack([np.zeros_like(t), t])
+                poses = drive_along((0.0, 0.0, 0.0), speed, np.arange(len(t)) * 0.1)
+                at = poses[len(t) // 2] if way == "standing" else poses
+                sweep, truth = simulate_sweep(
+                    build_scene("course", seed), plan=plan, seed=seed, robot_pose=at
+                )
+                s = reading_scores(classify(sweep).point_labels, truth.labels)
+                runs.append(
+                    {
+                        "reading_obstacle_f1": s["obstacle"]["f1"],
+                        "false_obstacle_rate": s["false_obstacle_rate"],
+                        "coverage": s["coverage"],
+                    }
+                )
+            means = {k: float(np.mean([r[k] for r in runs])) for k in runs[0]}
+            rows.append({"speed": speed, "nod": way, **means})
+    return rows
+
+
+def markdown_long_nod(rows: list[dict], seeds) -> str:
+    table = [
+        [
+            f"{r['speed']:g} m/s",
+            r["nod"],
+            f"{r['reading_obstacle_f1']:.3f}",
+            f"{100 * r['false_obstacle_rate']:.2f}",
+            f"{r['coverage']:.3f}",
+        ]
+        for r in rows
+    ]
+    head = (
+        "course scene, one nod -10 to 45 deg in 0.5 deg steps (111 scans, 11.1 s), exact "
+        f"per-scan poses, seeds {','.join(map(str, seeds))}, {today()}, {machine()}\n\n"
+    )
+    header = ["speed", "nod", "obstacle F1, readings", "false obstacles, %", "coverage"]
+    return head + markdown_table(header, table)
+
+
+def markdown_directions(rows: list[dict], seeds) -> str:
+    table = [
+        [
+            f"{r['speed']:g} m/s",
+            r["nod"],
+            f"{r['reading_obstacle_f1']:.3f}",
+            f"{100 * r['false_obstacle_rate']:.2f}",
+            f"{r['map_drivable_f1']:.3f} / {r['map_obstacle_f1']:.3f}",
+        ]
+        for r in rows
+    ]
+    head = (
+        f"course scene, {LENGTH:g} m of its lane, nods of {SCANS} scans ({SCANS * SCAN_S:g} s), "
+        f"exact per-scan poses, seeds {','.join(map(str, seeds))}, {today()}, {machine()}\n\n"
+    )
+    header = ["speed", "nod", "obstacle F1, readings", "false obstacles, %"]
+    return head + markdown_table([*header, "map F1 drivable / obstacle"], table)
 
 
 NAMES = {
@@ -178,9 +282,28 @@ def main() -> int:
     ap.add_argument(
         "--both-ways", action="store_true", help="nods down and back up (default: one way)"
     )
+    ap.add_argument(
+        "--directions",
+        action="store_true",
+        help="the nod far to near, near to far and both ways at each speed, and standing",
+    )
+    ap.add_argument(
+        "--long-nod", action="store_true", help="issue #43's one long nod while driving"
+    )
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     speeds = [float(s) for s in args.speeds.split(",")]
+    if args.long_nod:
+        rows = long_nod(seeds, speeds)
+        print(markdown_long_nod(rows, seeds) if args.markdown else json.dumps(rows, indent=1))
+        return 0
+    if args.directions:
+        rows = run_directions(seeds, speeds)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(rows, fh, indent=1)
+        print(markdown_directions(rows, seeds) if args.markdown else json.dumps(rows, indent=1))
+        return 0
     rows = run(seeds, speeds, args.both_ways)
     if args.json:
         with open(args.json, "w") as fh:

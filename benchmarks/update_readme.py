@@ -47,6 +47,14 @@ def commands(data: Path) -> dict[str, list[str]]:
             "driving.py",
             *("--seeds", "0,1,2", "--speeds", "0.3,0.6", "--both-ways", "--markdown"),
         ],
+        "driving_directions": [
+            "driving.py",
+            *("--directions", "--seeds", "3", "--speeds", "0.1,0.3,0.6", "--markdown"),
+        ],
+        "driving_long_nod": [
+            "driving.py",
+            *("--long-nod", "--seeds", "3,4", "--speeds", "0.1,0.3,0.6", "--markdown"),
+        ],
         "lidar_live": [
             "lidar_live.py",
             str(data / "semantickitti_squeezesegv3" / "000000.bin"),

@@ -240,6 +240,8 @@ class DepthEdgeConfig(Model):
         "max_slope_deg": "ours: the simulator's drivable slope, whose truth it defines (the "
         "thesis gives none)",
         "seed_radius": TUNED,
+        "footprint_radius": "ours: half the width of the simulated robot (the thesis' Robbie "
+        "gives none); the ground a moving robot drove over, under its path",
         "height_search_radius": "ours: LiDAR scans' ground lies within 20 m (not tuned)",
         "sensor_height": "ours: none (given by the user, a sweep's mount, or found in the data)",
     }
@@ -254,6 +256,13 @@ class RobotConfig(Model):
     )
     seed_radius: float = Field(
         1.0, gt=0, description="cells this close to the sensor seed the reachable ground, m"
+    )
+    footprint_radius: float = Field(
+        0.25,
+        gt=0,
+        le=100,
+        description="a moving robot's path: the ground this close to it is where the robot "
+        "drove (at its level), m",
     )
     height_search_radius: float = Field(
         20.0,

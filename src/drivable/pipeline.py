@@ -17,7 +17,7 @@ from .classifiers import DEFAULT_METHOD, METHODS, STAGES, Features, Scan
 from .classifiers.depth_edges import DepthEdges
 from .config import Config, make_config
 from .errors import InputError
-from .grid import GridSpec, grid_statistics
+from .grid import GridSpec, Path, grid_statistics, path_stops
 from .grid._binning import label_outside_kernel
 from .labels import Code, Label
 from .sensor_height import HeightEstimate
@@ -27,6 +27,7 @@ from .sweep import (
     assemble,
     leveling_rotation,
     placed_transforms,
+    sweep_path,
     sweep_sensor,
 )
 from .types import MAX_COORDINATE, Cloud, coordinate_faults
@@ -184,16 +185,29 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         and far_outside(cloud.points, config.grid.max_range)
     ):
         sensor, sensor_source = guess_sensor(cloud.points), "guessed"
+    path = _moving_path(data, cloud, config) if is_sweep else None
     with timer("grid"):
         grid = grid_statistics(
-            cloud.points, sensor, config.grid, source=cloud.source, variance=config.variance
+            cloud.points,
+            sensor,
+            config.grid,
+            source=cloud.source,
+            variance=config.variance,
+            path=path,
         )
     height = config.robot.sensor_height
     height_info = HeightEstimate(height, 1.0, 0, "given") if height is not None else None
     if height is None and is_sweep and data.mount.sensor_height is not None:
         height = data.mount.sensor_height
         height_info = HeightEstimate(height, 1.0, 0, "mount")
-    features = Features(cloud.points, grid, sensor, height, height_estimate=height_info)
+    features = Features(
+        cloud.points,
+        grid,
+        sensor,
+        height,
+        height_estimate=height_info,
+        path=None if path is None else path.stops,
+    )
     scan = Scan(data if is_sweep else None, cloud, ranges, transforms, config)
     wanted = chosen.stages(config)
     for name, stage in STAGES.items():  # thesis Fig. 3.8: each stage the method asks for
@@ -221,6 +235,19 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         sensor_source=sensor_source,
         placed=is_sweep and data.poses is not None,
     )
+
+
+def _moving_path(sweep, cloud: Cloud, config) -> Path | None:
+    """A sweep taken while the robot moved (its poses span more than a cell): where the laser
+    stood at each point's scan, and the stops along the way; None for a standing one."""
+    positions = sweep_path(sweep)
+    if positions is None or cloud.index is None:
+        return None
+    span = np.ptp(positions[:, :2], axis=0)
+    if float(np.hypot(*span)) <= config.grid.cell_size:
+        return None
+    scan_of = np.asarray(cloud.index, np.int64) // sweep.ranges.shape[1]
+    return Path(positions[scan_of], path_stops(positions))
 
 
 def leveled_cloud(cloud: Cloud, gravity, sensor) -> Cloud:

@@ -172,6 +172,20 @@ def sweep_sensor(sweep: Sweep) -> np.ndarray | None:
     return rotation_matrices(mid[3:]) @ np.array([0.0, 0.0, base_height(sweep)]) + mid[:3]
 
 
+def sweep_path(sweep: Sweep) -> np.ndarray | None:
+    """Where the laser's centre stood at each scan ``[S, 3]`` (the pose of its middle beam),
+    in the odometry frame; None for a sweep without poses."""
+    if sweep.poses is None:
+        return None
+    from .trajectory import rotation_matrices
+
+    poses = np.asarray(sweep.poses, np.float64)
+    if poses.ndim == 3:
+        poses = poses[:, poses.shape[1] // 2]
+    up = np.array([0.0, 0.0, base_height(sweep)])
+    return rotation_matrices(poses[:, 3:]) @ up + poses[:, :3]
+
+
 def assemble(sweep: Sweep, ranges: np.ndarray | None = None, transforms=None) -> Cloud:
     """Turn a sweep into one 3-D cloud (thesis 3.2).
 

@@ -23,13 +23,15 @@ class Features:
     stage's :class:`~drivable.grid.GridState`, the sensor's position, the sensor's height
     above the ground it stands on (None: unknown) and where that came from
     (:class:`~drivable.sensor_height.HeightEstimate`), and each stage's output where it
-    ran (keyed by the stage's name)."""
+    ran (keyed by the stage's name). ``path``: where a moving sensor stood along the way
+    (``[P, 3]``, :func:`~drivable.grid.path_stops`), None for one that stood still."""
 
     points: np.ndarray
     grid: object
     sensor: np.ndarray
     sensor_height: float | None
     height_estimate: object | None = None
+    path: np.ndarray | None = None
     variance: object | None = None
     pca: object | None = None
     depth: object | None = None

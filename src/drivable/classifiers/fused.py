@@ -411,6 +411,7 @@ def fuse_cells(
     bridge_cells: float = 0.0,
     fill_gap_cells: int = 2,
     blind=None,
+    footprint=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cell labels of the fused method (before range limits), and the mask of the cells that
     are obstacles only because an edge or a drop marks them (a plane the robot could drive).
@@ -425,7 +426,10 @@ def fuse_cells(
     near field, :func:`blind_zone`): the robot stands there, so the reach crosses them,
     each at the ground of the nearest drivable cell (as :func:`bridge_gaps` crosses a gap,
     however wide): regions on either side join where their heights differ by at most
-    ``max_step``. They stay unknown.
+    ``max_step``. They stay unknown. ``footprint`` (a moving robot: :func:`path_footprint`):
+    the ground height ``[H, W]`` under the path the robot drove, NaN elsewhere: the robot
+    stood there, so its unseen cells are ground at that height, which the reach crosses and
+    which seeds it.
     """
     contiguous = np.ascontiguousarray
     steep, step, any_plane, drivable, crossable = cell_verdict_masks(
@@ -447,11 +451,17 @@ def fuse_cells(
     )
     if reachability:
         ground_r, drivable_r = ground, drivable
-        if blind is not None and (blind & ~drivable).any():
+        if footprint is not None:  # the driven path's unseen cells: ground at its level
+            driven = np.isfinite(footprint) & ~drivable & (count <= 0)
+            if driven.any():
+                ground_r = np.where(driven, footprint, ground)
+                drivable_r = drivable | driven
+                seed = seed | driven
+        if blind is not None and (blind & ~drivable_r).any():
             depth = blind_depth_cells(blind)
-            near = nearest_within(drivable, blind & ~drivable, depth)
+            near = nearest_within(drivable_r, blind & ~drivable_r, depth)
             ground_r, drivable_r = bridged_ground_kernel(
-                np.ascontiguousarray(ground, np.float64), np.ascontiguousarray(drivable), near
+                np.ascontiguousarray(ground_r, np.float64), np.ascontiguousarray(drivable_r), near
             )
         # reachable from a seed, across unseen gaps up to bridge_cells wide
         reach = bridge_gaps(
@@ -502,6 +512,22 @@ def blind_zone(spec, count: np.ndarray, sensor_xy) -> np.ndarray:
     return ~seen & (dist <= first[sector] + spec.resolution)
 
 
+def path_footprint(spec, stops: np.ndarray, sensor_height: float, radius: float) -> np.ndarray:
+    """The ground under a moving robot's path ``[H, W]``: the cells within ``radius`` of a
+    stop (and of the straight line to the next one, sampled a cell apart), at the height of
+    the ground the robot stood on there (its sensor ``sensor_height`` above it); NaN
+    elsewhere."""
+    out = np.full(spec.shape, np.nan)
+    step = spec.resolution
+    for a, b in zip(stops, np.vstack([stops[1:], stops[-1:]])):
+        n = max(int(np.ceil(np.hypot(*(b[:2] - a[:2])) / step)), 1)
+        for t in np.linspace(0.0, 1.0, n + 1):
+            at = a + t * (b - a)
+            cells = cells_within(spec, at[:2], radius)
+            out[cells & np.isnan(out)] = at[2] - sensor_height
+    return out
+
+
 def blind_depth_cells(blind: np.ndarray) -> float:
     """How far a blind cell may look for the ground it takes: the zone's own extent (its
     bounding box's longer side, cells), so that its middle reaches either side."""
@@ -528,13 +554,23 @@ class Fused:
         pca, var = features.pca, features.variance
         res, ground = pca.result, pca.ground
         sensor = features.sensor
-        seed = cells_within(spec, sensor[:2], r.seed_radius)
-        if features.sensor_height is not None:  # only ground at the robot's level seeds
-            near = np.flatnonzero(seed)  # a few cells: judged alone, not the whole grid
-            with np.errstate(invalid="ignore"):
-                level = np.abs(ground.reshape(-1)[near] - (sensor[2] - features.sensor_height))
-            seed.reshape(-1)[near] = level <= r.max_step
-        blind = blind_zone(spec, st.count, sensor[:2]) if config.fused.blind_zone else None
+        # a moving robot: every stop along its path seeds, and its near field is unseen
+        stops = features.path if features.path is not None else sensor[None, :]
+        seed = np.zeros(spec.shape, np.bool_)
+        footprint = None
+        blind = np.zeros(spec.shape, np.bool_) if config.fused.blind_zone else None
+        for stop in stops:
+            near_stop = cells_within(spec, stop[:2], r.seed_radius)
+            if features.sensor_height is not None:  # only ground at the robot's level seeds
+                near = np.flatnonzero(near_stop)  # a few cells: judged alone, not the grid
+                with np.errstate(invalid="ignore"):
+                    level = np.abs(ground.reshape(-1)[near] - (stop[2] - features.sensor_height))
+                near_stop.reshape(-1)[near] = level <= r.max_step
+            seed |= near_stop
+            if blind is not None:
+                blind |= blind_zone(spec, st.count, stop[:2])
+        if features.path is not None and features.sensor_height is not None:
+            footprint = path_footprint(spec, stops, features.sensor_height, r.footprint_radius)
         edge_cells = (
             edge_counts(features, with_drops=True) > 0
             if features.depth is not None
@@ -556,6 +592,7 @@ class Fused:
             bridge_cells=config.fused.bridge_gap_cells,
             fill_gap_cells=config.fused.fill_gap_cells,
             blind=blind,
+            footprint=footprint,
         )
         # points more than a step above the reachable ground nearby (a post top too small
         # for a plane, a box) make their cell an obstacle

@@ -163,6 +163,7 @@ def simulate_calibration(
 
 
 OdometryKind = _choice("OdometryKind", ("exact", "wheel"))
+NodWay = _choice("NodWay", ("far-to-near", "near-to-far", "both"))
 
 
 @simulate_app.command("drive")
@@ -180,6 +181,11 @@ def simulate_drive(
     odometry: OdometryKind = typer.Option(
         "exact", help="With --speed: exact poses, or wheel odometry (1 percent, 0.5 deg/m)."
     ),
+    nod: NodWay = typer.Option(
+        "far-to-near",
+        help="With --speed: each nod far to near (the plan's order), near to far, or both "
+        "(down and back up in turn).",
+    ),
 ):
     """Sweeps along a 10 m course (standing at six poses, or --speed: driving while nodding),
     poses.txt and the world truth, for `drivable map`.
@@ -196,6 +202,7 @@ def simulate_drive(
             speed=speed,
             scans=scans,
             odometry=odometry.value,
+            nod=nod.value,
         )
     console.print(
         f"drive through the course: {n} sweeps, poses.txt and world_truth.npz -> {escape(str(out))}"

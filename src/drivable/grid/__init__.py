@@ -326,11 +326,21 @@ class GridState:
 
 
 def grid_statistics(
-    points: np.ndarray, sensor: np.ndarray, config, source: object = "input", variance=None
+    points: np.ndarray,
+    sensor: np.ndarray,
+    config,
+    source: object = "input",
+    variance=None,
+    *,
+    path=None,
 ) -> GridState:
     """The grid stage: range masks, a grid around the sensor cropped to the data, and the
     cell statistics. ``config`` is a :class:`~drivable.config.GridConfig`; ``variance``
-    (a :class:`~drivable.config.VarianceConfig`): its test is made per cell on the way."""
+    (a :class:`~drivable.config.VarianceConfig`): its test is made per cell on the way.
+    ``path``: a moving sensor's :class:`Path`: each point in range of its own scan's
+    sensor, the grid round the whole path, a cell out of range only far from all of it."""
+    if path is not None:
+        return _path_grid_statistics(points, sensor, config, source, variance, path)
     in_range, use, extent = range_masks(points, sensor, config.max_range, config.min_range)
     spec = grid_around(sensor[:2], config.max_range, config.cell_size, extent)
     check_grid_size(spec.shape, source, config.max_cells, len(points))
@@ -340,6 +350,59 @@ def grid_statistics(
     stats = cell_stats(points, spec, use, z_origin=float(sensor[2]), variance_test=test)
     # out of range only where the whole cell is: points in range always get a verdict
     return GridState(spec, stats, in_range, cells_beyond(spec, sensor, config.max_range))
+
+
+@dataclass(frozen=True, eq=False)
+class Path:
+    """A moving sensor: where it stood at each point's scan (``of_point`` [N, 3]) and a few
+    of those places, at least ``PATH_STEP`` apart (``stops`` [P, 3]), for the per-cell
+    decisions along the path (range, seeds, the near field)."""
+
+    of_point: np.ndarray
+    stops: np.ndarray
+
+
+PATH_STEP = 0.25  # m between the path's stops (ours: a quarter of seed_radius's 1 m)
+
+
+def path_stops(positions: np.ndarray, step: float = PATH_STEP) -> np.ndarray:
+    """Of positions ``[S, 3]`` along a path, the first, each one ``step`` from the last kept,
+    and the last."""
+    keep = [0]
+    for k in range(1, len(positions)):
+        if np.hypot(*(positions[k, :2] - positions[keep[-1], :2])) >= step:
+            keep.append(k)
+    if keep[-1] != len(positions) - 1:
+        keep.append(len(positions) - 1)
+    return positions[keep]
+
+
+def _path_grid_statistics(points, sensor, config, source, variance, path: Path) -> GridState:
+    pts = np.asarray(points, np.float64)
+    own = path.of_point
+    horizontal = np.hypot(pts[:, 0] - own[:, 0], pts[:, 1] - own[:, 1])
+    in_range = horizontal <= config.max_range
+    use = in_range & (np.linalg.norm(pts - own, axis=1) >= config.min_range)
+    use &= np.isfinite(pts).all(axis=1)
+    stops = path.stops
+    lo = stops[:, :2].min(axis=0) - config.max_range
+    hi = stops[:, :2].max(axis=0) + config.max_range
+    if use.any():
+        lo = np.maximum(lo, pts[use, :2].min(axis=0))
+        hi = np.minimum(hi, pts[use, :2].max(axis=0))
+    # the grid round the path's bounding box (its middle as grid_around's centre), cropped
+    middle = (stops[:, :2].min(axis=0) + stops[:, :2].max(axis=0)) / 2
+    reach = float(np.max(np.abs(stops[:, :2] - middle))) + config.max_range
+    spec = grid_around(middle, reach, config.cell_size, (lo[0], lo[1], hi[0], hi[1]))
+    check_grid_size(spec.shape, source, config.max_cells, len(points))
+    test = (config.min_points, np.inf, np.inf)
+    if variance is not None:
+        test = (config.min_points, variance.variance_threshold, variance.height_diff_threshold)
+    stats = cell_stats(pts, spec, use, z_origin=float(sensor[2]), variance_test=test)
+    beyond = np.ones(spec.shape, bool)
+    for stop in stops:
+        beyond &= cells_beyond(spec, stop, config.max_range)
+    return GridState(spec, stats, in_range, beyond)
 
 
 def cells_beyond(spec: GridSpec, sensor, max_range: float) -> np.ndarray:

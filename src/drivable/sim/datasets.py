@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..hardware import ROBOT_SENSOR_HEIGHT
 from ..io._atomic import atomic_output_dir, write_json_atomic, write_npz_atomic
 from ..sweep import write_sweep
@@ -55,6 +56,9 @@ def sweep_files(folder: Path) -> list[Path]:
     return sorted(p for p in Path(folder).glob("sweep_*.npz") if not p.name.endswith(".truth.npz"))
 
 
+NODS = ("far-to-near", "near-to-far", "both")  # the ways a moving robot's nod may run
+
+
 def write_drive_dataset(
     out: Path,
     *,
@@ -64,6 +68,7 @@ def write_drive_dataset(
     scans: int = 20,
     length: float = 8.0,
     odometry: str = "exact",
+    nod: str = "far-to-near",
 ) -> int:
     """A drive through the ``course`` scene: ``sweep_NNN.npz`` with their truth, ``poses.txt``
     (x y yaw, one row a sweep) and ``world_truth.npz`` (cell labels in the scene's frame).
@@ -73,7 +78,9 @@ def write_drive_dataset(
     :func:`~drivable.sim.scanner.drive_poses`. With it (m/s): the robot drives ``length``
     metres along the lane while it nods (``scans`` a sweep, 0.1 s apart), each sweep with
     the poses of its scans (``odometry``: ``exact``, or ``wheel``: 1 % of distance and 0.5
-    deg per metre of drift), and ``poses.txt`` the pose at each sweep's end."""
+    deg per metre of drift), and ``poses.txt`` the pose at each sweep's end. ``nod``: each
+    sweep ``far-to-near`` (the nod plan's order: its tilt rising), ``near-to-far``, or
+    ``both`` (down and back up in turn, as a ROS robot's continuous nod)."""
     from ..hardware import scan_plan
     from ..trajectory import yaw_of
     from .scanner import drive_along, simulate_sweep, wheel_odometry
@@ -83,7 +90,11 @@ def write_drive_dataset(
         poses = drive_poses()
         runs = simulate_drive(scene, poses, seed=seed, sensor_height=sensor_height)
     else:
+        if nod not in NODS:
+            raise InputError("--nod", f"{nod!r}: one of {', '.join(NODS)}")
         plan = scan_plan("nod", scans)
+        plans = {"far-to-near": (plan, plan), "near-to-far": (plan[::-1], plan[::-1])}
+        plans["both"] = (plan, plan[::-1])
         n = max(int(length / (speed * scans * 0.1)), 1)
         true = drive_along((0.0, 0.0, 0.0), speed, np.arange(n * scans) * 0.1)
         believed = (
@@ -92,7 +103,7 @@ def write_drive_dataset(
         runs = [
             simulate_sweep(
                 scene,
-                plan=plan,
+                plan=plans[nod][k % 2],
                 seed=seed + k,
                 sensor_height=sensor_height,
                 robot_pose=true[k * scans : (k + 1) * scans],

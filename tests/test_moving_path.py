@@ -1,0 +1,117 @@
+"""A moving robot's path seeds the reach (issue #43): a hand-built grid whose two floors
+join only across ground the robot drove over, and a far-to-near nod taken while driving,
+held to its truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drivable.classifiers.fused import fuse_cells, path_footprint
+from drivable.grid import GridSpec, path_stops
+from drivable.labels import Code, Label
+
+
+def _two_floors(far_height: float):
+    # 5 x 20 cells of 10 cm: floor A (columns 0-4) at 0, unseen columns 5-9 (the robot drove
+    # over them after the far-to-near nod had passed), floor B (columns 10-19) at far_height
+    h, w = 5, 20
+    count = np.zeros((h, w))
+    count[:, :5] = count[:, 10:] = 20
+    ground = np.full((h, w), np.nan)
+    ground[:, :5], ground[:, 10:] = 0.0, far_height
+    labels = np.where(count > 0, Code.DRIVABLE, Code.UNKNOWN).astype(np.uint8)
+    seed = np.zeros((h, w), bool)
+    seed[:, :2] = True
+    return dict(
+        pca_labels=labels,
+        pca_slope=np.where(count > 0, 0.0, np.nan),
+        ground=ground,
+        variance_obstacle=np.zeros((h, w), bool),
+        d_h=np.zeros((h, w)),
+        count=count,
+        edge_cells=np.zeros((h, w), bool),
+        seed=seed,
+        min_points=3,
+        max_step=0.06,
+        max_slope_deg=20.0,
+        fill_gap_cells=2,
+    )
+
+
+def test_the_driven_path_joins_the_floors_it_crossed():
+    spec = GridSpec((0.0, 0.0), 0.1, (5, 20))
+    # the laser 0.5 m above the floor, driven along the middle row from x = 0.1 to 1.3 m
+    stops = path_stops(np.array([[0.1 + 0.05 * k, 0.25, 0.5] for k in range(25)]))
+    footprint = path_footprint(spec, stops, 0.5, 0.12)
+    under = np.isfinite(footprint)
+    assert under[2, 1:14].all() and not under[0].any()  # the middle row, from 0.1 to 1.3 m
+    np.testing.assert_allclose(footprint[under], 0.0)  # at the robot's level
+
+    alone, _ = fuse_cells(**_two_floors(0.0))
+    assert (alone[:, 10:] == Code.OBSTACLE).all()  # before: cut off from the one seed
+    joined, _ = fuse_cells(**_two_floors(0.0), footprint=footprint)
+    assert (joined[:, :5] == Code.DRIVABLE).all() and (joined[:, 10:] == Code.DRIVABLE).all()
+    assert (joined[:, 5:10] == Code.UNKNOWN).all()  # driven over, never seen: still unknown
+
+
+def test_a_platform_above_the_step_stays_an_obstacle_beside_the_path():
+    spec = GridSpec((0.0, 0.0), 0.1, (5, 20))
+    stops = path_stops(np.array([[0.1 + 0.05 * k, 0.25, 0.5] for k in range(25)]))
+    footprint = path_footprint(spec, stops, 0.5, 0.12)
+    cells, _ = fuse_cells(**_two_floors(0.3), footprint=footprint)  # B 30 cm up
+    assert (cells[:, :5] == Code.DRIVABLE).all() and (cells[:, 10:] == Code.OBSTACLE).all()
+
+
+def _nod_while_driving(speed: float, *, standing: bool, seed: int = 3):
+    # the issue's nod: far to near, -10 to 45 deg in 0.5 deg steps, 10 scans a second
+    from drivable.evaluate import reading_scores
+    from drivable.pipeline import classify
+    from drivable.sim import build_scene, simulate_sweep
+    from drivable.sim.scanner import drive_along
+
+    tilt = np.arange(-10.0, 45.01, 0.5)
+    plan = np.column_stack([np.zeros_like(tilt), tilt])
+    poses = drive_along((0.0, 0.0, 0.0), speed, np.arange(len(tilt)) * 0.1)
+    scene = build_scene("course", seed)
+    at = poses[len(poses) // 2] if standing else poses
+    sweep, truth = simulate_sweep(scene, plan=plan, seed=seed, robot_pose=at)
+    result = classify(sweep)
+    return reading_scores(result.point_labels, truth.labels), result
+
+
+@pytest.mark.slow
+def test_a_far_to_near_nod_while_driving_is_labelled_as_standing():
+    # 6.6 m driven over the nod: every reading judged from its own scan's place, the reach
+    # seeded along the whole path (before: 0.77 obstacle F1 against 0.90 standing, a quarter
+    # of the readings out of range of the path's middle)
+    standing, still = _nod_while_driving(0.6, standing=True)
+    moving, result = _nod_while_driving(0.6, standing=False)
+    assert moving["obstacle"]["f1"] >= standing["obstacle"]["f1"] - 0.03, (moving, standing)
+    assert moving["coverage"] >= standing["coverage"] - 0.03
+    assert moving["false_obstacle_rate"] <= 0.02
+    beyond = [float(np.mean(r.point_labels == Label.OUT_OF_RANGE)) for r in (result, still)]
+    assert beyond[0] <= beyond[1] + 0.02, beyond
+
+
+@pytest.mark.parametrize("nod, first_rising, second_rising", [
+    ("far-to-near", True, True),
+    ("near-to-far", False, False),
+    ("both", True, False),
+])  # fmt: skip
+def test_simulate_drive_nods_the_way_asked(tmp_path, nod, first_rising, second_rising):
+    from helpers import run_cli
+
+    from drivable.sweep import read_sweep
+
+    code, _, err = run_cli(
+        "simulate", "drive", "--speed", "2", "--nod", nod, "--out", tmp_path / "d"
+    )
+    assert code == 0, err
+    sweeps = sorted((tmp_path / "d").glob("sweep_[0-9][0-9][0-9].npz"))
+    assert len(sweeps) == 2  # 8 m at 2 m/s, 2 s a nod
+    rising = []
+    for path in sweeps:
+        tilt = read_sweep(path).joints[:, 1]
+        rising.append(bool(tilt[-1] > tilt[0]))  # the tilt rising: the nod far to near
+    assert rising == [first_rising, second_rising]
