@@ -565,3 +565,56 @@ def test_a_scan_is_stamped_at_its_middle_beam(sim):
     finally:
         urg.close()
     assert sweep.stamps[0] == pytest.approx(scan.host_time + 384.5 * 0.02 / 1024)
+
+
+class TricklePort:
+    """A port that answers every read with a byte and never a line feed."""
+
+    in_waiting = 1
+    is_open = True
+
+    def write(self, data):
+        return len(data)
+
+    def read(self, n):
+        time.sleep(0.0005)
+        return b"x"
+
+    def close(self):
+        pass
+
+
+def test_a_port_that_never_ends_a_line_is_one_line_not_a_hang():
+    urg = Urg(TricklePort(), timeout=0.2, name="trickle")
+    t0 = time.monotonic()
+    with pytest.raises(ScipError, match="trickle: (more than 1024 characters|no answer)"):
+        urg.start()
+    assert time.monotonic() - t0 < 10.0
+
+
+@pytest.mark.parametrize(
+    "key, value, says",
+    [
+        ("ARES", "0", "ARES and SCAN must be above 0"),
+        ("SCAN", "0", "ARES and SCAN must be above 0"),
+        ("ARES", "abc", "ARES is 'abc', not a whole number"),
+        ("AFRT", "3.5", "AFRT is '3.5', not a whole number"),
+        ("ARES", "9" * 5000, "a line of 5008 characters"),
+        ("AFRT", "800", "are not in order"),
+        ("DMIN", "5600", "DMIN 5600 is not below DMAX 5600"),
+    ],
+)
+def test_a_lying_pp_is_one_line(key, value, says):
+    # C-42-03320B §8.12's parameters, each made impossible in turn
+    table = {"DMIN": "20", "DMAX": "5600", "ARES": "1024", "AMIN": "44", "AMAX": "725",
+             "AFRT": "384", "SCAN": "600", key: value}  # fmt: skip
+    out = b"PP\n00P\n"
+    for k, v in table.items():
+        body = f"{k}:{v}".encode()
+        out += body + b";" + bytes([checksum(body)]) + b"\n"
+    replies = {**HAND_REPLIES, b"PP": out + b"\n"}
+    urg = Urg(ScriptedPort(replies), timeout=0.2, name="liar")
+    with pytest.raises(ScipError) as info:
+        urg.start()
+    assert str(info.value).startswith("liar: ") and says in str(info.value)
+    assert "\n" not in str(info.value)

@@ -57,8 +57,9 @@ def _count(status: str, what: str) -> int:
         ("delay=0.08:1.4,seed=3", "late replies used"),
         ("close=2.5:1.5", "reconnects"),
         ("reset=2,seed=3", "sweeps failed and asked again"),
+        ("stall=40:2", "scans taken again"),
     ],
-    ids=["drop", "damage", "busy", "delay", "close", "reset"],
+    ids=["drop", "damage", "busy", "delay", "close", "reset", "stall"],
 )
 def test_each_fault_kind_is_survived_and_counted(tmp_path, faults, counted):
     done = _run(tmp_path, faults, 3, "--device-timeout", "60")

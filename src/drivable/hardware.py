@@ -37,7 +37,7 @@ PWM_CLOCK_HZ = 1_843_200  # 14.7456 MHz / 8 (thesis 4.2.1)
 def pwm_to_seconds(ticks) -> np.ndarray:
     """Length of the PWM high phase, ``t = p / 1843200`` s (thesis eq. 4.1).
 
-    >>> float(pwm_to_seconds(3500)) * 1000  # the thesis' servo at 0 deg: 1.899 ms
+    >>> float(pwm_to_seconds(3500)) * 1000  # our zero (3500 ticks) at 0 deg: 1.899 ms
     1.8988715277777777
     """
     return np.asarray(ticks, dtype=np.float64) / PWM_CLOCK_HZ

@@ -37,7 +37,8 @@ from .types import MAX_COORDINATE, Cloud, coordinate_faults
 class Grid:
     """Cell ``labels [H, W]`` (uint8), the grid geometry, and named feature layers
     (``count``, ``height_variance``, ``height_range``, ``unevenness``, ``slope_deg``,
-    ``ground_height``, ``pca_region``; NaN where unknown)."""
+    ``ground_height``, ``pca_region``; NaN where unknown; the fused method's ``reached``:
+    1 where the robot can get from where it stood, 0 elsewhere)."""
 
     labels: np.ndarray
     spec: GridSpec
@@ -210,17 +211,20 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
     )
     scan = Scan(data if is_sweep else None, cloud, ranges, transforms, config)
     wanted = chosen.stages(config)
-    for name, stage in STAGES.items():  # thesis Fig. 3.8: each stage the method asks for
+    for name, stage in STAGES.items():  # thesis 3.4: each stage the method asks for
         if name in wanted:
             with timer(stage.timed_as):
                 features = stage.run(features, scan, **wanted[name])
     with timer("fusion"):
-        cell_labels, labels = chosen.decide(features, config)
+        decided = chosen.decide(features, config)
+        cell_labels, labels = decided[0], decided[1]
         label_outside_kernel(labels, grid.in_range, Code.OUT_OF_RANGE)
 
     layers = {"count": grid.stats.count}
     for name in STAGES:  # each stage that ran adds its named layers (the depth stage none)
         layers.update(getattr(getattr(features, name), "layers", None) or {})
+    if len(decided) > 2:  # the method's own layers (the fused one's reached)
+        layers.update(decided[2])
     return Result(
         cloud.per_reading(labels, fill=Label.UNKNOWN),
         Grid(cell_labels, grid.spec, layers),
@@ -247,7 +251,7 @@ def _moving_path(sweep, cloud: Cloud, config) -> Path | None:
     if float(np.hypot(*span)) <= config.grid.cell_size:
         return None
     scan_of = np.asarray(cloud.index, np.int64) // sweep.ranges.shape[1]
-    return Path(positions[scan_of], path_stops(positions))
+    return Path(positions[scan_of], path_stops(positions), config.pca.macro_cells)
 
 
 def leveled_cloud(cloud: Cloud, gravity, sensor) -> Cloud:

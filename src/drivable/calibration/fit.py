@@ -23,7 +23,9 @@ def ground_distance(
     i0 = int(np.argmin(np.abs(phi - centre)))
     lo, hi = max(i0 - k, 0), min(i0 + k + 1, phi.size)
     d = ranges[:, :, lo:hi]
-    g = np.cos(phi[lo:hi] - centre) * d  # eq. 3.6, per reading
+    # eq. 3.6, per reading; cos of the angle to the centre beam (the thesis: cos phi_i, the
+    # same where the centre beam is at 0 deg)
+    g = np.cos(phi[lo:hi] - centre) * d
     valid = np.isfinite(d) & (d > ERROR_CODE_MAX)
     g = np.where(valid, g, np.nan).reshape(d.shape[0], -1)
     import warnings
@@ -72,7 +74,12 @@ def _centre(log: CalibrationLog, phi: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def measured_angles(log: CalibrationLog, k: int = 40) -> dict:
+# beams either side of the centre beam for eq. 3.6: ours (81 beams, about 28 deg of the
+# URG-04LX; the thesis leaves k open, 3.3)
+CENTRE_BEAMS = 40
+
+
+def measured_angles(log: CalibrationLog, k: int = CENTRE_BEAMS) -> dict:
     """Angle (deg) per command, with the readings used and rejected."""
     phi = log.angle_min + log.angle_increment * np.arange(log.ranges.shape[2])
     centres = _centre(log, phi, k)
@@ -222,7 +229,7 @@ def fit_line(angle_deg: np.ndarray, pwm: np.ndarray, direction: np.ndarray | Non
     }
 
 
-def calibrate(log: CalibrationLog, k: int = 40) -> dict:
+def calibrate(log: CalibrationLog, k: int = CENTRE_BEAMS) -> dict:
     """The full calibration of one servo axis (eqs. 3.5-3.9); raises :class:`InputError`
     when it cannot be."""
     if "series" in log.extra:
@@ -335,7 +342,7 @@ def calibrate(log: CalibrationLog, k: int = 40) -> dict:
     }
 
 
-def repeatability(log: CalibrationLog, k: int = 40) -> list[dict]:
+def repeatability(log: CalibrationLog, k: int = CENTRE_BEAMS) -> list[dict]:
     """Standard deviation of the reached angle per series of repeated approaches (thesis
     4.2.3). The log's ``series [K]`` names each scan's series (one series if absent)."""
     meas = measured_angles(log, k)

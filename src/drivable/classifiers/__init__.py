@@ -17,7 +17,7 @@ from .fused import Fused
 from .pca import HierarchicalPCA, PCAStage
 from .variance import HeightVariance, VarianceStage
 
-# the feature stages in the order they run (thesis Fig. 3.8: variance, PCA, depth image)
+# the feature stages in the order they run (thesis 3.4.1-3.4.3: variance, PCA, depth image)
 STAGES: dict[str, Stage] = {s.name: s for s in (VarianceStage(), PCAStage(), DepthStage())}
 
 # the thesis' methods in its order (3.4.1-3.4.3), then the fused default

@@ -532,17 +532,27 @@ def cell_verdict_labels(
     reach,
     min_points,
     codes,
+    ground,
+    level,
+    max_step,
 ):  # pragma: no cover - compiled
     """The fused method's cell labels once reachability is known, and the cells that are
     obstacles only for an edge or drop mark (see ``fuse_cells``). ``codes``: unknown,
-    drivable, obstacle."""
+    drivable, obstacle. ``level``: the ground the robot stands on, ``[1, 1]`` for one
+    number or ``[H, W]`` (NaN: unknown); a drivable plane within ``max_step`` of it counts
+    as reached (``max_step`` below 0: no such rule)."""
     unknown_code, drivable_code, obstacle_code = codes[0], codes[1], codes[2]
     h, w = pca_labels.shape
     labels = np.full((h, w), unknown_code, np.uint8)
     edge_only = np.zeros((h, w), np.bool_)
+    one_level = level.shape[0] == 1 and level.shape[1] == 1
     for r in range(h):
         for c in range(w):
-            if reach[r, c]:
+            reached = reach[r, c]
+            if not reached and drivable[r, c] and max_step >= 0:
+                lv = level[0, 0] if one_level else level[r, c]
+                reached = abs(ground[r, c] - lv) <= max_step  # False where either is NaN
+            if reached:
                 labels[r, c] = drivable_code
             p = pca_labels[r, c]
             plane = any_plane[r, c] and not steep[r, c]
@@ -552,7 +562,7 @@ def cell_verdict_labels(
                 or (any_plane[r, c] and steep[r, c])
                 or step[r, c]
                 or edge[r, c]
-                or (drivable[r, c] and not reach[r, c])
+                or (drivable[r, c] and not reached)
             )
             if obstacle and (count[r, c] >= min_points or p != unknown_code or edge[r, c]):
                 labels[r, c] = obstacle_code

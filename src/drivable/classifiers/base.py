@@ -54,8 +54,9 @@ class Scan:
 
 
 class Stage(Protocol):
-    """One feature stage of thesis Fig. 3.8 / 4.8: its ``name`` (what methods ask for and
-    the :class:`Features` field it fills), the name it is timed under, and the step itself.
+    """One feature stage (thesis 3.4: variance, PCA, the depth image; Fig. 4.8 its chain):
+    its ``name`` (what methods ask for and the :class:`Features` field it fills), the name it
+    is timed under, and the step itself.
     ``options`` are what the method asked of it (see :meth:`Method.stages`)."""
 
     name: str
@@ -67,14 +68,15 @@ class Stage(Protocol):
 class Method(Protocol):
     """A classification method: its ``name`` (the ``--method`` value), the stages it needs
     for a configuration, each with its options (``{"variance": {"trimmed": True}}``), and its
-    decision: cell labels ``[H, W]`` and per-point labels ``[N]``."""
+    decision: cell labels ``[H, W]`` and per-point labels ``[N]``, and, where it has some,
+    a dict of its own grid layers (``{"reached": ...}``) third."""
 
     name: str
     description: str
 
     def stages(self, config) -> dict[str, dict]: ...
 
-    def decide(self, features: Features, config) -> tuple[np.ndarray, np.ndarray]: ...
+    def decide(self, features: Features, config) -> tuple[np.ndarray, ...]: ...
 
 
 def point_labels_from_cells(cells: np.ndarray, features: Features) -> np.ndarray:

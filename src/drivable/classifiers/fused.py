@@ -412,6 +412,8 @@ def fuse_cells(
     fill_gap_cells: int = 2,
     blind=None,
     footprint=None,
+    level=None,
+    reached=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cell labels of the fused method (before range limits), and the mask of the cells that
     are obstacles only because an edge or a drop marks them (a plane the robot could drive).
@@ -429,7 +431,11 @@ def fuse_cells(
     ``max_step``. They stay unknown. ``footprint`` (a moving robot: :func:`path_footprint`):
     the ground height ``[H, W]`` under the path the robot drove, NaN elsewhere: the robot
     stood there, so its unseen cells are ground at that height, which the reach crosses and
-    which seeds it.
+    which seeds it. ``level`` (where given: a number, or ``[H, W]``): the height of the
+    ground the robot stands on (or, moving, the nearest stop's): a drivable plane within
+    ``max_step`` of it is drivable though the reach did not come to it (ground at the robot's
+    level is never an obstacle only for that); ``reached`` (a bool ``[H, W]``, where given)
+    receives the reach itself, so that a planner can tell the two apart.
     """
     contiguous = np.ascontiguousarray
     steep, step, any_plane, drivable, crossable = cell_verdict_masks(
@@ -468,13 +474,20 @@ def fuse_cells(
             ground_r, drivable_r, crossable, seed, max_step=max_step, max_cells=bridge_cells
         )
         reach &= drivable
+        if reached is not None:
+            reached[...] = reach
     else:
         reach = drivable
+        if reached is not None:
+            reached[...] = reach
     codes = _CELL_CODES
     # a plane steeper than the robot's limit, a step, an edge or an unreachable plane is an
     # obstacle (where observed); the cells that are obstacles only for an edge or drop mark
     # in them have their ground readings away from the marks judged one by one
     # (:func:`ground_away_from_rim`)
+    # unreached, but flat ground at the robot's level: drivable (decided in the kernel's
+    # pass, with the level one number or a cell's own)
+    at_level = np.full((1, 1), np.nan) if level is None else np.asarray(level, np.float64)
     return cell_verdict_labels(
         contiguous(pca_labels),
         contiguous(count, np.float64),
@@ -486,6 +499,9 @@ def fuse_cells(
         contiguous(reach, np.bool_),
         float(min_points),
         codes,
+        contiguous(ground, np.float64),
+        contiguous(at_level.reshape(at_level.shape or (1, 1))),
+        float(max_step) if reachability else -1.0,
     )
 
 
@@ -510,6 +526,24 @@ def blind_zone(spec, count: np.ndarray, sensor_xy) -> np.ndarray:
     np.minimum.at(first, sector[seen], dist[seen])
     first[~np.isfinite(first)] = first[np.isfinite(first)].max()
     return ~seen & (dist <= first[sector] + spec.resolution)
+
+
+def robot_level(spec, stops: np.ndarray, sensor_height: float | None):
+    """The height of the ground the robot stands on: one number for a robot that stood, each
+    cell's nearest stop's ``[H, W]`` for one that moved (its sensor ``sensor_height`` above
+    it); None where the sensor's height is unknown."""
+    if sensor_height is None:
+        return None
+    if len(stops) == 1:
+        return float(stops[0, 2] - sensor_height)
+    xs, ys = spec.axis_centers()
+    best = np.full(spec.shape, np.inf)
+    out = np.empty(spec.shape)
+    for stop in stops:
+        d2 = (xs[None, :] - stop[0]) ** 2 + (ys[:, None] - stop[1]) ** 2
+        nearer = d2 < best
+        best[nearer], out[nearer] = d2[nearer], stop[2] - sensor_height
+    return out
 
 
 def path_footprint(spec, stops: np.ndarray, sensor_height: float, radius: float) -> np.ndarray:
@@ -571,6 +605,7 @@ class Fused:
                 blind |= blind_zone(spec, st.count, stop[:2])
         if features.path is not None and features.sensor_height is not None:
             footprint = path_footprint(spec, stops, features.sensor_height, r.footprint_radius)
+        reached = np.zeros(spec.shape, np.bool_)
         edge_cells = (
             edge_counts(features, with_drops=True) > 0
             if features.depth is not None
@@ -593,6 +628,8 @@ class Fused:
             fill_gap_cells=config.fused.fill_gap_cells,
             blind=blind,
             footprint=footprint,
+            level=robot_level(spec, stops, features.sensor_height),
+            reached=reached,
         )
         # points more than a step above the reachable ground nearby (a post top too small
         # for a plane, a box) make their cell an obstacle
@@ -656,4 +693,6 @@ class Fused:
         )
         if features.depth is not None:
             labels[(st.cell >= 0) & features.depth.obstacle & ~away] = Code.OBSTACLE
-        return cells, labels
+        # 1 where the robot can get (the reach), 0 elsewhere: a drivable cell with 0 is flat
+        # ground at its level that it found no way to
+        return cells, labels, {"reached": reached.astype(np.float32)}

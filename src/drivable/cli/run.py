@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 
 from ..errors import InputError
-from ..runtime.spec import ATTITUDES, LEVELLING, ROBOT_PLANS, RobotSpec
+from ..runtime.spec import ATTITUDES, LEVELLING, NODS, ROBOT_PLANS, RobotSpec
 from ._app import app
 from ._common import (
     Method,
@@ -28,6 +28,7 @@ from ._common import (
 
 RobotPlan = _choice("RobotPlan", ROBOT_PLANS)
 Levelling = _choice("Levelling", LEVELLING)
+NodWay = _choice("NodWay", NODS)
 Attitude = _choice("Attitude", ATTITUDES)
 _DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
 
@@ -128,6 +129,11 @@ def run_command(
         "before each sweep and turn the plan so that the scan plane stands level (thesis "
         "A.1.2); every sweep records gravity either way, where there is a sensor.",
     ),
+    nod: NodWay = typer.Option(
+        _DEFAULT.nod,
+        help="The way each nod runs: auto (near to far while the odometry says the robot "
+        "drives forward, else the plan's own), far-to-near, near-to-far, or both (in turn).",
+    ),
     attitude: Attitude = typer.Option(
         None,
         help="The attitude sensor: board (its accelerometer, firmware/), or imu "
@@ -221,6 +227,7 @@ def run_command(
             scans=scans,
             attitude=None if attitude is None else attitude.value,
             levelling=levelling.value,
+            nod=nod.value,
             robot_tilt=_robot_tilt(robot_tilt, simulate),
             method=method.value,
             config=None if config is None else load_config(config),

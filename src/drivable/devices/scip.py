@@ -44,6 +44,11 @@ from ..errors import DeviceError, InputError
 
 ERROR_CODE_MM = 20  # readings under this are error codes (thesis 3.4.3)
 LASER_OFF = b"10"  # GD/GS: "Laser is off" (C-42-03320B §8.2)
+# §7: data lines of at most 64 characters and a sum; VV/PP lines are longer (a product
+# name): a line past this, or a reply of more lines than a whole GD scan has (769 readings
+# of 3 characters: 37 lines and the time stamp), is not SCIP 2.0's (ours, with margin)
+MAX_LINE = 1024
+MAX_REPLY_LINES = 128
 
 
 class ScipError(DeviceError):
@@ -164,9 +169,23 @@ class Urg:
     def _readline(self) -> bytes:
         # pyserial's readline reads a byte a call (2 kB a scan); take what has arrived at once
         if not hasattr(self.port, "in_waiting"):
-            return self.port.readline()
+            line = self.port.readline()
+            if len(line) > MAX_LINE:
+                raise ScipError(self.name, f"a line of {len(line)} characters (not SCIP 2.0's)")
+            return line
         buf = self._buffer
+        # a device that trickles bytes without a line feed: each read returns, so the
+        # port's timeout never passes; the line as a whole has one too
+        deadline = time.monotonic() + 2 * max(self.timeout, 0.5)
         while (end := buf.find(b"\n")) < 0:
+            if len(buf) > MAX_LINE:
+                buf.clear()
+                raise ScipError(
+                    self.name, f"more than {MAX_LINE} characters without a line's end "
+                    "(not a SCIP 2.0 sensor?)",
+                )  # fmt: skip
+            if time.monotonic() > deadline:
+                return b""  # as a timeout: what came stays for a late rest
             chunk = self.port.read(max(1, self.port.in_waiting))
             if not chunk:  # the port's timeout passed: what came stays for a late rest
                 return b""
@@ -180,6 +199,8 @@ class Urg:
             raise ScipError(self.name, "the laser's port is closed (gone, and not back yet)")
         try:
             line = self._readline()
+        except ScipError:
+            raise
         except (OSError, ValueError) as exc:
             raise ScipError(self.name, f"the laser's port failed ({exc})") from None
         if not line.endswith(b"\n"):
@@ -231,6 +252,11 @@ class Urg:
             if not line:
                 return status, lines
             lines.append(line)
+            if len(lines) > MAX_REPLY_LINES:
+                raise ScipError(
+                    self.name, f"{command[:2].decode()}: a reply of more than "
+                    f"{MAX_REPLY_LINES} lines (not SCIP 2.0's)",
+                )  # fmt: skip
 
     def _status(self) -> bytes:
         line = self._line()
@@ -256,11 +282,35 @@ class Urg:
         self.quiet()
         self.version = self._key_values(b"VV")
         self.parameters = self._key_values(b"PP")
-        for key in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN"):
-            if key not in self.parameters:
-                raise ScipError(self.name, f"PP did not say {key}")
+        self._check_parameters()
         self.sync_time()
         return self.parameters
+
+    def _check_parameters(self) -> None:
+        """``PP``'s values (§8.12) as the driver uses them: whole positive numbers of at most
+        6 digits, ``AMIN <= AFRT <= AMAX < ARES``, ``DMIN < DMAX``; else one line."""
+        p = self.parameters
+        values = {}
+        for key in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN"):
+            if key not in p:
+                raise ScipError(self.name, f"PP did not say {key}")
+            text = p[key].strip()
+            if not (text.isdigit() and len(text) <= 6):
+                raise ScipError(self.name, f"PP: {key} is {text[:20]!r}, not a whole number")
+            values[key] = int(text)
+        if values["ARES"] <= 0 or values["SCAN"] <= 0:
+            raise ScipError(self.name, "PP: ARES and SCAN must be above 0")
+        if not values["AMIN"] <= values["AFRT"] <= values["AMAX"] < values["ARES"]:
+            raise ScipError(
+                self.name,
+                f"PP: steps AMIN {values['AMIN']}, AFRT {values['AFRT']}, AMAX "
+                f"{values['AMAX']} of ARES {values['ARES']} are not in order",
+            )
+        if not values["DMIN"] < values["DMAX"]:
+            raise ScipError(
+                self.name, f"PP: DMIN {values['DMIN']} is not below DMAX {values['DMAX']} mm"
+            )
+        p.update({k: str(v) for k, v in values.items()})
 
     def quiet(self) -> None:
         """Stop whatever the sensor is doing (``QT``) and skip what was still on its way, a

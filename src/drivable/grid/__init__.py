@@ -337,8 +337,9 @@ def grid_statistics(
     """The grid stage: range masks, a grid around the sensor cropped to the data, and the
     cell statistics. ``config`` is a :class:`~drivable.config.GridConfig`; ``variance``
     (a :class:`~drivable.config.VarianceConfig`): its test is made per cell on the way.
-    ``path``: a moving sensor's :class:`Path`: each point in range of its own scan's
-    sensor, the grid round the whole path, a cell out of range only far from all of it."""
+    ``path``: a moving sensor's :class:`Path`: a point in range where it lies within
+    ``max_range`` of a stop on the path, the grid round the whole path, a cell out of range
+    only far from all of it."""
     if path is not None:
         return _path_grid_statistics(points, sensor, config, source, variance, path)
     in_range, use, extent = range_masks(points, sensor, config.max_range, config.min_range)
@@ -356,10 +357,33 @@ def grid_statistics(
 class Path:
     """A moving sensor: where it stood at each point's scan (``of_point`` [N, 3]) and a few
     of those places, at least ``PATH_STEP`` apart (``stops`` [P, 3]), for the per-cell
-    decisions along the path (range, seeds, the near field)."""
+    decisions along the path (range, seeds, the near field). ``align_cells``: the grid
+    grows from the standing robot's by whole blocks of this many cells (the PCA's first
+    regions), so that a region the standing grid has is split the same way."""
 
     of_point: np.ndarray
     stops: np.ndarray
+    align_cells: int = 1
+
+
+def _path_grid(sensor, config, middle, lo, hi, align: int) -> GridSpec:
+    """The grid a standing robot at ``sensor`` would have (its data's extent ``middle``:
+    lower and upper x, y), grown by whole blocks of ``align`` cells to cover ``lo`` ..
+    ``hi``."""
+    res = config.cell_size
+    (x0, y0), (x1, y1) = middle
+    base = grid_around(sensor[:2], config.max_range, res, (x0, y0, x1, y1))
+    c0, r0 = int(round(base.origin[0] / res)), int(round(base.origin[1] / res))
+    h, w = base.shape
+    first = np.floor(np.asarray(lo) / res).astype(int)  # the data's first and last cells
+    last = np.floor(np.asarray(hi) / res).astype(int)
+    left = max(0, -(-(c0 - first[0]) // align))  # blocks to add, rounded up
+    below = max(0, -(-(r0 - first[1]) // align))
+    right = max(0, -(-(last[0] + 1 - (c0 + w)) // align))
+    above = max(0, -(-(last[1] + 1 - (r0 + h)) // align))
+    c0, r0 = c0 - left * align, r0 - below * align
+    w, h = w + (left + right) * align, h + (below + above) * align
+    return GridSpec((float(c0 * res), float(r0 * res)), float(res), (h, w))
 
 
 PATH_STEP = 0.25  # m between the path's stops (ours: a quarter of seed_radius's 1 m)
@@ -379,21 +403,29 @@ def path_stops(positions: np.ndarray, step: float = PATH_STEP) -> np.ndarray:
 
 def _path_grid_statistics(points, sensor, config, source, variance, path: Path) -> GridState:
     pts = np.asarray(points, np.float64)
-    own = path.of_point
-    horizontal = np.hypot(pts[:, 0] - own[:, 0], pts[:, 1] - own[:, 1])
-    in_range = horizontal <= config.max_range
-    use = in_range & (np.linalg.norm(pts - own, axis=1) >= config.min_range)
-    use &= np.isfinite(pts).all(axis=1)
     stops = path.stops
+    # in range of somewhere on the path (a cell the robot passed near is seen densely by
+    # some of its scans, whichever scan a reading came from); too near its own scan's laser
+    # is too near
+    nearest2 = np.full(len(pts), np.inf)
+    for stop in stops:
+        d2 = (pts[:, 0] - stop[0]) ** 2 + (pts[:, 1] - stop[1]) ** 2
+        np.minimum(nearest2, d2, out=nearest2)
+    in_range = nearest2 <= config.max_range**2
+    use = in_range & (np.linalg.norm(pts - path.of_point, axis=1) >= config.min_range)
+    use &= np.isfinite(pts).all(axis=1)
     lo = stops[:, :2].min(axis=0) - config.max_range
     hi = stops[:, :2].max(axis=0) + config.max_range
     if use.any():
         lo = np.maximum(lo, pts[use, :2].min(axis=0))
         hi = np.minimum(hi, pts[use, :2].max(axis=0))
-    # the grid round the path's bounding box (its middle as grid_around's centre), cropped
-    middle = (stops[:, :2].min(axis=0) + stops[:, :2].max(axis=0)) / 2
-    reach = float(np.max(np.abs(stops[:, :2] - middle))) + config.max_range
-    spec = grid_around(middle, reach, config.cell_size, (lo[0], lo[1], hi[0], hi[1]))
+    # the standing robot's grid at the path's middle: its data's extent, as range_masks'
+    at_middle = use & ((pts[:, 0] - sensor[0]) ** 2 + (pts[:, 1] - sensor[1]) ** 2
+                       <= config.max_range**2)  # fmt: skip
+    middle = (lo, hi)
+    if at_middle.any():
+        middle = (pts[at_middle, :2].min(axis=0), pts[at_middle, :2].max(axis=0))
+    spec = _path_grid(sensor, config, middle, lo, hi, path.align_cells)
     check_grid_size(spec.shape, source, config.max_cells, len(points))
     test = (config.min_points, np.inf, np.inf)
     if variance is not None:

@@ -17,6 +17,7 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     plan = "nod"                 # nod, roll, roll90 (the robot's mount is roll-tilt)
     scans = 86
     levelling = "before-sweep"   # the scan plane levelled before each sweep (thesis A.1.2)
+    nod = "auto"                 # or far-to-near, near-to-far, both (each sweep in turn)
     [attitude]
     source = "board"             # the board's accelerometer (firmware/, A); "imu" with [ros2]
     [robot]
@@ -56,7 +57,7 @@ from pydantic import Field
 from ..config import Model, read_toml_model, sourced
 from ..errors import InputError
 from ..names import METHOD_NAMES
-from .spec import ATTITUDES, LEVELLING, ROBOT_PLANS, RobotSpec, Ros2Names
+from .spec import ATTITUDES, LEVELLING, NODS, ROBOT_PLANS, RobotSpec, Ros2Names
 
 _DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
 
@@ -126,6 +127,7 @@ class ServoSection(Model):
         "plan": "ours: a nod 0-44 deg (the thesis' Fig. 4.1 shows a nod, no range)",
         "scans": "ours: the plan's own (86 for the nod: steps above the dead band)",
         "levelling": "ours: off unless asked",
+        "nod": "ours: near to far while driving forward (benchmarks/driving.py)",
     }
 )
 class ScanSection(Model):
@@ -133,6 +135,11 @@ class ScanSection(Model):
     scans: int | None = Field(None, ge=2, le=10000)
     levelling: Literal[LEVELLING] = Field(
         _DEFAULT.levelling, description="before-sweep: the scan plane levelled first"
+    )
+    nod: Literal[NODS] = Field(
+        _DEFAULT.nod,
+        description="the way each nod runs: auto (near to far while driving forward), "
+        "far-to-near, near-to-far, both (in turn)",
     )
 
 
@@ -385,6 +392,7 @@ def robot_spec(cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=Fal
         plan=cfg.scan.plan,
         scans=cfg.scan.scans,
         levelling=cfg.scan.levelling,
+        nod=cfg.scan.nod,
         attitude=cfg.attitude.source,
         robot_tilt=cfg.laser.robot_tilt or (0.0, 0.0),
         method=cfg.classify.method,

@@ -38,7 +38,7 @@ from .messages import (
     RequestFailed,
     SaveMap,
 )
-from .spec import LEVELLING
+from .spec import LEVELLING, NODS
 
 
 class Stopped(Exception):
@@ -84,9 +84,13 @@ class LaserScannerModule(Module):
         attitude=None,
         levelling: str = "off",
         attitude_reads: int = 8,
+        nod: str = "auto",
     ):
         from ..devices.directed import GravityFilter
 
+        if nod not in NODS:
+            raise ValueError(f"nod {nod!r}: one of {', '.join(NODS)}")
+        self.nod, self.nods_taken = nod, 0
         if levelling not in LEVELLING:
             raise ValueError(f"levelling {levelling!r}: one of {', '.join(LEVELLING)}")
         if levelling != "off" and attitude is None:
@@ -215,13 +219,26 @@ class LaserScannerModule(Module):
         return plan + level[None, :], self.gravity, self.levelled
 
     def _directed(self, plan: np.ndarray) -> np.ndarray:
-        """The plan in the order to take it: a nod whose tilt rises (far to near) reversed
-        while the robot drives forward (see the class's text). ``self.order`` keeps the
-        request's index of each tuple taken."""
+        """The plan in the order to take it, by ``nod``: ``auto`` reverses a nod whose tilt
+        rises (far to near) while the robot drives forward (see the class's text);
+        ``far-to-near`` and ``near-to-far`` take every nod that way, ``both`` each in turn (a
+        ROS robot's continuous nod). ``self.order`` keeps the request's index of each tuple
+        taken."""
         self.order = np.arange(len(plan))
-        if self.odometry is None or len(plan) < 2 or plan[-1, -1] <= plan[0, -1]:
+        self.nods_taken += 1
+        if len(plan) < 2 or plan[-1, -1] == plan[0, -1]:
             return plan
-        if self.odometry.forward_speed() > self.FORWARD_SPEED:
+        rising = plan[-1, -1] > plan[0, -1]  # the tilt rising: far to near
+        if self.nod == "auto":
+            driving = self.odometry is not None and (
+                self.odometry.forward_speed() > self.FORWARD_SPEED
+            )
+            want_rising = rising and not driving
+        elif self.nod == "both":  # down and back up in turn, the first sweep the plan's way
+            want_rising = rising == (self.nods_taken % 2 == 1)
+        else:
+            want_rising = self.nod == "far-to-near"
+        if want_rising != rising:
             self.order = self.order[::-1].copy()
             return plan[::-1].copy()
         return plan

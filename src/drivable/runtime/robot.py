@@ -203,6 +203,7 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
             odometry=odometry,
             attitude=board_attitude(controller, servo) if spec.attitude_source == "board" else None,
             levelling=spec.levelling,
+            nod=spec.nod,
         )
         plan = scan_plan(spec.plan, spec.scans)
         return assemble_robot(spec, source, plan_deg=plan, progress=progress, closers=closers)

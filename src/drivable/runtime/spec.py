@@ -10,10 +10,14 @@ from pathlib import Path
 
 from ..names import DEFAULT_METHOD, PLAN_NAMES, ROBOT_SENSOR_HEIGHT
 
-LEVELLING = ("off", "before-sweep")  # thesis A.1.2: the scan plane levelled before each sweep
+# thesis A.1.2 levels the laser by its attitude sensor; doing it before each sweep is ours
+LEVELLING = ("off", "before-sweep")
+# the way each nod runs: auto (near to far while the odometry says the robot drives forward,
+# else the plan's own), far-to-near (the tilt rising), near-to-far, or both (in turn)
+NODS = ("auto", "far-to-near", "near-to-far", "both")
 ATTITUDES = ("board", "imu")  # the board's accelerometer, or a ROS 2 robot's IMU
 
-# the robot's mount is roll-tilt (thesis Fig. 4.1): every plan but the pan-tilt mount's
+# the robot's mount is roll-tilt (thesis Fig. 3.1): every plan but the pan-tilt mount's
 ROBOT_PLANS = tuple(p for p in PLAN_NAMES if p != "pan")
 
 
@@ -95,6 +99,7 @@ class RobotSpec:
     # that the scan plane is level (with our own servos: the board's accelerometer)
     attitude: str | None = None
     levelling: str = "off"
+    nod: str = "auto"
     robot_tilt: tuple[float, float] = (0.0, 0.0)  # the simulated robot stands tilted, deg
     # classification and the map
     method: str = DEFAULT_METHOD

@@ -5,9 +5,11 @@ and plugged in again, and a servo board that resets.
 ``--faults SPEC`` (``drivable simulate device``, ``drivable run --simulate``, the robot file's
 ``[laser] faults``) is a comma-separated list of ``KIND=VALUE``:
 
-- ``drop=P``: a scan's reply is not sent, with probability ``P`` per scan;
+- ``drop=P``: a scan's reply is not sent, with probability ``P`` per scan (a ``GD``/``GS``
+  or one scan of an ``MD``/``MS`` stream);
 - ``delay=P:D``: a scan's reply comes ``D`` seconds late, with probability ``P``;
-- ``damage=P``: a byte of a scan's data is changed (its checksum fails), probability ``P``;
+- ``damage=P``: a byte of a scan's data is changed (its checksum fails), probability ``P``
+  (streamed scans too);
 - ``busy=P``: a scan is answered with status ``0E`` (not ``00``), probability ``P``;
 - ``close=T:D``: every ``T`` seconds the laser's port goes away for ``D`` seconds (the cable
   pulled, then plugged in again at the same path);

@@ -133,7 +133,8 @@ def _scene_bar(rng):
     bar = Box.aligned((1.5, -1.0, 0.0), (1.55, 1.0, 0.08), OBSTACLE, "bar")
     return Scene(
         "bar",
-        "an 8 cm high, 5 cm wide bar screwed to the floor 1.5 m ahead (thesis Fig. 4.7)",
+        "an 8 cm high, 5 cm wide bar screwed to the floor 1.5 m ahead (a bar as in thesis "
+        "Fig. 4.7; its size ours: the thesis gives none)",
         [_floor(), *_walls(), bar],
     )
 
@@ -160,7 +161,7 @@ def _scene_cliff(rng):
     edges = np.array([[[edge_x, -4.0], [edge_x, 4.0]]])
     return Scene(
         "cliff",
-        "the floor ends 2 m ahead and drops 60 cm (thesis Fig. 3.6)",
+        "the floor ends 2 m ahead and drops 60 cm (a cliff as in thesis Fig. 3.6; its depth ours)",
         boxes,
         edges,
         np.array([[-1.0, 0.0]]),
@@ -298,7 +299,8 @@ def _scene_incline(rng):
 
 
 def _scene_arena(rng):
-    """The default arena: a stepfield, a 15 deg ramp, a bar and a cliff, as in the thesis."""
+    """The default arena: a stepfield, a ramp, a bar and a cliff, the obstacles the thesis
+    names (3.4, Figs. 3.4, 3.6, 4.7); their sizes (15 deg, 8 x 5 cm, 60 cm) are ours."""
     edge_x = 3.0
     boxes = [
         _floor(x1=edge_x, name="floor"),

@@ -224,6 +224,11 @@ class SimulatedUrg(PtyPeer):
                     return
             echo = cmd[:13] + b"%02d" % remaining
             head = echo + b"\n" + b"99" + bytes([checksum(b"99")]) + b"\n"
+            f = self.faults  # a stream's scans meet the link's faults too
+            if f is not None and f.draw("drop"):
+                continue
+            if f is not None and f.draw("damage"):
+                self.fault = "checksum"
             # a scan begun is sent whole: QT waits for it (join), then answers, as the
             # sensor does, so that the driver skips it on its way to QT's reply
             self._write(self._scan(first, last, cluster, chars, head))

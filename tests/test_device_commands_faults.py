@@ -1,0 +1,83 @@
+"""Every device command rides out every fault kind of the simulated head (issue #46): the
+laser off until BM (the simulated URG, as C-42-03320B says), a scan dropped, late, damaged,
+answered busy, the laser silent for a while, its port gone and back. `scan --count`,
+`scan --plan` and `calibrate record` each finish with every scan taken (`run` is tested so
+in test_faults.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import needs, run_cli
+
+from drivable.sim.faults import parse_faults
+from drivable.sim.rig import simulated_rig
+from drivable.sweep import read_sweep
+
+FAULTS = {
+    "laser off until BM": "",
+    "drop": "drop=0.15,seed=3",
+    "delay": "delay=0.15:0.6,seed=3",
+    "damage": "damage=0.15,seed=3",
+    "busy": "busy=0.15,seed=3",
+    "stall": "stall=7:2",
+    "close": "close=1:0.7",
+}
+
+
+def _rig(spec: str):
+    return simulated_rig(
+        "floor", start_deg=(0.0, 30.0), scan_period=0.02, faults=parse_faults(spec) or None
+    )
+
+
+@needs("serial", reason="pip install 'drivable[devices]'")
+@pytest.mark.parametrize("kind", list(FAULTS))
+def test_scan_count_survives(tmp_path, kind):
+    out = tmp_path / "s.npz"
+    with _rig(FAULTS[kind]) as rig:
+        code, _, err = run_cli(
+            "scan", "--laser", rig.laser.path, "--count", "100", "--tilt", "30", "--out", out,
+            "--timeout", "0.5",
+        )  # fmt: skip
+        injected = dict(rig.laser.faults.injected) if rig.laser.faults else {}
+    assert code == 0, err
+    sweep = read_sweep(out)
+    assert sweep.shape == (100, 682) and np.all(np.diff(sweep.stamps) > 0)
+    # the floor 0.45 m below a laser tilted 30 deg down: 0.9 m ahead
+    assert abs(np.nanmedian(sweep.ranges[:, 340]) - 0.9) < 0.1
+    if kind in ("stall", "close"):  # the stream's scans; drop & co. hit GD/GS only
+        assert injected.get(kind, 0) >= 1, injected
+
+
+@needs("serial", reason="pip install 'drivable[devices]'")
+@pytest.mark.parametrize("kind", list(FAULTS))
+def test_scan_plan_survives(tmp_path, kind):
+    out = tmp_path / "s.npz"
+    with _rig(FAULTS[kind]) as rig:
+        code, _, err = run_cli(
+            "scan", "--laser", rig.laser.path, "--servo", rig.board.path, "--plan", "nod",
+            "--scans", "20", "--out", out, "--timeout", "0.5",
+        )  # fmt: skip
+        injected = dict(rig.laser.faults.injected) if rig.laser.faults else {}
+    assert code == 0, err
+    sweep = read_sweep(out)
+    assert sweep.shape == (20, 682) and sweep.pwm.shape == (20, 2)
+    assert np.degrees(sweep.joints[-1, 1]) == pytest.approx(44.0, abs=0.06)
+    if kind != "laser off until BM":
+        assert sum(injected.values()) >= 1, injected
+
+
+@needs("serial", reason="pip install 'drivable[devices]'")
+@pytest.mark.parametrize("kind", list(FAULTS))
+def test_calibrate_record_survives(tmp_path, kind):
+    out = tmp_path / "tilt_log.npz"
+    with _rig(FAULTS[kind]) as rig:
+        code, _, err = run_cli(
+            "calibrate", "record", "--laser", rig.laser.path, "--servo", rig.board.path,
+            "--axis", "tilt", "--protocol", "coarse", "--step", "150", "--scans-per-command",
+            "2", "--out", out, "--timeout", "0.5",
+        )  # fmt: skip
+    assert code == 0, err
+    log = dict(np.load(out))
+    assert log["ranges"].shape[:2] == (log["pwm"].size, 2) and log["pwm"].size >= 6
