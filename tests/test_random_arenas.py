@@ -59,7 +59,9 @@ def test_the_reach_crosses_the_robots_blind_near_field():
     """Random arena 22 (a tuning seed, where this was found): a drop 1.4-2.8 m ahead and an
     inner wall 1.1 m ahead cut the floor in view in two, the parts joined only through the
     near field that the nod never sees. The robot stands there, so both parts are
-    reachable: drivable, not an unreachable obstacle (12.8 % of the floor was, before)."""
+    reachable: drivable, not an unreachable obstacle (12.8 % of the floor was, before). Since
+    issue #43 the cut-off part is drivable either way (flat ground at the robot's level),
+    and the blind zone shows in ``reached``: without it the far part is not reached."""
     from drivable.config import make_config
     from drivable.evaluate import reading_scores
     from drivable.pipeline import classify
@@ -67,7 +69,7 @@ def test_the_reach_crosses_the_robots_blind_near_field():
     sweep, truth, arena = simulate_random(22)
     assert arena.floor == "drop" and arena.things == ("wall",)
     near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
-    rates = {}
+    rates, reached = {}, {}
     for blind in (True, False):
         config = make_config("tilting-laser")
         config = config.model_copy(
@@ -75,5 +77,8 @@ def test_the_reach_crosses_the_robots_blind_near_field():
         )
         r = classify(sweep, config=config)
         rates[blind] = reading_scores(r.point_labels, truth.labels, near)["false_obstacle_rate"]
-    assert rates[True] < 0.02, rates
-    assert rates[False] > 0.05, rates  # without it, the cut-off floor is called unreachable
+        drivable = r.grid.labels == 1
+        reached[blind] = float(r.grid.layers["reached"][drivable].mean())
+    assert rates[True] < 0.02 and rates[False] < 0.02, rates
+    # the floor the robot reaches: nearly all with the blind zone, a part less without it
+    assert reached[True] > 0.95 and reached[False] < reached[True] - 0.05, reached
