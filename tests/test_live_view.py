@@ -87,3 +87,35 @@ def test_the_live_view_follows_the_robot_in_a_real_browser(tmp_path):
     green = (panel[..., 1] > 120) & (panel[..., 0] < 100) & (panel[..., 2] < 120)
     assert yellow.sum() > 50, yellow.sum()  # the current 2-D scan
     assert green.sum() > 2000, green.sum()  # the map's drivable cells and the cloud
+
+
+@needs("websockets", reason="pip install 'drivable[live]'")
+def test_the_live_view_answers_only_its_own_pages(capfd):
+    """#48: any web page could open the websocket and watch the robot; two Host headers
+    gave a traceback."""
+    import socket
+
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    from drivable.runtime.live_view import LiveViewModule
+
+    view = LiveViewModule(0)
+    try:
+        for origin in ("http://evil.example", f"http://127.0.0.1:{view.port + 1}"):
+            with pytest.raises(InvalidStatus) as info:
+                connect(f"ws://127.0.0.1:{view.port}/ws", origin=origin, open_timeout=30)
+            assert info.value.response.status_code == 403
+        for origin in (f"http://127.0.0.1:{view.port}", f"http://localhost:{view.port}", None):
+            with connect(f"ws://127.0.0.1:{view.port}/ws", origin=origin, open_timeout=30):
+                pass  # its own page, or a tool that is no browser (no Origin)
+        with socket.create_connection(("127.0.0.1", view.port), timeout=30) as s:
+            s.sendall(
+                b"GET / HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nHost: evil.example\r\n\r\n" % view.port
+            )
+            assert s.recv(100).startswith(b"HTTP/1.1 421")
+        with socket.create_connection(("127.0.0.1", view.port), timeout=30) as s:
+            s.sendall(b"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:%d\r\n" % view.port)  # and gone
+    finally:
+        view.on_stop()
+    assert "Traceback" not in capfd.readouterr().err

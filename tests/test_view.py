@@ -202,3 +202,44 @@ def test_view_checks_the_folder_before_loading_it(demo_dir, tmp_path, spoil, say
     res = CliRunner().invoke(app, ["view", str(bad), "--port", "0"])
     assert res.exit_code == 2, res.output
     assert says in res.output and len(res.output.strip().splitlines()) == 1
+
+
+def _raw(port: int, request: bytes) -> bytes:
+    """A request as bytes, the whole answer back (the server closes after it)."""
+    import socket
+
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
+        s.sendall(request)
+        out = b""
+        while chunk := s.recv(65536):
+            out += chunk
+    return out
+
+
+def test_every_method_checks_the_host_and_nothing_of_the_folder_is_served(
+    demo_dir, tmp_path, monkeypatch
+):
+    """#48: HEAD fell through to a file server of the working folder, for any Host."""
+    (tmp_path / "secret.txt").write_text("not for the browser")
+    (tmp_path / "link").symlink_to(tmp_path)
+    monkeypatch.chdir(tmp_path)  # the folder `drivable view` was started from
+    server, _ = serve_in_thread(demo_dir)
+    try:
+        port = server.server_address[1]
+        evil = b"Host: attacker.example\r\n"
+        own = b"Host: 127.0.0.1:%d\r\n" % port
+        for method in (b"GET", b"HEAD"):
+            for path in (b"/secret.txt", b"/link/secret.txt", b"/data/summary.json"):
+                reply = _raw(port, method + b" " + path + b" HTTP/1.0\r\n" + evil + b"\r\n")
+                assert reply.startswith(b"HTTP/1.0 421"), (method, path, reply[:40])
+            for path in (b"/secret.txt", b"/link/secret.txt"):  # never the folder's files
+                reply = _raw(port, method + b" " + path + b" HTTP/1.0\r\n" + own + b"\r\n")
+                assert reply.startswith(b"HTTP/1.0 404") and b"not for" not in reply
+        head = _raw(port, b"HEAD /data/summary.json HTTP/1.0\r\n" + own + b"\r\n")
+        assert head.startswith(b"HTTP/1.0 200") and head.endswith(b"\r\n\r\n")  # no body
+        # two Host headers: refused, one answer, and the server still answers after it
+        two = _raw(port, b"GET / HTTP/1.0\r\n" + own + evil + b"\r\n")
+        assert two.startswith(b"HTTP/1.0 421")
+        assert _raw(port, b"GET / HTTP/1.0\r\n" + own + b"\r\n").startswith(b"HTTP/1.0 200")
+    finally:
+        server.shutdown()

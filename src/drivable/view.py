@@ -4,10 +4,11 @@ CDN, no network)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import threading
 from functools import partial
-from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from pathlib import Path
 
@@ -131,43 +132,74 @@ def view_data(directory: Path) -> dict[str, bytes]:
     }
 
 
-class _Handler(SimpleHTTPRequestHandler):
+def own_host(values: list[str], port: int) -> bool:
+    """Whether a request's ``Host`` headers name this server: exactly one, ``127.0.0.1`` or
+    ``localhost`` at its port (against DNS rebinding: a page of another site whose name
+    was pointed at 127.0.0.1 sends its own name)."""
+    return len(values) == 1 and values[0] in (f"127.0.0.1:{port}", f"localhost:{port}")
+
+
+class _Handler(BaseHTTPRequestHandler):
+    """The view's own files and data, nothing else: no file of the working folder is ever
+    served (a base handler, not a file server), every method checks ``Host``."""
+
+    timeout = 10  # s: a client that stalls is dropped, not waited for
+
     def __init__(self, *args, data: dict, **kw):
         self._data = data
         super().__init__(*args, **kw)
 
+    def handle(self):
+        # a client gone or stalled: nothing to say
+        with contextlib.suppress(ConnectionError, TimeoutError):
+            super().handle()
+
     def do_GET(self):
-        # against DNS rebinding: a page of another site whose name was pointed at 127.0.0.1
-        # sends its own name as Host; only this server's own names are answered
+        self._answer(body=True)
+
+    def do_HEAD(self):
+        self._answer(body=False)
+
+    def _answer(self, body: bool) -> None:
         port = self.server.server_address[1]
-        if self.headers.get("Host", "") not in (f"127.0.0.1:{port}", f"localhost:{port}"):
+        if not own_host(self.headers.get_all("Host") or [], port):
             self.send_error(421, "Misdirected Request")
             return
         path = self.path.split("?", 1)[0].lstrip("/") or "index.html"
         if path.startswith("data/") and path[5:] in self._data:
-            body = self._data[path[5:]]
+            content = self._data[path[5:]]
             ctype = "application/json" if path.endswith(".json") else "application/octet-stream"
         elif path in STATIC:
-            body = resources.files("drivable.web").joinpath(path).read_bytes()
+            content = resources.files("drivable.web").joinpath(path).read_bytes()
             ctype = "text/html" if path.endswith(".html") else "text/javascript"
         else:
             self.send_error(404)
             return
         self.send_response(200)
         self.send_header("Content-Type", ctype)
-        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Content-Length", str(len(content)))
         self.send_header("Cache-Control", "no-store")
         self.end_headers()
-        self.wfile.write(body)
+        if body:
+            self.wfile.write(content)
 
     def log_message(self, *args):  # quiet: the CLI prints the address once
         pass
 
 
+class _Server(ThreadingHTTPServer):
+    def handle_error(self, request, client_address):
+        import sys
+
+        # a client that goes away or stalls costs its own request, never a traceback
+        if not isinstance(sys.exc_info()[1], (ConnectionError, TimeoutError)):
+            super().handle_error(request, client_address)
+
+
 def serve(directory: Path, port: int = 0, host: str = "127.0.0.1") -> ThreadingHTTPServer:
     """A server for the view of ``directory`` on localhost (``port`` 0: a free one). Call
     ``serve_forever()`` on it, or run it in a thread."""
-    server = ThreadingHTTPServer((host, port), partial(_Handler, data=view_data(directory)))
+    server = _Server((host, port), partial(_Handler, data=view_data(directory)))
     return server
 
 

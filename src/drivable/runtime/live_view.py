@@ -19,6 +19,7 @@ costs the robot nothing.
 from __future__ import annotations
 
 import json
+import logging
 import struct
 import threading
 from importlib import resources
@@ -31,6 +32,11 @@ from .messages import JointState, LabelledCloud, LaserScan, OccupancyGrid
 
 MAX_POINTS = 200_000  # a browser draws this many at ease; a sweep of the nod has ~50 000
 PAGES = {"/": "index.html", "/index.html": "index.html", "/viewer.js": "viewer.js"}
+
+
+_QUIET = logging.getLogger("drivable.live_view")
+_QUIET.addHandler(logging.NullHandler())
+_QUIET.propagate = False
 
 
 def pack(kind: str, header: dict, payload: bytes = b"") -> bytes:
@@ -94,7 +100,13 @@ class LiveViewModule(Module):
         self._scan: LaserScan | None = None
         try:
             self.server = serve(
-                self._client, host, port, process_request=self._page, compression=None
+                self._client,
+                host,
+                port,
+                process_request=self._page,
+                compression=None,
+                logger=_QUIET,  # a browser that goes away mid-handshake is not an error
+                open_timeout=10,
             )
         except OSError as exc:  # the port taken, most often
             raise InputError(f"{host}:{port}", f"the live view cannot listen ({exc})") from None
@@ -162,12 +174,19 @@ class LiveViewModule(Module):
         from websockets.datastructures import Headers
         from websockets.http11 import Response
 
+        from ..view import own_host
+
         # against DNS rebinding: only this server's own names are answered
-        host = request.headers.get("Host", "")
-        if host not in (f"127.0.0.1:{self.port}", f"localhost:{self.port}"):
-            return Response(421, "Misdirected Request", Headers(), b"")
+        if not own_host(request.headers.get_all("Host"), self.port):
+            return Response(421, "Misdirected Request", Headers([("Content-Length", "0")]), b"")
         path = request.path.split("?", 1)[0]
         if path == "/ws":
+            # a browser sends its page's origin: only this server's own pages may watch the
+            # robot (a tool that is no browser sends none)
+            origins = request.headers.get_all("Origin")
+            own = (f"http://127.0.0.1:{self.port}", f"http://localhost:{self.port}")
+            if len(origins) > 1 or (origins and origins[0] not in own):
+                return Response(403, "Forbidden", Headers([("Content-Length", "0")]), b"")
             return None  # the websocket's handshake goes on
         if path == "/data/mode":
             body, kind = b"live", "text/plain"
