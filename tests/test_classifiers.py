@@ -100,6 +100,31 @@ def test_pca_steep_plane_is_not_drivable():
     np.testing.assert_allclose(res.slope_deg[res.labels == Label.OBSTACLE], 30.0, atol=1e-6)
 
 
+@pytest.mark.parametrize(
+    "points, label",
+    [
+        ([(0.02, 0.02, 0.0), (0.08, 0.03, 0.0), (0.05, 0.08, 0.001)], Label.DRIVABLE),
+        (
+            [(0.02, 0.02, 0.0), (0.08, 0.02, 0.0), (0.02, 0.08, 0.0), (0.08, 0.08, 0.0)],
+            Label.DRIVABLE,
+        ),  # fmt: skip
+        ([(0.02, 0.02, 0.0), (0.08, 0.02, 0.05), (0.05, 0.08, 0.0)], Label.OBSTACLE),  # 40 deg
+        (
+            [(0.02, 0.02, 0.0), (0.08, 0.02, 0.04), (0.02, 0.08, 0.04), (0.08, 0.08, 0.0)],
+            Label.OBSTACLE,
+        ),  # fmt: skip  (a twisted cell: uneven)
+    ],
+)
+def test_pca_judges_a_lone_cell_of_few_points_by_them(points, label):
+    # thesis 3.4.2, recursivePCA: a 1 x 1 area's u is computed from its points, however few
+    # (fewer than the region's min_points); flat and not steep: drivable, else an obstacle
+    spec, st = _cloud_grid(np.array(points, float), shape=(1, 1))  # one cell, its own region
+    res = hierarchical_pca(
+        st.sat, spec.shape, unevenness_threshold=1e-4, max_slope_deg=20, macro_cells=1, min_points=5
+    )
+    assert res.labels[0, 0] == label
+
+
 def test_sobel_second_difference_and_thinning_on_a_step():
     img = np.tile(np.r_[np.ones(6), 3 * np.ones(6)], (5, 1))
     valid = np.ones_like(img, bool)

@@ -234,7 +234,10 @@ def hierarchical_pca_kernel(
             top += 2
             continue
         uu, sl, nx, ny, nz = plane_of(a, vals, vecs, line_ratio)
-        flat = has_points and uu < unevenness_threshold
+        # a single cell is judged by its own points, however few (the thesis'
+        # recursivePCA: "compute u from the points"; three make an exact plane, whose slope
+        # still counts); a region needs min_points
+        flat = (has_points or single) and uu < unevenness_threshold
         plane = flat and not (sl >= max_slope_deg)
         obstacle = single and not plane and n >= cell_min_points
         if plane or obstacle:
