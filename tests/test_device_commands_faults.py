@@ -81,3 +81,33 @@ def test_calibrate_record_survives(tmp_path, kind):
     assert code == 0, err
     log = dict(np.load(out))
     assert log["ranges"].shape[:2] == (log["pwm"].size, 2) and log["pwm"].size >= 6
+
+
+@needs("serial", reason="pip install 'drivable[devices]'")
+def test_a_plan_the_servos_cannot_reach_is_one_line(tmp_path):
+    """#46: roll90 on the thesis' roll servo (+-25.9 deg) was clipped without a word (scan) or
+    ended as a device gone after 11 s (run); pan drove the roll joint of a roll-tilt board."""
+    import time
+
+    from helpers import one_error_line
+
+    out = tmp_path / "s.npz"
+    with _rig("") as rig:
+        ports = ["--laser", rig.laser.path, "--servo", rig.board.path, "--out", out]
+        code, _, err = run_cli("scan", *ports, "--plan", "roll90", "--scans", "10")
+        assert code == 2 and "roll at 90 deg is outside its reach -25.9 .. 25.9" in err
+        assert "--clip clips" in one_error_line(err) and not out.exists()
+        code, _, err = run_cli("scan", *ports, "--plan", "pan")
+        assert code == 2 and "pan turns a pan-tilt mount" in one_error_line(err)
+        code, _, err = run_cli("scan", *ports, "--plan", "roll90", "--scans", "10", "--clip")
+        assert code == 0, err
+        assert "clipped: roll 10 of 10 angles to -25.9 .. 25.9" in " ".join(err.split())
+        assert abs(np.degrees(read_sweep(out).joints[:, 0])).max() < 26.0
+    t0 = time.monotonic()
+    code, _, err = run_cli(
+        "run", "--simulate", "floor", "--plan", "roll90", "--sweeps", "1", "--out",
+        tmp_path / "run",
+    )  # fmt: skip
+    assert code == 2 and "roll at 90 deg is outside its reach" in one_error_line(err)
+    assert time.monotonic() - t0 < 60  # refused at the start, not a device gone later
+    assert not (tmp_path / "run").exists()

@@ -35,19 +35,40 @@ def test_stepfield_is_found(scenes, method, min_f1):
     assert sc["false_obstacle_rate"] < 0.005
 
 
-@pytest.mark.parametrize("plan,min_f1", [("roll", 0.98), ("roll90", 0.97), ("pan", 0.93)])
-def test_other_scan_plans_find_the_stepfield(plan, min_f1):
+@pytest.mark.parametrize(
+    "plan, min_f1, first_joint",
+    [("roll", 0.98, (-25, 25)), ("roll90", 0.97, (-90, 90)), ("pan", 0.93, (-60, 60))],
+)
+def test_other_scan_plans_find_the_stepfield(plan, min_f1, first_joint):
     """The thesis' other motions (Figs. 4.2, 3.2): a roll at 30 deg tilt, a tilt sweep with
-    the laser rolled 90 deg, a pan-tilt mount panning. Each is assembled through its own
+    the laser rolled to +90 and -90 deg, a pan-tilt mount panning. Each reaches the angles
+    it asks for (the wide servo where the thesis' cannot), is assembled through its own
     mount and classified as well as the nod."""
     sweep, truth = simulate_sweep(build_scene("stepfield", 1), seed=1, plan=plan)
     assert sweep.mount.name == ("pan-tilt" if plan == "pan" else "roll-tilt")
+    first = np.degrees(sweep.joints[:, 0])
+    assert first.min() == pytest.approx(first_joint[0], abs=0.1)
+    assert first.max() == pytest.approx(first_joint[1], abs=0.1)
+    assert "clipped" not in sweep.source
     res = classify(sweep)
     near = np.hypot(truth.points[..., 0], truth.points[..., 1]) <= 3.5
     sc = reading_scores(res.point_labels, truth.labels, near)
-    assert sc["readings"] > 30000
+    assert sc["readings"] > 25000
     assert sc["obstacle"]["f1"] >= min_f1
     assert sc["false_obstacle_rate"] < 0.01
+
+
+def test_a_plan_beyond_a_joints_reach_is_refused_or_clipped_when_asked():
+    from drivable.errors import InputError
+    from drivable.hardware import ROLL_SERVO, TILT_SERVO
+
+    plan = np.column_stack([np.full(10, 90.0), np.linspace(0, 44, 10)])
+    thesis = (ROLL_SERVO, TILT_SERVO)  # the thesis' roll servo: +-25.9 deg
+    with pytest.raises(InputError, match=r"roll at 90 deg is outside its reach -25.9 .. 25.9"):
+        simulate_sweep(build_scene("floor", 0), plan=plan, servos=thesis)
+    sweep, _ = simulate_sweep(build_scene("floor", 0), plan=plan, servos=thesis, clip=True)
+    assert "clipped: roll 10 of 10 angles to -25.9 .. 25.9" in sweep.source
+    assert np.degrees(sweep.joints[:, 0]).max() == pytest.approx(25.9, abs=0.1)
 
 
 def test_ramp_is_not_blocked(scenes):

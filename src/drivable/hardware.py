@@ -101,6 +101,12 @@ class ServoModel(BaseModel):
         """The angle a command asks for, ``alpha = (p - b) / m`` (eq. 3.5 inverted)."""
         return (np.asarray(ticks, float) - self.offset_ticks) / self.ticks_per_degree
 
+    @property
+    def reach_deg(self) -> tuple[float, float]:
+        """The lowest and highest angle its commands ``pwm_min`` .. ``pwm_max`` reach, deg."""
+        a, b = float(self.angle_deg(self.pwm_min)), float(self.angle_deg(self.pwm_max))
+        return (min(a, b), max(a, b))
+
     def run(
         self, commands: np.ndarray, rng: np.random.Generator, start_ticks: float | None = None
     ) -> np.ndarray:
@@ -130,6 +136,46 @@ class ServoModel(BaseModel):
 
 TILT_SERVO = ServoModel()
 ROLL_SERVO = ServoModel(offset_ticks=3925.0)
+# Fig. 4.2 right rolls the laser to +-90 deg, which the thesis' 3475-4375 ticks (51.75 deg)
+# cannot reach. Ours: a 180-degree hobby servo over the firmware's whole 1.0-2.5 ms
+# (1843-4608 ticks, its hard limits), its zero in the middle: 15.35 ticks a degree, +-90 deg
+# (the thesis names no servo for that scan). The simulated head rolls with it for roll90
+# and pans with it for pan.
+WIDE_SERVO = ServoModel(ticks_per_degree=15.35, offset_ticks=3226.0, pwm_min=1843, pwm_max=4608)
+
+
+def plan_servos(plan: str | None) -> tuple[ServoModel, ServoModel]:
+    """The simulated head's servos (first joint, tilt) for a plan: the wide one for the
+    plans that need more than the thesis' range (roll90, pan), the thesis' otherwise."""
+    return (WIDE_SERVO if plan in ("roll90", "pan") else ROLL_SERVO, TILT_SERVO)
+
+
+def check_reach(plan_deg, models, names, *, clip: bool = False, hint: str | None = "--clip"):
+    """``plan_deg`` [S, J] against each joint's reach (``models``' ``reach_deg``): a plan
+    that leaves it is refused in one line naming the joint, the angle and the reach, or,
+    with ``clip``, clipped. Returns the plan and what was clipped (None: nothing)."""
+    from .errors import InputError
+
+    plan = np.asarray(plan_deg, float)
+    clipped = []
+    out = plan.copy()
+    for j, (model, name) in enumerate(zip(models, names)):
+        lo, hi = model.reach_deg
+        col = plan[:, j]
+        outside = (col < lo - 1e-9) | (col > hi + 1e-9)
+        if not outside.any():
+            continue
+        worst = float(col[outside][np.argmax(np.abs(col[outside]))])
+        if not clip:
+            raise InputError(
+                "--plan",
+                f"{name} at {worst:g} deg is outside its reach {lo:.1f} .. {hi:.1f} deg "
+                f"({model.pwm_min}-{model.pwm_max} ticks)"
+                + (f"; {hint} clips the plan to it" if hint else ""),
+            )
+        out[:, j] = np.clip(col, lo, hi)
+        clipped.append(f"{name} {int(outside.sum())} of {len(col)} angles to {lo:.1f} .. {hi:.1f}")
+    return out, ("clipped: " + "; ".join(clipped)) if clipped else None
 
 
 _PP = "datasheet: URG-04LX, as its SCIP 2.0 PP reports (steps 44-725, front 384, 1024 a turn)"
@@ -228,8 +274,10 @@ def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
 
     ``nod``: tilt 0 -> 44 deg, roll 0 (the default; the thesis' Fig. 4.1 shows a nod but gives
     neither its range nor its scans: ours); ``roll``: roll -25 ->
-    +25 deg at 30 deg tilt (Fig. 4.2 left); ``roll90``: roll at +90 deg, tilt swept -7 ->
-    +44 deg (Fig. 4.2 right); ``pan``: pan -60 -> +60 deg at 25 deg tilt (pan-tilt mount).
+    +25 deg at 30 deg tilt (Fig. 4.2 left); ``roll90``: the roll at +90 deg with the tilt
+    swept 0 -> 44 deg, then at -90 deg swept back (Fig. 4.2 right: "gamma = +-90"; the
+    tilt's range ours, within its servo's reach); ``pan``: pan -60 -> +60 deg at 25 deg
+    tilt (pan-tilt mount).
     """
     if kind == "nod":
         n = n_scans or 86
@@ -239,7 +287,9 @@ def scan_plan(kind: str = "nod", n_scans: int | None = None) -> np.ndarray:
         return np.stack([np.linspace(-25.0, 25.0, n), np.full(n, 30.0)], axis=1)
     if kind == "roll90":
         n = n_scans or 90
-        return np.stack([np.full(n, 90.0), np.linspace(-7.0, 44.0, n)], axis=1)
+        half = (n + 1) // 2
+        tilt = np.r_[np.linspace(0.0, 44.0, half), np.linspace(44.0, 0.0, n - half)]
+        return np.stack([np.r_[np.full(half, 90.0), np.full(n - half, -90.0)], tilt], axis=1)
     if kind == "pan":
         n = n_scans or 121
         return np.stack([np.linspace(-60.0, 60.0, n), np.full(n, 25.0)], axis=1)

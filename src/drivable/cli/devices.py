@@ -141,6 +141,11 @@ def scan(
     readback: bool = typer.Option(
         False, help="Also wait until the controller reads back each command."
     ),
+    clip: bool = typer.Option(
+        False,
+        "--clip",
+        help="A plan beyond a joint's reach is clipped to it (and says so); without: refused.",
+    ),
     accel: str = typer.Option(
         None,
         help="The accelerometer at rest, X,Y,Z in the robot's frame (m/s^2), or 'board': the "
@@ -180,6 +185,10 @@ def scan(
 
         if plan is not None and servo is None:
             raise InputError("--plan", "a directed scan needs the servo controller: --servo PORT")
+        if plan is not None and plan.value == "pan":  # the board's channels roll and tilt
+            raise InputError(
+                "--plan", "pan turns a pan-tilt mount; this one is roll-tilt (roll, tilt)"
+            )
         if calibration and len(calibration) != 2:
             raise InputError("--calibration", "one calib.json for each joint: roll, then tilt")
         refuse_inputs_as_outputs([out], calibration or [])
@@ -208,7 +217,7 @@ def scan(
             stack.callback(urg.close)
             try:
                 sweep = _record(urg, joints, plan, scans, level, mount, dead_band, readback,
-                                gravity, angles, count)  # fmt: skip
+                                gravity, angles, count, clip)  # fmt: skip
             except DeviceGone as gone:
                 kept = ""
                 if gone.partial is not None:  # what was taken, beside (never over) --out
@@ -226,17 +235,25 @@ def scan(
     )
 
 
-def _record(urg, joints, plan, scans, level, mount, dead_band, readback, gravity, angles, count):
-    """The scan command's recording: a directed sweep along a plan, or ``count`` scans
-    where the laser stands."""
+def _record(urg, joints, plan, scans, level, mount, dead_band, readback, gravity, angles, count,
+            clip=False):  # fmt: skip
+    """The scan command's recording: a directed sweep along a plan (refused beyond a joint's
+    reach, or ``clip``-ped to it), or ``count`` scans where the laser stands."""
     from ..devices.directed import directed_sweep
     from ..devices.record import record_sweep
 
     if plan is not None:
-        from ..hardware import scan_plan
+        from ..hardware import check_reach, scan_plan
 
+        planned, clipped = check_reach(
+            scan_plan(plan.value, scans),
+            [j.model for j in joints],
+            [j.name for j in mount.joints],
+            clip=clip,
+        )
+        if clipped:
+            err_console.print(f"plan {plan.value}: {escape(clipped)}")
         with _progress_bar("scanning") as progress:
-            planned = scan_plan(plan.value, scans)
             sweep, commands = directed_sweep(
                 urg,
                 joints,

@@ -178,7 +178,7 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
     from ..devices.scip import open_laser
     from ..devices.servo import board_attitude, open_controller, roll_tilt_joints
     from ..geometry import roll_tilt_mount
-    from ..hardware import scan_plan
+    from ..hardware import check_reach, scan_plan
 
     mount = mount or roll_tilt_mount(sensor_height=spec.sensor_height)
     # a scan's reply that comes late, but whole, is still used; the driver retries a failed
@@ -206,6 +206,8 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
             nod=spec.nod,
         )
         plan = scan_plan(spec.plan, spec.scans)
+        # a plan its servos cannot reach: refused now, in one line (not a device gone later)
+        check_reach(plan, [j.model for j in joints], [j.name for j in mount.joints], hint=None)
         return assemble_robot(spec, source, plan_deg=plan, progress=progress, closers=closers)
     except BaseException:
         for close in closers:

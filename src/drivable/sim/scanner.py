@@ -27,6 +27,8 @@ from ..hardware import (
     TILT_SERVO,
     LaserModel,
     ServoModel,
+    check_reach,
+    plan_servos,
     scan_plan,
 )
 from ..sweep import Sweep
@@ -96,6 +98,7 @@ def simulate_sweep(
     seed: int = 0,
     robot_pose=(0.0, 0.0, 0.0),
     odometry=None,
+    clip: bool = False,
 ) -> tuple[Sweep, Truth]:
     """Scan ``scene`` once and return the sweep (what the robot records) and its truth.
 
@@ -104,7 +107,9 @@ def simulate_sweep(
     ``[S, 3]`` one pose a scan: the robot drives while it nods. ``odometry`` ``[S, 3]``
     (what the robot believes, e.g. :func:`wheel_odometry` of the true poses; default: the
     true poses of a driving robot, none for a standing one) goes into the sweep's
-    ``poses``. The truth's frame is the laser at rest at the middle scan.
+    ``poses``. The truth's frame is the laser at rest at the middle scan. ``servos``
+    (default: :func:`~drivable.hardware.plan_servos` of the plan): a plan beyond a joint's
+    reach is refused in one line, or with ``clip`` clipped to it (``sweep.source`` says).
     """
     rng = np.random.default_rng(seed)
     if mount is None:
@@ -115,7 +120,8 @@ def simulate_sweep(
         )
     plan_deg = scan_plan(plan) if isinstance(plan, str) else np.asarray(plan, float)
     if servos is None:
-        servos = (ROLL_SERVO, TILT_SERVO)
+        servos = plan_servos(plan) if isinstance(plan, str) else (ROLL_SERVO, TILT_SERVO)
+    plan_deg, clipped = check_reach(plan_deg, servos, [j.name for j in mount.joints], clip=clip)
     # the robot commands PWM ticks; it believes the nominal angle of each command
     pwm = np.stack([servos[j].ticks(plan_deg[:, j]) for j in range(plan_deg.shape[1])], axis=1)
     commanded = np.stack([servos[j].angle_deg(pwm[:, j]) for j in range(pwm.shape[1])], axis=1)
@@ -152,7 +158,7 @@ def simulate_sweep(
         laser.range_min,
         laser.range_max,
         np.arange(n_scans) * 0.1,
-        source=f"simulated {scene.name}",
+        source=f"simulated {scene.name}" + (f" ({clipped})" if clipped else ""),
         # a tilted robot's IMU: gravity in the robot's frame
         gravity=world_rot.T @ np.array([0.0, 0.0, -1.0]) if any(scene.robot_tilt) else None,
         poses=_sweep_poses(robot_pose, odometry),
