@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import numpy as np
@@ -307,3 +308,22 @@ def test_dead_band_from_the_stairs_holds_under_per_scan_noise(seed, tmp_path):
                                           spoil_share=0.05))  # fmt: skip
     result = calibrate(read_calibration_log(tmp_path / "log.npz"))
     assert abs(result["deadband_ticks"] - math.ceil(band)) <= 1.0, (band, noise, result)
+
+
+def test_a_roll_log_across_its_zero_is_one_line(tmp_path):
+    # the thesis' protocol, every PWM value 3475-4375: the roll crosses its zero at 3925, and
+    # eqs. 3.7-3.9 give only the angle's size; the side the floor lies on gives its sign
+    log, truth = _log(tmp_path, axis="roll", protocol="thesis", seed=1)
+    res = calibrate(log)
+    m, b = float(truth["true_ticks_per_degree"]), float(truth["true_offset_ticks"])
+    assert abs(res["ticks_per_degree"] / m - 1) < 0.01  # was -0.086 ticks/deg, a V fitted
+    assert abs(res["offset_ticks"] - b) / m < 0.3
+    assert res["residual_deg"] < 0.5
+
+
+def test_a_fit_with_an_absurd_residual_is_refused(tmp_path):
+    log, _ = _log(tmp_path, seed=3)
+    rng = np.random.default_rng(0)
+    scrambled = dataclasses.replace(log, pwm=rng.permutation(log.pwm))  # no line left
+    with pytest.raises(InputError, match=r"residual is .* deg .*no servo's line"):
+        calibrate(scrambled)

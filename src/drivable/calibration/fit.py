@@ -74,13 +74,20 @@ def _centre(log: CalibrationLog, phi: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
+# a fit whose inliers scatter more than this is no servo's line (ours: the thesis' servo
+# scatters 0.2-0.5 deg, 4.2.3; ten times that and more is a wrong log, not a worn servo)
+MAX_RESIDUAL_DEG = 5.0
+
 # beams either side of the centre beam for eq. 3.6: ours (81 beams, about 28 deg of the
 # URG-04LX; the thesis leaves k open, 3.3)
 CENTRE_BEAMS = 40
 
 
 def measured_angles(log: CalibrationLog, k: int = CENTRE_BEAMS) -> dict:
-    """Angle (deg) per command, with the readings used and rejected."""
+    """Angle (deg) per command, with the readings used and rejected. Eqs. 3.7-3.9 give the
+    angle's size; the roll's sign is the side its floor lies on (the beams at -90 deg: a
+    roll one way, +90 deg: the other), so that a log across the roll's zero (the thesis'
+    protocol, every PWM value) is one line, not a V."""
     phi = log.angle_min + log.angle_increment * np.arange(log.ranges.shape[2])
     centres = _centre(log, phi, k)
     d = np.full(log.pwm.size, np.nan)
@@ -89,9 +96,12 @@ def measured_angles(log: CalibrationLog, k: int = CENTRE_BEAMS) -> dict:
     for c in np.unique(centres):
         sel = centres == c
         d[sel], used[sel], rejected[sel] = ground_distance(log.ranges[sel], phi, centre=c, k=k)
+    angle = servo_angle_deg(d, h=log.axis_height, r=log.radius)
+    if log.axis == "roll":  # the floor on the +90 deg side: rolled the negative way
+        angle = np.where(centres > 0, -angle, angle)
     return {
         "d_ground": d,
-        "angle_deg": servo_angle_deg(d, h=log.axis_height, r=log.radius),
+        "angle_deg": angle,
         "used": used,
         "rejected": rejected,
     }
@@ -277,6 +287,13 @@ def calibrate(log: CalibrationLog, k: int = CENTRE_BEAMS) -> dict:
         ) from None
     inlier_res = line["residual_deg"][line["inlier"]]
     residual_std = float(np.std(inlier_res, ddof=1)) if inlier_res.size > 1 else float("nan")
+    if not residual_std <= MAX_RESIDUAL_DEG:
+        raise InputError(
+            log.source,
+            f"the fit's residual is {residual_std:.3g} deg (a servo's is under "
+            f"{MAX_RESIDUAL_DEG:g}): the log is no servo's line (the wrong --axis, the floor "
+            "not in view, or the servo not moving)",
+        )
     bands: dict = {}
     for run in runs:
         run_dir = int(np.sign(log.pwm[run[-1]] - log.pwm[run[0]]))
