@@ -618,3 +618,22 @@ def test_a_lying_pp_is_one_line(key, value, says):
         urg.start()
     assert str(info.value).startswith("liar: ") and says in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def test_the_drivers_have_the_device_interfaces():
+    # what the commands and the runtime use of a laser and a servo board, checked on the
+    # real drivers against the simulated devices
+    from drivable.devices import Laser, ServoBoard
+    from drivable.devices.scip import open_laser
+    from drivable.devices.servo import DrivableBoard
+    from drivable.sim.rig import simulated_rig
+
+    with simulated_rig("floor", scan_period=0.02) as rig:
+        urg = open_laser(rig.laser.path, timeout=2.0)  # started: its PP read
+        board = DrivableBoard.open(rig.board.path, timeout=2.0)
+        try:
+            assert isinstance(urg, Laser) and isinstance(board, ServoBoard)
+            assert not isinstance(board, Laser)
+        finally:
+            urg.close()
+            board.close()

@@ -176,7 +176,7 @@ class Urg:
         buf = self._buffer
         # a device that trickles bytes without a line feed: each read returns, so the
         # port's timeout never passes; the line as a whole has one too
-        deadline = time.monotonic() + 2 * max(self.timeout, 0.5)
+        deadline = time.monotonic() + max(5.0, 3 * self.timeout)  # generous: a busy host
         while (end := buf.find(b"\n")) < 0:
             if len(buf) > MAX_LINE:
                 buf.clear()
