@@ -172,11 +172,14 @@ def run_directions(seeds, speeds) -> list[dict]:
 
 def long_nod(seeds, speeds) -> list[dict]:
     """Issue #43's own case: one long nod, -10 to 45 deg in 0.5 deg steps (111 scans, 10 a
-    second), taken while the robot drives along the course's lane (1.1 m at 0.1 m/s, 6.6 m
-    at 0.6 m/s), each way, against the same nod taken standing at the drive's middle pose:
-    every reading's obstacle F1, false obstacles and coverage against its truth."""
+    second; the tilt on the wide servo, which reaches -10 deg), taken while the robot drives
+    along the course's lane (1.1 m at 0.1 m/s, 6.6 m at 0.6 m/s), each way, against the same
+    nod taken standing at the drive's middle pose: every reading's obstacle F1, false
+    obstacles and coverage against its truth."""
     from drivable.evaluate import reading_scores
+    from drivable.hardware import ROLL_SERVO, WIDE_SERVO
 
+    servos = (ROLL_SERVO, WIDE_SERVO)  # the thesis' tilt servo reaches -1.4 deg, not -10
     tilt = np.arange(-10.0, 45.01, 0.5)
     ways = {"far-to-near": tilt, "near-to-far": tilt[::-1]}
     rows = []
@@ -189,8 +192,9 @@ def long_nod(seeds, speeds) -> list[dict]:
                 poses = drive_along((0.0, 0.0, 0.0), speed, np.arange(len(t)) * 0.1)
                 at = poses[len(t) // 2] if way == "standing" else poses
                 sweep, truth = simulate_sweep(
-                    build_scene("course", seed), plan=plan, seed=seed, robot_pose=at
-                )
+                    build_scene("course", seed), plan=plan, seed=seed, robot_pose=at,
+                    servos=servos,
+                )  # fmt: skip
                 s = reading_scores(classify(sweep).point_labels, truth.labels)
                 runs.append(
                     {
@@ -216,7 +220,8 @@ def markdown_long_nod(rows: list[dict], seeds) -> str:
         for r in rows
     ]
     head = (
-        "course scene, one nod -10 to 45 deg in 0.5 deg steps (111 scans, 11.1 s), exact "
+        "course scene, one nod -10 to 45 deg in 0.5 deg steps (111 scans, 11.1 s; the tilt "
+        "on the wide servo), exact "
         f"per-scan poses, seeds {','.join(map(str, seeds))}, {today()}, {machine()}\n\n"
     )
     header = ["speed", "nod", "obstacle F1, readings", "false obstacles, %", "coverage"]
