@@ -474,12 +474,10 @@ def fuse_cells(
             ground_r, drivable_r, crossable, seed, max_step=max_step, max_cells=bridge_cells
         )
         reach &= drivable
-        if reached is not None:
-            reached[...] = reach
     else:
         reach = drivable
-        if reached is not None:
-            reached[...] = reach
+    if reached is not None:
+        reached[...] = reach
     codes = _CELL_CODES
     # a plane steeper than the robot's limit, a step, an edge or an unreachable plane is an
     # obstacle (where observed); the cells that are obstacles only for an edge or drop mark
@@ -487,7 +485,7 @@ def fuse_cells(
     # (:func:`ground_away_from_rim`)
     # unreached, but flat ground at the robot's level: drivable (decided in the kernel's
     # pass, with the level one number or a cell's own)
-    at_level = np.full((1, 1), np.nan) if level is None else np.asarray(level, np.float64)
+    at_level = np.atleast_2d(np.nan if level is None else np.asarray(level, np.float64))
     return cell_verdict_labels(
         contiguous(pca_labels),
         contiguous(count, np.float64),
@@ -500,7 +498,7 @@ def fuse_cells(
         float(min_points),
         codes,
         contiguous(ground, np.float64),
-        contiguous(at_level.reshape(at_level.shape or (1, 1))),
+        contiguous(at_level),
         float(max_step) if reachability else -1.0,
     )
 

@@ -200,6 +200,18 @@ def scan(
         acc = _xyz(accel, "--accel", "m/s^2") if accel and not from_board else None
         with contextlib.ExitStack() as stack:
             joints = _servo_joints(servo, calibration, baudrate, timeout, stack) if servo else []
+            planned = None
+            if plan is not None:  # beyond a joint's reach: refused (or clipped) before any scan
+                from ..hardware import check_reach, scan_plan
+
+                planned, clipped = check_reach(
+                    scan_plan(plan.value, scans),
+                    [j.model for j in joints],
+                    [j.name for j in mount.joints],
+                    clip=clip,
+                )
+                if clipped:
+                    err_console.print(f"plan {plan.value}: {escape(clipped)}")
             if from_board:
                 import numpy as np
 
@@ -216,8 +228,8 @@ def scan(
             urg = open_laser(laser, baudrate=baudrate, timeout=timeout, patience_s=device_timeout)
             stack.callback(urg.close)
             try:
-                sweep = _record(urg, joints, plan, scans, level, mount, dead_band, readback,
-                                gravity, angles, count, clip)  # fmt: skip
+                sweep = _record(urg, joints, plan, planned, level, mount, dead_band, readback,
+                                gravity, angles, count)  # fmt: skip
             except DeviceGone as gone:
                 kept = ""
                 if gone.partial is not None:  # what was taken, beside (never over) --out
@@ -235,24 +247,13 @@ def scan(
     )
 
 
-def _record(urg, joints, plan, scans, level, mount, dead_band, readback, gravity, angles, count,
-            clip=False):  # fmt: skip
-    """The scan command's recording: a directed sweep along a plan (refused beyond a joint's
-    reach, or ``clip``-ped to it), or ``count`` scans where the laser stands."""
+def _record(urg, joints, plan, planned, level, mount, dead_band, readback, gravity, angles, count):
+    """The scan command's recording: a directed sweep along ``planned`` (the plan's joint
+    angles, within reach), or ``count`` scans where the laser stands."""
     from ..devices.directed import directed_sweep
     from ..devices.record import record_sweep
 
-    if plan is not None:
-        from ..hardware import check_reach, scan_plan
-
-        planned, clipped = check_reach(
-            scan_plan(plan.value, scans),
-            [j.model for j in joints],
-            [j.name for j in mount.joints],
-            clip=clip,
-        )
-        if clipped:
-            err_console.print(f"plan {plan.value}: {escape(clipped)}")
+    if planned is not None:
         with _progress_bar("scanning") as progress:
             sweep, commands = directed_sweep(
                 urg,

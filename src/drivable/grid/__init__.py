@@ -345,12 +345,17 @@ def grid_statistics(
     in_range, use, extent = range_masks(points, sensor, config.max_range, config.min_range)
     spec = grid_around(sensor[:2], config.max_range, config.cell_size, extent)
     check_grid_size(spec.shape, source, config.max_cells, len(points))
-    test = (config.min_points, np.inf, np.inf)
-    if variance is not None:
-        test = (config.min_points, variance.variance_threshold, variance.height_diff_threshold)
+    test = _variance_test(config, variance)
     stats = cell_stats(points, spec, use, z_origin=float(sensor[2]), variance_test=test)
     # out of range only where the whole cell is: points in range always get a verdict
     return GridState(spec, stats, in_range, cells_beyond(spec, sensor, config.max_range))
+
+
+def _variance_test(config, variance) -> tuple:
+    """The per-cell variance test the grid stage makes on the way (none: infinite limits)."""
+    if variance is None:
+        return (config.min_points, np.inf, np.inf)
+    return (config.min_points, variance.variance_threshold, variance.height_diff_threshold)
 
 
 @dataclass(frozen=True, eq=False)
@@ -427,9 +432,7 @@ def _path_grid_statistics(points, sensor, config, source, variance, path: Path) 
         middle = (pts[at_middle, :2].min(axis=0), pts[at_middle, :2].max(axis=0))
     spec = _path_grid(sensor, config, middle, lo, hi, path.align_cells)
     check_grid_size(spec.shape, source, config.max_cells, len(points))
-    test = (config.min_points, np.inf, np.inf)
-    if variance is not None:
-        test = (config.min_points, variance.variance_threshold, variance.height_diff_threshold)
+    test = _variance_test(config, variance)
     stats = cell_stats(pts, spec, use, z_origin=float(sensor[2]), variance_test=test)
     beyond = np.ones(spec.shape, bool)
     for stop in stops:
