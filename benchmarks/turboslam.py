@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivable.bag.calibrate import self_calibrate
+from drivable.bag.calibrate import CARRY_OVER, self_calibrate
 from drivable.bag.reader import bag_info
 from drivable.bag.rig import read_rig
 from drivable.bag.sweeps import floor_height, sweeps_from_bag
@@ -127,27 +127,28 @@ def main() -> int:
     j = [x for x in fitted.joints if x.name == cal.joint][0]
     lo_iv, hi_iv = cal.latency_interval
     z_lo, z_hi = cal.zero_interval_deg
-    dz_lo, dz_hi = (1000 * v for v in cal.offset_interval)
+    if cal.held_out is not None:
+        ratio = cal.held_out.heights_std_mm / cal.after.heights_std_mm
+        print(
+            f"- held out first (the fit on one half of the bag, measured on the other, both "
+            f"ways): the half-nods' floor heights spread by {cal.held_out.heights_std_mm:.1f} "
+            f"mm (target at most 10 mm), {ratio:.2f} x the {cal.after.heights_std_mm:.1f} mm "
+            f"on the whole bag the fit saw (target at most {CARRY_OVER:g} x); "
+            f"{cal.held_out_unfitted.heights_std_mm:.1f} mm on the same halves with the rig as "
+            f"it is; the floor spread per half-nod {cal.held_out.spread_median_mm:.1f} mm "
+            f"(median), {cal.after.spread_median_mm:.1f} mm seen"
+        )
     print(
         f"- self-calibration (`drivable bag calibrate`): scan latency {cal.latency:.3f} s "
         f"({lo_iv:.3f}-{hi_iv:.3f}); the servo's zero {j.zero:.2f} deg instead of "
         f"{rig.joints[0].zero:g} ({z_lo:+.2f} to {z_hi:+.2f}); "
         + (
-            f"the axis offset's height {1000 * cal.offset_dz:+.0f} mm ({dz_lo:+.0f} to "
-            f"{dz_hi:+.0f})"
-            if cal.dz_determined
-            else f"the axis offset's height is not decided by the data ({dz_lo:+.0f} to "
-            f"{dz_hi:+.0f} mm all fit within 5 %): kept"
+            f"the axis offset's height kept: {cal.dz_kept_because}"
+            if cal.dz_kept_because
+            else f"the axis offset's height {1000 * cal.offset_dz:+.0f} mm "
+            f"({1000 * cal.offset_interval[0]:+.0f} to {1000 * cal.offset_interval[1]:+.0f})"
         )
     )
-    if cal.held_out is not None:
-        print(
-            f"- held out (the fit on one half of the bag, measured on the other, both ways): "
-            f"the half-nods' floor heights spread by {cal.held_out.heights_std_mm:.1f} mm, "
-            f"{cal.after.heights_std_mm:.1f} mm on the whole bag the fit saw; the floor spread "
-            f"per half-nod {cal.held_out.spread_median_mm:.1f} mm (median), "
-            f"{cal.after.spread_median_mm:.1f} mm seen"
-        )
     print(
         f"- the half-nods' floor heights (within 1.5 m) spread by "
         f"{1000 * np.std(heights(raw)):.1f} mm (std) at the bag's times as they are, "

@@ -310,6 +310,84 @@ def test_self_calibration_finds_the_zero_and_the_latency(simbag, tmp_path):
     assert 1000 * np.std(heights) == pytest.approx(report.after.heights_std_mm, abs=0.2)
 
 
+def _zero_off(rig_text: str, degrees: float) -> str:
+    out = rig_text.replace(
+        'field = "tilt"\nunit = "rad"',
+        f'field = "tilt"\nunit = "rad"\nzero = {float(np.radians(degrees))!r}',
+    )
+    assert out != rig_text
+    return out
+
+
+@pytest.mark.slow
+def test_self_calibration_holds_out_half_the_log_and_carries_over(tmp_path):
+    """Two nods (four half-nods) with the tilt zero 1 deg off and the latency unknown: the
+    held-out check runs (each half fitted, the other measured), the zero and the latency come
+    back, and the floor held out spreads at most 1.5 x what the log itself shows; the axis
+    height, which a flat floor cannot tell apart, is kept as the rig says."""
+    bag = tmp_path / "two_nods"
+    write_simulated_bag(bag, "stepfield", seed=3, latency=LATENCY, nods=2)
+    rig = tmp_path / "wrong.toml"
+    rig.write_text(
+        _zero_off((bag / "rig.toml").read_text(), 1.0).replace("latency = 0.15", 'latency = "auto"')
+    )
+    fitted = tmp_path / "fitted.toml"
+    code, out, err = run_cli("bag", "calibrate", bag, "--rig", rig, "--out", fitted)
+    assert code == 0, err
+    assert "the fit carries over" in out and "floor heights std, held out" in out
+    back = read_rig(fitted)
+    tilt = [j for j in back.joints if j.name == "tilt"][0]
+    assert abs(np.degrees(tilt.zero)) < 0.15, np.degrees(tilt.zero)
+    assert abs(back.timing.latency - LATENCY) <= 0.1 / 10
+    assert tilt.offset == read_rig(rig).joints[-1].offset  # the axis height kept
+    from drivable.bag.calibrate import CARRY_OVER, self_calibrate
+
+    _, report = self_calibrate(bag, read_rig(rig))
+    assert report.held_out is not None and report.carries_over
+    assert report.held_out.heights_std_mm <= CARRY_OVER * report.after.heights_std_mm
+    assert report.held_out.objective < report.held_out_unfitted.objective
+
+
+@pytest.mark.slow
+def test_self_calibration_refuses_a_fit_that_does_not_carry_over(tmp_path):
+    """A latency that grows from 0 to 0.3 s over the log (a buffer filling), the rig
+    holding its mean: each half's latency is wrong for the other half, worse than the rig's.
+    The command refuses in one line, exit 2, and writes nothing."""
+    bag = tmp_path / "drifting"
+    write_simulated_bag(bag, "stepfield", seed=3, latency=LATENCY, nods=2, latency_drift=0.3)
+    rig = tmp_path / "rig.toml"
+    rig.write_text(_zero_off((bag / "rig.toml").read_text(), 1.0))
+    fitted = tmp_path / "fitted.toml"
+    code, _, err = run_cli("bag", "calibrate", bag, "--rig", rig, "--out", fitted)
+    line = one_error_line(err)
+    assert code == 2 and "does not carry over to the half of the log it did not see" in line
+    assert "nothing written" in line and not fitted.exists()
+
+
+def test_floor_height_does_not_follow_the_lowest_point():
+    """The floor's bins are whole 2 cm, not counted from the lowest point: one stray point
+    below the floor, moved over 3 cm, moves neither the floor's height nor its spread (a
+    floor with a step 5.5 cm above it, whose points the window could catch)."""
+    from drivable.bag.sweeps import floor_height
+
+    rng = np.random.default_rng(4)
+    n = 4000
+    xy = rng.uniform(-1.5, 1.5, (n, 2))
+    z = np.where(
+        rng.random(n) < 0.75,
+        -0.50 + 0.006 * rng.standard_normal(n),
+        -0.445 + 0.006 * rng.standard_normal(n),
+    )
+    found = np.array(
+        [
+            floor_height(np.vstack([np.column_stack([xy, z]), [[0.5, 0.5, low]]]))[:2]
+            for low in np.linspace(-2.0, -2.03, 16)
+        ]
+    )
+    assert np.ptp(found[:, 0]) < 1e-4 and np.ptp(found[:, 1]) < 1e-4
+    assert found[0, 0] == pytest.approx(-0.50, abs=0.002)
+
+
 def test_ros1_bag(tmp_path):
     """A ROS 1 .bag (rosbags' own writer, the Noetic type store): the same sweeps."""
     from rosbags.rosbag1 import Writer

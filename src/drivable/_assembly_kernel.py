@@ -79,3 +79,57 @@ def beam_directions_kernel(rot, cos_phi, sin_phi):  # pragma: no cover - compile
             for i in range(3):
                 out[s, b, i] = cos_phi[b] * rot[s, i, 0] + sin_phi[b] * rot[s, i, 1]
     return out
+
+
+@njit(cache=True, nogil=True)
+def chain_transforms_kernel(joints, axes, offsets):  # pragma: no cover - compiled
+    """Rotation ``[N, 3, 3]`` and translation ``[N, 3]`` of the joint chain for each row of
+    ``joints [N, J]`` (radians): each joint ``T(c) R(theta) T(-c)``, outermost first
+    (eqs. 3.2-3.4), ``axes [J]`` 0/1/2 for x/y/z, ``offsets [J, 3]`` the joints' ``c``. A
+    bag's sweep has a joint angle a beam: tens of thousands of 3x3 products, which numpy
+    makes one small array at a time."""
+    n, n_joints = joints.shape
+    rot = np.empty((n, 3, 3))
+    trans = np.empty((n, 3))
+    ri = np.empty((3, 3))
+    r = np.empty((3, 3))
+    t = np.empty(3)
+    for row in range(n):
+        for a in range(3):
+            t[a] = 0.0
+            for b in range(3):
+                r[a, b] = 1.0 if a == b else 0.0
+        for i in range(n_joints):
+            c, s = np.cos(joints[row, i]), np.sin(joints[row, i])
+            ax = axes[i]
+            p = 1 if ax == 0 else (2 if ax == 1 else 0)  # the plane it turns: (p, q)
+            q = 2 if ax == 0 else (0 if ax == 1 else 1)
+            for a in range(3):
+                for b in range(3):
+                    ri[a, b] = 0.0
+            ri[ax, ax] = 1.0
+            ri[p, p] = c
+            ri[q, q] = c
+            ri[p, q] = -s
+            ri[q, p] = s
+            # t_i = c - R_i c; then [R|t] [R_i|t_i] = [R R_i | R t_i + t]
+            ti0 = offsets[i, 0] - (
+                ri[0, 0] * offsets[i, 0] + ri[0, 1] * offsets[i, 1] + ri[0, 2] * offsets[i, 2]
+            )
+            ti1 = offsets[i, 1] - (
+                ri[1, 0] * offsets[i, 0] + ri[1, 1] * offsets[i, 1] + ri[1, 2] * offsets[i, 2]
+            )
+            ti2 = offsets[i, 2] - (
+                ri[2, 0] * offsets[i, 0] + ri[2, 1] * offsets[i, 1] + ri[2, 2] * offsets[i, 2]
+            )
+            for a in range(3):
+                t[a] = r[a, 0] * ti0 + r[a, 1] * ti1 + r[a, 2] * ti2 + t[a]
+            for a in range(3):
+                x0, x1, x2 = r[a, 0], r[a, 1], r[a, 2]
+                for b in range(3):
+                    r[a, b] = x0 * ri[0, b] + x1 * ri[1, b] + x2 * ri[2, b]
+        for a in range(3):
+            trans[row, a] = t[a]
+            for b in range(3):
+                rot[row, a, b] = r[a, b]
+    return rot, trans

@@ -17,7 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._assembly_kernel import assemble_beams_kernel, assemble_kernel, beam_directions_kernel
+from ._assembly_kernel import (
+    assemble_beams_kernel,
+    assemble_kernel,
+    beam_directions_kernel,
+    chain_transforms_kernel,
+)
 from .errors import InputError
 from .hardware import ROBOT_SENSOR_HEIGHT
 
@@ -150,21 +155,10 @@ def chain_transforms(mount: Mount, joints: np.ndarray) -> tuple[np.ndarray, np.n
     ``T(c) R(theta) T(-c)`` = rotation ``R`` and translation ``c - R c``; the factors are
     multiplied outermost first, so ``p = R_s p_L + t_s``.
     """
-    joints = np.asarray(joints, dtype=np.float64)
-    n_scans = joints.shape[0]
-    rot = np.broadcast_to(np.eye(3), (n_scans, 3, 3)).copy()
-    trans = np.zeros((n_scans, 3))
-    for i, joint in enumerate(mount.joints):
-        r_i = axis_rotation(joint.axis, joints[:, i])
-        c = np.asarray(joint.offset, dtype=np.float64)
-        t_i = c - r_i @ c
-        if i == 0:  # [I|0] [R_i|t_i]: the same numbers, without the products
-            rot, trans = r_i, t_i
-            continue
-        # [R|t] [R_i|t_i] = [R R_i | R t_i + t]
-        trans = np.einsum("sij,sj->si", rot, t_i) + trans
-        rot = rot @ r_i
-    return rot, trans
+    joints = np.ascontiguousarray(joints, dtype=np.float64)
+    axes = np.array(["xyz".index(j.axis) for j in mount.joints], np.int64)
+    offsets = np.array([j.offset for j in mount.joints], np.float64).reshape(-1, 3)
+    return chain_transforms_kernel(joints, axes, offsets)
 
 
 def beam_directions(rot: np.ndarray, beam_angles: np.ndarray) -> np.ndarray:

@@ -61,6 +61,16 @@ class CalibrationReport:
     tried: dict = field(default_factory=dict)
     dz_determined: bool = True
     held_out: FloorStats | None = None  # fit on one half of the log, measured on the other
+    held_out_unfitted: FloorStats | None = None  # the rig's own values on those halves
+    dz_kept_because: str = ""  # why the axis height was kept ("" where it was fitted)
+
+    @property
+    def carries_over(self) -> bool | None:
+        """The half-nods' floor heights held out spread at most CARRY_OVER times as much
+        as on the log the fit saw."""
+        if self.held_out is None:
+            return None
+        return bool(self.held_out.heights_std_mm <= CARRY_OVER * self.after.heights_std_mm)
 
 
 def floor_stats(scans, joints, rig: Rig, latency: float, source) -> FloorStats:
@@ -125,11 +135,12 @@ class _Fit:
     tables: dict
 
 
-def _fit(scans, joints, rig: Rig, lead: int, source) -> _Fit:
+def _fit(scans, joints, rig: Rig, lead: int, source, free_dz: bool = True) -> _Fit:
     """The nodding joint's zero, its axis height and the latency, one after the other, for
-    the least J (the module's text). The axis height is kept where the data do not decide
-    it (its 5 % interval spans most of the search): a value the floor cannot tell apart
-    would fit the noise of this log and carry it to the next."""
+    the least J (the module's text). The axis height is kept where ``free_dz`` is False, or
+    where the data do not decide it: its 5 % interval spans most of the search, or the best
+    lies on the search's edge (the floor would have it further still, or cannot tell). A value
+    the floor cannot tell apart would fit the noise of this log and carry it to the next."""
     latency, _ = estimate_latency(scans, joints, rig, source)
     period = float(np.median(np.diff(scans.stamps))) if len(scans.stamps) > 1 else 0.1
 
@@ -145,11 +156,16 @@ def _fit(scans, joints, rig: Rig, lead: int, source) -> _Fit:
     def cost_dz(dz):
         return floor_stats(scans, shifted, _with_offset(rig, lead, dz), latency, source).objective
 
-    dz, dz_iv, t3 = _search(np.arange(DZ_RANGE[0], DZ_RANGE[1] + 1e-9, 0.005), cost_dz)
-    span = DZ_RANGE[1] - DZ_RANGE[0]
-    determined = bool(np.isfinite(dz_iv[0]) and (dz_iv[1] - dz_iv[0]) < UNDETERMINED * span)
-    if not determined:
-        dz = 0.0
+    dz, dz_iv, t3, determined = 0.0, (float("nan"), float("nan")), {}, False
+    if free_dz:
+        dz, dz_iv, t3 = _search(np.arange(DZ_RANGE[0], DZ_RANGE[1] + 1e-9, 0.005), cost_dz)
+        span = DZ_RANGE[1] - DZ_RANGE[0]
+        on_edge = min(abs(dz - DZ_RANGE[0]), abs(dz - DZ_RANGE[1])) < 1e-9
+        determined = bool(
+            np.isfinite(dz_iv[0]) and (dz_iv[1] - dz_iv[0]) < UNDETERMINED * span and not on_edge
+        )
+        if not determined:
+            dz = 0.0
     fitted_rig = _with_offset(rig, lead, dz)
 
     def cost_latency(lat):
@@ -178,22 +194,11 @@ def _part(scans: Scans, keep: np.ndarray) -> Scans:
         scans.range_min[keep],
         scans.range_max[keep],
         [r for r, k in zip(scans.ranges, keep) if k],
+        resampled={},
     )
 
 
-def held_out(scans, joints, rig: Rig, lead: int, source) -> FloorStats | None:
-    """Fit on the log's first half and measure its second with those values, and the other
-    way round: what the fit gives on data it did not see (the mean of the two). None where a
-    half holds fewer than two half-nods."""
-    middle = float(np.median(scans.stamps))
-    results = []
-    for first in (True, False):
-        fit_on = scans.stamps < middle if first else scans.stamps >= middle
-        parts = _part(scans, fit_on), _part(scans, ~fit_on)
-        if min(floor_stats(p, joints, rig, 0.0, source).half_nods for p in parts) < 2:
-            return None
-        fit = _fit(parts[0], joints, rig, lead, source)
-        results.append(_apply(fit, parts[1], joints, rig, lead, source))
+def _pooled(results: list[FloorStats]) -> FloorStats:
     return FloorStats(
         float(np.mean([r.heights_std_mm for r in results])),
         float(np.mean([r.spread_median_mm for r in results])),
@@ -202,14 +207,53 @@ def held_out(scans, joints, rig: Rig, lead: int, source) -> FloorStats | None:
     )
 
 
+@dataclass
+class HeldOut:
+    """What a fit gives on data it did not see: fitted on the log's first half and measured
+    on its second, and the other way round (the mean of the two)."""
+
+    fitted: FloorStats  # the fit's values on the half it did not see
+    unfitted: FloorStats  # the rig's own values on those same halves
+    free_dz: bool  # the axis height fitted: it lowered J on both unseen halves
+
+
+def held_out(scans, joints, rig: Rig, lead: int, source, start_latency: float = 0.0):
+    """The held-out check, which also decides whether the axis height is fitted at all: it
+    is, only where fitting it lowers J on both halves the fit did not see (a parameter that
+    helps only the half it was fitted on is fitted to noise). None where a half holds fewer
+    than two half-nods."""
+    middle = float(np.median(scans.stamps))
+    by_dz: dict[bool, list[FloorStats]] = {True: [], False: []}
+    unfitted = []
+    for first in (True, False):
+        fit_on = scans.stamps < middle if first else scans.stamps >= middle
+        parts = _part(scans, fit_on), _part(scans, ~fit_on)
+        if min(floor_stats(p, joints, rig, start_latency, source).half_nods for p in parts) < 2:
+            return None
+        unfitted.append(floor_stats(parts[1], joints, rig, start_latency, source))
+        for free_dz in (True, False):
+            fit = _fit(parts[0], joints, rig, lead, source, free_dz=free_dz)
+            by_dz[free_dz].append(_apply(fit, parts[1], joints, rig, lead, source))
+    wins = all(a.objective < b.objective for a, b in zip(by_dz[True], by_dz[False]))
+    return HeldOut(_pooled(by_dz[wins]), _pooled(unfitted), wins)
+
+
+CARRY_OVER = 1.5  # held out at most 1.5 x the log's own figure (issue #46's target)
+
+
 def self_calibrate(path, rig: Rig) -> tuple[Rig, CalibrationReport]:
     """The rig with the latency, the nodding joint's zero and (where the data decide it) its
-    axis height fitted; the report says what the fitted rig's sweeps show on this log
-    (``after``, what the fit minimised) and on data the fit did not see (``held_out``: fit
-    on one half of the log, measured on the other)."""
+    axis height fitted; the report says what the fit gives on data it did not see first
+    (``held_out``: fit on one half of the log, measured on the other, both ways), then what
+    the fitted rig's sweeps show on this log (``after``, what the fit minimised).
+
+    The axis height is fitted only where that lowers J on both unseen halves. A fit that
+    does not lower J on the unseen halves below the rig's own values is refused: it would
+    carry this log's noise into the next one."""
     with open_bag(path) as reader:
         scans = read_scans(reader, rig, path)
         joints = [read_joint(reader, j, rig, scans.t0_ns, path) for j in rig.joints]
+    scans.resampled = {}  # tried at a hundred latencies: each scan resampled once
     source = str(path)
     spans = [np.ptp(j.angles) for j in joints]
     lead = int(np.argmax(spans))
@@ -219,7 +263,15 @@ def self_calibrate(path, rig: Rig) -> tuple[Rig, CalibrationReport]:
         raise InputError(
             path, "self-calibration needs at least two half-nods that see a floor within 1.5 m"
         )
-    fit = _fit(scans, joints, rig, lead, source)
+    check = held_out(scans, joints, rig, lead, source, start_latency)
+    if check is not None and check.fitted.objective >= check.unfitted.objective:
+        raise InputError(
+            path,
+            "the fit does not carry over to the half of the log it did not see (J "
+            f"{check.fitted.objective:.1f} mm held out, {check.unfitted.objective:.1f} mm with "
+            "the rig as it is): rig kept, nothing written",
+        )
+    fit = _fit(scans, joints, rig, lead, source, free_dz=check is not None and check.free_dz)
     fitted_rig = _with_offset(rig, lead, fit.dz)
     after = _apply(fit, scans, joints, rig, lead, source)
     j = fitted_rig.joints[lead]
@@ -248,7 +300,17 @@ def self_calibrate(path, rig: Rig) -> tuple[Rig, CalibrationReport]:
         j.name,
         fit.tables,
         dz_determined=fit.dz_determined,
-        held_out=held_out(scans, joints, rig, lead, source),
+        held_out=None if check is None else check.fitted,
+        held_out_unfitted=None if check is None else check.unfitted,
+        dz_kept_because=(
+            "too short a log to hold half of it out"
+            if check is None
+            else "fitting it did not lower J on both halves the fit did not see"
+            if not check.free_dz
+            else ""
+            if fit.dz_determined
+            else "not decided by this log"
+        ),
     )
     return out, report
 

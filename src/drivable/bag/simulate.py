@@ -35,10 +35,11 @@ IDEAL = {
 }
 
 
-def nod_plan(n_up: int = 86, lo: float = 0.0, hi: float = 44.0) -> np.ndarray:
-    """Tilt ``lo`` -> ``hi`` and back (deg), roll 0: two half-nods."""
+def nod_plan(n_up: int = 86, lo: float = 0.0, hi: float = 44.0, nods: int = 1) -> np.ndarray:
+    """Tilt ``lo`` -> ``hi`` and back (deg), roll 0, ``nods`` times: two half-nods each."""
     up = np.linspace(lo, hi, n_up)
-    tilt = np.concatenate([up, up[::-1][1:]])
+    one = np.concatenate([up, up[::-1][1:]])
+    tilt = np.concatenate([one] + [one[1:]] * (nods - 1))
     return np.stack([np.zeros(tilt.size), tilt], axis=1)
 
 
@@ -79,18 +80,23 @@ def write_simulated_bag(
     pitch_deg: float = 0.0,
     pose=None,
     imu: bool = False,
+    nods: int = 1,
+    latency_drift: float = 0.0,
 ) -> dict:
     """Write the bag folder ``out``; returns what it holds (the truth of the simulation).
 
     ``pose`` ``(x, y, yaw)``: the robot's odometry pose (published on ``/odom``); ``imu``:
-    publish the accelerometer (``/imu``), gravity in the laser-at-rest frame."""
+    publish the accelerometer (``/imu``), gravity in the laser-at-rest frame. ``nods``:
+    how many times the laser nods up and back down. ``latency_drift`` (s): the latency grows
+    by this much from the first scan to the last (a buffer that fills), ``latency`` its mean;
+    the rig file says the mean."""
     require_rosbags(out)
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     out = Path(out)
     if out.exists():
         raise InputError(out, "exists; a bag is written into a new folder")
-    plan = nod_plan()
+    plan = nod_plan(nods=nods)
     servos = [ROLL_SERVO.model_copy(update=IDEAL), TILT_SERVO.model_copy(update=IDEAL)]
     mount = roll_tilt_mount(sensor_height=sensor_height)
     world_mount = mount
@@ -165,6 +171,7 @@ def write_simulated_bag(
                 ),
             )
         )
+        late = latency + latency_drift * (np.linspace(0.0, 1.0, n_scans) - 0.5)
         for k in range(n_scans):
             t = stamps[k]
             msg = types["sensor_msgs/msg/LaserScan"](
@@ -180,7 +187,7 @@ def write_simulated_bag(
                 intensities=np.zeros(0, np.float32),
             )
             events.append(
-                (t + latency, 1, scan_c, ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
+                (t + late[k], 1, scan_c, ts.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
             )
             # the servo holds still while the scan is taken: a sample at its first and last beam
             for tj in (t, t + BEAM_TIME * (n_beams - 1)):
@@ -235,6 +242,8 @@ def write_simulated_bag(
         "scene": scene,
         "seed": seed,
         "latency": latency,
+        "latency_drift": latency_drift,
+        "nods": nods,
         "sensor_height": sensor_height,
         "scan_period": SCAN_PERIOD,
         "beam_time": BEAM_TIME,

@@ -43,6 +43,10 @@ class Scans:
     range_max: np.ndarray
     ranges: list
     empty: int = 0
+    # a dict to keep each scan's ranges on the beam grid and its beams' time offsets in,
+    # made once: they do not depend on the latency, which a self-calibration tries a hundred
+    # times (None: made each time, nothing kept, as a long bag's import wants)
+    resampled: dict | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -306,7 +310,12 @@ def build_sweeps(
     ranges = np.empty((idx.size, grid.n_beams), np.float32)
     offsets = np.empty((idx.size, grid.n_beams))
     for row, k in enumerate(idx):
-        ranges[row], offsets[row] = _resample(scans, grid, k)
+        if scans.resampled is None:
+            ranges[row], offsets[row] = _resample(scans, grid, k)
+            continue
+        if k not in scans.resampled:
+            scans.resampled[k] = _resample(scans, grid, k)
+        ranges[row], offsets[row] = scans.resampled[k]
     beam_t = t_first[idx, None] + offsets
     angles = np.stack([np.interp(beam_t, js.times, js.angles) for js in joints], axis=-1)
     # the half-nods follow the joint that moves most
@@ -376,15 +385,22 @@ def build_sweeps(
 
 def floor_height(points: np.ndarray) -> tuple[float, float, float]:
     """The dominant horizontal surface below the laser: the densest 2 cm height bin among
-    the points within 3 m and below it; the median and spread (std) of the points within
-    5 cm of it, and their share of those points."""
+    the points within 3 m and below it (bins fixed at whole 2 cm, not at the lowest point,
+    which an outlier moves), then the points within 5 cm of their own median, twice over
+    (so that where the bin falls does not move the answer by a bin's width); the median and
+    spread (std) of those points, and their share of the points within 3 m and below."""
     near = (np.hypot(points[:, 0], points[:, 1]) < 3.0) & (points[:, 2] < 0)
     z = points[near, 2]
     if z.size < 20:
         return float("nan"), float("nan"), 0.0
-    hist, edges = np.histogram(z, bins=np.arange(z.min() - 0.02, 0.02, 0.02))
-    peak = edges[np.argmax(hist)] + 0.01
-    on = np.abs(z - peak) < 0.05
+    bin_m = 0.02
+    first = np.floor(z.min() / bin_m) * bin_m
+    hist, edges = np.histogram(z, bins=np.arange(first, bin_m + 1e-9, bin_m))
+    centre = edges[np.argmax(hist)] + bin_m / 2
+    for _ in range(2):
+        on = np.abs(z - centre) < 0.05
+        centre = float(np.median(z[on]))
+    on = np.abs(z - centre) < 0.05
     return float(np.median(z[on])), float(np.std(z[on])), float(on.mean())
 
 

@@ -76,11 +76,14 @@ def bag_calibrate(
 ):
     """Fit the scan latency, the nodding joint's zero and its axis height so that the floor
     seen by the up- and down-going half-nods comes out at one height and flat; the report
-    shows the floor on this log and on half-logs the fit did not see.
+    shows the floor first on half-logs the fit did not see (each half fitted, the other
+    measured), then on this log. The axis height is fitted only where that helps the unseen
+    halves; a fit that leaves them worse than the rig as it is is refused (exit 2, nothing
+    written).
 
     Example: drivable bag calibrate lidarServo/ --rig turboslam.toml --out fitted.toml
     """
-    from ..bag.calibrate import rig_toml, self_calibrate
+    from ..bag.calibrate import CARRY_OVER, rig_toml, self_calibrate
     from ..bag.rig import read_rig
     from ..io._atomic import check_file_target, refuse_inputs_as_outputs, write_bytes_atomic
 
@@ -100,22 +103,38 @@ def bag_calibrate(
         f"{rep.zero_shift_deg:+.2f}",
         f"deg ({interval(rep.zero_interval_deg, fmt='+.2f')})",
     )
-    kept = "" if rep.dz_determined else "; not decided by this log: kept"
     table.add_row(
         "axis offset z shift",
         f"{1000 * rep.offset_dz:+.0f}",
-        f"mm ({interval(rep.offset_interval, 1000, '+.0f')}{kept})",
+        f"mm (kept: {rep.dz_kept_because})"
+        if rep.dz_kept_because
+        else f"mm ({interval(rep.offset_interval, 1000, '+.0f')})",
     )
-    rows = [("before", rep.before), ("after (this log)", rep.after)]
+    rows = []
     if rep.held_out is not None:
-        rows.append(("held out", rep.held_out))
+        rows += [("held out", rep.held_out), ("held out, rig as it is", rep.held_out_unfitted)]
+    rows += [("after (this log)", rep.after), ("before (this log)", rep.before)]
     for name, st in rows:
         table.add_row(f"floor heights std, {name}", f"{st.heights_std_mm:.1f}", "mm")
         table.add_row(f"floor spread median, {name}", f"{st.spread_median_mm:.1f}", "mm")
     console.print(table)
+    if rep.held_out is None:
+        verdict = "too short to hold half of it out: the axis height kept, the fit unchecked"
+    elif rep.carries_over:
+        verdict = (
+            f"the fit carries over: held out {rep.held_out.heights_std_mm:.1f} mm, at most "
+            f"{CARRY_OVER:g} x the {rep.after.heights_std_mm:.1f} mm of the log it saw"
+        )
+    else:
+        verdict = (
+            f"warning: held out {rep.held_out.heights_std_mm:.1f} mm, more than {CARRY_OVER:g} x "
+            f"the {rep.after.heights_std_mm:.1f} mm of the log it saw: the fit follows this "
+            "log's noise in part"
+        )
     console.print(
-        "(the intervals hold the values within 5 % of the best fit; 'after' is what the fitted "
-        "rig's sweeps of this log show, as bag sweeps writes them; 'held out' fits one half of "
-        f"the log and measures the other, both ways) -> {escape(str(out))}",
+        f"{verdict}. (The intervals hold the values within 5 % of the best fit; 'held out' fits "
+        "one half of the log and measures the other, both ways, and decides whether the axis "
+        "height is fitted at all; 'after' is what the fitted rig's sweeps of this log show, as "
+        f"bag sweeps writes them) -> {escape(str(out))}",
         soft_wrap=True,
     )
