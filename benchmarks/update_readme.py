@@ -55,6 +55,13 @@ def commands(data: Path) -> dict[str, list[str]]:
             "driving.py",
             *("--long-nod", "--seeds", "3,4", "--speeds", "0.1,0.3,0.6", "--markdown"),
         ],
+        "ros2_delivery": [
+            "ros2_delivery.py",
+            str(data / "semantickitti_squeezesegv3" / "000000.bin"),
+            "--seconds",
+            "20",
+            "--markdown",
+        ],
         "lidar_live": [
             "lidar_live.py",
             str(data / "semantickitti_squeezesegv3" / "000000.bin"),

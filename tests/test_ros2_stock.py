@@ -179,10 +179,11 @@ open(sys.argv[2], "w").write(json.dumps(got["map"]))
 '''
 
 
-def _publish_and_map(tmp_path, sweep, *, salt: int, args=(), **extra):
+def _publish_and_map(tmp_path, sweep, *, salt: int, args=(), transport="--dds", **extra):
     """A stock node publishes ``sweep`` (PUBLISHER, with ``extra`` arrays: ``imu``) while
-    ``drivable run --ros2-in --dds ARGS --sweeps 1`` maps it; the node's ``got.json`` holds
-    what it received. Returns the scans' stamps."""
+    ``drivable run --ros2-in TRANSPORT ARGS --sweeps 1`` maps it (``--dds``: Cyclone;
+    ``--ros2``: drivable's own rclpy node); the node's ``got.json`` holds what it received.
+    Returns the scans' stamps."""
     import numpy as np
 
     stamps = 100.0 + np.arange(sweep.shape[0]) * 0.1
@@ -192,8 +193,8 @@ def _publish_and_map(tmp_path, sweep, *, salt: int, args=(), **extra):
     (tmp_path / "publisher.py").write_text(PUBLISHER)
     env = _environment(salt)
     robot = subprocess.Popen(
-        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", *args, "--sweeps", "1",
-         "--out", str(tmp_path / "run")],
+        [sys.executable, "-m", "drivable", "run", "--ros2-in", transport, *args, "--sweeps",
+         "1", "--out", str(tmp_path / "run")],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
@@ -212,17 +213,21 @@ def _publish_and_map(tmp_path, sweep, *, salt: int, args=(), **extra):
     return stamps
 
 
-def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path):
+@pytest.mark.parametrize("transport", ["--dds", "--ros2"])
+def test_drivable_maps_a_stock_ros2_laser_with_sensor_data_qos(tmp_path, transport):
     """The other way: a stock node publishes a sweep as its drivers do (best effort);
-    ``drivable run --ros2-in --dds`` maps it, and the node receives the map that the
-    offline pipeline makes of the same data, cell for cell."""
+    ``drivable run --ros2-in`` maps it, over Cyclone (``--dds``) and as an rclpy node of its
+    own (``--ros2``), and the node receives the map that the offline pipeline makes of the
+    same data, cell for cell."""
     import numpy as np
 
     from drivable.sim.scanner import simulate_sweep
     from drivable.sim.scenes import build_scene
 
     sweep, _ = simulate_sweep(build_scene("stepfield", 0), plan="nod", seed=0)
-    stamps = _publish_and_map(tmp_path, sweep, salt=29)
+    stamps = _publish_and_map(
+        tmp_path, sweep, salt=29 if transport == "--dds" else 33, transport=transport
+    )
     got = json.loads((tmp_path / "got.json").read_text())
     assert got["frame"] == "odom"
     expect, world = offline_occupancy(sweep, stamps)
@@ -330,11 +335,13 @@ open(sys.argv[2], "w").write(json.dumps(got))
 '''
 
 
-def test_drivable_classifies_a_stock_lidar_stream_live(tmp_path):
-    """``drivable run --ros2-in --cloud-topic /points --dds`` on a stock LiDAR node's
-    organised cloud (intensity and ring beside x y z, NaN where no return came): the node
-    receives every finite point with the label the offline pipeline gives the same cloud,
-    in the cloud's own frame and stamp, and a map."""
+@pytest.mark.parametrize("transport", ["--dds", "--ros2"])
+def test_drivable_classifies_a_stock_lidar_stream_live(tmp_path, transport):
+    """``drivable run --ros2-in --cloud-topic /points`` (over Cyclone, ``--dds``, and as an
+    rclpy node, ``--ros2``) on a stock LiDAR node's organised cloud (intensity and ring
+    beside x y z, NaN where no return came): the node receives every finite point with the
+    label the offline pipeline gives the same cloud, in the cloud's own frame and stamp, and
+    a map."""
     import numpy as np
 
     from drivable.pipeline import classify
@@ -347,9 +354,9 @@ def test_drivable_classifies_a_stock_lidar_stream_live(tmp_path):
     xyz[ring, az % 512] = pts
     np.savez(tmp_path / "cloud.npz", xyz=xyz)
     (tmp_path / "lidar.py").write_text(LIDAR)
-    env = _environment(47)
+    env = _environment(47 if transport == "--dds" else 53)
     peer, code, err = robot_beside_a_peer(
-        ["--ros2-in", "--cloud-topic", "/points", "--dds", "--out", tmp_path / "run"],
+        ["--ros2-in", "--cloud-topic", "/points", transport, "--out", tmp_path / "run"],
         [tmp_path / "lidar.py", tmp_path / "cloud.npz", tmp_path / "got.json"],
         env,
     )
@@ -367,3 +374,159 @@ def test_drivable_classifies_a_stock_lidar_stream_live(tmp_path):
     assert np.array_equal(np.array(points["labels"], np.uint8), expect)  # point for point
     assert set(np.unique(expect)) >= {1, 2}
     assert got["map"]["frame"] == "odom" and {0, 100} <= set(got["map"]["values"])
+
+
+GRAPH = r'''
+"""A stock ROS 2 user's look at drivable: the graph (ros2 node list, ros2 topic info -v),
+its parameters (ros2 param get / describe / set), and its clouds at ROS defaults."""
+import json, sys, time
+import rclpy
+from rclpy.node import Node
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
+from sensor_msgs.msg import PointCloud2
+
+rclpy.init()
+node = Node("stock_user")
+got = {"clouds": 0}
+def on_cloud(m):
+    got["clouds"] += 1
+node.create_subscription(PointCloud2, "/robot1/drivable/points", on_cloud, 10)  # defaults
+deadline = time.time() + 120
+while ("drv", "/robot1") not in node.get_node_names_and_namespaces():
+    assert time.time() < deadline, node.get_node_names_and_namespaces()
+    rclpy.spin_once(node, timeout_sec=0.1)
+while got["clouds"] == 0:  # the first sweep classified
+    assert time.time() < deadline, "no labelled cloud"
+    rclpy.spin_once(node, timeout_sec=0.1)
+got["nodes"] = [list(x) for x in node.get_node_names_and_namespaces()]
+def qos(topic):
+    return [{"node": f"{p.node_namespace}/{p.node_name}", "type": p.topic_type,
+             "reliability": p.qos_profile.reliability.name,
+             "durability": p.qos_profile.durability.name, "depth": p.qos_profile.depth}
+            for p in node.get_publishers_info_by_topic(topic)]
+got["publishers"] = {t: qos(t) for t in ("/robot1/grid", "/robot1/drivable/points",
+                                         "/robot1/drivable/local_grid", "/map")}
+
+def call(kind, service, request):
+    client = node.create_client(kind, service)
+    assert client.wait_for_service(timeout_sec=30), service
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=30)
+    return future.result()
+
+names = ["classify.robot.max_step", "classify.grid.min_points"]
+values = call(GetParameters, "/robot1/drv/get_parameters", GetParameters.Request(names=names))
+got["values"] = [values.values[0].double_value, values.values[1].integer_value]
+described = call(DescribeParameters, "/robot1/drv/describe_parameters",
+                 DescribeParameters.Request(names=names[:1])).descriptors[0]
+got["described"] = [described.description,
+                    [[r.from_value, r.to_value] for r in described.floating_point_range]]
+def put(name, value):
+    p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                  double_value=value))
+    r = call(SetParameters, "/robot1/drv/set_parameters", SetParameters.Request(parameters=[p]))
+    return [r.results[0].successful, r.results[0].reason]
+got["refused"] = put("classify.robot.max_step", 0.0)  # in the range's bounds, not the model's
+got["accepted"] = put("classify.robot.max_step", 0.1)
+after = got["clouds"]
+while got["clouds"] < after + 2:  # sweeps classified with the new value
+    assert time.time() < deadline, "no sweep after the change"
+    rclpy.spin_once(node, timeout_sec=0.1)
+open(sys.argv[1], "w").write(json.dumps(got))
+'''
+
+
+def test_drivable_is_a_ros2_node_with_parameters_a_stock_user_can_set(tmp_path):
+    """``drivable run --ros2 --ros-args -r __node:=drv -r __ns:=/robot1 -r map:=grid -p ...
+    --params-file ...``: a stock node finds it in the graph under that name and namespace,
+    its topics namespaced and remapped with REP 2003's QoS read back (the map reliable and
+    transient local, the clouds reliable), gets its clouds at ROS defaults, reads the
+    parameters that ``-p`` and the file set, and sets one while it runs: a value the model
+    refuses is refused with its reason, the accepted one is in the sweeps after it
+    (summary.json's settings)."""
+    (tmp_path / "graph.py").write_text(GRAPH)
+    (tmp_path / "params.yaml").write_text(
+        "/robot1/drv:\n  ros__parameters:\n    classify:\n      grid:\n        min_points: 4\n"
+    )
+    env = _environment(59)
+    peer, code, err = robot_beside_a_peer(
+        ["--simulate", "stepfield", "--ros2", "--laser-turn", "0.03", "--scans", "60",
+         "--out", tmp_path / "run", "--ros-args", "-r", "__node:=drv",
+         "-r", "__ns:=/robot1", "-r", "map:=grid", "-p", "classify.robot.max_step:=0.08",
+         "--params-file", tmp_path / "params.yaml"],
+        [tmp_path / "graph.py", tmp_path / "got.json"],
+        env,
+    )  # fmt: skip
+    assert peer.returncode == 0, peer.stderr[-2000:] + err[-3000:]
+    assert code == 0, err[-2000:]
+    assert "ROS 2 node /robot1/drv on rmw_fastrtps_cpp" in err
+    got = json.loads((tmp_path / "got.json").read_text())
+    assert ["drv", "/robot1"] in got["nodes"]
+    pubs = got["publishers"]
+    assert pubs["/map"] == []  # remapped: the namespace's grid
+    (grid,) = pubs["/robot1/grid"]
+    assert (grid["node"], grid["type"]) == ("/robot1/drv", "nav_msgs/msg/OccupancyGrid")
+    # (the depth is not in discovery: the graph reads 0 for every endpoint)
+    assert (grid["reliability"], grid["durability"]) == ("RELIABLE", "TRANSIENT_LOCAL")
+    (points,) = pubs["/robot1/drivable/points"]
+    assert (points["reliability"], points["durability"]) == ("RELIABLE", "VOLATILE")
+    assert pubs["/robot1/drivable/local_grid"][0]["durability"] == "VOLATILE"
+    assert got["clouds"] >= 1
+    assert got["values"] == [0.08, 4]  # -p and --params-file
+    text, ranges = got["described"]
+    assert "highest step the robot climbs, m" in text and ranges == [[0.0, 10.0]]
+    assert got["refused"][0] is False and "greater than 0" in got["refused"][1]
+    assert got["accepted"] == [True, ""]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["sweeps"] >= 3
+    assert summary["config"]["robot"]["max_step"] == 0.1  # the last sweep's settings
+    assert summary["config"]["grid"]["min_points"] == 4
+
+
+def test_bad_ros_args_are_one_line(tmp_path):
+    """A ROS argument rcl cannot read, ``--ros-args`` without ``--ros2``, and a parameter
+    the model refuses at start: one line each, exit code 2, nothing written."""
+    from helpers import one_error_line, run_cli
+
+    base = ["run", "--simulate", "floor", "--sweeps", "1", "--out", tmp_path / "run"]
+    code, _, err = run_cli(*base, "--ros2", "--ros-args", "-r", "no-colon-equals")
+    assert code == 2 and "ROS 2 did not start" in one_error_line(err)
+    code, _, err = run_cli(*base, "--ros-args", "-r", "__node:=x")
+    assert code == 2 and "give --ros2" in one_error_line(err)
+    code, _, err = run_cli(*base, "--ros2", "--ros-args", "-p", "classify.robot.max_step:=0.0")
+    assert code == 2 and "greater than 0" in one_error_line(err)
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_params_file_made_by_drivable_sets_the_node(tmp_path, monkeypatch):
+    """``drivable ros2-params --profile lidar`` writes a params file that rcl reads: given
+    to a node that starts from the tilting laser's settings (``--params-file``), every
+    classifier setting comes out as the lidar profile's, types and all (a double stays a
+    double: ``0.4``, ``60.0``)."""
+    from helpers import run_cli
+
+    from drivable.config import make_config
+    from drivable.runtime.ros2_node import RclpyLink
+
+    params = tmp_path / "params.yaml"
+    code, _, err = run_cli("ros2-params", "--profile", "lidar", "--out", params)
+    assert code == 0, err
+    for key, value in _environment(61).items():
+        monkeypatch.setenv(key, value)
+
+    class Target:
+        config = None
+
+    target = Target()
+    link = RclpyLink(ros_args=("--ros-args", "--params-file", str(params)))
+    try:
+        link.bind_config(target, make_config("tilting-laser"))
+    finally:
+        link.close()
+    lidar = make_config("lidar").model_dump()
+    got = target.config.model_dump()
+    for section, values in lidar.items():
+        if isinstance(values, dict):
+            assert got[section] == values, section
+    assert got["grid"]["cell_size"] == 0.4 and got["robot"]["max_step"] == 0.25

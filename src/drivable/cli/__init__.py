@@ -46,6 +46,11 @@ _SPELLINGS = {
 def main(argv: list[str] | None = None) -> None:
     """The console script: usage errors become one line and exit code 2, as input errors."""
     signal.signal(signal.SIGTERM, _terminate)
+    from ..runtime import ros2_node
+
+    # a ROS 2 node's arguments are rcl's, not ours: held apart for drivable run --ros2
+    argv, ros_args = ros2_node.split_ros_args(sys.argv[1:] if argv is None else list(argv))
+    ros2_node.ROS_ARGS[:] = ros_args
     try:
         rc = app(args=argv, standalone_mode=False, prog_name="drivable")
     except typer.Abort:

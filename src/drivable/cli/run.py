@@ -69,6 +69,14 @@ def run_command(
         help="Publish on ROS 2's topics over DDS: rt/drivable/points, rt/drivable/obstacles, "
         "rt/drivable/ground, rt/map, rt/tf (ROS_DOMAIN_ID; CYCLONEDDS_URI).",
     ),
+    ros2: bool = typer.Option(
+        False,
+        "--ros2",
+        help="Run as a ROS 2 node (rclpy, in RMW_IMPLEMENTATION's middleware) named drivable: "
+        "it publishes as --dds does, and with --ros2-in subscribes through the node too; "
+        "--ros-args after the options as for any ROS 2 node (-r __node:=, -r __ns:=, "
+        "-r from:=to, -p key:=value, --params-file). Without rclpy: the Cyclone DDS path.",
+    ),
     sensor_height: float = _laser_height_option(),
     foxglove: bool = typer.Option(
         False,
@@ -167,7 +175,12 @@ def run_command(
     def progress(line):
         err_console.print(escape(line))
 
+    from ..runtime.ros2_node import ROS_ARGS
+
+    ros_args = tuple(ROS_ARGS)
     with _user_errors():
+        if ros_args and not (ros2 or robot_file is not None):
+            raise InputError("--ros-args", "are for the ROS 2 node: give --ros2")
         if robot_file is not None:
             from ..runtime.config import read_robot_file, robot_spec
 
@@ -179,7 +192,13 @@ def run_command(
                 raise InputError(robot_file, "the file gives the ROS 2 names: its [ros2] section")
             cfg = read_robot_file(robot_file)
             base = robot_file.parent
-            spec = robot_spec(cfg, base, out=out, sweeps=sweeps, replace=replace)
+            if ros2:
+                raise InputError(robot_file, "the file says whether to be a node: [ros2] node")
+            spec = robot_spec(cfg, base, out=out, sweeps=sweeps, replace=replace, ros_args=ros_args)
+            if ros_args and not spec.ros2_node:
+                raise InputError(
+                    "--ros-args", f"are for the ROS 2 node: {robot_file} has no [ros2] node = true"
+                )
             refuse_inputs_as_outputs(
                 [spec.out, spec.record],
                 [robot_file, *spec.calibrations]
@@ -233,7 +252,9 @@ def run_command(
             config=None if config is None else load_config(config),
             resolution=resolution,
             sweeps=sweeps,
-            dds=dds,
+            dds=dds or ros2,
+            ros2_node=ros2,
+            ros_args=ros_args,
             foxglove_port=foxglove_port if foxglove else None,
             view_port=view_port if view else None,
             record=record,
@@ -242,6 +263,57 @@ def run_command(
         )
         robot = build_robot(spec, progress)
     _run_robot(robot, out)
+
+
+@app.command(name="ros2-params")
+def ros2_params_command(
+    robot_file: Path = typer.Argument(
+        None, metavar="[ROBOT.toml]", help="The robot file whose classifier settings to write."
+    ),
+    profile: str = typer.Option(
+        None, help="Without a robot file: the profile's settings (tilting-laser, lidar)."
+    ),
+    node: str = typer.Option("/drivable", help="The node's full name (namespace and name)."),
+    out: Path = typer.Option(
+        None, "--out", "-o", help="The params file to write (default: print)."
+    ),
+):
+    """The classifier's settings as a ROS 2 params file for drivable's node: every
+    classify.SECTION.KEY with its description, for drivable run --ros2 --ros-args
+    --params-file FILE, or for a launch file.
+
+    Example: drivable ros2-params robot.toml --out params.yaml
+    """
+    from ..config import load_config, make_config
+    from ..io._atomic import check_file_target, refuse_inputs_as_outputs, write_bytes_atomic
+    from ..runtime.ros2_params import params_yaml
+
+    with _user_errors():
+        if robot_file is not None and profile is not None:
+            raise InputError(robot_file, "the file gives the profile: no --profile")
+        if not node.startswith("/") or any(ch.isspace() for ch in node):
+            raise InputError("--node", f"{node!r} is not a node's full name (/namespace/name)")
+        if robot_file is not None:
+            from ..runtime.config import read_robot_file
+
+            cfg = read_robot_file(robot_file)
+            base = robot_file.parent
+            chosen = cfg.classify.config and base / cfg.classify.config
+            config = load_config(chosen, cfg.classify.profile)
+        else:
+            from ..names import PROFILE_NAMES
+
+            if profile is not None and profile not in PROFILE_NAMES:
+                raise InputError("--profile", f"{profile!r}: one of {', '.join(PROFILE_NAMES)}")
+            config = make_config(profile or "tilting-laser")
+        text = params_yaml(config, node)
+        if out is None:
+            console.print(text, end="", markup=False, highlight=False, soft_wrap=True)
+            return
+        refuse_inputs_as_outputs([out], [robot_file])
+        check_file_target(out)
+        write_bytes_atomic(out, text.encode())
+    err_console.print(f"-> {escape(str(out))}")
 
 
 def _ros2_names(pairs: list[str] | None, cloud_topic: str | None):

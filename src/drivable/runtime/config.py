@@ -214,6 +214,8 @@ class OutputSection(Model):
     {
         "publish": "ours: off unless asked",
         "subscribe": "ours: off unless asked",
+        "node": "ours: off unless asked (the Cyclone DDS path needs no ROS 2 install)",
+        "imu": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
         "points": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
         "obstacles": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
         "ground": "ours: ROS 2's own names (REP 105 frames, nav2's /map), spec.Ros2Names",
@@ -234,6 +236,10 @@ class OutputSection(Model):
 class Ros2Section(Model):
     publish: bool = False
     subscribe: bool = False
+    node: bool = Field(
+        False,
+        description="an rclpy node in the graph (drivable run --ros2), where ROS 2 is installed",
+    )
     # the names of spec.Ros2Names, each left out: its default
     points: str | None = None
     obstacles: str | None = None
@@ -246,13 +252,15 @@ class Ros2Section(Model):
     scan: str | None = None
     joint_states: str | None = None
     odom: str | None = None
+    imu: str | None = Field(None, description="sensor_msgs/Imu, with [attitude] source = 'imu'")
     cloud: str | None = Field(None, description="a LiDAR's PointCloud2 topic, with subscribe")
     map_frame: str | None = None
     odom_frame: str | None = None
     base_frame: str | None = None
 
     def names(self, source) -> Ros2Names:
-        given = [(k, v) for k, v in self.model_dump().items() if k not in ("publish", "subscribe")]
+        flags = ("publish", "subscribe", "node")
+        given = [(k, v) for k, v in self.model_dump().items() if k not in flags]
         try:
             return Ros2Names().with_names([(k, v) for k, v in given if v is not None])
         except ValueError as exc:
@@ -362,10 +370,12 @@ def _rel(base: Path, p) -> Path | None:
     return None if p is None else (Path(p) if Path(p).is_absolute() else base / p)
 
 
-def robot_spec(cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=False) -> RobotSpec:
+def robot_spec(
+    cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=False, ros_args=()
+) -> RobotSpec:
     """The :class:`~drivable.runtime.spec.RobotSpec` a robot file says (relative paths from
     ``base``, its folder); ``out``, ``sweeps`` and ``replace`` are the command line's, over
-    the file's."""
+    the file's, ``ros_args`` the ``--ros-args`` for its ROS 2 node."""
     from ..config import load_config
     from ..sim.faults import parse_faults
 
@@ -405,7 +415,9 @@ def robot_spec(cfg: RobotFile, base: Path, *, out=None, sweeps=None, replace=Fal
         sweeps=sweeps if sweeps is not None else (cfg.output.sweeps or None),
         save_every=cfg.output.save_every,
         keep_sweeps=cfg.output.keep_sweeps or None,
-        dds=cfg.ros2.publish,
+        dds=cfg.ros2.publish or cfg.ros2.node,
+        ros2_node=cfg.ros2.node,
+        ros_args=ros_args,
         foxglove_port=cfg.foxglove.port,
         view_port=cfg.view.port,
         record=_rel(base, cfg.foxglove.record),

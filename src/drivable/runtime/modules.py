@@ -523,6 +523,7 @@ class OutputModule(Module):
         self.map_interval_s, self.batch = map_interval_s, 20
         self.map_written_at = -np.inf
         self.t0 = time.monotonic()
+        self.config = None  # the newest classified sweep's settings
 
     def handle(self, message) -> None:
         with self.lock:
@@ -542,9 +543,13 @@ class OutputModule(Module):
             # commit rewrites poses.txt and the marker), so that the outputs keep up
             if not self.inbox.data or len(self.pending) >= self.batch:
                 self._write(with_map=False)
-        elif isinstance(message, LabelledCloud) and self.progress:
-            stages = ", ".join(f"{k} {1000 * v:.0f} ms" for k, v in message.timings.items())
-            self.progress(f"sweep {message.request_id}: {stages}")
+        elif isinstance(message, LabelledCloud):
+            # the settings the newest sweep was classified with (a ROS 2 parameter set
+            # while running changes them from the next sweep): summary.json says them
+            self.config = getattr(message.result, "config", None)
+            if self.progress:
+                stages = ", ".join(f"{k} {1000 * v:.0f} ms" for k, v in message.timings.items())
+                self.progress(f"sweep {message.request_id}: {stages}")
         elif isinstance(message, OccupancyGrid):
             due = self.save_every and message.sweeps % self.save_every == 0
             if due and time.monotonic() - self.map_written_at >= self.map_interval_s:
@@ -592,7 +597,12 @@ class OutputModule(Module):
                 counts = write_map_folder(folder, world, poses, title=f"{mapped} sweeps, live")
                 write_json_atomic(
                     folder / "summary.json",
-                    {"kind": "run", "sweeps": mapped, "cell_labels": counts},
+                    {
+                        "kind": "run",
+                        "sweeps": mapped,
+                        "cell_labels": counts,
+                        "config": None if self.config is None else self.config.model_dump(),
+                    },
                     make_parent=False,
                 )
 

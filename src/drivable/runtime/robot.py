@@ -114,11 +114,21 @@ def assemble_robot(
     robot = Robot(dispatcher, detection, world, outputs, list(closers))
     robot.health = dispatcher.add(HealthModule(progress))
     if spec.dds or link is not None:
-        from .ros2 import Ros2Link
         from .ros2_modules import Ros2PublisherModule
 
         # our own laser (not a ROS 2 robot's): its scans shared on rt/scan, rt/joint_states
-        robot.link = link or Ros2Link(spec.ros2, laser=isinstance(source, LaserScannerModule))
+        robot.link = link or _open_link(
+            spec, progress, laser=isinstance(source, LaserScannerModule)
+        )
+        if hasattr(robot.link, "bind_config"):  # a ROS 2 node: the settings as parameters
+            from ..config import make_config
+
+            try:
+                robot.link.bind_config(detection, spec.config or make_config("tilting-laser"))
+            except BaseException:
+                robot.link.close()  # its thread would outlive the refusal
+                raise
+        _say_link(spec, robot.link, progress)
         if spec.dds:
             dispatcher.add(Ros2PublisherModule(robot.link))
     if spec.foxglove_port is not None or spec.record is not None:
@@ -232,15 +242,45 @@ def _check_attitude(spec: RobotSpec) -> None:
         raise InputError("--robot-tilt", "tilts the simulated robot: with a scene to simulate")
 
 
+def _open_link(spec: RobotSpec, progress, **kw):
+    """The ROS 2 link the spec asks for: an rclpy node (``--ros2``) where rclpy imports,
+    else the Cyclone DDS link; the start-up line says which."""
+    from .ros2_node import open_link
+
+    return open_link(spec.ros2, node=spec.ros2_node, ros_args=spec.ros_args, **kw)
+
+
+def _say_link(spec: RobotSpec, link, progress) -> None:
+    """The start-up line of the ROS 2 link: the node and its middleware, or why not."""
+    from .ros2_node import rclpy_available
+
+    if progress is None:
+        return
+    if hasattr(link, "describe"):
+        progress(link.describe())
+    elif spec.ros2_node and not rclpy_available():
+        progress(
+            "ROS 2's rclpy not found: on Cyclone DDS, not a node in the ROS graph "
+            "(pip install ros-rclpy ros-rmw-fastrtps-cpp ros-sensor-msgs ros-nav-msgs)"
+        )
+    if not hasattr(link, "describe") and spec.dds:
+        # measured: benchmarks/ros2_delivery.py (issue #44)
+        progress(
+            "ROS 2 over Cyclone DDS: a Fast DDS subscriber at ROS defaults loses most clouds "
+            "of 0.5 MB and more (its UDP receive buffer is small); run --ros2 where rclpy is "
+            "installed, or give the subscriber a Fast DDS profile with a 4 MB UDP receive "
+            "buffer (docs: ROS 2)"
+        )
+
+
 def _ros2_robot(spec: RobotSpec, progress, gap_s: float = 0.5) -> Robot:
     """The robot on a ROS 2 robot's own laser: sweeps from ``rt/scan`` and
     ``rt/joint_states`` (see :class:`~drivable.runtime.ros2_modules.Ros2SweepSource`)."""
     from ..geometry import roll_tilt_mount
-    from .ros2 import Ros2Link
     from .ros2_modules import Ros2SweepSource
 
     mount = roll_tilt_mount(sensor_height=spec.sensor_height)
-    link = Ros2Link(spec.ros2, subscribe=True, imu=spec.attitude == "imu")
+    link = _open_link(spec, progress, subscribe=True, imu=spec.attitude == "imu")
     source = Ros2SweepSource(link, mount, gap_s=gap_s)
     plan = np.zeros((2, mount.n_joints))
     return assemble_robot(spec, source, plan_deg=plan, progress=progress, link=link)
@@ -253,10 +293,9 @@ def _lidar_robot(spec: RobotSpec, progress) -> Robot:
     from dataclasses import replace
 
     from ..config import make_config
-    from .ros2 import Ros2Link
     from .ros2_modules import Ros2CloudSource
 
-    link = Ros2Link(spec.ros2)
+    link = _open_link(spec, progress)
     source = Ros2CloudSource(link)
     spec = replace(spec, config=spec.config or make_config("lidar"))
     plan = np.zeros((2, 2))  # no directed scans: the LiDAR turns on its own

@@ -99,6 +99,9 @@ def cloud_bytes(cloud, use_version_2: bool) -> bytes:
 def write_cloud(writer, cloud) -> None:
     """Write a :func:`cloud_message` on a PointCloud2 topic: its CDR bytes in one block
     (:func:`cloud_bytes`), as Cyclone's own ``write`` does after serialising."""
+    if hasattr(writer, "write_serialized"):  # an rclpy publisher (XCDR1, as rmw's own)
+        writer.write_serialized(cloud_bytes(cloud, False))
+        return
     from cyclonedds._clayer import ddspy_write
 
     if ddspy_write(writer._ref, cloud_bytes(cloud, writer._use_version_2)) < 0:
@@ -197,10 +200,12 @@ def take_clouds(reader, n: int = 10) -> list:
     """Up to ``n`` PointCloud2 samples off ``reader``, their ``data`` as bytes: the CDR bytes
     taken raw and read with :class:`~drivable.runtime._ros2_types.PointCloud2Bytes` (one
     block, where the element-wise reader takes 100 ms for a 2 MB cloud)."""
+    T = ros_types()
+    if hasattr(reader, "take_serialized"):  # an rclpy subscription's CDR bytes
+        return [T.PointCloud2Bytes.deserialize(data) for data in reader.take_serialized(n)]
     from cyclonedds._clayer import ddspy_take
     from cyclonedds.core import InstanceState, SampleState, ViewState
 
-    T = ros_types()
     taken = ddspy_take(reader._ref, SampleState.Any | ViewState.Any | InstanceState.Any, n)
     if isinstance(taken, int):
         return []
@@ -286,7 +291,10 @@ class Ros2Link:
         subscribe: bool = False,
         laser: bool = False,
         imu: bool = False,
+        only: frozenset | None = None,
     ):
+        """``only``: the topic keys to make (None: all); the others stay None. An rclpy node
+        keeps here only the topics whose message package ROS 2's wheels lack (tf2_msgs)."""
         _need_cyclonedds()
         from cyclonedds.core import Policy, Qos
         from cyclonedds.domain import DomainParticipant
@@ -312,8 +320,15 @@ class Ros2Link:
         latched = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
 
         def writer(key, kind, qos=stream):
+            if only is not None and key not in only:
+                return None
             topic = Topic(self.participant, names.wire(key), kind)
             return DataWriter(self.participant, topic, qos)
+
+        def reader(key, kind, qos):
+            if only is not None and key not in only:
+                return None
+            return DataReader(self.participant, Topic(self.participant, names.wire(key), kind), qos)
 
         self.points = writer("points", T.PointCloud2)
         self.obstacles = writer("obstacles", T.PointCloud2)
@@ -347,40 +362,24 @@ class Ros2Link:
             # a reliable reader would match only the latter
             best_effort = Policy.Reliability.BestEffort
             deep = Qos(best_effort, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
-            self.scan = DataReader(
-                self.participant, Topic(self.participant, names.wire("scan"), T.LaserScan), deep
-            )
-            self.joint_states = DataReader(
-                self.participant,
-                Topic(self.participant, names.wire("joint_states"), T.JointState),
-                deep,
-            )
+            self.scan = reader("scan", T.LaserScan, deep)
+            self.joint_states = reader("joint_states", T.JointState, deep)
         if imu:  # sensor data, as an IMU's driver publishes it (100-400 Hz)
             deep = Qos(
                 Policy.Reliability.BestEffort,
                 Policy.Durability.Volatile,
                 Policy.History.KeepLast(4000),
             )
-            self.imu = DataReader(
-                self.participant, Topic(self.participant, names.wire("imu"), T.Imu), deep
-            )
+            self.imu = reader("imu", T.Imu, deep)
         if subscribe or cloud_topic:
             best_effort = Policy.Reliability.BestEffort
             deep = Qos(best_effort, Policy.Durability.Volatile, Policy.History.KeepLast(4000))
-            self.odom = DataReader(
-                self.participant, Topic(self.participant, names.wire("odom"), T.Odometry), deep
-            )
+            self.odom = reader("odom", T.Odometry, deep)
             # tf as tf2's listener takes it: /tf best effort (any writer matches), /tf_static
             # reliable and transient local (the transforms sent before we joined)
-            self.tf_in = DataReader(
-                self.participant, Topic(self.participant, names.wire("tf"), T.TFMessage), deep
-            )
+            self.tf_in = reader("tf", T.TFMessage, deep)
             statics = Qos(reliable, Policy.Durability.TransientLocal, Policy.History.KeepLast(100))
-            self.tf_static_in = DataReader(
-                self.participant,
-                Topic(self.participant, names.wire("tf_static"), T.TFMessage),
-                statics,
-            )
+            self.tf_static_in = reader("tf_static", T.TFMessage, statics)
         if cloud_topic:
             # sensor data: best effort, a few deep, so that a hiccup of ours drops none
             clouds = Qos(
@@ -388,11 +387,7 @@ class Ros2Link:
                 Policy.Durability.Volatile,
                 Policy.History.KeepLast(10),
             )
-            self.clouds = DataReader(
-                self.participant,
-                Topic(self.participant, names.wire("cloud"), T.PointCloud2),
-                clouds,
-            )
+            self.clouds = reader("cloud", T.PointCloud2, clouds)
 
     def flush(self, timeout: float) -> None:
         """Until the subscribers have what was written (reliable), at most ``timeout`` s."""
@@ -400,6 +395,8 @@ class Ros2Link:
 
         writers = (self.points, self.obstacles, self.ground, self.map, self.tf, self.tf_static)
         for w in (*writers, self.diagnostics):
+            if w is None:
+                continue
             # a writer with no reader has nothing to wait for
             with contextlib.suppress(Exception):
                 w.wait_for_acks(duration(seconds=timeout))

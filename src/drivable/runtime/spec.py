@@ -111,6 +111,10 @@ class RobotSpec:
     save_every: int = 1
     keep_sweeps: int | None = None
     dds: bool = False
+    # a ROS 2 node through rclpy where it imports (drivable run --ros2), with the
+    # --ros-args that followed the command; else the Cyclone link
+    ros2_node: bool = False
+    ros_args: tuple[str, ...] = ()
     foxglove_port: int | None = None
     view_port: int | None = None  # the browser's live view (drivable run --view); None: none
     record: Path | None = None
