@@ -167,7 +167,7 @@ def test_warning_when_the_plan_steps_under_the_dead_band(tmp_path):
                 "assemble",
                 str(p),
                 "--out",
-                str(tmp_path / "c.npy"),
+                str(tmp_path / f"c{n_scans}.npy"),
                 "--calibration",
                 str(roll),
                 "--calibration",

@@ -644,3 +644,105 @@ def test_a_cloud_spliced_into_its_cdr_is_what_cyclone_serialises(version_2, n, l
     msg = ros2.cloud_message(pts, labels, "a_frame_of_odd_length", 12.25)
     whole = msg.serialize(use_version_2=version_2)
     assert ros2.cloud_bytes(msg, version_2) == whole.ljust((len(whole) + 3) & ~3, b"\0")
+
+
+def test_a_bad_ros2_publisher_is_dropped_and_counted_not_raised():
+    """What a robot's topics say is input: a LaserScan with no ranges, a NaN increment or
+    its range limits swapped, a JointState with one position for two joints, an Odometry
+    with NaN and one at 1e30 m with a zero quaternion, mixed into a good stream: each is
+    dropped and counted, and the sweep is the one the good messages alone make."""
+    import math
+
+    from drivable.geometry import roll_tilt_mount
+    from drivable.runtime.ros2_modules import Ros2SweepSource
+
+    T = ros2.ros_types()
+    tilt = list(np.radians(np.linspace(0, 27, 10)))
+
+    def header(stamp):
+        return T.Header(ros2.ros_time(stamp), "laser")
+
+    def scan(stamp, k, **change):
+        fields = dict(angle_min=-1.0, angle_max=1.0, angle_increment=0.5, time_increment=0.0,
+                      scan_time=0.1, range_min=0.02, range_max=5.6,
+                      ranges=[1.0 + k, 2.0, 3.0, 4.0, 5.0], intensities=[])  # fmt: skip
+        fields.update(change)
+        return T.LaserScan(header(stamp), **fields)
+
+    def odometry(x, q):
+        pose = T.PoseWithCovariance(T.Pose(T.Point(x, 0.0, 0.0), q), [0.0] * 36)
+        still = T.TwistWithCovariance(T.Twist(T.Vector3(0, 0, 0), T.Vector3(0, 0, 0)), [0.0] * 36)
+        return T.Odometry(T.Header(ros2.ros_time(10.0), "odom"), "base_link", pose, still)
+
+    def streams(bad: bool):
+        joints, scans = [], []
+        for k, a in enumerate(tilt):
+            stamp = 10.0 + 0.1 * k
+            joints.append(T.JointState(T.Header(ros2.ros_time(stamp - 0.01), ""),
+                                       ["roll", "tilt"], [0.0, a], [], []))  # fmt: skip
+            scans.append(scan(stamp, k))
+            if bad and k in (3, 6):
+                scans += [scan(stamp + 0.001, k, ranges=[]),
+                          scan(stamp + 0.002, k, angle_increment=float("nan")),
+                          scan(stamp + 0.003, k, range_min=5.6, range_max=0.02)]  # fmt: skip
+                joints.append(T.JointState(T.Header(ros2.ros_time(stamp + 0.001), ""),
+                                           [], [0.3], [], []))  # fmt: skip
+        good_q = T.Quaternion(0.0, 0.0, math.sin(0.25), math.cos(0.25))
+        odom = [odometry(3.0, good_q)]
+        if bad:
+            odom += [odometry(float("nan"), good_q), odometry(1e30, T.Quaternion(0, 0, 0, 0))]
+        return scans, joints, odom
+
+    results = {}
+    for bad in (False, True):
+        scans, joints, odom = streams(bad)
+        link = type("Link", (), {})()
+        link.scan, link.joint_states, link.odom = _Reader(scans), _Reader(joints), _Reader(odom)
+        link.imu = None
+        link.names = ros2.Ros2Names()
+        source = Ros2SweepSource(link, roll_tilt_mount(), gap_s=0.0)
+        sent = []
+        source.publish = sent.append
+        source.tick()
+        results[bad] = (sent, source.refused)
+    (good,), refused_none = results[False]
+    (kept,), refused = results[True]
+    assert refused_none.total == 0 and refused.total == 2 * 3 + 2 + 2
+    np.testing.assert_array_equal(kept.sweep.ranges, good.sweep.ranges)
+    np.testing.assert_array_equal(kept.sweep.joints, good.sweep.joints)
+    assert kept.pose == pytest.approx(good.pose)
+    assert good.pose == pytest.approx((3.0, 0.0, 0.5))
+    reasons = {reason for _, reason in refused.counts}
+    assert "a LaserScan with no ranges" in reasons
+    assert any(r.startswith("range_min 5.6") for r in reasons)
+    assert any("positions for 2 joints" in r for r in reasons)
+
+
+def test_a_transform_beyond_reach_is_not_kept():
+    """A /tf at 1e30 m, or with a zero quaternion, places nothing: the tree keeps the last
+    good transform of that frame (none here)."""
+    from drivable.tf import TransformBuffer
+
+    tf = TransformBuffer()
+    tf.add("base_link", "lidar", 1.0, (1e30, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+    tf.add("base_link", "lidar", 1.0, (1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+    assert tf.lookup("base_link", "lidar", 1.0) is None
+    tf.add("base_link", "lidar", 1.0, (1.0, 0.0, 2.0), (0.0, 0.0, 0.0, 1.0))
+    assert tf.lookup("base_link", "lidar", 1.0).translation == pytest.approx((1.0, 0.0, 2.0))
+
+
+def test_a_source_that_sends_unasked_is_mapped_no_more_than_sweeps():
+    """``--sweeps 2`` with a ROS 2 robot's source, which sends whenever a sweep ends: the
+    third and fourth sweep are not classified, so that the map holds two."""
+    from drivable.runtime.messages import DirectedScanResult, LabelledCloud
+    from drivable.runtime.modules import ObstacleDetectionModule
+    from drivable.sim.scanner import simulate_sweep
+    from drivable.sim.scenes import build_scene
+
+    sweep, _ = simulate_sweep(build_scene("floor", 0), plan="nod", seed=0)
+    detection = ObstacleDetectionModule(np.zeros((2, 2)), sweeps=2)
+    sent = []
+    detection.publish = sent.append
+    for k in range(1, 5):
+        detection.handle(DirectedScanResult(k, sweep, (0.0, 0.0, 0.0)))
+    assert sum(isinstance(m, LabelledCloud) for m in sent) == 2

@@ -59,13 +59,17 @@ class TransformBuffer:
 
     def add(self, parent: str, child: str, stamp: float, translation, rotation, *, static=False):
         """``parent <- child`` at ``stamp`` (s): translation (x, y, z), rotation (x, y, z, w)."""
+        from .types import MAX_COORDINATE
+
         parent, child = parent.lstrip("/"), child.lstrip("/")
         if not parent or not child or parent == child:
             return
-        self.parent[child] = parent
         t, q = np.asarray(translation, float), np.asarray(rotation, float)
-        if not (np.isfinite(t).all() and np.isfinite(q).all() and np.linalg.norm(q) > 0):
+        if not (np.isfinite(t).all() and np.isfinite(q).all() and np.linalg.norm(q) > 1e-6):
+            return  # what a peer sent that cannot place anything: not kept
+        if np.abs(t).max() > MAX_COORDINATE or not np.isfinite(stamp):
             return
+        self.parent[child] = parent
         if static:
             self.static[child] = (t, q)
             self.dynamic.pop(child, None)

@@ -103,6 +103,29 @@ PictureSet = _choice("PictureSet", PICTURE_SETS)
 _METHODS_HELP = ", ".join(METHOD_NAMES)
 
 
+def _replace_option():
+    return typer.Option(
+        False,
+        "--replace",
+        help="Overwrite an existing output file that is not drivable's own of its kind "
+        "(without it such a file is refused, so that a mistyped --out loses nothing).",
+    )
+
+
+def check_sweep_outputs(out: Path, replace: bool) -> Path:
+    """A simulated sweep's ``--out`` and its truth beside it, each refused where it would
+    overwrite a file that is not drivable's own sweep or truth; returns the truth's path."""
+    from ..io._atomic import check_single_output, npz_with
+    from ..sim.truth import truth_path_for
+
+    check_single_output(
+        out, "sweep", suffixes=(".npz",), ours=npz_with("ranges", "mount"), replace=replace
+    )
+    truth = truth_path_for(out)
+    check_single_output(truth, "truth", ours=npz_with("labels", "true_joints"), replace=replace)
+    return truth
+
+
 def _laser_height_option():
     """``--sensor-height`` of a simulated or held laser: 0.45 m, our robot's (not the thesis')."""
     return typer.Option(

@@ -19,6 +19,7 @@ from ._common import (
     _need_pyserial,
     _number,
     _progress_bar,
+    _replace_option,
     _table,
     _user_errors,
     console,
@@ -41,6 +42,7 @@ def calibrate_fit(
     k: int = typer.Option(
         40, min=0, max=10000, help="Beams on each side of the centre beam (eq. 3.6)."
     ),
+    replace: bool = _replace_option(),
 ):
     """Calibrate a servo with the laser against a flat floor (thesis 3.3): ticks per degree,
     offset, residual, dead band.
@@ -48,11 +50,21 @@ def calibrate_fit(
     Example: drivable calibrate fit log.npz --out tilt.json
     """
     from ..calibration import calibrate, read_calibration_log, summary_rows, write_calibration
-    from ..io._atomic import refuse_inputs_as_outputs
+    from ..io._atomic import (
+        check_single_output,
+        json_with,
+        matplotlib_png,
+        refuse_inputs_as_outputs,
+    )
 
     with _user_errors():
         pictures_beside = [out.parent / f"{out.stem}_{kind}.png" for kind in ("fit", "stairs")]
         refuse_inputs_as_outputs([out, *pictures_beside], [log])
+        check_single_output(
+            out, "calibration", suffixes=(".json",), ours=json_with("axis"), replace=replace
+        )
+        for picture in pictures_beside:
+            check_single_output(picture, "picture", ours=matplotlib_png, replace=replace)
         result = calibrate(read_calibration_log(log), k=k)
         pictures = write_calibration(result, out)
     table = _table(f"{result['axis']} servo calibration from {log.name}")

@@ -21,6 +21,7 @@ from ._common import (
     _load_input,
     _number,
     _print_summary,
+    _replace_option,
     _table,
     _user_errors,
     _warn_dead_band,
@@ -38,19 +39,25 @@ def assemble(
         None,
         help="Servo calibration JSON, one per joint in chain order, for sweeps that carry pwm.",
     ),
+    replace: bool = _replace_option(),
 ):
     """Assemble a sweep into one 3-D point cloud (thesis 3.2).
 
     Example: drivable assemble sweep.npz --out cloud.ply
     """
     from ..io import WRITERS, write_cloud
-    from ..io._atomic import refuse_inputs_as_outputs
+    from ..io._atomic import check_single_output, refuse_inputs_as_outputs
     from ..sweep import assemble as assemble_sweep
 
     with _user_errors():
         if out.suffix.lower() not in WRITERS:
             raise InputError(out, f"cannot write '{out.suffix}' (writable: {', '.join(WRITERS)})")
         refuse_inputs_as_outputs([out], [sweep, *(calibration or [])])
+        # a PLY of ours says so in its header; a .npy or .pcd carries no mark of who wrote
+        # it: an existing one only with --replace
+        from ..io.ply import written_by_drivable
+
+        check_single_output(out, "cloud", ours=written_by_drivable, replace=replace)
         sw = _load_input(sweep, calibration, sweep_only=True)
         cloud = assemble_sweep(sw)
         write_cloud(out, cloud.points)

@@ -18,6 +18,7 @@ from ._common import (
     _METHODS_HELP,
     Protocol,
     _number,
+    _replace_option,
     _user_errors,
     console,
 )
@@ -45,6 +46,7 @@ def evaluate(
         None, min=1, max=1024, help="Many frames on a local Dask cluster of N workers."
     ),
     scheduler: str = typer.Option(None, help="Many frames on an existing Dask cluster."),
+    replace: bool = _replace_option(),
 ):
     """Score predictions against truth: precision, recall, F1, IoU for drivable/ground and
     obstacles, coverage, per distance band, and (simulator) the cliff-edge recall.
@@ -52,12 +54,22 @@ def evaluate(
     Examples: drivable evaluate out/ arena.truth.npz; drivable evaluate kitti/ 000000.label
     """
     from ..evaluate import evaluate_paths
-    from ..io._atomic import check_file_target, refuse_inputs_as_outputs, write_json_atomic
+    from ..io._atomic import (
+        check_file_target,
+        check_single_output,
+        json_with,
+        refuse_inputs_as_outputs,
+        write_json_atomic,
+    )
 
     with _user_errors():
         if json_out is not None:
             refuse_inputs_as_outputs([json_out], [pred, truth, cloud])
             check_file_target(json_out)
+            check_single_output(
+                json_out, "scores file", suffixes=(".json",), ours=json_with("kind"),
+                replace=replace,
+            )  # fmt: skip
         res = evaluate_paths(
             pred, truth, protocol.value, cloud, workers=workers, scheduler=scheduler
         )

@@ -18,7 +18,9 @@ from ._common import (
     _choice,
     _laser_height_option,
     _number,
+    _replace_option,
     _user_errors,
+    check_sweep_outputs,
     console,
 )
 
@@ -49,6 +51,7 @@ def simulate_scene(
     odometry: str = typer.Option(
         None, help="With --bag: an odometry topic (/odom) with the pose X,Y,YAW (m, m, rad)."
     ),
+    replace: bool = _replace_option(),
 ):
     """A scene's sweep and its truth (SWEEP.truth.npz beside it).
 
@@ -56,7 +59,7 @@ def simulate_scene(
     sf.npz
     """
     from ..io._atomic import atomic_file
-    from ..sim import SCENES, build_scene, simulate_sweep, truth_path_for, write_truth
+    from ..sim import SCENES, build_scene, simulate_sweep, write_truth
     from ..sweep import write_sweep
 
     if list_scenes or scene is None:
@@ -103,10 +106,10 @@ def simulate_scene(
             return
         if out is None:
             raise InputError(scene, "give --out FILE.npz (or --bag FOLDER)")
+        tpath = check_sweep_outputs(out, replace)
         sweep, truth = simulate_sweep(
             build_scene(scene, seed), plan=plan.value, seed=seed, sensor_height=sensor_height
         )
-        tpath = truth_path_for(out)
         # the sweep and its truth land together, or neither (nor is an older pair touched)
         with atomic_file(out) as sweep_tmp, atomic_file(tpath) as truth_tmp:
             write_sweep(sweep_tmp, sweep)
@@ -138,14 +141,19 @@ def simulate_calibration(
         1, min=1, max=100, help="For repeatability: scans at each command (eq. 3.6 averages them)."
     ),
     seed: int = typer.Option(0, min=0, help="Seed of the sensor and servo noise."),
+    replace: bool = _replace_option(),
 ):
     """A simulated calibration log: the servo stepped over a flat floor, true values in it.
 
     Example: drivable simulate calibration --out log.npz --spoil 0.1
     """
+    from ..io._atomic import check_single_output, npz_with
     from ..sim.datasets import calibration_log, write_calibration_log
 
     with _user_errors():
+        check_single_output(
+            out, "calibration log", suffixes=(".npz",), ours=npz_with("pwm"), replace=replace
+        )
         log = calibration_log(
             axis.value,
             kind.value,
@@ -213,6 +221,7 @@ def simulate_drive(
 def simulate_random_arena(
     seed: int = typer.Option(..., min=0, help="The arena's seed: the same seed, the same arena."),
     out: Path = typer.Option(..., "--out", "-o", help="The sweep .npz (its truth beside it)."),
+    replace: bool = _replace_option(),
 ):
     """A random arena from the grammar (see the docs, "Random arenas"): a floor (plain,
     slotted, a hole, a drop or stairs), one to three things on it, the laser's height, the
@@ -222,12 +231,12 @@ def simulate_random_arena(
     """
     from ..io._atomic import atomic_file
     from ..sim.random_arena import simulate_random
-    from ..sim.truth import truth_path_for, write_truth
+    from ..sim.truth import write_truth
     from ..sweep import write_sweep
 
     with _user_errors():
+        tpath = check_sweep_outputs(out, replace)
         sweep, truth, arena = simulate_random(seed)
-        tpath = truth_path_for(out)
         with atomic_file(out) as sweep_tmp, atomic_file(tpath) as truth_tmp:
             write_sweep(sweep_tmp, sweep)
             write_truth(truth_tmp, truth)

@@ -89,6 +89,77 @@ def check_file_target(path: Path) -> None:
         raise InputError(path, f"{path.parent} is not a folder")
 
 
+MAX_OWN_CHECK_BYTES = 10_000_000  # a JSON output of ours is far smaller: larger is not ours
+
+
+def npz_with(*names: str):
+    """Whether a file is an ``.npz`` holding these arrays (its member names only: nothing is
+    decompressed), as drivable writes that kind."""
+
+    def ours(path: Path) -> bool:
+        import zipfile
+
+        try:
+            if not path.is_file():
+                return False
+            with zipfile.ZipFile(path) as z:
+                members = set(z.namelist())
+        except (OSError, zipfile.BadZipFile, ValueError):
+            return False
+        return all(f"{n}.npy" in members for n in names)
+
+    return ours
+
+
+def json_with(*keys: str):
+    """Whether a file is a JSON object with these keys, as drivable writes that kind."""
+
+    def ours(path: Path) -> bool:
+        try:
+            if not path.is_file() or path.stat().st_size > MAX_OWN_CHECK_BYTES:
+                return False
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError):
+            return False
+        return isinstance(data, dict) and all(k in data for k in keys)
+
+    return ours
+
+
+def matplotlib_png(path: Path) -> bool:
+    """Whether a file is a PNG that matplotlib wrote (drivable's plots: its Software text)."""
+    try:
+        if not path.is_file():
+            return False
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return head.startswith(b"\x89PNG\r\n\x1a\n") and b"matplotlib" in head
+
+
+def check_single_output(
+    path: Path, kind: str, *, suffixes: tuple[str, ...] = (), ours=None, replace: bool = False
+) -> None:
+    """Refuse a single-file output that would lose a user's file: a name whose suffix is not
+    the format's, or an existing file that is not drivable's own of this ``kind`` (``ours``
+    tells, from the file's own structure), unless ``replace``. A rerun that writes the same
+    output again replaces it, as before."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(path, "is a folder; give a file name")
+    if suffixes and not path.name.lower().endswith(tuple(s.lower() for s in suffixes)):
+        raise InputError(path, f"a {kind} is written as {' or '.join(suffixes)}: name it so")
+    if replace or not path.exists():  # a link to nothing yet holds nothing to lose
+        return
+    if ours is not None and ours(path):
+        return
+    raise InputError(
+        path,
+        f"exists and is not a drivable {kind}: give --replace to overwrite it, or another name",
+    )
+
+
 def _within(path: Path, folder: Path) -> bool:
     return path == folder or folder in path.parents
 

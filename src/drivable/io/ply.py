@@ -148,6 +148,21 @@ def needs_double(points: np.ndarray) -> bool:
 CHUNK_POINTS = 1 << 20
 
 
+OWN_COMMENT = "comment written by drivable"
+
+
+def written_by_drivable(path: Path) -> bool:
+    """Whether a file is a PLY whose header says drivable wrote it."""
+    try:
+        if not path.is_file():
+            return False
+        with open(path, "rb") as fh:
+            head = fh.read(512)
+    except OSError:
+        return False
+    return head.startswith(b"ply") and OWN_COMMENT.encode() in head.split(b"end_header")[0]
+
+
 def write(path: Path, points: np.ndarray, *, labels=None, intensity=None) -> None:
     """Binary little-endian x, y, z (float, or double for georeferenced coordinates), and
     optional intensity and uint8 label."""
@@ -156,6 +171,7 @@ def write(path: Path, points: np.ndarray, *, labels=None, intensity=None) -> Non
     header = [
         "ply",
         "format binary_little_endian 1.0",
+        OWN_COMMENT,  # so that a rerun knows the file for its own (io._atomic.ply_by_drivable)
         f"element vertex {len(points)}",
         f"property {typ} x",
         f"property {typ} y",

@@ -360,6 +360,7 @@ class ObstacleDetectionModule(Module):
         )
         self.requested = 0
         self.done = 0
+        self.classified = 0  # sweeps and clouds classified
         self.retries = 0  # requests asked again, in all
         self.in_a_row = 0  # failures since the last sweep came back
         self.due: list[tuple[float, DirectedScanRequest]] = []  # retries and their times
@@ -398,6 +399,8 @@ class ObstacleDetectionModule(Module):
             self.due.append((time.monotonic() + wait, message.request))
             return
         self.in_a_row = 0
+        if self.sweeps is not None and self.classified >= self.sweeps:
+            return  # a source that sends unasked (a ROS 2 robot's) past --sweeps: not mapped
         self._request()  # the next sweep is taken while this one is classified
         t0 = time.perf_counter()
         config = self.config
@@ -406,6 +409,7 @@ class ObstacleDetectionModule(Module):
                 sensor_height=message.sensor_height
             )
         result = classify(message.sweep, method=self.method, config=config, sensor=message.sensor)
+        self.classified += 1
         took = time.perf_counter() - t0
         self.done = message.request_id
         height = message.sensor_height

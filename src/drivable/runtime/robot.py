@@ -282,6 +282,10 @@ def _ros2_robot(spec: RobotSpec, progress, gap_s: float = 0.5) -> Robot:
     mount = roll_tilt_mount(sensor_height=spec.sensor_height)
     link = _open_link(spec, progress, subscribe=True, imu=spec.attitude == "imu")
     source = Ros2SweepSource(link, mount, gap_s=gap_s)
+    if progress is not None:
+        n = spec.ros2
+        extra = f", {n.imu}" if spec.attitude == "imu" else ""
+        progress(f"waiting for {n.scan} and {n.joint_states} (and {n.odom}{extra}, where sent)")
     plan = np.zeros((2, mount.n_joints))
     return assemble_robot(spec, source, plan_deg=plan, progress=progress, link=link)
 
@@ -297,6 +301,9 @@ def _lidar_robot(spec: RobotSpec, progress) -> Robot:
 
     link = _open_link(spec, progress)
     source = Ros2CloudSource(link)
+    if progress is not None:
+        n = spec.ros2
+        progress(f"waiting for {n.cloud} (and {n.tf}, {n.tf_static}, {n.odom}, where sent)")
     spec = replace(spec, config=spec.config or make_config("lidar"))
     plan = np.zeros((2, 2))  # no directed scans: the LiDAR turns on its own
     return assemble_robot(spec, source, plan_deg=plan, progress=progress, link=link)

@@ -228,6 +228,76 @@ def add_transforms(buffer, message, *, static: bool) -> int:
     return len(message.transforms)
 
 
+# ----------------------------------------------------------------------------- checks
+# What a ROS 2 peer sends is input too: each message is checked before use, and one that
+# fails is dropped and counted (a line at most every few seconds), never raised. Each
+# function returns why a message cannot be used, or None.
+
+MAX_BEAMS = 100_000  # a LaserScan longer than this is no laser scanner's (ours: 10x a UST-30LX)
+
+
+def _finite(*values) -> bool:
+    return all(math.isfinite(float(v)) for v in values)
+
+
+def stamp_problem(header) -> str | None:
+    stamp = header.stamp
+    if stamp.sec < 0 or stamp.nanosec >= 1_000_000_000:
+        return f"stamp {stamp.sec} s {stamp.nanosec} ns is not a time"
+    return None
+
+
+def scan_problem(scan) -> str | None:
+    """Why a ``sensor_msgs/LaserScan`` cannot be a row of a sweep (None: it can)."""
+    from ..types import MAX_COORDINATE
+
+    n = len(scan.ranges)
+    if n == 0:
+        return "a LaserScan with no ranges"
+    if n > MAX_BEAMS:
+        return f"a LaserScan of {n} ranges (at most {MAX_BEAMS})"
+    if not _finite(scan.angle_min, scan.angle_increment) or scan.angle_increment == 0:
+        return f"angle_min {scan.angle_min}, angle_increment {scan.angle_increment}"
+    if (
+        abs(scan.angle_increment) * (n - 1) > 2 * math.pi + 1e-6
+        or abs(scan.angle_min) > 4 * math.pi
+    ):
+        return f"{n} beams of {scan.angle_increment} rad from {scan.angle_min}: beyond a turn"
+    lo, hi = scan.range_min, scan.range_max
+    if not _finite(lo, hi) or not 0 <= lo < hi or hi > MAX_COORDINATE:
+        return f"range_min {lo}, range_max {hi}"
+    return stamp_problem(scan.header)
+
+
+def joint_state_problem(js, n_joints: int, names) -> str | None:
+    """Why a ``sensor_msgs/JointState`` gives no angles for the mount's ``n_joints`` joints
+    (by ``names``, else the first ones in order)."""
+    given = list(js.name)
+    if all(n in given for n in names):
+        if len(js.position) < len(given):
+            return f"{len(given)} names, {len(js.position)} positions"
+        values = [js.position[given.index(n)] for n in names]
+    elif len(js.position) >= n_joints:
+        values = list(js.position[:n_joints])
+    else:
+        return f"{len(js.position)} positions for {n_joints} joints ({', '.join(names)})"
+    if not _finite(*values) or any(abs(v) > 4 * math.pi for v in values):
+        return f"joint angles {values} (radians)"
+    return stamp_problem(js.header)
+
+
+def odometry_problem(odometry) -> str | None:
+    """Why a ``nav_msgs/Odometry`` gives no pose: NaN, beyond 2e7 m, a zero quaternion."""
+    from ..types import MAX_COORDINATE
+
+    p, q = odometry.pose.pose.position, odometry.pose.pose.orientation
+    if not _finite(p.x, p.y, p.z) or max(abs(p.x), abs(p.y), abs(p.z)) > MAX_COORDINATE:
+        return f"position {p.x}, {p.y}, {p.z}"
+    if not _finite(q.x, q.y, q.z, q.w) or q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w < 1e-12:
+        return f"orientation {q.x}, {q.y}, {q.z}, {q.w}"
+    return stamp_problem(odometry.header)
+
+
 def full_pose_of(odometry) -> np.ndarray:
     """x, y, z, qx, qy, qz, qw of a nav_msgs/Odometry (a sweep's ``poses`` row)."""
     p, q = odometry.pose.pose.position, odometry.pose.pose.orientation

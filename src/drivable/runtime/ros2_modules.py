@@ -163,6 +163,33 @@ def _valid(samples) -> list:
     return [s for s in samples if not isinstance(s, InvalidSample)]
 
 
+class Refusals:
+    """Messages a peer sent that cannot be used, by topic and reason: counted, and said in
+    one line at most every ``every_s`` seconds (a bad publisher at 100 Hz must not flood
+    the console), never raised."""
+
+    def __init__(self, every_s: float = 10.0):
+        self.every_s = every_s
+        self.counts: dict[tuple[str, str], int] = {}
+        self.said_at = -np.inf
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def add(self, topic: str, reason: str, what: str = "messages") -> None:
+        import logging
+
+        key = (topic, reason)
+        self.counts[key] = self.counts.get(key, 0) + 1
+        now = time.monotonic()
+        if now - self.said_at >= self.every_s:
+            self.said_at = now
+            logging.getLogger("drivable.runtime").warning(
+                "%s: %d %s refused so far, the last: %s", topic, self.total, what, reason
+            )
+
+
 def _take_tf(link) -> None:
     """What ``/tf_static`` and ``/tf`` sent since, into the link's tf tree."""
     for reader, static in ((link.tf_static_in, True), (link.tf_in, False)):
@@ -205,6 +232,18 @@ class Ros2SweepSource(Module):
         self.count = 0
         self.pose = (0.0, 0.0, 0.0)  # from rt/odom, where the robot publishes it
         self.odometry: list[tuple[float, np.ndarray]] = []  # (stamp, pose [7]), the last 30 s
+        self.refused = Refusals()  # messages dropped: a bad publisher does not stop the robot
+
+    def _checked(self, messages, key: str, problem) -> list:
+        """The messages of ``key``'s topic that ``problem`` finds nothing wrong with."""
+        out = []
+        for m in messages:
+            why = problem(m)
+            if why is None:
+                out.append(m)
+            else:
+                self.refused.add(getattr(self.link.names, key), why)
+        return out
 
     def _take_imu(self) -> None:
         from ..devices.directed import gravity_of
@@ -228,17 +267,27 @@ class Ros2SweepSource(Module):
     def tick(self) -> None:
         if self.link.imu is not None:
             self._take_imu()
+        from .ros2 import joint_state_problem, odometry_problem, scan_problem
+
         if self.link.odom is not None:
-            for odometry in _valid(self.link.odom.take(N=4000)):
+            taken = _valid(self.link.odom.take(N=4000))
+            for odometry in self._checked(taken, "odom", odometry_problem):
                 self.pose = pose_of(odometry)  # the newest: where the robot is now
                 self.odometry.append((seconds_of(odometry.header), full_pose_of(odometry)))
             if self.odometry:
                 newest = self.odometry[-1][0]
                 self.odometry = [o for o in self.odometry if o[0] >= newest - 30.0]
-        for js in _valid(self.link.joint_states.take(N=4000)):
+        n = self.mount.n_joints
+
+        def js_problem(js):
+            return joint_state_problem(js, n, self.joint_names)
+
+        taken = _valid(self.link.joint_states.take(N=4000))
+        for js in self._checked(taken, "joint_states", js_problem):
             self.joints.append((seconds_of(js.header), self._positions(js)))
         now = time.monotonic()
-        self.waiting += [(now, scan) for scan in _valid(self.link.scan.take(N=4000))]
+        taken = _valid(self.link.scan.take(N=4000))
+        self.waiting += [(now, scan) for scan in self._checked(taken, "scan", scan_problem)]
         while self.waiting:
             arrival, scan = self.waiting[0]
             stamp = seconds_of(scan.header)
@@ -249,9 +298,10 @@ class Ros2SweepSource(Module):
             positions = self._joints_at(stamp)
             if positions is None:
                 continue  # no joint state at or before it: the scan's pose is unknown
-            if self.scans and self._turned(positions):
-                self._emit()
-            self.meta = (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max)
+            meta = (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max)
+            if self.scans and (self._turned(positions) or meta != self.meta):
+                self._emit()  # a turn, or a scanner whose beams changed: a sweep ends
+            self.meta = meta
             self.scans.append((stamp, np.asarray(scan.ranges, np.float32), positions))
             self.last_arrival = arrival
         idle = time.monotonic() - self.last_arrival
@@ -340,7 +390,13 @@ class Ros2CloudSource(Module):
         link = self.link
         _take_tf(link)
         if link.odom is not None:
+            from .ros2 import odometry_problem
+
             for odometry in _valid(link.odom.take(N=1000)):
+                why = odometry_problem(odometry)
+                if why is not None:
+                    self._refused(self.names.odom, why)
+                    continue
                 self.pose = pose_of(odometry)
         for msg in take_clouds(link.clouds, 10):
             self._hand_on(msg, time.monotonic())

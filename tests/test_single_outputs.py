@@ -1,0 +1,94 @@
+"""A single-file output never loses a user's file (issue #48, 7): a name whose suffix is
+not the format's is refused, and so is an existing file, or a side file beside it, that is
+not drivable's own of that kind, unless --replace is given. A rerun over drivable's own
+output goes on as before."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+from helpers import one_error_line, run_cli
+
+
+def _digest(path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_a_sweep_is_never_written_over_a_users_file(tmp_path):
+    scan = tmp_path / "000000.bin"  # a KITTI scan: float32 x y z intensity
+    np.random.default_rng(0).random((1000, 4), np.float32).tofile(scan)
+    before = _digest(scan)
+    code, _, err = run_cli("simulate", "scene", "stepfield", "--out", scan)
+    assert code == 2 and "a sweep is written as .npz" in one_error_line(err)
+    code, _, err = run_cli("simulate", "random", "--seed", "1000", "--out", scan)
+    assert code == 2 and _digest(scan) == before
+    foreign = tmp_path / "data.npz"
+    np.savez(foreign, x=np.arange(3))
+    before = _digest(foreign)
+    code, _, err = run_cli("simulate", "scene", "floor", "--out", foreign)
+    assert code == 2 and "not a drivable sweep" in one_error_line(err)
+    assert _digest(foreign) == before and not (tmp_path / "data.truth.npz").exists()
+    code, _, err = run_cli("simulate", "scene", "floor", "--out", foreign, "--replace")
+    assert code == 0, err
+    assert _digest(foreign) != before and (tmp_path / "data.truth.npz").exists()
+
+
+def test_the_truth_beside_a_sweep_is_a_side_output_too(tmp_path):
+    side = tmp_path / "arena.truth.npz"
+    side.write_bytes(b"a user's file")
+    code, _, err = run_cli("simulate", "scene", "floor", "--out", tmp_path / "arena.npz")
+    assert code == 2 and "not a drivable truth" in one_error_line(err)
+    assert side.read_bytes() == b"a user's file" and not (tmp_path / "arena.npz").exists()
+
+
+def test_a_rerun_over_its_own_outputs_goes_on(tmp_path):
+    sweep = tmp_path / "s.npz"
+    for seed in ("1", "2"):
+        code, _, err = run_cli("simulate", "scene", "floor", "--seed", seed, "--out", sweep)
+        assert code == 0, err
+    cloud = tmp_path / "c.ply"
+    for _ in range(2):
+        code, _, err = run_cli("assemble", sweep, "--out", cloud)
+        assert code == 0, err
+    log = tmp_path / "log.npz"
+    for _ in range(2):
+        code, _, err = run_cli("simulate", "calibration", "--out", log)
+        assert code == 0, err
+    calib = tmp_path / "tilt.json"
+    for _ in range(2):
+        code, _, err = run_cli("calibrate", "fit", log, "--out", calib)
+        assert code == 0, err
+
+
+def test_clouds_pictures_and_scores_of_a_user_are_kept(tmp_path):
+    code, _, err = run_cli("simulate", "scene", "floor", "--out", tmp_path / "s.npz")
+    assert code == 0, err
+    for name in ("c.ply", "c.npy", "c.pcd"):  # a cloud of the user's, not drivable's
+        user = tmp_path / name
+        user.write_bytes(b"ply\nformat ascii 1.0\nend_header\n" if name == "c.ply" else b"x")
+        code, _, err = run_cli("assemble", tmp_path / "s.npz", "--out", user)
+        assert code == 2 and "not a drivable cloud" in one_error_line(err), name
+    code, _, err = run_cli("simulate", "calibration", "--out", tmp_path / "log.npz")
+    assert code == 0, err
+    photo = tmp_path / "tilt_fit.png"
+    photo.write_bytes(b"\x89PNG\r\n\x1a\n a photo")
+    code, _, err = run_cli(
+        "calibrate", "fit", tmp_path / "log.npz", "--out", tmp_path / "tilt.json"
+    )
+    assert code == 2 and "not a drivable picture" in one_error_line(err)
+    assert photo.read_bytes() == b"\x89PNG\r\n\x1a\n a photo"
+    assert not (tmp_path / "tilt.json").exists()
+    code, _, err = run_cli(
+        "classify", tmp_path / "s.npz", "--out", tmp_path / "r", "--pictures", "none"
+    )
+    assert code == 0, err
+    notes = tmp_path / "notes.json"
+    notes.write_text('{"mine": 1}')
+    code, _, err = run_cli("evaluate", tmp_path / "r", tmp_path / "s.truth.npz", "--json", notes)
+    assert code == 2 and "not a drivable scores file" in one_error_line(err)
+    assert notes.read_text() == '{"mine": 1}'
+    code, _, err = run_cli(
+        "evaluate", tmp_path / "r", tmp_path / "s.truth.npz", "--json", tmp_path / "s.txt"
+    )
+    assert code == 2 and "written as .json" in one_error_line(err)
