@@ -92,3 +92,49 @@ def test_clouds_pictures_and_scores_of_a_user_are_kept(tmp_path):
         "evaluate", tmp_path / "r", tmp_path / "s.truth.npz", "--json", tmp_path / "s.txt"
     )
     assert code == 2 and "written as .json" in one_error_line(err)
+
+
+def test_sweeps_get_the_checks_clouds_get(tmp_path):
+    """Issue #48, 5: a gravity of 1e200s is the same direction as its unit vector (its norm
+    overflowed, and the sweep was classified upside down); a pose beyond 2e7 m, a mount's
+    sensor height of 0 or -1 or true, and beams that turn more than once are refused in
+    one line."""
+    import json
+
+    from drivable.pipeline import classify
+    from drivable.sim.scanner import simulate_sweep
+    from drivable.sim.scenes import build_scene
+    from drivable.sweep import Sweep, read_sweep, write_sweep
+
+    sweep, _ = simulate_sweep(build_scene("stepfield", 0), plan="nod", seed=0)
+    labels = {}
+    for name, g in (("unit", (0.0, 0.0, -1.0)), ("huge", (0.0, 0.0, -1e200)),
+                    ("big", (1e154, 1e154, -1e154)), ("tilted", (1.0, 1.0, -1.0))):  # fmt: skip
+        path = write_sweep(
+            tmp_path / f"{name}.npz", Sweep(**{**sweep.__dict__, "gravity": np.array(g)})
+        )
+        labels[name] = classify(read_sweep(path)).point_labels
+    assert np.array_equal(labels["huge"], labels["unit"])
+    assert np.array_equal(labels["big"], labels["tilted"])
+    poses = np.zeros((sweep.shape[0], 7))
+    poses[:, 6] = 1.0
+    poses[3, 0] = 1e15
+    far = write_sweep(tmp_path / "far.npz", Sweep(**{**sweep.__dict__, "poses": poses}))
+    code, _, err = run_cli("classify", far, "--out", tmp_path / "o1")
+    assert code == 2 and "beyond 2e+07 m" in one_error_line(err)
+    for h in (0, -1, True):
+        mount = json.loads(sweep.mount.to_json())
+        mount["sensor_height"] = h
+        with np.load(write_sweep(tmp_path / "m.npz", sweep)) as z:
+            arrays = dict(z)
+        arrays["mount"] = np.array(json.dumps(mount))
+        np.savez(tmp_path / "m.npz", **arrays)
+        code, _, err = run_cli("classify", tmp_path / "m.npz", "--out", tmp_path / "o2")
+        assert code == 2 and "sensor_height" in one_error_line(err), h
+    turns = Sweep(**{**sweep.__dict__, "angle_increment": 1e308 / sweep.shape[1]})
+    with np.load(write_sweep(tmp_path / "t.npz", sweep)) as z:
+        arrays = dict(z)
+    arrays["angle_increment"] = np.float64(turns.angle_increment)
+    np.savez(tmp_path / "t.npz", **arrays)
+    code, _, err = run_cli("classify", tmp_path / "t.npz", "--out", tmp_path / "o3")
+    assert code == 2 and "beyond one turn" in one_error_line(err)

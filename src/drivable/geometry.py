@@ -100,8 +100,12 @@ class Mount:
                 h = float(h)
             except (TypeError, ValueError):
                 raise InputError(source, "mount sensor_height is not a number") from None
-            if not np.isfinite(h):
-                raise InputError(source, "mount sensor_height is not finite")
+            if isinstance(data.get("sensor_height"), bool) or not np.isfinite(h):
+                raise InputError(
+                    source, f"mount sensor_height {data.get('sensor_height')!r} is not a height"
+                )
+            if not 0 < h <= 100:  # the classifier's robot.sensor_height range (config.py)
+                raise InputError(source, f"mount sensor_height {h:g} m: above 0 and at most 100")
         return cls(tuple(joints), h, str(data.get("name", "custom")))
 
 

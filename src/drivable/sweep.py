@@ -107,6 +107,7 @@ def leveling_rotation(gravity) -> np.ndarray:
     ``(0, 0, -1)``: applied to a sweep, its z axis points up against gravity (the thesis'
     levelling, Lageausgleich), so that slopes are judged against gravity."""
     g = np.asarray(gravity, np.float64)
+    g = g / np.abs(g).max()  # first to about 1: the norm of (1e200, 0, -1e200) overflows
     g = g / np.linalg.norm(g)
     down = np.array([0.0, 0.0, -1.0])
     axis = np.cross(g, down)
@@ -262,6 +263,15 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         raise InputError(
             source, f"'angle_increment' must be finite and non-zero, got {angle_increment}"
         )
+    if (
+        abs(angle_min) > 4 * np.pi
+        or abs(angle_increment) * (ranges.shape[1] - 1) > 2 * np.pi + 1e-6
+    ):
+        raise InputError(
+            source,
+            f"{ranges.shape[1]} beams of {angle_increment} rad from {angle_min} rad go beyond "
+            "one turn",
+        )
     range_min = scalar_value(data, "range_min", source) if "range_min" in data else ERROR_CODE_MAX
     range_max = scalar_value(data, "range_max", source) if "range_max" in data else float("inf")
     if np.isnan(range_min) or np.isnan(range_max) or range_min > range_max:
@@ -340,9 +350,11 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
             raise InputError(
                 source, f"'gravity' must be 3 finite numbers, got {gravity.dtype} {gravity.shape}"
             )
-        if np.linalg.norm(gravity) < 1e-6:
+        gravity = gravity.astype(np.float64)
+        if np.abs(gravity).max() < 1e-6:
             raise InputError(source, "'gravity' is the zero vector")
-        gravity = gravity.astype(np.float64) / np.linalg.norm(gravity)
+        gravity = gravity / np.abs(gravity).max()  # the norm of 1e200s would overflow
+        gravity = gravity / np.linalg.norm(gravity)
     poses = None
     if "poses" in data:
         from .trajectory import check_poses

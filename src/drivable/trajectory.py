@@ -62,6 +62,15 @@ def check_poses(poses, source, n_scans: int, n_beams: int) -> np.ndarray:
     bad = ~np.isfinite(arr).all(axis=-1)
     if bad.any():
         raise InputError(source, f"a pose is not finite (scan {int(np.argwhere(bad)[0][0])})")
+    from .types import MAX_COORDINATE
+
+    far = np.abs(arr[..., :3]).max(axis=-1) > MAX_COORDINATE
+    if far.any():
+        raise InputError(
+            source,
+            f"the pose of scan {int(np.argwhere(far)[0][0])} lies beyond "
+            f"{MAX_COORDINATE:g} m (half the Earth's circumference)",
+        )
     norm = np.linalg.norm(arr[..., 3:], axis=-1)
     off = np.abs(norm - 1.0) > UNIT_TOLERANCE
     if off.any():
