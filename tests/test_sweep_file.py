@@ -64,3 +64,21 @@ def test_valid_mask_rules():
     ranges = np.array([[np.nan, np.inf, -np.inf, 0.0, 0.02, 0.021, 3.0, 6.0]], np.float32)
     sw = Sweep(ranges, 0.0, 0.1, roll_tilt_mount(), np.zeros((1, 2)), range_max=5.6)
     assert sw.valid_mask().tolist() == [[False] * 5 + [True, True, False]]
+
+
+def test_a_member_no_sweep_has_is_never_read(tmp_path):
+    """Issue #48, 2: an extra member of a sweep's .npz (here one that is no array at all,
+    stored and claiming 4 GiB) is not decompressed or read: the sweep reads as it is."""
+    import zipfile
+
+    from drivable.sim.scanner import simulate_sweep
+    from drivable.sim.scenes import build_scene
+    from drivable.sweep import read_sweep, write_sweep
+
+    sweep, _ = simulate_sweep(build_scene("floor", 0), plan="nod", seed=0)
+    path = write_sweep(tmp_path / "s.npz", sweep)
+    with zipfile.ZipFile(path, "a") as z:
+        z.writestr("junk.npy", b"not an array, and never read" * 10)
+    back = read_sweep(path)
+    assert back.shape == sweep.shape
+    np.testing.assert_array_equal(back.ranges, sweep.ranges)

@@ -235,7 +235,8 @@ def read_sweep(path: str | os.PathLike) -> Sweep:
     joint angles or angle increment, an empty sweep, or a file that is not a (complete) zip.
     """
     path = Path(path)
-    return sweep_from_arrays(read_npz(path), source=str(path))
+    # only the arrays a sweep has: a member of another name is never decompressed
+    return sweep_from_arrays(read_npz(path, keys=SWEEP_KEYS), source=str(path))
 
 
 def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
@@ -374,6 +375,12 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         gravity,
         poses,
     )
+
+
+SWEEP_KEYS = (
+    "ranges", "angle_min", "angle_increment", "range_min", "range_max", "mount", "joints",
+    "pwm", "stamps", "gravity", "poses",
+)  # fmt: skip
 
 
 def write_sweep(path: str | os.PathLike, sweep: Sweep) -> Path:

@@ -66,12 +66,14 @@ def _grid_of(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
             raise InputError(
                 path, f"'{key}' must be {'two numbers' if key == 'origin' else 'a number'}"
             )
-    with np.load(path) as z:
-        labels, origin, res = (
-            z["labels"],
-            np.asarray(z["origin"], float).reshape(2),
-            z["resolution"],
-        )
+    from .io.npz import read_npz
+
+    z = read_npz(path, keys=("labels", "origin", "resolution"))  # what it holds, checked
+    labels, origin, res = (
+        z["labels"],
+        np.asarray(z["origin"], float).reshape(2),
+        z["resolution"],
+    )
     res = float(np.asarray(res).reshape(()))
     if not (np.isfinite(res) and res > 0) or not np.isfinite(origin).all():
         raise InputError(path, "'resolution' must be a positive number and 'origin' finite")

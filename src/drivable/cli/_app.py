@@ -6,7 +6,20 @@ import typer
 
 from ._common import _user_errors
 
-_common = dict(add_completion=False, rich_markup_mode=None, pretty_exceptions_enable=False)
+_common = dict(
+    add_completion=False,
+    rich_markup_mode=None,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},  # -h as well, as users type it
+)
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from .. import __version__
+
+        print(f"drivable {__version__}")
+        raise typer.Exit()
 
 
 app = typer.Typer(
@@ -41,6 +54,13 @@ bag_app = typer.Typer(
 
 @app.callback()
 def _everywhere(
+    version: bool = typer.Option(
+        False,
+        "--version",
+        callback=_show_version,
+        is_eager=True,
+        help="Print drivable's version and exit.",
+    ),
     threads: int = typer.Option(
         None,
         min=1,

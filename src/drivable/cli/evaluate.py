@@ -192,6 +192,15 @@ def bench(
             if not data:
                 raise InputError("bench", "give clouds, sweeps or folders, or --scenes")
             names = tuple(m.strip() for m in methods.split(",") if m.strip())
+            if not names:
+                raise InputError("--methods", f"{methods!r} names no method (e.g. fused,pca)")
+            from ..classifiers import METHODS
+
+            unknown = [m for m in names if m not in METHODS]
+            if unknown:
+                raise InputError(
+                    "--methods", f"unknown {unknown[0]!r} (known: {', '.join(METHODS)})"
+                )
             text, res = b.run(data, runs=runs, methods=names, sensor_height=sensor_height)
         if out is not None:
             with atomic_output_dir(out, kind="bench") as tmp:

@@ -86,9 +86,11 @@ def read_npy(path: str | os.PathLike) -> np.ndarray:
         return read_npy_stream(fh, size, path, "array")
 
 
-def read_npz(path: str | os.PathLike) -> dict:
-    """All arrays of an ``.npz`` (no pickles), or :class:`InputError` naming the file when it
-    is missing, not a zip, truncated, damaged, or declares more data than it holds."""
+def read_npz(path: str | os.PathLike, keys=None) -> dict:
+    """All arrays of an ``.npz`` (no pickles), or only ``keys`` where given (the others are
+    not decompressed: an extra member of 4 GiB costs nothing), or :class:`InputError`
+    naming the file when it is missing, not a zip, truncated, damaged, or declares more
+    data than it holds."""
     path = Path(path)
     check_is_file(path)
     try:
@@ -104,6 +106,8 @@ def read_npz(path: str | os.PathLike) -> dict:
         for info in infos:
             name = info.filename
             key = name[:-4] if name.endswith(".npy") else name
+            if keys is not None and key not in keys:
+                continue
             limit = (
                 info.compress_size
                 * (1 if info.compress_type == zipfile.ZIP_STORED else DEFLATE_MAX_RATIO)
