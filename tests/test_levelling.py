@@ -126,3 +126,25 @@ def test_drivable_scan_levels_by_the_boards_accelerometer(tmp_path):
     code, _, err = run_cli("scan", "--laser", "/dev/null", "--accel", "board",
                            "--out", str(tmp_path / "x.npz"))  # fmt: skip
     assert code == 2 and "needs --servo" in err
+
+
+@needs_serial
+def test_a_levelling_no_tuple_of_the_plan_can_reach_scans_unlevelled_and_says_why(tmp_path):
+    """Issue #48, 4: rolled 45 and pitched 45 deg, levelling would need the roll servo at
+    -45 deg, beyond its reach (3475-4375 ticks): the devices are fine, so the sweep is taken
+    unlevelled, at once, and the reason reaches the console; before, every try failed as a
+    device fault and the run ended after --device-timeout as "laser: gone" (exit 3)."""
+    lines = []
+    from drivable.runtime.robot import build_robot
+    from drivable.runtime.spec import RobotSpec
+
+    robot = build_robot(
+        RobotSpec(out=tmp_path / "run", simulate="floor", sweeps=1, scans=30,
+                  robot_tilt=(45.0, 45.0), levelling="before-sweep"),
+        lines.append,
+    )  # fmt: skip
+    collect = robot.dispatcher.add(Collect())
+    assert robot.run(1, timeout=120) == 1 and robot.stopped_by is None
+    assert collect.results[0].levelled_deg is None  # taken as the plan says
+    said = [ln for ln in lines if ln.startswith("levelling: not levelled")]
+    assert len(said) == 1 and "roll at -4" in said[0] and "outside its reach" in said[0]

@@ -215,8 +215,17 @@ class LaserScannerModule(Module):
         except InputError as exc:
             self.publish(LaserLevelled(message.request_id, None, str(exc)))
             return plan, self.gravity, None
+        levelled = plan + level[None, :]
+        from ..devices.directed import plan_commands
+
+        try:  # levelled, the plan may leave the joints' reach: a device fault it is not
+            names = [j.name for j in self.mount.joints] if self.mount is not None else None
+            plan_commands(levelled, self.joints, policy=self.policy, names=names)
+        except InputError as exc:
+            self.publish(LaserLevelled(message.request_id, None, f"not levelled: {exc.problem}"))
+            return plan, self.gravity, None
         self.levelled = tuple(float(a) for a in level)
-        return plan + level[None, :], self.gravity, self.levelled
+        return levelled, self.gravity, self.levelled
 
     def _directed(self, plan: np.ndarray) -> np.ndarray:
         """The plan in the order to take it, by ``nod``: ``auto`` reverses a nod whose tilt
@@ -492,7 +501,7 @@ class OutputModule(Module):
     what is left. ``progress(line)`` gets a line per sweep. ``keep_sweeps``: only the newest
     that many sweep files stay on disk (None: all)."""
 
-    subscriptions = (LabelledCloud, OccupancyGrid, SaveMap, DirectedScanResult)
+    subscriptions = (LabelledCloud, OccupancyGrid, SaveMap, DirectedScanResult, LaserLevelled)
     queue_size = 256  # every sweep must reach the disk (a sweep a slot: 0.1-0.3 MB each)
 
     def __init__(
@@ -528,12 +537,19 @@ class OutputModule(Module):
         self.map_written_at = -np.inf
         self.t0 = time.monotonic()
         self.config = None  # the newest classified sweep's settings
+        self.level_note = ""  # why the laser was last not levelled, said when it changes
 
     def handle(self, message) -> None:
         with self.lock:
             self._handle(message)
 
     def _handle(self, message) -> None:
+        if isinstance(message, LaserLevelled):
+            note = message.reason if message.angles_deg is None else ""
+            if note and note != self.level_note and self.progress:
+                self.progress(f"levelling: {note}")
+            self.level_note = note
+            return
         if isinstance(message, DirectedScanResult):
             if not isinstance(message.sweep, Sweep):  # a LiDAR's cloud: the map is kept
                 self.clouds += 1
