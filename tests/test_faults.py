@@ -113,6 +113,17 @@ def test_a_laser_gone_for_good_ends_the_run_with_exit_3_and_the_map_written(tmp_
     assert mapped >= 1 and len(list(out.glob("sweep_*.npz"))) == mapped
 
 
+def test_a_board_that_lets_no_sweep_finish_is_down(tmp_path):
+    """Issue #48, 4: a board that resets every 0.1 s lets every scan through and no sweep
+    finish, and every reconnect succeeds: past --device-timeout with no sweep done it is
+    down, exit 3 naming the board's reset (before: the run never ended)."""
+    done = _run(tmp_path, "reset=0.1", 3, "--device-timeout", "2")
+    assert done.returncode == 3, done.stderr[-2000:]
+    assert "Traceback" not in done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: ") and "gone for" in last and "the board reset" in last
+
+
 def test_ctrl_c_while_the_laser_is_away_stops_soon_and_keeps_the_map(tmp_path):
     proc = subprocess.Popen(
         [sys.executable, "-m", "drivable", "run", "--simulate", "floor", *FAST, "--out",

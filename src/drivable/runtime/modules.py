@@ -267,7 +267,9 @@ class LaserScannerModule(Module):
         that skips what is left of it, or a reopened port where even that fails), up to its
         ``scan_attempts`` times."""
         scan = self.urg.scan()
-        self.down_since = None  # the laser answers: whatever failed, it is not gone
+        # (a scan that comes does not end the device's trouble: a board that resets every
+        # 0.1 s lets every scan through and no sweep finish; down is counted from the first
+        # failed sweep to the next that finishes)
         self.scan_times.append(time.monotonic())
         return scan
 
