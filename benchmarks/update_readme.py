@@ -55,6 +55,14 @@ def commands(data: Path) -> dict[str, list[str]]:
             "driving.py",
             *("--long-nod", "--seeds", "3,4", "--speeds", "0.1,0.3,0.6", "--markdown"),
         ],
+        "scenes": [
+            "scenes.py",
+            str(data / "nuscenes_segnet4d_seq" / "0001"),
+            str(data / "nuscenes_segnet4d_seq" / "0002"),
+            "--runs",
+            "5",
+            "--markdown",
+        ],
         "ros2_delivery": [
             "ros2_delivery.py",
             str(data / "semantickitti_squeezesegv3" / "000000.bin"),

@@ -138,3 +138,40 @@ def test_sweeps_get_the_checks_clouds_get(tmp_path):
     np.savez(tmp_path / "t.npz", **arrays)
     code, _, err = run_cli("classify", tmp_path / "t.npz", "--out", tmp_path / "o3")
     assert code == 2 and "beyond one turn" in one_error_line(err)
+
+
+def test_hand_written_files_and_markers_are_read_bounded(tmp_path):
+    """Issue #48, 3: a robot file, a config or a poses file that is a FIFO or a link to
+    /dev/zero, or larger than 10 MB, is refused in one line before it is read (a FIFO hung
+    for ever, /dev/zero filled the memory); an output marker that is such a thing, or
+    100,000 '[', is not drivable's: the folder is refused, in one line."""
+    import os
+
+    code, _, err = run_cli("simulate", "scene", "floor", "--out", tmp_path / "s.npz")
+    assert code == 0, err
+    fifo = tmp_path / "robot.toml"
+    os.mkfifo(fifo)
+    zero = tmp_path / "config.toml"
+    zero.symlink_to("/dev/zero")
+    big = tmp_path / "poses.txt"
+    big.write_bytes(b"0 0 0\n" * 2_000_000)  # 12 MB
+    code, _, err = run_cli("run", fifo, "--out", tmp_path / "r")
+    assert code == 2 and "not a regular file" in one_error_line(err)
+    code, _, err = run_cli(
+        "classify", tmp_path / "s.npz", "--config", zero, "--out", tmp_path / "r"
+    )
+    assert code == 2 and "not a regular file" in one_error_line(err)
+    code, _, err = run_cli("map", tmp_path / "s.npz", "--poses", big, "--out", tmp_path / "r")
+    assert code == 2 and "at most 10 MB" in one_error_line(err)
+    out = tmp_path / "o"
+    code, _, err = run_cli("classify", tmp_path / "s.npz", "--out", out, "--pictures", "none")
+    assert code == 0, err
+    marker = out / ".drivable-output.json"
+    for spoil in ("zero", "deep"):
+        marker.unlink()
+        if spoil == "zero":
+            marker.symlink_to("/dev/zero")
+        else:
+            marker.write_text("[" * 100_000)
+        code, _, err = run_cli("classify", tmp_path / "s.npz", "--out", out, "--pictures", "none")
+        assert code == 2 and "drivable did not write" in one_error_line(err), spoil

@@ -264,13 +264,18 @@ def write_npz_atomic(path, arrays: dict, **kw) -> Path:
 def _ours(out: Path) -> tuple[str, set[str]] | None:
     """The kind of output and the files our marker lists, or None where the folder holds no
     (valid) marker."""
+    marker = out / MARKER
     try:
-        data = json.loads((out / MARKER).read_text())
+        # a marker that is a FIFO, a link to /dev/zero or a huge file is not ours: never
+        # read it (it would hang, or fill the memory)
+        if not marker.is_file() or marker.stat().st_size > MAX_OWN_CHECK_BYTES:
+            return None
+        data = json.loads(marker.read_text(encoding="utf-8"))
         files = data["files"]
         if data.get("format") != MARKER_FORMAT or not isinstance(files, list):
             return None
         return str(data.get("kind")), {str(f) for f in files}
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
         return None
 
 
