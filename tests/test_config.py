@@ -57,3 +57,29 @@ def test_lidar_split_step_is_a_multiple_of_the_robots_step():
     cfg = make_config("lidar")
     assert cfg.pca.split_step_factor * cfg.robot.max_step == pytest.approx(0.3)
     assert make_config("tilting-laser").pca.split_step_factor == 1.0
+
+
+def test_a_yaml_config_of_nested_aliases_is_one_line_at_once(tmp_path):
+    """Issue #48, 2: 355 bytes of nested YAML aliases expand nine-fold a level (69 s and
+    4 GB before its error); an alias is refused as it is read, and a wrong value's repr in
+    the error is bounded, never the whole input."""
+    import time
+
+    from drivable.config import load_config
+    from drivable.errors import InputError
+
+    bomb = tmp_path / "bomb.yaml"
+    levels = ['a: &a ["x","x","x","x","x","x","x","x","x"]']
+    for prev, name in zip("abcdefg", "bcdefgh"):
+        levels.append(f"{name}: &{name} [" + ",".join([f"*{prev}"] * 9) + "]")
+    levels.append("grid: {cell_size: [*h,*h,*h,*h,*h,*h,*h,*h,*h]}")
+    bomb.write_text("\n".join(levels) + "\n")
+    t0 = time.monotonic()
+    with pytest.raises(InputError, match="a YAML alias"):
+        load_config(bomb)
+    assert time.monotonic() - t0 < 10.0
+    wide = tmp_path / "wide.yaml"
+    wide.write_text("grid:\n  cell_size: [" + ",".join(["1"] * 100_000) + "]\n")
+    with pytest.raises(InputError) as exc:
+        load_config(wide)
+    assert len(str(exc.value)) < 200

@@ -526,7 +526,11 @@ def validation_message(exc: ValidationError) -> str:
     msg = first["msg"].removeprefix("Value error, ")
     shown = first.get("input") is not None and not isinstance(first["input"], dict)
     if shown and first["type"] not in ("extra_forbidden", "missing"):
-        msg += f", got {first['input']!r}"[:80]
+        import reprlib
+
+        bounded = reprlib.Repr()
+        bounded.maxlevel, bounded.maxlist, bounded.maxstring, bounded.maxother = 2, 4, 40, 40
+        msg += f", got {bounded.repr(first['input'])}"[:80]  # never the whole input
     return f"invalid setting {where}: {msg}" if where else f"invalid settings: {msg}"
 
 
@@ -543,9 +547,7 @@ def load_config(
         text = read_text_file(path, "config")
         try:
             if path.suffix.lower() in (".yaml", ".yml"):
-                import yaml
-
-                overrides = yaml.safe_load(text) or {}
+                overrides = _yaml_without_aliases(text) or {}
             elif path.suffix.lower() == ".json":
                 overrides = loads_json(text)
             else:
@@ -561,6 +563,19 @@ def load_config(
     chosen = profile or overrides.pop("profile", None) or default_profile
     overrides.pop("profile", None)
     return make_config(chosen, overrides, source=path or "config")
+
+
+def _yaml_without_aliases(text: str):
+    """YAML as ``safe_load`` reads it, but an alias (``*name``) is refused: settings need
+    none, and nested aliases expand nine-fold a level (355 bytes took 69 s and 4 GB to
+    check before)."""
+    import yaml
+
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(event, yaml.AliasEvent):
+            line = event.start_mark.line + 1 if event.start_mark else "?"
+            raise ValueError(f"line {line}: a YAML alias (*{event.anchor}): write the value out")
+    return yaml.safe_load(text)
 
 
 def _first_line(exc: BaseException) -> str:
