@@ -175,3 +175,39 @@ def test_hand_written_files_and_markers_are_read_bounded(tmp_path):
             marker.write_text("[" * 100_000)
         code, _, err = run_cli("classify", tmp_path / "s.npz", "--out", out, "--pictures", "none")
         assert code == 2 and "drivable did not write" in one_error_line(err), spoil
+
+
+def test_tracebacks_left_by_issue_48_are_one_line(tmp_path):
+    """Issue #48, 6: a binary PLY with a property twice (classify and view), a truth with
+    NaN cliff edges or points of the wrong shape (evaluate), a calibration log whose radius
+    is 1e300 (eq. 3.7 overflowed): one line each, exit code 2."""
+    code, _, err = run_cli("simulate", "scene", "floor", "--out", tmp_path / "s.npz")
+    assert code == 0, err
+    ply = tmp_path / "twice.ply"
+    header = b"ply\nformat binary_little_endian 1.0\nelement vertex 2\n"
+    header += b"property float x\nproperty float y\nproperty float z\nproperty float x\n"
+    ply.write_bytes(header + b"end_header\n" + np.zeros(8, "<f4").tobytes())
+    code, _, err = run_cli("classify", ply, "--out", tmp_path / "r1")
+    assert code == 2 and "'x' appears twice" in one_error_line(err)
+    code, _, err = run_cli(
+        "classify", tmp_path / "s.npz", "--out", tmp_path / "r", "--pictures", "none"
+    )
+    assert code == 0, err
+    with np.load(tmp_path / "s.truth.npz") as z:
+        arrays = dict(z)
+    for key, value, says in (
+        ("cliff_edges", np.full((2, 3), np.nan), "NaN"),
+        ("points", np.zeros((len(arrays["points"]), 2)), "'points' must be [S, B, 3]"),
+    ):
+        spoiled = {**arrays, key: value}
+        np.savez(tmp_path / "bad.truth.npz", **spoiled)
+        code, _, err = run_cli("evaluate", tmp_path / "r", tmp_path / "bad.truth.npz")
+        assert code == 2 and says in one_error_line(err), key
+    code, _, err = run_cli("simulate", "calibration", "--out", tmp_path / "log.npz")
+    assert code == 0, err
+    with np.load(tmp_path / "log.npz") as z:
+        log = dict(z)
+    log["radius"] = np.float64(1e300)
+    np.savez(tmp_path / "far.npz", **log)
+    code, _, err = run_cli("calibrate", "fit", tmp_path / "far.npz", "--out", tmp_path / "c.json")
+    assert code == 2 and "at most 100 m" in one_error_line(err)

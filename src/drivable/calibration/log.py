@@ -71,6 +71,8 @@ def read_calibration_log(path: str | os.PathLike) -> CalibrationLog:
     h, r = scalar_value(data, "axis_height", path), scalar_value(data, "radius", path)
     if not (np.isfinite(h) and h > 0 and np.isfinite(r) and r >= 0):
         raise InputError(path, f"axis_height must be > 0 and radius >= 0 (got h={h}, r={r})")
+    if h > 100 or r > 100:  # metres: a mount on a robot (eq. 3.7 squares them)
+        raise InputError(path, f"axis_height and radius at most 100 m (got h={h:g}, r={r:g})")
     known = {"pwm", "ranges", "angle_min", "angle_increment", "axis", "axis_height", "radius"}
     return CalibrationLog(
         pwm.astype(np.int64),

@@ -91,6 +91,9 @@ def read(path: Path) -> dict:
     _, count, props = elements[0]
     only = len(elements) == 1
     names = [p[0] for p in props]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InputError(path, f"PLY vertex property {twice[0]!r} appears twice")
     if any(t is None for _, t in props):
         raise InputError(path, "PLY vertex element has list properties")
     if not {"x", "y", "z"} <= set(names):

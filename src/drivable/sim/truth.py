@@ -243,9 +243,35 @@ def write_truth(path: str | os.PathLike, truth: Truth) -> Path:
     return Path(path)
 
 
+def _check_truth_arrays(d: dict, path) -> None:
+    """The truth's arrays as drivable writes them: one label and one point (x y z) per
+    reading, cliff edges and normals finite numbers (one line otherwise)."""
+    labels, points = np.asarray(d["labels"]), np.asarray(d["points"])
+    if points.ndim != 3 or points.shape[-1] != 3 or points.dtype.kind not in "fiu":
+        raise InputError(
+            path, f"'points' must be [S, B, 3] numbers (x y z a reading), got {points.shape}"
+        )
+    if labels.shape != points.shape[:-1]:
+        raise InputError(
+            path, f"'labels' must be one a reading {points.shape[:-1]}, got {labels.shape}"
+        )
+    for key in ("cliff_edges", "cliff_normals"):
+        a = np.asarray(d[key])
+        if a.size and a.dtype.kind not in "fiu":
+            raise InputError(path, f"'{key}' must be numbers (metres), got {a.dtype}")
+        if a.size and not np.isfinite(a).all():
+            raise InputError(path, f"'{key}' holds a NaN or an infinity")
+
+
 def read_truth(path: str | os.PathLike) -> Truth:
     path = Path(path)
     d = read_npz(path)
+    missing = [
+        k for k in ("meta", "labels", "points", "cliff_edges", "cliff_normals") if k not in d
+    ]
+    if missing:
+        raise InputError(path, f"not a drivable truth file (no '{missing[0]}')")
+    _check_truth_arrays(d, path)
     try:
         meta = json.loads(str(d["meta"]))
         return Truth(
