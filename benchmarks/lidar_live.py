@@ -25,15 +25,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _live import LOOPBACK, street_cloud
 
 from drivable.bench import machine, markdown_table, today
-
-LOOPBACK = (
-    '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo" '
-    'multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General>'
-    "<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer "
-    'Address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>'
-)
 
 PUBLISHER = r'''
 """A LiDAR driver: the cloud of sys.argv[1] (x y z intensity float32) on rt/points, best
@@ -71,15 +65,6 @@ while time.monotonic() - t0 < seconds:
 print(sent, flush=True)
 time.sleep(2.0)
 '''
-
-
-def street_cloud() -> np.ndarray:
-    from drivable.sim.lidar import simulate_lidar, street
-
-    pts, _, _ = simulate_lidar(
-        street(np.random.default_rng(1), 1.73), 1.73, rings=64, azimuths=1940, seed=1
-    )
-    return np.column_stack([pts, np.ones(len(pts))]).astype(np.float32)
 
 
 def run(cloud: np.ndarray, seconds: float, rate: float) -> dict:

@@ -26,15 +26,9 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from _live import LOOPBACK, street_cloud
 
 from drivable.bench import machine, markdown_table, today
-
-LOOPBACK = (
-    '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo" '
-    'multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General>'
-    "<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer "
-    'Address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>'
-)
 
 STOCK = r'''
 """A stock ROS 2 LiDAR driver and a stock subscriber in one node, at ROS defaults."""
@@ -79,15 +73,6 @@ while time.time() < end:
     rclpy.spin_once(node, timeout_sec=0.01)
 print(json.dumps({"sent": sent, "arrivals": arrivals}), flush=True)
 '''
-
-
-def street_cloud() -> np.ndarray:
-    from drivable.sim.lidar import simulate_lidar, street
-
-    pts, _, _ = simulate_lidar(
-        street(np.random.default_rng(1), 1.73), 1.73, rings=64, azimuths=1940, seed=1
-    )
-    return np.column_stack([pts, np.ones(len(pts))]).astype(np.float32)
 
 
 def run(cloud: np.ndarray, transport: str, seconds: float, rate: float, salt: int) -> dict:

@@ -22,16 +22,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from _live import LOOPBACK
+
 from drivable.bench import machine, markdown_table, today
 from drivable.runtime.bus import Module
 from drivable.runtime.messages import DirectedScanResult, LabelledCloud, OccupancyGrid
-
-LOOPBACK = (
-    '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo" '
-    'multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General>'
-    "<Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer "
-    'Address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>'
-)
 
 
 def rss_mib() -> float:
