@@ -132,11 +132,12 @@ def markdown(results: dict, sensor_height: float, runs: int) -> str:
         rows,
     )  # fmt: skip
     first = next(iter(results.values()))
-    return (
-        f"{table}\n\n({len(results)} scenes of {first['frames']} frames, about "
-        f"{first['points_median']} points each; one thread; the median of {runs} rounds, "
-        f"every result kept as a caller's loop keeps them; {today()}, {machine()})"
+    caption = (
+        f"{len(results)} scenes of {first['frames']} frames, about {first['points_median']} "
+        f"points each; one thread; the median of {runs} rounds, every result kept as a "
+        f"caller's loop keeps them; {today()}, {machine()}"
     )
+    return f"{caption}\n\n{table}"
 
 
 def main() -> int:

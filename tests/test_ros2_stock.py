@@ -392,6 +392,14 @@ got = {"clouds": 0}
 def on_cloud(m):
     got["clouds"] += 1
 node.create_subscription(PointCloud2, "/robot1/drivable/points", on_cloud, 10)  # defaults
+# the map as nav2 takes it (its own OccupancyGrid type registered here too: a graph of
+# endpoints whose type this node has never seen waits on Fast DDS' type lookup)
+from nav_msgs.msg import OccupancyGrid
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+node.create_subscription(OccupancyGrid, "/robot1/grid", lambda m: None, latched)
+node.create_subscription(OccupancyGrid, "/robot1/drivable/local_grid", lambda m: None, 1)
 deadline = time.time() + 120
 while ("drv", "/robot1") not in node.get_node_names_and_namespaces():
     assert time.time() < deadline, node.get_node_names_and_namespaces()
@@ -405,8 +413,12 @@ def qos(topic):
              "reliability": p.qos_profile.reliability.name,
              "durability": p.qos_profile.durability.name, "depth": p.qos_profile.depth}
             for p in node.get_publishers_info_by_topic(topic)]
-got["publishers"] = {t: qos(t) for t in ("/robot1/grid", "/robot1/drivable/points",
-                                         "/robot1/drivable/local_grid", "/map")}
+# the graph's endpoints arrive one by one (discovery): wait for the node's to be known
+wanted = ("/robot1/grid", "/robot1/drivable/points", "/robot1/drivable/local_grid")
+while not all(node.get_publishers_info_by_topic(t) for t in wanted):
+    assert time.time() < deadline, [t for t in wanted if not node.get_publishers_info_by_topic(t)]
+    rclpy.spin_once(node, timeout_sec=0.1)
+got["publishers"] = {t: qos(t) for t in (*wanted, "/map")}
 
 def call(kind, service, request):
     client = node.create_client(kind, service)

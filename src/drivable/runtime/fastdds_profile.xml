@@ -6,9 +6,11 @@
      - shared memory with a 16 MB segment (Fast DDS' default: 512 KB). A writer's fragments
        live in its own segment until the reader has taken them; a 1.6 MB labelled cloud on
        three topics does not fit in 512 KB, and a best-effort reader then loses it.
-     - every reader takes its data over UDP with an 8 MB receive buffer (0.0.0.0: on every
-       interface). A stock LiDAR driver's writer has the default 512 KB segment, too small
-       for a 2 MB cloud; over UDP into a large buffer it arrives whole.
+     - the reader of a LiDAR's clouds (its topic's name, as given) takes them over UDP into
+       an 8 MB receive buffer (0.0.0.0: on every interface). A stock LiDAR driver's writer
+       has the default 512 KB segment, too small for a 2 MB cloud; over UDP it arrives
+       whole. Only that reader: made the default of every reader, the profile broke Fast
+       DDS' type lookup, and a stock node's graph lost the maps' endpoints.
      Measured: benchmarks/ros2_delivery.py (issue #44). -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>
@@ -35,14 +37,6 @@
         <useBuiltinTransports>false</useBuiltinTransports>
       </rtps>
     </participant>
-    <data_reader profile_name="drivable_readers" is_default_profile="true">
-      <unicastLocatorList>
-        <locator>
-          <udpv4>
-            <address>0.0.0.0</address>
-          </udpv4>
-        </locator>
-      </unicastLocatorList>
-    </data_reader>
+    <!-- READERS: a data_reader profile per large input topic, made at start -->
   </profiles>
 </dds>

@@ -22,6 +22,7 @@ local."""
 from __future__ import annotations
 
 import collections
+import contextlib
 import importlib
 import os
 import threading
@@ -132,13 +133,28 @@ class _Subscription:
 FASTDDS_PROFILE_VARS = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
 
 
-def use_fastdds_profile() -> str | None:
+READER = """    <data_reader profile_name="{topic}">
+      <unicastLocatorList>
+        <locator>
+          <udpv4>
+            <address>0.0.0.0</address>
+          </udpv4>
+        </locator>
+      </unicastLocatorList>
+    </data_reader>
+"""
+
+
+def use_fastdds_profile(large_inputs: tuple[str, ...] = ()) -> str | None:
     """On Fast DDS (``RMW_IMPLEMENTATION`` unset or ``rmw_fastrtps_*``), drivable's own
-    profile (``fastdds_profile.xml``, beside this module: why, in its text) where the user
-    has none; returns ``"drivable"``, ``"user"`` (theirs kept) or None (another RMW, or
-    ``DRIVABLE_FASTDDS_PROFILE=off``). Read by Fast DDS when the node's participant starts:
-    this process only."""
+    profile (``fastdds_profile.xml``, beside this module: why, in its text), with a reader
+    profile for each topic of ``large_inputs`` (a LiDAR's clouds), where the user has none;
+    returns the profile file written (``FASTDDS_DEFAULT_PROFILES_FILE`` points at it until
+    the node's participant has read it: this process only), ``"user"`` (theirs kept) or None
+    (another RMW, or ``DRIVABLE_FASTDDS_PROFILE=off``)."""
+    import tempfile
     from pathlib import Path
+    from xml.sax.saxutils import quoteattr
 
     rmw = os.environ.get("RMW_IMPLEMENTATION", "").strip()
     if rmw and not rmw.startswith("rmw_fastrtps"):
@@ -147,10 +163,17 @@ def use_fastdds_profile() -> str | None:
         return None
     if any(os.environ.get(v) for v in FASTDDS_PROFILE_VARS):
         return "user"
-    os.environ["FASTDDS_DEFAULT_PROFILES_FILE"] = str(
-        Path(__file__).with_name("fastdds_profile.xml")
+    text = Path(__file__).with_name("fastdds_profile.xml").read_text(encoding="utf-8")
+    readers = "".join(
+        READER.replace('"{topic}"', quoteattr(t if t.startswith("/") else "/" + t))
+        for t in large_inputs
     )
-    return "drivable"
+    marker = "    <!-- READERS: a data_reader profile per large input topic, made at start -->\n"
+    fd, path = tempfile.mkstemp(prefix="drivable-fastdds-", suffix=".xml")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text.replace(marker, readers))
+    os.environ["FASTDDS_DEFAULT_PROFILES_FILE"] = path
+    return path
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
@@ -203,7 +226,7 @@ class RclpyLink:
         names = names or Ros2Names()
         self.names = names
         self.transforms = TransformBuffer()
-        self.profile = use_fastdds_profile()
+        self.profile = use_fastdds_profile((names.cloud,) if names.cloud else ())
         self.context = rclpy.Context()
         try:
             rclpy.init(
@@ -215,8 +238,10 @@ class RclpyLink:
         except Exception as exc:  # a bad --ros-args, an RMW that does not load
             raise InputError("--ros-args", f"ROS 2 did not start ({exc})") from None
         finally:
-            if self.profile == "drivable":  # read as the participant started: ours only
+            if self.profile not in (None, "user"):  # read as the participant started: ours only
                 os.environ.pop("FASTDDS_DEFAULT_PROFILES_FILE", None)
+                with contextlib.suppress(OSError):
+                    os.unlink(self.profile)
         node = self.node
 
         def qos(reliable: bool, latched: bool, depth: int) -> QoSProfile:
