@@ -211,3 +211,25 @@ def test_tracebacks_left_by_issue_48_are_one_line(tmp_path):
     np.savez(tmp_path / "far.npz", **log)
     code, _, err = run_cli("calibrate", "fit", tmp_path / "far.npz", "--out", tmp_path / "c.json")
     assert code == 2 and "at most 100 m" in one_error_line(err)
+
+
+def test_standard_output_on_a_full_device_is_one_line(tmp_path):
+    """Issue #48, 6: ``> /dev/full``: the outputs are written, and the answer is one line
+    on stderr and exit code 2, not an OSError traceback."""
+    import os
+    import subprocess
+    import sys
+
+    if not os.path.exists("/dev/full"):
+        import pytest
+
+        pytest.skip("no /dev/full on this system")
+    out = tmp_path / "s.npz"
+    with open("/dev/full", "w") as full:
+        done = subprocess.run(
+            [sys.executable, "-m", "drivable", "simulate", "scene", "floor", "--out", str(out)],
+            stdout=full, stderr=subprocess.PIPE, text=True, timeout=300,
+        )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert one_error_line(done.stderr) == "error: standard output: No space left on device"
+    assert out.is_file() and (tmp_path / "s.truth.npz").is_file()

@@ -12,6 +12,7 @@ bad options (their allowed range in the message), bad files, and writes the disk
 
 from __future__ import annotations
 
+import errno
 import importlib
 import signal
 import sys
@@ -70,7 +71,28 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(getattr(exc, "exit_code", 2))
     except KeyboardInterrupt:
         sys.exit(130)
+    except OSError as exc:
+        # an output file's failure is an InputError naming it; a bare OSError with no file
+        # here is the standard output's own (> /dev/full, a pipe closed): what was written
+        # stays, and the answer is one line, not a traceback
+        if exc.filename is not None or exc.errno not in (errno.ENOSPC, errno.EPIPE, errno.EIO):
+            raise
+        _stdout_gone(exc)
     sys.exit(rc if isinstance(rc, int) else 0)
+
+
+def _stdout_gone(exc: OSError) -> None:
+    import os
+
+    try:  # the interpreter's last flush would fail on it again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    if exc.errno == errno.EPIPE:  # `drivable ... | head`: the reader has what it wanted
+        sys.exit(141)
+    err_console.print(f"[bold red]error:[/] standard output: {escape(exc.strerror or str(exc))}")
+    sys.exit(2)
 
 
 if __name__ == "__main__":
