@@ -133,6 +133,15 @@ def pan_tilt_mount(
     )
 
 
+def beams_beyond_a_turn(angle_min: float, increment: float, n_beams: int) -> str | None:
+    """Why ``n_beams`` beams ``increment`` apart from ``angle_min`` (rad) are no scan line
+    (they turn more than once, or start beyond two turns), or None: a sweep file and a
+    LaserScan are held to the same rule."""
+    if abs(angle_min) > 4 * np.pi or abs(increment) * (n_beams - 1) > 2 * np.pi + 1e-6:
+        return f"{n_beams} beams of {increment} rad from {angle_min} rad go beyond one turn"
+    return None
+
+
 def axis_rotation(axis: str, theta) -> np.ndarray:
     """Rotations ``[..., 3, 3]`` about the ``x``, ``y`` or ``z`` axis by ``theta`` (radians,
     any shape), right-hand rule: the 3x3 parts of ``R_X``, ``R_Y``, ``R_Z`` (thesis 3.2.1)."""

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .geometry import Mount, assemble_points, chain_transforms
+from .geometry import Mount, assemble_points, beams_beyond_a_turn, chain_transforms
 from .io._atomic import write_npz_atomic
 from .io.npz import read_npz
 from .types import Cloud
@@ -264,15 +264,9 @@ def sweep_from_arrays(data: dict, source: str = "sweep") -> Sweep:
         raise InputError(
             source, f"'angle_increment' must be finite and non-zero, got {angle_increment}"
         )
-    if (
-        abs(angle_min) > 4 * np.pi
-        or abs(angle_increment) * (ranges.shape[1] - 1) > 2 * np.pi + 1e-6
-    ):
-        raise InputError(
-            source,
-            f"{ranges.shape[1]} beams of {angle_increment} rad from {angle_min} rad go beyond "
-            "one turn",
-        )
+    turns = beams_beyond_a_turn(angle_min, angle_increment, ranges.shape[1])
+    if turns:
+        raise InputError(source, turns)
     range_min = scalar_value(data, "range_min", source) if "range_min" in data else ERROR_CODE_MAX
     range_max = scalar_value(data, "range_max", source) if "range_max" in data else float("inf")
     if np.isnan(range_min) or np.isnan(range_max) or range_min > range_max:

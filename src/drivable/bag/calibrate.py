@@ -228,9 +228,10 @@ def held_out(scans, joints, rig: Rig, lead: int, source, start_latency: float = 
     for first in (True, False):
         fit_on = scans.stamps < middle if first else scans.stamps >= middle
         parts = _part(scans, fit_on), _part(scans, ~fit_on)
-        if min(floor_stats(p, joints, rig, start_latency, source).half_nods for p in parts) < 2:
+        as_is = [floor_stats(p, joints, rig, start_latency, source) for p in parts]
+        if min(st.half_nods for st in as_is) < 2:
             return None
-        unfitted.append(floor_stats(parts[1], joints, rig, start_latency, source))
+        unfitted.append(as_is[1])
         for free_dz in (True, False):
             fit = _fit(parts[0], joints, rig, lead, source, free_dz=free_dz)
             by_dz[free_dz].append(_apply(fit, parts[1], joints, rig, lead, source))

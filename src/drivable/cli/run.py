@@ -284,7 +284,7 @@ def ros2_params_command(
 
     Example: drivable ros2-params robot.toml --out params.yaml
     """
-    from ..config import load_config, make_config
+    from ..config import make_config
     from ..io._atomic import check_file_target, refuse_inputs_as_outputs, write_bytes_atomic
     from ..runtime.ros2_params import params_yaml
 
@@ -293,13 +293,11 @@ def ros2_params_command(
             raise InputError(robot_file, "the file gives the profile: no --profile")
         if not node.startswith("/") or any(ch.isspace() for ch in node):
             raise InputError("--node", f"{node!r} is not a node's full name (/namespace/name)")
-        if robot_file is not None:
-            from ..runtime.config import read_robot_file
+        if robot_file is not None:  # the settings the run's node declares (robot.py)
+            from ..runtime.config import read_robot_file, robot_spec
 
-            cfg = read_robot_file(robot_file)
-            base = robot_file.parent
-            chosen = cfg.classify.config and base / cfg.classify.config
-            config = load_config(chosen, cfg.classify.profile)
+            spec = robot_spec(read_robot_file(robot_file), robot_file.parent)
+            config = spec.config or make_config("tilting-laser")
         else:
             from ..names import PROFILE_NAMES
 

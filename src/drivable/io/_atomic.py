@@ -126,15 +126,21 @@ def json_with(*keys: str):
     return ours
 
 
-def matplotlib_png(path: Path) -> bool:
-    """Whether a file is a PNG that matplotlib wrote (drivable's plots: its Software text)."""
+def file_head(path: Path, n: int) -> bytes:
+    """A regular file's first ``n`` bytes (b"" for anything else, or what cannot be read):
+    enough to tell whether drivable wrote it."""
     try:
         if not path.is_file():
-            return False
+            return b""
         with open(path, "rb") as f:
-            head = f.read(4096)
+            return f.read(n)
     except OSError:
-        return False
+        return b""
+
+
+def matplotlib_png(path: Path) -> bool:
+    """Whether a file is a PNG that matplotlib wrote (drivable's plots: its Software text)."""
+    head = file_head(path, 4096)
     return head.startswith(b"\x89PNG\r\n\x1a\n") and b"matplotlib" in head
 
 

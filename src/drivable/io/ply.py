@@ -156,13 +156,9 @@ OWN_COMMENT = "comment written by drivable"
 
 def written_by_drivable(path: Path) -> bool:
     """Whether a file is a PLY whose header says drivable wrote it."""
-    try:
-        if not path.is_file():
-            return False
-        with open(path, "rb") as fh:
-            head = fh.read(512)
-    except OSError:
-        return False
+    from ._atomic import file_head
+
+    head = file_head(path, 512)
     return head.startswith(b"ply") and OWN_COMMENT.encode() in head.split(b"end_header")[0]
 
 

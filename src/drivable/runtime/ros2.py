@@ -258,11 +258,11 @@ def scan_problem(scan) -> str | None:
         return f"a LaserScan of {n} ranges (at most {MAX_BEAMS})"
     if not _finite(scan.angle_min, scan.angle_increment) or scan.angle_increment == 0:
         return f"angle_min {scan.angle_min}, angle_increment {scan.angle_increment}"
-    if (
-        abs(scan.angle_increment) * (n - 1) > 2 * math.pi + 1e-6
-        or abs(scan.angle_min) > 4 * math.pi
-    ):
-        return f"{n} beams of {scan.angle_increment} rad from {scan.angle_min}: beyond a turn"
+    from ..geometry import beams_beyond_a_turn
+
+    turns = beams_beyond_a_turn(scan.angle_min, scan.angle_increment, n)
+    if turns:
+        return turns
     lo, hi = scan.range_min, scan.range_max
     if not _finite(lo, hi) or not 0 <= lo < hi or hi > MAX_COORDINATE:
         return f"range_min {lo}, range_max {hi}"

@@ -185,8 +185,9 @@ class Refusals:
         now = time.monotonic()
         if now - self.said_at >= self.every_s:
             self.said_at = now
+            on_topic = sum(n for (t, _), n in self.counts.items() if t == topic)
             logging.getLogger("drivable.runtime").warning(
-                "%s: %d %s refused so far, the last: %s", topic, self.total, what, reason
+                "%s: %d %s refused so far, the last: %s", topic, on_topic, what, reason
             )
 
 
@@ -381,9 +382,8 @@ class Ros2CloudSource(Module):
         super().__init__("ros2 clouds in")
         self.link, self.names, self.warn_every_s = link, link.names, warn_every_s
         self.count = 0  # clouds handed on
-        self.rejected: dict[str, int] = {}  # reason -> clouds refused
+        self.refused = Refusals(warn_every_s)  # clouds and odometry that cannot be used
         self.empty = 0  # clouds with no finite point
-        self.warned_at = -np.inf
         self.pose = (0.0, 0.0, 0.0)  # the newest rt/odom, where tf has no odom -> base
 
     def tick(self) -> None:
@@ -395,7 +395,7 @@ class Ros2CloudSource(Module):
             for odometry in _valid(link.odom.take(N=1000)):
                 why = odometry_problem(odometry)
                 if why is not None:
-                    self._refused(self.names.odom, why)
+                    self.refused.add(self.names.odom, why)
                     continue
                 self.pose = pose_of(odometry)
         for msg in take_clouds(link.clouds, 10):
@@ -408,7 +408,7 @@ class Ros2CloudSource(Module):
         try:
             cloud = decode_cloud(msg, source=topic)
         except CloudRejected as exc:
-            self._refused(topic, str(exc))
+            self.refused.add(topic, str(exc), "clouds")
             return
         if len(cloud) == 0:
             self.empty += 1
@@ -436,15 +436,3 @@ class Ros2CloudSource(Module):
                 received=received,
             )
         )
-
-    def _refused(self, topic: str, reason: str) -> None:
-        import logging
-
-        self.rejected[reason] = self.rejected.get(reason, 0) + 1
-        now = time.monotonic()
-        if now - self.warned_at >= self.warn_every_s:
-            self.warned_at = now
-            total = sum(self.rejected.values())
-            logging.getLogger("drivable.runtime").warning(
-                "%s: %d clouds refused so far, the last: %s", topic, total, reason
-            )

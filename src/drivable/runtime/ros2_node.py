@@ -354,8 +354,6 @@ class RclpyLink:
     def flush(self, timeout: float) -> None:
         """Until the subscribers have what was written (reliable), at most ``timeout`` s;
         then the node is shut down."""
-        import contextlib
-
         for w in (self.points, self.obstacles, self.ground, self.map, self.diagnostics):
             if isinstance(w, _Publisher):
                 with contextlib.suppress(Exception):
@@ -365,8 +363,6 @@ class RclpyLink:
         self.close()
 
     def close(self) -> None:
-        import contextlib
-
         with contextlib.suppress(Exception):
             self.executor.shutdown(timeout_sec=1.0)
         with contextlib.suppress(Exception):
