@@ -340,3 +340,30 @@ def test_foot_of_a_steep_ramp_by_hand():
     planes = PointPlanes(normal, centroid, drivable, cell, max_cells=2.0)
     got = on_steep_neighbour(points, np.zeros(3), cell, planes, drivable, steep, lift=0.01)
     assert got.tolist() == [True, True, False, False, False]
+
+
+def test_depth_edges_see_the_prefiltered_image_unless_told_raw():
+    """Two neighbouring spikes in one scan survive the edge chain's own 3x1 median (thesis
+    3.4.3) but not the prefilter's 3x3 one (3.4.1): on the prefiltered image (the default,
+    chosen on the random arenas' tuning seeds) a floor has no edge; on the measured ranges
+    (``depth.raw_ranges``) the spikes make one."""
+    from dataclasses import replace
+
+    from drivable import classify
+    from drivable.config import Config
+    from drivable.sim import build_scene, simulate_sweep
+
+    sweep, truth = simulate_sweep(build_scene("floor", 1), seed=1)
+    ranges = sweep.ranges.copy()
+    s, b = ranges.shape[0] // 2, ranges.shape[1] // 2
+    assert np.all(sweep.valid_mask()[s, b - 1 : b + 3])
+    ranges[s, b : b + 2] *= 0.4  # 60 % nearer: over both edge thresholds
+    spiked = replace(sweep, ranges=ranges)
+    raw = Config().model_copy(update={"depth": Config().depth.model_copy(update={"raw_ranges": True})})
+
+    def obstacles(config):
+        labels = classify(spiked, method="depth", config=config).point_labels
+        return int(np.sum(labels == Label.OBSTACLE))
+
+    assert obstacles(Config()) == 0
+    assert obstacles(raw) >= 1

@@ -183,6 +183,8 @@ class PCAConfig(Model):
 @sourced(
     {
         "median_3x1": "thesis §3.4.3 (a horizontal 3x1 median first)",
+        "raw_ranges": "thesis §3.4.3 (the edge chain's own 3x1 median on the depth image); "
+        "§3.4.1's 3x3 median belongs to the variance chain",
         "threshold": TUNED,
         "relative_threshold": "ours: above the URG-04LX's range noise (1 % of the range, its "
         "datasheet)",
@@ -196,6 +198,10 @@ class PCAConfig(Model):
 )
 class DepthEdgeConfig(Model):
     median_3x1: bool = Field(True, description="horizontal 3x1 median first (thesis 3.4.3)")
+    raw_ranges: bool = Field(
+        False,
+        description="edges on the ranges as measured, not after the prefilter's 3x3 median",
+    )
     threshold: float = Field(
         0.5,
         gt=0,

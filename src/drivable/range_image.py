@@ -72,13 +72,16 @@ def sweep_range_image(
         float(sensor[1]),
         float(sensor[2]),
     )
+    point_index = point_index.reshape(s, b)
+    # ranges as measured (depth.raw_ranges) may hold an echo the prefilter dropped: no point
+    valid &= point_index >= 0
     return RangeImage(
         ranges,
         valid,
         points.reshape(s, b, 3),
         beam_directions(rot, sweep.beam_angles),
         trans - sensor,
-        point_index.reshape(s, b),
+        point_index,
         spinning=False,
         range_max=float(sweep.range_max),
     )

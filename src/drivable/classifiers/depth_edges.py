@@ -254,9 +254,8 @@ class DepthStage:
 
         config, cloud, sensor = scan.config, scan.cloud, features.sensor
         if scan.sweep is not None:
-            image = sweep_range_image(
-                scan.sweep, scan.ranges, cloud, *scan.transforms, sensor=sensor
-            )
+            ranges = scan.sweep.ranges if config.depth.raw_ranges else scan.ranges
+            image = sweep_range_image(scan.sweep, ranges, cloud, *scan.transforms, sensor=sensor)
         else:
             image = lidar_range_image(
                 cloud,
