@@ -359,7 +359,8 @@ def test_depth_edges_see_the_prefiltered_image_unless_told_raw():
     assert np.all(sweep.valid_mask()[s, b - 1 : b + 3])
     ranges[s, b : b + 2] *= 0.4  # 60 % nearer: over both edge thresholds
     spiked = replace(sweep, ranges=ranges)
-    raw = Config().model_copy(update={"depth": Config().depth.model_copy(update={"raw_ranges": True})})
+    depth = Config().depth.model_copy(update={"raw_ranges": True})
+    raw = Config().model_copy(update={"depth": depth})
 
     def obstacles(config):
         labels = classify(spiked, method="depth", config=config).point_labels

@@ -109,5 +109,79 @@ def test_a_plan_the_servos_cannot_reach_is_one_line(tmp_path):
         tmp_path / "run",
     )  # fmt: skip
     assert code == 2 and "roll at 90 deg is outside its reach" in one_error_line(err)
+    assert "--roll-servo wide" in one_error_line(err)
     assert time.monotonic() - t0 < 60  # refused at the start, not a device gone later
     assert not (tmp_path / "run").exists()
+    code, out_text, err = run_cli(
+        "run", "--simulate", "floor", "--plan", "roll90", "--roll-servo", "wide", "--sweeps",
+        "1", "--scans", "20", "--laser-turn", "0.01", "--out", tmp_path / "run",
+    )  # fmt: skip
+    assert code == 0, err
+    roll = np.degrees(read_sweep(tmp_path / "run" / "sweep_000.npz").joints[:, 0])
+    assert roll.min() == pytest.approx(-90.0, abs=0.1) and roll.max() == pytest.approx(90, abs=0.1)
+
+
+@needs("serial", reason="pip install 'drivable[devices]'")
+def test_roll90_on_the_board_with_the_wide_roll_servo(tmp_path):
+    """#46: Fig. 4.2 right on the live path. With --roll-servo wide the board's roll channel
+    gets the wide servo's limits (L 0 1843 4608, beyond the firmware's power-up 3475-4375),
+    the sweep rolls to +90 and -90 deg, and a coarse roll calibration (6 to 90 deg) fits the
+    servo's own line (15.35 ticks/deg, hardware.WIDE_SERVO)."""
+    import json
+
+    from drivable.hardware import WIDE_SERVO
+
+    out = tmp_path / "s.npz"
+    rig = simulated_rig("floor", start_deg=(0.0, 30.0), scan_period=0.02, roll_servo=WIDE_SERVO)
+    with rig:
+        ports = ["--laser", rig.laser.path, "--servo", rig.board.path]
+        code, _, err = run_cli(
+            "scan", *ports, "--plan", "roll90", "--scans", "10", "--roll-servo", "wide",
+            "--out", out, "--timeout", "0.5",
+        )  # fmt: skip
+        assert code == 0, err
+        assert rig.board.limits[0] == [1843, 4608] and rig.board.limits[1] == [3475, 4375]
+        roll = np.degrees(read_sweep(out).joints[:, 0])
+        assert roll.max() == pytest.approx(90.0, abs=0.1) and roll.min() == pytest.approx(
+            -90.0, abs=0.1
+        )
+        real = np.array(rig.real_deg)[-10:, 0]  # the servo's own angles at the scans
+        assert real.max() > 89.0 and real.min() < -89.0
+        log = tmp_path / "roll_log.npz"
+        code, _, err = run_cli(
+            "calibrate", "record", *ports, "--axis", "roll", "--roll-servo", "wide",
+            "--protocol", "coarse", "--step", "90", "--scans-per-command", "1", "--out", log,
+            "--timeout", "0.5",
+        )  # fmt: skip
+        assert code == 0, err
+    code, _, err = run_cli("calibrate", "fit", log, "--out", tmp_path / "roll.json")
+    assert code == 0, err
+    fit = json.loads((tmp_path / "roll.json").read_text())
+    assert fit["ticks_per_degree"] == pytest.approx(WIDE_SERVO.ticks_per_degree, rel=0.01)
+    assert fit["offset_ticks"] == pytest.approx(WIDE_SERVO.offset_ticks, abs=10)
+
+
+@needs("serial", reason="pip install 'drivable[devices]'")
+def test_the_wide_servos_limits_are_sent_again_after_a_board_reset():
+    """A reset brings back the firmware's power-up limits (firmware/servo.c): the driver sends
+    the wide servo's again whenever it starts the board (the runtime's reopen after a
+    fault), and a command below 3475 ticks goes through again."""
+    from drivable.devices.servo import DrivableBoard, roll_tilt_joints
+    from drivable.errors import DeviceError
+    from drivable.hardware import WIDE_SERVO
+
+    with simulated_rig("floor", roll_servo=WIDE_SERVO) as rig:
+        board = DrivableBoard.open(rig.board.path, timeout=1.0)
+        try:
+            roll, _ = roll_tilt_joints(board, roll=WIDE_SERVO)
+            board.set_ticks(0, roll.ticks(-80.0))
+            rig.board.reset()
+            assert rig.board.limits[0] == [3475, 4375]
+            with pytest.raises(DeviceError, match="outside its limits"):
+                board.set_ticks(0, roll.ticks(-80.0))
+            board.reopen()
+            assert rig.board.limits[0] == [1843, 4608]
+            board.set_ticks(0, roll.ticks(-80.0))
+            assert board.get_ticks(0) == roll.ticks(-80.0)
+        finally:
+            board.close()

@@ -195,6 +195,59 @@ def test_the_simulated_laser_follows_the_specification():
             raw.port.close()
 
 
+def test_the_simulated_laser_in_the_adjust_mode_and_streaming_without_end():
+    """C-42-03320B §8.6: in the time-adjust mode the sensor accepts no other command (no
+    answer, our reading: the specification names no status), until TM2. §8.1: MD for 00
+    scans streams until QT, each scan echoing 00."""
+    import time
+
+    with SimulatedUrg(_ramp, scan_period=0.02) as sim:
+        raw = RawClient(sim.path)
+        raw.port.timeout = 0.5
+        try:
+            assert raw.status(b"TM0") == "00"
+            raw.port.write(b"QT\n")
+            assert raw.port.readline() == b""  # not accepted: nothing comes
+            raw.port.write(b"BM\n")
+            assert raw.port.readline() == b""
+            assert raw.status(b"TM1") == "00" and raw.status(b"TM2") == "00"
+            assert raw.status(b"QT") == "00"
+            md = b"MD0044072501000"
+            assert raw.status(md) == "00"
+            for _ in range(5):  # more than any count: it goes on
+                lines = raw.read()
+                assert lines[0] == md and lines[1] == b"99b"
+            time.sleep(0.05)
+            assert sim.laser_on
+        finally:
+            raw.port.close()
+
+
+def test_the_driver_takes_a_sensor_left_in_the_adjust_mode():
+    """An earlier program stopped between TM0 and TM2 left the sensor in the adjust mode,
+    where QT goes unanswered (§8.6): the driver leaves it (TM2) and starts as usual; a
+    TM1 that fails leaves the mode too, so the next start finds the sensor answering."""
+    with SimulatedUrg(_ramp, scan_period=0.02) as sim:
+        sim.adjust_mode = True
+        urg = Urg.open(sim.path, timeout=0.5)
+        try:
+            urg.start()
+            assert not sim.adjust_mode
+            np.testing.assert_array_equal(urg.scan().ranges, _expected(_ramp(), 44, 725, 1))
+            answer = sim._answer
+
+            def tm1_lost(cmd):  # inside the adjust mode, TM1's answers are lost
+                if cmd != b"TM1":
+                    answer(cmd)
+
+            sim._answer = tm1_lost
+            with pytest.raises(ScipError):
+                urg.sync_time()
+            assert not sim.adjust_mode  # TM2 was sent on the way out
+        finally:
+            urg.close()
+
+
 def test_the_driver_switches_the_laser_on_for_every_kind_of_scan():
     # a laser that is off (power-up), switched off by QT, by RS and by the end of an MD
     # stream: each scan after it measures, because the driver sends BM first

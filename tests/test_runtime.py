@@ -311,6 +311,7 @@ def test_drivable_run_from_a_robot_file(tmp_path):
         ('[laser]\nport = "/dev/ttyACM0"\n', "needs the servo controller"),
         ('[laser]\nsimulate = "stepfield"\n[map]\nresolution = -1\n', "map.resolution"),
         ("[laser\n", "not TOML"),
+        ('[laser]\nsimulate = "floor"\n[servo]\nroll = "huge"\n', "servo.roll"),
     ],
 )
 @needs_serial
@@ -429,3 +430,14 @@ def test_classify_takes_its_settings_by_name_only():
     with pytest.raises(TypeError, match="profile must be a profile's name"):
         classify(pts, profile=make_config("lidar"))
     assert classify(pts, method="fused", config=make_config("lidar")).point_labels.size == 50
+
+
+def test_a_robot_file_names_its_roll_servo(tmp_path):
+    """[servo] roll = "wide" reaches the spec (and so the joints and the simulated head)."""
+    from drivable.runtime.config import read_robot_file, robot_spec
+
+    (tmp_path / "robot.toml").write_text('[laser]\nsimulate = "floor"\n[servo]\nroll = "wide"\n')
+    spec = robot_spec(read_robot_file(tmp_path / "robot.toml"), tmp_path)
+    assert spec.roll_servo == "wide"
+    (tmp_path / "robot.toml").write_text('[laser]\nsimulate = "floor"\n')
+    assert robot_spec(read_robot_file(tmp_path / "robot.toml"), tmp_path).roll_servo == "thesis"

@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .config import sourced
 from .names import PLAN_NAMES as PLANS
-from .names import ROBOT_SENSOR_HEIGHT
+from .names import ROBOT_SENSOR_HEIGHT, ROLL_SERVO_NAMES
 
 __all__ = [
     "ADXL335",
@@ -21,6 +21,7 @@ __all__ = [
     "PLANS",
     "PWM_CLOCK_HZ",
     "ROLL_SERVO",
+    "ROLL_SERVOS",
     "ROBOT_SENSOR_HEIGHT",
     "TICKS_PER_US",
     "TILT_SERVO",
@@ -143,6 +144,21 @@ ROLL_SERVO = ServoModel(offset_ticks=3925.0)
 # and pans with it for pan.
 WIDE_SERVO = ServoModel(ticks_per_degree=15.35, offset_ticks=3226.0, pwm_min=1843, pwm_max=4608)
 
+# the roll joint's servo by the name a robot file or --roll-servo gives (names.ROLL_SERVO_NAMES)
+ROLL_SERVOS = {"thesis": ROLL_SERVO, "wide": WIDE_SERVO}
+assert tuple(ROLL_SERVOS) == ROLL_SERVO_NAMES
+# the firmware's limits at power-up (firmware/servo.c, limit_lo / limit_hi: thesis 4.2)
+FIRMWARE_LIMITS = (3475, 4375)
+
+
+def roll_servo(name: str) -> ServoModel:
+    """The roll servo named ``name`` (``thesis`` or ``wide``)."""
+    from .errors import InputError
+
+    if name not in ROLL_SERVOS:
+        raise InputError("--roll-servo", f"unknown servo {name!r} ({', '.join(ROLL_SERVOS)})")
+    return ROLL_SERVOS[name]
+
 
 def plan_servos(plan: str | None) -> tuple[ServoModel, ServoModel]:
     """The simulated head's servos (first joint, tilt) for a plan: the wide one for the
@@ -167,11 +183,13 @@ def check_reach(plan_deg, models, names, *, clip: bool = False, hint: str | None
             continue
         worst = float(col[outside][np.argmax(np.abs(col[outside]))])
         if not clip:
+            wider = name == "roll" and model.reach_deg[1] < WIDE_SERVO.reach_deg[1]
             raise InputError(
                 "--plan",
                 f"{name} at {worst:g} deg is outside its reach {lo:.1f} .. {hi:.1f} deg "
                 f"({model.pwm_min}-{model.pwm_max} ticks)"
-                + (f"; {hint} clips the plan to it" if hint else ""),
+                + (f"; {hint} clips the plan to it" if hint else "")
+                + ("; a wide roll servo reaches +-90 (--roll-servo wide)" if wider else ""),
             )
         out[:, j] = np.clip(col, lo, hi)
         clipped.append(f"{name} {int(outside.sum())} of {len(col)} angles to {lo:.1f} .. {hi:.1f}")

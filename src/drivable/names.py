@@ -13,6 +13,10 @@ PROFILE_NAMES = ("tilting-laser", "lidar")
 # the scan plans of drivable.hardware.scan_plan (thesis Figs. 4.1, 4.2; pan: a pan-tilt mount)
 PLAN_NAMES = ("nod", "roll", "roll90", "pan")
 
+# the roll joint's servo (drivable.hardware.ROLL_SERVOS): the thesis' (3475-4375 ticks,
+# +-25.9 deg) or the wide one Fig. 4.2 right needs (the firmware's whole 1.0-2.5 ms, +-90 deg)
+ROLL_SERVO_NAMES = ("thesis", "wide")
+
 # ours: the simulated robot's laser centre above the floor, m (the thesis gives no height)
 ROBOT_SENSOR_HEIGHT = 0.45
 

@@ -20,6 +20,7 @@ from ..names import (
     PLAN_NAMES,
     PROFILE_NAMES,
     ROBOT_SENSOR_HEIGHT,
+    ROLL_SERVO_NAMES,
 )
 
 console = Console(highlight=False)
@@ -83,6 +84,18 @@ Method = _choice("Method", METHOD_NAMES)
 
 
 Profile = _choice("Profile", PROFILE_NAMES)
+
+RollServo = _choice("RollServo", ROLL_SERVO_NAMES)
+
+
+def _roll_servo_option():
+    """``--roll-servo``: the servo on the roll joint (drivable.hardware.ROLL_SERVOS)."""
+    return typer.Option(
+        "thesis",
+        help="The roll joint's servo: thesis (3475-4375 ticks, +-25.9 deg, thesis 4.2) or "
+        "wide (a 180-degree servo over the board's whole 1.0-2.5 ms, +-90 deg, for --plan "
+        "roll90; the board's limits are set to it).",
+    )
 
 
 Plan = _choice("Plan", PLAN_NAMES)

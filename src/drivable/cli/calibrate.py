@@ -12,6 +12,7 @@ from rich.table import Table
 from ..names import CALIBRATION_PROTOCOLS as PROTOCOLS
 from ._app import calibrate_app
 from ._common import (
+    RollServo,
     _choice,
     _device_gone,
     _device_timeout_option,
@@ -20,6 +21,7 @@ from ._common import (
     _number,
     _progress_bar,
     _replace_option,
+    _roll_servo_option,
     _table,
     _user_errors,
     console,
@@ -135,6 +137,7 @@ def calibrate_record(
     resume: bool = typer.Option(
         False, "--resume", help="Go on with an interrupted recording in --out."
     ),
+    roll_servo: RollServo = _roll_servo_option(),
     sensor_height: float = _laser_height_option(),
     axis_height: float = typer.Option(
         None,
@@ -176,6 +179,7 @@ def calibrate_record(
         from ..devices.servo import open_controller, roll_tilt_joints
         from ..errors import DeviceError
         from ..geometry import roll_tilt_mount
+        from ..hardware import roll_servo as roll_model
 
         if out.suffix != ".npz":
             raise InputError(out, "a calibration log is a .npz")
@@ -190,7 +194,7 @@ def calibrate_record(
         with contextlib.ExitStack() as stack:
             controller = open_controller(servo, timeout=timeout)
             stack.callback(controller.close)
-            joints = roll_tilt_joints(controller)
+            joints = roll_tilt_joints(controller, roll=roll_model(roll_servo.value))
             model = joints[AXES[axis.value]].model
             if target is None:
                 target = 45.0 if axis.value == "tilt" else 20.0

@@ -15,6 +15,7 @@ from ..errors import InputError
 from ._app import app, simulate_app
 from ._common import (
     Plan,
+    RollServo,
     _choice,
     _device_gone,
     _device_timeout_option,
@@ -25,6 +26,7 @@ from ._common import (
     _parse_drive,
     _progress_bar,
     _robot_tilt,
+    _roll_servo_option,
     _user_errors,
     _xyz,
     console,
@@ -58,6 +60,7 @@ def simulate_device(
         help="The robot stands tilted, ROLL,PITCH (deg, pitch nose up): the scans are cast "
         "through its tilted body and the board's accelerometer (A) reads it.",
     ),
+    roll_servo: RollServo = _roll_servo_option(),
 ):
     """The thesis' sensor head simulated on two pseudo-terminals: a URG-04LX speaking SCIP 2.0
     and the servo board speaking the firmware's protocol. Every scan is cast at the servos'
@@ -77,6 +80,7 @@ def simulate_device(
         if scene not in SCENES:
             raise InputError(scene, f"unknown scene (known: {', '.join(SCENES)})")
         _need_pyserial("drivable simulate device")
+        from ..hardware import roll_servo as roll_model
         from ..sim.faults import parse_faults
         from ..sim.rig import simulated_rig
 
@@ -88,6 +92,7 @@ def simulate_device(
             faults=parse_faults(faults) if faults else None,
             drive=_parse_drive(drive, scene),
             robot_tilt=_robot_tilt(robot_tilt, scene),
+            roll_servo=roll_model(roll_servo.value),
         )
     with rig:
         print(rig.laser.path, flush=True)
@@ -135,6 +140,7 @@ def scan(
         help="calib.json of each joint (roll, then tilt), from `drivable calibrate`: its line "
         "and dead band. Without: the thesis' servo (17.3913 ticks/deg).",
     ),
+    roll_servo: RollServo = _roll_servo_option(),
     dead_band: DeadBand = typer.Option(
         "merge", help="Plan steps under a servo's dead band: merge them, or refuse the plan."
     ),
@@ -199,7 +205,11 @@ def scan(
             raise InputError("--accel", "board: the servo board's accelerometer needs --servo")
         acc = _xyz(accel, "--accel", "m/s^2") if accel and not from_board else None
         with contextlib.ExitStack() as stack:
-            joints = _servo_joints(servo, calibration, baudrate, timeout, stack) if servo else []
+            joints = (
+                _servo_joints(servo, calibration, baudrate, timeout, stack, roll_servo.value)
+                if servo
+                else []
+            )
             planned = None
             if plan is not None:  # beyond a joint's reach: refused (or clipped) before any scan
                 from ..hardware import check_reach, scan_plan
@@ -281,10 +291,13 @@ def _record(urg, joints, plan, planned, level, mount, dead_band, readback, gravi
     )
 
 
-def _servo_joints(spec, calibration, baudrate, timeout, stack):
-    """The roll and tilt joints on channels 0 and 1 of the controller ``spec``."""
+def _servo_joints(spec, calibration, baudrate, timeout, stack, roll_servo="thesis"):
+    """The roll and tilt joints on channels 0 and 1 of the controller ``spec``, the roll
+    joint on the servo named ``roll_servo``."""
     from ..devices.servo import open_controller, roll_tilt_joints
+    from ..hardware import roll_servo as roll_model
 
+    roll = roll_model(roll_servo)
     controller = open_controller(spec, baudrate=baudrate, timeout=timeout)
     stack.callback(controller.close)
-    return roll_tilt_joints(controller, calibration)
+    return roll_tilt_joints(controller, calibration, roll=roll)

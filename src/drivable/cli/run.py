@@ -13,6 +13,7 @@ from ..runtime.spec import ATTITUDES, LEVELLING, NODS, ROBOT_PLANS, RobotSpec
 from ._app import app
 from ._common import (
     Method,
+    RollServo,
     _choice,
     _fail,
     _faults_option,
@@ -21,6 +22,7 @@ from ._common import (
     _number,
     _parse_drive,
     _robot_tilt,
+    _roll_servo_option,
     _user_errors,
     console,
     err_console,
@@ -153,6 +155,7 @@ def run_command(
         help="With --simulate: the robot stands tilted, ROLL,PITCH (deg, pitch nose up), "
         "as on a slope; its board's accelerometer reads it.",
     ),
+    roll_servo: RollServo = _roll_servo_option(),
     seed: int = typer.Option(_DEFAULT.seed, min=0, help="Seed of the scene and the sensor noise."),
     faults: str = _faults_option(),
     device_timeout: float = typer.Option(
@@ -186,6 +189,8 @@ def run_command(
 
             if simulate is not None or ros2_in:
                 raise InputError(robot_file, "the file gives the source: no --simulate/--ros2-in")
+            if roll_servo.value != _DEFAULT.roll_servo:
+                raise InputError(robot_file, "the file gives the servos: [servo] roll")
             if config is not None:
                 raise InputError(robot_file, "the file gives the classifier: [classify] config")
             if cloud_topic is not None or ros2_name:
@@ -223,6 +228,8 @@ def run_command(
             refuse_inputs_as_outputs([record], [out])
             check_file_target(record)
             _check_recording(record, replace)
+        if ros2_in and roll_servo.value != _DEFAULT.roll_servo:
+            raise InputError("--roll-servo", "turns our own servos: a ROS 2 robot's are its own")
         if simulate is not None:
             if simulate not in SCENES:
                 raise InputError(simulate, f"unknown scene (known: {', '.join(SCENES)})")
@@ -244,6 +251,7 @@ def run_command(
             sensor_height=sensor_height,
             plan=plan.value,
             scans=scans,
+            roll_servo=roll_servo.value,
             attitude=None if attitude is None else attitude.value,
             levelling=levelling.value,
             nod=nod.value,

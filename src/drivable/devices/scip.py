@@ -24,7 +24,9 @@ For SCIP2.0") each part follows:
   :meth:`Urg.switch_on`;
 - §8.4 ``QT`` and §8.5 ``RS`` switch the laser off (``RS`` resets the timer too):
   :meth:`Urg.quiet`, :meth:`Urg.reset`;
-- §8.6 ``TM``: the adjust mode switches the laser off: :meth:`Urg.sync_time`;
+- §8.6 ``TM``: the adjust mode switches the laser off and accepts no other command:
+  :meth:`Urg.sync_time` leaves it (``TM2``) even when a ``TM1`` fails, and
+  :meth:`Urg.quiet` sends ``TM2`` where ``QT`` gets no answer;
 - §8.11 ``VV`` and §8.12 ``PP``: :meth:`Urg.start`;
 - §9 the statuses of an invalid command (``0A``-``0I``): a one-line :class:`ScipError`.
 
@@ -315,28 +317,46 @@ class Urg:
     def quiet(self) -> None:
         """Stop whatever the sensor is doing (``QT``) and skip what was still on its way, a
         stream left running by an earlier program included, up to QT's own reply. A SCIP 1.1
-        sensor answers with a status without a checksum: switch it (``SCIP2.0``), ask again."""
-        for attempt in range(2):
+        sensor answers with a status without a checksum: switch it (``SCIP2.0``), ask again.
+        A sensor left in the time-adjust mode (an earlier program stopped between ``TM0``
+        and ``TM2``) accepts nothing else (§8.6): no answer to ``QT`` gets a ``TM2``, then
+        ``QT`` again."""
+        switched = left_adjust = False
+        while True:
             self._send(b"QT")
             deadline = time.monotonic() + max(2.0, 3 * self.timeout)
-            while self._line() != b"QT":
-                if time.monotonic() > deadline:
-                    raise ScipError(
-                        self.name, "QT: no reply among the sensor's output (a SCIP 2.0 sensor?)"
-                    )
+            silent = False
+            try:
+                while self._line() != b"QT":
+                    if time.monotonic() > deadline:
+                        raise ScipError(
+                            self.name,
+                            "QT: no reply among the sensor's output (a SCIP 2.0 sensor?)",
+                        )
+            except ScipError:
+                if not getattr(self.port, "is_open", True) or left_adjust:
+                    raise
+                silent = True
+            if silent:
+                left_adjust = True
+                self._send(b"TM2")  # 00, or 03 where the mode was off: either way, out
+                self._drain()
+                continue
             status = self._line()
             if status == b"00" + bytes([checksum(b"00")]):
                 self.laser_on = False  # QT switches the laser off (§8.4)
                 while self._line():
                     pass
                 return
-            if attempt == 0:
-                self._drain()
-                self._send(b"SCIP2.0")  # a SCIP 1.1 sensor: switch, then start over
-                self._drain()
-        raise ScipError(
-            self.name, f"QT: status {status[:10].decode('ascii', 'replace')!r}, not SCIP 2.0's"
-        )
+            if switched:
+                raise ScipError(
+                    self.name,
+                    f"QT: status {status[:10].decode('ascii', 'replace')!r}, not SCIP 2.0's",
+                )
+            switched = True
+            self._drain()
+            self._send(b"SCIP2.0")  # a SCIP 1.1 sensor: switch, then start over
+            self._drain()
 
     def _drain(self) -> None:
         deadline = time.monotonic() + self.timeout
@@ -409,6 +429,23 @@ class Urg:
         self._send(b"TM0")
         self._reply(b"TM0")
         self.laser_on = False  # the adjust mode switches the laser off (§8.6)
+        try:
+            best = self._time_rounds(rounds)
+        except BaseException:
+            # the adjust mode accepts no other command (§8.6): leave it before giving up
+            with contextlib.suppress(Exception):
+                self._send(b"TM2")
+                self._drain()
+            raise
+        self._send(b"TM2")
+        self._reply(b"TM2")
+        self._offset, self._anchor_ms = best[1], best[2]
+        self._last_raw_ms, self._wraps = None, 0
+        self.clock_rate, self._arrivals = 1.0, []
+        return self._offset
+
+    def _time_rounds(self, rounds: int):
+        """``TM1`` ``rounds`` times: the shortest round trip's (rtt, offset, sensor ms)."""
         best = None
         for _ in range(rounds):
             t0 = time.monotonic()
@@ -422,12 +459,7 @@ class Urg:
             rtt = t1 - t0
             if best is None or rtt < best[0]:
                 best = (rtt, (t0 + t1) / 2 - ms / 1000.0, ms)
-        self._send(b"TM2")
-        self._reply(b"TM2")
-        self._offset, self._anchor_ms = best[1], best[2]
-        self._last_raw_ms, self._wraps = None, 0
-        self.clock_rate, self._arrivals = 1.0, []
-        return self._offset
+        return best
 
     def host_time(self, ms: int) -> float:
         """Host time (s, ``time.monotonic``) of an unwrapped sensor time (ms): the TM offset,

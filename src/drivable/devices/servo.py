@@ -19,7 +19,15 @@ import time
 import numpy as np
 
 from ..errors import DeviceError, InputError
-from ..hardware import ADXL335, ROLL_SERVO, TICKS_PER_US, TILT_SERVO, AccelerometerModel, ServoModel
+from ..hardware import (
+    ADXL335,
+    FIRMWARE_LIMITS,
+    ROLL_SERVO,
+    TICKS_PER_US,
+    TILT_SERVO,
+    AccelerometerModel,
+    ServoModel,
+)
 
 KINDS = ("drivable", "maestro")
 
@@ -104,6 +112,9 @@ class DrivableBoard(ServoController):
         self.name = name or str(getattr(port, "port", "servo board"))
         self.firmware = ""
         self.resent = 0  # lines sent again after the board found them damaged
+        # limits asked for beyond the firmware's power-up ones: a reset forgets them, so
+        # every start (a reopen after a fault) sends them again
+        self.wanted_limits: dict[int, tuple[int, int]] = {}
 
     @classmethod
     def open(cls, path: str, baudrate: int = 115200, timeout: float = 1.0) -> DrivableBoard:
@@ -137,6 +148,8 @@ class DrivableBoard(ServoController):
         self.firmware = self._request("V", "V")
         if "drivable-servo" not in self.firmware:
             raise ServoError(self.name, f"not the drivable servo firmware ({self.firmware!r})")
+        for channel, (lo, hi) in self.wanted_limits.items():
+            self._apply_limits(channel, lo, hi)
         return self.firmware
 
     def close(self) -> None:
@@ -199,8 +212,16 @@ class DrivableBoard(ServoController):
         return lo, hi
 
     def set_limits(self, channel: int, lo: int, hi: int) -> None:
+        """The channel's limits (``L c lo hi``), read back; kept, and sent again whenever
+        the board is started again (a reset brings back its power-up limits)."""
         self._check_channel(channel)
-        self._numbers(f"L {channel} {int(lo)} {int(hi)}", "L", 3)
+        self._apply_limits(channel, int(lo), int(hi))
+        self.wanted_limits[channel] = (int(lo), int(hi))
+
+    def _apply_limits(self, channel: int, lo: int, hi: int) -> None:
+        got = self._numbers(f"L {channel} {lo} {hi}", "L", 3)[1:]
+        if tuple(got) != (lo, hi):
+            raise ServoError(self.name, f"channel {channel} kept limits {got}, not {lo}-{hi}")
 
     def accel_sums(self) -> list[int]:
         """``A``: the accelerometer on ADC0-2, each axis the sum of the firmware's
@@ -317,21 +338,39 @@ class ServoJoint:
         return float(self.model.angle_deg(ticks))
 
 
-def roll_tilt_joints(controller: ServoController, calibrations=None) -> list[ServoJoint]:
+def roll_tilt_joints(
+    controller: ServoController, calibrations=None, *, roll: ServoModel = ROLL_SERVO
+) -> list[ServoJoint]:
     """The roll and tilt joints on channels 0 and 1: each through its ``calib.json`` (paths,
-    roll then tilt) where given, else the thesis' servo (17.3913 ticks/deg)."""
+    roll then tilt) where given, else its servo's model (the thesis' 17.3913 ticks/deg;
+    ``roll`` the roll joint's servo, e.g. :data:`~drivable.hardware.WIDE_SERVO`). A servo
+    whose commands leave the firmware's power-up limits gets its own on the board (``L``)."""
     from ..calibration.files import check_calibration_axes, read_calibration
 
-    models = (ROLL_SERVO, TILT_SERVO)
+    models = (roll, TILT_SERVO)
     if not calibrations:
-        return [ServoJoint(controller, k, m) for k, m in enumerate(models)]
-    if len(calibrations) != len(models):
-        raise InputError(calibrations[0], "one calib.json for each joint: roll, then tilt")
-    cals = [read_calibration(c) for c in calibrations]
-    check_calibration_axes(cals, calibrations, ("roll", "tilt"))
-    return [
-        ServoJoint.calibrated(controller, k, c, m) for k, (c, m) in enumerate(zip(cals, models))
-    ]
+        joints = [ServoJoint(controller, k, m) for k, m in enumerate(models)]
+    else:
+        if len(calibrations) != len(models):
+            raise InputError(calibrations[0], "one calib.json for each joint: roll, then tilt")
+        cals = [read_calibration(c) for c in calibrations]
+        check_calibration_axes(cals, calibrations, ("roll", "tilt"))
+        joints = [
+            ServoJoint.calibrated(controller, k, c, m) for k, (c, m) in enumerate(zip(cals, models))
+        ]
+    for joint in joints:
+        joint_limits(joint)
+    return joints
+
+
+def joint_limits(joint: ServoJoint) -> None:
+    """The board's limits for a joint whose servo reaches past the firmware's power-up ones
+    (3475-4375 ticks): set with ``L``, read back, and sent again after a reset. A controller
+    without limits of its own (a Maestro: its range is set in its own settings) is left."""
+    lo, hi = int(joint.model.pwm_min), int(joint.model.pwm_max)
+    if (lo, hi) == FIRMWARE_LIMITS or not hasattr(joint.controller, "set_limits"):
+        return
+    joint.controller.set_limits(joint.channel, lo, hi)
 
 
 def open_controller(spec: str, *, baudrate: int = 115200, timeout: float = 1.0):

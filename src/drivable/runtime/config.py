@@ -13,6 +13,7 @@ out takes the thesis' defaults. Relative paths are relative to the file.
     port = "/dev/ttyUSB0"
     kind = "drivable"            # or "maestro"
     calibration = ["roll.json", "tilt.json"]
+    roll = "thesis"              # the roll servo; "wide" (+-90 deg, 1.0-2.5 ms) for roll90
     [scan]
     plan = "nod"                 # nod, roll, roll90 (the robot's mount is roll-tilt)
     scans = 86
@@ -56,7 +57,7 @@ from pydantic import Field
 
 from ..config import Model, read_toml_model, sourced
 from ..errors import InputError
-from ..names import METHOD_NAMES
+from ..names import METHOD_NAMES, ROLL_SERVO_NAMES
 from .spec import ATTITUDES, LEVELLING, NODS, ROBOT_PLANS, RobotSpec, Ros2Names
 
 _DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
@@ -114,12 +115,19 @@ class OdometrySection(Model):
         "port": "ours: none unless given",
         "kind": "ours: the thesis' own board (firmware/)",
         "calibration": "ours: none: the thesis' servo line (its §4.2.2)",
+        "roll": "thesis §4.2 (its servo's 3475-4375 ticks); wide: ours, a 180-degree servo "
+        "over the firmware's whole 1.0-2.5 ms for Fig. 4.2 right (hardware.WIDE_SERVO)",
     }
 )
 class ServoSection(Model):
     port: str | None = None
     kind: Literal["drivable", "maestro"] = "drivable"
     calibration: list[str] = Field(default_factory=list, description="calib.json per joint")
+    roll: Literal[ROLL_SERVO_NAMES] = Field(
+        "thesis",
+        description="the roll joint's servo: thesis (3475-4375 ticks, +-25.9 deg) or wide "
+        "(1843-4608 ticks, +-90 deg, for --plan roll90)",
+    )
 
 
 @sourced(
@@ -393,6 +401,7 @@ def robot_spec(
         timeout=cfg.laser.timeout,
         device_timeout=cfg.laser.device_timeout,
         calibrations=tuple(_rel(base, c) for c in cfg.servo.calibration),
+        roll_servo=cfg.servo.roll,
         seed=cfg.laser.seed,
         drive=cfg.laser.drive,
         odometry_port=cfg.odometry.port,

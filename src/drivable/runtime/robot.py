@@ -155,6 +155,7 @@ def _simulated_robot(spec: RobotSpec, progress) -> Robot:
     """The robot against the simulated sensor head in ``spec.simulate``: the drivers talk to
     it over its ptys as they would to the hardware, with ``spec.faults``
     (:class:`~drivable.sim.faults.Faults`) injected where given."""
+    from ..hardware import roll_servo
     from ..sim.rig import simulated_rig
 
     rig = simulated_rig(
@@ -165,6 +166,7 @@ def _simulated_robot(spec: RobotSpec, progress) -> Robot:
         faults=spec.faults,
         drive=spec.drive,
         robot_tilt=spec.robot_tilt,
+        roll_servo=roll_servo(spec.roll_servo),
     )
     if rig.odometry is not None:  # the drivers read its odometry as a robot's
         from dataclasses import replace
@@ -188,7 +190,7 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
     from ..devices.scip import open_laser
     from ..devices.servo import board_attitude, open_controller, roll_tilt_joints
     from ..geometry import roll_tilt_mount
-    from ..hardware import check_reach, scan_plan
+    from ..hardware import check_reach, roll_servo, scan_plan
 
     mount = mount or roll_tilt_mount(sensor_height=spec.sensor_height)
     # a scan's reply that comes late, but whole, is still used; the driver retries a failed
@@ -198,7 +200,9 @@ def _device_robot(spec: RobotSpec, laser: str, servo: str, timeout, progress, mo
     try:
         controller = open_controller(servo, baudrate=spec.baudrate, timeout=timeout)
         closers.append(lambda: controller.close())
-        joints = roll_tilt_joints(controller, list(spec.calibrations) or None)
+        joints = roll_tilt_joints(
+            controller, list(spec.calibrations) or None, roll=roll_servo(spec.roll_servo)
+        )
         odometry = None
         if spec.odometry_port is not None:
             from ..devices.odometry import OdometryReader

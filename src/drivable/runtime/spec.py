@@ -84,6 +84,7 @@ class RobotSpec:
     timeout: float = 1.0
     device_timeout: float = 10.0  # s a device may stay away before the run ends (exit 3)
     calibrations: tuple[Path, ...] = ()
+    roll_servo: str = "thesis"  # the roll joint's servo (hardware.ROLL_SERVOS): thesis, wide
     odometry_port: str | None = None  # wheel odometry, O t x y yaw lines (devices.odometry)
     # the simulated head
     drive: tuple[float, float] | None = None  # it drives (m/s, rad/s), its odometry served

@@ -9,7 +9,14 @@ import time
 import numpy as np
 
 from ..devices.servo import ServoController, ServoError, frame
-from ..hardware import ADXL335, ROLL_SERVO, TILT_SERVO, AccelerometerModel, ServoModel
+from ..hardware import (
+    ADXL335,
+    FIRMWARE_LIMITS,
+    ROLL_SERVO,
+    TILT_SERVO,
+    AccelerometerModel,
+    ServoModel,
+)
 from .pty import PtyPeer
 from .servo import LiveServo
 
@@ -82,7 +89,7 @@ class SimulatedBoard(PtyPeer):
         self.up = up if up is not None else (lambda: np.array([0.0, 0.0, 1.0]))
         self.accelerometer = accelerometer
         self.accel_rng = np.random.default_rng(seed + 7)
-        self.limits = [[3475, 4375] for _ in range(servos.channels)]
+        self.limits = [list(FIRMWARE_LIMITS) for _ in range(servos.channels)]
         self.pulse = [0] * servos.channels  # 0: no pulse sent yet
         super().__init__()
         self.start_serving()
@@ -91,9 +98,11 @@ class SimulatedBoard(PtyPeer):
         self._write(frame(body))
 
     def reset(self) -> None:
-        """A reset (power dip, watchdog): every channel sends no pulse until its next ``S``,
-        as the firmware does after power-up; the servos hold where they are."""
+        """A reset (power dip, watchdog): every channel sends no pulse until its next ``S``
+        and the limits are the power-up ones again, as the firmware's after power-up; the
+        servos hold where they are."""
         self.pulse = [0] * self.servos.channels
+        self.limits = [list(FIRMWARE_LIMITS) for _ in range(self.servos.channels)]
         self.resets = getattr(self, "resets", 0) + 1
 
     def _answer(self, line: bytes) -> None:

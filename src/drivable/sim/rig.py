@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import Mount, roll_tilt_mount
-from ..hardware import ROBOT_SENSOR_HEIGHT
+from ..hardware import ROBOT_SENSOR_HEIGHT, ROLL_SERVO, TILT_SERVO, ServoModel
 from .board import SimulatedBoard, SimulatedServos
 from .scanner import laser_readings
 from .scenes import build_scene
@@ -69,13 +69,16 @@ def simulated_rig(
     faults=None,
     drive: tuple[float, float] | None = None,
     robot_tilt: tuple[float, float] = (0.0, 0.0),
+    roll_servo: ServoModel = ROLL_SERVO,
 ) -> SimulatedRig:
     """A :class:`SimulatedRig` in ``scene_name`` (roll-tilt mount, the thesis' servos), with
     ``faults`` (:class:`~drivable.sim.faults.Faults`) where given; with ``drive`` (speed
     m/s, turn rad/s) the robot drives from the origin while it scans, each scan cast from
     where it is then, and its wheel odometry is served on a third pty. ``robot_tilt``
     (roll, pitch; deg, pitch nose up) has the robot stand tilted, as on a slope: the scans
-    are cast through its tilted body, and the board's accelerometer reads gravity so."""
+    are cast through its tilted body, and the board's accelerometer reads gravity so.
+    ``roll_servo`` is the servo on the roll joint (the wide one for Fig. 4.2 right's +-90
+    deg: :data:`~drivable.hardware.WIDE_SERVO`)."""
     from dataclasses import replace
 
     from .odometry import Drive, SimulatedOdometry
@@ -85,7 +88,7 @@ def simulated_rig(
         scene = replace(scene, robot_tilt=tuple(float(a) for a in robot_tilt))
     up = scene.robot_rotation(0.0).T @ np.array([0.0, 0.0, 1.0])  # at rest: the reaction
     mount = roll_tilt_mount(sensor_height=sensor_height)
-    servos = SimulatedServos(seed=seed, start_deg=start_deg)
+    servos = SimulatedServos((roll_servo, TILT_SERVO), seed=seed, start_deg=start_deg)
     rng = np.random.default_rng(seed + 1)
     real_deg: list = []
 

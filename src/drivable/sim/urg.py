@@ -15,13 +15,18 @@ For SCIP2.0") says, section by section, not as the driver expects:
 - §8.3 ``BM``: ``00`` (on), ``02`` (already on), ``01`` (a laser malfunction, asked for
   by ``laser_malfunction``); the laser is off at power-up and when replugged;
 - §8.4 ``QT``: the laser off, a stream stopped; §8.5 ``RS``: the laser off, the timer reset;
+- §8.1: ``MD``/``MS`` for ``00`` scans stream until ``QT`` (each scan's echo ``00``);
 - §8.6 ``TM``: ``TM0`` the adjust mode on and the laser off (``02`` when already on),
   ``TM1`` the time (``04`` outside the adjust mode), ``TM2`` off (``03`` when already off);
+  in the adjust mode the sensor "will not accept any other commands": read here as no
+  answer at all (the specification names no status for it, and §9's are for undefined
+  commands), so a driver left waiting must leave the mode (``TM2``) itself;
 - §8.11 ``VV``, §8.12 ``PP``; §9: ``0E`` for an undefined command.
 """
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from collections.abc import Callable
@@ -126,6 +131,8 @@ class SimulatedUrg(PtyPeer):
             else:
                 self._write(cmd + b"\nE\n\n")  # SCIP 1.1: status without a checksum
             return
+        if self.adjust_mode and cmd not in (b"TM0", b"TM1", b"TM2"):
+            return  # §8.6: in the adjust mode no other command is accepted
         if cmd in (b"QT", b"RS"):
             self._end_stream()  # QT stops a running MD/MS stream, as the sensor's does
             self.laser_on = False  # both switch the laser off (§8.4, §8.5)
@@ -216,7 +223,9 @@ class SimulatedUrg(PtyPeer):
     def _stream(self, cmd, first, last, cluster, skip, count, chars) -> None:
         # the scans of an MD/MS, in their own thread so that a QT can stop them
         stop = self._streaming
-        for remaining in range(count - 1, -1, -1):
+        # 00 scans: continuous until QT, each scan's echo 00 (§8.1)
+        remainders = itertools.repeat(0) if count == 0 else range(count - 1, -1, -1)
+        for remaining in remainders:
             if stop.wait(self.scan_period * (skip + 1)) or self._stop.is_set():
                 return
             while time.monotonic() < self.silent_until:  # stalled: the stream waits
