@@ -153,6 +153,25 @@ def test_isolated_edge_pixels_removed_and_higher_point_marked():
     assert marks[2].tolist() == [False, False, False, True, False, False]
 
 
+def test_an_edge_within_one_height_marks_nothing():
+    """depth.edge_min_rise: the five readings an edge pixel joins span 1 cm of height (a
+    range growing fast down a flat floor): nothing marked at 4 cm; a 40 cm drop is marked,
+    and so is an edge beside a reading with no echo (a cliff's far side)."""
+    edges = np.zeros((1, 9), bool)
+    edges[0, 4] = True
+    img = np.linspace(1.0, 5.0, 9)[None, :]
+    flat = np.zeros((1, 9, 3))
+    flat[0, :, 2] = np.linspace(-0.45, -0.44, 9)
+    assert not mark_higher_points(img, flat, edges, min_rise=0.04).any()
+    assert mark_higher_points(img, flat, edges, min_rise=0.0)[0, 6]  # the thesis: marked
+    drop = flat.copy()
+    drop[0, 5:, 2] = -0.85
+    assert np.flatnonzero(mark_higher_points(img, drop, edges, min_rise=0.04)).tolist() == [4]
+    no_echo = flat.copy()
+    no_echo[0, 5:, :] = np.nan
+    assert np.flatnonzero(mark_higher_points(img, no_echo, edges, min_rise=0.04)).tolist() == [4]
+
+
 def test_reachability_through_steps():
     ground = np.array([[0.0, 0.02, 0.04, 0.30, 0.30], [0.0, 0.02, 0.04, 0.30, 0.30]])
     drivable = np.ones_like(ground, bool)
@@ -359,12 +378,16 @@ def test_depth_edges_see_the_prefiltered_image_unless_told_raw():
     assert np.all(sweep.valid_mask()[s, b - 1 : b + 3])
     ranges[s, b : b + 2] *= 0.4  # 60 % nearer: over both edge thresholds
     spiked = replace(sweep, ranges=ranges)
-    depth = Config().depth.model_copy(update={"raw_ranges": True})
-    raw = Config().model_copy(update={"depth": depth})
+    # every edge marks (the thesis' rule): the spikes' points are the prefiltered floor's
+    thesis = Config().model_copy(
+        update={"depth": Config().depth.model_copy(update={"edge_min_rise": 0.0})}
+    )
+    depth = thesis.depth.model_copy(update={"raw_ranges": True})
+    raw = thesis.model_copy(update={"depth": depth})
 
     def obstacles(config):
         labels = classify(spiked, method="depth", config=config).point_labels
         return int(np.sum(labels == Label.OBSTACLE))
 
-    assert obstacles(Config()) == 0
+    assert obstacles(thesis) == 0
     assert obstacles(raw) >= 1

@@ -183,6 +183,9 @@ class PCAConfig(Model):
 @sourced(
     {
         "median_3x1": "thesis §3.4.3 (a horizontal 3x1 median first)",
+        "edge_min_rise": "ours: chosen on the random arenas' tuning seeds 0-49 (0.02-0.06 m "
+        "alike, 0.04 the best mean F1); checked on the report seeds 1000-1099 and the named "
+        "scenes",
         "raw_ranges": "thesis §3.4.3 (the edge chain's own 3x1 median on the depth image); "
         "§3.4.1's 3x3 median belongs to the variance chain",
         "threshold": TUNED,
@@ -198,6 +201,13 @@ class PCAConfig(Model):
 )
 class DepthEdgeConfig(Model):
     median_3x1: bool = Field(True, description="horizontal 3x1 median first (thesis 3.4.3)")
+    edge_min_rise: float = Field(
+        0.04,
+        ge=0,
+        le=10,
+        description="an edge whose readings all lie within this of one height marks "
+        "nothing, m (0: every edge marks, as the thesis)",
+    )
     raw_ranges: bool = Field(
         False,
         description="edges on the ranges as measured, not after the prefilter's 3x3 median",

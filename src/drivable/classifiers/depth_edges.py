@@ -110,6 +110,7 @@ def depth_image_edges(
     threshold: float,
     relative_threshold: float = 0.0,
     median: bool = True,
+    min_rise: float = 0.0,
 ) -> DepthEdges:
     """Thesis 3.4.3 on an ``[S, B]`` depth image. ``points [S, B, 3]`` are the readings' 3-D
     points (NaN where invalid); ``look_mask [S, B]`` marks the beams that count. An edge
@@ -119,14 +120,19 @@ def depth_image_edges(
     d2 = symmetric_difference(g, suppressed)
     binary = (np.abs(d2) > np.maximum(threshold, relative_threshold * img)) & look_mask
     edges = remove_isolated(thin_runs(binary, np.abs(d2)))
-    obstacle = mark_higher_points(img, points, edges)
+    obstacle = mark_higher_points(img, points, edges, min_rise)
     return DepthEdges(img, g, d2, edges, obstacle & valid, look_mask)
 
 
-def mark_higher_points(image: np.ndarray, points: np.ndarray, edges: np.ndarray) -> np.ndarray:
+def mark_higher_points(
+    image: np.ndarray, points: np.ndarray, edges: np.ndarray, min_rise: float = 0.0
+) -> np.ndarray:
     """For each edge pixel, of the readings it joins (the columns within the operators' reach,
     two on either side), the highest 3-D point is marked: the last floor point before a drop
-    (not a point on the hole's wall below it), the wall rather than the floor."""
+    (not a point on the hole's wall below it), the wall rather than the floor. An edge whose
+    readings all lie within ``min_rise`` of one height (m) marks nothing: a range that grows
+    fast along a scan line that runs down the floor (a rolled laser's) is no drop and no
+    wall; one that joins a reading with no echo always marks."""
     s_idx, b_idx = np.nonzero(edges)
     out = np.zeros(edges.shape, bool)
     if s_idx.size == 0:
@@ -138,6 +144,10 @@ def mark_higher_points(image: np.ndarray, points: np.ndarray, edges: np.ndarray)
     # of equally high points, the one nearest the edge pixel
     best = np.argmax(z - 1e-9 * np.abs(np.arange(-2, 3))[None, :], axis=1)
     found = np.isfinite(z[np.arange(s_idx.size), best])
+    if min_rise > 0:
+        with np.errstate(invalid="ignore"):
+            rise = z.max(axis=1) - z.min(axis=1)  # inf where a reading has no echo
+        found &= rise > min_rise
     out[s_idx[found], cols[np.arange(s_idx.size), best][found]] = True
     return out
 
@@ -220,6 +230,7 @@ def depth_features(image, n_points: int, config, *, drops: bool, sensor) -> Dept
         threshold=d.threshold,
         relative_threshold=d.relative_threshold,
         median=d.median_3x1,
+        min_rise=d.edge_min_rise,
     )
     marks = chain.obstacle.copy()
     segments = None
