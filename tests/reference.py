@@ -369,3 +369,21 @@ def ground_plane(xyz, picks, voters, max_tan, tolerance, miss, refits):
         count = int(inliers.sum())
         coef, *_ = np.linalg.lstsq(design[inliers], xyz[inliers, 2], rcond=None)
     return 0, coef, count, t
+
+
+def prefilter_valid(ranges, lo, hi):
+    """The 3 x 3 median over each window's valid readings (finite, above ``lo``, at most
+    ``hi``; ``mode="nearest"`` edges); of an even count the middle value nearer the reading;
+    fewer than 5 valid: the reading is dropped (NaN), as invalid ones stay."""
+    r = np.asarray(ranges, np.float64)
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(r) & (r > lo) & (r <= hi)
+    pad = np.pad(np.where(valid, r, np.nan), 1, mode="edge")
+    s, b = r.shape
+    win = np.stack([pad[i : i + s, j : j + b] for i in range(3) for j in range(3)])
+    count = np.isfinite(win).sum(axis=0)
+    ordered = np.sort(win, axis=0)  # NaN last
+    low = np.take_along_axis(ordered, np.clip((count - 1) // 2, 0, 8)[None], 0)[0]
+    high = np.take_along_axis(ordered, np.clip(count // 2, 0, 8)[None], 0)[0]
+    med = np.where(np.abs(low - r) <= np.abs(high - r), low, high)
+    return np.where(valid & (count >= 5), med, np.nan).astype(np.float32)

@@ -157,7 +157,7 @@ def test_compile_fills_a_fresh_kernel_cache(tmp_path):
     assert "compiled the kernels" in run.stdout
     cached = {p.name.split("-")[0] for p in tmp_path.rglob("*.nbi")}
     for kernel in (
-        "_median_kernel.prefilter_kernel",
+        "_median_kernel.prefilter_valid_kernel",
         "_assembly_kernel.assemble_kernel",
         "_binning.sum_points_kernel",
         "_pca_kernel.hierarchical_pca_kernel",

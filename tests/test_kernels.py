@@ -2,6 +2,7 @@
 to a stated float tolerance where the arithmetic differs."""
 
 import numpy as np
+import pytest
 import reference
 from scipy import ndimage
 
@@ -290,6 +291,36 @@ def test_medians_match_scipy_exactly():
     med = ndimage.median_filter(img, size=(1, 3), mode="nearest")
     all_valid = ndimage.minimum_filter(valid.astype(np.uint8), size=(1, 3), mode="nearest") > 0
     np.testing.assert_array_equal(median_3x1_kernel(img, valid), np.where(all_valid, med, img))
+
+
+def test_prefilter_over_the_valid_readings_matches_reference():
+    """The compiled prefilter (error codes left out of the 3 x 3 window) against the numpy
+    reference, on random ranges with error codes, NaN and readings beyond the range."""
+    from drivable._median_kernel import prefilter_valid_kernel
+
+    rng = np.random.default_rng(4)
+    r = np.round(rng.uniform(0.02, 6.0, (41, 67)), 2).astype(np.float32)  # ties, beyond 5.6
+    r[rng.random(r.shape) < 0.15] = 0.005  # error codes
+    r[rng.random(r.shape) < 0.05] = np.nan
+    got = prefilter_valid_kernel(r, 0.02, 5.6)
+    np.testing.assert_array_equal(got, reference.prefilter_valid(r, 0.02, 5.6))
+    assert np.isnan(got).sum() > np.isnan(r).sum()  # readings mostly without echo dropped
+
+
+def test_the_last_row_before_no_echo_keeps_its_range():
+    """A nod's far row (3.7 m) between a row with no echo (error codes) and a nearer row
+    (2.85 m): with the error codes taking part as 0 its 3 x 3 median is the nearer row's
+    2.85 m, a phantom point 10 cm above the floor on a 7 deg beam; over the valid readings
+    only (the default) it keeps 3.7 m. A lone spike in a row is still removed."""
+    from drivable._median_kernel import prefilter_kernel, prefilter_valid_kernel
+
+    img = np.array([[0.01] * 5, [3.7] * 5, [2.85] * 5, [2.27] * 5], np.float32)
+    img[2, 2] = 0.9  # a spike (a foot in front of the beam for one reading)
+    thesis_like = prefilter_kernel(img, 0.02, 5.6)
+    valid_only = prefilter_valid_kernel(img, 0.02, 5.6)
+    assert thesis_like[1, 2] == pytest.approx(2.85) and valid_only[1, 2] == pytest.approx(3.7)
+    assert valid_only[2, 2] == pytest.approx(2.85) and thesis_like[2, 2] == pytest.approx(2.85)
+    assert np.isnan(valid_only[0]).all()
 
 
 def test_drops_kernel_matches_reference():

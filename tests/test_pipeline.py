@@ -370,10 +370,12 @@ def test_drops_are_marked_at_the_rim_not_before_it(name):
     assert sc["false_obstacle_rate"] < 0.01
     labels = res.point_labels.reshape(truth.labels.shape)
     false = near & (truth.labels == Label.DRIVABLE) & (labels == Label.OBSTACLE)
-    assert _near_edge_distance(truth, truth.points[false][:, :2]).max() < 0.25
+    # none at all (the stairs since the prefilter leaves error codes out) holds too
+    assert np.all(_near_edge_distance(truth, truth.points[false][:, :2]) < 0.25)
     whole_cells = classify(sweep, config=Config.model_validate({"fused": {"rim_width": 0}}))
     before = reading_scores(whole_cells.point_labels, truth.labels, near)
-    assert before["false_obstacle_rate"] > sc["false_obstacle_rate"]
+    # more floor lost, where any is lost at all (the stairs lose none either way)
+    assert before["false_obstacle_rate"] > sc["false_obstacle_rate"] or not false.any()
 
 
 def test_slotted_floor_with_a_box():

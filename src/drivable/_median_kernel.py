@@ -1,7 +1,8 @@
 """Compiled medians of a depth image (numba, cached on disk), with scipy.ndimage's
-``mode="nearest"`` edges: the 3 x 3 prefilter (thesis 3.4.1 step 1) and the horizontal
-3 x 1 median of the edge chain (thesis 3.4.3). Exactly ``ndimage.median_filter``'s values:
-the tests compare them."""
+``mode="nearest"`` edges: the 3 x 3 prefilter (thesis 3.4.1 step 1; over the valid readings
+only by default, or with error codes taking part as 0) and the horizontal 3 x 1 median of
+the edge chain (thesis 3.4.3). ``ndimage.median_filter``'s values where all take part, and
+a numpy reference's over the valid ones: the tests compare them."""
 
 from __future__ import annotations
 
@@ -50,6 +51,43 @@ def median_3x1_kernel(image, valid):  # pragma: no cover - compiled
                 continue
             x, y, z = image[r, lo], image[r, c], image[r, hi]
             out[r, c] = max(min(x, y), min(max(x, y), z))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def prefilter_valid_kernel(ranges, lo, hi):  # pragma: no cover - compiled
+    """Thesis 3.4.1 step 1 over the valid readings only (finite, above ``lo``, at most
+    ``hi``): each valid reading becomes the median of the valid ones of its 3 x 3 window
+    (``mode="nearest"`` edges), of an even count the middle one nearer the reading itself;
+    a reading with fewer than 5 valid in its window (most of it no echo) becomes invalid,
+    as the median with error codes taking part makes it; invalid ones stay invalid (NaN)."""
+    s, b = ranges.shape
+    out = np.empty((s, b), np.float32)
+    win = np.empty(9, np.float32)
+    for r in range(s):
+        for c in range(b):
+            v = ranges[r, c]
+            if not (np.isfinite(v) and v > lo and v <= hi):
+                out[r, c] = np.nan
+                continue
+            n = 0
+            for dr in range(-1, 2):
+                rr = min(max(r + dr, 0), s - 1)
+                for dc in range(-1, 2):
+                    cc = min(max(c + dc, 0), b - 1)
+                    w = ranges[rr, cc]
+                    if np.isfinite(w) and w > lo and w <= hi:
+                        k = n  # insertion into the sorted window
+                        while k > 0 and win[k - 1] > w:
+                            win[k] = win[k - 1]
+                            k -= 1
+                        win[k] = w
+                        n += 1
+            if n < 5:
+                out[r, c] = np.nan
+                continue
+            low, high = win[(n - 1) // 2], win[n // 2]
+            out[r, c] = low if abs(low - v) <= abs(high - v) else high
     return out
 
 

@@ -98,10 +98,24 @@ class GridConfig(Model):
     )
 
 
-@sourced({"median_3x3": "thesis §3.4.1 (a 3x3 median of the depth image)"})
+@sourced(
+    {
+        "median_3x3": "thesis §3.4.1 (a 3x3 median of the depth image)",
+        "error_codes_take_part": "ours: the thesis does not say; taking part as 0, they pull "
+        "the last row before no echo (a nod's far edge, a cliff's) toward the next one, a "
+        "phantom point up to 10 cm above the floor; left out on the random arenas' tuning "
+        "seeds 0-49 (obstacle F1 10th percentile 0.945 -> 0.949), checked on 1000-1099",
+    }
+)
 class PrefilterConfig(Model):
     median_3x3: bool = Field(
         True, description="3x3 median on the depth image (thesis 3.4.1 step 1)"
+    )
+    error_codes_take_part: bool = Field(
+        False,
+        description="the median's window counts error codes and no-echo readings as 0; "
+        "false: over the valid readings only (at least 5 of the 9, else the reading is "
+        "dropped)",
     )
 
 
@@ -186,8 +200,8 @@ class PCAConfig(Model):
         "edge_min_rise": "ours: chosen on the random arenas' tuning seeds 0-49 (0.02-0.06 m "
         "alike, 0.04 the best mean F1); checked on the report seeds 1000-1099 and the named "
         "scenes",
-        "raw_ranges": "thesis §3.4.3 (the edge chain's own 3x1 median on the depth image); "
-        "§3.4.1's 3x3 median belongs to the variance chain",
+        "raw_ranges": "ours: the prefiltered image, chosen on the random arenas' tuning seeds "
+        "0-49 (true: thesis §3.4.3's chain on the measured ranges, its own 3x1 median only)",
         "threshold": TUNED,
         "relative_threshold": "ours: above the URG-04LX's range noise (1 % of the range, its "
         "datasheet)",

@@ -11,7 +11,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ._median_kernel import prefilter_kernel
+from ._median_kernel import prefilter_kernel, prefilter_valid_kernel
 from ._workspace import reusing
 from .classifiers import DEFAULT_METHOD, METHODS, STAGES, Features, Scan
 from .classifiers.depth_edges import DepthEdges
@@ -263,15 +263,15 @@ def leveled_cloud(cloud: Cloud, gravity, sensor) -> Cloud:
 
 
 def prefilter(sweep: Sweep, config: Config) -> np.ndarray:
-    """Thesis 3.4.1 step 1: a 3x3 median on the depth image, where error codes take part as
-    the small values they are; an invalid reading stays invalid (it never becomes a point)."""
+    """Thesis 3.4.1 step 1: a 3x3 median on the depth image, over the valid readings of each
+    window (``prefilter.error_codes_take_part``: error codes take part as the small values
+    they are); an invalid reading stays invalid (it never becomes a point)."""
     if not config.prefilter.median_3x3:
         return sweep.ranges
     # valid as Sweep.valid_mask: finite, above the error codes, within [range_min, range_max]
     lo = max(ERROR_CODE_MAX, float(np.nextafter(sweep.range_min, -np.inf)))
-    return prefilter_kernel(
-        np.ascontiguousarray(sweep.ranges, np.float32), lo, float(sweep.range_max)
-    )
+    kernel = prefilter_kernel if config.prefilter.error_codes_take_part else prefilter_valid_kernel
+    return kernel(np.ascontiguousarray(sweep.ranges, np.float32), lo, float(sweep.range_max))
 
 
 def as_cloud(data) -> Cloud:
