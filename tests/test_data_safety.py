@@ -274,6 +274,54 @@ def test_the_servo_controller_takes_calibrations_by_axis_too(pwm_sweep_and_calib
     assert [j.channel for j in joints] == [0, 1]
 
 
+def test_a_second_run_on_the_same_folder_is_refused_while_the_first_writes(tmp_path):
+    """#48 §7: two `drivable run` on one --out both exited 0, the second's first commit
+    deleting the first one's sweeps. The first holds the folder (a lock beside it); the
+    second is one line and exit 2, and the first's sweeps are all there at its end."""
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "drivable", "run", "--simulate", "floor", "--laser-turn",
+           "0.005", "--scans", "20", "--out", str(out)]  # fmt: skip
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while "map: 1 sweeps" not in first.stderr.readline():
+            assert time.monotonic() < deadline and first.poll() is None
+        second = subprocess.run(cmd + ["--sweeps", "1"], capture_output=True, text=True,
+                                timeout=300)  # fmt: skip
+        assert second.returncode == 2, second.stderr
+        assert "is being written by another drivable" in one_error_line(second.stderr)
+        first.send_signal(signal.SIGINT)
+        stdout, _ = first.communicate(timeout=60)
+    finally:
+        first.kill()
+    assert first.returncode == 0, stdout
+    mapped = int(stdout.split(" sweeps mapped")[0].split()[-1])
+    assert len(_sweep_files(out)) == mapped >= 1
+    assert not list(tmp_path.glob(".*drivable-lock"))  # let go at the end
+
+
+def test_a_rerun_keeps_a_users_empty_folder_and_link_inside_the_output(files):
+    """#48 §7: a rerun replaced the output folder with a user's empty subfolder and a link to
+    a folder in it (neither is a file, so neither was seen). Anything the marker does not
+    list is foreign: refused, named, kept."""
+    out = files / "result"
+    args = ("classify", files / "cloud.pcd", "--out", out, "--pictures", "none")
+    code, _, err = run_cli(*args)
+    assert code == 0, err
+    (out / "notes").mkdir()
+    code, _, err = run_cli(*args)
+    assert code == 2 and "notes" in one_error_line(err) and (out / "notes").is_dir()
+    (out / "notes").rmdir()
+    elsewhere = files / "elsewhere"
+    elsewhere.mkdir()
+    (out / "data").symlink_to(elsewhere)
+    code, _, err = run_cli(*args)
+    assert code == 2 and "data" in one_error_line(err) and (out / "data").is_symlink()
+    (out / "data").unlink()
+    code, _, err = run_cli(*args)  # ours alone again: replaced
+    assert code == 0, err
+
+
 def test_an_out_symlink_stays_a_symlink(files):
     """--out naming a link to an empty folder: the result lands in the folder it names, and
     the link is left as it was (it used to be replaced by a real folder)."""

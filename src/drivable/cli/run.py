@@ -171,7 +171,7 @@ def run_command(
 
     Example: drivable run --simulate stepfield --sweeps 3 --out run
     """
-    from ..io._atomic import check_output_dir, refuse_inputs_as_outputs
+    from ..io._atomic import check_output_dir, output_locked, refuse_inputs_as_outputs
     from ..runtime.robot import build_robot
     from ..sim import SCENES
 
@@ -212,7 +212,8 @@ def run_command(
             check_output_dir(spec.out, "run")
             if spec.record is not None:
                 _check_recording(spec.record, spec.replace_record)
-            return _run_robot(build_robot(spec, progress), spec.out)
+            with output_locked(spec.out):  # a second run on the same folder: refused
+                return _run_robot(build_robot(spec, progress), spec.out)
         if (simulate is None) == (not ros2_in):
             raise InputError("drivable run", "give --simulate SCENE or --ros2-in (one of them)")
         names = _ros2_names(ros2_name, cloud_topic)
@@ -269,8 +270,9 @@ def run_command(
             replace_record=replace,
             ros2=names,
         )
-        robot = build_robot(spec, progress)
-    _run_robot(robot, out)
+        with output_locked(out):
+            robot = build_robot(spec, progress)
+            _run_robot(robot, out)
 
 
 @app.command(name="ros2-params")

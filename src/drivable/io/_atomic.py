@@ -18,7 +18,7 @@ import math
 import os
 import shutil
 import tempfile
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,79 @@ from ..errors import InputError
 
 MARKER = ".drivable-output.json"
 MARKER_FORMAT = 1
+
+# the output folders this process holds the lock of (a path: its open lock file)
+_HELD: dict[Path, object] = {}
+
+
+def _lock_path(out: Path) -> Path:
+    return out.parent / f".{out.name}.drivable-lock"
+
+
+def _is_lock_file(name: str) -> bool:
+    """A lock file of ours (an output inside this one was being written; a killed writer
+    leaves it behind): never foreign."""
+    base = Path(name).name
+    return base.startswith(".") and base.endswith(".drivable-lock")
+
+
+def lock_output(out: str | os.PathLike) -> Path:
+    """Hold ``out`` for this process until :func:`release_output` (or its end): a lock file
+    beside it (``.NAME.drivable-lock``, ``flock``); a second writer, in this process or
+    another, is refused in one line naming the one that holds it. Returns the folder as
+    locked (links followed)."""
+    import fcntl
+
+    out = _through_link(Path(out)).absolute()
+    if out in _HELD:
+        return out
+    lock = _lock_path(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(lock, "a+")  # noqa: SIM115 - held until release_output
+    except OSError as exc:
+        raise cannot_write(out, exc) from None
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        holder = fh.read(40).strip()
+        fh.close()
+        raise InputError(
+            out,
+            "is being written by another drivable"
+            + (f" (process {holder})" if holder.isdigit() else "")
+            + "; wait for it to end, or choose another --out",
+        ) from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"{os.getpid()}\n")
+    fh.flush()
+    _HELD[out] = fh
+    return out
+
+
+def release_output(out: str | os.PathLike) -> None:
+    """Let go of ``out``'s lock (its lock file removed while still held)."""
+    out = _through_link(Path(out)).absolute()
+    fh = _HELD.pop(out, None)
+    if fh is None:
+        return
+    with suppress(OSError):
+        _lock_path(out).unlink(missing_ok=True)
+    fh.close()
+
+
+@contextmanager
+def output_locked(out: str | os.PathLike):
+    """:func:`lock_output` for the block (a lock this process already holds is kept)."""
+    held = _through_link(Path(out)).absolute() in _HELD
+    lock_output(out)
+    try:
+        yield
+    finally:
+        if not held:
+            release_output(out)
 
 
 def _umask() -> int:
@@ -289,6 +362,20 @@ def _files_in(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if not p.is_dir())
 
 
+def _entries_in(folder: Path) -> list[tuple[str, bool]]:
+    """Every entry under ``folder`` (links not followed): its relative name, and whether it
+    is a folder (a link to a folder is not one: it is the user's, never ours)."""
+    found = []
+    for root, dirs, files in os.walk(folder, followlinks=False):
+        base = Path(root)
+        for name in dirs:
+            p = base / name
+            found.append((str(p.relative_to(folder)), not p.is_symlink()))
+        for name in files:
+            found.append((str((base / name).relative_to(folder)), False))
+    return sorted(found)
+
+
 def check_output_dir(out: Path, kind: str) -> None:
     """Refuse to replace ``out`` unless it is missing, empty, or holds only files we wrote
     as an output of the same ``kind`` (a classify folder never replaces a drive's sweeps)."""
@@ -316,7 +403,15 @@ def check_output_dir(out: Path, kind: str) -> None:
         raise InputError(
             out, f"holds a drivable {old_kind} output, not a {kind} output; choose another --out"
         )
-    foreign = [f for f in present if f != MARKER and f not in ours]
+    # a folder of ours holds files of ours; an empty one, or a link, is the user's
+    our_dirs = {str(parent) for f in ours for parent in Path(f).parents if str(parent) != "."}
+    foreign = [
+        name
+        for name, is_dir in _entries_in(out)
+        if name != MARKER
+        and not _is_lock_file(name)
+        and ((name not in our_dirs) if is_dir else (name not in ours))
+    ]
     if foreign:
         shown = ", ".join(foreign[:3]) + (
             f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
@@ -334,6 +429,11 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
     previous run of ours wrote (see :func:`check_output_dir`)."""
     out = _through_link(Path(out_dir))
     check_output_dir(out, kind)
+    with output_locked(out):
+        yield from _replace_output_dir(out, kind)
+
+
+def _replace_output_dir(out: Path, kind: str):
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
