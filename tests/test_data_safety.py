@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import one_error_line, run_cli, write_good_inputs
+from helpers import needs, one_error_line, run_cli, write_good_inputs
 
 from drivable.sim import build_scene, simulate_sweep
 from drivable.sweep import write_sweep
@@ -272,6 +272,42 @@ def test_the_servo_controller_takes_calibrations_by_axis_too(pwm_sweep_and_calib
         roll_tilt_joints(SimulatedServos(seed=1), [cals["tilt"], cals["roll"]])
     joints = roll_tilt_joints(SimulatedServos(seed=1), [cals["roll"], cals["tilt"]])
     assert [j.channel for j in joints] == [0, 1]
+
+
+@needs("rosbags", reason="pip install 'drivable[bag]'")
+def test_a_simulated_bag_on_a_full_disk_is_one_line_and_leaves_nothing(small_disk):
+    """#48 §8: `simulate scene arena --bag M/bag` left a truncated bag.mcap and named no file.
+    The bag is written whole beside its place and renamed: nothing of it stays."""
+    bag = small_disk / "M" / "bag"
+    code, _, err = run_cli("simulate", "scene", "arena", "--bag", bag)
+    assert code == 2, err
+    line = one_error_line(err)
+    assert str(bag) in line and "No space left on device" in line
+    assert not bag.exists() and not list((small_disk / "M").iterdir())
+
+
+def test_a_batch_marker_on_a_full_disk_leaves_nothing_that_blocks_a_rerun(small_disk):
+    """#48 §8: a batch whose marker met a full disk left it 0 bytes long, and every later
+    rerun was refused ("not a drivable batch folder"). Written atomically, none is left."""
+    pytest.importorskip("distributed", reason="pip install 'drivable[batch]'")
+    from drivable.batch import check_batch_folder, run_batch
+    from drivable.errors import InputError
+
+    inputs = [small_disk.parent / "a.npy", small_disk.parent / "b.npy"]
+    for path in inputs:
+        np.save(path, np.zeros((10, 3), np.float32))
+    (small_disk / "more").write_bytes(bytes(250_000 - 4096))  # what is left, nearly
+    try:
+        while True:  # the last few blocks too
+            with open(small_disk / "rest", "ab") as fh:
+                fh.write(bytes(4096))
+    except OSError:
+        pass
+    out = small_disk / "batch"
+    with pytest.raises(InputError, match="No space left"):
+        run_batch(inputs, out, workers=1)
+    assert not (out / ".drivable-output.json").exists()
+    check_batch_folder(out)  # a rerun is not refused
 
 
 def test_a_second_run_on_the_same_folder_is_refused_while_the_first_writes(tmp_path):

@@ -25,7 +25,7 @@ from pathlib import Path
 
 from .errors import InputError
 from .inputs import is_bag
-from .io._atomic import MARKER, json_text, write_json_atomic
+from .io._atomic import MARKER, cannot_write, write_json_atomic
 
 INDEX = "index.json"
 BATCH_KIND = "batch"
@@ -208,9 +208,13 @@ def run_batch(
         client, cluster = _client(min(workers or os.cpu_count() or 1, len(todo)), scheduler)
         from distributed import as_completed  # _client said what to install
 
-        out.mkdir(parents=True, exist_ok=True)
-        (out / MARKER).write_text(json_text({"format": 1, "kind": BATCH_KIND, "files": []}))
         try:
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise cannot_write(out, exc) from None
+            # whole or not at all: a 0-byte marker left by a full disk blocked every rerun
+            write_json_atomic(out / MARKER, {"format": 1, "kind": BATCH_KIND, "files": []})
             futures = {
                 client.submit(
                     classify_one,

@@ -12,6 +12,7 @@ plain roll-tilt mount, and the IMU measures gravity in the pitched body frame.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -91,11 +92,41 @@ def write_simulated_bag(
     by this much from the first scan to the last (a buffer that fills), ``latency`` its mean;
     the rig file says the mean."""
     require_rosbags(out)
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    import shutil
+    import tempfile
+
+    from ..io._atomic import cannot_write
 
     out = Path(out)
     if out.exists():
         raise InputError(out, "exists; a bag is written into a new folder")
+    # written whole beside it, then renamed: a full disk leaves no truncated bag behind
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    except OSError as exc:
+        raise cannot_write(out, exc) from None
+    try:
+        meta = _write_bag_folder(
+            staging / out.name, scene, seed=seed, latency=latency,
+            sensor_height=sensor_height, storage=storage, pitch_deg=pitch_deg, pose=pose,
+            imu=imu, nods=nods, latency_drift=latency_drift,
+        )  # fmt: skip
+        os.replace(staging / out.name, out)
+    except OSError as exc:
+        raise cannot_write(out, exc) from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return meta
+
+
+def _write_bag_folder(
+    out: Path, scene: str, *, seed, latency, sensor_height, storage, pitch_deg, pose, imu, nods,
+    latency_drift,
+) -> dict:  # fmt: skip
+    """:func:`write_simulated_bag`'s folder, written at ``out`` (a new path)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
     plan = nod_plan(nods=nods)
     servos = [ROLL_SERVO.model_copy(update=IDEAL), TILT_SERVO.model_copy(update=IDEAL)]
     mount = roll_tilt_mount(sensor_height=sensor_height)
