@@ -812,3 +812,23 @@ def test_outputs_line_lists_what_was_written(tmp_path, inputs):
     assert line.endswith("config.json, summary.json"), line
     for name in ("points.ply", "config.json", "point_labels.npy"):
         assert name in out
+
+
+def test_an_existing_file_with_a_pattern_in_its_name_is_itself(tmp_path):
+    """#48 §9: a single existing file named "[glob].npy" or "x*.npy" was run as a batch (into
+    OUT/[glob]/). An existing path is itself: classified as one input into --out."""
+    from helpers import run_cli
+
+    from drivable.inputs import is_batch
+
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(-5, 5, (2000, 2)), np.zeros(2000)].astype(np.float32)
+    for name in ("[glob].npy", "x*.npy"):
+        path = tmp_path / name
+        np.save(path, pts)
+        assert not is_batch([path])
+        out = tmp_path / f"out-{name[0]}"
+        code, _, err = run_cli("classify", path, "--out", out, "--pictures", "none")
+        assert code == 0, err
+        assert (out / "point_labels.npy").is_file()  # the single-input layout, no subfolder
+    assert is_batch([tmp_path / "*.npy"])  # a pattern that names no file is still one

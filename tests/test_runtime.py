@@ -312,6 +312,10 @@ def test_drivable_run_from_a_robot_file(tmp_path):
         ('[laser]\nsimulate = "stepfield"\n[map]\nresolution = -1\n', "map.resolution"),
         ("[laser\n", "not TOML"),
         ('[laser]\nsimulate = "floor"\n[servo]\nroll = "huge"\n', "servo.roll"),
+        # #48 §9: what the command line refuses, the file refuses too, in one line
+        ('[laser]\nsimulate = "floor"\ndrive = [1e300, 0]\n', "laser.drive"),
+        ('[laser]\nsimulate = "floor"\nrobot_tilt = [90, 0]\n', "laser.robot_tilt"),
+        ('[laser]\nsimulate = "floor"\n[classify]\nprofile = "bogus"\n', "classify.profile"),
     ],
 )
 @needs_serial
@@ -441,3 +445,29 @@ def test_a_robot_file_names_its_roll_servo(tmp_path):
     assert spec.roll_servo == "wide"
     (tmp_path / "robot.toml").write_text('[laser]\nsimulate = "floor"\n')
     assert robot_spec(read_robot_file(tmp_path / "robot.toml"), tmp_path).roll_servo == "thesis"
+
+
+@pytest.mark.parametrize(
+    "output, record, message",
+    [
+        ("new/run", "new/run/live.mcap", "inside the output folder"),
+        ("run", "run/live.mcap", "inside the output folder"),
+        ("run", "elsewhere/live.mcap", "does not exist"),
+    ],
+)
+@needs_serial
+def test_a_robot_files_recording_is_checked_before_the_run(tmp_path, output, record, message):
+    """#48 §9: a recording inside a not-yet-made output folder failed at the end as "No such
+    file or directory", naming no file. Inside the output folder (which drivable replaces
+    whole) or in a folder that does not exist, it is refused at the start, naming it."""
+    (tmp_path / "robot.toml").write_text(
+        f'[laser]\nsimulate = "floor"\n[output]\ndir = "{output}"\nsweeps = 1\n'
+        f'[foxglove]\nrecord = "{record}"\n'
+    )
+    run = subprocess.run(
+        [sys.executable, "-m", "drivable", "run", str(tmp_path / "robot.toml")],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert run.returncode == 2, run.stderr
+    assert message in run.stderr and len(run.stderr.strip().splitlines()) == 1
+    assert record.split("/")[-1] in run.stderr and not (tmp_path / output).exists()

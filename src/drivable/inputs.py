@@ -25,9 +25,9 @@ def is_pattern(path: Path) -> bool:
 
 def is_batch(paths: list[Path]) -> bool:
     """Whether the inputs make a batch: several, or a folder of inputs, or a glob."""
+    # an existing path is itself, whatever its name holds ("[glob].bin", "x*.bin")
     return len(paths) > 1 or any(
-        (Path(p).is_dir() and not is_bag(p)) or any(ch in str(p) for ch in PATTERN_CHARS)
-        for p in paths
+        (Path(p).is_dir() and not is_bag(p)) or is_pattern(Path(p)) for p in paths
     )
 
 

@@ -211,7 +211,7 @@ def run_command(
             )
             check_output_dir(spec.out, "run")
             if spec.record is not None:
-                _check_recording(spec.record, spec.replace_record)
+                _check_recording(spec.record, spec.replace_record, spec.out)
             with output_locked(spec.out):  # a second run on the same folder: refused
                 return _run_robot(build_robot(spec, progress), spec.out)
         if (simulate is None) == (not ros2_in):
@@ -228,7 +228,7 @@ def run_command(
 
             refuse_inputs_as_outputs([record], [out])
             check_file_target(record)
-            _check_recording(record, replace)
+            _check_recording(record, replace, out)
         if ros2_in and roll_servo.value != _DEFAULT.roll_servo:
             raise InputError("--roll-servo", "turns our own servos: a ROS 2 robot's are its own")
         if simulate is not None:
@@ -345,7 +345,16 @@ def _ros2_names(pairs: list[str] | None, cloud_topic: str | None):
         raise InputError("--cloud-topic", f"{cloud_topic!r} is not a ROS 2 topic") from None
 
 
-def _check_recording(path: Path, replace: bool) -> None:
+def _check_recording(path: Path, replace: bool, out: Path) -> None:
+    """A recording's path: a file whose folder exists, not inside the output folder (which
+    drivable replaces whole), and not an existing file unless --replace."""
+    from ..io._atomic import _within, check_file_target
+
+    if _within(path.resolve(), out.resolve()):
+        raise InputError(
+            path, f"is inside the output folder {out}, which drivable replaces: give one beside it"
+        )
+    check_file_target(path)
     if path.exists() and not replace:
         raise InputError(
             path, "exists; give another path, or --replace to replace it when the new one ends"

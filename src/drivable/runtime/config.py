@@ -53,11 +53,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from ..config import Model, read_toml_model, sourced
 from ..errors import InputError
-from ..names import METHOD_NAMES, ROLL_SERVO_NAMES
+from ..names import METHOD_NAMES, PROFILE_NAMES, ROLL_SERVO_NAMES
 from .spec import ATTITUDES, LEVELLING, NODS, ROBOT_PLANS, RobotSpec, Ros2Names
 
 _DEFAULT = RobotSpec(out=Path("run"))  # the defaults, written once in RobotSpec
@@ -93,6 +93,21 @@ class LaserSection(Model):
     robot_tilt: tuple[float, float] | None = Field(
         None, description="the simulated robot stands tilted: roll, pitch, deg (--robot-tilt)"
     )
+
+    @field_validator("drive")
+    @classmethod
+    def _drive_in_reach(cls, v):  # the bounds of --drive
+        if v is not None and not (0 <= v[0] <= 5 and abs(v[1]) <= 2):
+            raise ValueError("speed 0-5 m/s and turn within +-2 rad/s")
+        return v
+
+    @field_validator("robot_tilt")
+    @classmethod
+    def _tilt_in_reach(cls, v):  # the bounds of --robot-tilt
+        if v is not None and not (abs(v[0]) <= 45 and abs(v[1]) <= 45):
+            raise ValueError("roll and pitch each within +-45 deg")
+        return v
+
     device_timeout: float = Field(
         _DEFAULT.device_timeout,
         gt=0,
@@ -182,7 +197,7 @@ class RobotSection(Model):
 )
 class ClassifySection(Model):
     method: str = _DEFAULT.method
-    profile: str | None = None
+    profile: Literal[PROFILE_NAMES] | None = None
     config: str | None = None
 
 
