@@ -832,3 +832,48 @@ def test_an_existing_file_with_a_pattern_in_its_name_is_itself(tmp_path):
         assert code == 0, err
         assert (out / "point_labels.npy").is_file()  # the single-input layout, no subfolder
     assert is_batch([tmp_path / "*.npy"])  # a pattern that names no file is still one
+
+
+def test_a_label_file_renamed_bin_is_one_line(tmp_path):
+    """#48 §10: a SemanticKITTI .label renamed .bin (its size divides by 16) was classified,
+    every reading unknown, exit 0. Its uint32 labels read as floats are subnormal numbers."""
+    from helpers import one_error_line, run_cli
+
+    rng = np.random.default_rng(0)
+    classes = rng.choice([40, 44, 48, 50, 70, 72], 4000).astype(np.uint32)
+    instances = (rng.integers(0, 3, 4000).astype(np.uint32)) << 16
+    fake = tmp_path / "000000.bin"
+    (classes | instances).astype("<u4").tofile(fake)
+    code, _, err = run_cli("classify", fake, "--out", tmp_path / "o", "--pictures", "none")
+    assert code == 2 and "a SemanticKITTI .label" in one_error_line(err)
+    assert not (tmp_path / "o").exists()
+    real = tmp_path / "cloud.bin"  # a real scan's floats are not
+    pts = np.c_[rng.uniform(-20, 20, (4000, 2)), rng.uniform(-2, 0, 4000), rng.random(4000)]
+    pts.astype("<f4").tofile(real)
+    code, _, err = run_cli("classify", real, "--out", tmp_path / "r", "--pictures", "none")
+    assert code == 0, err
+
+
+def test_a_long_out_name_a_bom_and_a_device_link(tmp_path):
+    """#48 §10: a legal 255-character --out name was refused (the temporary name beside it
+    was longer); a config with a UTF-8 byte-order mark gave "Invalid statement"; a link to
+    /dev/zero was reported as "no such file"."""
+    from helpers import one_error_line, run_cli
+
+    rng = np.random.default_rng(1)
+    cloud = tmp_path / "c.npy"
+    np.save(cloud, np.c_[rng.uniform(-5, 5, (3000, 2)), np.zeros(3000)].astype(np.float32))
+    out = tmp_path / ("a" * 255)
+    code, _, err = run_cli("classify", cloud, "--out", out, "--pictures", "none")
+    assert code == 0, err
+    assert (out / "point_labels.npy").is_file()
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf[grid]\ncell_size = 0.2\n")
+    code, _, err = run_cli("classify", cloud, "--config", bom, "--out", tmp_path / "b",
+                           "--pictures", "none")  # fmt: skip
+    assert code == 0, err
+    assert json.loads((tmp_path / "b" / "config.json").read_text())["grid"]["cell_size"] == 0.2
+    link = tmp_path / "zero.bin"
+    link.symlink_to("/dev/zero")
+    code, _, err = run_cli("classify", link, "--out", tmp_path / "z")
+    assert code == 2 and "not a regular file" in one_error_line(err)

@@ -103,7 +103,8 @@ def write_simulated_bag(
     # written whole beside it, then renamed: a full disk leaves no truncated bag behind
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+        prefix = f".{out.name[:200]}."  # room for the random part in a 255-character name
+        staging = Path(tempfile.mkdtemp(prefix=prefix, suffix=".tmp", dir=out.parent))
     except OSError as exc:
         raise cannot_write(out, exc) from None
     try:

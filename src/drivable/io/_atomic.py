@@ -32,8 +32,14 @@ MARKER_FORMAT = 1
 _HELD: dict[Path, object] = {}
 
 
+def _temp_prefix(path: Path, what: str = "") -> str:
+    """A temporary name's start beside ``path``: its name cut to 200 characters, so that a
+    legal 255-character name still leaves room for the random part and the suffix."""
+    return f".{path.name[:200]}.{what}"
+
+
 def _lock_path(out: Path) -> Path:
-    return out.parent / f".{out.name}.drivable-lock"
+    return out.parent / f".{out.name[:200]}.drivable-lock"
 
 
 def _is_lock_file(name: str) -> bool:
@@ -274,7 +280,7 @@ def atomic_file(path: str | os.PathLike, *, make_parent: bool = True):
         path.parent.mkdir(parents=True, exist_ok=True)
     check_file_target(path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=".tmp", dir=path.parent)
     except OSError as exc:
         raise cannot_write(path, exc) from None
     os.close(fd)
@@ -436,7 +442,7 @@ def atomic_output_dir(out_dir: str | os.PathLike, kind: str = "classify"):
 def _replace_output_dir(out: Path, kind: str):
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".tmp", dir=out.parent))
     except OSError as exc:
         raise cannot_write(out, exc) from None
     try:
@@ -451,7 +457,7 @@ def _replace_output_dir(out: Path, kind: str):
         old = None
         if out.exists():
             check_output_dir(out, kind)  # nothing foreign arrived while we worked
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            old = Path(tempfile.mkdtemp(prefix=_temp_prefix(out, "old."), dir=out.parent))
             os.replace(out, old / "x")
         os.replace(tmp, out)
         if old is not None:
@@ -498,7 +504,9 @@ class GrowingOutputDir:
             self.started = True
             return names
         stage = Path(
-            tempfile.mkdtemp(prefix=f".{self.out.name}.commit.", suffix=".tmp", dir=self.out.parent)
+            tempfile.mkdtemp(
+                prefix=_temp_prefix(self.out, "commit."), suffix=".tmp", dir=self.out.parent
+            )
         )
         try:
             write_into(stage)

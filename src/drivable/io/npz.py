@@ -74,6 +74,8 @@ def check_is_file(path: Path) -> None:
     if path.is_dir():
         raise InputError(path, "is a folder, not a file")
     if not path.is_file():
+        if path.exists():  # a link to /dev/zero, a FIFO: there, but not a file to read
+            raise InputError(path, "is not a regular file (a device or a pipe)")
         raise InputError(path, "no such file")
 
 

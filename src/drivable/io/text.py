@@ -39,6 +39,7 @@ def read_text_file(path: str | os.PathLike, kind: str) -> str:
         raise InputError(path, f"{kind} file is not UTF-8 text") from None
     except OSError as exc:
         raise InputError(path, f"cannot read the {kind} file ({exc.strerror})") from None
+    text = text.removeprefix("\ufeff")  # a byte-order mark, as some editors write: not text
     long = _LONG_NUMBER.search(text)
     if long:
         line = text.count("\n", 0, long.start()) + 1
