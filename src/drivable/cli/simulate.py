@@ -70,13 +70,16 @@ def simulate_scene(
             table.add_row(name, escape(build_scene(name).description))
         table.add_row("calibration", "drivable simulate calibration: a calibration log")
         table.add_row("drive", "drivable simulate drive: sweeps along the course, poses, truth")
+        table.add_row("random", "drivable simulate random --seed N: an arena drawn at random")
+        table.add_row("device", "drivable simulate device: the sensor head on two ptys")
         console.print(table)
         return
     with _user_errors():
         if scene not in SCENES:
             raise InputError(
                 scene,
-                f"unknown scene (known: {', '.join(SCENES)}; and the commands calibration, drive)",
+                f"unknown scene (known: {', '.join(SCENES)}; and the commands calibration, "
+                "drive, random, device)",
             )
         if bag is not None:
             from ..bag.simulate import write_simulated_bag
