@@ -266,6 +266,29 @@ class DepthEdgeConfig(Model):
 
 @sourced(
     {
+        "free_share": "ours: a cell using at most a tenth of the robot's slope and step limits "
+        "costs nothing, so that range noise on a flat floor (1-2 deg of slope) stays free",
+        "exponent": "ours: linear, as issue #45 asks by default",
+    }
+)
+class CostConfig(Model):
+    """The graded cost of a drivable cell (drivable.cost): the share ``s`` of the robot's
+    limits it uses, ``max(slope / robot.max_slope_deg, step / robot.max_step)``; lethal (100)
+    is the obstacle label, so these settings change no label."""
+
+    free_share: float = Field(
+        0.1, ge=0, lt=1, description="a share of the limits at or under this costs 0"
+    )
+    exponent: float = Field(
+        1.0,
+        gt=0,
+        le=10,
+        description="the curve from free to 99: 1 linear, above 1 gentle slopes cheaper",
+    )
+
+
+@sourced(
+    {
         "max_step": "ours: the simulated robot's climb (the thesis gives none for Robbie)",
         "max_slope_deg": "ours: the simulator's drivable slope, whose truth it defines (the "
         "thesis gives none)",
@@ -400,6 +423,7 @@ class FusedConfig(Model):
         "depth": "ours: see DepthEdgeConfig",
         "robot": "ours: see RobotConfig",
         "fused": "ours: see FusedConfig",
+        "cost": "ours: see CostConfig",
     }
 )
 class Config(Model):
@@ -430,6 +454,7 @@ class Config(Model):
     depth: DepthEdgeConfig = DepthEdgeConfig()
     robot: RobotConfig = RobotConfig()
     fused: FusedConfig = FusedConfig()
+    cost: CostConfig = CostConfig()
 
     @model_validator(mode="after")
     def _gravity_has_a_direction(self):

@@ -16,6 +16,7 @@ from ._workspace import reusing
 from .classifiers import DEFAULT_METHOD, METHODS, STAGES, Features, Scan
 from .classifiers.depth_edges import DepthEdges
 from .config import Config, make_config
+from .cost import cost_layers
 from .errors import InputError
 from .grid import GridSpec, Path, grid_statistics, path_stops
 from .grid._binning import label_outside_kernel
@@ -225,6 +226,7 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         layers.update(getattr(getattr(features, name), "layers", None) or {})
     if len(decided) > 2:  # the method's own layers (the fused one's reached)
         layers.update(decided[2])
+    layers.update(cost_layers(cell_labels, layers, config))  # issue #45: no label changes
     return Result(
         cloud.per_reading(labels, fill=Label.UNKNOWN),
         Grid(cell_labels, grid.spec, layers),

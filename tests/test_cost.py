@@ -1,0 +1,77 @@
+"""Graded costs (issue #45, item 1): the step and cost layers, by hand and on simulated
+scenes whose truth is known; the labels are the cost's thresholds and do not move."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drivable import classify
+from drivable.config import Config, CostConfig, RobotConfig
+from drivable.cost import cost_layer, step_layer
+from drivable.labels import Label
+from drivable.sim import build_scene, simulate_sweep
+
+
+def test_step_by_hand():
+    """The largest jump to a drivable neighbour; an obstacle neighbour's ground is no step
+    the robot takes; a cell without ground has none."""
+    g = np.array([[0.00, 0.00, 0.00], [0.00, 0.04, 0.30], [np.nan, 0.00, 0.00]])
+    drivable = np.isfinite(g)
+    drivable[1, 2] = False  # a box top: an obstacle
+    step = step_layer(g, drivable)
+    assert step[1, 1] == pytest.approx(0.04)  # to the floor around, not to the box top
+    assert step[0, 0] == pytest.approx(0.04) and step[2, 2] == pytest.approx(0.04)
+    assert step[1, 2] == pytest.approx(0.30)  # the box top against the floor beside it
+    assert np.isnan(step[2, 0])
+
+
+def test_cost_by_hand():
+    """0 free under a tenth of the limits, graded linearly to 99, 100 lethal, -1 unknown."""
+    robot = RobotConfig(max_step=0.06, max_slope_deg=20.0)
+    labels = np.array([[1, 1, 1, 1, 2, 0, 3]], np.uint8)
+    slope = np.array([[1.0, 11.0, 20.0, 0.0, 5.0, np.nan, 0.0]])
+    step = np.array([[0.0, 0.0, 0.0, 0.033, 0.0, np.nan, 0.0]])
+    cost = cost_layer(labels, slope, step, robot, CostConfig())
+    # 11 deg: share 0.55, (0.55 - 0.1) / 0.9 = 0.5 -> 1 + 49; 0.033 m: share 0.55 too
+    assert cost.tolist() == [[0.0, 50.0, 99.0, 50.0, 100.0, -1.0, -1.0]]
+    # 14.5 deg: share 0.725, (0.725 - 0.1) / 0.9 = 0.694; squared 0.482 -> 1 + 47
+    convex = cost_layer(labels[:, :1], np.array([[14.5]]), np.zeros((1, 1)), robot,
+                        CostConfig(exponent=2.0))  # fmt: skip
+    assert convex[0, 0] == 48  # gentle slopes cheaper on a convex curve (linear: 1 + 68)
+
+
+@pytest.mark.parametrize("scene", ["ramp15", "stepfield", "arena"])
+def test_the_labels_are_the_costs_thresholds(scene):
+    """Cost 100 exactly where the label is obstacle, 0-99 where drivable, -1 elsewhere."""
+    sweep, _ = simulate_sweep(build_scene(scene, 1), seed=1)
+    grid = classify(sweep).grid
+    cost, labels = grid.layers["cost"], grid.labels
+    assert np.array_equal(cost == 100, labels == Label.OBSTACLE)
+    assert np.all((cost[labels == Label.DRIVABLE] >= 0) & (cost[labels == Label.DRIVABLE] < 100))
+    assert np.all(cost[(labels == Label.UNKNOWN) | (labels == Label.OUT_OF_RANGE)] == -1)
+    assert np.array_equal(cost, np.rint(cost))
+
+
+def test_a_ramp_costs_more_than_the_floor_before_it():
+    """The 15 deg ramp (the robot's limit 20 deg: share 0.75) costs about 1 + 98 x 0.72 = 72
+    on its drivable cells; the flat floor before it costs (nearly) nothing."""
+    sweep, truth = simulate_sweep(build_scene("ramp15", 1), seed=1)
+    grid = classify(sweep).grid
+    slope, cost = grid.layers["slope_deg"], grid.layers["cost"]
+    drivable = grid.labels == Label.DRIVABLE
+    on_ramp = drivable & (np.abs(slope - 15.0) < 2.0)
+    flat = drivable & (slope < 1.0)
+    assert on_ramp.sum() > 20 and flat.sum() > 100
+    assert 55 <= np.median(cost[on_ramp]) <= 85
+    assert np.median(cost[flat]) == 0
+
+
+def test_the_cost_settings_change_no_label():
+    sweep, _ = simulate_sweep(build_scene("stepfield", 2), seed=2)
+    plain = classify(sweep)
+    other = classify(sweep, config=Config.model_validate({"cost": {"free_share": 0.5,
+                                                                    "exponent": 3.0}}))  # fmt: skip
+    assert np.array_equal(plain.point_labels, other.point_labels)
+    assert np.array_equal(plain.grid.labels, other.grid.labels)
+    assert not np.array_equal(plain.grid.layers["cost"], other.grid.layers["cost"])
