@@ -75,3 +75,18 @@ def test_the_cost_settings_change_no_label():
     assert np.array_equal(plain.point_labels, other.point_labels)
     assert np.array_equal(plain.grid.labels, other.grid.labels)
     assert not np.array_equal(plain.grid.layers["cost"], other.grid.layers["cost"])
+
+
+def test_the_compiled_pass_is_the_numpy_definition():
+    """cost_layers' kernel against step_layer and cost_layer, on a scene's grid."""
+    from drivable.cost import cost_layers
+
+    sweep, _ = simulate_sweep(build_scene("arena", 3), seed=3)
+    result = classify(sweep)
+    grid, config = result.grid, result.config
+    got = cost_layers(grid.labels, grid.layers, config)
+    step = step_layer(grid.layers["ground_height"], grid.labels == Label.DRIVABLE)
+    np.testing.assert_allclose(got["step"], step, rtol=1e-6, atol=1e-7)
+    want = cost_layer(grid.labels, grid.layers["slope_deg"], step, config.robot, config.cost)
+    assert np.mean(got["cost"] == want) > 0.999  # float32 steps may round one cell apart
+    assert np.array_equal(got["cost"] == 100, want == 100)

@@ -10,6 +10,8 @@ cells cost -1. Nothing here changes a label.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from .labels import Label
@@ -71,9 +73,49 @@ def cost_layer(labels, slope_deg, step, robot, settings) -> np.ndarray:
 
 def cost_layers(labels, layers: dict, config) -> dict:
     """``step`` and ``cost`` from a grid's ``ground_height`` and ``slope_deg`` layers (the
-    PCA's); none where the method made no ground."""
+    PCA's), in one compiled pass (:func:`step_layer` and :func:`cost_layer` are its
+    definition); none where the method made no ground."""
     if "ground_height" not in layers or "slope_deg" not in layers:
         return {}
-    step = step_layer(layers["ground_height"], labels == Label.DRIVABLE)
-    cost = cost_layer(labels, layers["slope_deg"], step, config.robot, config.cost)
-    return {"step": step.astype(np.float32), "cost": cost}
+    from ._cost_kernel import cost_kernel
+
+    robot, settings = config.robot, config.cost
+    step, cost = cost_kernel(
+        np.ascontiguousarray(labels, np.uint8),
+        np.ascontiguousarray(layers["ground_height"]),  # as the PCA made them: no copy
+        np.ascontiguousarray(layers["slope_deg"]),
+        np.uint8(Label.DRIVABLE),
+        np.uint8(Label.OBSTACLE),
+        float(robot.max_slope_deg),
+        float(robot.max_step),
+        float(settings.free_share),
+        float(settings.exponent),
+    )
+    return {"step": step, "cost": cost}
+
+
+class LayersWithCost(Mapping):
+    """A grid's layers with ``step`` and ``cost`` made on first use: a caller who keeps only
+    the labels (a LiDAR loop) pays nothing for them; the outputs and a planner ask for them."""
+
+    def __init__(self, layers: dict, labels, config):
+        self._layers, self._labels, self._config = layers, labels, config
+        self._made: dict | None = None
+        self._names = ("step", "cost") if {"ground_height", "slope_deg"} <= set(layers) else ()
+
+    def _cost(self) -> dict:
+        if self._made is None:
+            self._made = cost_layers(self._labels, self._layers, self._config)
+        return self._made
+
+    def __getitem__(self, name):
+        if name in self._names:
+            return self._cost()[name]
+        return self._layers[name]
+
+    def __iter__(self):
+        yield from self._layers
+        yield from self._names
+
+    def __len__(self) -> int:
+        return len(self._layers) + len(self._names)

@@ -6,6 +6,7 @@ in the registry :data:`drivable.classifiers.METHODS`."""
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 
@@ -16,7 +17,7 @@ from ._workspace import reusing
 from .classifiers import DEFAULT_METHOD, METHODS, STAGES, Features, Scan
 from .classifiers.depth_edges import DepthEdges
 from .config import Config, make_config
-from .cost import cost_layers
+from .cost import LayersWithCost
 from .errors import InputError
 from .grid import GridSpec, Path, grid_statistics, path_stops
 from .grid._binning import label_outside_kernel
@@ -39,11 +40,12 @@ class Grid:
     """Cell ``labels [H, W]`` (uint8), the grid geometry, and named feature layers
     (``count``, ``height_variance``, ``height_range``, ``unevenness``, ``slope_deg``,
     ``ground_height``, ``pca_region``; NaN where unknown; the fused method's ``reached``:
-    1 where the robot can get from where it stood, 0 elsewhere)."""
+    1 where the robot can get from where it stood, 0 elsewhere; where there is ground,
+    ``step`` and ``cost`` (:mod:`drivable.cost`), made when first read)."""
 
     labels: np.ndarray
     spec: GridSpec
-    layers: dict
+    layers: Mapping
 
     @property
     def origin(self):
@@ -226,7 +228,8 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         layers.update(getattr(getattr(features, name), "layers", None) or {})
     if len(decided) > 2:  # the method's own layers (the fused one's reached)
         layers.update(decided[2])
-    layers.update(cost_layers(cell_labels, layers, config))  # issue #45: no label changes
+    # issue #45's step and cost, made when first asked for (no label depends on them)
+    layers = LayersWithCost(layers, cell_labels, config)
     return Result(
         cloud.per_reading(labels, fill=Label.UNKNOWN),
         Grid(cell_labels, grid.spec, layers),
