@@ -184,16 +184,43 @@ def write_features_png(path, layers: dict, origin, resolution: float, title: str
     return Path(path)
 
 
+DEPTH_PNG_MAX_SIDE = 4000  # pixels of a depth panel's width or height; more is decimated
+
+
+def _blocks(img: np.ndarray, kr: int, kc: int, reduce) -> np.ndarray:
+    """``img`` in blocks of ``kr`` x ``kc`` (the last ones padded), each to one value."""
+    if kr == 1 and kc == 1:
+        return img
+    s, b = img.shape
+    padded = np.zeros((-(-s // kr) * kr, -(-b // kc) * kc), img.dtype)
+    padded[:s, :b] = img
+    return reduce(padded.reshape(padded.shape[0] // kr, kr, padded.shape[1] // kc, kc), (1, 3))
+
+
 def write_depth_png(
     path, chain, marks: np.ndarray, look: np.ndarray | None = None, title: str = ""
 ) -> Path:
     """The depth-image chain of Fig. 4.8, drawn straight from the arrays (Pillow): the depth
     image, Sobel G_x, the second difference, and the result with the marked readings (red);
-    blue lines bound the beams that look forward and down."""
+    blue lines bound the beams that look forward and down. An image over
+    ``DEPTH_PNG_MAX_SIDE`` scans or beams is drawn in blocks (a block marked where any of
+    its readings is, edges by their largest value): 1 scan of 5,000,000 beams drew 24 GB."""
     from matplotlib import colormaps
     from PIL import Image, ImageDraw
 
-    s, b = chain.filtered.shape
+    s0, b0 = chain.filtered.shape
+    kr, kc = -(-s0 // DEPTH_PNG_MAX_SIDE), -(-b0 // DEPTH_PNG_MAX_SIDE)
+
+    def magnitude(img):
+        return np.nan_to_num(np.abs(np.asarray(img, np.float64)), nan=0.0, posinf=0.0)
+
+    depth = np.asarray(chain.filtered, np.float64)[::kr, ::kc]  # ranges: one of a block
+    sobel = _blocks(magnitude(chain.sobel), kr, kc, np.max)
+    second = _blocks(magnitude(chain.second), kr, kc, np.max)
+    marks = _blocks(np.asarray(marks, bool), kr, kc, np.any)
+    if look is not None:
+        look = _blocks(np.asarray(look, bool), kr, kc, np.any)
+    s, b = depth.shape
     scale = max(1, int(np.ceil(160 / s)))  # rows are scans: at least 160 pixels a panel
     gap = 18
 
@@ -205,21 +232,23 @@ def write_depth_png(
         rgb = (colormaps[cmap](norm)[..., :3] * 255).astype(np.uint8)
         return np.repeat(rgb, scale, axis=0)
 
-    result = scaled(chain.filtered, "gray", 100)
+    result = scaled(depth, "gray", 100)
     rows, cols = np.nonzero(marks)
     for dr in range(scale):  # two pixels wide: one beam is too thin to see
         result[rows * scale + dr, cols] = (220, 30, 30)
         result[rows * scale + dr, np.minimum(cols + 1, b - 1)] = (220, 30, 30)
     panels = [
-        (scaled(chain.filtered, "viridis", 99), "depth image (m)"),
-        (scaled(chain.sobel, "gray", 99), "|Sobel G_x|"),
-        (scaled(chain.second, "gray", 99), "|symmetric difference of G_x|"),
+        (scaled(depth, "viridis", 99), "depth image (m)"),
+        (scaled(sobel, "gray", 99), "|Sobel G_x|"),
+        (scaled(second, "gray", 99), "|symmetric difference of G_x|"),
         (
             result,
             "result: readings marked obstacle (red); blue lines bound the beams that "
             "look forward and down",
         ),
     ]
+    if kr > 1 or kc > 1:
+        title = f"{title}  (drawn in blocks of {kr} x {kc} readings)".strip()
     height = 24 + len(panels) * (s * scale + gap)
     img = Image.new("RGB", (b + 20, height), "white")
     draw = ImageDraw.Draw(img)

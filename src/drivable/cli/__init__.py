@@ -21,7 +21,7 @@ import typer
 from rich.markup import escape
 
 from ._app import app
-from ._common import err_console
+from ._common import PENDING_STOPS, err_console
 
 # each module registers its commands on the groups of _app, in the order --help lists them
 for _group in ("demo", "devices", "classify", "calibrate", "run", "maps", "evaluate"):
@@ -34,7 +34,13 @@ __all__ = ["app", "main"]
 
 def _terminate(signum, frame):
     # SIGTERM unwinds like Ctrl-C: temporary outputs are removed on the way out
+    PENDING_STOPS.append(signum)
     raise SystemExit(128 + signum)
+
+
+def _interrupt(signum, frame):
+    PENDING_STOPS.append(signum)
+    raise KeyboardInterrupt
 
 
 # what a command group's first word was before its subcommand had to be named
@@ -46,7 +52,10 @@ _SPELLINGS = {
 
 def main(argv: list[str] | None = None) -> None:
     """The console script: usage errors become one line and exit code 2, as input errors."""
+    PENDING_STOPS.clear()
     signal.signal(signal.SIGTERM, _terminate)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _interrupt)
     from ..runtime import ros2_node
 
     # a ROS 2 node's arguments are rcl's, not ours: held apart for drivable run --ros2
@@ -71,6 +80,22 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(getattr(exc, "exit_code", 2))
     except KeyboardInterrupt:
         sys.exit(130)
+    except MemoryError:
+        # an allocation the estimate let through (a limit it could not see): one line, and
+        # the outputs' temporaries were removed on the way out
+        err_console.print(
+            "[bold red]error:[/] out of memory: the work needed more than this process may "
+            "take (the machine, ulimit -v or a cgroup); try --max-memory lower, a larger "
+            "cell_size, --pictures none or fewer readings"
+        )
+        sys.exit(2)
+    except SystemError as exc:
+        # Ctrl-C or SIGTERM while a compiled kernel loads surfaces as numba's SystemError
+        # ('returned a result with an exception set') whose context is the interrupt
+        code = _interrupt_code(exc)
+        if code is None:
+            raise
+        sys.exit(code)
     except OSError as exc:
         # an output file's failure is an InputError naming it; a bare OSError with no file
         # here is the standard output's own (> /dev/full, a pipe closed): what was written
@@ -78,7 +103,24 @@ def main(argv: list[str] | None = None) -> None:
         if exc.filename is not None or exc.errno not in (errno.ENOSPC, errno.EPIPE, errno.EIO):
             raise
         _stdout_gone(exc)
-    sys.exit(rc if isinstance(rc, int) else 0)
+    rc = rc if isinstance(rc, int) else 0
+    if rc == 0 and PENDING_STOPS:  # an interrupt swallowed on its way: the run still stopped
+        err_console.print("interrupted")
+        sys.exit(128 + PENDING_STOPS[-1])
+    sys.exit(rc)
+
+
+def _interrupt_code(exc: BaseException) -> int | None:
+    """130 or the signal's code where ``exc`` was caused by Ctrl-C or SIGTERM, else None."""
+    seen = 0
+    link: BaseException | None = exc
+    while link is not None and seen < 20:
+        if isinstance(link, KeyboardInterrupt):
+            return 130
+        if isinstance(link, SystemExit) and isinstance(link.code, int) and link.code > 128:
+            return link.code
+        link, seen = link.__cause__ or link.__context__, seen + 1
+    return None
 
 
 def _stdout_gone(exc: OSError) -> None:

@@ -28,6 +28,16 @@ console = Console(highlight=False)
 
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
+# the signals that asked this command to stop (Ctrl-C, SIGTERM), until a command takes one as
+# its normal stop: one still here when the command returns was swallowed on its way (numba
+# loading a kernel can clear it), and the exit code says it anyway
+PENDING_STOPS: list[int] = []
+
+
+def stop_taken() -> None:
+    """The command took Ctrl-C or SIGTERM as its normal stop (``run``, ``view``)."""
+    PENDING_STOPS.clear()
+
 
 @contextlib.contextmanager
 def _user_errors():

@@ -31,6 +31,7 @@ from ._common import (
     _xyz,
     console,
     err_console,
+    stop_taken,
 )
 
 
@@ -109,7 +110,7 @@ def simulate_device(
             while time.monotonic() < deadline:
                 time.sleep(min(0.2, max(deadline - time.monotonic(), 0.0)))
         except KeyboardInterrupt:
-            pass
+            stop_taken()
 
 
 DeadBand = _choice("DeadBand", ("merge", "refuse"))

@@ -21,6 +21,7 @@ from ._common import (
     _replace_option,
     _user_errors,
     console,
+    stop_taken,
 )
 
 
@@ -235,6 +236,6 @@ def view(
     try:
         server.serve_forever()
     except KeyboardInterrupt:
-        pass
+        stop_taken()
     finally:
         server.server_close()

@@ -26,6 +26,7 @@ from ._common import (
     _user_errors,
     console,
     err_console,
+    stop_taken,
 )
 
 RobotPlan = _choice("RobotPlan", ROBOT_PLANS)
@@ -370,10 +371,12 @@ def _run_robot(robot, out: Path) -> None:
     try:
         done = robot.run(sweeps)
     except KeyboardInterrupt:  # Ctrl-C: the robot's normal stop (the map was written)
+        stop_taken()
         done = robot.map.sweeps
     except SystemExit as exc:  # SIGTERM (see _terminate), as a service manager stops it
         if exc.code != 128 + signal.SIGTERM:
             raise
+        stop_taken()
         done = robot.map.sweeps
     for failure in robot.dispatcher.failures:
         err_console.print(f"[bold red]module failed:[/] {escape(failure)}")
