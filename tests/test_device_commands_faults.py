@@ -46,7 +46,7 @@ def test_scan_count_survives(tmp_path, kind):
     assert sweep.shape == (100, 682) and np.all(np.diff(sweep.stamps) > 0)
     # the floor 0.45 m below a laser tilted 30 deg down: 0.9 m ahead
     assert abs(np.nanmedian(sweep.ranges[:, 340]) - 0.9) < 0.1
-    if kind in ("stall", "close"):  # the stream's scans; drop & co. hit GD/GS only
+    if kind != "laser off until BM":  # every kind meets the stream's scans too
         assert injected.get(kind, 0) >= 1, injected
 
 

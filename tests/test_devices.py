@@ -223,6 +223,55 @@ def test_the_simulated_laser_in_the_adjust_mode_and_streaming_without_end():
             raw.port.close()
 
 
+def test_a_streamed_scan_in_hardware_trouble_is_its_status_alone():
+    """C-42-03320B p. 11: a scan of MD whose status is not 99 is its echo and status alone
+    (50-97: hardware trouble), and the sensor says 98 (resumption after confirming normal
+    laser operation) before its next scan; busy=P puts this on a stream's scans."""
+    from drivable.sim.faults import parse_faults
+
+    trouble, resumed = (b"50" + bytes([checksum(b"50")]), b"98" + bytes([checksum(b"98")]))
+    with SimulatedUrg(_ramp, scan_period=0.5, faults=parse_faults("busy=1")) as sim:
+        raw = RawClient(sim.path)
+        try:
+            md = b"MD0044072501003"
+            assert raw.status(md) == "00"
+            assert raw.read() == [md[:13] + b"02", trouble]
+            sim.faults.busy = 0.0  # the trouble over (the next scan is 0.5 s away)
+            assert raw.read() == [md[:13] + b"01", resumed]
+            lines = raw.read()
+            assert lines[0] == md[:13] + b"01" and lines[1] == b"99b" and len(lines) > 3
+            assert sim.faults.injected["busy"] == 1
+        finally:
+            raw.port.close()
+
+
+def test_the_driver_reads_a_stream_on_past_the_sensors_resumption():
+    """A 98 before a streamed scan (the sensor back from a trouble) is no failure: the scan
+    after it is taken, and nothing is asked again."""
+    with SimulatedUrg(_ramp, scan_period=0.02) as sim:
+        urg = Urg.open(sim.path, timeout=0.5)
+        try:
+            urg.start()
+            write = sim._write
+            sent = []
+
+            def resumed_once(data: bytes):  # the first streamed scan preceded by a 98
+                if not sent and data[:2] == b"MD" and b"\n99" in data[:20]:
+                    echo = data.split(b"\n", 1)[0]
+                    sent.append(echo)
+                    write(echo + b"\n98" + bytes([checksum(b"98")]) + b"\n\n")
+                write(data)
+
+            sim._write = resumed_once
+            scans = list(urg.stream(3))
+            assert len(sent) == 1 and len(scans) == 3
+            assert urg.retries == 0
+            for scan in scans:
+                np.testing.assert_array_equal(scan.ranges, _expected(_ramp(), 44, 725, 1))
+        finally:
+            urg.close()
+
+
 def test_the_driver_takes_a_sensor_left_in_the_adjust_mode():
     """An earlier program stopped between TM0 and TM2 left the sensor in the adjust mode,
     where QT goes unanswered (§8.6): the driver leaves it (TM2) and starts as usual; a

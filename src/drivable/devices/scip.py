@@ -46,6 +46,7 @@ from ..errors import DeviceError, InputError
 
 ERROR_CODE_MM = 20  # readings under this are error codes (thesis 3.4.3)
 LASER_OFF = b"10"  # GD/GS: "Laser is off" (C-42-03320B §8.2)
+RESUMED = b"98"  # MD/MS: "resumption of process after confirming normal laser operation" (p. 11)
 # §7: data lines of at most 64 characters and a sum; VV/PP lines are longer (a product
 # name): a line past this, or a reply of more lines than a whole GD scan has (769 readings
 # of 3 characters: 37 lines and the time stamp), is not SCIP 2.0's (ours, with margin)
@@ -600,7 +601,9 @@ class Urg:
         try:
             for remaining in range(count - 1, -1, -1):
                 echo = command[:-2] + b"%02d" % remaining
-                _, lines = self._reply(echo, ok=(b"99",))
+                status, lines = self._reply(echo, ok=(b"99", RESUMED), late_s=self.late_s)
+                if status == RESUMED:  # back after a hardware trouble: its scan follows
+                    _, lines = self._reply(echo, ok=(b"99",), late_s=self.late_s)
                 yield self._scan_from(lines, 2 if two_char else 3, first, last, cluster)
             done = True
             self.laser_on = False  # off again after the scans asked for (§8.1)

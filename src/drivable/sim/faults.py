@@ -10,7 +10,8 @@ and plugged in again, and a servo board that resets.
 - ``delay=P:D``: a scan's reply comes ``D`` seconds late, with probability ``P``;
 - ``damage=P``: a byte of a scan's data is changed (its checksum fails), probability ``P``
   (streamed scans too);
-- ``busy=P``: a scan is answered with status ``0E`` (not ``00``), probability ``P``;
+- ``busy=P``: a scan is answered with status ``0E`` (not ``00``), probability ``P``; a
+  streamed one with ``50`` (hardware trouble), then ``98`` before the next (C-42-03320B p. 11);
 - ``close=T:D``: every ``T`` seconds the laser's port goes away for ``D`` seconds (the cable
   pulled, then plugged in again at the same path);
 - ``stall=N:D``: after every ``N``-th scan the laser answers nothing for ``D`` seconds

@@ -16,6 +16,9 @@ For SCIP2.0") says, section by section, not as the driver expects:
   by ``laser_malfunction``); the laser is off at power-up and when replugged;
 - §8.4 ``QT``: the laser off, a stream stopped; §8.5 ``RS``: the laser off, the timer reset;
 - §8.1: ``MD``/``MS`` for ``00`` scans stream until ``QT`` (each scan's echo ``00``);
+  a streamed scan that meets ``busy`` is answered with status ``50`` ("hardware trouble")
+  alone, and the next one is preceded by ``98`` ("resumption of process after confirming
+  normal laser operation"), p. 11; ``drop``, ``delay`` and ``damage`` meet streamed scans;
 - §8.6 ``TM``: ``TM0`` the adjust mode on and the laser off (``02`` when already on),
   ``TM1`` the time (``04`` outside the adjust mode), ``TM2`` off (``03`` when already off);
   in the adjust mode the sensor "will not accept any other commands": read here as no
@@ -225,6 +228,7 @@ class SimulatedUrg(PtyPeer):
         stop = self._streaming
         # 00 scans: continuous until QT, each scan's echo 00 (§8.1)
         remainders = itertools.repeat(0) if count == 0 else range(count - 1, -1, -1)
+        resuming = False
         for remaining in remainders:
             if stop.wait(self.scan_period * (skip + 1)) or self._stop.is_set():
                 return
@@ -234,8 +238,21 @@ class SimulatedUrg(PtyPeer):
             echo = cmd[:13] + b"%02d" % remaining
             head = echo + b"\n" + b"99" + bytes([checksum(b"99")]) + b"\n"
             f = self.faults  # a stream's scans meet the link's faults too
+            if f is not None and f.draw("busy"):
+                # p. 11: a scan whose status is not 99 is its echo and status alone; 50-97
+                # "hardware trouble", then 98 "resumption of process after confirming normal
+                # laser operation" before the scans go on
+                self._write(echo + b"\n" + self._status_line(b"50") + b"\n")
+                resuming = True
+                continue
+            if resuming:
+                self._write(echo + b"\n" + self._status_line(b"98") + b"\n")
+                resuming = False
             if f is not None and f.draw("drop"):
                 continue
+            late = f.delay_s if f is not None and f.draw("delay") else 0.0
+            if late and stop.wait(late):
+                return
             if f is not None and f.draw("damage"):
                 self.fault = "checksum"
             # a scan begun is sent whole: QT waits for it (join), then answers, as the
@@ -243,6 +260,10 @@ class SimulatedUrg(PtyPeer):
             self._write(self._scan(first, last, cluster, chars, head))
             self._after_scan()
         self.laser_on = False  # "switched off after completing the number of scans" (§8.1)
+
+    @staticmethod
+    def _status_line(status: bytes) -> bytes:
+        return status + bytes([checksum(status)]) + b"\n"
 
     def _end_stream(self) -> None:
         if self._streamer is not None:
