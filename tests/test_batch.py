@@ -68,6 +68,12 @@ def test_local_cluster_same_labels_rerun_skips_corrupt_fails_alone(dataset, tmp_
         assert serial.tobytes() == got[path.stem].tobytes(), path.name
     code, stdout, _ = run_cli("classify", dataset, "--out", out, "--workers", "2")
     assert code == 0 and "0 classified, 40 skipped" in stdout
+    # the rerun's index keeps what the run that made each folder measured (the cluster
+    # tutorial's seconds and counts; a rerun had dropped them)
+    again = json.loads((out / "index.json").read_text())
+    for key, entry in again.items():
+        assert entry["status"] == "skipped (complete)"
+        assert entry["seconds"] == index[key]["seconds"] and entry["counts"] == index[key]["counts"]
     bad = tmp_path / "bad"
     bad.mkdir()
     for p in sorted(dataset.iterdir())[:39]:
@@ -294,3 +300,44 @@ def test_a_batch_of_absolute_paths_with_one_stem_writes_each_inside_out(dataset,
         sizes.remove(n)
     code, stdout, _ = run_cli("classify", *inputs, "--out", out, "--workers", "1")
     assert code == 0 and "0 classified, 3 skipped" in stdout
+
+
+def test_a_name_that_is_not_utf8_fails_nothing_in_a_batch(tmp_path):
+    """One input named with a byte that is not UTF-8 broke the Dask connection and every
+    input failed; its path crosses as bytes now, and both are classified."""
+    folder = tmp_path / "in"
+    folder.mkdir()
+    sweep, _ = simulate_sweep(build_scene("floor", 1), plan=scan_plan("nod", 24), seed=1)
+    write_sweep(folder / "a.npz", sweep)
+    odd = os.fsdecode(b"b\xff.npz")
+    (folder / odd).write_bytes((folder / "a.npz").read_bytes())
+    out = tmp_path / "out"
+    code, stdout, err = run_cli("classify", folder, "--out", out, "--workers", "1")
+    assert code == 0, err
+    assert "2 classified" in stdout and "0 failed" in stdout
+    index = json.loads((out / "index.json").read_text())
+    assert [e["status"] for e in index.values()] == ["done", "done"]
+    assert (out / os.fsdecode(b"b\xff") / "classes.png").is_file()  # its picture's title too
+    assert np.array_equal(
+        np.load(out / "a" / "point_labels.npy"),
+        np.load(out / os.fsdecode(b"b\xff") / "point_labels.npy"),
+    )
+
+
+def test_a_rig_over_a_folder_of_sweeps_classifies_the_sweeps(tmp_path):
+    """--rig opened every input as a bag: a simulate-drive folder failed on each of its
+    sweeps (and on world_truth.npz, which a folder's expansion now leaves out with the
+    other truth files)."""
+    drive = tmp_path / "drive"
+    code, _, err = run_cli("simulate", "drive", "--out", drive)
+    assert code == 0, err
+    rig = tmp_path / "rig.toml"
+    rig.write_text('scan_topic = "/scan"\n')
+    out = tmp_path / "out"
+    code, stdout, err = run_cli(
+        "classify", drive, "--out", out, "--workers", "1", "--rig", rig, "--pictures", "none"
+    )
+    assert code == 0, err
+    index = json.loads((out / "index.json").read_text())
+    assert sorted(Path(k).name for k in index) == [f"sweep_{i:03d}.npz" for i in range(6)]
+    assert all(e["status"] == "done" for e in index.values())

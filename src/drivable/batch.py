@@ -24,7 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from .errors import InputError
-from .inputs import is_bag
+from .inputs import opens_as_bag
 from .io._atomic import MARKER, cannot_write, write_json_atomic
 
 INDEX = "index.json"
@@ -102,19 +102,27 @@ def is_complete(folder: Path, source: Path | None = None) -> bool:
 
 
 def classify_one(
-    path: str, out: str, method: str, settings: dict, pictures: str, rig: str | None
+    path: str | bytes,
+    out: str | bytes,
+    method: str,
+    settings: dict,
+    pictures: str,
+    rig: str | bytes | None,
 ) -> dict:
     """One task: classify ``path`` into the folder ``out``; returns its summary (small).
     ``settings``: :meth:`drivable.jobs.Settings.as_dict`, applied over the profile the
-    input's type gets."""
+    input's type gets. Paths may come as bytes (``os.fsencode``): a name that is not UTF-8
+    does not cross Dask's wire as text (it broke the connection, and every input failed)."""
     from ._threads import set_threads
     from .jobs import Settings, classify_bag_input, classify_input
 
     set_threads(1)  # a worker per core already: its kernels stay on its own
     t0 = time.perf_counter()
+    path, out = os.fsdecode(path), os.fsdecode(out)
+    rig = None if rig is None else os.fsdecode(rig)
     try:
         p, chosen = Path(path), Settings.from_dict(settings)
-        if rig is not None or is_bag(p):
+        if opens_as_bag(p, rig):
             summary = classify_bag_input(
                 p, rig, Path(out), method=method, settings=chosen, pictures=pictures
             )
@@ -170,6 +178,18 @@ def check_batch_folder(out: Path) -> None:
         raise InputError(out, "exists and is not a drivable batch folder; choose another --out")
 
 
+def _earlier_index(out: Path) -> dict:
+    """The index an earlier run wrote in ``out``, where it is one (else empty)."""
+    try:
+        with open(out / INDEX, "rb") as fh:
+            index = json.loads(fh.read(10 * 2**20))
+    except (OSError, ValueError, RecursionError):
+        return {}
+    if not isinstance(index, dict):
+        return {}
+    return {k: v for k, v in index.items() if isinstance(v, dict)}
+
+
 def run_batch(
     inputs: list[Path],
     out: Path,
@@ -191,9 +211,17 @@ def run_batch(
         if os.path.dirname(name) or name in ("", ".", ".."):
             raise InputError(out / name, "an output name outside --out (a bug: please report)")
     index, todo = {}, []
+    earlier = _earlier_index(out)
     for path, name in zip(inputs, names):
         if is_complete(out / name, path):
-            index[str(path)] = {"output": name, "status": "skipped (complete)"}
+            # what the run that made it measured stays in the index (seconds, counts)
+            kept = earlier.get(str(path), {})
+            kept = {
+                k: kept[k]
+                for k in ("seconds", "counts")
+                if kept.get("output") == name and k in kept
+            }
+            index[str(path)] = {"output": name, "status": "skipped (complete)", **kept}
         else:
             todo.append((path, name))
     from .jobs import Settings
@@ -218,16 +246,17 @@ def run_batch(
             futures = {
                 client.submit(
                     classify_one,
-                    os.path.abspath(p),  # a worker's own folder may be another
-                    str(out / n),
+                    # bytes: any name crosses the wire (a worker's own folder may be another)
+                    os.fsencode(os.path.abspath(p)),
+                    os.fsencode(out / n),
                     method,
                     settings,
                     pictures,
-                    None if rig is None else str(rig),
-                    key=f"drivable-{n}",
+                    None if rig is None else os.fsencode(rig),
+                    key=f"drivable-{k}-{n.encode('utf-8', 'backslashreplace').decode()}",
                     pure=False,
                 ): (p, n)
-                for p, n in todo
+                for k, (p, n) in enumerate(todo)
             }
             for done, future in enumerate(as_completed(futures), 1):
                 p, n = futures[future]

@@ -18,6 +18,25 @@ def is_bag(path: Path) -> bool:
     return path.suffix == ".bag" or (path.is_dir() and (path / "metadata.yaml").is_file())
 
 
+def opens_as_bag(path: Path, rig) -> bool:
+    """Whether ``path`` is classified as a bag: one by its form (:func:`is_bag`), or, with a
+    rig, any input that is not a sweep ``.npz`` or a cloud file (a bag's storage file):
+    ``--rig`` over a batch opened its sweeps as bags too."""
+    from .io import CLOUD_SUFFIXES
+
+    if is_bag(path):
+        return True
+    suffix = Path(path).suffix.lower()
+    return rig is not None and suffix != ".npz" and suffix not in CLOUD_SUFFIXES
+
+
+def is_truth_file(path: Path) -> bool:
+    """A simulator's truth beside its sweeps (``NAME.truth.npz``, a drive's
+    ``world_truth.npz``): left out when a folder or a glob is expanded."""
+    name = Path(path).name
+    return name.endswith(".truth.npz") or name == "world_truth.npz"
+
+
 def is_pattern(path: Path) -> bool:
     """A glob that names no existing file as it stands."""
     return any(ch in str(path) for ch in PATTERN_CHARS) and not Path(path).exists()
@@ -32,7 +51,8 @@ def is_batch(paths: list[Path]) -> bool:
 
 
 def expand_inputs(items: list[Path]) -> list[Path]:
-    """Files, folders (the sweeps and clouds in them, sorted; truth files left out), globs
+    """Files, folders (the sweeps and clouds in them, sorted; truth files left out, see
+    :func:`is_truth_file`), globs
     and bags, in the order given, each once."""
     from .io import CLOUD_SUFFIXES
 
@@ -44,14 +64,12 @@ def expand_inputs(items: list[Path]) -> list[Path]:
             matches = [Path(p) for p in sorted(glob.glob(text))]
             if not matches:
                 raise InputError(item, "no such file (nor any that matches it as a pattern)")
-            out += [p for p in matches if not p.name.endswith(".truth.npz")]
+            out += [p for p in matches if not is_truth_file(p)]
         elif item.is_dir() and not is_bag(item):
             found = sorted(
                 p
                 for p in item.iterdir()
-                if p.is_file()
-                and p.suffix.lower() in suffixes
-                and not p.name.endswith(".truth.npz")
+                if p.is_file() and p.suffix.lower() in suffixes and not is_truth_file(p)
             )
             if not found:
                 raise InputError(item, "folder holds no sweep or point-cloud file")

@@ -102,6 +102,9 @@ def picture_writers(result, directory: Path, title: str = "", fast: bool = False
     arguments that draws it (so that a benchmark can time them one by one)."""
     from . import viz
 
+    # a file name that is not UTF-8 (surrogates) is drawn with its bytes escaped: matplotlib
+    # and Pillow refuse it as text
+    title = title.encode("utf-8", "backslashreplace").decode("utf-8")
     grid = result.grid
     labels_per_point = result.cloud.per_point(result.point_labels)
     writers = {

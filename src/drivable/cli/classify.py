@@ -134,7 +134,7 @@ def classify(
     Examples: drivable classify sweep.npz --out result; drivable classify 000000.bin --out
     kitti --method pca; drivable classify scans/ --out all --workers 2
     """
-    from ..inputs import is_bag, is_batch
+    from ..inputs import is_bag, is_batch, opens_as_bag
     from ..io._atomic import refuse_inputs_as_outputs
     from ..jobs import Settings, classify_bag_input, classify_input
 
@@ -160,7 +160,7 @@ def classify(
                 inputs, out, method.value, settings, chosen_pictures, workers, scheduler, rig
             )
         input = inputs[0]
-        if rig is not None or is_bag(input):
+        if opens_as_bag(input, rig):
             summary = classify_bag_input(
                 input, rig, out, method=method.value, settings=settings, pictures=chosen_pictures
             )

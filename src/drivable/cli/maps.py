@@ -25,7 +25,9 @@ from ._common import (
 @app.command(name="map")
 def map_command(
     sweeps: list[Path] = typer.Argument(
-        ..., help="Sweeps (.npz) or clouds, one per pose (.truth.npz files are left out)."
+        ...,
+        help="Sweeps (.npz) or clouds, one per pose (.truth.npz and world_truth.npz files "
+        "are left out).",
     ),
     poses: Path = typer.Option(..., help="Text file: x y yaw per sweep, or KITTI 3x4 rows."),
     out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
@@ -44,10 +46,11 @@ def map_command(
     Example: drivable simulate drive --out drive; drivable map drive/sweep_*.npz --poses
     drive/poses.txt --out drive_map
     """
+    from ..inputs import is_truth_file
     from ..io._atomic import refuse_inputs_as_outputs
     from ..jobs import map_inputs
 
-    inputs = [p for p in sweeps if not p.name.endswith(".truth.npz")]
+    inputs = [p for p in sweeps if not is_truth_file(p)]
     with _user_errors():
         if not inputs:
             raise InputError(sweeps[0], "only .truth.npz files given; give the sweeps")
