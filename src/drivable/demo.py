@@ -47,7 +47,7 @@ def run_demo(out: Path, seed: int = 0) -> tuple[dict, dict]:
     }
     with atomic_output_dir(out, kind="demo") as tmp:
         write_sweep(tmp / "arena.npz", sweep)
-        write_truth(tmp / "arena.truth.npz", truth)
+        write_truth(tmp / "arena.truth.npz", truth, sweep)
         summary = write_result(
             result,
             tmp,

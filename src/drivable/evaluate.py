@@ -376,9 +376,17 @@ def evaluate_frame(lab: Path, pred: Path, many: bool, cloud: Path | None, protoc
     lp, _, folder = load_prediction(pred, lab.stem if many else None)
     if lp.size != semantic.size:
         raise InputError(lab, f"{semantic.size} labels but {lp.size} predictions")
-    pts = scan_points_for(lab, folder, cloud)
+    given = None if cloud is None else cloud if cloud.is_file() else cloud / f"{lab.stem}.bin"
+    if given is not None and given.is_file():
+        from .io import read_cloud
+
+        pts = read_cloud(given).points
+        if len(pts) != lp.size:  # given, and not this frame's scan: no band would be right
+            raise InputError(given, f"{len(pts)} points, but {lab.name} labels {lp.size}")
+    else:
+        pts = scan_points_for(lab, folder, None)
     if pts is not None and len(pts) != lp.size:
-        pts = None  # not this frame's scan
+        pts = None  # one found beside it that is not this frame's scan
     if protocol == "patchwork" and pts is None:
         raise InputError(lab, "the patchwork protocol needs the scan: give --cloud")
     seq = lab.parent.parent.name if lab.parent.name == "labels" else "all"
@@ -407,10 +415,20 @@ def evaluate_paths(
             raise InputError(truth, "folder holds no .label files")
     elif truth.suffix == ".npz":
         tr = read_truth(truth)
-        labels_pred, grid, _ = load_prediction(pred)
+        labels_pred, grid, folder = load_prediction(pred)
         if labels_pred.size != tr.labels.size:
             raise InputError(
                 pred, f"{labels_pred.size} predictions for {tr.labels.size} readings of the truth"
+            )
+        if folder is None and pred.name == "point_labels.npy":  # a classify folder's own file
+            folder = pred.parent
+        summary = read_summary(folder) if folder is not None else None
+        made_from = summary.get("readings_sha256") if summary else None
+        if tr.readings_sha256 and isinstance(made_from, str) and made_from != tr.readings_sha256:
+            raise InputError(
+                pred,
+                f"classified from another sweep than {truth.name}'s (its readings differ: "
+                "another scene, seed or file)",
             )
         return evaluate_sim(labels_pred, tr, grid)
     elif truth.suffix == ".label":

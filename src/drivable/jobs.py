@@ -71,13 +71,16 @@ def classify_input(
     from .io._atomic import atomic_output_dir
     from .outputs import write_result
     from .pipeline import classify, default_profile
+    from .sweep import Sweep, readings_digest
 
     data, small_steps = load_input(path, calibrations)
     if on_data is not None:
         on_data(data, small_steps)
     result = classify(data, method=method, config=settings.resolve(default_profile(data)))
+    # a sweep's readings, in a digest the simulator's truth holds too (evaluate checks it)
+    extra = {"readings_sha256": readings_digest(data.ranges)} if isinstance(data, Sweep) else None
     with atomic_output_dir(out) as tmp:
-        summary = write_result(result, tmp, source=str(path), pictures=pictures)
+        summary = write_result(result, tmp, source=str(path), pictures=pictures, extra=extra)
     return summary, result
 
 

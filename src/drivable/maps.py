@@ -111,6 +111,9 @@ def write_grid_npz(
 # ----------------------------------------------------------------------------- many sweeps
 
 
+ROTATION_TOLERANCE = 1e-3  # of R^T R against I: KITTI's poses print 6 significant digits
+
+
 def read_poses(path: str | os.PathLike) -> np.ndarray:
     """Robot poses, one line per sweep: ``x y yaw`` (metres, radians) or KITTI-style 12
     numbers (a 3 x 4 ``[R | t]`` row-major; x, y from t, yaw from R). Returns ``[K, 3]``."""
@@ -128,6 +131,15 @@ def read_poses(path: str | os.PathLike) -> np.ndarray:
         if len(v) == 3:
             poses.append(v)
         elif len(v) == 12:
+            rotation = np.array(v).reshape(3, 4)[:, :3]
+            # a rotation: orthonormal (KITTI prints about 6 digits) and not a reflection
+            if not np.all(np.isfinite(rotation)) or (
+                np.abs(rotation.T @ rotation - np.eye(3)).max() > ROTATION_TOLERANCE
+                or np.linalg.det(rotation) <= 0
+            ):
+                raise InputError(
+                    path, f"line {n}: its 3 x 3 part is not a rotation (not orthonormal, det +1)"
+                )
             poses.append([v[3], v[7], float(np.arctan2(v[4], v[0]))])
         else:
             raise InputError(path, f"line {n} has {len(v)} numbers; want 3 (x y yaw) or 12 (3x4)")

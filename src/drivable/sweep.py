@@ -377,6 +377,18 @@ SWEEP_KEYS = (
 )  # fmt: skip
 
 
+def readings_digest(ranges) -> str:
+    """A sweep's readings in 16 hex digits (SHA-256 of its shape and its float32 ranges as
+    a sweep file holds them): the truth and the classification each record it, so that
+    ``evaluate`` refuses a prediction made from another sweep than the truth's."""
+    import hashlib
+
+    r = np.ascontiguousarray(ranges, dtype=np.float32)
+    digest = hashlib.sha256(repr(r.shape).encode())
+    digest.update(r.tobytes())
+    return digest.hexdigest()[:16]
+
+
 def write_sweep(path: str | os.PathLike, sweep: Sweep) -> Path:
     """Write a sweep ``.npz`` atomically (temporary file, then rename)."""
     path = Path(path)

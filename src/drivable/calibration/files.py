@@ -24,6 +24,10 @@ def _reason(exc: BaseException) -> str:
     return text[:80] if text.startswith("a number of") else type(exc).__name__
 
 
+TICKS_PER_DEGREE_RANGE = (0.01, 1e4)  # |m| of eq. 3.5 any servo and board could have
+MAX_TICKS = 1e6  # an offset b beyond this is no PWM command (the thesis' board: 0-4608)
+
+
 @dataclass(frozen=True)
 class ServoCalibration:
     """One servo's line ``p = m alpha + b`` (eq. 3.5): ``ticks_per_degree`` m and
@@ -62,11 +66,28 @@ class ServoCalibration:
             numbers[key] = float(value)
         if numbers["ticks_per_degree"] == 0:
             raise InputError(source, "ticks_per_degree is zero")
+        # a servo's line: a PWM board's ticks are 0.1-10 us and a servo turns 0.01-10 deg a
+        # microsecond (the thesis' 17.4 ticks/deg, eq. 3.5); outside, no servo's fit
+        m, b = abs(numbers["ticks_per_degree"]), numbers["offset_ticks"]
+        if not TICKS_PER_DEGREE_RANGE[0] <= m <= TICKS_PER_DEGREE_RANGE[1]:
+            raise InputError(
+                source,
+                f"ticks_per_degree {numbers['ticks_per_degree']:g} is no servo's (|m| within "
+                f"{TICKS_PER_DEGREE_RANGE[0]:g}-{TICKS_PER_DEGREE_RANGE[1]:g} ticks/deg)",
+            )
+        for what, value in (
+            ("offset_ticks", b),
+            *((f"{k} offset_ticks", v) for k, v in sides.items() if v is not None),
+        ):
+            if abs(value) > MAX_TICKS:
+                raise InputError(source, f"{what} {value:g} is beyond {MAX_TICKS:g} ticks")
         band = report.get("deadband_ticks")
         if band is not None and (
             not isinstance(band, (int, float)) or isinstance(band, bool) or not _finite(band)
         ):
             band = None  # unknown: no dead-band warning
+        elif band is not None and not 0 <= band <= MAX_TICKS:
+            band = None  # no servo's: unknown, as above
         return cls(
             numbers["ticks_per_degree"],
             numbers["offset_ticks"],

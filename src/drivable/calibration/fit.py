@@ -361,10 +361,23 @@ def calibrate(log: CalibrationLog, k: int = CENTRE_BEAMS) -> dict:
 
 def repeatability(log: CalibrationLog, k: int = CENTRE_BEAMS) -> list[dict]:
     """Standard deviation of the reached angle per series of repeated approaches (thesis
-    4.2.3). The log's ``series [K]`` names each scan's series (one series if absent)."""
-    meas = measured_angles(log, k)
+    4.2.3). The log's ``series [K]`` names each scan's series (one series if absent); every
+    series repeats one PWM command (a calibration log's sweep is refused: its spread is the
+    sweep's, not the servo's)."""
     series = log.extra.get("series")
     names = np.asarray(series).astype(str) if series is not None else np.full(log.pwm.size, "all")
+    if names.shape != (log.pwm.size,):
+        raise InputError(log.source, f"'series' must name each of the {log.pwm.size} scans")
+    for name in dict.fromkeys(names.tolist()):
+        commands = np.unique(log.pwm[names == name])
+        if commands.size > 1:
+            raise InputError(
+                log.source,
+                f"not a repeatability log: {'series ' + repr(name) if series is not None else 'it'}"
+                f" holds {commands.size} PWM commands ({commands.min()}-{commands.max()}), where "
+                "4.2.3 repeats one (a calibration log is for drivable calibrate fit)",
+            )
+    meas = measured_angles(log, k)
     out = []
     for name in dict.fromkeys(names.tolist()):
         a = meas["angle_deg"][names == name]

@@ -116,7 +116,7 @@ def simulate_scene(
         # the sweep and its truth land together, or neither (nor is an older pair touched)
         with atomic_file(out) as sweep_tmp, atomic_file(tpath) as truth_tmp:
             write_sweep(sweep_tmp, sweep)
-            write_truth(truth_tmp, truth)
+            write_truth(truth_tmp, truth, sweep)
     valid = int(sweep.valid_mask().sum())
     console.print(
         f"{scene}: {sweep.shape[0]} scans x {sweep.shape[1]} beams, {valid} valid "
@@ -242,7 +242,7 @@ def simulate_random_arena(
         sweep, truth, arena = simulate_random(seed)
         with atomic_file(out) as sweep_tmp, atomic_file(tpath) as truth_tmp:
             write_sweep(sweep_tmp, sweep)
-            write_truth(truth_tmp, truth)
+            write_truth(truth_tmp, truth, sweep)
     console.print(
         f"random arena {seed}: {escape(arena.describe())} -> {escape(str(out))} "
         f"(truth: {escape(tpath.name)})"

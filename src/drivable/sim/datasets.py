@@ -117,7 +117,7 @@ def write_drive_dataset(
     with atomic_output_dir(out, kind="simulated drive") as tmp:
         for i, (sweep, truth) in enumerate(runs):
             write_sweep(tmp / f"sweep_{i:03d}.npz", sweep)
-            write_truth(tmp / f"sweep_{i:03d}.truth.npz", truth)
+            write_truth(tmp / f"sweep_{i:03d}.truth.npz", truth, sweep)
         np.savetxt(tmp / "poses.txt", poses, fmt="%.6f", header="x y yaw (m, m, rad)")
         write_npz_atomic(
             tmp / "world_truth.npz",

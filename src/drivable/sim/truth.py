@@ -52,6 +52,7 @@ class Truth:
     seed: int
     sensor_height: float
     max_slope_deg: float
+    readings_sha256: str | None = None  # the sweep's (drivable.sweep.readings_digest)
 
 
 def _surface_labels(scene: Scene, box: np.ndarray, normal: np.ndarray, max_slope_deg: float):
@@ -216,7 +217,10 @@ def truth_path_for(sweep_path: str | os.PathLike) -> Path:
     return p.with_name(p.stem + ".truth.npz")
 
 
-def write_truth(path: str | os.PathLike, truth: Truth) -> Path:
+def write_truth(path: str | os.PathLike, truth: Truth, sweep=None) -> Path:
+    """The truth file; with its ``sweep``, the digest of the sweep's readings in it."""
+    from ..sweep import readings_digest
+
     meta = {
         "scene": truth.scene,
         "seed": truth.seed,
@@ -225,6 +229,9 @@ def write_truth(path: str | os.PathLike, truth: Truth) -> Path:
         "surface_names": truth.surface_names,
         "surface_roles": truth.surface_roles,
     }
+    digest = readings_digest(sweep.ranges) if sweep is not None else truth.readings_sha256
+    if digest is not None:
+        meta["readings_sha256"] = digest
     write_npz_atomic(
         Path(path),
         {
@@ -290,6 +297,7 @@ def read_truth(path: str | os.PathLike) -> Truth:
             int(meta["seed"]),
             float(meta["sensor_height"]),
             float(meta["max_slope_deg"]),
+            meta.get("readings_sha256") if isinstance(meta.get("readings_sha256"), str) else None,
         )
     except (KeyError, ValueError, json.JSONDecodeError) as exc:
         raise InputError(path, f"not a drivable truth file ({type(exc).__name__}: {exc})") from None
