@@ -9,8 +9,10 @@ peak RSS of a 10-million-point cloud.
 
 DATA: a folder of KITTI ``.bin`` scans or a cloud file; HEIGHT (m) is the sensor's height
 both sides are told (default 1.723, Patchwork++'s own and KITTI's; the shared 128-beam PCD's
-repository configures 1.5). A simulated nuScenes-like 32-beam scan (an HDL-32E's rings,
--30.67 to +10.67 deg, 1084 azimuths, 1.84 m up, in the simulator's street) is always added.
+repository configures 1.5, and its ground lies at z = 0: give it as ``FILE:1.5:ground``, its
+points lowered by 1.5 m into the sensor's frame). A simulated nuScenes-like 32-beam scan (an
+HDL-32E's rings, -30.67 to +10.67 deg, 1084 azimuths, 1.84 m up, in the simulator's street) is
+always added.
 Patchwork++ comes from ``pip install 'drivable[bench]'``; without it ours are timed alone.
 
 Every ratio is the median over ``--rounds`` rounds (each round: the median of ``--runs``
@@ -51,20 +53,28 @@ SCALING_EXTENTS = (10.0, 20.0, 40.0, 80.0, 160.0)  # half-widths, m, of 1 M poin
 
 
 def inputs(specs: list[str]) -> list[dict]:
-    """The scans to time: each DATA[:HEIGHT] (a folder's clouds one by one), then the
-    simulated 32-beam scan."""
+    """The scans to time: each DATA[:HEIGHT[:ground]] (a folder's clouds one by one), then
+    the simulated 32-beam scan. ``:ground``: the cloud's origin lies on the ground under the
+    sensor (the 128-beam PCD: its ground at z = 0), so its points are moved into the frame
+    of a sensor HEIGHT up, where both methods look for the ground at -HEIGHT."""
     out = []
     for spec in specs:
-        path, _, height = spec.partition(":")
+        path, _, told = spec.partition(":")
+        height, _, frame = told.partition(":")
+        if frame not in ("", "ground"):
+            raise SystemExit(f"speed.py: {spec}: after the height only ':ground' is known")
         height = float(height) if height else KITTI_HEIGHT
         p = Path(path)
         files = sorted(q for q in p.iterdir() if q.suffix in CLOUD_SUFFIXES) if p.is_dir() else [p]
         for f in files:
             cloud = read_cloud(f)
+            points = np.array(cloud.points, np.float64)
+            if frame == "ground":
+                points[:, 2] -= height
             out.append(
                 {
                     "name": f"{f.parent.name}/{f.name}",
-                    "points": np.asarray(cloud.points, np.float64),
+                    "points": points,
                     "intensity": cloud.intensity,
                     "height": height,
                 }

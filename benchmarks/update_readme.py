@@ -26,7 +26,7 @@ def commands(data: Path) -> dict[str, list[str]]:
         "speed": [
             "speed.py",
             str(data / "semantickitti_squeezesegv3"),
-            str(data / "patchwork_128beam" / "000000.pcd") + ":1.5",
+            str(data / "patchwork_128beam" / "000000.pcd") + ":1.5:ground",
             *("--runs", "10", "--rounds", "3", "--scaling", "--rss"),
             *("--plot", str(ROOT / "docs" / "speed_scaling.png")),
         ],

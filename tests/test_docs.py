@@ -51,6 +51,9 @@ def test_the_site_builds_strictly_and_its_home_page_draws(tmp_path):
     assert (site / "index.html").exists() and (site / "reference" / "cli" / "index.html").exists()
     api = (site / "reference" / "api" / "index.html").read_text()
     assert "read_sweep" in api and "with_overrides" in api  # mkdocstrings read the docstrings
+    # Sphinx roles are not markdown: mkdocstrings shows ':func:' as it stands (issue #48)
+    raw = re.findall(r":(?:func|class|meth|mod|data|attr|exc):<code>", api)
+    assert not raw, f"{len(raw)} raw Sphinx roles on the API page"
     if CHROMIUM is None:
         if os.environ.get("CI"):
             pytest.fail("CI must have Chromium (see .ci/run)")

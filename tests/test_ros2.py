@@ -746,3 +746,33 @@ def test_a_source_that_sends_unasked_is_mapped_no_more_than_sweeps():
     for k in range(1, 5):
         detection.handle(DirectedScanResult(k, sweep, (0.0, 0.0, 0.0)))
     assert sum(isinstance(m, LabelledCloud) for m in sent) == 2
+
+
+def test_a_ros2_run_that_got_no_sweep_names_no_folder_it_made(tmp_path):
+    """``drivable run --ros2-in`` stopped before any sweep came said '0 sweeps mapped ->
+    run: ...', naming a folder it never made; it says which topics it waits on, and that
+    nothing was made."""
+    import signal
+    import time
+
+    domain = str(40 + (os.getpid() + 113) % 150)
+    env = {**os.environ, "CYCLONEDDS_URI": LOOPBACK, "ROS_DOMAIN_ID": domain}
+    robot = subprocess.Popen(
+        [sys.executable, "-m", "drivable", "run", "--ros2-in", "--dds", "--out",
+         str(tmp_path / "run")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        waiting = robot.stderr.readline()
+        assert "waiting for /scan and /joint_states" in waiting, waiting
+        time.sleep(1.0)
+        robot.send_signal(signal.SIGINT)
+        out, err = robot.communicate(timeout=60)
+    finally:
+        robot.kill()
+    assert robot.returncode == 0, err[-2000:]
+    assert (
+        out.strip().splitlines()[-1]
+        == "0 sweeps mapped: no sweep arrived, so " + str(tmp_path / "run") + " was not made"
+    )
+    assert not (tmp_path / "run").exists()

@@ -58,7 +58,7 @@ class Grid:
 
 @dataclass(frozen=True, eq=False)
 class Result:
-    """What :func:`classify` returns.
+    """What `classify` returns.
 
     Attributes
     ----------

@@ -390,11 +390,17 @@ def _run_robot(robot, out: Path) -> None:
             f"map not written; on disk: {outputs.written} sweeps and the map of "
             f"{outputs.map_written}"
         )
-    console.print(
-        f"{done} sweeps mapped -> {escape(str(out))}: {outputs.written} sweep files, the map "
-        f"of {outputs.map_written} sweeps",
-        soft_wrap=True,
-    )
+    if done == 0 and outputs.written == 0 and not out.exists():  # nothing came: no folder
+        console.print(
+            f"0 sweeps mapped: no sweep arrived, so {escape(str(out))} was not made",
+            soft_wrap=True,
+        )
+    else:
+        console.print(
+            f"{done} sweeps mapped -> {escape(str(out))}: {outputs.written} sweep files, the "
+            f"map of {outputs.map_written} sweeps",
+            soft_wrap=True,
+        )
     if robot.stopped_by is not None:  # a device gone: the map so far is written, then this
         _fail(robot.stopped_by, code=3)
     if robot.dispatcher.failures:
