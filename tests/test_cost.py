@@ -90,3 +90,46 @@ def test_the_compiled_pass_is_the_numpy_definition():
     want = cost_layer(grid.labels, grid.layers["slope_deg"], step, config.robot, config.cost)
     assert np.mean(got["cost"] == want) > 0.999  # float32 steps may round one cell apart
     assert np.array_equal(got["cost"] == 100, want == 100)
+
+
+def _nav2_raw_load(yaml_path):
+    """nav2_map_server's loadMapFromFile in raw mode, written from map_io.cpp: each pixel's
+    lightness (0-1) to ``occ_percent = round(shade * 255)``, kept where 0-100, else -1 (the
+    image's top row the map's last); negate has no part in raw mode."""
+    import yaml
+    from PIL import Image
+
+    meta = yaml.safe_load(yaml_path.read_text())
+    assert meta["mode"] == "raw"
+    shade = np.asarray(Image.open(yaml_path.parent / meta["image"]).convert("L")) / 255.0
+    percent = np.round(shade * 255)
+    cells = np.where((percent >= 0) & (percent <= 100), percent, -1).astype(np.int8)
+    return cells[::-1], meta
+
+
+def test_the_cost_map_loads_in_nav2s_raw_mode_cell_for_cell(tmp_path):
+    """cost.yaml + cost.pgm beside map.yaml: what nav2's map_server makes of them in raw mode
+    is grid.npz's cost, graded values and unknown included (issue #45, item 4)."""
+    from helpers import run_cli
+
+    sweep = tmp_path / "ramp.npz"
+    assert run_cli("simulate", "scene", "ramp15", "--seed", 1, "--out", sweep)[0] == 0
+    out = tmp_path / "o"
+    code, stdout, err = run_cli("classify", sweep, "--out", out, "--pictures", "none")
+    assert code == 0, err
+    assert "cost.yaml + cost.pgm" in " ".join(stdout.split())
+    loaded, meta = _nav2_raw_load(out / "cost.yaml")
+    grid = np.load(out / "grid.npz")
+    cost = grid["cost"]
+    assert loaded.shape == cost.shape
+    assert np.array_equal(loaded, cost.astype(np.int8))
+    assert meta["origin"] == pytest.approx([*grid["origin"], 0.0])
+    assert meta["resolution"] == pytest.approx(float(grid["resolution"]))
+    graded = (loaded > 0) & (loaded < 100)
+    assert graded.sum() > 20 and (loaded == -1).any() and (loaded == 100).any()
+    assert np.array_equal(loaded == 100, grid["labels"] == Label.OBSTACLE)
+    # the trinary map beside it is unchanged: free where the cost is under 100 on ground
+    from drivable.maps import read_nav2_map
+
+    trinary, _ = read_nav2_map(out / "map.yaml")
+    assert np.array_equal(trinary == 0, grid["labels"] == Label.DRIVABLE)

@@ -6,6 +6,12 @@ occupied_thresh`` is occupied (100), ``occ < free_thresh`` free (0), anything el
 (-1). Written in trinary mode: free 254, occupied 0, unknown 205, image rows flipped so the
 map's origin is the lower-left pixel. ``free_thresh`` is 0.196, as ROS 1 wrote it: with nav2's
 default 0.25, grey 205 (occ 0.196) would load as free.
+
+The graded cost (``grid.npz``'s ``cost``) goes beside it as ``cost.yaml`` + ``cost.pgm`` in
+nav2's raw mode, the one that keeps every value: ``map_cell = round(lightness * 255)`` where
+that lies in 0-100, unknown (-1) otherwise; nav2's saver writes unknown as 255, and so do we.
+(``map.yaml`` stays trinary, the format every map_server loads alike; scale mode would round
+each cost through two thresholds and needs a PNG's alpha for unknown.)
 """
 
 from __future__ import annotations
@@ -57,9 +63,40 @@ def write_nav2_map(
     return yaml_path, pgm
 
 
+RAW_UNKNOWN = 255  # nav2's saver in raw mode: a cell outside 0-100 is written white
+
+
+def write_cost_map(
+    directory: str | os.PathLike, cost: np.ndarray, origin, resolution: float, name: str = "cost"
+) -> tuple[Path, Path]:
+    """``NAME.pgm`` and ``NAME.yaml`` in nav2's raw mode: each pixel the cell's cost (0 free,
+    1-99 graded, 100 lethal), 255 unknown, rows flipped as in ``map.pgm``."""
+    from PIL import Image
+
+    directory = Path(directory)
+    cost = np.asarray(cost)
+    values = np.full(cost.shape, RAW_UNKNOWN, np.uint8)
+    known = np.isfinite(cost) & (cost >= 0) & (cost <= 100)
+    values[known] = np.rint(cost[known]).astype(np.uint8)
+    pgm = directory / f"{name}.pgm"
+    Image.fromarray(values[::-1], mode="L").save(pgm, format="PPM")
+    yaml_path = directory / f"{name}.yaml"
+    yaml_path.write_text(
+        f"image: {pgm.name}\n"
+        "mode: raw\n"
+        f"resolution: {float(resolution):.6f}\n"
+        f"origin: [{float(origin[0]):.6f}, {float(origin[1]):.6f}, 0.0]\n"
+        "negate: 0\n"
+        f"occupied_thresh: {OCCUPIED_THRESH}\n"
+        f"free_thresh: {FREE_THRESH}\n"
+    )
+    return yaml_path, pgm
+
+
 def read_nav2_map(yaml_path: str | os.PathLike) -> tuple[np.ndarray, dict]:
-    """Load a map as nav2's ``loadMapFromFile`` does (trinary mode): an int8 occupancy grid
-    ``[H, W]`` with row 0 at the origin (lowest y): 0 free, 100 occupied, -1 unknown."""
+    """Load a map as nav2's ``loadMapFromFile`` does, in the YAML's mode (trinary, or raw):
+    an int8 occupancy grid ``[H, W]`` with row 0 at the origin (lowest y): 0 free, 100
+    occupied (raw: 0-100 as written), -1 unknown."""
     import yaml
     from PIL import Image, UnidentifiedImageError
 
@@ -76,6 +113,7 @@ def read_nav2_map(yaml_path: str | os.PathLike) -> tuple[np.ndarray, dict]:
         origin = [float(v) for v in meta["origin"]]
         occupied, free = float(meta["occupied_thresh"]), float(meta["free_thresh"])
         negate = bool(meta.get("negate", 0))
+        mode = str(meta.get("mode", "trinary"))
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(yaml_path, f"map YAML lacks a valid {exc}") from None
     try:
@@ -83,6 +121,12 @@ def read_nav2_map(yaml_path: str | os.PathLike) -> tuple[np.ndarray, dict]:
             img = np.asarray(im.convert("L"))
     except (FileNotFoundError, UnidentifiedImageError, OSError) as exc:
         raise InputError(image, f"cannot read the map image ({type(exc).__name__})") from None
+    if mode == "raw":  # occ_percent = round(shade * 255), kept where 0-100 (no negate)
+        percent = np.rint(img.astype(np.float64) / 255.0 * 255.0)
+        grid = np.where((percent >= 0) & (percent <= 100), percent, -1).astype(np.int8)
+        return grid[::-1].copy(), {"resolution": resolution, "origin": origin}
+    if mode != "trinary":
+        raise InputError(yaml_path, f"map mode {mode!r} is not read here (trinary or raw)")
     occ = img.astype(np.float64) / 255.0
     if not negate:
         occ = 1.0 - occ

@@ -13,7 +13,7 @@ from . import __version__
 from .io import ply
 from .io._atomic import json_text
 from .labels import Label
-from .maps import write_grid_npz, write_nav2_map
+from .maps import write_cost_map, write_grid_npz, write_nav2_map
 
 SUMMARY = "summary.json"
 
@@ -46,6 +46,14 @@ def summary_dict(result, source: str, seconds: dict, extra: dict | None = None) 
     return summary
 
 
+def labels_as_cost(labels: np.ndarray) -> np.ndarray:
+    """The cost of labels alone: 0 drivable, 100 obstacle, -1 unknown or out of range."""
+    cost = np.full(labels.shape, -1.0, np.float32)
+    cost[labels == Label.DRIVABLE] = 0.0
+    cost[labels == Label.OBSTACLE] = 100.0
+    return cost
+
+
 def write_result(
     result,
     directory: Path,
@@ -72,6 +80,10 @@ def write_result(
     )
     write_grid_npz(directory / "grid.npz", grid.labels, grid.origin, grid.resolution, grid.layers)
     write_nav2_map(directory, grid.labels, grid.origin, grid.resolution)
+    # the graded cost for a planner that takes it (nav2's raw mode); a method that makes no
+    # ground (variance, depth) grades nothing: 0 drivable, 100 obstacle, -1 else
+    cost = grid.layers["cost"] if "cost" in grid.layers else labels_as_cost(grid.labels)
+    write_cost_map(directory, cost, grid.origin, grid.resolution)
     (directory / "config.json").write_text(json_text(result.config.model_dump()))
     all_seconds = {**result.seconds, **(seconds or {})}
     seconds_files = time.perf_counter() - t0

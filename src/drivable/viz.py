@@ -141,14 +141,33 @@ def _region_edges(region: np.ndarray) -> np.ndarray:
     return edge
 
 
+def _draw_cost(ax, cost: np.ndarray, extent):
+    """The cost grid on ``ax``: 0-99 on one colour scale (viridis), 100 black, -1 grey."""
+    from matplotlib import colormaps
+
+    graded = (cost >= 0) & (cost < 100)
+    rgb = np.empty(cost.shape + (3,))
+    rgb[...] = 0.85  # unknown
+    rgb[cost >= 100] = 0.0  # lethal
+    rgb[graded] = colormaps["viridis"](cost[graded] / 99.0)[:, :3]
+    ax.imshow(rgb, origin="lower", extent=extent, interpolation="nearest")
+    # the colour bar for the graded part, from an invisible image of the same scale
+    return ax.imshow(
+        np.ma.masked_all(cost.shape), cmap="viridis", vmin=0, vmax=99, origin="lower",
+        extent=extent,
+    )  # fmt: skip
+
+
 def write_features_png(path, layers: dict, origin, resolution: float, title: str = "") -> Path:
-    """Feature layers as grey images, bright = high (Figs. 4.5, 4.6)."""
+    """Feature layers as grey images, bright = high (Figs. 4.5, 4.6), and the graded cost:
+    one colour scale for 0-99, lethal (100) black, unknown light grey."""
     plt = _mpl()
     names = [
         ("height_variance", "height variance V_H (m^2)"),
         ("unevenness", "PCA unevenness u (m^2), regions outlined"),
         ("slope_deg", "PCA slope delta (deg)"),
         ("count", "points per cell"),
+        ("cost", "cost: 0-99 graded, lethal black, unknown grey"),
     ]
     names = [(k, t) for k, t in names if k in layers]
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 4.4), squeeze=False)
@@ -156,6 +175,12 @@ def write_features_png(path, layers: dict, origin, resolution: float, title: str
     extent = [origin[0], origin[0] + w * resolution, origin[1], origin[1] + h * resolution]
     for ax, (key, label) in zip(axes[0], names):
         img = np.asarray(layers[key], float)
+        if key == "cost":
+            shown = _draw_cost(ax, img, extent)
+            ax.set_title(label, fontsize=9)
+            ax.set_xlabel("x (m)")
+            fig.colorbar(shown, ax=ax, fraction=0.046)
+            continue
         finite = img[np.isfinite(img)]
         vmax = np.percentile(finite, 98) if finite.size else 1.0
         shown = ax.imshow(

@@ -256,6 +256,7 @@ _OUTPUT_FILES = (
     "points.ply",
     "grid.npz",
     "map.yaml + map.pgm",
+    "cost.yaml + cost.pgm",
     "config.json",
     "summary.json",
 )
