@@ -96,9 +96,9 @@ def write_good_inputs(d):
 
 
 def offline_occupancy(sweep, stamps, gravity=None) -> np.ndarray:
-    """nav2's occupancy values (0 free, 100 occupied, -1 unknown) of the map the offline
-    pipeline makes of ``sweep`` as it travels over ROS 2 (float32 angles and ranges, the
-    LaserScan's range limits 0.02-5.6 m), at the origin."""
+    """nav2's occupancy values (0-99 drivable by its cost, 100 occupied, -1 unknown) of the
+    map the offline pipeline makes of ``sweep`` as it travels over ROS 2 (float32 angles and
+    ranges, the LaserScan's range limits 0.02-5.6 m), at the origin."""
     from drivable.labels import Label
     from drivable.maps import fuse_results
     from drivable.pipeline import classify
@@ -118,7 +118,9 @@ def offline_occupancy(sweep, stamps, gravity=None) -> np.ndarray:
     world = fuse_results([classify(sent)], np.zeros((1, 3)), 0.1)
     expect = np.full(world.shape, -1, np.int8)
     labels = world.labels()
-    expect[labels == Label.DRIVABLE] = 0
+    # a drivable cell carries its graded cost (issue #45): 0 on the flat, more on a slope
+    graded = np.rint(np.clip(np.nan_to_num(world.cost()), 0, 99)).astype(np.int8)
+    expect[labels == Label.DRIVABLE] = graded[labels == Label.DRIVABLE]
     expect[labels == Label.OBSTACLE] = 100
     return expect, world
 

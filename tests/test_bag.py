@@ -129,10 +129,14 @@ def test_classify_bag_writes_results_two_readers_agree(simbag, tmp_path):
         ]
     fused = [m for t, m in decoded if t == "/map"][0]
     with np.load(out / "map" / "grid.npz") as g:
-        grid = g["labels"]
+        grid, cost = g["labels"], g["cost"]
     values = np.asarray(fused.data, np.int8).reshape(fused.info.height, fused.info.width)
     np.testing.assert_array_equal(values == 100, grid == Label.OBSTACLE)
-    np.testing.assert_array_equal(values == 0, grid == Label.DRIVABLE)
+    # drivable cells carry their graded cost (issue #45), as the map folder's grid.npz has it
+    drivable = grid == Label.DRIVABLE
+    np.testing.assert_array_equal((values >= 0) & (values < 100), drivable)
+    np.testing.assert_array_equal(values[drivable], cost[drivable].astype(np.int8))
+    np.testing.assert_array_equal(values == -1, ~drivable & (grid != Label.OBSTACLE))
     np.testing.assert_array_equal(values == -1, grid == Label.UNKNOWN)
     assert sum(1 for t, _ in decoded if t == "/drivable/points") == 2
 

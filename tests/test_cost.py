@@ -133,3 +133,32 @@ def test_the_cost_map_loads_in_nav2s_raw_mode_cell_for_cell(tmp_path):
 
     trinary, _ = read_nav2_map(out / "map.yaml")
     assert np.array_equal(trinary == 0, grid["labels"] == Label.DRIVABLE)
+
+
+def test_the_fused_map_keeps_the_newest_graded_cost_of_each_drivable_cell():
+    """A hand-built 3 x 3 grid fused at the origin: a cell seen drivable at cost 42 keeps 42,
+    then the 10 a later sweep saw; one seen obstacle is 100 whatever its cost said; one never
+    seen is -1; a method that grades nothing leaves 0 (issue #45: /map carries the cost)."""
+    from drivable.grid import GridSpec
+    from drivable.maps import LogOddsMap
+    from drivable.wire import occupancy_values
+
+    spec = GridSpec((-0.15, -0.15), 0.1, (3, 3))
+    world = LogOddsMap(GridSpec((-0.15, -0.15), 0.1, (3, 4)))
+    labels = np.full((3, 3), Label.DRIVABLE, np.uint8)
+    labels[0, 0] = Label.OBSTACLE
+    cost = np.zeros((3, 3), np.float32)
+    cost[1, 1], cost[0, 0] = 42.0, 100.0
+    for _ in range(2):  # two sweeps: the log-odds past the thresholds
+        world.update(labels, spec, (0.0, 0.0, 0.0), cost)
+    got = world.cost()
+    assert got[1, 1] == 42.0 and got[0, 0] == 100.0 and got[2, 2] == 0.0
+    assert (got[:, 3] == -1).all()  # the column no sweep saw
+    cost[1, 1] = 10.0
+    world.update(labels, spec, (0.0, 0.0, 0.0), cost)
+    assert world.cost()[1, 1] == 10.0
+    world.update(labels, spec, (0.0, 0.0, 0.0))  # no graded cost: the last one stays
+    assert world.cost()[1, 1] == 10.0
+    values = occupancy_values(world.labels(), world.cost())
+    assert values[1, 1] == 10 and values[0, 0] == 100 and values[0, 3] == -1
+    assert values.dtype == np.int8

@@ -436,6 +436,23 @@ def test_classify_takes_its_settings_by_name_only():
     assert classify(pts, method="fused", config=make_config("lidar")).point_labels.size == 50
 
 
+def test_a_robot_file_takes_every_ros2_name(tmp_path):
+    """[ros2] takes every key of Ros2Names (issue #47: --ros2-name imu=/x worked where the
+    robot file's imu was refused), each reaching the spec."""
+    import dataclasses
+
+    from drivable.runtime.config import read_robot_file, robot_spec
+    from drivable.runtime.spec import Ros2Names
+
+    keys = [f.name for f in dataclasses.fields(Ros2Names)]
+    names = {k: (f"frame_{k}" if k.endswith("_frame") else f"/robot/{k}") for k in keys}
+    body = "\n".join(f'{k} = "{v}"' for k, v in names.items())
+    robot = f"[ros2]\nsubscribe = true\n{body}\n"
+    (tmp_path / "robot.toml").write_text(robot)
+    spec = robot_spec(read_robot_file(tmp_path / "robot.toml"), tmp_path)
+    assert {k: getattr(spec.ros2, k) for k in keys} == names
+
+
 def test_a_robot_file_names_its_roll_servo(tmp_path):
     """[servo] roll = "wide" reaches the spec (and so the joints and the simulated head)."""
     from drivable.runtime.config import read_robot_file, robot_spec

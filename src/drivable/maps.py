@@ -210,6 +210,8 @@ class LogOddsMap:
         self.spec = spec
         self.logodds = np.zeros(spec.shape)
         self.observed = np.zeros(spec.shape, np.int32)
+        # the graded cost (1-99) a cell had when last seen drivable, NaN where none was
+        self.graded = np.full(spec.shape, np.nan, np.float32)
         self.l_occupied, self.l_free, self.clamp = l_occupied, l_free, clamp
 
     @property
@@ -248,24 +250,25 @@ class LogOddsMap:
         if np.all(np.abs(shift) <= reach / 2):
             return
         cells = np.round(shift / res).astype(int)  # (x, y)
-        for arr in (self.logodds, self.observed):
+        for arr, empty in ((self.logodds, 0), (self.observed, 0), (self.graded, np.nan)):
             rolled = np.roll(arr, (-cells[1], -cells[0]), axis=(0, 1))
             # what wrapped round is new ground: unknown
             if cells[1] > 0:
-                rolled[-cells[1] :, :] = 0
+                rolled[-cells[1] :, :] = empty
             elif cells[1] < 0:
-                rolled[: -cells[1], :] = 0
+                rolled[: -cells[1], :] = empty
             if cells[0] > 0:
-                rolled[:, -cells[0] :] = 0
+                rolled[:, -cells[0] :] = empty
             elif cells[0] < 0:
-                rolled[:, : -cells[0]] = 0
+                rolled[:, : -cells[0]] = empty
             arr[...] = rolled
         self.spec = GridSpec((ox + cells[0] * res, oy + cells[1] * res), res, self.shape)
 
-    def update(self, labels: np.ndarray, spec: GridSpec, pose) -> None:
+    def update(self, labels: np.ndarray, spec: GridSpec, pose, cost=None) -> None:
         """Add one grid of labels (``spec`` in the robot's frame at ``pose`` = x, y, yaw):
         each world cell looks up the label under its centre; obstacle adds ``l_occupied``,
-        drivable ``l_free``, unknown and out of range nothing."""
+        drivable ``l_free``, unknown and out of range nothing. ``cost`` (the grid's graded
+        cost, same shape): a cell seen drivable keeps the newest one."""
         x, y, yaw = pose
         wx, wy = self.spec.centers()
         # world -> robot frame: row vectors times the robot's yaw rotation is R^T p
@@ -278,11 +281,24 @@ class LogOddsMap:
         self.logodds[free] += self.l_free
         np.clip(self.logodds, -self.clamp, self.clamp, out=self.logodds)
         self.observed += occ | free
+        if cost is not None:
+            seen = spec.lookup(np.asarray(cost, np.float32), local, fill=np.nan)
+            self.graded[free] = np.where(np.isfinite(seen[free]), seen[free], np.nan)
 
     @property
     def probability(self) -> np.ndarray:
         """P(obstacle) per cell, ``1 / (1 + exp(-L))``."""
         return 1.0 / (1.0 + np.exp(-self.logodds))
+
+    def cost(self) -> np.ndarray:
+        """The map's cost (float32, as ``grid.npz``'s): 100 an obstacle, -1 unknown, a
+        drivable cell the graded cost it had when last seen drivable (0 where none came)."""
+        labels = self.labels()
+        out = np.full(self.shape, -1.0, np.float32)
+        out[labels == Label.OBSTACLE] = 100.0
+        drivable = labels == Label.DRIVABLE
+        out[drivable] = np.where(np.isfinite(self.graded[drivable]), self.graded[drivable], 0.0)
+        return out
 
     def labels(self, occupied: float = 0.65, free: float = 0.35) -> np.ndarray:
         p = self.probability
@@ -306,19 +322,29 @@ def fuse_results(results: list, poses: np.ndarray, resolution: float, source="po
     reach = max(r.config.grid.max_range for r in results) + 0.5
     world = LogOddsMap.covering(poses, reach, resolution, source=source)
     for result, pose in zip(results, poses):  # a placed sweep's grid lies in odom already
-        world.update(result.grid.labels, result.grid.spec, grid_pose(result, pose))
+        world.update(
+            result.grid.labels, result.grid.spec, grid_pose(result, pose), cost_of(result.grid)
+        )
     return world
+
+
+def cost_of(grid):
+    """A grid's graded cost where its method made one (``None`` otherwise)."""
+    return getattr(grid, "layers", {}).get("cost")
 
 
 def write_map_folder(
     directory: Path, world: LogOddsMap, poses: np.ndarray, *, title: str = ""
 ) -> dict:
-    """A fused map's outputs: the nav2 map, ``grid.npz`` (labels, log-odds, probability,
-    observations) and ``classes.png``; returns the cell counts."""
+    """A fused map's outputs: the nav2 map, its cost (``cost.yaml`` + ``cost.pgm``, nav2's raw
+    mode), ``grid.npz`` (labels, log-odds, probability, observations, cost) and
+    ``classes.png``; returns the cell counts."""
     from .viz import write_classes_png
 
     labels = world.labels()
+    cost = world.cost()
     write_nav2_map(directory, labels, world.origin, world.resolution)
+    write_cost_map(directory, cost, world.origin, world.resolution)
     write_grid_npz(
         directory / "grid.npz",
         labels,
@@ -328,6 +354,7 @@ def write_map_folder(
             "logodds": world.logodds,
             "probability": world.probability,
             "observations": world.observed,
+            "cost": cost,
         },
     )
     write_classes_png(

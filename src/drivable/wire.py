@@ -68,13 +68,20 @@ def pack_coloured(layout: np.dtype, labels: np.ndarray, colours: np.ndarray, poi
     return rec
 
 
-def occupancy_values(labels: np.ndarray) -> np.ndarray:
-    """Cell labels -> nav2's occupancy values (int8): drivable 0, obstacle 100, else -1.
+def occupancy_values(labels: np.ndarray, cost: np.ndarray | None = None) -> np.ndarray:
+    """Cell labels -> nav2's occupancy values (int8): drivable 0 (or, with ``cost``, its
+    graded cost 0-99), obstacle 100, else -1.
 
     >>> occupancy_values(np.array([0, 1, 2, 3], np.uint8)).tolist()
     [-1, 0, 100, -1]
+    >>> occupancy_values(np.array([1, 1, 2], np.uint8), np.array([0.0, 42.0, 100.0])).tolist()
+    [0, 42, 100]
     """
     out = np.full(labels.shape, UNKNOWN, np.int8)
-    out[labels == Label.DRIVABLE] = FREE
+    drivable = labels == Label.DRIVABLE
+    out[drivable] = FREE
+    if cost is not None:
+        graded = np.clip(np.nan_to_num(np.asarray(cost, np.float64), nan=0.0), 0.0, 99.0)
+        out[drivable] = np.rint(graded[drivable]).astype(np.int8)
     out[labels == Label.OBSTACLE] = OCCUPIED
     return out

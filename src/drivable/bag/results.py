@@ -83,7 +83,13 @@ def point_cloud(ts, stamp: float, points: np.ndarray, labels: np.ndarray, frame:
 
 
 def occupancy_grid(
-    ts, stamp: float, labels: np.ndarray, origin, resolution: float, frame: str = "map"
+    ts,
+    stamp: float,
+    labels: np.ndarray,
+    origin,
+    resolution: float,
+    frame: str = "map",
+    cost: np.ndarray | None = None,
 ):
     types = ts.types
     h, w = labels.shape
@@ -101,7 +107,7 @@ def occupancy_grid(
     return types["nav_msgs/msg/OccupancyGrid"](
         header=types["std_msgs/msg/Header"](stamp=ros_time(ts, stamp), frame_id=frame),
         info=info,
-        data=occupancy_values(labels).reshape(-1),
+        data=occupancy_values(labels, cost).reshape(-1),
     )
 
 
@@ -182,13 +188,16 @@ def write_results(
                 pts_c, int(stamp * 1e9), ts.serialize_cdr(cloud, "sensor_msgs/msg/PointCloud2")
             )
             grid = occupancy_grid(
-                ts, stamp, res.grid.labels, res.grid.origin, res.grid.resolution, frame="laser"
-            )
+                ts, stamp, res.grid.labels, res.grid.origin, res.grid.resolution, frame="laser",
+                cost=res.grid.layers.get("cost"),
+            )  # fmt: skip
             bag.write(
                 grid_c, int(stamp * 1e9), ts.serialize_cdr(grid, "nav_msgs/msg/OccupancyGrid")
             )
         if world is not None:
-            fused = occupancy_grid(ts, t_end, world.labels(), world.origin, world.resolution)
+            fused = occupancy_grid(
+                ts, t_end, world.labels(), world.origin, world.resolution, cost=world.cost()
+            )
             bag.write(
                 map_c, int(t_end * 1e9), ts.serialize_cdr(fused, "nav_msgs/msg/OccupancyGrid")
             )

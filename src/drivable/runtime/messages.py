@@ -116,12 +116,14 @@ class LabelledCloud(Message):
 
 @dataclass(frozen=True)
 class OccupancyGrid(Message):
-    """The fused map: labels (drivable / obstacle / unknown), its origin and cell size."""
+    """The fused map: labels (drivable / obstacle / unknown), its origin and cell size, and
+    its graded cost (0-100, -1 unknown; :meth:`drivable.maps.LogOddsMap.cost`) where made."""
 
     labels: np.ndarray
     origin: tuple[float, float]
     resolution: float
     sweeps: int
+    cost: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..labels import Label
-from ..maps import LogOddsMap, grid_pose
+from ..maps import LogOddsMap, cost_of, grid_pose
 from ..names import THESIS_CELL
 from ..sweep import Sweep
 from .bus import Module
@@ -473,6 +473,7 @@ class MapModule(Module):
             copy = LogOddsMap(m.spec, l_occupied=m.l_occupied, l_free=m.l_free, clamp=m.clamp)
             copy.logodds[...] = m.logodds
             copy.observed[...] = m.observed
+            copy.graded[...] = m.graded
             return copy, np.asarray(self.poses, float).reshape(-1, 3)
 
     def _add(self, message: LabelledCloud) -> OccupancyGrid:
@@ -482,10 +483,14 @@ class MapModule(Module):
             self.reach = reach
             self.map = LogOddsMap.covering(pose[None, :], reach, self.resolution)
         self.map.roll_to(pose, self.reach)
-        self.map.update(result.grid.labels, result.grid.spec, grid_pose(result, pose))
+        self.map.update(
+            result.grid.labels, result.grid.spec, grid_pose(result, pose), cost_of(result.grid)
+        )
         self.sweeps += 1
         self.poses.append(pose)
-        return OccupancyGrid(self.map.labels(), self.map.origin, self.map.resolution, self.sweeps)
+        return OccupancyGrid(
+            self.map.labels(), self.map.origin, self.map.resolution, self.sweeps, self.map.cost()
+        )
 
 
 class OutputModule(Module):

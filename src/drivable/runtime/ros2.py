@@ -109,13 +109,19 @@ def write_cloud(writer, cloud) -> None:
 
 
 def grid_message(
-    labels: np.ndarray, origin, resolution: float, frame: str, stamp: float, yaw: float = 0.0
+    labels: np.ndarray,
+    origin,
+    resolution: float,
+    frame: str,
+    stamp: float,
+    yaw: float = 0.0,
+    cost: np.ndarray | None = None,
 ):
-    """An OccupancyGrid with nav2's values: 0 drivable, 100 obstacle, -1 unknown; row-major
-    from the cell at ``origin`` (rows along y, as the grid's), the grid turned by ``yaw``
-    in ``frame``."""
+    """An OccupancyGrid with nav2's values: 0 drivable (with ``cost``: its graded cost,
+    0-99), 100 obstacle, -1 unknown; row-major from the cell at ``origin`` (rows along y, as
+    the grid's), the grid turned by ``yaw`` in ``frame``."""
     T = ros_types()
-    values = occupancy_values(labels)
+    values = occupancy_values(labels, cost)
     h, w = labels.shape
     turn = T.Quaternion(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
     pose = T.Pose(T.Point(float(origin[0]), float(origin[1]), 0.0), turn)

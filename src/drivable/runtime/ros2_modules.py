@@ -57,7 +57,7 @@ class Ros2PublisherModule(Module):
         self.link, self.joint_names = link, joints
         self.devices: dict[str, DeviceStatus] = {}
         self.static_sent = None  # the laser's height last sent on /tf_static
-        self.window = None  # the newest map window (labels, origin, resolution), odom
+        self.window = None  # the newest map window (labels, origin, resolution, cost), odom
         self.ticks = 0
         self.published = 0  # labelled clouds written
         # per labelled cloud of an input that came in: the seconds from its arrival to its
@@ -92,9 +92,9 @@ class Ros2PublisherModule(Module):
     def tick(self) -> None:
         now = time.time()
         if self.window is not None:
-            labels, origin, resolution = self.window
+            labels, origin, resolution, cost = self.window
             self.link.local_grid.write(
-                grid_message(labels, origin, resolution, self.link.names.odom_frame, now)
+                grid_message(labels, origin, resolution, self.link.names.odom_frame, now, cost=cost)
             )
         self.ticks += 1
         if self.ticks % 2 == 1:
@@ -120,7 +120,7 @@ class Ros2PublisherModule(Module):
                 )
             return
         if isinstance(message, OccupancyGrid):
-            self.window = (message.labels, message.origin, message.resolution)
+            self.window = (message.labels, message.origin, message.resolution, message.cost)
             # in map where the robot's localisation gives map -> odom (REP 105), else odom
             names = self.link.names
             to_map = self.link.transforms.lookup(names.map_frame, names.odom_frame)
@@ -129,7 +129,15 @@ class Ros2PublisherModule(Module):
                 corner = to_map.apply([[message.origin[0], message.origin[1], 0.0]])[0]
                 frame, origin, yaw = names.map_frame, (corner[0], corner[1]), to_map.yaw
             self.link.map.write(
-                grid_message(message.labels, origin, message.resolution, frame, now, yaw=yaw)
+                grid_message(
+                    message.labels,
+                    origin,
+                    message.resolution,
+                    frame,
+                    now,
+                    yaw=yaw,
+                    cost=message.cost,
+                )  # fmt: skip
             )
             return
         result = message.result
