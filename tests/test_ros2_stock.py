@@ -107,7 +107,8 @@ def test_a_stock_ros2_node_on_fast_dds_receives_the_map_and_the_clouds(tmp_path)
     assert set(got) == {"map", "/drivable/points", "/drivable/obstacles", "/drivable/ground"}
     m = got["map"]
     assert (m["width"], m["height"], m["frame"]) == (80, 80, "odom")
-    assert set(m["values"]) == {-1, 0, 100}  # nav2's unknown, free and occupied
+    # nav2's unknown, free and lethal, and the graded costs between (issue #45)
+    assert {-1, 0, 100} <= set(m["values"]) <= set(range(-1, 101))
     assert abs(m["resolution"] - 0.1) < 1e-6
     points = got["/drivable/points"]
     assert points["fields"] == ["x", "y", "z", "label"] and points["point_step"] == 13
