@@ -23,3 +23,21 @@ def test_speed_benchmark_prints_its_table(tmp_path):
     assert row["points"] == 32772 and set(row["stages_ms"]) == {"default", "told"}
     # the height found from the simulated street: the simulator's 1.84 m within 5 cm
     assert abs(row["estimated_height"] - 1.84) < 0.05
+
+
+def test_cost_benchmark_grades_a_gentle_ramp_and_blocks_a_steep_one(tmp_path):
+    """benchmarks/cost.py as a user runs it, on two ramps of seed 0: the 15 deg one (under
+    the thesis robot's 20) is graded, most of it between free and lethal; the 30 deg one is
+    mostly lethal; the flat floor before both costs 0."""
+    import json
+
+    subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "cost.py"), "--seeds", "0", "--slopes",
+         "15,30", "--json", str(tmp_path / "cost.json")],
+        capture_output=True, text=True, check=True, timeout=600,
+    )  # fmt: skip
+    rows = {r["slope_deg"]: r for r in json.loads((tmp_path / "cost.json").read_text())["ramps"]}
+    gentle, steep = rows[15.0], rows[30.0]
+    assert 30 <= gentle["median"] <= 99 and gentle["lethal_share"] < 0.5
+    assert steep["lethal_share"] > 0.5
+    assert gentle["floor_median"] == 0 and steep["floor_median"] == 0
