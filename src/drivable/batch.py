@@ -23,15 +23,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from .cluster import dask_client
 from .errors import InputError
 from .inputs import opens_as_bag
 from .io._atomic import MARKER, cannot_write, write_json_atomic
 
 INDEX = "index.json"
 BATCH_KIND = "batch"
-# a worker process with drivable's kernels loaded and one scan at work: 235 MiB measured
-# (numba, scipy and a 4M-cell grid's base), rounded up
-WORKER_BYTES = 256 * 2**20
 RESERVED = {INDEX, MARKER.lower()}  # names of the batch folder's own files
 
 
@@ -114,7 +112,8 @@ def classify_one(
     input's type gets. Paths may come as bytes (``os.fsencode``): a name that is not UTF-8
     does not cross Dask's wire as text (it broke the connection, and every input failed)."""
     from ._threads import set_threads
-    from .jobs import Settings, classify_bag_input, classify_input
+    from .bag.pipeline import classify_bag_input
+    from .jobs import Settings, classify_input
 
     set_threads(1)  # a worker per core already: its kernels stay on its own
     t0 = time.perf_counter()
@@ -138,28 +137,6 @@ def classify_one(
     except OSError as exc:  # an unreadable input, a full disk: this input fails, on its own
         error = f"{exc.filename or path}: {exc.strerror or type(exc).__name__}"
         return {"status": "failed", "seconds": time.perf_counter() - t0, "error": error}
-
-
-def _client(workers: int | None, scheduler: str | None):
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise InputError("--workers", "batches need dask: pip install 'drivable[batch]'") from None
-    if scheduler is not None:
-        try:
-            return Client(scheduler, timeout=10), None
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError(scheduler, f"cannot reach the Dask scheduler ({exc})") from None
-    n = workers or os.cpu_count() or 1
-    from ._memory import check_memory
-
-    check_memory(
-        n * WORKER_BYTES, "--workers", f"a local cluster of {n} workers", "fewer --workers"
-    )
-    cluster = LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
-    )
-    return Client(cluster), cluster
 
 
 def check_batch_folder(out: Path) -> None:
@@ -233,8 +210,8 @@ def run_batch(
     settings = chosen.as_dict()
     if todo:
         # no more workers than tasks: each costs a process (about 100 MB)
-        client, cluster = _client(min(workers or os.cpu_count() or 1, len(todo)), scheduler)
-        from distributed import as_completed  # _client said what to install
+        client, cluster = dask_client(min(workers or os.cpu_count() or 1, len(todo)), scheduler)
+        from distributed import as_completed  # dask_client said what to install
 
         try:
             try:

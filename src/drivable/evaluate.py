@@ -441,9 +441,9 @@ def evaluate_paths(
     if workers is None and scheduler is None:
         results = [evaluate_frame(lab, pred, many, cloud, protocol) for lab in labels]
     else:  # thousands of frames: one task a frame, each sending back only its scores
-        from .batch import _client
+        from .cluster import dask_client
 
-        client, cluster = _client(workers, scheduler)
+        client, cluster = dask_client(workers, scheduler)
         try:
             results = client.gather(
                 client.map(

@@ -4,7 +4,7 @@ and writes its output folder whole or not at all."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import InputError
@@ -82,40 +82,6 @@ def classify_input(
     with atomic_output_dir(out) as tmp:
         summary = write_result(result, tmp, source=str(path), pictures=pictures, extra=extra)
     return summary, result
-
-
-def classify_bag_input(
-    bag: Path,
-    rig: Path | None,
-    out: Path,
-    *,
-    method: str = "fused",
-    settings: Settings = Settings(),
-    pictures: str = "all",
-    resolution: float | None = None,
-) -> dict:
-    """``drivable classify BAG --rig RIG``: every sweep of the bag, a fused map over them
-    (``resolution`` metres a cell; default the configuration's cell size) and
-    ``results.mcap``. The sensor height, where set, is the rig's. Returns the summary."""
-    from .bag.pipeline import classify_bag
-    from .bag.rig import read_rig
-
-    if rig is None:
-        raise InputError(bag, "a bag needs --rig RIG.toml (which topics, the mount, the timing)")
-    the_rig = read_rig(rig)
-    if settings.sensor_height is not None:
-        the_rig = the_rig.model_copy(update={"sensor_height": settings.sensor_height})
-    # the height goes with the rig's mount (the sweeps say it), not over the profile
-    cfg = replace(settings, sensor_height=None).resolve("tilting-laser")
-    return classify_bag(
-        bag,
-        the_rig,
-        out,
-        method=method,
-        config=cfg,
-        pictures=pictures,
-        resolution=cfg.grid.cell_size if resolution is None else resolution,
-    )
 
 
 def map_inputs(

@@ -3,11 +3,14 @@ a fused map over all of them and ``results.mcap``."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..io._atomic import atomic_output_dir, write_json_atomic
+from ..jobs import Settings
 from ..maps import fuse_results, write_map_folder
 from ..names import THESIS_CELL
 from ..outputs import write_result
@@ -74,3 +77,38 @@ def classify_bag(
         write_json_atomic(tmp / "rig.json", rig_dict(rig, report.latency))
         write_json_atomic(tmp / "summary.json", summary)
     return summary
+
+
+def classify_bag_input(
+    bag: Path,
+    rig: Path | None,
+    out: Path,
+    *,
+    method: str = "fused",
+    settings: Settings | None = None,
+    pictures: str = "all",
+    resolution: float | None = None,
+) -> dict:
+    """``drivable classify BAG --rig RIG``: every sweep of the bag, a fused map over them
+    (``resolution`` metres a cell; default the configuration's cell size) and
+    ``results.mcap``. ``settings``: the job's (:class:`~drivable.jobs.Settings`); the sensor
+    height, where set, is the rig's. Returns the summary."""
+    from .rig import read_rig
+
+    settings = Settings() if settings is None else settings
+    if rig is None:
+        raise InputError(bag, "a bag needs --rig RIG.toml (which topics, the mount, the timing)")
+    the_rig = read_rig(rig)
+    if settings.sensor_height is not None:
+        the_rig = the_rig.model_copy(update={"sensor_height": settings.sensor_height})
+    # the height goes with the rig's mount (the sweeps say it), not over the profile
+    cfg = replace(settings, sensor_height=None).resolve("tilting-laser")
+    return classify_bag(
+        bag,
+        the_rig,
+        out,
+        method=method,
+        config=cfg,
+        pictures=pictures,
+        resolution=cfg.grid.cell_size if resolution is None else resolution,
+    )

@@ -134,9 +134,10 @@ def classify(
     Examples: drivable classify sweep.npz --out result; drivable classify 000000.bin --out
     kitti --method pca; drivable classify scans/ --out all --workers 2
     """
+    from ..bag.pipeline import classify_bag_input
     from ..inputs import is_bag, is_batch, opens_as_bag
     from ..io._atomic import refuse_inputs_as_outputs
-    from ..jobs import Settings, classify_bag_input, classify_input
+    from ..jobs import Settings, classify_input
 
     chosen_pictures = "none" if no_pictures else pictures.value
     with _user_errors():
