@@ -186,3 +186,30 @@ def test_log_odds_map_rolls_by_whole_cells_and_forgets_what_wrapped():
     assert m.logodds[2, 2] == 45.0
     assert np.all(m.logodds[:, -3:] == 0) and np.all(m.logodds[-2:, :] == 0)
     assert np.all(m.observed[:, -3:] == 0) and m.observed[0, 0] == 1
+
+
+def test_a_walking_persons_cells_clear_within_three_sweeps_of_the_floor_seen_there():
+    """Issue #45 (3): a person stands in a cell for two sweeps, walks on, and the floor is
+    seen there from then on: the cell is drivable again by the third sweep that sees the
+    floor (log-odds 2 x 0.85 up, then 3 x 0.85 down: P = 0.30 < 0.35), and a cell seen once,
+    long ago, fades to unknown in labels(now, fade_s) while the map itself keeps it."""
+    from drivable.grid import GridSpec
+    from drivable.maps import LogOddsMap
+
+    spec = GridSpec((-0.5, -0.5), 0.1, (10, 10))
+    world = LogOddsMap(GridSpec((-0.5, -0.5), 0.1, (10, 10)))
+    person = np.full(spec.shape, Label.DRIVABLE, np.uint8)
+    person[5, 5] = Label.OBSTACLE
+    floor = np.full(spec.shape, Label.DRIVABLE, np.uint8)
+    for t in (0.0, 1.0):
+        world.update(person, spec, (0.0, 0.0, 0.0), stamp=t)
+    assert world.labels()[5, 5] == Label.OBSTACLE
+    seen = []
+    for t in (2.0, 3.0, 4.0):
+        world.update(floor, spec, (0.0, 0.0, 0.0), stamp=t)
+        seen.append(int(world.labels()[5, 5]))
+    assert seen[-1] == Label.DRIVABLE and seen[0] != Label.DRIVABLE
+    world.last_seen[0, 0] = -100.0  # a cell last seen long ago
+    assert world.labels()[0, 0] == Label.DRIVABLE
+    assert world.labels(now=4.0, fade_s=30.0)[0, 0] == Label.UNKNOWN
+    assert world.labels(now=4.0, fade_s=30.0)[5, 5] == Label.DRIVABLE

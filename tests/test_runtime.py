@@ -194,7 +194,9 @@ def _cloud(pose, obstacle_xy_local=None, seen=1.0):
         labels[row, col] = Label.OBSTACLE
     result = SimpleNamespace(
         grid=SimpleNamespace(labels=labels, spec=spec),
-        config=SimpleNamespace(grid=SimpleNamespace(max_range=1.0)),
+        config=SimpleNamespace(
+            grid=SimpleNamespace(max_range=1.0), robot=SimpleNamespace(footprint_radius=0.25)
+        ),
     )
     return LabelledCloud(0, result, pose)
 
@@ -221,6 +223,43 @@ def test_map_module_rolls_with_the_robot_and_keeps_what_it_saw():
     assert _label_at(moved, 0.55, 0.25) == Label.OBSTACLE  # kept at its world place
     assert _label_at(moved, 1.0, 0.0) == Label.DRIVABLE
     assert _label_at(moved, 2.3, 1.2) == Label.UNKNOWN  # rolled in, never seen
+
+
+def test_the_map_clears_the_robots_footprint_and_the_local_grid_fades():
+    """Issue #45 (3): a box seen where the robot then stands is gone (the robot's footprint
+    is ground); the local grid drops cells not seen for fade_s seconds, /map keeps them."""
+    import time
+
+    from drivable.runtime.ros2_modules import Ros2PublisherModule
+
+    m = MapModule(resolution=0.1, reach=1.5)
+    out = []
+    m.publish = out.append
+    for _ in range(3):  # a box 0.55 m ahead, seen three times
+        m.handle(_cloud((0.0, 0.0, 0.0), (0.55, 0.05)))
+    assert _label_at(out[-1], 0.55, 0.05) == Label.OBSTACLE
+    # the robot drives onto it (the box was pushed away) and sees only unknown around it
+    m.handle(_cloud((0.55, 0.0, 0.0), seen=0.0))
+    assert _label_at(out[-1], 0.55, 0.05) == Label.DRIVABLE
+
+    written = []
+    link = SimpleNamespace(
+        local_grid=SimpleNamespace(write=written.append),
+        diagnostics=SimpleNamespace(write=lambda message: None),
+        names=SimpleNamespace(odom_frame="odom"),
+    )
+    publisher = Ros2PublisherModule(link, fade_s=5.0)
+    grid = out[-1]
+    aged = grid.last_seen.copy()
+    aged[np.isfinite(aged)] = time.monotonic() - 10.0  # everything seen 10 s ago ...
+    row, col = int((0.05 - grid.origin[1]) / 0.1), int((0.55 - grid.origin[0]) / 0.1)
+    aged[row, col] = time.monotonic()  # ... but the cell the robot stands on
+    publisher.window = (grid.labels, grid.origin, grid.resolution, grid.cost, aged)
+    publisher.tick()
+    values = np.array(written[-1].data, np.int8).reshape(grid.labels.shape)
+    assert values[row, col] == 0  # seen now: free
+    known = grid.labels != Label.UNKNOWN
+    assert (values[known] == -1).sum() == known.sum() - 1  # the rest faded to unknown
 
 
 needs_serial = needs("serial", reason="pip install 'drivable[devices]'")

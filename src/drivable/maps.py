@@ -212,6 +212,8 @@ class LogOddsMap:
         self.observed = np.zeros(spec.shape, np.int32)
         # the graded cost (1-99) a cell had when last seen drivable, NaN where none was
         self.graded = np.full(spec.shape, np.nan, np.float32)
+        # when each cell was last seen (the sweeps' stamps, s), -inf never: what fades
+        self.last_seen = np.full(spec.shape, -np.inf)
         self.l_occupied, self.l_free, self.clamp = l_occupied, l_free, clamp
 
     @property
@@ -250,7 +252,12 @@ class LogOddsMap:
         if np.all(np.abs(shift) <= reach / 2):
             return
         cells = np.round(shift / res).astype(int)  # (x, y)
-        for arr, empty in ((self.logodds, 0), (self.observed, 0), (self.graded, np.nan)):
+        for arr, empty in (
+            (self.logodds, 0),
+            (self.observed, 0),
+            (self.graded, np.nan),
+            (self.last_seen, -np.inf),
+        ):
             rolled = np.roll(arr, (-cells[1], -cells[0]), axis=(0, 1))
             # what wrapped round is new ground: unknown
             if cells[1] > 0:
@@ -264,11 +271,12 @@ class LogOddsMap:
             arr[...] = rolled
         self.spec = GridSpec((ox + cells[0] * res, oy + cells[1] * res), res, self.shape)
 
-    def update(self, labels: np.ndarray, spec: GridSpec, pose, cost=None) -> None:
+    def update(self, labels: np.ndarray, spec: GridSpec, pose, cost=None, stamp=None) -> None:
         """Add one grid of labels (``spec`` in the robot's frame at ``pose`` = x, y, yaw):
         each world cell looks up the label under its centre; obstacle adds ``l_occupied``,
         drivable ``l_free``, unknown and out of range nothing. ``cost`` (the grid's graded
-        cost, same shape): a cell seen drivable keeps the newest one."""
+        cost, same shape): a cell seen drivable keeps the newest one. ``stamp`` (s): when,
+        for :meth:`labels`' fading."""
         x, y, yaw = pose
         wx, wy = self.spec.centers()
         # world -> robot frame: row vectors times the robot's yaw rotation is R^T p
@@ -281,6 +289,8 @@ class LogOddsMap:
         self.logodds[free] += self.l_free
         np.clip(self.logodds, -self.clamp, self.clamp, out=self.logodds)
         self.observed += occ | free
+        if stamp is not None:
+            self.last_seen[occ | free] = float(stamp)
         if cost is not None:
             seen = spec.lookup(np.asarray(cost, np.float32), local, fill=np.nan)
             self.graded[free] = np.where(np.isfinite(seen[free]), seen[free], np.nan)
@@ -300,10 +310,32 @@ class LogOddsMap:
         out[drivable] = np.where(np.isfinite(self.graded[drivable]), self.graded[drivable], 0.0)
         return out
 
-    def labels(self, occupied: float = 0.65, free: float = 0.35) -> np.ndarray:
+    def clear_footprint(self, xy, radius: float, stamp=None) -> None:
+        """The robot stood at ``xy`` (odometry frame): the cells whose centres lie within
+        ``radius`` of it are drivable ground, whatever was seen there before (a box or a
+        person since moved away); their evidence set to the clamp's free end."""
+        wx, wy = self.spec.centers()
+        under = np.hypot(wx - float(xy[0]), wy - float(xy[1])) <= radius
+        self.logodds[under] = -self.clamp
+        self.observed[under] = np.maximum(self.observed[under], 1)
+        if stamp is not None:
+            self.last_seen[under] = float(stamp)
+
+    def labels(
+        self,
+        occupied: float = 0.65,
+        free: float = 0.35,
+        *,
+        now: float | None = None,
+        fade_s: float | None = None,
+    ) -> np.ndarray:
+        """Cell labels from the evidence; with ``now`` and ``fade_s``, a cell not seen for
+        more than ``fade_s`` seconds is unknown again (a local grid's evidence fades)."""
         p = self.probability
         out = np.full(self.shape, Label.UNKNOWN, np.uint8)
         seen = self.observed > 0
+        if now is not None and fade_s is not None:
+            seen &= self.last_seen >= float(now) - float(fade_s)
         out[seen & (p > occupied)] = Label.OBSTACLE
         out[seen & (p < free)] = Label.DRIVABLE
         return out
@@ -325,6 +357,8 @@ def fuse_results(results: list, poses: np.ndarray, resolution: float, source="po
         world.update(
             result.grid.labels, result.grid.spec, grid_pose(result, pose), cost_of(result.grid)
         )
+        # the robot stood at each pose: its footprint is ground
+        world.clear_footprint(pose[:2], result.config.robot.footprint_radius)
     return world
 
 

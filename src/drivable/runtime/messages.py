@@ -124,6 +124,7 @@ class OccupancyGrid(Message):
     resolution: float
     sweeps: int
     cost: np.ndarray | None = None
+    last_seen: np.ndarray | None = None  # time.monotonic() each cell was last seen (-inf never)
 
 
 @dataclass(frozen=True)

@@ -474,6 +474,7 @@ class MapModule(Module):
             copy.logodds[...] = m.logodds
             copy.observed[...] = m.observed
             copy.graded[...] = m.graded
+            copy.last_seen[...] = m.last_seen
             return copy, np.asarray(self.poses, float).reshape(-1, 3)
 
     def _add(self, message: LabelledCloud) -> OccupancyGrid:
@@ -483,13 +484,25 @@ class MapModule(Module):
             self.reach = reach
             self.map = LogOddsMap.covering(pose[None, :], reach, self.resolution)
         self.map.roll_to(pose, self.reach)
+        now = time.monotonic()
         self.map.update(
-            result.grid.labels, result.grid.spec, grid_pose(result, pose), cost_of(result.grid)
+            result.grid.labels,
+            result.grid.spec,
+            grid_pose(result, pose),
+            cost_of(result.grid),
+            stamp=now,
         )
+        # the robot stands here: its footprint is ground, whatever was seen on it before
+        self.map.clear_footprint(pose[:2], result.config.robot.footprint_radius, stamp=now)
         self.sweeps += 1
         self.poses.append(pose)
         return OccupancyGrid(
-            self.map.labels(), self.map.origin, self.map.resolution, self.sweeps, self.map.cost()
+            self.map.labels(),
+            self.map.origin,
+            self.map.resolution,
+            self.sweeps,
+            self.map.cost(),
+            self.map.last_seen.copy(),
         )
 
 

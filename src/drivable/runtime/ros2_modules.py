@@ -39,6 +39,11 @@ from .ros2 import (
     write_cloud,
 )
 
+# ours: the local grid's evidence fades after 30 s unseen (about 3 m of driving at 0.1 m/s,
+# nav2's local costmap's usual 3-5 m window): a box or a person gone from where the laser no
+# longer looks is not kept for ever in the window round the robot; /map keeps everything
+LOCAL_FADE_S = 30.0
+
 
 class Ros2PublisherModule(Module):
     """The labelled clouds, the map and the pose on ROS 2's topics; twice a second the map's
@@ -52,12 +57,16 @@ class Ros2PublisherModule(Module):
     tick_s = 0.5  # the local grid's period; the diagnostics every other tick
     queue_size = 64  # the laser's scans come at 10 a second
 
-    def __init__(self, link: Ros2Link, *, joints=("roll", "tilt")):
+    def __init__(
+        self, link: Ros2Link, *, joints=("roll", "tilt"), fade_s: float | None = LOCAL_FADE_S
+    ):
         super().__init__("ros2 out")
         self.link, self.joint_names = link, joints
+        self.fade_s = fade_s  # the local grid: cells not seen for this long are unknown again
         self.devices: dict[str, DeviceStatus] = {}
         self.static_sent = None  # the laser's height last sent on /tf_static
-        self.window = None  # the newest map window (labels, origin, resolution, cost), odom
+        # the newest map window (labels, origin, resolution, cost, last seen), odom
+        self.window = None
         self.ticks = 0
         self.published = 0  # labelled clouds written
         # per labelled cloud of an input that came in: the seconds from its arrival to its
@@ -92,7 +101,10 @@ class Ros2PublisherModule(Module):
     def tick(self) -> None:
         now = time.time()
         if self.window is not None:
-            labels, origin, resolution, cost = self.window
+            labels, origin, resolution, cost, last_seen = self.window
+            if self.fade_s is not None and last_seen is not None:
+                stale = last_seen < time.monotonic() - self.fade_s
+                labels = np.where(stale, Label.UNKNOWN, labels).astype(np.uint8)
             self.link.local_grid.write(
                 grid_message(labels, origin, resolution, self.link.names.odom_frame, now, cost=cost)
             )
@@ -120,7 +132,10 @@ class Ros2PublisherModule(Module):
                 )
             return
         if isinstance(message, OccupancyGrid):
-            self.window = (message.labels, message.origin, message.resolution, message.cost)
+            self.window = (
+                message.labels, message.origin, message.resolution, message.cost,
+                message.last_seen,
+            )  # fmt: skip
             # in map where the robot's localisation gives map -> odom (REP 105), else odom
             names = self.link.names
             to_map = self.link.transforms.lookup(names.map_frame, names.odom_frame)
