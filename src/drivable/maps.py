@@ -45,15 +45,23 @@ def write_nav2_map(
     directory: str | os.PathLike, labels: np.ndarray, origin, resolution: float, name: str = "map"
 ) -> tuple[Path, Path]:
     """Write ``NAME.pgm`` (binary P5, through Pillow) and ``NAME.yaml`` into ``directory``."""
+
+    return _write_map_files(
+        directory, name, labels_to_pgm_values(labels), origin, resolution, "trinary"
+    )
+
+
+def _write_map_files(directory, name: str, image: np.ndarray, origin, resolution, mode: str):
+    """``NAME.pgm`` (``image``, grey values in image order) and ``NAME.yaml`` in ``mode``."""
     from PIL import Image
 
     directory = Path(directory)
     pgm = directory / f"{name}.pgm"
-    Image.fromarray(labels_to_pgm_values(labels), mode="L").save(pgm, format="PPM")
+    Image.fromarray(image, mode="L").save(pgm, format="PPM")
     yaml_path = directory / f"{name}.yaml"
     yaml_path.write_text(
         f"image: {pgm.name}\n"
-        "mode: trinary\n"
+        f"mode: {mode}\n"
         f"resolution: {float(resolution):.6f}\n"
         f"origin: [{float(origin[0]):.6f}, {float(origin[1]):.6f}, 0.0]\n"
         "negate: 0\n"
@@ -71,26 +79,11 @@ def write_cost_map(
 ) -> tuple[Path, Path]:
     """``NAME.pgm`` and ``NAME.yaml`` in nav2's raw mode: each pixel the cell's cost (0 free,
     1-99 graded, 100 lethal), 255 unknown, rows flipped as in ``map.pgm``."""
-    from PIL import Image
-
-    directory = Path(directory)
     cost = np.asarray(cost)
     values = np.full(cost.shape, RAW_UNKNOWN, np.uint8)
     known = np.isfinite(cost) & (cost >= 0) & (cost <= 100)
     values[known] = np.rint(cost[known]).astype(np.uint8)
-    pgm = directory / f"{name}.pgm"
-    Image.fromarray(values[::-1], mode="L").save(pgm, format="PPM")
-    yaml_path = directory / f"{name}.yaml"
-    yaml_path.write_text(
-        f"image: {pgm.name}\n"
-        "mode: raw\n"
-        f"resolution: {float(resolution):.6f}\n"
-        f"origin: [{float(origin[0]):.6f}, {float(origin[1]):.6f}, 0.0]\n"
-        "negate: 0\n"
-        f"occupied_thresh: {OCCUPIED_THRESH}\n"
-        f"free_thresh: {FREE_THRESH}\n"
-    )
-    return yaml_path, pgm
+    return _write_map_files(directory, name, values[::-1], origin, resolution, "raw")
 
 
 def read_nav2_map(yaml_path: str | os.PathLike) -> tuple[np.ndarray, dict]:
