@@ -151,11 +151,11 @@ def _draw_cost(ax, cost: np.ndarray, extent):
     rgb[cost >= 100] = 0.0  # lethal
     rgb[graded] = colormaps["viridis"](cost[graded] / 99.0)[:, :3]
     ax.imshow(rgb, origin="lower", extent=extent, interpolation="nearest")
-    # the colour bar for the graded part, from an invisible image of the same scale
-    return ax.imshow(
-        np.ma.masked_all(cost.shape), cmap="viridis", vmin=0, vmax=99, origin="lower",
-        extent=extent,
-    )  # fmt: skip
+    # the colour bar for the graded part: a scale alone, no second image drawn
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
+    return ScalarMappable(norm=Normalize(0, 99), cmap="viridis")
 
 
 def write_features_png(path, layers: dict, origin, resolution: float, title: str = "") -> Path:
