@@ -739,3 +739,37 @@ def test_the_drivers_have_the_device_interfaces():
         finally:
             urg.close()
             board.close()
+
+
+class EndlessQtPort:
+    """A port that answers QT with its echo and 00, then lines without end."""
+
+    in_waiting = 0
+    is_open = True
+
+    def __init__(self):
+        self.out = bytearray()
+
+    def write(self, data):
+        if data.startswith(b"QT"):
+            self.out += b"QT\n00P\n"
+        return len(data)
+
+    def read(self, n):
+        if not self.out:
+            self.out += b"MD004407250100\n"  # lines, each ended, for ever
+        chunk, self.out[:] = bytes(self.out), b""
+        return chunk
+
+    def close(self):
+        pass
+
+
+def test_a_qt_answered_by_lines_without_end_is_one_line_not_a_hang():
+    """Issue #48 (3): quiet()'s drain after QT's 00 read for ever; it stops at the longest
+    reply SCIP 2.0 has (MAX_REPLY_LINES) with one line naming the port."""
+    urg = Urg(EndlessQtPort(), timeout=0.2, name="endless")
+    t0 = time.monotonic()
+    with pytest.raises(ScipError, match="endless: QT: a reply of more than 128 lines"):
+        urg.quiet()
+    assert time.monotonic() - t0 < 10.0

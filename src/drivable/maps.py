@@ -293,10 +293,11 @@ class LogOddsMap:
         """P(obstacle) per cell, ``1 / (1 + exp(-L))``."""
         return 1.0 / (1.0 + np.exp(-self.logodds))
 
-    def cost(self) -> np.ndarray:
+    def cost(self, labels: np.ndarray | None = None) -> np.ndarray:
         """The map's cost (float32, as ``grid.npz``'s): 100 an obstacle, -1 unknown, a
-        drivable cell the graded cost it had when last seen drivable (0 where none came)."""
-        labels = self.labels()
+        drivable cell the graded cost it had when last seen drivable (0 where none came).
+        ``labels``: :meth:`labels` where the caller has them already."""
+        labels = self.labels() if labels is None else labels
         out = np.full(self.shape, -1.0, np.float32)
         out[labels == Label.OBSTACLE] = 100.0
         drivable = labels == Label.DRIVABLE
@@ -369,7 +370,7 @@ def write_map_folder(
     from .viz import write_classes_png
 
     labels = world.labels()
-    cost = world.cost()
+    cost = world.cost(labels)
     write_nav2_map(directory, labels, world.origin, world.resolution)
     write_cost_map(directory, cost, world.origin, world.resolution)
     write_grid_npz(

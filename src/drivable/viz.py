@@ -239,7 +239,7 @@ def write_depth_png(
     def magnitude(img):
         return np.nan_to_num(np.abs(np.asarray(img, np.float64)), nan=0.0, posinf=0.0)
 
-    depth = np.asarray(chain.filtered, np.float64)[::kr, ::kc]  # ranges: one of a block
+    depth = np.asarray(np.asarray(chain.filtered)[::kr, ::kc], np.float64)  # one of a block
     sobel = _blocks(magnitude(chain.sobel), kr, kc, np.max)
     second = _blocks(magnitude(chain.second), kr, kc, np.max)
     marks = _blocks(np.asarray(marks, bool), kr, kc, np.any)

@@ -195,8 +195,9 @@ def write_results(
                 grid_c, int(stamp * 1e9), ts.serialize_cdr(grid, "nav_msgs/msg/OccupancyGrid")
             )
         if world is not None:
+            labels = world.labels()
             fused = occupancy_grid(
-                ts, t_end, world.labels(), world.origin, world.resolution, cost=world.cost()
+                ts, t_end, labels, world.origin, world.resolution, cost=world.cost(labels)
             )
             bag.write(
                 map_c, int(t_end * 1e9), ts.serialize_cdr(fused, "nav_msgs/msg/OccupancyGrid")

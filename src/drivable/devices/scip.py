@@ -346,8 +346,15 @@ class Urg:
             status = self._line()
             if status == b"00" + bytes([checksum(b"00")]):
                 self.laser_on = False  # QT switches the laser off (§8.4)
-                while self._line():
-                    pass
+                # QT's reply ends with an empty line; lines without end are no sensor's
+                for _ in range(MAX_REPLY_LINES):
+                    if not self._line() or time.monotonic() > deadline:
+                        break
+                else:
+                    raise ScipError(
+                        self.name, f"QT: a reply of more than {MAX_REPLY_LINES} lines "
+                        "(not SCIP 2.0's)",
+                    )  # fmt: skip
                 return
             if switched:
                 raise ScipError(

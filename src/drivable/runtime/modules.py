@@ -496,12 +496,13 @@ class MapModule(Module):
         self.map.clear_footprint(pose[:2], result.config.robot.footprint_radius, stamp=now)
         self.sweeps += 1
         self.poses.append(pose)
+        labels = self.map.labels()
         return OccupancyGrid(
-            self.map.labels(),
+            labels,
             self.map.origin,
             self.map.resolution,
             self.sweeps,
-            self.map.cost(),
+            self.map.cost(labels),
             self.map.last_seen.copy(),
         )
 
