@@ -391,3 +391,34 @@ def test_depth_edges_see_the_prefiltered_image_unless_told_raw():
 
     assert obstacles(thesis) == 0
     assert obstacles(raw) >= 1
+
+
+def test_the_floor_beside_a_box_in_its_cell_is_drivable_but_its_foot_is_not():
+    # a hand-built cloud, the laser 0.5 m up: floor readings every 2 cm up to x = 1.06, a box
+    # whose face stands at x = 1.08 (40 cm high). The cell [1.0, 1.1) holds floor and face:
+    # an obstacle cell. Its floor readings 6-8 cm from the face are drivable, those within
+    # fused.floor_clearance (5 cm) stay obstacles, and so does the face's foot (its readings
+    # at 0-1 cm lie under the higher ones); with the clearance off, all are obstacles
+    from drivable.config import make_config
+    from drivable.pipeline import classify
+
+    rng = np.random.default_rng(0)
+    xs, ys = np.arange(0.3, 1.075, 0.02), np.arange(-0.6, 0.6, 0.02)
+    x, y = np.meshgrid(xs, ys)
+    floor = np.column_stack([x.ravel(), y.ravel(), rng.normal(0.0, 0.003, x.size)])
+    yw, zw = np.meshgrid(ys, np.arange(0.0, 0.4, 0.02))
+    face = np.column_stack([np.full(yw.size, 1.08), yw.ravel(), zw.ravel()])
+    xt, yt = np.meshgrid(np.arange(1.08, 1.5, 0.02), ys)
+    top = np.column_stack([xt.ravel(), yt.ravel(), np.full(xt.size, 0.4)])
+    points = np.vstack([floor, face, top])
+    fx = floor[:, 0]
+    beside, touching = (fx >= 0.995) & (fx < 1.03), fx >= 1.035
+    foot = np.zeros(len(points), bool)
+    foot[len(floor) : len(floor) + len(face)] = face[:, 2] < 0.015
+    for clearance, beside_label in ((0.05, Label.DRIVABLE), (0.0, Label.OBSTACLE)):
+        config = make_config("tilting-laser", {"fused": {"floor_clearance": clearance}})
+        labels = classify(points, config=config, sensor=(0.0, 0.0, 0.5)).point_labels
+        assert (labels[: len(floor)][beside] == beside_label).all(), clearance
+        assert (labels[: len(floor)][touching] == Label.OBSTACLE).all()
+        assert (labels[foot] == Label.OBSTACLE).all() and foot.sum() == 60
+        assert (labels[: len(floor)][fx < 0.9] == Label.DRIVABLE).all()

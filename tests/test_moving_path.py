@@ -172,3 +172,40 @@ def test_the_laser_module_nods_the_way_asked(nod, speed, rising):
         got.append(bool(taken[-1, 1] > taken[0, 1]))
         np.testing.assert_array_equal(plan[module.order], taken)  # the request's own index
     assert got == rising
+
+
+def _floor_blind_ramp(slope_per_cell: float):
+    # 5 x 20 cells of 10 cm: floor (columns 0-4) at 0, unseen columns 5-9 round the robot (a
+    # nod's near field), a ramp (columns 10-19) rising slope_per_cell a cell from its foot at
+    # column 7, unseen: its first seen cell is 3 cells (0.3 m) up the slope
+    h, w = 5, 20
+    kw = _two_floors(0.0)
+    cols = np.arange(w)
+    ramp = np.broadcast_to((cols - 7) * slope_per_cell, (h, w))
+    kw["ground"] = np.where(kw["count"] > 0, np.where(cols < 5, 0.0, ramp), np.nan)
+    gradient = np.zeros((h, w, 2))
+    gradient[:, 10:, 0] = slope_per_cell / 0.1  # dz/dx of the ramp's plane, m/m
+    gradient[:, :5, 0] = 0.0
+    blind = kw["count"] <= 0
+    return kw, gradient, blind
+
+
+def test_a_ramp_whose_foot_lies_unseen_continues_to_the_floor():
+    # a 15 deg ramp (2.7 cm a 10 cm cell): its first seen cell 8 cm up, beyond the step. The
+    # blind cells took their nearest cell's height: the ramp's 8 cm met the floor's 0 there,
+    # and the ramp was cut off (an obstacle); its plane continued to each blind cell, it
+    # meets the floor at its unseen foot
+    kw, gradient, blind = _floor_blind_ramp(0.1 * np.tan(np.radians(15.0)))
+    cut, _ = fuse_cells(**kw, blind=blind)
+    assert (cut[:, 10:] == Code.OBSTACLE).all()
+    joined, _ = fuse_cells(**kw, blind=blind, gradient=gradient, resolution=0.1)
+    assert (joined[:, :5] == Code.DRIVABLE).all() and (joined[:, 10:] == Code.DRIVABLE).all()
+    assert (joined[:, 5:10] == Code.UNKNOWN).all()  # crossed, never seen: still unknown
+
+
+def test_a_platform_beside_the_blind_zone_stays_cut_off_when_continued():
+    # a level platform 8 cm up beyond the blind zone: its plane continued stays 8 cm up
+    kw, gradient, blind = _floor_blind_ramp(0.0)
+    kw["ground"] = np.where(kw["count"] > 0, np.where(np.arange(20) < 5, 0.0, 0.08), np.nan)
+    cells, _ = fuse_cells(**kw, blind=blind, gradient=np.zeros((5, 20, 2)), resolution=0.1)
+    assert (cells[:, 10:] == Code.OBSTACLE).all()

@@ -344,6 +344,9 @@ class RobotConfig(Model):
         "rim_width": "ours: chosen on random arenas 0-49 (false obstacles at drops: 90th "
         "percentile 1.24 % at 0.10 m, 0.83 % at 0.05 m), checked on 1000-1099",
         "steep_foot_height": "ours: about the URG-04LX's range noise (its datasheet: 10 mm)",
+        "floor_clearance": "ours: chosen on the course seeds 0-2 and random arenas 0-49 "
+        "(issue #43: false obstacles beside obstacles), checked on 1000-1099 and seeds 3-5",
+        "floor_tolerance": "ours: twice the URG-04LX's range noise (its datasheet: 10 mm)",
         "depth_edges": "ours: the fused method uses every stage of the thesis (§3.4.3)",
         "drop_detection": TUNED,
         "reachability": TUNED,
@@ -398,6 +401,21 @@ class FusedConfig(Model):
         description="a reading of a drivable cell this far above its plane that lies closer "
         "to a neighbouring plane too steep to drive is on that slope (a ramp's foot; about "
         "the laser's range noise), m",
+    )
+    floor_clearance: float = Field(
+        0.05,
+        ge=0,
+        le=10,
+        description="a reading of an obstacle cell within floor_tolerance of the reachable "
+        "ground and farther than this (xy) from every obstacle reading is drivable: the "
+        "floor beside an obstacle in the obstacle's cell (0: off), m",
+    )
+    floor_tolerance: float = Field(
+        0.02,
+        gt=0,
+        le=10,
+        description="how close to the reachable ground a reading must lie to be the floor "
+        "beside an obstacle (floor_clearance), m",
     )
     depth_edges: bool = Field(True, description="use the depth-image edges (thesis 3.4.3)")
     drop_detection: bool = Field(True, description="find drops across depth-image rows too")
@@ -510,6 +528,8 @@ PROFILES: dict[str, dict] = {
             "ground_tolerance": 0.10,
             # a spinning LiDAR's range noise at tens of metres is several centimetres
             "steep_foot_height": 0.05,
+            # its ground_tolerance already judges each reading of an obstacle cell
+            "floor_clearance": 0.0,
             "bridge_gap_cells": 6.0,
             "fill_gap_cells": 5,
             "depth_edges": False,

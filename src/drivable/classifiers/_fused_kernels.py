@@ -570,6 +570,34 @@ def cell_verdict_labels(
 
 
 @njit(cache=True, nogil=True)
+def continued_ground_kernel(ground, gradient, drivable, near, resolution):  # pragma: no cover
+    """:func:`bridged_ground_kernel`, but each bridged cell at its nearest drivable cell's
+    plane continued to its own centre (``gradient [H, W, 2]``: that plane's dz/dx, dz/dy;
+    ``resolution``: m a cell): unseen ground continues the plane seen beside it, so a ramp
+    whose foot lies unseen reaches the floor there."""
+    h, w = ground.shape
+    ground_f = ground.reshape(-1)
+    filled = np.empty((h, w))
+    passable = np.empty((h, w), np.bool_)
+    for r in range(h):
+        for c in range(w):
+            k = r * w + c
+            m = near[k]
+            if drivable[r, c]:
+                filled[r, c], passable[r, c] = ground[r, c], True
+            elif m >= 0:
+                mr = m // w
+                mc = m - mr * w
+                dz = gradient[mr, mc, 0] * (c - mc) + gradient[mr, mc, 1] * (r - mr)
+                if not np.isfinite(dz):
+                    dz = 0.0  # a cell with a height but no plane: level
+                filled[r, c], passable[r, c] = ground_f[m] + dz * resolution, True
+            else:
+                filled[r, c], passable[r, c] = np.nan, False
+    return filled, passable
+
+
+@njit(cache=True, nogil=True)
 def bridged_ground_kernel(ground, drivable, near):  # pragma: no cover - compiled
     """The ground ``[H, W]`` with each bridged cell (not drivable, a drivable cell ``near``
     it: flat index, -1 none) at its nearest drivable cell's height (NaN where neither), and

@@ -25,6 +25,7 @@ from ._fused_kernels import (
     bridged_ground_kernel,
     cell_verdict_labels,
     cell_verdict_masks,
+    continued_ground_kernel,
     final_cells_kernel,
     flood_kernel,
     nearest_within_kernel,
@@ -342,6 +343,71 @@ def ground_away_from_rim(
     return away
 
 
+def floor_beside_obstacles(
+    points,
+    local_origin,
+    cell_of_point,
+    planes,
+    reach,
+    cells,
+    rim_cells,
+    labels,
+    marks,
+    rims=None,
+    steep=None,
+    *,
+    clearance,
+    tolerance,
+) -> np.ndarray:
+    """The readings ``[N]`` labelled obstacle in obstacle ``cells`` (not ``rim_cells``, the
+    cells that are obstacles for an edge or drop mark alone, which
+    :func:`ground_away_from_rim` judges; not the depth chain's ``marks``) that lie within
+    ``tolerance`` of the closest reachable plane around them and farther than ``clearance``
+    (xy) from every other obstacle reading: the floor beside a box, a post or a wall that
+    shares its cell. An obstacle's own readings near the floor (a wall's foot, a ramp
+    side's lowest row) lie under or beside its higher ones, within the clearance, and stay
+    obstacles (issue #43: a reading-level answer to a cell-level verdict). ``rims``
+    (``[M, 2]`` xy, where given: :func:`rim_marks`) count as obstacle readings: the
+    ground before a drop stays its rim. ``steep`` (``[H, W]``, where given): the cells whose
+    plane is too steep to drive; a reading that lies nearer that plane of its own cell than
+    the ground's tolerance is on the slope (a steep ramp's first centimetres), and stays."""
+    out = np.zeros(cell_of_point.shape[0], bool)
+    in_cell = cell_values((cells == Code.OBSTACLE) & ~rim_cells, cell_of_point, False)
+    cand = np.flatnonzero(in_cell & (labels == Code.OBSTACLE) & ~marks)
+    if cand.size == 0:
+        return out
+    on_ground = refine_points(
+        np.full(cand.size, Code.OBSTACLE, np.uint8),
+        points[cand],
+        local_origin,
+        cell_of_point[cand],
+        planes,
+        reach,
+        point_obstacle_height=np.inf,
+        ground_tolerance=tolerance,
+    )
+    floor = cand[on_ground == Code.DRIVABLE]
+    if steep is not None and floor.size:
+        k = cell_of_point[floor]
+        on_steep = np.asarray(steep).reshape(-1)[k]
+        if on_steep.any():
+            p = np.asarray(points[floor], np.float64) - np.asarray(local_origin, np.float64)
+            abc = planes.abc[k]
+            own = np.abs(p[:, 2] - (abc[:, 0] * p[:, 0] + abc[:, 1] * p[:, 1] + abc[:, 2]))
+            floor = floor[~(on_steep & (own < tolerance))]
+    if floor.size == 0:
+        return out
+    others = (labels == Code.OBSTACLE) & (cell_of_point >= 0)
+    others[floor] = False
+    xy = np.asarray(points, np.float64)[:, :2]
+    near = xy[others] if rims is None else np.concatenate([xy[others], rims])
+    if len(near):
+        dist, _ = cKDTree(near).query(xy[floor], distance_upper_bound=clearance)
+        floor = floor[~np.isfinite(dist)]
+    out[floor] = True
+    return out
+
+
 def on_steep_neighbour(points, local_origin, cell_of_point, planes, drivable, steep, *, lift):
     """Readings ``[N]`` of drivable cells beside a plane too steep to drive (``steep [H,
     W]``) that lie closer to that plane than to their own and more than ``lift`` above their
@@ -414,6 +480,8 @@ def fuse_cells(
     footprint=None,
     level=None,
     reached=None,
+    gradient=None,
+    resolution: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cell labels of the fused method (before range limits), and the mask of the cells that
     are obstacles only because an edge or a drop marks them (a plane the robot could drive).
@@ -435,7 +503,11 @@ def fuse_cells(
     ground the robot stands on (or, moving, the nearest stop's): a drivable plane within
     ``max_step`` of it is drivable though the reach did not come to it (ground at the robot's
     level is never an obstacle only for that); ``reached`` (a bool ``[H, W]``, where given)
-    receives the reach itself, so that a planner can tell the two apart.
+    receives the reach itself, so that a planner can tell the two apart. ``gradient``
+    (where given, ``[H, W, 2]``: each cell's plane's dz/dx and dz/dy; with ``resolution``,
+    m a cell): a blind cell takes its nearest drivable cell's plane continued to it, not
+    that cell's height, so that a ramp whose foot the nod did not see still meets the
+    floor there.
     """
     contiguous = np.ascontiguousarray
     steep, step, any_plane, drivable, crossable = cell_verdict_masks(
@@ -466,9 +538,19 @@ def fuse_cells(
         if blind is not None and (blind & ~drivable_r).any():
             depth = blind_depth_cells(blind)
             near = nearest_within(drivable_r, blind & ~drivable_r, depth)
-            ground_r, drivable_r = bridged_ground_kernel(
-                np.ascontiguousarray(ground_r, np.float64), np.ascontiguousarray(drivable_r), near
-            )
+            ground_r = np.ascontiguousarray(ground_r, np.float64)
+            if gradient is None:
+                ground_r, drivable_r = bridged_ground_kernel(
+                    ground_r, np.ascontiguousarray(drivable_r), near
+                )
+            else:
+                ground_r, drivable_r = continued_ground_kernel(
+                    ground_r,
+                    np.ascontiguousarray(gradient, np.float64),
+                    np.ascontiguousarray(drivable_r),
+                    near,
+                    float(resolution),
+                )
         # reachable from a seed, across unseen gaps up to bridge_cells wide
         reach = bridge_gaps(
             ground_r, drivable_r, crossable, seed, max_step=max_step, max_cells=bridge_cells
@@ -628,6 +710,8 @@ class Fused:
             footprint=footprint,
             level=robot_level(spec, stops, features.sensor_height),
             reached=reached,
+            gradient=res.plane[..., :2],
+            resolution=spec.resolution,
         )
         # points more than a step above the reachable ground nearby (a post top too small
         # for a plane, a box) make their cell an obstacle
@@ -689,8 +773,30 @@ class Fused:
             ground_tolerance=config.fused.ground_tolerance,
             steep_foot_height=config.fused.steep_foot_height,
         )
+        marks = np.zeros(st.cell.shape[0], bool)
         if features.depth is not None:
-            labels[(st.cell >= 0) & features.depth.obstacle & ~away] = Code.OBSTACLE
+            marks = (st.cell >= 0) & features.depth.obstacle & ~away
+            labels[marks] = Code.OBSTACLE
+        if config.fused.floor_clearance > 0:
+            # the floor beside an obstacle in the obstacle's own cell, reading by reading
+            beside = floor_beside_obstacles(
+                points,
+                lo,
+                st.cell,
+                planes,
+                reach,
+                cells,
+                edge_only,
+                labels,
+                marks,
+                None
+                if features.depth is None or config.fused.rim_width <= 0
+                else rim_marks(features.depth, points, st.cell, config.fused.rim_width),
+                res.slope_deg > r.max_slope_deg,
+                clearance=config.fused.floor_clearance,
+                tolerance=config.fused.floor_tolerance,
+            )
+            labels[beside] = Code.DRIVABLE
         # 1 where the robot can get (the reach), 0 elsewhere: a drivable cell with 0 is flat
         # ground at its level that it found no way to
         return cells, labels, {"reached": reached.astype(np.float32)}
