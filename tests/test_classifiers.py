@@ -422,3 +422,23 @@ def test_the_floor_beside_a_box_in_its_cell_is_drivable_but_its_foot_is_not():
         assert (labels[: len(floor)][touching] == Label.OBSTACLE).all()
         assert (labels[foot] == Label.OBSTACLE).all() and foot.sum() == 60
         assert (labels[: len(floor)][fx < 0.9] == Label.DRIVABLE).all()
+
+
+def test_a_slope_is_measured_only_where_its_readings_spread_down_it():
+    # two cells of 10 cm, each plane falling along y at 35 deg: cell 0's readings lie on two
+    # scan lines 1 cm apart across the fall line (their plane is ill posed: any slope fits),
+    # cell 1's spread 8 cm down it
+    from types import SimpleNamespace
+
+    from drivable.classifiers.fused import measured_slopes
+
+    x = np.linspace(0.0, 0.09, 10)
+    lines = np.concatenate(
+        [np.column_stack([x, np.full(10, y), np.zeros(10)]) for y in (0.04, 0.05)]
+    )
+    spread = np.column_stack([np.full(9, 0.15), np.linspace(0.01, 0.09, 9), np.zeros(9)])
+    points = np.vstack([lines, spread])
+    cell = np.array([0] * len(lines) + [1] * len(spread))
+    planes = SimpleNamespace(abc=np.array([[0.0, np.tan(np.radians(35.0)), 0.0]] * 2))
+    assert measured_slopes(points, cell, planes, np.array([0, 1]), 0.1).tolist() == [False, True]
+    assert measured_slopes(points, cell, planes, np.array([1]), 0.1).tolist() == [True]

@@ -113,12 +113,14 @@ def _nod_while_driving(speed: float, *, standing: bool, seed: int = 3):
 def test_a_far_to_near_nod_while_driving_is_labelled_as_standing():
     # 6.6 m driven over the nod: a reading in range of the path, not of its middle alone, the
     # reach seeded along the whole path. Before, a quarter of the readings were out of range
-    # of the path's middle and the obstacle F1 fell well below standing's. The false
-    # obstacles are not held here: 8.9 % on this seed (the floor the first scans graze from
-    # far off), against the 1 % issue #43 asks (results page)
+    # of the path's middle and the obstacle F1 fell well below standing's. False obstacles:
+    # 8.9 % on this seed before the floor in a post's shadow, seen later along the path,
+    # refuted the drop segments over it; 5.2 % now, against the 1 % issue #43 asks (results
+    # page), so held at 6 %
     standing, still = _nod_while_driving(0.6, standing=True)
     moving, result = _nod_while_driving(0.6, standing=False)
     assert moving["obstacle"]["f1"] >= standing["obstacle"]["f1"] - 0.03, (moving, standing)
+    assert moving["false_obstacle_rate"] <= 0.06, moving
     assert moving["coverage"] >= standing["coverage"] - 0.03
     beyond = [float(np.mean(r.point_labels == Label.OUT_OF_RANGE)) for r in (result, still)]
     assert beyond[0] <= beyond[1] + 0.02, beyond

@@ -389,12 +389,28 @@ def floor_beside_obstacles(
     floor = cand[on_ground == Code.DRIVABLE]
     if steep is not None and floor.size:
         k = cell_of_point[floor]
-        on_steep = np.asarray(steep).reshape(-1)[k]
+        # a steep cell all of whose readings lie on the ground is a slope (a steep ramp's
+        # foot) only where its readings spread along its plane's fall line; else it is floor
+        # whose plane is ill posed (two scan lines a centimetre apart). One with a reading
+        # off the ground is a slope. A slope's readings on its own plane are on the slope
+        off = cell_of_point >= 0
+        off[floor] = False
+        off_ground = np.bincount(cell_of_point[off], minlength=np.size(steep)) > 0
+        steep_f = np.asarray(steep, np.bool_).reshape(-1)
+        on_steep = steep_f[k] & off_ground[k]
+        lone = np.unique(k[steep_f[k] & ~off_ground[k]])
+        if lone.size:
+            sloped = measured_slopes(points, cell_of_point, planes, lone, planes.resolution)
+            on_steep |= np.isin(k, lone[sloped])
         if on_steep.any():
             p = np.asarray(points[floor], np.float64) - np.asarray(local_origin, np.float64)
             abc = planes.abc[k]
             own = np.abs(p[:, 2] - (abc[:, 0] * p[:, 0] + abc[:, 1] * p[:, 1] + abc[:, 2]))
-            floor = floor[~(on_steep & (own < tolerance))]
+            m = planes.nearest[k]  # the nearest reachable cell's plane: the ground here
+            g = planes.abc[np.maximum(m, 0)]
+            ground = np.abs(p[:, 2] - (g[:, 0] * p[:, 0] + g[:, 1] * p[:, 1] + g[:, 2]))
+            ground[m < 0] = np.inf
+            floor = floor[~(on_steep & (own < ground))]
     if floor.size == 0:
         return out
     others = (labels == Code.OBSTACLE) & (cell_of_point >= 0)
@@ -405,6 +421,33 @@ def floor_beside_obstacles(
         dist, _ = cKDTree(near).query(xy[floor], distance_upper_bound=clearance)
         floor = floor[~np.isfinite(dist)]
     out[floor] = True
+    return out
+
+
+FALL_LINE_SHARE = 0.5  # of a cell: how far a plane's readings must spread down its slope
+
+
+def measured_slopes(points, cell_of_point, planes, cells, resolution) -> np.ndarray:
+    """For each of ``cells`` (flat indices), whether its readings spread at least half a
+    cell (``FALL_LINE_SHARE``) along its plane's fall line: only then was its slope
+    measured. Readings in two scan lines a centimetre apart fit a plane of any slope across
+    them (eq. 3.18's normal is the covariance's weakest axis, and across the lines the
+    noise is as wide as the lines' spread); resolution None: every slope is measured."""
+    if resolution is None:
+        return np.ones(len(cells), bool)
+    pick = np.flatnonzero(np.isin(cell_of_point, cells))
+    order = pick[np.argsort(cell_of_point[pick], kind="stable")]
+    starts = np.searchsorted(cell_of_point[order], cells)
+    ends = np.searchsorted(cell_of_point[order], cells, side="right")
+    xy = np.asarray(points, np.float64)[:, :2]
+    out = np.zeros(len(cells), bool)
+    for j, (k, a, b) in enumerate(zip(cells, starts, ends)):
+        fall = planes.abc[k, :2]
+        norm = float(np.hypot(*fall))
+        if b - a < 2 or not norm > 0:
+            continue
+        along = xy[order[a:b]] @ (fall / norm)
+        out[j] = np.ptp(along) >= FALL_LINE_SHARE * resolution
     return out
 
 
@@ -687,18 +730,18 @@ class Fused:
             footprint = path_footprint(spec, stops, features.sensor_height, r.footprint_radius)
         reached = np.zeros(spec.shape, np.bool_)
         edge_cells = (
-            edge_counts(features, with_drops=True) > 0
+            edge_counts(features, with_drops=False) > 0
             if features.depth is not None
             else np.zeros(spec.shape, np.bool_)  # no depth stage (the lidar profile): none
         )
-        cells, edge_only = fuse_cells(
+        fuse = functools.partial(
+            fuse_cells,
             pca_labels=res.labels,
             pca_slope=res.slope_deg,
             ground=ground,
             variance_obstacle=var.labels == Code.OBSTACLE,
             d_h=var.height_range,
             count=st.count,
-            edge_cells=edge_cells,
             seed=seed,
             min_points=config.grid.min_points,
             max_step=r.max_step,
@@ -713,6 +756,18 @@ class Fused:
             gradient=res.plane[..., :2],
             resolution=spec.resolution,
         )
+        drops = None if features.depth is None else features.depth.drops
+        if drops is not None and len(drops) and features.path is None:
+            edge_cells = edge_cells | (spec.cells_on_segments(drops) > 0)
+        elif drops is not None and len(drops):
+            # a drop's segment marks the cells the ground ends in; for a moving robot, a cell
+            # along it that the robot reaches without it is ground that did not end (the
+            # floor in a post's shadow, seen from elsewhere along the path): marked only where
+            # unreached. A standing robot sees no shadow from elsewhere: its segments stand
+            # (refuted so, the random arenas' edge recall fell: 10th percentile 0.904 -> 0.874)
+            fuse(edge_cells=edge_cells)
+            edge_cells = edge_cells | ((spec.cells_on_segments(drops) > 0) & ~reached)
+        cells, edge_only = fuse(edge_cells=edge_cells)
         # points more than a step above the reachable ground nearby (a post top too small
         # for a plane, a box) make their cell an obstacle
         lo, points = st.local_origin, features.points
