@@ -543,3 +543,77 @@ def test_a_params_file_made_by_drivable_sets_the_node(tmp_path, monkeypatch):
         if isinstance(values, dict):
             assert got[section] == values, section
     assert got["grid"]["cell_size"] == 0.4 and got["robot"]["max_step"] == 0.25
+
+
+def test_the_robot_files_keys_are_parameters_set_at_start_and_fixed_while_it_runs(tmp_path):
+    """Every robot-file key is a parameter of its file name (issue #44): ``-p
+    scan.scans:=30`` and ``-p robot.sensor_height:=0.5`` at start are what the run takes
+    (its sweeps have 30 scans, their mount says 0.5 m); a value the model refuses, and a
+    key that says what the run is (``output.dir``), are one line with exit code 2 and
+    nothing written."""
+    from helpers import one_error_line, run_cli
+
+    from drivable.sweep import read_sweep
+
+    env = _environment(67)
+    run = tmp_path / "run"
+    done = subprocess.run(
+        [sys.executable, "-m", "drivable", "run", "--simulate", "floor", "--ros2",
+         "--laser-turn", "0.03", "--sweeps", "1", "--out", str(run), "--ros-args",
+         "-p", "scan.scans:=30", "-p", "robot.sensor_height:=0.5"],
+        env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    sweep = read_sweep(run / "sweep_000.npz")
+    assert sweep.ranges.shape[0] == 30
+    assert abs(sweep.mount.sensor_height - 0.5) < 1e-9
+    base = ["run", "--simulate", "floor", "--sweeps", "1", "--out", tmp_path / "bad", "--ros2"]
+    code, _, err = run_cli(*base, "--ros-args", "-p", "scan.plan:=spiral")
+    assert code == 2 and "[scan] invalid setting plan" in one_error_line(err)
+    code, _, err = run_cli(*base, "--ros-args", "-p", "output.dir:=elsewhere")
+    assert code == 2 and "output.dir: says what the run is" in one_error_line(err)
+    assert not (tmp_path / "bad").exists()
+
+
+def test_a_robot_files_key_is_read_only_while_the_node_runs(monkeypatch):
+    """The node declares each robot-file key read-only at the run's value (``-p`` applied
+    before the robot is built): ``set_parameters`` of one is refused with rclpy's reason,
+    a classifier setting beside it is accepted; a key with no value is declared with its
+    type alone."""
+    from pathlib import Path
+
+    from rclpy.parameter import Parameter
+
+    from drivable.config import make_config
+    from drivable.runtime.robot_params import robot_parameter_table, start_parameters
+    from drivable.runtime.ros2_node import RclpyLink
+    from drivable.runtime.spec import RobotSpec
+
+    for key, value in _environment(71).items():
+        monkeypatch.setenv(key, value)
+    args = ("--ros-args", "-p", "scan.plan:=roll")
+    spec = start_parameters(RobotSpec(out=Path("run"), simulate="floor", ros2_node=True,
+                                      ros_args=args))  # fmt: skip
+    assert spec.plan == "roll"
+    names = [row[0] for row in robot_parameter_table(spec)]
+    assert {"laser.port", "scan.nod", "map.resolution", "ros2.cloud", "output.sweeps"} <= set(names)
+
+    class Target:
+        config = None
+
+    link = RclpyLink(ros_args=args)
+    try:
+        link.bind_config(Target(), make_config("tilting-laser"))
+        link.bind_robot(spec)
+        node = link.node
+        results = node.set_parameters([
+            Parameter("scan.plan", Parameter.Type.STRING, "nod"),
+            Parameter("classify.robot.max_step", Parameter.Type.DOUBLE, 0.1),
+        ])  # fmt: skip
+        assert not results[0].successful and "read-only" in results[0].reason
+        assert results[1].successful
+        assert node.get_parameter("scan.plan").value == "roll"
+        assert node.get_parameter("classify.method").value == "fused"
+        assert node.get_parameter_or("laser.port").value is None  # none: its type alone
+    finally:
+        link.close()

@@ -179,6 +179,7 @@ def run_command(
     def progress(line):
         err_console.print(escape(line))
 
+    from ..runtime.robot_params import start_parameters
     from ..runtime.ros2_node import ROS_ARGS
 
     ros_args = tuple(ROS_ARGS)
@@ -205,6 +206,7 @@ def run_command(
                 raise InputError(
                     "--ros-args", f"are for the ROS 2 node: {robot_file} has no [ros2] node = true"
                 )
+            spec = start_parameters(spec)  # -p / --params-file over the file's keys
             refuse_inputs_as_outputs(
                 [spec.out, spec.record],
                 [robot_file, *spec.calibrations]
@@ -271,6 +273,7 @@ def run_command(
             replace_record=replace,
             ros2=names,
         )
+        spec = start_parameters(spec)  # -p / --params-file over the options' keys
         with output_locked(out):
             robot = build_robot(spec, progress)
             _run_robot(robot, out)
@@ -290,8 +293,9 @@ def ros2_params_command(
     ),
 ):
     """The classifier's settings as a ROS 2 params file for drivable's node: every
-    classify.SECTION.KEY with its description, for drivable run --ros2 --ros-args
-    --params-file FILE, or for a launch file.
+    classify.SECTION.KEY with its description (and, from a robot file, its keys: scan.plan,
+    laser.port, ...), for drivable run --ros2 --ros-args --params-file FILE, or for a
+    launch file.
 
     Example: drivable ros2-params robot.toml --out params.yaml
     """
@@ -310,12 +314,14 @@ def ros2_params_command(
             spec = robot_spec(read_robot_file(robot_file), robot_file.parent)
             config = spec.config or make_config("tilting-laser")
         else:
+            spec = None
+        if robot_file is None:
             from ..names import PROFILE_NAMES
 
             if profile is not None and profile not in PROFILE_NAMES:
                 raise InputError("--profile", f"{profile!r}: one of {', '.join(PROFILE_NAMES)}")
             config = make_config(profile or "tilting-laser")
-        text = params_yaml(config, node)
+        text = params_yaml(config, node, spec)
         if out is None:
             console.print(text, end="", markup=False, highlight=False, soft_wrap=True)
             return

@@ -125,6 +125,7 @@ def assemble_robot(
 
             try:
                 robot.link.bind_config(detection, spec.config or make_config("tilting-laser"))
+                robot.link.bind_robot(spec)
             except BaseException:
                 robot.link.close()  # its thread would outlive the refusal
                 raise

@@ -314,6 +314,13 @@ class RclpyLink:
         self.spinner = threading.Thread(target=self._spin, name="rclpy", daemon=True)
         self.spinner.start()
 
+    def bind_robot(self, spec) -> None:
+        """The robot-file keys as this node's read-only parameters, at ``spec``'s values
+        (see :mod:`~drivable.runtime.robot_params`)."""
+        from .robot_params import declare, robot_parameter_table
+
+        declare(self.node, robot_parameter_table(spec))
+
     def bind_config(self, target, config) -> None:
         """The classifier's settings as this node's parameters (see
         :mod:`~drivable.runtime.ros2_params`): ``target.config`` is set from them now and

@@ -123,7 +123,13 @@ class ConfigParameters:
     def _on_set(self, parameters):
         from rcl_interfaces.msg import SetParametersResult
 
-        changes = {p.name: p.value for p in parameters if p.name.startswith(PREFIX + ".")}
+        # classify.SECTION.KEY alone: the robot file's own keys (classify.method among
+        # them) are read-only parameters of robot_params
+        changes = {
+            p.name: p.value
+            for p in parameters
+            if p.name.startswith(PREFIX + ".") and p.name.count(".") == 2
+        }
         if not changes:
             return SetParametersResult(successful=True)
         with self.lock:
@@ -141,16 +147,26 @@ def getattr_path(config: Config, name: str):
     return getattr(getattr(config, section), key)
 
 
-def params_yaml(config: Config, node: str = "/drivable") -> str:
+def params_yaml(config: Config, node: str = "/drivable", spec=None) -> str:
     """A ROS 2 params file (``--params-file``) holding every parameter of
     :func:`parameter_table` at ``config``'s values, for the node ``node`` (its full name,
-    as ``-r __node:=`` and ``-r __ns:=`` make it)."""
+    as ``-r __node:=`` and ``-r __ns:=`` make it); with ``spec`` (a
+    :class:`~drivable.runtime.spec.RobotSpec`) also its robot-file keys that have a value
+    (:mod:`~drivable.runtime.robot_params`)."""
     import json
 
     tree: dict = {}
     for name, value, text, _ in parameter_table(config):
         _, section, key = name.split(".")
         tree.setdefault(section, []).append((key, value, text))
+    robot: dict = {}
+    if spec is not None:
+        from .robot_params import FIXED, params_yaml_rows
+
+        for name, value, text in params_yaml_rows(spec):
+            if name not in FIXED:  # what the run is: not set from a params file
+                section, key = name.split(".")
+                robot.setdefault(section, []).append((key, value, text))
 
     def scalar(v) -> str:
         if isinstance(v, bool):
@@ -159,7 +175,15 @@ def params_yaml(config: Config, node: str = "/drivable") -> str:
             return repr(v)  # keeps the decimal point: a double, not an integer
         return json.dumps(v) if isinstance(v, str) else str(v)
 
-    lines = [f"{node}:", "  ros__parameters:", f"    {PREFIX}:"]
+    lines = [f"{node}:", "  ros__parameters:"]
+    for section, rows in robot.items():
+        if section == PREFIX:  # the robot file's [classify] beside the classifier's sections
+            continue
+        lines.append(f"    {section}:")
+        lines += [f"      {key}: {scalar(value)}  # {text}" for key, value, text in rows]
+    lines.append(f"    {PREFIX}:")
+    own = robot.get(PREFIX, [])  # classify.method: the robot file's [classify]
+    lines += [f"      {key}: {scalar(value)}  # {text}" for key, value, text in own]
     for section, rows in tree.items():
         lines.append(f"      {section}:")
         lines += [f"        {key}: {scalar(value)}  # {text}" for key, value, text in rows]
