@@ -213,3 +213,19 @@ def test_a_walking_persons_cells_clear_within_three_sweeps_of_the_floor_seen_the
     assert world.labels()[0, 0] == Label.DRIVABLE
     assert world.labels(now=4.0, fade_s=30.0)[0, 0] == Label.UNKNOWN
     assert world.labels(now=4.0, fade_s=30.0)[5, 5] == Label.DRIVABLE
+
+
+def test_the_local_grids_fading_follows_map_decay_s():
+    # the robot file's [map] decay_s reaches the ROS 2 publisher, and set_fade (a ROS 2
+    # parameter set while running) changes it; 0 is never
+    from pathlib import Path
+
+    from drivable.runtime.config import RobotFile, robot_spec
+    from drivable.runtime.ros2_modules import LOCAL_FADE_S, Ros2PublisherModule
+
+    spec = robot_spec(RobotFile.model_validate({"map": {"decay_s": 12.5}}), Path("."))
+    assert spec.map_decay_s == 12.5 and LOCAL_FADE_S == 30.0
+    module = Ros2PublisherModule(link=None, fade_s=spec.map_decay_s)
+    assert module.fade_s == 12.5
+    module.set_fade(0.0)
+    assert module.fade_s is None

@@ -579,7 +579,8 @@ def test_a_robot_files_key_is_read_only_while_the_node_runs(monkeypatch):
     """The node declares each robot-file key read-only at the run's value (``-p`` applied
     before the robot is built): ``set_parameters`` of one is refused with rclpy's reason,
     a classifier setting beside it is accepted; a key with no value is declared with its
-    type alone."""
+    type alone. The map's update (``map.decay_s``) is set while it runs: the local grid's
+    fading takes the new value, one out of its range is refused."""
     from pathlib import Path
 
     from rclpy.parameter import Parameter
@@ -604,7 +605,8 @@ def test_a_robot_files_key_is_read_only_while_the_node_runs(monkeypatch):
     link = RclpyLink(ros_args=args)
     try:
         link.bind_config(Target(), make_config("tilting-laser"))
-        link.bind_robot(spec)
+        faded = []
+        link.bind_robot(spec, live={"map.decay_s": faded.append})
         node = link.node
         results = node.set_parameters([
             Parameter("scan.plan", Parameter.Type.STRING, "nod"),
@@ -615,5 +617,9 @@ def test_a_robot_files_key_is_read_only_while_the_node_runs(monkeypatch):
         assert node.get_parameter("scan.plan").value == "roll"
         assert node.get_parameter("classify.method").value == "fused"
         assert node.get_parameter_or("laser.port").value is None  # none: its type alone
+        (ok,) = node.set_parameters([Parameter("map.decay_s", Parameter.Type.DOUBLE, 5.0)])
+        assert ok.successful and faded == [5.0]
+        (no,) = node.set_parameters([Parameter("map.decay_s", Parameter.Type.DOUBLE, -1.0)])
+        assert not no.successful and faded == [5.0]
     finally:
         link.close()

@@ -204,11 +204,21 @@ class ClassifySection(Model):
 @sourced(
     {
         "resolution": "ours: the classifier's cell (the thesis' 10 cm, its §3.4.1)",
+        "decay_s": "ours: 30 s unseen, about 3 m of driving at 0.1 m/s, nav2's local "
+        "costmap's usual 3-5 m window: a box or a person gone from where the laser no longer "
+        "looks is not kept for ever round the robot (issue #45)",
     }
 )
 class MapSection(Model):
     resolution: float | None = Field(
         _DEFAULT.resolution, ge=0.005, le=100, description="cell size, m (the classifier's)"
+    )
+    decay_s: float = Field(
+        _DEFAULT.map_decay_s,
+        ge=0,
+        le=86400,
+        description="the local grid's cells not seen for this long are unknown again (/map "
+        "keeps them; 0: never), s",
     )
 
 
@@ -436,6 +446,7 @@ def robot_spec(
             else None
         ),
         resolution=cfg.map.resolution,
+        map_decay_s=cfg.map.decay_s,
         sweeps=sweeps if sweeps is not None else (cfg.output.sweeps or None),
         save_every=cfg.output.save_every,
         keep_sweeps=cfg.output.keep_sweeps or None,

@@ -125,13 +125,17 @@ def assemble_robot(
 
             try:
                 robot.link.bind_config(detection, spec.config or make_config("tilting-laser"))
-                robot.link.bind_robot(spec)
+                if not spec.dds:  # else declared with the publisher, whose map they set
+                    robot.link.bind_robot(spec)
             except BaseException:
                 robot.link.close()  # its thread would outlive the refusal
                 raise
         _say_link(spec, robot.link, progress)
         if spec.dds:
-            dispatcher.add(Ros2PublisherModule(robot.link))
+            publisher = Ros2PublisherModule(robot.link, fade_s=spec.map_decay_s or None)
+            dispatcher.add(publisher)
+            if hasattr(robot.link, "bind_robot"):  # map.decay_s applies while it runs
+                robot.link.bind_robot(spec, live={"map.decay_s": publisher.set_fade})
     if spec.foxglove_port is not None or spec.record is not None:
         from .foxglove_view import FoxgloveModule
 

@@ -49,6 +49,7 @@ SPEC_FIELDS = {
     "robot.sensor_height": "sensor_height",
     "classify.method": "method",
     "map.resolution": "resolution",
+    "map.decay_s": "map_decay_s",
     "output.dir": "out",
     "output.sweeps": "sweeps",
     "output.save_every": "save_every",
@@ -74,6 +75,8 @@ FIXED = (
     "foxglove.replace",
 )
 NOT_PARAMETERS = ("classify.config", "classify.profile")
+# what the running robot takes from a set while it runs (the map's update)
+LIVE = ("map.decay_s",)
 
 
 def _scalar_type(annotation):
@@ -133,6 +136,8 @@ def robot_parameter_table(spec: RobotSpec) -> list[tuple]:
             text = f.description or key
             if name in FIXED:
                 text += " (what the run is: shown, not set)"
+            elif name in LIVE:
+                text += " (ros2 param set applies it while running)"
             else:
                 text += " (set at start by -p or --params-file, fixed while running)"
             if extra.get("provenance"):
@@ -185,9 +190,10 @@ def with_robot_parameters(spec: RobotSpec, changes: dict) -> RobotSpec:
     return dataclasses.replace(spec, **update)
 
 
-def declare(node, rows) -> dict:
-    """Declare ``rows`` (:func:`robot_parameter_table`) on ``node``, read-only; returns
-    each one's value after ``-p`` and ``--params-file`` (None: still none)."""
+def declare(node, rows, live=()) -> dict:
+    """Declare ``rows`` (:func:`robot_parameter_table`) on ``node``, read-only but for
+    ``live``; returns each one's value after ``-p`` and ``--params-file`` (None: still
+    none)."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     from rclpy.parameter import Parameter
 
@@ -195,7 +201,7 @@ def declare(node, rows) -> dict:
     types |= {float: Parameter.Type.DOUBLE, str: Parameter.Type.STRING}
     got = {}
     for name, kind, value, text, (lo, hi) in rows:
-        descriptor = ParameterDescriptor(description=text, read_only=True)
+        descriptor = ParameterDescriptor(description=text, read_only=name not in live)
         if kind is float and lo is not None and hi is not None:
             descriptor.floating_point_range = [
                 FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
@@ -254,6 +260,33 @@ def start_parameters(spec: RobotSpec) -> RobotSpec:
         return with_robot_parameters(spec, changes)
     except ValueError as exc:
         raise InputError("--ros-args", str(exc)) from None
+
+
+class RobotParameters:
+    """The robot-file keys on ``node`` at ``spec``'s values (which :func:`start_parameters`
+    already took from ``-p`` and ``--params-file``): read-only, but for those of ``live``
+    (``{"map.decay_s": setter}``), whose accepted ``ros2 param set`` calls the setter with
+    the model's value; a refused one gets the model's one-line reason."""
+
+    def __init__(self, node, spec: RobotSpec, live: dict | None = None):
+        self.spec, self.live = spec, dict(live or {})
+        declare(node, robot_parameter_table(spec), tuple(self.live))
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _on_set(self, parameters):
+        from rcl_interfaces.msg import SetParametersResult
+
+        changes = {p.name: p.value for p in parameters if p.name in self.live}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            spec = with_robot_parameters(self.spec, changes)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.spec = spec
+        for name in changes:
+            self.live[name](getattr(spec, SPEC_FIELDS[name]))
+        return SetParametersResult(successful=True)
 
 
 def params_yaml_rows(spec: RobotSpec) -> list[tuple[str, object, str]]:

@@ -38,11 +38,11 @@ from .ros2 import (
     tf_message,
     write_cloud,
 )
+from .spec import RobotSpec
 
-# ours: the local grid's evidence fades after 30 s unseen (about 3 m of driving at 0.1 m/s,
-# nav2's local costmap's usual 3-5 m window): a box or a person gone from where the laser no
-# longer looks is not kept for ever in the window round the robot; /map keeps everything
-LOCAL_FADE_S = 30.0
+# the local grid's evidence fades after this long unseen: the robot file's [map] decay_s
+# (its provenance there); /map keeps everything
+LOCAL_FADE_S = RobotSpec.map_decay_s
 
 
 class Ros2PublisherModule(Module):
@@ -74,6 +74,11 @@ class Ros2PublisherModule(Module):
         self.timings: collections.deque = collections.deque(maxlen=1000)
         # the host's monotonic clock (the scans' stamps) to ROS time (the wall clock)
         self.wall_offset = time.time() - time.monotonic()
+
+    def set_fade(self, seconds: float) -> None:
+        """The local grid's fading from now on (``map.decay_s`` set while it runs; 0:
+        never)."""
+        self.fade_s = float(seconds) or None
 
     def statuses(self) -> list:
         out = []

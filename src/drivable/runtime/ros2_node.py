@@ -314,12 +314,13 @@ class RclpyLink:
         self.spinner = threading.Thread(target=self._spin, name="rclpy", daemon=True)
         self.spinner.start()
 
-    def bind_robot(self, spec) -> None:
-        """The robot-file keys as this node's read-only parameters, at ``spec``'s values
-        (see :mod:`~drivable.runtime.robot_params`)."""
-        from .robot_params import declare, robot_parameter_table
+    def bind_robot(self, spec, live=None) -> None:
+        """The robot-file keys as this node's parameters, at ``spec``'s values: read-only
+        but for ``live`` (``{"map.decay_s": setter}``), see
+        :mod:`~drivable.runtime.robot_params`."""
+        from .robot_params import RobotParameters
 
-        declare(self.node, robot_parameter_table(spec))
+        self.robot_parameters = RobotParameters(self.node, spec, live)
 
     def bind_config(self, target, config) -> None:
         """The classifier's settings as this node's parameters (see

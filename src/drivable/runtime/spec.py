@@ -106,6 +106,7 @@ class RobotSpec:
     method: str = DEFAULT_METHOD
     config: object = None  # drivable.config.Config; None: the profile's
     resolution: float | None = None  # the map's cell, m; None: the classifier's cell size
+    map_decay_s: float = 30.0  # the local grid forgets a cell unseen this long (0: never)
     # (0.1 m for the tilting laser, the thesis' cell of 3.4.1; 0.4 m for a LiDAR)
     # the outputs and the transports
     sweeps: int | None = None  # None: until Ctrl-C / SIGTERM
