@@ -548,7 +548,8 @@ def test_a_params_file_made_by_drivable_sets_the_node(tmp_path, monkeypatch):
 def test_the_robot_files_keys_are_parameters_set_at_start_and_fixed_while_it_runs(tmp_path):
     """Every robot-file key is a parameter of its file name (issue #44): ``-p
     scan.scans:=30`` and ``-p robot.sensor_height:=0.5`` at start are what the run takes
-    (its sweeps have 30 scans, their mount says 0.5 m); a value the model refuses, and a
+    (its sweeps have 30 scans, their mount says 0.5 m), a misspelt one is said in a line;
+    a value the model refuses, and a
     key that says what the run is (``output.dir``), are one line with exit code 2 and
     nothing written."""
     from helpers import one_error_line, run_cli
@@ -560,10 +561,11 @@ def test_the_robot_files_keys_are_parameters_set_at_start_and_fixed_while_it_run
     done = subprocess.run(
         [sys.executable, "-m", "drivable", "run", "--simulate", "floor", "--ros2",
          "--laser-turn", "0.03", "--sweeps", "1", "--out", str(run), "--ros-args",
-         "-p", "scan.scans:=30", "-p", "robot.sensor_height:=0.5"],
+         "-p", "scan.scans:=30", "-p", "robot.sensor_height:=0.5", "-p", "scan.scan:=31"],
         env=env, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
+    assert "not drivable's parameters, ignored: scan.scan\n" in done.stderr  # misspelt: said
     sweep = read_sweep(run / "sweep_000.npz")
     assert sweep.ranges.shape[0] == 30
     assert abs(sweep.mount.sensor_height - 0.5) < 1e-9

@@ -206,7 +206,7 @@ def run_command(
                 raise InputError(
                     "--ros-args", f"are for the ROS 2 node: {robot_file} has no [ros2] node = true"
                 )
-            spec = start_parameters(spec)  # -p / --params-file over the file's keys
+            spec = start_parameters(spec, progress)  # -p / --params-file over the file's keys
             refuse_inputs_as_outputs(
                 [spec.out, spec.record],
                 [robot_file, *spec.calibrations]
@@ -273,7 +273,7 @@ def run_command(
             replace_record=replace,
             ros2=names,
         )
-        spec = start_parameters(spec)  # -p / --params-file over the options' keys
+        spec = start_parameters(spec, progress)  # -p / --params-file over the options' keys
         with output_locked(out):
             robot = build_robot(spec, progress)
             _run_robot(robot, out)

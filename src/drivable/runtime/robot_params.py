@@ -220,12 +220,14 @@ def declare(node, rows, live=()) -> dict:
     return got
 
 
-def start_parameters(spec: RobotSpec) -> RobotSpec:
+def start_parameters(spec: RobotSpec, say=None) -> RobotSpec:
     """``spec`` with what ``-p`` and ``--params-file`` (``spec.ros_args``) set of the
     robot-file keys, read by a node of its own context before the robot is built (the
     devices open with the values given); ``spec`` itself where it is no ROS 2 node or
     rclpy does not import. A key that cannot be set so, or a value its model refuses: one
-    line (InputError)."""
+    line (InputError). An override for this node that names no parameter of drivable's (a
+    misspelt ``scan.scan``) is said in one line through ``say``: a params file for several
+    nodes may hold others' too, so it is not refused."""
     if not spec.ros2_node or not spec.ros_args:
         return spec
     from .ros2_node import NODE_NAME, rclpy_available
@@ -250,9 +252,14 @@ def start_parameters(spec: RobotSpec) -> RobotSpec:
         raise InputError("--ros-args", f"ROS 2 did not start ({exc})") from None
     try:
         got = declare(node, rows)
+        given = set(getattr(node, "_parameter_overrides", {}))  # rclpy keeps them so
     finally:
         node.destroy_node()
         context.try_shutdown()
+    unknown = sorted(given - set(got) - _classifier_names(spec) - {"use_sim_time"})
+    unknown = [n for n in unknown if not n.startswith("qos_overrides.")]
+    if unknown and say is not None:
+        say(f"--ros-args: not drivable's parameters, ignored: {', '.join(unknown)}")
     changes = {name: got[name] for name, _, value, _, _ in rows if got[name] != value}
     if not changes:
         return spec
@@ -260,6 +267,14 @@ def start_parameters(spec: RobotSpec) -> RobotSpec:
         return with_robot_parameters(spec, changes)
     except ValueError as exc:
         raise InputError("--ros-args", str(exc)) from None
+
+
+def _classifier_names(spec: RobotSpec) -> set:
+    # the classify.SECTION.KEY parameters the node declares beside the robot file's keys
+    from ..config import make_config
+    from .ros2_params import parameter_table
+
+    return {row[0] for row in parameter_table(spec.config or make_config("tilting-laser"))}
 
 
 class RobotParameters:
