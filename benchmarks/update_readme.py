@@ -23,6 +23,7 @@ def commands(data: Path) -> dict[str, list[str]]:
     return {
         "sim_scenes": ["sim_scenes.py", "--seeds", "5"],
         "cost": ["cost.py", "--seeds", "0,1,2", "--slopes", "5,10,15,20,25,30,35"],
+        "planner": ["planner.py", "--seeds", "3,4,5"],
         "kitti": ["kitti.py", str(data / "semantickitti_squeezesegv3"), "--runs", "10"],
         "speed": [
             "speed.py",

@@ -41,3 +41,32 @@ def test_cost_benchmark_grades_a_gentle_ramp_and_blocks_a_steep_one(tmp_path):
     assert 30 <= gentle["median"] <= 99 and gentle["lethal_share"] < 0.5
     assert steep["lethal_share"] > 0.5
     assert gentle["floor_median"] == 0 and steep["floor_median"] == 0
+
+
+def test_a_planner_on_the_graded_cost_takes_the_gentle_ramp(tmp_path):
+    """benchmarks/planner.py as a user runs it, seed 5: A* on the graded cost climbs the 6
+    deg ramp to the platform; on the trinary map, blind to the grades, it takes the 18 deg
+    one, a shorter way by a few centimetres. A hand-built grid checks the A* itself: a wall
+    with one gap is gone round through the gap, a cell of cost 100 is never entered."""
+    import json
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import numpy as np
+    from planner import astar
+
+    subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "planner.py"), "--seeds", "5", "--json",
+         str(tmp_path / "planner.json")],
+        capture_output=True, text=True, check=True, timeout=600,
+    )  # fmt: skip
+    (row,) = json.loads((tmp_path / "planner.json").read_text())
+    assert row["graded"]["ramp"] == "gentle" and row["graded"]["max_cost"] < 50
+    assert row["trinary"]["ramp"] == "steep"
+    assert row["trinary"]["length_m"] < row["graded"]["length_m"]
+    cost = np.zeros((5, 7))
+    cost[:, 3] = 100
+    cost[4, 3] = 0  # the one gap, at the bottom row
+    path = astar(cost, (0, 0), (0, 6), 3.0)
+    assert (4, 3) in path and all(cost[r, c] < 100 for r, c in path)
+    cost[4, 3] = 100  # the gap closed: no way
+    assert astar(cost, (0, 0), (0, 6), 3.0) is None
