@@ -21,6 +21,12 @@ NavFn and Smac weigh cost much as this, a cell at cost 100 three times dearer th
 one, before lethal). Beside it the same A* on the trinary map (cost 0 wherever drivable,
 as ``map.pgm`` alone says): it takes the shorter way. Per seed: which ramp each path
 climbs, its length and the cost it met.
+
+And the table (the simulator's ``table`` scene: its top 0.72 m up, 1.4-2.2 m ahead, on four
+4 cm legs), seen by a nod from -10 to 45 degrees on the wide servo so that the top's
+underside is seen: the goal 2.6 m ahead, behind the table. With the robot's height (0.5 m,
+``robot.height``) the cells under the table are ground and the path goes under it; counting
+every reading (``robot.height`` none), around it.
 """
 
 from __future__ import annotations
@@ -137,6 +143,51 @@ def run(seed: int) -> dict:
     return out
 
 
+def table_run(seed: int) -> dict:
+    from drivable.config import make_config
+    from drivable.hardware import ROLL_SERVO, WIDE_SERVO
+    from drivable.sim import build_scene
+
+    tilt = np.arange(-10.0, 45.01, 0.5)
+    plan = np.column_stack([np.zeros_like(tilt), tilt])
+    sweep, _ = simulate_sweep(
+        build_scene("table", seed), plan=plan, seed=seed, servos=(ROLL_SERVO, WIDE_SERVO)
+    )
+    out = {"seed": seed}
+    for name, height in (("robot 0.5 m", 0.5), ("every reading", None)):
+        config = make_config("tilting-laser", {"robot": {"height": height}})
+        grid = classify(sweep, config=config).grid
+        cost = np.asarray(grid.layers["cost"], np.float64)
+        h, w = cost.shape
+        cx = grid.origin[0] + (np.arange(w) + 0.5) * grid.resolution
+        cy = grid.origin[1] + (np.arange(h) + 0.5) * grid.resolution
+        gx, gy = np.meshgrid(cx, cy)
+        # under the top, 10 cm in from its edges (the legs stand in its corners); the legs
+        under_top = (gx > 1.5) & (gx < 2.1) & (np.abs(gy) < 0.4) & (cost >= 0)
+        leg_cells = np.zeros_like(under_top)
+        for x in (1.42, 2.18):
+            for y in (-0.48, 0.48):
+                leg_cells[cell_of(grid, (x, y))] = True
+        free = float(np.mean(cost[under_top] < 100)) if under_top.any() else float("nan")
+        legs = float(np.mean(cost[leg_cells] == 100))
+        path = astar(cost, cell_of(grid, (0.0, 0.0)), cell_of(grid, (2.6, 0.0)), WEIGHT)
+        if path is None:
+            out[name] = {"under": None, "free_under": free, "legs_lethal": legs}
+            continue
+        xy = [(grid.origin[0] + (c + 0.5) * grid.resolution,
+               grid.origin[1] + (r + 0.5) * grid.resolution) for r, c in path]  # fmt: skip
+        under = any(1.45 <= x <= 2.15 and abs(y) <= 0.45 for x, y in xy)
+        cells = np.array(path)
+        length = np.hypot(*np.diff(cells, axis=0).T).sum() * grid.resolution
+        out[name] = {
+            "under": bool(under),
+            "length_m": float(length),
+            "free_under": free,
+            "legs_lethal": legs,
+        }
+    return out
+
+
 def markdown(rows: list[dict]) -> str:
     out = [
         "| seed | graded: ramp | length | highest cost met | trinary: ramp | length |",
@@ -152,19 +203,42 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def table_markdown(rows: list[dict]) -> str:
+    out = [
+        "| seed | robot 0.5 m tall: path | length | under the top not lethal | legs lethal "
+        "| every reading counts: path | length | under the top not lethal |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def way(r):
+        return "no path" if r.get("under") is None else ("under" if r["under"] else "around")
+
+    for r in rows:
+        a, b = r["robot 0.5 m"], r["every reading"]
+        out.append(
+            f"| {r['seed']} | {way(a)} | {a.get('length_m', float('nan')):.2f} m "
+            f"| {100 * a['free_under']:.0f} % | {100 * a['legs_lethal']:.0f} % | {way(b)} "
+            f"| {b.get('length_m', float('nan')):.2f} m | {100 * b['free_under']:.0f} % |"
+        )
+    return "\n".join(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="3,4,5")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     rows = [run(int(s)) for s in args.seeds.split(",")]
+    tables = [table_run(int(s)) for s in args.seeds.split(",")]
     print(f"A* on the graded cost and on the trinary map, seeds {args.seeds}, {today()}, "
           f"{machine()}")  # fmt: skip
     print(f"command: python benchmarks/planner.py --seeds {args.seeds}\n")
     print(markdown(rows))
+    print("\nThe table: the goal behind it, 2.6 m ahead (A* as above):\n")
+    print(table_markdown(tables))
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(rows, fh, indent=2)
+            json.dump({"ramps": rows, "table": tables}, fh, indent=2)
 
 
 if __name__ == "__main__":

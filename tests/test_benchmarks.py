@@ -46,8 +46,10 @@ def test_cost_benchmark_grades_a_gentle_ramp_and_blocks_a_steep_one(tmp_path):
 def test_a_planner_on_the_graded_cost_takes_the_gentle_ramp(tmp_path):
     """benchmarks/planner.py as a user runs it, seed 5: A* on the graded cost climbs the 6
     deg ramp to the platform; on the trinary map, blind to the grades, it takes the 18 deg
-    one, a shorter way by a few centimetres. A hand-built grid checks the A* itself: a wall
-    with one gap is gone round through the gap, a cell of cost 100 is never entered."""
+    one, a shorter way by a few centimetres; to a goal behind the table it drives under it
+    (robot.height 0.5 m), around it where every reading counts. A hand-built grid checks the
+    A* itself: a wall with one gap is gone round through the gap, a cell of cost 100 is never
+    entered."""
     import json
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -59,7 +61,10 @@ def test_a_planner_on_the_graded_cost_takes_the_gentle_ramp(tmp_path):
          str(tmp_path / "planner.json")],
         capture_output=True, text=True, check=True, timeout=600,
     )  # fmt: skip
-    (row,) = json.loads((tmp_path / "planner.json").read_text())
+    got = json.loads((tmp_path / "planner.json").read_text())
+    (row,), (table,) = got["ramps"], got["table"]
+    # the table 0.72 m up: a robot of 0.5 m goes under it, one that counts every reading round
+    assert table["robot 0.5 m"]["under"] is True and table["every reading"]["under"] is False
     assert row["graded"]["ramp"] == "gentle" and row["graded"]["max_cost"] < 50
     assert row["trinary"]["ramp"] == "steep"
     assert row["trinary"]["length_m"] < row["graded"]["length_m"]

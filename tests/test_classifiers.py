@@ -442,3 +442,57 @@ def test_a_slope_is_measured_only_where_its_readings_spread_down_it():
     planes = SimpleNamespace(abc=np.array([[0.0, np.tan(np.radians(35.0)), 0.0]] * 2))
     assert measured_slopes(points, cell, planes, np.array([0, 1]), 0.1).tolist() == [False, True]
     assert measured_slopes(points, cell, planes, np.array([1]), 0.1).tolist() == [True]
+
+
+def _table_sweep():
+    # the table scene seen by a nod from -10 deg (up, under the top) to 45 deg on the wide
+    # servo: the top's underside is seen, 0.27 m above the laser
+    from drivable.hardware import ROLL_SERVO, WIDE_SERVO
+    from drivable.sim import build_scene, simulate_sweep
+
+    tilt = np.arange(-10.0, 45.01, 0.5)
+    plan = np.column_stack([np.zeros_like(tilt), tilt])
+    return simulate_sweep(
+        build_scene("table", 4), plan=plan, seed=4, servos=(ROLL_SERVO, WIDE_SERVO)
+    )
+
+
+def test_a_robot_lower_than_a_table_drives_under_it_and_its_legs_block():
+    # issue #45 item 2: the table's top 0.72 m up, the robot 0.5 m tall (robot.height): the
+    # floor under the table is drivable and the legs obstacles; every reading counting (no
+    # height), most of that floor was an obstacle
+    from drivable.config import make_config
+    from drivable.pipeline import classify
+
+    sweep, truth = _table_sweep()
+    names = np.array([*truth.surface_names, "none"])[truth.surface.reshape(-1)]
+    p, t = truth.points.reshape(-1, 3), truth.labels.reshape(-1)
+    under = (names == "floor") & (t == Label.DRIVABLE)
+    under &= (p[:, 0] >= 1.4) & (p[:, 0] <= 2.2) & (np.abs(p[:, 1]) <= 0.5)
+    legs = np.char.startswith(names.astype(str), "leg_") & (t == Label.OBSTACLE)
+    top = names == "table_top"
+    assert under.sum() > 500 and legs.sum() > 300 and top.sum() > 300
+    lower = classify(sweep).point_labels.reshape(-1)  # the default robot: 0.5 m
+    assert np.mean(lower[under] == Label.DRIVABLE) >= 0.95
+    assert np.mean(lower[legs] == Label.OBSTACLE) >= 0.95
+    assert np.mean(lower[top] == Label.OBSTACLE) >= 0.99  # an obstacle reading, not a cell's
+    every = classify(sweep, config=make_config("tilting-laser", {"robot": {"height": None}}))
+    assert np.mean(every.point_labels.reshape(-1)[under] == Label.OBSTACLE) >= 0.5
+
+
+def test_the_floor_below_a_cliff_is_no_overhang():
+    # hand-built: a cell holding the rim of a floor at the robot's level (z = 0) and the
+    # lower floor 0.8 m below it; another holding the floor and a table top 0.7 m over it;
+    # the robot 0.5 m tall: only the table top overhangs (the cliff's lowest reading is not
+    # on the robot's ground)
+    from drivable.grid import GridSpec, cell_stats, overhangs
+
+    spec = GridSpec((0.0, 0.0), 0.1, (1, 2))
+    points = np.array([[0.02, 0.05, 0.0], [0.08, 0.05, -0.8], [0.12, 0.05, 0.0], [0.18, 0.05, 0.7]])
+    st = cell_stats(points, spec)
+
+    class State:
+        stats = st
+
+    got = overhangs(points, State, 0.0, 0.5, 0.06)
+    assert got.tolist() == [False, False, False, True]

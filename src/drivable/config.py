@@ -297,6 +297,9 @@ class CostConfig(Model):
         "gives none); the ground a moving robot drove over, under its path",
         "height_search_radius": "ours: LiDAR scans' ground lies within 20 m (not tuned)",
         "sensor_height": "ours: none (given by the user, a sweep's mount, or found in the data)",
+        "height": "ours: the thesis gives no robot height; 0.5 m, a robot with its laser at "
+        "0.45 m on top (the simulator's); checked on random arenas 0-49 (4 of 50 changed, "
+        "each for the better) and 1000-1099",
     }
 )
 class RobotConfig(Model):
@@ -331,6 +334,15 @@ class RobotConfig(Model):
         description="sensor above the "
         "ground the robot stands on, m; seeds only ground at "
         "that height (None: a sweep's mount says, else any)",
+    )
+    height: float | None = Field(
+        0.5,
+        gt=0,
+        le=100,
+        description="the robot's own height, m: a reading more than this above the lowest "
+        "one of its cell, where that lies on the ground at the robot's level, is an overhang "
+        "it drives under (a table top, a door frame): an obstacle reading that does not "
+        "block the cell (None: every reading counts; needs the sensor's height)",
     )
 
 
@@ -522,7 +534,8 @@ PROFILES: dict[str, dict] = {
             "split_step_factor": 1.2,
         },
         "depth": {"threshold": 1.0, "relative_threshold": 0.1},
-        "robot": {"max_step": 0.25, "max_slope_deg": 20.0, "seed_radius": 10.0},
+        # no height: a car's or a robot's differs, and every reading counts as before
+        "robot": {"max_step": 0.25, "max_slope_deg": 20.0, "seed_radius": 10.0, "height": None},
         "fused": {
             "point_obstacle_height": 0.25,
             "ground_tolerance": 0.10,

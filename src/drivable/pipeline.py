@@ -5,6 +5,7 @@ in the registry :data:`drivable.classifiers.METHODS`."""
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -19,7 +20,7 @@ from .classifiers.depth_edges import DepthEdges
 from .config import Config, make_config
 from .cost import LayersWithCost
 from .errors import InputError
-from .grid import GridSpec, Path, grid_statistics, path_stops
+from .grid import GridSpec, Path, grid_statistics, overhangs, path_stops
 from .grid._binning import label_outside_kernel
 from .labels import Code, Label
 from .sensor_height import HeightEstimate
@@ -190,8 +191,15 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
     ):
         sensor, sensor_source = guess_sensor(cloud.points), "guessed"
     path = _moving_path(data, cloud, config) if is_sweep else None
+    height = config.robot.sensor_height
+    height_info = HeightEstimate(height, 1.0, 0, "given") if height is not None else None
+    if height is None and is_sweep and data.mount.sensor_height is not None:
+        height = data.mount.sensor_height
+        height_info = HeightEstimate(height, 1.0, 0, "mount")
+    overhang = None
     with timer("grid"):
-        grid = grid_statistics(
+        grid_of = functools.partial(
+            grid_statistics,
             cloud.points,
             sensor,
             config.grid,
@@ -199,11 +207,17 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
             variance=config.variance,
             path=path,
         )
-    height = config.robot.sensor_height
-    height_info = HeightEstimate(height, 1.0, 0, "given") if height is not None else None
-    if height is None and is_sweep and data.mount.sensor_height is not None:
-        height = data.mount.sensor_height
-        height_info = HeightEstimate(height, 1.0, 0, "mount")
+        grid = grid_of()
+        if config.robot.height is not None and height is not None:
+            # readings the robot drives under leave the cells' statistics (issue #45)
+            level = (sensor[2] if path is None else path.of_point[:, 2]) - height
+            overhang = overhangs(
+                cloud.points, grid, level, config.robot.height, config.robot.max_step
+            )
+            if overhang.any():
+                grid = grid_of(exclude=overhang)
+            else:
+                overhang = None
     features = Features(
         cloud.points,
         grid,
@@ -211,6 +225,7 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
         height,
         height_estimate=height_info,
         path=None if path is None else path.stops,
+        overhang=overhang,
     )
     scan = Scan(data if is_sweep else None, cloud, ranges, transforms, config)
     wanted = chosen.stages(config)
@@ -221,6 +236,8 @@ def _classify(data, chosen, method, profile, config, sensor) -> Result:
     with timer("fusion"):
         decided = chosen.decide(features, config)
         cell_labels, labels = decided[0], decided[1]
+        if overhang is not None:  # a table top: an obstacle reading over drivable cells
+            labels[overhang] = Code.OBSTACLE
         label_outside_kernel(labels, grid.in_range, Code.OUT_OF_RANGE)
 
     layers = {"count": grid.stats.count}

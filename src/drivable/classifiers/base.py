@@ -24,7 +24,9 @@ class Features:
     above the ground it stands on (None: unknown) and where that came from
     (:class:`~drivable.sensor_height.HeightEstimate`), and each stage's output where it
     ran (keyed by the stage's name). ``path``: where a moving sensor stood along the way
-    (``[P, 3]``, :func:`~drivable.grid.path_stops`), None for one that stood still."""
+    (``[P, 3]``, :func:`~drivable.grid.path_stops`), None for one that stood still.
+    ``overhang [N]``: the readings above ``robot.height`` that the robot drives under (left
+    out of the grid; None: none)."""
 
     points: np.ndarray
     grid: object
@@ -32,6 +34,7 @@ class Features:
     sensor_height: float | None
     height_estimate: object | None = None
     path: np.ndarray | None = None
+    overhang: np.ndarray | None = None
     variance: object | None = None
     pca: object | None = None
     depth: object | None = None

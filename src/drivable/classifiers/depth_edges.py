@@ -216,12 +216,17 @@ def look_mask(image, forward_only: bool) -> np.ndarray:
         return down if image.spinning else down & (image.dirs[..., 0] > 0)
 
 
-def depth_features(image, n_points: int, config, *, drops: bool, sensor) -> DepthFeatures:
+def depth_features(
+    image, n_points: int, config, *, drops: bool, sensor, skip=None
+) -> DepthFeatures:
     """The depth-image stage on a :class:`~drivable.range_image.RangeImage`: thesis 3.4.3,
     plus (``drops``) the drops found across rows. ``config`` is the whole
-    :class:`~drivable.config.Config`; ``sensor`` places the image in the data frame."""
+    :class:`~drivable.config.Config`; ``sensor`` places the image in the data frame;
+    ``skip [R, C]`` (where given): pixels that mark nothing (an overhang)."""
     d = config.depth
     look = look_mask(image, d.forward_only)
+    if skip is not None:
+        look = look & ~skip
     chain = depth_image_edges(
         np.where(image.valid, image.ranges, 0.0),
         image.valid,
@@ -274,7 +279,11 @@ class DepthStage:
                 n_cols=config.depth.range_image_columns,
                 n_rings=config.depth.ring_bins,
             )
-        depth = depth_features(image, len(cloud), config, drops=drops, sensor=sensor)
+        skip = None
+        if features.overhang is not None:  # an overhang the robot drives under marks nothing
+            idx = image.point_index
+            skip = (idx >= 0) & features.overhang[np.maximum(idx, 0)]
+        depth = depth_features(image, len(cloud), config, drops=drops, sensor=sensor, skip=skip)
         return features.with_(depth=depth)
 
 

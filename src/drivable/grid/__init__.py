@@ -333,22 +333,43 @@ def grid_statistics(
     variance=None,
     *,
     path=None,
+    exclude=None,
 ) -> GridState:
     """The grid stage: range masks, a grid around the sensor cropped to the data, and the
     cell statistics. ``config`` is a :class:`~drivable.config.GridConfig`; ``variance``
     (a :class:`~drivable.config.VarianceConfig`): its test is made per cell on the way.
     ``path``: a moving sensor's :class:`Path`: a point in range where it lies within
     ``max_range`` of a stop on the path, the grid round the whole path, a cell out of range
-    only far from all of it."""
+    only far from all of it. ``exclude [N]`` (where given): points left out of the cells'
+    statistics (an overhang the robot drives under), the grid as without it."""
     if path is not None:
-        return _path_grid_statistics(points, sensor, config, source, variance, path)
+        return _path_grid_statistics(points, sensor, config, source, variance, path, exclude)
     in_range, use, extent = range_masks(points, sensor, config.max_range, config.min_range)
+    if exclude is not None:
+        use &= ~exclude
     spec = grid_around(sensor[:2], config.max_range, config.cell_size, extent)
     check_grid_size(spec.shape, source, config.max_cells, len(points))
     test = _variance_test(config, variance)
     stats = cell_stats(points, spec, use, z_origin=float(sensor[2]), variance_test=test)
     # out of range only where the whole cell is: points in range always get a verdict
     return GridState(spec, stats, in_range, cells_beyond(spec, sensor, config.max_range))
+
+
+def overhangs(points, state: GridState, level, robot_height: float, max_step: float):
+    """The readings ``[N]`` more than ``robot_height`` above the lowest reading of their cell
+    where that one lies within ``max_step`` of ``level`` (the ground at the robot's level:
+    a number, or one a point, a moving robot's): a table top or a door frame over ground
+    the robot drives on, which it passes under. Over a cliff's lower floor, a pit or a
+    platform above the robot's level the lowest reading is not on the robot's ground, and
+    nothing overhangs."""
+    cell = state.stats.cell
+    inside = cell >= 0
+    low = np.full(len(cell), np.nan)
+    low[inside] = state.stats.z_min.reshape(-1)[cell[inside]]
+    z = np.asarray(points, np.float64)[:, 2]
+    with np.errstate(invalid="ignore"):
+        on_ground = np.abs(low - level) <= max_step
+        return inside & on_ground & (z - low > robot_height)
 
 
 def _variance_test(config, variance) -> tuple:
@@ -406,7 +427,9 @@ def path_stops(positions: np.ndarray, step: float = PATH_STEP) -> np.ndarray:
     return positions[keep]
 
 
-def _path_grid_statistics(points, sensor, config, source, variance, path: Path) -> GridState:
+def _path_grid_statistics(
+    points, sensor, config, source, variance, path: Path, exclude=None
+) -> GridState:
     pts = np.asarray(points, np.float64)
     stops = path.stops
     # in range of somewhere on the path (a cell the robot passed near is seen densely by
@@ -433,6 +456,8 @@ def _path_grid_statistics(points, sensor, config, source, variance, path: Path) 
     spec = _path_grid(sensor, config, middle, lo, hi, path.align_cells)
     check_grid_size(spec.shape, source, config.max_cells, len(points))
     test = _variance_test(config, variance)
+    if exclude is not None:  # the grid is the data's, overhangs in: only the sums leave them
+        use &= ~exclude
     stats = cell_stats(pts, spec, use, z_origin=float(sensor[2]), variance_test=test)
     beyond = np.ones(spec.shape, bool)
     for stop in stops:

@@ -19,7 +19,10 @@ LOWER = "lower"  # ground below a drop the robot cannot reach: truth left out
 GAP_FLOOR = "gap_floor"  # what the laser sees through the gaps of a slotted floor: left out
 PIT = "pit"  # bottom and walls of a hole: obstacle
 SLAT = "slat"  # a plank of a slotted floor: top drivable, sides inside the gaps left out
-ROLES = (GROUND, RAMP, OBSTACLE, LOWER, GAP_FLOOR, PIT, SLAT)
+# above the robot's height (a table top): every face an obstacle, but the floor under it
+# stays drivable truth: the robot passes under it (issue #45)
+OVERHEAD = "overhead"
+ROLES = (GROUND, RAMP, OBSTACLE, LOWER, GAP_FLOOR, PIT, SLAT, OVERHEAD)
 
 
 @dataclass(frozen=True, eq=False)

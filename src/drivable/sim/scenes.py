@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..geometry import axis_rotation
-from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Box, Scene
+from .scene import GAP_FLOOR, GROUND, LOWER, OBSTACLE, OVERHEAD, PIT, RAMP, SLAT, Box, Scene
 
 FLOOR_THICKNESS = 0.05
 
@@ -345,6 +345,31 @@ def _scene_course(rng):
     )
 
 
+def _scene_table(rng):
+    """Issue #45's table: its top's underside 0.72 m up (3 cm thick), 1.4-2.2 m ahead and
+    1 m wide, on four 4 cm legs. A robot lower than 0.72 m drives under it; the legs block."""
+    x0, x1, y0, y1, under = 1.4, 2.2, -0.5, 0.5, 0.72
+    legs = [
+        Box.aligned(
+            (x - 0.02, y - 0.02, 0.0), (x + 0.02, y + 0.02, under), OBSTACLE, f"leg_{k}"
+        )  # fmt: skip
+        for k, (x, y) in enumerate(
+            [
+                (x0 + 0.02, y0 + 0.02),
+                (x0 + 0.02, y1 - 0.02),
+                (x1 - 0.02, y0 + 0.02),
+                (x1 - 0.02, y1 - 0.02),
+            ]  # fmt: skip
+        )
+    ]
+    top = Box.aligned((x0, y0, under), (x1, y1, under + 0.03), OVERHEAD, "table_top")
+    return Scene(
+        "table",
+        "a table 1.4 m ahead, its top 0.72 m up on four 4 cm legs",
+        [_floor(), *_walls(), top, *legs],
+    )
+
+
 SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
     "arena": _scene_arena,
     "floor": _scene_floor,
@@ -362,6 +387,7 @@ SCENES: dict[str, Callable[[np.random.Generator], Scene]] = {
     "cliff_angled": _scene_cliff_angled,
     "incline": _scene_incline,
     "course": _scene_course,
+    "table": _scene_table,
 }
 
 

@@ -7,6 +7,7 @@ obstacle's footprint, inside a floor gap, ground below a drop the robot cannot r
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ from ..io.npz import read_npz
 from ..labels import Label
 from ..names import THESIS_CELL
 from .raycast import cast
-from .scene import GROUND, LOWER, OBSTACLE, PIT, RAMP, SLAT, Scene
+from .scene import GROUND, LOWER, OBSTACLE, OVERHEAD, PIT, RAMP, SLAT, Scene
 
 AMBIGUOUS_BAND = 0.10  # m around obstacle footprints where truth is left out
 EDGE_BAND = 0.10  # m of floor before a drop that count as its edge (obstacle)
@@ -66,7 +67,7 @@ def _surface_labels(scene: Scene, box: np.ndarray, normal: np.ndarray, max_slope
     out[ground_top & flat_enough] = Label.DRIVABLE
     out[ground_top & ~flat_enough] = Label.OBSTACLE
     out[((role == GROUND) | (role == RAMP)) & ~is_top] = Label.OBSTACLE
-    out[(role == OBSTACLE) | (role == PIT)] = Label.OBSTACLE
+    out[(role == OBSTACLE) | (role == PIT) | (role == OVERHEAD)] = Label.OBSTACLE
     out[(role == LOWER) & ~is_top] = Label.OBSTACLE
     # LOWER tops and GAP_FLOOR stay 0: left out
     return out, (role == GROUND) | (role == RAMP) | (role == SLAT)
@@ -152,9 +153,12 @@ def cell_truth(
     n: int | None = None,
 ):
     """Truth per grid cell in the cloud frame (cells aligned with the robot's axes): vertical
-    rays at ``samples x samples`` points per cell find the top surface. A cell is obstacle if
-    any sample is, drivable if at least half are and none is near an obstacle, else 0.
-    ``origin`` and ``n`` (square grid of n x n cells) override the grid around the sensor."""
+    rays at ``samples x samples`` points per cell find the top surface (under an overhead
+    box: the robot passes beneath it). A cell is obstacle if any sample is, drivable if at
+    least half are and none is near an obstacle, else 0. ``origin`` and ``n`` (square grid
+    of n x n cells) override the grid around the sensor."""
+    if any(b.role == OVERHEAD for b in scene.boxes):
+        scene = dataclasses.replace(scene, boxes=[b for b in scene.boxes if b.role != OVERHEAD])
     if n is None:
         n = int(round(2 * extent / cell))
     origin = np.array([-extent, -extent]) if origin is None else np.asarray(origin, float)
