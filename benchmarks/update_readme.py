@@ -65,6 +65,11 @@ def commands(data: Path) -> dict[str, list[str]]:
             "5",
             "--markdown",
         ],
+        "scene_map": [
+            "scene_map.py",
+            str(data / "nuscenes_segnet4d_seq" / "0001"),
+            str(data / "nuscenes_segnet4d_seq" / "0002"),
+        ],
         "ros2_delivery": [
             "ros2_delivery.py",
             str(data / "semantickitti_squeezesegv3" / "000000.bin"),
