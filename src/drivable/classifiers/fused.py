@@ -329,6 +329,15 @@ def ground_away_from_rim(
             np.asarray(points[cand], np.float64)[:, :2], distance_upper_bound=rim_width
         )
         cand = cand[~np.isfinite(dist)]
+    away[
+        on_reachable_ground(points, cand, local_origin, cell_of_point, planes, reach, tolerance)
+    ] = True
+    return away
+
+
+def on_reachable_ground(points, cand, local_origin, cell_of_point, planes, reach, tolerance):
+    """Of the readings ``cand`` (indices), those within ``tolerance`` of the closest
+    reachable plane around them (:func:`refine_points`' ground test alone)."""
     on_ground = refine_points(
         np.full(cand.size, Code.OBSTACLE, np.uint8),
         points[cand],
@@ -339,8 +348,7 @@ def ground_away_from_rim(
         point_obstacle_height=np.inf,
         ground_tolerance=tolerance,
     )
-    away[cand[on_ground == Code.DRIVABLE]] = True
-    return away
+    return cand[on_ground == Code.DRIVABLE]
 
 
 def floor_beside_obstacles(
@@ -376,17 +384,7 @@ def floor_beside_obstacles(
     cand = np.flatnonzero(in_cell & (labels == Code.OBSTACLE) & ~marks)
     if cand.size == 0:
         return out
-    on_ground = refine_points(
-        np.full(cand.size, Code.OBSTACLE, np.uint8),
-        points[cand],
-        local_origin,
-        cell_of_point[cand],
-        planes,
-        reach,
-        point_obstacle_height=np.inf,
-        ground_tolerance=tolerance,
-    )
-    floor = cand[on_ground == Code.DRIVABLE]
+    floor = on_reachable_ground(points, cand, local_origin, cell_of_point, planes, reach, tolerance)
     if steep is not None and floor.size:
         k = cell_of_point[floor]
         # a steep cell all of whose readings lie on the ground is a slope (a steep ramp's
