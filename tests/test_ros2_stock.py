@@ -539,6 +539,10 @@ def test_a_params_file_made_by_drivable_sets_the_node(tmp_path, monkeypatch):
         link.close()
     lidar = make_config("lidar").model_dump()
     got = target.config.model_dump()
+    # a params file cannot say "none": the lidar profile's robot.height (none) is left out
+    # of it, and the node keeps the tilting laser's 0.5 m (the tutorial says so)
+    assert lidar["robot"]["height"] is None and got["robot"].pop("height") == 0.5
+    lidar["robot"].pop("height")
     for section, values in lidar.items():
         if isinstance(values, dict):
             assert got[section] == values, section
@@ -619,6 +623,7 @@ def test_a_robot_files_key_is_read_only_while_the_node_runs(monkeypatch):
         assert node.get_parameter("scan.plan").value == "roll"
         assert node.get_parameter("classify.method").value == "fused"
         assert node.get_parameter_or("laser.port").value is None  # none: its type alone
+        assert node.get_parameter_or("classify.robot.sensor_height").value is None
         (ok,) = node.set_parameters([Parameter("map.decay_s", Parameter.Type.DOUBLE, 5.0)])
         assert ok.successful and faded == [5.0]
         (no,) = node.set_parameters([Parameter("map.decay_s", Parameter.Type.DOUBLE, -1.0)])

@@ -7,8 +7,10 @@ starts with. ``-p classify.robot.max_step:=0.08`` and ``--params-file`` set them
 sweep or cloud on. A value the model refuses is refused with its one-line reason as the
 parameter service's answer, and nothing changes.
 
-Keys whose value may be "none" (``robot.sensor_height``, ``sensor``, ``gravity``) have no
-ROS 2 parameter type: they stay the robot file's and the command line's."""
+A key whose value is "none" (``robot.sensor_height`` unless given, the lidar profile's
+``robot.height``) is declared with its type and no value: ``-p`` or a set gives it one. The
+top-level ``sensor`` and ``gravity`` (three numbers or none) are not parameters: they stay
+the robot file's and the command line's."""
 
 from __future__ import annotations
 
@@ -36,8 +38,10 @@ def _bounds(field) -> tuple[float | None, float | None]:
 
 def parameter_table(config: Config) -> list[tuple[str, object, str, tuple]]:
     """``(name, value, description, (lo, hi))`` for each parameter the settings make: the
-    sections' scalar keys (bool, int, float, str), in the models' order."""
+    sections' scalar keys (bool, int, float, str; ``value`` None where a key that may be
+    none is), in the models' order."""
     from ..config import make_config
+    from .robot_params import _scalar_type
 
     own = make_config(config.profile)  # the profile's values, before any file's
     rows = []
@@ -47,7 +51,7 @@ def parameter_table(config: Config) -> list[tuple[str, object, str, tuple]]:
             continue  # profile, sensor, gravity: not a section
         for key, f in type(model).model_fields.items():
             value = getattr(model, key)
-            if value is None or not isinstance(value, (bool, int, float, str)):
+            if _scalar_type(f.annotation) is None:
                 continue
             extra = f.json_schema_extra or {}
             text = f.description or key
@@ -108,6 +112,12 @@ class ConfigParameters:
                     ]
             elif lo is not None or hi is not None:
                 descriptor.additional_constraints = f"from {lo} to {hi}"
+            if value is None:  # typed, no value yet: -p or a set gives it one
+                from rclpy.parameter import Parameter
+
+                kinds = {float: Parameter.Type.DOUBLE, int: Parameter.Type.INTEGER}
+                kinds |= {bool: Parameter.Type.BOOL, str: Parameter.Type.STRING}
+                value = kinds[_kind_of(config, name)]
             try:
                 declared[name] = node.declare_parameter(name, value, descriptor).value
             except Exception as exc:  # an override of the wrong type, or out of its range
@@ -142,6 +152,13 @@ class ConfigParameters:
         return SetParametersResult(successful=True)
 
 
+def _kind_of(config: Config, name: str):
+    from .robot_params import _scalar_type
+
+    _, section, key = name.split(".")
+    return _scalar_type(type(getattr(config, section)).model_fields[key].annotation)
+
+
 def getattr_path(config: Config, name: str):
     _, section, key = name.split(".")
     return getattr(getattr(config, section), key)
@@ -157,6 +174,8 @@ def params_yaml(config: Config, node: str = "/drivable", spec=None) -> str:
 
     tree: dict = {}
     for name, value, text, _ in parameter_table(config):
+        if value is None:  # a params file cannot say "none"
+            continue
         _, section, key = name.split(".")
         tree.setdefault(section, []).append((key, value, text))
     robot: dict = {}
