@@ -496,3 +496,14 @@ def test_the_floor_below_a_cliff_is_no_overhang():
 
     got = overhangs(points, State, 0.0, 0.5, 0.06)
     assert got.tolist() == [False, False, False, True]
+
+
+def test_any_within_finds_a_neighbour_across_a_bin_edge_and_no_farther():
+    # the floor-beside test's neighbour search: a point 4 cm away (across the bins' edge from
+    # the query) counts at a 5 cm radius, one 6 cm away does not, nor any when there is none
+    from drivable.classifiers.fused import any_within
+
+    query = np.array([[0.049, 0.0], [1.0, 1.0], [2.0, 2.0]])
+    points = np.array([[0.089, 0.0], [1.06, 1.0]])
+    assert any_within(query, points, 0.05).tolist() == [True, False, False]
+    assert any_within(query, np.zeros((0, 2)), 0.05).tolist() == [False, False, False]

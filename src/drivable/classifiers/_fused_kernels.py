@@ -616,3 +616,31 @@ def bridged_ground_kernel(ground, drivable, near):  # pragma: no cover - compile
             else:
                 filled[r, c], passable[r, c] = np.nan, False
     return filled, passable
+
+
+@njit(cache=True, nogil=True)
+def any_within_kernel(query, points, order, starts, x0, y0, step, w, h, radius, out):
+    """For each ``query`` xy ``[Q, 2]``, whether some of ``points`` xy ``[M, 2]`` lies within
+    ``radius`` (into ``out [Q]``): the points binned in square bins of ``step`` >= ``radius``
+    (bin ``r * w + c`` from ``(x0, y0)``; ``order`` the points by bin, ``starts [h w + 1]``
+    where each bin's run begins), so only the 3 x 3 bins round a query are looked at."""
+    r2 = radius * radius
+    for i in range(query.shape[0]):
+        qx, qy = query[i, 0], query[i, 1]
+        c = int(np.floor((qx - x0) / step))
+        r = int(np.floor((qy - y0) / step))
+        found = False
+        for rr in range(max(r - 1, 0), min(r + 2, h)):
+            for cc in range(max(c - 1, 0), min(c + 2, w)):
+                b = rr * w + cc
+                for j in range(starts[b], starts[b + 1]):
+                    p = order[j]
+                    dx, dy = points[p, 0] - qx, points[p, 1] - qy
+                    if dx * dx + dy * dy <= r2:
+                        found = True
+                        break
+                if found:
+                    break
+            if found:
+                break
+        out[i] = found

@@ -20,6 +20,7 @@ from .._workspace import scratch
 from ..grid import cell_values, cells_within, count_table, occupied_cells, segment_samples
 from ..labels import Code
 from ._fused_kernels import (
+    any_within_kernel,
     between_observed_kernel,
     bridged_flood_kernel,
     bridged_ground_kernel,
@@ -311,19 +312,21 @@ def ground_away_from_rim(
     *,
     rim_width,
     tolerance,
+    rims=None,
 ) -> np.ndarray:
     """The readings ``[N]`` of ``rim_cells`` (obstacles only for an edge or drop mark)
     farther than ``rim_width`` (xy) from every :func:`rim_marks` that lie on the reachable
     ground (within ``tolerance`` of the closest reachable plane around them): the floor
     before the rim. The obstacle at an edge or a drop is the last ``rim_width`` of ground
     before it, not the whole cell a mark falls in nor the stretch the missing returns
-    would have covered. The chain's own marks stay obstacles."""
+    would have covered. The chain's own marks stay obstacles. ``rims``: the marks where
+    already made (else made here)."""
     away = np.zeros(cell_of_point.shape[0], bool)
     edge_marks = depth.obstacle if depth.edge_marks is None else depth.edge_marks
     cand = np.flatnonzero(cell_values(rim_cells, cell_of_point, False) & ~edge_marks)
     if cand.size == 0:
         return away
-    marks = rim_marks(depth, points, cell_of_point, rim_width)
+    marks = rim_marks(depth, points, cell_of_point, rim_width) if rims is None else rims
     if len(marks):
         dist, _ = cKDTree(marks).query(
             np.asarray(points[cand], np.float64)[:, :2], distance_upper_bound=rim_width
@@ -416,9 +419,34 @@ def floor_beside_obstacles(
     xy = np.asarray(points, np.float64)[:, :2]
     near = xy[others] if rims is None else np.concatenate([xy[others], rims])
     if len(near):
-        dist, _ = cKDTree(near).query(xy[floor], distance_upper_bound=clearance)
-        floor = floor[~np.isfinite(dist)]
+        floor = floor[~any_within(xy[floor], near, clearance)]
     out[floor] = True
+    return out
+
+
+def any_within(query: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
+    """Whether some of ``points`` xy ``[M, 2]`` lies within ``radius`` of each ``query``
+    xy ``[Q, 2]`` (bool ``[Q]``): both binned in bins of ``radius`` over the queries' extent,
+    one compiled pass (a k-d tree of a sweep's obstacle readings took 4 ms to build and
+    query; this takes a tenth of it)."""
+    query = np.ascontiguousarray(query, np.float64)
+    out = np.zeros(len(query), np.bool_)
+    if not len(query) or not len(points) or not radius > 0:
+        return out
+    lo = query.min(axis=0) - radius
+    hi = query.max(axis=0) + radius
+    points = np.asarray(points, np.float64)
+    keep = np.all((points >= lo) & (points <= hi), axis=1)  # none farther can count
+    points = np.ascontiguousarray(points[keep])
+    step = float(radius)
+    w, h = (np.floor((hi - lo) / step).astype(np.int64) + 1).tolist()
+    col = np.floor((points[:, 0] - lo[0]) / step).astype(np.int64)
+    row = np.floor((points[:, 1] - lo[1]) / step).astype(np.int64)
+    bins = np.minimum(row, h - 1) * w + np.minimum(col, w - 1)
+    order = np.argsort(bins, kind="stable")
+    starts = np.zeros(w * h + 1, np.int64)
+    np.cumsum(np.bincount(bins, minlength=w * h), out=starts[1:])
+    any_within_kernel(query, points, order, starts, lo[0], lo[1], step, w, h, step, out)
     return out
 
 
@@ -796,7 +824,9 @@ class Fused:
             Code.OUT_OF_RANGE,
         )
         away = np.zeros(st.cell.shape[0], bool)
+        rims = None  # where the depth stage places edges: made once, read twice
         if features.depth is not None and config.fused.rim_width > 0:
+            rims = rim_marks(features.depth, points, st.cell, config.fused.rim_width)
             away = ground_away_from_rim(
                 points,
                 lo,
@@ -808,6 +838,7 @@ class Fused:
                 features.depth,
                 rim_width=config.fused.rim_width,
                 tolerance=config.fused.point_obstacle_height,
+                rims=rims,
             )
         # each reading: its cell's label, refined against the planes, the ground away from
         # a rim drivable, the foot of a steep plane and the readings high above the ground
@@ -842,9 +873,7 @@ class Fused:
                 edge_only,
                 labels,
                 marks,
-                None
-                if features.depth is None or config.fused.rim_width <= 0
-                else rim_marks(features.depth, points, st.cell, config.fused.rim_width),
+                rims,
                 res.slope_deg > r.max_slope_deg,
                 clearance=config.fused.floor_clearance,
                 tolerance=config.fused.floor_tolerance,

@@ -28,6 +28,7 @@ from pydantic import ValidationError
 from ..config import validation_message
 from ..errors import InputError
 from .config import RobotFile
+from .ros2_params import _bounds
 from .spec import RobotSpec, Ros2Names
 
 # file key -> the RobotSpec field it sets (robot_spec's mapping, one to one)
@@ -91,12 +92,6 @@ def _scalar_type(annotation):
     if typing.get_origin(kind) is typing.Literal:
         return str
     return kind if kind in (bool, int, float, str) else None
-
-
-def _bounds(field) -> tuple[float | None, float | None]:
-    from .ros2_params import _bounds as bounds
-
-    return bounds(field)
 
 
 def spec_values(spec: RobotSpec) -> dict:
